@@ -1,0 +1,215 @@
+"""Deterministic test and benchmark surfaces.
+
+Every function returns a pair ``(vertices, faces)``: ``vertices`` is a #V by 3
+float64 array, ``faces`` a #F by 3 int64 array of counter-clockwise triangles
+(outward normals for closed surfaces, +z normals for the flat grid), the same
+convention as :class:`meshlevel.surface.Surface`.  Wrap them with
+``Surface(*icosphere(4))``.
+
+Only numpy is used: these shapes are built in tests and benchmarks many times,
+and going through trimesh would cost its 1.5 s import for nothing.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from .errors import UsageError
+
+__all__ = ["icosphere", "torus", "grid"]
+
+
+def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
+    """The regular icosahedron inscribed in the unit sphere, outward faces."""
+    t = (1.0 + np.sqrt(5.0)) / 2.0
+    v = np.array(
+        [
+            [-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0],
+            [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+            [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1],
+        ],
+        dtype=np.float64,
+    )
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    f = np.array(
+        [
+            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+            [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+            [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+            [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        ],
+        dtype=np.int64,
+    )
+    return v, f
+
+
+def icosphere(subdivisions: int, radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """A geodesic sphere: the icosahedron refined ``subdivisions`` times.
+
+    Each refinement splits every triangle into four through its edge
+    midpoints (shared between the two faces of an edge) and pushes the new
+    vertices onto the sphere, so the triangles stay nearly equilateral.
+
+    Parameters
+    ----------
+    subdivisions : int
+        Number of 1-to-4 refinements, >= 0.  The mesh has
+        ``10 * 4**subdivisions + 2`` vertices and ``20 * 4**subdivisions``
+        faces (5 -> 10242 vertices, 7 -> 163842).
+    radius : float
+        Sphere radius; every vertex lies on it to rounding.
+
+    Returns
+    -------
+    vertices : (#V, 3) float64
+    faces : (#F, 3) int64
+        Counter-clockwise seen from outside.  The first 12 vertices are the
+        icosahedron's; each level appends its midpoints after the previous
+        vertices, so coarser levels are prefixes of finer ones.
+    """
+    subdivisions = int(subdivisions)
+    if subdivisions < 0:
+        raise UsageError(f"icosphere subdivisions must be >= 0, got {subdivisions}")
+    if not radius > 0:
+        raise UsageError(f"icosphere radius must be > 0, got {radius}")
+    v, f = _icosahedron()
+    for _ in range(subdivisions):
+        # One midpoint per undirected edge: sorting each pair makes the two
+        # half-edges of an edge identical, so np.unique shares the midpoint.
+        # (np.unique on a single int64 key is several times faster than on rows.)
+        half = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        keys, inverse = np.unique(half[:, 0] * len(v) + half[:, 1], return_inverse=True)
+        inverse = inverse.reshape(-1)
+        mid = v[keys // len(v)] + v[keys % len(v)]
+        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        m = len(f)
+        ab, bc, ca = (inverse[k * m:(k + 1) * m] + len(v) for k in range(3))
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        # The three corner triangles and the centre one keep the parent's
+        # orientation because each lists its vertices in the parent's cyclic order.
+        f = np.concatenate(
+            [
+                np.stack([a, ab, ca], axis=1),
+                np.stack([b, bc, ab], axis=1),
+                np.stack([c, ca, bc], axis=1),
+                np.stack([ab, bc, ca], axis=1),
+            ]
+        )
+        v = np.concatenate([v, mid])
+    return np.ascontiguousarray(v * float(radius)), np.ascontiguousarray(f, dtype=np.int64)
+
+
+def torus(R: float, r: float, n_major: int, n_minor: int) -> tuple[np.ndarray, np.ndarray]:
+    """A closed ring torus around the z axis, on a regular angular grid.
+
+    The point of angles (u, v) is ``((R + r cos v) cos u, (R + r cos v) sin u,
+    r sin v)``, with u = 2 pi i / n_major and v = 2 pi j / n_minor.
+
+    Parameters
+    ----------
+    R : float
+        Distance from the axis to the centre of the tube.
+    r : float
+        Tube radius, 0 < r < R (a horn or spindle torus would self-touch).
+    n_major : int
+        Samples around the axis (angle u), >= 3.
+    n_minor : int
+        Samples around the tube (angle v), >= 3.
+
+    Returns
+    -------
+    vertices : (n_major * n_minor, 3) float64
+        Vertex ``i * n_minor + j`` sits at angles (u_i, v_j).
+    faces : (2 * n_major * n_minor, 3) int64
+        Counter-clockwise seen from outside; every angular quad is split along
+        the same diagonal.  Euler characteristic 0, genus 1.
+    """
+    n_major, n_minor = int(n_major), int(n_minor)
+    if n_major < 3 or n_minor < 3:
+        raise UsageError(f"torus needs n_major, n_minor >= 3, got {n_major}, {n_minor}")
+    if not 0 < r < R:
+        raise UsageError(f"torus needs 0 < r < R, got R={R}, r={r}")
+    u = 2.0 * np.pi * np.arange(n_major) / n_major
+    v = 2.0 * np.pi * np.arange(n_minor) / n_minor
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    ring = R + r * np.cos(vv)
+    verts = np.stack([ring * np.cos(uu), ring * np.sin(uu), r * np.sin(vv)], axis=-1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    i1, j1 = (i + 1) % n_major, (j + 1) % n_minor
+    a, b, c, d = i * n_minor + j, i1 * n_minor + j, i1 * n_minor + j1, i * n_minor + j1
+    # d/du x d/dv points away from the tube's core, so (u, v)-increasing order
+    # a -> b -> c is counter-clockwise seen from outside.
+    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
+    return np.ascontiguousarray(verts), faces.astype(np.int64)
+
+
+def grid(
+    nx: int,
+    ny: int,
+    spacing: float = 1.0,
+    triangulation: Literal["biased", "symmetric"] = "biased",
+) -> tuple[np.ndarray, np.ndarray]:
+    """A flat rectangular grid of vertices in the z = 0 plane, triangulated.
+
+    These are the two meshings of the plane compared in the thesis (§5.2.3,
+    figs. 5.3-5.4): one vertex per pixel centre, pixels joined into squares,
+    and each square cut by a diagonal.  The thesis only says the second
+    meshing connects the same vertices "in a more symmetrical manner"; with
+    no extra vertices the symmetric choice is to alternate the diagonals in a
+    checkerboard (the "union jack" / 4-8 mesh, vertex valences 4 and 8), which
+    is what "symmetric" builds.  It is invariant under the grid's reflections
+    and quarter turns about a vertex, whereas "biased" singles out one
+    diagonal direction, and diffusion on it spreads faster along that
+    diagonal.
+
+    Parameters
+    ----------
+    nx, ny : int
+        Number of vertices along x and y, each >= 2.
+    spacing : float
+        Distance between neighbouring vertices; the grid spans
+        [0, (nx - 1) * spacing] x [0, (ny - 1) * spacing].
+    triangulation : {"biased", "symmetric"}
+        "biased": every quad split along its (i, j)-(i+1, j+1) diagonal.
+        "symmetric": quad (i, j) split along that diagonal when i + j is even
+        and along the other one when it is odd.
+
+    Returns
+    -------
+    vertices : (nx * ny, 3) float64
+        Vertex ``j * nx + i`` is at ``(i * spacing, j * spacing, 0)``, i.e.
+        x varies fastest, like the rows of an image read from the bottom.
+    faces : (2 * (nx - 1) * (ny - 1), 3) int64
+        Counter-clockwise seen from +z; the two triangles of quad (i, j) are
+        faces ``2 * (j * (nx - 1) + i)`` and the one after it.
+    """
+    nx, ny = int(nx), int(ny)
+    if nx < 2 or ny < 2:
+        raise UsageError(f"grid needs nx, ny >= 2, got {nx}, {ny}")
+    if not spacing > 0:
+        raise UsageError(f"grid spacing must be > 0, got {spacing}")
+    if triangulation not in ("biased", "symmetric"):
+        raise UsageError(f"grid triangulation must be 'biased' or 'symmetric', got {triangulation!r}")
+    x = np.arange(nx) * float(spacing)
+    y = np.arange(ny) * float(spacing)
+    xx, yy = np.meshgrid(x, y, indexing="xy")
+    verts = np.stack([xx.ravel(), yy.ravel(), np.zeros(nx * ny)], axis=1)
+    jj, ii = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    i, j = ii.ravel(), jj.ravel()
+    a = j * nx + i          # (i, j)
+    b = a + 1               # (i+1, j)
+    c = a + nx + 1          # (i+1, j+1)
+    d = a + nx              # (i, j+1)
+    # Diagonal a-c: triangles (a, b, c), (a, c, d); diagonal b-d: (a, b, d),
+    # (b, c, d).  All four are counter-clockwise in the xy plane.
+    t1 = np.stack([a, b, c], axis=1)
+    t2 = np.stack([a, c, d], axis=1)
+    if triangulation == "symmetric":
+        flip = ((i + j) % 2 == 1)[:, None]
+        t1 = np.where(flip, np.stack([a, b, d], axis=1), t1)
+        t2 = np.where(flip, np.stack([b, c, d], axis=1), t2)
+    faces = np.stack([t1, t2], axis=1).reshape(-1, 3)
+    return verts, faces.astype(np.int64)
