@@ -1,0 +1,146 @@
+"""The few pieces every backend hands to the shared integrator.
+
+A backend describes its geometry as q quadrature points (mesh faces, or band
+voxels), each with a gradient stencil: the gradient there is
+``∇u_q = Σ_k grad[q, :, k] · u[cols[q, k]]``. With a quadrature weight w_q
+(face area, voxel |N|) and a lumped mass per node, every flow reads
+
+    M u_t = − ψ ⊙ Dᵀ W D u,   W = diag(w_q Φ_q)
+
+with Φ_q the flow's conductance (a scalar, or a C×C channel-mixing matrix
+for the coupled Beltrami flow) and ψ its prefactor, evaluated per node from
+the quadrature points around it through ``avg``.
+
+See also: meshlevel.explicit.discretization (mesh faces),
+meshlevel.flows (Φ and ψ), meshlevel.integrate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Discretization:
+    """Gradient stencils, quadrature weights and lumped mass.
+
+    Attributes
+    ----------
+    cols : (#Q, K) int64
+        Nodes each quadrature point's gradient reads (pad with any valid node
+        and a zero stencil weight).
+    grad : (#Q, 3, K) float64
+        Stencil weights: ambient gradient at q = grad[q] @ u[cols[q]].
+    weights : (#Q,) float64
+        Quadrature weights (areas).
+    mass : (#N,) float64
+        Lumped mass per node.
+    avg : sparse (#N, #Q) or None
+        Rows sum to one: how a node averages quadrature values (its one-ring);
+        None means quadrature points are the nodes themselves.
+    neighbors : sparse (#N, #N) or None
+        Pattern of each node's closed neighbourhood, for the max–min clamp.
+    """
+
+    cols: np.ndarray
+    grad: np.ndarray
+    weights: np.ndarray
+    mass: np.ndarray
+    avg: object = None
+    neighbors: object = None
+    _D: object = field(default=None, repr=False)
+    _DT: object = field(default=None, repr=False)
+    _pattern: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.mass.shape[0])
+
+    @property
+    def n_quad(self) -> int:
+        return int(self.cols.shape[0])
+
+    @property
+    def D(self):
+        """The gradient as a sparse 3#Q by #N matrix (row 3q+d)."""
+        if self._D is None:
+            import scipy.sparse as sp
+
+            q, k = self.cols.shape
+            rows = np.repeat(np.arange(3 * q), k)
+            cols = np.repeat(self.cols, 3, axis=0).ravel()
+            self._D = sp.csr_matrix((self.grad.reshape(-1), (rows, cols)), shape=(3 * q, self.n_nodes))
+            self._DT = self._D.T.tocsr()
+        return self._D
+
+    def gradient(self, U: np.ndarray) -> np.ndarray:
+        """(#Q, 3, C) gradients of the (#N, C) data U."""
+        return (self.D @ U).reshape(self.n_quad, 3, U.shape[1])
+
+    def divergence(self, flux: np.ndarray) -> np.ndarray:
+        """Dᵀ (w ⊙ flux) for a (#Q, 3, C) flux: (#N, C), the weak divergence (sign: stiffness)."""
+        self.D
+        wf = flux * self.weights[:, None, None]
+        return self._DT @ wf.reshape(3 * self.n_quad, flux.shape[2])
+
+    def to_nodes(self, values: np.ndarray) -> np.ndarray:
+        """Average a per-quadrature-point quantity onto the nodes."""
+        return values if self.avg is None else self.avg @ values
+
+    # -- assembled stiffness Dᵀ diag(w c) D, with the sparsity pattern cached --
+    def _local(self):
+        if "E" not in self._pattern:
+            # E_q = G_qᵀ G_q: the stencil's own K×K stiffness, computed once
+            self._pattern["E"] = np.einsum("qdk,qdl->qkl", self.grad, self.grad)
+        return self._pattern["E"]
+
+    def _index(self, channels: int):
+        key = ("idx", channels)
+        if key not in self._pattern:
+            q, k = self.cols.shape
+            n = self.n_nodes
+            r = np.broadcast_to(self.cols[:, :, None], (q, k, k))
+            c = np.broadcast_to(self.cols[:, None, :], (q, k, k))
+            if channels == 1:
+                keys = (r.astype(np.int64) * n + c).ravel()
+            else:
+                a = np.arange(channels)
+                R = a[None, :, None, None, None] * n + r[:, None, None, :, :]
+                Cc = a[None, None, :, None, None] * n + c[:, None, None, :, :]
+                keys = (R.astype(np.int64) * (channels * n) + Cc).ravel()
+            uniq, inv = np.unique(keys, return_inverse=True)
+            size = channels * n
+            rows = uniq // size
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=size))])
+            self._pattern[key] = (inv, (uniq % size).astype(np.int64), indptr, size)
+        return self._pattern[key]
+
+    def stiffness(self, coeff: np.ndarray | None = None, channels: int = 1):
+        """Assemble K = Dᵀ diag(w · coeff) D.
+
+        coeff : None (≡ 1), (#Q,) scalar conductance, or (#Q, C, C) channel
+        mixing (then K is the C#N square block matrix, unknowns ordered
+        channel-major: index a·#N + i).
+        """
+        import scipy.sparse as sp
+
+        E = self._local()
+        wc = self.weights if coeff is None else self.weights * (coeff if coeff.ndim == 1 else 1.0)
+        if coeff is not None and coeff.ndim == 3:
+            channels = coeff.shape[1]
+            vals = (self.weights[:, None, None, None, None] * coeff[:, :, :, None, None]) * E[:, None, None, :, :]
+        else:
+            channels = 1
+            vals = wc[:, None, None] * E
+        inv, cols, indptr, size = self._index(channels)
+        data = np.bincount(inv, weights=vals.ravel(), minlength=cols.shape[0])
+        return sp.csr_matrix((data, cols, indptr), shape=(size, size))
+
+    def lambda_max_bound(self) -> float:
+        """Upper bound of the largest eigenvalue of M⁻¹ K (heat), by Gershgorin on M^-½ K M^-½."""
+        K = self.stiffness()
+        s = 1.0 / np.sqrt(self.mass)
+        absK = abs(K)
+        return float(np.max(s * (absK @ s)))

@@ -1,0 +1,77 @@
+"""Face gradient of piecewise-linear vertex data on a triangle mesh.
+
+grad(V, F) -> D
+    D : 3#F by #V sparse (CSR); row 3f+k is the k-th ambient component of the
+    (constant) gradient on face f of the linear interpolant of u.
+
+On face f with vertices (i0, i1, i2) counter-clockwise, unit normal n and
+doubled area 2A, the barycentric coordinate λ_i has gradient
+n × e_i / (2A), e_i the edge opposite vertex i oriented counter-clockwise
+(e_0 = x_2 − x_1, ...). So ∇u_f = Σ_i u_i n × e_i / (2A).
+
+See also: massmatrix, cotmatrix (Dᵀ diag(A) D equals it), discretization.
+
+Known bugs: zero-area faces have no gradient; callers remove them first
+(meshlevel.smooth does, with a warning).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def face_normals_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (#F by 3) and areas (#F,) of the faces."""
+    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
+    n = np.cross(v1 - v0, v2 - v0)
+    dbl = np.linalg.norm(n, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = n / dbl[:, None]
+    return unit, 0.5 * dbl
+
+
+def local_gradients(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gradients of the three barycentric coordinates of every face.
+
+    Returns
+    -------
+    G : (#F, 3, 3) float64
+        ``G[f, :, i]`` is ∇λ_i on face f (ambient coordinates).
+    areas : (#F,) float64
+    """
+    unit, areas = face_normals_areas(vertices, faces)
+    x = [vertices[faces[:, i]] for i in range(3)]
+    edges = [x[2] - x[1], x[0] - x[2], x[1] - x[0]]
+    G = np.empty((faces.shape[0], 3, 3))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in range(3):  # three corners, not a loop over faces
+            G[:, :, i] = np.cross(unit, edges[i]) / (2.0 * areas[:, None])
+    return G, areas
+
+
+def grad(vertices: np.ndarray, faces: np.ndarray):
+    """Sparse face-gradient operator D (3#F by #V), see the module header.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int, counter-clockwise
+
+    Returns
+    -------
+    D : scipy.sparse.csr_matrix, shape (3 #F, #V)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
+    >>> (grad(V, F) @ np.array([0., 1, 0])).round(12).tolist()   # u = x
+    [1.0, 0.0, 0.0]
+    """
+    import scipy.sparse as sp
+
+    G, _ = local_gradients(vertices, faces)
+    m = faces.shape[0]
+    rows = np.repeat(np.arange(3 * m), 3)
+    cols = np.repeat(faces, 3, axis=0).ravel()  # face f's 3 rows share its columns
+    return sp.csr_matrix((G.reshape(-1), (rows, cols)), shape=(3 * m, vertices.shape[0]))

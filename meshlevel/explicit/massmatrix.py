@@ -1,0 +1,60 @@
+"""Lumped (diagonal) mass of a triangle mesh.
+
+massmatrix(V, F, kind) -> M
+    M : (#V,) the area each vertex stands for; Σ M = total area.
+
+kind="barycentric": A_f / 3 to each corner.
+kind="voronoi": the mixed Voronoi area of Meyer et al. 2003 — the Voronoi
+    region inside non-obtuse faces, (A/2 at the obtuse corner, A/4 at the
+    others) for obtuse faces, so that it never goes negative.
+
+See also: grad, cotmatrix.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def massmatrix(vertices: np.ndarray, faces: np.ndarray, kind: str = "voronoi") -> np.ndarray:
+    """Lumped mass per vertex, see the module header.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    kind : {"voronoi", "barycentric"}
+
+    Returns
+    -------
+    M : (#V,) float64
+
+    Examples
+    --------
+    >>> V = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
+    >>> massmatrix(V, F, "barycentric").round(6).tolist()
+    [0.166667, 0.166667, 0.166667]
+    """
+    n = vertices.shape[0]
+    x = [vertices[faces[:, i]] for i in range(3)]
+    area = 0.5 * np.linalg.norm(np.cross(x[1] - x[0], x[2] - x[0]), axis=1)
+    if kind == "barycentric":
+        per = np.repeat(area[:, None] / 3.0, 3, axis=1)
+    elif kind == "voronoi":
+        # edge opposite corner i, and the cosine-side dot products at each corner
+        e = [x[2] - x[1], x[0] - x[2], x[1] - x[0]]
+        l2 = np.stack([np.einsum("ij,ij->i", ei, ei) for ei in e], axis=1)
+        dots = np.stack([-np.einsum("ij,ij->i", e[(i + 1) % 3], e[(i + 2) % 3]) for i in range(3)], axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cot = dots / (2.0 * area[:, None])
+        # Voronoi share of corner i: (|e_{i+1}|² cot_{i+1} + |e_{i+2}|² cot_{i+2}) / 8
+        per = np.stack(
+            [(l2[:, (i + 1) % 3] * cot[:, (i + 1) % 3] + l2[:, (i + 2) % 3] * cot[:, (i + 2) % 3]) / 8.0 for i in range(3)],
+            axis=1,
+        )
+        obtuse = dots < 0
+        any_obt = obtuse.any(axis=1)
+        per[any_obt] = np.where(obtuse[any_obt], area[any_obt, None] / 2.0, area[any_obt, None] / 4.0)
+    else:
+        raise ValueError(f"unknown mass kind {kind!r} (voronoi, barycentric)")
+    return np.bincount(faces.ravel(), weights=per.ravel(), minlength=n)

@@ -1,0 +1,127 @@
+"""The PDE family u_t = ψ(u) · div_S(Φ(u) ∇_S u), defined once for both backends.
+
+Each flow maps the gradients at the quadrature points, J of shape
+(#Q, 3, C) (C channels), to
+
+* Φ: the conductance, (#Q,) when it is a scalar shared by all channels, or
+  (#Q, C, C) when it mixes channels (coupled Beltrami); the flux is J Φ;
+* g: the quantity whose one-ring mean gives the prefactor ψ = 1/√mean(g)
+  (the metric determinant det G for Beltrami), or None when ψ ≡ 1.
+
+| flow          | Φ                                | ψ          |
+|---------------|----------------------------------|------------|
+| heat          | 1                                | 1          |
+| tv            | 1/√(ε² + Σ_a |∇U^a|²)            | 1          |
+| perona-malik  | exp(−s²/K²) or 1/(1 + s²/K²)     | 1          |
+| beltrami      | √det G · G⁻¹ (C=1: 1/√(1+β²s²))  | 1/√det G   |
+
+For Beltrami with C channels, with the C×C Gram matrix K = I + β² JᵀJ one
+has det G = det K and G⁻¹ J = J K⁻¹ (J's columns are tangent), so
+Φ = √det K · K⁻¹: no 3×3 inverse is needed, only a C×C one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import UsageError
+
+FLOWS = ("heat", "tv", "perona-malik", "beltrami")
+
+
+@dataclass(frozen=True)
+class Flow:
+    """One member of the family, with its parameters.
+
+    Parameters
+    ----------
+    name : {"heat", "tv", "perona-malik", "beltrami"}
+    beta : float
+        Beltrami's aspect ratio β ≥ 0 (β → 0 is heat, β → ∞ the L1 flow).
+    epsilon : float
+        TV regularization ε > 0 of |∇u|.
+    kappa : float
+        Perona–Malik contrast K > 0.
+    pm_kind : {"exp", "rational"}
+    coupled : bool
+        Multi-channel Beltrami with one metric for all channels (default);
+        False runs each channel as its own scalar flow.
+    """
+
+    name: str = "heat"
+    beta: float = 1.0
+    epsilon: float = 1e-2
+    kappa: float = 1.0
+    pm_kind: str = "exp"
+    coupled: bool = True
+
+    def __post_init__(self) -> None:
+        if self.name not in FLOWS:
+            raise UsageError(f"unknown flow '{self.name}' (choose from {', '.join(FLOWS)})")
+        if not np.isfinite(self.beta) or self.beta < 0:
+            raise UsageError(f"--beta must be a finite number ≥ 0, got {self.beta}")
+        if not np.isfinite(self.epsilon) or self.epsilon <= 0:
+            raise UsageError(f"--epsilon must be > 0, got {self.epsilon}")
+        if not np.isfinite(self.kappa) or self.kappa <= 0:
+            raise UsageError(f"--kappa must be > 0, got {self.kappa}")
+        if self.pm_kind not in ("exp", "rational"):
+            raise UsageError(f"unknown Perona–Malik kind '{self.pm_kind}' (exp, rational)")
+
+    @property
+    def linear(self) -> bool:
+        return self.name == "heat" or (self.name == "beltrami" and self.beta == 0.0)
+
+    @property
+    def has_prefactor(self) -> bool:
+        return self.name == "beltrami" and self.beta > 0
+
+    @property
+    def max_conductance(self) -> float:
+        """Bound of Φψ over all data: scales the heat step bound into a stable step."""
+        return 1.0 / self.epsilon if self.name == "tv" else 1.0
+
+    def coefficients(self, J: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Conductance Φ and prefactor quantity g at the quadrature points (module header)."""
+        if self.linear:
+            return None, None
+        s2 = np.einsum("qdc,qdc->q", J, J)  # joint squared norm Σ_a |∇U^a|²
+        if self.name == "tv":
+            return 1.0 / np.sqrt(self.epsilon**2 + s2), None
+        if self.name == "perona-malik":
+            r = s2 / self.kappa**2
+            return (np.exp(-r) if self.pm_kind == "exp" else 1.0 / (1.0 + r)), None
+        b2 = self.beta**2
+        C = J.shape[2]
+        if C == 1 or not self.coupled:
+            if C == 1:
+                g = 1.0 + b2 * s2
+                return 1.0 / np.sqrt(g), g
+            raise AssertionError("uncoupled multi-channel Beltrami is run channel by channel")
+        K = b2 * np.einsum("qda,qdb->qab", J, J)
+        K[:, np.arange(C), np.arange(C)] += 1.0
+        det = np.linalg.det(K)
+        Phi = np.sqrt(det)[:, None, None] * np.linalg.inv(K)
+        return Phi, det
+
+    def flux(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Φ-weighted gradients (#Q, 3, C) and the prefactor quantity g."""
+        Phi, g = self.coefficients(J)
+        if Phi is None:
+            return J, g
+        if Phi.ndim == 1:
+            return J * Phi[:, None, None], g
+        return np.einsum("qda,qab->qdb", J, Phi), g
+
+    def describe(self) -> dict:
+        d = {"flow": self.name}
+        if self.name == "beltrami":
+            d["beta"] = self.beta
+            d["coupled"] = self.coupled
+        elif self.name == "tv":
+            d["epsilon"] = self.epsilon
+        elif self.name == "perona-malik":
+            d["kappa"] = self.kappa
+            d["pm_kind"] = self.pm_kind
+        return d

@@ -1,0 +1,330 @@
+"""The one time integrator shared by every flow and both backends.
+
+Given a problem M u_t = −ψ(u) ⊙ K(u) u (see discretization, flows), advance
+the data to a time T (or for N steps of dt, or until the standard deviation
+over a region falls to a threshold).
+
+Schemes
+-------
+explicit
+    Forward Euler with a step that is stable whatever the data:
+    dt = 1.8 / (λ̄ · max Φψ), λ̄ ≥ λ_max(M⁻¹K_heat) a Gershgorin bound (never
+    an underestimate, so never unstable). ``order=2`` (default) combines two
+    Euler steps into the strong-stability-preserving Runge–Kutta method of
+    Shu & Osher (Heun): same stable step, same discrete maximum principle as
+    Euler, error O(dt²) instead of O(dt). Optional clamp of every Euler stage
+    to the one-ring min–max of the data before it (the thesis's discrete
+    maximum principle).
+semi-implicit
+    Lagged diffusivity, unconditionally stable:
+    (M/ψ + dt K(ū)) uⁿ⁺¹ = (M/ψ) uⁿ  (order 1, backward Euler), or the
+    second-order BDF2 form ((3/2)M/ψ + dt K(ū)) uⁿ⁺¹ = (M/ψ)(2uⁿ − ½uⁿ⁻¹)
+    with ū = 2uⁿ − uⁿ⁻¹ (order 2, default; its first step is backward Euler).
+    Linear flows factor the matrix once (sparse LU); nonlinear flows solve
+    each step by Jacobi-preconditioned CG warm-started from ū.
+auto
+    Explicit when it needs at most 1000 steps, else semi-implicit.
+
+Why order 2 by default: ``--time T`` must mean the solution at T. One
+backward-Euler step of heat to t = 0.05 on the unit sphere is 4 % off; 64
+BDF2 steps or the stable SSP-RK2 steps are within 0.01 %.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .discretization import Discretization
+from .errors import DataError, UsageError
+from .flows import Flow
+
+SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
+AUTO_EXPLICIT_MAX_STEPS = 1000
+DEFAULT_IMPLICIT_STEPS = 64
+
+
+@dataclass
+class Problem:
+    """A flow on a discretization, or a fixed linear operator (u_t = L u).
+
+    Give either ``disc`` and ``flow``, or ``linear`` (a sparse #N by #N
+    matrix approximating the Laplace–Beltrami operator, e.g. the parametric
+    one; heat only).
+    """
+
+    disc: Discretization | None = None
+    flow: Flow | None = None
+    linear: object = None
+
+    def __post_init__(self) -> None:
+        self._lam = None
+
+    @property
+    def n_nodes(self) -> int:
+        return self.disc.n_nodes if self.disc is not None else self.linear.shape[0]
+
+    @property
+    def is_linear(self) -> bool:
+        return self.linear is not None or self.flow.linear
+
+    def rhs(self, U: np.ndarray) -> np.ndarray:
+        """u_t at the (#N, C) data U."""
+        if self.linear is not None:
+            return self.linear @ U
+        J = self.disc.gradient(U)
+        flux, g = self.flow.flux(J)
+        out = -self.disc.divergence(flux) / self.disc.mass[:, None]
+        if g is not None:
+            out /= np.sqrt(self.disc.to_nodes(g))[:, None]
+        return out
+
+    def lambda_bound(self) -> float:
+        """Upper bound of the spectral radius of the linearized operator at Φψ ≡ 1."""
+        if self._lam is None:
+            if self.linear is not None:
+                self._lam = float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
+            else:
+                self._lam = self.disc.lambda_max_bound()
+        return self._lam
+
+    def dt_stable(self) -> float:
+        bound = self.lambda_bound() * (1.0 if self.flow is None else self.flow.max_conductance)
+        return SAFETY * 2.0 / bound if bound > 0 else math.inf
+
+    def system(self, Ubar: np.ndarray, channels: int):
+        """(mass weights (#N,), K) at the lagged data: (M/ψ) u_t = −K u.
+
+        For coupled multi-channel flows K is the C#N block matrix (channel-major).
+        """
+        if self.linear is not None:
+            return np.ones(self.n_nodes), -self.linear
+        J = self.disc.gradient(Ubar)
+        Phi, g = self.flow.coefficients(J)
+        m = self.disc.mass if g is None else self.disc.mass * np.sqrt(self.disc.to_nodes(g))
+        return m, self.disc.stiffness(Phi, channels)
+
+
+def _clamp(U: np.ndarray, Unew: np.ndarray, nb) -> np.ndarray:
+    vals = U[nb.indices]
+    starts = nb.indptr[:-1]
+    lo = np.minimum.reduceat(vals, starts, axis=0)
+    hi = np.maximum.reduceat(vals, starts, axis=0)
+    return np.clip(Unew, lo, hi)
+
+
+def _region_std(U: np.ndarray, region: np.ndarray) -> float:
+    R = U[region]
+    return float(np.sqrt(np.mean(np.sum((R - R.mean(axis=0)) ** 2, axis=1))))
+
+
+def integrate(
+    problem: Problem,
+    U0: np.ndarray,
+    time: float | None = None,
+    steps: int | None = None,
+    dt: float | None = None,
+    scheme: str = "auto",
+    order: int = 2,
+    clamp: bool = False,
+    until_std: float | None = None,
+    region: np.ndarray | None = None,
+    max_steps: int = 1_000_000,
+    project: Callable[[np.ndarray], np.ndarray] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[np.ndarray, dict]:
+    """Advance U0 under the problem's flow.
+
+    Parameters
+    ----------
+    problem : Problem
+    U0 : (#N,) or (#N, C) float
+    time : total time T (world units²: heat variance σ² = 2T)
+    steps, dt : alternatively the number of steps and their size (either
+        with ``time``: the other is derived)
+    scheme : {"auto", "explicit", "semi-implicit"}
+    order : 1 or 2 (see module header)
+    clamp : clamp each explicit Euler stage to the neighbourhood min–max
+    until_std, region : stop as soon as the standard deviation of U over the
+        node indices ``region`` is ≤ until_std (``time`` then is a cap)
+    project : applied to U after every step (e.g. renormalize chromaticity)
+    progress : called with the fraction done
+
+    Returns
+    -------
+    U : same shape as U0
+    info : dict — scheme, order, dt, steps, time, dt_stable, solver stats, seconds
+    """
+    t0 = _time.perf_counter()
+    squeeze = U0.ndim == 1
+    U = np.array(U0, dtype=np.float64).reshape(U0.shape[0], -1)
+    C = U.shape[1]
+    if order not in (1, 2):
+        raise UsageError(f"--order must be 1 or 2, got {order}")
+    if scheme not in ("auto", "explicit", "semi-implicit"):
+        raise UsageError(f"unknown scheme '{scheme}' (auto, explicit, semi-implicit)")
+    for name, v in (("time", time), ("dt", dt)):
+        if v is not None and (not np.isfinite(v) or v < 0):
+            raise UsageError(f"--{name} must be a finite number ≥ 0, got {v}")
+    if dt is not None and dt == 0:
+        raise UsageError("--dt must be > 0")
+    if steps is not None and steps < 0:
+        raise UsageError(f"--steps must be ≥ 0, got {steps}")
+    if until_std is not None:
+        if region is None or len(region) < 2:
+            raise UsageError("--until-std needs --region with at least two vertices")
+        if until_std < 0:
+            raise UsageError("--until-std must be ≥ 0")
+    elif time is None and (steps is None or dt is None) and not (steps is not None and steps == 0):
+        if steps is None and dt is None:
+            raise UsageError("give --time, --fwhm, --steps with --dt, or --until-std with --region")
+
+    dt_stable = problem.dt_stable()
+    # resolve the step plan
+    if time is not None and steps is not None and dt is not None and not math.isclose(steps * dt, time, rel_tol=1e-9):
+        raise UsageError(f"--steps × --dt = {steps * dt} differs from --time {time}")
+    if scheme == "auto":
+        if dt is not None and dt > dt_stable:
+            scheme = "semi-implicit"
+        elif until_std is not None:
+            scheme = "explicit"
+        else:
+            T = time if time is not None else (steps or 0) * (dt or dt_stable)
+            scheme = "explicit" if T <= AUTO_EXPLICIT_MAX_STEPS * dt_stable else "semi-implicit"
+    if scheme == "explicit" and dt is not None and dt > dt_stable * (1 + 1e-12) and problem.linear is None:
+        raise UsageError(
+            f"--dt {dt:g} is unstable for the explicit scheme (stable up to {dt_stable:.4g}); "
+            "use a smaller --dt or --scheme semi-implicit"
+        )
+    if until_std is None:
+        if time is None:
+            time = steps * dt
+        if steps is None:
+            if dt is not None:
+                steps = max(1, math.ceil(time / dt - 1e-9))
+            elif scheme == "explicit":
+                steps = max(1, math.ceil(time / dt_stable))
+            else:
+                steps = max(1, min(DEFAULT_IMPLICIT_STEPS, math.ceil(time / dt_stable)))
+        dt = time / steps if steps > 0 else 0.0
+        nmax = steps
+    else:
+        if dt is None:
+            dt = dt_stable if scheme == "explicit" else 10 * dt_stable
+        nmax = max_steps if time is None else max(1, math.ceil(time / dt - 1e-9))
+        region = np.asarray(region, dtype=np.int64)
+
+    info: dict = {
+        "scheme": scheme,
+        "order": order,
+        "dt": dt,
+        "dt_stable_explicit": dt_stable,
+        "lambda_max_bound": problem.lambda_bound(),
+        "clamp": bool(clamp and scheme == "explicit"),
+    }
+    if until_std is not None:
+        info["std_start"] = _region_std(U, region)
+
+    done = 0
+    cg_iters = 0
+    if nmax > 0 and dt > 0:
+        if scheme == "explicit":
+            nb = problem.disc.neighbors if (clamp and problem.disc is not None) else None
+
+            def euler(V: np.ndarray) -> np.ndarray:
+                W = V + dt * problem.rhs(V)
+                return _clamp(V, W, nb) if nb is not None else W
+
+            for done in range(1, nmax + 1):
+                if order == 1:
+                    U = euler(U)
+                else:
+                    U = 0.5 * (U + euler(euler(U)))
+                if project is not None:
+                    U = project(U)
+                if progress is not None and done % 10 == 0:
+                    progress(done / nmax)
+                if until_std is not None and _region_std(U, region) <= until_std:
+                    break
+        else:
+            U, done, cg_iters = _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, progress)
+    else:
+        done = 0
+    if until_std is not None:
+        info["std_end"] = _region_std(U, region)
+        if info["std_end"] > until_std:
+            raise DataError(
+                f"the standard deviation over the region is still {info['std_end']:.4g} > {until_std:g} "
+                f"after {done} steps (t = {done * dt:.4g}); raise --time or check the region"
+            )
+    if not np.all(np.isfinite(U)):
+        raise DataError("the flow produced non-finite values (unstable step?); try --scheme semi-implicit")
+    info.update(steps=int(done), time=float(done * dt), seconds=_time.perf_counter() - t0)
+    if scheme == "semi-implicit" and not problem.is_linear:
+        info["cg_iterations"] = int(cg_iters)
+    return (U[:, 0] if squeeze else U), info
+
+
+def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, progress):
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    n, C = U.shape
+    coupled = problem.flow is not None and problem.flow.name == "beltrami" and problem.flow.coupled and C > 1 and not problem.flow.linear
+    Uprev = None
+    factors: dict = {}
+    cg_total = 0
+    done = 0
+    for done in range(1, nmax + 1):
+        bdf2 = order == 2 and Uprev is not None
+        a, rhs_old = (1.5, 2.0 * U - 0.5 * Uprev) if bdf2 else (1.0, U)
+        Ubar = 2.0 * U - Uprev if bdf2 else U
+        if problem.is_linear:
+            if a not in factors:
+                m, K = problem.system(U, 1)
+                factors[a] = (m, spla.splu((sp.diags(a * m) + dt * K).tocsc()))
+            m, lu = factors[a]
+            Unew = lu.solve(m[:, None] * rhs_old)
+        else:
+            m, K = problem.system(Ubar, C)
+            if coupled:
+                mm = np.tile(m, C)
+                A = (sp.diags(a * mm) + dt * K).tocsr()
+                b = mm * rhs_old.T.ravel()
+                x, it = _cg(A, b, Ubar.T.ravel())
+                cg_total += it
+                Unew = x.reshape(C, n).T
+            else:
+                A = (sp.diags(a * m) + dt * K).tocsr()
+                Unew = np.empty_like(U)
+                for c in range(C):  # a few channels, one matrix
+                    Unew[:, c], it = _cg(A, m * rhs_old[:, c], Ubar[:, c])
+                    cg_total += it
+        Uprev, U = U, Unew
+        if project is not None:
+            U = project(U)
+        if progress is not None:
+            progress(done / nmax)
+        if until_std is not None and _region_std(U, region) <= until_std:
+            break
+    return U, done, cg_total
+
+
+def _cg(A, b, x0):
+    import scipy.sparse.linalg as spla
+
+    d = A.diagonal()
+    Minv = spla.LinearOperator(A.shape, matvec=lambda r: r / d, dtype=np.float64)
+    count = [0]
+
+    def cb(_):
+        count[0] += 1
+
+    x, status = spla.cg(A, b, x0=x0, rtol=1e-10, atol=0.0, maxiter=5000, M=Minv, callback=cb)
+    if status != 0:
+        x = spla.spsolve(A.tocsc(), b)
+    return x, count[0]
