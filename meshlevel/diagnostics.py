@@ -1,0 +1,489 @@
+"""Mesh checks: topology, defects and edge statistics of a triangle mesh.
+
+:func:`mesh_report` is what ``meshlevel info`` prints (through
+:func:`format_report`) and what the transfer-error report compares before and
+after a conversion.  The small building blocks (:func:`edges_unique`,
+:func:`face_areas`, :func:`degenerate_face_mask`,
+:func:`connected_components`) are shared with the operators and converters.
+
+Everything is vectorized: the meshes people bring (cortical surfaces,
+scans) have 10^5 - 10^6 faces, and ``meshlevel info`` must answer in well
+under a second on them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components as _cc
+
+from .errors import DataError
+
+__all__ = [
+    "edges_unique",
+    "face_areas",
+    "degenerate_face_mask",
+    "connected_components",
+    "mesh_report",
+    "format_report",
+    "DEGENERATE_REL_AREA",
+    "NEEDLE_EDGE_RATIO",
+    "NEEDLE_MIN_ANGLE_DEG",
+]
+
+#: A face is degenerate when its area is at most this times the squared mean
+#: edge length: relative, so that the test means the same in mm and in metres.
+DEGENERATE_REL_AREA = 1e-12
+#: A (non-degenerate) face is a needle when longest / shortest edge exceeds this ...
+NEEDLE_EDGE_RATIO = 10.0
+#: ... or when its smallest angle is below this many degrees.  The angle test
+#: also catches "caps" (one angle near 180 degrees, edges of similar length),
+#: which spoil cotangent weights as badly as needles do.
+NEEDLE_MIN_ANGLE_DEG = 5.0
+
+
+def _check_faces(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
+    faces = np.asarray(faces)
+    if faces.size == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise DataError(f"faces must be triangles (#F by 3), got shape {faces.shape}")
+    if not np.issubdtype(faces.dtype, np.integer):
+        if not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces)):
+            raise DataError("face indices must be integers")
+    faces = faces.astype(np.int64, copy=False)
+    if faces.min() < 0:
+        raise DataError(f"faces contain a negative vertex index ({int(faces.min())})")
+    if n_vertices is not None and faces.max() >= n_vertices:
+        raise DataError(
+            f"faces refer to vertex {int(faces.max())} but the mesh has only {n_vertices} vertices"
+        )
+    return faces
+
+
+def _edge_groups(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unique edges, the edge of each half-edge, and half-edges grouped by edge.
+
+    Half-edge ``3 f + k`` runs from ``faces[f, (k+1) % 3]`` to
+    ``faces[f, (k+2) % 3]`` (opposite corner k).  ``order`` lists half-edge
+    indices so that those of one edge are contiguous, edges in row order;
+    returning it spares callers a second sort.
+    """
+    start = faces[:, [1, 2, 0]].ravel()
+    end = faces[:, [2, 0, 1]].ravel()
+    # One int64 key per pair makes the sort 1-D (much faster than rows);
+    # lo * n + hi is increasing in (lo, hi), so edges come out lexsorted.
+    keys = np.minimum(start, end) * n + np.maximum(start, end)
+    order = np.argsort(keys)
+    sorted_keys = keys[order]
+    new = np.empty(len(keys), dtype=bool)
+    new[:1] = True
+    np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=new[1:])
+    uniq = sorted_keys[new]
+    he_edge = np.empty(len(keys), dtype=np.int64)
+    he_edge[order] = np.cumsum(new) - 1
+    return np.stack([uniq // n, uniq % n], axis=1), he_edge, order
+
+
+def edges_unique(faces: np.ndarray, n_vertices: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The undirected edges of a triangle mesh and each face's three edges.
+
+    Parameters
+    ----------
+    faces : (#F, 3) int
+        Triangles as vertex indices.
+    n_vertices : int, optional
+        Number of vertices (default: largest index + 1); only used to encode
+        edge pairs as single integers.
+
+    Returns
+    -------
+    edges : (#E, 2) int64
+        Each edge once, as ``(lo, hi)`` with ``lo <= hi``, rows sorted
+        lexicographically.
+    face_edges : (#F, 3) int64
+        ``face_edges[f, k]`` is the row of ``edges`` holding the edge
+        *opposite* corner k, i.e. between ``faces[f, (k + 1) % 3]`` and
+        ``faces[f, (k + 2) % 3]`` -- the convention of the gradient and
+        cotangent formulas, where edge e_k faces vertex k.
+    """
+    faces = _check_faces(faces)
+    if len(faces) == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros((0, 3), dtype=np.int64)
+    n = int(faces.max()) + 1 if n_vertices is None else max(int(n_vertices), int(faces.max()) + 1)
+    edges, he_edge, _ = _edge_groups(faces, n)
+    return edges, he_edge.reshape(-1, 3)
+
+
+def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Triangle areas.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+
+    Returns
+    -------
+    (#F,) float64
+        Half the norm of the cross product of two edge vectors.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = _check_faces(faces, len(v))
+    return 0.5 * _norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]))
+
+
+def degenerate_face_mask(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    rel_area: float = DEGENERATE_REL_AREA,
+    mean_edge_length: float | None = None,
+) -> np.ndarray:
+    """Faces that cannot carry a gradient: a repeated vertex or (near) zero area.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    rel_area : float
+        A face is degenerate when ``area <= rel_area * mean_edge_length**2``.
+    mean_edge_length : float, optional
+        The length scale; by default the mean over all face edges (interior
+        edges counted twice, which changes nothing that matters here).
+
+    Returns
+    -------
+    (#F,) bool
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = _check_faces(faces, len(v))
+    if len(f) == 0:
+        return np.zeros(0, dtype=bool)
+    if mean_edge_length is None:
+        mean_edge_length = float(
+            np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))])
+        )
+    return _repeated(f) | (face_areas(v, f) <= rel_area * mean_edge_length**2)
+
+
+def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.ndarray]:
+    """Connected components of the mesh, two vertices being joined by a face.
+
+    Parameters
+    ----------
+    faces : (#F, 3) int
+    n_vertices : int
+
+    Returns
+    -------
+    count : int
+        Number of components among the vertices that some face uses.
+    labels : (#V,) int64
+        Component of each vertex, numbered 0 .. count-1 in order of their
+        smallest vertex index; -1 for vertices no face refers to (they are
+        not components: a stray point is a file defect, not a surface).
+    """
+    f = _check_faces(faces, n_vertices)
+    labels = np.full(n_vertices, -1, dtype=np.int64)
+    if len(f) == 0:
+        return 0, labels
+    # Two edges per face are enough to connect its three vertices.
+    rows = np.concatenate([f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 1], f[:, 2]])
+    graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
+    _, raw = _cc(graph.tocsr(), directed=False)
+    used = np.zeros(n_vertices, dtype=bool)
+    used[f.ravel()] = True
+    idx = np.flatnonzero(used)
+    uniq, first, inverse = np.unique(raw[idx], return_index=True, return_inverse=True)
+    rank = np.empty(len(uniq), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(uniq))
+    labels[idx] = rank[inverse.reshape(-1)]
+    return int(len(uniq)), labels
+
+
+def _n_components(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
+    graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n))
+    count, labels = _cc(graph.tocsr(), directed=False)
+    return int(count), labels
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    # Rows of an (n, 3) array; faster than np.linalg.norm(axis=1).
+    return np.sqrt(np.einsum("ij,ij->i", x, x))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _repeated(f: np.ndarray) -> np.ndarray:
+    return (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+
+
+def _stats(x: np.ndarray) -> dict[str, float] | None:
+    if x.size == 0:
+        return None
+    return {
+        "min": float(x.min()),
+        "mean": float(x.mean()),
+        "median": float(np.median(x)),
+        "max": float(x.max()),
+        "std": float(x.std()),
+    }
+
+
+def mesh_report(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
+    """Topology, defects and edge statistics of a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+
+    Returns
+    -------
+    dict
+        JSON-serializable (plain ints, floats, bools, None, lists):
+
+        n_vertices, n_faces, n_edges
+            Counts; edges are undirected and unique.
+        isolated_vertices
+            Vertices no face refers to (left out of everything below).
+        components
+            Connected components through faces.
+        euler_characteristic
+            V - E + F over referenced vertices.
+        closed
+            No boundary edge (and at least one face).
+        manifold
+            No edge with more than two faces and no vertex whose faces form
+            more than one fan (the pinch of two cones, a bow-tie).
+        orientable
+            Whether the faces can be oriented consistently (checked through
+            the manifold edges); None when the mesh has non-manifold edges.
+        genus
+            Total genus from chi = 2 C - 2 g (sum over components) when the
+            mesh is closed, manifold and orientable; else None.
+        boundary_edges
+            Edges with exactly one face.
+        boundary_loops
+            Independent cycles of the boundary-edge graph, E_b - V_b + C_b:
+            the number of boundary loops, two loops meeting at a pinch vertex
+            counting as two.
+        nonmanifold_edges
+            Edges with more than two faces.
+        nonmanifold_vertices
+            Vertices with more than one fan of faces, or on a non-manifold edge.
+        inconsistent_edges
+            Two-face edges that both faces traverse in the same direction
+            (one of them is flipped).
+        duplicate_faces
+            Faces using the same three vertices as an earlier face, in any order.
+        degenerate_faces
+            Repeated vertex index, or area <= 1e-12 * (mean edge length)^2.
+        needle_faces
+            Non-degenerate faces with longest / shortest edge > 10 or smallest
+            angle < 5 degrees (see the module constants).
+        obtuse_fraction
+            Fraction of non-degenerate faces with an angle above 90 degrees
+            (where the cotangent weights turn negative); None without faces.
+        edge_length
+            {min, mean, median, max, std} over unique edges, or None.
+        area
+            {total, min, max} of face areas, or None.
+        bbox
+            {min: [x, y, z], max: [x, y, z]} of the referenced vertices, or None.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise DataError(f"vertices must be #V by 3, got shape {v.shape}")
+    n = len(v)
+    f = _check_faces(faces, n)
+    m = len(f)
+
+    used = np.zeros(n, dtype=bool)
+    used[f.ravel()] = True
+    n_used = int(used.sum())
+    if used.any() and not np.all(np.isfinite(v[used])):
+        raise DataError("vertex coordinates contain NaN or infinity")
+
+    if m:
+        edges, he_edge, order = _edge_groups(f, n)
+    else:
+        edges, he_edge, order = (np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    n_e = len(edges)
+    he_start = f[:, [1, 2, 0]].ravel()          # half-edge 3f+k runs opposite corner k
+    per_edge = np.bincount(he_edge, minlength=n_e)
+    boundary = per_edge == 1
+    nonmanifold_e = per_edge > 2
+
+    # The two half-edges of each two-face edge, side by side.
+    first = np.cumsum(per_edge) - per_edge
+    two = np.flatnonzero(per_edge == 2)
+    h1, h2 = order[first[two]], order[first[two] + 1]
+    same_dir = he_start[h1] == he_start[h2]
+    inconsistent = int(same_dir.sum())
+
+    # Fans around vertices: corners 3f+k of the same vertex are joined across
+    # each two-face edge they share; a manifold vertex has a single fan.
+    c1s, c1e = 3 * (h1 // 3) + (h1 % 3 + 1) % 3, 3 * (h1 // 3) + (h1 % 3 + 2) % 3
+    c2s, c2e = 3 * (h2 // 3) + (h2 % 3 + 1) % 3, 3 * (h2 // 3) + (h2 % 3 + 2) % 3
+    rows = np.concatenate([c1s, c1e])
+    cols = np.concatenate([np.where(same_dir, c2s, c2e), np.where(same_dir, c2e, c2s)])
+    if m:
+        n_fans, corner_label = _n_components(3 * m, rows, cols)
+        fan_vertex = np.empty(n_fans, dtype=np.int64)
+        fan_vertex[corner_label] = f.ravel()
+        fans = np.bincount(fan_vertex, minlength=n)
+    else:
+        fans = np.zeros(n, dtype=np.int64)
+    bad_vertex = fans > 1
+    bad_vertex[edges[nonmanifold_e].ravel()] = True
+    nonmanifold_v = int(bad_vertex.sum())
+
+    # Orientability: faces f (side 0) and f + m (side 1, flipped); an edge
+    # ties same sides when its faces agree and opposite sides when they
+    # don't.  A face reachable from its own flip means no consistent orientation.
+    orientable: bool | None = None
+    if m and not nonmanifold_e.any():
+        g1, g2 = h1 // 3, h2 // 3
+        rows = np.concatenate([g1, g1 + m])
+        cols = np.concatenate([np.where(same_dir, g2 + m, g2), np.where(same_dir, g2, g2 + m)])
+        _, side_label = _n_components(2 * m, rows, cols)
+        orientable = bool(np.all(side_label[:m] != side_label[m:]))
+
+    n_comp, _ = connected_components(f, n)
+    chi = n_used - n_e + m
+
+    b_edges = edges[boundary]
+    if len(b_edges):
+        b_vertices = np.unique(b_edges)
+        _, b_label = _n_components(n, b_edges[:, 0], b_edges[:, 1])
+        loops = len(b_edges) - len(b_vertices) + len(np.unique(b_label[b_vertices]))
+    else:
+        loops = 0
+
+    closed = m > 0 and not boundary.any()
+    manifold = not nonmanifold_e.any() and nonmanifold_v == 0
+    genus = None
+    if closed and manifold and orientable and (2 * n_comp - chi) >= 0 and (2 * n_comp - chi) % 2 == 0:
+        genus = (2 * n_comp - chi) // 2
+
+    # Duplicates: sort each face's indices, then sort the faces, then compare neighbours.
+    if m:
+        s = np.sort(f, axis=1)
+        s = s[np.lexsort((s[:, 2], s[:, 1], s[:, 0]))]
+        duplicates = int(np.all(s[1:] == s[:-1], axis=1).sum())
+    else:
+        duplicates = 0
+
+    lengths = _norm(v[edges[:, 0]] - v[edges[:, 1]])
+    mean_len = float(lengths.mean()) if n_e else 0.0
+
+    # Edge vectors e_k opposite corner k; the angle at corner k is between
+    # -e_{k+1} and e_{k+2}, and |cross| = 2A at every corner, so
+    # atan2(2A, dot) gives all three angles stably.
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
+    areas = 0.5 * _norm(np.cross(e1, e2))
+    lens = np.stack([_norm(e0), _norm(e1), _norm(e2)], axis=1)
+    dots = -np.stack([_dot(e1, e2), _dot(e2, e0), _dot(e0, e1)], axis=1)
+    degenerate = _repeated(f) | (areas <= DEGENERATE_REL_AREA * mean_len**2)
+    ok = ~degenerate
+    angles = np.arctan2(2.0 * areas[:, None], dots)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = lens.max(axis=1) / lens.min(axis=1)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+    # Relative tolerance so that exact right angles (grids) are not obtuse;
+    # the two sides at corner k are e_{k+1} and e_{k+2}.
+    obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
+    n_ok = int(ok.sum())
+
+    return {
+        "n_vertices": n,
+        "n_faces": m,
+        "n_edges": n_e,
+        "isolated_vertices": n - n_used,
+        "components": n_comp,
+        "euler_characteristic": int(chi),
+        "closed": bool(closed),
+        "manifold": bool(manifold),
+        "orientable": orientable,
+        "genus": None if genus is None else int(genus),
+        "boundary_edges": int(boundary.sum()),
+        "boundary_loops": int(loops),
+        "nonmanifold_edges": int(nonmanifold_e.sum()),
+        "nonmanifold_vertices": nonmanifold_v,
+        "inconsistent_edges": inconsistent,
+        "duplicate_faces": duplicates,
+        "degenerate_faces": int(degenerate.sum()),
+        "needle_faces": int(needle.sum()),
+        "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
+        "edge_length": _stats(lengths),
+        "area": None if m == 0 else {
+            "total": float(areas.sum()),
+            "min": float(areas.min()),
+            "max": float(areas.max()),
+        },
+        "bbox": None if n_used == 0 else {
+            "min": v[used].min(axis=0).tolist(),
+            "max": v[used].max(axis=0).tolist(),
+        },
+    }
+
+
+def _plural(k: int, word: str, plural: str | None = None) -> str:
+    return f"{k} {word}" if k == 1 else f"{k} {plural or word + 's'}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """A compact multi-line summary of :func:`mesh_report`'s dict (``meshlevel info``)."""
+    r = report
+    lines = [
+        f"mesh: {r['n_vertices']} vertices, {r['n_faces']} faces, {r['n_edges']} edges"
+        + (f" ({_plural(r['isolated_vertices'], 'isolated vertex', 'isolated vertices')})"
+           if r["isolated_vertices"] else "")
+    ]
+    topo = [_plural(r["components"], "component"), f"Euler characteristic {r['euler_characteristic']}"]
+    if r["genus"] is not None:
+        topo.append(f"genus {r['genus']}")
+    topo.append("closed" if r["closed"] else
+                f"{_plural(r['boundary_loops'], 'boundary loop')} ({r['boundary_edges']} edges)")
+    topo.append("manifold" if r["manifold"] else "NON-MANIFOLD")
+    if r["orientable"] is not None:
+        topo.append("orientable" if r["orientable"] else "NON-ORIENTABLE")
+    lines.append("topology: " + ", ".join(topo))
+
+    problems = []
+    for key, word, plural in [
+        ("nonmanifold_edges", "non-manifold edge", None),
+        ("nonmanifold_vertices", "non-manifold vertex", "non-manifold vertices"),
+        ("inconsistent_edges", "inconsistently oriented edge", None),
+        ("duplicate_faces", "duplicate face", None),
+        ("degenerate_faces", "degenerate face", None),
+        ("needle_faces", "needle face", None),
+    ]:
+        if r[key]:
+            problems.append(_plural(r[key], word, plural))
+    lines.append("defects: " + (", ".join(problems) if problems else "none"))
+
+    el = r["edge_length"]
+    if el is not None:
+        lines.append(
+            f"edge length: min {el['min']:.4g}, median {el['median']:.4g}, mean {el['mean']:.4g}, "
+            f"max {el['max']:.4g} (std {el['std']:.3g})"
+        )
+    if r["area"] is not None:
+        obtuse = r["obtuse_fraction"]
+        lines.append(
+            f"faces: total area {r['area']['total']:.6g}, min area {r['area']['min']:.3g}"
+            + ("" if obtuse is None else f", {100 * obtuse:.1f}% obtuse")
+        )
+    if r["bbox"] is not None:
+        lo = ", ".join(f"{x:.4g}" for x in r["bbox"]["min"])
+        hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])
+        lines.append(f"bounding box: [{lo}] to [{hi}]")
+    return "\n".join(lines)
