@@ -1,0 +1,254 @@
+"""Exact topology and defect counts of mesh_report on meshes whose answers are known."""
+
+import json
+
+import numpy as np
+import pytest
+
+from meshlevel.diagnostics import (
+    connected_components,
+    degenerate_face_mask,
+    edges_unique,
+    face_areas,
+    format_report,
+    mesh_report,
+)
+from meshlevel.errors import DataError
+from meshlevel.shapes import grid, icosphere, torus
+
+
+def annulus(n_r: int = 4, n_t: int = 24, r0: float = 1.0, r1: float = 2.0):
+    r = np.linspace(r0, r1, n_r)
+    t = 2 * np.pi * np.arange(n_t) / n_t
+    rr, tt = np.meshgrid(r, t, indexing="ij")
+    v = np.stack([rr * np.cos(tt), rr * np.sin(tt), 0 * rr], axis=-1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n_r - 1), np.arange(n_t), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    a, b = i * n_t + j, i * n_t + (j + 1) % n_t
+    c, d = b + n_t, a + n_t
+    return v, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+
+
+def mobius(n: int = 30, w: float = 0.3):
+    t = 2 * np.pi * np.arange(n) / n
+    s = np.array([-w, w])
+    tt, ss = np.meshgrid(t, s, indexing="ij")
+    x = (1 + ss * np.cos(tt / 2)) * np.cos(tt)
+    y = (1 + ss * np.cos(tt / 2)) * np.sin(tt)
+    z = ss * np.sin(tt / 2)
+    v = np.stack([x, y, z], -1).reshape(-1, 3)          # vertex 2k + side
+    k = np.arange(n)
+    a, b = 2 * k, 2 * k + 1
+    # After a full turn the strip comes back with its sides swapped.
+    c = np.where(k < n - 1, 2 * (k + 1) + 1, 0)
+    d = np.where(k < n - 1, 2 * (k + 1), 1)
+    return v, np.concatenate([np.stack([a, d, c], 1), np.stack([a, c, b], 1)])
+
+
+def test_icosphere_sphere_topology():
+    r = mesh_report(*icosphere(3))
+    assert (r["n_vertices"], r["n_faces"], r["n_edges"]) == (642, 1280, 1920)
+    assert r["euler_characteristic"] == 2 and r["genus"] == 0
+    assert r["components"] == 1 and r["closed"] and r["manifold"] and r["orientable"]
+    assert r["boundary_edges"] == r["boundary_loops"] == 0
+    for key in ["nonmanifold_edges", "nonmanifold_vertices", "inconsistent_edges",
+                "duplicate_faces", "degenerate_faces", "needle_faces", "isolated_vertices"]:
+        assert r[key] == 0, key
+    assert r["obtuse_fraction"] == 0.0
+
+
+def test_torus_topology():
+    r = mesh_report(*torus(1.0, 0.35, 40, 16))
+    assert r["euler_characteristic"] == 0 and r["genus"] == 1 and r["closed"]
+    assert r["n_edges"] == 3 * 40 * 16
+
+
+def test_double_torus_genus_from_two_tori():
+    # Two disjoint tori: chi = 0, C = 2, total genus 2.
+    v1, f1 = torus(1.0, 0.3, 20, 8)
+    v2, f2 = torus(1.0, 0.3, 20, 8)
+    r = mesh_report(np.concatenate([v1, v2 + 5]), np.concatenate([f1, f2 + len(v1)]))
+    assert r["components"] == 2 and r["euler_characteristic"] == 0 and r["genus"] == 2
+
+
+@pytest.mark.parametrize("tri", ["biased", "symmetric"])
+def test_flat_grid(tri):
+    nx, ny = 9, 6
+    r = mesh_report(*grid(nx, ny, 0.5, tri))
+    assert r["euler_characteristic"] == 1
+    assert r["boundary_loops"] == 1 and r["boundary_edges"] == 2 * (nx - 1 + ny - 1)
+    assert not r["closed"] and r["genus"] is None and r["manifold"] and r["orientable"]
+    assert r["obtuse_fraction"] == 0.0                   # right angles are not obtuse
+    el = r["edge_length"]
+    assert el["min"] == pytest.approx(0.5) and el["max"] == pytest.approx(0.5 * np.sqrt(2))
+    assert r["area"]["total"] == pytest.approx((nx - 1) * (ny - 1) * 0.25)
+    assert r["bbox"] == {"min": [0.0, 0.0, 0.0], "max": [4.0, 2.5, 0.0]}
+
+
+def test_annulus_two_loops():
+    r = mesh_report(*annulus())
+    assert r["euler_characteristic"] == 0 and r["boundary_loops"] == 2 and r["components"] == 1
+
+
+def test_grid_with_hole_two_loops():
+    v, f = grid(6, 6)
+    hole = 2 * (2 * 5 + 2)                               # both triangles of quad (2, 2)
+    f = np.delete(f, [hole, hole + 1], axis=0)
+    r = mesh_report(v, f)
+    assert r["boundary_loops"] == 2 and r["euler_characteristic"] == 0 and r["boundary_edges"] == 24
+
+
+def test_two_disjoint_spheres():
+    v, f = icosphere(2)
+    r = mesh_report(np.concatenate([v, v + [3.0, 0, 0]]), np.concatenate([f, f + len(v)]))
+    assert r["components"] == 2 and r["euler_characteristic"] == 4 and r["genus"] == 0
+
+
+def test_nonmanifold_edge_three_triangles():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -1, 0], [0.5, 0, 1]], float)
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    r = mesh_report(v, f)
+    assert r["nonmanifold_edges"] == 1
+    assert r["nonmanifold_vertices"] == 2
+    assert not r["manifold"] and r["orientable"] is None and r["genus"] is None
+
+
+def test_nonmanifold_edge_on_closed_sphere():
+    v, f = icosphere(1)
+    a, b = f[0, 0], f[0, 1]
+    v2 = np.concatenate([v, [[0.0, 0.0, 3.0]]])
+    r = mesh_report(v2, np.concatenate([f, [[a, b, len(v)]]]))    # a fin on one edge
+    assert r["nonmanifold_edges"] == 1 and r["genus"] is None
+
+
+def test_bowtie_vertex_is_nonmanifold():
+    v = np.array([[0, 0, 0], [1, 1, 0], [-1, 1, 0], [1, -1, 0], [-1, -1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 4, 3]])
+    r = mesh_report(v, f)
+    assert r["nonmanifold_edges"] == 0 and r["nonmanifold_vertices"] == 1 and not r["manifold"]
+    assert r["boundary_loops"] == 2 and r["components"] == 1
+
+
+def test_two_spheres_touching_at_a_vertex():
+    v, f = icosphere(1)
+    top = int(np.argmax(v[:, 2]))
+    v2 = v.copy()
+    v2[:, 2] += 2 * v[top, 2]                            # second sphere's bottom == first's top
+    bottom = int(np.argmin(v2[:, 2]))
+    f2 = f + len(v)
+    f2[f2 == bottom + len(v)] = top                      # glue the two vertices
+    r = mesh_report(np.concatenate([v, v2]), np.concatenate([f, f2]))
+    assert r["closed"] and r["nonmanifold_vertices"] == 1 and r["genus"] is None
+    assert r["isolated_vertices"] == 1 and r["components"] == 1
+
+
+def test_zero_area_triangle_is_degenerate():
+    v, f = grid(4, 4)
+    f2 = np.concatenate([f, [[0, 1, 2]]])                # three collinear vertices
+    r = mesh_report(v, f2)
+    assert r["degenerate_faces"] == 1 and r["needle_faces"] == 0
+    assert degenerate_face_mask(v, f2).tolist() == [False] * len(f) + [True]
+
+
+def test_repeated_index_is_degenerate():
+    v, f = grid(3, 3)
+    r = mesh_report(v, np.concatenate([f, [[4, 4, 5]]]))
+    assert r["degenerate_faces"] == 1
+
+
+def test_flipped_triangle_is_inconsistent():
+    v, f = icosphere(2)
+    f = f.copy()
+    f[7] = f[7, ::-1]
+    r = mesh_report(v, f)
+    assert r["inconsistent_edges"] == 3
+    assert r["orientable"] is True and r["genus"] == 0   # fixable by flipping it back
+
+
+def test_mobius_strip_is_not_orientable():
+    r = mesh_report(*mobius())
+    assert r["orientable"] is False and r["boundary_loops"] == 1 and r["euler_characteristic"] == 0
+    assert r["inconsistent_edges"] >= 1 and r["manifold"]
+
+
+def test_duplicate_faces():
+    v, f = grid(4, 3)
+    r = mesh_report(v, np.concatenate([f, f[[2]], f[[5], ::-1]]))
+    assert r["duplicate_faces"] == 2
+
+
+def test_needles_and_obtuse():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 0.05, 0],        # edge ratio 20: needle
+                  [2, 0, 0], [4, 0, 0], [3, 0.05, 0],        # 175-degree cap: needle by angle
+                  [5, 0, 0], [6, 0, 0], [5.5, 0.8, 0]],      # fine, acute
+                 float)
+    r = mesh_report(v, np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]]))
+    assert r["needle_faces"] == 2
+    assert r["obtuse_fraction"] == pytest.approx(1 / 3)
+
+
+def test_isolated_vertices_are_counted_separately():
+    v, f = icosphere(1)
+    v2 = np.concatenate([v, [[5.0, 5, 5], [6.0, 6, 6]]])
+    r = mesh_report(v2, f)
+    assert r["isolated_vertices"] == 2 and r["components"] == 1
+    assert r["euler_characteristic"] == 2 and r["genus"] == 0
+    count, labels = connected_components(f, len(v2))
+    assert count == 1 and labels[-2:].tolist() == [-1, -1] and np.all(labels[:-2] == 0)
+
+
+def test_connected_components_labels_in_vertex_order():
+    v, f = icosphere(1)
+    n = len(v)
+    # The second copy's vertices come first in the index space.
+    faces = np.concatenate([f + n, f])
+    count, labels = connected_components(faces, 2 * n)
+    assert count == 2
+    assert np.all(labels[:n] == 0) and np.all(labels[n:] == 1)
+
+
+def test_edges_unique_face_edge_map():
+    _, f = torus(1.0, 0.3, 8, 5)
+    edges, fe = edges_unique(f)
+    assert edges.dtype == np.int64 and fe.dtype == np.int64 and fe.shape == f.shape
+    assert len(edges) == 3 * 8 * 5 and np.all(edges[:, 0] < edges[:, 1])
+    assert np.all(np.diff(edges[:, 0] * 1000 + edges[:, 1]) > 0)       # sorted, unique
+    for k in range(3):
+        expect = np.sort(f[:, [(k + 1) % 3, (k + 2) % 3]], axis=1)
+        np.testing.assert_array_equal(edges[fe[:, k]], expect)
+    assert np.all(np.bincount(fe.ravel()) == 2)
+
+
+def test_face_areas():
+    v, f = grid(3, 3, 2.0)
+    np.testing.assert_allclose(face_areas(v, f), 2.0)
+    v, f = icosphere(5)
+    assert face_areas(v, f).sum() == pytest.approx(4 * np.pi, rel=2e-3)
+
+
+def test_empty_mesh():
+    r = mesh_report(np.zeros((3, 3)), np.zeros((0, 3), dtype=int))
+    assert r["n_faces"] == 0 and r["components"] == 0 and r["isolated_vertices"] == 3
+    assert r["edge_length"] is None and r["genus"] is None
+    format_report(r)
+
+
+def test_bad_input():
+    v, f = icosphere(0)
+    with pytest.raises(DataError):
+        mesh_report(v, np.concatenate([f, [[0, 1, 12]]]))
+    with pytest.raises(DataError):
+        mesh_report(v, f[:, :2])
+    with pytest.raises(DataError):
+        mesh_report(v, -f)
+
+
+def test_report_is_json_and_formats():
+    v, f = grid(5, 5)
+    f = np.concatenate([f, [[0, 1, 2]]])
+    r = mesh_report(v, f)
+    assert json.loads(json.dumps(r)) == r
+    text = format_report(r)
+    assert "25 vertices" in text and "1 degenerate face" in text and "1 boundary loop" in text
+    assert len(text.splitlines()) <= 8
+    assert "genus 0" in format_report(mesh_report(*icosphere(1)))
