@@ -1,0 +1,1 @@
+"""Command line of meshlevel (installed as the import package ``meshlevel_cli``)."""

@@ -1,0 +1,237 @@
+"""Smoothing of per-vertex fields on a triangle mesh: dispatch of flows and fields.
+
+smooth_surface(surface, fields, flow, ...) -> (Surface, report)
+
+Reads nothing and writes nothing: it takes a Surface and returns a new one
+whose named fields are smoothed, plus a report dict (parameters, the
+integrator's actual dt and steps, timings, field statistics, warnings).
+
+Field kinds: scalars are one channel; vectors are C channels (heat, TV and
+Perona–Malik act channel by channel with a joint gradient norm, Beltrami
+through one metric); colours ("rgb") either the same way as vectors
+(color_mode="coupled") or as brightness |RGB| plus chromaticity RGB/|RGB|
+on the unit sphere, renormalized after every step (color_mode="chromaticity",
+thesis §6.2.2).
+
+See also: meshlevel.integrate, meshlevel.flows, meshlevel.explicit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import DataError, UsageError
+from .flows import Flow
+from .integrate import Problem, integrate
+from .surface import Surface
+
+OPERATORS = ("cotan", "parametric")
+MASSES = ("voronoi", "barycentric")
+COLOR_MODES = ("coupled", "chromaticity")
+
+
+def fwhm_to_time(fwhm: float) -> float:
+    """Heat time whose Gaussian has this full width at half maximum: FWHM = 4√(ln2·t)."""
+    if not np.isfinite(fwhm) or fwhm < 0:
+        raise UsageError(f"--fwhm must be a finite number ≥ 0, got {fwhm}")
+    return fwhm**2 / (16.0 * math.log(2.0))
+
+
+def field_stats(values: np.ndarray) -> dict:
+    v = values.reshape(values.shape[0], -1)
+    return {
+        "min": float(v.min()) if v.size else None,
+        "max": float(v.max()) if v.size else None,
+        "mean": float(v.mean()) if v.size else None,
+        "std": float(v.std()) if v.size else None,
+        "channels": int(v.shape[1]),
+    }
+
+
+def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Surface, list[str], dict]:
+    """Check the mesh the operators are about to use; remove degenerate faces.
+
+    Returns the (possibly repaired) surface, warnings, and the diagnostics.
+    Refuses (DataError) an empty mesh, non-finite coordinates, and — unless
+    allowed — non-manifold edges, where "the surface" is not a surface.
+    """
+    from .diagnostics import degenerate_face_mask, mesh_report
+
+    warnings: list[str] = []
+    if surface.n_vertices == 0 or surface.n_faces == 0:
+        raise DataError("the mesh has no triangles")
+    if not np.all(np.isfinite(surface.vertices)):
+        raise DataError("the mesh has non-finite (NaN or inf) vertex coordinates")
+    if surface.faces.min() < 0 or surface.faces.max() >= surface.n_vertices:
+        raise DataError("the mesh has faces referring to vertices that do not exist")
+    bad = degenerate_face_mask(surface.vertices, surface.faces)
+    if bad.any():
+        surface = Surface(surface.vertices, surface.faces[~bad], surface.fields, surface.kinds, surface.source)
+        warnings.append(f"removed {int(bad.sum())} degenerate (zero-area) triangles")
+        if surface.n_faces == 0:
+            raise DataError("every triangle of the mesh is degenerate")
+    report = mesh_report(surface.vertices, surface.faces)
+    nm = int(report.get("nonmanifold_edges", 0))
+    if nm:
+        msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
+        if not allow_nonmanifold:
+            raise DataError(msg + "; repair it, or pass --allow-nonmanifold to smooth anyway")
+        warnings.append(msg + "; smoothing anyway (--allow-nonmanifold)")
+    return surface, warnings, report
+
+
+def _chromaticity_project(U: np.ndarray) -> np.ndarray:
+    r = np.linalg.norm(U, axis=1, keepdims=True)
+    grey = np.full((1, U.shape[1]), 1.0 / math.sqrt(U.shape[1]))
+    return np.where(r > 1e-12, U / np.where(r > 1e-12, r, 1.0), grey)
+
+
+def smooth_surface(
+    surface: Surface,
+    fields: Sequence[str],
+    flow: Flow,
+    *,
+    time: float | None = None,
+    fwhm: float | None = None,
+    steps: int | None = None,
+    dt: float | None = None,
+    scheme: str = "auto",
+    order: int = 2,
+    operator: str = "cotan",
+    mass: str = "voronoi",
+    clamp: bool = False,
+    until_std: float | None = None,
+    region: np.ndarray | None = None,
+    color_mode: str = "coupled",
+    allow_nonmanifold: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[Surface, dict]:
+    """Smooth the named per-vertex fields of a surface with one flow.
+
+    Parameters
+    ----------
+    surface : Surface
+    fields : names of fields of ``surface`` to smooth (all of them if empty)
+    flow : Flow
+    time, fwhm, steps, dt, scheme, order, clamp, until_std, region :
+        see :func:`meshlevel.integrate.integrate`; ``fwhm`` (world units)
+        is converted to time by FWHM = 4√(ln2·t).
+    operator : {"cotan", "parametric"}  (parametric: heat only)
+    mass : {"voronoi", "barycentric"}
+    color_mode : {"coupled", "chromaticity"}
+
+    Returns
+    -------
+    out : Surface, a copy with the fields smoothed (faces as given)
+    report : dict
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(3)
+    >>> s = Surface(V, F, {"z": V[:, 2].copy()})
+    >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), time=0.1)
+    >>> bool(abs(out.fields["z"] / V[:, 2] - math.exp(-0.2)).max() < 0.01)
+    True
+    """
+    from .explicit.discretization import mesh_discretization
+
+    t_start = _time.perf_counter()
+    if operator not in OPERATORS:
+        raise UsageError(f"unknown operator '{operator}' (choose from {', '.join(OPERATORS)})")
+    if mass not in MASSES:
+        raise UsageError(f"unknown mass '{mass}' (choose from {', '.join(MASSES)})")
+    if color_mode not in COLOR_MODES:
+        raise UsageError(f"unknown color mode '{color_mode}' (choose from {', '.join(COLOR_MODES)})")
+    if operator == "parametric" and not flow.linear:
+        raise UsageError("--operator parametric is an isotropic operator: use it with --flow heat")
+    if fwhm is not None:
+        if time is not None:
+            raise UsageError("give either --time or --fwhm, not both")
+        time = fwhm_to_time(fwhm)
+    names = list(fields) if fields else list(surface.fields)
+    if not names:
+        raise UsageError("the input carries no fields: name one with --field-file")
+    for name in names:
+        if name not in surface.fields:
+            have = ", ".join(surface.fields) or "none"
+            raise UsageError(f"no field '{name}' in the input (fields: {have})")
+        if not np.all(np.isfinite(surface.fields[name])):
+            bad = int(np.count_nonzero(~np.isfinite(surface.fields[name]).reshape(surface.n_vertices, -1).all(axis=1)))
+            raise DataError(f"field '{name}' has NaN or inf values at {bad} vertices")
+    if region is not None:
+        region = np.asarray(region)
+        if region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
+            raise DataError(f"--region lists vertex indices outside 0..{surface.n_vertices - 1}")
+
+    mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold)
+    t_ops = _time.perf_counter()
+    disc = mesh_discretization(mesh.vertices, mesh.faces, mass)
+    linear = None
+    if operator == "parametric":
+        from .explicit.parametric import parametric_laplacian
+
+        linear = parametric_laplacian(mesh.vertices, mesh.faces)
+    t_ops = _time.perf_counter() - t_ops
+
+    out = surface.copy()
+    per_field: dict = {}
+    kw = dict(time=time, steps=steps, dt=dt, scheme=scheme, order=order, clamp=clamp,
+              until_std=until_std, region=region)
+    for name in names:
+        values = surface.fields[name]
+        kind = surface.kind(name)
+        U = values.reshape(surface.n_vertices, -1).astype(np.float64)
+        t0 = _time.perf_counter()
+
+        def run(data: np.ndarray, fl: Flow, project=None) -> tuple[np.ndarray, dict]:
+            prob = Problem(disc, fl) if linear is None else Problem(linear=linear)
+            if data.shape[1] > 1 and fl.name == "beltrami" and not fl.coupled and not fl.linear:
+                cols, infos = [], []
+                for c in range(data.shape[1]):
+                    r, i = integrate(prob, data[:, c], progress=progress, **kw)
+                    cols.append(r)
+                    infos.append(i)
+                return np.stack(cols, axis=1), infos[-1]
+            return integrate(prob, data, project=project, progress=progress, **kw)
+
+        if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
+            bright = np.linalg.norm(U, axis=1, keepdims=True)
+            chroma = _chromaticity_project(U)
+            b_new, info = run(bright, flow)
+            c_new, info_c = run(chroma, flow, project=_chromaticity_project)
+            R = np.clip(b_new, 0, None) * c_new
+            info = {"brightness": info, "chromaticity": info_c}
+        else:
+            R, info = run(U, flow)
+        if kind == "rgb":
+            R = np.clip(R, 0.0, 1.0)
+        result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
+        out.fields[name] = result
+        per_field[name] = {
+            "kind": kind,
+            "before": field_stats(values),
+            "after": field_stats(result),
+            "integrator": info,
+            "seconds": _time.perf_counter() - t0,
+        }
+
+    report = {
+        "backend": "explicit",
+        "operator": operator,
+        "mass": mass if operator == "cotan" else None,
+        "flow": flow.describe(),
+        "color_mode": color_mode,
+        "time_requested": time,
+        "fwhm_requested": fwhm,
+        "mesh": {k: diag[k] for k in ("n_vertices", "n_faces", "components", "euler_characteristic",
+                                      "boundary_loops", "nonmanifold_edges") if k in diag},
+        "fields": per_field,
+        "warnings": warnings,
+        "timings": {"operators": t_ops, "total": _time.perf_counter() - t_start},
+    }
+    return out, report
