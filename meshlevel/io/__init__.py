@@ -1,0 +1,341 @@
+"""Reading and writing meshes and per-vertex data files.
+
+Public API
+    ``read_surface(path) -> Surface``, ``write_surface(surface, path)``,
+    ``read_field(path, n_vertices=None) -> ndarray``, ``write_field(values, path)``,
+    ``is_data_path(path)``, ``is_mesh_path(path)``, ``atomic_output(path)``.
+
+Formats (module: library)
+    ======================  ==========================  ========================
+    format                  module                      library
+    ======================  ==========================  ========================
+    .ply (ascii/binary)     ply                         numpy (own reader)
+    .vtk legacy             vtk                         numpy (meshio cannot)
+    .obj .off .stl          obj_off_stl                 numpy
+    GIfTI .gii(.gz)         gifti                       nibabel
+    FreeSurfer surf/curv    freesurfer                  nibabel
+    .mgh .mgz               freesurfer                  nibabel
+    .npy .txt .csv          sidecar                     numpy
+    ======================  ==========================  ========================
+
+Importing this package costs numpy only; nibabel is imported by the GIfTI,
+FreeSurfer and MGH functions when they are first called.
+
+Errors
+    A missing input, an unknown extension, a data file given as a mesh (or the
+    reverse) and a missing output folder raise :class:`UsageError`; corrupt or
+    truncated content, NaN/inf coordinates, out-of-range face indices and a
+    field whose length does not match the mesh raise :class:`DataError`, with a
+    one-line message naming the file.  NaNs inside fields are returned as read.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import DataError, MeshlevelError, UsageError
+from ..surface import Surface
+from . import _paths
+from ._common import as_field, check_geometry, check_input_file, one_line
+from ._paths import is_data_path, is_mesh_path
+from .atomic import atomic_output
+
+__all__ = [
+    "read_surface",
+    "write_surface",
+    "read_field",
+    "write_field",
+    "is_data_path",
+    "is_mesh_path",
+    "atomic_output",
+]
+
+_FORMAT_NAMES = {
+    "ply": "PLY",
+    "obj": "OBJ",
+    "off": "OFF",
+    "stl": "STL",
+    "vtk": "VTK legacy",
+    "gifti": "GIfTI",
+    "freesurfer": "a FreeSurfer surface",
+    "npy": "NumPy .npy",
+    "txt": "text",
+    "csv": "CSV",
+    "mgh": "MGH",
+    "curv": "a FreeSurfer curv file",
+}
+
+
+def _mesh_reader(fmt: str):
+    if fmt == "ply":
+        from .ply import read_ply as r
+    elif fmt == "vtk":
+        from .vtk import read_vtk as r
+    elif fmt == "obj":
+        from .obj_off_stl import read_obj as r
+    elif fmt == "off":
+        from .obj_off_stl import read_off as r
+    elif fmt == "stl":
+        from .obj_off_stl import read_stl as r
+    elif fmt == "gifti":
+        from .gifti import read_gifti_surface as r
+    else:
+        from .freesurfer import read_freesurfer_surface as r
+    return r
+
+
+def _data_reader(fmt: str):
+    if fmt == "npy":
+        from .sidecar import read_npy as r
+    elif fmt in ("txt", "csv"):
+        from .sidecar import read_text as r
+    elif fmt == "gifti":
+        from .gifti import read_gifti_data as r
+    elif fmt == "mgh":
+        from .freesurfer import read_mgh as r
+    else:
+        from .freesurfer import read_curv as r
+    return r
+
+
+def _unknown(path: str, what: str, supported: str) -> UsageError:
+    return UsageError(f"unknown {what} file type: {path} (supported: {supported})")
+
+
+def read_surface(path: str) -> Surface:
+    """Read a mesh with every per-vertex field its file carries.
+
+    Parameters
+    ----------
+    path : str
+        ``.ply``, ``.obj``, ``.off``, ``.stl``, ``.vtk``, ``.surf.gii``/``.gii``/
+        ``.gii.gz`` or a FreeSurfer surface (``lh.pial``, ``rh.white``, ...).
+
+    Returns
+    -------
+    Surface
+        vertices (#V, 3) float64 in the file's world coordinates, faces
+        (#F, 3) int64 (polygons fan-triangulated), fields and kinds as the
+        format provides them (see each format module), ``source=path``.
+
+    Raises
+    ------
+    UsageError
+        Missing file, unknown extension, or a data file instead of a mesh.
+    DataError
+        Corrupt, truncated or unsupported content; NaN/inf coordinates; face
+        indices out of range.
+    """
+    path = os.fspath(path)
+    check_input_file(path)
+    fmt = _paths.mesh_format(path)
+    if fmt is None or fmt == "freesurfer":
+        sniff = _paths.sniff_freesurfer(path)
+        if sniff == "curv" or (fmt is None and _paths.data_format(path)):
+            raise UsageError(f"{path} is a per-vertex data file, not a mesh (give it as a field)")
+        if sniff == "surface":
+            fmt = "freesurfer"
+        elif fmt is None:
+            raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
+        else:
+            raise DataError(f"cannot read {path} as a FreeSurfer surface: no FreeSurfer magic number")
+    try:
+        surface = _mesh_reader(fmt)(path)
+    except MeshlevelError:
+        raise
+    except Exception as err:  # any failure on a bad file is the file's fault
+        raise DataError(f"cannot read {path} as {_FORMAT_NAMES[fmt]}: {one_line(err)}") from err
+    check_geometry(surface.vertices, surface.faces, path)
+    for name, values in surface.fields.items():
+        if values.shape[0] != surface.n_vertices:
+            raise DataError(
+                f"{path}: field '{name}' has {values.shape[0]} values "
+                f"but the mesh has {surface.n_vertices} vertices"
+            )
+    surface.source = path
+    return surface
+
+
+def write_surface(surface: Surface, path: str) -> None:
+    """Write a mesh (and, where the format holds them, its fields) atomically.
+
+    Parameters
+    ----------
+    surface : Surface
+        The mesh.
+    path : str
+        Output file; the format follows the name.  PLY and VTK store all
+        fields with names and kinds (colours as 8-bit); GIfTI ``.surf.gii``,
+        FreeSurfer, OBJ, OFF and STL store geometry only.
+
+    Raises
+    ------
+    UsageError
+        Unknown or data-file extension, missing output folder.
+    DataError
+        The surface cannot be expressed in the format (e.g. a field name that
+        collides with a PLY coordinate property).
+    """
+    path = os.fspath(path)
+    fmt = _paths.mesh_format(path)
+    if fmt is None:
+        if _paths.data_format(path):
+            raise UsageError(f"{path} names a per-vertex data file; a mesh needs one of: {_paths.MESH_EXTENSIONS_TEXT}")
+        raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
+    gz = path.lower().endswith(".gz")
+    with atomic_output(path) as tmp:
+        try:
+            if fmt == "ply":
+                from .ply import write_ply
+
+                write_ply(surface, tmp)
+            elif fmt == "vtk":
+                from .vtk import write_vtk
+
+                write_vtk(surface, tmp)
+            elif fmt == "obj":
+                from .obj_off_stl import write_obj
+
+                write_obj(surface, tmp)
+            elif fmt == "off":
+                from .obj_off_stl import write_off
+
+                write_off(surface, tmp)
+            elif fmt == "stl":
+                from .obj_off_stl import write_stl
+
+                write_stl(surface, tmp)
+            elif fmt == "gifti":
+                from .gifti import write_gifti_surface
+
+                write_gifti_surface(surface, tmp, gz=gz)
+            else:
+                from .freesurfer import write_freesurfer_surface
+
+                write_freesurfer_surface(surface, tmp)
+        except ValueError as err:
+            raise DataError(f"cannot write {path}: {one_line(err)}") from err
+        except OSError as err:
+            raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err
+
+
+def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
+    """Read a per-vertex data file.
+
+    Parameters
+    ----------
+    path : str
+        ``.npy``, ``.txt``/``.csv``, GIfTI ``.func.gii``/``.shape.gii``/
+        ``.label.gii`` (or any ``.gii``/``.gii.gz`` with data arrays), a
+        FreeSurfer curv file (``lh.thickness``, ``*.curv``, ``*.sulc``, ...),
+        ``.mgh``/``.mgz``.
+    n_vertices : int, optional
+        The mesh's vertex count; a different length raises DataError.
+
+    Returns
+    -------
+    (#V,) or (#V, K) float64
+        NaNs are returned as read.
+
+    Raises
+    ------
+    UsageError
+        Missing file, unknown extension, or a mesh file instead of data.
+    DataError
+        Corrupt content, or a length different from ``n_vertices``.
+    """
+    path = os.fspath(path)
+    check_input_file(path)
+    fmt = _paths.data_format(path)
+    mesh = _paths.mesh_format(path)
+    if fmt is None and mesh == "gifti" and ".surf.gii" not in path.lower():
+        fmt = "gifti"  # a plain .gii / .gii.gz (nilearn's sulc_left.gii.gz): use its data arrays
+    if fmt is None or fmt == "curv":
+        sniff = _paths.sniff_freesurfer(path)
+        if sniff == "surface" or (fmt is None and mesh not in (None, "freesurfer")):
+            raise UsageError(f"{path} is a mesh, not a per-vertex data file")
+        if sniff == "curv":
+            fmt = "curv"
+        elif fmt is None:
+            raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
+    try:
+        values = as_field(_data_reader(fmt)(path))
+    except MeshlevelError:
+        raise
+    except Exception as err:  # any failure on a bad file is the file's fault
+        raise DataError(f"cannot read {path} as {_FORMAT_NAMES[fmt]}: {one_line(err)}") from err
+    if values.ndim not in (1, 2):
+        raise DataError(f"{path}: data of shape {values.shape} is not one row per vertex")
+    if n_vertices is not None:
+        if values.ndim == 2 and values.shape[0] == 1 and values.shape[1] == n_vertices != 1:
+            values = values[0]  # a single text row holding one value per vertex
+        if values.shape[0] != n_vertices:
+            raise DataError(f"field in {path} has {values.shape[0]} values but the mesh has {n_vertices} vertices")
+    return values
+
+
+def write_field(values: np.ndarray, path: str) -> None:
+    """Write per-vertex values atomically; the format follows the name.
+
+    Parameters
+    ----------
+    values : (#V,) or (#V, K) array
+    path : str
+        ``.npy`` (float64), ``.txt``/``.csv`` (17 digits), ``.func.gii``/
+        ``.shape.gii`` (float32 GIfTI), ``.mgh``/``.mgz`` (float32), or a
+        FreeSurfer curv file (float32, one column): ``*.curv``,
+        ``*.thickness``, ``*.sulc``, ... or a name without an extension.
+
+    Raises
+    ------
+    UsageError
+        Unknown or mesh extension, missing output folder.
+    DataError
+        Values that the format cannot hold (e.g. several columns in a curv file).
+    """
+    path = os.fspath(path)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim not in (1, 2):
+        raise DataError(f"per-vertex values must be (#V,) or (#V, K), got shape {values.shape}")
+    fmt = _paths.data_format(path)
+    if fmt is None:
+        mesh = _paths.mesh_format(path)
+        name_parts = os.path.basename(path).lower().split(".")
+        has_surface_word = any(p.startswith(w) for p in name_parts[1:] for w in _paths.SURF_WORDS)
+        if mesh == "freesurfer" and not has_surface_word:
+            fmt = "curv"  # no (known) extension: FreeSurfer's own overlay format
+        elif mesh is not None:
+            raise UsageError(f"{path} names a mesh; per-vertex data needs one of: {_paths.DATA_EXTENSIONS_TEXT}")
+        else:
+            raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
+    low = path.lower()
+    if fmt == "gifti" and (low.endswith(".label.gii") or low.endswith(".label.gii.gz")):
+        raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
+    with atomic_output(path) as tmp:
+        try:
+            if fmt == "npy":
+                from .sidecar import write_npy
+
+                write_npy(values, tmp)
+            elif fmt in ("txt", "csv"):
+                from .sidecar import write_text
+
+                write_text(values, tmp, "," if fmt == "csv" else " ")
+            elif fmt == "gifti":
+                from .gifti import write_gifti_data
+
+                write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"))
+            elif fmt == "mgh":
+                from .freesurfer import write_mgh
+
+                write_mgh(values, tmp)
+            else:
+                from .freesurfer import write_curv
+
+                write_curv(values, tmp)
+        except ValueError as err:
+            raise DataError(f"cannot write {path}: {one_line(err)}") from err
+        except OSError as err:
+            raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err

@@ -1,0 +1,167 @@
+"""Shared helpers of the format readers: polygon fans, checks, error wording.
+
+Known bugs / limitations
+    * Fan triangulation is exact only for convex (or star-shaped from the
+      first corner) polygons; concave polygons may get flipped triangles.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+
+
+def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Triangulate polygons given as a flat index list, fanning from each first corner.
+
+    Parameters
+    ----------
+    counts : (#P,) int
+        Number of corners of each polygon (polygons with < 3 corners are dropped).
+    flat : (sum(counts),) int
+        Corner indices of all polygons, concatenated.
+
+    Returns
+    -------
+    (#F, 3) int64
+        Triangles; a polygon with c corners gives c - 2 triangles
+        ``(p0, p_j, p_j+1)``, in polygon order.
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    flat = np.asarray(flat, dtype=np.int64)
+    if counts.size == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    if counts.sum() != flat.size:
+        raise ValueError("polygon corner counts do not match the index list")
+    first = np.zeros(counts.size, dtype=np.int64)
+    np.cumsum(counts[:-1], out=first[1:])
+    if np.all(counts == 3):
+        return flat.reshape(-1, 3)
+    ntri = np.maximum(counts - 2, 0)
+    poly = np.repeat(np.arange(counts.size), ntri)
+    tri_first = np.zeros(counts.size, dtype=np.int64)
+    np.cumsum(ntri[:-1], out=tri_first[1:])
+    j = np.arange(poly.size) - tri_first[poly] + 1  # 1 .. c-2 within each polygon
+    base = first[poly]
+    return np.stack([flat[base], flat[base + j], flat[base + j + 1]], axis=1)
+
+
+def check_geometry(vertices: np.ndarray, faces: np.ndarray, path: str) -> None:
+    """Raise DataError for non-finite coordinates or face indices out of range."""
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise DataError(f"{path}: vertices must be #V by 3, got shape {vertices.shape}")
+    bad = ~np.isfinite(vertices).all(axis=1)
+    if bad.any():
+        raise DataError(
+            f"{path}: {int(bad.sum())} vertices have NaN or infinite coordinates "
+            f"(first: vertex {int(np.argmax(bad))})"
+        )
+    if faces.size and (faces.min() < 0 or faces.max() >= vertices.shape[0]):
+        raise DataError(
+            f"{path}: face indices range over [{int(faces.min())}, {int(faces.max())}] "
+            f"but the mesh has {vertices.shape[0]} vertices"
+        )
+
+
+def check_input_file(path: str) -> None:
+    """UsageError for a missing input, a folder, or an unreadable file."""
+    if not os.path.exists(path):
+        raise UsageError(f"no such file: {path}")
+    if os.path.isdir(path):
+        raise UsageError(f"{path} is a folder, not a file")
+    if not os.access(path, os.R_OK):
+        raise UsageError(f"cannot read {path}: permission denied")
+
+
+def one_line(err: BaseException) -> str:
+    """An exception as one short line for a DataError message."""
+    msg = " ".join(str(err).split())
+    if len(msg) > 200:
+        msg = msg[:197] + "..."
+    name = type(err).__name__
+    return f"{name}: {msg}" if msg else name
+
+
+def as_field(values: np.ndarray) -> np.ndarray:
+    """float64, (#V,) for one channel, (#V, C) otherwise."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 2 and values.shape[1] == 1:
+        values = values[:, 0]
+    return values
+
+
+def read_bytes(path: str) -> bytes:
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def split_counted(flat: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``n`` count-prefixed lists ``[c0, i.., c1, i.., ...]`` into counts and items.
+
+    The start of each list depends on all counts before it; instead of a
+    Python walk, the uniform case is checked directly and the general case
+    uses pointer doubling (about log2(n) vectorized passes).
+
+    Returns
+    -------
+    counts : (n,) int64
+    items : (sum(counts),) int64
+        The list entries without the counts, concatenated.
+    """
+    flat = np.asarray(flat, dtype=np.int64)
+    m = flat.size
+    if n == 0:
+        if m:
+            raise ValueError(f"{m} numbers where no lists were announced")
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if m == 0:
+        raise ValueError("empty list data")
+    c0 = int(flat[0])
+    if c0 >= 0 and m == n * (c0 + 1) and np.all(flat[:: c0 + 1] == c0):
+        items = flat.reshape(n, c0 + 1)[:, 1:].reshape(-1)
+        return np.full(n, c0, dtype=np.int64), items
+    pos = np.arange(m + 1)
+    step = np.ones(m + 1, dtype=np.int64)
+    step[:m] = 1 + np.maximum(flat, 0)
+    jump = np.minimum(pos + step, m)
+    reach = np.zeros(m + 1, dtype=bool)
+    reach[0] = True
+    for _ in range(max(1, int(np.ceil(np.log2(max(n, 2)))))):
+        reach[jump[reach]] = True
+        jump = jump[jump]
+    starts = np.flatnonzero(reach[:m])
+    if starts.size < n:
+        raise ValueError(f"expected {n} lists but the data ends early")
+    starts = starts[:n]
+    counts = flat[starts]
+    if np.any(counts < 0):
+        raise ValueError("negative list length")
+    end = starts[-1] + 1 + counts[-1]
+    if end != m:
+        raise ValueError(f"list data has {m} numbers but the counts add up to {end}")
+    keep = np.ones(m, dtype=bool)
+    keep[starts] = False
+    return counts, flat[keep]
+
+
+def strips_to_triangles(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Triangles of triangle strips, flipping every other one to keep the orientation."""
+    counts = np.asarray(counts, dtype=np.int64)
+    flat = np.asarray(flat, dtype=np.int64)
+    first = np.zeros(counts.size, dtype=np.int64)
+    if counts.size:
+        np.cumsum(counts[:-1], out=first[1:])
+    ntri = np.maximum(counts - 2, 0)
+    strip = np.repeat(np.arange(counts.size), ntri)
+    tri_first = np.zeros(counts.size, dtype=np.int64)
+    if counts.size:
+        np.cumsum(ntri[:-1], out=tri_first[1:])
+    j = np.arange(strip.size) - tri_first[strip]
+    base = first[strip] + j
+    tri = np.stack([flat[base], flat[base + 1], flat[base + 2]], axis=1)
+    odd = (j % 2) == 1
+    tri[odd] = tri[odd][:, [1, 0, 2]]
+    return tri

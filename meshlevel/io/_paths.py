@@ -1,0 +1,198 @@
+"""Which format a path is, from its name (and, for FreeSurfer names, its first bytes).
+
+Meshes
+    ``.ply .obj .off .stl .vtk``; GIfTI ``.surf.gii``/``.gii``/``.gii.gz``;
+    FreeSurfer surfaces: names without an extension, ``lh.*``/``rh.*``, or
+    with a surface word (``pial``, ``white``, ``inflated``, ``orig``,
+    ``smoothwm``, ``sphere``, ``midthickness``, ...).
+Data (per-vertex fields)
+    ``.npy .txt .csv``; GIfTI ``.func.gii .shape.gii .label.gii`` (optionally
+    ``.gz``); ``.mgh .mgz``; FreeSurfer curv files: a name with a curv word
+    (``curv``, ``thickness``, ``sulc``, ``area``, ``volume``, ``jacobian_white``,
+    ``H``, ``K``, ...), e.g. ``lh.thickness``, ``sub01.sulc``, ``lh.area.pial``.
+
+Known bugs / limitations
+    * ``lh.pial`` (surface) and ``lh.curv`` (data) differ only by name; a
+      curv word anywhere after the first dot wins (``lh.area.pial`` is data).
+      When reading, FreeSurfer's magic number decides (0xFFFFFE / 0xFFFFFD
+      triangle / quad surface, 0xFFFFFF plus a matching size: new curv).
+"""
+
+from __future__ import annotations
+
+import os
+
+MESH_SUFFIXES = {
+    ".ply": "ply",
+    ".obj": "obj",
+    ".off": "off",
+    ".stl": "stl",
+    ".vtk": "vtk",
+    ".surf.gii": "gifti",
+    ".surf.gii.gz": "gifti",
+    ".gii": "gifti",
+    ".gii.gz": "gifti",
+}
+DATA_SUFFIXES = {
+    ".npy": "npy",
+    ".txt": "txt",
+    ".csv": "csv",
+    ".func.gii": "gifti",
+    ".shape.gii": "gifti",
+    ".label.gii": "gifti",
+    ".func.gii.gz": "gifti",
+    ".shape.gii.gz": "gifti",
+    ".label.gii.gz": "gifti",
+    ".mgh": "mgh",
+    ".mgz": "mgh",
+}
+# Name parts that mark a FreeSurfer per-vertex data (curv/"morph") file.
+CURV_WORDS = ("curv", "thickness", "sulc", "area", "volume", "jacobian", "avg_curv", "h", "k")
+# Name parts that mark a FreeSurfer surface (prefix match: pial_semi_inflated, orig.nofix).
+SURF_WORDS = (
+    "pial",
+    "white",
+    "inflated",
+    "orig",
+    "smoothwm",
+    "sphere",
+    "qsphere",
+    "midthickness",
+    "graymid",
+    "mid",
+    "reg",
+)
+# Things we refuse by name because they look like ours but are not.
+_OTHER = (".nii", ".nii.gz", ".npz", ".annot", ".label", ".patch", ".gz")
+
+MESH_EXTENSIONS_TEXT = (
+    ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
+    "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension)"
+)
+DATA_EXTENSIONS_TEXT = (
+    ".npy, .txt, .csv, .func.gii/.shape.gii/.label.gii, .mgh/.mgz, "
+    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...)"
+)
+
+TRIANGLE_MAGIC = 0xFFFFFE
+QUAD_MAGIC = 0xFFFFFF
+NEW_QUAD_MAGIC = 0xFFFFFD
+NEW_CURV_MAGIC = 0xFFFFFF
+
+
+def _name(path: str) -> str:
+    return os.path.basename(os.fspath(path)).lower()
+
+
+def _suffix_match(name: str, table: dict[str, str]) -> str | None:
+    # Longest suffix first so ".func.gii" beats ".gii".
+    for suf in sorted(table, key=len, reverse=True):
+        if name.endswith(suf) and len(name) > len(suf):
+            return table[suf]
+    return None
+
+
+def _parts(name: str) -> list[str]:
+    return [p for p in name.split(".") if p]
+
+
+def is_curv_name(path: str) -> bool:
+    """A FreeSurfer curv-format data name such as ``lh.thickness`` or ``x.sulc``."""
+    parts = _parts(_name(path))
+    if len(parts) < 2:
+        return False
+    for p in parts[1:]:
+        if p in ("h", "k"):
+            return True
+        if any(p.startswith(w) for w in CURV_WORDS if len(w) > 1):
+            return True
+    return False
+
+
+def is_freesurfer_surface_name(path: str) -> bool:
+    """A FreeSurfer geometry name: no extension, ``lh.*``/``rh.*``, or a surface word."""
+    name = _name(path)
+    if _suffix_match(name, MESH_SUFFIXES) or _suffix_match(name, DATA_SUFFIXES):
+        return False
+    if is_curv_name(name) or any(name.endswith(s) for s in _OTHER):
+        return False
+    parts = _parts(name)
+    if "." not in name.strip("."):
+        return True
+    if parts[0] in ("lh", "rh"):
+        return True
+    return any(p.startswith(w) for p in parts[1:] for w in SURF_WORDS)
+
+
+def _is_gifti_data_name(name: str) -> bool:
+    # "lh.thickness.gii": a plain .gii whose stem is a curv name holds data.
+    for suf in (".gii", ".gii.gz"):
+        if name.endswith(suf) and not name.endswith(".surf" + suf):
+            return is_curv_name(name[: -len(suf)])
+    return False
+
+
+def mesh_format(path: str) -> str | None:
+    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer, or None."""
+    name = _name(path)
+    if _suffix_match(name, DATA_SUFFIXES) or _is_gifti_data_name(name):
+        return None
+    fmt = _suffix_match(name, MESH_SUFFIXES)
+    if fmt:
+        return fmt
+    if is_freesurfer_surface_name(name):
+        return "freesurfer"
+    return None
+
+
+def data_format(path: str) -> str | None:
+    """Format key of a data path by name: npy txt csv gifti mgh curv, or None."""
+    name = _name(path)
+    fmt = _suffix_match(name, DATA_SUFFIXES)
+    if fmt:
+        return fmt
+    if _is_gifti_data_name(name):
+        return "gifti"
+    if _suffix_match(name, MESH_SUFFIXES):
+        return None
+    if is_curv_name(name):
+        return "curv"
+    return None
+
+
+def is_data_path(path: str) -> bool:
+    """Whether an output path names a per-vertex data file rather than a mesh.
+
+    Decided by name only: ``.npy .txt .csv .func.gii .shape.gii .label.gii
+    .mgh .mgz`` and FreeSurfer curv names (``lh.thickness``, ``*.curv``,
+    ``*.sulc``, ``*.thickness``, ...).
+    """
+    return data_format(path) is not None
+
+
+def is_mesh_path(path: str) -> bool:
+    """Whether a path names a mesh file (see the module docstring for the names)."""
+    return mesh_format(path) is not None
+
+
+def sniff_freesurfer(path: str) -> str | None:
+    """``"surface"``, ``"curv"`` or None from a FreeSurfer file's magic number."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(15)
+        size = os.path.getsize(path)
+    except OSError:
+        return None
+    if len(head) < 3:
+        return None
+    magic = int.from_bytes(head[:3], "big")
+    if magic in (TRIANGLE_MAGIC, NEW_QUAD_MAGIC):
+        return "surface"
+    if magic == NEW_CURV_MAGIC and len(head) == 15:
+        nvert = int.from_bytes(head[3:7], "big")
+        per_vertex = int.from_bytes(head[11:15], "big")
+        if per_vertex >= 1 and size == 15 + 4 * nvert * per_vertex:
+            return "curv"
+        # The old quad surface format shares the magic number.
+        return "surface"
+    return None

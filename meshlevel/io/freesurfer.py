@@ -1,0 +1,115 @@
+"""FreeSurfer surfaces, curv ("morph") files and MGH/MGZ overlays via nibabel.
+
+Reads
+    * surfaces (``lh.pial``, ``rh.white``, ``*.inflated``, ...; triangle or quad
+      files): ``nibabel.freesurfer.read_geometry`` -> vertices (#V, 3)
+      float64 in the file's (tkr-RAS) coordinates, faces (#F, 3) int64;
+    * curv files (``lh.curv``, ``lh.thickness``, ``*.sulc``, ...):
+      ``read_morph_data`` -> (#V,) float64;
+    * ``.mgh``/``.mgz`` overlays: data of shape (#V, 1, 1[, K]) -> (#V,) or
+      (#V, K) float64 (any shape with one non-singleton axis besides K works).
+Writes
+    * surfaces with ``write_geometry`` (float32 coordinates, no fields);
+    * curv files with ``write_morph_data`` (float32, one value per vertex);
+    * ``.mgh``/``.mgz`` as a (#V, 1, 1[, K]) float32 image with identity affine.
+
+Known bugs / limitations
+    * Everything is float32 on disk: round trips are exact to float32 only.
+    * A surface's volume geometry footer (``volume_info``, c_ras) is not kept:
+      coordinates are written as given and the footer is omitted, so tools that
+      need scanner RAS must be given the original surface's geometry.
+    * Curv files record a face count that we do not know; 0 is written
+      (FreeSurfer ignores it when loading overlays).
+    * Curv files hold one value per vertex; (#V, K) data must go to ``.mgh``
+      or ``.func.gii`` instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..surface import Surface
+from ._common import as_field
+
+
+def read_freesurfer_surface(path: str) -> Surface:
+    """Read a FreeSurfer triangle (or quad) surface file.
+
+    Returns
+    -------
+    Surface
+        vertices (#V, 3) float64, faces (#F, 3) int64, no fields.
+    """
+    from nibabel.freesurfer import read_geometry
+
+    coords, faces = read_geometry(path)
+    return Surface(np.asarray(coords, dtype=np.float64), np.asarray(faces, dtype=np.int64), source=str(path))
+
+
+def write_freesurfer_surface(surface: Surface, path: str) -> None:
+    """Write the geometry as a FreeSurfer triangle file (float32); fields are not stored."""
+    from nibabel.freesurfer import write_geometry
+
+    if surface.n_vertices >= 2**31:
+        raise ValueError("too many vertices for a FreeSurfer surface")
+    write_geometry(
+        path,
+        surface.vertices.astype(np.float32),
+        surface.faces.astype(np.int32),
+        create_stamp="created by meshlevel",
+    )
+
+
+def read_curv(path: str) -> np.ndarray:
+    """Read a FreeSurfer curv-format file as (#V,) float64."""
+    from nibabel.freesurfer import read_morph_data
+
+    return np.asarray(read_morph_data(path), dtype=np.float64)
+
+
+def write_curv(values: np.ndarray, path: str) -> None:
+    """Write (#V,) values as a FreeSurfer curv file (new format, float32)."""
+    from nibabel.freesurfer import write_morph_data
+
+    values = as_field(values)
+    if values.ndim != 1:
+        raise ValueError(
+            f"a FreeSurfer curv file holds one value per vertex, not {values.shape[1]}; "
+            "use .mgh or .func.gii for several channels"
+        )
+    with open(path, "wb") as f:
+        write_morph_data(f, values.astype(np.float32))
+
+
+def read_mgh(path: str) -> np.ndarray:
+    """Read an MGH/MGZ overlay as (#V,) or (#V, K) float64."""
+    import gzip
+
+    import nibabel as nib
+
+    # Load from bytes: nibabel's lazy file proxy would keep the file open.
+    with open(path, "rb") as f:
+        raw = f.read()
+    if raw[:2] == b"\x1f\x8b":
+        raw = gzip.decompress(raw)
+    img = nib.MGHImage.from_bytes(raw)
+    data = np.asarray(img.dataobj, dtype=np.float64)
+    if data.ndim == 4:
+        k = data.shape[3]
+        spatial = data.reshape(-1, k) if np.count_nonzero(np.array(data.shape[:3]) > 1) <= 1 else None
+        if spatial is None:
+            raise ValueError(f"MGH data of shape {data.shape} is a volume, not a surface overlay")
+        return as_field(spatial)
+    if np.count_nonzero(np.array(data.shape) > 1) > 1:
+        raise ValueError(f"MGH data of shape {data.shape} is a volume, not a surface overlay")
+    return data.reshape(-1)
+
+
+def write_mgh(values: np.ndarray, path: str) -> None:
+    """Write (#V,) or (#V, K) values as a (#V, 1, 1[, K]) float32 MGH/MGZ image."""
+    import nibabel as nib
+
+    values = as_field(values)
+    shape = (values.shape[0], 1, 1) if values.ndim == 1 else (values.shape[0], 1, 1, values.shape[1])
+    img = nib.MGHImage(values.astype(np.float32).reshape(shape), np.eye(4))
+    img.to_filename(path)
