@@ -69,10 +69,11 @@ class Discretization:
             import scipy.sparse as sp
 
             q, k = self.cols.shape
-            rows = np.repeat(np.arange(3 * q), k)
+            # every row has exactly K entries: build CSR directly, no COO sort
+            indptr = np.arange(0, 3 * q * k + 1, k, dtype=np.int64)
             cols = np.repeat(self.cols, 3, axis=0).ravel()
-            self._D = sp.csr_matrix((self.grad.reshape(-1), (rows, cols)), shape=(3 * q, self.n_nodes))
-            self._DT = self._D.T.tocsr()
+            self._D = sp.csr_matrix((self.grad.reshape(-1), cols, indptr), shape=(3 * q, self.n_nodes))
+            self._DT = self._D.T  # CSC view: its matvec needs no transposed copy
         return self._D
 
     def gradient(self, U: np.ndarray) -> np.ndarray:
@@ -134,13 +135,34 @@ class Discretization:
         else:
             channels = 1
             vals = wc[:, None, None] * E
+        calls = self._pattern.get(("calls", channels), 0) + 1
+        self._pattern[("calls", channels)] = calls
+        if calls == 1:
+            # one-off assembly (heat): COO summation is cheaper than building the pattern
+            q, k = self.cols.shape
+            n = self.n_nodes
+            r = np.broadcast_to(self.cols[:, :, None], (q, k, k))
+            c = np.broadcast_to(self.cols[:, None, :], (q, k, k))
+            if channels > 1:
+                a = np.arange(channels)[None, :, None, None, None] * n
+                r = np.broadcast_to(a + r[:, None, None], vals.shape)
+                c = np.broadcast_to(np.arange(channels)[None, None, :, None, None] * n + c[:, None, None], vals.shape)
+            size = channels * n
+            return sp.csr_matrix((vals.ravel(), (r.ravel(), c.ravel())), shape=(size, size))
+        # repeated assembly (lagged diffusivity): cache the pattern, then only bincount
         inv, cols, indptr, size = self._index(channels)
         data = np.bincount(inv, weights=vals.ravel(), minlength=cols.shape[0])
         return sp.csr_matrix((data, cols, indptr), shape=(size, size))
 
     def lambda_max_bound(self) -> float:
-        """Upper bound of the largest eigenvalue of M⁻¹ K (heat), by Gershgorin on M^-½ K M^-½."""
-        K = self.stiffness()
+        """Upper bound of the largest eigenvalue of M⁻¹ K (heat conductance).
+
+        Gershgorin on M^-½ K M^-½, with each |K_ij| bounded by the sum over
+        quadrature points of |w_q E_q| (triangle inequality): no assembly is
+        needed, and the bound is never below the true λ_max.
+        """
+        E = self._local()
         s = 1.0 / np.sqrt(self.mass)
-        absK = abs(K)
-        return float(np.max(s * (absK @ s)))
+        contrib = self.weights[:, None] * np.einsum("qkl,ql->qk", np.abs(E), s[self.cols])
+        row = np.bincount(self.cols.ravel(), weights=contrib.ravel(), minlength=self.n_nodes)
+        return float(np.max(s * row))

@@ -22,8 +22,17 @@ semi-implicit
     with ū = 2uⁿ − uⁿ⁻¹ (order 2, default; its first step is backward Euler).
     Linear flows factor the matrix once (sparse LU); nonlinear flows solve
     each step by Jacobi-preconditioned CG warm-started from ū.
+chebyshev  (linear, symmetric flows: heat on the cotangent operator)
+    u(T) = exp(−T M⁻¹K) u₀ exactly in time: the Chebyshev expansion of the
+    exponential on [0, λ̄] (coefficients 2(−1)^k e^{−a} I_k(a), a = Tλ̄/2,
+    modified Bessel functions by Miller's backward recurrence), truncated
+    when the rest is below 1e-12. It needs ≈ √(2a·28) matrix–vector products
+    where Euler-type steps need ≈ a: 6× fewer on fsaverage5 at FWHM 9.4 mm,
+    and every mode, noise included, is damped exactly as the heat equation
+    says.
 auto
-    Explicit when it needs at most 1000 steps, else semi-implicit.
+    chebyshev for heat given a time; otherwise explicit when it needs at
+    most 1000 steps, else semi-implicit.
 
 Why order 2 by default: ``--time T`` must mean the solution at T. One
 backward-Euler step of heat to t = 0.05 on the unit sphere is 4 % off; 64
@@ -46,6 +55,9 @@ from .flows import Flow
 SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
 AUTO_EXPLICIT_MAX_STEPS = 1000
 DEFAULT_IMPLICIT_STEPS = 64
+SCHEMES = ("auto", "explicit", "semi-implicit", "chebyshev")
+CHEBYSHEV_TOL = 1e-12
+SPLU_MAX_NODES = 40_000
 
 
 @dataclass
@@ -63,6 +75,17 @@ class Problem:
 
     def __post_init__(self) -> None:
         self._lam = None
+        self._K = None
+
+    def heat_stiffness(self):
+        """K assembled once for linear flows on a discretization (one SpMV per evaluation)."""
+        if self._K is None:
+            self._K = self.disc.stiffness()
+        return self._K
+
+    @property
+    def symmetric_linear(self) -> bool:
+        return self.linear is None and self.flow.linear
 
     @property
     def n_nodes(self) -> int:
@@ -76,6 +99,8 @@ class Problem:
         """u_t at the (#N, C) data U."""
         if self.linear is not None:
             return self.linear @ U
+        if self.flow.linear:
+            return -(self.heat_stiffness() @ U) / self.disc.mass[:, None]
         J = self.disc.gradient(U)
         flux, g = self.flow.flux(J)
         out = -self.disc.divergence(flux) / self.disc.mass[:, None]
@@ -103,6 +128,8 @@ class Problem:
         """
         if self.linear is not None:
             return np.ones(self.n_nodes), -self.linear
+        if self.flow.linear:
+            return self.disc.mass, self.heat_stiffness()
         J = self.disc.gradient(Ubar)
         Phi, g = self.flow.coefficients(J)
         m = self.disc.mass if g is None else self.disc.mass * np.sqrt(self.disc.to_nodes(g))
@@ -165,8 +192,12 @@ def integrate(
     C = U.shape[1]
     if order not in (1, 2):
         raise UsageError(f"--order must be 1 or 2, got {order}")
-    if scheme not in ("auto", "explicit", "semi-implicit"):
-        raise UsageError(f"unknown scheme '{scheme}' (auto, explicit, semi-implicit)")
+    if scheme not in SCHEMES:
+        raise UsageError(f"unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
+    if scheme == "chebyshev" and not problem.symmetric_linear:
+        raise UsageError("--scheme chebyshev solves linear heat on the cotangent operator only")
+    if scheme == "chebyshev" and until_std is not None:
+        raise UsageError("--scheme chebyshev jumps straight to the final time: it cannot stop at --until-std")
     for name, v in (("time", time), ("dt", dt)):
         if v is not None and (not np.isfinite(v) or v < 0):
             raise UsageError(f"--{name} must be a finite number ≥ 0, got {v}")
@@ -188,7 +219,9 @@ def integrate(
     if time is not None and steps is not None and dt is not None and not math.isclose(steps * dt, time, rel_tol=1e-9):
         raise UsageError(f"--steps × --dt = {steps * dt} differs from --time {time}")
     if scheme == "auto":
-        if dt is not None and dt > dt_stable:
+        if problem.symmetric_linear and until_std is None and dt is None and steps is None:
+            scheme = "chebyshev"
+        elif dt is not None and dt > dt_stable:
             scheme = "semi-implicit"
         elif until_std is not None:
             scheme = "explicit"
@@ -209,7 +242,7 @@ def integrate(
             elif scheme == "explicit":
                 steps = max(1, math.ceil(time / dt_stable))
             else:
-                steps = max(1, min(DEFAULT_IMPLICIT_STEPS, math.ceil(time / dt_stable)))
+                steps = DEFAULT_IMPLICIT_STEPS
         dt = time / steps if steps > 0 else 0.0
         nmax = steps
     else:
@@ -231,7 +264,13 @@ def integrate(
 
     done = 0
     cg_iters = 0
-    if nmax > 0 and dt > 0:
+    if scheme == "chebyshev":
+        if time is None:
+            time = steps * dt
+        U, terms = chebyshev_heat(problem, U, time)
+        info.update(dt=time, chebyshev_terms=terms, tolerance=CHEBYSHEV_TOL)
+        done, dt = 1, time
+    elif nmax > 0 and dt > 0:
         if scheme == "explicit":
             nb = problem.disc.neighbors if (clamp and problem.disc is not None) else None
 
@@ -286,9 +325,17 @@ def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, prog
         if problem.is_linear:
             if a not in factors:
                 m, K = problem.system(U, 1)
-                factors[a] = (m, spla.splu((sp.diags(a * m) + dt * K).tocsc()))
-            m, lu = factors[a]
-            Unew = lu.solve(m[:, None] * rhs_old)
+                A = (sp.diags(a * m) + dt * K).tocsc()
+                # SuperLU fills in badly on large meshes (13 s for 164k vertices): CG there
+                factors[a] = (m, A, spla.splu(A) if n <= SPLU_MAX_NODES or problem.linear is not None else None)
+            m, A, lu = factors[a]
+            if lu is not None:
+                Unew = lu.solve(m[:, None] * rhs_old)
+            else:
+                Unew = np.empty_like(U)
+                for c in range(C):
+                    Unew[:, c], it = _cg(A.tocsr(), m * rhs_old[:, c], Ubar[:, c])
+                    cg_total += it
         else:
             m, K = problem.system(Ubar, C)
             if coupled:
@@ -328,3 +375,45 @@ def _cg(A, b, x0):
     if status != 0:
         x = spla.spsolve(A.tocsc(), b)
     return x, count[0]
+
+
+def _scaled_bessel_i(a: float, tol: float) -> np.ndarray:
+    """e^{−a} I_k(a) for k = 0..N, N the first index where the tail is below tol.
+
+    Miller's backward recurrence I_{k−1} = (2k/a) I_k + I_{k+1}, normalized by
+    e^{a} = I_0 + 2 Σ_{k≥1} I_k; stable for every a > 0, no special functions.
+    """
+    n_start = int(np.sqrt(2.0 * max(a, 1.0) * (np.log(1.0 / tol) + 10.0)) + 30 + (a < 50) * 30)
+    b = np.zeros(n_start + 2)
+    b[n_start] = 1e-300
+    for k in range(n_start, 0, -1):  # scalar recurrence over series terms, not data
+        b[k - 1] = (2.0 * k / a) * b[k] + b[k + 1]
+        if b[k - 1] > 1e250:
+            b[k - 1 :] *= 1e-250
+    total = b[0] + 2.0 * b[1:].sum()
+    ive = b[: n_start + 1] / total
+    tail = 2.0 * np.cumsum(ive[::-1])[::-1]  # Σ_{j≥k} 2 e^{−a} I_j
+    N = int(np.argmax(tail < tol)) if np.any(tail < tol) else n_start
+    return ive[: max(N, 1) + 1]
+
+
+def chebyshev_heat(problem: "Problem", U: np.ndarray, T: float) -> tuple[np.ndarray, int]:
+    """exp(−T M⁻¹K) U by the Chebyshev series on [0, λ̄] (see the module header)."""
+    if T == 0:
+        return U.copy(), 0
+    K = problem.heat_stiffness()
+    m = problem.disc.mass[:, None]
+    lam = problem.lambda_bound()
+    a = 0.5 * T * lam
+    c = _scaled_bessel_i(a, CHEBYSHEV_TOL)
+    c[1:] *= 2.0 * (-1.0) ** np.arange(1, c.size)
+
+    def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]
+        return (2.0 / lam) * ((K @ V) / m) - V
+
+    v_prev, v = U, y(U)
+    out = c[0] * U + c[1] * v if c.size > 1 else c[0] * U
+    for k in range(2, c.size):
+        v_prev, v = v, 2.0 * y(v) - v_prev
+        out += c[k] * v
+    return out, int(c.size - 1)

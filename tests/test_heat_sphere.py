@@ -80,3 +80,20 @@ def test_fwhm_is_heat_time():
 
     t = fwhm_to_time(9.4)
     assert abs(4 * np.sqrt(np.log(2) * t) - 9.4) < 1e-12
+
+
+def test_chebyshev_is_exact_in_time(meshes):
+    # against the matrix exponential of the same discretization: only the spatial error remains
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import expm_multiply
+
+    V, F = meshes[3]
+    d = mesh_discretization(V, F)
+    rng = np.random.default_rng(2)
+    u0 = sphere_field(V) + 0.3 * rng.standard_normal(len(V))  # noise: high modes too
+    A = sp.diags(1 / d.mass) @ d.stiffness()
+    for t in (1e-4, 0.05, 2.0):
+        ref = expm_multiply(-t * A, u0)
+        u, info = integrate(Problem(d, Flow("heat")), u0, time=t)
+        assert info["scheme"] == "chebyshev"
+        assert np.abs(u - ref).max() < 1e-9 * np.abs(u0).max(), t

@@ -39,9 +39,13 @@ def local_gradients(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
         ``G[f, :, i]`` is ∇λ_i on face f (ambient coordinates).
     areas : (#F,) float64
     """
-    unit, areas = face_normals_areas(vertices, faces)
-    x = [vertices[faces[:, i]] for i in range(3)]
-    edges = [x[2] - x[1], x[0] - x[2], x[1] - x[0]]
+    X = vertices[faces]  # one gather: (#F, 3 corners, 3)
+    edges = [X[:, 2] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 0]]
+    n = np.cross(edges[2], -edges[1])
+    dbl = np.linalg.norm(n, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = n / dbl[:, None]
+    areas = 0.5 * dbl
     G = np.empty((faces.shape[0], 3, 3))
     with np.errstate(invalid="ignore", divide="ignore"):
         for i in range(3):  # three corners, not a loop over faces
