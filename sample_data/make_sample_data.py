@@ -65,7 +65,7 @@ def torus_image(seed: int = 2) -> Surface:
     direction discontinuity at the same meridians), plus tangent Gaussian
     noise of 0.1 per tangent component.  ``rgb``: one colour per sector,
     shaded by 0.6 + 0.3 cos(v) (brighter on the outer equator), plus noise of
-    0.05 per channel, clipped to [0, 1].
+    0.05 per channel, clipped to [0, 1] and rounded to multiples of 1/255.
     """
     v, f = torus(TORUS_R, TORUS_r, TORUS_MAJOR, TORUS_MINOR)
     i, j = np.divmod(np.arange(len(v)), TORUS_MINOR)
@@ -90,6 +90,9 @@ def torus_image(seed: int = 2) -> Surface:
     palette = np.array([[0.85, 0.15, 0.1], [0.1, 0.6, 0.2], [0.15, 0.3, 0.9], [0.95, 0.8, 0.1]])
     rgb = palette[sector] * (0.6 + 0.3 * np.cos(w))[:, None]
     rgb = np.clip(rgb + 0.05 * rng.standard_normal(rgb.shape), 0.0, 1.0)
+    # Colour files store bytes; quantizing here makes the file hold exactly
+    # the values this script made, whatever format it is written to.
+    rgb = np.round(rgb * 255.0) / 255.0
     s.add_field("rgb", rgb, "rgb")
     return s
 
