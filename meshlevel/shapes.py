@@ -161,9 +161,11 @@ def grid(
     no extra vertices the symmetric choice is to alternate the diagonals in a
     checkerboard (the "union jack" / 4-8 mesh, vertex valences 4 and 8), which
     is what "symmetric" builds.  It is invariant under the grid's reflections
-    and quarter turns about a vertex, whereas "biased" singles out one
-    diagonal direction, and diffusion on it spreads faster along that
-    diagonal.
+    and quarter turns about a vertex (about the centre when nx = ny is odd),
+    whereas "biased" singles out one diagonal direction.  The cotangent
+    Laplacian cannot tell them apart (hypotenuses of right isosceles
+    triangles get weight 0); per-face gradients, barycentric lumped masses and
+    one-ring (parametric) estimates can.
 
     Parameters
     ----------

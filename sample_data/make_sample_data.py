@@ -27,9 +27,10 @@ NOISE_SIGMA = 0.1
 TORUS_R, TORUS_r, TORUS_MAJOR, TORUS_MINOR = 1.0, 0.35, 120, 40
 
 # An odd number of vertices per side puts a vertex at the centre, so the
-# "symmetric" grid maps onto itself under the square's symmetries and a
-# centred disk stays exactly round under diffusion on it; on the "biased" grid
-# it drifts towards the diagonal, the effect of thesis §5.2.3.
+# "symmetric" grid maps onto itself under the square's symmetries and any
+# flow keeps a centred disk's symmetry on it; the "biased" grid keeps only
+# the mirror through its diagonal (thesis §5.2.3; see README.md for how much
+# each operator feels the difference).
 GRID_N = 65
 
 
