@@ -62,8 +62,24 @@ def write_freesurfer_surface(surface: Surface, path: str) -> None:
 
 def read_curv(path: str) -> np.ndarray:
     """Read a FreeSurfer curv-format file as (#V,) float64."""
+    import os
+
     from nibabel.freesurfer import read_morph_data
 
+    # nibabel reads short files without complaint; check the size the header implies.
+    with open(path, "rb") as f:
+        head = f.read(15)
+    size = os.path.getsize(path)
+    if head[:3] == b"\xff\xff\xff":
+        if len(head) < 15:
+            raise ValueError("the file is truncated")
+        nvert, per_vertex = int.from_bytes(head[3:7], "big"), int.from_bytes(head[11:15], "big")
+        expected = 15 + 4 * nvert * per_vertex
+    else:
+        nvert = int.from_bytes(head[:3], "big")  # the old format: int16 values / 100
+        expected = 6 + 2 * nvert
+    if size != expected:
+        raise ValueError(f"not a curv file, or truncated: {size} bytes where the header implies {expected}")
     return np.asarray(read_morph_data(path), dtype=np.float64)
 
 

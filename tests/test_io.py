@@ -1,0 +1,618 @@
+"""Tests of meshlevel.io: round trips, hand-written files in each format, errors."""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from meshlevel.errors import DataError, UsageError
+from meshlevel.io import (
+    atomic_output,
+    is_data_path,
+    is_mesh_path,
+    read_field,
+    read_surface,
+    write_field,
+    write_surface,
+)
+from meshlevel.surface import Surface
+
+
+def _grid(nx: int = 6, ny: int = 7) -> tuple[np.ndarray, np.ndarray]:
+    x, y = np.meshgrid(np.linspace(-1.3, 2.1, nx), np.linspace(0.1, 3.7, ny), indexing="ij")
+    v = np.stack([x.ravel(), y.ravel(), np.sin(3 * x.ravel()) * np.cos(y.ravel()) / 3], axis=1)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    a, b, c, d = (idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel())
+    f = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return v + 1e-3 / 7, f  # digits that need all 17 significant places
+
+
+@pytest.fixture
+def surface() -> Surface:
+    v, f = _grid()
+    rng = np.random.default_rng(1)
+    s = Surface(v, f, source="test")
+    s.add_field("thickness", rng.standard_normal(len(v)))
+    s.add_field("flow", rng.standard_normal((len(v), 3)), "vector")
+    s.add_field("uv", rng.standard_normal((len(v), 2)), "vector")
+    s.add_field("rgb", rng.integers(0, 256, (len(v), 3)) / 255.0, "rgb")
+    return s
+
+
+def _assert_f32(a: np.ndarray, b: np.ndarray) -> None:
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b, dtype=np.float32).astype(np.float64))
+
+
+# ---------------------------------------------------------------------------
+# round trips
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ext", ["ply", "vtk"])
+def test_round_trip_with_fields(surface, tmp_path, ext):
+    path = str(tmp_path / f"out.{ext}")
+    write_surface(surface, path)
+    r = read_surface(path)
+    np.testing.assert_array_equal(r.vertices, surface.vertices)
+    np.testing.assert_array_equal(r.faces, surface.faces)
+    assert r.faces.dtype == np.int64 and r.faces.shape[1] == 3
+    assert set(r.fields) == set(surface.fields)
+    for name, values in surface.fields.items():
+        np.testing.assert_array_equal(r.fields[name], values, err_msg=name)
+        assert r.kind(name) == surface.kind(name), name
+    assert r.source == path
+
+
+def test_ply_vector_channels_and_colour_layout(surface, tmp_path):
+    path = str(tmp_path / "out.ply")
+    write_surface(surface, path)
+    with open(path, "rb") as f:
+        header = f.read(2000).split(b"end_header")[0].decode()
+    assert "format binary_little_endian 1.0" in header
+    for prop in ("double x", "double thickness", "double flow_0", "double flow_2", "double uv_1",
+                 "uchar red", "uchar green", "uchar blue", "list uchar int vertex_indices"):
+        assert f"property {prop}" in header
+
+
+def test_ply_rgb_quantized_and_named(tmp_path):
+    v, f = _grid(3, 3)
+    s = Surface(v, f)
+    s.add_field("colour", np.full((9, 3), 0.5), "rgb")
+    s.add_field("alpha", np.linspace(0, 1, 9))
+    path = str(tmp_path / "c.ply")
+    write_surface(s, path)
+    r = read_surface(path)
+    assert r.kind("colour") == "rgb"
+    np.testing.assert_allclose(r.fields["colour"], 128 / 255)
+    np.testing.assert_array_equal(r.fields["alpha"], s.fields["alpha"])
+
+
+def test_vtk_wide_vector_field(tmp_path):
+    v, f = _grid(3, 4)
+    s = Surface(v, f)
+    wide = np.arange(12 * 6, dtype=float).reshape(12, 6) / 7
+    s.add_field("wide", wide, "vector")
+    s.add_field("my data", np.arange(12.0))
+    path = str(tmp_path / "w.vtk")
+    write_surface(s, path)
+    r = read_surface(path)
+    np.testing.assert_array_equal(r.fields["wide"], wide)
+    np.testing.assert_array_equal(r.fields["my data"], np.arange(12.0))
+    assert r.kind("wide") == "vector"
+
+
+@pytest.mark.parametrize("ext", ["obj", "off"])
+def test_round_trip_text_geometry(surface, tmp_path, ext):
+    path = str(tmp_path / f"out.{ext}")
+    write_surface(surface, path)
+    r = read_surface(path)
+    np.testing.assert_array_equal(r.vertices, surface.vertices)
+    np.testing.assert_array_equal(r.faces, surface.faces)
+
+
+def test_round_trip_stl_merges_vertices(surface, tmp_path):
+    path = str(tmp_path / "out.stl")
+    write_surface(surface, path)
+    r = read_surface(path)
+    assert r.n_vertices == surface.n_vertices
+    assert r.n_faces == surface.n_faces
+    # vertices are renumbered by first appearance; compare triangle corners
+    _assert_f32(r.vertices[r.faces], surface.vertices[surface.faces])
+
+
+@pytest.mark.parametrize("name", ["out.surf.gii", "out.gii", "out.surf.gii.gz", "lh.pial", "rh.white", "brain"])
+def test_round_trip_float32_geometry(surface, tmp_path, name):
+    path = str(tmp_path / name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_surface(surface, path)
+        r = read_surface(path)
+    _assert_f32(r.vertices, surface.vertices)
+    np.testing.assert_array_equal(r.faces, surface.faces)
+    assert r.fields == {}
+
+
+@pytest.mark.parametrize(
+    "name, exact",
+    [("f.npy", True), ("f.txt", True), ("f.csv", True), ("f.func.gii", False),
+     ("f.shape.gii", False), ("f.func.gii.gz", False), ("f.mgh", False), ("f.mgz", False)],
+)
+@pytest.mark.parametrize("columns", [1, 3])
+def test_round_trip_fields(tmp_path, name, exact, columns):
+    rng = np.random.default_rng(2)
+    values = rng.standard_normal((50, columns)) * 1e3
+    if columns == 1:
+        values = values[:, 0]
+    path = str(tmp_path / name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_field(values, path)
+        r = read_field(path, n_vertices=50)
+    assert r.dtype == np.float64 and r.shape == values.shape
+    if exact:
+        np.testing.assert_array_equal(r, values)
+    else:
+        _assert_f32(r, values)
+
+
+@pytest.mark.parametrize("name", ["lh.thickness", "rh.curv", "sub01.sulc", "lh.area.pial", "overlay"])
+def test_round_trip_curv(tmp_path, name):
+    values = np.linspace(-2, 3, 40) / 3
+    path = str(tmp_path / name)
+    write_field(values, path)
+    _assert_f32(read_field(path, 40), values)
+
+
+def test_curv_refuses_several_columns(tmp_path):
+    with pytest.raises(DataError, match="one value per vertex"):
+        write_field(np.zeros((5, 2)), str(tmp_path / "lh.thickness"))
+    assert os.listdir(tmp_path) == []
+
+
+# ---------------------------------------------------------------------------
+# hand-written files
+# ---------------------------------------------------------------------------
+
+ASCII_PLY = """ply
+format ascii 1.0
+comment made by hand
+element vertex 5
+property float x
+property float y
+property float z
+property uchar red
+property uchar green
+property uchar blue
+property uchar alpha
+property float nx
+property float ny
+property float nz
+property int label
+property double q_0
+property double q_1
+element face 3
+property list uchar int vertex_indices
+property uchar flag
+element edge 1
+property int vertex1
+property int vertex2
+end_header
+0 0 0 255 0 0 255 0 0 1 7 1 2
+1 0 0 0 255 0 51 0 0 1 8 3 4
+1 1 0 0 0 255 0 0 0 1 9 5 6
+0 1 0 10 20 30 40 0 0 1 10 7 8
+0.5 0.5 1 1 2 3 4 0 0 1 11 9 10
+4 0 1 2 3 1
+3 0 1 4 0
+5 0 1 2 3 4 2
+0 1
+"""
+EXPECTED_FACES = [[0, 1, 2], [0, 2, 3], [0, 1, 4], [0, 1, 2], [0, 2, 3], [0, 3, 4]]
+
+
+def _check_hand_ply(s: Surface) -> None:
+    np.testing.assert_array_equal(s.vertices[4], [0.5, 0.5, 1])
+    np.testing.assert_array_equal(s.faces, EXPECTED_FACES)
+    assert s.kind("rgb") == "rgb"
+    np.testing.assert_allclose(s.fields["rgb"][3], [10 / 255, 20 / 255, 30 / 255])
+    np.testing.assert_allclose(s.fields["alpha"][:2], [1, 0.2])
+    np.testing.assert_array_equal(s.fields["label"], [7, 8, 9, 10, 11])
+    np.testing.assert_array_equal(s.fields["nz"], np.ones(5))
+    assert "nx" in s.fields and s.kind("nx") == "scalar"  # normals stay scalars
+    np.testing.assert_array_equal(s.fields["q"], [[1, 2], [3, 4], [5, 6], [7, 8], [9, 10]])
+    assert s.kind("q") == "vector"
+
+
+def test_read_ascii_ply(tmp_path):
+    path = tmp_path / "hand.ply"
+    path.write_text(ASCII_PLY)
+    _check_hand_ply(read_surface(str(path)))
+
+
+def _binary_ply(order: str) -> bytes:
+    """ASCII_PLY re-encoded as binary (mixed polygon sizes: exercises the variable-length walk)."""
+    lines = ASCII_PLY.split("end_header\n")
+    header = lines[0].replace("format ascii 1.0", f"format binary_{order}_endian 1.0") + "end_header\n"
+    rows = [r.split() for r in lines[1].strip().splitlines()]
+    e = "<" if order == "little" else ">"
+    out = bytearray(header.encode())
+    for r in rows[:5]:
+        out += struct.pack(e + "3f4B3fi2d", *map(float, r[:3]), *map(int, r[3:7]),
+                           *map(float, r[7:10]), int(r[10]), *map(float, r[11:13]))
+    for r in rows[5:8]:
+        n = int(r[0])
+        out += struct.pack(f"{e}B{n}iB", n, *map(int, r[1 : n + 1]), int(r[n + 1]))
+    out += struct.pack(e + "2i", 0, 1)
+    return bytes(out)
+
+
+@pytest.mark.parametrize("order", ["little", "big"])
+def test_read_binary_ply_mixed_polygons(tmp_path, order):
+    path = tmp_path / "hand.ply"
+    path.write_bytes(_binary_ply(order))
+    _check_hand_ply(read_surface(str(path)))
+
+
+def test_read_ply_is_fast_path_for_large_meshes(tmp_path):
+    v, f = _grid(60, 60)
+    s = Surface(v, f)
+    s.add_field("t", v[:, 0])
+    path = str(tmp_path / "g.ply")
+    write_surface(s, path)
+    r = read_surface(path)
+    np.testing.assert_array_equal(r.faces, f)
+
+
+VTK_POLYDATA = """# vtk DataFile Version 5.1
+vtk output
+ASCII
+DATASET POLYDATA
+FIELD FieldData 1
+TIME 1 1 double
+0.5
+POINTS 5 float
+0 0 0 1 0 0 1 1 0 0 1 0 0.5 0.5 1
+METADATA
+INFORMATION 0
+
+POLYGONS 3 7
+OFFSETS vtktypeint64
+0 4 7
+CONNECTIVITY vtktypeint64
+0 1 2 3 0 1 4
+POINT_DATA 5
+SCALARS my%20data double
+LOOKUP_TABLE default
+1 2 3 4 5
+COLOR_SCALARS colour 3
+1 0 0  0 1 0  0 0 1  1 1 1  0.5 0.5 0.5
+SCALARS five float 5
+LOOKUP_TABLE default
+1 2 3 4 5 1 2 3 4 5 1 2 3 4 5 1 2 3 4 5 1 2 3 4 5
+NORMALS Normals float
+0 0 1 0 0 1 0 0 1 0 0 1 0 0 1
+VECTORS wind double
+1 0 0 1 0 0 1 0 0 1 0 0 1 0 0
+FIELD FieldData 2
+a 2 5 float
+1 2 3 4 5 6 7 8 9 10
+METADATA
+INFORMATION 1
+NAME L2_NORM_RANGE LOCATION vtkDataArray
+DATA 2 0 0
+
+b 1 5 int
+1 2 3 4 5
+CELL_DATA 2
+SCALARS cs int 1
+LOOKUP_TABLE default
+7 8
+"""
+
+
+def test_read_vtk_polydata_ascii(tmp_path):
+    path = tmp_path / "p.vtk"
+    path.write_text(VTK_POLYDATA)
+    s = read_surface(str(path))
+    np.testing.assert_array_equal(s.faces, [[0, 1, 2], [0, 2, 3], [0, 1, 4]])
+    np.testing.assert_array_equal(s.fields["my data"], [1, 2, 3, 4, 5])
+    assert s.kind("colour") == "rgb"
+    np.testing.assert_array_equal(s.fields["colour"][4], [0.5, 0.5, 0.5])
+    assert s.fields["five"].shape == (5, 5) and s.kind("five") == "vector"
+    assert s.kind("wind") == "vector" and s.kind("Normals") == "vector"
+    np.testing.assert_array_equal(s.fields["a"], np.arange(1, 11).reshape(5, 2))
+    np.testing.assert_array_equal(s.fields["b"], [1, 2, 3, 4, 5])
+    assert "cs" not in s.fields and "TIME" not in s.fields
+
+
+def test_read_vtk_legacy_cells_and_unstructured_grid(tmp_path):
+    legacy = VTK_POLYDATA.replace(
+        "POLYGONS 3 7\nOFFSETS vtktypeint64\n0 4 7\nCONNECTIVITY vtktypeint64\n0 1 2 3 0 1 4\n",
+        "POLYGONS 2 9\n4 0 1 2 3\n3 0 1 4\n",
+    ).replace("Version 5.1", "Version 3.0")
+    (tmp_path / "l.vtk").write_text(legacy)
+    s = read_surface(str(tmp_path / "l.vtk"))
+    np.testing.assert_array_equal(s.faces, [[0, 1, 2], [0, 2, 3], [0, 1, 4]])
+    ugrid = legacy.replace("DATASET POLYDATA", "DATASET UNSTRUCTURED_GRID").replace(
+        "POLYGONS 2 9\n4 0 1 2 3\n3 0 1 4\n", "CELLS 3 12\n4 0 1 2 3\n3 0 1 4\n2 0 4\nCELL_TYPES 3\n9 5 3\n"
+    ).replace("CELL_DATA 2", "CELL_DATA 3").replace("7 8\n", "7 8 9\n")
+    (tmp_path / "u.vtk").write_text(ugrid)
+    u = read_surface(str(tmp_path / "u.vtk"))
+    np.testing.assert_array_equal(u.faces, [[0, 1, 2], [0, 2, 3], [0, 1, 4]])
+    assert set(u.fields) == set(s.fields)
+
+
+def test_read_obj_off_ascii_stl(tmp_path):
+    (tmp_path / "q.obj").write_text(
+        "# c\nmtllib x.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0  # tail\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
+        "g g\nf 1/1/1 2/1/1 3/1/1 4/1/1\nf -4//1 -3//1 -1//1\nl 1 2\n"
+    )
+    s = read_surface(str(tmp_path / "q.obj"))
+    np.testing.assert_array_equal(s.faces, [[0, 1, 2], [0, 2, 3], [0, 1, 3]])
+    (tmp_path / "q.off").write_text(
+        "COFF\n# c\n4 2 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n1 1 0 0 0 255 255\n0 1 0 0 0 0 255\n"
+        "4 0 1 2 3 1 0 0\n3 0 1 3\n"
+    )
+    o = read_surface(str(tmp_path / "q.off"))
+    np.testing.assert_array_equal(o.faces, [[0, 1, 2], [0, 2, 3], [0, 1, 3]])
+    np.testing.assert_array_equal(o.fields["rgb"][1], [0, 1, 0])
+    tri = "facet normal 0 0 1\nouter loop\nvertex {}\nvertex {}\nvertex {}\nendloop\nendfacet\n"
+    (tmp_path / "a.stl").write_text(
+        "solid x\n" + tri.format("0 0 0", "1 0 0", "1 1 0") + tri.format("0 0 0", "1 1 0", "0 1 -0") + "endsolid x\n"
+    )
+    t = read_surface(str(tmp_path / "a.stl"))
+    assert t.n_vertices == 4
+    np.testing.assert_array_equal(t.faces, [[0, 1, 2], [0, 2, 3]])
+
+
+def _fsaverage5(name: str) -> str:
+    nilearn = pytest.importorskip("nilearn")
+    path = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5", name)
+    if not os.path.exists(path):
+        pytest.skip(f"{name} not shipped with this nilearn")
+    return path
+
+
+def test_read_nilearn_fsaverage5():
+    s = read_surface(_fsaverage5("pial_left.gii.gz"))
+    assert (s.n_vertices, s.n_faces) == (10242, 20480)
+    assert s.faces.dtype == np.int64
+    sulc = read_field(_fsaverage5("sulc_left.gii.gz"), n_vertices=10242)
+    assert sulc.shape == (10242,) and sulc.dtype == np.float64
+    with pytest.raises(DataError, match="10242 values but the mesh has 5 vertices"):
+        read_field(_fsaverage5("sulc_left.gii.gz"), n_vertices=5)
+
+
+def test_read_text_with_header_and_single_row(tmp_path):
+    (tmp_path / "t.csv").write_text("a,b\n1,2\n3,4\r\n\n# note\n5,6\n")
+    np.testing.assert_array_equal(read_field(str(tmp_path / "t.csv")), [[1, 2], [3, 4], [5, 6]])
+    (tmp_path / "row.txt").write_text("1 2 3 nan\n")
+    r = read_field(str(tmp_path / "row.txt"), n_vertices=4)
+    assert r.shape == (4,) and np.isnan(r[3])
+    (tmp_path / "ragged.txt").write_text("1\n2 3\n")
+    with pytest.raises(DataError, match="columns"):
+        read_field(str(tmp_path / "ragged.txt"))
+
+
+# ---------------------------------------------------------------------------
+# paths
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name, data, mesh",
+    [
+        ("x.npy", True, False), ("x.txt", True, False), ("x.csv", True, False),
+        ("lh.func.gii", True, False), ("x.shape.gii", True, False), ("x.label.gii", True, False),
+        ("x.mgh", True, False), ("x.mgz", True, False), ("lh.thickness", True, False),
+        ("rh.curv", True, False), ("s.sulc", True, False), ("lh.white.H", True, False),
+        ("lh.area.pial", True, False),
+        ("x.ply", False, True), ("x.obj", False, True), ("x.off", False, True), ("x.stl", False, True),
+        ("x.vtk", False, True), ("x.surf.gii", False, True), ("pial_left.gii.gz", False, True),
+        ("lh.pial", False, True), ("rh.white", False, True), ("lh.sphere.reg", False, True),
+        ("sub.inflated", False, True), ("x.orig", False, True), ("x.smoothwm", False, True),
+        ("out/brain", False, True), ("x.xyz", False, False), ("x.nii.gz", False, False),
+    ],
+)
+def test_path_kinds(name, data, mesh):
+    assert is_data_path(name) is data
+    assert is_mesh_path(name) is mesh
+
+
+def test_freesurfer_magic_decides_on_read(surface, tmp_path):
+    # same naming family, told apart by content
+    write_surface(surface, str(tmp_path / "lh.mysurf"))
+    write_field(surface.fields["thickness"], str(tmp_path / "lh.myoverlay"))
+    assert read_surface(str(tmp_path / "lh.mysurf")).n_vertices == surface.n_vertices
+    assert read_field(str(tmp_path / "lh.myoverlay")).shape == (surface.n_vertices,)
+    with pytest.raises(UsageError, match="data file, not a mesh"):
+        read_surface(str(tmp_path / "lh.myoverlay"))
+    with pytest.raises(UsageError, match="is a mesh"):
+        read_field(str(tmp_path / "lh.mysurf"))
+
+
+# ---------------------------------------------------------------------------
+# errors
+# ---------------------------------------------------------------------------
+
+
+def test_missing_input(tmp_path):
+    path = str(tmp_path / "nope.ply")
+    with pytest.raises(UsageError, match=f"^no such file: {path}$"):
+        read_surface(path)
+    with pytest.raises(UsageError, match="no such file"):
+        read_field(str(tmp_path / "nope.npy"))
+
+
+def test_unknown_extension(tmp_path):
+    for name in ("m.xyz", "m.nii.gz"):
+        (tmp_path / name).write_bytes(b"hello")
+        with pytest.raises(UsageError, match=r"unknown mesh file type.*\.ply"):
+            read_surface(str(tmp_path / name))
+        with pytest.raises(UsageError, match=r"unknown data file type.*\.npy"):
+            read_field(str(tmp_path / name))
+    v, f = _grid(3, 3)
+    with pytest.raises(UsageError, match="unknown mesh file type"):
+        write_surface(Surface(v, f), str(tmp_path / "o.xyz"))
+    with pytest.raises(UsageError, match="unknown data file type"):
+        write_field(np.zeros(3), str(tmp_path / "o.xyz"))
+    with pytest.raises(UsageError, match="names a mesh"):
+        write_field(np.zeros(3), str(tmp_path / "o.ply"))
+    with pytest.raises(UsageError, match="data file"):
+        write_surface(Surface(v, f), str(tmp_path / "o.npy"))
+
+
+def test_mesh_and_data_swapped(surface, tmp_path):
+    write_field(surface.fields["thickness"], str(tmp_path / "t.npy"))
+    with pytest.raises(UsageError, match="not a mesh"):
+        read_surface(str(tmp_path / "t.npy"))
+    write_surface(surface, str(tmp_path / "s.ply"))
+    with pytest.raises(UsageError, match="is a mesh"):
+        read_field(str(tmp_path / "s.ply"))
+
+
+@pytest.mark.parametrize("cut", [10, 200, -7])
+def test_truncated_binary_ply(surface, tmp_path, cut):
+    path = tmp_path / "t.ply"
+    write_surface(surface, str(path))
+    data = path.read_bytes()
+    path.write_bytes(data[:cut])
+    with pytest.raises(DataError, match=r"^cannot read .*t\.ply as PLY: "):
+        read_surface(str(path))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        ASCII_PLY.replace("1 1 0 0 0 255 0", "1 1 zero 0 0 255 0"),  # junk number
+        ASCII_PLY.replace("0.5 0.5 1 1 2 3 4 0 0 1 11 9 10\n", ""),  # a row missing
+        ASCII_PLY.replace("format ascii 1.0", "format weird 1.0"),
+        ASCII_PLY.replace("end_header", "end"),
+        "not a ply at all",
+        ASCII_PLY.replace("element vertex 5", "element vertex 99999999999"),
+    ],
+)
+def test_corrupt_ply(tmp_path, text):
+    path = tmp_path / "c.ply"
+    path.write_text(text)
+    with pytest.raises(DataError) as err:
+        read_surface(str(path))
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("ext", ["vtk", "obj", "off", "stl", "surf.gii", "gii.gz"])
+def test_corrupt_other_formats(surface, tmp_path, ext):
+    path = tmp_path / f"c.{ext}"
+    write_surface(surface, str(path))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3] + b"\x00garbage")
+    with pytest.raises(DataError) as err:
+        read_surface(str(path))
+    assert "\n" not in str(err.value)
+
+
+def test_corrupt_freesurfer_and_fields(surface, tmp_path):
+    write_surface(surface, str(tmp_path / "lh.pial"))
+    data = (tmp_path / "lh.pial").read_bytes()
+    (tmp_path / "lh.pial").write_bytes(data[:60])
+    with pytest.raises(DataError):
+        read_surface(str(tmp_path / "lh.pial"))
+    for name in ("f.npy", "f.mgz", "f.func.gii", "lh.thickness"):
+        (tmp_path / name).write_bytes(b"\x93NUMPY garbage" if name.endswith("npy") else b"garbage!" * 3)
+        with pytest.raises(DataError):
+            read_field(str(tmp_path / name))
+
+
+def test_nan_coordinates_and_bad_indices(tmp_path):
+    bad = ASCII_PLY.replace("0.5 0.5 1 1 2 3 4", "0.5 nan 1 1 2 3 4")
+    (tmp_path / "n.ply").write_text(bad)
+    with pytest.raises(DataError, match="NaN or infinite"):
+        read_surface(str(tmp_path / "n.ply"))
+    (tmp_path / "i.ply").write_text(ASCII_PLY.replace("3 0 1 4 0", "3 0 1 9 0"))
+    with pytest.raises(DataError, match="face indices"):
+        read_surface(str(tmp_path / "i.ply"))
+
+
+def test_nan_in_field_is_read(tmp_path):
+    v, f = _grid(3, 3)
+    s = Surface(v, f)
+    s.fields["t"] = np.r_[np.nan, np.arange(8.0)]
+    write_surface(s, str(tmp_path / "n.ply"))
+    assert np.isnan(read_surface(str(tmp_path / "n.ply")).fields["t"][0])
+
+
+def test_wrong_field_length(tmp_path):
+    path = str(tmp_path / "f.npy")
+    write_field(np.zeros(7), path)
+    with pytest.raises(DataError, match=f"^field in {path} has 7 values but the mesh has 8 vertices$"):
+        read_field(path, n_vertices=8)
+
+
+def test_output_folder_missing(surface, tmp_path):
+    missing = tmp_path / "no" / "where"
+    with pytest.raises(UsageError, match=f"^output folder '{missing}' does not exist$"):
+        write_surface(surface, str(missing / "o.ply"))
+    with pytest.raises(UsageError, match="does not exist"):
+        write_field(np.zeros(3), str(missing / "o.npy"))
+    with pytest.raises(UsageError, match="does not exist"):
+        with atomic_output(str(missing / "x.txt")):
+            pass
+
+
+def test_failing_writer_leaves_nothing(tmp_path):
+    target = tmp_path / "out.ply"
+    with pytest.raises(RuntimeError):
+        with atomic_output(str(target)) as tmp:
+            assert os.path.dirname(tmp) == str(tmp_path)
+            assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
+            with open(tmp, "wb") as f:
+                f.write(b"half")
+            raise RuntimeError("writer failed")
+    assert os.listdir(tmp_path) == []
+    # an existing output is kept untouched when the new write fails
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with atomic_output(str(target)) as tmp:
+            raise RuntimeError("writer failed")
+    assert target.read_bytes() == b"old"
+    assert os.listdir(tmp_path) == ["out.ply"]
+
+
+def test_unwritable_field_leaves_nothing(tmp_path):
+    v, f = _grid(3, 3)
+    s = Surface(v, f)
+    s.add_field("x", np.zeros(9))  # collides with the PLY coordinate
+    with pytest.raises(DataError, match="'x'"):
+        write_surface(s, str(tmp_path / "o.ply"))
+    assert os.listdir(tmp_path) == []
+
+
+def test_atomic_output_replaces_and_sets_mode(tmp_path):
+    target = tmp_path / "o.txt"
+    with atomic_output(str(target)) as tmp:
+        with open(tmp, "w") as f:
+            f.write("new")
+    assert target.read_text() == "new"
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (os.stat(target).st_mode & 0o777) == (0o666 & ~mask)
+
+
+def test_inputs_not_modified(surface, tmp_path):
+    path = tmp_path / "s.ply"
+    write_surface(surface, str(path))
+    before = (path.read_bytes(), os.stat(path).st_mtime_ns)
+    read_surface(str(path))
+    assert (path.read_bytes(), os.stat(path).st_mtime_ns) == before
+
+
+def test_import_is_cheap():
+    code = "import sys, meshlevel.io; print(sorted({m.split('.')[0] for m in sys.modules} & {'nibabel', 'meshio', 'trimesh', 'scipy'}))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
