@@ -22,16 +22,26 @@ sample-data: $(STAMP)
 demo: $(STAMP)
 	mkdir -p demo_out
 	$(ML) info sample_data/sphere_pattern.ply
-	$(ML) smooth sample_data/sphere_pattern.ply demo_out/sphere_beltrami.ply \
-	    --field pattern --flow beltrami --beta 10 --time 0.002 --report demo_out/sphere_beltrami.json
+	@echo "== sphere: piecewise-constant pattern + noise; heat blurs the borders, Beltrami and TV keep them"
 	$(ML) smooth sample_data/sphere_pattern.ply demo_out/sphere_heat.ply \
-	    --field pattern --flow heat --time 0.002 --report demo_out/sphere_heat.json
-	$(ML) compare demo_out/sphere_heat.ply demo_out/sphere_beltrami.ply --field pattern
+	    --field pattern --flow heat --time 0.001 --report demo_out/sphere_heat.json
+	$(ML) smooth sample_data/sphere_pattern.ply demo_out/sphere_beltrami.ply \
+	    --field pattern --flow beltrami --beta 3 --time 0.1 --report demo_out/sphere_beltrami.json
+	$(ML) smooth sample_data/sphere_pattern.ply demo_out/sphere_tv.ply \
+	    --field pattern --flow tv --epsilon 0.05 --time 0.005 --report demo_out/sphere_tv.json
+	@for f in heat beltrami tv; do echo "-- $$f against the noise-free pattern:"; \
+	    $(ML) compare sample_data/sphere_pattern.ply demo_out/sphere_$$f.ply --field clean --field-b pattern; done
+	@echo "== torus (VTK): scalar image with TV, colours with coupled Beltrami, a tangent vector field with heat"
 	$(ML) smooth sample_data/torus_image.vtk demo_out/torus_tv.vtk \
-	    --field image --flow tv --epsilon 0.05 --time 0.01 --report demo_out/torus_tv.json
-	$(ML) smooth sample_data/grid_biased.ply demo_out/grid_biased_heat.ply --field image --time 0.002
-	$(ML) smooth sample_data/grid_symmetric.ply demo_out/grid_symmetric_heat.ply --field image --time 0.002
-	@echo "demo outputs and reports are in demo_out/"
+	    --field image --flow tv --epsilon 0.05 --time 0.005 --report demo_out/torus_tv.json
+	$(ML) smooth sample_data/torus_image.vtk demo_out/torus_rgb.ply \
+	    --field rgb --flow beltrami --beta 3 --time 0.05 --report demo_out/torus_rgb.json
+	$(ML) smooth sample_data/torus_image.vtk demo_out/torus_flow.npy --field flow --fwhm 0.2
+	@echo "== flat grid, two meshings of the same image (thesis 5.2.3): the parametric operator sees the bias"
+	$(ML) smooth sample_data/grid_biased.ply demo_out/grid_biased_heat.ply --field image --time 0.002 --operator parametric
+	$(ML) smooth sample_data/grid_symmetric.ply demo_out/grid_symmetric_heat.ply --field image --time 0.002 --operator parametric
+	$(ML) compare demo_out/grid_biased_heat.ply demo_out/grid_symmetric_heat.ply --field image
+	@echo "demo outputs and JSON reports are in demo_out/"
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 tests

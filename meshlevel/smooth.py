@@ -59,7 +59,7 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Sur
     Refuses (DataError) an empty mesh, non-finite coordinates, and — unless
     allowed — non-manifold edges, where "the surface" is not a surface.
     """
-    from .diagnostics import degenerate_face_mask, mesh_report
+    from .diagnostics import degenerate_face_mask, edges_unique
 
     warnings: list[str] = []
     if surface.n_vertices == 0 or surface.n_faces == 0:
@@ -74,8 +74,17 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Sur
         warnings.append(f"removed {int(bad.sum())} degenerate (zero-area) triangles")
         if surface.n_faces == 0:
             raise DataError("every triangle of the mesh is degenerate")
-    report = mesh_report(surface.vertices, surface.faces)
-    nm = int(report.get("nonmanifold_edges", 0))
+    # only what the operators need to know: the full mesh_report costs more than the smoothing
+    edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
+    per_edge = np.bincount(face_edges.ravel(), minlength=len(edges))
+    nm = int(np.count_nonzero(per_edge > 2))
+    report = {
+        "n_vertices": surface.n_vertices,
+        "n_faces": surface.n_faces,
+        "euler_characteristic": int(len(np.unique(surface.faces)) - len(edges) + surface.n_faces),
+        "boundary_edges": int(np.count_nonzero(per_edge == 1)),
+        "nonmanifold_edges": nm,
+    }
     if nm:
         msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
         if not allow_nonmanifold:
@@ -228,8 +237,7 @@ def smooth_surface(
         "color_mode": color_mode,
         "time_requested": time,
         "fwhm_requested": fwhm,
-        "mesh": {k: diag[k] for k in ("n_vertices", "n_faces", "components", "euler_characteristic",
-                                      "boundary_loops", "nonmanifold_edges") if k in diag},
+        "mesh": diag,
         "fields": per_field,
         "warnings": warnings,
         "timings": {"operators": t_ops, "total": _time.perf_counter() - t_start},
