@@ -16,8 +16,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components as _cc
 
 from .errors import DataError
 
@@ -192,6 +190,9 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
     # Two edges per face are enough to connect its three vertices.
     rows = np.concatenate([f[:, 0], f[:, 1]])
     cols = np.concatenate([f[:, 1], f[:, 2]])
+    import scipy.sparse as sp  # lazily: csgraph costs 0.2 s of start-up that smoothing does not need
+    from scipy.sparse.csgraph import connected_components as _cc
+
     graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
     _, raw = _cc(graph.tocsr(), directed=False)
     used = np.zeros(n_vertices, dtype=bool)
@@ -205,6 +206,9 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
 
 
 def _n_components(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components as _cc
+
     graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n))
     count, labels = _cc(graph.tocsr(), directed=False)
     return int(count), labels
