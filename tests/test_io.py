@@ -616,3 +616,32 @@ def test_import_is_cheap():
     code = "import sys, meshlevel.io; print(sorted({m.split('.')[0] for m in sys.modules} & {'nibabel', 'meshio', 'trimesh', 'scipy'}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_gifti_data_and_geometry_swapped(surface, tmp_path):
+    write_field(surface.fields["thickness"], str(tmp_path / "t.func.gii"))
+    os.rename(tmp_path / "t.func.gii", tmp_path / "t.gii")
+    with pytest.raises(UsageError, match="data file"):
+        read_surface(str(tmp_path / "t.gii"))
+    write_surface(surface, str(tmp_path / "s.gii"))
+    with pytest.raises(UsageError, match="is a mesh"):
+        read_field(str(tmp_path / "s.gii"))
+
+
+def test_ply_separate_numbered_scalars_and_point_cloud(tmp_path):
+    v, _ = _grid(3, 3)
+    s = Surface(v, np.zeros((0, 3)))
+    s.add_field("a_0", np.arange(9.0))
+    s.add_field("a_1", -np.arange(9.0))
+    path = str(tmp_path / "p.ply")
+    write_surface(s, path)
+    r = read_surface(path)
+    assert r.n_faces == 0 and sorted(r.fields) == ["a_0", "a_1"]
+
+
+def test_binary_stl_with_solid_header(surface, tmp_path):
+    path = tmp_path / "s.stl"
+    write_surface(surface, str(path))
+    data = path.read_bytes()
+    path.write_bytes(b"solid but binary".ljust(80) + data[80:])
+    assert read_surface(str(path)).n_faces == surface.n_faces

@@ -82,6 +82,8 @@ def one_line(err: BaseException) -> str:
     if len(msg) > 200:
         msg = msg[:197] + "..."
     name = type(err).__name__
+    if isinstance(err, ValueError) and type(err) is ValueError and msg:
+        return msg  # our readers' own messages; the type adds nothing
     return f"{name}: {msg}" if msg else name
 
 

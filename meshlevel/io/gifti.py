@@ -32,6 +32,7 @@ import gzip
 
 import numpy as np
 
+from ..errors import UsageError
 from ..surface import Surface
 from ._common import as_field
 
@@ -66,14 +67,14 @@ def read_gifti_surface(path: str) -> Surface:
 
     Raises
     ------
-    ValueError
-        If the file has no pointset (e.g. it is a data file).
+    UsageError
+        If the file has no pointset (it is a data file).
     """
     img = _load(path)
     points = [da for da in img.darrays if da.intent == _POINTSET]
     tris = [da for da in img.darrays if da.intent == _TRIANGLE]
     if not points:
-        raise ValueError("no NIFTI_INTENT_POINTSET array: this GIfTI file holds data, not a surface")
+        raise UsageError(f"{path} is a per-vertex data file (GIfTI without a pointset), not a mesh")
     vertices = np.asarray(points[0].data, dtype=np.float64)
     if tris:
         faces = np.asarray(tris[0].data, dtype=np.int64).reshape(-1, 3)
@@ -103,7 +104,7 @@ def read_gifti_data(path: str) -> np.ndarray:
             raise ValueError(f"a data array has shape {data.shape}, expected one value per vertex")
         cols.append(data)
     if not cols:
-        raise ValueError("no data arrays (only geometry) in this GIfTI file")
+        raise UsageError(f"{path} is a mesh (GIfTI geometry without data arrays), not a per-vertex data file")
     n = {c.shape[0] for c in cols}
     if len(n) != 1:
         raise ValueError(f"data arrays of different lengths {sorted(n)}")

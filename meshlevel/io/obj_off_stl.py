@@ -28,6 +28,7 @@ Known bugs / limitations
     * OBJ/OFF colours are read only when every vertex line has them; values
       above 1 are taken as 0-255 and divided by 255.
     * ``4OFF``/``nOFF`` (homogeneous or n-dimensional) files are refused.
+    * Binary STL attribute bytes (used by some tools for facet colours) are ignored.
 """
 
 from __future__ import annotations
@@ -237,14 +238,16 @@ def read_stl(path: str) -> Surface:
     """Read a binary or ASCII STL, merging identical corners into shared vertices."""
     with open(path, "rb") as f:
         data = f.read()
-    if len(data) >= 84:
-        n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0])
-        if len(data) == 84 + 50 * n:
-            rec = np.frombuffer(data, dtype=_STL_RECORD, count=n, offset=84)
-            vertices, faces = _merge_corners(rec["corners"])
-            return Surface(vertices, faces, source=str(path))
-    if not data.lstrip()[:5].lower() == b"solid":
-        raise ValueError("neither a binary STL (size does not match the triangle count) nor ASCII ('solid')")
+    n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0]) if len(data) >= 84 else -1
+    looks_ascii = data.lstrip()[:5].lower() == b"solid" and b"facet" in data[:1000]
+    # Binary files may also begin with "solid", so the size decides first;
+    # some exporters pad binary files, so a longer file is binary too unless it reads as text.
+    if n >= 0 and (len(data) == 84 + 50 * n or (len(data) > 84 + 50 * n and not looks_ascii)):
+        rec = np.frombuffer(data, dtype=_STL_RECORD, count=n, offset=84)
+        vertices, faces = _merge_corners(rec["corners"])
+        return Surface(vertices, faces, source=str(path))
+    if not looks_ascii:
+        raise ValueError("neither a binary STL (file shorter than its triangle count) nor ASCII ('solid ... facet')")
     tok = Tokens(data)
     at = np.flatnonzero(tok.equals(b"vertex"))
     sel = np.zeros(len(tok), dtype=bool)

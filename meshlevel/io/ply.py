@@ -475,7 +475,7 @@ def write_ply(surface: Surface, path: str) -> None:
         colour = "rgb" if "rgb" in rgb_fields else rgb_fields[0]
     taken = {"x", "y", "z"}
     for nm in names:
-        values = np.asarray(surface.fields[nm], dtype=np.float64)
+        values = as_field(surface.fields[nm])
         kind = surface.kind(nm)
         safe = "_".join(nm.split()) or "field"
         if nm == colour:

@@ -37,7 +37,8 @@ Known bugs / limitations
     * Binary COLOR_SCALARS hold bytes: rgb fields come back rounded to
       multiples of 1/255 and clipped to [0, 1].
     * A scalar-kind field with several channels comes back as a vector.
-    * ``bit`` arrays and STRUCTURED_*/RECTILINEAR_GRID datasets are refused.
+    * ``bit`` and ``string`` arrays (anywhere in the file) and
+      STRUCTURED_*/RECTILINEAR_GRID datasets are refused with a DataError.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ import urllib.parse
 import numpy as np
 
 from ..surface import Surface
-from ._common import fan_triangulate, split_counted, strips_to_triangles
+from ._common import as_field, fan_triangulate, split_counted, strips_to_triangles
 from ._text import Tokens
 
 _TYPES = {
@@ -385,7 +386,7 @@ def write_vtk(surface: Surface, path: str) -> None:
     if surface.fields:
         parts.append(f"POINT_DATA {n}\n".encode())
     for name, values in surface.fields.items():
-        values = np.asarray(values, dtype=np.float64)
+        values = as_field(values)
         kind = surface.kind(name)
         q = _quote(name)
         k = 1 if values.ndim == 1 else values.shape[1]
