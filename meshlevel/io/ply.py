@@ -37,8 +37,12 @@ Known bugs / limitations
       channel (``red``) cannot be written (DataError).
     * List properties on vertices are skipped.  Faces with different corner
       counts are found with a vectorized pointer-doubling walk whose cost is
-      about log2(#F) passes over the face bytes (all-triangle or all-quad
-      files take the direct strided path).
+      about log2(#F) passes over the face bytes (~0.5 s for 326k mixed
+      faces); all-triangle or all-quad files take the direct strided path.
+
+Speed (164k vertices, 326k faces, binary, 3 fields): read ~0.04 s, write
+~0.1 s.  meshio 5.3.5 needs ~0.10 s to read the same file plus ~0.15 s to
+import, which is why PLY is parsed here.
 """
 
 from __future__ import annotations
