@@ -31,6 +31,52 @@ from .errors import UsageError
 FLOWS = ("heat", "tv", "perona-malik", "beltrami")
 
 
+def _det_inv(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Determinants (#Q,) and inverses (C, C, #Q) of small SPD matrices stored planar (C, C, #Q).
+
+    Closed-form cofactors for 2×2 and 3×3 (RGB, tangent vectors), each entry
+    one vector operation over all quadrature points: batched LAPACK or einsum
+    over (#Q, 3, 3) stacks cost ~1 µs per matrix and dominated coupled steps.
+    """
+    C = K.shape[0]
+    if C == 2:
+        a, b, d = K[0, 0], K[0, 1], K[1, 1]
+        det = a * d - b * b
+        return det, np.array([[d, -b], [-b, a]]) / det
+    if C == 3:
+        cof = np.empty_like(K)
+        for i in range(3):  # nine cofactors
+            for j in range(3):
+                r = [x for x in range(3) if x != i]
+                c = [x for x in range(3) if x != j]
+                cof[j, i] = (-1) ** (i + j) * (K[r[0], c[0]] * K[r[1], c[1]] - K[r[0], c[1]] * K[r[1], c[0]])
+        det = K[0, 0] * cof[0, 0] + K[0, 1] * cof[1, 0] + K[0, 2] * cof[2, 0]
+        return det, cof / det
+    Kq = np.moveaxis(K, 2, 0)
+    return np.linalg.det(Kq), np.moveaxis(np.linalg.inv(Kq), 0, 2)
+
+
+def _coupled_beltrami(J: np.ndarray, b2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Φ (C, C, #Q), det G (#Q,) and the flux (#Q, 3, C) of the coupled Beltrami flow."""
+    C = J.shape[2]
+    Jp = np.ascontiguousarray(J.transpose(1, 2, 0))  # (3, C, #Q): long vectors per entry
+    K = np.empty((C, C, J.shape[0]))
+    for a in range(C):
+        for b in range(a, C):
+            v = b2 * (Jp[0, a] * Jp[0, b] + Jp[1, a] * Jp[1, b] + Jp[2, a] * Jp[2, b])
+            if a == b:
+                v += 1.0
+            K[a, b] = v
+            K[b, a] = v
+    det, inv = _det_inv(K)
+    Phi = np.sqrt(det) * inv
+    flux = np.empty_like(Jp)
+    for d in range(3):
+        for b in range(C):
+            flux[d, b] = sum(Jp[d, a] * Phi[a, b] for a in range(C))
+    return Phi, det, flux.transpose(2, 0, 1)
+
+
 @dataclass(frozen=True)
 class Flow:
     """One member of the family, with its parameters.
@@ -86,7 +132,7 @@ class Flow:
         """Conductance Φ and prefactor quantity g at the quadrature points (module header)."""
         if self.linear:
             return None, None
-        s2 = np.einsum("qdc,qdc->q", J, J)  # joint squared norm Σ_a |∇U^a|²
+        s2 = np.einsum("qdc,qdc->q", J, J)  # joint squared norm Σ_a |∇U^a|² (einsum is fast for this one)
         if self.name == "tv":
             return 1.0 / np.sqrt(self.epsilon**2 + s2), None
         if self.name == "perona-malik":
@@ -99,14 +145,14 @@ class Flow:
                 g = 1.0 + b2 * s2
                 return 1.0 / np.sqrt(g), g
             raise AssertionError("uncoupled multi-channel Beltrami is run channel by channel")
-        K = b2 * np.einsum("qda,qdb->qab", J, J)
-        K[:, np.arange(C), np.arange(C)] += 1.0
-        det = np.linalg.det(K)
-        Phi = np.sqrt(det)[:, None, None] * np.linalg.inv(K)
-        return Phi, det
+        Phi, det, _ = _coupled_beltrami(J, b2)
+        return np.moveaxis(Phi, 2, 0), det
 
     def flux(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Φ-weighted gradients (#Q, 3, C) and the prefactor quantity g."""
+        if self.has_prefactor and J.shape[2] > 1 and self.coupled:
+            _, g, flux = _coupled_beltrami(J, self.beta**2)
+            return flux, g
         Phi, g = self.coefficients(J)
         if Phi is None:
             return J, g

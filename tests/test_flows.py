@@ -154,3 +154,15 @@ def test_step_edge_survives_beltrami_better_than_heat():
     # measured: heat keeps 0.37 of the unit step next to the edge, Beltrami β=10 0.99
     assert res["beltrami"] > 0.9
     assert res["heat"] < 0.5
+
+
+@pytest.mark.parametrize("C", [2, 3, 4])
+def test_small_det_inv_matches_lapack(C):
+    from meshlevel.flows import _det_inv
+
+    rng = np.random.default_rng(C)
+    A = rng.standard_normal((40, C, C))
+    K = np.eye(C) + np.einsum("qab,qcb->qac", A, A)
+    det, inv = _det_inv(np.moveaxis(K, 0, 2))
+    assert np.allclose(det, np.linalg.det(K), rtol=1e-12)
+    assert np.allclose(np.moveaxis(inv, 2, 0), np.linalg.inv(K), rtol=1e-10, atol=1e-12)

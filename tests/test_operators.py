@@ -109,7 +109,11 @@ def test_parametric_exact_on_quadratics_flat():
     L = parametric_laplacian(V, F)
     x, y = V[:, 0], V[:, 1]
     u = 1 + 2 * x - y + x * x + 3 * y * y - 0.5 * x * y  # Δu = 2 + 6 = 8
-    assert np.abs(L @ u - 8.0).max() < 1e-9
+    from meshlevel.explicit.parametric import _boundary_vertices
+
+    inner = ~_boundary_vertices(F, len(V))  # boundary rows are cotangent rows (zero flux)
+    assert inner.sum() > 50
+    assert np.abs((L @ u)[inner] - 8.0).max() < 1e-9
 
 
 def test_parametric_spherical_harmonics_second_order():
@@ -135,3 +139,11 @@ def test_lambda_bound_is_an_upper_bound():
     lam = spla.eigsh(s @ K @ s, k=1, which="LA")[0][0]
     bound = d.lambda_max_bound()
     assert lam <= bound <= 2.5 * lam
+
+
+@pytest.mark.parametrize("tri", ["biased", "symmetric"])
+def test_parametric_has_no_growing_modes_on_open_meshes(tri):
+    # one-sided fits at the boundary grew modes (Re λ up to +180 on this grid) before the cotangent rows
+    V, F = grid(17, 17, spacing=1 / 16, triangulation=tri)
+    ev = np.linalg.eigvals(parametric_laplacian(V, F).toarray())
+    assert ev.real.max() < 1e-9 * np.abs(ev).max()

@@ -22,6 +22,11 @@ Neighbourhood: the one-ring, or the two-ring where the valence is below 6
 
 See also: cotmatrix (the default operator), gradient.grad.
 
+Boundary vertices: a one-sided fit has no boundary condition and its
+operator has growing modes (eigenvalues with real part up to +180 on a flat
+17×17 grid), so on open meshes the rows of boundary vertices are the
+cotangent rows −K_i/M_i (natural zero-flux condition, Voronoi mass).
+
 Known bugs: first-order accurate on irregular meshes like every local fit;
 not symmetric, so only the heat flow accepts it.
 """
@@ -110,4 +115,27 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
     rr = np.concatenate([np.repeat(np.arange(n), K), np.arange(n)])
     cc = np.concatenate([nbr.ravel(), np.arange(n)])
     vv = np.concatenate([a.ravel(), diag])
-    return sp.csr_matrix((vv, (rr, cc)), shape=(n, n))
+    L = sp.csr_matrix((vv, (rr, cc)), shape=(n, n))
+    boundary = _boundary_vertices(faces, n)
+    if boundary.any():
+        from .cotmatrix import cotmatrix
+        from .massmatrix import massmatrix
+
+        M = massmatrix(V, faces, "voronoi")
+        cot = -(sp.diags(1.0 / np.where(M > 0, M, 1.0)) @ cotmatrix(V, faces))
+        keep = sp.diags((~boundary).astype(np.float64))
+        L = (keep @ L + sp.diags(boundary.astype(np.float64)) @ cot).tocsr()
+        L.eliminate_zeros()
+    return L
+
+
+def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
+    """(#V,) bool: vertices on an edge that only one face uses."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    key = e[:, 0] * n + e[:, 1]
+    uniq, counts = np.unique(key, return_counts=True)
+    b = uniq[counts == 1]
+    out = np.zeros(n, dtype=bool)
+    out[b // n] = True
+    out[b % n] = True
+    return out
