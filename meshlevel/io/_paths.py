@@ -196,3 +196,11 @@ def sniff_freesurfer(path: str) -> str | None:
         # The old quad surface format shares the magic number.
         return "surface"
     return None
+
+
+VOLUME_SUFFIXES = (".npz", ".nii", ".nii.gz")
+
+
+def is_volume_path(path: str) -> bool:
+    """Whether a path names a level-set / volume file: ``.npz``, ``.nii``, ``.nii.gz``."""
+    return _name(path).lower().endswith(VOLUME_SUFFIXES)

@@ -1,0 +1,155 @@
+"""Level-set files: ``.npz`` (everything) and NIfTI (ψ plus one volume per field).
+
+read_levelset(path) -> LevelSet, write_levelset(ls, path)
+
+.npz keys
+    ``psi`` (nx, ny, nz) float32, ψ everywhere (clamped outside the band);
+    ``psi_band`` (#B,) float64, the exact band values; ``band_index`` (#B,)
+    int64 flat C-order indices of the band voxels; ``affine`` (4, 4);
+    ``band`` (); ``closest_face`` (#B,) int64 and ``closest_bary`` (#B, 3)
+    (if known); ``field:NAME`` (#B,) or (#B, C): each field on the band
+    only, aligned with ``band_index`` (``LevelSet.dense_field`` expands it
+    with NaN elsewhere, channels last); ``meta``: JSON with kinds,
+    provenance and the format version. Not compressed: a 256³ volume writes
+    in a fraction of a second.
+NIfTI
+    ψ (float32) in the named file with the affine in its header (sform and
+    qform) and ``meshlevel band=W`` in ``descrip``; each field beside it as
+    ``<stem>.<field>.nii.gz``, dense with NaN outside the band (4-D for
+    several channels). Reading a NIfTI level set finds those siblings.
+
+Known bugs: NIfTI cannot carry the closest-triangle table, so a level set
+read from NIfTI has none (fields can still be smoothed; re-extension from
+the mesh needs the .npz); ψ in NIfTI is float32 (≈ 1e-7 relative).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+from ..levelset import LevelSet
+from ._common import check_input_file
+from .atomic import atomic_output
+
+FORMAT_VERSION = 1
+
+
+def _stem(path: str) -> str:
+    base = os.path.basename(path)
+    for suf in (".nii.gz", ".nii", ".npz"):
+        if base.lower().endswith(suf):
+            return base[: -len(suf)]
+    return base
+
+
+def write_levelset(ls: LevelSet, path: str) -> None:
+    """Write a level set to ``.npz`` or NIfTI (see module header), atomically."""
+    low = path.lower()
+    if low.endswith(".npz"):
+        arrays = {
+            "psi": ls.psi.astype(np.float32),
+            "psi_band": ls.psi.reshape(-1)[ls.band_index],
+            "band_index": ls.band_index,
+            "affine": ls.affine,
+            "band": np.float64(ls.band),
+        }
+        if ls.closest_face is not None:
+            arrays["closest_face"] = ls.closest_face
+            arrays["closest_bary"] = ls.closest_bary
+        for name, v in ls.fields.items():
+            arrays[f"field:{name}"] = v
+        meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds, "provenance": ls.provenance}
+        arrays["meta"] = np.array(json.dumps(meta, default=str))
+        with atomic_output(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+    elif low.endswith((".nii", ".nii.gz")):
+        import nibabel as nib
+
+        def image(data: np.ndarray):
+            img = nib.Nifti1Image(data.astype(np.float32), ls.affine)
+            img.header.set_sform(ls.affine, code=2)
+            img.header.set_qform(ls.affine, code=2)
+            img.header["descrip"] = f"meshlevel band={ls.band:g}".encode()
+            img.header.set_xyzt_units("mm")
+            return img
+
+        folder = os.path.dirname(os.path.abspath(path))
+        stem = _stem(path)
+        outputs = [(path, ls.psi)] + [
+            (os.path.join(folder, f"{stem}.{name}.nii.gz"), ls.dense_field(name)) for name in ls.fields
+        ]
+        # write every file to its temporary name first, so that a failure leaves none behind
+        from contextlib import ExitStack
+
+        with ExitStack() as stack:
+            for target, data in outputs:
+                tmp = stack.enter_context(atomic_output(target))
+                nib.save(image(data), tmp)
+    else:
+        raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")
+
+
+def read_levelset(path: str) -> LevelSet:
+    """Read a level set written by :func:`write_levelset` (or any NIfTI distance volume)."""
+    check_input_file(path)
+    low = path.lower()
+    if low.endswith(".npz"):
+        try:
+            z = np.load(path, allow_pickle=False)
+            meta = json.loads(str(z["meta"])) if "meta" in z else {}
+            psi = z["psi"].astype(np.float64)
+            band_index = z["band_index"].astype(np.int64)
+            if "psi_band" in z:
+                psi.reshape(-1)[band_index] = z["psi_band"]
+            fields = {k[6:]: z[k].astype(np.float64) for k in z.files if k.startswith("field:")}
+            ls = LevelSet(
+                psi=psi, affine=z["affine"], band=float(z["band"]), band_index=band_index, fields=fields,
+                kinds=meta.get("kinds", {}),
+                closest_face=z["closest_face"].astype(np.int64) if "closest_face" in z else None,
+                closest_bary=z["closest_bary"].astype(np.float64) if "closest_bary" in z else None,
+                provenance=meta.get("provenance", {}),
+            )
+        except (KeyError, ValueError, OSError, EOFError) as err:
+            raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
+        return ls
+    if low.endswith((".nii", ".nii.gz")):
+        import nibabel as nib
+
+        try:
+            img = nib.load(path)
+            psi = np.asarray(img.dataobj, dtype=np.float64)
+        except Exception as err:  # nibabel raises many kinds for a bad file
+            raise DataError(f"cannot read {path} as NIfTI: {err}") from None
+        if psi.ndim == 4 and psi.shape[3] == 1:
+            psi = psi[..., 0]
+        if psi.ndim != 3:
+            raise DataError(f"{path}: a level set is a 3-D volume, got shape {psi.shape}")
+        affine = img.affine
+        descrip = bytes(img.header["descrip"]).decode(errors="ignore")
+        band = 3.0
+        if "band=" in descrip:
+            try:
+                band = float(descrip.split("band=")[1].split()[0])
+            except ValueError:
+                pass
+        h = float(np.linalg.norm(affine[:3, :3], axis=0).max())
+        band_index = np.flatnonzero(np.abs(psi).reshape(-1) <= band * h)
+        folder = os.path.dirname(os.path.abspath(path))
+        stem = _stem(path)
+        fields = {}
+        for f in sorted(glob.glob(os.path.join(glob.escape(folder), glob.escape(stem) + ".*.nii.gz"))):
+            name = os.path.basename(f)[len(stem) + 1 : -len(".nii.gz")]
+            data = np.asarray(nib.load(f).dataobj, dtype=np.float64)
+            if data.shape[:3] != psi.shape:
+                raise DataError(f"field volume {f} has shape {data.shape[:3]}, ψ has {psi.shape}")
+            flat = data.reshape(int(np.prod(psi.shape)), -1)[band_index]
+            fields[name] = flat[:, 0] if flat.shape[1] == 1 else flat
+        return LevelSet(psi=psi, affine=affine, band=band, band_index=band_index, fields=fields,
+                        provenance={"source": os.path.abspath(path)})
+    raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")
