@@ -1,10 +1,25 @@
 """meshlevel: PDE regularization of data on triangle meshes and level sets.
 
-The package is imported lazily: ``import meshlevel`` costs nothing beyond
-numpy, so that the command line starts fast.
+Imported lazily: ``import meshlevel`` loads nothing else until a name is
+used, so that ``meshlevel --help`` and short runs start fast.
 """
 
 __version__ = "0.1.0"
 
-from .errors import DataError, MeshlevelError, UsageError  # noqa: F401
-from .surface import Surface  # noqa: F401
+__all__ = ["DataError", "MeshlevelError", "UsageError", "Surface", "LevelSet", "__version__"]
+
+
+def __getattr__(name: str):
+    if name in ("DataError", "MeshlevelError", "UsageError"):
+        from . import errors
+
+        return getattr(errors, name)
+    if name == "Surface":
+        from .surface import Surface
+
+        return Surface
+    if name == "LevelSet":
+        from .levelset import LevelSet
+
+        return LevelSet
+    raise AttributeError(f"module 'meshlevel' has no attribute {name!r}")

@@ -39,9 +39,11 @@ class Discretization:
         Lumped mass per node.
     avg : sparse (#N, #Q) or None
         Rows sum to one: how a node averages quadrature values (its one-ring);
-        None means quadrature points are the nodes themselves.
+        None means quadrature points are the nodes themselves. May be given
+        as a zero-argument callable that builds it when first needed.
     neighbors : sparse (#N, #N) or None
-        Pattern of each node's closed neighbourhood, for the max–min clamp.
+        Pattern of each node's closed neighbourhood, for the max–min clamp
+        (or a callable building it).
     """
 
     cols: np.ndarray
@@ -86,9 +88,33 @@ class Discretization:
         wf = flux * self.weights[:, None, None]
         return self._DT @ wf.reshape(3 * self.n_quad, flux.shape[2])
 
+    def __getattribute__(self, name: str):
+        value = object.__getattribute__(self, name)
+        if name in ("avg", "neighbors") and callable(value):
+            # built on first use: the heat path needs neither, nor the scipy import they cost
+            value = value()
+            object.__setattr__(self, name, value)
+        return value
+
     def to_nodes(self, values: np.ndarray) -> np.ndarray:
         """Average a per-quadrature-point quantity onto the nodes."""
         return values if self.avg is None else self.avg @ values
+
+    def stiffness_operator(self) -> "CooOperator":
+        """K = Dᵀ diag(w) D as a numpy-only operator (duplicates summed), for matrix–vector products.
+
+        scipy.sparse costs 0.19 s to import, more than a whole heat run on
+        fsaverage5; this operator's products are slower (≈ 5×) but the heat
+        schemes need few of them.
+        """
+        q, k = self.cols.shape
+        n = self.n_nodes
+        E = self._local()
+        r = np.broadcast_to(self.cols[:, :, None], (q, k, k)).ravel()
+        c = np.broadcast_to(self.cols[:, None, :], (q, k, k)).ravel()
+        uniq, inv = np.unique(r * n + c, return_inverse=True)
+        vals = np.bincount(inv, weights=(self.weights[:, None, None] * E).ravel(), minlength=uniq.size)
+        return CooOperator(uniq // n, uniq % n, vals, n)
 
     # -- assembled stiffness Dᵀ diag(w c) D, with the sparsity pattern cached --
     def _local(self):
@@ -166,3 +192,28 @@ class Discretization:
         contrib = self.weights[:, None] * np.einsum("qkl,ql->qk", np.abs(E), s[self.cols])
         row = np.bincount(self.cols.ravel(), weights=contrib.ravel(), minlength=self.n_nodes)
         return float(np.max(s * row))
+
+
+@dataclass
+class CooOperator:
+    """A square sparse matrix in summed COO form with numpy-only products."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    vals: np.ndarray
+    n: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.n, self.n)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if x.ndim == 1:
+            return np.bincount(self.rows, weights=self.vals * x[self.cols], minlength=self.n)
+        prod = self.vals[:, None] * x[self.cols]
+        return np.stack([np.bincount(self.rows, weights=prod[:, j], minlength=self.n) for j in range(x.shape[1])], axis=1)
+
+    def tocsr(self):
+        import scipy.sparse as sp
+
+        return sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=self.shape)

@@ -77,10 +77,13 @@ class Problem:
         self._lam = None
         self._K = None
 
-    def heat_stiffness(self):
-        """K assembled once for linear flows on a discretization (one SpMV per evaluation)."""
-        if self._K is None:
-            self._K = self.disc.stiffness()
+    def heat_stiffness(self, scipy: bool = False):
+        """K assembled once for linear flows: numpy-only for products, scipy CSR for solves."""
+        if scipy:
+            if not hasattr(self._K, "indptr"):
+                self._K = self.disc.stiffness()
+        elif self._K is None:
+            self._K = self.disc.stiffness_operator()
         return self._K
 
     @property
@@ -129,7 +132,7 @@ class Problem:
         if self.linear is not None:
             return np.ones(self.n_nodes), -self.linear
         if self.flow.linear:
-            return self.disc.mass, self.heat_stiffness()
+            return self.disc.mass, self.heat_stiffness(scipy=True)
         J = self.disc.gradient(Ubar)
         Phi, g = self.flow.coefficients(J)
         m = self.disc.mass if g is None else self.disc.mass * np.sqrt(self.disc.to_nodes(g))

@@ -30,11 +30,16 @@ def versions() -> dict:
     """Versions of Python, meshlevel and the numerical libraries actually loaded."""
     from . import __version__
 
+    from importlib import metadata
+
     out = {"meshlevel": __version__, "python": platform.python_version(), "numpy": np.__version__}
-    for mod in ("scipy", "nibabel", "meshio", "skimage", "trimesh", "embreex"):
-        m = sys.modules.get(mod)
-        if m is not None:
-            out[mod] = getattr(m, "__version__", "unknown")
+    # installed versions from package metadata: no import (scipy alone would cost 0.2 s)
+    for dist in ("scipy", "nibabel", "scikit-image", "trimesh", "embreex", "libigl", "click"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    out["loaded"] = sorted(m for m in ("scipy", "nibabel", "skimage", "trimesh", "embreex", "igl") if m in sys.modules)
     return out
 
 

@@ -645,3 +645,29 @@ def test_binary_stl_with_solid_header(surface, tmp_path):
     data = path.read_bytes()
     path.write_bytes(b"solid but binary".ljust(80) + data[80:])
     assert read_surface(str(path)).n_faces == surface.n_faces
+
+
+def test_fast_gifti_codec_agrees_with_nibabel(tmp_path):
+    import nibabel as nib
+
+    from meshlevel.io.gifti import _fast_darrays, read_gifti_data, write_gifti_data
+
+    rng = np.random.default_rng(0)
+    vals = rng.standard_normal((50, 2))
+    p = str(tmp_path / "x.func.gii")
+    write_gifti_data(vals, p)
+    img = nib.load(p)  # nibabel reads what the fast writer wrote
+    assert np.allclose(np.stack([d.data for d in img.darrays], 1), vals.astype(np.float32))
+    for enc in ("GIFTI_ENCODING_B64BIN", "GIFTI_ENCODING_B64GZ"):
+        for order in ("RowMajorOrder", "ColumnMajorOrder"):
+            arr = rng.standard_normal((7, 3)).astype(np.float32)
+            da = nib.gifti.GiftiDataArray(arr, intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
+                                          encoding=enc, ordering=order)
+            raw = nib.gifti.GiftiImage(darrays=[da]).to_bytes()
+            fast = _fast_darrays(raw)
+            assert fast is not None and fast[0].intent == 1008
+            assert np.array_equal(fast[0].data, nib.gifti.GiftiImage.from_bytes(raw).darrays[0].data)
+    ascii_da = nib.gifti.GiftiDataArray(np.arange(4, dtype=np.float32), encoding="GIFTI_ENCODING_ASCII")
+    q = str(tmp_path / "a.func.gii")
+    nib.save(nib.gifti.GiftiImage(darrays=[ascii_da]), q)
+    assert np.array_equal(read_gifti_data(q), np.arange(4.0))  # falls back to nibabel

@@ -28,20 +28,25 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     faces : (#F, 3) int, no zero-area faces
     mass : {"voronoi", "barycentric"}
     """
-    import scipy.sparse as sp
-
     n, m = vertices.shape[0], faces.shape[0]
     G, areas = local_gradients(vertices, faces)
     M = massmatrix(vertices, faces, mass)
     M[M == 0] = 1.0  # unreferenced vertices: no stiffness row, they keep their value
-    rows = faces.ravel()
-    fidx = np.repeat(np.arange(m), 3)
-    ring = sp.csr_matrix((np.repeat(areas, 3), (rows, fidx)), shape=(n, m))
-    total = np.asarray(ring.sum(axis=1)).ravel()
-    total[total == 0] = 1.0  # isolated vertices: no faces to average
-    avg = sp.diags(1.0 / total) @ ring
-    i = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2], np.arange(n)])
-    j = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0], np.arange(n)])
-    nb = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(n, n))
-    nb = ((nb + nb.T) > 0).astype(np.float64).tocsr()
-    return Discretization(cols=faces.astype(np.int64), grad=G, weights=areas, mass=M, avg=avg.tocsr(), neighbors=nb)
+
+    def avg():
+        import scipy.sparse as sp
+
+        ring = sp.csr_matrix((np.repeat(areas, 3), (faces.ravel(), np.repeat(np.arange(m), 3))), shape=(n, m))
+        total = np.asarray(ring.sum(axis=1)).ravel()
+        total[total == 0] = 1.0  # isolated vertices: no faces to average
+        return (sp.diags(1.0 / total) @ ring).tocsr()
+
+    def neighbors():
+        import scipy.sparse as sp
+
+        i = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2], np.arange(n)])
+        j = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0], np.arange(n)])
+        nb = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+        return ((nb + nb.T) > 0).astype(np.float64).tocsr()
+
+    return Discretization(cols=faces.astype(np.int64), grad=G, weights=areas, mass=M, avg=avg, neighbors=neighbors)

@@ -1,0 +1,65 @@
+"""Folds: band voxels whose closest points lie on two different sheets of the surface.
+
+count_folds(ls, vertices, faces) -> dict
+    Where two sheets (the banks of a sulcus, the strands of a knot) are
+    closer than the band is wide, their bands overlap: a voxel and its grid
+    neighbour take their data from opposite sheets, and any 3-D stencil
+    leaks data across the gap. A band-voxel pair (6-neighbours) is a fold
+    when the normals of their closest triangles point against each other
+    (n_i · n_j < 0) while their closest points are more than a voxel apart —
+    a crease of one sheet turns its normal but keeps its closest points
+    adjacent.
+
+Returns the number of fold voxels, their fraction of the band, the
+narrowest gap seen (distance between the two closest points) and the
+largest voxel size that would separate the bands there:
+h_max = gap / (2W + 1), W the band half-width in voxels.
+
+See also: meshlevel.levelset.LevelSet (closest_face, closest_bary).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..levelset import LevelSet
+
+
+def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
+    """Fold voxels of a level set built from (vertices, faces); see module header."""
+    if ls.closest_face is None or ls.n_band == 0:
+        return {"fold_voxels": None, "reason": "no closest-triangle table (level set not built from a mesh)"}
+    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    fn = n[ls.closest_face]
+    cp = np.einsum("bk,bkd->bd", ls.closest_bary, vertices[faces[ls.closest_face]])
+    shape = np.array(ls.shape)
+    ijk = ls.band_ijk()
+    stride = np.array([shape[1] * shape[2], shape[2], 1])
+    fold = np.zeros(ls.n_band, dtype=bool)
+    gaps = []
+    for axis in range(3):  # + neighbour along each axis covers every pair once
+        ok = ijk[:, axis] + 1 < shape[axis]
+        nb = ls.band_index + stride[axis]
+        pos = np.searchsorted(ls.band_index, nb)
+        pos = np.minimum(pos, ls.n_band - 1)
+        has = ok & (ls.band_index[pos] == nb)
+        i = np.flatnonzero(has)
+        j = pos[has]
+        dot = np.einsum("bd,bd->b", fn[i], fn[j])
+        sep = np.linalg.norm(cp[i] - cp[j], axis=1)
+        bad = (dot < 0) & (sep > ls.spacing[axis])
+        fold[i[bad]] = True
+        fold[j[bad]] = True
+        gaps.append(sep[bad])
+    gaps = np.concatenate(gaps) if gaps else np.zeros(0)
+    out = {
+        "fold_voxels": int(fold.sum()),
+        "fold_fraction": float(fold.mean()),
+        "band_voxels": ls.n_band,
+    }
+    if gaps.size:
+        g = float(gaps.min())
+        out["narrowest_gap"] = g
+        out["voxel_size_to_avoid"] = g / (2 * ls.band + 1)
+    return out
