@@ -131,11 +131,10 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
 
 def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
     """(#V,) bool: vertices on an edge that only one face uses."""
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    key = e[:, 0] * n + e[:, 1]
-    uniq, counts = np.unique(key, return_counts=True)
-    b = uniq[counts == 1]
+    from ..diagnostics import edges_unique
+
+    edges, face_edges = edges_unique(faces, n)
+    b = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]
     out = np.zeros(n, dtype=bool)
-    out[b // n] = True
-    out[b % n] = True
+    out[b.ravel()] = True
     return out
