@@ -1,0 +1,639 @@
+"""Exact unsigned distances from the voxels of a narrow band to a triangle mesh.
+
+band_distances(V, F, grid, band=3.0, engine="auto") -> BandDistance
+    V : #V by 3 float, F : #F by 3 int, grid : Grid.
+    BandDistance.index : (nb,) int64, sorted flat C-order voxel indices of the
+        band B = {voxels with distance <= band * grid.h};
+    .distance : (nb,) float64 exact point-triangle distance (world units);
+    .face : (nb,) int64 closest triangle; .bary : (nb, 3) barycentric
+        coordinates of the closest point on it; .closest : (nb, 3) the point.
+closest_points_on_triangles(P, A, B, C) -> (d2, bary, closest)
+    Row-wise exact closest points (Ericson's region method), degenerate
+    triangles handled as the union of their edges.
+
+Engines
+-------
+``"octree"``: the closest point transform of the thesis, vectorized.  For a
+chunk of triangles, every voxel within ``r = band h`` of the triangle's plane
+inside its dilated bounding box is enumerated (columns of voxels along the
+grid axis closest to the normal, each column cut to the slab
+``|n . (x - a)| <= r``), the exact distance is computed for every
+(triangle, voxel) pair, and the minimum per voxel is kept in a sparse
+two-level structure (8³ bricks allocated when a band voxel falls in them),
+so memory follows the band, not the box.  No approximation anywhere: the
+distance of each band voxel is the minimum over all triangles within r.
+
+``"igl"``: the same sparse candidate voxels (enumeration only, no distances),
+then libigl's AABB-tree point-mesh distance on them (compiled, 2 threads),
+closest face and point re-evaluated with :func:`closest_points_on_triangles`
+for the barycentric coordinates (so both engines return bit-identical
+results when they agree on the closest face).
+
+``"auto"``: igl when libigl imports (it is 3-4 times faster, see
+benchmarks/), else octree.
+
+Degenerate triangles (``2 A <= 1e-8 L^2``, L the longest edge) are measured
+as the union of their three edges: the interior formula is ill-conditioned
+there, the segments are exact, and the two differ by at most the sliver's
+width.
+
+Known limitations: the band must fit in memory as ~70 bytes per band voxel;
+the brick table costs 4 bytes per 512 voxels of the box.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+from .grid import Grid, _check_mesh, _refuse_if_needed, default_max_memory
+
+__all__ = ["BandDistance", "band_distances", "closest_points_on_triangles", "ENGINES"]
+
+ENGINES = ("octree", "igl", "auto")
+#: Degenerate when twice the area <= this times the squared longest edge.
+DEGENERATE_REL = 1e-8
+#: Candidate (triangle, voxel) pairs per chunk: small enough for the ~40
+#: temporaries of the closest-point routine to stay in the L2 cache.
+PAIRS_PER_CHUNK = 1 << 15
+#: Pairs per group of triangles (the unit of work of a thread); bounds memory.
+GROUP_PAIRS = 1 << 20
+_BRICK_SHIFT = 3
+_BRICK = 1 << _BRICK_SHIFT
+
+
+@dataclass(eq=False)
+class BandDistance:
+    """Unsigned distances of the band voxels, with their closest points on the mesh.
+
+    Attributes
+    ----------
+    index : (nb,) int64
+        Flat C-order indices of the band voxels, sorted increasingly.
+    distance : (nb,) float64
+        Exact distance from each voxel centre to the mesh (world units).
+    face : (nb,) int64
+        Closest triangle (one of them on ties).
+    bary : (nb, 3) float64
+        Barycentric coordinates of the closest point on ``face``, in the order
+        of the face's corners; exact zeros on edges and at vertices (the
+        region method assigns them), which the pseudonormal sign relies on.
+    closest : (nb, 3) float64
+        The closest point itself.
+    grid : Grid
+    band : float
+        Half-width in voxels; band voxels have ``distance <= band * grid.h``.
+    engine : str
+        The engine that computed it.
+    stats : dict
+        Timings (s), pair counts, throughput.
+    """
+
+    index: np.ndarray
+    distance: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray
+    closest: np.ndarray
+    grid: Grid
+    band: float
+    engine: str
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.index.shape[0])
+
+    def ijk(self) -> np.ndarray:
+        """(nb, 3) int64 voxel indices of the band voxels."""
+        return self.grid.flat_to_ijk(self.index)
+
+    def points(self) -> np.ndarray:
+        """(nb, 3) world positions of the band voxel centres."""
+        return self.grid.points(self.index)
+
+
+# ---------------------------------------------------------------- closest points
+class _Triangles:
+    """Per-face constants of the region method (structure of arrays)."""
+
+    def __init__(self, v: np.ndarray, f: np.ndarray) -> None:
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        ab, ac, bcv = b - a, c - a, c - b
+        self.a = a
+        self.ab, self.ac = ab, ac
+        self.aa = np.einsum("ij,ij->i", ab, ab)
+        self.bc = np.einsum("ij,ij->i", ab, ac)
+        self.cc = np.einsum("ij,ij->i", ac, ac)
+        self.ee = np.einsum("ij,ij->i", bcv, bcv)
+        n = np.cross(ab, ac)
+        self.D = np.einsum("ij,ij->i", n, n)  # (2A)^2 = aa cc - bc^2, without the cancellation
+        L2 = np.maximum(np.maximum(self.aa, self.cc), self.ee)
+        self.degenerate = np.sqrt(self.D) <= DEGENERATE_REL * L2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.normal = np.where(self.degenerate[:, None], 0.0, n / np.sqrt(self.D)[:, None])
+
+
+def _segment(apx, apy, apz, ex, ey, ez, ee):
+    """Closest parameter t in [0, 1] on segments a + t e, and the squared distance."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (apx * ex + apy * ey + apz * ez) / ee
+    t = np.where(ee > 0, np.clip(t, 0.0, 1.0), 0.0)
+    dx, dy, dz = apx - t * ex, apy - t * ey, apz - t * ez
+    return t, dx * dx + dy * dy + dz * dz
+
+
+def _closest_core(apx, apy, apz, abx, aby, abz, acx, acy, acz, aa, bc, cc, ee, D, degenerate=None, want_u=False):
+    """Ericson's closest point on triangle, vectorized over pairs (all 1-D arrays).
+
+    ``ap = p - a``; the other arguments are the triangle constants of each pair.
+    Returns ``(d2, v, w)``: squared distance and the barycentric weights of b
+    and c, with exact 0/1 in the vertex and edge regions; with ``want_u`` also
+    the weight of a, ``1 - v - w`` but exactly 0 on edge BC.
+    """
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    d3 = d1 - aa          # ab . (p - b)
+    d4 = d2 - bc          # ac . (p - b)
+    d5 = d1 - bc          # ab . (p - c)
+    d6 = d2 - cc          # ac . (p - c)
+    vb = cc * d1 - bc * d2
+    vc = aa * d2 - bc * d1
+    va = D - vb - vc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # Interior first, then the regions in reverse order of Ericson's tests
+        # so that the first test that holds has the last word.
+        v = vb / D
+        w = vc / D
+        m = (va <= 0) & (d4 >= d3) & (d5 >= d6)             # edge BC
+        t = (d4 - d3) / ee
+        v = np.where(m, 1.0 - t, v)
+        w = np.where(m, t, w)
+        on_bc = m
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)               # edge AC
+        v = np.where(m, 0.0, v)
+        w = np.where(m, d2 / cc, w)
+        m = (d6 >= 0) & (d5 <= d6)                          # vertex C
+        v = np.where(m, 0.0, v)
+        w = np.where(m, 1.0, w)
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)               # edge AB
+        v = np.where(m, d1 / aa, v)
+        w = np.where(m, 0.0, w)
+        m = (d3 >= 0) & (d4 <= d3)                          # vertex B
+        v = np.where(m, 1.0, v)
+        w = np.where(m, 0.0, w)
+        m = (d1 <= 0) & (d2 <= 0)                           # vertex A
+        v = np.where(m, 0.0, v)
+        w = np.where(m, 0.0, w)
+    if want_u:
+        # Edge BC is the only region where 1 - v - w must be an exact 0 but
+        # need not round to one; the later regions all set v or w exactly.
+        on_bc = on_bc & (v + w > 0) & (v != 0) & (w != 0) & (v != 1) & (w != 1)
+    dx = apx - v * abx - w * acx
+    dy = apy - v * aby - w * acy
+    dz = apz - v * abz - w * acz
+    dist2 = dx * dx + dy * dy + dz * dz
+    if degenerate is not None and degenerate.any():
+        k = np.flatnonzero(degenerate)
+        px, py, pz = apx[k], apy[k], apz[k]
+        bx, by, bz, cx, cy, cz = abx[k], aby[k], abz[k], acx[k], acy[k], acz[k]
+        t1, q1 = _segment(px, py, pz, bx, by, bz, aa[k])
+        t2, q2 = _segment(px, py, pz, cx, cy, cz, cc[k])
+        t3, q3 = _segment(px - bx, py - by, pz - bz, cx - bx, cy - by, cz - bz, ee[k])
+        best = np.minimum(np.minimum(q1, q2), q3)
+        v_, w_ = np.where(q1 == best, t1, 0.0), np.zeros(len(k))
+        s2 = (q2 == best) & (q1 != best)
+        v_, w_ = np.where(s2, 0.0, v_), np.where(s2, t2, w_)
+        s3 = (q3 == best) & (q1 != best) & (q2 != best)
+        v_, w_ = np.where(s3, 1.0 - t3, v_), np.where(s3, t3, w_)
+        dist2[k], v[k], w[k] = best, v_, w_
+        if want_u:
+            on_bc[k] = s3
+    if want_u:
+        u = np.where(on_bc, 0.0, 1.0 - v - w)
+        return dist2, u, v, w
+    return dist2, v, w
+
+
+def closest_points_on_triangles(
+    points: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact closest point on triangle (a, b, c) to each point, row by row.
+
+    Parameters
+    ----------
+    points, a, b, c : (n, 3) float
+        Query point and triangle corners of each row.
+
+    Returns
+    -------
+    d2 : (n,) float64
+        Squared distance.
+    bary : (n, 3) float64
+        Barycentric coordinates (weights of a, b, c) of the closest point;
+        exact zeros when it lies on an edge or at a vertex.
+    closest : (n, 3) float64
+    """
+    p = np.asarray(points, dtype=np.float64)
+    a, b, c = (np.asarray(x, dtype=np.float64) for x in (a, b, c))
+    v = np.concatenate([a, b, c])
+    n = len(p)
+    f = np.arange(3 * n, dtype=np.int64).reshape(3, n).T
+    tri = _Triangles(v, f)
+    return _closest_rows(tri, np.arange(n), p)
+
+
+def _closest_rows(tri: _Triangles, face: np.ndarray, p: np.ndarray):
+    """(d2, bary, closest) of points ``p`` on faces ``face`` (gathers the constants)."""
+    ap = p - tri.a[face]
+    ab, ac = tri.ab[face], tri.ac[face]
+    d2, u, v, w = _closest_core(
+        ap[:, 0], ap[:, 1], ap[:, 2], ab[:, 0], ab[:, 1], ab[:, 2], ac[:, 0], ac[:, 1], ac[:, 2],
+        tri.aa[face], tri.bc[face], tri.cc[face], tri.ee[face], tri.D[face], tri.degenerate[face],
+        want_u=True,
+    )
+    bary = np.stack([u, v, w], axis=1)
+    closest = tri.a[face] + v[:, None] * ab + w[:, None] * ac
+    return d2, bary, closest
+
+
+# ---------------------------------------------------------------- candidate enumeration
+def _repeat_ranges(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For runs of the given lengths: the run of each element and its offset in the run."""
+    total = int(counts.sum())
+    run = np.repeat(np.arange(len(counts)), counts)
+    starts = np.cumsum(counts) - counts
+    offset = np.arange(total, dtype=np.int64) - np.repeat(starts, counts)
+    return run, offset
+
+
+_OTHER = ((1, 2), (0, 2), (0, 1))
+
+
+class _Setup:
+    """Everything about the triangles and the grid that the chunks share."""
+
+    def __init__(self, v: np.ndarray, f: np.ndarray, grid: Grid, band: float) -> None:
+        self.grid = grid
+        self.r = float(band) * grid.h
+        self.tri = tri = _Triangles(v, f)
+        self.any_degenerate = bool(tri.degenerate.any())
+        inv = grid.inverse
+        self.lin = grid.linear
+        self.org = grid.origin
+        self.aligned = grid.axis_aligned
+        # Contiguous per-face constants (gathers from 1-D arrays are the fastest).
+        self.soa = [np.ascontiguousarray(x) for x in (
+            tri.ab[:, 0], tri.ab[:, 1], tri.ab[:, 2], tri.ac[:, 0], tri.ac[:, 1], tri.ac[:, 2],
+            tri.aa, tri.bc, tri.cc, tri.ee, tri.D,
+        )]
+        vi = v @ inv[:3, :3].T + inv[:3, 3]          # vertices in index space
+        x = vi[f]                                      # (m, 3 corners, 3)
+        dil = self.r * np.sqrt(np.sum(inv[:3, :3] ** 2, axis=1))  # index-space half-width of the r-ball
+        shape = np.array(grid.shape)
+        lo = np.ceil(x.min(axis=1) - dil - 1e-9).astype(np.int64)
+        hi = np.floor(x.max(axis=1) + dil + 1e-9).astype(np.int64)
+        self.lo = np.maximum(lo, 0)
+        self.hi = np.minimum(hi, shape - 1)
+        self.empty = np.any(self.hi < self.lo, axis=1)
+        # Slab: n . (x - a) = g . ijk + c0 with g = M^T n (M the linear part);
+        # columns run along the index axis of largest |g|, the shortest cut.
+        self.g = tri.normal @ self.lin
+        self.c0 = np.einsum("ij,ij->i", tri.normal, self.org - tri.a)
+        ag = np.abs(self.g)
+        self.axis = np.argmax(ag, axis=1)
+        self.axis[tri.degenerate] = 2
+        ext = self.hi - self.lo + 1
+        rows = np.arange(len(f))
+        p_ax = np.array([o[0] for o in _OTHER])[self.axis]
+        q_ax = np.array([o[1] for o in _OTHER])[self.axis]
+        cols = ext[rows, p_ax].astype(np.float64) * ext[rows, q_ax]
+        gk = ag[rows, self.axis]
+        kext = ext[rows, self.axis]
+        with np.errstate(divide="ignore"):
+            slab = np.where(tri.degenerate | (gk == 0), kext, 2.0 * self.r / gk + 1.0)
+        self.cost = np.where(self.empty, 0.0, cols * np.minimum(slab, kext))
+        self.ncols = np.where(self.empty, 0.0, cols)
+
+
+def _triangle_groups(s: _Setup):
+    """Groups of triangles (same column axis) with about GROUP_PAIRS pairs (or columns) each."""
+    for axis in range(3):
+        tris = np.flatnonzero((s.axis == axis) & ~s.empty)
+        if len(tris) == 0:
+            continue
+        w = np.maximum(s.cost[tris], s.ncols[tris])
+        csum = np.cumsum(w)
+        cut = np.searchsorted(csum, np.arange(1, int(csum[-1] // GROUP_PAIRS) + 1) * GROUP_PAIRS)
+        edges = np.unique(np.concatenate([[0], cut + 1, [len(tris)]]))
+        edges = edges[edges <= len(tris)]
+        for a, b in zip(edges[:-1], edges[1:]):
+            if b > a:
+                yield axis, tris[a:b]
+
+
+def _group_pairs(s: _Setup, tris: np.ndarray, axis: int):
+    """Candidate pairs of triangles ``tris`` (all with column axis ``axis``), in chunks.
+
+    Yields ``(t, (i, j, k), (apx, apy, apz))``: triangle of each pair, voxel
+    index along axes 0, 1, 2, and the voxel centre minus the triangle's first
+    corner; at most about PAIRS_PER_CHUNK pairs at a time.
+    """
+    pa, qa = _OTHER[axis]
+    lo, hi = s.lo[tris], s.hi[tris]
+    n_p = hi[:, pa] - lo[:, pa] + 1
+    n_q = hi[:, qa] - lo[:, qa] + 1
+    col_t, off = _repeat_ranges(n_p * n_q)
+    nq_c = n_q[col_t]
+    cp = lo[col_t, pa] + off // nq_c
+    cq = lo[col_t, qa] + off % nq_c
+    del off, nq_c
+    tg = tris[col_t]
+    g = s.g[tg]
+    gk = g[:, axis]
+    use_slab = ~s.tri.degenerate[tg] & (gk != 0)
+    klo, khi = lo[col_t, axis], hi[col_t, axis]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        base = -(g[:, pa] * cp + g[:, qa] * cq + s.c0[tg]) / gk
+        half = s.r / np.abs(gk)
+        k0 = np.where(use_slab, np.maximum(klo, np.ceil(base - half - 1e-9)), klo).astype(np.int64)
+        k1 = np.where(use_slab, np.minimum(khi, np.floor(base + half + 1e-9)), khi).astype(np.int64)
+    cnt = np.maximum(k1 - k0 + 1, 0)
+    keep = cnt > 0
+    tg, cp, cq, k0, cnt = tg[keep], cp[keep], cq[keep], k0[keep], cnt[keep]
+    if len(cnt) == 0:
+        return
+    # Per column: the part of (voxel - a) that does not depend on k.
+    lin, org, a = s.lin, s.org, s.tri.a
+    colbase = [org[c] + cp * lin[c, pa] + cq * lin[c, qa] - a[tg, c] for c in range(3)]
+    step = [lin[c, axis] for c in range(3)]
+    csum = np.cumsum(cnt)
+    total = int(csum[-1])
+    bounds = np.searchsorted(csum, np.arange(PAIRS_PER_CHUNK, total, PAIRS_PER_CHUNK), side="left")
+    edges = np.unique(np.concatenate([[0], bounds + 1, [len(cnt)]]))
+    edges = edges[edges <= len(cnt)]
+    for c0, c1 in zip(edges[:-1], edges[1:]):
+        run, koff = _repeat_ranges(cnt[c0:c1])
+        run += c0
+        k = k0[run] + koff
+        kf = k.astype(np.float64)
+        ap = [colbase[c][run] + kf * step[c] if step[c] != 0.0 else colbase[c][run] for c in range(3)]
+        ijk: list = [None, None, None]
+        ijk[pa], ijk[qa], ijk[axis] = cp[run], cq[run], k
+        yield tg[run], ijk, ap
+
+
+def _pair_d2(s: _Setup, t: np.ndarray, ap: list) -> np.ndarray:
+    """Squared distance of every (triangle, voxel) pair."""
+    consts = [np.take(x, t) for x in s.soa]
+    deg = s.tri.degenerate[t] if s.any_degenerate else None
+    d2, _, _ = _closest_core(ap[0], ap[1], ap[2], *consts, degenerate=deg)
+    return d2
+
+
+def _group_work(s: _Setup, axis: int, tris: np.ndarray, with_d2: bool = True):
+    """One group's pairs within the band: (t, flat voxel, d2), or the candidate voxels only."""
+    r2 = s.r * s.r
+    ny, nz = s.grid.shape[1], s.grid.shape[2]
+    out_t, out_v, out_d = [], [], []
+    n_pairs = 0
+    for t, (i, j, k), ap in _group_pairs(s, tris, axis):
+        n_pairs += len(t)
+        flat = (i * ny + j) * nz + k
+        if not with_d2:
+            out_v.append(flat)
+            continue
+        d2 = _pair_d2(s, t, ap)
+        keep = d2 <= r2
+        out_t.append(t[keep])
+        out_v.append(flat[keep])
+        out_d.append(d2[keep])
+    cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))
+    return n_pairs, cat(out_t, np.int64), cat(out_v, np.int64), cat(out_d, np.float64)
+
+
+def _run_groups(s: _Setup, with_d2: bool, threads: int):
+    """Results of _group_work for every group, computed by a small thread pool, in order."""
+    groups = list(_triangle_groups(s))
+    if threads <= 1 or len(groups) <= 1:
+        for axis, tris in groups:
+            yield _group_work(s, axis, tris, with_d2)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        pending = []
+        it = iter(groups)
+        for axis, tris in it:
+            pending.append(pool.submit(_group_work, s, axis, tris, with_d2))
+            if len(pending) >= threads + 1:
+                break
+        for axis, tris in it:
+            yield pending.pop(0).result()
+            pending.append(pool.submit(_group_work, s, axis, tris, with_d2))
+        while pending:
+            yield pending.pop(0).result()
+
+
+# ---------------------------------------------------------------- sparse band store
+class _Bricks:
+    """Voxels of the band in 8³ bricks, allocated on first use (a two-level tree)."""
+
+    def __init__(self, grid: Grid, dtype=np.float64, fill=np.inf, with_face: bool = True) -> None:
+        self.shape = np.array(grid.shape, dtype=np.int64)
+        self.nb = (self.shape + _BRICK - 1) >> _BRICK_SHIFT
+        nbt = int(np.prod(self.nb))
+        self.table = np.full(nbt, -1, dtype=np.int32 if nbt < 2**31 else np.int64)
+        self.bricks = np.zeros(0, dtype=np.int64)          # brick id of each slot block
+        self.fill = fill
+        self.value = np.zeros(0, dtype=dtype)
+        self.face = np.zeros(0, dtype=np.int64) if with_face else None
+        self.n_used = 0
+
+    def slots(self, flat: np.ndarray) -> np.ndarray:
+        """Storage slot of each voxel (flat grid index), allocating bricks as needed."""
+        nz, nyz = self.shape[2], self.shape[1] * self.shape[2]
+        i = flat // nyz
+        rem = flat - i * nyz
+        j = rem // nz
+        k = rem - j * nz
+        nb = self.nb
+        bid = ((i >> _BRICK_SHIFT) * nb[1] + (j >> _BRICK_SHIFT)) * nb[2] + (k >> _BRICK_SHIFT)
+        sl = self.table[bid]
+        new = sl < 0
+        if new.any():
+            fresh = np.unique(bid[new])
+            self.table[fresh] = np.arange(self.n_used, self.n_used + len(fresh))
+            self.n_used += len(fresh)
+            self.bricks = np.concatenate([self.bricks, fresh])
+            need = self.n_used << (3 * _BRICK_SHIFT)
+            if need > len(self.value):
+                cap = max(need, 2 * len(self.value))
+                self.value = np.concatenate([self.value, np.full(cap - len(self.value), self.fill, self.value.dtype)])
+                if self.face is not None:
+                    self.face = np.concatenate([self.face, np.full(cap - len(self.face), -1, np.int64)])
+            sl = self.table[bid]
+        local = (((i & (_BRICK - 1)) << _BRICK_SHIFT) | (j & (_BRICK - 1))) << _BRICK_SHIFT | (k & (_BRICK - 1))
+        return (sl.astype(np.int64) << (3 * _BRICK_SHIFT)) | local
+
+    def voxels(self, slots: np.ndarray) -> np.ndarray:
+        """Flat grid indices of storage slots."""
+        b = self.bricks[slots >> (3 * _BRICK_SHIFT)]
+        local = slots & ((1 << (3 * _BRICK_SHIFT)) - 1)
+        nb = self.nb
+        bk = b % nb[2]
+        bj = (b // nb[2]) % nb[1]
+        bi = b // (nb[1] * nb[2])
+        i = (bi << _BRICK_SHIFT) | (local >> (2 * _BRICK_SHIFT))
+        j = (bj << _BRICK_SHIFT) | ((local >> _BRICK_SHIFT) & (_BRICK - 1))
+        k = (bk << _BRICK_SHIFT) | (local & (_BRICK - 1))
+        return (i * self.shape[1] + j) * self.shape[2] + k
+
+
+# ---------------------------------------------------------------- engines
+def _octree(s: _Setup, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    store = _Bricks(s.grid)
+    n_pairs = n_near = 0
+    for n, t, flat, d2 in _run_groups(s, True, threads):
+        n_pairs += n
+        n_near += len(t)
+        sl = store.slots(flat)
+        value = store.value                      # after slots(): it may have grown
+        np.minimum.at(value, sl, d2)
+        win = d2 <= value[sl]
+        store.face[sl[win]] = t[win]
+    stats["pairs"] = n_pairs
+    stats["pairs_within_band"] = n_near
+    stats["bricks"] = store.n_used
+    filled = np.flatnonzero(store.value <= s.r * s.r)
+    index = store.voxels(filled)
+    order = np.argsort(index)
+    return index[order], store.face[filled[order]]
+
+
+def _candidates(s: _Setup, stats: dict, threads: int) -> np.ndarray:
+    """Sorted flat indices of the voxels some triangle's slab-cut box contains."""
+    store = _Bricks(s.grid, dtype=np.bool_, fill=False, with_face=False)
+    n_pairs = 0
+    for n, _, flat, _ in _run_groups(s, False, threads):
+        n_pairs += n
+        sl = store.slots(flat)
+        store.value[sl] = True                   # look store.value up after slots(): it may grow
+    stats["pairs"] = n_pairs
+    stats["bricks"] = store.n_used
+    return np.sort(store.voxels(np.flatnonzero(store.value)))
+
+
+def _igl_available() -> bool:
+    try:
+        import igl  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    import igl
+
+    t0 = time.perf_counter()
+    cand = _candidates(s, stats, threads)
+    stats["candidates"] = int(len(cand))
+    stats["time_candidates"] = time.perf_counter() - t0
+    p = s.grid.points(cand)
+    t0 = time.perf_counter()
+    d2, face, _ = igl.point_mesh_squared_distance(p, v, f)
+    stats["time_igl"] = time.perf_counter() - t0
+    # Keep a hair more than the band: the exact re-evaluation decides.
+    keep = d2 <= (s.r * (1 + 1e-12)) ** 2
+    return cand[keep], face[keep].astype(np.int64)
+
+
+def band_distances(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    grid: Grid,
+    band: float = 3.0,
+    engine: Literal["octree", "igl", "auto"] = "auto",
+    max_memory_bytes: int | None = None,
+    threads: int | None = None,
+) -> BandDistance:
+    """Exact unsigned distances, closest faces and points for the voxels of a narrow band.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    grid : Grid
+    band : float
+        Half-width in voxels: the band is every voxel whose centre lies within
+        ``band * grid.h`` (world units) of the mesh.
+    engine : {"octree", "igl", "auto"}
+        See the module header.
+    max_memory_bytes : int, optional
+        Refuse (DataError) if the estimated memory exceeds this; default half
+        the physical memory.
+    threads : int, optional
+        Worker threads for the candidate enumeration and the octree's
+        distances (numpy releases the GIL); default ``os.cpu_count()``, at most 8.
+
+    Returns
+    -------
+    BandDistance
+
+    Raises
+    ------
+    DataError
+        Empty mesh, NaN coordinates, out-of-range faces, memory.
+    UsageError
+        Unknown engine, non-positive band.
+    """
+    if engine not in ENGINES:
+        raise UsageError(f"unknown distance engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if not (isinstance(band, (int, float, np.floating)) and band > 0 and math.isfinite(band)):
+        raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
+    if not isinstance(grid, Grid):
+        raise UsageError("band_distances needs a Grid (see meshlevel.convert.grid)")
+    v, f = _check_mesh(vertices, faces)
+    if threads is None:
+        threads = min(8, os.cpu_count() or 1)
+    threads = max(1, int(threads))
+    limit = default_max_memory() if max_memory_bytes is None else int(max_memory_bytes)
+    # Memory: the brick table over the box, and the band itself (an estimate
+    # from the surface area: 2 r A / h^3 voxels, ~100 bytes each with the
+    # bricks' slack and the outputs).
+    table = 4 * int(np.prod([(s + _BRICK - 1) // _BRICK for s in grid.shape]))
+    x = v[f]
+    area = 0.5 * np.sqrt(np.sum(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]) ** 2, axis=1)).sum()
+    vox = float(np.prod(grid.spacing))
+    est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
+    dims = "×".join(str(s) for s in grid.shape)
+    _refuse_if_needed(
+        int(table + 100 * est_band + 100 * GROUP_PAIRS * (threads + 2)), limit,
+        f"the band of the grid {dims} (~{est_band:.3g} voxels)", "use a larger --voxel-size",
+    )
+    if engine == "auto":
+        engine = "igl" if _igl_available() else "octree"
+    stats: dict[str, Any] = {"engine": engine}
+    t_start = time.perf_counter()
+    s = _Setup(v, f, grid, band)
+    if engine == "octree":
+        index, face = _octree(s, stats, threads)
+    else:
+        index, face = _igl(s, v, f, stats, threads)
+    p = grid.points(index)
+    d2, bary, closest = _closest_rows(s.tri, face, p)
+    if engine == "igl":
+        keep = d2 <= s.r * s.r
+        index, face, d2, bary, closest, p = index[keep], face[keep], d2[keep], bary[keep], closest[keep], p[keep]
+    dist = np.sqrt(d2)
+    elapsed = time.perf_counter() - t_start
+    stats.update(
+        band_voxels=int(len(index)), seconds=elapsed,
+        points_per_second=float(len(index) / elapsed) if elapsed > 0 else float("inf"),
+    )
+    return BandDistance(index, dist, face, bary, closest, grid, float(band), engine, stats)

@@ -1,0 +1,500 @@
+"""The voxel grid of a level set, how to choose it for a mesh, and its memory check.
+
+Grid(shape, affine)
+    shape : (nx, ny, nz) voxels; affine : 4 by 4, voxel index (i, j, k) ->
+    world (x, y, z), the NIfTI convention (voxel centres at integer indices).
+    Flat voxel indices are C-order: ``(i * ny + j) * nz + k``.
+grid_for_mesh(V, F, voxel_size=None, resolution=None, margin_voxels=None, band=3.0) -> Grid
+    V : #V by 3, F : #F by 3; axis-aligned, isotropic grid around the mesh.
+grid_like(affine, shape) -> Grid
+    The exact grid of a reference volume (``--like``), oblique or anisotropic.
+check_memory(grid, bytes_per_voxel, max_memory_bytes=None) -> int
+    Refuses (DataError) a dense allocation above the limit, before it is made.
+
+The default voxel size (:func:`default_voxel_size`) is the smallest of
+
+* the median edge length -- finer than the mesh's own sampling the level set
+  gains nothing, coarser it loses triangles;
+* ``t5 / (2 band)``, with ``t5`` the 5th percentile over faces of the local
+  *sheet separation*: the distance from a face centroid along its normal, both
+  ways, to the next sheet of the mesh (a sulcal gap outside, a plate's
+  thickness inside), found by ray casting.  Two sheets closer than
+  ``2 band h`` have touching bands, and the 3-D stencil of the implicit
+  backend leaks data across them (DESIGN, "folded surfaces"); this keeps 95 %
+  of the surface free of it.  (fsaverage5 pial: median edge 3.0 mm,
+  t5 = 2.4 mm, so 0.39 mm at band 3.)
+* ``L / 64`` (L the longest side of the bounding box), so that a coarse mesh
+  of a simple shape still gets a usable level set;
+
+and then at least ``L / 512`` (the default never exceeds 512 voxels along the
+longest side; ``--voxel-size`` / ``--resolution`` override it).  The rule and
+the numbers behind it are kept in ``Grid.description`` for the report.
+
+Known limitations: the thin-feature estimate looks along face normals only
+(a narrow gap seen at a grazing angle is missed) and needs embreex.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+
+__all__ = [
+    "Grid",
+    "grid_for_mesh",
+    "grid_like",
+    "check_memory",
+    "default_max_memory",
+    "parse_memory_size",
+    "default_voxel_size",
+    "sheet_separation",
+    "format_bytes",
+]
+
+#: Fraction of physical memory a single dense allocation may use by default.
+DEFAULT_MEMORY_FRACTION = 0.5
+#: Default grids have at least this many voxels along the longest side ...
+MIN_DEFAULT_RESOLUTION = 64
+#: ... and at most this many (before the margin).
+MAX_DEFAULT_RESOLUTION = 512
+#: Percentile of the sheet separation used by the thin-feature rule.
+THIN_PERCENTILE = 5.0
+
+
+@dataclass(eq=False)
+class Grid:
+    """A regular voxel grid: a shape and the affine from voxel indices to world.
+
+    Attributes
+    ----------
+    shape : tuple of 3 ints
+        Number of voxels along i, j, k.
+    affine : (4, 4) float64
+        ``world = affine @ [i, j, k, 1]``; voxel centres sit at integer
+        indices.  Any invertible linear part (oblique, anisotropic) is allowed.
+    description : str
+        How the grid was chosen (for reports); free text.
+    """
+
+    shape: tuple[int, int, int]
+    affine: np.ndarray
+    description: str = field(default="")
+
+    def __post_init__(self) -> None:
+        shape = tuple(int(s) for s in np.asarray(self.shape).ravel())
+        if len(shape) != 3 or min(shape) < 1:
+            raise UsageError(f"a grid needs three positive dimensions, got {self.shape}")
+        self.shape = shape  # type: ignore[assignment]
+        a = np.array(self.affine, dtype=np.float64)
+        if a.shape != (4, 4):
+            raise UsageError(f"a grid affine must be 4 by 4, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise DataError("the grid affine contains NaN or infinity")
+        if not np.allclose(a[3], [0.0, 0.0, 0.0, 1.0]):
+            raise DataError(f"the grid affine's last row must be [0, 0, 0, 1], got {a[3].tolist()}")
+        a[3] = [0.0, 0.0, 0.0, 1.0]
+        lin = a[:3, :3]
+        sv = np.linalg.svd(lin, compute_uv=False)
+        if not sv[-1] > 1e-12 * sv[0]:
+            raise DataError("the grid affine is singular (a voxel axis has zero length or two are parallel)")
+        a.setflags(write=False)
+        self.affine = a
+        inv = np.linalg.inv(a)
+        inv.setflags(write=False)
+        self._inverse = inv
+
+    # -- geometry -------------------------------------------------------
+    @property
+    def linear(self) -> np.ndarray:
+        """(3, 3) linear part; column ``a`` is the world step of one voxel along axis ``a``."""
+        return self.affine[:3, :3]
+
+    @property
+    def origin(self) -> np.ndarray:
+        """(3,) world position of voxel (0, 0, 0)."""
+        return self.affine[:3, 3]
+
+    @property
+    def inverse(self) -> np.ndarray:
+        """(4, 4) world -> voxel index affine."""
+        return self._inverse
+
+    @property
+    def spacing(self) -> np.ndarray:
+        """(3,) voxel size along each index axis (norms of the affine's columns)."""
+        return np.sqrt(np.sum(self.linear**2, axis=0))
+
+    @property
+    def h(self) -> float:
+        """The largest spacing: the length unit of band widths."""
+        return float(self.spacing.max())
+
+    @property
+    def n_voxels(self) -> int:
+        return int(self.shape[0]) * int(self.shape[1]) * int(self.shape[2])
+
+    @property
+    def axis_aligned(self) -> bool:
+        """Whether the linear part is diagonal (voxel axes along world axes)."""
+        lin = self.linear
+        return bool(np.all(lin[~np.eye(3, dtype=bool)] == 0.0))
+
+    def world_to_index(self, xyz: np.ndarray) -> np.ndarray:
+        """Continuous voxel coordinates of world points.
+
+        Parameters
+        ----------
+        xyz : (n, 3) or (3,) float
+
+        Returns
+        -------
+        (n, 3) or (3,) float64
+            Round to the nearest integers for the containing voxel centre.
+        """
+        x = np.asarray(xyz, dtype=np.float64)
+        inv = self._inverse
+        return x @ inv[:3, :3].T + inv[:3, 3]
+
+    def index_to_world(self, ijk: np.ndarray) -> np.ndarray:
+        """World positions of (possibly fractional) voxel indices.
+
+        Parameters
+        ----------
+        ijk : (n, 3) or (3,) int or float
+
+        Returns
+        -------
+        (n, 3) or (3,) float64
+            Computed as ``origin + i a0 + j a1 + k a2`` (the same arithmetic as
+            the distance engines, so voxel centres agree bit for bit).
+        """
+        q = np.asarray(ijk, dtype=np.float64)
+        lin, org = self.linear, self.origin
+        return org + q[..., 0:1] * lin[:, 0] + q[..., 1:2] * lin[:, 1] + q[..., 2:3] * lin[:, 2]
+
+    def flat_to_ijk(self, index: np.ndarray) -> np.ndarray:
+        """(n,) flat C-order indices -> (n, 3) int64 voxel indices."""
+        idx = np.asarray(index, dtype=np.int64)
+        return np.stack(np.unravel_index(idx, self.shape), axis=-1).astype(np.int64, copy=False)
+
+    def ijk_to_flat(self, ijk: np.ndarray) -> np.ndarray:
+        """(n, 3) int voxel indices -> (n,) flat C-order int64 indices (no bounds check)."""
+        q = np.asarray(ijk, dtype=np.int64)
+        ny, nz = self.shape[1], self.shape[2]
+        return (q[..., 0] * ny + q[..., 1]) * nz + q[..., 2]
+
+    def points(self, index: np.ndarray) -> np.ndarray:
+        """World positions (n, 3) of the voxels with flat indices ``index``."""
+        return self.index_to_world(self.flat_to_ijk(index))
+
+    def __repr__(self) -> str:
+        sp = ", ".join(f"{s:.4g}" for s in self.spacing)
+        return f"Grid(shape={self.shape}, spacing=({sp}), origin={np.round(self.origin, 6).tolist()})"
+
+
+# ---------------------------------------------------------------- memory
+def format_bytes(n: float) -> str:
+    """Bytes as GiB (or MiB below 1 GiB) with one decimal: '64.0 GiB'."""
+    if n >= 2**30:
+        return f"{n / 2**30:.1f} GiB"
+    return f"{n / 2**20:.1f} MiB"
+
+
+def default_max_memory() -> int:
+    """Default memory limit: half the physical memory (8 GiB if unknown)."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = 16 * 2**30
+    return int(DEFAULT_MEMORY_FRACTION * total)
+
+
+_UNITS = {"": 1, "b": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+
+
+def parse_memory_size(text: str | int | float) -> int:
+    """Parse a memory size: a number of bytes or '500M', '8G', '8GiB', '1.5 GB' (binary units).
+
+    Raises
+    ------
+    UsageError
+        For anything else, or a size <= 0.
+    """
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        value = float(text)
+    else:
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtT]?)(?:i?[bB])?\s*", str(text))
+        if not m:
+            raise UsageError(f"cannot read the memory size {text!r} (use e.g. 500M, 8G, 16GiB)")
+        value = float(m.group(1)) * _UNITS[m.group(2).lower()]
+    if not value > 0:
+        raise UsageError(f"the memory limit must be positive, got {text!r}")
+    return int(value)
+
+
+def _refuse_if_needed(need: int, limit: int | None, what: str, advice: str) -> int:
+    limit = default_max_memory() if limit is None else int(limit)
+    if need > limit:
+        raise DataError(
+            f"{what} would need {format_bytes(need)} (limit {format_bytes(limit)}): {advice} or raise --max-memory"
+        )
+    return need
+
+
+def check_memory(grid: Grid, bytes_per_voxel: float, max_memory_bytes: int | None = None) -> int:
+    """Refuse a dense per-voxel allocation that would exceed the memory limit.
+
+    Call it *before* allocating ``grid.n_voxels * bytes_per_voxel`` bytes.
+
+    Parameters
+    ----------
+    grid : Grid
+    bytes_per_voxel : float
+        Total bytes per voxel of the dense arrays about to be allocated
+        (e.g. 8 for one float64 volume, 4 + 4 for a float32 and an int32).
+    max_memory_bytes : int, optional
+        The limit; default :func:`default_max_memory` (half the physical memory).
+
+    Returns
+    -------
+    int
+        The bytes needed.
+
+    Raises
+    ------
+    DataError
+        "the grid 2048×2048×2048 would need 64.0 GiB (limit 8.0 GiB): use a
+        larger --voxel-size or raise --max-memory".
+    """
+    need = int(math.ceil(grid.n_voxels * float(bytes_per_voxel)))
+    dims = "×".join(str(s) for s in grid.shape)
+    return _refuse_if_needed(need, max_memory_bytes, f"the grid {dims}", "use a larger --voxel-size")
+
+
+# ---------------------------------------------------------------- construction
+def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validated float64 vertices and int64 faces; DataError on empty/NaN/out-of-range input."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise DataError(f"vertices must be #V by 3, got shape {v.shape}")
+    if f.size == 0 or len(v) == 0:
+        raise DataError("the mesh is empty (no faces): there is no surface to convert")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise DataError(f"faces must be triangles (#F by 3), got shape {f.shape}")
+    if not np.issubdtype(f.dtype, np.integer):
+        if not np.all(np.isfinite(f)) or np.any(f != np.round(f)):
+            raise DataError("face indices must be integers")
+    f = f.astype(np.int64, copy=False)
+    if f.min() < 0 or f.max() >= len(v):
+        raise DataError(
+            f"faces refer to vertex {int(f.max()) if f.max() >= len(v) else int(f.min())} "
+            f"but the mesh has {len(v)} vertices"
+        )
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    if not np.all(np.isfinite(v[used])):
+        bad = int(np.count_nonzero(~np.all(np.isfinite(v[used]), axis=1)))
+        raise DataError(f"vertex coordinates contain NaN or infinity ({bad} vertices)")
+    return v, f
+
+
+def sheet_separation(
+    vertices: np.ndarray, faces: np.ndarray, max_faces: int = 50_000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from face centroids along +normal and -normal to the next sheet of the mesh.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    max_faces : int
+        At most this many faces are sampled (uniformly, reproducibly).
+    seed : int
+        Seed of the sample.
+
+    Returns
+    -------
+    outward : (k,) float64
+        Gap on the side the normal points to, for the rays that hit something.
+    inward : (k',) float64
+        Same on the other side (a plate's thickness for a closed mesh).
+    """
+    from .sign import _RayScene
+
+    v, f = _check_mesh(vertices, faces)
+    if len(f) > max_faces:
+        f = f[np.sort(np.random.default_rng(seed).choice(len(f), max_faces, replace=False))]
+    x = v[f]
+    c = x.mean(axis=1)
+    n = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    ln = np.sqrt(np.einsum("ij,ij->i", n, n))
+    ok = ln > 0
+    c, n = c[ok], n[ok] / ln[ok, None]
+    scene = _RayScene(v, np.asarray(faces, dtype=np.int64))
+    out = []
+    for sgn in (1.0, -1.0):
+        t, prim = scene.first_hit(c, sgn * n, start=scene.eps)
+        out.append(t[prim >= 0])
+    return out[0], out[1]
+
+
+def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.0) -> tuple[float, str]:
+    """The default voxel size of :func:`grid_for_mesh` and the reason (module header).
+
+    Returns
+    -------
+    h : float
+    reason : str
+        The candidates and which one won, for reports.
+    """
+    v, f = _check_mesh(vertices, faces)
+    used = np.unique(f)
+    ext = np.ptp(v[used], axis=0)
+    L = float(ext.max())
+    e = np.concatenate([v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 1]], v[f[:, 0]] - v[f[:, 2]]])
+    el = np.sqrt(np.einsum("ij,ij->i", e, e))
+    el = el[el > 0]
+    if L <= 0 or el.size == 0:
+        raise DataError("the mesh has zero extent: all its vertices coincide")
+    h_edge = float(np.median(el))
+    cands = {"median edge length": h_edge, f"1/{MIN_DEFAULT_RESOLUTION} of the longest side": L / MIN_DEFAULT_RESOLUTION}
+    try:
+        out, inn = sheet_separation(v, f)
+        sep = np.concatenate([out, inn])
+        sep = sep[sep > 0]
+    except ImportError:  # pragma: no cover - embreex is a dependency
+        sep = np.zeros(0)
+    if sep.size:
+        t5 = float(np.percentile(sep, THIN_PERCENTILE))
+        cands[f"thin features: {THIN_PERCENTILE:g}th percentile sheet separation {t5:.4g} / (2 x band {band:g})"] = (
+            t5 / (2.0 * band)
+        )
+    name = min(cands, key=cands.get)
+    h = cands[name]
+    reason = f"voxel size {h:.4g} from the {name}"
+    floor = L / MAX_DEFAULT_RESOLUTION
+    if h < floor:
+        h = floor
+        reason += f", raised to {floor:.4g} (at most {MAX_DEFAULT_RESOLUTION} voxels along the longest side)"
+    reason += f" (median edge {h_edge:.4g})"
+    return float(h), reason
+
+
+def grid_for_mesh(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    voxel_size: float | None = None,
+    resolution: int | None = None,
+    margin_voxels: int | None = None,
+    band: float = 3.0,
+) -> Grid:
+    """An axis-aligned isotropic grid around a mesh: bounding box plus margin.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    voxel_size : float, optional
+        Voxel edge in world units (``--voxel-size``).
+    resolution : int, optional
+        Voxels along the longest side of the *whole grid*, margins included
+        (``--resolution``; "256³" means 256 here).  Exclusive with voxel_size.
+    margin_voxels : int, optional
+        Voxels added on each side of the bounding box; at least ``band + 2``
+        (the default, rounded up) so that the band fits and the outside stays
+        connected around the surface.
+    band : float
+        Half-width of the narrow band in voxels (only used for the margin and
+        the default voxel size).
+
+    Returns
+    -------
+    Grid
+        Voxel centres on a lattice of step h; the mesh's bounding box is
+        centred in the grid.  ``description`` says how h was chosen.
+
+    Raises
+    ------
+    UsageError
+        Both voxel_size and resolution, non-positive values, a margin below
+        band + 2, a resolution too small for the margins.
+    DataError
+        Empty mesh, NaN coordinates.
+    """
+    v, f = _check_mesh(vertices, faces)
+    if not band > 0 or not math.isfinite(band):
+        raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
+    need_margin = int(math.ceil(band)) + 2
+    if margin_voxels is None:
+        margin = need_margin
+    else:
+        margin = int(margin_voxels)
+        if margin < band + 2:
+            raise UsageError(f"the grid margin must be at least band + 2 = {band + 2:g} voxels, got {margin_voxels}")
+    used = np.unique(f)
+    lo, hi = v[used].min(axis=0), v[used].max(axis=0)
+    ext = hi - lo
+    L = float(ext.max())
+    if voxel_size is not None and resolution is not None:
+        raise UsageError("give either --voxel-size or --resolution, not both")
+    if voxel_size is not None:
+        h = float(voxel_size)
+        if not (h > 0 and math.isfinite(h)):
+            raise UsageError(f"--voxel-size must be positive, got {voxel_size}")
+        why = f"voxel size {h:.4g} given"
+    elif resolution is not None:
+        res = int(resolution)
+        inner = res - 1 - 2 * margin
+        if inner < 1:
+            raise UsageError(f"--resolution must be at least {2 * margin + 2} with a margin of {margin} voxels, got {resolution}")
+        if L <= 0:
+            raise DataError("the mesh has zero extent: all its vertices coincide")
+        h = L / inner
+        why = f"voxel size {h:.4g} = longest side {L:.4g} / {inner} ({res} voxels with the margins)"
+    else:
+        h, why = default_voxel_size(v, f, band=band)
+    # Number of steps to cover each extent (a hair of tolerance so that an
+    # exact multiple does not gain a voxel from rounding).
+    steps = np.ceil(ext / h * (1.0 - 1e-12) - 1e-9).astype(np.int64)
+    steps = np.maximum(steps, 0)
+    shape = steps + 1 + 2 * margin
+    centre = 0.5 * (lo + hi)
+    origin = centre - 0.5 * h * (shape - 1)
+    affine = np.eye(4)
+    affine[:3, :3] *= h
+    affine[:3, 3] = origin
+    dims = "×".join(str(int(s)) for s in shape)
+    return Grid(tuple(int(s) for s in shape), affine, description=f"{dims} grid, {why}, margin {margin} voxels")
+
+
+def grid_like(affine: np.ndarray, shape: tuple[int, int, int] | np.ndarray) -> Grid:
+    """The exact grid of a reference volume (``--like``).
+
+    Parameters
+    ----------
+    affine : (4, 4) float
+        Voxel index -> world, as stored in the NIfTI header (may be oblique,
+        anisotropic, or flip axes).
+    shape : 3 ints
+        The volume's spatial dimensions (extra dimensions are dropped).
+
+    Returns
+    -------
+    Grid
+
+    Raises
+    ------
+    DataError
+        Non-finite or singular affine, or a last row other than [0, 0, 0, 1].
+    """
+    shape = tuple(int(s) for s in np.asarray(shape).ravel()[:3])
+    if len(shape) != 3:
+        raise UsageError(f"the reference volume needs three spatial dimensions, got {shape}")
+    return Grid(shape, np.asarray(affine, dtype=np.float64), description="grid of the reference volume")
