@@ -110,17 +110,28 @@ class Discretization:
         q, k = self.cols.shape
         n = self.n_nodes
         E = self._local()
+        wE = (self.weights[:, None, None] * E).ravel()
+        if "entries" in self._pattern:  # a backend that knows its pattern (mesh edges): no sort
+            entry, rows, cols = self._pattern["entries"]
+            return CooOperator(rows, cols, np.bincount(entry.ravel(), weights=wE, minlength=rows.size), n)
         r = np.broadcast_to(self.cols[:, :, None], (q, k, k)).ravel()
         c = np.broadcast_to(self.cols[:, None, :], (q, k, k)).ravel()
         uniq, inv = np.unique(r * n + c, return_inverse=True)
-        vals = np.bincount(inv, weights=(self.weights[:, None, None] * E).ravel(), minlength=uniq.size)
+        vals = np.bincount(inv, weights=wE, minlength=uniq.size)
         return CooOperator(uniq // n, uniq % n, vals, n)
 
     # -- assembled stiffness Dᵀ diag(w c) D, with the sparsity pattern cached --
     def _local(self):
         if "E" not in self._pattern:
             # E_q = G_qᵀ G_q: the stencil's own K×K stiffness, computed once
-            self._pattern["E"] = np.einsum("qdk,qdl->qkl", self.grad, self.grad)
+            # (entry by entry: einsum over tiny trailing axes is several times slower)
+            q, _, k = self.grad.shape
+            E = np.empty((q, k, k))
+            g = [self.grad[:, :, a] for a in range(k)]
+            for a in range(k):
+                for b in range(a, k):
+                    E[:, a, b] = E[:, b, a] = (g[a] * g[b]).sum(axis=1)
+            self._pattern["E"] = E
         return self._pattern["E"]
 
     def _index(self, channels: int):
@@ -180,15 +191,17 @@ class Discretization:
         data = np.bincount(inv, weights=vals.ravel(), minlength=cols.shape[0])
         return sp.csr_matrix((data, cols, indptr), shape=(size, size))
 
-    def lambda_max_bound(self) -> float:
+    def lambda_max_bound(self, K: "CooOperator | None" = None) -> float:
         """Upper bound of the largest eigenvalue of M⁻¹ K (heat conductance).
 
-        Gershgorin on M^-½ K M^-½, with each |K_ij| bounded by the sum over
-        quadrature points of |w_q E_q| (triangle inequality): no assembly is
-        needed, and the bound is never below the true λ_max.
+        Gershgorin on M^-½ K M^-½: with the assembled K when given (tighter),
+        else each |K_ij| bounded by the sum over quadrature points of
+        |w_q E_q| (triangle inequality, no assembly). Never below λ_max.
         """
-        E = self._local()
         s = 1.0 / np.sqrt(self.mass)
+        if K is not None:
+            return float(np.max(s * np.bincount(K.rows, weights=np.abs(K.vals) * s[K.cols], minlength=self.n_nodes)))
+        E = self._local()
         contrib = self.weights[:, None] * np.einsum("qkl,ql->qk", np.abs(E), s[self.cols])
         row = np.bincount(self.cols.ravel(), weights=contrib.ravel(), minlength=self.n_nodes)
         return float(np.max(s * row))

@@ -76,14 +76,16 @@ class Problem:
     def __post_init__(self) -> None:
         self._lam = None
         self._K = None
+        self._Kcsr = None
 
     def heat_stiffness(self, scipy: bool = False):
         """K assembled once for linear flows: numpy-only for products, scipy CSR for solves."""
-        if scipy:
-            if not hasattr(self._K, "indptr"):
-                self._K = self.disc.stiffness()
-        elif self._K is None:
+        if self._K is None:
             self._K = self.disc.stiffness_operator()
+        if scipy:
+            if self._Kcsr is None:
+                self._Kcsr = self._K.tocsr()
+            return self._Kcsr
         return self._K
 
     @property
@@ -116,6 +118,8 @@ class Problem:
         if self._lam is None:
             if self.linear is not None:
                 self._lam = float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
+            elif self.flow.linear:
+                self._lam = self.disc.lambda_max_bound(self.heat_stiffness())
             else:
                 self._lam = self.disc.lambda_max_bound()
         return self._lam

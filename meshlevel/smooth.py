@@ -68,22 +68,27 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Sur
         raise DataError("the mesh has non-finite (NaN or inf) vertex coordinates")
     if surface.faces.min() < 0 or surface.faces.max() >= surface.n_vertices:
         raise DataError("the mesh has faces referring to vertices that do not exist")
-    bad = degenerate_face_mask(surface.vertices, surface.faces)
+    edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
+    V = surface.vertices
+    mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
+    bad = degenerate_face_mask(V, surface.faces, mean_edge_length=mean_edge)
     if bad.any():
         surface = Surface(surface.vertices, surface.faces[~bad], surface.fields, surface.kinds, surface.source)
         warnings.append(f"removed {int(bad.sum())} degenerate (zero-area) triangles")
         if surface.n_faces == 0:
             raise DataError("every triangle of the mesh is degenerate")
+        edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
     # only what the operators need to know: the full mesh_report costs more than the smoothing
-    edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
     per_edge = np.bincount(face_edges.ravel(), minlength=len(edges))
     nm = int(np.count_nonzero(per_edge > 2))
+    used = int(np.count_nonzero(np.bincount(surface.faces.ravel(), minlength=surface.n_vertices)))
     report = {
         "n_vertices": surface.n_vertices,
         "n_faces": surface.n_faces,
-        "euler_characteristic": int(len(np.unique(surface.faces)) - len(edges) + surface.n_faces),
+        "euler_characteristic": used - len(edges) + surface.n_faces,
         "boundary_edges": int(np.count_nonzero(per_edge == 1)),
         "nonmanifold_edges": nm,
+        "_edges": (edges, face_edges),
     }
     if nm:
         msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
@@ -179,7 +184,7 @@ def smooth_surface(
 
     mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold)
     t_ops = _time.perf_counter()
-    disc = mesh_discretization(mesh.vertices, mesh.faces, mass)
+    disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"))
     linear = None
     if operator == "parametric":
         from .explicit.parametric import parametric_laplacian

@@ -39,7 +39,9 @@ def test_stiffness_is_cotangent_formula(mesh):
     scale = np.abs(Lref).max()
     assert np.abs(K - Lref).max() < 1e-12 * scale
     assert abs(cotmatrix(V, F) - Lref).max() < 1e-12 * scale
-    assert abs(mesh_discretization(V, F).stiffness().toarray() - Lref).max() < 1e-12 * scale
+    d = mesh_discretization(V, F)
+    assert abs(d.stiffness().toarray() - Lref).max() < 1e-12 * scale
+    assert abs(d.stiffness_operator().tocsr().toarray() - Lref).max() < 1e-12 * scale  # edge-pattern assembly
 
 
 def test_gradient_exact_on_linear_functions():

@@ -19,7 +19,7 @@ from .gradient import local_gradients
 from .massmatrix import massmatrix
 
 
-def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi") -> Discretization:
+def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi", edges=None) -> Discretization:
     """Build the explicit backend's pieces (see module header).
 
     Parameters
@@ -27,7 +27,11 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     vertices : (#V, 3) float
     faces : (#F, 3) int, no zero-area faces
     mass : {"voronoi", "barycentric"}
+    edges : optional (edges (#E, 2), face_edges (#F, 3)) from diagnostics.edges_unique,
+        if the caller has them: they give the stiffness its sparsity pattern
+        (diagonal + both directions of every edge) without sorting 9#F keys.
     """
+    from ..diagnostics import edges_unique
     n, m = vertices.shape[0], faces.shape[0]
     G, areas = local_gradients(vertices, faces)
     M = massmatrix(vertices, faces, mass)
@@ -49,4 +53,20 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
         nb = sp.csr_matrix((np.ones(i.size), (i, j)), shape=(n, n))
         return ((nb + nb.T) > 0).astype(np.float64).tocsr()
 
-    return Discretization(cols=faces.astype(np.int64), grad=G, weights=areas, mass=M, avg=avg, neighbors=neighbors)
+    if edges is None:
+        edges = edges_unique(faces, n)
+    e, fe = edges
+    # entry of local pair (k, l): the vertex for k = l, else the directed edge
+    # between corners k and l, which is the edge opposite the third corner
+    entry = np.empty((m, 3, 3), dtype=np.int64)
+    for k in range(3):  # the nine corner pairs
+        entry[:, k, k] = faces[:, k]
+        for l in range(3):
+            if l != k:
+                eid = fe[:, 3 - k - l]
+                entry[:, k, l] = n + 2 * eid + (faces[:, k] > faces[:, l])
+    rows = np.concatenate([np.arange(n), np.stack([e[:, 0], e[:, 1]], 1).ravel()])
+    cols = np.concatenate([np.arange(n), np.stack([e[:, 1], e[:, 0]], 1).ravel()])
+    d = Discretization(cols=faces.astype(np.int64), grad=G, weights=areas, mass=M, avg=avg, neighbors=neighbors)
+    d._pattern["entries"] = (entry, rows.astype(np.int64), cols.astype(np.int64))
+    return d

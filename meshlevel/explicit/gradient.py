@@ -30,6 +30,15 @@ def face_normals_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     return unit, 0.5 * dbl
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (#F, 3) arrays (np.cross is several times slower here)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def local_gradients(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gradients of the three barycentric coordinates of every face.
 
@@ -39,18 +48,14 @@ def local_gradients(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
         ``G[f, :, i]`` is ∇λ_i on face f (ambient coordinates).
     areas : (#F,) float64
     """
-    X = vertices[faces]  # one gather: (#F, 3 corners, 3)
-    edges = [X[:, 2] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 0]]
-    n = np.cross(edges[2], -edges[1])
-    dbl = np.linalg.norm(n, axis=1)
+    x0, x1, x2 = (vertices[faces[:, i]] for i in range(3))
+    edges = [x2 - x1, x0 - x2, x1 - x0]
+    n = _cross(edges[2], -edges[1])
+    dbl = np.sqrt(np.einsum("ij,ij->i", n, n))
     with np.errstate(invalid="ignore", divide="ignore"):
-        unit = n / dbl[:, None]
-    areas = 0.5 * dbl
-    G = np.empty((faces.shape[0], 3, 3))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for i in range(3):  # three corners, not a loop over faces
-            G[:, :, i] = np.cross(unit, edges[i]) / (2.0 * areas[:, None])
-    return G, areas
+        scale = 1.0 / (dbl * dbl)  # n̂ × e / (2A) = n × e / |n|², |n| = 2A
+    G = np.stack([_cross(n, e) * scale[:, None] for e in edges], axis=2)
+    return G, 0.5 * dbl
 
 
 def grad(vertices: np.ndarray, faces: np.ndarray):
