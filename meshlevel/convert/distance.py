@@ -62,10 +62,13 @@ DEGENERATE_REL = 1e-8
 #: Candidate (triangle, voxel) pairs per chunk: small enough for the ~40
 #: temporaries of the closest-point routine to stay in the L2 cache.
 PAIRS_PER_CHUNK = 1 << 15
+#: The igl engine starts from at most this many blocks covering the grid.
+TOP_BLOCKS = 1 << 15
 #: Pairs per group of triangles (the unit of work of a thread); bounds memory.
 GROUP_PAIRS = 1 << 20
 _BRICK_SHIFT = 3
 _BRICK = 1 << _BRICK_SHIFT
+_MASK = _BRICK - 1
 
 
 @dataclass(eq=False)
@@ -248,17 +251,25 @@ def closest_points_on_triangles(
     return _closest_rows(tri, np.arange(n), p)
 
 
-def _closest_rows(tri: _Triangles, face: np.ndarray, p: np.ndarray):
-    """(d2, bary, closest) of points ``p`` on faces ``face`` (gathers the constants)."""
-    ap = p - tri.a[face]
-    ab, ac = tri.ab[face], tri.ac[face]
-    d2, u, v, w = _closest_core(
-        ap[:, 0], ap[:, 1], ap[:, 2], ab[:, 0], ab[:, 1], ab[:, 2], ac[:, 0], ac[:, 1], ac[:, 2],
-        tri.aa[face], tri.bc[face], tri.cc[face], tri.ee[face], tri.D[face], tri.degenerate[face],
-        want_u=True,
-    )
-    bary = np.stack([u, v, w], axis=1)
-    closest = tri.a[face] + v[:, None] * ab + w[:, None] * ac
+def _closest_rows(tri: _Triangles, face: np.ndarray, p: np.ndarray, chunk: int = 1 << 15):
+    """(d2, bary, closest) of points ``p`` on faces ``face`` (gathers the constants), in chunks."""
+    n = len(face)
+    d2 = np.empty(n)
+    bary = np.empty((n, 3))
+    closest = np.empty((n, 3))
+    for s0 in range(0, n, chunk):
+        sl = slice(s0, min(n, s0 + chunk))
+        fc = face[sl]
+        a = tri.a[fc]
+        ap = p[sl] - a
+        ab, ac = tri.ab[fc], tri.ac[fc]
+        d2[sl], u, v, w = _closest_core(
+            ap[:, 0], ap[:, 1], ap[:, 2], ab[:, 0], ab[:, 1], ab[:, 2], ac[:, 0], ac[:, 1], ac[:, 2],
+            tri.aa[fc], tri.bc[fc], tri.cc[fc], tri.ee[fc], tri.D[fc], tri.degenerate[fc],
+            want_u=True,
+        )
+        bary[sl, 0], bary[sl, 1], bary[sl, 2] = u, v, w
+        closest[sl] = a + v[:, None] * ab + w[:, None] * ac
     return d2, bary, closest
 
 
@@ -283,6 +294,7 @@ class _Setup:
         self.r = float(band) * grid.h
         self.tri = tri = _Triangles(v, f)
         self.any_degenerate = bool(tri.degenerate.any())
+        self.nbricks = [(int(n) + _BRICK - 1) >> _BRICK_SHIFT for n in grid.shape]
         inv = grid.inverse
         self.lin = grid.linear
         self.org = grid.origin
@@ -397,24 +409,26 @@ def _pair_d2(s: _Setup, t: np.ndarray, ap: list) -> np.ndarray:
 
 
 def _group_work(s: _Setup, axis: int, tris: np.ndarray, with_d2: bool = True):
-    """One group's pairs within the band: (t, flat voxel, d2), or the candidate voxels only."""
+    """One group's pairs within the band: (n_pairs, t, brick id, local offset, d2).
+
+    Without ``with_d2`` every candidate pair is returned (t and d2 empty).
+    """
     r2 = s.r * s.r
-    ny, nz = s.grid.shape[1], s.grid.shape[2]
-    out_t, out_v, out_d = [], [], []
+    nb = s.nbricks
+    out_t, out_b, out_l, out_d = [], [], [], []
     n_pairs = 0
     for t, (i, j, k), ap in _group_pairs(s, tris, axis):
         n_pairs += len(t)
-        flat = (i * ny + j) * nz + k
-        if not with_d2:
-            out_v.append(flat)
-            continue
-        d2 = _pair_d2(s, t, ap)
-        keep = d2 <= r2
-        out_t.append(t[keep])
-        out_v.append(flat[keep])
-        out_d.append(d2[keep])
+        if with_d2:
+            d2 = _pair_d2(s, t, ap)
+            keep = d2 <= r2
+            t, i, j, k = t[keep], i[keep], j[keep], k[keep]
+            out_t.append(t)
+            out_d.append(d2[keep])
+        out_b.append(((i >> _BRICK_SHIFT) * nb[1] + (j >> _BRICK_SHIFT)) * nb[2] + (k >> _BRICK_SHIFT))
+        out_l.append((((i & _MASK) << _BRICK_SHIFT) | (j & _MASK)) << _BRICK_SHIFT | (k & _MASK))
     cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))
-    return n_pairs, cat(out_t, np.int64), cat(out_v, np.int64), cat(out_d, np.float64)
+    return n_pairs, cat(out_t, np.int64), cat(out_b, np.int64), cat(out_l, np.int64), cat(out_d, np.float64)
 
 
 def _run_groups(s: _Setup, with_d2: bool, threads: int):
@@ -455,15 +469,8 @@ class _Bricks:
         self.face = np.zeros(0, dtype=np.int64) if with_face else None
         self.n_used = 0
 
-    def slots(self, flat: np.ndarray) -> np.ndarray:
-        """Storage slot of each voxel (flat grid index), allocating bricks as needed."""
-        nz, nyz = self.shape[2], self.shape[1] * self.shape[2]
-        i = flat // nyz
-        rem = flat - i * nyz
-        j = rem // nz
-        k = rem - j * nz
-        nb = self.nb
-        bid = ((i >> _BRICK_SHIFT) * nb[1] + (j >> _BRICK_SHIFT)) * nb[2] + (k >> _BRICK_SHIFT)
+    def slots(self, bid: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """Storage slot of each voxel (brick id, offset in the brick), allocating bricks as needed."""
         sl = self.table[bid]
         new = sl < 0
         if new.any():
@@ -478,7 +485,6 @@ class _Bricks:
                 if self.face is not None:
                     self.face = np.concatenate([self.face, np.full(cap - len(self.face), -1, np.int64)])
             sl = self.table[bid]
-        local = (((i & (_BRICK - 1)) << _BRICK_SHIFT) | (j & (_BRICK - 1))) << _BRICK_SHIFT | (k & (_BRICK - 1))
         return (sl.astype(np.int64) << (3 * _BRICK_SHIFT)) | local
 
     def voxels(self, slots: np.ndarray) -> np.ndarray:
@@ -499,10 +505,10 @@ class _Bricks:
 def _octree(s: _Setup, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarray]:
     store = _Bricks(s.grid)
     n_pairs = n_near = 0
-    for n, t, flat, d2 in _run_groups(s, True, threads):
+    for n, t, bid, local, d2 in _run_groups(s, True, threads):
         n_pairs += n
         n_near += len(t)
-        sl = store.slots(flat)
+        sl = store.slots(bid, local)
         value = store.value                      # after slots(): it may have grown
         np.minimum.at(value, sl, d2)
         win = d2 <= value[sl]
@@ -520,9 +526,9 @@ def _candidates(s: _Setup, stats: dict, threads: int) -> np.ndarray:
     """Sorted flat indices of the voxels some triangle's slab-cut box contains."""
     store = _Bricks(s.grid, dtype=np.bool_, fill=False, with_face=False)
     n_pairs = 0
-    for n, _, flat, _ in _run_groups(s, False, threads):
+    for n, _, bid, local, _ in _run_groups(s, False, threads):
         n_pairs += n
-        sl = store.slots(flat)
+        sl = store.slots(bid, local)
         store.value[sl] = True                   # look store.value up after slots(): it may grow
     stats["pairs"] = n_pairs
     stats["bricks"] = store.n_used
@@ -537,20 +543,50 @@ def _igl_available() -> bool:
     return True
 
 
-def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarray]:
+def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Band voxels and closest faces by libigl's AABB tree, refined coarse to fine.
+
+    The grid is covered by blocks of B³ voxels (B a power of two); a block
+    is split into its 8 children only when its centre lies within
+    ``r + R_B`` of the mesh, ``R_B`` the distance from the centre to its
+    farthest voxel centre -- by the triangle inequality no voxel of a
+    rejected block is in the band.  At B = 1 the queries are the voxels
+    themselves.  Every band voxel is queried once, plus a thin shell around
+    the band and the coarse levels (~1.5 queries per band voxel).
+    """
     import igl
 
+    grid = s.grid
+    shape = np.array(grid.shape, dtype=np.int64)
+    tree = igl.AABB()
+    tree.init(v, f)
+    corners8 = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=np.float64)
+    reach = float(np.sqrt(np.max(np.sum((corners8 @ grid.linear.T) ** 2, axis=1))))  # |M (±1, ±1, ±1)|
+    B = 1
+    while np.prod(-(-shape // B)) > TOP_BLOCKS:
+        B *= 2
+    axes = [np.arange(0, n, B) for n in shape]
+    corners = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    children = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=np.int64)
+    n_queries = 0
     t0 = time.perf_counter()
-    cand = _candidates(s, stats, threads)
-    stats["candidates"] = int(len(cand))
-    stats["time_candidates"] = time.perf_counter() - t0
-    p = s.grid.points(cand)
-    t0 = time.perf_counter()
-    d2, face, _ = igl.point_mesh_squared_distance(p, v, f)
-    stats["time_igl"] = time.perf_counter() - t0
-    # Keep a hair more than the band: the exact re-evaluation decides.
-    keep = d2 <= (s.r * (1 + 1e-12)) ** 2
-    return cand[keep], face[keep].astype(np.int64)
+    while True:
+        if B == 1:
+            flat = grid.ijk_to_flat(corners)
+            order = np.argsort(flat)
+            corners, flat = corners[order], flat[order]
+        p = grid.index_to_world(corners + 0.5 * (B - 1))
+        d2, face, _ = tree.squared_distance(v, f, p)
+        n_queries += len(p)
+        if B == 1:
+            keep = d2 <= (s.r * (1 + 1e-12)) ** 2
+            stats.update(queries=n_queries, candidates=int(len(p)), time_igl=time.perf_counter() - t0)
+            return flat[keep], face[keep].astype(np.int64)
+        bound = s.r + 0.5 * (B - 1) * reach
+        corners = corners[d2 <= (bound * (1 + 1e-9)) ** 2]
+        B //= 2
+        corners = (corners[:, None, :] + B * children[None]).reshape(-1, 3)
+        corners = corners[np.all(corners < shape, axis=1)]
 
 
 def band_distances(
@@ -624,7 +660,7 @@ def band_distances(
     if engine == "octree":
         index, face = _octree(s, stats, threads)
     else:
-        index, face = _igl(s, v, f, stats, threads)
+        index, face = _igl(s, v, f, stats)
     p = grid.points(index)
     d2, bary, closest = _closest_rows(s.tri, face, p)
     if engine == "igl":

@@ -1,0 +1,596 @@
+"""Inside/outside signs of points near a triangle mesh (negative inside).
+
+signs(V, F, P, C, face, method, bary=None, ...) -> (s, info)
+    V : #V by 3, F : #F by 3, P : n by 3 query points, C : n by 3 their
+    closest points on the mesh, face : (n,) closest triangles.
+    s : (n,) int8, -1 inside and +1 outside; info : dict (method, reason,
+    counts, and 'warning' when the method's assumptions fail).
+sign_band(V, F, bd, method="auto", report=None) -> (s, info)
+    The same for a :class:`~meshlevel.convert.distance.BandDistance`.
+choose_sign_method(report) -> (method, reason)
+    What ``--sign auto`` uses, from ``meshlevel.diagnostics.mesh_report``.
+
+Methods
+-------
+``pseudonormal``
+    Sign of ``(p - c) . N`` with N the angle-weighted pseudonormal of the
+    feature holding the closest point c (face normal, sum of the two face
+    normals of an edge, angle-weighted vertex normal), chosen from the exact
+    zeros of the barycentric coordinates.  Exact for a closed, consistently
+    oriented, non-self-intersecting mesh (Baerentzen & Aanaes 2005).  On a
+    mesh with boundary edges, non-manifold edges or inconsistently oriented
+    faces it still answers but sets ``info['warning']`` (the CLI prints it):
+    its signs are wrong near those defects (wherever the closest point is on
+    a flipped face, or at a hole's rim).
+``winding``
+    Generalized winding number w (Jacobson et al. 2013) > 1/2 means inside;
+    libigl's ``fast_winding_number`` (Barnes-Hut, exact near the surface),
+    or a direct sum of solid angles when libigl is missing.  Degrades
+    gracefully: near a hole w drifts towards 1/2, near a flipped patch it
+    is off by that patch's solid angle.
+``rays``
+    Parity of the crossings of rays cast through Embree (embreex) in fixed
+    directions, majority vote over 7 (stopping at 4 equal votes).
+    Orientation-blind, so flipped faces do not matter; rays escaping
+    through a hole are outvoted unless most directions see the hole.
+``floodfill``
+    Needs the grid and the band.  The voxels *outside* the band are split
+    into connected components (scipy.ndimage.label, 6-connectivity); those
+    touching the grid's boundary are outside, the others inside -- exact
+    for any mesh the band seals, holes smaller than the band included.  A
+    band voxel takes the sign of the nearest such region through a chain of
+    neighbours p, q with ``d(p) + d(q) > |p - q|``, which certifies that
+    the segment pq does not meet the surface (the two distance balls cover
+    it); band voxels no chain reaches (close to the surface where it is
+    oblique to the grid, or inside a sheet thinner than the band) fall back
+    to the pseudonormal sign, and ``info['fallback']`` counts them.
+
+Known limitations: self-intersecting meshes have no well-defined inside;
+winding and rays then give "inside an odd number of times" / "total
+winding > 1/2" answers.  Ray casting is float32 (Embree): points within
+~1e-6 of the mesh's size from the surface may get either sign (their
+distance is ~0 anyway).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+
+__all__ = [
+    "METHODS",
+    "signs",
+    "sign_band",
+    "choose_sign_method",
+    "pseudonormals",
+    "winding_numbers",
+    "ray_votes",
+    "RAY_DIRECTIONS",
+]
+
+METHODS = ("pseudonormal", "winding", "rays", "floodfill", "auto")
+
+
+def _directions(n: int) -> np.ndarray:
+    # A Fibonacci spiral on the sphere, turned by an irrational angle so that
+    # no direction lines up with the grid axes or with simple mesh symmetries.
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = k * math.pi * (3.0 - math.sqrt(5.0)) + 0.3183
+    rho = np.sqrt(1.0 - z * z)
+    d = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    c, s = math.cos(0.4142), math.sin(0.4142)
+    rot = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    return d @ rot.T
+
+
+#: The fixed ray directions of the ``rays`` method (7 unit vectors).
+RAY_DIRECTIONS = _directions(7)
+
+
+# ---------------------------------------------------------------- helpers
+def _check(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from .grid import _check_mesh
+
+    return _check_mesh(vertices, faces)
+
+
+def _unit_rows(x: np.ndarray) -> np.ndarray:
+    n = np.sqrt(np.einsum("ij,ij->i", x, x))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n[:, None] > 0, x / n[:, None], 0.0)
+
+
+def _orientation_defects(faces: np.ndarray, n_vertices: int) -> dict[str, int]:
+    """Boundary, non-manifold and inconsistently oriented edges, by counting half-edges."""
+    start = faces[:, [1, 2, 0]].ravel()
+    end = faces[:, [2, 0, 1]].ravel()
+    n = int(n_vertices)
+    und = np.minimum(start, end) * n + np.maximum(start, end)
+    _, per_edge = np.unique(und, return_counts=True)
+    directed = start * n + end
+    _, per_dir = np.unique(directed, return_counts=True)
+    return {
+        "boundary_edges": int(np.sum(per_edge == 1)),
+        "nonmanifold_edges": int(np.sum(per_edge > 2)),
+        # A directed half-edge used twice: two faces traverse their shared
+        # edge the same way (one of them is flipped), or a non-manifold fan.
+        "inconsistent_edges": int(np.sum(per_dir > 1)),
+    }
+
+
+# ---------------------------------------------------------------- pseudonormals
+def pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Angle-weighted pseudonormals of faces, edges and vertices.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+
+    Returns
+    -------
+    face_normals : (#F, 3) float64
+        Unit normals (zero for degenerate faces).
+    edge_normals : (#E, 3) float64
+        Sum of the unit normals of the faces sharing the edge (each weighted
+        by its angle pi), not normalized (only signs of dot products are used).
+    vertex_normals : (#V, 3) float64
+        Sum over incident faces of the corner angle times the unit normal.
+    face_edges : (#F, 3) int64
+        Edge (row of edge_normals) opposite each corner.
+    """
+    from ..diagnostics import edges_unique
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    x = v[f]
+    fn = _unit_rows(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
+    edges, face_edges = edges_unique(f, len(v))
+    en = np.zeros((len(edges), 3))
+    vn = np.zeros((len(v), 3))
+    for k in range(3):  # the three corners / edges of every face
+        e1 = _unit_rows(x[:, (k + 1) % 3] - x[:, k])
+        e2 = _unit_rows(x[:, (k + 2) % 3] - x[:, k])
+        ang = np.arccos(np.clip(np.einsum("ij,ij->i", e1, e2), -1.0, 1.0))
+        for c in range(3):
+            en[:, c] += np.bincount(face_edges[:, k], weights=fn[:, c], minlength=len(edges))
+            vn[:, c] += np.bincount(f[:, k], weights=ang * fn[:, c], minlength=len(v))
+    return fn, en, vn, face_edges
+
+
+def _bary_from_closest(v: np.ndarray, f: np.ndarray, face: np.ndarray, closest: np.ndarray) -> np.ndarray:
+    x = v[f[face]]
+    ab, ac, ap = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], closest - x[:, 0]
+    aa, bc, cc = (np.einsum("ij,ij->i", p, q) for p, q in ((ab, ab), (ab, ac), (ac, ac)))
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    den = aa * cc - bc * bc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bv = np.where(den > 0, (cc * d1 - bc * d2) / den, 0.0)
+        bw = np.where(den > 0, (aa * d2 - bc * d1) / den, 0.0)
+    return np.stack([1.0 - bv - bw, bv, bw], axis=1)
+
+
+def _pseudonormal_signs(
+    v: np.ndarray, f: np.ndarray, points: np.ndarray, closest: np.ndarray, face: np.ndarray,
+    bary: np.ndarray | None, tol: float,
+) -> tuple[np.ndarray, dict[str, int]]:
+    fn, en, vn, face_edges = pseudonormals(v, f)
+    if bary is None:
+        bary = _bary_from_closest(v, f, face, closest)
+        tol = max(tol, 1e-9)
+    zero = np.abs(bary) <= tol
+    nz = 3 - zero.sum(axis=1)
+    normal = fn[face].copy()
+    on_edge = nz == 2
+    if on_edge.any():
+        k = np.argmax(zero[on_edge], axis=1)              # the corner whose weight vanishes
+        normal[on_edge] = en[face_edges[face[on_edge], k]]
+    at_vertex = nz <= 1
+    if at_vertex.any():
+        k = np.argmax(~zero[at_vertex], axis=1)           # the corner that carries the point
+        normal[at_vertex] = vn[f[face[at_vertex], k]]
+    dot = np.einsum("ij,ij->i", points - closest, normal)
+    s = np.where(dot < 0, -1, 1).astype(np.int8)
+    return s, {"at_faces": int(np.sum(nz == 3)), "at_edges": int(on_edge.sum()), "at_vertices": int(at_vertex.sum())}
+
+
+# ---------------------------------------------------------------- winding numbers
+def _winding_direct(v: np.ndarray, f: np.ndarray, q: np.ndarray, budget: int = 1 << 22) -> np.ndarray:
+    """Exact generalized winding number by summing solid angles (van Oosterom & Strackee)."""
+    x = v[f]
+    out = np.zeros(len(q))
+    step = max(1, budget // max(1, len(f)))
+    for s0 in range(0, len(q), step):
+        p = q[s0:s0 + step, None, :]
+        a, b, c = x[None, :, 0] - p, x[None, :, 1] - p, x[None, :, 2] - p
+        la, lb, lc = (np.sqrt(np.sum(y * y, axis=-1)) for y in (a, b, c))
+        det = np.einsum("...i,...i->...", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("...i,...i->...", a, b) * lc
+               + np.einsum("...i,...i->...", b, c) * la + np.einsum("...i,...i->...", c, a) * lb)
+        out[s0:s0 + step] = np.arctan2(det, den).sum(axis=1) / (2.0 * math.pi)
+    return out
+
+
+def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, exact: bool | None = None) -> np.ndarray:
+    """Generalized winding numbers of points with respect to a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    points : (n, 3) float
+    exact : bool, optional
+        True: direct O(n #F) sum of solid angles (small meshes, references);
+        False: libigl's fast winding number; default: fast when libigl is
+        available, else direct.
+
+    Returns
+    -------
+    (n,) float64
+        ~1 inside, ~0 outside a closed outward-oriented mesh.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    q = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if not exact:
+        try:
+            import igl
+        except ImportError:
+            if exact is False:
+                raise
+        else:
+            return np.asarray(igl.fast_winding_number(v, f, q), dtype=np.float64)
+    return _winding_direct(v, f, q)
+
+
+# ---------------------------------------------------------------- rays
+class _RayScene:
+    """An Embree scene of the mesh, float32 around the bounding-box centre."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        from embreex import mesh_construction, rtcore_scene
+
+        v = np.asarray(vertices, dtype=np.float64)
+        f = np.asarray(faces, dtype=np.int64)
+        used = np.unique(f)
+        lo, hi = v[used].min(axis=0), v[used].max(axis=0)
+        self.centre = 0.5 * (lo + hi)
+        self.scale = float(max(np.max(hi - lo), 1e-300))
+        #: Step past a hit before casting again: ~16 float32 ulps of the scene size.
+        self.eps = 2e-6 * self.scale
+        self.scene = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(
+            scene=self.scene,
+            vertices=np.ascontiguousarray(v - self.centre, dtype=np.float32),
+            indices=np.ascontiguousarray(f, dtype=np.int32),
+        )
+
+    def first_hit(self, origins: np.ndarray, directions: np.ndarray, start: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Distance along each ray (from ``origins + start * dir``) to the first hit, and the face (-1: none)."""
+        o = np.asarray(origins, dtype=np.float64) - self.centre + start * np.asarray(directions)
+        r = self.scene.run(o.astype(np.float32), np.asarray(directions, dtype=np.float32), output=1)
+        return r["tfar"].astype(np.float64) + start, np.asarray(r["primID"], dtype=np.int64)
+
+    def crossings(self, origins: np.ndarray, direction: np.ndarray, max_hits: int = 10_000) -> np.ndarray:
+        """Number of faces each ray from ``origins`` along one ``direction`` crosses."""
+        o = np.asarray(origins, dtype=np.float64) - self.centre
+        n = len(o)
+        d = np.broadcast_to(np.asarray(direction, dtype=np.float64), (n, 3))
+        count = np.zeros(n, dtype=np.int64)
+        t = np.zeros(n)
+        last = np.full(n, -1, dtype=np.int64)
+        live = np.arange(n)
+        d32 = np.ascontiguousarray(d, dtype=np.float32)
+        for _ in range(max_hits):
+            if len(live) == 0:
+                break
+            org = (o[live] + t[live, None] * d[live]).astype(np.float32)
+            r = self.scene.run(org, d32[live], output=1)
+            prim = np.asarray(r["primID"], dtype=np.int64)
+            hit = prim >= 0
+            live, prim, tf = live[hit], prim[hit], r["tfar"][hit].astype(np.float64)
+            # The same face again right away is the hit we stepped past, seen
+            # again through float32 rounding: move on without counting it.
+            fresh = prim != last[live]
+            count[live[fresh]] += 1
+            last[live] = prim
+            t[live] += tf + self.eps
+        return count
+
+
+def ray_votes(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
+    directions: np.ndarray | None = None, stop_at: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inside votes by ray parity: for each point, how many rays cross the mesh an odd number of times.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    points : (n, 3) float
+    directions : (k, 3) float, optional
+        Default :data:`RAY_DIRECTIONS` (7).
+    stop_at : int, optional
+        Stop casting for a point once one answer has this many votes
+        (default: a majority, k // 2 + 1).
+
+    Returns
+    -------
+    inside : (n,) int
+        Rays with odd parity.
+    cast : (n,) int
+        Rays cast (<= k).
+    """
+    dirs = RAY_DIRECTIONS if directions is None else np.asarray(directions, dtype=np.float64)
+    k = len(dirs)
+    stop = k // 2 + 1 if stop_at is None else int(stop_at)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    scene = _RayScene(vertices, faces)
+    inside = np.zeros(len(p), dtype=np.int64)
+    cast = np.zeros(len(p), dtype=np.int64)
+    todo = np.arange(len(p))
+    for d in dirs:
+        if len(todo) == 0:
+            break
+        odd = scene.crossings(p[todo], d / np.linalg.norm(d)) % 2 == 1
+        inside[todo] += odd
+        cast[todo] += 1
+        done = (inside[todo] >= stop) | (cast[todo] - inside[todo] >= stop)
+        todo = todo[~done]
+    return inside, cast
+
+
+# ---------------------------------------------------------------- flood fill
+_OFFSETS = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1) if (a, b, c) != (0, 0, 0)])
+#: Half of them: one per undirected neighbour pair.
+_HALF = np.array([o for o in _OFFSETS if tuple(o) > (0, 0, 0)])
+
+
+def _floodfill(
+    v, f, points, closest, face, bary, grid, index, distance, band, max_memory_bytes
+) -> tuple[np.ndarray, dict[str, Any]]:
+    import scipy.ndimage as ndi
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    from .grid import check_memory
+
+    if grid is None or index is None or distance is None:
+        raise UsageError("the floodfill sign needs the grid, the band's voxel indices and distances")
+    check_memory(grid, 1 + 4, max_memory_bytes)   # the non-band mask and its labels
+    nb = len(index)
+    free = np.ones(grid.shape, dtype=bool)
+    free.ravel()[index] = False
+    labels, n_regions = ndi.label(free)            # 6-connectivity
+    del free
+    faces_of_box = [labels[0], labels[-1], labels[:, 0], labels[:, -1], labels[:, :, 0], labels[:, :, -1]]
+    outside = np.unique(np.concatenate([x.ravel() for x in faces_of_box]))
+    region_sign = np.full(n_regions + 1, -1, dtype=np.int8)
+    region_sign[0] = 0                             # label 0: the band itself
+    region_sign[outside] = 1
+    region_sign[0] = 0
+    flat_labels = labels.ravel()
+
+    ijk = grid.flat_to_ijk(index)
+    shape = np.array(grid.shape)
+    lin = grid.linear
+    rows, cols = [], []
+    out_node, in_node = nb, nb + 1
+    for off in _OFFSETS:                           # the 26 neighbours
+        q = ijk + off
+        ok = np.all((q >= 0) & (q < shape), axis=1)
+        src = np.flatnonzero(ok)
+        qf = grid.ijk_to_flat(q[ok])
+        pos = np.searchsorted(index, qf)
+        pos = np.minimum(pos, nb - 1)
+        in_band = index[pos] == qf
+        # A margin well above rounding: equality means the two distance balls
+        # touch at a surface point on the segment, i.e. the segment crosses it.
+        step = float(np.linalg.norm(lin @ off)) + 1e-6 * grid.h
+        # Band neighbour: linked when the distance balls cover the segment.
+        if tuple(off) > (0, 0, 0):               # each undirected pair once
+            b = in_band & (distance[src] + distance[pos] > step)
+            rows.append(src[b].astype(np.int32))
+            cols.append(pos[b].astype(np.int32))
+        # Non-band neighbour (distance > r >= step is not needed: d(p) + d(q) > d(q) > r).
+        reg = region_sign[flat_labels[qf[~in_band]]]
+        r = distance[src[~in_band]] + band * grid.h > step
+        rows.append(src[~in_band][r].astype(np.int32))
+        cols.append(np.where(reg[r] > 0, out_node, in_node).astype(np.int32))
+    del labels, flat_labels
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    g = sp.csr_matrix((np.ones(len(rows), dtype=np.float32), (rows, cols)), shape=(nb + 2, nb + 2))
+    _, _, src = dijkstra(g, directed=False, indices=[out_node, in_node], unweighted=True,
+                         min_only=True, return_predecessors=True)
+    src = src[:nb]
+    s = np.where(src == out_node, 1, -1).astype(np.int8)
+    unresolved = (src != out_node) & (src != in_node)
+    info: dict[str, Any] = {
+        "regions": int(n_regions), "outside_regions": int(len(outside[outside > 0])),
+        "inside_regions": int(n_regions - len(outside[outside > 0])), "fallback": int(unresolved.sum()),
+    }
+    if unresolved.any():
+        s2, _ = _pseudonormal_signs(v, f, points[unresolved], closest[unresolved], face[unresolved],
+                                    None if bary is None else bary[unresolved], 0.0)
+        s[unresolved] = s2
+    if info["inside_regions"] == 0:
+        info["note"] = ("no region outside the band is enclosed by it (the mesh is open wider than the band, "
+                        "or too thin for it): only the fallback signs distinguish inside")
+    return s, info
+
+
+# ---------------------------------------------------------------- dispatch
+def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
+    """The ``--sign auto`` choice from a :func:`meshlevel.diagnostics.mesh_report` dict.
+
+    * closed, manifold, consistently oriented, no duplicate faces and no
+      known self-intersections -> ``pseudonormal`` (exact there, and free:
+      it only needs the closest points already computed);
+    * closed and manifold but with flipped faces (inconsistent orientation)
+      -> ``rays`` (parity ignores orientation);
+    * anything else (holes, non-manifold edges, duplicates, self-intersections)
+      -> ``winding`` (degrades smoothly near the defects).
+
+    Returns
+    -------
+    method : str
+    reason : str
+        One line for the report.
+    """
+    r = report
+    problems = []
+    if not r.get("closed", False):
+        problems.append(f"{r.get('boundary_edges', '?')} boundary edges")
+    if not r.get("manifold", False):
+        problems.append("non-manifold")
+    if r.get("inconsistent_edges", 0):
+        problems.append(f"{r['inconsistent_edges']} inconsistently oriented edges")
+    if r.get("orientable") is False:
+        problems.append("non-orientable")
+    if r.get("duplicate_faces", 0):
+        problems.append(f"{r['duplicate_faces']} duplicate faces")
+    si = r.get("self_intersections")
+    if si:
+        problems.append(f"{si} self-intersections")
+    if not problems:
+        return "pseudonormal", "closed, manifold, consistently oriented mesh: pseudonormal signs are exact"
+    flipped_only = (r.get("closed", False) and r.get("manifold", False) and not r.get("duplicate_faces", 0)
+                    and not si and r.get("inconsistent_edges", 0))
+    if flipped_only:
+        return "rays", "closed mesh with " + ", ".join(problems) + ": ray parity does not depend on orientation"
+    return "winding", "mesh with " + ", ".join(problems) + ": generalized winding number"
+
+
+def signs(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    points: np.ndarray,
+    closest: np.ndarray,
+    face: np.ndarray,
+    method: str = "auto",
+    *,
+    bary: np.ndarray | None = None,
+    report: dict[str, Any] | None = None,
+    grid=None,
+    index: np.ndarray | None = None,
+    distance: np.ndarray | None = None,
+    band: float | None = None,
+    strict: bool = False,
+    max_memory_bytes: int | None = None,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Inside (-1) / outside (+1) sign of each point.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    points : (n, 3) float
+        Query points (band voxel centres).
+    closest : (n, 3) float
+        Their closest points on the mesh.
+    face : (n,) int
+        The closest triangles.
+    method : {"pseudonormal", "winding", "rays", "floodfill", "auto"}
+        See the module header; "auto" asks :func:`choose_sign_method`.
+    bary : (n, 3) float, optional
+        Barycentric coordinates of the closest points (from BandDistance,
+        with exact zeros on edges/vertices); recomputed from ``closest``
+        with a 1e-9 tolerance if missing.
+    report : dict, optional
+        ``mesh_report`` of the mesh, for "auto" (computed if missing).
+    grid, index, distance, band
+        The band (Grid, sorted flat indices, unsigned distances, half-width
+        in voxels), needed by "floodfill" only.
+    strict : bool
+        Raise DataError instead of warning when pseudonormal is asked for a
+        mesh it is not exact on.
+    max_memory_bytes : int, optional
+        Limit for floodfill's dense label volume.
+
+    Returns
+    -------
+    s : (n,) int8
+    info : dict
+        ``method``, ``reason`` (for auto), ``inside`` / ``outside`` counts,
+        ``seconds``, method-specific counts, and ``warning`` when the method
+        is not reliable on this mesh.
+    """
+    if method not in METHODS:
+        raise UsageError(f"unknown sign method {method!r}; choose one of {', '.join(METHODS)}")
+    v, f = _check(vertices, faces)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    c = np.asarray(closest, dtype=np.float64).reshape(-1, 3)
+    fc = np.asarray(face, dtype=np.int64).ravel()
+    if not (len(p) == len(c) == len(fc)):
+        raise UsageError(f"points, closest and face disagree in length ({len(p)}, {len(c)}, {len(fc)})")
+    t0 = time.perf_counter()
+    info: dict[str, Any] = {}
+    if method == "auto":
+        if report is None:
+            from ..diagnostics import mesh_report
+
+            report = mesh_report(v, f)
+        method, reason = choose_sign_method(report)
+        if method == "floodfill" and grid is None:
+            method = "winding"
+        info["reason"] = reason
+    info["method"] = method
+    if len(p) == 0:
+        info.update(inside=0, outside=0, seconds=0.0)
+        return np.zeros(0, dtype=np.int8), info
+    if method == "pseudonormal":
+        defects = _orientation_defects(f, len(v))
+        s, extra = _pseudonormal_signs(v, f, p, c, fc, bary, 0.0)
+        info.update(extra)
+        bad = {k: n for k, n in defects.items() if n}
+        if bad:
+            what = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
+            msg = (f"pseudonormal signs assume a closed, consistently oriented mesh, and this one has {what}: "
+                   "signs near those edges may be wrong (use --sign winding or rays)")
+            if strict:
+                raise DataError(msg)
+            info["warning"] = msg
+    elif method == "winding":
+        w = winding_numbers(v, f, p)
+        s = np.where(w > 0.5, -1, 1).astype(np.int8)
+        info["uncertain"] = int(np.sum(np.abs(w - 0.5) < 0.25))
+    elif method == "rays":
+        ins, cast = ray_votes(v, f, p)
+        s = np.where(2 * ins > cast, -1, 1).astype(np.int8)
+        info["rays_cast"] = int(cast.sum())
+        info["split_votes"] = int(np.sum((ins > 0) & (ins < cast)))
+    else:  # floodfill
+        s, extra = _floodfill(v, f, p, c, fc, bary, grid, None if index is None else np.asarray(index),
+                              None if distance is None else np.asarray(distance, dtype=np.float64),
+                              3.0 if band is None else float(band), max_memory_bytes)
+        info.update(extra)
+    info["inside"] = int(np.sum(s < 0))
+    info["outside"] = int(np.sum(s > 0))
+    info["seconds"] = time.perf_counter() - t0
+    return s, info
+
+
+def sign_band(
+    vertices: np.ndarray, faces: np.ndarray, bd, method: str = "auto",
+    report: dict[str, Any] | None = None, strict: bool = False, max_memory_bytes: int | None = None,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """:func:`signs` for the voxels of a :class:`~meshlevel.convert.distance.BandDistance`.
+
+    Returns
+    -------
+    s : (nb,) int8
+        Multiply ``bd.distance`` by it for the signed distance ψ (negative inside).
+    info : dict
+    """
+    return signs(
+        vertices, faces, bd.points(), bd.closest, bd.face, method, bary=bd.bary, report=report,
+        grid=bd.grid, index=bd.index, distance=bd.distance, band=bd.band, strict=strict,
+        max_memory_bytes=max_memory_bytes,
+    )
