@@ -1,0 +1,182 @@
+"""Band-voxel bookkeeping shared by the implicit discretizations.
+
+lookup(ls, ijk) -> (...,) int64
+    Position in ``ls.band_index`` of each voxel index triple (..., 3), −1 for
+    voxels outside the band or outside the grid.
+forward_neighbors(ls) -> (#B, 3) int64
+    Band position of the +1 neighbour along each voxel axis, −1 if absent.
+band_normals(ls) -> (#B, 3) float64
+    N = ∇ψ in world coordinates at the band voxels, by central differences
+    where both axis neighbours are in the band, second-order one-sided
+    differences where only one side is.
+forward_discretization(ls, normals, project) -> Discretization
+    The forward-difference gradient on the band, optionally projected on the
+    level sets (P = I − N Nᵀ/|N|²): the common core of
+    projection.projection_discretization and closest_point.flat_discretization.
+
+Why one-sided differences at the band edge: the files (and
+convert.pipeline) store ψ as exactly ±(W+1)h outside the band, not the true
+distance, so a central difference reaching outside would be off by up to
+0.35 in N there (and the closest points x − ψN/|N|² by a third of a voxel).
+
+See also: projection, closest_point, meshlevel.levelset.LevelSet.
+
+Known bugs: at a kink of ψ inside the band (medial axis, e.g. the centre of
+a sphere when the band is wider than its radius) N may vanish; |N| is then
+floored at MIN_NORM and P taken as the identity there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..discretization import Discretization
+from ..levelset import LevelSet
+
+MIN_NORM = 1e-2  # |∇ψ| ≈ 1 for a distance; below this the voxel sits on a kink of ψ
+
+
+def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
+    """Band positions of voxel indices.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    ijk : (..., 3) int
+        Voxel index triples (may lie outside the grid).
+
+    Returns
+    -------
+    pos : (...,) int64
+        Index into ``ls.band_index`` (and so into band data), −1 when the
+        voxel is not a band voxel.
+    """
+    ijk = np.asarray(ijk, dtype=np.int64)
+    shape = np.array(ls.shape, dtype=np.int64)
+    inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    flat = np.where(inside, ijk @ strides, 0)
+    return _find(ls.band_index, flat, inside)
+
+
+def _find(band_index: np.ndarray, flat: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Positions of flat voxel indices in the sorted band index (−1: absent or not valid)."""
+    if band_index.size == 0:
+        return np.full(flat.shape, -1, dtype=np.int64)
+    pos = np.minimum(np.searchsorted(band_index, flat), band_index.size - 1)
+    return np.where(valid & (band_index[pos] == flat), pos, -1).astype(np.int64)
+
+
+def axis_neighbors(ls: LevelSet, sign: int) -> np.ndarray:
+    """(#B, 3) band positions of the ``sign`` (±1) neighbour along each axis, −1 if absent."""
+    ijk = ls.band_ijk()
+    out = np.empty((ls.n_band, 3), dtype=np.int64)
+    for a in range(3):  # three axes, each vectorized over the band
+        e = np.zeros(3, dtype=np.int64)
+        e[a] = sign
+        out[:, a] = lookup(ls, ijk + e)
+    return out
+
+
+def forward_neighbors(ls: LevelSet) -> np.ndarray:
+    """(#B, 3) band positions of the +1 neighbour along each voxel axis, −1 if absent."""
+    return axis_neighbors(ls, +1)
+
+
+def band_normals(ls: LevelSet) -> np.ndarray:
+    """N = ∇ψ (world coordinates) at the band voxels, shape (#B, 3).
+
+    Per axis: central differences where both neighbours are band voxels;
+    second-order one-sided ones (−3f₀ + 4f₁ − f₂)/2 where only one side has
+    two band voxels; first-order where it has one; the stored (clamped)
+    volume as a last resort (a band one voxel thin). No formula reads ψ
+    outside the band, where the files store ±(W+1)h instead of a distance.
+    """
+    psi = ls.psi.reshape(-1)
+    f0 = psi[ls.band_index]
+    ijk = ls.band_ijk()
+    shape = np.array(ls.shape)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    g = np.empty((ls.n_band, 3))
+    for a in range(3):  # three axes, each vectorized over the band
+        e = np.zeros(3, dtype=np.int64)
+        e[a] = 1
+        nb = {s: lookup(ls, ijk + s * e) for s in (-2, -1, 1, 2)}
+        f = {s: np.where(p >= 0, f0[np.maximum(p, 0)], 0.0) for s, p in nb.items()}
+        has = {s: p >= 0 for s, p in nb.items()}
+        ip = np.minimum(ijk[:, a] + 1, shape[a] - 1)
+        im = np.maximum(ijk[:, a] - 1, 0)
+        base = ls.band_index - ijk[:, a] * strides[a]
+        fallback = (psi[base + ip * strides[a]] - psi[base + im * strides[a]]) / np.maximum(ip - im, 1)
+        # from the least to the most accurate formula: later ones overwrite where they apply
+        d = fallback
+        d = np.where(has[-1], f0 - f[-1], d)
+        d = np.where(has[1], f[1] - f0, d)
+        d = np.where(has[-1] & has[-2], 0.5 * (3.0 * f0 - 4.0 * f[-1] + f[-2]), d)
+        d = np.where(has[1] & has[2], 0.5 * (-3.0 * f0 + 4.0 * f[1] - f[2]), d)
+        g[:, a] = np.where(has[1] & has[-1], 0.5 * (f[1] - f[-1]), d)
+    # ∇_world = A^{-T} ∇_index; for row vectors that is g @ A^{-1}
+    return g @ np.linalg.inv(ls.affine[:3, :3])
+
+
+def voxel_volume(ls: LevelSet) -> float:
+    return float(abs(np.linalg.det(ls.affine[:3, :3])))
+
+
+def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, project: bool = True) -> Discretization:
+    """Forward-difference gradient on the band, projected on the level sets or not.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    normals : (#B, 3) float or None
+        N = ∇ψ in world coordinates (default: band_normals(ls)); only its
+        direction enters P, its length the weights.
+    project : bool
+        True: gradient P D₊u, weights = mass = |N| × voxel volume (the
+        thesis's scheme). False: D₊u, weights = mass = voxel volume (the
+        flat 3-D operator of the Closest Point Method).
+
+    Returns
+    -------
+    Discretization
+        cols (#B, 4): the voxel itself, then its +x, +y, +z neighbours (the
+        voxel itself again, with zero weight, where that neighbour is not a
+        band voxel: no flux leaves the band); grad (#B, 3, 4); avg None;
+        neighbors: the closed 6-neighbourhood in the band.
+    """
+    n = ls.n_band
+    nb = forward_neighbors(ls)
+    has = nb >= 0
+    me = np.arange(n, dtype=np.int64)
+    cols = np.empty((n, 4), dtype=np.int64)
+    cols[:, 0] = me
+    cols[:, 1:] = np.where(has, nb, me[:, None])
+    # column a of A^{-T}: the world gradient of a unit step of u along index axis a
+    BT = np.linalg.inv(ls.affine[:3, :3]).T
+    vol = voxel_volume(ls)
+    if project:
+        N = band_normals(ls) if normals is None else np.asarray(normals, dtype=np.float64)
+        norm = np.linalg.norm(N, axis=1)
+        ok = norm >= MIN_NORM
+        unit = np.where(ok[:, None], N / np.where(ok, norm, 1.0)[:, None], 0.0)
+        # P_q A^{-T} = A^{-T} − n (nᵀ A^{-T}), (#B, 3, 3)
+        C = BT[None, :, :] - unit[:, :, None] * (unit @ BT)[:, None, :]
+        w = np.maximum(norm, MIN_NORM) * vol
+    else:
+        C = np.broadcast_to(BT, (n, 3, 3))
+        w = np.full(n, vol)
+    grad = np.empty((n, 3, 4))
+    grad[:, :, 1:] = C * has[:, None, :]
+    grad[:, :, 0] = -grad[:, :, 1:].sum(axis=2)  # rows of D annihilate constants exactly (up to rounding)
+
+    def neighbors():
+        import scipy.sparse as sp
+
+        i, a = np.nonzero(has)
+        j = nb[i, a]
+        r = np.concatenate([i, j, me])
+        c = np.concatenate([j, i, me])
+        return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+
+    return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors)

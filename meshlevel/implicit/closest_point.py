@@ -1,0 +1,359 @@
+"""The Closest Point Method on a narrow band (Ruuth & Merriman 2008; Macdonald & Ruuth 2009).
+
+closest_points(ls, vertices=None, faces=None) -> cp (#B, 3)
+    Closest point on the surface of every band voxel: exact from the mesh
+    (``ls.closest_face``/``closest_bary``) when the mesh is given, else one
+    Newton step cp = x − ψ(x) ∇ψ/|∇ψ|² (= x − ψ∇ψ for a distance).
+interpolation_matrix(ls, points, order=3) -> sparse (#P, #B)
+    Tensor-product interpolation weights at world points in terms of
+    band-voxel values: order 3 tricubic Lagrange (4³ voxels), order 1
+    trilinear (2³).
+extension_matrix(ls, cp, order=3) -> sparse (#B, #B)
+    interpolation_matrix at the closest points: u ← E u is the
+    closest-point extension (constant along normals).
+flat_discretization(ls) -> Discretization
+    The plain 3-D operator on the band: forward differences along the
+    voxel axes (world coordinates through the affine), no projection,
+    weights = mass = voxel volume, no flux out of the band.
+cpm_problem(ls, flow, cp=None, order=3, ...) -> (Problem, project)
+    The flat operator as a Problem and the re-extension ``project(U) = E @ U``:
+    ``integrate(problem, E @ U0, time=T, scheme="explicit", project=project)``
+    is the explicit Closest Point Method (step in 3-D, then re-extend);
+    ``scheme="semi-implicit"`` steps implicitly with the flat operator, then
+    re-extends.
+
+Why it works: for u constant along normals the flat 3-D Laplacian equals
+the Laplace–Beltrami operator on the surface, so a short flat step followed
+by re-extension is a step of the surface flow. The same holds for every flow
+of the family, because on such data |∇u| = |∇_S u|.
+
+Why tricubic *Lagrange* and not Catmull–Rom: the extension's interpolation
+error ε enters the operator divided by h² (it is applied before every
+Laplacian), so the scheme is O(h²) only if ε = O(h⁴): cubic Lagrange is
+fourth-order accurate, Catmull–Rom (Keys a = −½) only third order, which would
+make the whole method first order. Trilinear (ε = O(h²)) is not even
+consistent: it is offered for measurement, and it damps far too fast.
+
+Band width: interpolation of degree p at a point of the surface reads voxels
+up to (p+1)/2·√d voxels from it along the normal, and each step's stencil
+one (Euler) or two (SSP-RK2) voxels more. Ruuth–Merriman's bound for the
+interpolation of degree p with a one-voxel stencil is
+√((d−1)(p+1)²/4 + (1+(p+1)/2)²) voxels: 4.12 for p = 3, 2.45 for p = 1
+(d = 3). extension_matrix raises a DataError naming it when a stencil leaves
+the band.
+
+See also: projection.projection_discretization, band, meshlevel.integrate,
+meshlevel.convert.sample (Catmull–Rom sampling for output, where O(h³) is
+plenty).
+
+Known bugs: ``scheme="chebyshev"`` would skip the re-extension, so the
+returned problem reports itself as not symmetric-linear and the integrator
+refuses it (``auto`` then picks explicit or semi-implicit). The closest
+point from ψ is one Newton step: its error is O(ψ·h²) with central
+differences, and O(ψ·h) at the band edge where they are one-sided.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from ..discretization import Discretization
+from ..errors import DataError, UsageError
+from ..flows import Flow
+from ..integrate import Problem
+from ..levelset import LevelSet
+from .band import _find, band_normals, forward_discretization
+
+ORDERS = (1, 3)
+_CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
+
+
+def ruuth_merriman_band(order: int, dim: int = 3) -> float:
+    """Band half-width (voxels) Ruuth & Merriman require for interpolation of degree ``order``.
+
+    √((d−1)(p+1)²/4 + (1+(p+1)/2)²): the farthest a degree-p interpolation
+    stencil at the closest point of a node reached by a one-voxel stencil can be.
+    """
+    p = order
+    return math.sqrt((dim - 1) * (p + 1) ** 2 / 4.0 + (1.0 + (p + 1) / 2.0) ** 2)
+
+
+def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.ndarray | None = None) -> np.ndarray:
+    """Closest points on the surface of the band voxels.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    vertices : (#V, 3) float or None
+    faces : (#F, 3) int or None
+        The mesh the level set was built from. With it, the exact closest
+        point Σ_i bary_i V[F[face, i]] from ``ls.closest_face`` and
+        ``ls.closest_bary``; without it, cp = x − ψ(x) N/|N|² with N = ∇ψ by
+        central differences (one Newton step towards ψ = 0; x − ψ∇ψ for a
+        distance, and still right for a scaled distance).
+
+    Returns
+    -------
+    cp : (#B, 3) float64, world coordinates.
+
+    Raises
+    ------
+    UsageError
+        Only one of vertices, faces given.
+    DataError
+        The mesh is given but the level set has no closest-face records, or
+        they do not index the mesh.
+    """
+    if (vertices is None) != (faces is None):
+        raise UsageError("closest_points needs both vertices and faces, or neither")
+    if vertices is not None:
+        if ls.closest_face is None or ls.closest_bary is None:
+            raise DataError("the level set records no closest triangles: pass no mesh to use ψ instead")
+        V = np.asarray(vertices, dtype=np.float64)
+        F = np.asarray(faces, dtype=np.int64)
+        face = np.asarray(ls.closest_face, dtype=np.int64)
+        if face.shape[0] != ls.n_band or (face.size and (face.min() < 0 or face.max() >= F.shape[0])):
+            raise DataError("the level set's closest-triangle records do not match this mesh")
+        return np.einsum("bk,bkd->bd", np.asarray(ls.closest_bary, dtype=np.float64), V[F[face]])
+    N = band_normals(ls)
+    n2 = np.einsum("bd,bd->b", N, N)
+    psi = ls.psi.reshape(-1)[ls.band_index]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = np.where(n2 > 0, psi / n2, 0.0)
+    return ls.band_points() - step[:, None] * N
+
+
+def _axis_weights(s: np.ndarray, order: int) -> np.ndarray:
+    """(#P, order+1) 1-D weights at fraction s ∈ [0, 1) for nodes −1..2 (cubic) or 0..1 (linear)."""
+    if order == 1:
+        return np.stack([1.0 - s, s], axis=1)
+    # Lagrange basis on the nodes −1, 0, 1, 2
+    return np.stack(
+        [
+            -s * (s - 1.0) * (s - 2.0) / 6.0,
+            (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
+            -(s + 1.0) * s * (s - 2.0) / 2.0,
+            (s + 1.0) * s * (s - 1.0) / 6.0,
+        ],
+        axis=1,
+    )
+
+
+def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
+    """Tensor-product interpolation from band voxels to world points.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    points : (#P, 3) float
+        World coordinates.
+    order : {3, 1}
+        3: tricubic Lagrange on the 4³ voxels around each point (exact for
+        tricubic polynomials, error O(h⁴)); 1: trilinear on 2³.
+
+    Returns
+    -------
+    E : scipy.sparse.csr_matrix (#P, #B)
+        Rows sum to one (up to rounding); (E @ u)[p] is the interpolant at
+        points[p].
+
+    Raises
+    ------
+    UsageError
+        An order other than 1 or 3.
+    DataError
+        A stencil voxel is not in the band (or not in the grid): the message
+        gives Ruuth–Merriman's band width for the order.
+    """
+    import scipy.sparse as sp
+
+    if order not in ORDERS:
+        raise UsageError(f"interpolation order must be 1 (trilinear) or 3 (tricubic), got {order}")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(pts)):
+        raise DataError("closest points contain NaN or inf")
+    k = order + 1
+    lo = -1 if order == 3 else 0
+    off = np.arange(lo, lo + k)
+    shape = np.array(ls.shape, dtype=np.int64)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    # flat offsets of the k³ stencil, in the order of the weights' outer product
+    oi, oj, ok = np.meshgrid(off, off, off, indexing="ij")
+    flat_off = (oi * strides[0] + oj * strides[1] + ok * strides[2]).ravel()
+    P = pts.shape[0]
+    indices = np.empty((P, k**3), dtype=np.int64)
+    data = np.empty((P, k**3))
+    bad = 0
+    for start in range(0, P, _CHUNK):  # blocks of points, to bound memory
+        t = ls.world_to_index(pts[start : start + _CHUNK])
+        base = np.floor(t).astype(np.int64)
+        s = t - base
+        w = [_axis_weights(s[:, a], order) for a in range(3)]
+        data[start : start + t.shape[0]] = np.einsum("pa,pb,pc->pabc", w[0], w[1], w[2]).reshape(-1, k**3)
+        in_grid = np.all((base + lo >= 0) & (base + lo + k - 1 < shape), axis=1)
+        flat = (np.where(in_grid[:, None], base, 0) @ strides)[:, None] + flat_off[None, :]
+        pos = _find(ls.band_index, flat, in_grid[:, None])
+        missing = np.any(pos < 0, axis=1)
+        bad += int(missing.sum())
+        indices[start : start + t.shape[0]] = np.maximum(pos, 0)
+    if bad:
+        need = ruuth_merriman_band(order)
+        raise DataError(
+            f"{'tricubic' if order == 3 else 'trilinear'} interpolation at {bad} of {P} closest points reads "
+            f"voxels outside the band: the band must be at least {need:.2f} voxels "
+            f"(Ruuth–Merriman, √((d−1)(p+1)²/4 + (1+(p+1)/2)²) for p = {order}); this one is {ls.band:g}"
+        )
+    indptr = np.arange(0, P * k**3 + 1, k**3, dtype=np.int64)
+    return sp.csr_matrix((data.ravel(), indices.ravel(), indptr), shape=(P, ls.n_band))
+
+
+def extension_matrix(ls: LevelSet, cp: np.ndarray, order: int = 3):
+    """Closest-point extension E (#B × #B): (E u)[b] = interpolant of u at cp[b].
+
+    Parameters
+    ----------
+    ls : LevelSet
+    cp : (#B, 3) float
+        Closest points of the band voxels (closest_points).
+    order : {3, 1}
+        See interpolation_matrix.
+
+    Returns
+    -------
+    E : scipy.sparse.csr_matrix (#B, #B)
+
+    Raises
+    ------
+    DataError
+        cp of the wrong shape, or a stencil leaving the band.
+    """
+    cp = np.asarray(cp, dtype=np.float64)
+    if cp.shape != (ls.n_band, 3):
+        raise DataError(f"closest points must be (#B, 3) = ({ls.n_band}, 3), got {cp.shape}")
+    return interpolation_matrix(ls, cp, order)
+
+
+def flat_discretization(ls: LevelSet) -> Discretization:
+    """The flat 3-D operator on the band voxels (the Closest Point Method's).
+
+    Forward differences along the voxel axes, to world coordinates through
+    A^{-T}; weights = mass = voxel volume; a forward neighbour outside the
+    band contributes no difference (no flux leaves the band). On an
+    axis-aligned grid Dᵀ W D / M is the 7-point Laplacian.
+
+    Parameters
+    ----------
+    ls : LevelSet
+
+    Returns
+    -------
+    Discretization
+        cols (#B, 4), grad (#B, 3, 4), weights = mass (#B,), avg None.
+    """
+    if ls.n_band == 0:
+        raise DataError("the level set has no band voxels")
+    return forward_discretization(ls, project=False)
+
+
+class ClosestPointProblem(Problem):
+    """A Problem on the flat band operator that must be re-extended after every step.
+
+    Identical to Problem except that it never claims to be symmetric-linear:
+    the Chebyshev scheme jumps to the final time in one go and would never
+    call ``project``, so the integrator refuses it (and ``auto`` does not
+    pick it).
+    """
+
+    @property
+    def symmetric_linear(self) -> bool:  # type: ignore[override]
+        return False
+
+
+def _dilate(ls: LevelSet, mask: np.ndarray, layers: int) -> tuple[np.ndarray, bool]:
+    """Grow a band mask by ``layers`` 6-neighbour layers; also say whether it ever left the band."""
+    from .band import axis_neighbors
+
+    up, dn = axis_neighbors(ls, +1), axis_neighbors(ls, -1)
+    leaves = False
+    for _ in range(layers):
+        grown = mask.copy()
+        for nb in (up, dn):
+            for a in range(3):
+                sel = mask & (nb[:, a] >= 0)
+                grown[nb[sel, a]] = True
+                leaves |= bool(np.any(mask & (nb[:, a] < 0)))
+        mask = grown
+    return mask, leaves
+
+
+def cpm_problem(
+    ls: LevelSet,
+    flow: Flow | None = None,
+    cp: np.ndarray | None = None,
+    order: int = 3,
+    vertices: np.ndarray | None = None,
+    faces: np.ndarray | None = None,
+    reach: int = 2,
+) -> tuple[ClosestPointProblem, Callable[[np.ndarray], np.ndarray]]:
+    """The Closest Point Method as a Problem for the shared integrator, and its re-extension.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    flow : Flow, default heat
+    cp : (#B, 3) float or None
+        Closest points; None computes them (closest_points(ls, vertices, faces)).
+    order : {3, 1}
+        Interpolation order of the extension (3 is the consistent one).
+    vertices, faces : the source mesh, for exact closest points.
+    reach : int
+        How many voxels the time step's stencil reaches beyond the
+        interpolation stencils before the next re-extension: 1 for Euler
+        (``order=1`` in integrate), 2 for SSP-RK2 (its default). Voxels
+        within that reach must be band voxels, or the no-flux band edge
+        leaks into the result; 0 skips the check (semi-implicit steps reach
+        everywhere anyway, with an effect that decays like e^{−d²/4dt}).
+
+    Returns
+    -------
+    problem : ClosestPointProblem
+        The flow on flat_discretization(ls); ``problem.extension`` is E.
+    project : callable (#B, C) -> (#B, C)
+        U ↦ E @ U; pass it as integrate's ``project``, and start from an
+        extended U0 (E @ U0, or data already constant along normals).
+
+    Raises
+    ------
+    DataError
+        The extension stencils, or the step's reach beyond them, leave the
+        band; the message says how wide the band must be.
+
+    Examples
+    --------
+    >>> problem, project = cpm_problem(ls, Flow("heat"))          # doctest: +SKIP
+    >>> U, info = integrate(problem, project(U0), time=0.05, scheme="explicit", project=project)  # doctest: +SKIP
+    """
+    flow = Flow("heat") if flow is None else flow
+    if cp is None:
+        cp = closest_points(ls, vertices, faces)
+    E = extension_matrix(ls, cp, order)
+    if reach > 0:
+        used = np.zeros(ls.n_band, dtype=bool)
+        used[E.indices] = True
+        _, leaves = _dilate(ls, used, reach)
+        if leaves:
+            raise DataError(
+                f"the closest-point step reads voxels outside the band within {reach} voxel(s) of the "
+                f"interpolation stencils: widen the band (≥ {ruuth_merriman_band(order) + reach - 1:.2f} voxels "
+                f"for order {order} and reach {reach}; this one is {ls.band:g})"
+            )
+    problem = ClosestPointProblem(flat_discretization(ls), flow)
+    problem.extension = E
+
+    def project(U: np.ndarray) -> np.ndarray:
+        return E @ U
+
+    return problem, project
