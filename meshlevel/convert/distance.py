@@ -23,14 +23,23 @@ two-level structure (8³ bricks allocated when a band voxel falls in them),
 so memory follows the band, not the box.  No approximation anywhere: the
 distance of each band voxel is the minimum over all triangles within r.
 
-``"igl"``: the same sparse candidate voxels (enumeration only, no distances),
-then libigl's AABB-tree point-mesh distance on them (compiled, 2 threads),
-closest face and point re-evaluated with :func:`closest_points_on_triangles`
-for the barycentric coordinates (so both engines return bit-identical
-results when they agree on the closest face).
+``"igl"``: the same candidate voxels (the enumeration without the
+distances, marked in the bricks), then libigl's AABB-tree point-mesh distance
+on them in flat-index order (compiled, 2 threads); closest face re-evaluated
+with :func:`closest_points_on_triangles` for the barycentric coordinates, so
+both engines return bit-identical results when they pick the same face.
 
-``"auto"``: igl when libigl imports (it is 3-4 times faster, see
-benchmarks/), else octree.
+``"auto"``: a cost model fitted on the 2-core development machine --
+``135 ns`` per candidate pair for the octree against ``55 ns`` per pair
+(enumeration) plus ``120 ns x log2(#F)`` per candidate voxel for igl.  The
+octree wins when triangles are not much smaller than the band (fsaverage5
+pial at 256³: octree 1.6 s, igl 2.8 s for the 895k band voxels); igl wins on
+meshes of many tiny triangles, where every band voxel sees ~80 triangles
+within the band (icosphere(7), 330k faces, at 256³: igl 9.7 s, octree
+12.8 s).  ``stats['auto']`` says what was estimated.
+(A coarse-to-fine variant -- blocks of voxels culled by libigl or by a k-d
+tree of surface samples before the exact queries -- was measured slower on
+both: 2.3-4.0 s and 7.7-8.2 s.)
 
 Degenerate triangles (``2 A <= 1e-8 L^2``, L the longest edge) are measured
 as the union of their three edges: the interior formula is ill-conditioned
@@ -38,7 +47,11 @@ there, the segments are exact, and the two differ by at most the sliver's
 width.
 
 Known limitations: the band must fit in memory as ~70 bytes per band voxel;
-the brick table costs 4 bytes per 512 voxels of the box.
+the brick table costs 4 bytes per 512 voxels of the box.  Throughput falls
+to ~0.1 M voxels/s when triangles are much smaller than the voxels (every
+band voxel has ~80 triangles within the band); coarsen such meshes or
+raise the voxel size.  numpy has no fused loops, so the octree's ~85
+array operations per pair cost ~60 ns/pair even with cache-sized chunks.
 """
 
 from __future__ import annotations
@@ -62,8 +75,12 @@ DEGENERATE_REL = 1e-8
 #: Candidate (triangle, voxel) pairs per chunk: small enough for the ~40
 #: temporaries of the closest-point routine to stay in the L2 cache.
 PAIRS_PER_CHUNK = 1 << 15
-#: The igl engine starts from at most this many blocks covering the grid.
-TOP_BLOCKS = 1 << 15
+#: Cost model of "auto" (ns, measured on the 2-core development machine):
+#: octree per candidate pair, enumeration alone per pair, and libigl per
+#: query per log2(#faces).
+OCTREE_NS_PER_PAIR = 135.0
+ENUM_NS_PER_PAIR = 55.0
+IGL_NS_PER_QUERY_LOG2F = 120.0
 #: Pairs per group of triangles (the unit of work of a thread); bounds memory.
 GROUP_PAIRS = 1 << 20
 _BRICK_SHIFT = 3
@@ -543,50 +560,38 @@ def _igl_available() -> bool:
     return True
 
 
-def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Band voxels and closest faces by libigl's AABB tree, refined coarse to fine.
+def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Band voxels and closest faces: libigl's AABB tree on the octree's candidate voxels.
 
-    The grid is covered by blocks of B³ voxels (B a power of two); a block
-    is split into its 8 children only when its centre lies within
-    ``r + R_B`` of the mesh, ``R_B`` the distance from the centre to its
-    farthest voxel centre -- by the triangle inequality no voxel of a
-    rejected block is in the band.  At B = 1 the queries are the voxels
-    themselves.  Every band voxel is queried once, plus a thin shell around
-    the band and the coarse levels (~1.5 queries per band voxel).
+    The candidates are the voxels of the slab-cut boxes (the octree engine's
+    enumeration without the distances), queried in flat-index order, which
+    keeps neighbouring queries close in the tree (2-5x faster than random order).
     """
     import igl
 
-    grid = s.grid
-    shape = np.array(grid.shape, dtype=np.int64)
-    tree = igl.AABB()
-    tree.init(v, f)
-    corners8 = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=np.float64)
-    reach = float(np.sqrt(np.max(np.sum((corners8 @ grid.linear.T) ** 2, axis=1))))  # |M (±1, ±1, ±1)|
-    B = 1
-    while np.prod(-(-shape // B)) > TOP_BLOCKS:
-        B *= 2
-    axes = [np.arange(0, n, B) for n in shape]
-    corners = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    children = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=np.int64)
-    n_queries = 0
     t0 = time.perf_counter()
-    while True:
-        if B == 1:
-            flat = grid.ijk_to_flat(corners)
-            order = np.argsort(flat)
-            corners, flat = corners[order], flat[order]
-        p = grid.index_to_world(corners + 0.5 * (B - 1))
-        d2, face, _ = tree.squared_distance(v, f, p)
-        n_queries += len(p)
-        if B == 1:
-            keep = d2 <= (s.r * (1 + 1e-12)) ** 2
-            stats.update(queries=n_queries, candidates=int(len(p)), time_igl=time.perf_counter() - t0)
-            return flat[keep], face[keep].astype(np.int64)
-        bound = s.r + 0.5 * (B - 1) * reach
-        corners = corners[d2 <= (bound * (1 + 1e-9)) ** 2]
-        B //= 2
-        corners = (corners[:, None, :] + B * children[None]).reshape(-1, 3)
-        corners = corners[np.all(corners < shape, axis=1)]
+    cand = _candidates(s, stats, threads)
+    stats["candidates"] = int(len(cand))
+    stats["time_candidates"] = time.perf_counter() - t0
+    p = s.grid.points(cand)
+    t0 = time.perf_counter()
+    d2, face, _ = igl.point_mesh_squared_distance(p, v, f)
+    stats["time_igl"] = time.perf_counter() - t0
+    keep = d2 <= (s.r * (1 + 1e-12)) ** 2
+    return cand[keep], face[keep].astype(np.int64)
+
+
+def _choose_engine(s: _Setup, n_faces: int, est_band: float) -> tuple[str, str]:
+    """octree or igl from the cost model fitted on this machine (see the module header)."""
+    if not _igl_available():
+        return "octree", "libigl is not installed"
+    pairs = float(s.cost.sum())
+    cand = 1.3 * est_band
+    t_oct = OCTREE_NS_PER_PAIR * pairs
+    t_igl = ENUM_NS_PER_PAIR * pairs + IGL_NS_PER_QUERY_LOG2F * math.log2(max(n_faces, 2)) * cand
+    pick = "octree" if t_oct <= t_igl else "igl"
+    return pick, (f"{pick}: ~{pairs:.3g} candidate pairs for ~{cand:.3g} candidate voxels, "
+                  f"estimated octree {t_oct * 1e-9:.2g} s vs igl {t_igl * 1e-9:.2g} s")
 
 
 def band_distances(
@@ -652,15 +657,16 @@ def band_distances(
         int(table + 100 * est_band + 100 * GROUP_PAIRS * (threads + 2)), limit,
         f"the band of the grid {dims} (~{est_band:.3g} voxels)", "use a larger --voxel-size",
     )
-    if engine == "auto":
-        engine = "igl" if _igl_available() else "octree"
-    stats: dict[str, Any] = {"engine": engine}
     t_start = time.perf_counter()
     s = _Setup(v, f, grid, band)
+    stats: dict[str, Any] = {}
+    if engine == "auto":
+        engine, stats["auto"] = _choose_engine(s, len(f), est_band)
+    stats["engine"] = engine
     if engine == "octree":
         index, face = _octree(s, stats, threads)
     else:
-        index, face = _igl(s, v, f, stats)
+        index, face = _igl(s, v, f, stats, threads)
     p = grid.points(index)
     d2, bary, closest = _closest_rows(s.tri, face, p)
     if engine == "igl":
