@@ -195,3 +195,26 @@ def test_signs_argument_errors():
         signs(v, f, p, p, np.zeros(2, int), "floodfill")
     with pytest.raises(DataError, match="empty"):
         signs(v, np.zeros((0, 3), int), p, p, np.zeros(2, int), "winding")
+
+
+def test_fsaverage5_pial_signs_agree(fsaverage5):
+    """Folded cortex: pseudonormal, winding, rays and floodfill agree on every band voxel."""
+    import os
+
+    nib = pytest.importorskip("nibabel")
+    img = nib.load(os.path.join(fsaverage5, "pial_left.gii.gz"))
+    v = img.darrays[0].data.astype(np.float64)
+    f = img.darrays[1].data.astype(np.int64)
+    g = grid_for_mesh(v, f, resolution=96)
+    bd = band_distances(v, f, g)
+    rep = mesh_report(v, f)
+    ref, info = sign_band(v, f, bd, "auto", report=rep)
+    assert info["method"] == "pseudonormal"
+    for method in ("winding", "rays", "floodfill"):
+        s, info = sign_band(v, f, bd, method, report=rep)
+        assert np.array_equal(s, ref), f"{method}: {np.sum(s != ref)} disagreements"
+    assert info["enclosed_outside_regions"] >= 1     # sulcal pockets sealed by the band
+    rng = np.random.default_rng(0)
+    rows = rng.choice(bd.n, 300, replace=False)
+    exact = np.where(winding_numbers(v, f, bd.points()[rows], exact=True) > 0.5, -1, 1)
+    assert np.array_equal(ref[rows], exact)

@@ -36,14 +36,19 @@ Methods
 ``floodfill``
     Needs the grid and the band.  The voxels *outside* the band are split
     into connected components (scipy.ndimage.label, 6-connectivity); those
-    touching the grid's boundary are outside, the others inside -- exact
-    for any mesh the band seals, holes smaller than the band included.  A
-    band voxel takes the sign of the nearest such region through a chain of
-    neighbours p, q with ``d(p) + d(q) > |p - q|``, which certifies that
-    the segment pq does not meet the surface (the two distance balls cover
-    it); band voxels no chain reaches (close to the surface where it is
-    oblique to the grid, or inside a sheet thinner than the band) fall back
-    to the pseudonormal sign, and ``info['fallback']`` counts them.
+    touching the grid's boundary are outside.  The others are *not* simply
+    inside: on folded cortex the band closes the mouths of sulci and leaves
+    enclosed pockets of outside (fsaverage5 pial at 256³: 127 enclosed
+    regions, and "enclosed = inside" got 2.1 % of the band wrong), so each
+    is decided by the winding number of up to 5 of its voxels (majority).
+    A band voxel takes the sign of the nearest region through a chain of
+    neighbours p, q (26-neighbourhood) with ``d(p) + d(q) > |p - q| + 1e-6 h``,
+    which certifies that the segment pq does not meet the surface (the two
+    distance balls cover it; the margin keeps tangent balls, i.e. a
+    crossing, out); band voxels no chain reaches (close to the surface where
+    it is oblique to the grid, or inside a sheet thinner than the band) fall
+    back to the pseudonormal sign, and ``info['fallback']`` counts them.
+    Exact for any mesh the band seals, holes smaller than the band included.
 
 Known limitations: self-intersecting meshes have no well-defined inside;
 winding and rays then give "inside an odd number of times" / "total
@@ -372,10 +377,27 @@ def _floodfill(
     del free
     faces_of_box = [labels[0], labels[-1], labels[:, 0], labels[:, -1], labels[:, :, 0], labels[:, :, -1]]
     outside = np.unique(np.concatenate([x.ravel() for x in faces_of_box]))
-    region_sign = np.full(n_regions + 1, -1, dtype=np.int8)
-    region_sign[0] = 0                             # label 0: the band itself
+    region_sign = np.zeros(n_regions + 1, dtype=np.int8)   # label 0 is the band itself
     region_sign[outside] = 1
     region_sign[0] = 0
+    # An enclosed region is not necessarily inside: on folded surfaces the
+    # band closes the mouths of narrow gaps (sulci) and leaves pockets of
+    # outside behind.  Each enclosed region is decided by the winding number
+    # of a few of its voxels (majority), a handful of queries in all.
+    enclosed = np.flatnonzero(region_sign[1:] == 0) + 1
+    reps, owner = [], []
+    boxes = ndi.find_objects(labels)
+    for lab in enclosed:                            # one small box per region
+        sl = boxes[lab - 1]
+        sub = np.argwhere(labels[sl] == lab)
+        pick = sub[np.linspace(0, len(sub) - 1, min(5, len(sub))).astype(np.int64)]
+        reps.append(pick + np.array([x.start for x in sl]))
+        owner.append(np.full(len(pick), lab))
+    if reps:
+        reps_w = winding_numbers(v, f, grid.index_to_world(np.concatenate(reps)))
+        owner_a = np.concatenate(owner)
+        votes = np.bincount(owner_a, weights=np.where(reps_w > 0.5, -1.0, 1.0), minlength=n_regions + 1)
+        region_sign[enclosed] = np.where(votes[enclosed] < 0, -1, 1)
     flat_labels = labels.ravel()
 
     ijk = grid.flat_to_ijk(index)
@@ -412,9 +434,11 @@ def _floodfill(
     src = src[:nb]
     s = np.where(src == out_node, 1, -1).astype(np.int8)
     unresolved = (src != out_node) & (src != in_node)
+    n_in = int(np.sum(region_sign[1:] < 0))
     info: dict[str, Any] = {
-        "regions": int(n_regions), "outside_regions": int(len(outside[outside > 0])),
-        "inside_regions": int(n_regions - len(outside[outside > 0])), "fallback": int(unresolved.sum()),
+        "regions": int(n_regions), "outside_regions": int(n_regions - n_in),
+        "inside_regions": n_in, "enclosed_outside_regions": int(np.sum(region_sign[enclosed] > 0)),
+        "fallback": int(unresolved.sum()),
     }
     if unresolved.any():
         s2, _ = _pseudonormal_signs(v, f, points[unresolved], closest[unresolved], face[unresolved],
