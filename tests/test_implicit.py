@@ -23,6 +23,7 @@ from meshlevel.implicit.closest_point import (
     flat_discretization,
     interpolation_matrix,
     ruuth_merriman_band,
+    semi_implicit_steps,
 )
 from meshlevel.implicit.projection import projection_discretization
 from meshlevel.integrate import Problem, integrate
@@ -150,14 +151,16 @@ def test_closest_point_method_is_second_order(spheres, surface_points):
 
 
 def test_closest_point_method_semi_implicit(spheres, surface_points):
-    # implicit flat steps (64 BDF2 steps, CG above 40 000 nodes), re-extended: measured 0.011 %
-    # at 64³; its error is set by dt and by the band's width against √dt, not by h
+    # implicit flat BDF2 steps (CG above 40 000 nodes), re-extended. Measured at 64³: dt = 0.3 h²
+    # (101 steps, the semi_implicit_steps default) 6.3e-5, better than explicit's 8.6e-5 with
+    # half the steps; 256 steps 1.3e-4 (every extension adds O(h⁴)); 19 steps 5.6e-4
     ls = spheres[64]
     cp = exact_cp(ls)
     problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=0)
-    u, info = integrate(problem, sphere_field(cp), time=T, scheme="semi-implicit", project=project)
-    assert info["steps"] == 64
-    assert surface_error(ls, u, surface_points) < 3e-4
+    steps = semi_implicit_steps(problem, T)
+    assert steps == int(np.ceil(T / (0.3 * ls.h**2)))
+    u, info = integrate(problem, sphere_field(cp), time=T, steps=steps, scheme="semi-implicit", project=project)
+    assert surface_error(ls, u, surface_points) < 8e-5
 
 
 def test_trilinear_extension_is_inconsistent(spheres, surface_points):
@@ -270,7 +273,7 @@ def test_constants_are_in_the_kernel(flow, scheme):
         U = np.full((ls.n_band, C), c)
         assert np.abs(problem.rhs(U)).max() < 1e-9  # stencil entries ~1/h² ≈ 60, so rounding ~1e-12
         for sch in ("explicit", "semi-implicit"):
-            V, _ = integrate(problem, U, steps=3, dt=problem.dt_stable(), scheme=sch, project=project)
+            V, _ = integrate(problem, U, steps=3, dt=problem.dt_stable(), scheme=sch, order=1, project=project)
             assert np.abs(V - c).max() < 1e-11, (sch, C)
 
 
@@ -393,6 +396,11 @@ def test_bad_inputs():
         projection_discretization(ls, normals=np.zeros((2, 3)))
     with pytest.raises(DataError, match="outside the band"):
         interpolation_matrix(ls, np.array([[0.0, 0.0, 0.0]]))  # the centre: far from the band
+    with pytest.raises(DataError, match="outside the grid"):
+        interpolation_matrix(ls, np.array([[1.79, 0.0, 0.0]]))
+    clipped = sphere_levelset(20, band=5.0)  # band to radius 1.65, box to 1.3
+    with pytest.raises(DataError, match="grid box clips the band"):
+        cpm_problem(clipped, cp=exact_cp(clipped))
 
 
 def test_closest_points_from_the_mesh():

@@ -20,7 +20,9 @@ cpm_problem(ls, flow, cp=None, order=3, ...) -> (Problem, project)
     ``integrate(problem, E @ U0, time=T, scheme="explicit", project=project)``
     is the explicit Closest Point Method (step in 3-D, then re-extend);
     ``scheme="semi-implicit"`` steps implicitly with the flat operator, then
-    re-extends.
+    re-extends (with ``steps=semi_implicit_steps(problem, T)``).
+semi_implicit_steps(problem, time) -> int
+    The measured best step count for the semi-implicit variant (dt ≈ 0.3 h²).
 
 Why it works: for u constant along normals the flat 3-D Laplacian equals
 the Laplace–Beltrami operator on the surface, so a short flat step followed
@@ -30,17 +32,38 @@ of the family, because on such data |∇u| = |∇_S u|.
 Why tricubic *Lagrange* and not Catmull–Rom: the extension's interpolation
 error ε enters the operator divided by h² (it is applied before every
 Laplacian), so the scheme is O(h²) only if ε = O(h⁴): cubic Lagrange is
-fourth-order accurate, Catmull–Rom (Keys a = −½) only third order, which would
-make the whole method first order. Trilinear (ε = O(h²)) is not even
-consistent: it is offered for measurement, and it damps far too fast.
+fourth-order accurate, Catmull–Rom (Keys a = −½) only third order, which makes
+the method first order in the end (measured on the sphere below: 1.35, 1.34,
+1.48 times Lagrange's error at 32³, 48³, 64³, the gap widening). Trilinear
+(ε = O(h²)) is not even consistent: offered for measurement only, it is
+7.2 % off at every grid.
 
 Band width: interpolation of degree p at a point of the surface reads voxels
-up to (p+1)/2·√d voxels from it along the normal, and each step's stencil
-one (Euler) or two (SSP-RK2) voxels more. Ruuth–Merriman's bound for the
-interpolation of degree p with a one-voxel stencil is
-√((d−1)(p+1)²/4 + (1+(p+1)/2)²) voxels: 4.12 for p = 3, 2.45 for p = 1
-(d = 3). extension_matrix raises a DataError naming it when a stencil leaves
-the band.
+up to (p+1)/2·√d voxels from it along the normal (2√3 ≈ 3.46 for p = 3; 3.43
+measured on the sphere), and each step's stencil one (Euler) or two
+(SSP-RK2) voxels beyond those before the next re-extension. Ruuth–Merriman's
+bound for degree p and a one-voxel stencil is √((d−1)(p+1)²/4 + (1+(p+1)/2)²)
+voxels: 4.12 for p = 3, 2.45 for p = 1 (d = 3). Measured on the unit sphere
+at 48³ (results identical to a band of 8 to the last bit): Euler from a
+band of 4.25, SSP-RK2 (the integrator's default) from 5.0; semi-implicit
+steps reach the whole band, and the band edge's influence falls smoothly
+(1e-6 at 5 voxels with dt = T/16). extension_matrix raises a DataError
+naming the bound when a stencil leaves the band; cpm_problem checks the
+step's reach too.
+
+Accuracy (unit sphere, heat to t = 0.05, band 5, relative L2 at the surface,
+h = 2.6/n for n = 32, 48, 64, 96): explicit SSP-RK2 0.034 %, 0.015 %,
+0.0086 %, 0.0038 % (second order); Euler 0.063 %, 0.028 %, 0.016 %, 0.0068 %.
+Every re-extension adds an O(h⁴) interpolation error, so the error grows
+like (number of steps)·h⁴ as dt shrinks at fixed h (Ruuth–Merriman's
+O(h^{p+1}/dt)): use the largest stable step, never a smaller one. The
+semi-implicit variant (implicit flat step, then re-extension) works and is
+second order when dt ∝ h²; with dt/h² ≈ 0.3 it beats the explicit scheme
+with half its steps (64³: 101 BDF2 steps 0.0063 %, explicit 202 steps
+0.0086 %; 96³: 256 steps 0.0024 % against 455 steps 0.0038 %); with much larger
+steps the flat step leaves the normal-constant data too far (96³, 64 steps:
+0.028 %); semi_implicit_steps(problem, T) picks dt ≈ 0.3 h². Use BDF2
+(order 2): backward Euler's O(dt) is 3–10 times worse at the same steps.
 
 See also: projection.projection_discretization, band, meshlevel.integrate,
 meshlevel.convert.sample (Catmull–Rom sampling for output, where O(h³) is
@@ -49,8 +72,12 @@ plenty).
 Known bugs: ``scheme="chebyshev"`` would skip the re-extension, so the
 returned problem reports itself as not symmetric-linear and the integrator
 refuses it (``auto`` then picks explicit or semi-implicit). The closest
-point from ψ is one Newton step: its error is O(ψ·h²) with central
-differences, and O(ψ·h) at the band edge where they are one-sided.
+point from ψ is one Newton step with a finite-difference ∇ψ: its error is
+O(ψ·h²) (sphere, |ψ| ≤ 3.5h: 1.0e-3, 2.7e-4, 1.0e-4 at 32³, 48³, 64³; a few
+times more at the band edge, where the differences are one-sided), which
+costs the heat test 8 % of accuracy against exact closest points.
+``project`` is taken by the re-extension: chromaticity renormalization must
+be composed with it (``lambda U: renormalize(E @ U)``).
 """
 
 from __future__ import annotations
@@ -63,11 +90,12 @@ import numpy as np
 from ..discretization import Discretization
 from ..errors import DataError, UsageError
 from ..flows import Flow
-from ..integrate import Problem
+from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
 from .band import _find, band_normals, forward_discretization
 
 ORDERS = (1, 3)
+SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
 
 
@@ -187,6 +215,7 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
     indices = np.empty((P, k**3), dtype=np.int64)
     data = np.empty((P, k**3))
     bad = 0
+    off_grid = 0
     for start in range(0, P, _CHUNK):  # blocks of points, to bound memory
         t = ls.world_to_index(pts[start : start + _CHUNK])
         base = np.floor(t).astype(np.int64)
@@ -198,7 +227,14 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
         pos = _find(ls.band_index, flat, in_grid[:, None])
         missing = np.any(pos < 0, axis=1)
         bad += int(missing.sum())
+        off_grid += int((~in_grid).sum())
         indices[start : start + t.shape[0]] = np.maximum(pos, 0)
+    if off_grid:
+        raise DataError(
+            f"{'tricubic' if order == 3 else 'trilinear'} interpolation at {off_grid} of {P} points reads voxels "
+            "outside the grid: the grid must extend at least "
+            f"{ruuth_merriman_band(order):.2f} voxels beyond the surface (pad the grid)"
+        )
     if bad:
         need = ruuth_merriman_band(order)
         raise DataError(
@@ -272,21 +308,56 @@ class ClosestPointProblem(Problem):
         return False
 
 
-def _dilate(ls: LevelSet, mask: np.ndarray, layers: int) -> tuple[np.ndarray, bool]:
-    """Grow a band mask by ``layers`` 6-neighbour layers; also say whether it ever left the band."""
+def semi_implicit_steps(problem: Problem, time: float, ratio: float = SEMI_IMPLICIT_STEP) -> int:
+    """Number of semi-implicit CPM steps to reach ``time``: dt ≈ ``ratio`` × the explicit heat step.
+
+    The semi-implicit CPM has two errors pulling dt in opposite directions:
+    each re-extension adds an O(h⁴) interpolation error (so fewer steps are
+    better) and each implicit flat step drifts away from normal-constant data
+    by more the larger dt/h² is. Measured on the sphere (BDF2, 48³ and 64³)
+    the best dt is ≈ 0.3 h², twice the explicit step 0.15 h², where the
+    error is 1.1e-4 and 6.3e-5 (explicit: 1.5e-4, 8.6e-5, twice the steps).
+
+    Parameters
+    ----------
+    problem : Problem (cpm_problem's)
+    time : float, ≥ 0
+    ratio : float
+        dt as a multiple of the explicit heat step 1.8/λ̄ (λ̄ the Gershgorin
+        bound of the flat operator; 0.15 h² on an isotropic grid).
+
+    Returns
+    -------
+    steps : int, ≥ 1
+    """
+    dt = ratio * 2.0 * SAFETY / problem.lambda_bound()
+    return max(1, math.ceil(time / dt - 1e-9))
+
+
+def _reach_leaves(ls: LevelSet, mask: np.ndarray, layers: int) -> str | None:
+    """Grow a band mask by ``layers`` 6-neighbour layers: None if it stays in the band, else "grid" or "band".
+
+    "grid" when some missing neighbour lies outside the grid box (a wider
+    band would not help), "band" otherwise.
+    """
     from .band import axis_neighbors
 
-    up, dn = axis_neighbors(ls, +1), axis_neighbors(ls, -1)
-    leaves = False
+    nbs = (axis_neighbors(ls, +1), axis_neighbors(ls, -1))
+    ijk = ls.band_ijk()
+    shape = np.array(ls.shape)
+    where = None
     for _ in range(layers):
         grown = mask.copy()
-        for nb in (up, dn):
+        for sign, nb in zip((1, -1), nbs):
             for a in range(3):
                 sel = mask & (nb[:, a] >= 0)
                 grown[nb[sel, a]] = True
-                leaves |= bool(np.any(mask & (nb[:, a] < 0)))
+                miss = mask & (nb[:, a] < 0)
+                if np.any(miss):
+                    step = ijk[miss, a] + sign
+                    where = "grid" if np.any((step < 0) | (step >= shape[a])) else (where or "band")
         mask = grown
-    return mask, leaves
+    return where
 
 
 def cpm_problem(
@@ -343,12 +414,18 @@ def cpm_problem(
     if reach > 0:
         used = np.zeros(ls.n_band, dtype=bool)
         used[E.indices] = True
-        _, leaves = _dilate(ls, used, reach)
+        leaves = _reach_leaves(ls, used, reach)
+        if leaves == "grid":
+            raise DataError(
+                f"the closest-point step reads voxels outside the grid within {reach} voxel(s) of the "
+                "interpolation stencils: the grid box clips the band; pad the grid"
+            )
         if leaves:
             raise DataError(
                 f"the closest-point step reads voxels outside the band within {reach} voxel(s) of the "
                 f"interpolation stencils: widen the band (≥ {ruuth_merriman_band(order) + reach - 1:.2f} voxels "
-                f"for order {order} and reach {reach}; this one is {ls.band:g})"
+                f"for order {order} and a {reach}-voxel reach, Ruuth–Merriman's bound plus one voxel per extra "
+                f"stage; this one is {ls.band:g}), or, for Euler steps, pass reach=1"
             )
     problem = ClosestPointProblem(flat_discretization(ls), flow)
     problem.extension = E

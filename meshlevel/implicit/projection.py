@@ -21,20 +21,29 @@ voxel with weight 0). Nothing flows out of the band: the scheme is a
 Neumann problem on the band, constants stay in the kernel and the
 |N|-weighted mean of heat is conserved.
 
-Measured on the unit sphere (band 5, heat to t = 0.05, tests/test_implicit.py):
-the error at the surface does not fall with h; it is set by the scheme's
-first-order consistency error (P_q sits at the voxel, the differences at
-half-voxels) and by the shells' drift (each level set |x| = r evolves with its
-own Laplacian, 1/r² times the surface one). Re-extending every step
-(``project=closest_point.extension_matrix``) removes the drift; prefer the
-Closest Point Method (closest_point.cpm_problem) when accuracy matters.
+Measured on the unit sphere (ψ = |x| − 1, band 5, heat to t = 0.05, relative
+L2 error at the surface; tests/test_implicit.py): 0.28 %, 0.40 %, 0.74 %,
+1.29 % on grids of h = 2.6/n, n = 32, 48, 64, 96 — it does not converge, it
+gets worse. At the voxels nearest the surface it is 0.9–1.3 %. A wider band
+helps (64³: 0.74 % at 5 voxels, 0.15 % at 8, 0.12 % at 12), which points at
+the no-flux staircase edge of the band leaking inwards (the band, W·h,
+thins as h falls while T stays), on top of the shells' drift (every level
+set |x| = r evolves with its own Laplacian, 1/r² times the surface one).
+Re-extending after every step (``project=E @ U`` with
+closest_point.extension_matrix) removes both and makes the scheme second
+order: 0.135 %, 0.060 %, 0.034 %, 0.015 % (every 5 steps: 0.053 % at 64³,
+every 20: 0.31 %). The Closest Point Method (closest_point.cpm_problem) is
+4 times more accurate again at the same cost: prefer it.
 
 See also: band.forward_discretization (the construction),
 closest_point.flat_discretization, closest_point.cpm_problem,
 meshlevel.integrate.integrate.
 
-Known bugs: not second-order consistent (see above); on a kink of ψ inside
-the band (|N| < band.MIN_NORM) P is the identity and |N| is floored.
+Known bugs: without re-extension the error does not fall with h (above);
+on a kink of ψ inside the band (|N| < band.MIN_NORM) P is the identity and
+|N| is floored. The integrator factors linear semi-implicit systems with
+SuperLU up to 40 000 nodes, which fills in badly on band matrices (2.3 s for
+20 000 band voxels, where CG needs 12 iterations).
 """
 
 from __future__ import annotations
