@@ -50,6 +50,11 @@ Methods
     back to the pseudonormal sign, and ``info['fallback']`` counts them.
     Exact for any mesh the band seals, holes smaller than the band included.
 
+Measured (fsaverage5 pial at 256³, 895k band voxels, 2 cores): pseudonormal
+0.08 s, winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
+floodfill 4.4 s; all four agree on every voxel (and with a direct-sum
+winding number on a sample).
+
 Known limitations: self-intersecting meshes have no well-defined inside;
 winding and rays then give "inside an odd number of times" / "total
 winding > 1/2" answers.  Ray casting is float32 (Embree): points within
