@@ -78,6 +78,11 @@ times more at the band edge, where the differences are one-sided), which
 costs the heat test 8 % of accuracy against exact closest points.
 ``project`` is taken by the re-extension: chromaticity renormalization must
 be composed with it (``lambda U: renormalize(E @ U)``).
+E is not a projection (E² ≠ E): each application also damps grid-scale
+content (extended white noise on the 32³ sphere: −5.6 % after one, −44 %
+after 64), so on data rough at the voxel scale the result depends on the
+number of steps as well as on T — the method's numerical diffusion; on
+smooth data it is the O(h⁴) per step above.
 """
 
 from __future__ import annotations
