@@ -83,7 +83,7 @@ def main() -> None:
     """
 
 
-from . import commands  # noqa: E402,F401  (registers the commands)
+from . import commands, convert  # noqa: E402,F401  (registers the commands)
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -345,6 +345,9 @@ def sheet_separation(
     return out[0], out[1]
 
 
+STENCIL_BAND = 3.0
+
+
 def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.0) -> tuple[float, str]:
     """The default voxel size of :func:`grid_for_mesh` and the reason (module header).
 
@@ -459,7 +462,10 @@ def grid_for_mesh(
         h = L / inner
         why = f"voxel size {h:.4g} = longest side {L:.4g} / {inner} ({res} voxels with the margins)"
     else:
-        h, why = default_voxel_size(v, f, band=band)
+        # sheets are kept apart for the 3-voxel reach of the 3-D stencils, whatever the band: a wider
+        # band only carries interpolation stencils (closest-point method), and halving h for it would
+        # cost 8× the voxels (fsaverage5 pial: 6.6M band voxels at band 5, and a 6-vertex bubble)
+        h, why = default_voxel_size(v, f, band=min(band, STENCIL_BAND))
     # Number of steps to cover each extent (a hair of tolerance so that an
     # exact multiple does not gain a voxel from rounding).
     steps = np.ceil(ext / h * (1.0 - 1e-12) - 1e-9).astype(np.int64)

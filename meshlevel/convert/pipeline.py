@@ -1,0 +1,175 @@
+"""The convert stage, end to end: mesh → level set with data, level set → mesh.
+
+mesh_to_levelset(surface, fields, grid, band, engine, sign) -> (LevelSet, report)
+    exact band distances (distance.band_distances), signs (sign.signs), ψ
+    clamped to ±(W+1)h outside the band with the inside/outside of every
+    other voxel from the band's signs (flood fill of the non-band regions),
+    and each field carried into the band by closest-point extension:
+    barycentric interpolation on the closest triangle (constant along
+    normals, what the projected scheme assumes).
+levelset_to_mesh(ls, level, interp, onto) -> Surface
+    marching cubes (extract.extract_surface), or sampling the band fields at
+    the vertices of a given mesh (how implicit results come home).
+
+See also: grid, distance, sign, extract, transfer.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from ..errors import DataError, UsageError
+from ..levelset import LevelSet
+from ..surface import Surface
+from .grid import Grid, check_memory
+
+
+def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -> dict:
+    """Closest-point extension: (#B,) or (#B, C) values per field from the closest triangles."""
+    out = {}
+    F = surface.faces[face]
+    for name in names:
+        U = surface.fields[name]
+        if U.ndim == 1:
+            out[name] = np.einsum("bk,bk->b", bary, U[F])
+        else:
+            out[name] = np.einsum("bk,bkc->bc", bary, U[F])
+    return out
+
+
+def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray) -> np.ndarray:
+    """(nx, ny, nz) ±1 for every voxel: band voxels their own, others their region's.
+
+    The band separates the grid into regions of non-band voxels (6-connected);
+    each takes the majority sign of the band voxels touching it.
+    """
+    from scipy import ndimage
+
+    shape = grid.shape
+    inband = np.zeros(shape, dtype=bool)
+    inband.reshape(-1)[band_index] = True
+    labels, n = ndimage.label(~inband)
+    sign_vol = np.zeros(int(np.prod(shape)), dtype=np.int8)
+    sign_vol[band_index] = band_sign
+    sign_vol = sign_vol.reshape(shape)
+    votes = np.zeros(n + 1)
+    for axis in range(3):  # band/non-band neighbours along each axis, both ways
+        for a, b in ((slice(None, -1), slice(1, None)), (slice(1, None), slice(None, -1))):
+            sa = [slice(None)] * 3
+            sb = [slice(None)] * 3
+            sa[axis], sb[axis] = a, b
+            la = labels[tuple(sa)]
+            sbv = sign_vol[tuple(sb)]
+            touch = (la > 0) & inband[tuple(sb)]
+            votes += np.bincount(la[touch], weights=sbv[touch].astype(np.float64), minlength=n + 1)
+    region_sign = np.where(votes >= 0, 1, -1).astype(np.int8)  # a region touching no band: outside
+    full = region_sign[labels]
+    full.reshape(-1)[band_index] = band_sign
+    return full
+
+
+def mesh_to_levelset(
+    surface: Surface,
+    fields=(),
+    grid: Grid | None = None,
+    band: float = 5.0,
+    engine: str = "auto",
+    sign: str = "auto",
+    max_memory: int | None = None,
+    progress=None,
+) -> tuple[LevelSet, dict]:
+    """Signed distance of a mesh on a grid, with its fields carried into the band.
+
+    Parameters
+    ----------
+    surface : Surface
+    fields : names of fields to carry (all if empty)
+    grid : Grid (default: grid.grid_for_mesh with its default voxel size)
+    band : half-width in voxels (5 by default: the closest-point scheme's
+        tricubic stencils need ≈ 4.1)
+    engine : distance engine (distance.ENGINES)
+    sign : {"auto", "pseudonormal", "winding", "rays", "floodfill"}
+    max_memory : bytes allowed for dense volumes (default: see grid.default_max_memory)
+
+    Returns
+    -------
+    LevelSet, report dict (grid, band voxels, timings, sign method and why)
+    """
+    from ..diagnostics import mesh_report
+    from .distance import band_distances
+    from .grid import grid_for_mesh
+    from .sign import choose_sign_method, sign_band
+
+    t0 = _time.perf_counter()
+    if surface.n_faces == 0:
+        raise DataError("the mesh has no triangles")
+    if not np.all(np.isfinite(surface.vertices)):
+        raise DataError("the mesh has non-finite (NaN or inf) vertex coordinates")
+    names = list(fields) if fields else list(surface.fields)
+    for name in names:
+        if name not in surface.fields:
+            raise UsageError(f"no field '{name}' in the input (fields: {', '.join(surface.fields) or 'none'})")
+        if not np.all(np.isfinite(surface.fields[name])):
+            raise DataError(f"field '{name}' has NaN or inf values")
+    if grid is None:
+        grid = grid_for_mesh(surface.vertices, surface.faces, band=band)
+    # ψ (8 B), labels (4 B), masks and signs (~3 B) per voxel, before any allocation
+    check_memory(grid, 16, max_memory)
+    timings = {}
+    diag = mesh_report(surface.vertices, surface.faces)
+    if sign == "auto":
+        method, why = choose_sign_method(diag)
+    else:
+        method, why = sign, "asked for"
+    t = _time.perf_counter()
+    bd = band_distances(surface.vertices, surface.faces, grid, band=band, engine=engine, max_memory_bytes=max_memory)
+    timings["distance"] = _time.perf_counter() - t
+    t = _time.perf_counter()
+    s, sign_info = sign_band(surface.vertices, surface.faces, bd, method, report=diag, max_memory_bytes=max_memory)
+    timings["sign"] = _time.perf_counter() - t
+    t = _time.perf_counter()
+    h = grid.h
+    full = _fill_signs(grid, bd.index, s.astype(np.int8))
+    psi = full.astype(np.float64) * ((band + 1) * h)
+    psi.reshape(-1)[bd.index] = s * bd.distance
+    values = extend_fields(surface, names, bd.face, bd.bary)
+    timings["assemble"] = _time.perf_counter() - t
+    ls = LevelSet(
+        psi=psi, affine=grid.affine, band=float(band), band_index=bd.index, fields=values,
+        kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
+        provenance={"source": surface.source},
+    )
+    timings["total"] = _time.perf_counter() - t0
+    report = {
+        "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing], "affine": grid.affine.tolist(),
+                 "voxels": int(grid.n_voxels)},
+        "band": {"half_width_voxels": float(band), "voxels": int(bd.index.size),
+                 "fraction": float(bd.index.size / grid.n_voxels)},
+        "distance_engine": bd.engine,
+        "distance_stats": bd.stats,
+        "sign": {"method": method, "why": why, **{k: v for k, v in sign_info.items() if k != "signs"}},
+        "fields": names,
+        "timings": timings,
+    }
+    return ls, report
+
+
+def levelset_to_mesh(ls: LevelSet, level: float = 0.0, interp: str = "linear", onto: Surface | None = None,
+                     fields=None) -> Surface:
+    """Marching-cubes mesh of ψ = level with the fields, or the fields sampled at ``onto``'s vertices."""
+    from .extract import extract_surface
+    from .sample import sample_band
+
+    if onto is None:
+        return extract_surface(ls, level=level, interp=interp, fields=fields)
+    out = onto.copy()
+    for name in (ls.fields if fields is None else fields):
+        vals = sample_band(ls, ls.fields[name], onto.vertices, interp)
+        bad = ~np.all(np.isfinite(vals.reshape(len(vals), -1)), axis=1)
+        if bad.any():
+            raise DataError(f"{int(bad.sum())} vertices of the --onto mesh lie outside the band: "
+                            "is it the same surface, on the same grid?")
+        out.add_field(name, vals, ls.kinds.get(name))
+    return out

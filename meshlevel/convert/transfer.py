@@ -1,0 +1,164 @@
+"""Transfer error: what a passage mesh → level set → mesh costs.
+
+transfer_error(surface, ls, extracted=None, fields=()) -> dict
+
+* geometry: distance from the extracted (marching-cubes) vertices to the
+  input mesh, exact point–triangle distances to the closest triangles of the
+  eight voxels around each vertex (the true closest triangle is among them
+  whenever the vertex lies in the band's interior), and from the input
+  vertices to ψ = 0, estimated by |ψ| interpolated trilinearly (what the
+  zero level set of the interpolant is at first order); max, mean, RMS in
+  world units and in voxels;
+* topology: components and Euler characteristic before and after, with a
+  warning when they differ;
+* data: each field carried mesh → band → back onto the *input* vertices
+  (trilinear, no smoothing): relative RMS and max error — the floor under
+  any result computed on the level set;
+* folds: see folds.count_folds.
+
+See also: extract.extract_surface, sample.sample_band, folds.count_folds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..levelset import LevelSet
+from ..surface import Surface
+from .folds import count_folds
+from .sample import sample_band
+
+
+def _stats(d: np.ndarray, h: float) -> dict:
+    d = np.abs(d[np.isfinite(d)])
+    if d.size == 0:
+        return {"max": None, "mean": None, "rms": None}
+    out = {"max": float(d.max()), "mean": float(d.mean()), "rms": float(np.sqrt(np.mean(d**2)))}
+    out.update({k + "_voxels": v / h for k, v in list(out.items())})
+    return out
+
+
+def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.ndarray:
+    """(#P,) exact distance from points to the mesh the level set was built from.
+
+    libigl's AABB tree when it is installed; otherwise exact distances to
+    the candidates of the band's closest-triangle table: the closest
+    triangles of the 8 voxels around each point and every triangle sharing
+    a vertex with them (one triangle's worth of lateral slack, which the
+    corners' own closest triangles alone do not give: 6 % of marching-cubes
+    vertices on an icosphere were off without it).
+    """
+    V, F = surface.vertices, surface.faces
+    try:
+        import igl
+
+        d2, _, _ = igl.point_mesh_squared_distance(np.ascontiguousarray(points, dtype=np.float64), V,
+                                                   np.ascontiguousarray(F, dtype=np.int64))
+        return np.sqrt(d2)
+    except ImportError:
+        pass
+    from .distance import closest_points_on_triangles
+
+    # vertex → incident faces, as CSR
+    order = np.argsort(F.ravel(), kind="stable")
+    vf_faces = order // 3
+    vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=V.shape[0]))])
+    shape = np.array(ls.shape)
+    base = np.floor(ls.world_to_index(points)).astype(np.int64)
+    face_of = np.full(int(np.prod(shape)), -1, dtype=np.int64)
+    face_of[ls.band_index] = ls.closest_face
+    best = np.full(points.shape[0], np.inf)
+    for off in np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T:
+        idx = np.clip(base + off, 0, shape - 1)
+        f = face_of[np.ravel_multi_index(idx.T, ls.shape)]
+        for corner in range(3):  # the one-rings of the candidate's three vertices
+            ok = np.flatnonzero(f >= 0)
+            v = F[f[ok], corner]
+            counts = vf_ptr[v + 1] - vf_ptr[v]
+            rows = np.repeat(ok, counts)
+            starts = np.repeat(vf_ptr[v] - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+            cand = vf_faces[starts + np.arange(rows.size)]
+            d2, _, _ = closest_points_on_triangles(points[rows], V[F[cand, 0]], V[F[cand, 1]], V[F[cand, 2]])
+            np.minimum.at(best, rows, np.sqrt(d2))
+    return best
+
+
+def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=()) -> dict:
+    """The costs of the round trip (see the module header)."""
+    from ..diagnostics import mesh_report
+
+    h = ls.h
+    out: dict = {"voxel_size": h}
+    before = mesh_report(surface.vertices, surface.faces)
+    topo = {"before": {"components": before["components"], "euler_characteristic": before["euler_characteristic"]}}
+    warnings = []
+    psi_band = ls.psi.reshape(-1)[ls.band_index]
+    psi_at_input = sample_band(ls, psi_band, surface.vertices, "linear")
+    geo = {"input_to_levelset": _stats(psi_at_input, h)}
+    if extracted is not None:
+        after = mesh_report(extracted.vertices, extracted.faces)
+        topo["after"] = {"components": after["components"], "euler_characteristic": after["euler_characteristic"]}
+        if ls.closest_face is not None:
+            geo["extracted_to_input"] = _stats(distance_to_input(ls, surface, extracted.vertices), h)
+        if topo["after"] != topo["before"]:
+            warnings.append(
+                f"topology changed: {before['components']} component(s), χ = {before['euler_characteristic']} before; "
+                f"{after['components']}, χ = {after['euler_characteristic']} after (grid too coarse for this surface?)"
+            )
+    out["geometry"] = geo
+    out["topology"] = topo
+    data = {}
+    for name in fields:
+        if name not in ls.fields or name not in surface.fields:
+            continue
+        back = sample_band(ls, ls.fields[name], surface.vertices, "linear")
+        ref = surface.fields[name].reshape(surface.n_vertices, -1)
+        back = back.reshape(ref.shape)
+        ok = np.all(np.isfinite(back), axis=1)
+        diff = back[ok] - ref[ok]
+        rms_ref = float(np.sqrt(np.mean(ref[ok] ** 2))) if ok.any() else 0.0
+        rms = float(np.sqrt(np.mean(diff**2))) if ok.any() else float("nan")
+        data[name] = {
+            "rms": rms,
+            "relative_rms": rms / rms_ref if rms_ref > 0 else None,
+            "max": float(np.abs(diff).max()) if ok.any() else None,
+            "vertices_outside_band": int((~ok).sum()),
+        }
+    out["data"] = data
+    if ls.closest_face is not None:
+        out["folds"] = count_folds(ls, surface.vertices, surface.faces)
+        if out["folds"].get("fold_voxels"):
+            f = out["folds"]
+            warnings.append(
+                f"{f['fold_voxels']} band voxels ({100 * f['fold_fraction']:.2f}%) see two sheets of the surface: "
+                f"data can leak across; a voxel size ≤ {f.get('voxel_size_to_avoid', float('nan')):.3g} would avoid it"
+            )
+    out["warnings"] = warnings
+    return out
+
+
+def format_transfer(t: dict) -> str:
+    """A few lines for stderr: what the passage cost."""
+    lines = []
+    g = t["geometry"]
+    if "extracted_to_input" in g and g["extracted_to_input"]["max"] is not None:
+        e = g["extracted_to_input"]
+        lines.append(f"geometry: new vertices to input mesh max {e['max']:.3g} ({e['max_voxels']:.3f} voxels), "
+                     f"RMS {e['rms']:.3g} ({e['rms_voxels']:.3f} voxels)")
+    e = g["input_to_levelset"]
+    if e["max"] is not None:
+        lines.append(f"geometry: input vertices to ψ=0 max {e['max']:.3g} ({e['max_voxels']:.3f} voxels), "
+                     f"RMS {e['rms']:.3g} ({e['rms_voxels']:.3f} voxels)")
+    tp = t["topology"]
+    b = tp["before"]
+    a = tp.get("after")
+    lines.append(f"topology: {b['components']} component(s), χ = {b['euler_characteristic']}"
+                 + (f" -> {a['components']}, χ = {a['euler_characteristic']}" if a else ""))
+    for name, d in t["data"].items():
+        rel = d["relative_rms"]
+        lines.append(f"data '{name}': round-trip relative RMS {100 * rel:.3g}%, max {d['max']:.3g}" if rel is not None
+                     else f"data '{name}': round-trip RMS {d['rms']:.3g}")
+    if "folds" in t and t["folds"].get("fold_voxels") is not None:
+        f = t["folds"]
+        lines.append(f"folds: {f['fold_voxels']} of {f['band_voxels']} band voxels see two sheets")
+    return "\n".join("transfer " + ln for ln in lines)

@@ -1,0 +1,144 @@
+"""The convert stage end to end: round trips, --like grids, real cortex, bad input."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from conftest import sphere_field
+from meshlevel.convert.grid import grid_like
+from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
+from meshlevel.convert.transfer import transfer_error
+from meshlevel.io import read_surface, write_surface
+from meshlevel.io.levelset import read_levelset
+from meshlevel.shapes import icosphere
+from meshlevel.surface import Surface
+from meshlevel_cli.main import main
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def ico5():
+    V, F = icosphere(5)
+    return Surface(V, F, {"u": sphere_field(V)})
+
+
+def test_round_trip_icosphere_default_grid(ico5):
+    ls, rep = mesh_to_levelset(ico5, ["u"])
+    out = levelset_to_mesh(ls, fields=[])
+    t = transfer_error(ico5, ls, out, ["u"])
+    h = ls.h
+    assert t["data"]["u"]["relative_rms"] <= 0.005  # measured 0.10 %
+    assert t["geometry"]["input_to_levelset"]["rms"] <= 0.05 * h  # measured 0.011 h
+    assert t["geometry"]["extracted_to_input"]["rms"] <= 0.05 * h  # measured 0.021 h
+    assert t["topology"]["before"] == t["topology"]["after"] == {"components": 1, "euler_characteristic": 2}
+    assert t["folds"]["fold_voxels"] == 0
+    assert rep["sign"]["method"] == "pseudonormal"
+    # ψ is a signed distance: inside negative, the band exact against the sphere to mesh accuracy
+    P = ls.band_points()
+    psi = ls.psi.reshape(-1)[ls.band_index]
+    assert np.abs(psi - (np.linalg.norm(P, axis=1) - 1)).max() < 2e-3
+    far = ls.psi.reshape(-1)
+    assert far.min() == pytest.approx(-(ls.band + 1) * h) and far.max() == pytest.approx((ls.band + 1) * h)
+
+
+def test_like_reproduces_an_oblique_grid_exactly(tmp_path, ico5):
+    nib = pytest.importorskip("nibabel")
+    rng = np.random.default_rng(4)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    A = np.eye(4)
+    A[:3, :3] = Q @ np.diag([0.05, 0.06, 0.055])  # oblique and anisotropic, like a tilted EPI
+    A[:3, 3] = -A[:3, :3] @ np.array([25.0, 22.0, 24.0])
+    ref = tmp_path / "bold.nii.gz"
+    img = nib.Nifti1Image(np.zeros((50, 44, 48), np.float32), A)
+    nib.save(img, str(ref))
+    mesh = tmp_path / "s.ply"
+    write_surface(ico5, str(mesh))
+    out = tmp_path / "ls.nii.gz"
+    r = run("convert", mesh, out, "--like", ref, "--band", "3")
+    assert r.exit_code == 0, r.output
+    back = nib.load(str(out))
+    assert back.shape == (50, 44, 48)
+    assert np.array_equal(back.affine, nib.load(str(ref)).affine)
+    assert (tmp_path / "ls.u.nii.gz").exists()
+    ls = read_levelset(str(out))
+    P = ls.band_points()
+    psi = ls.psi.reshape(-1)[ls.band_index]
+    assert np.abs(psi - (np.linalg.norm(P, axis=1) - 1)).max() < 2e-3
+
+
+def test_cli_round_trip_with_report(tmp_path, ico5):
+    mesh, npz, rep = tmp_path / "s.ply", tmp_path / "s.npz", tmp_path / "r.json"
+    write_surface(ico5, str(mesh))
+    r = run("convert", mesh, npz, "--resolution", "64", "--report", rep)
+    assert r.exit_code == 0, r.output
+    assert "transfer" in r.stderr and "round-trip relative RMS" in r.stderr
+    d = json.load(open(rep))
+    assert d["conversion"]["grid"]["shape"][0] <= 64 and max(d["conversion"]["grid"]["shape"]) == 64
+    assert d["transfer"]["data"]["u"]["relative_rms"] < 0.01
+    assert d["conversion"]["sign"]["method"] == "pseudonormal"
+    back = tmp_path / "back.vtk"
+    assert run("convert", npz, back, "--interp", "cubic").exit_code == 0
+    s = read_surface(str(back))
+    assert "u" in s.fields and s.n_vertices > 1000
+    onto = tmp_path / "onto.ply"
+    assert run("convert", npz, onto, "--onto", mesh).exit_code == 0
+    u = read_surface(str(onto)).fields["u"]
+    assert np.abs(u - ico5.fields["u"]).max() < 0.02
+
+
+@pytest.mark.parametrize("name", ["white_left", "pial_left"])
+def test_fsaverage5_topology_kept_and_folds_reported(name):
+    nilearn = pytest.importorskip("nilearn")
+    d = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5")
+    s = read_surface(os.path.join(d, name + ".gii.gz"))
+    ls, rep = mesh_to_levelset(s, [])
+    out = levelset_to_mesh(ls, fields=[])
+    t = transfer_error(s, ls, out, [])
+    assert t["topology"]["before"]["euler_characteristic"] == 2
+    assert t["topology"]["after"] == t["topology"]["before"], (t["topology"], rep["grid"]["shape"])
+    assert t["folds"]["fold_voxels"] is not None
+
+
+@pytest.mark.parametrize("case,code", [("empty", 1), ("nan", 1), ("memory", 1), ("volume", 2), ("like", 2),
+                                       ("likebad", 1), ("both", 2)])
+def test_bad_input(tmp_path, case, code, ico5):
+    mesh = tmp_path / "s.ply"
+    write_surface(ico5, str(mesh))
+    out = tmp_path / "o.npz"
+    args = ["convert", mesh, out]
+    if case == "empty":
+        (tmp_path / "e.off").write_text("OFF\n0 0 0\n")
+        args[1] = tmp_path / "e.off"
+    elif case == "nan":
+        V = ico5.vertices.copy()
+        V[3] = np.nan
+        (tmp_path / "n.off").write_text("OFF\n%d %d 0\n" % (len(V), len(ico5.faces))
+                                        + "\n".join(" ".join(map(str, v)) for v in V) + "\n"
+                                        + "\n".join("3 " + " ".join(map(str, f)) for f in ico5.faces) + "\n")
+        args[1] = tmp_path / "n.off"
+    elif case == "memory":
+        args += ["--resolution", "2048"]
+    elif case == "volume":
+        args[2] = tmp_path / "o.xyz"
+    elif case == "like":
+        args += ["--like", tmp_path / "missing.nii.gz"]
+    elif case == "likebad":
+        (tmp_path / "bad.nii.gz").write_bytes(b"not a nifti")
+        args += ["--like", tmp_path / "bad.nii.gz"]
+    elif case == "both":
+        args = ["convert", tmp_path / "a.npz", tmp_path / "b.npz"]
+        np.savez(tmp_path / "a.npz", x=1)
+    before = sorted(os.listdir(tmp_path))
+    r = run(*args)
+    assert r.exit_code == code, (case, r.output)
+    assert "Traceback" not in r.output
+    assert "error" in r.stderr
+    if case == "memory":
+        assert "GiB" in r.stderr and "--max-memory" in r.stderr
+    assert sorted(os.listdir(tmp_path)) == before
