@@ -52,6 +52,7 @@ class Discretization:
     mass: np.ndarray
     avg: object = None
     neighbors: object = None
+    iterative: bool = False  # solve systems by CG: sparse LU fills in badly on band (3-D) matrices
     _D: object = field(default=None, repr=False)
     _DT: object = field(default=None, repr=False)
     _pattern: dict = field(default_factory=dict, repr=False)

@@ -334,7 +334,8 @@ def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, prog
                 m, K = problem.system(U, 1)
                 A = (sp.diags(a * m) + dt * K).tocsc()
                 # SuperLU fills in badly on large meshes (13 s for 164k vertices): CG there
-                factors[a] = (m, A, spla.splu(A) if n <= SPLU_MAX_NODES or problem.linear is not None else None)
+                direct = problem.linear is not None or (n <= SPLU_MAX_NODES and not problem.disc.iterative)
+                factors[a] = (m, A, spla.splu(A) if direct else None)
             m, A, lu = factors[a]
             if lu is not None:
                 Unew = lu.solve(m[:, None] * rhs_old)

@@ -1,5 +1,8 @@
 import os
 
+# one BLAS thread, as the CLI runs: OpenBLAS threads slow CG's small dot products 20× on 2 busy cores
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 

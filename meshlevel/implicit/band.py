@@ -179,4 +179,4 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
         c = np.concatenate([j, i, me])
         return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
 
-    return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors)
+    return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors, iterative=True)

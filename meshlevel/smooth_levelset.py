@@ -1,0 +1,195 @@
+"""Smoothing of band fields on a level set: the implicit backend's dispatch.
+
+smooth_levelset(ls, fields, flow, scheme="closest-point", ...) -> (LevelSet, report)
+
+Schemes (meshlevel.implicit):
+
+closest-point (default)
+    The Closest Point Method: the flat 3-D operator on the band, followed by
+    closest-point re-extension with tricubic Lagrange interpolation after
+    every step. Second order: 0.034 %, 0.015 %, 0.0086 %, 0.0038 % on the
+    unit-sphere heat test at h = 2.6/32 … 2.6/96 (tests/test_implicit.py).
+    Needs a band of ≥ 5 voxels (SSP-RK2 steps). Explicit steps when at most
+    1000 are needed, else semi-implicit BDF2 with dt ≈ 0.3 h².
+projection
+    The thesis's projected-gradient scheme: smooths every level set of the
+    band (what volume data along the cortex needs), but on a surface it
+    does not converge (0.3–1.3 %, growing as h falls) because each shell
+    |ψ| = r diffuses on its own.
+
+Time is in the same units as on meshes (world units², σ² = 2T for heat).
+
+See also: meshlevel.smooth (meshes), meshlevel.chain (mesh → level set →
+mesh), meshlevel.implicit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import DataError, UsageError
+from .flows import Flow
+from .integrate import Problem, integrate
+from .levelset import LevelSet
+from .smooth import _chromaticity_project, field_stats, fwhm_to_time
+
+IMPLICIT_SCHEMES = ("closest-point", "projection")
+MAX_EXPLICIT_STEPS = 1000
+NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
+
+
+def check_distance(ls: LevelSet) -> dict:
+    """How close ψ is to a signed distance in the band: refuse if it is not one.
+
+    The implicit schemes read normals and closest points off ψ; a ψ that is,
+    say, an image intensity or a distance scaled by 10 would give wrong
+    closest points and wrong time units. We refuse rather than
+    reinitialize: a faithful reinitialization needs the surface, and with
+    the surface one should rebuild ψ exactly (meshlevel convert).
+    """
+    from .implicit.band import band_normals
+
+    N = band_normals(ls)
+    g = np.linalg.norm(N, axis=1)
+    inner = np.abs(ls.psi.reshape(-1)[ls.band_index]) <= (ls.band - 1) * ls.h
+    g_in = g[inner] if inner.any() else g
+    bad = float(np.mean(np.abs(g_in - 1.0) > NORM_TOLERANCE))
+    out = {"grad_norm_median": float(np.median(g_in)), "grad_norm_p5": float(np.percentile(g_in, 5)),
+           "grad_norm_p95": float(np.percentile(g_in, 95)), "fraction_off": bad}
+    if bad > 0.1:
+        raise DataError(
+            f"ψ is not a signed distance: |∇ψ| is off 1 by more than {NORM_TOLERANCE} on {100 * bad:.0f}% of the band "
+            f"(median {out['grad_norm_median']:.3g}); rebuild it from the surface with 'meshlevel convert'"
+        )
+    return out
+
+
+def smooth_levelset(
+    ls: LevelSet,
+    fields: Sequence[str],
+    flow: Flow,
+    *,
+    scheme: str = "closest-point",
+    time: float | None = None,
+    fwhm: float | None = None,
+    steps: int | None = None,
+    dt: float | None = None,
+    integrator: str = "auto",
+    order: int = 2,
+    clamp: bool = False,
+    color_mode: str = "coupled",
+    vertices: np.ndarray | None = None,
+    faces: np.ndarray | None = None,
+    exact_closest_points: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[LevelSet, dict]:
+    """Smooth the named band fields of a level set (see module header).
+
+    Parameters
+    ----------
+    ls : LevelSet
+    fields : field names (all if empty)
+    flow : Flow
+    scheme : {"closest-point", "projection"}
+    time, fwhm, steps, dt, integrator, order, clamp : as for meshes
+        (meshlevel.integrate.integrate; ``integrator`` is its ``scheme``)
+    vertices, faces : the source mesh; its exact closest points are used only with
+        ``exact_closest_points=True``: on a polyhedron the closest-point map is
+        kinked at every edge and the extension with it, which costs accuracy
+        (unit icosphere, 5 subdivisions, 79³: 0.65 % against 0.062 % with the
+        closest points from ψ, x − ψ∇ψ, whose central differences smooth the kinks)
+
+    Returns
+    -------
+    LevelSet (a copy with the fields smoothed), report dict
+    """
+    from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
+    from .implicit.projection import projection_discretization
+
+    t0 = _time.perf_counter()
+    if scheme not in IMPLICIT_SCHEMES:
+        raise UsageError(f"unknown implicit scheme '{scheme}' (choose from {', '.join(IMPLICIT_SCHEMES)})")
+    if fwhm is not None:
+        if time is not None:
+            raise UsageError("give either --time or --fwhm, not both")
+        time = fwhm_to_time(fwhm)
+    names = list(fields) if fields else list(ls.fields)
+    if not names:
+        raise UsageError("the level set carries no field: convert the mesh with --field or --field-file")
+    for name in names:
+        if name not in ls.fields:
+            raise UsageError(f"no field '{name}' in the level set (fields: {', '.join(ls.fields) or 'none'})")
+        v = ls.fields[name]
+        bad = ~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
+        if bad.any():
+            raise DataError(f"field '{name}' is missing (NaN) on {int(bad.sum())} of {ls.n_band} band voxels: "
+                            "data must cover the whole band")
+    dist = check_distance(ls)
+    t_ops = _time.perf_counter()
+    exact_cp = exact_closest_points and vertices is not None and faces is not None and ls.closest_face is not None
+    if scheme == "closest-point":
+        cp = closest_points(ls, vertices if exact_cp else None, faces if exact_cp else None)
+    t_ops = _time.perf_counter() - t_ops
+
+    out = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds),
+                   ls.closest_face, ls.closest_bary, dict(ls.provenance))
+    per_field = {}
+    for name in names:
+        U0 = ls.fields[name].reshape(ls.n_band, -1).astype(np.float64)
+        kind = ls.kind(name)
+        t1 = _time.perf_counter()
+
+        def run(data: np.ndarray, fl: Flow, renorm: bool = False):
+            if scheme == "projection":
+                prob = Problem(projection_discretization(ls), fl)
+                return integrate(prob, data, time=time, steps=steps, dt=dt, scheme=integrator, order=order, clamp=clamp,
+                                 project=_chromaticity_project if renorm else None, progress=progress)
+            prob, extend = cpm_problem(ls, fl, cp=cp, reach=2 if order == 2 else 1)
+            proj = (lambda U: _chromaticity_project(extend(U))) if renorm else extend
+            sch, st = integrator, steps
+            if sch == "chebyshev":
+                raise UsageError("--integrator chebyshev skips the re-extension the closest-point scheme needs")
+            if sch == "auto":
+                n_expl = math.ceil((time if time is not None else (steps or 0) * (dt or 0)) / prob.dt_stable()) \
+                    if dt is None else (steps or 0)
+                sch = "explicit" if (dt is not None and dt <= prob.dt_stable()) or n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
+            if sch == "semi-implicit" and st is None and dt is None:
+                st = semi_implicit_steps(prob, time)
+            return integrate(prob, extend(data), time=time, steps=st, dt=dt, scheme=sch, order=order, clamp=clamp,
+                             project=proj, progress=progress)
+
+        if kind == "rgb" and color_mode == "chromaticity" and U0.shape[1] > 1:
+            bright = np.linalg.norm(U0, axis=1, keepdims=True)
+            b_new, info = run(bright, flow)
+            c_new, info_c = run(_chromaticity_project(U0), flow, renorm=True)
+            R = np.clip(b_new, 0, None) * c_new
+            info = {"brightness": info, "chromaticity": info_c}
+        elif U0.shape[1] > 1 and flow.name == "beltrami" and not flow.coupled and not flow.linear:
+            cols = [run(U0[:, [c]], flow) for c in range(U0.shape[1])]
+            R, info = np.concatenate([c[0] for c in cols], axis=1), cols[-1][1]
+        else:
+            R, info = run(U0, flow)
+        if kind == "rgb":
+            R = np.clip(R, 0.0, 1.0)
+        v = ls.fields[name]
+        out.fields[name] = R[:, 0] if v.ndim == 1 else R
+        per_field[name] = {"kind": kind, "before": field_stats(v), "after": field_stats(out.fields[name]),
+                           "integrator": info, "seconds": _time.perf_counter() - t1}
+    report = {
+        "backend": "implicit",
+        "scheme": scheme,
+        "closest_points": ("exact, from the mesh" if exact_cp else "from ψ (x − ψ∇ψ)") if scheme == "closest-point" else None,
+        "flow": flow.describe(),
+        "band_voxels": ls.n_band,
+        "grid": list(ls.shape),
+        "voxel_size": ls.h,
+        "distance_check": dist,
+        "time_requested": time,
+        "fields": per_field,
+        "timings": {"operators": t_ops, "total": _time.perf_counter() - t0},
+    }
+    return out, report
