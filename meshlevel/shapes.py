@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import UsageError
 
-__all__ = ["icosphere", "torus", "grid"]
+__all__ = ["icosphere", "torus", "grid", "trefoil_tube"]
 
 
 def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
@@ -215,3 +215,117 @@ def grid(
         t2 = np.where(flip, np.stack([b, c, d], axis=1), t2)
     faces = np.stack([t1, t2], axis=1).reshape(-1, 3)
     return verts, faces.astype(np.int64)
+
+
+def trefoil_tube(
+    n_around: int, n_tube: int, tube_radius: float, scale: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """A closed tube around the trefoil knot: a knotted torus whose strands pass close.
+
+    The core curve is the standard trefoil, scaled:
+    ``c(t) = scale * (sin t + 2 sin 2t, cos t - 2 cos 2t, -sin 3t)``,
+    t in [0, 2 pi).  Its length is 28.826 * scale and its smallest radius of
+    curvature 1.2873 * scale.  Points of the curve far apart in parameter
+    come closest at the three crossings of the knot diagram, all alike by the
+    curve's threefold symmetry: ``1.21431 * scale`` apart, at parameters
+    separated by 2.427 rad, e.g. t = 0.1665 and t = 4.0228, and t + 2 pi/3,
+    t + 4 pi/3 (measured on 4000 samples; along the curve the two points are
+    ≈ 11.1 * scale apart).  So the gap between the tube surfaces of two
+    strands is
+
+        gap = 1.21431 * scale - 2 * tube_radius
+
+    for the smooth tube (the polygonal one is inscribed in it, so its gap is
+    larger by at most 2 r (1 - cos(pi / n_tube))), and the tube is free of
+    self-intersection for tube_radius < 0.607 * scale (the crossings bind
+    before the curvature does).  E.g. tube_radius = 0.35: gap = 0.514,
+    0.73 tube radii.
+
+    The circle around the core at sample i lies in the normal plane,
+    ``c_i + r (cos v_j N_i + sin v_j B_i)``, with (N, B) a rotation-minimizing
+    frame (the double-reflection method of Wang, Jüttler, Zheng & Liu 2008,
+    a parallel transport that never looks at the curvature, so it is
+    defined where the Frenet frame is not and does not spin with the
+    torsion).  Transported once around, the frame comes back turned by the
+    curve's total torsion mod 2 pi (127.5 degrees for the trefoil); that
+    angle is spread evenly over the samples so the tube closes without a
+    seam and twists at a constant rate, the least possible (0.425 degrees
+    per sample at n_around = 300, constant to 0.2 %).
+
+    Parameters
+    ----------
+    n_around : int
+        Samples along the curve, t_i = 2 pi i / n_around, >= 8.
+    n_tube : int
+        Samples around the tube, v_j = 2 pi j / n_tube, >= 3.
+    tube_radius : float
+        0 < tube_radius < 0.607 * scale (see above).
+    scale : float
+        Multiplies the curve (and not the radius), > 0.
+
+    Returns
+    -------
+    vertices : (n_around * n_tube, 3) float64
+        Vertex ``i * n_tube + j`` sits on the circle of curve parameter
+        t_i = 2 pi i / n_around, at angle v_j.
+    faces : (2 * n_around * n_tube, 3) int64
+        Counter-clockwise seen from outside (outward normals); Euler
+        characteristic 0, one component, genus 1.
+    """
+    n_around, n_tube = int(n_around), int(n_tube)
+    if n_around < 8 or n_tube < 3:
+        raise UsageError(f"trefoil_tube needs n_around >= 8 and n_tube >= 3, got {n_around}, {n_tube}")
+    if not scale > 0:
+        raise UsageError(f"trefoil_tube scale must be > 0, got {scale}")
+    r, s = float(tube_radius), float(scale)
+    limit = 0.5 * 1.21431 * s
+    if not 0 < r < limit:
+        raise UsageError(f"trefoil_tube needs 0 < tube_radius < {limit:.4g} (half the closest approach of "
+                         f"its strands at scale {s:g}), got {tube_radius}")
+    t = 2.0 * np.pi * np.arange(n_around) / n_around
+    c = s * np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], axis=1)
+    d = s * np.stack([np.cos(t) + 4 * np.cos(2 * t), -np.sin(t) + 4 * np.sin(2 * t), -3 * np.cos(3 * t)], axis=1)
+    T = d / np.linalg.norm(d, axis=1, keepdims=True)
+    # Double reflection: reflect (N, T) through the bisector plane of c_i, c_{i+1}, then through
+    # the plane that brings the reflected tangent onto T_{i+1}.  Sequential by nature, on 3-vectors.
+    N = np.empty_like(T)
+    a = np.array([0.0, 0.0, 1.0]) if abs(T[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    N[0] = a - (a @ T[0]) * T[0]
+    N[0] /= np.linalg.norm(N[0])
+    chord = np.roll(c, -1, axis=0) - c
+    c1 = np.einsum("ij,ij->i", chord, chord)
+    n_prev = N[0]
+    end = None
+    for i in range(n_around):
+        j = (i + 1) % n_around
+        v1 = chord[i]
+        nL = n_prev - (2.0 / c1[i]) * (v1 @ n_prev) * v1
+        tL = T[i] - (2.0 / c1[i]) * (v1 @ T[i]) * v1
+        v2 = T[j] - tL
+        c2 = v2 @ v2
+        n_next = nL - (2.0 / c2) * (v2 @ nL) * v2 if c2 > 0 else nL
+        n_next -= (n_next @ T[j]) * T[j]
+        n_next /= np.linalg.norm(n_next)
+        if j == 0:
+            end = n_next
+        else:
+            N[j] = n_next
+            n_prev = n_next
+    # holonomy: the angle from N_0 to the transported-around frame, about T_0; spread it out
+    B0 = np.cross(T[0], N[0])
+    phi = np.arctan2(end @ B0, end @ N[0])
+    B = np.cross(T, N)
+    turn = -phi * np.arange(n_around) / n_around
+    N, B = (np.cos(turn)[:, None] * N + np.sin(turn)[:, None] * B,
+            -np.sin(turn)[:, None] * N + np.cos(turn)[:, None] * B)
+    v = 2.0 * np.pi * np.arange(n_tube) / n_tube
+    verts = (c[:, None, :] + r * (np.cos(v)[None, :, None] * N[:, None, :]
+                                  + np.sin(v)[None, :, None] * B[:, None, :])).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n_around), np.arange(n_tube), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    i1, j1 = (i + 1) % n_around, (j + 1) % n_tube
+    a, b, cc, dd = i * n_tube + j, i1 * n_tube + j, i1 * n_tube + j1, i * n_tube + j1
+    # (T, N, B) is right-handed, so d/dt x d/dv = T x (-sin v N + cos v B) points to the core:
+    # (t, v)-increasing order is clockwise from outside, and the faces list it reversed.
+    faces = np.concatenate([np.stack([a, cc, b], axis=1), np.stack([a, dd, cc], axis=1)])
+    return np.ascontiguousarray(verts), faces.astype(np.int64)
