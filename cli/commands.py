@@ -79,6 +79,10 @@ def _check_output(output: str, inputs: list[str]) -> None:
             raise UsageError(f"output {output} would overwrite the input; inputs are never modified")
 
 
+TIME_SCHEMES = ["auto", "explicit", "semi-implicit", "chebyshev"]
+SPACE_SCHEMES = ["closest-point", "projection"]
+
+
 @main.command(context_settings={"max_content_width": 100})
 @click.argument("input", type=click.Path(dir_okay=False))
 @click.argument("output", type=click.Path(dir_okay=False))
@@ -97,67 +101,211 @@ def _check_output(output: str, inputs: list[str]) -> None:
 @click.option("--fwhm", type=float, default=None, help="Heat-equivalent time as a Gaussian FWHM in world units (mm): FWHM = 4√(ln2·T).")
 @click.option("--steps", type=int, default=None, help="Number of steps (with --dt, or with --time).")
 @click.option("--dt", type=float, default=None, help="Step size (default: automatic; explicit stable or accurate implicit).")
-@click.option("--until-std", type=float, default=None, help="Stop when the std over --region falls to this value.")
+@click.option("--until-std", type=float, default=None, help="Stop when the std over --region falls to this value (meshes).")
 @click.option("--region", type=click.Path(dir_okay=False), default=None, help="Vertex indices (or 0/1 mask) for --until-std.")
-@click.option("--scheme", type=click.Choice(["auto", "explicit", "semi-implicit"]), default="auto", show_default=True,
-              help="Time integrator.")
+@click.option("--integrator", type=click.Choice(TIME_SCHEMES), default="auto", show_default=True,
+              help="Time integrator (auto: chebyshev for heat on meshes, explicit or semi-implicit otherwise).")
+@click.option("--scheme", type=click.Choice(SPACE_SCHEMES + TIME_SCHEMES[1:]), default=None,
+              help="Level-set scheme: closest-point (default on surfaces) or projection (default for volumes). "
+                   "explicit/semi-implicit/chebyshev are accepted as aliases of --integrator.")
 @click.option("--order", type=click.IntRange(1, 2), default=2, show_default=True,
               help="1: Euler / backward Euler; 2: SSP-RK2 / BDF2.")
 @click.option("--clamp", is_flag=True, help="Clamp explicit updates to the one-ring min–max (discrete maximum principle).")
 @click.option("--operator", type=click.Choice(["cotan", "parametric"]), default="cotan", show_default=True,
-              help="Isotropic operator: cotangent FEM, or the thesis's local quadratic fit (heat only).")
+              help="Mesh operator: cotangent FEM, or the thesis's local quadratic fit (heat only).")
 @click.option("--mass", type=click.Choice(["voronoi", "barycentric"]), default="voronoi", show_default=True, help="Lumped mass.")
+@click.option("--backend", type=click.Choice(["auto", "explicit", "implicit", "both"]), default="auto", show_default=True,
+              help="Meshes: on the mesh, on its level set (converted, smoothed, sampled back), or both and their difference.")
+@click.option("--voxel-size", type=float, default=None, help="Implicit backend: voxel edge (default: from the mesh).")
+@click.option("--resolution", type=int, default=None, help="Implicit backend: voxels along the longest side.")
+@click.option("--band", type=float, default=None, help="Band half-width in voxels (default 5 on surfaces, 3 for volumes).")
+@click.option("--engine", type=click.Choice(["auto", "octree", "igl"]), default="auto", show_default=True, help="Distance engine.")
+@click.option("--sign", type=click.Choice(["auto", "pseudonormal", "winding", "rays", "floodfill"]), default="auto",
+              show_default=True, help="Inside/outside test.")
+@click.option("--max-memory", default=None, metavar="SIZE", help="Memory allowed for dense volumes, e.g. 16G.")
+@click.option("--surface", "surface_path", type=click.Path(dir_okay=False), default=None,
+              help="Volume data (NIfTI INPUT): smooth its voxels along this surface's level sets (e.g. lh.white).")
+@click.option("--outside", type=click.Choice(["keep", "zero", "nan"]), default="keep", show_default=True,
+              help="With --surface: what happens to voxels outside the band.")
 @click.option("--allow-nonmanifold", is_flag=True, help="Smooth meshes with non-manifold edges instead of refusing.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None, help="Write a JSON report here.")
-@click.option("-q", "--quiet", is_flag=True, help="No messages on stderr (warnings still shown).")
+@click.option("-q", "--quiet", is_flag=True, help="No messages on stderr (warnings and transfer errors still shown).")
 def smooth(input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, uncoupled, color_mode,
-           time_, fwhm, steps, dt, until_std, region, scheme, order, clamp, operator, mass, allow_nonmanifold,
+           time_, fwhm, steps, dt, until_std, region, integrator, scheme, order, clamp, operator, mass, backend,
+           voxel_size, resolution, band, engine, sign, max_memory, surface_path, outside, allow_nonmanifold,
            report_path, quiet):
-    """Smooth per-vertex fields of the mesh INPUT and write OUTPUT.
+    """Smooth fields of INPUT and write OUTPUT.
 
-    OUTPUT is a mesh file (same formats; carries the smoothed fields under their names) or, by its
-    extension, a data file (.npy .txt .csv .func.gii .shape.gii .mgh, curv) holding the one field.
+    
+    INPUT is
+      a mesh: its per-vertex fields (or --field-file side-cars) are smoothed on the mesh
+        (--backend explicit), on its level set (implicit: converted, smoothed, sampled back onto
+        the mesh's own vertices, transfer error reported), or both;
+      a level set (.npz, .nii, .nii.gz written by `meshlevel convert`): its band fields;
+      volume data (NIfTI, 3-D or 4-D) with --surface: smoothed along the surface's level sets on
+        the data's own grid, voxels outside the band untouched (--outside).
+
+    OUTPUT is a mesh file carrying the smoothed fields under their names or, by its extension, a
+    data file (.npy .txt .csv .func.gii .shape.gii .mgh, curv) holding the one field; for volume
+    inputs a volume of the same kind.
 
     \b
     Examples:
       meshlevel smooth lh.pial lh.sulc.smooth.mgh --field-file lh.sulc --fwhm 10
       meshlevel smooth scan.ply out.ply --field rgb --flow beltrami --beta 10 --time 0.5
-      meshlevel smooth cortex.surf.gii out.func.gii --field-file fmri.func.gii --flow tv --time 4
+      meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
+      meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
     """
+    from meshlevel.errors import UsageError
     from meshlevel.flows import Flow
+    from meshlevel.io._paths import is_volume_path
     from meshlevel.report import input_record, versions, write_report
-    from meshlevel.smooth import smooth_surface
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    _check_output(output, [input, *field_files])
+    if scheme in TIME_SCHEMES:  # older spelling: --scheme for the time integrator
+        integrator, scheme = scheme, None
+    _check_output(output, [input, *field_files] + ([surface_path] if surface_path else []))
     if report_path:
         _check_output(report_path, [input])
     fl = Flow(flow, beta=beta, epsilon=epsilon, kappa=kappa, pm_kind=pm_kind, coupled=not uncoupled)
+    from meshlevel.convert.grid import parse_memory_size
+
+    limit = parse_memory_size(max_memory) if max_memory else None
+    inputs = [input, *[s.partition("=")[2] or s for s in field_files]]
+    if surface_path or is_volume_path(input):
+        if until_std is not None:
+            raise UsageError("--until-std works on meshes only")
+        rep = _smooth_volume_input(input, output, surface_path, fields, fl, time_, fwhm, steps, dt, integrator, scheme,
+                                   order, clamp, band, engine, sign, limit, outside, color_mode, talk)
+        if surface_path:
+            inputs.append(surface_path)
+    else:
+        rep = _smooth_mesh_input(input, output, fields, field_files, fl, time_, fwhm, steps, dt, until_std, region,
+                                 integrator, scheme, order, clamp, operator, mass, backend, voxel_size, resolution,
+                                 band, engine, sign, limit, color_mode, allow_nonmanifold, talk)
+    if report_path:
+        rep.update(command="smooth", inputs=[input_record(p) for p in inputs], output=os.path.abspath(output),
+                   versions=versions())
+        rep.setdefault("timings", {})["wall"] = time.perf_counter() - t0
+        write_report(rep, report_path)
+    talk.say(f"wrote {output} ({time.perf_counter() - t0:.2f} s)")
+
+
+def _say_fields(talk, rep, flow_name):
+    for name, f in rep["fields"].items():
+        info = f["integrator"]
+        info = info.get("brightness", info)
+        talk.say(f"{name}: {flow_name}, {info['scheme']} order {info['order']}, {info['steps']} steps of dt={info['dt']:.4g} "
+                 f"to t={info['time']:.4g}; std {f['before']['std']:.4g} -> {f['after']['std']:.4g}")
+
+
+def _smooth_mesh_input(input, output, fields, field_files, fl, time_, fwhm, steps, dt, until_std, region, integrator,
+                       scheme, order, clamp, operator, mass, backend, voxel_size, resolution, band, engine, sign, limit,
+                       color_mode, allow_nonmanifold, talk):
+    from meshlevel.errors import UsageError
+    from meshlevel.smooth import smooth_surface
+
+    t0 = time.perf_counter()
     surface, added = _load(input, field_files, talk)
     t_read = time.perf_counter() - t0
     names = list(fields) if fields else (added or list(surface.fields))
     reg = _region(region, surface.n_vertices)
-    out, rep = smooth_surface(surface, names, fl, time=time_, fwhm=fwhm, steps=steps, dt=dt, scheme=scheme,
-                              order=order, operator=operator, mass=mass, clamp=clamp, until_std=until_std,
-                              region=reg, color_mode=color_mode, allow_nonmanifold=allow_nonmanifold,
-                              progress=talk.progress("smoothing"))
-    for w in rep["warnings"]:
-        talk.warn(w)
+    why = "asked for"
+    if backend == "auto":
+        if any(x is not None for x in (voxel_size, resolution, band)) or scheme in SPACE_SCHEMES:
+            backend, why = "implicit", "level-set options given"
+        else:
+            from meshlevel.chain import choose_backend, mesh_quality
+
+            backend, why = choose_backend(mesh_quality(surface.vertices, surface.faces))
+    if backend != "explicit" and (until_std is not None or operator != "cotan"):
+        raise UsageError("--until-std and --operator apply to the explicit backend only")
+    results = {}
+    if backend in ("explicit", "both"):
+        out_e, rep_e = smooth_surface(surface, names, fl, time=time_, fwhm=fwhm, steps=steps, dt=dt, scheme=integrator,
+                                      order=order, operator=operator, mass=mass, clamp=clamp, until_std=until_std,
+                                      region=reg, color_mode=color_mode, allow_nonmanifold=allow_nonmanifold,
+                                      progress=talk.progress("smoothing"))
+        for w in rep_e["warnings"]:
+            talk.warn(w)
+        _say_fields(talk, rep_e, fl.name)
+        results["explicit"] = (out_e, rep_e)
+    if backend in ("implicit", "both"):
+        from meshlevel.chain import smooth_surface_implicit
+        from meshlevel.convert.transfer import format_transfer
+
+        out_i, rep_i = smooth_surface_implicit(
+            surface, names, fl, voxel_size=voxel_size, resolution=resolution, band=5.0 if band is None else band,
+            engine=engine, sign=sign, max_memory=limit, scheme=scheme or "closest-point", time=time_, fwhm=fwhm,
+            steps=steps, dt=dt, integrator=integrator, order=order, color_mode=color_mode,
+            progress=talk.progress("smoothing on the level set"))
+        for w in rep_i["warnings"]:
+            talk.warn(w)
+        _say_fields(talk, rep_i, fl.name)
+        click.echo(format_transfer(rep_i["transfer"]), err=True)  # always: what the passage cost
+        results["implicit"] = (out_i, rep_i)
+    rep = {"backend": backend, "backend_reason": why}
+    if backend == "both":
+        from meshlevel.compare import compare_fields
+
+        rep["explicit"], rep["implicit"] = results["explicit"][1], results["implicit"][1]
+        rep["difference"] = {n: compare_fields(results["explicit"][0].fields[n], results["implicit"][0].fields[n])
+                             for n in names}
+        for n, d in rep["difference"].items():
+            floor = rep["implicit"]["transfer"]["data"].get(n, {}).get("relative_rms")
+            click.echo(f"{n}: implicit vs explicit relative RMS {100 * d['relative_rmse']:.3g}%, max {d['max_abs']:.3g}, "
+                       f"r {d['pearson_r']:.6f} (round-trip floor {100 * floor:.3g}%)" if floor is not None else
+                       f"{n}: implicit vs explicit relative RMS {100 * d['relative_rmse']:.3g}%", err=True)
+        out = results["explicit"][0]  # the file holds the explicit result; the report has both
+    else:
+        out, sub = results[backend]
+        rep.update(sub)
+    talk.say(f"backend: {backend} ({why})")
     t1 = time.perf_counter()
     _write_result(out, names, output)
-    t_write = time.perf_counter() - t1
-    for name, f in rep["fields"].items():
-        info = f["integrator"]
-        info = info.get("brightness", info)
-        talk.say(f"{name}: {fl.name}, {info['scheme']} order {info['order']}, {info['steps']} steps of dt={info['dt']:.4g} "
-                 f"to t={info['time']:.4g}; std {f['before']['std']:.4g} -> {f['after']['std']:.4g}")
-    if report_path:
-        rep.update(command="smooth", inputs=[input_record(p) for p in [input, *[s.partition('=')[2] or s for s in field_files]]],
-                   output=os.path.abspath(output), versions=versions())
-        rep["timings"].update(read=t_read, write=t_write, wall=time.perf_counter() - t0)
-        write_report(rep, report_path)
-    talk.say(f"wrote {output} ({time.perf_counter() - t0:.2f} s)")
+    rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
+    return rep
+
+
+def _smooth_volume_input(input, output, surface_path, fields, fl, time_, fwhm, steps, dt, integrator, scheme, order,
+                         clamp, band, engine, sign, limit, outside, color_mode, talk):
+    from meshlevel.errors import UsageError
+    from meshlevel.io._paths import is_volume_path
+
+    if not is_volume_path(output):
+        raise UsageError(f"{output}: a volume input is written as a volume (.npz, .nii, .nii.gz)")
+    if surface_path:
+        from meshlevel.io import read_surface
+        from meshlevel.volume_smooth import smooth_nifti_along_surface
+
+        if input.lower().endswith(".npz") or output.lower().endswith(".npz"):
+            raise UsageError("--surface smooths NIfTI volume data: INPUT and OUTPUT must be .nii or .nii.gz")
+        if scheme == "closest-point":
+            raise UsageError("volume data are smoothed along every level set (--scheme projection); "
+                             "closest-point would flatten the data across the ribbon")
+        surface = read_surface(surface_path)
+        rep = smooth_nifti_along_surface(input, output, surface, fl, band=3.0 if band is None else band, time=time_,
+                                         fwhm=fwhm, steps=steps, dt=dt, integrator=integrator, outside=outside,
+                                         engine=engine, sign=sign, max_memory=limit,
+                                         progress=talk.progress("volumes"))
+        for w in rep["warnings"]:
+            talk.warn(w)
+        info = rep["integrator"]
+        talk.say(f"{rep['volumes']} volume(s), {rep['band_voxels']} band voxels along {surface_path}: {fl.name}, "
+                 f"{info['scheme']}, {info['steps']} steps to t={info['time']:.4g}; "
+                 f"{rep['folds'].get('fold_voxels', 0)} fold voxels")
+        return rep
+    from meshlevel.io.levelset import read_levelset, write_levelset
+    from meshlevel.smooth_levelset import smooth_levelset
+
+    ls = read_levelset(input)
+    out, rep = smooth_levelset(ls, list(fields), fl, scheme=scheme or "closest-point", time=time_, fwhm=fwhm,
+                               steps=steps, dt=dt, integrator=integrator, order=order, clamp=clamp,
+                               color_mode=color_mode, progress=talk.progress("smoothing"))
+    _say_fields(talk, rep, fl.name)
+    write_levelset(out, output)
+    return rep
 
 
 @main.command(context_settings={"max_content_width": 100})

@@ -29,8 +29,28 @@ NEEDLE_FRACTION = 0.05  # more needle faces than this: cotangent weights become 
 EDGE_SPREAD = 1.0  # edge-length coefficient of variation above this: strongly non-uniform
 
 
+def mesh_quality(vertices: np.ndarray, faces: np.ndarray) -> dict:
+    """The few numbers choose_backend reads, numpy only (mesh_report costs a scipy import).
+
+    needle faces: longest/shortest edge above diagnostics.NEEDLE_EDGE_RATIO or
+    smallest angle below diagnostics.NEEDLE_MIN_ANGLE_DEG, as ``meshlevel info`` counts them.
+    """
+    from .diagnostics import NEEDLE_EDGE_RATIO, NEEDLE_MIN_ANGLE_DEG
+
+    X = vertices[faces]
+    e = np.stack([X[:, 2] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 0]], axis=1)
+    L = np.linalg.norm(e, axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = L.max(axis=1) / L.min(axis=1)
+        cosines = [-(e[:, (k + 1) % 3] * e[:, (k + 2) % 3]).sum(1) / (L[:, (k + 1) % 3] * L[:, (k + 2) % 3]) for k in range(3)]
+    min_angle = np.degrees(np.arccos(np.clip(np.max(cosines, axis=0), -1, 1)))
+    needle = (ratio > NEEDLE_EDGE_RATIO) | (min_angle < NEEDLE_MIN_ANGLE_DEG)
+    return {"n_faces": int(len(faces)), "needle_faces": int(np.count_nonzero(needle)),
+            "edge_length": {"mean": float(L.mean()), "std": float(L.std())}}
+
+
 def choose_backend(report: dict) -> tuple[str, str]:
-    """Which backend ``--backend auto`` uses for a mesh, and why (from diagnostics.mesh_report)."""
+    """Which backend ``--backend auto`` uses for a mesh, and why (from mesh_quality or diagnostics.mesh_report)."""
     nf = max(int(report.get("n_faces", 0)), 1)
     needle = int(report.get("needle_faces", 0)) / nf
     el = report.get("edge_length") or {}

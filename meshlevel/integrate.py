@@ -82,7 +82,9 @@ class Problem:
         """K assembled once for linear flows: numpy-only for products, scipy CSR for solves."""
         if self._K is None:
             self._K = self.disc.stiffness_operator()
-        if scipy:
+        import sys
+
+        if scipy or "scipy.sparse" in sys.modules:  # already paid for: its products are 5× faster
             if self._Kcsr is None:
                 self._Kcsr = self._K.tocsr()
             return self._Kcsr
@@ -119,7 +121,8 @@ class Problem:
             if self.linear is not None:
                 self._lam = float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
             elif self.flow.linear:
-                self._lam = self.disc.lambda_max_bound(self.heat_stiffness())
+                self.heat_stiffness()
+                self._lam = self.disc.lambda_max_bound(self._K)
             else:
                 self._lam = self.disc.lambda_max_bound()
         return self._lam
@@ -332,17 +335,17 @@ def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, prog
         if problem.is_linear:
             if a not in factors:
                 m, K = problem.system(U, 1)
-                A = (sp.diags(a * m) + dt * K).tocsc()
-                # SuperLU fills in badly on large meshes (13 s for 164k vertices): CG there
+                A = (sp.diags(a * m) + dt * K).tocsr()
+                # SuperLU fills in badly on large meshes (13 s for 164k vertices) and on band matrices: CG there
                 direct = problem.linear is not None or (n <= SPLU_MAX_NODES and not problem.disc.iterative)
-                factors[a] = (m, A, spla.splu(A) if direct else None)
+                factors[a] = (m, A, spla.splu(A.tocsc()) if direct else None)
             m, A, lu = factors[a]
             if lu is not None:
                 Unew = lu.solve(m[:, None] * rhs_old)
             else:
                 Unew = np.empty_like(U)
                 for c in range(C):
-                    Unew[:, c], it = _cg(A.tocsr(), m * rhs_old[:, c], Ubar[:, c])
+                    Unew[:, c], it = _cg(A, m * rhs_old[:, c], Ubar[:, c])
                     cg_total += it
         else:
             m, K = problem.system(Ubar, C)

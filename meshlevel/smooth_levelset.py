@@ -10,7 +10,7 @@ closest-point (default)
     every step. Second order: 0.034 %, 0.015 %, 0.0086 %, 0.0038 % on the
     unit-sphere heat test at h = 2.6/32 … 2.6/96 (tests/test_implicit.py).
     Needs a band of ≥ 5 voxels (SSP-RK2 steps). Explicit steps when at most
-    1000 are needed, else semi-implicit BDF2 with dt ≈ 0.3 h².
+    2000 are needed, else semi-implicit BDF2 with dt ≈ 0.3 h².
 projection
     The thesis's projected-gradient scheme: smooths every level set of the
     band (what volume data along the cortex needs), but on a surface it
@@ -38,7 +38,7 @@ from .levelset import LevelSet
 from .smooth import _chromaticity_project, field_stats, fwhm_to_time
 
 IMPLICIT_SCHEMES = ("closest-point", "projection")
-MAX_EXPLICIT_STEPS = 1000
+MAX_EXPLICIT_STEPS = 2000
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
 
 
@@ -131,8 +131,24 @@ def smooth_levelset(
     dist = check_distance(ls)
     t_ops = _time.perf_counter()
     exact_cp = exact_closest_points and vertices is not None and faces is not None and ls.closest_face is not None
+    cp_fixed = 0
     if scheme == "closest-point":
         cp = closest_points(ls, vertices if exact_cp else None, faces if exact_cp else None)
+        if not exact_cp:
+            # x − ψ∇ψ is only a closest point where ψ is smooth: on the ridge between two sheets closer
+            # than the band (|∇ψ| ≪ 1) it lands far off; take the mesh's exact closest points there
+            dist_cp = np.linalg.norm(cp - ls.band_points(), axis=1)
+            off = np.abs(dist_cp - np.abs(ls.psi.reshape(-1)[ls.band_index])) > 0.5 * ls.h
+            if off.any():
+                if ls.closest_face is None or vertices is None or faces is None:
+                    raise DataError(
+                        f"{int(off.sum())} band voxels lie on a ridge of ψ (two sheets closer than the band is wide): "
+                        "closest points cannot be read off ψ there; smooth the mesh with --backend implicit, "
+                        "or use a finer grid or a thinner band"
+                    )
+                exact = closest_points(ls, vertices, faces)
+                cp[off] = exact[off]
+                cp_fixed = int(off.sum())
     t_ops = _time.perf_counter() - t_ops
 
     out = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds),
@@ -151,12 +167,15 @@ def smooth_levelset(
             prob, extend = cpm_problem(ls, fl, cp=cp, reach=2 if order == 2 else 1)
             proj = (lambda U: _chromaticity_project(extend(U))) if renorm else extend
             sch, st = integrator, steps
+            T_total = time if time is not None else (steps or 0) * (dt or 0)
             if sch == "chebyshev":
                 raise UsageError("--integrator chebyshev skips the re-extension the closest-point scheme needs")
             if sch == "auto":
-                n_expl = math.ceil((time if time is not None else (steps or 0) * (dt or 0)) / prob.dt_stable()) \
-                    if dt is None else (steps or 0)
-                sch = "explicit" if (dt is not None and dt <= prob.dt_stable()) or n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
+                # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
+                # extension per step, where each semi-implicit step needs a CG solve (≈ 1.6× the time on the
+                # icosphere at 79³ for 1/2 the steps, same accuracy); semi-implicit only for very long runs
+                n_expl = math.ceil(T_total / prob.dt_stable()) if dt is None else (steps or 0)
+                sch = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
             if sch == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
             return integrate(prob, extend(data), time=time, steps=st, dt=dt, scheme=sch, order=order, clamp=clamp,
@@ -183,6 +202,7 @@ def smooth_levelset(
         "backend": "implicit",
         "scheme": scheme,
         "closest_points": ("exact, from the mesh" if exact_cp else "from ψ (x − ψ∇ψ)") if scheme == "closest-point" else None,
+        "closest_points_from_mesh_on_ridges": cp_fixed,
         "flow": flow.describe(),
         "band_voxels": ls.n_band,
         "grid": list(ls.shape),
