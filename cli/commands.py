@@ -303,6 +303,8 @@ def _smooth_volume_input(input, output, surface_path, fields, fl, time_, fwhm, s
     out, rep = smooth_levelset(ls, list(fields), fl, scheme=scheme or "closest-point", time=time_, fwhm=fwhm,
                                steps=steps, dt=dt, integrator=integrator, order=order, clamp=clamp,
                                color_mode=color_mode, progress=talk.progress("smoothing"))
+    for w in rep["warnings"]:
+        talk.warn(w)
     _say_fields(talk, rep, fl.name)
     write_levelset(out, output)
     return rep

@@ -201,6 +201,8 @@ class Discretization:
         """
         s = 1.0 / np.sqrt(self.mass)
         if K is not None:
+            if hasattr(K, "indptr"):  # scipy CSR
+                return float(np.max(s * (abs(K) @ s)))
             return float(np.max(s * np.bincount(K.rows, weights=np.abs(K.vals) * s[K.cols], minlength=self.n_nodes)))
         E = self._local()
         contrib = self.weights[:, None] * np.einsum("qkl,ql->qk", np.abs(E), s[self.cols])

@@ -79,15 +79,18 @@ class Problem:
         self._Kcsr = None
 
     def heat_stiffness(self, scipy: bool = False):
-        """K assembled once for linear flows: numpy-only for products, scipy CSR for solves."""
-        if self._K is None:
-            self._K = self.disc.stiffness_operator()
+        """K assembled once for linear flows: numpy-only COO for meshes (no scipy import on the
+        heat path), scipy CSR when scipy is loaded anyway or a solve needs it (5× faster products)."""
         import sys
 
-        if scipy or "scipy.sparse" in sys.modules:  # already paid for: its products are 5× faster
+        want_csr = scipy or "scipy.sparse" in sys.modules or "entries" not in self.disc._pattern
+        if want_csr:
             if self._Kcsr is None:
-                self._Kcsr = self._K.tocsr()
+                # band discretizations: COO → CSR summation beats sorting 16 keys per voxel
+                self._Kcsr = self._K.tocsr() if self._K is not None else self.disc.stiffness()
             return self._Kcsr
+        if self._K is None:
+            self._K = self.disc.stiffness_operator()
         return self._K
 
     @property
@@ -121,8 +124,7 @@ class Problem:
             if self.linear is not None:
                 self._lam = float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
             elif self.flow.linear:
-                self.heat_stiffness()
-                self._lam = self.disc.lambda_max_bound(self._K)
+                self._lam = self.disc.lambda_max_bound(self.heat_stiffness())
             else:
                 self._lam = self.disc.lambda_max_bound()
         return self._lam

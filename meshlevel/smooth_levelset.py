@@ -154,6 +154,7 @@ def smooth_levelset(
     out = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds),
                    ls.closest_face, ls.closest_bary, dict(ls.provenance))
     per_field = {}
+    warnings: list[str] = []
     for name in names:
         U0 = ls.fields[name].reshape(ls.n_band, -1).astype(np.float64)
         kind = ls.kind(name)
@@ -164,7 +165,10 @@ def smooth_levelset(
                 prob = Problem(projection_discretization(ls), fl)
                 return integrate(prob, data, time=time, steps=steps, dt=dt, scheme=integrator, order=order, clamp=clamp,
                                  project=_chromaticity_project if renorm else None, progress=progress)
-            prob, extend = cpm_problem(ls, fl, cp=cp, reach=2 if order == 2 else 1)
+            prob, extend = cpm_problem(ls, fl, cp=cp, reach=2 if order == 2 else 1, strict_reach=False)
+            for w in prob.warnings:
+                if w not in warnings:
+                    warnings.append(w)
             proj = (lambda U: _chromaticity_project(extend(U))) if renorm else extend
             sch, st = integrator, steps
             T_total = time if time is not None else (steps or 0) * (dt or 0)
@@ -210,6 +214,7 @@ def smooth_levelset(
         "distance_check": dist,
         "time_requested": time,
         "fields": per_field,
+        "warnings": warnings,
         "timings": {"operators": t_ops, "total": _time.perf_counter() - t0},
     }
     return out, report

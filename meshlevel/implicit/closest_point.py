@@ -373,6 +373,7 @@ def cpm_problem(
     vertices: np.ndarray | None = None,
     faces: np.ndarray | None = None,
     reach: int = 2,
+    strict_reach: bool = True,
 ) -> tuple[ClosestPointProblem, Callable[[np.ndarray], np.ndarray]]:
     """The Closest Point Method as a Problem for the shared integrator, and its re-extension.
 
@@ -416,10 +417,19 @@ def cpm_problem(
     if cp is None:
         cp = closest_points(ls, vertices, faces)
     E = extension_matrix(ls, cp, order)
+    warnings: list[str] = []
     if reach > 0:
         used = np.zeros(ls.n_band, dtype=bool)
         used[E.indices] = True
         leaves = _reach_leaves(ls, used, reach)
+        if leaves and not strict_reach:
+            # folded surfaces (sulci) leave the band here and there; the no-flux edge then costs
+            # accuracy locally, which a user smoothing a cortex would rather be told than stopped by
+            warnings.append(f"the closest-point step reaches past the {'grid box' if leaves == 'grid' else 'band'} "
+                            f"within {reach} voxel(s) of some interpolation stencils (band {ls.band:g}; "
+                            f"≥ {ruuth_merriman_band(order) + reach - 1:.2f} needed where the surface is folded): "
+                            "no-flux edge there")
+            leaves = None
         if leaves == "grid":
             raise DataError(
                 f"the closest-point step reads voxels outside the grid within {reach} voxel(s) of the "
@@ -434,6 +444,7 @@ def cpm_problem(
             )
     problem = ClosestPointProblem(flat_discretization(ls), flow)
     problem.extension = E
+    problem.warnings = warnings
 
     def project(U: np.ndarray) -> np.ndarray:
         return E @ U
