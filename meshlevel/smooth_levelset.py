@@ -60,7 +60,9 @@ def check_distance(ls: LevelSet) -> dict:
     bad = float(np.mean(np.abs(g_in - 1.0) > NORM_TOLERANCE))
     out = {"grad_norm_median": float(np.median(g_in)), "grad_norm_p5": float(np.percentile(g_in, 5)),
            "grad_norm_p95": float(np.percentile(g_in, 95)), "fraction_off": bad}
-    if bad > 0.1:
+    # a true distance of a folded surface has ridges (|∇ψ| < 1 between close sheets) on a few
+    # per cent of a coarse band; a scaled or non-distance ψ is off almost everywhere
+    if abs(out["grad_norm_median"] - 1.0) > NORM_TOLERANCE or bad > 0.5:
         raise DataError(
             f"ψ is not a signed distance: |∇ψ| is off 1 by more than {NORM_TOLERANCE} on {100 * bad:.0f}% of the band "
             f"(median {out['grad_norm_median']:.3g}); rebuild it from the surface with 'meshlevel convert'"
