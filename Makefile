@@ -41,6 +41,11 @@ demo: $(STAMP)
 	$(ML) smooth sample_data/grid_biased.ply demo_out/grid_biased_heat.ply --field image --time 0.002 --operator parametric
 	$(ML) smooth sample_data/grid_symmetric.ply demo_out/grid_symmetric_heat.ply --field image --time 0.002 --operator parametric
 	$(ML) compare demo_out/grid_biased_heat.ply demo_out/grid_symmetric_heat.ply --field image
+	@echo "== the same sphere as a level set: convert (transfer error), and both backends side by side"
+	$(ML) convert sample_data/sphere_pattern.ply demo_out/sphere.npz --field clean --report demo_out/sphere_convert.json
+	$(ML) convert demo_out/sphere.npz demo_out/sphere_marching_cubes.ply --interp cubic
+	$(ML) smooth sample_data/sphere_pattern.ply demo_out/sphere_heat_both.ply --field clean --time 0.001 \
+	    --backend both --report demo_out/sphere_heat_both.json
 	@echo "demo outputs and JSON reports are in demo_out/"
 
 test: $(STAMP)
