@@ -212,13 +212,16 @@ def _smooth_mesh_input(input, output, fields, field_files, fl, time_, fwhm, step
     names = list(fields) if fields else (added or list(surface.fields))
     reg = _region(region, surface.n_vertices)
     why = "asked for"
+    from meshlevel.explicit.massmatrix import corner_geometry
+
+    geometry = corner_geometry(surface.vertices, surface.faces) if surface.n_faces else None
     if backend == "auto":
         if any(x is not None for x in (voxel_size, resolution, band)) or scheme in SPACE_SCHEMES:
             backend, why = "implicit", "level-set options given"
         else:
             from meshlevel.chain import choose_backend, mesh_quality
 
-            backend, why = choose_backend(mesh_quality(surface.vertices, surface.faces))
+            backend, why = choose_backend(mesh_quality(surface.vertices, surface.faces, geometry))
     if backend != "explicit" and (until_std is not None or operator != "cotan"):
         raise UsageError("--until-std and --operator apply to the explicit backend only")
     results = {}
@@ -226,7 +229,7 @@ def _smooth_mesh_input(input, output, fields, field_files, fl, time_, fwhm, step
         out_e, rep_e = smooth_surface(surface, names, fl, time=time_, fwhm=fwhm, steps=steps, dt=dt, scheme=integrator,
                                       order=order, operator=operator, mass=mass, clamp=clamp, until_std=until_std,
                                       region=reg, color_mode=color_mode, allow_nonmanifold=allow_nonmanifold,
-                                      progress=talk.progress("smoothing"))
+                                      geometry=geometry, progress=talk.progress("smoothing"))
         for w in rep_e["warnings"]:
             talk.warn(w)
         _say_fields(talk, rep_e, fl.name)

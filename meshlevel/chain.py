@@ -29,22 +29,23 @@ NEEDLE_FRACTION = 0.05  # more needle faces than this: cotangent weights become 
 EDGE_SPREAD = 1.0  # edge-length coefficient of variation above this: strongly non-uniform
 
 
-def mesh_quality(vertices: np.ndarray, faces: np.ndarray) -> dict:
+def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
     """The few numbers choose_backend reads, numpy only (mesh_report costs a scipy import).
 
     needle faces: longest/shortest edge above diagnostics.NEEDLE_EDGE_RATIO or
     smallest angle below diagnostics.NEEDLE_MIN_ANGLE_DEG, as ``meshlevel info`` counts them.
+    geometry: explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it.
     """
     from .diagnostics import NEEDLE_EDGE_RATIO, NEEDLE_MIN_ANGLE_DEG
+    from .explicit.massmatrix import corner_geometry
 
-    X = vertices[faces]
-    e = np.stack([X[:, 2] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 0]], axis=1)
-    L = np.linalg.norm(e, axis=2)
+    _, _, l2, dots = corner_geometry(vertices, faces) if geometry is None else geometry
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = L.max(axis=1) / L.min(axis=1)
-        cosines = [-(e[:, (k + 1) % 3] * e[:, (k + 2) % 3]).sum(1) / (L[:, (k + 1) % 3] * L[:, (k + 2) % 3]) for k in range(3)]
-    min_angle = np.degrees(np.arccos(np.clip(np.max(cosines, axis=0), -1, 1)))
-    needle = (ratio > NEEDLE_EDGE_RATIO) | (min_angle < NEEDLE_MIN_ANGLE_DEG)
+        ratio2 = l2.max(axis=1) / l2.min(axis=1)
+        # cosine at corner k from its dot product and the two edges meeting there
+        cos = dots / np.sqrt(l2[:, [1, 2, 0]] * l2[:, [2, 0, 1]])
+    needle = (ratio2 > NEEDLE_EDGE_RATIO**2) | (cos.max(axis=1) > np.cos(np.radians(NEEDLE_MIN_ANGLE_DEG)))
+    L = np.sqrt(l2)
     return {"n_faces": int(len(faces)), "needle_faces": int(np.count_nonzero(needle)),
             "edge_length": {"mean": float(L.mean()), "std": float(L.std())}}
 

@@ -91,7 +91,7 @@ class Discretization:
 
     def __getattribute__(self, name: str):
         value = object.__getattribute__(self, name)
-        if name in ("avg", "neighbors") and callable(value):
+        if name in ("avg", "neighbors", "grad") and callable(value):
             # built on first use: the heat path needs neither, nor the scipy import they cost
             value = value()
             object.__setattr__(self, name, value)
@@ -108,13 +108,12 @@ class Discretization:
         fsaverage5; this operator's products are slower (≈ 5×) but the heat
         schemes need few of them.
         """
+        if "heat" in self._pattern:  # a backend that assembled it from its own formula (mesh cotangents)
+            return self._pattern["heat"]
         q, k = self.cols.shape
         n = self.n_nodes
         E = self._local()
         wE = (self.weights[:, None, None] * E).ravel()
-        if "entries" in self._pattern:  # a backend that knows its pattern (mesh edges): no sort
-            entry, rows, cols = self._pattern["entries"]
-            return CooOperator(rows, cols, np.bincount(entry.ravel(), weights=wE, minlength=rows.size), n)
         r = np.broadcast_to(self.cols[:, :, None], (q, k, k)).ravel()
         c = np.broadcast_to(self.cols[:, None, :], (q, k, k)).ravel()
         uniq, inv = np.unique(r * n + c, return_inverse=True)

@@ -83,7 +83,7 @@ class Problem:
         heat path), scipy CSR when scipy is loaded anyway or a solve needs it (5× faster products)."""
         import sys
 
-        want_csr = scipy or "scipy.sparse" in sys.modules or "entries" not in self.disc._pattern
+        want_csr = scipy or "scipy.sparse" in sys.modules or "heat" not in self.disc._pattern
         if want_csr:
             if self._Kcsr is None:
                 # band discretizations: COO → CSR summation beats sorting 16 keys per voxel

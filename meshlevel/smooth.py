@@ -52,7 +52,7 @@ def field_stats(values: np.ndarray) -> dict:
     }
 
 
-def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Surface, list[str], dict]:
+def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=None) -> tuple[Surface, list[str], dict]:
     """Check the mesh the operators are about to use; remove degenerate faces.
 
     Returns the (possibly repaired) surface, warnings, and the diagnostics.
@@ -70,14 +70,24 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Sur
         raise DataError("the mesh has faces referring to vertices that do not exist")
     edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
     V = surface.vertices
-    mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
-    bad = degenerate_face_mask(V, surface.faces, mean_edge_length=mean_edge)
+    if geometry is None:
+        mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
+        bad = degenerate_face_mask(V, surface.faces, mean_edge_length=mean_edge)
+    else:  # explicit.massmatrix.corner_geometry, computed once by the caller for the operators too
+        from .diagnostics import DEGENERATE_REL_AREA
+
+        area, _, l2, _ = geometry
+        f = surface.faces
+        repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+        bad = repeated | ~(area > DEGENERATE_REL_AREA * float(np.sqrt(l2).mean()) ** 2)
     if bad.any():
         surface = Surface(surface.vertices, surface.faces[~bad], surface.fields, surface.kinds, surface.source)
         warnings.append(f"removed {int(bad.sum())} degenerate (zero-area) triangles")
         if surface.n_faces == 0:
             raise DataError("every triangle of the mesh is degenerate")
         edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
+        if geometry is not None:
+            geometry = tuple(g[~bad] for g in geometry)
     # only what the operators need to know: the full mesh_report costs more than the smoothing
     per_edge = np.bincount(face_edges.ravel(), minlength=len(edges))
     nm = int(np.count_nonzero(per_edge > 2))
@@ -89,6 +99,7 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False) -> tuple[Sur
         "boundary_edges": int(np.count_nonzero(per_edge == 1)),
         "nonmanifold_edges": nm,
         "_edges": (edges, face_edges),
+        "_geometry": geometry,
     }
     if nm:
         msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
@@ -122,6 +133,7 @@ def smooth_surface(
     region: np.ndarray | None = None,
     color_mode: str = "coupled",
     allow_nonmanifold: bool = False,
+    geometry=None,
     progress: Callable[[float], None] | None = None,
 ) -> tuple[Surface, dict]:
     """Smooth the named per-vertex fields of a surface with one flow.
@@ -137,6 +149,7 @@ def smooth_surface(
     operator : {"cotan", "parametric"}  (parametric: heat only)
     mass : {"voronoi", "barycentric"}
     color_mode : {"coupled", "chromaticity"}
+    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
 
     Returns
     -------
@@ -182,9 +195,13 @@ def smooth_surface(
         if region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
             raise DataError(f"--region lists vertex indices outside 0..{surface.n_vertices - 1}")
 
-    mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold)
+    from .explicit.massmatrix import corner_geometry
+
+    if geometry is None:
+        geometry = corner_geometry(surface.vertices, surface.faces)
+    mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
     t_ops = _time.perf_counter()
-    disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"))
+    disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
     linear = None
     if operator == "parametric":
         from .explicit.parametric import parametric_laplacian

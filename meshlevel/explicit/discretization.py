@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..discretization import Discretization
+from ..discretization import CooOperator, Discretization
 from .gradient import local_gradients
-from .massmatrix import massmatrix
+from .massmatrix import corner_geometry, mass_from_geometry
 
 
-def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi", edges=None) -> Discretization:
+def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi", edges=None,
+                        geometry=None) -> Discretization:
     """Build the explicit backend's pieces (see module header).
 
     Parameters
@@ -28,13 +29,14 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     faces : (#F, 3) int, no zero-area faces
     mass : {"voronoi", "barycentric"}
     edges : optional (edges (#E, 2), face_edges (#F, 3)) from diagnostics.edges_unique,
-        if the caller has them: they give the stiffness its sparsity pattern
-        (diagonal + both directions of every edge) without sorting 9#F keys.
+        if the caller has them: the heat stiffness is assembled per edge from
+        the cotangents (no sort of 9#F keys, no gradients).
+    geometry : optional massmatrix.corner_geometry(vertices, faces), if the caller has it.
     """
     from ..diagnostics import edges_unique
     n, m = vertices.shape[0], faces.shape[0]
-    G, areas = local_gradients(vertices, faces)
-    M = massmatrix(vertices, faces, mass)
+    areas, cot, l2, dots = corner_geometry(vertices, faces) if geometry is None else geometry
+    M = mass_from_geometry(faces, n, areas, cot, l2, dots, mass)
     M[M == 0] = 1.0  # unreferenced vertices: no stiffness row, they keep their value
 
     def avg():
@@ -56,17 +58,16 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     if edges is None:
         edges = edges_unique(faces, n)
     e, fe = edges
-    # entry of local pair (k, l): the vertex for k = l, else the directed edge
-    # between corners k and l, which is the edge opposite the third corner
-    entry = np.empty((m, 3, 3), dtype=np.int64)
-    for k in range(3):  # the nine corner pairs
-        entry[:, k, k] = faces[:, k]
-        for l in range(3):
-            if l != k:
-                eid = fe[:, 3 - k - l]
-                entry[:, k, l] = n + 2 * eid + (faces[:, k] > faces[:, l])
-    rows = np.concatenate([np.arange(n), np.stack([e[:, 0], e[:, 1]], 1).ravel()])
-    cols = np.concatenate([np.arange(n), np.stack([e[:, 1], e[:, 0]], 1).ravel()])
-    d = Discretization(cols=faces.astype(np.int64), grad=G, weights=areas, mass=M, avg=avg, neighbors=neighbors)
-    d._pattern["entries"] = (entry, rows.astype(np.int64), cols.astype(np.int64))
+    # the heat stiffness straight from the cotangents: −½ Σ cot per edge, rows summing to zero; the
+    # gradients (three cross products per face) are then built only if a nonlinear flow asks for them
+    w = -0.5 * np.bincount(fe.ravel(), weights=cot.ravel(), minlength=len(e))
+    diag = -(np.bincount(e[:, 0], weights=w, minlength=n) + np.bincount(e[:, 1], weights=w, minlength=n))
+    heat = CooOperator(np.concatenate([np.arange(n), e[:, 0], e[:, 1]]), np.concatenate([np.arange(n), e[:, 1], e[:, 0]]),
+                       np.concatenate([diag, w, w]), n)
+
+    def grad():
+        return local_gradients(vertices, faces)[0]
+
+    d = Discretization(cols=faces.astype(np.int64), grad=grad, weights=areas, mass=M, avg=avg, neighbors=neighbors)
+    d._pattern["heat"] = heat
     return d

@@ -36,17 +36,32 @@ def massmatrix(vertices: np.ndarray, faces: np.ndarray, kind: str = "voronoi") -
     [0.166667, 0.166667, 0.166667]
     """
     n = vertices.shape[0]
-    x = [vertices[faces[:, i]] for i in range(3)]
-    area = 0.5 * np.linalg.norm(np.cross(x[1] - x[0], x[2] - x[0]), axis=1)
+    area, cot, l2, dots = corner_geometry(vertices, faces)
+    return mass_from_geometry(faces, n, area, cot, l2, dots, kind)
+
+
+def corner_geometry(vertices: np.ndarray, faces: np.ndarray):
+    """Per face: area (#F,), cotangent (#F, 3), squared length of the opposite edge (#F, 3) and
+    the corner's dot product (#F, 3), from one gather (shared by mass and cotangent stiffness)."""
+    X = vertices[faces]
+    e = [X[:, 2] - X[:, 1], X[:, 0] - X[:, 2], X[:, 1] - X[:, 0]]
+    l2 = np.stack([np.einsum("ij,ij->i", ei, ei) for ei in e], axis=1)
+    dots = np.stack([-np.einsum("ij,ij->i", e[(i + 1) % 3], e[(i + 2) % 3]) for i in range(3)], axis=1)
+    a, b = e[2], -e[1]
+    cx = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    cy = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    cz = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    dbl = np.sqrt(cx * cx + cy * cy + cz * cz)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cot = dots / dbl[:, None]
+    return 0.5 * dbl, cot, l2, dots
+
+
+def mass_from_geometry(faces, n, area, cot, l2, dots, kind: str = "voronoi") -> np.ndarray:
+    """Lumped mass from corner_geometry's output (see massmatrix)."""
     if kind == "barycentric":
         per = np.repeat(area[:, None] / 3.0, 3, axis=1)
     elif kind == "voronoi":
-        # edge opposite corner i, and the cosine-side dot products at each corner
-        e = [x[2] - x[1], x[0] - x[2], x[1] - x[0]]
-        l2 = np.stack([np.einsum("ij,ij->i", ei, ei) for ei in e], axis=1)
-        dots = np.stack([-np.einsum("ij,ij->i", e[(i + 1) % 3], e[(i + 2) % 3]) for i in range(3)], axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cot = dots / (2.0 * area[:, None])
         # Voronoi share of corner i: (|e_{i+1}|² cot_{i+1} + |e_{i+2}|² cot_{i+2}) / 8
         per = np.stack(
             [(l2[:, (i + 1) % 3] * cot[:, (i + 1) % 3] + l2[:, (i + 2) % 3] * cot[:, (i + 2) % 3]) / 8.0 for i in range(3)],
