@@ -115,6 +115,29 @@ def _chromaticity_project(U: np.ndarray) -> np.ndarray:
     return np.where(r > 1e-12, U / np.where(r > 1e-12, r, 1.0), grey)
 
 
+def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
+    """Run a backend over one field's channels as its kind asks; shared by both backends.
+
+    ``run(data (N, C), flow, renorm) -> (result, info)`` advances data with the
+    backend's discretization; ``renorm`` asks it to renormalize onto the unit
+    sphere after every step (chromaticity). Colours: coupled channels, or
+    brightness |RGB| (scalar) and chromaticity RGB/|RGB|; uncoupled Beltrami
+    runs channel by channel; RGB results are clipped to [0, 1].
+    """
+    if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
+        b_new, info_b = run(np.linalg.norm(U, axis=1, keepdims=True), flow, False)
+        c_new, info_c = run(_chromaticity_project(U), flow, True)
+        R, info = np.clip(b_new, 0, None) * c_new, {"brightness": info_b, "chromaticity": info_c}
+    elif U.shape[1] > 1 and flow.name == "beltrami" and not flow.coupled and not flow.linear:
+        cols = [run(U[:, [c]], flow, False) for c in range(U.shape[1])]
+        R, info = np.concatenate([c[0] for c in cols], axis=1), cols[-1][1]
+    else:
+        R, info = run(U, flow, False)
+    if kind == "rgb":
+        R = np.clip(R, 0.0, 1.0)
+    return R, info
+
+
 def smooth_surface(
     surface: Surface,
     fields: Sequence[str],
@@ -219,28 +242,11 @@ def smooth_surface(
         U = values.reshape(surface.n_vertices, -1).astype(np.float64)
         t0 = _time.perf_counter()
 
-        def run(data: np.ndarray, fl: Flow, project=None) -> tuple[np.ndarray, dict]:
+        def run(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
             prob = Problem(disc, fl) if linear is None else Problem(linear=linear)
-            if data.shape[1] > 1 and fl.name == "beltrami" and not fl.coupled and not fl.linear:
-                cols, infos = [], []
-                for c in range(data.shape[1]):
-                    r, i = integrate(prob, data[:, c], progress=progress, **kw)
-                    cols.append(r)
-                    infos.append(i)
-                return np.stack(cols, axis=1), infos[-1]
-            return integrate(prob, data, project=project, progress=progress, **kw)
+            return integrate(prob, data, project=_chromaticity_project if renorm else None, progress=progress, **kw)
 
-        if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
-            bright = np.linalg.norm(U, axis=1, keepdims=True)
-            chroma = _chromaticity_project(U)
-            b_new, info = run(bright, flow)
-            c_new, info_c = run(chroma, flow, project=_chromaticity_project)
-            R = np.clip(b_new, 0, None) * c_new
-            info = {"brightness": info, "chromaticity": info_c}
-        else:
-            R, info = run(U, flow)
-        if kind == "rgb":
-            R = np.clip(R, 0.0, 1.0)
+        R, info = smooth_by_kind(U, kind, flow, color_mode, run)
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
         out.fields[name] = result
         per_field[name] = {

@@ -35,7 +35,7 @@ from .errors import DataError, UsageError
 from .flows import Flow
 from .integrate import Problem, integrate
 from .levelset import LevelSet
-from .smooth import _chromaticity_project, field_stats, fwhm_to_time
+from .smooth import _chromaticity_project, field_stats, fwhm_to_time, smooth_by_kind
 
 IMPLICIT_SCHEMES = ("closest-point", "projection")
 MAX_EXPLICIT_STEPS = 2000
@@ -162,7 +162,7 @@ def smooth_levelset(
         kind = ls.kind(name)
         t1 = _time.perf_counter()
 
-        def run(data: np.ndarray, fl: Flow, renorm: bool = False):
+        def run(data: np.ndarray, fl: Flow, renorm: bool):
             if scheme == "projection":
                 prob = Problem(projection_discretization(ls), fl)
                 return integrate(prob, data, time=time, steps=steps, dt=dt, scheme=integrator, order=order, clamp=clamp,
@@ -187,19 +187,7 @@ def smooth_levelset(
             return integrate(prob, extend(data), time=time, steps=st, dt=dt, scheme=sch, order=order, clamp=clamp,
                              project=proj, progress=progress)
 
-        if kind == "rgb" and color_mode == "chromaticity" and U0.shape[1] > 1:
-            bright = np.linalg.norm(U0, axis=1, keepdims=True)
-            b_new, info = run(bright, flow)
-            c_new, info_c = run(_chromaticity_project(U0), flow, renorm=True)
-            R = np.clip(b_new, 0, None) * c_new
-            info = {"brightness": info, "chromaticity": info_c}
-        elif U0.shape[1] > 1 and flow.name == "beltrami" and not flow.coupled and not flow.linear:
-            cols = [run(U0[:, [c]], flow) for c in range(U0.shape[1])]
-            R, info = np.concatenate([c[0] for c in cols], axis=1), cols[-1][1]
-        else:
-            R, info = run(U0, flow)
-        if kind == "rgb":
-            R = np.clip(R, 0.0, 1.0)
+        R, info = smooth_by_kind(U0, kind, flow, color_mode, run)
         v = ls.fields[name]
         out.fields[name] = R[:, 0] if v.ndim == 1 else R
         per_field[name] = {"kind": kind, "before": field_stats(v), "after": field_stats(out.fields[name]),

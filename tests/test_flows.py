@@ -166,3 +166,28 @@ def test_small_det_inv_matches_lapack(C):
     det, inv = _det_inv(np.moveaxis(K, 0, 2))
     assert np.allclose(det, np.linalg.det(K), rtol=1e-12)
     assert np.allclose(np.moveaxis(inv, 2, 0), np.linalg.inv(K), rtol=1e-10, atol=1e-12)
+
+
+def test_colour_modes():
+    from meshlevel.smooth import smooth_surface
+    from meshlevel.surface import Surface
+
+    V, F = icosphere(3)
+    rng = np.random.default_rng(5)
+    chroma = np.array([0.6, 0.3, 0.1]) / np.linalg.norm([0.6, 0.3, 0.1])
+    bright = 0.5 + 0.3 * V[:, 2] + 0.05 * rng.standard_normal(len(V))
+    rgb = np.clip(bright[:, None] * chroma[None, :], 0, 1)
+    s = Surface(V, F, {"rgb": rgb}, {"rgb": "rgb"})
+    out, _ = smooth_surface(s, ["rgb"], Flow("beltrami", beta=2.0), time=0.01, color_mode="chromaticity")
+    R = out.fields["rgb"]
+    # one chromaticity everywhere: only the brightness may change
+    assert np.abs(R / np.linalg.norm(R, axis=1)[:, None] - chroma).max() < 1e-9
+    assert R.min() >= 0 and R.max() <= 1
+    assert np.linalg.norm(R, axis=1).std() < bright.std()
+    # uncoupled Beltrami = each channel its own scalar flow
+    U = np.stack([V[:, 0], V[:, 1] ** 2, np.sin(3 * V[:, 2])], axis=1)
+    s2 = Surface(V, F, {"w": U}, {"w": "vector"})
+    out2, _ = smooth_surface(s2, ["w"], Flow("beltrami", beta=2.0, coupled=False), time=0.01)
+    for c in range(3):
+        one, _ = smooth_surface(Surface(V, F, {"c": U[:, c].copy()}), ["c"], Flow("beltrami", beta=2.0), time=0.01)
+        assert np.abs(out2.fields["w"][:, c] - one.fields["c"]).max() < 1e-12
