@@ -319,12 +319,17 @@ def _smooth_volume_input(input, output, surface_path, fields, fl, time_, fwhm, s
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def info(input, field_files, as_json):
     """Describe a mesh: counts, components, Euler characteristic and genus, boundary loops,
-    non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges."""
+    non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges.
+    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
     from meshlevel.diagnostics import format_report, mesh_report
+    from meshlevel.io._paths import is_volume_path
     from meshlevel.smooth import field_stats
 
     import numpy as np
 
+    if is_volume_path(input):
+        _info_levelset(input, as_json)
+        return
     surface, _ = _load(input, field_files, Talk(True))
     rep = mesh_report(surface.vertices, surface.faces)
     fields = {}
@@ -348,6 +353,40 @@ def info(input, field_files, as_json):
                        f"mean {st['mean']:.6g}, std {st['std']:.6g}{extra}")
     else:
         click.echo("fields: none")
+
+
+def _info_levelset(path: str, as_json: bool) -> None:
+    """`meshlevel info` of a level set: grid, band, ψ, fields."""
+    import numpy as np
+
+    from meshlevel.io.levelset import read_levelset
+    from meshlevel.report import _clean
+    from meshlevel.smooth import field_stats
+    from meshlevel.smooth_levelset import check_distance
+
+    ls = read_levelset(path)
+    psi_b = ls.psi.reshape(-1)[ls.band_index]
+    rep = {"file": path, "grid": list(ls.shape), "voxel_size": ls.spacing.tolist(), "affine": ls.affine.tolist(),
+           "band_half_width": ls.band, "band_voxels": ls.n_band, "psi_band_range": [float(psi_b.min()), float(psi_b.max())],
+           "closest_triangles": ls.closest_face is not None,
+           "fields": {n: dict(field_stats(v), kind=ls.kind(n)) for n, v in ls.fields.items()}}
+    try:
+        rep["distance_check"] = check_distance(ls)
+    except Exception as err:  # report, do not fail: info describes what is there
+        rep["distance_check"] = {"error": str(err)}
+    if as_json:
+        click.echo(json.dumps(_clean(rep), indent=2))
+        return
+    click.echo(f"file: {path}\nlevel set: grid {'×'.join(map(str, ls.shape))}, voxel {', '.join(f'{x:.4g}' for x in ls.spacing)}, "
+               f"band ±{ls.band:g} voxels ({ls.n_band} voxels, {100 * ls.n_band / np.prod(ls.shape):.2f}% of the box)")
+    click.echo(f"ψ in the band: {psi_b.min():.4g} .. {psi_b.max():.4g}; closest-triangle table: "
+               f"{'yes' if rep['closest_triangles'] else 'no'}")
+    dc = rep["distance_check"]
+    click.echo(f"|∇ψ|: median {dc['grad_norm_median']:.4g}, 5–95% {dc['grad_norm_p5']:.3g}–{dc['grad_norm_p95']:.3g}"
+               if "grad_norm_median" in dc else f"|∇ψ|: {dc['error']}")
+    click.echo("fields:" if ls.fields else "fields: none")
+    for n, st in rep["fields"].items():
+        click.echo(f"  {n}: {st['kind']}, {st['channels']} channel(s), range [{st['min']:.6g}, {st['max']:.6g}], std {st['std']:.6g}")
 
 
 @main.command(context_settings={"max_content_width": 100})

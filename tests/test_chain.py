@@ -155,3 +155,14 @@ def test_volume_surface_not_overlapping(tmp_path):
     r = run("smooth", vol, tmp_path / "o.nii.gz", "--surface", mesh, "--time", "1")
     assert r.exit_code == 1 and "does not overlap" in r.stderr
     assert not (tmp_path / "o.nii.gz").exists()
+
+
+def test_info_on_a_level_set(tmp_path):
+    V, F = icosphere(3)
+    mesh = tmp_path / "s.ply"
+    write_surface(Surface(V, F, {"u": sphere_field(V)}), str(mesh))
+    assert run("convert", mesh, tmp_path / "s.npz", "--resolution", "40", "-q").exit_code == 0
+    r = run("info", tmp_path / "s.npz")
+    assert r.exit_code == 0 and "band ±5" in r.output and "u: scalar" in r.output
+    d = json.loads(run("info", tmp_path / "s.npz", "--json").output)
+    assert abs(d["distance_check"]["grad_norm_median"] - 1) < 0.05

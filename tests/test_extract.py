@@ -59,7 +59,7 @@ def test_oblique_mirrored_affine_keeps_outward_orientation():
 
 @pytest.mark.parametrize("ext", [".npz", ".nii.gz"])
 def test_levelset_files_round_trip(tmp_path, ext):
-    ls = sphere_levelset(24)
+    ls = sphere_levelset(24, band=4.0)
     ls.closest_face = np.arange(ls.n_band)
     ls.closest_bary = np.full((ls.n_band, 3), 1 / 3)
     p = str(tmp_path / ("ls" + ext))
@@ -67,6 +67,7 @@ def test_levelset_files_round_trip(tmp_path, ext):
     back = read_levelset(p)
     assert back.shape == ls.shape and np.allclose(back.affine, ls.affine, rtol=1e-6, atol=1e-7)  # NIfTI: float32 srows
     assert np.array_equal(back.band_index, ls.band_index)
+    assert back.band == ls.band
     tol = 0 if ext == ".npz" else 1e-6
     assert np.abs(back.psi.reshape(-1)[ls.band_index] - ls.psi.reshape(-1)[ls.band_index]).max() <= tol
     for name in ("u", "v"):

@@ -131,7 +131,7 @@ def read_levelset(path: str) -> LevelSet:
         if psi.ndim != 3:
             raise DataError(f"{path}: a level set is a 3-D volume, got shape {psi.shape}")
         affine = img.affine
-        descrip = bytes(img.header["descrip"]).decode(errors="ignore")
+        descrip = img.header["descrip"].item().rstrip(b"\x00").decode(errors="ignore")
         band = 3.0
         if "band=" in descrip:
             try:
