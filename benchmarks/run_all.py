@@ -27,12 +27,17 @@ if HERE not in sys.path:
 
 import _common as C  # noqa: E402
 
-# Add new benchmark modules here (level set vs OpenVDB, implicit backend, ...).
-MODULES = ["bench_explicit"]
+# Add new benchmark modules here.
+MODULES = ["bench_explicit", "bench_convert", "bench_implicit"]
 
 
 def _fmt(x, spec=".2f", none="—"):
     return none if x is None else format(x, spec)
+
+
+def _secs(x: float) -> str:
+    """Seconds with 2 decimals, or 4 below 0.1 s (the implicit backend's one-step timings are milliseconds)."""
+    return f"{x:.2f}" if x >= 0.1 else f"{x:.4f}"
 
 
 def _verdict(p):
@@ -44,8 +49,8 @@ def format_table(rows: list[dict]) -> str:
     body = []
     for r in rows:
         o, b = r.get("ours"), r.get("baseline")
-        ours = f"{o['best_s']:.2f} ({o['median_s']:.2f})" if o else "—"
-        base = f"{b['best_s']:.2f} ({b['median_s']:.2f})" if b else "—"
+        ours = f"{_secs(o['best_s'])} ({_secs(o['median_s'])})" if o else "—"
+        base = f"{_secs(b['best_s'])} ({_secs(b['median_s'])})" if b else "—"
         ratio = f"{r['ratio']:.2f}x" if r.get("ratio") is not None else "—"
         verdict = _verdict(r.get("pass"))
         if r.get("pass_median") is not None and r["pass_median"] != r.get("pass"):
@@ -85,6 +90,13 @@ def _environment(repeats: int) -> dict:
         env["library_uncommitted_files"] = [ln[3:] for ln in dirty if ln.strip()]
     except OSError:
         env["git_commit"] = None
+    try:  # OpenVDB (bench_convert's baseline) lives in the system Python
+        import bench_convert
+
+        py = bench_convert.openvdb_python()
+        env["openvdb"] = bench_convert.openvdb_version(py) if py else None
+    except Exception:  # noqa: BLE001 - the environment record must not stop the run
+        env["openvdb"] = None
     wb = C.wb_command_exe()
     if wb:
         try:
