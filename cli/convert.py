@@ -91,11 +91,11 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
             target = read_surface(onto)
         surf = levelset_to_mesh(ls, level=level, interp=interp, onto=target, fields=list(fields) or None)
         write_surface(surf, output)
-        from meshlevel.diagnostics import mesh_report
+        from meshlevel.diagnostics import topology
 
-        mr = mesh_report(surf.vertices, surf.faces)
+        mr = dict(topology(surf.vertices, surf.faces), n_vertices=surf.n_vertices, n_faces=surf.n_faces)
         rep.update(direction="levelset_to_mesh", inputs=[input_record(input)], output=os.path.abspath(output),
-                   mesh={k: mr[k] for k in ("n_vertices", "n_faces", "components", "euler_characteristic")},
+                   mesh=mr,
                    level=level, interp=interp, onto=onto)
         talk.say(f"{input} -> {output}: {mr['n_vertices']} vertices, {mr['n_faces']} faces, "
                  f"{mr['components']} component(s), χ = {mr['euler_characteristic']}; fields {', '.join(surf.fields) or 'none'}")
@@ -120,7 +120,7 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
         t_write = time.perf_counter() - t1
         t1 = time.perf_counter()
         extracted = levelset_to_mesh(ls, fields=[])
-        tr = transfer_error(surface, ls, extracted, names)
+        tr = transfer_error(surface, ls, extracted, names, before=crep["mesh_topology"])
         t_transfer = time.perf_counter() - t1
         for w in tr["warnings"]:
             talk.warn(w)

@@ -120,7 +120,7 @@ def smooth_surface_implicit(
                            "relative_rms": float(np.sqrt(np.mean(floor**2))) / rms_ref if rms_ref > 0 else None}
         srep["fields"][name]["after_on_mesh"] = field_stats(out.fields[name])
     extracted = levelset_to_mesh(ls, fields=[])
-    tr = transfer_error(mesh, ls, extracted, [])
+    tr = transfer_error(mesh, ls, extracted, [], before=crep["mesh_topology"])
     tr["data"] = roundtrip  # measured with the interpolation the result itself used
     t_back = _time.perf_counter() - t
     report = {

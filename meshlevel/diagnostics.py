@@ -491,3 +491,16 @@ def format_report(report: dict[str, Any]) -> str:
         hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])
         lines.append(f"bounding box: [{lo}] to [{hi}]")
     return "\n".join(lines)
+
+
+def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
+    """Components and Euler characteristic only: what a transfer-error check compares.
+
+    A fraction of mesh_report's cost (which also classifies every edge, face
+    and vertex): one edge table and one connected-components pass.
+    """
+    f = _check_faces(faces, len(vertices))
+    edges, _ = edges_unique(f, len(vertices))
+    count, labels = connected_components(f, len(vertices))
+    used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=len(vertices))))
+    return {"components": int(count), "euler_characteristic": used - len(edges) + len(f)}

@@ -252,3 +252,16 @@ def test_report_is_json_and_formats():
     assert "25 vertices" in text and "1 degenerate face" in text and "1 boundary loop" in text
     assert len(text.splitlines()) <= 8
     assert "genus 0" in format_report(mesh_report(*icosphere(1)))
+
+
+def test_topology_matches_mesh_report():
+    from meshlevel.diagnostics import mesh_report, topology
+    from meshlevel.shapes import icosphere, torus
+
+    V1, F1 = icosphere(2)
+    V2, F2 = torus(1.0, 0.3, 24, 12)
+    V = np.vstack([V1, V2 + 5.0])
+    F = np.vstack([F1, F2 + len(V1)])
+    r = mesh_report(V, F)
+    assert topology(V, F) == {"components": r["components"], "euler_characteristic": r["euler_characteristic"]} \
+        == {"components": 2, "euler_characteristic": 2}

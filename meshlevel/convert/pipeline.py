@@ -152,6 +152,7 @@ def mesh_to_levelset(
         "sign": {"method": method, "why": why, **{k: v for k, v in sign_info.items() if k != "signs"}},
         "fields": names,
         "timings": timings,
+        "mesh_topology": {"components": diag["components"], "euler_characteristic": diag["euler_characteristic"]},
     }
     return ls, report
 

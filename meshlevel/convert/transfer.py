@@ -83,20 +83,24 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     return best
 
 
-def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=()) -> dict:
-    """The costs of the round trip (see the module header)."""
-    from ..diagnostics import mesh_report
+def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=(),
+                   before: dict | None = None) -> dict:
+    """The costs of the round trip (see the module header). ``before``: the input's topology, if known."""
+    from scipy import ndimage
+
+    from ..diagnostics import topology
 
     h = ls.h
     out: dict = {"voxel_size": h}
-    before = mesh_report(surface.vertices, surface.faces)
+    before = topology(surface.vertices, surface.faces) if before is None else before
     topo = {"before": {"components": before["components"], "euler_characteristic": before["euler_characteristic"]}}
     warnings = []
-    psi_band = ls.psi.reshape(-1)[ls.band_index]
-    psi_at_input = sample_band(ls, psi_band, surface.vertices, "linear")
+    # ψ is dense already: interpolate it directly (extending it like a band field swept the whole box)
+    ijk = ls.world_to_index(surface.vertices)
+    psi_at_input = ndimage.map_coordinates(ls.psi, ijk.T, order=1, mode="nearest")
     geo = {"input_to_levelset": _stats(psi_at_input, h)}
     if extracted is not None:
-        after = mesh_report(extracted.vertices, extracted.faces)
+        after = topology(extracted.vertices, extracted.faces)
         topo["after"] = {"components": after["components"], "euler_characteristic": after["euler_characteristic"]}
         if ls.closest_face is not None:
             geo["extracted_to_input"] = _stats(distance_to_input(ls, surface, extracted.vertices), h)
