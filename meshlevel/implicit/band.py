@@ -56,7 +56,33 @@ def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
     inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
     flat = np.where(inside, ijk @ strides, 0)
+    pmap = _position_map(ls)
+    if pmap is not None:
+        return np.where(inside, pmap[flat], -1).astype(np.int64)
     return _find(ls.band_index, flat, inside)
+
+
+DENSE_MAP_MAX_BYTES = 1 << 30
+
+
+def _position_map(ls: LevelSet):
+    """A dense box → band-position map (int32, −1 outside the band), cached on the level set.
+
+    One gather per lookup instead of a binary search into the band index: the
+    searches were half the set-up time of the closest-point operators (8.7 s of
+    17.5 s at 2.7M band voxels). Skipped (None) when the box would need more than
+    DENSE_MAP_MAX_BYTES.
+    """
+    n = int(np.prod(ls.shape))
+    if 4 * n > DENSE_MAP_MAX_BYTES or ls.n_band >= 2**31:
+        return None
+    cached = ls.__dict__.get("_position_map")
+    if cached is not None and cached[0] is ls.band_index:
+        return cached[1]
+    pmap = np.full(n, -1, dtype=np.int32)
+    pmap[ls.band_index] = np.arange(ls.n_band, dtype=np.int32)
+    ls.__dict__["_position_map"] = (ls.band_index, pmap)
+    return pmap
 
 
 def _find(band_index: np.ndarray, flat: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -84,6 +110,17 @@ def forward_neighbors(ls: LevelSet) -> np.ndarray:
 
 
 def band_normals(ls: LevelSet) -> np.ndarray:
+    """∇ψ at the band voxels, computed once per level set (the distance check, the closest points
+    and the projection all need it; 3.8 s each at 2.3M voxels)."""
+    cached = ls.__dict__.get("_normals")
+    if cached is not None and cached[0] is ls.band_index and cached[1] is ls.psi:
+        return cached[2]
+    N = _band_normals(ls)
+    ls.__dict__["_normals"] = (ls.band_index, ls.psi, N)
+    return N
+
+
+def _band_normals(ls: LevelSet) -> np.ndarray:
     """N = ∇ψ (world coordinates) at the band voxels, shape (#B, 3).
 
     Per axis: central differences where both neighbours are band voxels;

@@ -97,7 +97,7 @@ from ..errors import DataError, UsageError
 from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
-from .band import _find, band_normals, forward_discretization
+from .band import _find, band_normals, forward_discretization, _position_map
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
@@ -229,7 +229,11 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
         data[start : start + t.shape[0]] = np.einsum("pa,pb,pc->pabc", w[0], w[1], w[2]).reshape(-1, k**3)
         in_grid = np.all((base + lo >= 0) & (base + lo + k - 1 < shape), axis=1)
         flat = (np.where(in_grid[:, None], base, 0) @ strides)[:, None] + flat_off[None, :]
-        pos = _find(ls.band_index, flat, in_grid[:, None])
+        pmap = _position_map(ls)
+        if pmap is not None:  # one gather per stencil voxel (see band._position_map)
+            pos = np.where(in_grid[:, None], pmap[np.where(in_grid[:, None], flat, 0)], -1).astype(np.int64)
+        else:
+            pos = _find(ls.band_index, flat, in_grid[:, None])
         missing = np.any(pos < 0, axis=1)
         bad += int(missing.sum())
         off_grid += int((~in_grid).sum())
