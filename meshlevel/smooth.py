@@ -41,6 +41,34 @@ def fwhm_to_time(fwhm: float) -> float:
     return fwhm**2 / (16.0 * math.log(2.0))
 
 
+def resolve_time(time: float | None, fwhm: float | None) -> float | None:
+    """The flow time from --time or --fwhm (one of them, or neither for step-based runs)."""
+    if fwhm is None:
+        return time
+    if time is not None:
+        raise UsageError("give either --time or --fwhm, not both")
+    return fwhm_to_time(fwhm)
+
+
+def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> list[str]:
+    """The fields to smooth (all if none named), checked present and finite.
+
+    ``where`` names the container in messages ("the input", "the level set"),
+    ``nodes`` its nodes ("vertices", "band voxels"), ``hint`` how to add a field.
+    """
+    names = list(names) if names else list(fields)
+    if not names:
+        raise UsageError(f"{where} carries no fields: {hint}")
+    for name in names:
+        if name not in fields:
+            raise UsageError(f"no field '{name}' in {where} (fields: {', '.join(fields) or 'none'})")
+        v = fields[name]
+        bad = ~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
+        if bad.any():
+            raise DataError(f"field '{name}' has NaN or inf values at {int(bad.sum())} of {v.shape[0]} {nodes}")
+    return names
+
+
 def field_stats(values: np.ndarray) -> dict:
     v = values.reshape(values.shape[0], -1)
     return {
@@ -199,20 +227,8 @@ def smooth_surface(
         raise UsageError(f"unknown color mode '{color_mode}' (choose from {', '.join(COLOR_MODES)})")
     if operator == "parametric" and not flow.linear:
         raise UsageError("--operator parametric is an isotropic operator: use it with --flow heat")
-    if fwhm is not None:
-        if time is not None:
-            raise UsageError("give either --time or --fwhm, not both")
-        time = fwhm_to_time(fwhm)
-    names = list(fields) if fields else list(surface.fields)
-    if not names:
-        raise UsageError("the input carries no fields: name one with --field-file")
-    for name in names:
-        if name not in surface.fields:
-            have = ", ".join(surface.fields) or "none"
-            raise UsageError(f"no field '{name}' in the input (fields: {have})")
-        if not np.all(np.isfinite(surface.fields[name])):
-            bad = int(np.count_nonzero(~np.isfinite(surface.fields[name]).reshape(surface.n_vertices, -1).all(axis=1)))
-            raise DataError(f"field '{name}' has NaN or inf values at {bad} vertices")
+    time = resolve_time(time, fwhm)
+    names = select_fields(surface.fields, fields, "the input", "vertices", "name one with --field-file")
     if region is not None:
         region = np.asarray(region)
         if region.size and (region.min() < 0 or region.max() >= surface.n_vertices):

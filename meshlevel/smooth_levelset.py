@@ -35,7 +35,7 @@ from .errors import DataError, UsageError
 from .flows import Flow
 from .integrate import Problem, integrate
 from .levelset import LevelSet
-from .smooth import _chromaticity_project, field_stats, fwhm_to_time, smooth_by_kind
+from .smooth import _chromaticity_project, field_stats, resolve_time, select_fields, smooth_by_kind
 
 IMPLICIT_SCHEMES = ("closest-point", "projection")
 MAX_EXPLICIT_STEPS = 2000
@@ -115,21 +115,10 @@ def smooth_levelset(
     t0 = _time.perf_counter()
     if scheme not in IMPLICIT_SCHEMES:
         raise UsageError(f"unknown implicit scheme '{scheme}' (choose from {', '.join(IMPLICIT_SCHEMES)})")
-    if fwhm is not None:
-        if time is not None:
-            raise UsageError("give either --time or --fwhm, not both")
-        time = fwhm_to_time(fwhm)
-    names = list(fields) if fields else list(ls.fields)
-    if not names:
-        raise UsageError("the level set carries no field: convert the mesh with --field or --field-file")
-    for name in names:
-        if name not in ls.fields:
-            raise UsageError(f"no field '{name}' in the level set (fields: {', '.join(ls.fields) or 'none'})")
-        v = ls.fields[name]
-        bad = ~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
-        if bad.any():
-            raise DataError(f"field '{name}' is missing (NaN) on {int(bad.sum())} of {ls.n_band} band voxels: "
-                            "data must cover the whole band")
+    time = resolve_time(time, fwhm)
+    # NaN on band voxels: the data do not cover the band (a field volume masked to a ribbon, say)
+    names = select_fields(ls.fields, fields, "the level set", "band voxels",
+                          "convert the mesh with --field or --field-file")
     dist = check_distance(ls)
     t_ops = _time.perf_counter()
     exact_cp = exact_closest_points and vertices is not None and faces is not None and ls.closest_face is not None

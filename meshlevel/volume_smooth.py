@@ -87,16 +87,13 @@ def smooth_volume_along_surface(
 def _run(shape, affine, surface, flow, get, put, *, band, time, fwhm, steps, dt, integrator, outside, engine, sign,
          max_memory, progress):
     from .integrate import integrate
-    from .smooth import fwhm_to_time
+    from .smooth import resolve_time
 
     if outside not in OUTSIDE:
         raise UsageError(f"--outside must be one of {', '.join(OUTSIDE)}")
     if len(shape) not in (3, 4):
         raise DataError(f"volume data must be 3-D or 4-D, got shape {tuple(shape)}")
-    if fwhm is not None:
-        if time is not None:
-            raise UsageError("give either --time or --fwhm, not both")
-        time = fwhm_to_time(fwhm)
+    time = resolve_time(time, fwhm)
     t0 = _time.perf_counter()
     ls, problem, crep, folds = _prepare(shape, affine, surface, flow, band, engine, sign, max_memory)
     t_prep = _time.perf_counter() - t0

@@ -83,7 +83,7 @@ def test_levelset_file_smoothing_and_errors(tmp_path, ico5):
     z["field:u"][:10] = np.nan
     np.savez(tmp_path / "hole.npz", **z)
     r = run("smooth", tmp_path / "hole.npz", tmp_path / "x.npz", "--time", "0.01")
-    assert r.exit_code == 1 and "band" in r.stderr
+    assert r.exit_code == 1 and "band voxels" in r.stderr
     # ψ that is not a distance: refused
     z = dict(np.load(tmp_path / "bare.npz"))
     z["psi"] = z["psi"] * 5
