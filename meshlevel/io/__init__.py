@@ -31,6 +31,7 @@ Errors
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import numpy as np
@@ -185,40 +186,46 @@ def write_surface(surface: Surface, path: str) -> None:
             raise UsageError(f"{path} names a per-vertex data file; a mesh needs one of: {_paths.MESH_EXTENSIONS_TEXT}")
         raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
     gz = path.lower().endswith(".gz")
-    with atomic_output(path) as tmp:
-        try:
-            if fmt == "ply":
-                from .ply import write_ply
+    with atomic_output(path) as tmp, _write_errors(path):
+        if fmt == "ply":
+            from .ply import write_ply
 
-                write_ply(surface, tmp)
-            elif fmt == "vtk":
-                from .vtk import write_vtk
+            write_ply(surface, tmp)
+        elif fmt == "vtk":
+            from .vtk import write_vtk
 
-                write_vtk(surface, tmp)
-            elif fmt == "obj":
-                from .obj_off_stl import write_obj
+            write_vtk(surface, tmp)
+        elif fmt == "obj":
+            from .obj_off_stl import write_obj
 
-                write_obj(surface, tmp)
-            elif fmt == "off":
-                from .obj_off_stl import write_off
+            write_obj(surface, tmp)
+        elif fmt == "off":
+            from .obj_off_stl import write_off
 
-                write_off(surface, tmp)
-            elif fmt == "stl":
-                from .obj_off_stl import write_stl
+            write_off(surface, tmp)
+        elif fmt == "stl":
+            from .obj_off_stl import write_stl
 
-                write_stl(surface, tmp)
-            elif fmt == "gifti":
-                from .gifti import write_gifti_surface
+            write_stl(surface, tmp)
+        elif fmt == "gifti":
+            from .gifti import write_gifti_surface
 
-                write_gifti_surface(surface, tmp, gz=gz)
-            else:
-                from .freesurfer import write_freesurfer_surface
+            write_gifti_surface(surface, tmp, gz=gz)
+        else:
+            from .freesurfer import write_freesurfer_surface
 
-                write_freesurfer_surface(surface, tmp)
-        except ValueError as err:
-            raise DataError(f"cannot write {path}: {one_line(err)}") from err
-        except OSError as err:
-            raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err
+            write_freesurfer_surface(surface, tmp)
+
+
+@contextlib.contextmanager
+def _write_errors(path: str):
+    """Writers' exceptions as user-facing errors: bad values are data errors, file system ones usage errors."""
+    try:
+        yield
+    except ValueError as err:
+        raise DataError(f"cannot write {path}: {one_line(err)}") from err
+    except OSError as err:
+        raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err
 
 
 def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
@@ -313,29 +320,24 @@ def write_field(values: np.ndarray, path: str) -> None:
     low = path.lower()
     if fmt == "gifti" and (low.endswith(".label.gii") or low.endswith(".label.gii.gz")):
         raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
-    with atomic_output(path) as tmp:
-        try:
-            if fmt == "npy":
-                from .sidecar import write_npy
+    with atomic_output(path) as tmp, _write_errors(path):
+        if fmt == "npy":
+            from .sidecar import write_npy
 
-                write_npy(values, tmp)
-            elif fmt in ("txt", "csv"):
-                from .sidecar import write_text
+            write_npy(values, tmp)
+        elif fmt in ("txt", "csv"):
+            from .sidecar import write_text
 
-                write_text(values, tmp, "," if fmt == "csv" else " ")
-            elif fmt == "gifti":
-                from .gifti import write_gifti_data
+            write_text(values, tmp, "," if fmt == "csv" else " ")
+        elif fmt == "gifti":
+            from .gifti import write_gifti_data
 
-                write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"))
-            elif fmt == "mgh":
-                from .freesurfer import write_mgh
+            write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"))
+        elif fmt == "mgh":
+            from .freesurfer import write_mgh
 
-                write_mgh(values, tmp)
-            else:
-                from .freesurfer import write_curv
+            write_mgh(values, tmp)
+        else:
+            from .freesurfer import write_curv
 
-                write_curv(values, tmp)
-        except ValueError as err:
-            raise DataError(f"cannot write {path}: {one_line(err)}") from err
-        except OSError as err:
-            raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err
+            write_curv(values, tmp)
