@@ -98,20 +98,11 @@ from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
 from .band import _find, band_normals, forward_discretization, _position_map
+from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
-
-
-def ruuth_merriman_band(order: int, dim: int = 3) -> float:
-    """Band half-width (voxels) Ruuth & Merriman require for interpolation of degree ``order``.
-
-    √((d−1)(p+1)²/4 + (1+(p+1)/2)²): the farthest a degree-p interpolation
-    stencil at the closest point of a node reached by a one-voxel stencil can be.
-    """
-    p = order
-    return math.sqrt((dim - 1) * (p + 1) ** 2 / 4.0 + (1.0 + (p + 1) / 2.0) ** 2)
 
 
 def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.ndarray | None = None) -> np.ndarray:
@@ -159,20 +150,7 @@ def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.n
     return ls.band_points() - step[:, None] * N
 
 
-def _axis_weights(s: np.ndarray, order: int) -> np.ndarray:
-    """(#P, order+1) 1-D weights at fraction s ∈ [0, 1) for nodes −1..2 (cubic) or 0..1 (linear)."""
-    if order == 1:
-        return np.stack([1.0 - s, s], axis=1)
-    # Lagrange basis on the nodes −1, 0, 1, 2
-    return np.stack(
-        [
-            -s * (s - 1.0) * (s - 2.0) / 6.0,
-            (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
-            -(s + 1.0) * s * (s - 2.0) / 2.0,
-            (s + 1.0) * s * (s - 1.0) / 6.0,
-        ],
-        axis=1,
-    )
+_axis_weights = axis_weights
 
 
 def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
@@ -238,19 +216,8 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
         bad += int(missing.sum())
         off_grid += int((~in_grid).sum())
         indices[start : start + t.shape[0]] = np.maximum(pos, 0)
-    if off_grid:
-        raise DataError(
-            f"{'tricubic' if order == 3 else 'trilinear'} interpolation at {off_grid} of {P} points reads voxels "
-            "outside the grid: the grid must extend at least "
-            f"{ruuth_merriman_band(order):.2f} voxels beyond the surface (pad the grid)"
-        )
-    if bad:
-        need = ruuth_merriman_band(order)
-        raise DataError(
-            f"{'tricubic' if order == 3 else 'trilinear'} interpolation at {bad} of {P} closest points reads "
-            f"voxels outside the band: the band must be at least {need:.2f} voxels "
-            f"(Ruuth–Merriman, √((d−1)(p+1)²/4 + (1+(p+1)/2)²) for p = {order}); this one is {ls.band:g}"
-        )
+    if off_grid or bad:
+        raise stencil_error(order, bad, off_grid, P, ls.band)
     indptr = np.arange(0, P * k**3 + 1, k**3, dtype=np.int64)
     return sp.csr_matrix((data.ravel(), indices.ravel(), indptr), shape=(P, ls.n_band))
 
@@ -306,15 +273,29 @@ def flat_discretization(ls: LevelSet) -> Discretization:
 class ClosestPointProblem(Problem):
     """A Problem on the flat band operator that must be re-extended after every step.
 
-    Identical to Problem except that it never claims to be symmetric-linear:
-    the Chebyshev scheme jumps to the final time in one go and would never
-    call ``project``, so the integrator refuses it (and ``auto`` does not
-    pick it).
+    Identical to Problem except that it never claims to be symmetric-linear
+    (the symmetric Chebyshev scheme jumps to the final time in one go and would
+    never call ``project``, so the integrator refuses it), and that heat on a
+    grid with orthogonal axes runs on the matrix-free 7-point Laplacian
+    (stencil.Laplacian7, ``laplacian``): same numbers as −K/M, no K assembled
+    (6.6 s at 2.3 M voxels) and 5× faster products.
     """
+
+    laplacian = None
 
     @property
     def symmetric_linear(self) -> bool:  # type: ignore[override]
         return False
+
+    def rhs(self, U: np.ndarray) -> np.ndarray:
+        if self.laplacian is not None and self.flow.linear:
+            return self.laplacian @ U
+        return super().rhs(U)
+
+    def lambda_bound(self) -> float:
+        if self.laplacian is not None and self.flow.linear and self._lam is None:
+            self._lam = self.laplacian.lambda_max_bound()
+        return super().lambda_bound()
 
 
 def semi_implicit_steps(problem: Problem, time: float, ratio: float = SEMI_IMPLICIT_STEP) -> int:
@@ -420,11 +401,14 @@ def cpm_problem(
     flow = Flow("heat") if flow is None else flow
     if cp is None:
         cp = closest_points(ls, vertices, faces)
-    E = extension_matrix(ls, cp, order)
+    E = TricubicExtension(ls, cp) if order == 3 else extension_matrix(ls, cp, order)
     warnings: list[str] = []
     if reach > 0:
-        used = np.zeros(ls.n_band, dtype=bool)
-        used[E.indices] = True
+        if order == 3:
+            used = E.used()
+        else:
+            used = np.zeros(ls.n_band, dtype=bool)
+            used[E.indices] = True
         leaves = _reach_leaves(ls, used, reach)
         if leaves and not strict_reach:
             # folded surfaces (sulci) leave the band here and there; the no-flux edge then costs
@@ -448,6 +432,7 @@ def cpm_problem(
             )
     problem = ClosestPointProblem(flat_discretization(ls), flow)
     problem.extension = E
+    problem.laplacian = Laplacian7.of(ls)
     problem.warnings = warnings
 
     def project(U: np.ndarray) -> np.ndarray:

@@ -1,0 +1,250 @@
+"""Matrix-free band operators of the Closest Point Method (compiled kernels, numpy fallbacks).
+
+tricubic_runs(ls, points) -> starts (#P, 16) int32, weights (#P, 12) float64
+    The tricubic Lagrange stencil of each world point as 16 runs of 4
+    consecutive band positions (the band index is sorted, so voxels adjacent
+    along the last axis are adjacent in band data) and the three 1-D weight
+    vectors wx | wy | wz.
+TricubicExtension(ls, cp)
+    E with ``E @ U`` = the interpolant of U at cp[b] for every band voxel b:
+    the closest-point extension, 160 bytes per row where a CSR matrix needs 768.
+Laplacian7(ls) or None
+    The flat 7-point Laplacian on the band, no flux out of it: ``L @ U``.
+    Only for grids with orthogonal axes (None otherwise: use
+    closest_point.flat_discretization, which handles any affine).
+KERNELS : bool
+    Whether the C kernels (meshlevel/implicit/_stencil.c) were built. Without
+    them the same operators run through scipy.sparse and numpy
+    (tests/test_stencil.py checks that both give the same numbers).
+
+Why matrix-free: one closest-point step on 2.33 M band voxels (fsaverage5
+pial at 0.56 mm) spent 205 ms in ``E @ U`` as a CSR product (64 nonzeros per
+row, 1.8 GB read), more than all the rest of the step.
+
+See also: closest_point (the method, the error messages and band-width rules),
+band (positions, neighbours).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import DataError
+from ..levelset import LevelSet
+from .band import _find, _position_map, axis_neighbors
+
+try:
+    from . import _stencil  # type: ignore[attr-defined]
+
+    KERNELS = True
+except ImportError:  # no compiler at install time: numpy/scipy paths
+    _stencil = None
+    KERNELS = False
+
+_CHUNK = 1 << 18
+
+
+def ruuth_merriman_band(order: int, dim: int = 3) -> float:
+    """Band half-width (voxels) Ruuth & Merriman require for interpolation of degree ``order``.
+
+    √((d−1)(p+1)²/4 + (1+(p+1)/2)²): the farthest a degree-p interpolation
+    stencil at the closest point of a node reached by a one-voxel stencil can be.
+    """
+    p = order
+    return math.sqrt((dim - 1) * (p + 1) ** 2 / 4.0 + (1.0 + (p + 1) / 2.0) ** 2)
+
+
+def axis_weights(s: np.ndarray, order: int) -> np.ndarray:
+    """(#P, order+1) 1-D Lagrange weights at fraction s ∈ [0, 1) on nodes −1..2 (cubic) or 0..1 (linear)."""
+    if order == 1:
+        return np.stack([1.0 - s, s], axis=1)
+    return np.stack(
+        [
+            -s * (s - 1.0) * (s - 2.0) / 6.0,
+            (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
+            -(s + 1.0) * s * (s - 2.0) / 2.0,
+            (s + 1.0) * s * (s - 1.0) / 6.0,
+        ],
+        axis=1,
+    )
+
+
+def stencil_error(order: int, bad: int, off_grid: int, total: int, band: float) -> DataError:
+    """The DataError for interpolation stencils that leave the grid or the band."""
+    name = "tricubic" if order == 3 else "trilinear"
+    need = ruuth_merriman_band(order)
+    if off_grid:
+        return DataError(
+            f"{name} interpolation at {off_grid} of {total} points reads voxels outside the grid: the grid must "
+            f"extend at least {need:.2f} voxels beyond the surface (pad the grid)"
+        )
+    return DataError(
+        f"{name} interpolation at {bad} of {total} closest points reads voxels outside the band: the band must "
+        f"be at least {need:.2f} voxels (Ruuth–Merriman, √((d−1)(p+1)²/4 + (1+(p+1)/2)²) for p = {order}); "
+        f"this one is {band:g}"
+    )
+
+
+def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tricubic Lagrange stencils of world points as runs of band positions.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    points : (#P, 3) float, world coordinates
+
+    Returns
+    -------
+    starts : (#P, 16) int32
+        Band position of voxel (i−1+a, j−1+b, k−1) for a, b = 0..3 (row-major
+        in a, b); the run continues with the next three positions.
+    weights : (#P, 12) float64
+        wx (4) | wy (4) | wz (4): the interpolant is
+        Σ wx[a] wy[b] wz[c] u[starts[4a+b] + c].
+
+    Raises
+    ------
+    DataError
+        NaN points, or a stencil leaving the grid or the band.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(pts)):
+        raise DataError("closest points contain NaN or inf")
+    P = pts.shape[0]
+    shape = np.array(ls.shape, dtype=np.int64)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    a, b = np.meshgrid(np.arange(-1, 3), np.arange(-1, 3), indexing="ij")
+    run_off = (a * strides[0] + b * strides[1] - 1).ravel()
+    pmap = _position_map(ls)
+    starts = np.empty((P, 16), dtype=np.int32)
+    weights = np.empty((P, 12))
+    bad = off_grid = 0
+    for lo in range(0, P, _CHUNK):  # bounded temporaries
+        t = ls.world_to_index(pts[lo : lo + _CHUNK])
+        base = np.floor(t).astype(np.int64)
+        s = t - base
+        n = t.shape[0]
+        for ax in range(3):
+            weights[lo : lo + n, 4 * ax : 4 * ax + 4] = axis_weights(s[:, ax], 3)
+        in_grid = np.all((base >= 1) & (base + 2 < shape), axis=1)
+        flat = (np.where(in_grid[:, None], base, 1) @ strides)[:, None] + run_off[None, :]
+        if pmap is not None:
+            first, last = pmap[flat].astype(np.int64), pmap[flat + 3].astype(np.int64)
+        else:
+            valid = np.broadcast_to(in_grid[:, None], flat.shape)
+            first, last = _find(ls.band_index, flat, valid), _find(ls.band_index, flat + 3, valid)
+        # the run is whole iff its ends are 3 apart in the sorted band
+        ok = np.all((first >= 0) & (last == first + 3), axis=1) & in_grid
+        bad += int((~ok & in_grid).sum())
+        off_grid += int((~in_grid).sum())
+        starts[lo : lo + n] = np.where(ok[:, None], first, 0)
+    if off_grid or bad:
+        raise stencil_error(3, bad, off_grid, P, ls.band)
+    return starts, weights
+
+
+def runs_to_csr(starts: np.ndarray, weights: np.ndarray, n_cols: int):
+    """The CSR matrix (#P, n_cols) of tricubic runs (64 nonzeros per row)."""
+    import scipy.sparse as sp
+
+    P = starts.shape[0]
+    idx = (starts.astype(np.int64)[:, :, None] + np.arange(4)[None, None, :]).reshape(P, 64)
+    wx, wy, wz = weights[:, 0:4], weights[:, 4:8], weights[:, 8:12]
+    data = np.einsum("pa,pb,pc->pabc", wx, wy, wz).reshape(P, 64)
+    indptr = np.arange(0, 64 * P + 1, 64, dtype=np.int64)
+    return sp.csr_matrix((data.ravel(), idx.ravel(), indptr), shape=(P, n_cols))
+
+
+class TricubicExtension:
+    """The closest-point extension E (#B × #B) in run form; ``E @ U`` for (#B,) or (#B, C) U.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    cp : (#B, 3) float, the closest points of the band voxels
+
+    Attributes
+    ----------
+    starts, weights : see tricubic_runs
+    shape : (#B, #B)
+    """
+
+    def __init__(self, ls: LevelSet, cp: np.ndarray) -> None:
+        self.starts, self.weights = tricubic_runs(ls, cp)
+        self.shape = (self.starts.shape[0], ls.n_band)
+        self._csr = None
+
+    @property
+    def nnz(self) -> int:
+        return 64 * self.shape[0]
+
+    def used(self) -> np.ndarray:
+        """(#B,) bool: the band voxels some stencil reads."""
+        mask = np.zeros(self.shape[1], dtype=bool)
+        for k in range(4):
+            mask[self.starts.ravel() + k] = True
+        return mask
+
+    def tocsr(self):
+        if self._csr is None:
+            self._csr = runs_to_csr(self.starts, self.weights, self.shape[1])
+        return self._csr
+
+    def __matmul__(self, U: np.ndarray) -> np.ndarray:
+        U = np.asarray(U, dtype=np.float64)
+        if not KERNELS:
+            return self.tocsr() @ U
+        V = np.ascontiguousarray(U.reshape(U.shape[0], -1))
+        out = np.empty((self.shape[0], V.shape[1]))
+        _stencil.tricubic_apply(self.starts, self.weights, V, out, V.shape[1])
+        return out.reshape((self.shape[0],) + U.shape[1:])
+
+
+class Laplacian7:
+    """The 7-point Laplacian on the band voxels with no flux out of the band: ``L @ U``.
+
+    (L u)[b] = Σ_axes Σ_± (u[b ± e_a] − u[b]) / h_a², over the neighbours that
+    are band voxels. Equal to −Dᵀ W D / M of closest_point.flat_discretization
+    on grids whose axes are orthogonal (tests/test_stencil.py).
+
+    Build with Laplacian7.of(ls), which returns None for oblique grids.
+    """
+
+    def __init__(self, neighbors: np.ndarray, inv_h2: np.ndarray) -> None:
+        self.neighbors = np.ascontiguousarray(neighbors, dtype=np.int32)
+        self.inv_h2 = np.ascontiguousarray(inv_h2, dtype=np.float64)
+        n = self.neighbors.shape[0]
+        self.shape = (n, n)
+
+    @classmethod
+    def of(cls, ls: LevelSet) -> "Laplacian7 | None":
+        A = np.asarray(ls.affine, dtype=np.float64)[:3, :3]
+        G = A.T @ A
+        off = G - np.diag(np.diag(G))
+        if np.any(np.abs(off) > 1e-9 * np.diag(G).max()) or ls.n_band >= 2**31:
+            return None
+        plus, minus = axis_neighbors(ls, +1), axis_neighbors(ls, -1)
+        nb = np.empty((ls.n_band, 6), dtype=np.int32)
+        nb[:, 0::2] = plus
+        nb[:, 1::2] = minus
+        return cls(nb, 1.0 / np.diag(G))
+
+    def lambda_max_bound(self) -> float:
+        """Gershgorin bound of the spectral radius: 4 Σ 1/h_a²."""
+        return float(4.0 * self.inv_h2.sum())
+
+    def __matmul__(self, U: np.ndarray) -> np.ndarray:
+        U = np.asarray(U, dtype=np.float64)
+        V = np.ascontiguousarray(U.reshape(U.shape[0], -1))
+        if KERNELS:
+            out = np.empty_like(V)
+            _stencil.laplacian7(self.neighbors, self.inv_h2, V, out, V.shape[1])
+        else:
+            out = np.zeros_like(V)
+            for j in range(6):
+                nb = self.neighbors[:, j]
+                has = nb >= 0
+                out[has] += self.inv_h2[j >> 1] * (V[nb[has]] - V[has])
+        return out.reshape(U.shape)

@@ -1,0 +1,83 @@
+"""Matrix-free CPM operators (meshlevel.implicit.stencil) against their sparse-matrix definitions.
+
+The C kernels and the numpy fallbacks must give the same numbers as the CSR
+extension matrix and −K/M of the flat discretization.
+"""
+
+import numpy as np
+import pytest
+
+from meshlevel.convert.grid import grid_for_mesh
+from meshlevel.convert.pipeline import mesh_to_levelset
+from meshlevel.errors import DataError
+from meshlevel.flows import Flow
+from meshlevel.implicit import stencil
+from meshlevel.implicit.closest_point import closest_points, cpm_problem, extension_matrix
+from meshlevel.implicit.stencil import Laplacian7, TricubicExtension
+from meshlevel.levelset import LevelSet
+from meshlevel.shapes import icosphere
+from meshlevel.surface import Surface
+
+
+@pytest.fixture(scope="module")
+def sphere_ls():
+    V, F = icosphere(3)
+    s = Surface(V, F, {"u": V[:, 2].copy()})
+    ls, _ = mesh_to_levelset(s, ["u"], grid_for_mesh(V, F, resolution=40, band=5), band=5)
+    return ls
+
+
+@pytest.fixture(params=["kernel", "numpy"])
+def mode(request, monkeypatch):
+    if request.param == "kernel" and not stencil.KERNELS:
+        pytest.skip("C kernels not built")
+    if request.param == "numpy":
+        monkeypatch.setattr(stencil, "KERNELS", False)
+    return request.param
+
+
+def test_extension_equals_csr(sphere_ls, mode):
+    ls = sphere_ls
+    cp = closest_points(ls)
+    E = extension_matrix(ls, cp)
+    T = TricubicExtension(ls, cp)
+    rng = np.random.default_rng(1)
+    for U in (rng.standard_normal(ls.n_band), rng.standard_normal((ls.n_band, 3))):
+        ref = E @ U
+        assert np.abs(T @ U - ref).max() <= 1e-13 * np.abs(ref).max()
+    # rows reproduce constants and linear functions exactly (tricubic Lagrange)
+    X = ls.band_points()
+    lin = X @ np.array([0.3, -1.2, 0.7]) + 2.0
+    assert np.abs(T @ lin - (cp @ np.array([0.3, -1.2, 0.7]) + 2.0)).max() < 1e-12
+    assert T.used().sum() == np.unique(E.indices).size
+
+
+def test_laplacian_equals_flat_operator(sphere_ls, mode):
+    ls = sphere_ls
+    problem, _ = cpm_problem(ls, Flow("heat"), reach=0)
+    L = Laplacian7.of(ls)
+    assert L is not None
+    K = problem.disc.stiffness()
+    M = problem.disc.mass
+    U = np.random.default_rng(2).standard_normal((ls.n_band, 2))
+    ref = -(K @ U) / M[:, None]
+    assert np.abs(L @ U - ref).max() <= 1e-10 * np.abs(ref).max()
+    assert np.allclose(L @ np.ones(ls.n_band), 0.0, atol=1e-9)
+    # the Gershgorin bound is the flat one, 12/h², and bounds the bound of K/M
+    assert L.lambda_max_bound() == pytest.approx(12.0 / ls.h**2, rel=1e-12)
+    assert L.lambda_max_bound() >= problem.disc.lambda_max_bound(K) * (1 - 1e-12)
+
+
+def test_oblique_grid_has_no_7_point_laplacian(sphere_ls):
+    ls = sphere_ls
+    A = ls.affine.copy()
+    A[0, 1] = 0.3 * A[0, 0]
+    sheared = LevelSet(ls.psi, A, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds))
+    assert Laplacian7.of(sheared) is None
+
+
+def test_stencil_outside_band_is_refused(sphere_ls):
+    ls = sphere_ls
+    far = ls.band_points()[:5] + 20 * ls.h  # well off the surface: stencils leave the band
+    with pytest.raises(DataError, match="outside the (band|grid)"):
+        TricubicExtension(ls, far)
