@@ -97,6 +97,15 @@ class Problem:
     def symmetric_linear(self) -> bool:
         return self.linear is None and self.flow.linear
 
+    def chebyshev_form(self) -> tuple[Callable[[np.ndarray], np.ndarray], float] | None:
+        """(B, λ̄) with u_t = −B u and the spectrum of B within [0, λ̄] (up to small imaginary
+        parts), for the chebyshev scheme; None when the flow has no such linear form."""
+        if not self.symmetric_linear:
+            return None
+        K = self.heat_stiffness()
+        m = self.disc.mass[:, None]
+        return (lambda V: (K @ V) / m), self.lambda_bound()
+
     @property
     def n_nodes(self) -> int:
         return self.disc.n_nodes if self.disc is not None else self.linear.shape[0]
@@ -206,8 +215,9 @@ def integrate(
         raise UsageError(f"--order must be 1 or 2, got {order}")
     if scheme not in SCHEMES:
         raise UsageError(f"unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
-    if scheme == "chebyshev" and not problem.symmetric_linear:
-        raise UsageError("--scheme chebyshev solves linear heat on the cotangent operator only")
+    cheb = problem.chebyshev_form()
+    if scheme == "chebyshev" and cheb is None:
+        raise UsageError("--scheme chebyshev solves linear heat only")
     if scheme == "chebyshev" and until_std is not None:
         raise UsageError("--scheme chebyshev jumps straight to the final time: it cannot stop at --until-std")
     for name, v in (("time", time), ("dt", dt)):
@@ -231,7 +241,7 @@ def integrate(
     if time is not None and steps is not None and dt is not None and not math.isclose(steps * dt, time, rel_tol=1e-9):
         raise UsageError(f"--steps × --dt = {steps * dt} differs from --time {time}")
     if scheme == "auto":
-        if problem.symmetric_linear and until_std is None and dt is None and steps is None:
+        if cheb is not None and until_std is None and dt is None and steps is None:
             scheme = "chebyshev"
         elif dt is not None and dt > dt_stable:
             scheme = "semi-implicit"
@@ -279,8 +289,15 @@ def integrate(
     if scheme == "chebyshev":
         if time is None:
             time = steps * dt
-        U, terms = chebyshev_heat(problem, U, time)
-        info.update(dt=time, chebyshev_terms=terms, tolerance=CHEBYSHEV_TOL)
+        scale = float(np.abs(U).max()) if U.size else 0.0
+        U, terms = chebyshev_exp(cheb[0], cheb[1], U, time)
+        if not np.all(np.isfinite(U)) or (U.size and np.abs(U).max() > 2.0 * scale + 1e-300):
+            # heat cannot double the data's largest magnitude: the spectrum left the interval
+            raise DataError("the Chebyshev heat series diverged (operator spectrum outside its bound); "
+                            "use --integrator explicit")
+        if project is not None:
+            U = project(U)
+        info.update(dt=time, chebyshev_terms=terms, tolerance=CHEBYSHEV_TOL, lambda_max_bound=cheb[1])
         done, dt = 1, time
     elif nmax > 0 and dt > 0:
         if scheme == "explicit":
@@ -410,19 +427,23 @@ def _scaled_bessel_i(a: float, tol: float) -> np.ndarray:
     return ive[: max(N, 1) + 1]
 
 
-def chebyshev_heat(problem: "Problem", U: np.ndarray, T: float) -> tuple[np.ndarray, int]:
-    """exp(−T M⁻¹K) U by the Chebyshev series on [0, λ̄] (see the module header)."""
+def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarray, T: float) -> tuple[np.ndarray, int]:
+    """exp(−T B) U by the Chebyshev series on [0, λ̄] (see the module header).
+
+    B : callable V ↦ B V, the spectrum of B in [0, λ̄] (a nonsymmetric B whose
+    eigenvalues have small imaginary parts works too: the series of the entire
+    function e^z converges on the thin ellipse around the interval; the
+    closest-point operator of implicit.closest_point is one).
+    Returns (exp(−T B) U, number of products with B).
+    """
     if T == 0:
         return U.copy(), 0
-    K = problem.heat_stiffness()
-    m = problem.disc.mass[:, None]
-    lam = problem.lambda_bound()
     a = 0.5 * T * lam
     c = _scaled_bessel_i(a, CHEBYSHEV_TOL)
     c[1:] *= 2.0 * (-1.0) ** np.arange(1, c.size)
 
     def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]
-        return (2.0 / lam) * ((K @ V) / m) - V
+        return (2.0 / lam) * B(V) - V
 
     v_prev, v = U, y(U)
     out = c[0] * U + c[1] * v if c.size > 1 else c[0] * U

@@ -111,6 +111,7 @@ def smooth_levelset(
     """
     from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
     from .implicit.projection import projection_discretization
+    from .implicit.stencil import orthogonal_axes
 
     t0 = _time.perf_counter()
     if scheme not in IMPLICIT_SCHEMES:
@@ -146,6 +147,7 @@ def smooth_levelset(
                    ls.closest_face, ls.closest_bary, dict(ls.provenance))
     per_field = {}
     warnings: list[str] = []
+    cut_edges = [0]
     for name in names:
         U0 = ls.fields[name].reshape(ls.n_band, -1).astype(np.float64)
         kind = ls.kind(name)
@@ -156,15 +158,25 @@ def smooth_levelset(
                 prob = Problem(projection_discretization(ls), fl)
                 return integrate(prob, data, time=time, steps=steps, dt=dt, scheme=integrator, order=order, clamp=clamp,
                                  project=_chromaticity_project if renorm else None, progress=progress)
-            prob, extend = cpm_problem(ls, fl, cp=cp, reach=2 if order == 2 else 1, strict_reach=False)
+            # heat on an orthogonal grid: one Chebyshev series of the stabilized operator, ≈ 3× fewer
+            # extensions than SSP-RK2 steps (ClosestPointProblem.chebyshev_form)
+            cheb_ok = fl.linear and steps is None and dt is None and orthogonal_axes(ls.affine)
+            if integrator == "chebyshev" and not cheb_ok:
+                raise UsageError("--integrator chebyshev on the closest-point scheme needs heat, --time or --fwhm "
+                                 "(not --steps/--dt), and a grid with orthogonal axes")
+            use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
+            reach = 1 if use_cheb or order == 1 else 2
+            # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would
+            # carry data from bank to bank (fsaverage5 pial: 46 vertices off the mesh result by > 0.1, none
+            # once the ridge is cut; cutting made the stepped scheme worse: 11 such vertices instead of 0)
+            prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb)
             for w in prob.warnings:
                 if w not in warnings:
                     warnings.append(w)
+            cut_edges[0] = prob.cut_edges
             proj = (lambda U: _chromaticity_project(extend(U))) if renorm else extend
-            sch, st = integrator, steps
+            sch, st = ("chebyshev" if use_cheb else integrator), steps
             T_total = time if time is not None else (steps or 0) * (dt or 0)
-            if sch == "chebyshev":
-                raise UsageError("--integrator chebyshev skips the re-extension the closest-point scheme needs")
             if sch == "auto":
                 # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
                 # extension per step, where each semi-implicit step needs a CG solve (≈ 1.6× the time on the
@@ -186,6 +198,7 @@ def smooth_levelset(
         "scheme": scheme,
         "closest_points": ("exact, from the mesh" if exact_cp else "from ψ (x − ψ∇ψ)") if scheme == "closest-point" else None,
         "closest_points_from_mesh_on_ridges": cp_fixed,
+        "stencil_edges_cut_between_sheets": cut_edges[0],
         "flow": flow.describe(),
         "band_voxels": ls.n_band,
         "grid": list(ls.shape),

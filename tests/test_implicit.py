@@ -335,13 +335,41 @@ def test_flat_plane_is_planar_heat_on_each_slice():
 # -- the integrator's contract ------------------------------------------------------------------
 
 
-def test_cpm_refuses_chebyshev_and_auto_picks_a_stepper():
+def test_cpm_chebyshev_heat_is_second_order_and_matches_explicit(spheres, surface_points):
+    # one Chebyshev series of the stabilized operator, then one extension (measured 4.9e-4, 2.2e-4,
+    # 1.2e-4 at 32³, 48³, 64³ in 48, 71, 93 products; explicit SSP-RK2 3.8e-4, 1.6e-4, 9.3e-5 in
+    # 51, 114, 202 steps)
+    errs, terms = [], []
+    for n in (32, 48, 64):
+        ls = spheres[n]
+        cp = exact_cp(ls)
+        problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=1)
+        u0 = project(sphere_field(cp))
+        u, info = integrate(problem, u0, time=T, project=project)
+        assert info["scheme"] == "chebyshev"
+        ue, inf_e = integrate(problem, u0, time=T, scheme="explicit", project=project)
+        errs.append(surface_error(ls, u, surface_points))
+        terms.append((info["chebyshev_terms"], inf_e["steps"]))
+        assert errs[-1] < 1.6 * surface_error(ls, ue, surface_points)
+    assert terms[2][0] < 0.6 * terms[2][1]  # the gain grows like h: 54/51, 77/114, 101/202
+    assert errs[0] < 6e-4 and errs[2] < 1.5e-4
+    assert errs[0] / errs[2] > 3.0  # second order: (64/32)² = 4
+
+
+def test_cpm_chebyshev_needs_heat_and_auto_picks_a_stepper_otherwise():
     ls = small_sphere()
     cp = exact_cp(ls)
-    problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
+    problem, project = cpm_problem(ls, Flow("tv", epsilon=0.5), cp=cp)
     with pytest.raises(UsageError):
         integrate(problem, sphere_field(cp), time=0.01, scheme="chebyshev", project=project)
-    _, info = integrate(problem, sphere_field(cp), time=0.01, project=project)
+    _, info = integrate(problem, sphere_field(cp), time=0.001, project=project)
+    assert info["scheme"] == "explicit"
+    # an oblique grid has no 7-point Laplacian: heat falls back to time stepping
+    A = np.array([[1, 0.25, 0], [0, 1, -0.15], [0, 0, 1]]) * (3.6 / 28)
+    ob = sphere_levelset(28, 5.5, A, extent=1.8)
+    problem, project = cpm_problem(ob, Flow("heat"), cp=exact_cp(ob))
+    assert problem.chebyshev_form() is None
+    _, info = integrate(problem, sphere_field(exact_cp(ob)), time=0.001, project=project)
     assert info["scheme"] == "explicit"
 
 

@@ -102,6 +102,9 @@ from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
+CHEBYSHEV_GAMMA = 0.25  # stabilization γ / λ̄_L (0.5 is Macdonald et al.'s 2d/h²; 0.25 measured 13 % more accurate)
+FOLD_CUT = 2.5  # closest points this many voxels apart, normals opposed: neighbours on two sheets
+CHEBYSHEV_MARGIN = 1.15  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
 
 
@@ -282,10 +285,40 @@ class ClosestPointProblem(Problem):
     """
 
     laplacian = None
+    extension = None
 
     @property
     def symmetric_linear(self) -> bool:  # type: ignore[override]
         return False
+
+    def chebyshev_form(self):
+        """Heat as u_t = −B u with B u = −(L E u − γ (u − E u)), γ = λ̄_L/4 (Macdonald, Brandman &
+        Ruuth 2011's stabilized operator, with the measured best γ): exp(−T B) in one Chebyshev
+        series, then E once (integrate's ``project``).
+
+        Why it is safe: on extended data (u = E u) B is the surface Laplacian; the γ term damps what
+        is not constant along normals. The spectrum of B measured on unit spheres (24³, dense
+        eigenvalues) lies in [0, 1.03 λ̄_L] with |Im| ≤ 0.036 λ̄_L and no negative real part, where
+        the unstabilized E L has 505 eigenvalues on the wrong side; CHEBYSHEV_MARGIN covers the
+        1.03. Accuracy (sphere, t = 0.05): 1.3–1.5× the explicit scheme's error, second order,
+        with ≈ 3× fewer products (32³ … 96³: 4.9e-4, 2.2e-4, 1.2e-4, 5.5e-5 in 48, 71, 93, 139
+        products against 51, 114, 202, 455 explicit steps). Only the voxels the stencils read
+        must see all six neighbours (reach 1): the band edge enters nothing else.
+        """
+        if self.laplacian is None or not self.flow.linear or self.extension is None:
+            return None
+        rho = self.laplacian.lambda_max_bound()
+        gamma = CHEBYSHEV_GAMMA * rho
+        E, L = self.extension, self.laplacian
+
+        def B(V: np.ndarray) -> np.ndarray:
+            W = E @ V
+            out = L @ W
+            out += gamma * (W - V)
+            out *= -1.0
+            return out
+
+        return B, CHEBYSHEV_MARGIN * rho
 
     def rhs(self, U: np.ndarray) -> np.ndarray:
         if self.laplacian is not None and self.flow.linear:
@@ -359,6 +392,7 @@ def cpm_problem(
     faces: np.ndarray | None = None,
     reach: int = 2,
     strict_reach: bool = True,
+    cut_folds: bool = False,
 ) -> tuple[ClosestPointProblem, Callable[[np.ndarray], np.ndarray]]:
     """The Closest Point Method as a Problem for the shared integrator, and its re-extension.
 
@@ -433,6 +467,9 @@ def cpm_problem(
     problem = ClosestPointProblem(flat_discretization(ls), flow)
     problem.extension = E
     problem.laplacian = Laplacian7.of(ls)
+    problem.cut_edges = 0
+    if cut_folds and problem.laplacian is not None:
+        problem.cut_edges = problem.laplacian.cut_between_sheets(band_normals(ls), cp, FOLD_CUT * ls.h)
     problem.warnings = warnings
 
     def project(U: np.ndarray) -> np.ndarray:

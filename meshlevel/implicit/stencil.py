@@ -202,6 +202,13 @@ class TricubicExtension:
         return out.reshape((self.shape[0],) + U.shape[1:])
 
 
+def orthogonal_axes(affine: np.ndarray) -> bool:
+    """Whether the voxel axes of a 4×4 affine are orthogonal (the 7-point Laplacian is then exact)."""
+    A = np.asarray(affine, dtype=np.float64)[:3, :3]
+    G = A.T @ A
+    return bool(np.all(np.abs(G - np.diag(np.diag(G))) <= 1e-9 * np.diag(G).max()))
+
+
 class Laplacian7:
     """The 7-point Laplacian on the band voxels with no flux out of the band: ``L @ U``.
 
@@ -220,16 +227,37 @@ class Laplacian7:
 
     @classmethod
     def of(cls, ls: LevelSet) -> "Laplacian7 | None":
+        if not orthogonal_axes(ls.affine) or ls.n_band >= 2**31:
+            return None
         A = np.asarray(ls.affine, dtype=np.float64)[:3, :3]
         G = A.T @ A
-        off = G - np.diag(np.diag(G))
-        if np.any(np.abs(off) > 1e-9 * np.diag(G).max()) or ls.n_band >= 2**31:
-            return None
         plus, minus = axis_neighbors(ls, +1), axis_neighbors(ls, -1)
         nb = np.empty((ls.n_band, 6), dtype=np.int32)
         nb[:, 0::2] = plus
         nb[:, 1::2] = minus
         return cls(nb, 1.0 / np.diag(G))
+
+    def cut_between_sheets(self, normals: np.ndarray, cp: np.ndarray, gap: float) -> int:
+        """Drop the edges between neighbours that belong to two sheets of a folded surface.
+
+        An edge (b, n) goes when ∇ψ points in opposite directions at its ends
+        (it crosses a ridge of ψ: the medial surface between two sheets) and
+        the closest points are more than ``gap`` apart. The band is then
+        no-flux along the ridge: data stop flowing from one bank of a sulcus to
+        the other through the 3-D stencil. Returns the number of edges cut
+        (each counted once). The Gershgorin bound still holds (rows lose terms).
+        """
+        nb = self.neighbors
+        cut = 0
+        for j in range(0, 6, 2):  # the + neighbour of each axis: every edge once
+            i = np.flatnonzero(nb[:, j] >= 0)
+            k = nb[i, j].astype(np.int64)
+            bad = (np.einsum("bd,bd->b", normals[i], normals[k]) < 0) & (
+                np.einsum("bd,bd->b", cp[i] - cp[k], cp[i] - cp[k]) > gap * gap)
+            nb[i[bad], j] = -1
+            nb[k[bad], j + 1] = -1
+            cut += int(bad.sum())
+        return cut
 
     def lambda_max_bound(self) -> float:
         """Gershgorin bound of the spectral radius: 4 Σ 1/h_a²."""
