@@ -297,7 +297,8 @@ def integrate(
                             "use --integrator explicit")
         if project is not None:
             U = project(U)
-        info.update(dt=time, chebyshev_terms=terms, tolerance=CHEBYSHEV_TOL, lambda_max_bound=cheb[1])
+        info.update(dt=time, chebyshev_terms=terms, tolerance=getattr(cheb[0], "tolerance", CHEBYSHEV_TOL),
+                    lambda_max_bound=cheb[1])
         done, dt = 1, time
     elif nmax > 0 and dt > 0:
         if scheme == "explicit":
@@ -439,15 +440,22 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
     if T == 0:
         return U.copy(), 0
     a = 0.5 * T * lam
-    c = _scaled_bessel_i(a, CHEBYSHEV_TOL)
+    c = _scaled_bessel_i(a, getattr(B, "tolerance", CHEBYSHEV_TOL))
     c[1:] *= 2.0 * (-1.0) ** np.arange(1, c.size)
 
     def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]
         return (2.0 / lam) * B(V) - V
 
-    v_prev, v = U, y(U)
+    # B.recurrence(v, v_prev, out, c_k, 2/λ̄), when given, fuses v_prev ← 2 y(v) − v_prev and
+    # out += c_k v_prev into one pass (a compiled kernel for the closest-point operator)
+    fused = getattr(B, "recurrence", None)
+    v_prev, v = np.array(U, dtype=np.float64, order="C"), y(U)
     out = c[0] * U + c[1] * v if c.size > 1 else c[0] * U
     for k in range(2, c.size):
-        v_prev, v = v, 2.0 * y(v) - v_prev
-        out += c[k] * v
+        if fused is not None:
+            fused(v, v_prev, out, float(c[k]), 2.0 / lam)
+            v_prev, v = v, v_prev
+        else:
+            v_prev, v = v, 2.0 * y(v) - v_prev
+            out += c[k] * v
     return out, int(c.size - 1)

@@ -81,3 +81,23 @@ def test_stencil_outside_band_is_refused(sphere_ls):
     far = ls.band_points()[:5] + 20 * ls.h  # well off the surface: stencils leave the band
     with pytest.raises(DataError, match="outside the (band|grid)"):
         TricubicExtension(ls, far)
+
+
+def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
+    if not stencil.KERNELS:
+        pytest.skip("C kernels not built")
+    from meshlevel.integrate import integrate
+
+    ls = sphere_ls
+    cp = closest_points(ls)
+    U0 = np.stack([ls.band_points()[:, 2], np.sin(3 * ls.band_points()[:, 0])], axis=1)
+    out = {}
+    for mode in ("kernel", "numpy"):
+        if mode == "numpy":
+            monkeypatch.setattr(stencil, "KERNELS", False)
+        problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=1)
+        B, _ = problem.chebyshev_form()
+        assert hasattr(B, "recurrence") == (mode == "kernel")
+        out[mode], info = integrate(problem, project(U0), time=0.05, project=project)
+        assert info["scheme"] == "chebyshev" and info["tolerance"] == 1e-8
+    assert np.abs(out["kernel"] - out["numpy"]).max() < 1e-12 * np.abs(out["numpy"]).max()

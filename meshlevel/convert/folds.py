@@ -33,19 +33,14 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
     fn = n[ls.closest_face]
     cp = np.einsum("bk,bkd->bd", ls.closest_bary, vertices[faces[ls.closest_face]])
-    shape = np.array(ls.shape)
-    ijk = ls.band_ijk()
-    stride = np.array([shape[1] * shape[2], shape[2], 1])
+    from ..implicit.band import axis_neighbors
+
+    forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []
     for axis in range(3):  # + neighbour along each axis covers every pair once
-        ok = ijk[:, axis] + 1 < shape[axis]
-        nb = ls.band_index + stride[axis]
-        pos = np.searchsorted(ls.band_index, nb)
-        pos = np.minimum(pos, ls.n_band - 1)
-        has = ok & (ls.band_index[pos] == nb)
-        i = np.flatnonzero(has)
-        j = pos[has]
+        i = np.flatnonzero(forward[:, axis] >= 0)
+        j = forward[i, axis].astype(np.int64)
         dot = np.einsum("bd,bd->b", fn[i], fn[j])
         sep = np.linalg.norm(cp[i] - cp[j], axis=1)
         bad = (dot < 0) & (sep > ls.spacing[axis])

@@ -16,7 +16,13 @@
  *     neighbors #B by 6 int32 (+x, -x, +y, -y, +z, -z; -1 = missing),
  *     inv_h2 3 float64, u and out #B by C float64.
  *
- * Both release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
+ * chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck)
+ *     One term of the Chebyshev recurrence of the stabilized closest-point
+ *     heat operator B v = -(L w + gamma (w - v)), w = E v (computed before
+ *     by tricubic_apply): vprev <- 2 (alpha B v - v) - vprev, out += ck vprev,
+ *     in one pass (the numpy form makes six passes and four temporaries).
+ *
+ * All three release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
  */
@@ -155,11 +161,71 @@ done:
     return ret;
 }
 
+static PyObject *chebyshev_step(PyObject *self, PyObject *args)
+{
+    Py_buffer bn, bh, bw, bv, bp, bo;
+    Py_ssize_t C;
+    double alpha, gamma, ck;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*w*nddd", &bn, &bh, &bw, &bv, &bp, &bo, &C, &alpha, &gamma, &ck))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t B = bn.len / (6 * (Py_ssize_t)sizeof(int32_t));
+    if (C < 1) {
+        PyErr_SetString(PyExc_ValueError, "channels must be >= 1");
+        goto done;
+    }
+    if (check_len(&bh, 3 * 8, "inv_h2") || check_len(&bw, B * C * 8, "w") || check_len(&bv, B * C * 8, "v") ||
+        check_len(&bp, B * C * 8, "vprev") || check_len(&bo, B * C * 8, "out"))
+        goto done;
+    {
+        const int32_t *nb = (const int32_t *)bn.buf;
+        const double *ih = (const double *)bh.buf, *w = (const double *)bw.buf, *v = (const double *)bv.buf;
+        double *vp = (double *)bp.buf, *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t b = 0; b < B; b++) {
+            const int32_t *n = nb + 6 * b;
+            for (Py_ssize_t c = 0; c < C; c++) {
+                Py_ssize_t i = b * C + c;
+                double wb = w[i], lap = 0.0;
+                for (int j = 0; j < 6; j++) {
+                    int64_t m = n[j];
+                    if (m < 0) continue;
+                    if (m >= B) { bad = 1; continue; }
+                    lap += ih[j >> 1] * (w[m * C + c] - wb);
+                }
+                double Bv = -(lap + gamma * (wb - v[i]));
+                double next = 2.0 * (alpha * Bv - v[i]) - vp[i];
+                vp[i] = next;
+                out[i] += ck * next;
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "chebyshev_step: a neighbour index is outside the band");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bn);
+    PyBuffer_Release(&bh);
+    PyBuffer_Release(&bw);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bp);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"tricubic_apply", tricubic_apply, METH_VARARGS,
      "tricubic_apply(starts, weights, u, out, channels): out = E u, matrix-free (see the file header)."},
     {"laplacian7", laplacian7, METH_VARARGS,
      "laplacian7(neighbors, inv_h2, u, out, channels): 7-point Laplacian on the band, no flux out."},
+    {"chebyshev_step", chebyshev_step, METH_VARARGS,
+     "chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck): one fused Chebyshev term."},
     {NULL, NULL, 0, NULL},
 };
 

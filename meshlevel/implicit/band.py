@@ -3,8 +3,11 @@
 lookup(ls, ijk) -> (...,) int64
     Position in ``ls.band_index`` of each voxel index triple (..., 3), −1 for
     voxels outside the band or outside the grid.
-forward_neighbors(ls) -> (#B, 3) int64
-    Band position of the +1 neighbour along each voxel axis, −1 if absent.
+shifted(ls, axis, step) -> (#B,) int32
+    Band position of the voxel ``step`` voxels along ``axis``, −1 if absent.
+axis_neighbors(ls, sign), forward_neighbors(ls) -> (#B, 3) int32
+    Band position of the ±1 neighbour along each voxel axis, −1 if absent
+    (cached on the level set, read-only).
 band_normals(ls) -> (#B, 3) float64
     N = ∇ψ in world coordinates at the band voxels, by central differences
     where both axis neighbours are in the band, second-order one-sided
@@ -93,15 +96,43 @@ def _find(band_index: np.ndarray, flat: np.ndarray, valid: np.ndarray) -> np.nda
     return np.where(valid & (band_index[pos] == flat), pos, -1).astype(np.int64)
 
 
-def axis_neighbors(ls: LevelSet, sign: int) -> np.ndarray:
-    """(#B, 3) band positions of the ``sign`` (±1) neighbour along each axis, −1 if absent."""
-    ijk = ls.band_ijk()
-    out = np.empty((ls.n_band, 3), dtype=np.int64)
-    for a in range(3):  # three axes, each vectorized over the band
+def _cached(ls: LevelSet, key: str, make):
+    """A per-level-set cache entry, valid while ``ls.band_index`` is the same array."""
+    hit = ls.__dict__.get(key)
+    if hit is not None and hit[0] is ls.band_index:
+        return hit[1]
+    value = make()
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)  # shared by every caller
+    ls.__dict__[key] = (ls.band_index, value)
+    return value
+
+
+def shifted(ls: LevelSet, axis: int, step: int) -> np.ndarray:
+    """(#B,) band positions of the voxels ``step`` voxels along ``axis`` from each band voxel, −1 if absent.
+
+    With the dense position map this is one gather per voxel (no index triples,
+    no search); the neighbour tables, normals and fold checks all go through it.
+    """
+    pmap = _position_map(ls)
+    column = _cached(ls, f"_ijk{axis}", lambda: np.ascontiguousarray(ls.band_ijk()[:, axis]).astype(np.int32))
+    if pmap is None:
         e = np.zeros(3, dtype=np.int64)
-        e[a] = sign
-        out[:, a] = lookup(ls, ijk + e)
-    return out
+        e[axis] = step
+        return lookup(ls, ls.band_ijk() + e)
+    stride = int(np.prod(ls.shape[axis + 1 :]))
+    valid = (column >= -step) & (column < ls.shape[axis] - step)
+    flat = ls.band_index + step * stride
+    return np.where(valid, pmap[np.where(valid, flat, 0)], np.int32(-1))
+
+
+def axis_neighbors(ls: LevelSet, sign: int) -> np.ndarray:
+    """(#B, 3) band positions (int32, read-only, cached) of the ``sign`` (±1) neighbour along each axis, −1 if absent."""
+
+    def make():
+        return np.stack([shifted(ls, a, sign) for a in range(3)], axis=1).astype(np.int32)
+
+    return _cached(ls, f"_axis_neighbors{sign:+d}", make)
 
 
 def forward_neighbors(ls: LevelSet) -> np.ndarray:
@@ -131,19 +162,17 @@ def _band_normals(ls: LevelSet) -> np.ndarray:
     """
     psi = ls.psi.reshape(-1)
     f0 = psi[ls.band_index]
-    ijk = ls.band_ijk()
     shape = np.array(ls.shape)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     g = np.empty((ls.n_band, 3))
     for a in range(3):  # three axes, each vectorized over the band
-        e = np.zeros(3, dtype=np.int64)
-        e[a] = 1
-        nb = {s: lookup(ls, ijk + s * e) for s in (-2, -1, 1, 2)}
+        nb = {s: shifted(ls, a, s) for s in (-2, -1, 1, 2)}
         f = {s: np.where(p >= 0, f0[np.maximum(p, 0)], 0.0) for s, p in nb.items()}
         has = {s: p >= 0 for s, p in nb.items()}
-        ip = np.minimum(ijk[:, a] + 1, shape[a] - 1)
-        im = np.maximum(ijk[:, a] - 1, 0)
-        base = ls.band_index - ijk[:, a] * strides[a]
+        col = ls.band_index // strides[a] % shape[a]
+        ip = np.minimum(col + 1, shape[a] - 1)
+        im = np.maximum(col - 1, 0)
+        base = ls.band_index - col * strides[a]
         fallback = (psi[base + ip * strides[a]] - psi[base + im * strides[a]]) / np.maximum(ip - im, 1)
         # from the least to the most accurate formula: later ones overwrite where they apply
         d = fallback

@@ -98,13 +98,15 @@ from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
 from .band import _find, band_normals, forward_discretization, _position_map
+from . import stencil
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
 CHEBYSHEV_GAMMA = 0.25  # stabilization γ / λ̄_L (0.5 is Macdonald et al.'s 2d/h²; 0.25 measured 13 % more accurate)
 FOLD_CUT = 2.5  # closest points this many voxels apart, normals opposed: neighbours on two sheets
-CHEBYSHEV_MARGIN = 1.15  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
+CHEBYSHEV_MARGIN = 1.15
+CHEBYSHEV_TOL_CPM = 1e-8  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
 
 
@@ -286,6 +288,22 @@ class ClosestPointProblem(Problem):
 
     laplacian = None
     extension = None
+    _band = None  # the level set, for a flat discretization built on first use
+
+    @property
+    def disc(self):  # type: ignore[override]
+        # heat on the 7-point Laplacian never needs D (1.5 s at 2.3 M voxels): build it when asked
+        if self._disc is None and self._band is not None:
+            self._disc = flat_discretization(self._band)
+        return self._disc
+
+    @disc.setter
+    def disc(self, value) -> None:
+        self._disc = value
+
+    @property
+    def n_nodes(self) -> int:  # type: ignore[override]
+        return self._band.n_band if self._disc is None and self._band is not None else super().n_nodes
 
     @property
     def symmetric_linear(self) -> bool:  # type: ignore[override]
@@ -318,6 +336,16 @@ class ClosestPointProblem(Problem):
             out *= -1.0
             return out
 
+        # the method's own error is ≥ 1e-5 of the data: a 1e-8 series tail saves 15–20 % of the terms
+        B.tolerance = CHEBYSHEV_TOL_CPM
+        if stencil.KERNELS and isinstance(E, TricubicExtension):
+
+            def recurrence(v, v_prev, out, ck, alpha):
+                W = E @ v
+                C = 1 if v.ndim == 1 else v.shape[1]
+                stencil._stencil.chebyshev_step(L.neighbors, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck)
+
+            B.recurrence = recurrence
         return B, CHEBYSHEV_MARGIN * rho
 
     def rhs(self, U: np.ndarray) -> np.ndarray:
@@ -464,9 +492,12 @@ def cpm_problem(
                 f"for order {order} and a {reach}-voxel reach, Ruuth–Merriman's bound plus one voxel per extra "
                 f"stage; this one is {ls.band:g}), or, for Euler steps, pass reach=1"
             )
-    problem = ClosestPointProblem(flat_discretization(ls), flow)
+    problem = ClosestPointProblem(None, flow)
+    problem._band = ls
     problem.extension = E
     problem.laplacian = Laplacian7.of(ls)
+    if problem.laplacian is None or not flow.linear:
+        problem.disc = flat_discretization(ls)
     problem.cut_edges = 0
     if cut_folds and problem.laplacian is not None:
         problem.cut_edges = problem.laplacian.cut_between_sheets(band_normals(ls), cp, FOLD_CUT * ls.h)
