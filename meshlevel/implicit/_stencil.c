@@ -6,7 +6,11 @@
  *     4x4x4 stencil is 16 runs of 4 consecutive band positions (the band is
  *     sorted by flat voxel index, so voxels adjacent along the last axis are
  *     adjacent in the band). 16 int32 + 12 doubles per row instead of 64
- *     (index, value) pairs: 160 bytes read per row against 768.
+ *     (index, value) pairs: 160 bytes read per row against 768. (Recomputing
+ *     the 12 weights from 3 cell fractions per row reads less but was
+ *     measured 15-40 % slower: the product is bound by arithmetic, not memory.)
+ *     The 16 runs are summed into 4 lanes weighted by wx wy, then dotted with
+ *     wz: 16 vector multiply-adds per row instead of 84 scalar ones.
  *     starts  #R by 16 int32, weights #R by 12 float64 (wx | wy | wz),
  *     u       #B by C float64, out #R by C float64 (C-contiguous).
  *
@@ -22,7 +26,15 @@
  *     by tricubic_apply): vprev <- 2 (alpha B v - v) - vprev, out += ck vprev,
  *     in one pass (the numpy form makes six passes and four temporaries).
  *
- * All three release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
+ * tricubic_starts(pmap, dims, base, starts, status)
+ *     The 16 run starts of each point's 4x4x4 stencil from the dense box ->
+ *     band position map: starts[p, 4a+b] = pmap[flat(base + (a-1, b-1, -1))],
+ *     status[p] = 0 when all 64 voxels are band voxels (each run's ends are 3
+ *     positions apart), 1 when the stencil leaves the grid, 2 when it leaves
+ *     the band. pmap: prod(dims) int32, dims: 3 int64, base: #P by 3 int64
+ *     (floor of the index coordinates), starts: #P by 16 int32, status: #P int8.
+ *
+ * All of them release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
  */
@@ -66,18 +78,17 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
             const int32_t *s = starts + 16 * r;
             const double *wx = w + 12 * r, *wy = wx + 4, *wz = wx + 8;
             if (C == 1) {
-                double acc = 0.0;
+                double acc[4] = {0.0, 0.0, 0.0, 0.0};
                 for (int a = 0; a < 4; a++) {
-                    double ya = 0.0;
                     for (int b = 0; b < 4; b++) {
                         int64_t p = s[4 * a + b];
                         if (p < 0 || p > maxstart) { bad = 1; continue; }
                         const double *q = u + p;
-                        ya += wy[b] * (wz[0] * q[0] + wz[1] * q[1] + wz[2] * q[2] + wz[3] * q[3]);
+                        double f = wx[a] * wy[b];
+                        for (int c = 0; c < 4; c++) acc[c] += f * q[c];
                     }
-                    acc += wx[a] * ya;
                 }
-                out[r] = acc;
+                out[r] = wz[0] * acc[0] + wz[1] * acc[1] + wz[2] * acc[2] + wz[3] * acc[3];
             } else {
                 double *o = out + r * C;
                 for (Py_ssize_t c = 0; c < C; c++) o[c] = 0.0;
@@ -219,6 +230,63 @@ done:
     return ret;
 }
 
+static PyObject *tricubic_starts(PyObject *self, PyObject *args)
+{
+    Py_buffer bm, bd, bb, bs, bt;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*w*", &bm, &bd, &bb, &bs, &bt))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t P = bb.len / (3 * 8);
+    if (check_len(&bd, 3 * 8, "dims") || check_len(&bs, P * 16 * 4, "starts") || check_len(&bt, P, "status"))
+        goto done;
+    {
+        const int32_t *pmap = (const int32_t *)bm.buf;
+        const int64_t *dims = (const int64_t *)bd.buf, *base = (const int64_t *)bb.buf;
+        int32_t *starts = (int32_t *)bs.buf;
+        int8_t *status = (int8_t *)bt.buf;
+        int64_t n0 = dims[0], n1 = dims[1], n2 = dims[2];
+        if (bm.len < (Py_ssize_t)(n0 * n1 * n2 * 4)) {
+            PyErr_SetString(PyExc_ValueError, "tricubic_starts: position map smaller than the box");
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static)
+        for (Py_ssize_t p = 0; p < P; p++) {
+            int64_t i = base[3 * p], j = base[3 * p + 1], k = base[3 * p + 2];
+            int32_t *s = starts + 16 * p;
+            if (i < 1 || j < 1 || k < 1 || i + 2 >= n0 || j + 2 >= n1 || k + 2 >= n2) {
+                status[p] = 1;
+                for (int q = 0; q < 16; q++) s[q] = 0;
+                continue;
+            }
+            int8_t st = 0;
+            for (int a = 0; a < 4; a++) {
+                for (int b = 0; b < 4; b++) {
+                    int64_t flat = ((i - 1 + a) * n1 + (j - 1 + b)) * n2 + (k - 1);
+                    int32_t first = pmap[flat], last = pmap[flat + 3];
+                    if (first < 0 || last != first + 3) {
+                        st = 2;
+                        first = 0;
+                    }
+                    s[4 * a + b] = first;
+                }
+            }
+            if (st) for (int q = 0; q < 16; q++) s[q] = 0;
+            status[p] = st;
+        }
+        Py_END_ALLOW_THREADS
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bm);
+    PyBuffer_Release(&bd);
+    PyBuffer_Release(&bb);
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bt);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"tricubic_apply", tricubic_apply, METH_VARARGS,
      "tricubic_apply(starts, weights, u, out, channels): out = E u, matrix-free (see the file header)."},
@@ -226,6 +294,8 @@ static PyMethodDef methods[] = {
      "laplacian7(neighbors, inv_h2, u, out, channels): 7-point Laplacian on the band, no flux out."},
     {"chebyshev_step", chebyshev_step, METH_VARARGS,
      "chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck): one fused Chebyshev term."},
+    {"tricubic_starts", tricubic_starts, METH_VARARGS,
+     "tricubic_starts(pmap, dims, base, starts, status): run starts of 4x4x4 stencils from the position map."},
     {NULL, NULL, 0, NULL},
 };
 

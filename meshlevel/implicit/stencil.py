@@ -1,10 +1,10 @@
 """Matrix-free band operators of the Closest Point Method (compiled kernels, numpy fallbacks).
 
-tricubic_runs(ls, points) -> starts (#P, 16) int32, weights (#P, 12) float64
+tricubic_runs(ls, points) -> starts (#P, 16) int32, frac (#P, 3) float64
     The tricubic Lagrange stencil of each world point as 16 runs of 4
     consecutive band positions (the band index is sorted, so voxels adjacent
-    along the last axis are adjacent in band data) and the three 1-D weight
-    vectors wx | wy | wz.
+    along the last axis are adjacent in band data) and the point's fractional
+    position in its cell, from which the 1-D weights follow (axis_weights).
 TricubicExtension(ls, cp)
     E with ``E @ U`` = the interpolant of U at cp[b] for every band voxel b:
     the closest-point extension, 160 bytes per row where a CSR matrix needs 768.
@@ -87,6 +87,11 @@ def stencil_error(order: int, bad: int, off_grid: int, total: int, band: float) 
     )
 
 
+def frac_weights(frac: np.ndarray) -> np.ndarray:
+    """(#P, 12) wx | wy | wz: the tricubic Lagrange weights at fractional cell positions (#P, 3)."""
+    return np.concatenate([axis_weights(frac[:, a], 3) for a in range(3)], axis=1)
+
+
 def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tricubic Lagrange stencils of world points as runs of band positions.
 
@@ -100,9 +105,9 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
     starts : (#P, 16) int32
         Band position of voxel (i−1+a, j−1+b, k−1) for a, b = 0..3 (row-major
         in a, b); the run continues with the next three positions.
-    weights : (#P, 12) float64
-        wx (4) | wy (4) | wz (4): the interpolant is
-        Σ wx[a] wy[b] wz[c] u[starts[4a+b] + c].
+    frac : (#P, 3) float64
+        Position in the cell, in [0, 1)³; with (wx | wy | wz) = frac_weights(frac)
+        the interpolant is Σ wx[a] wy[b] wz[c] u[starts[4a+b] + c].
 
     Raises
     ------
@@ -119,15 +124,20 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
     run_off = (a * strides[0] + b * strides[1] - 1).ravel()
     pmap = _position_map(ls)
     starts = np.empty((P, 16), dtype=np.int32)
-    weights = np.empty((P, 12))
+    frac = np.empty((P, 3))
     bad = off_grid = 0
     for lo in range(0, P, _CHUNK):  # bounded temporaries
         t = ls.world_to_index(pts[lo : lo + _CHUNK])
         base = np.floor(t).astype(np.int64)
         s = t - base
         n = t.shape[0]
-        for ax in range(3):
-            weights[lo : lo + n, 4 * ax : 4 * ax + 4] = axis_weights(s[:, ax], 3)
+        frac[lo : lo + n] = s
+        if KERNELS and pmap is not None:
+            status = np.empty(n, dtype=np.int8)
+            _stencil.tricubic_starts(pmap, shape, np.ascontiguousarray(base), starts[lo : lo + n], status)
+            off_grid += int(np.count_nonzero(status == 1))
+            bad += int(np.count_nonzero(status == 2))
+            continue
         in_grid = np.all((base >= 1) & (base + 2 < shape), axis=1)
         flat = (np.where(in_grid[:, None], base, 1) @ strides)[:, None] + run_off[None, :]
         if pmap is not None:
@@ -142,14 +152,15 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
         starts[lo : lo + n] = np.where(ok[:, None], first, 0)
     if off_grid or bad:
         raise stencil_error(3, bad, off_grid, P, ls.band)
-    return starts, weights
+    return starts, frac
 
 
-def runs_to_csr(starts: np.ndarray, weights: np.ndarray, n_cols: int):
+def runs_to_csr(starts: np.ndarray, frac: np.ndarray, n_cols: int):
     """The CSR matrix (#P, n_cols) of tricubic runs (64 nonzeros per row)."""
     import scipy.sparse as sp
 
     P = starts.shape[0]
+    weights = frac_weights(frac)
     idx = (starts.astype(np.int64)[:, :, None] + np.arange(4)[None, None, :]).reshape(P, 64)
     wx, wy, wz = weights[:, 0:4], weights[:, 4:8], weights[:, 8:12]
     data = np.einsum("pa,pb,pc->pabc", wx, wy, wz).reshape(P, 64)
@@ -167,12 +178,14 @@ class TricubicExtension:
 
     Attributes
     ----------
-    starts, weights : see tricubic_runs
+    starts, frac : see tricubic_runs
+    weights : (#B, 12) frac_weights(frac), what the kernel reads
     shape : (#B, #B)
     """
 
     def __init__(self, ls: LevelSet, cp: np.ndarray) -> None:
-        self.starts, self.weights = tricubic_runs(ls, cp)
+        self.starts, self.frac = tricubic_runs(ls, cp)
+        self.weights = frac_weights(self.frac)
         self.shape = (self.starts.shape[0], ls.n_band)
         self._csr = None
 
@@ -182,14 +195,17 @@ class TricubicExtension:
 
     def used(self) -> np.ndarray:
         """(#B,) bool: the band voxels some stencil reads."""
-        mask = np.zeros(self.shape[1], dtype=bool)
-        for k in range(4):
-            mask[self.starts.ravel() + k] = True
+        first = np.zeros(self.shape[1] + 3, dtype=bool)
+        first[self.starts.ravel()] = True
+        # each run covers its start and the next three positions
+        mask = first[: self.shape[1]].copy()
+        for k in (1, 2, 3):
+            mask[k:] |= first[: self.shape[1] - k]
         return mask
 
     def tocsr(self):
         if self._csr is None:
-            self._csr = runs_to_csr(self.starts, self.weights, self.shape[1])
+            self._csr = runs_to_csr(self.starts, self.frac, self.shape[1])
         return self._csr
 
     def __matmul__(self, U: np.ndarray) -> np.ndarray:
@@ -250,12 +266,16 @@ class Laplacian7:
         nb = self.neighbors
         cut = 0
         for j in range(0, 6, 2):  # the + neighbour of each axis: every edge once
-            i = np.flatnonzero(nb[:, j] >= 0)
-            k = nb[i, j].astype(np.int64)
-            bad = (np.einsum("bd,bd->b", normals[i], normals[k]) < 0) & (
-                np.einsum("bd,bd->b", cp[i] - cp[k], cp[i] - cp[k]) > gap * gap)
+            k = nb[:, j]
+            has = k >= 0
+            # opposed normals are rare (ridges only): test them first, the closest points only there
+            flip = has & (np.einsum("bd,bd->b", normals, normals[np.where(has, k, 0)]) < 0)
+            i = np.flatnonzero(flip)
+            m = k[i].astype(np.int64)
+            d = cp[i] - cp[m]
+            bad = np.einsum("bd,bd->b", d, d) > gap * gap
             nb[i[bad], j] = -1
-            nb[k[bad], j + 1] = -1
+            nb[m[bad], j + 1] = -1
             cut += int(bad.sum())
         return cut
 
