@@ -79,8 +79,14 @@ class LevelSet:
         return int(self.band_index.shape[0])
 
     def band_ijk(self) -> np.ndarray:
-        """(#B, 3) voxel indices of the band voxels."""
-        return np.stack(np.unravel_index(self.band_index, self.shape), axis=1)
+        """(#B, 3) voxel indices of the band voxels (int64, read-only, cached while band_index is the same array)."""
+        hit = self.__dict__.get("_band_ijk")
+        if hit is not None and hit[0] is self.band_index:
+            return hit[1]
+        ijk = np.stack(np.unravel_index(self.band_index, self.shape), axis=1)
+        ijk.setflags(write=False)
+        self.__dict__["_band_ijk"] = (self.band_index, ijk)
+        return ijk
 
     def index_to_world(self, ijk: np.ndarray) -> np.ndarray:
         return ijk @ self.affine[:3, :3].T + self.affine[:3, 3]

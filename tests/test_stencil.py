@@ -101,3 +101,22 @@ def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
         out[mode], info = integrate(problem, project(U0), time=0.05, project=project)
         assert info["scheme"] == "chebyshev" and info["tolerance"] == 1e-8
     assert np.abs(out["kernel"] - out["numpy"]).max() < 1e-12 * np.abs(out["numpy"]).max()
+
+
+def test_band_normals_kernel_equals_numpy(monkeypatch):
+    if not stencil.KERNELS:
+        pytest.skip("C kernels not built")
+    import sys
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from test_implicit import sphere_levelset
+
+    from meshlevel.implicit import band
+
+    for width in (5.0, 0.6):  # 0.6: a band one voxel thin, where neither neighbour is a band voxel
+        ls = sphere_levelset(40, band=width)
+        fast = band._band_normals(ls)
+        monkeypatch.setattr(stencil, "KERNELS", False)
+        slow = band._band_normals(ls)
+        monkeypatch.setattr(stencil, "KERNELS", True)
+        assert np.array_equal(fast, slow)

@@ -34,6 +34,16 @@
  *     the band. pmap: prod(dims) int32, dims: 3 int64, base: #P by 3 int64
  *     (floor of the index coordinates), starts: #P by 16 int32, status: #P int8.
  *
+ * band_gradient(pmap, dims, band_index, f, g, lonely)
+ *     Index-space gradient of band values f at every band voxel, per axis:
+ *     central difference where both neighbours are band voxels, second-order
+ *     one-sided (-3f0 + 4f1 - f2)/2 where one side has two, first order where
+ *     it has one; lonely[b] |= 1 << axis where neither neighbour is a band
+ *     voxel (the caller fills those from the dense volume). The formulas of
+ *     band._band_normals, in one pass instead of 12 gathers and 15 selects.
+ *     pmap prod(dims) int32, dims 3 int64, band_index #B int64, f #B float64,
+ *     g #B by 3 float64 (out), lonely #B int8 (out).
+ *
  * All of them release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
@@ -287,6 +297,67 @@ done:
     return ret;
 }
 
+static PyObject *band_gradient(PyObject *self, PyObject *args)
+{
+    Py_buffer bm, bd, bi, bf, bg, bl;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*w*", &bm, &bd, &bi, &bf, &bg, &bl))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t B = bi.len / 8;
+    if (check_len(&bd, 3 * 8, "dims") || check_len(&bf, B * 8, "f") || check_len(&bg, B * 3 * 8, "g") ||
+        check_len(&bl, B, "lonely"))
+        goto done;
+    {
+        const int32_t *pmap = (const int32_t *)bm.buf;
+        const int64_t *dims = (const int64_t *)bd.buf, *index = (const int64_t *)bi.buf;
+        const double *f = (const double *)bf.buf;
+        double *g = (double *)bg.buf;
+        int8_t *lonely = (int8_t *)bl.buf;
+        int64_t n[3] = {dims[0], dims[1], dims[2]};
+        int64_t stride[3] = {n[1] * n[2], n[2], 1};
+        if (bm.len < (Py_ssize_t)(n[0] * n[1] * n[2] * 4)) {
+            PyErr_SetString(PyExc_ValueError, "band_gradient: position map smaller than the box");
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static)
+        for (Py_ssize_t b = 0; b < B; b++) {
+            int64_t flat = index[b];
+            int64_t ijk[3] = {flat / stride[0], (flat / stride[1]) % n[1], flat % n[2]};
+            double f0 = f[b];
+            int8_t lone = 0;
+            for (int a = 0; a < 3; a++) {
+                int32_t p[5]; /* steps -2..2 */
+                for (int st = -2; st <= 2; st++) {
+                    int64_t c = ijk[a] + st;
+                    p[st + 2] = (st == 0 || c < 0 || c >= n[a]) ? -1 : pmap[flat + st * stride[a]];
+                }
+                double d;
+                int hm = p[1] >= 0, hp = p[3] >= 0, hm2 = p[0] >= 0, hp2 = p[4] >= 0;
+                if (hp && hm) d = 0.5 * (f[p[3]] - f[p[1]]);
+                else if (hp && hp2) d = 0.5 * (-3.0 * f0 + 4.0 * f[p[3]] - f[p[4]]);
+                else if (hm && hm2) d = 0.5 * (3.0 * f0 - 4.0 * f[p[1]] + f[p[0]]);
+                else if (hp) d = f[p[3]] - f0;
+                else if (hm) d = f0 - f[p[1]];
+                else { d = 0.0; lone |= (int8_t)(1 << a); }
+                g[3 * b + a] = d;
+            }
+            lonely[b] = lone;
+        }
+        Py_END_ALLOW_THREADS
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bm);
+    PyBuffer_Release(&bd);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bg);
+    PyBuffer_Release(&bl);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"tricubic_apply", tricubic_apply, METH_VARARGS,
      "tricubic_apply(starts, weights, u, out, channels): out = E u, matrix-free (see the file header)."},
@@ -296,6 +367,8 @@ static PyMethodDef methods[] = {
      "chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck): one fused Chebyshev term."},
     {"tricubic_starts", tricubic_starts, METH_VARARGS,
      "tricubic_starts(pmap, dims, base, starts, status): run starts of 4x4x4 stencils from the position map."},
+    {"band_gradient", band_gradient, METH_VARARGS,
+     "band_gradient(pmap, dims, band_index, f, g, lonely): index-space gradient of band values."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -161,10 +161,25 @@ def _band_normals(ls: LevelSet) -> np.ndarray:
     outside the band, where the files store ±(W+1)h instead of a distance.
     """
     psi = ls.psi.reshape(-1)
-    f0 = psi[ls.band_index]
+    f0 = np.ascontiguousarray(psi[ls.band_index], dtype=np.float64)
     shape = np.array(ls.shape)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     g = np.empty((ls.n_band, 3))
+    pmap = _position_map(ls)
+    from . import stencil
+
+    if stencil.KERNELS and pmap is not None:  # the same formulas in one compiled pass
+        lonely = np.empty(ls.n_band, dtype=np.int8)
+        stencil._stencil.band_gradient(pmap, shape.astype(np.int64), np.ascontiguousarray(ls.band_index, dtype=np.int64),
+                                       f0, g, lonely)
+        for a in range(3):
+            sel = np.flatnonzero(lonely & (1 << a))
+            if sel.size:
+                col = ls.band_index[sel] // strides[a] % shape[a]
+                ip, im = np.minimum(col + 1, shape[a] - 1), np.maximum(col - 1, 0)
+                base = ls.band_index[sel] - col * strides[a]
+                g[sel, a] = (psi[base + ip * strides[a]] - psi[base + im * strides[a]]) / np.maximum(ip - im, 1)
+        return g @ np.linalg.inv(ls.affine[:3, :3])
     for a in range(3):  # three axes, each vectorized over the band
         nb = {s: shifted(ls, a, s) for s in (-2, -1, 1, 2)}
         f = {s: np.where(p >= 0, f0[np.maximum(p, 0)], 0.0) for s, p in nb.items()}
