@@ -138,8 +138,7 @@ def smooth_levelset(
                         "closest points cannot be read off ψ there; smooth the mesh with --backend implicit, "
                         "or use a finer grid or a thinner band"
                     )
-                exact = closest_points(ls, vertices, faces)
-                cp[off] = exact[off]
+                cp[off] = closest_points(ls, vertices, faces, rows=np.flatnonzero(off))
                 cp_fixed = int(off.sum())
     t_ops = _time.perf_counter() - t_ops
 

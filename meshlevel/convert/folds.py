@@ -29,21 +29,28 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     """Fold voxels of a level set built from (vertices, faces); see module header."""
     if ls.closest_face is None or ls.n_band == 0:
         return {"fold_voxels": None, "reason": "no closest-triangle table (level set not built from a mesh)"}
-    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-    fn = n[ls.closest_face]
-    cp = np.einsum("bk,bkd->bd", ls.closest_bary, vertices[faces[ls.closest_face]])
     from ..implicit.band import axis_neighbors
 
+    # face normals (unnormalized: only the sign of their dot products is used)
+    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    face = np.asarray(ls.closest_face, dtype=np.int64)
     forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []
     for axis in range(3):  # + neighbour along each axis covers every pair once
-        i = np.flatnonzero(forward[:, axis] >= 0)
-        j = forward[i, axis].astype(np.int64)
-        dot = np.einsum("bd,bd->b", fn[i], fn[j])
-        sep = np.linalg.norm(cp[i] - cp[j], axis=1)
-        bad = (dot < 0) & (sep > ls.spacing[axis])
+        j_all = forward[:, axis]
+        has = j_all >= 0
+        fi = face
+        fj = face[np.where(has, j_all, 0)]
+        # opposed normals are rare: find those pairs first, closest points only for them
+        cand = np.flatnonzero(has & (fi != fj))
+        opp = np.einsum("bd,bd->b", n[fi[cand]], n[fj[cand]]) < 0
+        i = cand[opp]
+        j = j_all[i].astype(np.int64)
+        cpi = np.einsum("bk,bkd->bd", ls.closest_bary[i], vertices[faces[face[i]]])
+        cpj = np.einsum("bk,bkd->bd", ls.closest_bary[j], vertices[faces[face[j]]])
+        sep = np.linalg.norm(cpi - cpj, axis=1)
+        bad = sep > ls.spacing[axis]
         fold[i[bad]] = True
         fold[j[bad]] = True
         gaps.append(sep[bad])

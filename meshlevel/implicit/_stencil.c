@@ -26,9 +26,11 @@
  *     by tricubic_apply): vprev <- 2 (alpha B v - v) - vprev, out += ck vprev,
  *     in one pass (the numpy form makes six passes and four temporaries).
  *
- * tricubic_starts(pmap, dims, base, starts, status)
+ * tricubic_starts(pmap, dims, base, frac, starts, weights, status)
  *     The 16 run starts of each point's 4x4x4 stencil from the dense box ->
  *     band position map: starts[p, 4a+b] = pmap[flat(base + (a-1, b-1, -1))],
+ *     and the cubic Lagrange weights (nodes -1..2) at the cell fractions frac
+ *     (#P by 3 float64) into weights (#P by 12 float64, wx | wy | wz),
  *     status[p] = 0 when all 64 voxels are band voxels (each run's ends are 3
  *     positions apart), 1 when the stencil leaves the grid, 2 when it leaves
  *     the band. pmap: prod(dims) int32, dims: 3 int64, base: #P by 3 int64
@@ -240,19 +242,32 @@ done:
     return ret;
 }
 
+static inline void lagrange4(double s, double *w)
+{
+    const double sixth = 1.0 / 6.0;
+    double sp1 = s + 1.0, sm1 = s - 1.0, sm2 = s - 2.0;
+    w[0] = -sixth * s * sm1 * sm2;
+    w[1] = 0.5 * sp1 * sm1 * sm2;
+    w[2] = -0.5 * sp1 * s * sm2;
+    w[3] = sixth * sp1 * s * sm1;
+}
+
 static PyObject *tricubic_starts(PyObject *self, PyObject *args)
 {
-    Py_buffer bm, bd, bb, bs, bt;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*w*", &bm, &bd, &bb, &bs, &bt))
+    Py_buffer bm, bd, bb, bf, bs, bw, bt;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*w*w*", &bm, &bd, &bb, &bf, &bs, &bw, &bt))
         return NULL;
     PyObject *ret = NULL;
     Py_ssize_t P = bb.len / (3 * 8);
-    if (check_len(&bd, 3 * 8, "dims") || check_len(&bs, P * 16 * 4, "starts") || check_len(&bt, P, "status"))
+    if (check_len(&bd, 3 * 8, "dims") || check_len(&bf, P * 3 * 8, "frac") || check_len(&bs, P * 16 * 4, "starts") ||
+        check_len(&bw, P * 12 * 8, "weights") || check_len(&bt, P, "status"))
         goto done;
     {
         const int32_t *pmap = (const int32_t *)bm.buf;
         const int64_t *dims = (const int64_t *)bd.buf, *base = (const int64_t *)bb.buf;
         int32_t *starts = (int32_t *)bs.buf;
+        const double *frac = (const double *)bf.buf;
+        double *weights = (double *)bw.buf;
         int8_t *status = (int8_t *)bt.buf;
         int64_t n0 = dims[0], n1 = dims[1], n2 = dims[2];
         if (bm.len < (Py_ssize_t)(n0 * n1 * n2 * 4)) {
@@ -264,6 +279,7 @@ static PyObject *tricubic_starts(PyObject *self, PyObject *args)
         for (Py_ssize_t p = 0; p < P; p++) {
             int64_t i = base[3 * p], j = base[3 * p + 1], k = base[3 * p + 2];
             int32_t *s = starts + 16 * p;
+            for (int a = 0; a < 3; a++) lagrange4(frac[3 * p + a], weights + 12 * p + 4 * a);
             if (i < 1 || j < 1 || k < 1 || i + 2 >= n0 || j + 2 >= n1 || k + 2 >= n2) {
                 status[p] = 1;
                 for (int q = 0; q < 16; q++) s[q] = 0;
@@ -292,7 +308,9 @@ done:
     PyBuffer_Release(&bm);
     PyBuffer_Release(&bd);
     PyBuffer_Release(&bb);
+    PyBuffer_Release(&bf);
     PyBuffer_Release(&bs);
+    PyBuffer_Release(&bw);
     PyBuffer_Release(&bt);
     return ret;
 }
@@ -366,7 +384,7 @@ static PyMethodDef methods[] = {
     {"chebyshev_step", chebyshev_step, METH_VARARGS,
      "chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck): one fused Chebyshev term."},
     {"tricubic_starts", tricubic_starts, METH_VARARGS,
-     "tricubic_starts(pmap, dims, base, starts, status): run starts of 4x4x4 stencils from the position map."},
+     "tricubic_starts(pmap, dims, base, frac, starts, weights, status): run starts and weights of 4x4x4 stencils."},
     {"band_gradient", band_gradient, METH_VARARGS,
      "band_gradient(pmap, dims, band_index, f, g, lonely): index-space gradient of band values."},
     {NULL, NULL, 0, NULL},

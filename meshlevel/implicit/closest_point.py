@@ -110,7 +110,8 @@ CHEBYSHEV_TOL_CPM = 1e-8  # spectral interval of the stabilized operator over λ
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
 
 
-def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.ndarray | None = None) -> np.ndarray:
+def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.ndarray | None = None,
+                   rows: np.ndarray | None = None) -> np.ndarray:
     """Closest points on the surface of the band voxels.
 
     Parameters
@@ -124,14 +125,17 @@ def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.n
         central differences (one Newton step towards ψ = 0; x − ψ∇ψ for a
         distance, and still right for a scaled distance).
 
+    rows : (#R,) int or None
+        Only these band voxels (exact closest points from the mesh only).
+
     Returns
     -------
-    cp : (#B, 3) float64, world coordinates.
+    cp : (#B, 3) float64 (or (#R, 3) with ``rows``), world coordinates.
 
     Raises
     ------
     UsageError
-        Only one of vertices, faces given.
+        Only one of vertices, faces given, or rows without them.
     DataError
         The mesh is given but the level set has no closest-face records, or
         they do not index the mesh.
@@ -146,7 +150,12 @@ def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.n
         face = np.asarray(ls.closest_face, dtype=np.int64)
         if face.shape[0] != ls.n_band or (face.size and (face.min() < 0 or face.max() >= F.shape[0])):
             raise DataError("the level set's closest-triangle records do not match this mesh")
-        return np.einsum("bk,bkd->bd", np.asarray(ls.closest_bary, dtype=np.float64), V[F[face]])
+        bary = np.asarray(ls.closest_bary, dtype=np.float64)
+        if rows is not None:
+            face, bary = face[rows], bary[rows]
+        return np.einsum("bk,bkd->bd", bary, V[F[face]])
+    if rows is not None:
+        raise UsageError("closest_points: rows need the mesh (vertices and faces)")
     N = band_normals(ls)
     n2 = np.einsum("bd,bd->b", N, N)
     psi = ls.psi.reshape(-1)[ls.band_index]

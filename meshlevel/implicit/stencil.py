@@ -92,7 +92,7 @@ def frac_weights(frac: np.ndarray) -> np.ndarray:
     return np.concatenate([axis_weights(frac[:, a], 3) for a in range(3)], axis=1)
 
 
-def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tricubic_runs(ls: LevelSet, points: np.ndarray, with_weights: bool = False):
     """Tricubic Lagrange stencils of world points as runs of band positions.
 
     Parameters
@@ -108,6 +108,7 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
     frac : (#P, 3) float64
         Position in the cell, in [0, 1)³; with (wx | wy | wz) = frac_weights(frac)
         the interpolant is Σ wx[a] wy[b] wz[c] u[starts[4a+b] + c].
+    weights : (#P, 12) float64, frac_weights(frac); only with ``with_weights``
 
     Raises
     ------
@@ -125,6 +126,7 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
     pmap = _position_map(ls)
     starts = np.empty((P, 16), dtype=np.int32)
     frac = np.empty((P, 3))
+    weights = np.empty((P, 12)) if with_weights else None
     bad = off_grid = 0
     for lo in range(0, P, _CHUNK):  # bounded temporaries
         t = ls.world_to_index(pts[lo : lo + _CHUNK])
@@ -134,7 +136,9 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
         frac[lo : lo + n] = s
         if KERNELS and pmap is not None:
             status = np.empty(n, dtype=np.int8)
-            _stencil.tricubic_starts(pmap, shape, np.ascontiguousarray(base), starts[lo : lo + n], status)
+            w = weights[lo : lo + n] if with_weights else np.empty((n, 12))
+            _stencil.tricubic_starts(pmap, shape, np.ascontiguousarray(base), frac[lo : lo + n], starts[lo : lo + n],
+                                     w, status)
             off_grid += int(np.count_nonzero(status == 1))
             bad += int(np.count_nonzero(status == 2))
             continue
@@ -152,6 +156,10 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray) -> tuple[np.ndarray, np.ndar
         starts[lo : lo + n] = np.where(ok[:, None], first, 0)
     if off_grid or bad:
         raise stencil_error(3, bad, off_grid, P, ls.band)
+    if with_weights:
+        if not (KERNELS and pmap is not None):
+            weights = frac_weights(frac)
+        return starts, frac, weights
     return starts, frac
 
 
@@ -184,8 +192,7 @@ class TricubicExtension:
     """
 
     def __init__(self, ls: LevelSet, cp: np.ndarray) -> None:
-        self.starts, self.frac = tricubic_runs(ls, cp)
-        self.weights = frac_weights(self.frac)
+        self.starts, self.frac, self.weights = tricubic_runs(ls, cp, with_weights=True)
         self.shape = (self.starts.shape[0], ls.n_band)
         self._csr = None
 
