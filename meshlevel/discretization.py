@@ -21,6 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+try:  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
+    from . import _gradient
+except ImportError:
+    _gradient = None
+
 
 @dataclass
 class Discretization:
@@ -79,12 +84,32 @@ class Discretization:
             self._DT = self._D.T  # CSC view: its matvec needs no transposed copy
         return self._D
 
+    def _kernel_ready(self) -> bool:
+        if _gradient is None:
+            return False
+        if "kernel" not in self._pattern:
+            self.cols = np.ascontiguousarray(self.cols, dtype=np.int64)
+            self.grad = np.ascontiguousarray(self.grad, dtype=np.float64)
+            self.weights = np.ascontiguousarray(self.weights, dtype=np.float64)
+            self._pattern["kernel"] = True
+        return True
+
     def gradient(self, U: np.ndarray) -> np.ndarray:
         """(#Q, 3, C) gradients of the (#N, C) data U."""
+        if U.shape[1] == 1 and self._kernel_ready():
+            V = np.ascontiguousarray(U, dtype=np.float64)
+            out = np.empty((self.n_quad, 3, V.shape[1]))
+            _gradient.gradient(self.cols, self.grad, V, out, self.cols.shape[1], V.shape[1])
+            return out
         return (self.D @ U).reshape(self.n_quad, 3, U.shape[1])
 
     def divergence(self, flux: np.ndarray) -> np.ndarray:
         """Dᵀ (w ⊙ flux) for a (#Q, 3, C) flux: (#N, C), the weak divergence (sign: stiffness)."""
+        if self._kernel_ready():
+            F = np.ascontiguousarray(flux, dtype=np.float64)
+            out = np.empty((self.n_nodes, F.shape[2]))
+            _gradient.divergence(self.cols, self.grad, self.weights, F, out, self.cols.shape[1], F.shape[2])
+            return out
         self.D
         wf = flux * self.weights[:, None, None]
         return self._DT @ wf.reshape(3 * self.n_quad, flux.shape[2])

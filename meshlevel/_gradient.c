@@ -1,0 +1,165 @@
+/* The gradient D and weak divergence D^T W of meshlevel.discretization, matrix-free.
+ *
+ * gradient(cols, grad, u, out, K, C)
+ *     out[q, d, c] = sum_k grad[q, d, k] u[cols[q, k], c]
+ *     cols #Q by K int64, grad #Q by 3 by K float64, u #N by C float64,
+ *     out #Q by 3 by C float64. Rows split over OpenMP threads. Fast for
+ *     C = 1 (three sums in registers: 1.8 ms against CSR's 2.8 ms on 305k
+ *     band voxels); for C > 1 the CSR product is faster and is used.
+ * divergence(cols, grad, weights, flux, out, K, C)
+ *     out[n, c] = sum over (q, k) with cols[q, k] = n of
+ *                 sum_d grad[q, d, k] weights[q] flux[q, d, c]
+ *     (out is overwritten). A scatter: one thread, in quadrature order, so
+ *     the sums are deterministic.
+ *
+ * The same numbers as the CSR products of Discretization.D and its
+ * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
+ * form reads an index per nonzero and the transposed product scatters
+ * through a CSC view, 10.8 ms of a 22 ms Beltrami step on 401,584 band voxels.
+ * The callers check shapes and index ranges; these functions check buffer
+ * sizes and that indices are below #N.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+
+static int too_small(Py_buffer *b, Py_ssize_t n, const char *what)
+{
+    if (b->len < n) {
+        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
+        return 1;
+    }
+    return 0;
+}
+
+static PyObject *gradient(PyObject *self, PyObject *args)
+{
+    Py_buffer bc, bg, bu, bo;
+    Py_ssize_t K, C;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*nn", &bc, &bg, &bu, &bo, &K, &C))
+        return NULL;
+    PyObject *ret = NULL;
+    if (K < 1 || C < 1) {
+        PyErr_SetString(PyExc_ValueError, "K and C must be >= 1");
+        goto done;
+    }
+    Py_ssize_t Q = bc.len / (K * 8), N = bu.len / (C * 8);
+    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bo, Q * 3 * C * 8, "out"))
+        goto done;
+    {
+        const int64_t *cols = (const int64_t *)bc.buf;
+        const double *g = (const double *)bg.buf, *u = (const double *)bu.buf;
+        double *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t q = 0; q < Q; q++) {
+            const int64_t *cq = cols + q * K;
+            const double *gq = g + q * 3 * K;
+            double *oq = out + q * 3 * C;
+            if (C == 1) { /* scalars: three running sums in registers */
+                double a0 = 0.0, a1 = 0.0, a2 = 0.0;
+                for (Py_ssize_t k = 0; k < K; k++) {
+                    int64_t n = cq[k];
+                    if (n < 0 || n >= N) { bad = 1; continue; }
+                    double un = u[n];
+                    a0 += gq[k] * un;
+                    a1 += gq[K + k] * un;
+                    a2 += gq[2 * K + k] * un;
+                }
+                oq[0] = a0;
+                oq[1] = a1;
+                oq[2] = a2;
+                continue;
+            }
+            /* several channels: Discretization.gradient uses the CSR product for them (faster) */
+            for (Py_ssize_t i = 0; i < 3 * C; i++) oq[i] = 0.0;
+            for (Py_ssize_t k = 0; k < K; k++) {
+                int64_t n = cq[k];
+                if (n < 0 || n >= N) { bad = 1; continue; }
+                const double *un = u + n * C;
+                for (int d = 0; d < 3; d++) {
+                    double w = gq[d * K + k];
+                    for (Py_ssize_t c = 0; c < C; c++) oq[d * C + c] += w * un[c];
+                }
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "gradient: a stencil column is outside the nodes");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bg);
+    PyBuffer_Release(&bu);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
+static PyObject *divergence(PyObject *self, PyObject *args)
+{
+    Py_buffer bc, bg, bw, bf, bo;
+    Py_ssize_t K, C;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*nn", &bc, &bg, &bw, &bf, &bo, &K, &C))
+        return NULL;
+    PyObject *ret = NULL;
+    if (K < 1 || C < 1) {
+        PyErr_SetString(PyExc_ValueError, "K and C must be >= 1");
+        goto done;
+    }
+    Py_ssize_t Q = bc.len / (K * 8), N = bo.len / (C * 8);
+    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") ||
+        too_small(&bf, Q * 3 * C * 8, "flux"))
+        goto done;
+    {
+        const int64_t *cols = (const int64_t *)bc.buf;
+        const double *g = (const double *)bg.buf, *w = (const double *)bw.buf, *f = (const double *)bf.buf;
+        double *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < N * C; i++) out[i] = 0.0;
+        for (Py_ssize_t q = 0; q < Q; q++) {
+            const int64_t *cq = cols + q * K;
+            const double *gq = g + q * 3 * K, *fq = f + q * 3 * C;
+            double wq = w[q];
+            for (Py_ssize_t k = 0; k < K; k++) {
+                int64_t n = cq[k];
+                if (n < 0 || n >= N) { bad = 1; continue; }
+                double *on = out + n * C;
+                for (Py_ssize_t c = 0; c < C; c++) {
+                    double s = gq[k] * fq[c] + gq[K + k] * fq[C + c] + gq[2 * K + k] * fq[2 * C + c];
+                    on[c] += wq * s;
+                }
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "divergence: a stencil column is outside the nodes");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bg);
+    PyBuffer_Release(&bw);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"gradient", gradient, METH_VARARGS, "gradient(cols, grad, u, out, K, C): out = D u (see the file header)."},
+    {"divergence", divergence, METH_VARARGS,
+     "divergence(cols, grad, weights, flux, out, K, C): out = D^T (weights * flux) (see the file header)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_gradient", "Matrix-free D and D^T W (C, OpenMP).", -1, methods};
+
+PyMODINIT_FUNC PyInit__gradient(void) { return PyModule_Create(&module); }
