@@ -20,7 +20,10 @@ cpm_problem(ls, flow, cp=None, order=3, ...) -> (Problem, project)
     ``integrate(problem, E @ U0, time=T, scheme="explicit", project=project)``
     is the explicit Closest Point Method (step in 3-D, then re-extend);
     ``scheme="semi-implicit"`` steps implicitly with the flat operator, then
-    re-extends (with ``steps=semi_implicit_steps(problem, T)``).
+    re-extends (with ``steps=semi_implicit_steps(problem, T)``). For heat on
+    a grid with orthogonal axes ``scheme="chebyshev"`` (and ``auto``) computes
+    E exp(T (L E − γ (I − E))) u₀ in one series (ClosestPointProblem.chebyshev_form);
+    pass ``reach=1`` and ``cut_folds=True`` for it (see below).
 semi_implicit_steps(problem, time) -> int
     The measured best step count for the semi-implicit variant (dt ≈ 0.3 h²).
 
@@ -28,6 +31,22 @@ Why it works: for u constant along normals the flat 3-D Laplacian equals
 the Laplace–Beltrami operator on the surface, so a short flat step followed
 by re-extension is a step of the surface flow. The same holds for every flow
 of the family, because on such data |∇u| = |∇_S u|.
+
+Heat in one series: the stabilized operator L E − γ (I − E) of Macdonald,
+Brandman & Ruuth (2011) is the surface Laplacian on extended data and damps
+the rest, and its spectrum lies along [−1.03 λ̄_L, 0] (see chebyshev_form):
+the integrator's Chebyshev expansion of the exponential then needs ≈ √(Tλ̄)
+products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
+9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
+an extension). Without re-extension between steps the 3-D stencil carries
+data across the ridge between two close sheets for the whole time T, so the
+Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets);
+that removed the 46 pial vertices the uncut series put > 0.1 away from the
+mesh backend. The stepped scheme is better off uncut (it re-extends every step,
+and the cut edges' one-sided Laplacians then cost it accuracy).
+
+Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
+_stencil.c) on 16 runs of 4 band positions per row, no sparse matrix.
 
 Why tricubic *Lagrange* and not Catmull–Rom: the extension's interpolation
 error ε enters the operator divided by h² (it is applied before every
