@@ -11,5 +11,8 @@ FLAGS = dict(extra_compile_args=["-O3", "-fopenmp"], extra_link_args=["-fopenmp"
 setup(
     ext_modules=[
         Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"], **FLAGS),
+        # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
+        Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],
+                  **{**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-ffp-contract=off"]}),
     ]
 )

@@ -3,12 +3,36 @@
 import numpy as np
 import pytest
 
+import meshlevel.convert.distance as distance_mod
 from meshlevel.convert.distance import band_distances, closest_points_on_triangles
 from meshlevel.convert.grid import Grid, grid_for_mesh, grid_like
 from meshlevel.errors import DataError, UsageError
 from meshlevel.shapes import icosphere, torus
 
 igl = pytest.importorskip("igl")
+
+needs_kernel = pytest.mark.skipif(not distance_mod.KERNELS, reason="the compiled kernel _pointtri is not built")
+
+#: "octree" is the compiled kernel when it is built; "numpy" forces the numpy octree.
+ENGINES = ["octree", "numpy", "igl"]
+
+
+@pytest.fixture
+def run(monkeypatch):
+    """band_distances(v, f, g, engine=...) where engine "numpy" is the octree without the kernel."""
+
+    def _run(v, f, g, engine="auto", **kw):
+        if engine == "numpy":
+            monkeypatch.setattr(distance_mod, "KERNELS", False)
+            try:
+                bd = band_distances(v, f, g, engine="octree", **kw)
+            finally:
+                monkeypatch.undo()
+            assert bd.stats["implementation"] == "numpy"
+            return bd
+        return band_distances(v, f, g, engine=engine, **kw)
+
+    return _run
 
 
 # ---------------------------------------------------------------- the reference
@@ -112,37 +136,44 @@ def test_closest_points_all_regions_and_degenerate():
 
 
 # ---------------------------------------------------------------- band distances
-@pytest.mark.parametrize("engine", ["octree", "igl"])
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("k,res", [(1, 24), (2, 28), (3, 40)])
-def test_sphere_band_matches_brute_force(engine, k, res):
+def test_sphere_band_matches_brute_force(run, engine, k, res):
     v, f = icosphere(k)
     g = grid_for_mesh(v, f, resolution=res)
-    bd = band_distances(v, f, g, band=3.0, engine=engine)
-    assert bd.engine == engine
+    bd = run(v, f, g, band=3.0, engine=engine)
+    assert bd.engine == ("octree" if engine == "numpy" else engine)
     check_band(bd, v, f, brute_full=k == 1)
 
 
-@pytest.mark.parametrize("engine", ["octree", "igl"])
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("n_major,n_minor,res", [(12, 6, 24), (24, 12, 32), (48, 24, 40)])
-def test_torus_band_matches_brute_force(engine, n_major, n_minor, res):
+def test_torus_band_matches_brute_force(run, engine, n_major, n_minor, res):
     v, f = torus(1.0, 0.35, n_major, n_minor)
     g = grid_for_mesh(v, f, resolution=res)
-    bd = band_distances(v, f, g, band=3.0, engine=engine)
+    bd = run(v, f, g, band=3.0, engine=engine)
     check_band(bd, v, f, brute_full=n_major == 12)
 
 
-def test_oblique_anisotropic_grid_and_engines_agree():
-    v, f = torus(1.0, 0.4, 16, 8)
+def _oblique_grid():
     rot = np.linalg.qr(np.array([[1.0, 0.3, -0.2], [0.1, 1.0, 0.4], [-0.3, 0.2, 1.0]]))[0]
     a = np.eye(4)
     a[:3, :3] = rot @ np.diag([0.08, 0.11, 0.095])
     a[:3, 3] = -a[:3, :3] @ np.array([15.0, 11.0, 13.0])
-    g = grid_like(a, (30, 22, 27))
-    bo = band_distances(v, f, g, band=2.5, engine="octree")
-    bi = band_distances(v, f, g, band=2.5, engine="igl")
+    return grid_like(a, (30, 22, 27))
+
+
+def test_oblique_anisotropic_grid_and_engines_agree(run):
+    v, f = torus(1.0, 0.4, 16, 8)
+    g = _oblique_grid()
+    bo = run(v, f, g, band=2.5, engine="octree")
+    bn = run(v, f, g, band=2.5, engine="numpy")
+    bi = run(v, f, g, band=2.5, engine="igl")
     check_band(bo, v, f)
+    check_band(bn, v, f)
     np.testing.assert_array_equal(bo.index, bi.index)
     np.testing.assert_allclose(bo.distance, bi.distance, rtol=0, atol=1e-12)
+    assert_same_band(bo, bn, v, f)
 
 
 def test_band_converges_to_the_analytic_distance():
@@ -178,7 +209,7 @@ def _cube_affine(n, half):
     return a
 
 
-def test_degenerate_triangles_in_a_mesh():
+def test_degenerate_triangles_in_a_mesh(run):
     v, f = icosphere(2)
     # add slivers and a repeated-corner face on top of the sphere
     extra_v = np.array([[0.0, 0.0, 1.2], [0.3, 0.0, 1.2], [0.6, 0.0, 1.2]])
@@ -186,8 +217,8 @@ def test_degenerate_triangles_in_a_mesh():
     n = len(v)
     f2 = np.concatenate([f, [[n, n + 1, n + 2], [n, n + 2, n + 2]]])
     g = grid_for_mesh(v2, f2, resolution=28)
-    for engine in ("octree", "igl"):
-        check_band(band_distances(v2, f2, g, engine=engine), v2, f2)
+    for engine in ENGINES:
+        check_band(run(v2, f2, g, engine=engine), v2, f2)
 
 
 def test_bad_input():
@@ -209,11 +240,135 @@ def test_bad_input():
     assert "GiB" in str(err.value) and "\n" not in str(err.value)
 
 
-def test_band_voxels_outside_the_mesh_box_and_clipping():
+def test_band_voxels_outside_the_mesh_box_and_clipping(run):
     # a grid that cuts through the mesh: only voxels inside the grid, still exact
     v, f = icosphere(2)
     g = Grid((20, 20, 12), _cube_affine(20, 1.2))
-    for engine in ("octree", "igl"):
-        bd = band_distances(v, f, g, engine=engine)
+    for engine in ENGINES:
+        bd = run(v, f, g, engine=engine)
         assert bd.index.max() < g.n_voxels
         check_band(bd, v, f)
+
+
+# ---------------------------------------------------------------- compiled kernel vs numpy
+def assert_same_band(a, b, v, f):
+    """Same band voxels, distances to 1e-12, same closest points except on exact ties."""
+    np.testing.assert_array_equal(a.index, b.index)
+    h = a.grid.h
+    np.testing.assert_allclose(a.distance, b.distance, rtol=1e-12, atol=1e-14 * h)
+    same = a.face == b.face
+    np.testing.assert_allclose(a.bary[same], b.bary[same], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.closest[same], b.closest[same], rtol=0, atol=1e-12 * h)
+    # a different face is a tie: both are at the voxel's distance (checked above)
+    # and their barycentric coordinates give their own closest points
+    for bd in (a, b):
+        np.testing.assert_allclose(np.einsum("ij,ijk->ik", bd.bary, v[f[bd.face]]), bd.closest, rtol=0, atol=1e-12)
+
+
+def _sliver_sphere():
+    v, f = icosphere(2)
+    extra_v = np.array([[0.0, 0.0, 1.2], [0.3, 0.0, 1.2], [0.6, 0.0, 1.2], [0.2, 0.1, 1.25]])
+    n = len(v)
+    f2 = np.concatenate([f, [[n, n + 1, n + 2], [n, n + 2, n + 2], [n + 3, n + 3, n + 3], [n, n + 1, n + 3]]])
+    return np.concatenate([v, extra_v]), f2
+
+
+def _flipped_oblique_grid():
+    g = _oblique_grid()
+    a = g.affine.copy()
+    a[:3, 1] *= -1.0                       # a flipped axis
+    a[:3, 3] = -a[:3, :3] @ np.array([15.0, 11.0, 13.0])
+    return grid_like(a, g.shape)
+
+
+MESHES = {
+    "ico1": (lambda: icosphere(1), lambda v, f: grid_for_mesh(v, f, resolution=24)),
+    "ico3": (lambda: icosphere(3), lambda v, f: grid_for_mesh(v, f, resolution=40)),
+    "ico4-coarse-grid": (lambda: icosphere(4), lambda v, f: grid_for_mesh(v, f, resolution=20)),
+    "torus": (lambda: torus(1.0, 0.35, 48, 24), lambda v, f: grid_for_mesh(v, f, resolution=40)),
+    "torus-oblique": (lambda: torus(1.0, 0.4, 16, 8), lambda v, f: _oblique_grid()),
+    "torus-flipped-oblique": (lambda: torus(1.0, 0.4, 24, 12), lambda v, f: _flipped_oblique_grid()),
+    "slivers": (_sliver_sphere, lambda v, f: grid_for_mesh(v, f, resolution=28)),
+    "clipped": (lambda: icosphere(2), lambda v, f: Grid((20, 20, 12), _cube_affine(20, 1.2))),
+}
+
+
+@needs_kernel
+@pytest.mark.parametrize("band", [1.5, 3.0, 5.0])
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_kernel_matches_numpy_octree(run, name, band):
+    make_mesh, make_grid = MESHES[name]
+    v, f = make_mesh()
+    g = make_grid(v, f)
+    bk = run(v, f, g, band=band, engine="octree")
+    assert bk.stats["implementation"].startswith("C kernel")
+    bn = run(v, f, g, band=band, engine="numpy")
+    assert bk.n > 0
+    assert_same_band(bk, bn, v, f)
+    check_band(bk, v, f, full=band == 3.0, brute_full=name in ("ico1", "slivers"))
+
+
+@needs_kernel
+def test_kernel_is_deterministic_across_threads_and_slabs(run, monkeypatch):
+    v, f = torus(1.0, 0.35, 32, 16)
+    g = _flipped_oblique_grid()
+    ref = run(v, f, g, band=3.0, engine="octree", threads=1)
+    for planes, threads in ((1, 2), (3, 3), (16, 2), (64, 1)):
+        monkeypatch.setattr(distance_mod, "SLAB_PLANES", planes)
+        bd = run(v, f, g, band=3.0, engine="octree", threads=threads)
+        for name in ("index", "distance", "face", "bary", "closest"):
+            np.testing.assert_array_equal(getattr(bd, name), getattr(ref, name), err_msg=f"{name}, {planes} planes")
+
+
+@needs_kernel
+def test_kernel_ties_go_to_the_smallest_face(run):
+    # every face three times (the second copy with its corners rotated, which
+    # rounds differently), and a square split along a diagonal lying in a grid
+    # plane: exact ties everywhere, resolved the same way by both paths
+    v, f = icosphere(2)
+    m = len(f)
+    f2 = np.concatenate([f, f[:, [1, 2, 0]], f])
+    g = grid_for_mesh(v, f2, resolution=24)
+    bk = run(v, f2, g, engine="octree")
+    bn = run(v, f2, g, engine="numpy")
+    assert bk.face.max() < 2 * m and bn.face.max() < 2 * m      # the exact copy never wins
+    assert np.any(bk.face < m) and np.any(bk.face >= m)
+    np.testing.assert_array_equal(bk.face, bn.face)
+    assert_same_band(bk, bn, v, f2)
+    sq = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    fs = np.array([[0, 1, 2], [0, 2, 3]])
+    a = np.eye(4)
+    a[:3, :3] *= 0.125
+    a[:3, 3] = -0.5
+    g = Grid((17, 17, 9), a)
+    bk = run(sq, fs, g, band=2.0, engine="octree")
+    bn = run(sq, fs, g, band=2.0, engine="numpy")
+    np.testing.assert_array_equal(bk.face, bn.face)
+    assert_same_band(bk, bn, sq, fs)
+
+
+@needs_kernel
+def test_kernel_empty_band_and_auto(run):
+    v, f = icosphere(2)
+    a = _cube_affine(10, 1.0)
+    a[:3, 3] += 10.0                               # the grid is far from the sphere
+    g = Grid((10, 10, 10), a)
+    for engine in ("octree", "numpy"):
+        bd = run(v, f, g, engine=engine)
+        assert bd.n == 0 and bd.bary.shape == (0, 3) and bd.closest.shape == (0, 3)
+    g = grid_for_mesh(v, f, resolution=24)
+    bd = run(v, f, g)
+    assert bd.engine == "octree" and bd.stats["implementation"].startswith("C kernel")
+    assert bd.stats["pairs_within_band"] >= bd.n
+
+
+@needs_kernel
+def test_numpy_path_when_the_kernel_does_not_fit(run, monkeypatch):
+    v, f = icosphere(2)
+    g = grid_for_mesh(v, f, resolution=24)
+    bk = run(v, f, g, engine="octree")
+    monkeypatch.setattr(distance_mod, "_kernel_bytes", lambda *args: 1 << 60)
+    bn = band_distances(v, f, g, engine="octree")
+    assert bn.stats["implementation"].startswith("numpy (the compiled kernel would need")
+    for name in ("index", "distance", "face", "bary", "closest"):
+        np.testing.assert_array_equal(getattr(bn, name), getattr(bk, name))

@@ -13,45 +13,94 @@ closest_points_on_triangles(P, A, B, C) -> (d2, bary, closest)
 
 Engines
 -------
-``"octree"``: the closest point transform of the thesis, vectorized.  For a
-chunk of triangles, every voxel within ``r = band h`` of the triangle's plane
-inside its dilated bounding box is enumerated (columns of voxels along the
-grid axis closest to the normal, each column cut to the slab
-``|n . (x - a)| <= r``), the exact distance is computed for every
-(triangle, voxel) pair, and the minimum per voxel is kept in a sparse
-two-level structure (8³ bricks allocated when a band voxel falls in them),
-so memory follows the band, not the box.  No approximation anywhere: the
-distance of each band voxel is the minimum over all triangles within r.
+``"octree"``: the closest point transform of the thesis: every triangle
+scatters exact distances to the voxels near it and each voxel keeps the
+minimum.  No approximation anywhere: the distance of each band voxel is the
+minimum over all triangles within ``r = band h``.  Two implementations of it,
+which return bit-identical arrays (tests/test_distance.py):
 
-``"igl"``: the same candidate voxels (the enumeration without the
+* the compiled kernel (meshlevel/convert/_pointtri.c, C + OpenMP, used
+  whenever it was built; ``KERNELS`` says whether it was).  A triangle visits
+  the voxels of its index-space bounding box dilated by r (half-widths
+  ``r |row a of A^-1|``, so oblique and anisotropic grids get the ellipsoid's
+  box), in columns along the grid axis closest to its normal, each column
+  cut to the slab ``|n . (x - a)| <= r`` and to the ball of radius ``R + r``
+  around the centroid (R its farthest corner; it matters for triangles
+  smaller than the band: icosphere(7) at 256³ has 65 M candidate pairs
+  against the numpy enumeration's 93 M).  The minimum per
+  voxel goes into a dense per-thread buffer of ``SLAB_PLANES`` grid planes:
+  the work is split into such slabs along axis 0 (dynamic schedule), each
+  voxel belongs to one slab and so to one thread, and a triangle spanning
+  several slabs is visited once per slab -- no locks, no atomics, and no
+  array the size of the box.  A slab's band voxels come out in flat order,
+  so the slabs concatenated are the sorted band; barycentric coordinates and
+  closest points are recomputed at the voxel centres in parallel.
+* numpy, vectorized (the fallback without a compiler).  For a chunk of
+  triangles the same columns are enumerated (cut to the slab only), the
+  exact distance of every (triangle, voxel) pair is computed, and the
+  minimum per voxel is kept in a sparse two-level structure (8³ bricks
+  allocated when a band voxel falls in them), so memory follows the band,
+  not the box.
+
+Both repeat the same floating-point operations in the same order (the
+kernel is compiled without contraction into fused multiply-adds) and break
+exact ties towards the smallest face index, so the result does not depend on
+the implementation, the number of threads or the slab size.
+
+``"igl"``: the numpy octree's candidate voxels (its enumeration without the
 distances, marked in the bricks), then libigl's AABB-tree point-mesh distance
 on them in flat-index order (compiled, 2 threads); closest face re-evaluated
 with :func:`closest_points_on_triangles` for the barycentric coordinates, so
 both engines return bit-identical results when they pick the same face.
 
-``"auto"``: a cost model fitted on the 2-core development machine --
-``135 ns`` per candidate pair for the octree against ``55 ns`` per pair
+``"auto"``: the compiled octree whenever it is built -- it beat igl on every
+mesh measured, by 6x where igl was at its best (timings below).  Without the
+kernel, a cost model fitted on the 2-core development machine:
+``135 ns`` per candidate pair for the numpy octree against ``55 ns`` per pair
 (enumeration) plus ``120 ns x log2(#F)`` per candidate voxel for igl.  The
-octree wins when triangles are not much smaller than the band (fsaverage5
-pial at 256³: octree 1.6 s, igl 2.8 s for the 895k band voxels); igl wins on
-meshes of many tiny triangles, where every band voxel sees ~80 triangles
-within the band (icosphere(7), 330k faces, at 256³: igl 9.7 s, octree
-12.8 s).  ``stats['auto']`` says what was estimated.
+numpy octree wins when triangles are not much smaller than the band; igl
+wins on meshes of many tiny triangles, where every band voxel sees ~50-80
+triangles within the band.  ``stats['auto']`` says what was chosen and why.
 (A coarse-to-fine variant -- blocks of voxels culled by libigl or by a k-d
-tree of surface samples before the exact queries -- was measured slower on
-both: 2.3-4.0 s and 7.7-8.2 s.)
+tree of surface samples before the exact queries -- was measured slower than
+both numpy engines: 2.3-4.0 s and 7.7-8.2 s.)
+
+Timings (whole ``band_distances``, in-process, best of 5, 2 threads on the
+2-core development machine; "before" is the numpy octree or igl as "auto"
+chose them; the machine was shared, so single runs vary by up to 2x):
+
+===================================  =========  ===================  ========
+case                                 band vox.  before               kernel
+===================================  =========  ===================  ========
+fsaverage5 pial, 256³ (110×256×190)  895 k      1.04 s (octree)      0.11 s
+icosphere(7), 330k faces, 256³       1.13 M     4.5 s (igl)          0.70 s
+pial, default grid 140×324×240, b=5  2.33 M     3.5 s (octree)       0.31 s
+===================================  =========  ===================  ========
+
+(1 thread: 0.21 s, 1.29 s, 0.59 s.  The numpy octree on icosphere(7): 7.0 s.)
+The kernel costs ~18 ns per candidate pair per thread (region method with
+branches, the column bounds, the buffer update) plus 20-50 ns per band voxel
+per thread for the closest points; the numpy octree ~85 ns per pair of wall
+time with 2 threads.
 
 Degenerate triangles (``2 A <= 1e-8 L^2``, L the longest edge) are measured
 as the union of their three edges: the interior formula is ill-conditioned
 there, the segments are exact, and the two differ by at most the sliver's
 width.
 
-Known limitations: the band must fit in memory as ~70 bytes per band voxel;
-the brick table costs 4 bytes per 512 voxels of the box.  Throughput falls
-to ~0.1 M voxels/s when triangles are much smaller than the voxels (every
-band voxel has ~80 triangles within the band); coarsen such meshes or
-raise the voxel size.  numpy has no fused loops, so the octree's ~85
-array operations per pair cost ~60 ns/pair even with cache-sized chunks.
+Known limitations: the band must fit in memory as ~100 bytes per band voxel
+(~70 in the result); the kernel adds 12 bytes per thread per voxel of
+``SLAB_PLANES`` planes of the mesh's dilated box and ~250 bytes per face,
+the numpy octree 4 bytes per 512 voxels
+of the box for its brick table (the numpy path is taken when the kernel's
+share does not fit under ``max_memory_bytes``).  Meshes of triangles much
+smaller than the voxels still cost ~50 exact pairs per band voxel
+(icosphere(7) at 256³: 65 M pairs for 1.1 M voxels, 0.7 s); coarsen such
+meshes or raise the voxel size.  The kernel is scalar: a branch-free region
+method, a bound that skips pairs already beaten and a sweep order of the
+triangles were tried: each gained less than 10 % or lost.  numpy has no
+fused loops, so the numpy octree's ~85 array operations per pair cost
+~60 ns/pair even with cache-sized chunks.
 """
 
 from __future__ import annotations
@@ -65,7 +114,17 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import DataError, UsageError
-from .grid import Grid, _check_mesh, _refuse_if_needed, default_max_memory
+from .grid import Grid, _check_mesh, _refuse_if_needed, default_max_memory, format_bytes
+
+try:
+    from . import _pointtri  # type: ignore[attr-defined]
+
+    #: Whether the compiled kernel (meshlevel/convert/_pointtri.c) was built;
+    #: without it the "octree" engine runs in numpy (tests set it False to compare).
+    KERNELS = True
+except ImportError:  # no compiler at install time: the numpy engines
+    _pointtri = None
+    KERNELS = False
 
 __all__ = ["BandDistance", "band_distances", "closest_points_on_triangles", "ENGINES"]
 
@@ -83,7 +142,11 @@ ENUM_NS_PER_PAIR = 55.0
 IGL_NS_PER_QUERY_LOG2F = 120.0
 #: Pairs per group of triangles (the unit of work of a thread); bounds memory.
 GROUP_PAIRS = 1 << 20
+#: Grid planes along axis 0 per slab of the compiled kernel: a thread's unit
+#: of work and the depth of its dense buffer (12 bytes per voxel of a plane).
+SLAB_PLANES = 8
 _BRICK_SHIFT = 3
+_NO_FACE = np.iinfo(np.int64).max
 _BRICK = 1 << _BRICK_SHIFT
 _MASK = _BRICK - 1
 
@@ -147,16 +210,27 @@ class _Triangles:
         ab, ac, bcv = b - a, c - a, c - b
         self.a = a
         self.ab, self.ac = ab, ac
-        self.aa = np.einsum("ij,ij->i", ab, ab)
-        self.bc = np.einsum("ij,ij->i", ab, ac)
-        self.cc = np.einsum("ij,ij->i", ac, ac)
-        self.ee = np.einsum("ij,ij->i", bcv, bcv)
-        n = np.cross(ab, ac)
-        self.D = np.einsum("ij,ij->i", n, n)  # (2A)^2 = aa cc - bc^2, without the cancellation
+        # Written out (not einsum / np.cross) so that the compiled kernel can
+        # repeat the same operations in the same order: bit-identical constants.
+        self.aa = _dot(ab, ab)
+        self.bc = _dot(ab, ac)
+        self.cc = _dot(ac, ac)
+        self.ee = _dot(bcv, bcv)
+        n = np.stack([
+            ab[:, 1] * ac[:, 2] - ab[:, 2] * ac[:, 1],
+            ab[:, 2] * ac[:, 0] - ab[:, 0] * ac[:, 2],
+            ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0],
+        ], axis=1)
+        self.D = _dot(n, n)  # (2A)^2 = aa cc - bc^2, without the cancellation
         L2 = np.maximum(np.maximum(self.aa, self.cc), self.ee)
         self.degenerate = np.sqrt(self.D) <= DEGENERATE_REL * L2
         with np.errstate(invalid="ignore", divide="ignore"):
             self.normal = np.where(self.degenerate[:, None], 0.0, n / np.sqrt(self.D)[:, None])
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of (n, 3) arrays, summed left to right."""
+    return x[:, 0] * y[:, 0] + x[:, 1] * y[:, 1] + x[:, 2] * y[:, 2]
 
 
 def _segment(apx, apy, apz, ex, ey, ez, ee):
@@ -332,7 +406,11 @@ class _Setup:
         self.empty = np.any(self.hi < self.lo, axis=1)
         # Slab: n . (x - a) = g . ijk + c0 with g = M^T n (M the linear part);
         # columns run along the index axis of largest |g|, the shortest cut.
-        self.g = tri.normal @ self.lin
+        # (written out, in the kernel's order: the column axis must be the same
+        # when two components of g are equal in exact arithmetic)
+        nrm = tri.normal
+        self.g = np.stack([nrm[:, 0] * self.lin[0, a] + nrm[:, 1] * self.lin[1, a] + nrm[:, 2] * self.lin[2, a]
+                           for a in range(3)], axis=1)
         self.c0 = np.einsum("ij,ij->i", tri.normal, self.org - tri.a)
         ag = np.abs(self.g)
         self.axis = np.argmax(ag, axis=1)
@@ -526,10 +604,16 @@ def _octree(s: _Setup, stats: dict, threads: int) -> tuple[np.ndarray, np.ndarra
         n_pairs += n
         n_near += len(t)
         sl = store.slots(bid, local)
-        value = store.value                      # after slots(): it may have grown
+        value, face = store.value, store.face    # after slots(): they may have grown
+        before = value[sl]
         np.minimum.at(value, sl, d2)
-        win = d2 <= value[sl]
-        store.face[sl[win]] = t[win]
+        after = value[sl]
+        # Ties go to the smallest face index (as in the compiled kernel),
+        # whatever the order of the groups: a voxel whose minimum dropped
+        # forgets its face, then takes the smallest of this chunk's winners.
+        face[sl[after < before]] = _NO_FACE
+        win = d2 == after
+        np.minimum.at(face, sl[win], t[win])
     stats["pairs"] = n_pairs
     stats["pairs_within_band"] = n_near
     stats["bricks"] = store.n_used
@@ -581,6 +665,48 @@ def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> 
     return cand[keep], face[keep].astype(np.int64)
 
 
+def _kernel_bytes(grid: Grid, corners: np.ndarray, r: float, est_band: float, threads: int) -> int:
+    """Memory of the compiled kernel: per-thread slab buffers, per-face constants, the band.
+
+    ``corners`` are the (#F, 3, 3) triangle corners; the buffers span the
+    planes of the mesh's index-space box dilated by r (the 8 corners of its
+    world box mapped to index space: an upper bound on oblique grids).
+    """
+    lo, hi = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
+    box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    ijk = grid.world_to_index(box)
+    dil = r * np.sqrt(np.sum(grid.inverse[:3, :3] ** 2, axis=1))
+    shape = np.array(grid.shape)
+    first = np.clip(np.floor(ijk.min(axis=0) - dil), 0, shape - 1)
+    last = np.clip(np.ceil(ijk.max(axis=0) + dil), 0, shape - 1)
+    n = last - first + 1
+    return int(12 * SLAB_PLANES * n[1] * n[2] * threads + 250 * len(corners) + 100 * est_band)
+
+
+def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
+    """The band by the compiled scatter: (index, distance, face, bary, closest), sorted by index."""
+    t0 = time.perf_counter()
+    res, nb, pairs, within, nslab = _pointtri.scatter(
+        np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64),
+        np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
+        np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
+        float(r), float(DEGENERATE_REL), int(SLAB_PLANES), int(threads),
+    )
+    t1 = time.perf_counter()
+    index = np.empty(nb, dtype=np.int64)
+    dist = np.empty(nb)
+    face = np.empty(nb, dtype=np.int64)
+    bary = np.empty((nb, 3))
+    closest = np.empty((nb, 3))
+    _pointtri.gather(res, index, dist, face, bary, closest, int(threads))
+    del res                                     # frees the kernel's band lists
+    stats.update(
+        implementation=f"C kernel, {threads} threads", pairs=int(pairs), pairs_within_band=int(within),
+        slabs=int(nslab), time_scatter=t1 - t0, time_gather=time.perf_counter() - t1,
+    )
+    return index, dist, face, bary, closest
+
+
 def _choose_engine(s: _Setup, n_faces: int, est_band: float) -> tuple[str, str]:
     """octree or igl from the cost model fitted on this machine (see the module header)."""
     if not _igl_available():
@@ -619,8 +745,9 @@ def band_distances(
         Refuse (DataError) if the estimated memory exceeds this; default half
         the physical memory.
     threads : int, optional
-        Worker threads for the candidate enumeration and the octree's
-        distances (numpy releases the GIL); default ``os.cpu_count()``, at most 8.
+        OpenMP threads of the compiled kernel, or worker threads of the numpy
+        enumeration and distances (numpy releases the GIL); default
+        ``os.cpu_count()``, at most 8.  The result does not depend on it.
 
     Returns
     -------
@@ -652,6 +779,15 @@ def band_distances(
     area = 0.5 * np.sqrt(np.sum(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]) ** 2, axis=1)).sum()
     vox = float(np.prod(grid.spacing))
     est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
+    kernel_need = _kernel_bytes(grid, x, float(band) * grid.h, est_band, threads)
+    if KERNELS and engine in ("octree", "auto") and kernel_need <= limit:
+        t_start = time.perf_counter()
+        stats: dict[str, Any] = {}
+        if engine == "auto":
+            stats["auto"] = "octree: the compiled kernel is available"
+        stats["engine"] = "octree"
+        index, dist, face, bary, closest = _kernel(v, f, grid, float(band) * grid.h, stats, threads)
+        return _finish(index, dist, face, bary, closest, grid, band, stats, t_start)
     dims = "×".join(str(s) for s in grid.shape)
     _refuse_if_needed(
         int(table + 100 * est_band + 100 * GROUP_PAIRS * (threads + 2)), limit,
@@ -659,7 +795,10 @@ def band_distances(
     )
     t_start = time.perf_counter()
     s = _Setup(v, f, grid, band)
-    stats: dict[str, Any] = {}
+    stats = {"implementation": "numpy"}
+    if KERNELS and engine in ("octree", "auto"):
+        # only a grid with huge planes gets here: its slab buffers would not fit
+        stats["implementation"] = f"numpy (the compiled kernel would need {format_bytes(kernel_need)})"
     if engine == "auto":
         engine, stats["auto"] = _choose_engine(s, len(f), est_band)
     stats["engine"] = engine
@@ -672,10 +811,14 @@ def band_distances(
     if engine == "igl":
         keep = d2 <= s.r * s.r
         index, face, d2, bary, closest, p = index[keep], face[keep], d2[keep], bary[keep], closest[keep], p[keep]
-    dist = np.sqrt(d2)
+    return _finish(index, np.sqrt(d2), face, bary, closest, grid, band, stats, t_start)
+
+
+def _finish(index, dist, face, bary, closest, grid: Grid, band: float, stats: dict, t_start: float) -> BandDistance:
+    """The BandDistance, with the total time and throughput in its stats."""
     elapsed = time.perf_counter() - t_start
     stats.update(
         band_voxels=int(len(index)), seconds=elapsed,
         points_per_second=float(len(index) / elapsed) if elapsed > 0 else float("inf"),
     )
-    return BandDistance(index, dist, face, bary, closest, grid, float(band), engine, stats)
+    return BandDistance(index, dist, face, bary, closest, grid, float(band), stats["engine"], stats)

@@ -1,0 +1,597 @@
+/* Exact point-triangle distances of a narrow band: the scatter of
+ * meshlevel.convert.distance ("octree" engine), compiled.
+ *
+ * scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads)
+ *     -> (result, n_band, n_pairs, n_within, n_slabs)
+ *     V   #V*3 float64, F #F*3 int64 (validated by the caller),
+ *     lin 9 float64 (row-major: lin[3c + a] = world step along axis a, coord c),
+ *     org 3 float64, inv 12 float64 (rows of the world -> index affine),
+ *     shape 3 int64, r the band half-width (world), deg_rel the degeneracy
+ *     threshold, planes the slab thickness, threads the OpenMP team size.
+ *     Every triangle visits the voxels of its index-space box dilated by r,
+ *     column by column along the grid axis closest to its normal, each column
+ *     cut to the slab |n . (x - a)| <= r and to the ball of radius R + r
+ *     around the centroid (R its farthest corner);
+ *     the exact squared distance of each (triangle, voxel) pair goes into a
+ *     per-thread dense buffer of ``planes`` grid planes along axis 0.  Work is
+ *     split into those slabs of planes (dynamic schedule): a thread owns all
+ *     the voxels of its slab, so there are no races and no atomics, and a
+ *     triangle spanning several slabs is visited once per slab.  A slab's
+ *     band voxels (d2 <= r^2) are kept in flat C order, so the slabs
+ *     concatenated are the sorted band.  Ties: the smallest face index wins.
+ *     ``result`` is a capsule holding the band until gather.
+ *
+ * gather(result, index, dist, face, bary, closest, threads)
+ *     Fills the caller's buffers (n_band int64, float64, int64, n_band*3
+ *     float64, n_band*3 float64) with the band voxels, their distance,
+ *     closest face, barycentric coordinates and closest point, recomputed at
+ *     the voxel centre origin + i a0 + j a1 + k a2 (Grid.index_to_world's
+ *     arithmetic).
+ *
+ * The arithmetic of closest_tri / closest_seg is, operation for operation,
+ * that of distance._closest_core / _segment and of the constants of
+ * distance._Triangles, so (compiled without floating-point contraction) both
+ * paths give bit-identical numbers for the same face.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    double a[3], ab[3], ac[3];
+    double aa, bc, cc, ee, D;
+    int deg;
+} Tri;
+
+/* Scatter-only data of a triangle. */
+typedef struct {
+    double g[3], c0, cen[3], rho2;
+    int64_t lo[3], hi[3];
+    int axis, empty;
+} Box;
+
+typedef struct {
+    Py_ssize_t m;
+    Tri *tri;
+    double lin[9], org[3];
+    int64_t shape[3];
+    Py_ssize_t nslab, total;
+    int64_t *count, **idx;
+    int32_t **face;
+} Result;
+
+static void result_free(Result *res)
+{
+    if (!res) return;
+    if (res->idx)
+        for (Py_ssize_t s = 0; s < res->nslab; s++) free(res->idx[s]);
+    if (res->face)
+        for (Py_ssize_t s = 0; s < res->nslab; s++) free(res->face[s]);
+    free(res->idx);
+    free(res->face);
+    free(res->count);
+    free(res->tri);
+    free(res);
+}
+
+static void capsule_free(PyObject *cap)
+{
+    result_free((Result *)PyCapsule_GetPointer(cap, "meshlevel._pointtri.Result"));
+}
+
+static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
+{
+    if (b->len < n) {
+        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
+        return -1;
+    }
+    return 0;
+}
+
+/* Segment a + t e: returns the squared distance of ap (= p - a), t in *t. */
+static inline double closest_seg(double px, double py, double pz, double ex, double ey, double ez,
+                                 double ee, double *t)
+{
+    double s = 0.0;
+    if (ee > 0) {
+        s = (px * ex + py * ey + pz * ez) / ee;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    }
+    double dx = px - s * ex, dy = py - s * ey, dz = pz - s * ez;
+    *t = s;
+    return dx * dx + dy * dy + dz * dz;
+}
+
+/* Ericson's region method; returns d2 and the weights (u, v, w) of a, b, c. */
+static inline double closest_tri(const Tri *T, double apx, double apy, double apz,
+                                 double *pu, double *pv, double *pw)
+{
+    const double abx = T->ab[0], aby = T->ab[1], abz = T->ab[2];
+    const double acx = T->ac[0], acy = T->ac[1], acz = T->ac[2];
+    double v, w;
+    int on_bc = 0;
+    if (T->deg) {
+        /* union of the three edges; the first of equal distances wins */
+        double t1, t2, t3;
+        double q1 = closest_seg(apx, apy, apz, abx, aby, abz, T->aa, &t1);
+        double q2 = closest_seg(apx, apy, apz, acx, acy, acz, T->cc, &t2);
+        double q3 = closest_seg(apx - abx, apy - aby, apz - abz, acx - abx, acy - aby, acz - abz, T->ee, &t3);
+        double best = q1 < q2 ? q1 : q2;
+        best = best < q3 ? best : q3;
+        if (q1 == best) { v = t1; w = 0.0; }
+        else if (q2 == best) { v = 0.0; w = t2; }
+        else { v = 1.0 - t3; w = t3; on_bc = 1; }
+        if (pu) {
+            *pu = on_bc ? 0.0 : 1.0 - v - w;
+            *pv = v;
+            *pw = w;
+        }
+        return best;
+    }
+    const double aa = T->aa, bc = T->bc, cc = T->cc;
+    double d1 = abx * apx + aby * apy + abz * apz;
+    double d2 = acx * apx + acy * apy + acz * apz;
+    double d3 = d1 - aa, d4 = d2 - bc, d5 = d1 - bc, d6 = d2 - cc;
+    double vb = cc * d1 - bc * d2;
+    double vc = aa * d2 - bc * d1;
+    double va = T->D - vb - vc;
+    if (d1 <= 0 && d2 <= 0) { v = 0.0; w = 0.0; }                         /* vertex A */
+    else if (d3 >= 0 && d4 <= d3) { v = 1.0; w = 0.0; }                   /* vertex B */
+    else if (vc <= 0 && d1 >= 0 && d3 <= 0) { v = d1 / aa; w = 0.0; }     /* edge AB */
+    else if (d6 >= 0 && d5 <= d6) { v = 0.0; w = 1.0; }                   /* vertex C */
+    else if (vb <= 0 && d2 >= 0 && d6 <= 0) { v = 0.0; w = d2 / cc; }     /* edge AC */
+    else if (va <= 0 && d4 >= d3 && d5 >= d6) {                           /* edge BC */
+        double t = (d4 - d3) / T->ee;
+        v = 1.0 - t;
+        w = t;
+        on_bc = (v + w > 0) && v != 0 && w != 0 && v != 1 && w != 1;
+    } else { v = vb / T->D; w = vc / T->D; }                              /* interior */
+    double dx = apx - v * abx - w * acx;
+    double dy = apy - v * aby - w * acy;
+    double dz = apz - v * abz - w * acz;
+    if (pu) {
+        *pu = on_bc ? 0.0 : 1.0 - v - w;
+        *pv = v;
+        *pw = w;
+    }
+    return dx * dx + dy * dy + dz * dz;
+}
+
+static inline double dmin(double a, double b) { return a < b ? a : b; }
+static inline double dmax(double a, double b) { return a > b ? a : b; }
+
+/* floor and ceil of a column bound: baseline x86-64 has no rounding
+ * instruction, the libm calls cost more than the arithmetic around them and
+ * keep the loop scalar.  Exact for |x| <= 1e9 (int32); wider bounds are
+ * clamped, which is harmless: they are intersected with the box. */
+static inline double ffloor(double x)
+{
+    x = dmax(-1e9, dmin(1e9, x));
+    double t = (double)(int32_t)x;
+    return t > x ? t - 1.0 : t;
+}
+static inline double fceil(double x)
+{
+    x = dmax(-1e9, dmin(1e9, x));
+    double t = (double)(int32_t)x;
+    return t < x ? t + 1.0 : t;
+}
+
+/* Slack (index units) of the conservative cuts: a voxel whose exact distance
+ * is r must survive the rounding of the box, plane and ball bounds. */
+#define CUT_EPS 1e-7
+
+/* Per-triangle constants (same operations as distance._Triangles) and box. */
+static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, const double *lin,
+                           const double *org, const double *inv, const int64_t *shape, double r,
+                           double deg_rel, const double *dil, Tri *T, Box *B)
+{
+    const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
+    double bcv[3], n[3];
+    for (int c = 0; c < 3; c++) {
+        T->a[c] = pa[c];
+        T->ab[c] = pb[c] - pa[c];
+        T->ac[c] = pc[c] - pa[c];
+        bcv[c] = pc[c] - pb[c];
+    }
+    const double *ab = T->ab, *ac = T->ac;
+    T->aa = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    T->bc = ab[0] * ac[0] + ab[1] * ac[1] + ab[2] * ac[2];
+    T->cc = ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2];
+    T->ee = bcv[0] * bcv[0] + bcv[1] * bcv[1] + bcv[2] * bcv[2];
+    n[0] = ab[1] * ac[2] - ab[2] * ac[1];
+    n[1] = ab[2] * ac[0] - ab[0] * ac[2];
+    n[2] = ab[0] * ac[1] - ab[1] * ac[0];
+    T->D = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    double L2 = dmax(dmax(T->aa, T->cc), T->ee);
+    double sD = sqrt(T->D);
+    T->deg = sD <= deg_rel * L2;
+
+    /* index-space box of the corners, dilated by the r-ball's half-widths */
+    B->empty = 0;
+    for (int i = 0; i < 3; i++) {
+        double x0 = inv[4 * i] * pa[0] + inv[4 * i + 1] * pa[1] + inv[4 * i + 2] * pa[2] + inv[4 * i + 3];
+        double x1 = inv[4 * i] * pb[0] + inv[4 * i + 1] * pb[1] + inv[4 * i + 2] * pb[2] + inv[4 * i + 3];
+        double x2 = inv[4 * i] * pc[0] + inv[4 * i + 1] * pc[1] + inv[4 * i + 2] * pc[2] + inv[4 * i + 3];
+        double lo = ceil(dmin(dmin(x0, x1), x2) - dil[i] - CUT_EPS);
+        double hi = floor(dmax(dmax(x0, x1), x2) + dil[i] + CUT_EPS);
+        lo = dmax(lo, 0.0);
+        hi = dmin(hi, (double)(shape[i] - 1));
+        if (!(hi >= lo)) { B->empty = 1; lo = 0; hi = -1; }
+        B->lo[i] = (int64_t)lo;
+        B->hi[i] = (int64_t)hi;
+    }
+    /* ball around the centroid containing every point within r of the triangle */
+    double rho = 0.0;
+    for (int c = 0; c < 3; c++) B->cen[c] = (pa[c] + pb[c] + pc[c]) / 3.0;
+    const double *corner[3] = {pa, pb, pc};
+    for (int k = 0; k < 3; k++) {
+        double s = 0.0;
+        for (int c = 0; c < 3; c++) s += (corner[k][c] - B->cen[c]) * (corner[k][c] - B->cen[c]);
+        rho = dmax(rho, sqrt(s));
+    }
+    rho = (rho + r) * (1.0 + 1e-9) + 1e-12 * (fabs(B->cen[0]) + fabs(B->cen[1]) + fabs(B->cen[2]));
+    B->rho2 = rho * rho;
+    /* plane: n . (x - a) = g . ijk + c0; columns along the axis of largest |g| */
+    if (T->deg) {
+        B->g[0] = B->g[1] = B->g[2] = 0.0;
+        B->c0 = 0.0;
+        B->axis = 2;
+    } else {
+        double nu[3] = {n[0] / sD, n[1] / sD, n[2] / sD};
+        int ax = 0;
+        for (int a = 0; a < 3; a++) {
+            B->g[a] = nu[0] * lin[a] + nu[1] * lin[3 + a] + nu[2] * lin[6 + a];
+            if (fabs(B->g[a]) > fabs(B->g[ax])) ax = a;
+        }
+        B->c0 = nu[0] * (org[0] - pa[0]) + nu[1] * (org[1] - pa[1]) + nu[2] * (org[2] - pa[2]);
+        B->axis = B->g[ax] != 0.0 ? ax : 2;
+    }
+}
+
+typedef struct {
+    int64_t *idx;
+    int32_t *face;
+    int64_t n, cap;
+} Vec;
+
+static int vec_push(Vec *v, int64_t idx, int32_t face)
+{
+    if (v->n == v->cap) {
+        int64_t cap = v->cap ? 2 * v->cap : 1024;
+        int64_t *ni = realloc(v->idx, cap * sizeof(int64_t));
+        if (!ni) return -1;
+        v->idx = ni;
+        int32_t *nf = realloc(v->face, cap * sizeof(int32_t));
+        if (!nf) return -1;
+        v->face = nf;
+        v->cap = cap;
+    }
+    v->idx[v->n] = idx;
+    v->face[v->n] = face;
+    v->n++;
+    return 0;
+}
+
+static PyObject *scatter(PyObject *self, PyObject *args)
+{
+    Py_buffer bv, bf, bl, bo, bi, bs;
+    double r, deg_rel;
+    Py_ssize_t planes, nthreads;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*ddnn", &bv, &bf, &bl, &bo, &bi, &bs, &r, &deg_rel, &planes, &nthreads))
+        return NULL;
+    PyObject *ret = NULL;
+    Result *res = NULL;
+    Box *box = NULL;
+    int64_t *slab_start = NULL, *slab_tris = NULL, *fill = NULL;
+    Py_ssize_t m = bf.len / (3 * (Py_ssize_t)sizeof(int64_t));
+    if (check_len(&bl, 9 * 8, "lin") || check_len(&bo, 3 * 8, "org") || check_len(&bi, 12 * 8, "inv") ||
+        check_len(&bs, 3 * 8, "shape"))
+        goto done;
+    if (planes < 1 || nthreads < 1 || !(r > 0)) {
+        PyErr_SetString(PyExc_ValueError, "scatter: planes, threads and r must be positive");
+        goto done;
+    }
+    if (m >= INT32_MAX) {
+        PyErr_SetString(PyExc_ValueError, "scatter: too many faces for int32 face indices");
+        goto done;
+    }
+    res = calloc(1, sizeof(Result));
+    if (!res) { PyErr_NoMemory(); goto done; }
+    res->m = m;
+    memcpy(res->lin, bl.buf, 9 * 8);
+    memcpy(res->org, bo.buf, 3 * 8);
+    memcpy(res->shape, bs.buf, 3 * 8);
+    res->tri = malloc((m ? m : 1) * sizeof(Tri));
+    box = malloc((m ? m : 1) * sizeof(Box));
+    if (!res->tri || !box) { PyErr_NoMemory(); goto done; }
+
+    const double *V = bv.buf, *lin = res->lin, *org = res->org, *inv = bi.buf;
+    const int64_t *F = bf.buf, *shape = res->shape;
+    const int nt = (int)nthreads;
+    double dil[3];
+    for (int i = 0; i < 3; i++)
+        dil[i] = r * sqrt(inv[4 * i] * inv[4 * i] + inv[4 * i + 1] * inv[4 * i + 1] + inv[4 * i + 2] * inv[4 * i + 2]);
+    int64_t n_pairs = 0, n_within = 0;
+    int failed = 0;
+    Tri *tri = res->tri;
+
+    Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (Py_ssize_t t = 0; t < m; t++)
+        setup_triangle(V, F, t, lin, org, inv, shape, r, deg_rel, dil, &tri[t], &box[t]);
+
+    /* the union of the boxes; slabs of `planes` planes along axis 0 */
+    int64_t blo[3] = {INT64_MAX, INT64_MAX, INT64_MAX}, bhi[3] = {-1, -1, -1};
+    for (Py_ssize_t t = 0; t < m; t++) {
+        if (box[t].empty) continue;
+        for (int i = 0; i < 3; i++) {
+            if (box[t].lo[i] < blo[i]) blo[i] = box[t].lo[i];
+            if (box[t].hi[i] > bhi[i]) bhi[i] = box[t].hi[i];
+        }
+    }
+    Py_ssize_t nslab = bhi[0] >= blo[0] ? (bhi[0] - blo[0]) / planes + 1 : 0;
+    res->nslab = nslab;
+    res->count = calloc(nslab + 1, sizeof(int64_t));
+    res->idx = calloc(nslab + 1, sizeof(int64_t *));
+    res->face = calloc(nslab + 1, sizeof(int32_t *));
+    slab_start = calloc(nslab + 2, sizeof(int64_t));
+    fill = calloc(nslab + 1, sizeof(int64_t));
+    if (!res->count || !res->idx || !res->face || !slab_start || !fill) failed = 1;
+    if (!failed && nslab > 0) {
+        /* triangles of each slab (CSR), in index order */
+        for (Py_ssize_t t = 0; t < m; t++) {
+            if (box[t].empty) continue;
+            for (int64_t s = (box[t].lo[0] - blo[0]) / planes; s <= (box[t].hi[0] - blo[0]) / planes; s++)
+                slab_start[s + 1]++;
+        }
+        for (Py_ssize_t s = 0; s < nslab; s++) slab_start[s + 1] += slab_start[s];
+        slab_tris = malloc((slab_start[nslab] ? slab_start[nslab] : 1) * sizeof(int64_t));
+        if (!slab_tris) failed = 1;
+    }
+    if (!failed && nslab > 0) {
+        for (Py_ssize_t t = 0; t < m; t++) {
+            if (box[t].empty) continue;
+            for (int64_t s = (box[t].lo[0] - blo[0]) / planes; s <= (box[t].hi[0] - blo[0]) / planes; s++)
+                slab_tris[slab_start[s] + fill[s]++] = t;
+        }
+        const int64_t ny = shape[1], nz = shape[2];
+        const int64_t nyb = bhi[1] - blo[1] + 1, nzb = bhi[2] - blo[2] + 1;
+        const int64_t plane = nyb * nzb;
+        const int64_t maxdim = shape[0] > shape[1] ? (shape[0] > shape[2] ? shape[0] : shape[2])
+                                                   : (shape[1] > shape[2] ? shape[1] : shape[2]);
+        const double r2 = r * r;
+        double ss[3];
+        for (int a = 0; a < 3; a++) ss[a] = lin[a] * lin[a] + lin[3 + a] * lin[3 + a] + lin[6 + a] * lin[6 + a];
+#pragma omp parallel num_threads(nt) reduction(+ : n_pairs, n_within) reduction(| : failed)
+        {
+            double *bd = malloc(planes * plane * sizeof(double));
+            int32_t *bfc = malloc(planes * plane * sizeof(int32_t));
+            double *kA = malloc(2 * maxdim * sizeof(double)), *kB = kA ? kA + maxdim : NULL;
+            if (!bd || !bfc || !kA) failed = 1;
+            else
+                for (int64_t q = 0; q < planes * plane; q++) {
+                    bd[q] = INFINITY;
+                    bfc[q] = 0;
+                }
+#pragma omp for schedule(dynamic, 1)
+            for (Py_ssize_t s = 0; s < nslab; s++) {
+                if (failed) continue;
+                const int64_t s0 = blo[0] + s * planes;
+                const int64_t s1 = s0 + planes - 1 < bhi[0] ? s0 + planes - 1 : bhi[0];
+                int64_t jlo = INT64_MAX, jhi = -1, klo = INT64_MAX, khi = -1;
+                for (int64_t e = slab_start[s]; e < slab_start[s + 1]; e++) {
+                    const int64_t t = slab_tris[e];
+                    /* local copies: the compiler cannot keep fields of *T in
+                     * registers across stores to the (double) buffer otherwise */
+                    const Tri Tl = tri[t];
+                    const Tri *T = &Tl;
+                    const Box *B = &box[t];
+                    const int ax = B->axis, pa = ax == 0 ? 1 : 0, qa = ax == 2 ? 1 : 2;
+                    int64_t lo[3] = {B->lo[0], B->lo[1], B->lo[2]}, hi[3] = {B->hi[0], B->hi[1], B->hi[2]};
+                    if (lo[0] < s0) lo[0] = s0;
+                    if (hi[0] > s1) hi[0] = s1;
+                    if (lo[1] < jlo) jlo = lo[1];
+                    if (hi[1] > jhi) jhi = hi[1];
+                    if (lo[2] < klo) klo = lo[2];
+                    if (hi[2] > khi) khi = hi[2];
+                    const int use_slab = !T->deg;
+                    const double gk = B->g[ax], half = use_slab ? r / fabs(gk) : 1e300;
+                    const double igk = use_slab ? 1.0 / gk : 0.0, iss = 1.0 / ss[ax];
+                    const double gp = B->g[pa], gq = B->g[qa], c0 = B->c0, rho2 = B->rho2;
+                    double wp[3], wq[3], w0[3], a0[3];
+                    for (int c = 0; c < 3; c++) {
+                        wp[c] = lin[3 * c + pa];
+                        wq[c] = lin[3 * c + qa];
+                        w0[c] = org[c] - B->cen[c];
+                        a0[c] = T->a[c];
+                    }
+                    const double st[3] = {lin[ax], lin[3 + ax], lin[6 + ax]};
+                    const int64_t strides[3] = {plane, nzb, 1};
+                    const int64_t nq = hi[qa] - lo[qa] + 1;
+                    const double kfirst = (double)lo[ax], klast = (double)hi[ax];
+                    for (int64_t cp = lo[pa]; cp <= hi[pa]; cp++) {
+                        const double fp = (double)cp;
+                        /* Pass 1, without branches: the k range of every
+                         * column of the row, cut to the plane's slab and to the
+                         * ball |w + k s|^2 <= rho^2 (w the column's k = 0
+                         * point).  Testing each column as it comes stalls on
+                         * mispredicted branches that wait for a square root
+                         * (this pass cut the scatter's time by ~10 %). */
+                        const double pb = gp * fp + c0;
+                        double w1[3];
+                        for (int c = 0; c < 3; c++) w1[c] = w0[c] + fp * wp[c];
+                        for (int64_t e = 0; e < nq; e++) {
+                            const double fq = (double)(lo[qa] + e);
+                            const double base = -(pb + gq * fq) * igk;
+                            double k0 = dmax(kfirst, fceil(base - half - CUT_EPS));
+                            double k1 = dmin(klast, ffloor(base + half + CUT_EPS));
+                            const double wx = w1[0] + fq * wq[0], wy = w1[1] + fq * wq[1], wz = w1[2] + fq * wq[2];
+                            const double sw = st[0] * wx + st[1] * wy + st[2] * wz;
+                            const double disc = sw * sw - ss[ax] * (wx * wx + wy * wy + wz * wz - rho2);
+                            const double sq = sqrt(dmax(disc, 0.0));
+                            k0 = dmax(k0, fceil((-sw - sq) * iss - CUT_EPS));
+                            k1 = dmin(k1, ffloor((-sw + sq) * iss + CUT_EPS));
+                            kA[e] = disc >= 0 ? k0 : 1.0;
+                            kB[e] = disc >= 0 ? k1 : 0.0;
+                        }
+                        for (int64_t e = 0; e < nq; e++) {
+                            if (kA[e] > kB[e]) continue;
+                            const int64_t cq = lo[qa] + e;
+                            const double fq = (double)cq;
+                            const int64_t ka = (int64_t)kA[e], kb = (int64_t)kB[e];
+                            /* voxel minus corner a, as distance._group_pairs forms it */
+                            double cb[3];
+                            for (int c = 0; c < 3; c++)
+                                cb[c] = org[c] + fp * wp[c] + fq * wq[c] - a0[c];
+                            int64_t ijk[3];
+                            ijk[pa] = cp;
+                            ijk[qa] = cq;
+                            ijk[ax] = ka;
+                            int64_t q = (ijk[0] - s0) * plane + (ijk[1] - blo[1]) * nzb + (ijk[2] - blo[2]);
+                            const int64_t dq = strides[ax];
+                            n_pairs += kb - ka + 1;
+                            for (int64_t k = ka; k <= kb; k++, q += dq) {
+                                const double fk = (double)k;
+                                double d2 = closest_tri(T, cb[0] + fk * st[0], cb[1] + fk * st[1], cb[2] + fk * st[2],
+                                                        NULL, NULL, NULL);
+                                /* without branches (whether a pair wins is unpredictable);
+                                 * on equal d2 the smaller face index wins, whatever the order */
+                                const double old = bd[q];
+                                const int32_t of = bfc[q];
+                                const int near = d2 <= r2;
+                                const int take = near & ((d2 < old) | ((d2 == old) & (t < of)));
+                                n_within += near;
+                                bd[q] = take ? d2 : old;
+                                bfc[q] = take ? (int32_t)t : of;
+                            }
+                        }
+                    }
+                }
+                /* the slab's band voxels in flat order; the buffer goes back to +inf */
+                Vec out = {NULL, NULL, 0, 0};
+                if (jhi >= jlo && khi >= klo) {
+                    for (int64_t i = s0; i <= s1; i++)
+                        for (int64_t j = jlo; j <= jhi; j++) {
+                            int64_t q = (i - s0) * plane + (j - blo[1]) * nzb + (klo - blo[2]);
+                            int64_t flat = (i * ny + j) * nz + klo;
+                            for (int64_t k = klo; k <= khi; k++, q++, flat++) {
+                                if (bd[q] <= r2) {
+                                    if (vec_push(&out, flat, bfc[q])) failed = 1;
+                                    bd[q] = INFINITY;
+                                }
+                            }
+                        }
+                }
+                res->idx[s] = out.idx;
+                res->face[s] = out.face;
+                res->count[s] = out.n;
+            }
+            free(bd);
+            free(bfc);
+            free(kA);
+        }
+    }
+    Py_END_ALLOW_THREADS
+
+    if (failed) { PyErr_NoMemory(); goto done; }
+    res->total = 0;
+    for (Py_ssize_t s = 0; s < res->nslab; s++) res->total += res->count[s];
+    {
+        PyObject *cap = PyCapsule_New(res, "meshlevel._pointtri.Result", capsule_free);
+        if (!cap) goto done;
+        Py_ssize_t total = res->total, ns = res->nslab;
+        res = NULL;
+        ret = Py_BuildValue("(NnLLn)", cap, total, (long long)n_pairs, (long long)n_within, ns);
+    }
+done:
+    result_free(res);
+    free(box);
+    free(slab_start);
+    free(slab_tris);
+    free(fill);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bl);
+    PyBuffer_Release(&bo);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bs);
+    return ret;
+}
+
+static PyObject *gather(PyObject *self, PyObject *args)
+{
+    PyObject *cap;
+    Py_buffer bi, bd, bf, bb, bc;
+    Py_ssize_t nthreads;
+    if (!PyArg_ParseTuple(args, "Ow*w*w*w*w*n", &cap, &bi, &bd, &bf, &bb, &bc, &nthreads))
+        return NULL;
+    PyObject *ret = NULL;
+    Result *res = PyCapsule_GetPointer(cap, "meshlevel._pointtri.Result");
+    int64_t *offset = NULL;
+    if (!res) goto done;
+    Py_ssize_t n = res->total;
+    if (check_len(&bi, n * 8, "index") || check_len(&bd, n * 8, "dist") || check_len(&bf, n * 8, "face") ||
+        check_len(&bb, n * 24, "bary") || check_len(&bc, n * 24, "closest"))
+        goto done;
+    offset = malloc((res->nslab + 1) * sizeof(int64_t));
+    if (!offset) { PyErr_NoMemory(); goto done; }
+    offset[0] = 0;
+    for (Py_ssize_t s = 0; s < res->nslab; s++) offset[s + 1] = offset[s] + res->count[s];
+    {
+        int64_t *oi = bi.buf, *of = bf.buf;
+        double *od = bd.buf, *ob = bb.buf, *oc = bc.buf;
+        const double *lin = res->lin, *org = res->org;
+        const int64_t ny = res->shape[1], nz = res->shape[2];
+        const int nt = (int)(nthreads < 1 ? 1 : nthreads);
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt)
+        for (Py_ssize_t s = 0; s < res->nslab; s++) {
+            for (int64_t e = 0; e < res->count[s]; e++) {
+                const int64_t o = offset[s] + e, flat = res->idx[s][e];
+                const Tri *T = &res->tri[res->face[s][e]];
+                const double fi = (double)(flat / (ny * nz)), fj = (double)((flat / nz) % ny), fk = (double)(flat % nz);
+                double ap[3];
+                for (int c = 0; c < 3; c++)
+                    ap[c] = org[c] + fi * lin[3 * c] + fj * lin[3 * c + 1] + fk * lin[3 * c + 2] - T->a[c];
+                double u, v, w;
+                double d2 = closest_tri(T, ap[0], ap[1], ap[2], &u, &v, &w);
+                oi[o] = flat;
+                of[o] = res->face[s][e];
+                od[o] = sqrt(d2);
+                ob[3 * o] = u;
+                ob[3 * o + 1] = v;
+                ob[3 * o + 2] = w;
+                for (int c = 0; c < 3; c++) oc[3 * o + c] = T->a[c] + v * T->ab[c] + w * T->ac[c];
+            }
+        }
+        Py_END_ALLOW_THREADS
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    free(offset);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bd);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bb);
+    PyBuffer_Release(&bc);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"scatter", scatter, METH_VARARGS,
+     "scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads) -> (result, n_band, n_pairs, n_within, "
+     "n_slabs): the band's closest faces (see the file header)."},
+    {"gather", gather, METH_VARARGS,
+     "gather(result, index, dist, face, bary, closest, threads): the band voxels, distances and closest points."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_pointtri",
+                                    "Exact point-triangle distances of a narrow band (C, OpenMP).", -1, methods};
+
+PyMODINIT_FUNC PyInit__pointtri(void) { return PyModule_Create(&module); }
