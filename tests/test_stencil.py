@@ -119,4 +119,4 @@ def test_band_normals_kernel_equals_numpy(monkeypatch):
         monkeypatch.setattr(stencil, "KERNELS", False)
         slow = band._band_normals(ls)
         monkeypatch.setattr(stencil, "KERNELS", True)
-        assert np.array_equal(fast, slow)
+        assert np.abs(fast - slow).max() <= 1e-14 * np.abs(slow).max()  # FMAs may round differently
