@@ -96,8 +96,14 @@ class LevelSet:
         return xyz @ inv[:3, :3].T + inv[:3, 3]
 
     def band_points(self) -> np.ndarray:
-        """(#B, 3) world coordinates of the band voxels."""
-        return self.index_to_world(self.band_ijk().astype(np.float64))
+        """(#B, 3) world coordinates of the band voxels (read-only, cached like band_ijk)."""
+        hit = self.__dict__.get("_band_points")
+        if hit is not None and hit[0] is self.band_index and hit[1] is self.affine:
+            return hit[2]
+        X = self.index_to_world(self.band_ijk().astype(np.float64))
+        X.setflags(write=False)
+        self.__dict__["_band_points"] = (self.band_index, self.affine, X)
+        return X
 
     def kind(self, name: str) -> str:
         if name in self.kinds:

@@ -99,7 +99,7 @@ def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
         B, _ = problem.chebyshev_form()
         assert hasattr(B, "recurrence") == (mode == "kernel")
         out[mode], info = integrate(problem, project(U0), time=0.05, project=project)
-        assert info["scheme"] == "chebyshev" and info["tolerance"] == 1e-8
+        assert info["scheme"] == "chebyshev" and info["tolerance"] == 1e-6
     assert np.abs(out["kernel"] - out["numpy"]).max() < 1e-12 * np.abs(out["numpy"]).max()
 
 

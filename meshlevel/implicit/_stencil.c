@@ -20,6 +20,11 @@
  *     neighbors #B by 6 int32 (+x, -x, +y, -y, +z, -z; -1 = missing),
  *     inv_h2 3 float64, u and out #B by C float64.
  *
+ * Optional last argument rows (#R int32): tricubic_apply then writes
+ * out[rows[r]] for the r-th stencil row, chebyshev_step updates only those
+ * band voxels (the closest-point series needs the extension on the stencil
+ * voxels and their neighbours only, the recurrence on the stencil voxels).
+ *
  * chebyshev_step(neighbors, inv_h2, w, v, vprev, out, channels, alpha, gamma, ck)
  *     One term of the Chebyshev recurrence of the stabilized closest-point
  *     heat operator B v = -(L w + gamma (w - v)), w = E v (computed before
@@ -65,17 +70,19 @@ static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
 
 static PyObject *tricubic_apply(PyObject *self, PyObject *args)
 {
-    Py_buffer bs, bw, bu, bo;
+    Py_buffer bs, bw, bu, bo, br = {0};
     Py_ssize_t C;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*n", &bs, &bw, &bu, &bo, &C))
+    if (!PyArg_ParseTuple(args, "y*y*y*w*n|y*", &bs, &bw, &bu, &bo, &C, &br))
         return NULL;
     PyObject *ret = NULL;
     Py_ssize_t R = bs.len / (16 * (Py_ssize_t)sizeof(int32_t));
+    const int32_t *rows = br.buf != NULL && br.len > 0 ? (const int32_t *)br.buf : NULL;
+    Py_ssize_t nout = bo.len / (C > 0 ? C * 8 : 8);
     if (C < 1) {
         PyErr_SetString(PyExc_ValueError, "channels must be >= 1");
         goto done;
     }
-    if (check_len(&bw, R * 12 * 8, "weights") || check_len(&bo, R * C * 8, "out"))
+    if (check_len(&bw, R * 12 * 8, "weights") || (rows ? check_len(&br, R * 4, "rows") : check_len(&bo, R * C * 8, "out")))
         goto done;
     {
         const int32_t *starts = (const int32_t *)bs.buf;
@@ -89,6 +96,8 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
         for (Py_ssize_t r = 0; r < R; r++) {
             const int32_t *s = starts + 16 * r;
             const double *wx = w + 12 * r, *wy = wx + 4, *wz = wx + 8;
+            Py_ssize_t dest = rows ? rows[r] : r;
+            if (dest < 0 || dest >= nout) { bad = 1; continue; }
             if (C == 1) {
                 double acc[4] = {0.0, 0.0, 0.0, 0.0};
                 for (int a = 0; a < 4; a++) {
@@ -100,9 +109,9 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
                         for (int c = 0; c < 4; c++) acc[c] += f * q[c];
                     }
                 }
-                out[r] = wz[0] * acc[0] + wz[1] * acc[1] + wz[2] * acc[2] + wz[3] * acc[3];
+                out[dest] = wz[0] * acc[0] + wz[1] * acc[1] + wz[2] * acc[2] + wz[3] * acc[3];
             } else {
-                double *o = out + r * C;
+                double *o = out + dest * C;
                 for (Py_ssize_t c = 0; c < C; c++) o[c] = 0.0;
                 for (int a = 0; a < 4; a++) {
                     for (int b = 0; b < 4; b++) {
@@ -120,7 +129,7 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
         }
         Py_END_ALLOW_THREADS
         if (bad) {
-            PyErr_SetString(PyExc_IndexError, "tricubic_apply: a stencil start is outside the data");
+            PyErr_SetString(PyExc_IndexError, "tricubic_apply: a stencil start or row is outside the data");
             goto done;
         }
     }
@@ -131,6 +140,7 @@ done:
     PyBuffer_Release(&bw);
     PyBuffer_Release(&bu);
     PyBuffer_Release(&bo);
+    if (br.buf != NULL) PyBuffer_Release(&br);
     return ret;
 }
 
@@ -186,11 +196,12 @@ done:
 
 static PyObject *chebyshev_step(PyObject *self, PyObject *args)
 {
-    Py_buffer bn, bh, bw, bv, bp, bo;
+    Py_buffer bn, bh, bw, bv, bp, bo, br = {0};
     Py_ssize_t C;
     double alpha, gamma, ck;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*w*w*nddd", &bn, &bh, &bw, &bv, &bp, &bo, &C, &alpha, &gamma, &ck))
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*w*nddd|y*", &bn, &bh, &bw, &bv, &bp, &bo, &C, &alpha, &gamma, &ck, &br))
         return NULL;
+    const int32_t *rows = br.buf != NULL && br.len > 0 ? (const int32_t *)br.buf : NULL;
     PyObject *ret = NULL;
     Py_ssize_t B = bn.len / (6 * (Py_ssize_t)sizeof(int32_t));
     if (C < 1) {
@@ -205,9 +216,12 @@ static PyObject *chebyshev_step(PyObject *self, PyObject *args)
         const double *ih = (const double *)bh.buf, *w = (const double *)bw.buf, *v = (const double *)bv.buf;
         double *vp = (double *)bp.buf, *out = (double *)bo.buf;
         int bad = 0;
+        Py_ssize_t R = rows ? br.len / 4 : B;
         Py_BEGIN_ALLOW_THREADS
 #pragma omp parallel for schedule(static) reduction(| : bad)
-        for (Py_ssize_t b = 0; b < B; b++) {
+        for (Py_ssize_t r = 0; r < R; r++) {
+            Py_ssize_t b = rows ? rows[r] : r;
+            if (b < 0 || b >= B) { bad = 1; continue; }
             const int32_t *n = nb + 6 * b;
             for (Py_ssize_t c = 0; c < C; c++) {
                 Py_ssize_t i = b * C + c;
@@ -239,6 +253,7 @@ done:
     PyBuffer_Release(&bv);
     PyBuffer_Release(&bp);
     PyBuffer_Release(&bo);
+    if (br.buf != NULL) PyBuffer_Release(&br);
     return ret;
 }
 

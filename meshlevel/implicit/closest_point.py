@@ -125,7 +125,7 @@ SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured
 CHEBYSHEV_GAMMA = 0.25  # stabilization γ / λ̄_L (0.5 is Macdonald et al.'s 2d/h²; 0.25 measured 13 % more accurate)
 FOLD_CUT = 2.5  # closest points this many voxels apart, normals opposed: neighbours on two sheets
 CHEBYSHEV_MARGIN = 1.15
-CHEBYSHEV_TOL_CPM = 1e-8  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
+CHEBYSHEV_TOL_CPM = 1e-6  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
 _CHUNK = 1 << 15  # points per block: bounds the (#P, 64) index arrays to a few tens of MB
 
 
@@ -364,16 +364,34 @@ class ClosestPointProblem(Problem):
             out *= -1.0
             return out
 
-        # the method's own error is ≥ 1e-5 of the data: a 1e-8 series tail saves 15–20 % of the terms
+        # the method's own error is ≥ 1e-5 of the data (sphere, 96³: 5.5e-5): a 1e-6 series tail needs
+        # 30 % fewer terms than 1e-12 (pial: 67 against 96)
         B.tolerance = CHEBYSHEV_TOL_CPM
         if stencil.KERNELS and isinstance(E, TricubicExtension):
+            # only the voxels some stencil reads (U) carry information: the recurrence runs on U, the
+            # extension on U and its neighbours (what L reads); pial at 0.56 mm: 62 % and 75 % of the band.
+            # The other rows of v, v_prev and out go stale, and nothing reads them but the final E.
+            used = E.used()
+            need = used.copy()
+            nb = L.neighbors
+            for j in range(6):
+                t = nb[used, j]
+                need[t[t >= 0]] = True
+            rows_u = np.flatnonzero(used).astype(np.int32)
+            rows_e = np.flatnonzero(need).astype(np.int32)
+            starts, weights = E.starts[rows_e], E.weights[rows_e]
+            work: dict = {}
 
             def recurrence(v, v_prev, out, ck, alpha):
-                W = E @ v
                 C = 1 if v.ndim == 1 else v.shape[1]
-                stencil._stencil.chebyshev_step(L.neighbors, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck)
+                W = work.get(C)
+                if W is None:
+                    W = work[C] = np.zeros(v.shape)
+                stencil._stencil.tricubic_apply(starts, weights, v, W, C, rows_e)
+                stencil._stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
+            B.rows = (rows_u.size, rows_e.size)
         return B, CHEBYSHEV_MARGIN * rho
 
     def rhs(self, U: np.ndarray) -> np.ndarray:
@@ -422,20 +440,22 @@ def _reach_leaves(ls: LevelSet, mask: np.ndarray, layers: int) -> str | None:
     from .band import axis_neighbors
 
     nbs = (axis_neighbors(ls, +1), axis_neighbors(ls, -1))
-    ijk = ls.band_ijk()
     shape = np.array(ls.shape)
     where = None
-    for _ in range(layers):
-        grown = mask.copy()
+    for layer in range(layers):
+        grown = mask.copy() if layer + 1 < layers else None  # the last layer's growth is never used
         for sign, nb in zip((1, -1), nbs):
             for a in range(3):
-                sel = mask & (nb[:, a] >= 0)
-                grown[nb[sel, a]] = True
-                miss = mask & (nb[:, a] < 0)
-                if np.any(miss):
-                    step = ijk[miss, a] + sign
+                col = nb[:, a]
+                miss = mask & (col < 0)
+                if miss.any():
+                    step = ls.band_ijk()[miss, a] + sign
                     where = "grid" if np.any((step < 0) | (step >= shape[a])) else (where or "band")
-        mask = grown
+                if grown is not None:
+                    t = col[mask]
+                    grown[t[t >= 0]] = True
+        if grown is not None:
+            mask = grown
     return where
 
 
