@@ -95,6 +95,14 @@ class LevelSet:
         inv = np.linalg.inv(self.affine)
         return xyz @ inv[:3, :3].T + inv[:3, 3]
 
+    def remember_band_points(self, points: np.ndarray) -> None:
+        """Keep already computed (#B, 3) band-voxel world positions (convert has them) for band_points."""
+        X = np.asarray(points, dtype=np.float64)
+        if X.shape != (self.n_band, 3):
+            raise ValueError(f"band points must be ({self.n_band}, 3), got {X.shape}")
+        X.setflags(write=False)
+        self.__dict__["_band_points"] = (self.band_index, self.affine, X)
+
     def band_points(self) -> np.ndarray:
         """(#B, 3) world coordinates of the band voxels (read-only, cached like band_ijk)."""
         hit = self.__dict__.get("_band_points")

@@ -187,6 +187,7 @@ class BandDistance:
     band: float
     engine: str
     stats: dict[str, Any] = field(default_factory=dict)
+    _points: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -197,8 +198,11 @@ class BandDistance:
         return self.grid.flat_to_ijk(self.index)
 
     def points(self) -> np.ndarray:
-        """(nb, 3) world positions of the band voxel centres."""
-        return self.grid.points(self.index)
+        """(nb, 3) world positions of the band voxel centres (computed once, read-only)."""
+        if self._points is None or self._points.shape[0] != self.index.shape[0]:
+            self._points = self.grid.points(self.index)
+            self._points.setflags(write=False)
+        return self._points
 
 
 # ---------------------------------------------------------------- closest points

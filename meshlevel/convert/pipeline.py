@@ -141,6 +141,8 @@ def mesh_to_levelset(
         kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
         provenance={"source": surface.source},
     )
+    if bd._points is not None:  # the sign step computed them: spare the smoothing a second pass
+        ls.remember_band_points(bd._points)
     timings["total"] = _time.perf_counter() - t0
     report = {
         "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing], "affine": grid.affine.tolist(),

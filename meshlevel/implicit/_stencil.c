@@ -20,8 +20,8 @@
  *     neighbors #B by 6 int32 (+x, -x, +y, -y, +z, -z; -1 = missing),
  *     inv_h2 3 float64, u and out #B by C float64.
  *
- * Optional last argument rows (#R int32): tricubic_apply then writes
- * out[rows[r]] for the r-th stencil row, chebyshev_step updates only those
+ * Optional last argument rows (int32): tricubic_apply then computes only
+ * those rows of E (out[r] for r in rows), chebyshev_step updates only those
  * band voxels (the closest-point series needs the extension on the stencil
  * voxels and their neighbours only, the recurrence on the stencil voxels).
  *
@@ -75,14 +75,14 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*y*w*n|y*", &bs, &bw, &bu, &bo, &C, &br))
         return NULL;
     PyObject *ret = NULL;
-    Py_ssize_t R = bs.len / (16 * (Py_ssize_t)sizeof(int32_t));
+    Py_ssize_t nrows = bs.len / (16 * (Py_ssize_t)sizeof(int32_t));
     const int32_t *rows = br.buf != NULL && br.len > 0 ? (const int32_t *)br.buf : NULL;
-    Py_ssize_t nout = bo.len / (C > 0 ? C * 8 : 8);
+    Py_ssize_t R = rows ? br.len / 4 : nrows;
     if (C < 1) {
         PyErr_SetString(PyExc_ValueError, "channels must be >= 1");
         goto done;
     }
-    if (check_len(&bw, R * 12 * 8, "weights") || (rows ? check_len(&br, R * 4, "rows") : check_len(&bo, R * C * 8, "out")))
+    if (check_len(&bw, nrows * 12 * 8, "weights") || check_len(&bo, nrows * C * 8, "out"))
         goto done;
     {
         const int32_t *starts = (const int32_t *)bs.buf;
@@ -93,11 +93,11 @@ static PyObject *tricubic_apply(PyObject *self, PyObject *args)
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
 #pragma omp parallel for schedule(static) reduction(| : bad)
-        for (Py_ssize_t r = 0; r < R; r++) {
-            const int32_t *s = starts + 16 * r;
-            const double *wx = w + 12 * r, *wy = wx + 4, *wz = wx + 8;
-            Py_ssize_t dest = rows ? rows[r] : r;
-            if (dest < 0 || dest >= nout) { bad = 1; continue; }
+        for (Py_ssize_t i = 0; i < R; i++) {
+            Py_ssize_t dest = rows ? rows[i] : i;
+            if (dest < 0 || dest >= nrows) { bad = 1; continue; }
+            const int32_t *s = starts + 16 * dest;
+            const double *wx = w + 12 * dest, *wy = wx + 4, *wz = wx + 8;
             if (C == 1) {
                 double acc[4] = {0.0, 0.0, 0.0, 0.0};
                 for (int a = 0; a < 4; a++) {

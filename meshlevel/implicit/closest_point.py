@@ -374,12 +374,10 @@ class ClosestPointProblem(Problem):
             used = E.used()
             need = used.copy()
             nb = L.neighbors
-            for j in range(6):
-                t = nb[used, j]
-                need[t[t >= 0]] = True
+            sub = nb[used]
+            need[sub[sub >= 0]] = True
             rows_u = np.flatnonzero(used).astype(np.int32)
             rows_e = np.flatnonzero(need).astype(np.int32)
-            starts, weights = E.starts[rows_e], E.weights[rows_e]
             work: dict = {}
 
             def recurrence(v, v_prev, out, ck, alpha):
@@ -387,7 +385,7 @@ class ClosestPointProblem(Problem):
                 W = work.get(C)
                 if W is None:
                     W = work[C] = np.zeros(v.shape)
-                stencil._stencil.tricubic_apply(starts, weights, v, W, C, rows_e)
+                stencil._stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
                 stencil._stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
