@@ -190,8 +190,26 @@ class Grid:
         return (q[..., 0] * ny + q[..., 1]) * nz + q[..., 2]
 
     def points(self, index: np.ndarray) -> np.ndarray:
-        """World positions (n, 3) of the voxels with flat indices ``index``."""
-        return self.index_to_world(self.flat_to_ijk(index))
+        """World positions (n, 3) of the voxels with flat indices ``index``.
+
+        Bit-identical to ``index_to_world(flat_to_ijk(index))`` (same sums in
+        the same order), one column at a time: no (n, 3) temporaries, which
+        cost 1 s of the 2.33 M-voxel band on a busy machine.
+        """
+        idx = np.asarray(index, dtype=np.int64)
+        ny, nz = self.shape[1], self.shape[2]
+        i, rem = np.divmod(idx, ny * nz)
+        j, k = np.divmod(rem, nz)
+        q = [i.astype(np.float64), j.astype(np.float64), k.astype(np.float64)]
+        lin, org = self.linear, self.origin
+        out = np.empty((idx.shape[0], 3))
+        for d in range(3):
+            col = out[:, d]
+            np.multiply(q[0], lin[d, 0], out=col)
+            col += org[d]  # org + q0 a0 first, as index_to_world adds them
+            col += q[1] * lin[d, 1]
+            col += q[2] * lin[d, 2]
+        return out
 
     def __repr__(self) -> str:
         sp = ", ".join(f"{s:.4g}" for s in self.spacing)
