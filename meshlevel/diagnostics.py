@@ -17,6 +17,11 @@ from typing import Any
 
 import numpy as np
 
+try:  # union-find in C (meshlevel/_graph.c): spares the scipy.sparse.csgraph import
+    from . import _graph
+except ImportError:
+    _graph = None
+
 from .errors import DataError
 
 __all__ = [
@@ -190,6 +195,11 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
     # Two edges per face are enough to connect its three vertices.
     rows = np.concatenate([f[:, 0], f[:, 1]])
     cols = np.concatenate([f[:, 1], f[:, 2]])
+    if _graph is not None:
+        used8 = np.zeros(n_vertices, dtype=np.int8)
+        used8[f.ravel()] = 1
+        count = _graph.components(n_vertices, rows.astype(np.int64), cols.astype(np.int64), used8, labels)
+        return int(count), labels
     import scipy.sparse as sp  # lazily: csgraph costs 0.2 s of start-up that smoothing does not need
     from scipy.sparse.csgraph import connected_components as _cc
 
@@ -206,6 +216,11 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
 
 
 def _n_components(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
+    if _graph is not None:
+        labels = np.empty(n, dtype=np.int64)
+        count = _graph.components(n, np.ascontiguousarray(rows, dtype=np.int64),
+                                  np.ascontiguousarray(cols, dtype=np.int64), np.ones(n, dtype=np.int8), labels)
+        return int(count), labels
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components as _cc
 

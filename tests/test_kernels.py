@@ -36,3 +36,29 @@ def test_kernels_equal_csr_on_mesh_and_band(channels, monkeypatch):
         # Dᵀ W D annihilates constants: the divergence of the gradient of a constant is zero
         c = disc.divergence(disc.gradient(np.ones((disc.n_nodes, 1))))
         assert np.abs(c).max() < 1e-10 * np.abs(div_ref).max()
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_union_find_components_equal_scipy(monkeypatch):
+    import meshlevel.diagnostics as diag
+
+    rng = np.random.default_rng(5)
+    V, F = icosphere(2)
+    # three copies (one shifted by an unused vertex range), plus stray vertices no face uses
+    faces = np.concatenate([F, F + V.shape[0] + 7, F + 2 * V.shape[0] + 20])
+    n = 3 * V.shape[0] + 30
+    faces = faces[rng.permutation(len(faces))]
+    got = diag.connected_components(faces, n)
+    with monkeypatch.context() as m:
+        m.setattr(diag, "_graph", None)
+        ref = diag.connected_components(faces, n)
+    assert got[0] == ref[0] == 3
+    assert np.array_equal(got[1], ref[1])
+    rows, cols = rng.integers(0, 500, 300), rng.integers(0, 500, 300)
+    c1, l1 = diag._n_components(500, rows, cols)
+    with monkeypatch.context() as m:
+        m.setattr(diag, "_graph", None)
+        c2, l2 = diag._n_components(500, rows, cols)
+    assert c1 == c2
+    # the same partition (labels may be numbered differently)
+    assert len(set(zip(l1.tolist(), l2.tolist()))) == c1

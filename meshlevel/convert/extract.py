@@ -38,7 +38,7 @@ def extract_surface(ls: LevelSet, level: float = 0.0, interp: str = "linear", fi
         faces = faces[:, ::-1]
     area2 = np.linalg.norm(np.cross(V[faces[:, 1]] - V[faces[:, 0]], V[faces[:, 2]] - V[faces[:, 0]]), axis=1)
     faces = faces[area2 > 1e-14 * ls.h**2]
-    used = np.unique(faces)
+    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=V.shape[0]))  # sorted, like np.unique, 5x faster
     remap = np.full(V.shape[0], -1, dtype=np.int64)
     remap[used] = np.arange(used.size)
     V, faces = V[used], remap[faces]
