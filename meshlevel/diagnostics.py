@@ -515,7 +515,12 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     and vertex): one edge table and one connected-components pass.
     """
     f = _check_faces(faces, len(vertices))
-    edges, _ = edges_unique(f, len(vertices))
-    count, labels = connected_components(f, len(vertices))
-    used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=len(vertices))))
-    return {"components": int(count), "euler_characteristic": used - len(edges) + len(f)}
+    n = len(vertices)
+    start, end = f[:, [1, 2, 0]].ravel(), f[:, [2, 0, 1]].ravel()
+    # only the number of distinct edges is needed: one sort of int64 keys (np.unique's hash path,
+    # numpy 2.4, is 30x slower here: 0.45 s against 0.015 s for 1.3 M half-edges)
+    keys = np.sort(np.minimum(start, end) * n + np.maximum(start, end))
+    n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if len(f) else 0
+    count, labels = connected_components(f, n)
+    used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n)))
+    return {"components": int(count), "euler_characteristic": used - n_edges + len(f)}

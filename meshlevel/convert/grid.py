@@ -376,7 +376,7 @@ def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.
         The candidates and which one won, for reports.
     """
     v, f = _check_mesh(vertices, faces)
-    used = np.unique(f)
+    used = np.flatnonzero(np.bincount(np.asarray(f).ravel()))  # sorted used vertices; np.unique hashes slowly
     ext = np.ptp(v[used], axis=0)
     L = float(ext.max())
     e = np.concatenate([v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 1]], v[f[:, 0]] - v[f[:, 2]]])
@@ -459,7 +459,7 @@ def grid_for_mesh(
         margin = int(margin_voxels)
         if margin < band + 2:
             raise UsageError(f"the grid margin must be at least band + 2 = {band + 2:g} voxels, got {margin_voxels}")
-    used = np.unique(f)
+    used = np.flatnonzero(np.bincount(np.asarray(f).ravel()))  # sorted used vertices; np.unique hashes slowly
     lo, hi = v[used].min(axis=0), v[used].max(axis=0)
     ext = hi - lo
     L = float(ext.max())

@@ -268,7 +268,7 @@ class _RayScene:
 
         v = np.asarray(vertices, dtype=np.float64)
         f = np.asarray(faces, dtype=np.int64)
-        used = np.unique(f)
+        used = np.flatnonzero(np.bincount(np.asarray(f).ravel()))  # sorted used vertices; np.unique hashes slowly
         lo, hi = v[used].min(axis=0), v[used].max(axis=0)
         self.centre = 0.5 * (lo + hi)
         self.scale = float(max(np.max(hi - lo), 1e-300))
