@@ -115,12 +115,14 @@ def shifted(ls: LevelSet, axis: int, step: int) -> np.ndarray:
     no search); the neighbour tables, normals and fold checks all go through it.
     """
     pmap = _position_map(ls)
-    column = _cached(ls, f"_ijk{axis}", lambda: np.ascontiguousarray(ls.band_ijk()[:, axis]).astype(np.int32))
+    stride = int(np.prod(ls.shape[axis + 1 :]))
+    # the voxel's index along the axis, by arithmetic on the flat index (unravel_index and stack of
+    # the whole (#B, 3) table cost 0.6 s at 2.3 M voxels)
+    column = _cached(ls, f"_ijk{axis}", lambda: (ls.band_index // stride % ls.shape[axis]).astype(np.int32))
     if pmap is None:
         e = np.zeros(3, dtype=np.int64)
         e[axis] = step
         return lookup(ls, ls.band_ijk() + e)
-    stride = int(np.prod(ls.shape[axis + 1 :]))
     valid = (column >= -step) & (column < ls.shape[axis] - step)
     flat = ls.band_index + step * stride
     return np.where(valid, pmap[np.where(valid, flat, 0)], np.int32(-1))

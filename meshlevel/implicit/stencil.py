@@ -201,13 +201,17 @@ class TricubicExtension:
         return 64 * self.shape[0]
 
     def used(self) -> np.ndarray:
-        """(#B,) bool: the band voxels some stencil reads."""
+        """(#B,) bool: the band voxels some stencil reads (computed once, read-only)."""
+        if getattr(self, "_used", None) is not None:
+            return self._used
         first = np.zeros(self.shape[1] + 3, dtype=bool)
         first[self.starts.ravel()] = True
         # each run covers its start and the next three positions
         mask = first[: self.shape[1]].copy()
         for k in (1, 2, 3):
             mask[k:] |= first[: self.shape[1] - k]
+        mask.setflags(write=False)
+        self._used = mask
         return mask
 
     def tocsr(self):
