@@ -11,6 +11,19 @@
  *                 sum_d grad[q, d, k] weights[q] flux[q, d, c]
  *     (out is overwritten). A scatter: one thread, in quadrature order, so
  *     the sums are deterministic.
+ * flow_rhs(cols, grad, weights, mass, u, scratch, g, out, K, kind, param, at_nodes)
+ *     The whole right-hand side u_t = -psi * D^T W Phi D u / mass of a scalar
+ *     (C = 1) nonlinear flow in one call: per quadrature point the gradient J,
+ *     s2 = |J|^2 and the conductance Phi(s2) (kind 1 tv: 1/sqrt(param + s2),
+ *     param = eps^2; 2 Perona-Malik exp(-s2 param), 3 its rational form
+ *     1/(1 + s2 param), param = 1/K^2; 4 Beltrami 1/sqrt(g), g = 1 + param s2,
+ *     param = beta^2, g stored), scratch #Q by 3 receives Phi J (threads),
+ *     then the scatter of divergence (one thread), then out = -out / mass, and
+ *     for Beltrami with at_nodes (quadrature points are the nodes, avg None)
+ *     out /= sqrt(g). With at_nodes = 0 the caller applies the prefactor
+ *     through its own average of g. The same arithmetic as
+ *     Flow.flux between gradient and divergence, without the three #Q by 3
+ *     temporaries numpy makes (tests/test_kernels.py).
  *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
@@ -21,6 +34,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <math.h>
 #include <stdint.h>
 
 static int too_small(Py_buffer *b, Py_ssize_t n, const char *what)
@@ -153,10 +167,102 @@ done:
     return ret;
 }
 
+static PyObject *flow_rhs(PyObject *self, PyObject *args)
+{
+    Py_buffer bc, bg, bw, bm, bu, bs, bq, bo;
+    Py_ssize_t K;
+    int kind, at_nodes;
+    double param;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*w*w*nidi", &bc, &bg, &bw, &bm, &bu, &bs, &bq, &bo, &K, &kind, &param,
+                          &at_nodes))
+        return NULL;
+    PyObject *ret = NULL;
+    if (K < 1 || kind < 1 || kind > 4) {
+        PyErr_SetString(PyExc_ValueError, "flow_rhs: K must be >= 1 and kind in 1..4");
+        goto done;
+    }
+    Py_ssize_t Q = bc.len / (K * 8), N = bo.len / 8;
+    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") || too_small(&bm, N * 8, "mass") ||
+        too_small(&bu, N * 8, "u") || too_small(&bs, Q * 3 * 8, "scratch") ||
+        (kind == 4 && too_small(&bq, Q * 8, "g")) || (kind == 4 && at_nodes && Q != N))
+        goto done;
+    {
+        const int64_t *cols = (const int64_t *)bc.buf;
+        const double *g = (const double *)bg.buf, *w = (const double *)bw.buf, *m = (const double *)bm.buf;
+        const double *u = (const double *)bu.buf;
+        double *f = (double *)bs.buf, *gq_out = (double *)bq.buf, *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t q = 0; q < Q; q++) {
+            const int64_t *cq = cols + q * K;
+            const double *gq = g + q * 3 * K;
+            double a0 = 0.0, a1 = 0.0, a2 = 0.0;
+            for (Py_ssize_t k = 0; k < K; k++) {
+                int64_t n = cq[k];
+                if (n < 0 || n >= N) { bad = 1; continue; }
+                double un = u[n];
+                a0 += gq[k] * un;
+                a1 += gq[K + k] * un;
+                a2 += gq[2 * K + k] * un;
+            }
+            double s2 = a0 * a0 + a1 * a1 + a2 * a2, phi;
+            switch (kind) {
+            case 1: phi = 1.0 / sqrt(param + s2); break;
+            case 2: phi = exp(-(s2 * param)); break;
+            case 3: phi = 1.0 / (1.0 + s2 * param); break;
+            default: {
+                double gg = 1.0 + param * s2;
+                gq_out[q] = gg;
+                phi = 1.0 / sqrt(gg);
+            }
+            }
+            f[3 * q] = a0 * phi;
+            f[3 * q + 1] = a1 * phi;
+            f[3 * q + 2] = a2 * phi;
+        }
+        if (!bad) {
+            for (Py_ssize_t i = 0; i < N; i++) out[i] = 0.0;
+            for (Py_ssize_t q = 0; q < Q; q++) {
+                const int64_t *cq = cols + q * K;
+                const double *gq = g + q * 3 * K, *fq = f + 3 * q;
+                double wq = w[q];
+                for (Py_ssize_t k = 0; k < K; k++)
+                    out[cq[k]] += wq * (gq[k] * fq[0] + gq[K + k] * fq[1] + gq[2 * K + k] * fq[2]);
+            }
+#pragma omp parallel for schedule(static)
+            for (Py_ssize_t i = 0; i < N; i++) {
+                double v = -out[i] / m[i];
+                if (kind == 4 && at_nodes) v /= sqrt(gq_out[i]);
+                out[i] = v;
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "flow_rhs: a stencil column is outside the nodes");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bg);
+    PyBuffer_Release(&bw);
+    PyBuffer_Release(&bm);
+    PyBuffer_Release(&bu);
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bq);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"gradient", gradient, METH_VARARGS, "gradient(cols, grad, u, out, K, C): out = D u (see the file header)."},
     {"divergence", divergence, METH_VARARGS,
      "divergence(cols, grad, weights, flux, out, K, C): out = D^T (weights * flux) (see the file header)."},
+    {"flow_rhs", flow_rhs, METH_VARARGS,
+     "flow_rhs(cols, grad, weights, mass, u, scratch, g, out, K, kind, param, at_nodes): scalar flow u_t (header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -114,6 +114,27 @@ class Discretization:
         wf = flux * self.weights[:, None, None]
         return self._DT @ wf.reshape(3 * self.n_quad, flux.shape[2])
 
+    def flow_rhs(self, code: tuple[int, float], U: np.ndarray) -> np.ndarray | None:
+        """u_t of a scalar (#N, 1) U under the flow with ``Flow.kernel_code()`` ``code``, in one
+        compiled pass (gradient, conductance, divergence, mass, prefactor); None without the kernel."""
+        if U.shape[1] != 1 or not self._kernel_ready():
+            return None
+        kind, param = code
+        at_nodes = self.avg is None
+        V = np.ascontiguousarray(U, dtype=np.float64)
+        scratch = self._pattern.get("scratch")
+        if scratch is None:  # reused across steps: fresh pages cost more than the pass itself
+            scratch = self._pattern["scratch"] = np.empty((self.n_quad, 3))
+            self._pattern["g"] = np.empty(self.n_quad)
+            self._pattern["mass64"] = np.ascontiguousarray(self.mass, dtype=np.float64)
+        g = self._pattern["g"]
+        out = np.empty((self.n_nodes, 1))
+        _gradient.flow_rhs(self.cols, self.grad, self.weights, self._pattern["mass64"], V, scratch, g, out,
+                           self.cols.shape[1], kind, float(param), int(at_nodes))
+        if kind == 4 and not at_nodes:
+            out /= np.sqrt(self.to_nodes(g))[:, None]
+        return out
+
     def __getattribute__(self, name: str):
         value = object.__getattribute__(self, name)
         if name in ("avg", "neighbors", "grad") and callable(value):

@@ -148,6 +148,17 @@ class Flow:
         Phi, det, _ = _coupled_beltrami(J, b2)
         return np.moveaxis(Phi, 2, 0), det
 
+    def kernel_code(self) -> tuple[int, float] | None:
+        """(kind, param) of this scalar flow for the compiled ``flow_rhs`` (meshlevel/_gradient.c),
+        None for linear flows; the kernel evaluates the same Φ and g as ``coefficients``."""
+        if self.linear:
+            return None
+        if self.name == "tv":
+            return 1, self.epsilon**2
+        if self.name == "perona-malik":
+            return (2 if self.pm_kind == "exp" else 3), 1.0 / self.kappa**2
+        return 4, self.beta**2
+
     def flux(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Φ-weighted gradients (#Q, 3, C) and the prefactor quantity g."""
         if self.has_prefactor and J.shape[2] > 1 and self.coupled:

@@ -120,6 +120,11 @@ class Problem:
             return self.linear @ U
         if self.flow.linear:
             return -(self.heat_stiffness() @ U) / self.disc.mass[:, None]
+        code = self.flow.kernel_code() if U.shape[1] == 1 else None
+        if code is not None:
+            out = self.disc.flow_rhs(code, U)
+            if out is not None:
+                return out
         J = self.disc.gradient(U)
         flux, g = self.flow.flux(J)
         out = -self.disc.divergence(flux) / self.disc.mass[:, None]

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 import meshlevel.discretization as DM
+from meshlevel.flows import Flow
+from meshlevel.integrate import Problem
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.implicit.projection import projection_discretization
 from meshlevel.shapes import icosphere
@@ -36,6 +38,28 @@ def test_kernels_equal_csr_on_mesh_and_band(channels, monkeypatch):
         # Dᵀ W D annihilates constants: the divergence of the gradient of a constant is zero
         c = disc.divergence(disc.gradient(np.ones((disc.n_nodes, 1))))
         assert np.abs(c).max() < 1e-10 * np.abs(div_ref).max()
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.parametrize("flow", [Flow("tv", epsilon=0.05), Flow("perona-malik", kappa=0.7),
+                                  Flow("perona-malik", kappa=0.7, pm_kind="rational"), Flow("beltrami", beta=0.3)])
+def test_fused_flow_rhs_equals_numpy_composition(flow, monkeypatch):
+    """The one-pass scalar rhs against gradient → Flow.flux → divergence → mass → prefactor in numpy
+    (meshes: prefactor through the face average; band: at the voxels)."""
+    rng = np.random.default_rng(11)
+    V, F = icosphere(3)
+    for disc in (mesh_discretization(V, F), projection_discretization(sphere_levelset(24))):
+        P = Problem(disc, flow)
+        U = rng.standard_normal((disc.n_nodes, 1))
+        got = P.rhs(U)
+        assert disc._pattern.get("scratch") is not None  # the kernel ran
+        with monkeypatch.context() as m:
+            m.setattr(DM, "_gradient", None)
+            ref = Problem(disc, flow).rhs(U)
+        assert got.shape == ref.shape == (disc.n_nodes, 1)
+        assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+        # a second call reuses the scratch buffers and gives the same numbers
+        assert np.array_equal(P.rhs(U), got)
 
 
 @pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
