@@ -24,6 +24,12 @@
  *     through its own average of g. The same arithmetic as
  *     Flow.flux between gradient and divergence, without the three #Q by 3
  *     temporaries numpy makes (tests/test_kernels.py).
+ * gershgorin_rows(cols, grad, weights, s, out, K)
+ *     out[n] = sum over (q, k) with cols[q, k] = n of
+ *              weights[q] sum_l |grad_q[:, k] . grad_q[:, l]| s[cols[q, l]]
+ *     (out overwritten): the row sums of |M^-1/2 K M^-1/2| before the outer
+ *     scaling, for Discretization.lambda_max_bound, without the #Q by K by K
+ *     local stiffnesses (7 s and 650 MB at 2.7 M band voxels). One thread.
  *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
@@ -257,12 +263,67 @@ done:
     return ret;
 }
 
+static PyObject *gershgorin_rows(PyObject *self, PyObject *args)
+{
+    Py_buffer bc, bg, bw, bs, bo;
+    Py_ssize_t K;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*n", &bc, &bg, &bw, &bs, &bo, &K))
+        return NULL;
+    PyObject *ret = NULL;
+    if (K < 1 || K > 64) {
+        PyErr_SetString(PyExc_ValueError, "gershgorin_rows: K must be in 1..64");
+        goto done;
+    }
+    Py_ssize_t Q = bc.len / (K * 8), N = bo.len / 8;
+    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") || too_small(&bs, N * 8, "s"))
+        goto done;
+    {
+        const int64_t *cols = (const int64_t *)bc.buf;
+        const double *g = (const double *)bg.buf, *w = (const double *)bw.buf, *sc = (const double *)bs.buf;
+        double *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < N; i++) out[i] = 0.0;
+        for (Py_ssize_t q = 0; q < Q && !bad; q++) {
+            const int64_t *cq = cols + q * K;
+            const double *gq = g + q * 3 * K;
+            for (Py_ssize_t k = 0; k < K; k++)
+                if (cq[k] < 0 || cq[k] >= N) bad = 1;
+            if (bad) break;
+            for (Py_ssize_t k = 0; k < K; k++) {
+                double acc = 0.0;
+                for (Py_ssize_t l = 0; l < K; l++) {
+                    double e = gq[k] * gq[l] + gq[K + k] * gq[K + l] + gq[2 * K + k] * gq[2 * K + l];
+                    acc += fabs(e) * sc[cq[l]];
+                }
+                out[cq[k]] += w[q] * acc;
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "gershgorin_rows: a stencil column is outside the nodes");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bg);
+    PyBuffer_Release(&bw);
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"gradient", gradient, METH_VARARGS, "gradient(cols, grad, u, out, K, C): out = D u (see the file header)."},
     {"divergence", divergence, METH_VARARGS,
      "divergence(cols, grad, weights, flux, out, K, C): out = D^T (weights * flux) (see the file header)."},
     {"flow_rhs", flow_rhs, METH_VARARGS,
      "flow_rhs(cols, grad, weights, mass, u, scratch, g, out, K, kind, param, at_nodes): scalar flow u_t (header)."},
+    {"gershgorin_rows", gershgorin_rows, METH_VARARGS,
+     "gershgorin_rows(cols, grad, weights, s, out, K): Gershgorin row sums (see the file header)."},
     {NULL, NULL, 0, NULL},
 };
 

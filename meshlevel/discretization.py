@@ -249,6 +249,11 @@ class Discretization:
             if hasattr(K, "indptr"):  # scipy CSR
                 return float(np.max(s * (abs(K) @ s)))
             return float(np.max(s * np.bincount(K.rows, weights=np.abs(K.vals) * s[K.cols], minlength=self.n_nodes)))
+        if "E" not in self._pattern and self._kernel_ready():
+            row = np.empty(self.n_nodes)
+            _gradient.gershgorin_rows(self.cols, self.grad, self.weights, np.ascontiguousarray(s), row,
+                                      self.cols.shape[1])
+            return float(np.max(s * row))
         E = self._local()
         contrib = self.weights[:, None] * np.einsum("qkl,ql->qk", np.abs(E), s[self.cols])
         row = np.bincount(self.cols.ravel(), weights=contrib.ravel(), minlength=self.n_nodes)

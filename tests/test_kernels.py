@@ -63,6 +63,27 @@ def test_fused_flow_rhs_equals_numpy_composition(flow, monkeypatch):
 
 
 @pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_gershgorin_kernel_equals_numpy_bound(monkeypatch):
+    """The compiled Gershgorin row sums give the numpy bound (from the local stiffnesses) to rounding,
+    and the bound is above the true largest eigenvalue of M⁻¹K."""
+    import scipy.sparse.linalg as spla
+
+    V, F = icosphere(3)
+    for make in (lambda: mesh_discretization(V, F), lambda: projection_discretization(sphere_levelset(24))):
+        disc = make()
+        got = disc.lambda_max_bound()
+        assert "E" not in disc._pattern  # the kernel ran, no local stiffnesses built
+        with monkeypatch.context() as m:
+            m.setattr(DM, "_gradient", None)
+            ref = make().lambda_max_bound()
+        assert got == pytest.approx(ref, rel=1e-12)
+        K = disc.stiffness()
+        s = 1.0 / np.sqrt(disc.mass)
+        lam = spla.eigsh(K.multiply(s[:, None]).multiply(s[None, :]).tocsr(), k=1, which="LA")[0][0]
+        assert lam <= got * (1 + 1e-12)
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
 def test_union_find_components_equal_scipy(monkeypatch):
     import meshlevel.diagnostics as diag
 

@@ -206,6 +206,9 @@ def voxel_volume(ls: LevelSet) -> float:
     return float(abs(np.linalg.det(ls.affine[:3, :3])))
 
 
+_BLOCK = 8192  # rows per block of forward_discretization's (#B, 3, 4) assembly
+
+
 def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, project: bool = True) -> Discretization:
     """Forward-difference gradient on the band, projected on the level sets or not.
 
@@ -234,24 +237,34 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
     me = np.arange(n, dtype=np.int64)
     cols = np.empty((n, 4), dtype=np.int64)
     cols[:, 0] = me
-    cols[:, 1:] = np.where(has, nb, me[:, None])
+    for a in range(3):  # column by column: a (#B, 3) where with a broadcast costs 5x more
+        cols[:, 1 + a] = np.where(has[:, a], nb[:, a], me)
     # column a of A^{-T}: the world gradient of a unit step of u along index axis a
     BT = np.linalg.inv(ls.affine[:3, :3]).T
     vol = voxel_volume(ls)
+    grad = np.empty((n, 3, 4))
     if project:
         N = band_normals(ls) if normals is None else np.asarray(normals, dtype=np.float64)
-        norm = np.linalg.norm(N, axis=1)
+        norm = np.sqrt(np.einsum("ij,ij->i", N, N))
         ok = norm >= MIN_NORM
-        unit = np.where(ok[:, None], N / np.where(ok, norm, 1.0)[:, None], 0.0)
-        # P_q A^{-T} = A^{-T} − n (nᵀ A^{-T}), (#B, 3, 3)
-        C = BT[None, :, :] - unit[:, :, None] * (unit @ BT)[:, None, :]
+        scale = np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
+        hasf = has.astype(np.float64)
+        # in blocks that stay in cache: nine strided passes over the whole (#B, 3, 4) array cost 1 s at 2.7 M
+        for b0 in range(0, n, _BLOCK):
+            b1 = min(n, b0 + _BLOCK)
+            u = N[b0:b1] * scale[b0:b1, None]
+            # P_q A^{-T} = A^{-T} − n (nᵀ A^{-T}), zero where the neighbour is missing
+            Cb = BT[None, :, :] - u[:, :, None] * (u @ BT)[:, None, :]
+            np.multiply(Cb, hasf[b0:b1, None, :], out=grad[b0:b1, :, 1:])
         w = np.maximum(norm, MIN_NORM) * vol
     else:
-        C = np.broadcast_to(BT, (n, 3, 3))
+        np.multiply(BT[None, :, :], has[:, None, :], out=grad[:, :, 1:])
         w = np.full(n, vol)
-    grad = np.empty((n, 3, 4))
-    grad[:, :, 1:] = C * has[:, None, :]
-    grad[:, :, 0] = -grad[:, :, 1:].sum(axis=2)  # rows of D annihilate constants exactly (up to rounding)
+    # rows of D annihilate constants exactly (up to rounding); three adds, not a strided sum (1.2 s at 2.7 M)
+    g0 = grad[:, :, 0]
+    np.add(grad[:, :, 1], grad[:, :, 2], out=g0)
+    g0 += grad[:, :, 3]
+    np.negative(g0, out=g0)
 
     def neighbors():
         import scipy.sparse as sp
