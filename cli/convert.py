@@ -77,7 +77,8 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
     if report_path:
         _check_output(report_path, [input])
     limit = parse_memory_size(max_memory) if max_memory else None
-    rep: dict = {"command": "convert", "versions": versions()}
+    # the hash of the input (50-100 ms for a level set) and the versions go only into --report
+    rep: dict = {"command": "convert", "versions": versions() if report_path else None}
     if is_volume_path(input):
         if is_volume_path(output):
             raise UsageError("both INPUT and OUTPUT are volumes: convert goes mesh ⇄ level set")
@@ -94,7 +95,7 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
         from meshlevel.diagnostics import topology
 
         mr = dict(topology(surf.vertices, surf.faces), n_vertices=surf.n_vertices, n_faces=surf.n_faces)
-        rep.update(direction="levelset_to_mesh", inputs=[input_record(input)], output=os.path.abspath(output),
+        rep.update(direction="levelset_to_mesh", inputs=[input_record(input)] if report_path else [], output=os.path.abspath(output),
                    mesh=mr,
                    level=level, interp=interp, onto=onto)
         talk.say(f"{input} -> {output}: {mr['n_vertices']} vertices, {mr['n_faces']} faces, "
@@ -130,7 +131,7 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
                  f"sign {crep['sign']['method']} ({crep['sign']['why']})")
         click.echo(format_transfer(tr), err=True)  # always: what the passage cost
         crep["timings"].update(write=t_write, transfer=t_transfer)
-        rep.update(direction="mesh_to_levelset", inputs=[input_record(p) for p in [input, *[s.partition('=')[2] or s for s in field_files]]],
+        rep.update(direction="mesh_to_levelset", inputs=[input_record(p) for p in [input, *[s.partition('=')[2] or s for s in field_files]]] if report_path else [],
                    output=os.path.abspath(output), like=like, conversion=crep, transfer=tr)
     rep["wall_seconds"] = time.perf_counter() - t0
     if report_path:

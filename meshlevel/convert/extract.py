@@ -5,11 +5,11 @@ extract_surface(ls, level=0.0, interp="linear", fields=None) -> Surface
     outward normals (towards increasing ψ), degenerate triangles removed,
     each requested band field sampled at the new vertices.
 
-See also: sample.sample_band, meshlevel.levelset.LevelSet.
+See also: marching_cubes (the kernel), sample.sample_band, meshlevel.levelset.LevelSet.
 
-Known bugs: marching cubes may produce a few near-zero-area triangles at
-grid-aligned saddles; those with zero area are dropped, the vertices they
-leave unreferenced are removed.
+Known bugs: marching cubes may produce near-zero-area triangles where the
+surface passes close to a grid point; those with zero area are dropped, the
+vertices they leave unreferenced are removed.
 """
 
 from __future__ import annotations
@@ -19,21 +19,19 @@ import numpy as np
 from ..errors import DataError
 from ..levelset import LevelSet
 from ..surface import Surface
+from .marching_cubes import marching_cubes
 from .sample import sample_band
 
 
 def extract_surface(ls: LevelSet, level: float = 0.0, interp: str = "linear", fields=None) -> Surface:
     """Marching-cubes mesh of ψ = level carrying the band fields (see module header)."""
-    from skimage.measure import marching_cubes
-
     psi = ls.psi
     if not (psi.min() < level < psi.max()):
         raise DataError(f"ψ never crosses {level:g} (range {psi.min():.4g} .. {psi.max():.4g}): no surface to extract")
-    # skimage's "descent" winding gives normals towards increasing ψ (outward for ψ < 0 inside);
-    # checked by the signed volume of the extracted unit sphere in the tests
-    verts, faces, _, _ = marching_cubes(psi, level=level, gradient_direction="descent", allow_degenerate=False)
-    faces = faces.astype(np.int64)
-    V = ls.index_to_world(verts.astype(np.float64))
+    # normals towards increasing ψ (outward for ψ < 0 inside): checked by the signed volume of the
+    # extracted unit sphere in the tests
+    verts, faces = marching_cubes(psi, level)
+    V = ls.index_to_world(verts)
     if np.linalg.det(ls.affine[:3, :3]) < 0:  # a mirroring affine turns index orientation inside out
         faces = faces[:, ::-1]
     area2 = np.linalg.norm(np.cross(V[faces[:, 1]] - V[faces[:, 0]], V[faces[:, 2]] - V[faces[:, 0]]), axis=1)

@@ -104,15 +104,15 @@ def read_levelset(path: str) -> LevelSet:
             z = np.load(path, allow_pickle=False)
             meta = json.loads(str(z["meta"])) if "meta" in z else {}
             psi = z["psi"].astype(np.float64)
-            band_index = z["band_index"].astype(np.int64)
+            band_index = z["band_index"].astype(np.int64, copy=False)  # no copies of what is already right
             if "psi_band" in z:
                 psi.reshape(-1)[band_index] = z["psi_band"]
-            fields = {k[6:]: z[k].astype(np.float64) for k in z.files if k.startswith("field:")}
+            fields = {k[6:]: z[k].astype(np.float64, copy=False) for k in z.files if k.startswith("field:")}
             ls = LevelSet(
                 psi=psi, affine=z["affine"], band=float(z["band"]), band_index=band_index, fields=fields,
                 kinds=meta.get("kinds", {}),
-                closest_face=z["closest_face"].astype(np.int64) if "closest_face" in z else None,
-                closest_bary=z["closest_bary"].astype(np.float64) if "closest_bary" in z else None,
+                closest_face=z["closest_face"].astype(np.int64, copy=False) if "closest_face" in z else None,
+                closest_bary=z["closest_bary"].astype(np.float64, copy=False) if "closest_bary" in z else None,
                 provenance=meta.get("provenance", {}),
             )
         except (KeyError, ValueError, OSError, EOFError) as err:

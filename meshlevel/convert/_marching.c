@@ -1,0 +1,440 @@
+/* Marching cubes over a dense volume, one slab of cells at a time.
+ *
+ * marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner)
+ *     psi      nx*ny*nz float64, C order (the volume)
+ *     verts    bytes of #V by 3 float64: vertex positions in index coordinates
+ *     faces    bytes of #F by 3 int64, oriented so that the normal points
+ *              towards increasing psi (right-hand rule)
+ *     corner   bytes of #V int64: the flat index of the grid point a vertex
+ *              sits on when psi equals the level there exactly, else -1 (the
+ *              caller welds those: several edges share such a point)
+ *
+ * Inside means psi < level. A grid edge whose ends are on different sides
+ * carries one vertex, at the linear zero of psi along it, shared by the four
+ * cells around the edge (vertex numbers of two planes and one slab are kept,
+ * 5 * ny * nz ints). Each cell's triangles come from a table built here at
+ * import, not copied from anywhere: on each of the cell's six faces the
+ * crossings are joined by segments, oriented so that the inside lies on their
+ * left seen from outside the cell; the segments chain into closed loops,
+ * which are fanned into triangles. A face with four crossings (inside corners
+ * diagonal) is resolved by the bilinear interpolant's saddle value (the
+ * asymptotic decider): inside corners joined when the saddle is inside. Both
+ * cells sharing a face see the same four values and decide alike, so the
+ * surface has no cracks.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAXTRI 12
+
+static signed char TABLE[1 << 14][MAXTRI][3];
+static unsigned char NTRI[1 << 14];
+static unsigned char AMBIG[256];       /* faces with four crossings, bit per face */
+static int FACE_CORNERS[6][4];         /* cyclic order around each face */
+static int EDGE_CORNERS[12][2];
+static int TABLE_OK = 0;
+static unsigned char NCENTER[1 << 14];   /* loops triangulated around an added centre vertex */
+static unsigned short CENTER[1 << 14][2]; /* their edges, bit per cell edge */
+static long CENTRED = 0;                  /* reachable configurations with such a loop */
+
+/* corner k = dx + 2 dy + 4 dz; edges 0-3 run along x at (dy, dz) = (e & 1, e >> 1),
+ * 4-7 along y at (dx, dz), 8-11 along z at (dx, dy) */
+static int edge_of(int k0, int k1)
+{
+    int diff = k0 ^ k1, lo = k0 < k1 ? k0 : k1;
+    int dx = lo & 1, dy = (lo >> 1) & 1, dz = (lo >> 2) & 1;
+    if (diff == 1) return dy + 2 * dz;
+    if (diff == 2) return 4 + dx + 2 * dz;
+    return 8 + dx + 2 * dy;
+}
+
+static void corner_pos(int k, double p[3])
+{
+    p[0] = k & 1;
+    p[1] = (k >> 1) & 1;
+    p[2] = (k >> 2) & 1;
+}
+
+static void edge_mid(int e, double p[3])
+{
+    double a[3], b[3];
+    corner_pos(EDGE_CORNERS[e][0], a);
+    corner_pos(EDGE_CORNERS[e][1], b);
+    for (int d = 0; d < 3; d++) p[d] = 0.5 * (a[d] + b[d]);
+}
+
+/* orient the segment ea -> eb on face f so that cross(d, n) points towards (sign > 0) or away from
+ * (sign < 0) the given corner; record it in next[] */
+static int add_segment(int f, int ea, int eb, int corner, int sign, int next[12])
+{
+    double p[3], q[3], c[3], n[3] = {0, 0, 0}, d[3], cr[3], w[3];
+    edge_mid(ea, p);
+    edge_mid(eb, q);
+    corner_pos(corner, c);
+    n[f / 2] = (f % 2) ? 1.0 : -1.0;
+    for (int i = 0; i < 3; i++) {
+        d[i] = q[i] - p[i];
+        w[i] = c[i] - 0.5 * (p[i] + q[i]);
+    }
+    cr[0] = d[1] * n[2] - d[2] * n[1];
+    cr[1] = d[2] * n[0] - d[0] * n[2];
+    cr[2] = d[0] * n[1] - d[1] * n[0];
+    double s = sign * (cr[0] * w[0] + cr[1] * w[1] + cr[2] * w[2]);
+    if (s < 0) {
+        int t = ea;
+        ea = eb;
+        eb = t;
+    }
+    if (next[ea] != -1) return 1;
+    next[ea] = eb;
+    return 0;
+}
+
+/* the two cell faces edge e lies on, as bits 2 * axis + side */
+static int edge_faces(int e)
+{
+    int k0 = EDGE_CORNERS[e][0], axis = EDGE_CORNERS[e][0] ^ EDGE_CORNERS[e][1], bits = 0;
+    for (int b = 0; b < 3; b++)
+        if (!((axis >> b) & 1)) bits |= 1 << (2 * b + ((k0 >> b) & 1));
+    return bits;
+}
+
+/* a triangulation of the polygon loop[0..n-1] (cell edges) whose diagonals each avoid sharing a cell
+ * face, by dynamic programming over sub-polygons; the number of triangles, or -1 if there is none */
+static int triangulate(const int *loop, int n, int tri[MAXTRI][3])
+{
+    int ok[13][13], pick[13][13];
+    for (int gap = 1; gap < n; gap++)
+        for (int i = 0; i + gap < n; i++) {
+            int j = i + gap;
+            ok[i][j] = gap == 1;
+            pick[i][j] = -1;
+            if (gap == 1) continue;
+            /* (i, j) is a side for the whole polygon, a diagonal otherwise */
+            if (!(i == 0 && j == n - 1) && (edge_faces(loop[i]) & edge_faces(loop[j]))) continue;
+            for (int k = i + 1; k < j && !ok[i][j]; k++)
+                if (ok[i][k] && ok[k][j]) {
+                    ok[i][j] = 1;
+                    pick[i][j] = k;
+                }
+        }
+    if (!ok[0][n - 1]) return -1;
+    int stack[2 * 13], sp = 0, nt = 0;
+    stack[sp++] = 0;
+    stack[sp++] = n - 1;
+    while (sp) {
+        int j = stack[--sp], i = stack[--sp];
+        if (j - i < 2) continue;
+        int k = pick[i][j];
+        tri[nt][0] = loop[i];
+        tri[nt][1] = loop[k];
+        tri[nt][2] = loop[j];
+        nt++;
+        stack[sp++] = i;
+        stack[sp++] = k;
+        stack[sp++] = k;
+        stack[sp++] = j;
+    }
+    return nt;
+}
+
+static int build_tables(void)
+{
+    for (int e = 0; e < 12; e++) {
+        int k0, k1;
+        if (e < 4) { k0 = 2 * (e & 1) + 4 * (e >> 1); k1 = k0 + 1; }
+        else if (e < 8) { k0 = ((e - 4) & 1) + 4 * ((e - 4) >> 1); k1 = k0 + 2; }
+        else { k0 = ((e - 8) & 1) + 2 * ((e - 8) >> 1); k1 = k0 + 4; }
+        EDGE_CORNERS[e][0] = k0;
+        EDGE_CORNERS[e][1] = k1;
+    }
+    for (int f = 0; f < 6; f++) { /* face f: axis f / 2, side f % 2 */
+        int ax = f / 2, s = f % 2, ua = ax == 0 ? 1 : 0, va = ax == 2 ? 1 : 2;
+        static const int UV[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+        for (int m = 0; m < 4; m++) FACE_CORNERS[f][m] = (s << ax) | (UV[m][0] << ua) | (UV[m][1] << va);
+    }
+    for (int c = 0; c < 256; c++) {
+        AMBIG[c] = 0;
+        for (int f = 0; f < 6; f++) {
+            int in[4], nin = 0;
+            for (int m = 0; m < 4; m++) nin += in[m] = (c >> FACE_CORNERS[f][m]) & 1;
+            if (nin == 2 && in[0] == in[2]) AMBIG[c] |= 1 << f;
+        }
+    }
+    for (int cfg = 0; cfg < (1 << 14); cfg++) {
+        int c = cfg & 255, joined = cfg >> 8, next[12];
+        for (int e = 0; e < 12; e++) next[e] = -1;
+        NTRI[cfg] = 0;
+        NCENTER[cfg] = 0;
+        if (c == 0 || c == 255) continue;
+        int bad = 0;
+        for (int f = 0; f < 6; f++) {
+            const int *q = FACE_CORNERS[f];
+            int in[4], E[4], nx = 0;
+            for (int m = 0; m < 4; m++) {
+                in[m] = (c >> q[m]) & 1;
+                E[m] = edge_of(q[m], q[(m + 1) % 4]);
+            }
+            for (int m = 0; m < 4; m++) nx += in[m] != in[(m + 1) % 4];
+            if (nx == 2) {
+                int ea = -1, eb = -1, ci = -1;
+                for (int m = 0; m < 4; m++) {
+                    if (in[m] != in[(m + 1) % 4]) {
+                        if (ea < 0) ea = E[m];
+                        else eb = E[m];
+                    }
+                    if (in[m]) ci = q[m];
+                }
+                bad |= add_segment(f, ea, eb, ci, +1, next);
+            } else if (nx == 4) {
+                int join = (AMBIG[c] >> f) & 1 ? (joined >> f) & 1 : 0;
+                for (int m = 0; m < 4; m++) {
+                    /* cut off each inside corner, or each outside corner when the insides are joined */
+                    if (in[m] == !join) bad |= add_segment(f, E[(m + 3) % 4], E[m], q[m], join ? -1 : +1, next);
+                }
+            }
+        }
+        int seen[12] = {0}, nt = 0;
+        for (int e = 0; e < 12 && !bad; e++) {
+            if (next[e] < 0 || seen[e]) continue;
+            int loop[13], len = 0, x = e;
+            do {
+                if (len == 12 || next[x] < 0) { bad = 1; break; }
+                seen[x] = 1;
+                loop[len++] = x;
+                x = next[x];
+            } while (x != e);
+            /* triangulate the loop so that no diagonal joins two points of one cell face: the neighbour
+             * across that face would draw the same diagonal, an edge of four triangles */
+            int tri[MAXTRI][3], n_tri = triangulate(loop, len, tri);
+            if (n_tri < 0) {
+                /* none exists (the loop crosses one face twice): fan from a vertex at the loop's centre,
+                 * marker 12 + m for the m-th such loop of the cell */
+                int m = NCENTER[cfg]++;
+                if (m == 2) { bad = 1; break; }
+                CENTER[cfg][m] = 0;
+                n_tri = 0;
+                for (int i = 0; i < len; i++, n_tri++) {
+                    CENTER[cfg][m] |= 1 << loop[i];
+                    tri[n_tri][0] = 12 + m;
+                    tri[n_tri][1] = loop[i];
+                    tri[n_tri][2] = loop[(i + 1) % len];
+                }
+                if (!(joined & ~AMBIG[c])) CENTRED++;
+            }
+            for (int t = 0; t < n_tri; t++) {
+                if (nt == MAXTRI) { bad = 1; break; }
+                for (int s = 0; s < 3; s++) TABLE[cfg][nt][s] = (signed char)tri[t][s];
+                nt++;
+            }
+        }
+        if (bad) return 0;
+        NTRI[cfg] = (unsigned char)nt;
+    }
+    return 1;
+}
+
+typedef struct {
+    double *v;
+    int64_t *corner;
+    Py_ssize_t nv, capv, capc;
+    int64_t *f;
+    Py_ssize_t nf, capf;
+    int err;
+} Mesh;
+
+static int grow(void **p, Py_ssize_t *cap, Py_ssize_t need, size_t item)
+{
+    if (need <= *cap) return 0;
+    Py_ssize_t c = *cap ? *cap : 4096;
+    while (c < need) c *= 2;
+    void *q = realloc(*p, (size_t)c * item);
+    if (!q) return 1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+/* the vertex on the grid edge from point a (value fa, relative to the level) to b along axis ax, or -1 */
+static int32_t edge_vertex(Mesh *M, double fa, double fb, Py_ssize_t i, Py_ssize_t j, Py_ssize_t k, int ax,
+                           int64_t flat_a, int64_t flat_b)
+{
+    if ((fa < 0) == (fb < 0)) return -1;
+    if (M->nv >= INT32_MAX || grow((void **)&M->v, &M->capv, M->nv + 1, 3 * sizeof(double)) ||
+        grow((void **)&M->corner, &M->capc, M->nv + 1, sizeof(int64_t))) {
+        M->err = 1;
+        return -1;
+    }
+    double t = fa / (fa - fb);
+    double *p = M->v + 3 * M->nv;
+    p[0] = (double)i;
+    p[1] = (double)j;
+    p[2] = (double)k;
+    p[ax] += t;
+    M->corner[M->nv] = t == 0.0 ? flat_a : (t == 1.0 ? flat_b : -1);
+    return (int32_t)M->nv++;
+}
+
+/* the y and z edges of plane i (values w) */
+static void plane_edges(Mesh *M, const double *w, Py_ssize_t i, Py_ssize_t ny, Py_ssize_t nz, int32_t *ey,
+                        int32_t *ez)
+{
+    Py_ssize_t P = ny * nz;
+    for (Py_ssize_t j = 0; j < ny; j++)
+        for (Py_ssize_t k = 0; k < nz; k++) {
+            Py_ssize_t p = j * nz + k;
+            int64_t flat = (int64_t)i * P + p;
+            ey[p] = j + 1 < ny ? edge_vertex(M, w[p], w[p + nz], i, j, k, 1, flat, flat + nz) : -1;
+            ez[p] = k + 1 < nz ? edge_vertex(M, w[p], w[p + 1], i, j, k, 2, flat, flat + 1) : -1;
+        }
+}
+
+/* the triangles of the cells between planes i (values a, edges ey[0], ez[0]) and i + 1 (b, ey[1], ez[1]) */
+static void march_slab(Mesh *M, const double *a, const double *b, const int32_t *ex, int32_t *const ey[2],
+                       int32_t *const ez[2], Py_ssize_t ny, Py_ssize_t nz)
+{
+    for (Py_ssize_t j = 0; j + 1 < ny; j++)
+        for (Py_ssize_t k = 0; k + 1 < nz; k++) {
+            Py_ssize_t p = j * nz + k;
+            double v[8] = {a[p], b[p], a[p + nz], b[p + nz], a[p + 1], b[p + 1], a[p + nz + 1], b[p + nz + 1]};
+            int c = 0;
+            for (int q = 0; q < 8; q++) c |= (v[q] < 0) << q;
+            if (c == 0 || c == 255) continue;
+            int joined = 0;
+            for (int f = 0; f < 6; f++) {
+                if (!((AMBIG[c] >> f) & 1)) continue;
+                const int *q = FACE_CORNERS[f];
+                double s = (v[q[0]] * v[q[2]] - v[q[1]] * v[q[3]]) / (v[q[0]] + v[q[2]] - v[q[1]] - v[q[3]]);
+                if (s < 0) joined |= 1 << f;
+            }
+            int cfg = c | (joined << 8), nt = NTRI[cfg];
+            int32_t id[14];
+            for (int e = 0; e < 12; e++) {
+                if (e < 4) id[e] = ex[(j + (e & 1)) * nz + k + (e >> 1)];
+                else if (e < 8) id[e] = ey[(e - 4) & 1][j * nz + k + ((e - 4) >> 1)];
+                else id[e] = ez[(e - 8) & 1][(j + ((e - 8) >> 1)) * nz + k];
+            }
+            for (int m = 0; m < NCENTER[cfg]; m++) { /* the centre vertex of a loop that needs one */
+                double ctr[3] = {0, 0, 0};
+                int cnt = 0;
+                for (int e = 0; e < 12; e++)
+                    if ((CENTER[cfg][m] >> e) & 1) {
+                        if (id[e] < 0) { M->err = 1; return; }
+                        for (int d = 0; d < 3; d++) ctr[d] += M->v[3 * id[e] + d];
+                        cnt++;
+                    }
+                if (M->nv >= INT32_MAX || grow((void **)&M->v, &M->capv, M->nv + 1, 3 * sizeof(double)) ||
+                    grow((void **)&M->corner, &M->capc, M->nv + 1, sizeof(int64_t))) {
+                    M->err = 1;
+                    return;
+                }
+                for (int d = 0; d < 3; d++) M->v[3 * M->nv + d] = ctr[d] / cnt;
+                M->corner[M->nv] = -1;
+                id[12 + m] = (int32_t)M->nv++;
+            }
+            if (grow((void **)&M->f, &M->capf, M->nf + nt, 3 * sizeof(int64_t))) {
+                M->err = 1;
+                return;
+            }
+            int64_t *out = M->f + 3 * M->nf;
+            for (int t = 0; t < nt; t++)
+                for (int s = 0; s < 3; s++) {
+                    int32_t v_id = id[(int)TABLE[cfg][t][s]];
+                    if (v_id < 0) M->err = 1;
+                    out[3 * t + s] = v_id;
+                }
+            M->nf += nt;
+        }
+}
+
+static PyObject *marching_cubes(PyObject *self, PyObject *args)
+{
+    Py_buffer bp;
+    Py_ssize_t nx, ny, nz;
+    double level;
+    if (!PyArg_ParseTuple(args, "y*nnnd", &bp, &nx, &ny, &nz, &level)) return NULL;
+    PyObject *ret = NULL;
+    if (!TABLE_OK) {
+        PyErr_SetString(PyExc_RuntimeError, "marching_cubes: the case table failed to build");
+        goto done;
+    }
+    if (nx < 2 || ny < 2 || nz < 2 || bp.len < nx * ny * nz * 8) {
+        PyErr_SetString(PyExc_ValueError, "marching_cubes: need a volume of at least 2 x 2 x 2 float64");
+        goto done;
+    }
+    {
+        const double *psi = (const double *)bp.buf;
+        Py_ssize_t P = ny * nz;
+        int32_t *ex = malloc(P * sizeof(int32_t)), *eyb[2], *ezb[2];
+        double *vals[2] = {malloc(P * sizeof(double)), malloc(P * sizeof(double))};
+        for (int t = 0; t < 2; t++) {
+            eyb[t] = malloc(P * sizeof(int32_t));
+            ezb[t] = malloc(P * sizeof(int32_t));
+        }
+        Mesh M = {0};
+        M.err = !ex || !vals[0] || !vals[1] || !eyb[0] || !eyb[1] || !ezb[0] || !ezb[1];
+        Py_BEGIN_ALLOW_THREADS
+        if (!M.err) {
+            for (Py_ssize_t p = 0; p < P; p++) vals[0][p] = psi[p] - level;
+            plane_edges(&M, vals[0], 0, ny, nz, eyb[0], ezb[0]);
+        }
+        for (Py_ssize_t i = 0; i + 1 < nx && !M.err; i++) {
+            double *cur = vals[i % 2], *nxt = vals[(i + 1) % 2];
+            for (Py_ssize_t p = 0; p < P; p++) nxt[p] = psi[(i + 1) * P + p] - level;
+            for (Py_ssize_t p = 0; p < P; p++) {
+                int64_t flat = (int64_t)i * P + p;
+                ex[p] = edge_vertex(&M, cur[p], nxt[p], i, p / nz, p % nz, 0, flat, flat + P);
+            }
+            int32_t *ey[2] = {eyb[i % 2], eyb[(i + 1) % 2]}, *ez[2] = {ezb[i % 2], ezb[(i + 1) % 2]};
+            plane_edges(&M, nxt, i + 1, ny, nz, ey[1], ez[1]);
+            march_slab(&M, cur, nxt, ex, ey, ez, ny, nz);
+        }
+        Py_END_ALLOW_THREADS
+        free(ex);
+        free(vals[0]);
+        free(vals[1]);
+        for (int t = 0; t < 2; t++) {
+            free(eyb[t]);
+            free(ezb[t]);
+        }
+        if (M.err) {
+            free(M.v);
+            free(M.corner);
+            free(M.f);
+            PyErr_SetString(PyExc_MemoryError, "marching_cubes: out of memory (or more than 2^31 vertices)");
+            goto done;
+        }
+        PyObject *bv = PyBytes_FromStringAndSize((const char *)M.v, M.nv * 3 * sizeof(double));
+        PyObject *bf = PyBytes_FromStringAndSize((const char *)M.f, M.nf * 3 * sizeof(int64_t));
+        PyObject *bc = PyBytes_FromStringAndSize((const char *)M.corner, M.nv * sizeof(int64_t));
+        free(M.v);
+        free(M.corner);
+        free(M.f);
+        if (bv && bf && bc) ret = PyTuple_Pack(3, bv, bf, bc);
+        Py_XDECREF(bv);
+        Py_XDECREF(bf);
+        Py_XDECREF(bc);
+    }
+done:
+    PyBuffer_Release(&bp);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"marching_cubes", marching_cubes, METH_VARARGS,
+     "marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner) as bytes (see the file header)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_marching", "Marching cubes (C).", -1, methods};
+
+PyMODINIT_FUNC PyInit__marching(void)
+{
+    TABLE_OK = build_tables();
+    PyObject *m = PyModule_Create(&module);
+    if (m) PyModule_AddIntConstant(m, "centred_configurations", CENTRED);
+    return m;
+}

@@ -1,0 +1,71 @@
+"""Marching cubes: the triangle mesh of {volume = level} in index coordinates.
+
+marching_cubes(volume, level=0.0) -> (verts, faces)
+    volume : (nx, ny, nz) float array, at least 2 voxels along each axis
+    verts : #V by 3 float64 vertex positions in index coordinates (voxel
+        (i, j, k) at (i, j, k)), one per grid edge the level crosses, at the
+        linear zero along that edge
+    faces : #F by 3 int64, oriented so that normals point towards increasing
+        values (outward for a signed distance negative inside)
+
+The compiled kernel (_marching.c) walks the volume one slab of cells at a
+time; its case table is built at import from the rule in its header (face
+crossings joined into oriented loops, four-crossing faces resolved by the
+bilinear saddle), so neighbouring cells always agree and the surface is
+closed wherever the level set is. A grid point where the volume equals the
+level exactly is shared by the edges around it: their vertices are welded,
+and the triangles that collapse are dropped.
+
+Without the compiled kernel, scikit-image's Lewiner marching cubes gives the
+same kind of mesh (its float32 arithmetic, its own ambiguity rules).
+
+See also: extract.extract_surface (world coordinates, fields), skimage.measure.marching_cubes.
+
+Known bugs: no cell-interior ambiguity test (a tunnel through one cell whose
+six faces do not show it is not generated), as in the original algorithm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from . import _marching
+except ImportError:  # optional extension not built
+    _marching = None
+
+
+def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (#V, 3) in index coordinates and outward-oriented faces (#F, 3) of {volume = level}.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(-1, 1, 21)
+    >>> psi = np.sqrt(x[:, None, None]**2 + x[None, :, None]**2 + x[None, None, :]**2) - 0.5
+    >>> verts, faces = marching_cubes(psi)
+    >>> bool(abs(np.linalg.norm((verts - 10) / 10, axis=1) - 0.5).max() < 0.01)
+    True
+    """
+    vol = np.ascontiguousarray(volume, dtype=np.float64)
+    if vol.ndim != 3 or min(vol.shape) < 2:
+        raise ValueError(f"marching cubes needs a 3-D volume of at least 2 voxels per axis, got {vol.shape}")
+    if _marching is None:
+        from skimage.measure import marching_cubes as skimage_mc
+
+        verts, faces, _, _ = skimage_mc(vol, level=level, gradient_direction="descent", allow_degenerate=False)
+        return verts.astype(np.float64), faces.astype(np.int64)
+    bv, bf, bc = _marching.marching_cubes(vol, *vol.shape, float(level))
+    verts = np.frombuffer(bv, dtype=np.float64).reshape(-1, 3)
+    faces = np.frombuffer(bf, dtype=np.int64).reshape(-1, 3)
+    corner = np.frombuffer(bc, dtype=np.int64)
+    on_point = np.flatnonzero(corner >= 0)
+    if on_point.size:
+        # vertices exactly on a grid point: one vertex per point, collapsed triangles out
+        _, first, inv = np.unique(corner[on_point], return_index=True, return_inverse=True)
+        remap = np.arange(verts.shape[0])
+        remap[on_point] = on_point[first][inv]
+        faces = remap[faces]
+        keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
+        faces = faces[keep]
+    return verts, faces

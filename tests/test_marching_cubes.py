@@ -1,0 +1,109 @@
+"""The compiled marching cubes (meshlevel/convert/_marching.c): closed, consistently oriented, on the
+level set, and the same vertices as scikit-image's where both apply."""
+
+import numpy as np
+import pytest
+
+import meshlevel.convert.marching_cubes as MC
+from meshlevel.convert.marching_cubes import marching_cubes
+from meshlevel.diagnostics import topology
+
+needs_kernel = pytest.mark.skipif(MC._marching is None, reason="C kernel not built")
+
+
+def _grid(n=41):
+    x = np.linspace(-1, 1, n)
+    return np.meshgrid(x, x, x, indexing="ij"), x[1] - x[0]
+
+
+def _edge_counts(v, f):
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = len(v)
+    _, und = np.unique(np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1]), return_counts=True)
+    _, dirc = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    return und, dirc
+
+
+def _signed_volume(v, f):
+    return np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6.0
+
+
+@needs_kernel
+def test_table_needs_no_face_diagonals_left():
+    # loops that no diagonal-free triangulation covers get a centre vertex; the count is a property of
+    # the rule, and a change to it means the table changed
+    assert MC._marching.centred_configurations == 116
+
+
+@needs_kernel
+@pytest.mark.parametrize("shape", ["sphere", "torus"])
+def test_closed_oriented_and_on_the_surface(shape):
+    (X, Y, Z), h = _grid()
+    if shape == "sphere":
+        psi, chi, vol = np.sqrt(X**2 + Y**2 + Z**2) - 0.7, 2, 4 / 3 * np.pi * 0.7**3
+    else:
+        psi, chi, vol = np.sqrt((np.sqrt(X**2 + Y**2) - 0.6) ** 2 + Z**2) - 0.25, 0, 2 * np.pi**2 * 0.6 * 0.25**2
+    v, f = marching_cubes(psi)
+    und, dirc = _edge_counts(v, f)
+    assert np.all(und == 2) and np.all(dirc == 1)  # closed, each edge used once each way
+    t = topology(v, f)
+    assert t == {"components": 1, "euler_characteristic": chi}
+    w = v * h - 1.0  # world coordinates
+    # outward orientation: the signed volume is positive and near the solid's (second-order chords)
+    assert _signed_volume(w, f) == pytest.approx(vol, rel=0.01)
+    # every vertex lies on a grid edge at the linear zero of psi: within O(h²) of the exact surface
+    if shape == "sphere":
+        assert np.abs(np.linalg.norm(w, axis=1) - 0.7).max() < 0.5 * h**2 / 0.7
+
+
+@needs_kernel
+def test_noise_volume_is_closed_away_from_the_box_and_matches_skimage():
+    from scipy.spatial import cKDTree
+    from skimage.measure import marching_cubes as skimage_mc
+
+    psi = np.random.default_rng(0).standard_normal((30, 31, 32))
+    v, f = marching_cubes(psi)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = len(v)
+    keys = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+    u, cnt = np.unique(keys, return_counts=True)
+    assert cnt.max() == 2  # manifold edges, even with every ambiguous face and cell the noise makes
+    _, dirc = _edge_counts(v, f)
+    assert np.all(dirc == 1)
+    open_ = u[cnt == 1]
+    on_box = lambda p: np.any((p == 0) | (p == np.array(psi.shape) - 1), axis=1)
+    assert open_.size > 0 and np.all(on_box(v[open_ // n]) & on_box(v[open_ % n]))  # open only at the box
+    # the grid-edge vertices are skimage's (it computes them in float32), both ways; the centre
+    # vertices each side adds for its ambiguous cells differ
+    vs, _, _, _ = skimage_mc(psi, 0.0, gradient_direction="descent", allow_degenerate=False)
+    ours = v[np.count_nonzero(np.abs(v - np.round(v)) < 1e-12, axis=1) >= 2]
+    theirs = vs[np.count_nonzero(np.abs(vs - np.round(vs)) < 1e-5, axis=1) >= 2]
+    assert cKDTree(theirs).query(ours)[0].max() < 1e-4
+    assert cKDTree(ours).query(theirs)[0].max() < 1e-4
+    assert len(ours) == len(theirs)
+
+
+@needs_kernel
+def test_exact_zeros_on_grid_points_are_welded():
+    (X, Y, Z), h = _grid(21)
+    psi = X.copy()  # the plane x = 0 passes through grid points exactly
+    v, f = marching_cubes(psi)
+    used = np.unique(f)
+    assert np.allclose(v[used, 0], 10.0)  # on the plane, index 10
+    # one vertex per grid point of the plane, no collapsed triangles
+    assert len(used) == 21 * 21
+    assert np.all((f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2]))
+
+
+def test_fallback_is_skimage(monkeypatch):
+    (X, Y, Z), h = _grid(25)
+    psi = np.sqrt(X**2 + Y**2 + Z**2) - 0.6
+    monkeypatch.setattr(MC, "_marching", None)
+    v, f = marching_cubes(psi)
+    assert topology(v, f) == {"components": 1, "euler_characteristic": 2}
+    assert _signed_volume(v * h, f) > 0
+
+
+def test_refuses_flat_volume():
+    with pytest.raises(ValueError, match="at least 2"):
+        marching_cubes(np.zeros((1, 5, 5)))
