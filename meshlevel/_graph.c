@@ -6,6 +6,15 @@
  *     0..count-1 in order of their smallest used vertex; -1 for the others.
  *     Union by size with path halving: O(E alpha(n)), one thread.
  *
+ * fill_signs(signs, nx, ny, nz, out)
+ *     signs: nx*ny*nz int8, C order, +-1 on band voxels and 0 elsewhere. out
+ *     (int8, same size): band voxels keep their sign; every 6-connected
+ *     region of non-band voxels takes the sign of the sum of its band
+ *     neighbours' signs over all (voxel, neighbour) contacts, + on ties and
+ *     for regions touching no band (outside). The same rule as
+ *     convert.pipeline._fill_signs's scipy.ndimage.label path, in one pass
+ *     of union-find (int32: boxes below 2^31 voxels) and one of votes.
+ *
  * Why: scipy.sparse.csgraph.connected_components is as fast, but importing
  * scipy.sparse and csgraph costs 0.25-0.5 s, more than the whole topology
  * check of a marching-cubes mesh (diagnostics.connected_components falls back
@@ -89,9 +98,89 @@ done:
     return ret;
 }
 
+static int32_t find32(int32_t *parent, int32_t v)
+{
+    while (parent[v] != v) {
+        parent[v] = parent[parent[v]];
+        v = parent[v];
+    }
+    return v;
+}
+
+static PyObject *fill_signs(PyObject *self, PyObject *args)
+{
+    Py_buffer bs, bo;
+    Py_ssize_t nx, ny, nz;
+    if (!PyArg_ParseTuple(args, "y*nnnw*", &bs, &nx, &ny, &nz, &bo)) return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t N = nx * ny * nz;
+    if (nx < 1 || ny < 1 || nz < 1 || N >= INT32_MAX || bs.len < N || bo.len < N) {
+        PyErr_SetString(PyExc_ValueError, "fill_signs: need int8 volumes of nx*ny*nz < 2^31 voxels");
+        goto done;
+    }
+    {
+        const int8_t *sg = (const int8_t *)bs.buf;
+        int8_t *out = (int8_t *)bo.buf;
+        int32_t *parent = malloc(N * sizeof(int32_t)), *votes = calloc(N, sizeof(int32_t));
+        if (!parent || !votes) {
+            free(parent);
+            free(votes);
+            PyErr_NoMemory();
+            goto done;
+        }
+        Py_BEGIN_ALLOW_THREADS
+        Py_ssize_t sy = nz, sx = ny * nz;
+        for (Py_ssize_t i = 0; i < nx; i++)
+            for (Py_ssize_t j = 0; j < ny; j++)
+                for (Py_ssize_t k = 0; k < nz; k++) {
+                    Py_ssize_t v = i * sx + j * sy + k;
+                    if (sg[v]) { parent[v] = -1; continue; }
+                    parent[v] = (int32_t)v;
+                    Py_ssize_t nb[3] = {k > 0 ? v - 1 : -1, j > 0 ? v - sy : -1, i > 0 ? v - sx : -1};
+                    for (int a = 0; a < 3; a++) {
+                        if (nb[a] < 0 || sg[nb[a]]) continue;
+                        int32_t r1 = find32(parent, (int32_t)v), r2 = find32(parent, (int32_t)nb[a]);
+                        if (r1 != r2) {
+                            /* the smaller index is the root: roots stay earliest in scan order */
+                            if (r1 < r2) parent[r2] = r1;
+                            else parent[r1] = r2;
+                        }
+                    }
+                }
+        for (Py_ssize_t i = 0; i < nx; i++)
+            for (Py_ssize_t j = 0; j < ny; j++)
+                for (Py_ssize_t k = 0; k < nz; k++) {
+                    Py_ssize_t v = i * sx + j * sy + k;
+                    if (sg[v]) continue;
+                    int32_t r = find32(parent, (int32_t)v);
+                    parent[v] = r;
+                    int32_t s = 0;
+                    if (k > 0) s += sg[v - 1];
+                    if (k + 1 < nz) s += sg[v + 1];
+                    if (j > 0) s += sg[v - sy];
+                    if (j + 1 < ny) s += sg[v + sy];
+                    if (i > 0) s += sg[v - sx];
+                    if (i + 1 < nx) s += sg[v + sx];
+                    votes[r] += s;
+                }
+        for (Py_ssize_t v = 0; v < N; v++) out[v] = sg[v] ? sg[v] : (votes[parent[v]] >= 0 ? 1 : -1);
+        Py_END_ALLOW_THREADS
+        free(parent);
+        free(votes);
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"components", components, METH_VARARGS,
      "components(n, rows, cols, used, labels) -> count: connected components by union-find."},
+    {"fill_signs", fill_signs, METH_VARARGS,
+     "fill_signs(signs, nx, ny, nz, out): signs of the regions the band separates (see the file header)."},
     {NULL, NULL, 0, NULL},
 };
 

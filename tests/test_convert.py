@@ -142,3 +142,17 @@ def test_bad_input(tmp_path, case, code, ico5):
     if case == "memory":
         assert "GiB" in r.stderr and "--max-memory" in r.stderr
     assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_trilinear_equals_map_coordinates_nearest():
+    """transfer.trilinear (ψ at the input vertices) is scipy's order-1, mode='nearest' interpolation,
+    inside the grid and beyond its edges."""
+    from scipy import ndimage
+
+    from meshlevel.convert.transfer import trilinear
+
+    rng = np.random.default_rng(0)
+    vol = rng.standard_normal((7, 9, 11))
+    pts = rng.uniform(-1.5, 12, (5000, 3))
+    ref = ndimage.map_coordinates(vol, pts.T, order=1, mode="nearest")
+    assert np.abs(trilinear(vol, pts) - ref).max() < 1e-13

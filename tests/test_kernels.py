@@ -107,3 +107,28 @@ def test_union_find_components_equal_scipy(monkeypatch):
     assert c1 == c2
     # the same partition (labels may be numbered differently)
     assert len(set(zip(l1.tolist(), l2.tolist()))) == c1
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_region_sign_fill_equals_ndimage(monkeypatch):
+    """Compiled fill of the regions the band separates against the scipy.ndimage.label path: a shell
+    band (inside, outside, and a pocket of outside voxels enclosed in the band) and random bands."""
+    import meshlevel.convert.pipeline as PL
+    from meshlevel.convert.grid import Grid
+
+    rng = np.random.default_rng(2)
+    n = 24
+    x = np.arange(n) - (n - 1) / 2
+    r = np.sqrt(x[:, None, None] ** 2 + x[None, :, None] ** 2 + x[None, None, :] ** 2)
+    cases = [np.abs(r - 7) <= 1.5, (np.abs(r - 7) <= 1.5) | (np.abs(r - 3) <= 1.0), rng.random((n, n, n)) < 0.4]
+    for inband in cases:
+        band_index = np.flatnonzero(inband.ravel())
+        band_sign = np.where(r.ravel()[band_index] < 7, -1, 1).astype(np.int8)
+        band_sign[rng.random(band_sign.size) < 0.05] *= -1  # some dissent: votes, not unanimity
+        grid = Grid(shape=(n, n, n), affine=np.eye(4))
+        got = PL._fill_signs(grid, band_index, band_sign)
+        with monkeypatch.context() as m:
+            m.setattr(PL, "_graph", None)
+            ref = PL._fill_signs(grid, band_index, band_sign)
+        assert got.dtype == ref.dtype and np.array_equal(got, ref)
+        assert set(np.unique(got)) <= {-1, 1}

@@ -25,6 +25,11 @@ from ..levelset import LevelSet
 from ..surface import Surface
 from .grid import Grid, check_memory
 
+try:  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
+    from .. import _graph
+except ImportError:
+    _graph = None
+
 
 def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -> dict:
     """Closest-point extension: (#B,) or (#B, C) values per field from the closest triangles."""
@@ -45,9 +50,16 @@ def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray) -> np
     The band separates the grid into regions of non-band voxels (6-connected);
     each takes the majority sign of the band voxels touching it.
     """
+    shape = grid.shape
+    if _graph is not None and int(np.prod(shape)) < 2**31 - 1:
+        # compiled union-find: the same rule without scipy.ndimage (0.28 s to import, more than the fill)
+        signs = np.zeros(int(np.prod(shape)), dtype=np.int8)
+        signs[band_index] = band_sign
+        full = np.empty_like(signs)
+        _graph.fill_signs(signs, *shape, full)
+        return full.reshape(shape)
     from scipy import ndimage
 
-    shape = grid.shape
     inband = np.zeros(shape, dtype=bool)
     inband.reshape(-1)[band_index] = True
     labels, n = ndimage.label(~inband)

@@ -83,11 +83,28 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     return best
 
 
+def trilinear(volume: np.ndarray, ijk: np.ndarray) -> np.ndarray:
+    """(#P,) trilinear interpolation of a (nx, ny, nz) volume at index coordinates (#P, 3); points
+    outside the grid take the nearest grid point's value (scipy.ndimage.map_coordinates(order=1,
+    mode="nearest") without its 0.2-0.3 s import)."""
+    shape = np.array(volume.shape)
+    p = np.clip(ijk, 0, shape - 1)
+    base = np.minimum(np.floor(p).astype(np.int64), np.maximum(shape - 2, 0))
+    t = p - base
+    flat = volume.reshape(-1)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    out = np.zeros(len(p))
+    for corner in range(8):
+        d = np.array([(corner >> 2) & 1, (corner >> 1) & 1, corner & 1])
+        w = np.prod(np.where(d == 1, t, 1.0 - t), axis=1)
+        idx = np.minimum(base + d, shape - 1) @ strides
+        out += w * flat[idx]
+    return out
+
+
 def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=(),
                    before: dict | None = None) -> dict:
     """The costs of the round trip (see the module header). ``before``: the input's topology, if known."""
-    from scipy import ndimage
-
     from ..diagnostics import topology
 
     h = ls.h
@@ -97,7 +114,7 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
     warnings = []
     # ψ is dense already: interpolate it directly (extending it like a band field swept the whole box)
     ijk = ls.world_to_index(surface.vertices)
-    psi_at_input = ndimage.map_coordinates(ls.psi, ijk.T, order=1, mode="nearest")
+    psi_at_input = trilinear(ls.psi, ijk)
     geo = {"input_to_levelset": _stats(psi_at_input, h)}
     if extracted is not None:
         after = topology(extracted.vertices, extracted.faces)
