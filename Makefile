@@ -10,7 +10,8 @@ STAMP   = $(VENV)/.installed
 
 env: $(STAMP)
 
-$(STAMP): pyproject.toml
+# the C kernels are built by the (editable) install: rebuild when one changes
+$(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.c meshlevel/*/*.c)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'

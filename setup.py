@@ -19,7 +19,7 @@ setup(
     ext_modules=[
         Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"], **NATIVE),
         Extension("meshlevel._gradient", ["meshlevel/_gradient.c"], **NATIVE),
-        Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **FLAGS),
+        Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], **FLAGS),
         # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
         Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],

@@ -278,37 +278,55 @@ static int32_t edge_vertex(Mesh *M, double fa, double fb, Py_ssize_t i, Py_ssize
     return (int32_t)M->nv++;
 }
 
-/* the y and z edges of plane i (values w) */
-static void plane_edges(Mesh *M, const double *w, Py_ssize_t i, Py_ssize_t ny, Py_ssize_t nz, int32_t *ey,
-                        int32_t *ez)
+/* inside flags of plane i: ib[p] = psi[i, p] < level (a loop the compiler vectorizes) */
+static void plane_flags(const double *psi, Py_ssize_t i, Py_ssize_t P, double level, uint8_t *ib)
+{
+    const double *w = psi + i * P;
+    for (Py_ssize_t p = 0; p < P; p++) ib[p] = w[p] < level;
+}
+
+/* the y and z edges of plane i: a vertex where the flags differ, -1 elsewhere */
+static void plane_edges(Mesh *M, const double *psi, const uint8_t *ib, Py_ssize_t i, Py_ssize_t ny, Py_ssize_t nz,
+                        double level, int32_t *ey, int32_t *ez)
 {
     Py_ssize_t P = ny * nz;
+    const double *w = psi + i * P;
     for (Py_ssize_t j = 0; j < ny; j++)
         for (Py_ssize_t k = 0; k < nz; k++) {
             Py_ssize_t p = j * nz + k;
             int64_t flat = (int64_t)i * P + p;
-            ey[p] = j + 1 < ny ? edge_vertex(M, w[p], w[p + nz], i, j, k, 1, flat, flat + nz) : -1;
-            ez[p] = k + 1 < nz ? edge_vertex(M, w[p], w[p + 1], i, j, k, 2, flat, flat + 1) : -1;
+            ey[p] = (j + 1 < ny && ib[p] != ib[p + nz])
+                        ? edge_vertex(M, w[p] - level, w[p + nz] - level, i, j, k, 1, flat, flat + nz) : -1;
+            ez[p] = (k + 1 < nz && ib[p] != ib[p + 1])
+                        ? edge_vertex(M, w[p] - level, w[p + 1] - level, i, j, k, 2, flat, flat + 1) : -1;
         }
 }
 
-/* the triangles of the cells between planes i (values a, edges ey[0], ez[0]) and i + 1 (b, ey[1], ez[1]) */
-static void march_slab(Mesh *M, const double *a, const double *b, const int32_t *ex, int32_t *const ey[2],
-                       int32_t *const ez[2], Py_ssize_t ny, Py_ssize_t nz)
+/* the triangles of the cells between planes i (flags fa, edges ey[0], ez[0]) and i + 1 (fb, ey[1], ez[1]) */
+static void march_slab(Mesh *M, const double *psi, Py_ssize_t i, const uint8_t *fa, const uint8_t *fb,
+                       uint8_t *cases, const int32_t *ex, int32_t *const ey[2], int32_t *const ez[2],
+                       Py_ssize_t ny, Py_ssize_t nz, double level)
 {
-    for (Py_ssize_t j = 0; j + 1 < ny; j++)
+    Py_ssize_t P = ny * nz;
+    const double *a = psi + i * P, *b = a + P;
+    for (Py_ssize_t j = 0; j + 1 < ny; j++) {
+        /* the cases of a row of cells at once (vectorized), then only the cells the surface crosses */
+        const uint8_t *a0 = fa + j * nz, *a1 = a0 + nz, *b0 = fb + j * nz, *b1 = b0 + nz;
+        for (Py_ssize_t k = 0; k + 1 < nz; k++)
+            cases[k] = (uint8_t)(a0[k] | b0[k] << 1 | a1[k] << 2 | b1[k] << 3 | a0[k + 1] << 4 | b0[k + 1] << 5 |
+                                 a1[k + 1] << 6 | b1[k + 1] << 7);
         for (Py_ssize_t k = 0; k + 1 < nz; k++) {
-            Py_ssize_t p = j * nz + k;
-            double v[8] = {a[p], b[p], a[p + nz], b[p + nz], a[p + 1], b[p + 1], a[p + nz + 1], b[p + nz + 1]};
-            int c = 0;
-            for (int q = 0; q < 8; q++) c |= (v[q] < 0) << q;
+            int c = cases[k];
             if (c == 0 || c == 255) continue;
+            Py_ssize_t p = j * nz + k;
+            double v[8] = {a[p] - level,          b[p] - level,          a[p + nz] - level,     b[p + nz] - level,
+                           a[p + 1] - level,      b[p + 1] - level,      a[p + nz + 1] - level, b[p + nz + 1] - level};
             int joined = 0;
             for (int f = 0; f < 6; f++) {
                 if (!((AMBIG[c] >> f) & 1)) continue;
                 const int *q = FACE_CORNERS[f];
-                double s = (v[q[0]] * v[q[2]] - v[q[1]] * v[q[3]]) / (v[q[0]] + v[q[2]] - v[q[1]] - v[q[3]]);
-                if (s < 0) joined |= 1 << f;
+                double sd = (v[q[0]] * v[q[2]] - v[q[1]] * v[q[3]]) / (v[q[0]] + v[q[2]] - v[q[1]] - v[q[3]]);
+                if (sd < 0) joined |= 1 << f;
             }
             int cfg = c | (joined << 8), nt = NTRI[cfg];
             int32_t id[14];
@@ -348,6 +366,7 @@ static void march_slab(Mesh *M, const double *a, const double *b, const int32_t 
                 }
             M->nf += nt;
         }
+    }
 }
 
 static PyObject *marching_cubes(PyObject *self, PyObject *args)
@@ -369,33 +388,36 @@ static PyObject *marching_cubes(PyObject *self, PyObject *args)
         const double *psi = (const double *)bp.buf;
         Py_ssize_t P = ny * nz;
         int32_t *ex = malloc(P * sizeof(int32_t)), *eyb[2], *ezb[2];
-        double *vals[2] = {malloc(P * sizeof(double)), malloc(P * sizeof(double))};
+        uint8_t *flags[2] = {malloc(P), malloc(P)}, *cases = malloc(nz);
         for (int t = 0; t < 2; t++) {
             eyb[t] = malloc(P * sizeof(int32_t));
             ezb[t] = malloc(P * sizeof(int32_t));
         }
         Mesh M = {0};
-        M.err = !ex || !vals[0] || !vals[1] || !eyb[0] || !eyb[1] || !ezb[0] || !ezb[1];
+        M.err = !ex || !flags[0] || !flags[1] || !cases || !eyb[0] || !eyb[1] || !ezb[0] || !ezb[1];
         Py_BEGIN_ALLOW_THREADS
         if (!M.err) {
-            for (Py_ssize_t p = 0; p < P; p++) vals[0][p] = psi[p] - level;
-            plane_edges(&M, vals[0], 0, ny, nz, eyb[0], ezb[0]);
+            plane_flags(psi, 0, P, level, flags[0]);
+            plane_edges(&M, psi, flags[0], 0, ny, nz, level, eyb[0], ezb[0]);
         }
         for (Py_ssize_t i = 0; i + 1 < nx && !M.err; i++) {
-            double *cur = vals[i % 2], *nxt = vals[(i + 1) % 2];
-            for (Py_ssize_t p = 0; p < P; p++) nxt[p] = psi[(i + 1) * P + p] - level;
+            uint8_t *fa = flags[i % 2], *fb = flags[(i + 1) % 2];
+            plane_flags(psi, i + 1, P, level, fb);
+            const double *a = psi + i * P, *b = a + P;
             for (Py_ssize_t p = 0; p < P; p++) {
+                if (fa[p] == fb[p]) { ex[p] = -1; continue; }
                 int64_t flat = (int64_t)i * P + p;
-                ex[p] = edge_vertex(&M, cur[p], nxt[p], i, p / nz, p % nz, 0, flat, flat + P);
+                ex[p] = edge_vertex(&M, a[p] - level, b[p] - level, i, p / nz, p % nz, 0, flat, flat + P);
             }
             int32_t *ey[2] = {eyb[i % 2], eyb[(i + 1) % 2]}, *ez[2] = {ezb[i % 2], ezb[(i + 1) % 2]};
-            plane_edges(&M, nxt, i + 1, ny, nz, ey[1], ez[1]);
-            march_slab(&M, cur, nxt, ex, ey, ez, ny, nz);
+            plane_edges(&M, psi, fb, i + 1, ny, nz, level, ey[1], ez[1]);
+            march_slab(&M, psi, i, fa, fb, cases, ex, ey, ez, ny, nz, level);
         }
         Py_END_ALLOW_THREADS
         free(ex);
-        free(vals[0]);
-        free(vals[1]);
+        free(flags[0]);
+        free(flags[1]);
+        free(cases);
         for (int t = 0; t < 2; t++) {
             free(eyb[t]);
             free(ezb[t]);

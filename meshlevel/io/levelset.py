@@ -95,13 +95,58 @@ def write_levelset(ls: LevelSet, path: str) -> None:
         raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")
 
 
+class _NpzMembers:
+    """The arrays of an .npz, those stored uncompressed mapped from the file (copy-on-write) rather
+    than read: the closest-triangle table (a third of the file) costs nothing unless used, and ψ is
+    converted straight from the page cache. Compressed members are read by np.load."""
+
+    def __init__(self, path: str) -> None:
+        import zipfile
+
+        self.path = path
+        self._npz = np.load(path, allow_pickle=False)
+        self.files = self._npz.files
+        self._where = {}
+        with zipfile.ZipFile(path) as zf, open(path, "rb") as f:
+            for info in zf.infolist():
+                if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
+                    continue
+                f.seek(info.header_offset)
+                local = f.read(30)
+                if local[:4] != b"PK\x03\x04":
+                    continue
+                start = info.header_offset + 30 + int.from_bytes(local[26:28], "little") + int.from_bytes(local[28:30], "little")
+                f.seek(start)
+                version = np.lib.format.read_magic(f)
+                if version == (1, 0):
+                    shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+                elif version == (2, 0):
+                    shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+                else:
+                    continue
+                if dtype.hasobject:
+                    continue
+                self._where[info.filename[:-4]] = (f.tell(), shape, fortran, dtype)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.files
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        where = self._where.get(key)
+        if where is None or int(np.prod(where[1])) == 0:
+            return self._npz[key]
+        offset, shape, fortran, dtype = where
+        return np.asarray(np.memmap(self.path, dtype=dtype, mode="c", offset=offset, shape=shape,
+                                    order="F" if fortran else "C"))
+
+
 def read_levelset(path: str) -> LevelSet:
     """Read a level set written by :func:`write_levelset` (or any NIfTI distance volume)."""
     check_input_file(path)
     low = path.lower()
     if low.endswith(".npz"):
         try:
-            z = np.load(path, allow_pickle=False)
+            z = _NpzMembers(path)
             meta = json.loads(str(z["meta"])) if "meta" in z else {}
             psi = z["psi"].astype(np.float64)
             band_index = z["band_index"].astype(np.int64, copy=False)  # no copies of what is already right
