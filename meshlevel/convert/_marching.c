@@ -1,13 +1,16 @@
 /* Marching cubes over a dense volume, one slab of cells at a time.
  *
- * marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner)
+ * marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner, dropped)
  *     psi      nx*ny*nz float64, C order (the volume)
  *     verts    bytes of #V by 3 float64: vertex positions in index coordinates
  *     faces    bytes of #F by 3 int64, oriented so that the normal points
  *              towards increasing psi (right-hand rule)
  *     corner   bytes of #V int64: the flat index of the grid point a vertex
- *              sits on when psi equals the level there exactly, else -1 (the
- *              caller welds those: several edges share such a point)
+ *              sits on, else -1: where psi equals the level at a grid point,
+ *              or within 1e-6 of the edge from it (the caller welds those:
+ *              several edges share such a point)
+ *     dropped  how many triangles of exactly zero area were left out (their
+ *              vertices may then be unreferenced)
  *
  * Inside means psi < level. A grid edge whose ends are on different sides
  * carries one vertex, at the linear zero of psi along it, shared by the four
@@ -243,8 +246,15 @@ typedef struct {
     Py_ssize_t nv, capv, capc;
     int64_t *f;
     Py_ssize_t nf, capf;
+    Py_ssize_t dropped;
     int err;
 } Mesh;
+
+/* a vertex closer than this (in edge fractions) to a grid point is put on it and welded there: the
+ * slivers such vertices make would otherwise have areas of 1e-18 voxel faces and below */
+#define SNAP 1e-6
+/* triangles of exactly zero area (three collinear vertices) are dropped */
+#define MIN_AREA2 0.0
 
 static int grow(void **p, Py_ssize_t *cap, Py_ssize_t need, size_t item)
 {
@@ -269,6 +279,8 @@ static int32_t edge_vertex(Mesh *M, double fa, double fb, Py_ssize_t i, Py_ssize
         return -1;
     }
     double t = fa / (fa - fb);
+    if (t < SNAP) t = 0.0;
+    else if (t > 1.0 - SNAP) t = 1.0;
     double *p = M->v + 3 * M->nv;
     p[0] = (double)i;
     p[1] = (double)j;
@@ -358,13 +370,23 @@ static void march_slab(Mesh *M, const double *psi, Py_ssize_t i, const uint8_t *
                 return;
             }
             int64_t *out = M->f + 3 * M->nf;
-            for (int t = 0; t < nt; t++)
+            int kept = 0;
+            for (int t = 0; t < nt; t++) {
+                int32_t tv[3];
                 for (int s = 0; s < 3; s++) {
-                    int32_t v_id = id[(int)TABLE[cfg][t][s]];
-                    if (v_id < 0) M->err = 1;
-                    out[3 * t + s] = v_id;
+                    tv[s] = id[(int)TABLE[cfg][t][s]];
+                    if (tv[s] < 0) { M->err = 1; return; }
                 }
-            M->nf += nt;
+                /* drop triangles of (numerically) zero area: the surface grazing a grid point */
+                const double *p0 = M->v + 3 * tv[0], *p1 = M->v + 3 * tv[1], *p2 = M->v + 3 * tv[2];
+                double u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+                double w[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+                double cx = u[1] * w[2] - u[2] * w[1], cy = u[2] * w[0] - u[0] * w[2], cz = u[0] * w[1] - u[1] * w[0];
+                if (cx * cx + cy * cy + cz * cz <= MIN_AREA2) { M->dropped++; continue; }
+                for (int s = 0; s < 3; s++) out[3 * kept + s] = tv[s];
+                kept++;
+            }
+            M->nf += kept;
         }
     }
 }
@@ -435,7 +457,9 @@ static PyObject *marching_cubes(PyObject *self, PyObject *args)
         free(M.v);
         free(M.corner);
         free(M.f);
-        if (bv && bf && bc) ret = PyTuple_Pack(3, bv, bf, bc);
+        PyObject *nd = PyLong_FromSsize_t(M.dropped);
+        if (bv && bf && bc && nd) ret = PyTuple_Pack(4, bv, bf, bc, nd);
+        Py_XDECREF(nd);
         Py_XDECREF(bv);
         Py_XDECREF(bf);
         Py_XDECREF(bc);
@@ -447,7 +471,7 @@ done:
 
 static PyMethodDef methods[] = {
     {"marching_cubes", marching_cubes, METH_VARARGS,
-     "marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner) as bytes (see the file header)."},
+     "marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner, dropped) (see the file header)."},
     {NULL, NULL, 0, NULL},
 };
 

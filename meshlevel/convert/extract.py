@@ -7,9 +7,9 @@ extract_surface(ls, level=0.0, interp="linear", fields=None) -> Surface
 
 See also: marching_cubes (the kernel), sample.sample_band, meshlevel.levelset.LevelSet.
 
-Known bugs: marching cubes may produce near-zero-area triangles where the
-surface passes close to a grid point; those with zero area are dropped, the
-vertices they leave unreferenced are removed.
+Known bugs: where the surface passes within 1e-6 voxel of a grid point,
+marching cubes welds the vertices there (marching_cubes); small triangles
+are kept, so the mesh stays closed.
 """
 
 from __future__ import annotations
@@ -26,20 +26,14 @@ from .sample import sample_band
 def extract_surface(ls: LevelSet, level: float = 0.0, interp: str = "linear", fields=None) -> Surface:
     """Marching-cubes mesh of ψ = level carrying the band fields (see module header)."""
     psi = ls.psi
-    if not (psi.min() < level < psi.max()):
-        raise DataError(f"ψ never crosses {level:g} (range {psi.min():.4g} .. {psi.max():.4g}): no surface to extract")
     # normals towards increasing ψ (outward for ψ < 0 inside): checked by the signed volume of the
     # extracted unit sphere in the tests
     verts, faces = marching_cubes(psi, level)
+    if len(faces) == 0:  # the range only for the message: two passes over the box otherwise wasted
+        raise DataError(f"ψ never crosses {level:g} (range {psi.min():.4g} .. {psi.max():.4g}): no surface to extract")
     V = ls.index_to_world(verts)
     if np.linalg.det(ls.affine[:3, :3]) < 0:  # a mirroring affine turns index orientation inside out
         faces = faces[:, ::-1]
-    area2 = np.linalg.norm(np.cross(V[faces[:, 1]] - V[faces[:, 0]], V[faces[:, 2]] - V[faces[:, 0]]), axis=1)
-    faces = faces[area2 > 1e-14 * ls.h**2]
-    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=V.shape[0]))  # sorted, like np.unique, 5x faster
-    remap = np.full(V.shape[0], -1, dtype=np.int64)
-    remap[used] = np.arange(used.size)
-    V, faces = V[used], remap[faces]
     out = Surface(V, faces, source=ls.provenance.get("source"))
     for name in (ls.fields if fields is None else fields):
         if name not in ls.fields:

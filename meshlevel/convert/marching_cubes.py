@@ -6,15 +6,17 @@ marching_cubes(volume, level=0.0) -> (verts, faces)
         (i, j, k) at (i, j, k)), one per grid edge the level crosses, at the
         linear zero along that edge
     faces : #F by 3 int64, oriented so that normals point towards increasing
-        values (outward for a signed distance negative inside)
+        values (outward for a signed distance negative inside); no triangle of
+        zero area, no unreferenced vertex
 
 The compiled kernel (_marching.c) walks the volume one slab of cells at a
 time; its case table is built at import from the rule in its header (face
 crossings joined into oriented loops, four-crossing faces resolved by the
 bilinear saddle), so neighbouring cells always agree and the surface is
 closed wherever the level set is. A grid point where the volume equals the
-level exactly is shared by the edges around it: their vertices are welded,
-and the triangles that collapse are dropped.
+level (or a vertex within 1e-6 of an edge's length from it) is shared by the
+edges around it: their vertices are welded there, and the triangles that
+collapse are dropped, as are triangles of exactly zero area.
 
 Without the compiled kernel, scikit-image's Lewiner marching cubes gives the
 same kind of mesh (its float32 arithmetic, its own ambiguity rules).
@@ -54,12 +56,22 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
         from skimage.measure import marching_cubes as skimage_mc
 
         verts, faces, _, _ = skimage_mc(vol, level=level, gradient_direction="descent", allow_degenerate=False)
-        return verts.astype(np.float64), faces.astype(np.int64)
-    bv, bf, bc = _marching.marching_cubes(vol, *vol.shape, float(level))
+        verts, faces = verts.astype(np.float64), faces.astype(np.int64)
+        e1, e2 = verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]]
+        faces = faces[np.einsum("ij,ij->i", *(np.cross(e1, e2),) * 2) > 0.0]
+        return _compact(verts, faces, np.full(len(verts), -1), np.zeros(0, dtype=np.int64))
+    bv, bf, bc, dropped = _marching.marching_cubes(vol, *vol.shape, float(level))
     verts = np.frombuffer(bv, dtype=np.float64).reshape(-1, 3)
     faces = np.frombuffer(bf, dtype=np.int64).reshape(-1, 3)
     corner = np.frombuffer(bc, dtype=np.int64)
     on_point = np.flatnonzero(corner >= 0)
+    if on_point.size or dropped:
+        return _compact(verts, faces, corner, on_point)
+    return verts, faces
+
+
+def _compact(verts: np.ndarray, faces: np.ndarray, corner: np.ndarray, on_point: np.ndarray):
+    """Weld the vertices on grid points, drop collapsed triangles and unreferenced vertices."""
     if on_point.size:
         # vertices exactly on a grid point: one vertex per point, collapsed triangles out
         _, first, inv = np.unique(corner[on_point], return_index=True, return_inverse=True)
@@ -68,4 +80,7 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
         faces = remap[faces]
         keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])
         faces = faces[keep]
-    return verts, faces
+    used = np.flatnonzero(np.bincount(faces.ravel(), minlength=verts.shape[0]))
+    remap = np.full(verts.shape[0], -1, dtype=np.int64)
+    remap[used] = np.arange(used.size)
+    return verts[used], remap[faces]
