@@ -127,7 +127,8 @@ def mesh_to_levelset(
             raise DataError(f"field '{name}' has NaN or inf values")
     if grid is None:
         grid = grid_for_mesh(surface.vertices, surface.faces, band=band)
-    # ψ (8 B), labels (4 B), masks and signs (~3 B) per voxel, before any allocation
+    # per voxel, before any allocation: the region fill's work (signs, result, union-find parents and
+    # votes: 10 B; scipy's labels and masks about as much), then its result and ψ (1 + 8 B)
     check_memory(grid, 16, max_memory)
     timings = {}
     diag = mesh_report(surface.vertices, surface.faces)
@@ -144,7 +145,8 @@ def mesh_to_levelset(
     t = _time.perf_counter()
     h = grid.h
     full = _fill_signs(grid, bd.index, s.astype(np.int8))
-    psi = full.astype(np.float64) * ((band + 1) * h)
+    psi = full.astype(np.float64)
+    psi *= (band + 1) * h  # in place: a second float64 box would pass the 16 B per voxel checked above
     psi.reshape(-1)[bd.index] = s * bd.distance
     values = extend_fields(surface, names, bd.face, bd.bary)
     timings["assemble"] = _time.perf_counter() - t
