@@ -30,6 +30,12 @@
  *     (out overwritten): the row sums of |M^-1/2 K M^-1/2| before the outer
  *     scaling, for Discretization.lambda_max_bound, without the #Q by K by K
  *     local stiffnesses (7 s and 650 MB at 2.7 M band voxels). One thread.
+ * csr_matvec(indptr, cols, vals, x, out, C)
+ *     out[i, c] = sum_{p in indptr[i]..indptr[i+1]} vals[p] x[cols[p], c]: the
+ *     products of Discretization's numpy-only COO stiffness (CooOperator),
+ *     rows split over threads. indptr #N+1 int64, cols int64, vals float64.
+ *     The heat series on a 164k-vertex mesh takes 27 of them: 134 ms by
+ *     np.bincount, a few ms here, and no scipy.sparse import.
  *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
@@ -316,6 +322,62 @@ done:
     return ret;
 }
 
+static PyObject *csr_matvec(PyObject *self, PyObject *args)
+{
+    Py_buffer bp, bc, bv, bx, bo;
+    Py_ssize_t C;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*n", &bp, &bc, &bv, &bx, &bo, &C)) return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t N = bp.len / 8 - 1, nnz = bc.len / 8, NX = bx.len / (8 * (C > 0 ? C : 1));
+    if (C < 1 || N < 0 || too_small(&bv, nnz * 8, "vals") || too_small(&bo, N * C * 8, "out")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "csr_matvec: C must be >= 1");
+        goto done;
+    }
+    {
+        const int64_t *ip = (const int64_t *)bp.buf, *cols = (const int64_t *)bc.buf;
+        const double *v = (const double *)bv.buf, *x = (const double *)bx.buf;
+        double *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t i = 0; i < N; i++) {
+            int64_t a = ip[i], b = ip[i + 1];
+            if (a < 0 || b < a || b > nnz) { bad = 1; continue; }
+            if (C == 1) {
+                double acc = 0.0;
+                for (int64_t p = a; p < b; p++) {
+                    int64_t j = cols[p];
+                    if (j < 0 || j >= NX) { bad = 1; continue; }
+                    acc += v[p] * x[j];
+                }
+                out[i] = acc;
+            } else {
+                double *o = out + i * C;
+                for (Py_ssize_t c = 0; c < C; c++) o[c] = 0.0;
+                for (int64_t p = a; p < b; p++) {
+                    int64_t j = cols[p];
+                    if (j < 0 || j >= NX) { bad = 1; continue; }
+                    for (Py_ssize_t c = 0; c < C; c++) o[c] += v[p] * x[j * C + c];
+                }
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "csr_matvec: a row pointer or column is out of range");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bp);
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bx);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"gradient", gradient, METH_VARARGS, "gradient(cols, grad, u, out, K, C): out = D u (see the file header)."},
     {"divergence", divergence, METH_VARARGS,
@@ -324,6 +386,8 @@ static PyMethodDef methods[] = {
      "flow_rhs(cols, grad, weights, mass, u, scratch, g, out, K, kind, param, at_nodes): scalar flow u_t (header)."},
     {"gershgorin_rows", gershgorin_rows, METH_VARARGS,
      "gershgorin_rows(cols, grad, weights, s, out, K): Gershgorin row sums (see the file header)."},
+    {"csr_matvec", csr_matvec, METH_VARARGS,
+     "csr_matvec(indptr, cols, vals, x, out, C): out = A x for a CSR matrix (see the file header)."},
     {NULL, NULL, 0, NULL},
 };
 

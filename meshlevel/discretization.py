@@ -273,7 +273,27 @@ class CooOperator:
     def shape(self) -> tuple[int, int]:
         return (self.n, self.n)
 
+    def _csr(self):
+        """(indptr, cols, vals) with rows sorted, built once, for the compiled product."""
+        csr = self.__dict__.get("_csr_arrays")
+        if csr is None:
+            rows, cols, vals = self.rows, self.cols, self.vals
+            if rows.size and np.any(rows[1:] < rows[:-1]):
+                order = np.argsort(rows, kind="stable")
+                rows, cols, vals = rows[order], cols[order], vals[order]
+            indptr = np.zeros(self.n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=self.n), out=indptr[1:])
+            csr = (indptr, np.ascontiguousarray(cols, dtype=np.int64), np.ascontiguousarray(vals, dtype=np.float64))
+            self.__dict__["_csr_arrays"] = csr
+        return csr
+
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if _gradient is not None and x.ndim in (1, 2) and x.shape[0] == self.n:
+            indptr, cols, vals = self._csr()
+            X = np.ascontiguousarray(x, dtype=np.float64)
+            out = np.empty(X.shape)
+            _gradient.csr_matvec(indptr, cols, vals, X, out, 1 if X.ndim == 1 else X.shape[1])
+            return out
         if x.ndim == 1:
             return np.bincount(self.rows, weights=self.vals * x[self.cols], minlength=self.n)
         prod = self.vals[:, None] * x[self.cols]

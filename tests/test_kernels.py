@@ -132,3 +132,24 @@ def test_region_sign_fill_equals_ndimage(monkeypatch):
             ref = PL._fill_signs(grid, band_index, band_sign)
         assert got.dtype == ref.dtype and np.array_equal(got, ref)
         assert set(np.unique(got)) <= {-1, 1}
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.parametrize("channels", [0, 1, 3])
+def test_coo_operator_products_equal_bincount(channels, monkeypatch):
+    """The compiled CSR product of the numpy-only stiffness against its np.bincount form, for the
+    assembled (sorted rows) and the per-edge cotangent (unsorted rows) operators."""
+    rng = np.random.default_rng(4)
+    V, F = icosphere(3)
+    mesh = mesh_discretization(V, F)
+    band = projection_discretization(sphere_levelset(16))
+    assert "heat" in mesh._pattern and "heat" not in band._pattern
+    for disc in (mesh, band):
+        K = disc.stiffness_operator()
+        x = rng.standard_normal(disc.n_nodes if channels == 0 else (disc.n_nodes, channels))
+        got = K @ x
+        with monkeypatch.context() as m:
+            m.setattr(DM, "_gradient", None)
+            ref = K @ x
+        assert got.shape == ref.shape
+        assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
