@@ -671,3 +671,33 @@ def test_fast_gifti_codec_agrees_with_nibabel(tmp_path):
     q = str(tmp_path / "a.func.gii")
     nib.save(nib.gifti.GiftiImage(darrays=[ascii_da]), q)
     assert np.array_equal(read_gifti_data(q), np.arange(4.0))  # falls back to nibabel
+
+
+def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
+    """read_levelset maps the stored members of the .npz (copy-on-write): the arrays equal np.load's,
+    writing to them never touches the file, and a compressed .npz still reads."""
+    import hashlib
+
+    from meshlevel.io.levelset import read_levelset, write_levelset
+    from test_implicit import sphere_levelset
+
+    ls = sphere_levelset(16)
+    ls.fields["u"] = np.linspace(0.0, 1.0, ls.n_band)
+    path = str(tmp_path / "ls.npz")
+    write_levelset(ls, path)
+    digest = hashlib.sha256(open(path, "rb").read()).hexdigest()
+    got = read_levelset(path)
+    z = np.load(path)
+    assert np.array_equal(got.band_index, z["band_index"])
+    b = ls.band_index
+    assert np.array_equal(got.psi.ravel()[b], ls.psi.ravel()[b])  # exact in the band, float32 elsewhere
+    assert np.allclose(got.psi, ls.psi, rtol=1e-6, atol=0)
+    for name in ls.fields:
+        assert np.array_equal(got.fields[name], ls.fields[name])
+    got.band_index[0] = -7  # private copy-on-write pages
+    got.fields["u"][:] = 0.0
+    assert hashlib.sha256(open(path, "rb").read()).hexdigest() == digest
+    packed = str(tmp_path / "packed.npz")
+    np.savez_compressed(packed, **{k: z[k] for k in z.files})
+    again = read_levelset(packed)
+    assert np.array_equal(again.band_index, z["band_index"]) and np.array_equal(again.psi, got.psi)

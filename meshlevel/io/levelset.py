@@ -136,8 +136,11 @@ class _NpzMembers:
         if where is None or int(np.prod(where[1])) == 0:
             return self._npz[key]
         offset, shape, fortran, dtype = where
-        return np.asarray(np.memmap(self.path, dtype=dtype, mode="c", offset=offset, shape=shape,
-                                    order="F" if fortran else "C"))
+        try:
+            return np.asarray(np.memmap(self.path, dtype=dtype, mode="c", offset=offset, shape=shape,
+                                        order="F" if fortran else "C"))
+        except (OSError, ValueError):  # a file system without mmap, a short file: read it the plain way
+            return self._npz[key]
 
 
 def read_levelset(path: str) -> LevelSet:
