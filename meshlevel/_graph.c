@@ -130,16 +130,22 @@ static PyObject *fill_signs(PyObject *self, PyObject *args)
         }
         Py_BEGIN_ALLOW_THREADS
         Py_ssize_t sy = nz, sx = ny * nz;
+        /* unions with the -z, -y, -x neighbours; the -y / -x one is skipped when both voxels' -z
+         * neighbours are free too (then they are joined already through those): most of the box */
         for (Py_ssize_t i = 0; i < nx; i++)
             for (Py_ssize_t j = 0; j < ny; j++)
                 for (Py_ssize_t k = 0; k < nz; k++) {
                     Py_ssize_t v = i * sx + j * sy + k;
                     if (sg[v]) { parent[v] = -1; continue; }
                     parent[v] = (int32_t)v;
-                    Py_ssize_t nb[3] = {k > 0 ? v - 1 : -1, j > 0 ? v - sy : -1, i > 0 ? v - sx : -1};
-                    for (int a = 0; a < 3; a++) {
-                        if (nb[a] < 0 || sg[nb[a]]) continue;
-                        int32_t r1 = find32(parent, (int32_t)v), r2 = find32(parent, (int32_t)nb[a]);
+                    int left = k > 0 && !sg[v - 1];
+                    if (left) parent[v] = find32(parent, (int32_t)(v - 1));
+                    Py_ssize_t nb[2] = {j > 0 ? v - sy : -1, i > 0 ? v - sx : -1};
+                    for (int a = 0; a < 2; a++) {
+                        Py_ssize_t u = nb[a];
+                        if (u < 0 || sg[u]) continue;
+                        if (left && !sg[u - 1]) continue;
+                        int32_t r1 = find32(parent, (int32_t)v), r2 = find32(parent, (int32_t)u);
                         if (r1 != r2) {
                             /* the smaller index is the root: roots stay earliest in scan order */
                             if (r1 < r2) parent[r2] = r1;
@@ -147,21 +153,21 @@ static PyObject *fill_signs(PyObject *self, PyObject *args)
                         }
                     }
                 }
+        for (Py_ssize_t v = 0; v < N; v++)
+            if (!sg[v]) parent[v] = find32(parent, (int32_t)v);
+        /* each (free voxel, band neighbour) contact votes once: walk the band voxels' neighbours */
         for (Py_ssize_t i = 0; i < nx; i++)
             for (Py_ssize_t j = 0; j < ny; j++)
                 for (Py_ssize_t k = 0; k < nz; k++) {
                     Py_ssize_t v = i * sx + j * sy + k;
-                    if (sg[v]) continue;
-                    int32_t r = find32(parent, (int32_t)v);
-                    parent[v] = r;
-                    int32_t s = 0;
-                    if (k > 0) s += sg[v - 1];
-                    if (k + 1 < nz) s += sg[v + 1];
-                    if (j > 0) s += sg[v - sy];
-                    if (j + 1 < ny) s += sg[v + sy];
-                    if (i > 0) s += sg[v - sx];
-                    if (i + 1 < nx) s += sg[v + sx];
-                    votes[r] += s;
+                    int s = sg[v];
+                    if (!s) continue;
+                    if (k > 0 && !sg[v - 1]) votes[parent[v - 1]] += s;
+                    if (k + 1 < nz && !sg[v + 1]) votes[parent[v + 1]] += s;
+                    if (j > 0 && !sg[v - sy]) votes[parent[v - sy]] += s;
+                    if (j + 1 < ny && !sg[v + sy]) votes[parent[v + sy]] += s;
+                    if (i > 0 && !sg[v - sx]) votes[parent[v - sx]] += s;
+                    if (i + 1 < nx && !sg[v + sx]) votes[parent[v + sx]] += s;
                 }
         for (Py_ssize_t v = 0; v < N; v++) out[v] = sg[v] ? sg[v] : (votes[parent[v]] >= 0 ? 1 : -1);
         Py_END_ALLOW_THREADS
