@@ -119,7 +119,7 @@ SPACE_SCHEMES = ["closest-point", "projection"]
 @click.option("--voxel-size", type=float, default=None, help="Implicit backend: voxel edge (default: from the mesh).")
 @click.option("--resolution", type=int, default=None, help="Implicit backend: voxels along the longest side.")
 @click.option("--band", type=float, default=None, help="Band half-width in voxels (default 5 on surfaces, 3 for volumes).")
-@click.option("--engine", type=click.Choice(["auto", "octree", "igl"]), default="auto", show_default=True, help="Distance engine.")
+@click.option("--engine", type=click.Choice(["auto", "octree", "igl", "embree"]), default="auto", show_default=True, help="Distance engine.")
 @click.option("--sign", type=click.Choice(["auto", "pseudonormal", "winding", "rays", "floodfill"]), default="auto",
               show_default=True, help="Inside/outside test.")
 @click.option("--max-memory", default=None, metavar="SIZE", help="Memory allowed for dense volumes, e.g. 16G.")

@@ -41,8 +41,9 @@ def _like_grid(path: str):
               help="Use exactly this NIfTI volume's grid and affine (e.g. the fMRI's).")
 @click.option("--margin", type=int, default=None, help="Voxels of margin around the mesh (default: band + 2).")
 @click.option("--band", type=float, default=5.0, show_default=True, help="Band half-width in voxels.")
-@click.option("--engine", type=click.Choice(["auto", "octree", "igl"]), default="auto", show_default=True,
-              help="Exact-distance engine: the thesis's triangle scatter (octree) or libigl's AABB tree.")
+@click.option("--engine", type=click.Choice(["auto", "octree", "igl", "embree"]), default="auto", show_default=True,
+              help="Exact-distance engine: the thesis's triangle scatter (octree, compiled), libigl's AABB tree "
+                   "(igl), or embree: igl's closest points with Embree ray-vote signs (auto: by a cost model).")
 @click.option("--sign", type=click.Choice(["auto", "pseudonormal", "winding", "rays", "floodfill"]), default="auto",
               show_default=True, help="Inside/outside test (auto: by what the mesh check finds).")
 @click.option("--max-memory", default=None, metavar="SIZE", help="Memory allowed for dense volumes, e.g. 16G.")

@@ -156,3 +156,29 @@ def test_trilinear_equals_map_coordinates_nearest():
     pts = rng.uniform(-1.5, 12, (5000, 3))
     ref = ndimage.map_coordinates(vol, pts.T, order=1, mode="nearest")
     assert np.abs(trilinear(vol, pts) - ref).max() < 1e-13
+
+
+def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
+    """--engine embree: closest points from libigl's tree, signs by Embree ray votes (the report says
+    so), and the same ψ as the default engine, bit for bit in the band's magnitudes."""
+    pytest.importorskip("embreex")
+    pytest.importorskip("igl")
+    from meshlevel.convert.grid import grid_for_mesh
+
+    V, F = icosphere(3)
+    s = Surface(V, F, {"u": sphere_field(V)})
+    g = grid_for_mesh(V, F, resolution=40, band=3)
+    ls_e, rep_e = mesh_to_levelset(s, ["u"], g, band=3, engine="embree")
+    ls_o, rep_o = mesh_to_levelset(s, ["u"], g, band=3, engine="octree")
+    assert rep_e["distance_engine"] == "igl" and rep_e["sign"]["method"] == "rays"
+    assert "embree" in rep_e["sign"]["why"]
+    assert np.array_equal(ls_e.band_index, ls_o.band_index)
+    b = ls_o.band_index
+    assert np.abs(ls_e.psi.ravel()[b] - ls_o.psi.ravel()[b]).max() < 1e-12  # same distances, same signs
+    # an explicit sign method still wins
+    _, rep_w = mesh_to_levelset(s, [], g, band=3, engine="embree", sign="winding")
+    assert rep_w["sign"]["method"] == "winding"
+    write_surface(s, str(tmp_path / "in.ply"))
+    r = run("convert", tmp_path / "in.ply", tmp_path / "x.npz", "--engine", "embree", "--resolution", 40)
+    assert r.exit_code == 0, r.output
+    assert "distances igl" in r.output and "sign rays" in r.output

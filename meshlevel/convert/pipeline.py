@@ -101,7 +101,8 @@ def mesh_to_levelset(
     grid : Grid (default: grid.grid_for_mesh with its default voxel size)
     band : half-width in voxels (5 by default: the closest-point scheme's
         tricubic stencils need ≈ 4.1)
-    engine : distance engine (distance.ENGINES)
+    engine : distance engine (distance.ENGINES), or "embree": libigl's AABB tree for the closest
+        points and Embree's ray votes for the signs (when ``sign`` is "auto")
     sign : {"auto", "pseudonormal", "winding", "rays", "floodfill"}
     max_memory : bytes allowed for dense volumes (default: see grid.default_max_memory)
 
@@ -132,12 +133,20 @@ def mesh_to_levelset(
     check_memory(grid, 16, max_memory)
     timings = {}
     diag = mesh_report(surface.vertices, surface.faces)
-    if sign == "auto":
+    dist_engine = engine
+    if engine == "embree":
+        # Embree answers ray queries only: closest points from the compiled AABB tree (libigl),
+        # inside/outside by Embree's ray votes unless a sign method is asked for
+        dist_engine = "igl"
+    if sign == "auto" and engine == "embree":
+        method, why = "rays", "--engine embree: Embree ray votes"
+    elif sign == "auto":
         method, why = choose_sign_method(diag)
     else:
         method, why = sign, "asked for"
     t = _time.perf_counter()
-    bd = band_distances(surface.vertices, surface.faces, grid, band=band, engine=engine, max_memory_bytes=max_memory)
+    bd = band_distances(surface.vertices, surface.faces, grid, band=band, engine=dist_engine,
+                        max_memory_bytes=max_memory)
     timings["distance"] = _time.perf_counter() - t
     t = _time.perf_counter()
     s, sign_info = sign_band(surface.vertices, surface.faces, bd, method, report=diag, max_memory_bytes=max_memory)
