@@ -11,7 +11,7 @@ STAMP   = $(VENV)/.installed
 env: $(STAMP)
 
 # the C kernels are built by the (editable) install: rebuild when one changes
-$(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.c meshlevel/*/*.c)
+$(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch])
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'

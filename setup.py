@@ -17,8 +17,9 @@ NATIVE = {**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-march=
 
 setup(
     ext_modules=[
-        Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"], **NATIVE),
-        Extension("meshlevel._gradient", ["meshlevel/_gradient.c"], **NATIVE),
+        Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"],
+                  depends=["meshlevel/_conductance.h"], **NATIVE),
+        Extension("meshlevel._gradient", ["meshlevel/_gradient.c"], depends=["meshlevel/_conductance.h"], **NATIVE),
         Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], **FLAGS),
         # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit

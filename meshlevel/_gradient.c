@@ -49,6 +49,8 @@
 #include <math.h>
 #include <stdint.h>
 
+#include "_conductance.h"
+
 static int too_small(Py_buffer *b, Py_ssize_t n, const char *what)
 {
     if (b->len < n) {
@@ -218,17 +220,8 @@ static PyObject *flow_rhs(PyObject *self, PyObject *args)
                 a1 += gq[K + k] * un;
                 a2 += gq[2 * K + k] * un;
             }
-            double s2 = a0 * a0 + a1 * a1 + a2 * a2, phi;
-            switch (kind) {
-            case 1: phi = 1.0 / sqrt(param + s2); break;
-            case 2: phi = exp(-(s2 * param)); break;
-            case 3: phi = 1.0 / (1.0 + s2 * param); break;
-            default: {
-                double gg = 1.0 + param * s2;
-                gq_out[q] = gg;
-                phi = 1.0 / sqrt(gg);
-            }
-            }
+            double s2 = a0 * a0 + a1 * a1 + a2 * a2;
+            double phi = conductance(kind, param, s2, kind == 4 ? gq_out + q : NULL);
             f[3 * q] = a0 * phi;
             f[3 * q + 1] = a1 * phi;
             f[3 * q + 2] = a2 * phi;

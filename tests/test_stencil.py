@@ -120,3 +120,27 @@ def test_band_normals_kernel_equals_numpy(monkeypatch):
         slow = band._band_normals(ls)
         monkeypatch.setattr(stencil, "KERNELS", True)
         assert np.abs(fast - slow).max() <= 1e-14 * np.abs(slow).max()  # FMAs may round differently
+
+
+@pytest.mark.skipif(not stencil.KERNELS, reason="C kernels not built")
+@pytest.mark.parametrize("flow", [Flow("tv", epsilon=0.05), Flow("perona-malik", kappa=0.7),
+                                  Flow("perona-malik", kappa=0.7, pm_kind="rational"), Flow("beltrami", beta=0.3)])
+def test_flat_flow_kernel_equals_flat_discretization(sphere_ls, flow):
+    """The closest-point rhs of scalar nonlinear flows from the neighbour table equals Problem.rhs on
+    flat_discretization, on the axis-aligned grid and on a rotated orthogonal anisotropic one."""
+    from meshlevel.integrate import Problem
+
+    rng = np.random.default_rng(8)
+    R, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    rotated = LevelSet(psi=sphere_ls.psi, affine=sphere_ls.affine.copy(), band=sphere_ls.band,
+                       band_index=sphere_ls.band_index, fields=dict(sphere_ls.fields))
+    rotated.affine[:3, :3] = R @ np.diag([1.0, 1.3, 0.8]) * sphere_ls.h
+    for ls in (sphere_ls, rotated):
+        problem, _ = cpm_problem(ls, flow, reach=0)
+        assert problem.laplacian is not None  # orthogonal axes: the kernel applies
+        U = rng.standard_normal((ls.n_band, 1))
+        got = problem.rhs(U)
+        ref = Problem.rhs(problem, U)  # the generic path: gradient, flux, divergence on the stencils
+        assert got.shape == ref.shape
+        assert np.abs(got - ref).max() <= 1e-11 * np.abs(ref).max()
+        assert np.abs(problem.rhs(np.full((ls.n_band, 1), 2.5))).max() < 1e-12  # constants are steady

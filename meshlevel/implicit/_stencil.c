@@ -51,6 +51,17 @@
  *     pmap prod(dims) int32, dims 3 int64, band_index #B int64, f #B float64,
  *     g #B by 3 float64 (out), lonely #B int8 (out).
  *
+ * flat_flow_rhs(neighbors, inv_h2, u, flux, g, out, kind, param)
+ *     u_t of a scalar nonlinear flow (_conductance.h: kind, param) on the flat
+ *     band operator of an axis-aligned grid: forward differences
+ *     J_a = (u[+a] - u) / h_a (0 where the +a neighbour is missing: no flux
+ *     leaves the band), flux F = Phi(|J|^2) J (#B by 3, scratch), then
+ *     out = sum_a (F[b, a] - F[-a neighbour, a]) / h_a, divided by sqrt(g) for
+ *     Beltrami (g #B, scratch). The numbers of Problem.rhs on
+ *     flat_discretization (tests/test_stencil.py) from the 6-neighbour table
+ *     alone, both passes gathers (no scatter): 24 bytes of table per voxel
+ *     instead of 128 of stencil columns and weights.
+ *
  * All of them release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
@@ -58,6 +69,8 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <stdint.h>
+
+#include "../_conductance.h"
 
 static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
 {
@@ -190,6 +203,72 @@ done:
     PyBuffer_Release(&bn);
     PyBuffer_Release(&bh);
     PyBuffer_Release(&bu);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
+static PyObject *flat_flow_rhs(PyObject *self, PyObject *args)
+{
+    Py_buffer bn, bh, bu, bf, bg, bo;
+    int kind;
+    double param;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*w*w*id", &bn, &bh, &bu, &bf, &bg, &bo, &kind, &param))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t B = bn.len / (6 * (Py_ssize_t)sizeof(int32_t));
+    if (kind < 1 || kind > 4) {
+        PyErr_SetString(PyExc_ValueError, "flat_flow_rhs: kind must be in 1..4");
+        goto done;
+    }
+    if (check_len(&bh, 3 * 8, "inv_h2") || check_len(&bu, B * 8, "u") || check_len(&bf, B * 3 * 8, "flux") ||
+        (kind == 4 && check_len(&bg, B * 8, "g")) || check_len(&bo, B * 8, "out"))
+        goto done;
+    {
+        const int32_t *nb = (const int32_t *)bn.buf;
+        const double *ih2 = (const double *)bh.buf, *u = (const double *)bu.buf;
+        double *F = (double *)bf.buf, *g = (double *)bg.buf, *out = (double *)bo.buf;
+        double ih[3] = {sqrt(ih2[0]), sqrt(ih2[1]), sqrt(ih2[2])};
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t b = 0; b < B; b++) {
+            const int32_t *n = nb + 6 * b;
+            double J[3];
+            for (int a = 0; a < 3; a++) {
+                int64_t m = n[2 * a];
+                if (m >= B) bad = 1;
+                J[a] = (m >= 0 && m < B) ? (u[m] - u[b]) * ih[a] : 0.0;
+            }
+            double phi = conductance(kind, param, J[0] * J[0] + J[1] * J[1] + J[2] * J[2], kind == 4 ? g + b : NULL);
+            for (int a = 0; a < 3; a++) F[3 * b + a] = phi * J[a];
+        }
+        if (!bad) {
+#pragma omp parallel for schedule(static) reduction(| : bad)
+            for (Py_ssize_t b = 0; b < B; b++) {
+                const int32_t *n = nb + 6 * b;
+                double acc = 0.0;
+                for (int a = 0; a < 3; a++) {
+                    int64_t m = n[2 * a + 1];
+                    if (m >= B) { bad = 1; continue; }
+                    acc += ih[a] * (F[3 * b + a] - (m >= 0 ? F[3 * m + a] : 0.0));
+                }
+                out[b] = kind == 4 ? acc / sqrt(g[b]) : acc;
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "flat_flow_rhs: a neighbour index is outside the band");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bn);
+    PyBuffer_Release(&bh);
+    PyBuffer_Release(&bu);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bg);
     PyBuffer_Release(&bo);
     return ret;
 }
@@ -402,6 +481,8 @@ static PyMethodDef methods[] = {
      "tricubic_starts(pmap, dims, base, frac, starts, weights, status): run starts and weights of 4x4x4 stencils."},
     {"band_gradient", band_gradient, METH_VARARGS,
      "band_gradient(pmap, dims, band_index, f, g, lonely): index-space gradient of band values."},
+    {"flat_flow_rhs", flat_flow_rhs, METH_VARARGS,
+     "flat_flow_rhs(neighbors, inv_h2, u, flux, g, out, kind, param): scalar flow on the flat band (header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -395,6 +395,13 @@ class ClosestPointProblem(Problem):
     def rhs(self, U: np.ndarray) -> np.ndarray:
         if self.laplacian is not None and self.flow.linear:
             return self.laplacian @ U
+        if self.laplacian is not None and not getattr(self, "cut_edges", 0) and U.shape[1] == 1:
+            # scalar nonlinear flows on the neighbour table: the flat discretization's numbers, a
+            # quarter of its memory traffic (its stencils are the same for every voxel)
+            code = self.flow.kernel_code()
+            out = self.laplacian.flow_rhs(code, U) if code is not None else None
+            if out is not None:
+                return out
         return super().rhs(U)
 
     def lambda_bound(self) -> float:

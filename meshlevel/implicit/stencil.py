@@ -294,6 +294,21 @@ class Laplacian7:
         """Gershgorin bound of the spectral radius: 4 Σ 1/h_a²."""
         return float(4.0 * self.inv_h2.sum())
 
+    def flow_rhs(self, code: tuple[int, float], U: np.ndarray) -> np.ndarray | None:
+        """u_t of a scalar (#B, 1) U under the nonlinear flow with ``Flow.kernel_code()`` ``code`` on
+        the same stencil (forward differences, no flux out of the band): what Problem.rhs gives on
+        closest_point.flat_discretization, from the neighbour table alone. None without the kernel."""
+        if not KERNELS or U.ndim != 2 or U.shape[1] != 1:
+            return None
+        kind, param = code
+        V = np.ascontiguousarray(U, dtype=np.float64)
+        work = self.__dict__.get("_flux_work")
+        if work is None:  # reused across steps: fresh pages cost more than the pass itself
+            work = self.__dict__["_flux_work"] = (np.empty((self.shape[0], 3)), np.empty(self.shape[0]))
+        out = np.empty((self.shape[0], 1))
+        _stencil.flat_flow_rhs(self.neighbors, self.inv_h2, V, work[0], work[1], out, int(kind), float(param))
+        return out
+
     def __matmul__(self, U: np.ndarray) -> np.ndarray:
         U = np.asarray(U, dtype=np.float64)
         V = np.ascontiguousarray(U.reshape(U.shape[0], -1))
