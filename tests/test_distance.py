@@ -372,3 +372,29 @@ def test_numpy_path_when_the_kernel_does_not_fit(run, monkeypatch):
     assert bn.stats["implementation"].startswith("numpy (the compiled kernel would need")
     for name in ("index", "distance", "face", "bary", "closest"):
         np.testing.assert_array_equal(getattr(bn, name), getattr(bk, name))
+
+
+@needs_kernel
+@pytest.mark.parametrize("shape", ["sphere", "torus"])
+def test_near_distance_equals_brute_force(shape):
+    """The transfer error's compiled near-point search: exact distances (brute force over every
+    triangle) for marching-cubes vertices and for random points in the band, with the radius the band
+    gives; a point whose nearest voxel is outside the band sends the caller to the tree (None)."""
+    from meshlevel.convert.grid import grid_for_mesh
+    from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
+    from meshlevel.convert.transfer import _near_distance
+    from meshlevel.surface import Surface
+
+    V, F = icosphere(2) if shape == "sphere" else torus(1.0, 0.35, 24, 12)
+    s = Surface(V, F)
+    ls, _ = mesh_to_levelset(s, [], grid_for_mesh(V, F, resolution=40, band=3), band=3)
+    rng = np.random.default_rng(6)
+    band_pts = ls.band_points()
+    P = np.concatenate([levelset_to_mesh(ls, fields=[]).vertices,
+                        band_pts[rng.integers(0, len(band_pts), 300)] + rng.uniform(-0.4, 0.4, (300, 3)) * ls.h])
+    got = _near_distance(ls, V, F, P)
+    assert got is not None
+    ref = brute_distance(P, V, F)[0]
+    assert np.abs(got - ref).max() <= 1e-12
+    far = np.concatenate([P[:5], [[5.0, 5.0, 5.0]]])  # outside the grid: no band bound
+    assert _near_distance(ls, V, F, far) is None

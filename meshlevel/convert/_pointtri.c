@@ -28,6 +28,15 @@
  *     the voxel centre origin + i a0 + j a1 + k a2 (Grid.index_to_world's
  *     arithmetic).
  *
+ * near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far
+ *     Exact squared distances d2 (#P float64, out) from points P (#P*3) to
+ *     the mesh, for points known to lie within ub[i] <= R of it (upper
+ *     bounds the caller has, e.g. through a nearby band voxel): triangles are registered in the cells (edge R, over the points'
+ *     box) that their box dilated by R overlaps, each point takes the minimum
+ *     over its cell's triangles (box distance first). Points farther than R
+ *     from every candidate get +inf and are counted in n_far (the caller
+ *     falls back to a tree for them). Points split over threads.
+ *
  * The arithmetic of closest_tri / closest_seg is, operation for operation,
  * that of distance._closest_core / _segment and of the constants of
  * distance._Triangles, so (compiled without floating-point contraction) both
@@ -185,12 +194,11 @@ static inline double fceil(double x)
 #define CUT_EPS 1e-7
 
 /* Per-triangle constants (same operations as distance._Triangles) and box. */
-static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, const double *lin,
-                           const double *org, const double *inv, const int64_t *shape, double r,
-                           double deg_rel, const double *dil, Tri *T, Box *B)
+/* The constants of triangle t (distance._Triangles' operations); its normal (unnormalized) in n. */
+static void tri_constants(const double *V, const int64_t *F, Py_ssize_t t, double deg_rel, Tri *T, double n[3])
 {
     const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
-    double bcv[3], n[3];
+    double bcv[3];
     for (int c = 0; c < 3; c++) {
         T->a[c] = pa[c];
         T->ab[c] = pb[c] - pa[c];
@@ -207,8 +215,17 @@ static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, cons
     n[2] = ab[0] * ac[1] - ab[1] * ac[0];
     T->D = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
     double L2 = dmax(dmax(T->aa, T->cc), T->ee);
+    T->deg = sqrt(T->D) <= deg_rel * L2;
+}
+
+static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, const double *lin,
+                           const double *org, const double *inv, const int64_t *shape, double r,
+                           double deg_rel, const double *dil, Tri *T, Box *B)
+{
+    const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
+    double n[3];
+    tri_constants(V, F, t, deg_rel, T, n);
     double sD = sqrt(T->D);
-    T->deg = sD <= deg_rel * L2;
 
     /* index-space box of the corners, dilated by the r-ball's half-widths */
     B->empty = 0;
@@ -582,12 +599,155 @@ done:
     return ret;
 }
 
+static PyObject *near_distance(PyObject *self, PyObject *args)
+{
+    Py_buffer bv, bf, bp, bu, bd;
+    double R, deg_rel;
+    int threads;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*ddw*i", &bv, &bf, &bp, &bu, &R, &deg_rel, &bd, &threads)) return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t nV = bv.len / 24, m = bf.len / 24, np_ = bp.len / 24;
+    if (!(R > 0) || check_len(&bd, np_ * 8, "d2") || check_len(&bu, np_ * 8, "ub")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "near_distance: R must be > 0");
+        goto done;
+    }
+    {
+        const double *V = (const double *)bv.buf, *P = (const double *)bp.buf, *ubp = (const double *)bu.buf;
+        const int64_t *F = (const int64_t *)bf.buf;
+        double *d2 = (double *)bd.buf;
+        for (Py_ssize_t t = 0; t < 3 * m; t++)
+            if (F[t] < 0 || F[t] >= nV) {
+                PyErr_SetString(PyExc_IndexError, "near_distance: a face index is outside the vertices");
+                goto done;
+            }
+        long n_far = 0;
+        int oom = 0;
+        Py_BEGIN_ALLOW_THREADS
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        for (Py_ssize_t i = 0; i < np_; i++)
+            for (int c = 0; c < 3; c++) {
+                lo[c] = dmin(lo[c], P[3 * i + c]);
+                hi[c] = dmax(hi[c], P[3 * i + c]);
+            }
+        /* cells of edge >= R, at most ~4 per point */
+        double cell = R;
+        int64_t dims[3];
+        for (;;) {
+            double total = 1.0;
+            for (int c = 0; c < 3; c++) {
+                dims[c] = np_ ? (int64_t)((hi[c] - lo[c]) / cell) + 1 : 1;
+                total *= (double)dims[c];
+            }
+            if (total <= 4.0 * (double)np_ + 64.0) break;
+            cell *= 1.26;
+        }
+        int64_t ncell = dims[0] * dims[1] * dims[2];
+        int64_t *start = calloc((size_t)ncell + 1, sizeof(int64_t));
+        Tri *tri = malloc((size_t)(m ? m : 1) * sizeof(Tri));
+        double *box = malloc((size_t)(m ? m : 1) * 6 * sizeof(double));
+        int32_t *entries = NULL;
+        if (!start || !tri || !box || m >= INT32_MAX) oom = 1;
+        for (int pass = 0; pass < 2 && !oom; pass++) {
+            for (Py_ssize_t t = 0; t < m; t++) {
+                double n[3];
+                const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
+                int64_t c0[3], c1[3];
+                int empty = 0;
+                if (pass == 0) tri_constants(V, F, t, deg_rel, tri + t, n);
+                for (int c = 0; c < 3; c++) {
+                    double bl = dmin(dmin(pa[c], pb[c]), pc[c]), bh = dmax(dmax(pa[c], pb[c]), pc[c]);
+                    box[6 * t + c] = bl;
+                    box[6 * t + 3 + c] = bh;
+                    double a = (bl - R - lo[c]) / cell, b = (bh + R - lo[c]) / cell;
+                    if (b < 0 || a > (double)(dims[c] - 1) + 1.0) empty = 1;
+                    a = dmax(a, 0.0);
+                    b = dmin(b, (double)(dims[c] - 1));
+                    c0[c] = (int64_t)a;
+                    c1[c] = (int64_t)b;
+                    if (c1[c] < c0[c]) empty = 1;
+                }
+                if (empty) continue;
+                for (int64_t x = c0[0]; x <= c1[0]; x++)
+                    for (int64_t y = c0[1]; y <= c1[1]; y++)
+                        for (int64_t z = c0[2]; z <= c1[2]; z++) {
+                            int64_t id = (x * dims[1] + y) * dims[2] + z;
+                            if (pass == 0) start[id + 1]++;
+                            else entries[start[id]++] = (int32_t)t;
+                        }
+            }
+            if (pass == 0) {
+                for (int64_t i = 0; i < ncell; i++) start[i + 1] += start[i];
+                entries = malloc((size_t)(start[ncell] ? start[ncell] : 1) * sizeof(int32_t));
+                if (!entries) oom = 1;
+            }
+        }
+        if (!oom) {
+            /* the fill advanced each start to the next cell's: shift back */
+            for (int64_t i = ncell; i > 0; i--) start[i] = start[i - 1];
+            start[0] = 0;
+            const double R2 = R * R;
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) reduction(+ : n_far)
+            for (Py_ssize_t i = 0; i < np_; i++) {
+                const double *p = P + 3 * i;
+                int64_t cx = (int64_t)((p[0] - lo[0]) / cell), cy = (int64_t)((p[1] - lo[1]) / cell),
+                        cz = (int64_t)((p[2] - lo[2]) / cell);
+                cx = cx < dims[0] ? cx : dims[0] - 1;
+                cy = cy < dims[1] ? cy : dims[1] - 1;
+                cz = cz < dims[2] ? cz : dims[2] - 1;
+                int64_t id = (cx * dims[1] + cy) * dims[2] + cz;
+                double best = dmin(R2, ubp[i] * ubp[i]) * (1.0 + 1e-9);
+                int found = 0;
+                for (int64_t e = start[id]; e < start[id + 1]; e++) {
+                    int64_t t = entries[e];
+                    const double *b = box + 6 * t;
+                    double q = 0.0;
+                    for (int c = 0; c < 3; c++) {
+                        double d = p[c] < b[c] ? b[c] - p[c] : (p[c] > b[3 + c] ? p[c] - b[3 + c] : 0.0);
+                        q += d * d;
+                    }
+                    if (q > best) continue;
+                    const Tri *T = tri + t;
+                    double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL, NULL);
+                    if (dd <= best) {
+                        best = dd;
+                        found = 1;
+                    }
+                }
+                if (!found) {
+                    best = INFINITY;
+                    n_far++;
+                }
+                d2[i] = best;
+            }
+        }
+        free(start);
+        free(tri);
+        free(box);
+        free(entries);
+        Py_END_ALLOW_THREADS
+        if (oom) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        ret = PyLong_FromLong(n_far);
+    }
+done:
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&bp);
+    PyBuffer_Release(&bu);
+    PyBuffer_Release(&bd);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"scatter", scatter, METH_VARARGS,
      "scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads) -> (result, n_band, n_pairs, n_within, "
      "n_slabs): the band's closest faces (see the file header)."},
     {"gather", gather, METH_VARARGS,
      "gather(result, index, dist, face, bary, closest, threads): the band voxels, distances and closest points."},
+    {"near_distance", near_distance, METH_VARARGS,
+     "near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far: exact distances of points near the mesh."},
     {NULL, NULL, 0, NULL},
 };
 

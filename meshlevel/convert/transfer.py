@@ -21,6 +21,8 @@ See also: extract.extract_surface, sample.sample_band, folds.count_folds.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..levelset import LevelSet
@@ -38,10 +40,46 @@ def _stats(d: np.ndarray, h: float) -> dict:
     return out
 
 
+def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarray) -> np.ndarray | None:
+    """Exact distances by the compiled near-point search (convert/_pointtri.c near_distance), or None.
+
+    Its radius R comes from the band: a point's distance is at most its distance to the nearest
+    voxel centre plus that voxel's exact |ψ|, so R = the largest of those bounds is safe. None when
+    the kernel is missing, the level set has no closest-triangle table, or some point's nearest
+    voxel is not a band voxel (then the caller's tree answers).
+    """
+    from .distance import DEGENERATE_REL, KERNELS, _pointtri
+
+    if not KERNELS or ls.closest_face is None or len(points) == 0 or len(F) == 0:
+        return None
+    # d(p) ≤ |p − v| + d(v) for the nearest voxel centre v, exact where v is a band voxel (|ψ| ≤ W h;
+    # outside the band ψ is clamped and bounds nothing)
+    ijk = np.rint(ls.world_to_index(points)).astype(np.int64)
+    shape = np.array(ls.shape)
+    if np.any(ijk < 0) or np.any(ijk >= shape):
+        return None
+    flat = (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
+    psi_v = np.abs(ls.psi.reshape(-1)[flat])
+    if np.any(psi_v > ls.band * ls.h * (1 + 1e-9)):
+        return None
+    ub = np.linalg.norm(points - ls.index_to_world(ijk.astype(np.float64)), axis=1) + psi_v
+    scale = float(np.abs(V).max()) if len(V) else 1.0
+    R = float(ub.max()) * (1 + 1e-9) + 1e-12 * scale + 1e-300
+    d2 = np.empty(len(points))
+    n_far = _pointtri.near_distance(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
+                                    np.ascontiguousarray(points), np.ascontiguousarray(ub * (1 + 1e-9) + 1e-12 * scale),
+                                    R, float(DEGENERATE_REL), d2,
+                                    int(min(8, os.cpu_count() or 1)))
+    if n_far:  # cannot happen with a valid bound; answered by the tree rather than trusted
+        return None
+    return np.sqrt(d2)
+
+
 def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.ndarray:
     """(#P,) exact distance from points to the mesh the level set was built from.
 
-    libigl's AABB tree when it is installed; otherwise exact distances to
+    The compiled near-point search when the band bounds every point's distance (the usual case:
+    points on or next to ψ = 0), else libigl's AABB tree when it is installed; otherwise exact distances to
     the candidates of the band's closest-triangle table: the closest
     triangles of the 8 voxels around each point and every triangle sharing
     a vertex with them (one triangle's worth of lateral slack, which the
@@ -49,6 +87,9 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     vertices on an icosphere were off without it).
     """
     V, F = surface.vertices, surface.faces
+    near = _near_distance(ls, V, F, np.asarray(points, dtype=np.float64))
+    if near is not None:
+        return near
     try:
         import igl
 
