@@ -254,13 +254,17 @@ def _stats(x: np.ndarray) -> dict[str, float] | None:
     }
 
 
-def mesh_report(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
+def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True) -> dict[str, Any]:
     """Topology, defects and edge statistics of a triangle mesh.
 
     Parameters
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int
+    quality : bool
+        False skips the per-face geometry (degenerate, needle and obtuse
+        faces, edge lengths, areas: those keys are None), which is 40 % of the
+        time on large meshes and not needed to choose a sign method.
 
     Returns
     -------
@@ -399,28 +403,41 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
     else:
         duplicates = 0
 
-    lengths = _norm(v[edges[:, 0]] - v[edges[:, 1]])
-    mean_len = float(lengths.mean()) if n_e else 0.0
+    geometry = None
+    if quality:
+        lengths = _norm(v[edges[:, 0]] - v[edges[:, 1]])
+        mean_len = float(lengths.mean()) if n_e else 0.0
 
-    # Edge vectors e_k opposite corner k; the angle at corner k is between
-    # -e_{k+1} and e_{k+2}, and |cross| = 2A at every corner, so
-    # atan2(2A, dot) gives all three angles stably.
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
-    areas = 0.5 * _norm(np.cross(e1, e2))
-    lens = np.stack([_norm(e0), _norm(e1), _norm(e2)], axis=1)
-    dots = -np.stack([_dot(e1, e2), _dot(e2, e0), _dot(e0, e1)], axis=1)
-    degenerate = _repeated(f) | (areas <= DEGENERATE_REL_AREA * mean_len**2)
-    ok = ~degenerate
-    angles = np.arctan2(2.0 * areas[:, None], dots)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = lens.max(axis=1) / lens.min(axis=1)
-    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
-    # Relative tolerance so that exact right angles (grids) are not obtuse;
-    # the two sides at corner k are e_{k+1} and e_{k+2}.
-    obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
-    n_ok = int(ok.sum())
+        # Edge vectors e_k opposite corner k; the angle at corner k is between
+        # -e_{k+1} and e_{k+2}, and |cross| = 2A at every corner, so
+        # atan2(2A, dot) gives all three angles stably.
+        p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
+        areas = 0.5 * _norm(np.cross(e1, e2))
+        lens = np.stack([_norm(e0), _norm(e1), _norm(e2)], axis=1)
+        dots = -np.stack([_dot(e1, e2), _dot(e2, e0), _dot(e0, e1)], axis=1)
+        degenerate = _repeated(f) | (areas <= DEGENERATE_REL_AREA * mean_len**2)
+        ok = ~degenerate
+        angles = np.arctan2(2.0 * areas[:, None], dots)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = lens.max(axis=1) / lens.min(axis=1)
+        needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+        # Relative tolerance so that exact right angles (grids) are not obtuse;
+        # the two sides at corner k are e_{k+1} and e_{k+2}.
+        obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
+        n_ok = int(ok.sum())
 
+        geometry = {
+            "degenerate_faces": int(degenerate.sum()),
+            "needle_faces": int(needle.sum()),
+            "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
+            "edge_length": _stats(lengths),
+            "area": None if m == 0 else {
+                "total": float(areas.sum()),
+                "min": float(areas.min()),
+                "max": float(areas.max()),
+            },
+        }
     return {
         "n_vertices": n,
         "n_faces": m,
@@ -438,15 +455,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray) -> dict[str, Any]:
         "nonmanifold_vertices": nonmanifold_v,
         "inconsistent_edges": inconsistent,
         "duplicate_faces": duplicates,
-        "degenerate_faces": int(degenerate.sum()),
-        "needle_faces": int(needle.sum()),
-        "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
-        "edge_length": _stats(lengths),
-        "area": None if m == 0 else {
-            "total": float(areas.sum()),
-            "min": float(areas.min()),
-            "max": float(areas.max()),
-        },
+        **(geometry or dict.fromkeys(("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area"))),
         "bbox": None if n_used == 0 else {
             "min": v[used].min(axis=0).tolist(),
             "max": v[used].max(axis=0).tolist(),

@@ -265,3 +265,22 @@ def test_topology_matches_mesh_report():
     r = mesh_report(V, F)
     assert topology(V, F) == {"components": r["components"], "euler_characteristic": r["euler_characteristic"]} \
         == {"components": 2, "euler_characteristic": 2}
+
+
+def test_mesh_report_without_quality_keeps_topology_and_defects():
+    """quality=False (the sign choice of convert) gives the same topology and defect counts, and None
+    for the per-face geometry."""
+    from meshlevel.diagnostics import mesh_report
+    from meshlevel.shapes import icosphere
+
+    V, F = icosphere(3)
+    F = np.concatenate([F, F[:3], F[10:12, ::-1]])  # duplicates and flipped copies: defects to count
+    full, lean = mesh_report(V, F), mesh_report(V, F, quality=False)
+    geometry = ("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area")
+    assert set(full) == set(lean)
+    for k in full:
+        if k in geometry:
+            assert lean[k] is None and full[k] is not None
+        else:
+            assert lean[k] == full[k], k
+    assert full["duplicate_faces"] >= 3

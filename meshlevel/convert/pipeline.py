@@ -132,7 +132,7 @@ def mesh_to_levelset(
     # votes: 10 B; scipy's labels and masks about as much), then its result and ψ (1 + 8 B)
     check_memory(grid, 16, max_memory)
     timings = {}
-    diag = mesh_report(surface.vertices, surface.faces)
+    diag = mesh_report(surface.vertices, surface.faces, quality=False)  # topology and defects: the sign choice
     dist_engine = engine
     if engine == "embree":
         # Embree answers ray queries only: closest points from the compiled AABB tree (libigl),
