@@ -162,15 +162,16 @@ def pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     x = v[f]
     fn = _unit_rows(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
     edges, face_edges = edges_unique(f, len(v))
-    en = np.zeros((len(edges), 3))
-    vn = np.zeros((len(v), 3))
-    for k in range(3):  # the three corners / edges of every face
+    ang = np.empty((len(f), 3))
+    for k in range(3):  # the corner angles
         e1 = _unit_rows(x[:, (k + 1) % 3] - x[:, k])
         e2 = _unit_rows(x[:, (k + 2) % 3] - x[:, k])
-        ang = np.arccos(np.clip(np.einsum("ij,ij->i", e1, e2), -1.0, 1.0))
-        for c in range(3):
-            en[:, c] += np.bincount(face_edges[:, k], weights=fn[:, c], minlength=len(edges))
-            vn[:, c] += np.bincount(f[:, k], weights=ang * fn[:, c], minlength=len(v))
+        ang[:, k] = np.arccos(np.clip(np.einsum("ij,ij->i", e1, e2), -1.0, 1.0))
+    # one bincount per coordinate over all three corners / edges of every face
+    fe, fv = face_edges.ravel(), f.ravel()
+    en = np.stack([np.bincount(fe, weights=np.repeat(fn[:, c], 3), minlength=len(edges)) for c in range(3)], axis=1)
+    vn = np.stack([np.bincount(fv, weights=(ang * fn[:, c : c + 1]).ravel(), minlength=len(v)) for c in range(3)],
+                  axis=1)
     return fn, en, vn, face_edges
 
 
