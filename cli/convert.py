@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 import click
@@ -117,13 +118,30 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
             grid = grid_for_mesh(surface.vertices, surface.faces, voxel_size=voxel_size, resolution=resolution,
                                  margin_voxels=margin, band=band)
         ls, crep = mesh_to_levelset(surface, names, grid, band=band, engine=engine, sign=sign, max_memory=limit)
+        # the file is written while the transfer error is measured: the write is I/O and CRC (no GIL),
+        # the checks are numpy and compiled kernels, and the second core is otherwise idle
+        written: dict = {}
+
+        def write() -> None:
+            t = time.perf_counter()
+            try:
+                write_levelset(ls, output)
+            except BaseException as err:  # re-raised below, in the main thread
+                written["error"] = err
+            written["seconds"] = time.perf_counter() - t
+
+        writer = threading.Thread(target=write, name="write-levelset")
+        writer.start()
         t1 = time.perf_counter()
-        write_levelset(ls, output)
-        t_write = time.perf_counter() - t1
-        t1 = time.perf_counter()
-        extracted = levelset_to_mesh(ls, fields=[])
-        tr = transfer_error(surface, ls, extracted, names, before=crep["mesh_topology"])
+        try:
+            extracted = levelset_to_mesh(ls, fields=[])
+            tr = transfer_error(surface, ls, extracted, names, before=crep["mesh_topology"])
+        finally:
+            writer.join()
         t_transfer = time.perf_counter() - t1
+        if "error" in written:
+            raise written["error"]
+        t_write = written["seconds"]
         for w in tr["warnings"]:
             talk.warn(w)
         g = crep["grid"]
@@ -131,7 +149,7 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
                  f"band ±{band:g} voxels ({crep['band']['voxels']} voxels), distances {crep['distance_engine']}, "
                  f"sign {crep['sign']['method']} ({crep['sign']['why']})")
         click.echo(format_transfer(tr), err=True)  # always: what the passage cost
-        crep["timings"].update(write=t_write, transfer=t_transfer)
+        crep["timings"].update(write=t_write, transfer=t_transfer, write_concurrent_with_transfer=True)
         rep.update(direction="mesh_to_levelset", inputs=[input_record(p) for p in [input, *[s.partition('=')[2] or s for s in field_files]]] if report_path else [],
                    output=os.path.abspath(output), like=like, conversion=crep, transfer=tr)
     rep["wall_seconds"] = time.perf_counter() - t0
