@@ -116,6 +116,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     print(f"meshlevel: {C.meshlevel_exe()}")
+    # byte-compile the library first: with PYTHONDONTWRITEBYTECODE set (as in some CI and sandbox
+    # shells) every timed process would otherwise compile ~30 modules from source (45-65 ms)
+    root = os.path.dirname(HERE)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", os.path.join(root, "meshlevel"),
+                    os.path.join(root, "cli")], check=False, capture_output=True)
     if C.wb_command_exe() is None:
         print(C.WB_INSTALL_HINT)
     env = _environment(args.repeats)
