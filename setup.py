@@ -21,6 +21,7 @@ setup(
                   depends=["meshlevel/_conductance.h"], **NATIVE),
         Extension("meshlevel._gradient", ["meshlevel/_gradient.c"], depends=["meshlevel/_conductance.h"], **NATIVE),
         Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
+        Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], **FLAGS),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], **FLAGS),
         # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
         Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],

@@ -182,3 +182,26 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     r = run("convert", tmp_path / "in.ply", tmp_path / "x.npz", "--engine", "embree", "--resolution", 40)
     assert r.exit_code == 0, r.output
     assert "distances igl" in r.output and "sign rays" in r.output
+
+
+def test_fold_count_kernel_equals_numpy(monkeypatch):
+    """The compiled fold scan gives the numpy scan's fold voxels and narrowest gap, on a mesh of two
+    close sheets (two concentric spheres 1.5 voxels apart, the inner one inverted)."""
+    import meshlevel.convert.folds as FO
+    from meshlevel.convert.grid import grid_for_mesh
+
+    if FO._folds is None:
+        pytest.skip("C kernel not built")
+    V, F = icosphere(3)
+    h = 2.4 / 40
+    V2 = np.concatenate([V, V * (1 - 1.5 * h)])
+    F2 = np.concatenate([F, F[:, ::-1] + len(V)])
+    s = Surface(V2, F2)
+    ls, _ = mesh_to_levelset(s, [], grid_for_mesh(V2, F2, voxel_size=h, band=3), band=3, sign="winding")
+    got = FO.count_folds(ls, V2, F2)
+    with monkeypatch.context() as m:
+        m.setattr(FO, "_folds", None)
+        ref = FO.count_folds(ls, V2, F2)
+    assert got["fold_voxels"] == ref["fold_voxels"] > 100
+    assert got["narrowest_gap"] == pytest.approx(ref["narrowest_gap"], rel=1e-12)
+    assert got["voxel_size_to_avoid"] == pytest.approx(ref["voxel_size_to_avoid"], rel=1e-12)

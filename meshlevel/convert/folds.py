@@ -24,6 +24,11 @@ import numpy as np
 
 from ..levelset import LevelSet
 
+try:  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
+    from . import _folds
+except ImportError:
+    _folds = None
+
 
 def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     """Fold voxels of a level set built from (vertices, faces); see module header."""
@@ -35,6 +40,14 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     face = np.asarray(ls.closest_face, dtype=np.int64)
     forward = axis_neighbors(ls, +1)
+    if _folds is not None:
+        fold = np.empty(ls.n_band, dtype=np.uint8)
+        _, narrowest = _folds.fold_pairs(
+            np.ascontiguousarray(forward, dtype=np.int32), np.ascontiguousarray(face),
+            np.ascontiguousarray(ls.closest_bary, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
+            np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
+            fold)
+        return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []
     for axis in range(3):  # + neighbour along each axis covers every pair once
@@ -54,7 +67,10 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
         fold[i[bad]] = True
         fold[j[bad]] = True
         gaps.append(sep[bad])
-    gaps = np.concatenate(gaps) if gaps else np.zeros(0)
+    return _summary(ls, fold, np.concatenate(gaps) if gaps else np.zeros(0))
+
+
+def _summary(ls: LevelSet, fold: np.ndarray, gaps: np.ndarray) -> dict:
     out = {
         "fold_voxels": int(fold.sum()),
         "fold_fraction": float(fold.mean()),
