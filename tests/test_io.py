@@ -701,3 +701,25 @@ def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
     np.savez_compressed(packed, **{k: z[k] for k in z.files})
     again = read_levelset(packed)
     assert np.array_equal(again.band_index, z["band_index"]) and np.array_equal(again.psi, got.psi)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a zip"])
+def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
+    """A cut-short or foreign .npz: one-line error, exit 1, no output (zipfile's BadZipFile is a data error)."""
+    from click.testing import CliRunner
+
+    from meshlevel.io.levelset import write_levelset
+    from meshlevel_cli.main import main
+    from test_implicit import sphere_levelset
+
+    good = str(tmp_path / "good.npz")
+    write_levelset(sphere_levelset(16), good)
+    bad = str(tmp_path / "bad.npz")
+    data = open(good, "rb").read()
+    with open(bad, "wb") as f:
+        f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n")
+    for args in (["convert", bad, str(tmp_path / "out.ply")], ["smooth", bad, str(tmp_path / "out.npz"), "--time", "0.1"]):
+        r = CliRunner().invoke(main, args)
+        assert r.exit_code == 1, r.output
+        assert "not a meshlevel level set" in r.output and "Traceback" not in r.output
+    assert not any(p.name.startswith("out") for p in tmp_path.iterdir())

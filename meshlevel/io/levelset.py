@@ -28,6 +28,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+import zipfile
 
 import numpy as np
 
@@ -101,8 +102,6 @@ class _NpzMembers:
     converted straight from the page cache. Compressed members are read by np.load."""
 
     def __init__(self, path: str) -> None:
-        import zipfile
-
         self.path = path
         self._npz = np.load(path, allow_pickle=False)
         self.files = self._npz.files
@@ -163,7 +162,7 @@ def read_levelset(path: str) -> LevelSet:
                 closest_bary=z["closest_bary"].astype(np.float64, copy=False) if "closest_bary" in z else None,
                 provenance=meta.get("provenance", {}),
             )
-        except (KeyError, ValueError, OSError, EOFError) as err:
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
             raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
         return ls
     if low.endswith((".nii", ".nii.gz")):
