@@ -18,10 +18,12 @@ NATIVE = {**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-march=
 setup(
     ext_modules=[
         Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"],
-                  depends=["meshlevel/_conductance.h"], **NATIVE),
-        Extension("meshlevel._gradient", ["meshlevel/_gradient.c"], depends=["meshlevel/_conductance.h"], **NATIVE),
+                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **NATIVE),
+        Extension("meshlevel._gradient", ["meshlevel/_gradient.c"],
+                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **NATIVE),
         Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
-        Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], **FLAGS),
+        Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], depends=["meshlevel/_buffers.h"],
+                  **FLAGS),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], **FLAGS),
         # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
         Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],

@@ -46,18 +46,32 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "_buffers.h"
 #include <math.h>
 #include <stdint.h>
 
 #include "_conductance.h"
 
-static int too_small(Py_buffer *b, Py_ssize_t n, const char *what)
+/* The gradient at one quadrature point of scalar data: three running sums in registers; 1 when a
+ * stencil column is outside the nodes (that column is skipped). */
+static inline int scalar_gradient(const int64_t *cq, const double *gq, Py_ssize_t K, const double *u,
+                                  Py_ssize_t N, double out[3])
 {
-    if (b->len < n) {
-        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
-        return 1;
+    double a0 = 0.0, a1 = 0.0, a2 = 0.0;
+    int bad = 0;
+    for (Py_ssize_t k = 0; k < K; k++) {
+        int64_t n = cq[k];
+        if (n < 0 || n >= N) { bad = 1; continue; }
+        double un = u[n];
+        a0 += gq[k] * un;
+        a1 += gq[K + k] * un;
+        a2 += gq[2 * K + k] * un;
     }
-    return 0;
+    out[0] = a0;
+    out[1] = a1;
+    out[2] = a2;
+    return bad;
 }
 
 static PyObject *gradient(PyObject *self, PyObject *args)
@@ -72,7 +86,7 @@ static PyObject *gradient(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t Q = bc.len / (K * 8), N = bu.len / (C * 8);
-    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bo, Q * 3 * C * 8, "out"))
+    if (check_len(&bg, Q * 3 * K * 8, "grad") || check_len(&bo, Q * 3 * C * 8, "out"))
         goto done;
     {
         const int64_t *cols = (const int64_t *)bc.buf;
@@ -85,19 +99,8 @@ static PyObject *gradient(PyObject *self, PyObject *args)
             const int64_t *cq = cols + q * K;
             const double *gq = g + q * 3 * K;
             double *oq = out + q * 3 * C;
-            if (C == 1) { /* scalars: three running sums in registers */
-                double a0 = 0.0, a1 = 0.0, a2 = 0.0;
-                for (Py_ssize_t k = 0; k < K; k++) {
-                    int64_t n = cq[k];
-                    if (n < 0 || n >= N) { bad = 1; continue; }
-                    double un = u[n];
-                    a0 += gq[k] * un;
-                    a1 += gq[K + k] * un;
-                    a2 += gq[2 * K + k] * un;
-                }
-                oq[0] = a0;
-                oq[1] = a1;
-                oq[2] = a2;
+            if (C == 1) {
+                bad |= scalar_gradient(cq, gq, K, u, N, oq);
                 continue;
             }
             /* several channels: Discretization.gradient uses the CSR product for them (faster) */
@@ -140,8 +143,8 @@ static PyObject *divergence(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t Q = bc.len / (K * 8), N = bo.len / (C * 8);
-    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") ||
-        too_small(&bf, Q * 3 * C * 8, "flux"))
+    if (check_len(&bg, Q * 3 * K * 8, "grad") || check_len(&bw, Q * 8, "weights") ||
+        check_len(&bf, Q * 3 * C * 8, "flux"))
         goto done;
     {
         const int64_t *cols = (const int64_t *)bc.buf;
@@ -196,9 +199,9 @@ static PyObject *flow_rhs(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t Q = bc.len / (K * 8), N = bo.len / 8;
-    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") || too_small(&bm, N * 8, "mass") ||
-        too_small(&bu, N * 8, "u") || too_small(&bs, Q * 3 * 8, "scratch") ||
-        (kind == 4 && too_small(&bq, Q * 8, "g")) || (kind == 4 && at_nodes && Q != N))
+    if (check_len(&bg, Q * 3 * K * 8, "grad") || check_len(&bw, Q * 8, "weights") || check_len(&bm, N * 8, "mass") ||
+        check_len(&bu, N * 8, "u") || check_len(&bs, Q * 3 * 8, "scratch") ||
+        (kind == 4 && check_len(&bq, Q * 8, "g")) || (kind == 4 && at_nodes && Q != N))
         goto done;
     {
         const int64_t *cols = (const int64_t *)bc.buf;
@@ -211,16 +214,9 @@ static PyObject *flow_rhs(PyObject *self, PyObject *args)
         for (Py_ssize_t q = 0; q < Q; q++) {
             const int64_t *cq = cols + q * K;
             const double *gq = g + q * 3 * K;
-            double a0 = 0.0, a1 = 0.0, a2 = 0.0;
-            for (Py_ssize_t k = 0; k < K; k++) {
-                int64_t n = cq[k];
-                if (n < 0 || n >= N) { bad = 1; continue; }
-                double un = u[n];
-                a0 += gq[k] * un;
-                a1 += gq[K + k] * un;
-                a2 += gq[2 * K + k] * un;
-            }
-            double s2 = a0 * a0 + a1 * a1 + a2 * a2;
+            double J[3];
+            bad |= scalar_gradient(cq, gq, K, u, N, J);
+            double a0 = J[0], a1 = J[1], a2 = J[2], s2 = a0 * a0 + a1 * a1 + a2 * a2;
             double phi = conductance(kind, param, s2, kind == 4 ? gq_out + q : NULL);
             f[3 * q] = a0 * phi;
             f[3 * q + 1] = a1 * phi;
@@ -274,7 +270,7 @@ static PyObject *gershgorin_rows(PyObject *self, PyObject *args)
         goto done;
     }
     Py_ssize_t Q = bc.len / (K * 8), N = bo.len / 8;
-    if (too_small(&bg, Q * 3 * K * 8, "grad") || too_small(&bw, Q * 8, "weights") || too_small(&bs, N * 8, "s"))
+    if (check_len(&bg, Q * 3 * K * 8, "grad") || check_len(&bw, Q * 8, "weights") || check_len(&bs, N * 8, "s"))
         goto done;
     {
         const int64_t *cols = (const int64_t *)bc.buf;
@@ -322,7 +318,7 @@ static PyObject *csr_matvec(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*y*y*w*n", &bp, &bc, &bv, &bx, &bo, &C)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t N = bp.len / 8 - 1, nnz = bc.len / 8, NX = bx.len / (8 * (C > 0 ? C : 1));
-    if (C < 1 || N < 0 || too_small(&bv, nnz * 8, "vals") || too_small(&bo, N * C * 8, "out")) {
+    if (C < 1 || N < 0 || check_len(&bv, nnz * 8, "vals") || check_len(&bo, N * C * 8, "out")) {
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "csr_matvec: C must be >= 1");
         goto done;
     }

@@ -20,18 +20,11 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "../_buffers.h"
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
-
-static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
-{
-    if (b->len < n) {
-        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
-        return -1;
-    }
-    return 0;
-}
 
 static void closest_point(const double *V, const int64_t *F, int64_t f, const double *w, double out[3])
 {

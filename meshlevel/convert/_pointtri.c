@@ -44,6 +44,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "../_buffers.h"
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -89,15 +91,6 @@ static void result_free(Result *res)
 static void capsule_free(PyObject *cap)
 {
     result_free((Result *)PyCapsule_GetPointer(cap, "meshlevel._pointtri.Result"));
-}
-
-static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
-{
-    if (b->len < n) {
-        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
-        return -1;
-    }
-    return 0;
 }
 
 /* Segment a + t e: returns the squared distance of ap (= p - a), t in *t. */

@@ -68,18 +68,11 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "../_buffers.h"
 #include <stdint.h>
 
 #include "../_conductance.h"
-
-static int check_len(Py_buffer *b, Py_ssize_t n, const char *what)
-{
-    if (b->len < n) {
-        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", what, b->len, n);
-        return -1;
-    }
-    return 0;
-}
 
 static PyObject *tricubic_apply(PyObject *self, PyObject *args)
 {
