@@ -133,17 +133,15 @@ def mesh_to_levelset(
     check_memory(grid, 16, max_memory)
     timings = {}
     diag = mesh_report(surface.vertices, surface.faces, quality=False)  # topology and defects: the sign choice
-    dist_engine = engine
-    if engine == "embree":
-        # Embree answers ray queries only: closest points from the compiled AABB tree (libigl),
-        # inside/outside by Embree's ray votes unless a sign method is asked for
-        dist_engine = "igl"
-    if sign == "auto" and engine == "embree":
-        method, why = "rays", "--engine embree: Embree ray votes"
-    elif sign == "auto":
-        method, why = choose_sign_method(diag)
-    else:
+    # Embree answers ray queries only: with it, closest points come from the compiled AABB tree
+    # (libigl) and inside/outside from Embree's ray votes, unless a sign method is asked for
+    dist_engine = "igl" if engine == "embree" else engine
+    if sign != "auto":
         method, why = sign, "asked for"
+    elif engine == "embree":
+        method, why = "rays", "--engine embree: Embree ray votes"
+    else:
+        method, why = choose_sign_method(diag)
     t = _time.perf_counter()
     bd = band_distances(surface.vertices, surface.faces, grid, band=band, engine=dist_engine,
                         max_memory_bytes=max_memory)
