@@ -254,7 +254,8 @@ def _stats(x: np.ndarray) -> dict[str, float] | None:
     }
 
 
-def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True) -> dict[str, Any]:
+def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
+                tables: dict | None = None) -> dict[str, Any]:
     """Topology, defects and edge statistics of a triangle mesh.
 
     Parameters
@@ -265,6 +266,10 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True) -
         False skips the per-face geometry (degenerate, needle and obtuse
         faces, edge lengths, areas: those keys are None), which is 40 % of the
         time on large meshes and not needed to choose a sign method.
+    tables : dict, optional
+        If given, receives ``face_edges`` ((#F, 3) int64, as from
+        :func:`edges_unique`) and ``n_edges``: the edge table built here,
+        for callers that need it next (the pseudonormal signs).
 
     Returns
     -------
@@ -338,6 +343,9 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True) -
     else:
         edges, he_edge, order = (np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
     n_e = len(edges)
+    if tables is not None:
+        tables["face_edges"] = he_edge.reshape(-1, 3)
+        tables["n_edges"] = n_e
     he_start = f[:, [1, 2, 0]].ravel()          # half-edge 3f+k runs opposite corner k
     per_edge = np.bincount(he_edge, minlength=n_e)
     boundary = per_edge == 1

@@ -218,3 +218,27 @@ def test_fsaverage5_pial_signs_agree(fsaverage5):
     rows = rng.choice(bd.n, 300, replace=False)
     exact = np.where(winding_numbers(v, f, bd.points()[rows], exact=True) > 0.5, -1, 1)
     assert np.array_equal(ref[rows], exact)
+
+
+@pytest.mark.parametrize("name", ["sphere3", "torus12", "torus48"])
+def test_compiled_pseudonormal_signs_equal_numpy(bands, name, monkeypatch):
+    """The compiled pseudonormal signs (pseudonormals and voxel centres inside the kernel) against the
+    numpy path, sign for sign and feature count for feature count, with and without mesh_report's
+    edge table."""
+    import meshlevel.convert.sign as S
+
+    if S._pointtri is None:
+        pytest.skip("C kernels not built")
+    v, f, bd, truth, _ = bands[name]
+    tables = {}
+    rep = mesh_report(v, f, quality=False, tables=tables)
+    got, info = sign_band(v, f, bd, "pseudonormal", report=rep, tables=tables)
+    got2, _ = sign_band(v, f, bd, "pseudonormal")
+    with monkeypatch.context() as m:
+        m.setattr(S, "_pointtri", None)
+        ref, info_ref = sign_band(v, f, bd, "pseudonormal")
+    assert np.array_equal(got, ref) and np.array_equal(got2, ref)
+    assert np.array_equal(got, truth)
+    for k in ("at_faces", "at_edges", "at_vertices"):
+        assert info[k] == info_ref[k]
+    assert info["at_edges"] > 0 and info["at_vertices"] > 0   # every branch of the kernel ran

@@ -165,6 +165,21 @@ static inline double closest_tri(const Tri *T, double apx, double apy, double ap
 static inline double dmin(double a, double b) { return a < b ? a : b; }
 static inline double dmax(double a, double b) { return a > b ? a : b; }
 
+/* The world position of voxel ``flat``: Grid.points' arithmetic, in its order. */
+static inline void voxel_centre(int64_t flat, int64_t ny, int64_t nz, const double *lin, const double *org,
+                                double out[3])
+{
+    const double fi = (double)(flat / (ny * nz)), fj = (double)((flat / nz) % ny), fk = (double)(flat % nz);
+    for (int c = 0; c < 3; c++) out[c] = org[c] + fi * lin[3 * c] + fj * lin[3 * c + 1] + fk * lin[3 * c + 2];
+}
+
+static inline void unit3(const double *x, double out[3])
+{
+    double n = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+    for (int c = 0; c < 3; c++) out[c] = n > 0 ? x[c] / n : 0.0;
+}
+
+
 /* floor and ceil of a column bound: baseline x86-64 has no rounding
  * instruction, the libm calls cost more than the arithmetic around them and
  * keep the loop scalar.  Exact for |x| <= 1e9 (int32); wider bounds are
@@ -563,10 +578,9 @@ static PyObject *gather(PyObject *self, PyObject *args)
             for (int64_t e = 0; e < res->count[s]; e++) {
                 const int64_t o = offset[s] + e, flat = res->idx[s][e];
                 const Tri *T = &res->tri[res->face[s][e]];
-                const double fi = (double)(flat / (ny * nz)), fj = (double)((flat / nz) % ny), fk = (double)(flat % nz);
                 double ap[3];
-                for (int c = 0; c < 3; c++)
-                    ap[c] = org[c] + fi * lin[3 * c] + fj * lin[3 * c + 1] + fk * lin[3 * c + 2] - T->a[c];
+                voxel_centre(flat, ny, nz, lin, org, ap);
+                for (int c = 0; c < 3; c++) ap[c] -= T->a[c];
                 double u, v, w;
                 double d2 = closest_tri(T, ap[0], ap[1], ap[2], &u, &v, &w);
                 oi[o] = flat;
@@ -732,6 +746,117 @@ done:
     PyBuffer_Release(&bd);
     return ret;
 }
+static PyObject *pseudonormal_signs(PyObject *self, PyObject *args)
+{
+    Py_buffer bv, bf, be, bi, bfc, bb, bc, bl, bo, bs, bout;
+    Py_ssize_t n_edges;
+    int threads;
+    if (!PyArg_ParseTuple(args, "y*y*y*ny*y*y*y*y*y*y*w*i", &bv, &bf, &be, &n_edges, &bi, &bfc, &bb, &bc, &bl, &bo,
+                          &bs, &bout, &threads))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t nV = bv.len / 24, m = bf.len / 24, nb = bi.len / 8;
+    double *fn = NULL, *en = NULL, *vn = NULL;
+    if (check_len(&be, m * 24, "face_edges") || check_len(&bfc, nb * 8, "face") || check_len(&bb, nb * 24, "bary") ||
+        check_len(&bc, nb * 24, "closest") || check_len(&bl, 9 * 8, "lin") || check_len(&bo, 3 * 8, "org") ||
+        check_len(&bs, 3 * 8, "shape") || check_len(&bout, nb, "out"))
+        goto done;
+    {
+        const double *V = bv.buf, *bary = bb.buf, *cl = bc.buf, *lin = bl.buf, *org = bo.buf;
+        const int64_t *F = bf.buf, *FE = be.buf, *index = bi.buf, *face = bfc.buf, *shape = bs.buf;
+        int8_t *out = bout.buf;
+        for (Py_ssize_t t = 0; t < 3 * m; t++)
+            if (F[t] < 0 || F[t] >= nV || FE[t] < 0 || FE[t] >= n_edges) {
+                PyErr_SetString(PyExc_IndexError, "pseudonormal_signs: a face or edge index is out of range");
+                goto done;
+            }
+        for (Py_ssize_t i = 0; i < nb; i++)
+            if (face[i] < 0 || face[i] >= m) {
+                PyErr_SetString(PyExc_IndexError, "pseudonormal_signs: a closest face is out of range");
+                goto done;
+            }
+        fn = malloc((size_t)(m ? m : 1) * 24);
+        en = calloc((size_t)(n_edges ? n_edges : 1), 24);
+        vn = calloc((size_t)(nV ? nV : 1), 24);
+        if (!fn || !en || !vn) { PyErr_NoMemory(); goto done; }
+        long n_face = 0, n_edge = 0, n_vert = 0;
+        Py_BEGIN_ALLOW_THREADS
+        /* angle-weighted pseudonormals (sign.pseudonormals): unit face normals, their sums over each
+         * edge's faces, and over each vertex's corners weighted by the corner angle */
+        for (Py_ssize_t t = 0; t < m; t++) {
+            const double *x[3] = {V + 3 * F[3 * t], V + 3 * F[3 * t + 1], V + 3 * F[3 * t + 2]};
+            double e1[3], e2[3], nrm[3];
+            for (int c = 0; c < 3; c++) {
+                e1[c] = x[1][c] - x[0][c];
+                e2[c] = x[2][c] - x[0][c];
+            }
+            nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
+            nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
+            nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+            double *u = fn + 3 * t;
+            unit3(nrm, u);
+            for (int k = 0; k < 3; k++) {
+                double a[3], b[3], ua[3], ub[3];
+                for (int c = 0; c < 3; c++) {
+                    a[c] = x[(k + 1) % 3][c] - x[k][c];
+                    b[c] = x[(k + 2) % 3][c] - x[k][c];
+                }
+                unit3(a, ua);
+                unit3(b, ub);
+                double d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2];
+                double ang = acos(d < -1.0 ? -1.0 : (d > 1.0 ? 1.0 : d));
+                double *pv = vn + 3 * F[3 * t + k], *pe = en + 3 * FE[3 * t + k];
+                for (int c = 0; c < 3; c++) {
+                    pv[c] += ang * u[c];
+                    pe[c] += u[c];
+                }
+            }
+        }
+        const int64_t ny = shape[1], nz = shape[2];
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : n_face, n_edge, n_vert)
+        for (Py_ssize_t i = 0; i < nb; i++) {
+            const double *w = bary + 3 * i;
+            const int64_t t = face[i];
+            int nonzero = (w[0] != 0.0) + (w[1] != 0.0) + (w[2] != 0.0);
+            const double *nrm;
+            if (nonzero == 3) {
+                nrm = fn + 3 * t;
+                n_face++;
+            } else if (nonzero == 2) {       /* on the edge opposite the vanishing corner */
+                int k = w[0] == 0.0 ? 0 : (w[1] == 0.0 ? 1 : 2);
+                nrm = en + 3 * FE[3 * t + k];
+                n_edge++;
+            } else {                         /* at the corner that carries the point */
+                int k = w[0] != 0.0 ? 0 : (w[1] != 0.0 ? 1 : (w[2] != 0.0 ? 2 : 0));
+                nrm = vn + 3 * F[3 * t + k];
+                n_vert++;
+            }
+            double p[3];
+            voxel_centre(index[i], ny, nz, lin, org, p);
+            const double *c = cl + 3 * i;
+            double dot = (p[0] - c[0]) * nrm[0] + (p[1] - c[1]) * nrm[1] + (p[2] - c[2]) * nrm[2];
+            out[i] = dot < 0 ? -1 : 1;
+        }
+        Py_END_ALLOW_THREADS
+        ret = Py_BuildValue("lll", n_face, n_edge, n_vert);
+    }
+done:
+    free(fn);
+    free(en);
+    free(vn);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&be);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bfc);
+    PyBuffer_Release(&bb);
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bl);
+    PyBuffer_Release(&bo);
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bout);
+    return ret;
+}
 
 static PyMethodDef methods[] = {
     {"scatter", scatter, METH_VARARGS,
@@ -741,6 +866,9 @@ static PyMethodDef methods[] = {
      "gather(result, index, dist, face, bary, closest, threads): the band voxels, distances and closest points."},
     {"near_distance", near_distance, METH_VARARGS,
      "near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far: exact distances of points near the mesh."},
+    {"pseudonormal_signs", pseudonormal_signs, METH_VARARGS,
+     "pseudonormal_signs(V, F, face_edges, n_edges, index, face, bary, closest, lin, org, shape, out, threads) "
+     "-> (at_faces, at_edges, at_vertices): signs of band voxels by angle-weighted pseudonormals."},
     {NULL, NULL, 0, NULL},
 };
 

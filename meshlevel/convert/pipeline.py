@@ -132,7 +132,8 @@ def mesh_to_levelset(
     # votes: 10 B; scipy's labels and masks about as much), then its result and ψ (1 + 8 B)
     check_memory(grid, 16, max_memory)
     timings = {}
-    diag = mesh_report(surface.vertices, surface.faces, quality=False)  # topology and defects: the sign choice
+    tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
+    diag = mesh_report(surface.vertices, surface.faces, quality=False, tables=tables)  # the sign choice
     # Embree answers ray queries only: with it, closest points come from the compiled AABB tree
     # (libigl) and inside/outside from Embree's ray votes, unless a sign method is asked for
     dist_engine = "igl" if engine == "embree" else engine
@@ -147,7 +148,8 @@ def mesh_to_levelset(
                         max_memory_bytes=max_memory)
     timings["distance"] = _time.perf_counter() - t
     t = _time.perf_counter()
-    s, sign_info = sign_band(surface.vertices, surface.faces, bd, method, report=diag, max_memory_bytes=max_memory)
+    s, sign_info = sign_band(surface.vertices, surface.faces, bd, method, report=diag, max_memory_bytes=max_memory,
+                             tables=tables)
     timings["sign"] = _time.perf_counter() - t
     t = _time.perf_counter()
     h = grid.h

@@ -65,12 +65,14 @@ distance is ~0 anyway).
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
 import numpy as np
 
 from ..errors import DataError, UsageError
+from .distance import _pointtri  # the compiled kernels, or None
 
 __all__ = [
     "METHODS",
@@ -135,13 +137,16 @@ def _orientation_defects(faces: np.ndarray, n_vertices: int) -> dict[str, int]:
 
 
 # ---------------------------------------------------------------- pseudonormals
-def pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pseudonormals(vertices: np.ndarray, faces: np.ndarray, face_edges: np.ndarray | None = None,
+                  n_edges: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Angle-weighted pseudonormals of faces, edges and vertices.
 
     Parameters
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int
+    face_edges, n_edges : optional
+        The edge table of :func:`meshlevel.diagnostics.edges_unique` (rebuilt if missing).
 
     Returns
     -------
@@ -161,7 +166,9 @@ def pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     f = np.asarray(faces, dtype=np.int64)
     x = v[f]
     fn = _unit_rows(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
-    edges, face_edges = edges_unique(f, len(v))
+    if face_edges is None or n_edges is None:
+        edges, face_edges = edges_unique(f, len(v))
+        n_edges = len(edges)
     ang = np.empty((len(f), 3))
     for k in range(3):  # the corner angles
         e1 = _unit_rows(x[:, (k + 1) % 3] - x[:, k])
@@ -169,7 +176,7 @@ def pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
         ang[:, k] = np.arccos(np.clip(np.einsum("ij,ij->i", e1, e2), -1.0, 1.0))
     # one bincount per coordinate over all three corners / edges of every face
     fe, fv = face_edges.ravel(), f.ravel()
-    en = np.stack([np.bincount(fe, weights=np.repeat(fn[:, c], 3), minlength=len(edges)) for c in range(3)], axis=1)
+    en = np.stack([np.bincount(fe, weights=np.repeat(fn[:, c], 3), minlength=n_edges) for c in range(3)], axis=1)
     vn = np.stack([np.bincount(fv, weights=(ang * fn[:, c : c + 1]).ravel(), minlength=len(v)) for c in range(3)],
                   axis=1)
     return fn, en, vn, face_edges
@@ -189,9 +196,9 @@ def _bary_from_closest(v: np.ndarray, f: np.ndarray, face: np.ndarray, closest: 
 
 def _pseudonormal_signs(
     v: np.ndarray, f: np.ndarray, points: np.ndarray, closest: np.ndarray, face: np.ndarray,
-    bary: np.ndarray | None, tol: float,
+    bary: np.ndarray | None, tol: float, face_edges: np.ndarray | None = None, n_edges: int | None = None,
 ) -> tuple[np.ndarray, dict[str, int]]:
-    fn, en, vn, face_edges = pseudonormals(v, f)
+    fn, en, vn, face_edges = pseudonormals(v, f, face_edges, n_edges)
     if bary is None:
         bary = _bary_from_closest(v, f, face, closest)
         tol = max(tol, 1e-9)
@@ -209,6 +216,27 @@ def _pseudonormal_signs(
     dot = np.einsum("ij,ij->i", points - closest, normal)
     s = np.where(dot < 0, -1, 1).astype(np.int8)
     return s, {"at_faces": int(np.sum(nz == 3)), "at_edges": int(on_edge.sum()), "at_vertices": int(at_vertex.sum())}
+
+
+def _pseudonormal_kernel(
+    v: np.ndarray, f: np.ndarray, grid, index: np.ndarray, face: np.ndarray, bary: np.ndarray, closest: np.ndarray,
+    face_edges: np.ndarray | None, n_edges: int | None,
+) -> tuple[np.ndarray, dict[str, int]]:
+    """_pseudonormal_signs (with exact zeros in ``bary``) for band voxels, compiled: the pseudonormals
+    and the voxel centres are computed inside the kernel (convert/_pointtri.c pseudonormal_signs)."""
+    from ..diagnostics import edges_unique
+
+    if face_edges is None or n_edges is None:
+        edges, face_edges = edges_unique(f, len(v))
+        n_edges = len(edges)
+    out = np.empty(len(index), dtype=np.int8)
+    c = np.ascontiguousarray
+    n_face, n_edge, n_vert = _pointtri.pseudonormal_signs(
+        c(v, dtype=np.float64), c(f, dtype=np.int64), c(face_edges, dtype=np.int64), int(n_edges),
+        c(index, dtype=np.int64), c(face, dtype=np.int64), c(bary, dtype=np.float64), c(closest, dtype=np.float64),
+        c(grid.linear, dtype=np.float64), c(grid.origin, dtype=np.float64), np.asarray(grid.shape, dtype=np.int64),
+        out, int(min(8, os.cpu_count() or 1)))
+    return out, {"at_faces": n_face, "at_edges": n_edge, "at_vertices": n_vert}
 
 
 # ---------------------------------------------------------------- winding numbers
@@ -501,7 +529,7 @@ def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
 def signs(
     vertices: np.ndarray,
     faces: np.ndarray,
-    points: np.ndarray,
+    points: np.ndarray | None,
     closest: np.ndarray,
     face: np.ndarray,
     method: str = "auto",
@@ -514,6 +542,8 @@ def signs(
     band: float | None = None,
     strict: bool = False,
     max_memory_bytes: int | None = None,
+    face_edges: np.ndarray | None = None,
+    n_edges: int | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """Inside (-1) / outside (+1) sign of each point.
 
@@ -521,8 +551,9 @@ def signs(
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int
-    points : (n, 3) float
-        Query points (band voxel centres).
+    points : (n, 3) float, or None
+        Query points (band voxel centres); None: the centres of the voxels
+        ``index`` of ``grid`` (computed only by the methods that need them).
     closest : (n, 3) float
         Their closest points on the mesh.
     face : (n,) int
@@ -543,6 +574,8 @@ def signs(
         mesh it is not exact on.
     max_memory_bytes : int, optional
         Limit for floodfill's dense label volume.
+    face_edges, n_edges : optional
+        The mesh's edge table (``mesh_report(..., tables=)``) for the pseudonormals.
 
     Returns
     -------
@@ -555,11 +588,20 @@ def signs(
     if method not in METHODS:
         raise UsageError(f"unknown sign method {method!r}; choose one of {', '.join(METHODS)}")
     v, f = _check(vertices, faces)
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if points is None:
+        if grid is None or index is None:
+            raise UsageError("signs needs the query points, or the grid and the voxel indices")
+        index = np.asarray(index, dtype=np.int64)
     c = np.asarray(closest, dtype=np.float64).reshape(-1, 3)
     fc = np.asarray(face, dtype=np.int64).ravel()
-    if not (len(p) == len(c) == len(fc)):
-        raise UsageError(f"points, closest and face disagree in length ({len(p)}, {len(c)}, {len(fc)})")
+    n_points = len(index) if points is None else len(points)
+    if not (n_points == len(c) == len(fc)):
+        raise UsageError(f"points, closest and face disagree in length ({n_points}, {len(c)}, {len(fc)})")
+    p = None if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 3)
+
+    def query_points() -> np.ndarray:
+        return grid.points(index) if p is None else p
+
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
     if method == "auto":
@@ -572,12 +614,20 @@ def signs(
             method = "winding"
         info["reason"] = reason
     info["method"] = method
-    if len(p) == 0:
+    if n_points == 0:
         info.update(inside=0, outside=0, seconds=0.0)
         return np.zeros(0, dtype=np.int8), info
     if method == "pseudonormal":
-        defects = _orientation_defects(f, len(v))
-        s, extra = _pseudonormal_signs(v, f, p, c, fc, bary, 0.0)
+        # the defects mesh_report counted, when it was given
+        keys = ("boundary_edges", "nonmanifold_edges", "inconsistent_edges")
+        if report is not None and all(isinstance(report.get(k), int) for k in keys):
+            defects = {k: report[k] for k in keys}
+        else:
+            defects = _orientation_defects(f, len(v))
+        if bary is not None and grid is not None and index is not None and _pointtri is not None:
+            s, extra = _pseudonormal_kernel(v, f, grid, index, fc, bary, c, face_edges, n_edges)
+        else:
+            s, extra = _pseudonormal_signs(v, f, query_points(), c, fc, bary, 0.0, face_edges, n_edges)
         info.update(extra)
         bad = {k: n for k, n in defects.items() if n}
         if bad:
@@ -588,16 +638,16 @@ def signs(
                 raise DataError(msg)
             info["warning"] = msg
     elif method == "winding":
-        w = winding_numbers(v, f, p)
+        w = winding_numbers(v, f, query_points())
         s = np.where(w > 0.5, -1, 1).astype(np.int8)
         info["uncertain"] = int(np.sum(np.abs(w - 0.5) < 0.25))
     elif method == "rays":
-        ins, cast = ray_votes(v, f, p)
+        ins, cast = ray_votes(v, f, query_points())
         s = np.where(2 * ins > cast, -1, 1).astype(np.int8)
         info["rays_cast"] = int(cast.sum())
         info["split_votes"] = int(np.sum((ins > 0) & (ins < cast)))
     else:  # floodfill
-        s, extra = _floodfill(v, f, p, c, fc, bary, grid, None if index is None else np.asarray(index),
+        s, extra = _floodfill(v, f, query_points(), c, fc, bary, grid, None if index is None else np.asarray(index),
                               None if distance is None else np.asarray(distance, dtype=np.float64),
                               3.0 if band is None else float(band), max_memory_bytes)
         info.update(extra)
@@ -610,8 +660,11 @@ def signs(
 def sign_band(
     vertices: np.ndarray, faces: np.ndarray, bd, method: str = "auto",
     report: dict[str, Any] | None = None, strict: bool = False, max_memory_bytes: int | None = None,
+    tables: dict | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """:func:`signs` for the voxels of a :class:`~meshlevel.convert.distance.BandDistance`.
+
+    ``tables``: what ``mesh_report(..., tables=)`` filled in (the edge table), if it ran.
 
     Returns
     -------
@@ -620,7 +673,7 @@ def sign_band(
     info : dict
     """
     return signs(
-        vertices, faces, bd.points(), bd.closest, bd.face, method, bary=bd.bary, report=report,
+        vertices, faces, bd._points, bd.closest, bd.face, method, bary=bd.bary, report=report,
         grid=bd.grid, index=bd.index, distance=bd.distance, band=bd.band, strict=strict,
-        max_memory_bytes=max_memory_bytes,
+        max_memory_bytes=max_memory_bytes, **(tables or {}),
     )
