@@ -6,14 +6,17 @@
  *     0..count-1 in order of their smallest used vertex; -1 for the others.
  *     Union by size with path halving: O(E alpha(n)), one thread.
  *
- * fill_signs(signs, nx, ny, nz, out)
+ * fill_signs(signs, nx, ny, nz, out[, value])
  *     signs: nx*ny*nz int8, C order, +-1 on band voxels and 0 elsewhere. out
- *     (int8, same size): band voxels keep their sign; every 6-connected
- *     region of non-band voxels takes the sign of the sum of its band
- *     neighbours' signs over all (voxel, neighbour) contacts, + on ties and
- *     for regions touching no band (outside). The same rule as
- *     convert.pipeline._fill_signs's scipy.ndimage.label path, in one pass
- *     of union-find (int32: boxes below 2^31 voxels) and one of votes.
+ *     (int8, or float64 for +-value, same size): band voxels keep their sign;
+ *     every 6-connected region of non-band voxels takes the sign of the sum
+ *     of its band neighbours' signs over all (voxel, neighbour) contacts, +
+ *     on ties and for regions touching no band (outside). The same rule as
+ *     convert.pipeline._fill_signs's scipy.ndimage.label path, by runs: the
+ *     free voxels of each z-row are cut into runs, runs of neighbouring rows
+ *     that overlap are joined by union-find, and a run's votes are the signs
+ *     at its two ends and beside it in the four neighbouring rows. Memory
+ *     and union work follow the number of runs (a few per row), not the box.
  *
  * Why: scipy.sparse.csgraph.connected_components is as fast, but importing
  * scipy.sparse and csgraph costs 0.25-0.5 s, more than the whole topology
@@ -24,6 +27,7 @@
 #include <Python.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 static int64_t find(int64_t *parent, int64_t v)
 {
@@ -98,7 +102,7 @@ done:
     return ret;
 }
 
-static int32_t find32(int32_t *parent, int32_t v)
+static int64_t find64(int64_t *parent, int64_t v)
 {
     while (parent[v] != v) {
         parent[v] = parent[parent[v]];
@@ -107,72 +111,144 @@ static int32_t find32(int32_t *parent, int32_t v)
     return v;
 }
 
+static void unite(int64_t *parent, int64_t a, int64_t b)
+{
+    a = find64(parent, a);
+    b = find64(parent, b);
+    if (a < b) parent[b] = a;
+    else if (b < a) parent[a] = b;
+}
+
+/* Sum of the int8 signs over [s, e) of a row. */
+static inline int64_t row_sum(const int8_t *row, int32_t s, int32_t e)
+{
+    int64_t t = 0;
+    for (int32_t k = s; k < e; k++) t += row[k];
+    return t;
+}
+
 static PyObject *fill_signs(PyObject *self, PyObject *args)
 {
     Py_buffer bs, bo;
     Py_ssize_t nx, ny, nz;
-    if (!PyArg_ParseTuple(args, "y*nnnw*", &bs, &nx, &ny, &nz, &bo)) return NULL;
+    double value = 1.0;
+    if (!PyArg_ParseTuple(args, "y*nnnw*|d", &bs, &nx, &ny, &nz, &bo, &value)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t N = nx * ny * nz;
-    if (nx < 1 || ny < 1 || nz < 1 || N >= INT32_MAX || bs.len < N || bo.len < N) {
-        PyErr_SetString(PyExc_ValueError, "fill_signs: need int8 volumes of nx*ny*nz < 2^31 voxels");
+    int as_double = bo.len >= 8 * N && bo.len != N;
+    if (nx < 1 || ny < 1 || nz < 1 || nz >= INT32_MAX || bs.len < N || bo.len < N) {
+        PyErr_SetString(PyExc_ValueError, "fill_signs: need an int8 signs volume and an int8 or float64 output");
         goto done;
     }
     {
         const int8_t *sg = (const int8_t *)bs.buf;
-        int8_t *out = (int8_t *)bo.buf;
-        int32_t *parent = malloc(N * sizeof(int32_t)), *votes = calloc(N, sizeof(int32_t));
-        if (!parent || !votes) {
-            free(parent);
-            free(votes);
-            PyErr_NoMemory();
-            goto done;
-        }
+        const Py_ssize_t rows = nx * ny;
+        int64_t *row_ptr = malloc((rows + 1) * sizeof(int64_t));
+        int32_t *run_s = NULL, *run_e = NULL;
+        int64_t *parent = NULL, *votes = NULL;
+        int oom = !row_ptr;
         Py_BEGIN_ALLOW_THREADS
-        Py_ssize_t sy = nz, sx = ny * nz;
-        /* unions with the -z, -y, -x neighbours; the -y / -x one is skipped when both voxels' -z
-         * neighbours are free too (then they are joined already through those): most of the box */
-        for (Py_ssize_t i = 0; i < nx; i++)
-            for (Py_ssize_t j = 0; j < ny; j++)
+        /* runs of free (non-band) voxels along z, row by row */
+        if (!oom) {
+#pragma omp parallel for schedule(static)
+            for (Py_ssize_t r = 0; r < rows; r++) {
+                const int8_t *row = sg + r * nz;
+                int64_t n = 0;
+                for (Py_ssize_t k = 0; k < nz; k++) n += !row[k] && (k == 0 || row[k - 1]);
+                row_ptr[r + 1] = n;
+            }
+            row_ptr[0] = 0;
+            for (Py_ssize_t r = 0; r < rows; r++) row_ptr[r + 1] += row_ptr[r];
+            int64_t nr = row_ptr[rows];
+            run_s = malloc((nr ? nr : 1) * sizeof(int32_t));
+            run_e = malloc((nr ? nr : 1) * sizeof(int32_t));
+            parent = malloc((nr ? nr : 1) * sizeof(int64_t));
+            votes = calloc(nr ? nr : 1, sizeof(int64_t));
+            oom = !run_s || !run_e || !parent || !votes;
+        }
+        if (!oom) {
+#pragma omp parallel for schedule(static)
+            for (Py_ssize_t r = 0; r < rows; r++) {
+                const int8_t *row = sg + r * nz;
+                int64_t o = row_ptr[r];
                 for (Py_ssize_t k = 0; k < nz; k++) {
-                    Py_ssize_t v = i * sx + j * sy + k;
-                    if (sg[v]) { parent[v] = -1; continue; }
-                    parent[v] = (int32_t)v;
-                    int left = k > 0 && !sg[v - 1];
-                    if (left) parent[v] = find32(parent, (int32_t)(v - 1));
-                    Py_ssize_t nb[2] = {j > 0 ? v - sy : -1, i > 0 ? v - sx : -1};
+                    if (row[k]) continue;
+                    Py_ssize_t e = k;
+                    while (e < nz && !row[e]) e++;
+                    run_s[o] = (int32_t)k;
+                    run_e[o] = (int32_t)e;
+                    parent[o] = o;
+                    o++;
+                    k = e;
+                }
+            }
+            /* join overlapping runs of the rows -y and -x of each row: 6-connectivity */
+            for (Py_ssize_t i = 0; i < nx; i++)
+                for (Py_ssize_t j = 0; j < ny; j++) {
+                    Py_ssize_t r = i * ny + j;
+                    Py_ssize_t nbr[2] = {j > 0 ? r - 1 : -1, i > 0 ? r - ny : -1};
                     for (int a = 0; a < 2; a++) {
-                        Py_ssize_t u = nb[a];
-                        if (u < 0 || sg[u]) continue;
-                        if (left && !sg[u - 1]) continue;
-                        int32_t r1 = find32(parent, (int32_t)v), r2 = find32(parent, (int32_t)u);
-                        if (r1 != r2) {
-                            /* the smaller index is the root: roots stay earliest in scan order */
-                            if (r1 < r2) parent[r2] = r1;
-                            else parent[r1] = r2;
+                        if (nbr[a] < 0) continue;
+                        int64_t p = row_ptr[r], pe = row_ptr[r + 1], q = row_ptr[nbr[a]], qe = row_ptr[nbr[a] + 1];
+                        while (p < pe && q < qe) {
+                            if (run_s[p] < run_e[q] && run_s[q] < run_e[p]) unite(parent, p, q);
+                            if (run_e[p] < run_e[q]) p++;
+                            else q++;
                         }
                     }
                 }
-        for (Py_ssize_t v = 0; v < N; v++)
-            if (!sg[v]) parent[v] = find32(parent, (int32_t)v);
-        /* each (free voxel, band neighbour) contact votes once: walk the band voxels' neighbours */
-        for (Py_ssize_t i = 0; i < nx; i++)
-            for (Py_ssize_t j = 0; j < ny; j++)
-                for (Py_ssize_t k = 0; k < nz; k++) {
-                    Py_ssize_t v = i * sx + j * sy + k;
-                    int s = sg[v];
-                    if (!s) continue;
-                    if (k > 0 && !sg[v - 1]) votes[parent[v - 1]] += s;
-                    if (k + 1 < nz && !sg[v + 1]) votes[parent[v + 1]] += s;
-                    if (j > 0 && !sg[v - sy]) votes[parent[v - sy]] += s;
-                    if (j + 1 < ny && !sg[v + sy]) votes[parent[v + sy]] += s;
-                    if (i > 0 && !sg[v - sx]) votes[parent[v - sx]] += s;
-                    if (i + 1 < nx && !sg[v + sx]) votes[parent[v + sx]] += s;
+            /* votes: each (free voxel, band neighbour) contact once -- the run's two ends along z and
+             * the band voxels beside it in the four neighbouring rows (free voxels there add 0) */
+#pragma omp parallel for schedule(static)
+            for (Py_ssize_t r = 0; r < rows; r++) {
+                const Py_ssize_t i = r / ny, j = r % ny;
+                const int8_t *row = sg + r * nz;
+                const int8_t *nb[4] = {j > 0 ? row - nz : NULL, j + 1 < ny ? row + nz : NULL,
+                                       i > 0 ? row - ny * nz : NULL, i + 1 < nx ? row + ny * nz : NULL};
+                for (int64_t o = row_ptr[r]; o < row_ptr[r + 1]; o++) {
+                    int32_t s = run_s[o], e = run_e[o];
+                    int64_t v = (s > 0 ? row[s - 1] : 0) + (e < nz ? row[e] : 0);
+                    for (int a = 0; a < 4; a++)
+                        if (nb[a]) v += row_sum(nb[a], s, e);
+                    votes[o] = v;
                 }
-        for (Py_ssize_t v = 0; v < N; v++) out[v] = sg[v] ? sg[v] : (votes[parent[v]] >= 0 ? 1 : -1);
+            }
+            int64_t nr = row_ptr[rows];
+            for (int64_t o = 0; o < nr; o++) {
+                int64_t root = find64(parent, o);
+                parent[o] = root;
+                if (root != o) votes[root] += votes[o];
+            }
+            /* out: band voxels their sign, each run its region's (times value for float64) */
+#pragma omp parallel for schedule(static)
+            for (Py_ssize_t r = 0; r < rows; r++) {
+                const int8_t *row = sg + r * nz;
+                int64_t o = row_ptr[r], oe = row_ptr[r + 1];
+                if (as_double) {
+                    double *out = (double *)bo.buf + r * nz;
+                    for (Py_ssize_t k = 0; k < nz; k++) out[k] = row[k] * value;
+                    for (; o < oe; o++) {
+                        double x = votes[parent[o]] >= 0 ? value : -value;
+                        for (int32_t k = run_s[o]; k < run_e[o]; k++) out[k] = x;
+                    }
+                } else {
+                    int8_t *out = (int8_t *)bo.buf + r * nz;
+                    memcpy(out, row, (size_t)nz);
+                    for (; o < oe; o++)
+                        memset(out + run_s[o], votes[parent[o]] >= 0 ? 1 : -1, (size_t)(run_e[o] - run_s[o]));
+                }
+            }
+        }
         Py_END_ALLOW_THREADS
+        free(row_ptr);
+        free(run_s);
+        free(run_e);
         free(parent);
         free(votes);
+        if (oom) {
+            PyErr_NoMemory();
+            goto done;
+        }
     }
     Py_INCREF(Py_None);
     ret = Py_None;

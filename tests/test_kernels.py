@@ -132,6 +132,19 @@ def test_region_sign_fill_equals_ndimage(monkeypatch):
             ref = PL._fill_signs(grid, band_index, band_sign)
         assert got.dtype == ref.dtype and np.array_equal(got, ref)
         assert set(np.unique(got)) <= {-1, 1}
+        psi = PL._fill_signs(grid, band_index, band_sign, value=0.25)   # the clamped ψ, in one pass
+        assert psi.dtype == np.float64 and np.array_equal(psi, 0.25 * ref)
+    # a box that is not a cube, runs of every length along z, many small regions
+    shape = (7, 11, 29)
+    inband = rng.random(shape) < 0.3
+    band_index = np.flatnonzero(inband.ravel())
+    band_sign = np.where(rng.random(band_index.size) < 0.5, -1, 1).astype(np.int8)
+    grid = Grid(shape=shape, affine=np.eye(4))
+    got = PL._fill_signs(grid, band_index, band_sign)
+    with monkeypatch.context() as m:
+        m.setattr(PL, "_graph", None)
+        ref = PL._fill_signs(grid, band_index, band_sign)
+    assert np.array_equal(got, ref) and (ref[~inband] == -1).any() and (ref[~inband] == 1).any()
 
 
 @pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")

@@ -44,19 +44,20 @@ def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -
     return out
 
 
-def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray) -> np.ndarray:
-    """(nx, ny, nz) ±1 for every voxel: band voxels their own, others their region's.
+def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray, value: float | None = None) -> np.ndarray:
+    """(nx, ny, nz) ±1 (int8) for every voxel: band voxels their own, others their region's.
 
     The band separates the grid into regions of non-band voxels (6-connected);
-    each takes the majority sign of the band voxels touching it.
+    each takes the majority sign of the band voxels touching it. With ``value``:
+    float64 ±value instead (the clamped ψ outside the band, in one pass).
     """
     shape = grid.shape
-    if _graph is not None and int(np.prod(shape)) < 2**31 - 1:
-        # compiled union-find: the same rule without scipy.ndimage (0.28 s to import, more than the fill)
+    if _graph is not None and shape[2] < 2**31 - 1:
+        # compiled run-based union-find: the same rule without scipy.ndimage (0.28 s to import)
         signs = np.zeros(int(np.prod(shape)), dtype=np.int8)
         signs[band_index] = band_sign
-        full = np.empty_like(signs)
-        _graph.fill_signs(signs, *shape, full)
+        full = np.empty(signs.shape, dtype=np.int8 if value is None else np.float64)
+        _graph.fill_signs(signs, *shape, full, 1.0 if value is None else float(value))
         return full.reshape(shape)
     from scipy import ndimage
 
@@ -79,6 +80,10 @@ def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray) -> np
     region_sign = np.where(votes >= 0, 1, -1).astype(np.int8)  # a region touching no band: outside
     full = region_sign[labels]
     full.reshape(-1)[band_index] = band_sign
+    if value is not None:
+        out = full.astype(np.float64)
+        out *= value
+        return out
     return full
 
 
@@ -153,9 +158,7 @@ def mesh_to_levelset(
     timings["sign"] = _time.perf_counter() - t
     t = _time.perf_counter()
     h = grid.h
-    full = _fill_signs(grid, bd.index, s.astype(np.int8))
-    psi = full.astype(np.float64)
-    psi *= (band + 1) * h  # in place: a second float64 box would pass the 16 B per voxel checked above
+    psi = _fill_signs(grid, bd.index, s.astype(np.int8), value=(band + 1) * h)
     psi.reshape(-1)[bd.index] = s * bd.distance
     values = extend_fields(surface, names, bd.face, bd.bary)
     timings["assemble"] = _time.perf_counter() - t
