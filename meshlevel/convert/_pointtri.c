@@ -654,7 +654,10 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         double *box = malloc((size_t)(m ? m : 1) * 6 * sizeof(double));
         int32_t *entries = NULL;
         if (!start || !tri || !box || m >= INT32_MAX) oom = 1;
+        /* two passes (count, fill) over the triangles, split over threads: a cell's entries end up
+         * in no particular order, which the minimum below does not depend on */
         for (int pass = 0; pass < 2 && !oom; pass++) {
+#pragma omp parallel for schedule(static, 4096) num_threads(threads)
             for (Py_ssize_t t = 0; t < m; t++) {
                 double n[3];
                 const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
@@ -678,8 +681,8 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                     for (int64_t y = c0[1]; y <= c1[1]; y++)
                         for (int64_t z = c0[2]; z <= c1[2]; z++) {
                             int64_t id = (x * dims[1] + y) * dims[2] + z;
-                            if (pass == 0) start[id + 1]++;
-                            else entries[start[id]++] = (int32_t)t;
+                            if (pass == 0) __atomic_fetch_add(start + id + 1, 1, __ATOMIC_RELAXED);
+                            else entries[__atomic_fetch_add(start + id, 1, __ATOMIC_RELAXED)] = (int32_t)t;
                         }
             }
             if (pass == 0) {
