@@ -184,11 +184,13 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     assert "distances igl" in r.output and "sign rays" in r.output
 
 
-def test_fold_count_kernel_equals_numpy(monkeypatch):
+@pytest.mark.parametrize("crop", [0, 9])
+def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     """The compiled fold scan gives the numpy scan's fold voxels and narrowest gap, on a mesh of two
-    close sheets (two concentric spheres 1.5 voxels apart, the inner one inverted)."""
+    close sheets (two concentric spheres 1.5 voxels apart, the inner one inverted); with the grid
+    cropped the band reaches the box's faces, where the next flat index is not a neighbour."""
     import meshlevel.convert.folds as FO
-    from meshlevel.convert.grid import grid_for_mesh
+    from meshlevel.convert.grid import Grid, grid_for_mesh
 
     if FO._folds is None:
         pytest.skip("C kernel not built")
@@ -197,7 +199,15 @@ def test_fold_count_kernel_equals_numpy(monkeypatch):
     V2 = np.concatenate([V, V * (1 - 1.5 * h)])
     F2 = np.concatenate([F, F[:, ::-1] + len(V)])
     s = Surface(V2, F2)
-    ls, _ = mesh_to_levelset(s, [], grid_for_mesh(V2, F2, voxel_size=h, band=3), band=3, sign="winding")
+    g = grid_for_mesh(V2, F2, voxel_size=h, band=3)
+    if crop:
+        A = g.affine.copy()
+        A[:3, 3] += crop * A[:3, :3].sum(axis=1)
+        g = Grid(shape=tuple(n - 2 * crop for n in g.shape), affine=A)
+    ls, _ = mesh_to_levelset(s, [], g, band=3, sign="winding")
+    if crop:
+        ijk = g.flat_to_ijk(ls.band_index)
+        assert np.any(ijk == np.array(g.shape) - 1) and np.any(ijk == 0)
     got = FO.count_folds(ls, V2, F2)
     with monkeypatch.context() as m:
         m.setattr(FO, "_folds", None)

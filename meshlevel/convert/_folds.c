@@ -1,8 +1,10 @@
 /* Fold voxels of a level set built from a mesh (convert.folds.count_folds), compiled.
  *
- * fold_pairs(forward, face, bary, V, F, normals, spacing, fold) -> (n_pairs, narrowest)
- *     forward  #B by 3 int32: the band position of each voxel's +x, +y, +z
- *              neighbour, -1 where it is not a band voxel
+ * fold_pairs(index, shape, face, bary, V, F, normals, spacing, fold) -> (n_pairs, narrowest)
+ *     index    #B int64: the band's flat C-order voxel indices, strictly
+ *              increasing; shape 3 int64 the grid. Each voxel's +x, +y, +z
+ *              neighbour is found by one merge per axis (the neighbours'
+ *              indices increase with the voxel's), not by a table
  *     face     #B int64 closest triangle, bary #B by 3 float64 its barycentric
  *              coordinates (the level set's closest-triangle table)
  *     V #V by 3 float64, F #F by 3 int64: the mesh; normals #F by 3 float64
@@ -34,15 +36,15 @@ static void closest_point(const double *V, const int64_t *F, int64_t f, const do
 
 static PyObject *fold_pairs(PyObject *self, PyObject *args)
 {
-    Py_buffer bn, bf, bb, bv, bF, bN, bs, bo;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*w*", &bn, &bf, &bb, &bv, &bF, &bN, &bs, &bo)) return NULL;
+    Py_buffer bi, bsh, bf, bb, bv, bF, bN, bs, bo;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*w*", &bi, &bsh, &bf, &bb, &bv, &bF, &bN, &bs, &bo)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t B = bf.len / 8, nV = bv.len / 24, nF = bF.len / 24;
-    if (check_len(&bn, B * 3 * 4, "forward") || check_len(&bb, B * 3 * 8, "bary") ||
+    if (check_len(&bi, B * 8, "index") || check_len(&bsh, 3 * 8, "shape") || check_len(&bb, B * 3 * 8, "bary") ||
         check_len(&bN, nF * 3 * 8, "normals") || check_len(&bs, 3 * 8, "spacing") || check_len(&bo, B, "fold"))
         goto done;
     {
-        const int32_t *fw = (const int32_t *)bn.buf;
+        const int64_t *idx = (const int64_t *)bi.buf, *shape = (const int64_t *)bsh.buf;
         const int64_t *face = (const int64_t *)bf.buf, *F = (const int64_t *)bF.buf;
         const double *bary = (const double *)bb.buf, *V = (const double *)bv.buf, *N = (const double *)bN.buf;
         const double *sp = (const double *)bs.buf;
@@ -52,18 +54,25 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
         int bad = 0;
         for (Py_ssize_t t = 0; t < 3 * nF; t++)
             if (F[t] < 0 || F[t] >= nV) bad = 1;
+        for (Py_ssize_t i = 0; i < B; i++)
+            if (face[i] < 0 || face[i] >= nF || (i > 0 && idx[i] <= idx[i - 1])) bad = 1;
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "fold_pairs: a face index is out of range or the band is not sorted");
+            goto done;
+        }
+        const int64_t stride[3] = {shape[1] * shape[2], shape[2], 1};
         Py_BEGIN_ALLOW_THREADS
         memset(fold, 0, (size_t)B);
-        for (Py_ssize_t i = 0; i < B && !bad; i++) {
-            int64_t fi = face[i];
-            if (fi < 0 || fi >= nF) { bad = 1; break; }
-            for (int a = 0; a < 3; a++) {
-                int64_t j = fw[3 * i + a];
-                if (j < 0) continue;
-                if (j >= B) { bad = 1; break; }
-                int64_t fj = face[j];
+        for (int a = 0; a < 3; a++) {
+            Py_ssize_t j = 0;
+            for (Py_ssize_t i = 0; i < B; i++) {
+                if ((idx[i] / stride[a]) % shape[a] == shape[a] - 1) continue;   /* no + neighbour in the grid */
+                const int64_t target = idx[i] + stride[a];
+                while (j < B && idx[j] < target) j++;
+                if (j == B) break;
+                if (idx[j] != target) continue;
+                int64_t fi = face[i], fj = face[j];
                 if (fj == fi) continue;
-                if (fj < 0 || fj >= nF) { bad = 1; break; }
                 const double *ni = N + 3 * fi, *nj = N + 3 * fj;
                 if (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2] >= 0) continue;
                 double ci[3], cj[3];
@@ -79,14 +88,11 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
             }
         }
         Py_END_ALLOW_THREADS
-        if (bad) {
-            PyErr_SetString(PyExc_IndexError, "fold_pairs: an index is out of range");
-            goto done;
-        }
         ret = Py_BuildValue("ld", pairs, narrowest);
     }
 done:
-    PyBuffer_Release(&bn);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&bsh);
     PyBuffer_Release(&bf);
     PyBuffer_Release(&bb);
     PyBuffer_Release(&bv);
@@ -99,7 +105,7 @@ done:
 
 static PyMethodDef methods[] = {
     {"fold_pairs", fold_pairs, METH_VARARGS,
-     "fold_pairs(forward, face, bary, V, F, normals, spacing, fold) -> (n_pairs, narrowest) (see the header)."},
+     "fold_pairs(index, shape, face, bary, V, F, normals, spacing, fold) -> (n_pairs, narrowest) (see the header)."},
     {NULL, NULL, 0, NULL},
 };
 

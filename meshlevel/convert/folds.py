@@ -39,15 +39,18 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     # face normals (unnormalized: only the sign of their dot products is used)
     n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     face = np.asarray(ls.closest_face, dtype=np.int64)
-    forward = axis_neighbors(ls, +1)
     if _folds is not None:
+        # the neighbours by merges over the sorted band, in the kernel: the (#B, 3) table cost more
+        # than the scan (0.11 of 0.19 s on icosphere(7) at 256³)
         fold = np.empty(ls.n_band, dtype=np.uint8)
         _, narrowest = _folds.fold_pairs(
-            np.ascontiguousarray(forward, dtype=np.int32), np.ascontiguousarray(face),
+            np.ascontiguousarray(ls.band_index, dtype=np.int64), np.asarray(ls.shape, dtype=np.int64),
+            np.ascontiguousarray(face),
             np.ascontiguousarray(ls.closest_bary, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
             np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
             fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
+    forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []
     for axis in range(3):  # + neighbour along each axis covers every pair once
