@@ -360,8 +360,11 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
 
     # Fans around vertices: corners 3f+k of the same vertex are joined across
     # each two-face edge they share; a manifold vertex has a single fan.
-    c1s, c1e = 3 * (h1 // 3) + (h1 % 3 + 1) % 3, 3 * (h1 // 3) + (h1 % 3 + 2) % 3
-    c2s, c2e = 3 * (h2 // 3) + (h2 % 3 + 1) % 3, 3 * (h2 // 3) + (h2 % 3 + 2) % 3
+    g1, k1 = np.divmod(h1, 3)
+    g2, k2 = np.divmod(h2, 3)
+    after, before_ = np.array([1, 2, 0]), np.array([2, 0, 1])   # the corners that start / end half-edge k
+    c1s, c1e = 3 * g1 + after[k1], 3 * g1 + before_[k1]
+    c2s, c2e = 3 * g2 + after[k2], 3 * g2 + before_[k2]
     rows = np.concatenate([c1s, c1e])
     cols = np.concatenate([np.where(same_dir, c2s, c2e), np.where(same_dir, c2e, c2s)])
     if m:
@@ -379,8 +382,9 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
     # ties same sides when its faces agree and opposite sides when they
     # don't.  A face reachable from its own flip means no consistent orientation.
     orientable: bool | None = None
-    if m and not nonmanifold_e.any():
-        g1, g2 = h1 // 3, h2 // 3
+    if m and not nonmanifold_e.any() and not inconsistent:
+        orientable = True    # the faces as given are a consistent orientation
+    elif m and not nonmanifold_e.any():
         rows = np.concatenate([g1, g1 + m])
         cols = np.concatenate([np.where(same_dir, g2 + m, g2), np.where(same_dir, g2, g2 + m)])
         _, side_label = _n_components(2 * m, rows, cols)
@@ -404,7 +408,11 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         genus = (2 * n_comp - chi) // 2
 
     # Duplicates: sort each face's indices, then sort the faces, then compare neighbours.
-    if m:
+    if m and n < 1 << 21:   # the sorted triple as one int64 key: one sort instead of a lexsort
+        s = np.sort(f, axis=1)
+        key = np.sort((s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2])
+        duplicates = int(np.count_nonzero(key[1:] == key[:-1]))
+    elif m:
         s = np.sort(f, axis=1)
         s = s[np.lexsort((s[:, 2], s[:, 1], s[:, 0]))]
         duplicates = int(np.all(s[1:] == s[:-1], axis=1).sum())
