@@ -18,6 +18,12 @@
  *     at its two ends and beside it in the four neighbouring rows. Memory
  *     and union work follow the number of runs (a few per row), not the box.
  *
+ * mesh_topology(F, n) -> (components, edges, used_vertices)
+ *     F #F*3 int64 faces over n vertices: components through faces (union-
+ *     find), distinct undirected edges (half-edges filed under their smaller
+ *     vertex by a counting sort, then counted with a marker: no sort of keys)
+ *     and the vertices some face uses -- what diagnostics.topology returns.
+ *
  * Why: scipy.sparse.csgraph.connected_components is as fast, but importing
  * scipy.sparse and csgraph costs 0.25-0.5 s, more than the whole topology
  * check of a marching-cubes mesh (diagnostics.connected_components falls back
@@ -258,9 +264,81 @@ done:
     return ret;
 }
 
+/* Components (through faces), distinct undirected edges and used vertices of a triangle mesh. */
+static PyObject *mesh_topology(PyObject *self, PyObject *args)
+{
+    Py_buffer bf;
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "y*n", &bf, &n)) return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t m = bf.len / 24;
+    const int64_t *F = bf.buf;
+    int64_t *parent = NULL, *start = NULL, *mark = NULL;
+    int64_t *other = NULL;
+    if (n < 0) {
+        PyErr_SetString(PyExc_ValueError, "mesh_topology: negative vertex count");
+        goto done;
+    }
+    for (Py_ssize_t t = 0; t < 3 * m; t++)
+        if (F[t] < 0 || F[t] >= n) {
+            PyErr_SetString(PyExc_IndexError, "mesh_topology: a face index is outside the vertices");
+            goto done;
+        }
+    parent = malloc((n ? n : 1) * sizeof(int64_t));
+    start = calloc(n + 2, sizeof(int64_t));
+    mark = malloc((n ? n : 1) * sizeof(int64_t));
+    other = malloc((m ? 3 * m : 1) * sizeof(int64_t));
+    if (!parent || !start || !mark || !other) { PyErr_NoMemory(); goto done; }
+    {
+        int64_t components = 0, edges = 0, used = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t v = 0; v < n; v++) { parent[v] = -1; mark[v] = -1; }
+        for (Py_ssize_t t = 0; t < 3 * m; t++) parent[F[t]] = F[t];       /* used vertices are their own roots */
+        for (Py_ssize_t t = 0; t < m; t++) {
+            unite(parent, F[3 * t], F[3 * t + 1]);
+            unite(parent, F[3 * t], F[3 * t + 2]);
+        }
+        for (Py_ssize_t v = 0; v < n; v++) {
+            if (parent[v] < 0) continue;
+            used++;
+            components += find64(parent, v) == v;
+        }
+        /* each half-edge filed under its smaller vertex (a counting sort), then the distinct larger
+         * vertices of every list counted with a marker: edges without sorting 3#F keys */
+        for (Py_ssize_t t = 0; t < m; t++)
+            for (int k = 0; k < 3; k++) {
+                int64_t a = F[3 * t + k], b = F[3 * t + (k + 1) % 3];
+                start[(a < b ? a : b) + 2]++;
+            }
+        for (Py_ssize_t v = 0; v < n; v++) start[v + 2] += start[v + 1];
+        for (Py_ssize_t t = 0; t < m; t++)
+            for (int k = 0; k < 3; k++) {
+                int64_t a = F[3 * t + k], b = F[3 * t + (k + 1) % 3];
+                other[start[(a < b ? a : b) + 1]++] = a < b ? b : a;
+            }
+        for (Py_ssize_t u = 0; u < n; u++)
+            for (int64_t e = start[u]; e < start[u + 1]; e++)
+                if (mark[other[e]] != u) {
+                    mark[other[e]] = u;
+                    edges++;
+                }
+        Py_END_ALLOW_THREADS
+        ret = Py_BuildValue("LLL", (long long)components, (long long)edges, (long long)used);
+    }
+done:
+    free(parent);
+    free(start);
+    free(mark);
+    free(other);
+    PyBuffer_Release(&bf);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"components", components, METH_VARARGS,
      "components(n, rows, cols, used, labels) -> count: connected components by union-find."},
+    {"mesh_topology", mesh_topology, METH_VARARGS,
+     "mesh_topology(F, n) -> (components, edges, used_vertices) of a triangle mesh (F #F*3 int64)."},
     {"fill_signs", fill_signs, METH_VARARGS,
      "fill_signs(signs, nx, ny, nz, out): signs of the regions the band separates (see the file header)."},
     {NULL, NULL, 0, NULL},

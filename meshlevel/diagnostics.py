@@ -541,6 +541,9 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     """
     f = _check_faces(faces, len(vertices))
     n = len(vertices)
+    if _graph is not None:  # compiled: no sort of the 3#F edge keys (0.07 -> 0.02 s on a 450k-face mesh)
+        count, n_edges, used = _graph.mesh_topology(np.ascontiguousarray(f, dtype=np.int64), n)
+        return {"components": int(count), "euler_characteristic": int(used - n_edges + len(f))}
     start, end = f[:, [1, 2, 0]].ravel(), f[:, [2, 0, 1]].ravel()
     # only the number of distinct edges is needed: one sort of int64 keys (np.unique's hash path,
     # numpy 2.4, is 30x slower here: 0.45 s against 0.015 s for 1.3 M half-edges)

@@ -166,3 +166,28 @@ def test_coo_operator_products_equal_bincount(channels, monkeypatch):
             ref = K @ x
         assert got.shape == ref.shape
         assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_compiled_topology_equals_numpy(monkeypatch):
+    """Components and Euler characteristic by the compiled counting (meshlevel/_graph.c mesh_topology)
+    against the sort-based numpy count: a sphere, a torus, a disk with a hole's worth of faces removed,
+    two components with stray vertices, a non-manifold fan and an empty mesh."""
+    import meshlevel.diagnostics as D
+    from meshlevel.shapes import torus
+
+    v1, f1 = icosphere(3)
+    v2, f2 = torus(1.0, 0.3, 24, 12)
+    cut = f1[np.linalg.norm(v1[f1].mean(axis=1) - v1[0], axis=1) > 0.5]          # a sphere with a hole
+    two = np.concatenate([f1, f2 + len(v1) + 5])                                  # 5 unused vertices between
+    fan = np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3], [0, 1, 4], [5, 6, 7]])       # an edge with 3 faces
+    cases = [(len(v1), f1), (len(v2), f2), (len(v1), cut), (len(v1) + 5 + len(v2), two), (9, fan),
+             (4, np.zeros((0, 3), dtype=np.int64))]
+    expected = [(1, 2), (1, 0), (1, 1), (2, 2), (2, None), (0, 0)]
+    for (n, f), (comp, chi) in zip(cases, expected):
+        got = D.topology(np.zeros((n, 3)), f)
+        with monkeypatch.context() as m:
+            m.setattr(D, "_graph", None)
+            ref = D.topology(np.zeros((n, 3)), f)
+        assert got == ref
+        assert got["components"] == comp and (chi is None or got["euler_characteristic"] == chi)
