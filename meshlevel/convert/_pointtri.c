@@ -31,11 +31,15 @@
  * near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far
  *     Exact squared distances d2 (#P float64, out) from points P (#P*3) to
  *     the mesh, for points known to lie within ub[i] <= R of it (upper
- *     bounds the caller has, e.g. through a nearby band voxel): triangles are registered in the cells (edge R, over the points'
- *     box) that their box dilated by R overlaps, each point takes the minimum
- *     over its cell's triangles (box distance first). Points farther than R
- *     from every candidate get +inf and are counted in n_far (the caller
- *     falls back to a tree for them). Points split over threads.
+ *     bounds the caller has, e.g. through a nearby band voxel): triangles are
+ *     registered in the cells (edge >= R, over the points' box dilated by R)
+ *     that their own box overlaps; each point takes the minimum over the
+ *     triangles of the cells its box of half-width ub[i] overlaps (box
+ *     distance first). Exact: a triangle within ub[i] of the point has a
+ *     point q in both boxes, and is registered in q's cell. Points farther
+ *     than their bound from every candidate get +inf and are counted in
+ *     n_far (the caller falls back to a tree for them). Registration and
+ *     queries split over threads.
  *
  * The arithmetic of closest_tri / closest_seg is, operation for operation,
  * that of distance._closest_core / _segment and of the constants of
@@ -636,7 +640,11 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                 lo[c] = dmin(lo[c], P[3 * i + c]);
                 hi[c] = dmax(hi[c], P[3 * i + c]);
             }
-        /* cells of edge >= R, at most ~4 per point */
+        for (int c = 0; c < 3; c++) {   /* every triangle point within R of a query lies in here */
+            lo[c] -= R;
+            hi[c] += R;
+        }
+        /* cells of edge >= R, at most ~2 per point (measured best of 0.5-16 on pial and icosphere(7)) */
         double cell = R;
         int64_t dims[3];
         for (;;) {
@@ -645,7 +653,7 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                 dims[c] = np_ ? (int64_t)((hi[c] - lo[c]) / cell) + 1 : 1;
                 total *= (double)dims[c];
             }
-            if (total <= 4.0 * (double)np_ + 64.0) break;
+            if (total <= 2.0 * (double)np_ + 64.0) break;
             cell *= 1.26;
         }
         int64_t ncell = dims[0] * dims[1] * dims[2];
@@ -668,7 +676,7 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                     double bl = dmin(dmin(pa[c], pb[c]), pc[c]), bh = dmax(dmax(pa[c], pb[c]), pc[c]);
                     box[6 * t + c] = bl;
                     box[6 * t + 3 + c] = bh;
-                    double a = (bl - R - lo[c]) / cell, b = (bh + R - lo[c]) / cell;
+                    double a = (bl - lo[c]) / cell, b = (bh - lo[c]) / cell;
                     if (b < 0 || a > (double)(dims[c] - 1) + 1.0) empty = 1;
                     a = dmax(a, 0.0);
                     b = dmin(b, (double)(dims[c] - 1));
@@ -699,30 +707,37 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) reduction(+ : n_far)
             for (Py_ssize_t i = 0; i < np_; i++) {
                 const double *p = P + 3 * i;
-                int64_t cx = (int64_t)((p[0] - lo[0]) / cell), cy = (int64_t)((p[1] - lo[1]) / cell),
-                        cz = (int64_t)((p[2] - lo[2]) / cell);
-                cx = cx < dims[0] ? cx : dims[0] - 1;
-                cy = cy < dims[1] ? cy : dims[1] - 1;
-                cz = cz < dims[2] ? cz : dims[2] - 1;
-                int64_t id = (cx * dims[1] + cy) * dims[2] + cz;
                 double best = dmin(R2, ubp[i] * ubp[i]) * (1.0 + 1e-9);
-                int found = 0;
-                for (int64_t e = start[id]; e < start[id + 1]; e++) {
-                    int64_t t = entries[e];
-                    const double *b = box + 6 * t;
-                    double q = 0.0;
-                    for (int c = 0; c < 3; c++) {
-                        double d = p[c] < b[c] ? b[c] - p[c] : (p[c] > b[3 + c] ? p[c] - b[3 + c] : 0.0);
-                        q += d * d;
-                    }
-                    if (q > best) continue;
-                    const Tri *T = tri + t;
-                    double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL, NULL);
-                    if (dd <= best) {
-                        best = dd;
-                        found = 1;
-                    }
+                const double reach = sqrt(best);
+                int64_t c0[3], c1[3];
+                for (int c = 0; c < 3; c++) {
+                    double a = dmax((p[c] - reach - lo[c]) / cell, 0.0), b = (p[c] + reach - lo[c]) / cell;
+                    c0[c] = (int64_t)a;
+                    c1[c] = (int64_t)dmin(b, (double)(dims[c] - 1));
                 }
+                int found = 0;
+                for (int64_t x = c0[0]; x <= c1[0]; x++)
+                    for (int64_t y = c0[1]; y <= c1[1]; y++)
+                        for (int64_t z = c0[2]; z <= c1[2]; z++) {
+                            const int64_t id = (x * dims[1] + y) * dims[2] + z;
+                            for (int64_t e = start[id]; e < start[id + 1]; e++) {
+                                int64_t t = entries[e];
+                                const double *b = box + 6 * t;
+                                double q = 0.0;
+                                for (int c = 0; c < 3; c++) {
+                                    double d = p[c] < b[c] ? b[c] - p[c] : (p[c] > b[3 + c] ? p[c] - b[3 + c] : 0.0);
+                                    q += d * d;
+                                }
+                                if (q > best) continue;
+                                const Tri *T = tri + t;
+                                double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL,
+                                                        NULL);
+                                if (dd <= best) {
+                                    best = dd;
+                                    found = 1;
+                                }
+                            }
+                        }
                 if (!found) {
                     best = INFINITY;
                     n_far++;
