@@ -134,8 +134,7 @@ def convert(input, output, fields, field_files, voxel_size, resolution, like, ma
         writer.start()
         t1 = time.perf_counter()
         try:
-            extracted = levelset_to_mesh(ls, fields=[])
-            tr = transfer_error(surface, ls, extracted, names, before=crep["mesh_topology"])
+            tr = transfer_error(surface, ls, None, names, before=crep["mesh_topology"], extract=True)
         finally:
             writer.join()
         t_transfer = time.perf_counter() - t1

@@ -86,7 +86,7 @@ def smooth_surface_implicit(
 ) -> tuple[Surface, dict]:
     """Smooth the fields of a mesh on its level set; results at the mesh's own vertices."""
     from .convert.grid import grid_for_mesh
-    from .convert.pipeline import levelset_to_mesh, mesh_to_levelset
+    from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
     from .implicit.closest_point import interpolation_matrix
     from .smooth import field_stats, prepare_mesh
@@ -119,8 +119,7 @@ def smooth_surface_implicit(
         roundtrip[name] = {"rms": float(np.sqrt(np.mean(floor**2))), "max": float(np.abs(floor).max()),
                            "relative_rms": float(np.sqrt(np.mean(floor**2))) / rms_ref if rms_ref > 0 else None}
         srep["fields"][name]["after_on_mesh"] = field_stats(out.fields[name])
-    extracted = levelset_to_mesh(ls, fields=[])
-    tr = transfer_error(mesh, ls, extracted, [], before=crep["mesh_topology"])
+    tr = transfer_error(mesh, ls, None, [], before=crep["mesh_topology"], extract=True)
     tr["data"] = roundtrip  # measured with the interpolation the result itself used
     t_back = _time.perf_counter() - t
     report = {

@@ -144,10 +144,49 @@ def trilinear(volume: np.ndarray, ijk: np.ndarray) -> np.ndarray:
 
 
 def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=(),
-                   before: dict | None = None) -> dict:
-    """The costs of the round trip (see the module header). ``before``: the input's topology, if known."""
+                   before: dict | None = None, extract: bool = False) -> dict:
+    """The costs of the round trip (see the module header). ``before``: the input's topology, if known;
+    ``extract``: extract the zero level set here when ``extracted`` is None (while the fold count runs)."""
+    import threading
+
     from ..diagnostics import topology
 
+    # the fold count is one compiled pass that needs nothing below: it runs on a second thread
+    # (the kernels release the GIL) while the surface is extracted and measured
+    folds: dict = {}
+    counter = None
+    if ls.closest_face is not None:
+        def count() -> None:
+            try:
+                folds["result"] = count_folds(ls, surface.vertices, surface.faces)
+            except BaseException as err:  # re-raised in the caller's thread
+                folds["error"] = err
+
+        counter = threading.Thread(target=count, name="count-folds")
+        counter.start()
+    try:
+        if extracted is None and extract:
+            from .pipeline import levelset_to_mesh
+
+            extracted = levelset_to_mesh(ls, fields=[])
+        out = _transfer(surface, ls, extracted, fields, before, topology)
+    finally:
+        if counter is not None:
+            counter.join()
+    if "error" in folds:
+        raise folds["error"]
+    if "result" in folds:
+        out["folds"] = f = folds["result"]
+        if f.get("fold_voxels"):
+            out["warnings"].append(
+                f"{f['fold_voxels']} band voxels ({100 * f['fold_fraction']:.2f}%) see two sheets of the surface: "
+                f"data can leak across; a voxel size ≤ {f.get('voxel_size_to_avoid', float('nan')):.3g} would avoid it"
+            )
+    return out
+
+
+def _transfer(surface: Surface, ls: LevelSet, extracted: Surface | None, fields, before: dict | None,
+              topology) -> dict:
     h = ls.h
     out: dict = {"voxel_size": h}
     before = topology(surface.vertices, surface.faces) if before is None else before
@@ -187,14 +226,6 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
             "vertices_outside_band": int((~ok).sum()),
         }
     out["data"] = data
-    if ls.closest_face is not None:
-        out["folds"] = count_folds(ls, surface.vertices, surface.faces)
-        if out["folds"].get("fold_voxels"):
-            f = out["folds"]
-            warnings.append(
-                f"{f['fold_voxels']} band voxels ({100 * f['fold_fraction']:.2f}%) see two sheets of the surface: "
-                f"data can leak across; a voxel size ≤ {f.get('voxel_size_to_avoid', float('nan')):.3g} would avoid it"
-            )
     out["warnings"] = warnings
     return out
 
