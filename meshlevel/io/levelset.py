@@ -53,7 +53,7 @@ def write_levelset(ls: LevelSet, path: str) -> None:
     low = path.lower()
     if low.endswith(".npz"):
         arrays = {
-            "psi": ls.psi.astype(np.float32),
+            "psi": ls.psi,                      # stored as float32, converted chunk by chunk
             "psi_band": ls.psi.reshape(-1)[ls.band_index],
             "band_index": ls.band_index,
             "affine": ls.affine,
@@ -67,8 +67,9 @@ def write_levelset(ls: LevelSet, path: str) -> None:
         meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds, "provenance": ls.provenance}
         arrays["meta"] = np.array(json.dumps(meta, default=str))
         with atomic_output(path) as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(f, **arrays)
+            with open(tmp, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+                for name, a in arrays.items():
+                    _write_member(zf, name, a, np.float32 if name == "psi" else None)
     elif low.endswith((".nii", ".nii.gz")):
         import nibabel as nib
 
@@ -94,6 +95,44 @@ def write_levelset(ls: LevelSet, path: str) -> None:
                 nib.save(image(data), tmp)
     else:
         raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")
+
+
+#: Bytes per write of an .npz member.
+_CHUNK = 1 << 22
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, array, dtype=None) -> None:
+    """``name``.npy in an uncompressed zip, as np.savez writes it, from the array's own memory.
+
+    np.savez copies each array into fresh 16 MB buffers (tobytes), and ψ would need a float32 copy of
+    the whole box first; fresh pages are what a write costs on a VM (64 MB of ψ: 0.14 s to convert,
+    against 0.03 s to write). Here the data goes out in 4 MB slices of the array, and a conversion to
+    ``dtype`` goes through one 4 MB buffer.
+    """
+    a = np.asarray(array)
+    out = a.dtype if dtype is None else np.dtype(dtype)
+    header = {"descr": np.lib.format.dtype_to_descr(out), "fortran_order": False, "shape": a.shape}
+    with zf.open(name + ".npy", "w", force_zip64=True) as fid:
+        try:
+            np.lib.format.write_array_header_1_0(fid, header)
+        except ValueError:  # a header too long for format 1.0
+            np.lib.format.write_array_header_2_0(fid, header)
+        if a.dtype.kind not in "biuf" or a.size * a.itemsize <= _CHUNK:
+            fid.write(np.ascontiguousarray(a, dtype=out).tobytes())
+            return
+        flat = np.ascontiguousarray(a).reshape(-1)
+        if out == a.dtype:
+            data = memoryview(flat).cast("B")
+            for i in range(0, len(data), _CHUNK):
+                fid.write(data[i:i + _CHUNK])
+            return
+        step = max(1, _CHUNK // out.itemsize)
+        buf = np.empty(min(step, flat.size), dtype=out)
+        for i in range(0, flat.size, step):
+            part = flat[i:i + step]
+            chunk = buf[: len(part)]
+            np.copyto(chunk, part, casting="same_kind")
+            fid.write(memoryview(chunk).cast("B"))
 
 
 class _NpzMembers:
