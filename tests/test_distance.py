@@ -290,6 +290,9 @@ MESHES = {
     "torus-flipped-oblique": (lambda: torus(1.0, 0.4, 24, 12), lambda v, f: _flipped_oblique_grid()),
     "slivers": (_sliver_sphere, lambda v, f: grid_for_mesh(v, f, resolution=28)),
     "clipped": (lambda: icosphere(2), lambda v, f: Grid((20, 20, 12), _cube_affine(20, 1.2))),
+    # far from the origin at a fine scale: the rounding the scatter's skip test must allow for
+    "far-fine": (lambda: (lambda v, f: (v * 0.1 + np.array([800.0, -650.0, 1200.0]), f))(*icosphere(3)),
+                 lambda v, f: grid_for_mesh(v, f, resolution=40)),
 }
 
 
@@ -305,7 +308,8 @@ def test_kernel_matches_numpy_octree(run, name, band):
     bn = run(v, f, g, band=band, engine="numpy")
     assert bk.n > 0
     assert_same_band(bk, bn, v, f)
-    check_band(bk, v, f, full=band == 3.0, brute_full=name in ("ico1", "slivers"))
+    if name != "far-fine":  # there |p - closest| rounds at 1e-13 (coordinates 1e3), above check_band's 1e-12 h
+        check_band(bk, v, f, full=band == 3.0, brute_full=name in ("ico1", "slivers"))
 
 
 @needs_kernel

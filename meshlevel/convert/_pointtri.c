@@ -2,7 +2,7 @@
  * meshlevel.convert.distance ("octree" engine), compiled.
  *
  * scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads)
- *     -> (result, n_band, n_pairs, n_within, n_slabs)
+ *     -> (result, n_band, n_pairs, n_within, n_slabs, n_skipped)
  *     V   #V*3 float64, F #F*3 int64 (validated by the caller),
  *     lin 9 float64 (row-major: lin[3c + a] = world step along axis a, coord c),
  *     org 3 float64, inv 12 float64 (rows of the world -> index affine),
@@ -63,7 +63,7 @@ typedef struct {
 
 /* Scatter-only data of a triangle. */
 typedef struct {
-    double g[3], c0, cen[3], rho2;
+    double g[3], c0, cen[3], rho2, rad;
     int64_t lo[3], hi[3];
     int axis, empty;
 } Box;
@@ -262,6 +262,7 @@ static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, cons
         for (int c = 0; c < 3; c++) s += (corner[k][c] - B->cen[c]) * (corner[k][c] - B->cen[c]);
         rho = dmax(rho, sqrt(s));
     }
+    B->rad = rho;
     rho = (rho + r) * (1.0 + 1e-9) + 1e-12 * (fabs(B->cen[0]) + fabs(B->cen[1]) + fabs(B->cen[2]));
     B->rho2 = rho * rho;
     /* plane: n . (x - a) = g . ijk + c0; columns along the axis of largest |g| */
@@ -344,7 +345,7 @@ static PyObject *scatter(PyObject *self, PyObject *args)
     double dil[3];
     for (int i = 0; i < 3; i++)
         dil[i] = r * sqrt(inv[4 * i] * inv[4 * i] + inv[4 * i + 1] * inv[4 * i + 1] + inv[4 * i + 2] * inv[4 * i + 2]);
-    int64_t n_pairs = 0, n_within = 0;
+    int64_t n_pairs = 0, n_within = 0, n_skipped = 0;
     int failed = 0;
     Tri *tri = res->tri;
 
@@ -395,7 +396,7 @@ static PyObject *scatter(PyObject *self, PyObject *args)
         const double r2 = r * r;
         double ss[3];
         for (int a = 0; a < 3; a++) ss[a] = lin[a] * lin[a] + lin[3 + a] * lin[3 + a] + lin[6 + a] * lin[6 + a];
-#pragma omp parallel num_threads(nt) reduction(+ : n_pairs, n_within) reduction(| : failed)
+#pragma omp parallel num_threads(nt) reduction(+ : n_pairs, n_within, n_skipped) reduction(| : failed)
         {
             double *bd = malloc(planes * plane * sizeof(double));
             int32_t *bfc = malloc(planes * plane * sizeof(int32_t));
@@ -431,6 +432,11 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                     const double gk = B->g[ax], half = use_slab ? r / fabs(gk) : 1e300;
                     const double igk = use_slab ? 1.0 / gk : 0.0, iss = 1.0 / ss[ax];
                     const double gp = B->g[pa], gq = B->g[qa], c0 = B->c0, rho2 = B->rho2;
+                    /* slack of the skip test: the rounding of pd (~1e-16 of the coordinates) and of d2 */
+                    const double rad = B->rad,
+                                 slack = 1e-9 * rho2 + 1e-12 * sqrt(rho2) *
+                                         (fabs(org[0]) + fabs(org[1]) + fabs(org[2]) + fabs(B->cen[0]) +
+                                          fabs(B->cen[1]) + fabs(B->cen[2]));
                     double wp[3], wq[3], w0[3], a0[3];
                     for (int c = 0; c < 3; c++) {
                         wp[c] = lin[3 * c + pa];
@@ -483,8 +489,31 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                             int64_t q = (ijk[0] - s0) * plane + (ijk[1] - blo[1]) * nzb + (ijk[2] - blo[2]);
                             const int64_t dq = strides[ax];
                             n_pairs += kb - ka + 1;
+                            /* a lower bound of the distance skips pairs that cannot win (d2 above the
+                             * voxel's best, so no tie either): with pd the distance to the plane,
+                             * linear in k, and x - cen = w + k s,
+                             *     d^2 >= pd^2 + max(0, |x_plane - cen| - rad)^2,
+                             * |x_plane - cen|^2 = |x - cen|^2 - pd^2 (the triangle lies in the disc
+                             * of radius rad about cen); the plane's term alone first, no root */
+                            const double P0 = pb + gq * fq;
+                            const double wx = w1[0] + fq * wq[0], wy = w1[1] + fq * wq[1], wz = w1[2] + fq * wq[2];
+                            const double ww = wx * wx + wy * wy + wz * wz;
+                            const double sw2 = 2.0 * (st[0] * wx + st[1] * wy + st[2] * wz);
                             for (int64_t k = ka; k <= kb; k++, q += dq) {
                                 const double fk = (double)k;
+                                const double best = bd[q] + slack;
+                                if (use_slab && best < INFINITY) {
+                                    const double pd = P0 + gk * fk, pd2 = pd * pd;
+                                    if (pd2 > best) {
+                                        n_skipped++;
+                                        continue;
+                                    }
+                                    const double lat = sqrt(dmax(ww + fk * (sw2 + fk * ss[ax]) - pd2, 0.0)) - rad;
+                                    if (lat > 0 && pd2 + lat * lat > best) {
+                                        n_skipped++;
+                                        continue;
+                                    }
+                                }
                                 double d2 = closest_tri(T, cb[0] + fk * st[0], cb[1] + fk * st[1], cb[2] + fk * st[2],
                                                         NULL, NULL, NULL);
                                 /* without branches (whether a pair wins is unpredictable);
@@ -534,7 +563,7 @@ static PyObject *scatter(PyObject *self, PyObject *args)
         if (!cap) goto done;
         Py_ssize_t total = res->total, ns = res->nslab;
         res = NULL;
-        ret = Py_BuildValue("(NnLLn)", cap, total, (long long)n_pairs, (long long)n_within, ns);
+        ret = Py_BuildValue("(NnLLnL)", cap, total, (long long)n_pairs, (long long)n_within, ns, (long long)n_skipped);
     }
 done:
     result_free(res);

@@ -32,7 +32,13 @@ which return bit-identical arrays (tests/test_distance.py):
   the work is split into such slabs along axis 0 (dynamic schedule), each
   voxel belongs to one slab and so to one thread, and a triangle spanning
   several slabs is visited once per slab -- no locks, no atomics, and no
-  array the size of the box.  A slab's band voxels come out in flat order,
+  array the size of the box.  A pair is skipped without its exact distance
+  when a lower bound already exceeds the voxel's best -- the plane's
+  distance, then the plane's and the in-plane distance to the triangle's
+  circumscribed disc together -- which cannot change the result (not even a
+  tie): icosphere(7) at 256³ skips 56 M of its 65 M pairs (scatter 0.83 ->
+  0.65 s), fsaverage5 pial 5.2 M of 10.9 M (0.14 -> 0.13 s); ``stats``
+  counts them.  A slab's band voxels come out in flat order,
   so the slabs concatenated are the sorted band; barycentric coordinates and
   closest points are recomputed at the voxel centres in parallel.
 * numpy, vectorized (the fallback without a compiler).  For a chunk of
@@ -94,11 +100,12 @@ Known limitations: the band must fit in memory as ~100 bytes per band voxel
 the numpy octree 4 bytes per 512 voxels
 of the box for its brick table (the numpy path is taken when the kernel's
 share does not fit under ``max_memory_bytes``).  Meshes of triangles much
-smaller than the voxels still cost ~50 exact pairs per band voxel
-(icosphere(7) at 256³: 65 M pairs for 1.1 M voxels, 0.7 s); coarsen such
-meshes or raise the voxel size.  The kernel is scalar: a branch-free region
-method, a bound that skips pairs already beaten and a sweep order of the
-triangles were tried: each gained less than 10 % or lost.  numpy has no
+smaller than the voxels still visit ~50 candidate pairs per band voxel
+(icosphere(7) at 256³: 65 M pairs for 1.1 M voxels, 8 M of them measured
+exactly, 0.65 s); coarsen such meshes or raise the voxel size.  The kernel is
+scalar: a branch-free region method, the plane bound alone, a root-free
+bounding-ball bound and a sweep order of the triangles were tried: each
+gained less than 10 % or lost.  numpy has no
 fused loops, so the numpy octree's ~85 array operations per pair cost
 ~60 ns/pair even with cache-sized chunks.
 """
@@ -690,7 +697,7 @@ def _kernel_bytes(grid: Grid, corners: np.ndarray, r: float, est_band: float, th
 def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
     """The band by the compiled scatter: (index, distance, face, bary, closest), sorted by index."""
     t0 = time.perf_counter()
-    res, nb, pairs, within, nslab = _pointtri.scatter(
+    res, nb, pairs, within, nslab, skipped = _pointtri.scatter(
         np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64),
         np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
         np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
@@ -706,6 +713,7 @@ def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, thr
     del res                                     # frees the kernel's band lists
     stats.update(
         implementation=f"C kernel, {threads} threads", pairs=int(pairs), pairs_within_band=int(within),
+        pairs_skipped_by_bound=int(skipped),
         slabs=int(nslab), time_scatter=t1 - t0, time_gather=time.perf_counter() - t1,
     )
     return index, dist, face, bary, closest
