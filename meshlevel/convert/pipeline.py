@@ -34,6 +34,8 @@ except ImportError:
 def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -> dict:
     """Closest-point extension: (#B,) or (#B, C) values per field from the closest triangles."""
     out = {}
+    if not names:
+        return out
     F = surface.faces[face]
     for name in names:
         U = surface.fields[name]
