@@ -41,6 +41,14 @@
  *     n_far (the caller falls back to a tree for them). Registration and
  *     queries split over threads.
  *
+ * band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, top)
+ *     For points P (#P*3) and a dense level set psi (shape, world -> index
+ *     rows inv 12, index -> world rows affine 12): ub[i] = (|p - v| + |psi(v)|)
+ *     (1 + 1e-9) + 1e-12 scale, v the nearest voxel centre, an upper bound of
+ *     p's distance to the surface when |psi(v)| <= limit (an exact band
+ *     value); top the largest. status -1 when a point's voxel is outside the
+ *     grid, -2 when some |psi(v)| > limit (the bound is then unknown), else 0.
+ *
  * The arithmetic of closest_tri / closest_seg is, operation for operation,
  * that of distance._closest_core / _segment and of the constants of
  * distance._Triangles, so (compiled without floating-point contraction) both
@@ -905,6 +913,71 @@ done:
     return ret;
 }
 
+/* Upper bounds of the points' distances through their nearest voxel centre v: |p - v| + |psi(v)|. */
+static PyObject *band_bounds(PyObject *self, PyObject *args)
+{
+    Py_buffer bp, bpsi, bs, bi, ba, bu;
+    double limit, scale;
+    int threads;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*ddw*i", &bp, &bpsi, &bs, &bi, &ba, &limit, &scale, &bu, &threads))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t np_ = bp.len / 24;
+    if (check_len(&bs, 24, "shape") || check_len(&bi, 96, "inv") || check_len(&ba, 96, "affine") ||
+        check_len(&bu, np_ * 8, "ub"))
+        goto done;
+    {
+        const double *P = bp.buf, *psi = bpsi.buf, *inv = bi.buf, *aff = ba.buf;
+        const int64_t *shape = bs.buf;
+        double *ub = bu.buf;
+        if (bpsi.len < shape[0] * shape[1] * shape[2] * 8) {
+            PyErr_SetString(PyExc_ValueError, "band_bounds: psi is smaller than the grid");
+            goto done;
+        }
+        int status = 0;
+        double top = 0.0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(min : status) reduction(max : top)
+        for (Py_ssize_t i = 0; i < np_; i++) {
+            const double *p = P + 3 * i;
+            double v[3];
+            int64_t q[3];
+            int inside = 1;
+            for (int a = 0; a < 3; a++) {
+                double x = p[0] * inv[4 * a] + p[1] * inv[4 * a + 1] + p[2] * inv[4 * a + 2] + inv[4 * a + 3];
+                x = nearbyint(x);
+                if (!(x >= 0 && x <= (double)(shape[a] - 1))) inside = 0;
+                q[a] = inside ? (int64_t)x : 0;
+                v[a] = x;
+            }
+            if (!inside) {
+                status = status < -1 ? status : -1;
+                ub[i] = INFINITY;
+                continue;
+            }
+            double d = fabs(psi[(q[0] * shape[1] + q[1]) * shape[2] + q[2]]);
+            if (d > limit) status = status < -2 ? status : -2;
+            double s = 0.0;
+            for (int c = 0; c < 3; c++) {
+                double w = aff[4 * c] * v[0] + aff[4 * c + 1] * v[1] + aff[4 * c + 2] * v[2] + aff[4 * c + 3] - p[c];
+                s += w * w;
+            }
+            ub[i] = (sqrt(s) + d) * (1.0 + 1e-9) + 1e-12 * scale;
+            if (ub[i] > top) top = ub[i];
+        }
+        Py_END_ALLOW_THREADS
+        ret = Py_BuildValue("id", status, top);
+    }
+done:
+    PyBuffer_Release(&bp);
+    PyBuffer_Release(&bpsi);
+    PyBuffer_Release(&bs);
+    PyBuffer_Release(&bi);
+    PyBuffer_Release(&ba);
+    PyBuffer_Release(&bu);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"scatter", scatter, METH_VARARGS,
      "scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads) -> (result, n_band, n_pairs, n_within, "
@@ -913,6 +986,9 @@ static PyMethodDef methods[] = {
      "gather(result, index, dist, face, bary, closest, threads): the band voxels, distances and closest points."},
     {"near_distance", near_distance, METH_VARARGS,
      "near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far: exact distances of points near the mesh."},
+    {"band_bounds", band_bounds, METH_VARARGS,
+     "band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, max ub): distance bounds of "
+     "points through their nearest voxel (status -1: a point outside the grid, -2: its voxel outside the band)."},
     {"pseudonormal_signs", pseudonormal_signs, METH_VARARGS,
      "pseudonormal_signs(V, F, face_edges, n_edges, index, face, bary, closest, lin, org, shape, out, threads) "
      "-> (at_faces, at_edges, at_vertices): signs of band voxels by angle-weighted pseudonormals."},

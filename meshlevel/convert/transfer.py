@@ -54,22 +54,20 @@ def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarra
         return None
     # d(p) ≤ |p − v| + d(v) for the nearest voxel centre v, exact where v is a band voxel (|ψ| ≤ W h;
     # outside the band ψ is clamped and bounds nothing)
-    ijk = np.rint(ls.world_to_index(points)).astype(np.int64)
-    shape = np.array(ls.shape)
-    if np.any(ijk < 0) or np.any(ijk >= shape):
-        return None
-    flat = (ijk[:, 0] * shape[1] + ijk[:, 1]) * shape[2] + ijk[:, 2]
-    psi_v = np.abs(ls.psi.reshape(-1)[flat])
-    if np.any(psi_v > ls.band * ls.h * (1 + 1e-9)):
-        return None
-    ub = np.linalg.norm(points - ls.index_to_world(ijk.astype(np.float64)), axis=1) + psi_v
     scale = float(np.abs(V).max()) if len(V) else 1.0
-    R = float(ub.max()) * (1 + 1e-9) + 1e-12 * scale + 1e-300
+    threads = int(min(8, os.cpu_count() or 1))
+    ub = np.empty(len(points))
+    status, top = _pointtri.band_bounds(
+        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(ls.psi, dtype=np.float64),
+        np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(np.linalg.inv(ls.affine)[:3]),
+        np.ascontiguousarray(ls.affine[:3], dtype=np.float64), float(ls.band * ls.h * (1 + 1e-9)), scale, ub, threads)
+    if status < 0:
+        return None
+    R = float(top) + 1e-300
     d2 = np.empty(len(points))
     n_far = _pointtri.near_distance(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                                    np.ascontiguousarray(points), np.ascontiguousarray(ub * (1 + 1e-9) + 1e-12 * scale),
-                                    R, float(DEGENERATE_REL), d2,
-                                    int(min(8, os.cpu_count() or 1)))
+                                    np.ascontiguousarray(points, dtype=np.float64), ub, R, float(DEGENERATE_REL), d2,
+                                    threads)
     if n_far:  # cannot happen with a valid bound; answered by the tree rather than trusted
         return None
     return np.sqrt(d2)
