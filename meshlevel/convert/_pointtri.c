@@ -76,6 +76,13 @@ typedef struct {
     int axis, empty;
 } Box;
 
+/* A triangle filed in a cell of near_distance, with its box (float, rounded outwards) beside it:
+ * the candidates of a cell are read in sequence. */
+typedef struct {
+    float lo[3], hi[3];
+    int32_t t;
+} Entry;
+
 typedef struct {
     Py_ssize_t m;
     Tri *tri;
@@ -697,7 +704,7 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         int64_t *start = calloc((size_t)ncell + 1, sizeof(int64_t));
         Tri *tri = malloc((size_t)(m ? m : 1) * sizeof(Tri));
         double *box = malloc((size_t)(m ? m : 1) * 6 * sizeof(double));
-        int32_t *entries = NULL;
+        Entry *entries = NULL;
         if (!start || !tri || !box || m >= INT32_MAX) oom = 1;
         /* two passes (count, fill) over the triangles, split over threads: a cell's entries end up
          * in no particular order, which the minimum below does not depend on */
@@ -727,12 +734,19 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                         for (int64_t z = c0[2]; z <= c1[2]; z++) {
                             int64_t id = (x * dims[1] + y) * dims[2] + z;
                             if (pass == 0) __atomic_fetch_add(start + id + 1, 1, __ATOMIC_RELAXED);
-                            else entries[__atomic_fetch_add(start + id, 1, __ATOMIC_RELAXED)] = (int32_t)t;
+                            else {
+                                Entry *en = entries + __atomic_fetch_add(start + id, 1, __ATOMIC_RELAXED);
+                                for (int c = 0; c < 3; c++) {   /* float box, rounded outwards */
+                                    en->lo[c] = nextafterf((float)box[6 * t + c], -INFINITY);
+                                    en->hi[c] = nextafterf((float)box[6 * t + 3 + c], INFINITY);
+                                }
+                                en->t = (int32_t)t;
+                            }
                         }
             }
             if (pass == 0) {
                 for (int64_t i = 0; i < ncell; i++) start[i + 1] += start[i];
-                entries = malloc((size_t)(start[ncell] ? start[ncell] : 1) * sizeof(int32_t));
+                entries = malloc((size_t)(start[ncell] ? start[ncell] : 1) * sizeof(Entry));
                 if (!entries) oom = 1;
             }
         }
@@ -758,14 +772,15 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                         for (int64_t z = c0[2]; z <= c1[2]; z++) {
                             const int64_t id = (x * dims[1] + y) * dims[2] + z;
                             for (int64_t e = start[id]; e < start[id + 1]; e++) {
-                                int64_t t = entries[e];
-                                const double *b = box + 6 * t;
+                                const Entry *en = entries + e;
                                 double q = 0.0;
                                 for (int c = 0; c < 3; c++) {
-                                    double d = p[c] < b[c] ? b[c] - p[c] : (p[c] > b[3 + c] ? p[c] - b[3 + c] : 0.0);
+                                    double lo = en->lo[c], hi = en->hi[c];
+                                    double d = p[c] < lo ? lo - p[c] : (p[c] > hi ? p[c] - hi : 0.0);
                                     q += d * d;
                                 }
                                 if (q > best) continue;
+                                const int64_t t = en->t;
                                 const Tri *T = tri + t;
                                 double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL,
                                                         NULL);
