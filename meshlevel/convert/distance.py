@@ -84,6 +84,11 @@ pial, default grid 140×324×240, b=5  2.33 M     3.5 s (octree)       0.31 s
 ===================================  =========  ===================  ========
 
 (1 thread: 0.21 s, 1.29 s, 0.59 s.  The numpy octree on icosphere(7): 7.0 s.)
+With the lower-bound skip, measured against the kernel without it in one
+session (2026-12-16, a slower moment of the machine: best of 5, two rounds):
+icosphere(7) 0.83-0.86 -> 0.62-0.64 s (1 thread 1.49-1.51 -> 1.17 s), pial at
+the default grid 0.40-0.45 -> 0.37-0.38 s, pial at 256³ 0.15-0.19 -> 0.16 s
+(within the noise: half its pairs are skipped, but they were the cheap ones).
 The kernel costs ~18 ns per candidate pair per thread (region method with
 branches, the column bounds, the buffer update) plus 20-50 ns per band voxel
 per thread for the closest points; the numpy octree ~85 ns per pair of wall

@@ -34,8 +34,6 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     """Fold voxels of a level set built from (vertices, faces); see module header."""
     if ls.closest_face is None or ls.n_band == 0:
         return {"fold_voxels": None, "reason": "no closest-triangle table (level set not built from a mesh)"}
-    from ..implicit.band import axis_neighbors
-
     # face normals (unnormalized: only the sign of their dot products is used)
     n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     face = np.asarray(ls.closest_face, dtype=np.int64)
@@ -50,6 +48,8 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
             np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
             fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
+    from ..implicit.band import axis_neighbors
+
     forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []

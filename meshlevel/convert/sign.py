@@ -50,8 +50,14 @@ Methods
     back to the pseudonormal sign, and ``info['fallback']`` counts them.
     Exact for any mesh the band seals, holes smaller than the band included.
 
+The pseudonormal signs of a band (with barycentric coordinates and a grid)
+run compiled (convert/_pointtri.c ``pseudonormal_signs``: the pseudonormals
+and the voxel centres computed inside the kernel, the edge table taken from
+``mesh_report`` when it ran); the numpy path stays as the fallback and the
+tests' reference.
+
 Measured (fsaverage5 pial at 256³, 895k band voxels, 2 cores): pseudonormal
-0.08 s, winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
+0.011 s compiled (0.15 s in numpy; icosphere(7): 0.09 s, 0.41 s), winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
 floodfill 4.4 s; all four agree on every voxel (and with a direct-sum
 winding number on a sample).
 
