@@ -109,8 +109,9 @@ smaller than the voxels still visit ~50 candidate pairs per band voxel
 (icosphere(7) at 256³: 65 M pairs for 1.1 M voxels, 8 M of them measured
 exactly, 0.65 s); coarsen such meshes or raise the voxel size.  The kernel is
 scalar: a branch-free region method, the plane bound alone, a root-free
-bounding-ball bound and a sweep order of the triangles were tried: each
-gained less than 10 % or lost.  numpy has no
+bounding-ball bound, a sweep order of the triangles and walking the columns
+along x or y plane by plane (so that consecutive pairs are neighbours in the
+buffer) were tried: each gained less than 10 % or lost.  numpy has no
 fused loops, so the numpy octree's ~85 array operations per pair cost
 ~60 ns/pair even with cache-sized chunks.
 """
