@@ -682,14 +682,14 @@ def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> 
     return cand[keep], face[keep].astype(np.int64)
 
 
-def _kernel_bytes(grid: Grid, corners: np.ndarray, r: float, est_band: float, threads: int) -> int:
+def _kernel_bytes(grid: Grid, lo: np.ndarray, hi: np.ndarray, n_faces: int, r: float, est_band: float,
+                  threads: int) -> int:
     """Memory of the compiled kernel: per-thread slab buffers, per-face constants, the band.
 
-    ``corners`` are the (#F, 3, 3) triangle corners; the buffers span the
-    planes of the mesh's index-space box dilated by r (the 8 corners of its
-    world box mapped to index space: an upper bound on oblique grids).
+    ``lo``, ``hi`` are the corners of the mesh's world box; the buffers span the
+    planes of its index-space box dilated by r (the 8 corners of the world box
+    mapped to index space: an upper bound on oblique grids).
     """
-    lo, hi = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
     box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     ijk = grid.world_to_index(box)
     dil = r * np.sqrt(np.sum(grid.inverse[:3, :3] ** 2, axis=1))
@@ -697,7 +697,7 @@ def _kernel_bytes(grid: Grid, corners: np.ndarray, r: float, est_band: float, th
     first = np.clip(np.floor(ijk.min(axis=0) - dil), 0, shape - 1)
     last = np.clip(np.ceil(ijk.max(axis=0) + dil), 0, shape - 1)
     n = last - first + 1
-    return int(12 * SLAB_PLANES * n[1] * n[2] * threads + 250 * len(corners) + 100 * est_band)
+    return int(12 * SLAB_PLANES * n[1] * n[2] * threads + 250 * n_faces + 100 * est_band)
 
 
 def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
@@ -793,11 +793,21 @@ def band_distances(
     # from the surface area: 2 r A / h^3 voxels, ~100 bytes each with the
     # bricks' slack and the outputs).
     table = 4 * int(np.prod([(s + _BRICK - 1) // _BRICK for s in grid.shape]))
-    x = v[f]
-    area = 0.5 * np.sqrt(np.sum(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]) ** 2, axis=1)).sum()
+    # corner by corner and component by component: np.cross and reductions over (#F, 3, 3) cost
+    # 0.1 s on 330k faces, ten times the arithmetic
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e1, e2 = b - a, c - a
+    cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    area = 0.5 * float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) if len(f) else 0.0
+    # the box of all vertices (strays only enlarge the estimate, which is clipped to the grid), each
+    # coordinate reduced as a contiguous row
+    vt = np.ascontiguousarray(v.T)
+    lo, hi = vt.min(axis=1), vt.max(axis=1)
     vox = float(np.prod(grid.spacing))
     est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
-    kernel_need = _kernel_bytes(grid, x, float(band) * grid.h, est_band, threads)
+    kernel_need = _kernel_bytes(grid, lo, hi, len(f), float(band) * grid.h, est_band, threads)
     if KERNELS and engine in ("octree", "auto") and kernel_need <= limit:
         t_start = time.perf_counter()
         stats: dict[str, Any] = {}
