@@ -850,41 +850,53 @@ static PyObject *pseudonormal_signs(PyObject *self, PyObject *args)
         vn = calloc((size_t)(nV ? nV : 1), 24);
         if (!fn || !en || !vn) { PyErr_NoMemory(); goto done; }
         long n_face = 0, n_edge = 0, n_vert = 0;
+        int oom = 0;
         Py_BEGIN_ALLOW_THREADS
         /* angle-weighted pseudonormals (sign.pseudonormals): unit face normals, their sums over each
-         * edge's faces, and over each vertex's corners weighted by the corner angle */
-        for (Py_ssize_t t = 0; t < m; t++) {
-            const double *x[3] = {V + 3 * F[3 * t], V + 3 * F[3 * t + 1], V + 3 * F[3 * t + 2]};
-            double e1[3], e2[3], nrm[3];
-            for (int c = 0; c < 3; c++) {
-                e1[c] = x[1][c] - x[0][c];
-                e2[c] = x[2][c] - x[0][c];
-            }
-            nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
-            nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
-            nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
-            double *u = fn + 3 * t;
-            unit3(nrm, u);
-            for (int k = 0; k < 3; k++) {
-                double a[3], b[3], ua[3], ub[3];
+         * edge's faces, and over each vertex's corners weighted by the corner angle. The normals and
+         * angles (three acos per face) face by face on every thread, then the sums in one pass */
+        double *ang = malloc((size_t)(m ? m : 1) * 24);
+        if (!ang) oom = 1;
+        else {
+#pragma omp parallel for schedule(static) num_threads(threads)
+            for (Py_ssize_t t = 0; t < m; t++) {
+                const double *x[3] = {V + 3 * F[3 * t], V + 3 * F[3 * t + 1], V + 3 * F[3 * t + 2]};
+                double e1[3], e2[3], nrm[3];
                 for (int c = 0; c < 3; c++) {
-                    a[c] = x[(k + 1) % 3][c] - x[k][c];
-                    b[c] = x[(k + 2) % 3][c] - x[k][c];
+                    e1[c] = x[1][c] - x[0][c];
+                    e2[c] = x[2][c] - x[0][c];
                 }
-                unit3(a, ua);
-                unit3(b, ub);
-                double d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2];
-                double ang = acos(d < -1.0 ? -1.0 : (d > 1.0 ? 1.0 : d));
-                double *pv = vn + 3 * F[3 * t + k], *pe = en + 3 * FE[3 * t + k];
-                for (int c = 0; c < 3; c++) {
-                    pv[c] += ang * u[c];
-                    pe[c] += u[c];
+                nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
+                nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
+                nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+                unit3(nrm, fn + 3 * t);
+                for (int k = 0; k < 3; k++) {
+                    double a[3], b[3], ua[3], ub[3];
+                    for (int c = 0; c < 3; c++) {
+                        a[c] = x[(k + 1) % 3][c] - x[k][c];
+                        b[c] = x[(k + 2) % 3][c] - x[k][c];
+                    }
+                    unit3(a, ua);
+                    unit3(b, ub);
+                    double d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2];
+                    ang[3 * t + k] = acos(d < -1.0 ? -1.0 : (d > 1.0 ? 1.0 : d));
                 }
             }
+            for (Py_ssize_t t = 0; t < m; t++) {
+                const double *u = fn + 3 * t;
+                for (int k = 0; k < 3; k++) {
+                    double *pv = vn + 3 * F[3 * t + k], *pe = en + 3 * FE[3 * t + k];
+                    for (int c = 0; c < 3; c++) {
+                        pv[c] += ang[3 * t + k] * u[c];
+                        pe[c] += u[c];
+                    }
+                }
+            }
+            free(ang);
         }
         const int64_t ny = shape[1], nz = shape[2];
-#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : n_face, n_edge, n_vert)
-        for (Py_ssize_t i = 0; i < nb; i++) {
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : n_face, n_edge, n_vert) if (!oom)
+        for (Py_ssize_t i = oom ? nb : 0; i < nb; i++) {
             const double *w = bary + 3 * i;
             const int64_t t = face[i];
             int nonzero = (w[0] != 0.0) + (w[1] != 0.0) + (w[2] != 0.0);
@@ -908,6 +920,10 @@ static PyObject *pseudonormal_signs(PyObject *self, PyObject *args)
             out[i] = dot < 0 ? -1 : 1;
         }
         Py_END_ALLOW_THREADS
+        if (oom) {
+            PyErr_NoMemory();
+            goto done;
+        }
         ret = Py_BuildValue("lll", n_face, n_edge, n_vert);
     }
 done:
