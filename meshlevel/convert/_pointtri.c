@@ -19,6 +19,10 @@
  *     triangle spanning several slabs is visited once per slab.  A slab's
  *     band voxels (d2 <= r^2) are kept in flat C order, so the slabs
  *     concatenated are the sorted band.  Ties: the smallest face index wins.
+ *     A pair whose lower bound (plane distance, then plane and in-plane
+ *     distance to the triangle's disc: see pair's comment) exceeds the
+ *     voxel's best is skipped, counted in n_skipped: it could neither win
+ *     nor tie, so the result does not depend on it.
  *     ``result`` is a capsule holding the band until gather.
  *
  * gather(result, index, dist, face, bary, closest, threads)
@@ -40,6 +44,17 @@
  *     than their bound from every candidate get +inf and are counted in
  *     n_far (the caller falls back to a tree for them). Registration and
  *     queries split over threads.
+ *
+ * pseudonormal_signs(V, F, face_edges, n_edges, index, face, bary, closest, lin, org, shape, out,
+ *                    threads) -> (at_faces, at_edges, at_vertices)
+ *     Inside (-1) / outside (+1) of band voxels (flat indices index, #B) by
+ *     the sign of (p - closest) . N, N the angle-weighted pseudonormal of the
+ *     feature holding the closest point, chosen by the exact zeros of bary:
+ *     the face's unit normal, the sum of the unit normals of the edge's
+ *     faces (face_edges #F*3: the edge opposite each corner, as
+ *     diagnostics.edges_unique numbers them), or the angle-weighted vertex
+ *     normal. p is the voxel centre (Grid.points' arithmetic); out #B int8.
+ *     The same rule as sign._pseudonormal_signs with tol = 0.
  *
  * band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, top)
  *     For points P (#P*3) and a dense level set psi (shape, world -> index
