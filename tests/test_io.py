@@ -723,3 +723,28 @@ def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
         assert r.exit_code == 1, r.output
         assert "not a meshlevel level set" in r.output and "Traceback" not in r.output
     assert not any(p.name.startswith("out") for p in tmp_path.iterdir())
+
+
+def test_npz_members_written_from_memory_round_trip_through_np_load():
+    """The level-set writer's own .npz members (4 MB slices, conversion through one buffer) read back
+    with np.load, CRCs checked: big-endian, bool, Fortran-ordered, complex, text, and a float64 →
+    float32 conversion larger than one slice."""
+    import io
+    import zipfile
+
+    from meshlevel.io.levelset import _write_member
+
+    rng = np.random.default_rng(0)
+    arrs = {"be": np.arange(2_000_000, dtype=">f8"), "b": rng.random(5_000_000) > 0.5, "c": np.arange(10) * 1j,
+            "f": np.asfortranarray(rng.random((1200, 1100))), "i32": np.arange(3_000_000, dtype=np.int32),
+            "s": np.array("héllo"), "empty": np.zeros((0, 3))}
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for k, v in arrs.items():
+            _write_member(zf, k, v)
+        _write_member(zf, "conv", arrs["f"], np.float32)
+    buf.seek(0)
+    z = np.load(buf)
+    for k, v in arrs.items():
+        assert z[k].dtype == v.dtype and z[k].shape == v.shape and np.array_equal(z[k], v), k
+    assert z["conv"].dtype == np.float32 and np.array_equal(z["conv"], arrs["f"].astype(np.float32))

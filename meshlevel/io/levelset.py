@@ -117,7 +117,7 @@ def _write_member(zf: zipfile.ZipFile, name: str, array, dtype=None) -> None:
             np.lib.format.write_array_header_1_0(fid, header)
         except ValueError:  # a header too long for format 1.0
             np.lib.format.write_array_header_2_0(fid, header)
-        if a.dtype.kind not in "biuf" or a.size * a.itemsize <= _CHUNK:
+        if a.dtype.kind not in "biuf" or not a.dtype.isnative or a.size * a.itemsize <= _CHUNK:
             fid.write(np.ascontiguousarray(a, dtype=out).tobytes())
             return
         flat = np.ascontiguousarray(a).reshape(-1)
