@@ -3,9 +3,10 @@
 transfer_error(surface, ls, extracted=None, fields=()) -> dict
 
 * geometry: distance from the extracted (marching-cubes) vertices to the
-  input mesh, exact point–triangle distances to the closest triangles of the
-  eight voxels around each vertex (the true closest triangle is among them
-  whenever the vertex lies in the band's interior), and from the input
+  input mesh, exact: a compiled near-point search whose radius the band
+  bounds (|p − v| + |ψ(v)| through the nearest band voxel v), libigl's tree
+  where no such bound exists, the closest triangles of the eight voxels
+  around each vertex and their neighbours without either; and from the input
   vertices to ψ = 0, estimated by |ψ| interpolated trilinearly (what the
   zero level set of the interpolant is at first order); max, mean, RMS in
   world units and in voxels;
@@ -14,7 +15,7 @@ transfer_error(surface, ls, extracted=None, fields=()) -> dict
 * data: each field carried mesh → band → back onto the *input* vertices
   (trilinear, no smoothing): relative RMS and max error — the floor under
   any result computed on the level set;
-* folds: see folds.count_folds.
+* folds: see folds.count_folds (counted on a second thread while the rest is measured).
 
 See also: extract.extract_surface, sample.sample_band, folds.count_folds.
 """
