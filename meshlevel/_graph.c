@@ -18,6 +18,15 @@
  *     at its two ends and beside it in the four neighbouring rows. Memory
  *     and union work follow the number of runs (a few per row), not the box.
  *
+ * edge_groups(F, n, edges, he_edge, order) -> E
+ *     F #F*3 int64 over n vertices; half-edge 3f + k runs opposite corner k.
+ *     Fills edges (the first 2E of 6#F int64: each undirected edge once as
+ *     (lo, hi), lexicographically sorted), he_edge (3#F: the edge of each
+ *     half-edge) and order (3#F: half-edges grouped by edge, in edge order,
+ *     increasing within an edge) -- diagnostics._edge_groups without sorting
+ *     3#F keys: a counting sort by the smaller vertex, then each vertex's few
+ *     half-edges by insertion sort.
+ *
  * mesh_topology(F, n) -> (components, edges, used_vertices)
  *     F #F*3 int64 faces over n vertices: components through faces (union-
  *     find), distinct undirected edges (half-edges filed under their smaller
@@ -334,9 +343,90 @@ done:
     return ret;
 }
 
+/* Unique edges of a triangle mesh and its half-edges grouped by edge (diagnostics._edge_groups). */
+static PyObject *edge_groups(PyObject *self, PyObject *args)
+{
+    Py_buffer bf, be, bh, bo;
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "y*nw*w*w*", &bf, &n, &be, &bh, &bo)) return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t m = bf.len / 24, H = 3 * m;
+    int64_t *start = NULL;
+    if (n < 0 || be.len < H * 16 || bh.len < H * 8 || bo.len < H * 8) {
+        PyErr_SetString(PyExc_ValueError, "edge_groups: need edges 3#F*2, he_edge 3#F, order 3#F int64 buffers");
+        goto done;
+    }
+    const int64_t *F = bf.buf;
+    for (Py_ssize_t t = 0; t < H; t++)
+        if (F[t] < 0 || F[t] >= n) {
+            PyErr_SetString(PyExc_IndexError, "edge_groups: a face index is outside the vertices");
+            goto done;
+        }
+    start = calloc(n + 2, sizeof(int64_t));
+    if (!start) { PyErr_NoMemory(); goto done; }
+    {
+        int64_t *edges = be.buf, *he = bh.buf, *order = bo.buf, E = 0;
+        Py_BEGIN_ALLOW_THREADS
+        /* the two ends of each half-edge, smaller first, in one pass */
+        int64_t *lo = malloc((H ? H : 1) * sizeof(int64_t)), *hi = malloc((H ? H : 1) * sizeof(int64_t));
+        if (!lo || !hi) E = -1;
+        else {
+            for (Py_ssize_t t = 0; t < m; t++)
+                for (int k = 0; k < 3; k++) {
+                    int64_t a = F[3 * t + (k + 1) % 3], b = F[3 * t + (k + 2) % 3];
+                    lo[3 * t + k] = a < b ? a : b;
+                    hi[3 * t + k] = a < b ? b : a;
+                }
+            /* half-edges filed under their smaller vertex (counting sort, stable), then each vertex's
+             * few sorted by the larger one (insertion sort, stable): the order of the keys lo n + hi */
+            for (Py_ssize_t h = 0; h < H; h++) start[lo[h] + 2]++;
+            for (Py_ssize_t v = 0; v < n; v++) start[v + 2] += start[v + 1];
+            for (Py_ssize_t h = 0; h < H; h++) order[start[lo[h] + 1]++] = h;
+            for (Py_ssize_t u = 0; u < n; u++) {
+                for (int64_t e = start[u] + 1; e < start[u + 1]; e++) {
+                    int64_t h = order[e], key = hi[h], j = e - 1;
+                    while (j >= start[u] && hi[order[j]] > key) {
+                        order[j + 1] = order[j];
+                        j--;
+                    }
+                    order[j + 1] = h;
+                }
+                int64_t last = -1;
+                for (int64_t e = start[u]; e < start[u + 1]; e++) {
+                    int64_t x = hi[order[e]];
+                    if (x != last) {
+                        edges[2 * E] = u;
+                        edges[2 * E + 1] = x;
+                        E++;
+                        last = x;
+                    }
+                    he[order[e]] = E - 1;
+                }
+            }
+        }
+        free(lo);
+        free(hi);
+        Py_END_ALLOW_THREADS
+        if (E < 0) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        ret = PyLong_FromLongLong((long long)E);
+    }
+done:
+    free(start);
+    PyBuffer_Release(&bf);
+    PyBuffer_Release(&be);
+    PyBuffer_Release(&bh);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"components", components, METH_VARARGS,
      "components(n, rows, cols, used, labels) -> count: connected components by union-find."},
+    {"edge_groups", edge_groups, METH_VARARGS,
+     "edge_groups(F, n, edges, he_edge, order) -> #E: unique edges and half-edges grouped by edge (see the header)."},
     {"mesh_topology", mesh_topology, METH_VARARGS,
      "mesh_topology(F, n) -> (components, edges, used_vertices) of a triangle mesh (F #F*3 int64)."},
     {"fill_signs", fill_signs, METH_VARARGS,

@@ -74,6 +74,14 @@ def _edge_groups(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.
     indices so that those of one edge are contiguous, edges in row order;
     returning it spares callers a second sort.
     """
+    if _graph is not None and len(faces):
+        # compiled: a counting sort by the smaller vertex instead of an argsort of 3#F keys
+        H = 3 * len(faces)
+        edges = np.empty((H, 2), dtype=np.int64)
+        he_edge = np.empty(H, dtype=np.int64)
+        order = np.empty(H, dtype=np.int64)
+        n_edges = _graph.edge_groups(np.ascontiguousarray(faces, dtype=np.int64), int(n), edges, he_edge, order)
+        return edges[:n_edges].copy(), he_edge, order
     start = faces[:, [1, 2, 0]].ravel()
     end = faces[:, [2, 0, 1]].ravel()
     # One int64 key per pair makes the sort 1-D (much faster than rows);
@@ -472,11 +480,17 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         "inconsistent_edges": inconsistent,
         "duplicate_faces": duplicates,
         **(geometry or dict.fromkeys(("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area"))),
-        "bbox": None if n_used == 0 else {
-            "min": v[used].min(axis=0).tolist(),
-            "max": v[used].max(axis=0).tolist(),
-        },
+        "bbox": _bbox(v, used, n_used),
     }
+
+
+def _bbox(v: np.ndarray, used: np.ndarray, n_used: int) -> dict | None:
+    """{min, max} of the used vertices; each coordinate reduced as one contiguous row (a strided
+    reduction over (#V, 3) costs several times more)."""
+    if n_used == 0:
+        return None
+    rows = np.ascontiguousarray((v if n_used == len(v) else v[used]).T)
+    return {"min": rows.min(axis=1).tolist(), "max": rows.max(axis=1).tolist()}
 
 
 def _plural(k: int, word: str, plural: str | None = None) -> str:

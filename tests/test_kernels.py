@@ -191,3 +191,29 @@ def test_compiled_topology_equals_numpy(monkeypatch):
             ref = D.topology(np.zeros((n, 3)), f)
         assert got == ref
         assert got["components"] == comp and (chi is None or got["euler_characteristic"] == chi)
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_compiled_edge_groups_equal_numpy(monkeypatch):
+    """Unique edges and half-edge grouping by the compiled counting sort against the argsort of edge
+    keys: the same edges in the same order, the same edge per half-edge, groups holding the same
+    half-edges; and mesh_report unchanged, on closed, open, non-manifold and duplicated meshes."""
+    import meshlevel.diagnostics as D
+    from meshlevel.shapes import torus
+
+    v1, f1 = icosphere(3)
+    v2, f2 = torus(1.0, 0.3, 24, 12)
+    rng = np.random.default_rng(3)
+    cases = [(len(v1), f1), (len(v2), f2), (len(v1), f1[rng.random(len(f1)) < 0.7]),
+             (len(v1), np.concatenate([f1, f1[:7], f1[:3, ::-1]])), (9, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3], [0, 1, 4]]))]
+    for n, f in cases:
+        verts = rng.random((n, 3))
+        e, he, order = D._edge_groups(f, n)
+        with monkeypatch.context() as m:
+            m.setattr(D, "_graph", None)
+            e_ref, he_ref, order_ref = D._edge_groups(f, n)
+            rep_ref = D.mesh_report(verts, f)
+        assert np.array_equal(e, e_ref) and np.array_equal(he, he_ref)
+        assert np.array_equal(np.sort(order), np.arange(3 * len(f)))     # a permutation of the half-edges
+        assert np.array_equal(he[order], he_ref[order_ref])              # grouped by edge, in edge order
+        assert D.mesh_report(verts, f) == rep_ref
