@@ -173,6 +173,16 @@ static int build_tables(void)
         NTRI[cfg] = 0;
         NCENTER[cfg] = 0;
         if (c == 0 || c == 255) continue;
+        /* join bits of faces that are not ambiguous change nothing: such a configuration is a copy
+         * of the one without them, built earlier (a smaller number); 50x less work at import */
+        const int canon = c | ((joined & AMBIG[c]) << 8);
+        if (canon != cfg) {
+            NTRI[cfg] = NTRI[canon];
+            NCENTER[cfg] = NCENTER[canon];
+            memcpy(CENTER[cfg], CENTER[canon], sizeof CENTER[cfg]);
+            memcpy(TABLE[cfg], TABLE[canon], sizeof TABLE[cfg]);
+            continue;
+        }
         int bad = 0;
         for (int f = 0; f < 6; f++) {
             const int *q = FACE_CORNERS[f];
