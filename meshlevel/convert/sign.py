@@ -57,7 +57,8 @@ and the voxel centres computed inside the kernel, the edge table taken from
 tests' reference.
 
 Measured (fsaverage5 pial at 256³, 895k band voxels, 2 cores): pseudonormal
-0.011 s compiled (0.15 s in numpy; icosphere(7): 0.09 s, 0.41 s), winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
+0.011 s compiled (0.15 s in numpy; icosphere(7): 0.06 s and 0.41 s),
+winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
 floodfill 4.4 s; all four agree on every voxel (and with a direct-sum
 winding number on a sample).
 
@@ -630,7 +631,7 @@ def signs(
             defects = {k: report[k] for k in keys}
         else:
             defects = _orientation_defects(f, len(v))
-        if bary is not None and grid is not None and index is not None and _pointtri is not None:
+        if p is None and bary is not None and _pointtri is not None:  # voxel centres: the kernel makes them
             s, extra = _pseudonormal_kernel(v, f, grid, index, fc, bary, c, face_edges, n_edges)
         else:
             s, extra = _pseudonormal_signs(v, f, query_points(), c, fc, bary, 0.0, face_edges, n_edges)
@@ -679,7 +680,7 @@ def sign_band(
     info : dict
     """
     return signs(
-        vertices, faces, bd._points, bd.closest, bd.face, method, bary=bd.bary, report=report,
+        vertices, faces, None, bd.closest, bd.face, method, bary=bd.bary, report=report,
         grid=bd.grid, index=bd.index, distance=bd.distance, band=bd.band, strict=strict,
         max_memory_bytes=max_memory_bytes, **(tables or {}),
     )
