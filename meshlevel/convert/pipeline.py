@@ -135,8 +135,8 @@ def mesh_to_levelset(
             raise DataError(f"field '{name}' has NaN or inf values")
     if grid is None:
         grid = grid_for_mesh(surface.vertices, surface.faces, band=band)
-    # per voxel, before any allocation: the region fill's work (signs, result, union-find parents and
-    # votes: 10 B; scipy's labels and masks about as much), then its result and ψ (1 + 8 B)
+    # per voxel, before any allocation: the band's signs and ψ, which the compiled fill writes directly
+    # (1 + 8 B; its runs are a few per row), or scipy's labels, masks and result besides (~16 B)
     check_memory(grid, 16, max_memory)
     timings = {}
     tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
