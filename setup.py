@@ -24,9 +24,9 @@ setup(
         Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
         Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], depends=["meshlevel/_buffers.h"],
                   **FLAGS),
-        Extension("meshlevel._graph", ["meshlevel/_graph.c"], **FLAGS),
+        Extension("meshlevel._graph", ["meshlevel/_graph.c"], depends=["meshlevel/_buffers.h"], **FLAGS),
         # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
-        Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],
+        Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"], depends=["meshlevel/_buffers.h"],
                   **{**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-ffp-contract=off"]}),
     ]
 )

@@ -40,6 +40,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+
+#include "_buffers.h"
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -117,19 +119,10 @@ done:
     return ret;
 }
 
-static int64_t find64(int64_t *parent, int64_t v)
-{
-    while (parent[v] != v) {
-        parent[v] = parent[parent[v]];
-        v = parent[v];
-    }
-    return v;
-}
-
 static void unite(int64_t *parent, int64_t a, int64_t b)
 {
-    a = find64(parent, a);
-    b = find64(parent, b);
+    a = find(parent, a);
+    b = find(parent, b);
     if (a < b) parent[b] = a;
     else if (b < a) parent[a] = b;
 }
@@ -230,7 +223,7 @@ static PyObject *fill_signs(PyObject *self, PyObject *args)
             }
             int64_t nr = row_ptr[rows];
             for (int64_t o = 0; o < nr; o++) {
-                int64_t root = find64(parent, o);
+                int64_t root = find(parent, o);
                 parent[o] = root;
                 if (root != o) votes[root] += votes[o];
             }
@@ -273,6 +266,35 @@ done:
     return ret;
 }
 
+/* -1 with an IndexError set when a face index of F (#F*3) is outside 0..n-1, else 0. */
+static int check_faces(const int64_t *F, Py_ssize_t m, Py_ssize_t n, const char *what)
+{
+    for (Py_ssize_t t = 0; t < 3 * m; t++)
+        if (F[t] < 0 || F[t] >= n) {
+            PyErr_Format(PyExc_IndexError, "%s: a face index is outside the vertices", what);
+            return -1;
+        }
+    return 0;
+}
+
+/* Half-edge 3t + k (opposite corner k) filed under its smaller vertex by a stable counting sort:
+ * lo, hi (3#F) its ends, smaller first; start (n + 2, zeroed by the caller) ends up with bucket u
+ * in order[start[u] .. start[u + 1]), half-edges in increasing order within a bucket. */
+static void file_half_edges(const int64_t *F, Py_ssize_t m, Py_ssize_t n, int64_t *lo, int64_t *hi, int64_t *start,
+                            int64_t *order)
+{
+    const Py_ssize_t H = 3 * m;
+    for (Py_ssize_t t = 0; t < m; t++)
+        for (int k = 0; k < 3; k++) {
+            int64_t a = F[3 * t + (k + 1) % 3], b = F[3 * t + (k + 2) % 3];
+            lo[3 * t + k] = a < b ? a : b;
+            hi[3 * t + k] = a < b ? b : a;
+        }
+    for (Py_ssize_t h = 0; h < H; h++) start[lo[h] + 2]++;
+    for (Py_ssize_t v = 0; v < n; v++) start[v + 2] += start[v + 1];
+    for (Py_ssize_t h = 0; h < H; h++) order[start[lo[h] + 1]++] = h;
+}
+
 /* Components (through faces), distinct undirected edges and used vertices of a triangle mesh. */
 static PyObject *mesh_topology(PyObject *self, PyObject *args)
 {
@@ -280,29 +302,26 @@ static PyObject *mesh_topology(PyObject *self, PyObject *args)
     Py_ssize_t n;
     if (!PyArg_ParseTuple(args, "y*n", &bf, &n)) return NULL;
     PyObject *ret = NULL;
-    Py_ssize_t m = bf.len / 24;
+    Py_ssize_t m = bf.len / 24, H = 3 * m;
     const int64_t *F = bf.buf;
-    int64_t *parent = NULL, *start = NULL, *mark = NULL;
-    int64_t *other = NULL;
+    int64_t *parent = NULL, *start = NULL, *mark = NULL, *lo = NULL, *hi = NULL, *order = NULL;
     if (n < 0) {
         PyErr_SetString(PyExc_ValueError, "mesh_topology: negative vertex count");
         goto done;
     }
-    for (Py_ssize_t t = 0; t < 3 * m; t++)
-        if (F[t] < 0 || F[t] >= n) {
-            PyErr_SetString(PyExc_IndexError, "mesh_topology: a face index is outside the vertices");
-            goto done;
-        }
+    if (check_faces(F, m, n, "mesh_topology")) goto done;
     parent = malloc((n ? n : 1) * sizeof(int64_t));
     start = calloc(n + 2, sizeof(int64_t));
     mark = malloc((n ? n : 1) * sizeof(int64_t));
-    other = malloc((m ? 3 * m : 1) * sizeof(int64_t));
-    if (!parent || !start || !mark || !other) { PyErr_NoMemory(); goto done; }
+    lo = malloc((H ? H : 1) * sizeof(int64_t));
+    hi = malloc((H ? H : 1) * sizeof(int64_t));
+    order = malloc((H ? H : 1) * sizeof(int64_t));
+    if (!parent || !start || !mark || !lo || !hi || !order) { PyErr_NoMemory(); goto done; }
     {
         int64_t components = 0, edges = 0, used = 0;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t v = 0; v < n; v++) { parent[v] = -1; mark[v] = -1; }
-        for (Py_ssize_t t = 0; t < 3 * m; t++) parent[F[t]] = F[t];       /* used vertices are their own roots */
+        for (Py_ssize_t t = 0; t < H; t++) parent[F[t]] = F[t];       /* used vertices are their own roots */
         for (Py_ssize_t t = 0; t < m; t++) {
             unite(parent, F[3 * t], F[3 * t + 1]);
             unite(parent, F[3 * t], F[3 * t + 2]);
@@ -310,25 +329,15 @@ static PyObject *mesh_topology(PyObject *self, PyObject *args)
         for (Py_ssize_t v = 0; v < n; v++) {
             if (parent[v] < 0) continue;
             used++;
-            components += find64(parent, v) == v;
+            components += find(parent, v) == v;
         }
-        /* each half-edge filed under its smaller vertex (a counting sort), then the distinct larger
-         * vertices of every list counted with a marker: edges without sorting 3#F keys */
-        for (Py_ssize_t t = 0; t < m; t++)
-            for (int k = 0; k < 3; k++) {
-                int64_t a = F[3 * t + k], b = F[3 * t + (k + 1) % 3];
-                start[(a < b ? a : b) + 2]++;
-            }
-        for (Py_ssize_t v = 0; v < n; v++) start[v + 2] += start[v + 1];
-        for (Py_ssize_t t = 0; t < m; t++)
-            for (int k = 0; k < 3; k++) {
-                int64_t a = F[3 * t + k], b = F[3 * t + (k + 1) % 3];
-                other[start[(a < b ? a : b) + 1]++] = a < b ? b : a;
-            }
+        /* the distinct larger ends of each vertex's half-edges, counted with a marker: the edges
+         * without sorting 3#F keys */
+        file_half_edges(F, m, n, lo, hi, start, order);
         for (Py_ssize_t u = 0; u < n; u++)
             for (int64_t e = start[u]; e < start[u + 1]; e++)
-                if (mark[other[e]] != u) {
-                    mark[other[e]] = u;
+                if (mark[hi[order[e]]] != u) {
+                    mark[hi[order[e]]] = u;
                     edges++;
                 }
         Py_END_ALLOW_THREADS
@@ -338,7 +347,9 @@ done:
     free(parent);
     free(start);
     free(mark);
-    free(other);
+    free(lo);
+    free(hi);
+    free(order);
     PyBuffer_Release(&bf);
     return ret;
 }
@@ -351,74 +362,52 @@ static PyObject *edge_groups(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*nw*w*w*", &bf, &n, &be, &bh, &bo)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t m = bf.len / 24, H = 3 * m;
-    int64_t *start = NULL;
+    int64_t *start = NULL, *lo = NULL, *hi = NULL;
     if (n < 0 || be.len < H * 16 || bh.len < H * 8 || bo.len < H * 8) {
         PyErr_SetString(PyExc_ValueError, "edge_groups: need edges 3#F*2, he_edge 3#F, order 3#F int64 buffers");
         goto done;
     }
     const int64_t *F = bf.buf;
-    for (Py_ssize_t t = 0; t < H; t++)
-        if (F[t] < 0 || F[t] >= n) {
-            PyErr_SetString(PyExc_IndexError, "edge_groups: a face index is outside the vertices");
-            goto done;
-        }
+    if (check_faces(F, m, n, "edge_groups")) goto done;
     start = calloc(n + 2, sizeof(int64_t));
-    if (!start) { PyErr_NoMemory(); goto done; }
+    lo = malloc((H ? H : 1) * sizeof(int64_t));
+    hi = malloc((H ? H : 1) * sizeof(int64_t));
+    if (!start || !lo || !hi) { PyErr_NoMemory(); goto done; }
     {
         int64_t *edges = be.buf, *he = bh.buf, *order = bo.buf, E = 0;
         Py_BEGIN_ALLOW_THREADS
-        /* the two ends of each half-edge, smaller first, in one pass */
-        int64_t *lo = malloc((H ? H : 1) * sizeof(int64_t)), *hi = malloc((H ? H : 1) * sizeof(int64_t));
-        if (!lo || !hi) E = -1;
-        else {
-            for (Py_ssize_t t = 0; t < m; t++)
-                for (int k = 0; k < 3; k++) {
-                    int64_t a = F[3 * t + (k + 1) % 3], b = F[3 * t + (k + 2) % 3];
-                    lo[3 * t + k] = a < b ? a : b;
-                    hi[3 * t + k] = a < b ? b : a;
+        /* each vertex's few half-edges sorted by their larger end (insertion sort, stable): the
+         * order of the keys lo n + hi */
+        file_half_edges(F, m, n, lo, hi, start, order);
+        for (Py_ssize_t u = 0; u < n; u++) {
+            for (int64_t e = start[u] + 1; e < start[u + 1]; e++) {
+                int64_t h = order[e], key = hi[h], j = e - 1;
+                while (j >= start[u] && hi[order[j]] > key) {
+                    order[j + 1] = order[j];
+                    j--;
                 }
-            /* half-edges filed under their smaller vertex (counting sort, stable), then each vertex's
-             * few sorted by the larger one (insertion sort, stable): the order of the keys lo n + hi */
-            for (Py_ssize_t h = 0; h < H; h++) start[lo[h] + 2]++;
-            for (Py_ssize_t v = 0; v < n; v++) start[v + 2] += start[v + 1];
-            for (Py_ssize_t h = 0; h < H; h++) order[start[lo[h] + 1]++] = h;
-            for (Py_ssize_t u = 0; u < n; u++) {
-                for (int64_t e = start[u] + 1; e < start[u + 1]; e++) {
-                    int64_t h = order[e], key = hi[h], j = e - 1;
-                    while (j >= start[u] && hi[order[j]] > key) {
-                        order[j + 1] = order[j];
-                        j--;
-                    }
-                    order[j + 1] = h;
+                order[j + 1] = h;
+            }
+            int64_t last = -1;
+            for (int64_t e = start[u]; e < start[u + 1]; e++) {
+                int64_t x = hi[order[e]];
+                if (x != last) {
+                    edges[2 * E] = u;
+                    edges[2 * E + 1] = x;
+                    E++;
+                    last = x;
                 }
-                int64_t last = -1;
-                for (int64_t e = start[u]; e < start[u + 1]; e++) {
-                    int64_t x = hi[order[e]];
-                    if (x != last) {
-                        edges[2 * E] = u;
-                        edges[2 * E + 1] = x;
-                        E++;
-                        last = x;
-                    }
-                    he[order[e]] = E - 1;
-                }
+                he[order[e]] = E - 1;
             }
         }
-        free(lo);
-        free(hi);
         Py_END_ALLOW_THREADS
-        if (E < 0) {
-            PyErr_NoMemory();
-            goto done;
-        }
         ret = PyLong_FromLongLong((long long)E);
     }
 done:
     free(start);
-    PyBuffer_Release(&bf);
-    PyBuffer_Release(&be);
-    PyBuffer_Release(&bh);
-    PyBuffer_Release(&bo);
+    free(lo);
+    free(hi);
+    release_buffers(4, &bf, &be, &bh, &bo);
     return ret;
 }
 

@@ -91,15 +91,7 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
         ret = Py_BuildValue("ld", pairs, narrowest);
     }
 done:
-    PyBuffer_Release(&bi);
-    PyBuffer_Release(&bsh);
-    PyBuffer_Release(&bf);
-    PyBuffer_Release(&bb);
-    PyBuffer_Release(&bv);
-    PyBuffer_Release(&bF);
-    PyBuffer_Release(&bN);
-    PyBuffer_Release(&bs);
-    PyBuffer_Release(&bo);
+    release_buffers(9, &bi, &bsh, &bf, &bb, &bv, &bF, &bN, &bs, &bo);
     return ret;
 }
 

@@ -945,17 +945,7 @@ done:
     free(fn);
     free(en);
     free(vn);
-    PyBuffer_Release(&bv);
-    PyBuffer_Release(&bf);
-    PyBuffer_Release(&be);
-    PyBuffer_Release(&bi);
-    PyBuffer_Release(&bfc);
-    PyBuffer_Release(&bb);
-    PyBuffer_Release(&bc);
-    PyBuffer_Release(&bl);
-    PyBuffer_Release(&bo);
-    PyBuffer_Release(&bs);
-    PyBuffer_Release(&bout);
+    release_buffers(11, &bv, &bf, &be, &bi, &bfc, &bb, &bc, &bl, &bo, &bs, &bout);
     return ret;
 }
 
@@ -1015,12 +1005,7 @@ static PyObject *band_bounds(PyObject *self, PyObject *args)
         ret = Py_BuildValue("id", status, top);
     }
 done:
-    PyBuffer_Release(&bp);
-    PyBuffer_Release(&bpsi);
-    PyBuffer_Release(&bs);
-    PyBuffer_Release(&bi);
-    PyBuffer_Release(&ba);
-    PyBuffer_Release(&bu);
+    release_buffers(6, &bp, &bpsi, &bs, &bi, &ba, &bu);
     return ret;
 }
 

@@ -144,6 +144,17 @@ def _orientation_defects(faces: np.ndarray, n_vertices: int) -> dict[str, int]:
 
 
 # ---------------------------------------------------------------- pseudonormals
+def _edge_table(f: np.ndarray, n_vertices: int, face_edges: np.ndarray | None,
+                n_edges: int | None) -> tuple[np.ndarray, int]:
+    """(face_edges, n_edges): the table given (mesh_report's), or edges_unique's."""
+    if face_edges is None or n_edges is None:
+        from ..diagnostics import edges_unique
+
+        edges, face_edges = edges_unique(f, n_vertices)
+        n_edges = len(edges)
+    return face_edges, int(n_edges)
+
+
 def pseudonormals(vertices: np.ndarray, faces: np.ndarray, face_edges: np.ndarray | None = None,
                   n_edges: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Angle-weighted pseudonormals of faces, edges and vertices.
@@ -167,15 +178,11 @@ def pseudonormals(vertices: np.ndarray, faces: np.ndarray, face_edges: np.ndarra
     face_edges : (#F, 3) int64
         Edge (row of edge_normals) opposite each corner.
     """
-    from ..diagnostics import edges_unique
-
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     x = v[f]
     fn = _unit_rows(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]))
-    if face_edges is None or n_edges is None:
-        edges, face_edges = edges_unique(f, len(v))
-        n_edges = len(edges)
+    face_edges, n_edges = _edge_table(f, len(v), face_edges, n_edges)
     ang = np.empty((len(f), 3))
     for k in range(3):  # the corner angles
         e1 = _unit_rows(x[:, (k + 1) % 3] - x[:, k])
@@ -231,11 +238,7 @@ def _pseudonormal_kernel(
 ) -> tuple[np.ndarray, dict[str, int]]:
     """_pseudonormal_signs (with exact zeros in ``bary``) for band voxels, compiled: the pseudonormals
     and the voxel centres are computed inside the kernel (convert/_pointtri.c pseudonormal_signs)."""
-    from ..diagnostics import edges_unique
-
-    if face_edges is None or n_edges is None:
-        edges, face_edges = edges_unique(f, len(v))
-        n_edges = len(edges)
+    face_edges, n_edges = _edge_table(f, len(v), face_edges, n_edges)
     out = np.empty(len(index), dtype=np.int8)
     c = np.ascontiguousarray
     n_face, n_edge, n_vert = _pointtri.pseudonormal_signs(
