@@ -33,9 +33,14 @@ def test_round_trip_icosphere_default_grid(ico5):
     out = levelset_to_mesh(ls, fields=[])
     t = transfer_error(ico5, ls, out, ["u"])
     h = ls.h
+    g = t["geometry"]
+    print(f"\nmust-show 4: icosphere(5), default grid {'×'.join(map(str, ls.shape))} ({ls.n_band} band voxels): "
+          f"data {100 * t['data']['u']['relative_rms']:.3f} % relative RMS, input vertices → ψ=0 RMS "
+          f"{g['input_to_levelset']['rms'] / h:.4f} h, new vertices → mesh RMS {g['extracted_to_input']['rms'] / h:.4f} h "
+          f"(max {g['extracted_to_input']['max'] / h:.4f} h), topology {t['topology']}")
     assert t["data"]["u"]["relative_rms"] <= 0.005  # measured 0.10 %
     assert t["geometry"]["input_to_levelset"]["rms"] <= 0.05 * h  # measured 0.011 h
-    assert t["geometry"]["extracted_to_input"]["rms"] <= 0.05 * h  # measured 0.021 h
+    assert t["geometry"]["extracted_to_input"]["rms"] <= 0.05 * h  # measured 0.0021 h
     assert t["topology"]["before"] == t["topology"]["after"] == {"components": 1, "euler_characteristic": 2}
     assert t["folds"]["fold_voxels"] == 0
     assert rep["sign"]["method"] == "pseudonormal"
@@ -63,6 +68,8 @@ def test_like_reproduces_an_oblique_grid_exactly(tmp_path, ico5):
     r = run("convert", mesh, out, "--like", ref, "--band", "3")
     assert r.exit_code == 0, r.output
     back = nib.load(str(out))
+    print(f"\nmust-show 3: --like an oblique grid: shape {back.shape} (reference (50, 44, 48)), affine identical: "
+          f"{np.array_equal(back.affine, nib.load(str(ref)).affine)}")
     assert back.shape == (50, 44, 48)
     assert np.array_equal(back.affine, nib.load(str(ref)).affine)
     assert (tmp_path / "ls.u.nii.gz").exists()
@@ -100,6 +107,10 @@ def test_fsaverage5_topology_kept_and_folds_reported(name):
     ls, rep = mesh_to_levelset(s, [])
     out = levelset_to_mesh(ls, fields=[])
     t = transfer_error(s, ls, out, [])
+    fo = t["folds"]
+    print(f"\nmust-show 4: fsaverage5 {name}, grid {'×'.join(map(str, ls.shape))}, h {ls.h:.3f}, sign "
+          f"{rep['sign']['method']}: topology {t['topology']}, folds {fo['fold_voxels']} "
+          f"({100 * fo['fold_fraction']:.1f} %) band voxels see two sheets")
     assert t["topology"]["before"]["euler_characteristic"] == 2
     assert t["topology"]["after"] == t["topology"]["before"], (t["topology"], rep["grid"]["shape"])
     assert t["folds"]["fold_voxels"] is not None
@@ -136,6 +147,7 @@ def test_bad_input(tmp_path, case, code, ico5):
         np.savez(tmp_path / "a.npz", x=1)
     before = sorted(os.listdir(tmp_path))
     r = run(*args)
+    print(f"\nmust-show 5: {case}: exit {r.exit_code}, {r.stderr.strip()!r}")
     assert r.exit_code == code, (case, r.output)
     assert "Traceback" not in r.output
     assert "error" in r.stderr

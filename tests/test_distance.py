@@ -143,7 +143,9 @@ def test_sphere_band_matches_brute_force(run, engine, k, res):
     g = grid_for_mesh(v, f, resolution=res)
     bd = run(v, f, g, band=3.0, engine=engine)
     assert bd.engine == ("octree" if engine == "numpy" else engine)
-    check_band(bd, v, f, brute_full=k == 1)
+    err = check_band(bd, v, f, brute_full=k == 1)
+    print(f"\nmust-show 1: icosphere({k}) at {res}³, {engine}: {bd.n} band voxels, "
+          f"max |ψ − brute force| = {err / g.h:.2g} h")
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -152,7 +154,9 @@ def test_torus_band_matches_brute_force(run, engine, n_major, n_minor, res):
     v, f = torus(1.0, 0.35, n_major, n_minor)
     g = grid_for_mesh(v, f, resolution=res)
     bd = run(v, f, g, band=3.0, engine=engine)
-    check_band(bd, v, f, brute_full=n_major == 12)
+    err = check_band(bd, v, f, brute_full=n_major == 12)
+    print(f"\nmust-show 1: torus {n_major}×{n_minor} at {res}³, {engine}: {bd.n} band voxels, "
+          f"max |ψ − brute force| = {err / g.h:.2g} h")
 
 
 def _oblique_grid():
@@ -189,6 +193,7 @@ def test_band_converges_to_the_analytic_distance():
         sag = 1.0 - np.min(np.linalg.norm(v[f].mean(axis=1), axis=1))
         assert errs[-1] <= sag * 1.05
     assert errs[1] < errs[0] / 3 and errs[2] < errs[1] / 3
+    print("\nmust-show 1: sphere max |ψ − analytic| by refinement:", ", ".join(f"{e:.3g}" for e in errs))
     # torus: the distance to the tube circle minus the tube radius
     errs = []
     for m in (1, 2, 4):
@@ -199,6 +204,7 @@ def test_band_converges_to_the_analytic_distance():
         exact = np.abs(np.hypot(np.hypot(p[:, 0], p[:, 1]) - 1.0, p[:, 2]) - 0.35)
         errs.append(np.max(np.abs(bd.distance - exact)))
     assert errs[1] < errs[0] / 3 and errs[2] < errs[1] / 3
+    print("\nmust-show 1: torus max |ψ − analytic| by refinement:", ", ".join(f"{e:.3g}" for e in errs))
 
 
 def _cube_affine(n, half):

@@ -72,6 +72,7 @@ def test_every_sign_correct_on_closed_meshes(bands, name, method):
     s, info = sign_band(v, f, bd, method)
     assert clear.sum() > 0.8 * bd.n
     assert np.array_equal(s, truth), f"{np.sum(s != truth)} wrong signs"
+    print(f"\nmust-show 1: {name}, {method}: {np.sum(s != truth)} wrong signs of {bd.n}")
     assert "warning" not in info
     if method == "auto":
         assert info["method"] == "pseudonormal" and "closed" in info["reason"]
@@ -122,6 +123,8 @@ def test_robust_signs_away_from_defects(defective, name, method):
     truth = np.where(sphere_signed(p) < 0, -1, 1)
     sel = away & clear
     assert sel.sum() > 0.5 * bd.n
+    print(f"\nmust-show 2: {name}, {method}: {100 * np.mean(s[sel] == truth[sel]):.2f} % right away from the "
+          f"defect, {100 * np.mean(s[clear] == truth[clear]):.2f} % overall")
     assert np.mean(s[sel] == truth[sel]) >= 0.99
     # and overall they stay mostly right even next to the defect
     assert np.mean(s[clear] == truth[clear]) >= 0.95
@@ -134,6 +137,7 @@ def test_pseudonormal_warns_on_defective_meshes(defective, name):
     v, f, bd, _ = defective[name]
     s, info = sign_band(v, f, bd, "pseudonormal")
     assert "warning" in info and ("boundary" in info["warning"] or "inconsistent" in info["warning"])
+    print(f"\nmust-show 2: {name}, pseudonormal warns: {info['warning']}")
     with pytest.raises(DataError, match="pseudonormal"):
         sign_band(v, f, bd, "pseudonormal", strict=True)
 
@@ -145,6 +149,8 @@ def test_pseudonormal_is_wrong_on_flipped_patch_rays_are_not(defective):
     clear = np.abs(sphere_signed(p)) > deviation(v, f, sphere_signed)
     s_pn, _ = sign_band(v, f, bd, "pseudonormal")
     s_ray, _ = sign_band(v, f, bd, "rays")
+    print(f"\nmust-show 2: flipped patch, pseudonormal {100 * np.mean(s_pn[clear] != truth[clear]):.2f} % wrong, "
+          f"rays {100 * np.mean(s_ray[clear] != truth[clear]):.2f} % wrong")
     assert np.mean(s_pn[clear] != truth[clear]) > 0.01       # the flipped cap is signed inside out
     assert np.array_equal(s_ray[clear], truth[clear])         # parity does not care
 
