@@ -25,3 +25,22 @@ class DataError(MeshlevelError):
     """The input data cannot be processed as asked (exit code 1)."""
 
     exit_code = 1
+
+
+class ParameterError(UsageError):
+    """A library parameter has a value it cannot take (exit code 2).
+
+    ``parameter`` is the library's name of it (``"time"``, ``"voxel_size"``);
+    ``problem`` completes the sentence ("must be ≥ 0, got -1"). ``str(err)``
+    names the library parameter; the CLI names its own flag instead with
+    :meth:`named`.
+    """
+
+    def __init__(self, parameter: str, problem: str) -> None:
+        self.parameter = parameter
+        self.problem = problem
+        super().__init__(f"{parameter} {problem}")
+
+    def named(self, name: str) -> str:
+        """The message with ``name`` (e.g. ``"--time"``) in place of the parameter."""
+        return f"{name} {self.problem}"

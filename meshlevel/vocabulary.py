@@ -1,0 +1,28 @@
+"""The names of things, defined once: flows, integrators, schemes, operators and the rest.
+
+Every module that checks or offers one of these choices imports it from
+here (the CLI builds its ``click.Choice`` lists from the same tuples), so a
+new flow or engine is added in one place.
+
+Words
+    integrator : how time is advanced (explicit, semi-implicit, chebyshev).
+    scheme : how a level set's surface operator is discretized in space
+        (closest-point, projection). Never the integrator.
+    operator : which Laplace–Beltrami discretization a mesh uses.
+"""
+
+FLOWS = ("heat", "tv", "perona-malik", "beltrami")
+PM_KINDS = ("exp", "rational")
+INTEGRATORS = ("auto", "explicit", "semi-implicit", "chebyshev")
+SCHEMES = ("closest-point", "projection")
+OPERATORS = ("cotan", "parametric")
+MASSES = ("voronoi", "barycentric")
+COLOR_MODES = ("coupled", "chromaticity")
+BACKENDS = ("auto", "explicit", "implicit", "both")
+ENGINES = ("auto", "octree", "igl", "embree")
+SIGN_METHODS = ("auto", "pseudonormal", "winding", "rays", "floodfill")
+OUTSIDE = ("keep", "zero", "nan")
+INTERPOLATIONS = ("linear", "cubic")
+
+#: The flow parameter each flow reads, so that giving one selects its flow (``--beta`` → beltrami).
+FLOW_PARAMETERS = {"beta": "beltrami", "epsilon": "tv", "kappa": "perona-malik", "pm_kind": "perona-malik"}
