@@ -86,7 +86,7 @@ def _sphere_levelset(subdiv: int, resolution: int, band: float, seed: int = 0):
     surf = Surface(V, F, fields={"u": u})
     grid = grid_for_mesh(V, F, resolution=resolution, band=band)
     t = time.perf_counter()
-    ls, rep = mesh_to_levelset(surf, ["u"], grid, band=band)
+    ls, rep = mesh_to_levelset(surf, ["u"], GridSpec(like=grid, band=band))
     return ls, grid, time.perf_counter() - t, rep
 
 
@@ -269,9 +269,9 @@ def worker_b(rounds: int) -> dict:
         for s in order:
             t = time.perf_counter()
             if s == "projection":
-                U, info = integrate(P, U0, steps=STEPS_B, dt=dtP, scheme="explicit")
+                U, info = integrate(P, U0, TimeSpec(steps=STEPS_B, dt=dtP, integrator="explicit"))
             else:
-                U, info = integrate(cp, V0, steps=STEPS_B, dt=dtC, scheme="explicit", project=project)
+                U, info = integrate(cp, V0, TimeSpec(steps=STEPS_B, dt=dtC, integrator="explicit"), project=project)
             runs[s].append(time.perf_counter() - t)
             infos[s] = {k2: info[k2] for k2 in ("scheme", "order", "dt", "steps", "time") if k2 in info}
             assert np.all(np.isfinite(U))

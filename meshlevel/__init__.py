@@ -6,7 +6,7 @@ used, so that ``meshlevel --help`` and short runs start fast.
 
 __version__ = "0.1.0"
 
-__all__ = ["DataError", "MeshlevelError", "UsageError", "Surface", "LevelSet", "__version__"]
+__all__ = ["DataError", "LevelSet", "MeshlevelError", "Surface", "UsageError", "__version__"]
 
 
 def __getattr__(name: str):

@@ -382,4 +382,15 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_gradient", "Matrix-free D and D^T W (C, OpenMP).", -1, methods};
 
-PyMODINIT_FUNC PyInit__gradient(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__gradient(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL || PyModule_AddIntConstant(m, "CONDUCTANCE_TV", MESHLEVEL_CONDUCTANCE_TV) < 0
+        || PyModule_AddIntConstant(m, "CONDUCTANCE_PM_EXP", MESHLEVEL_CONDUCTANCE_PM_EXP) < 0
+        || PyModule_AddIntConstant(m, "CONDUCTANCE_PM_RATIONAL", MESHLEVEL_CONDUCTANCE_PM_RATIONAL) < 0
+        || PyModule_AddIntConstant(m, "CONDUCTANCE_BELTRAMI", MESHLEVEL_CONDUCTANCE_BELTRAMI) < 0) {
+        Py_XDECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -1,6 +1,6 @@
 """Chaining representations: smooth a mesh's fields on its level set and bring them home.
 
-smooth_surface_implicit(surface, fields, flow, ...) -> (Surface, report)
+smooth_surface_implicit(surface, fields, flow, timing, grid, *, scheme, ...) -> (Surface, report)
     convert (mesh → band, exact distances, closest-point extension), smooth
     on the band (smooth_levelset), sample back onto the *input* vertices
     with the same tricubic Lagrange interpolation the closest-point scheme
@@ -13,16 +13,23 @@ choose_backend(report) -> (backend, reason)
     triangles, strongly non-uniform edge lengths.
 
 See also: meshlevel.smooth (explicit), meshlevel.smooth_levelset (implicit),
-meshlevel.convert.
+meshlevel.convert, meshlevel.options (TimeSpec, GridSpec).
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (§5.2.3, §5.3: where the explicit operators do badly).
 """
 
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from .flows import Flow
+from .options import GridSpec, TimeSpec
 from .surface import Surface
 
 NEEDLE_FRACTION = 0.05  # more needle faces than this: cotangent weights become unreliable
@@ -30,7 +37,7 @@ EDGE_SPREAD = 1.0  # edge-length coefficient of variation above this: strongly n
 
 
 def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
-    """The few numbers choose_backend reads, numpy only (mesh_report costs a scipy import).
+    """The few numbers choose_backend reads, numpy only (diagnostics.mesh_report imports scipy).
 
     needle faces: longest/shortest edge above diagnostics.NEEDLE_EDGE_RATIO or
     smallest angle below diagnostics.NEEDLE_MIN_ANGLE_DEG, as ``meshlevel info`` counts them.
@@ -46,7 +53,7 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict
         cos = dots / np.sqrt(l2[:, [1, 2, 0]] * l2[:, [2, 0, 1]])
     needle = (ratio2 > NEEDLE_EDGE_RATIO**2) | (cos.max(axis=1) > np.cos(np.radians(NEEDLE_MIN_ANGLE_DEG)))
     L = np.sqrt(l2)
-    return {"n_faces": int(len(faces)), "needle_faces": int(np.count_nonzero(needle)),
+    return {"n_faces": len(faces), "needle_faces": int(np.count_nonzero(needle)),
             "edge_length": {"mean": float(L.mean()), "std": float(L.std())}}
 
 
@@ -65,27 +72,44 @@ def choose_backend(report: dict) -> tuple[str, str]:
 
 def smooth_surface_implicit(
     surface: Surface,
-    fields,
+    fields: Sequence[str],
     flow: Flow,
+    timing: TimeSpec,
+    grid: GridSpec,
     *,
-    voxel_size: float | None = None,
-    resolution: int | None = None,
-    band: float = 5.0,
-    engine: str = "auto",
-    sign: str = "auto",
-    max_memory: int | None = None,
     scheme: str = "closest-point",
-    time: float | None = None,
-    fwhm: float | None = None,
-    steps: int | None = None,
-    dt: float | None = None,
-    integrator: str = "auto",
-    order: int = 2,
     color_mode: str = "coupled",
-    progress=None,
+    progress: Callable[[float], None] | None = None,
 ) -> tuple[Surface, dict]:
-    """Smooth the fields of a mesh on its level set; results at the mesh's own vertices."""
-    from .convert.grid import grid_for_mesh
+    """Smooth the fields of a mesh on its level set; results at the mesh's own vertices.
+
+    Parameters
+    ----------
+    surface : Surface
+    fields : names of fields to smooth (all if empty)
+    flow : Flow
+    timing : TimeSpec (as for :func:`meshlevel.smooth_levelset.smooth_levelset`)
+    grid : GridSpec
+        The level set's grid; its band defaults to 5 voxels (the
+        closest-point scheme's tricubic stencils need ≈ 4.1).
+    scheme : one of vocabulary.SCHEMES
+    color_mode : one of vocabulary.COLOR_MODES
+    progress : called with the fraction done
+
+    Returns
+    -------
+    out : Surface, a copy with the fields smoothed
+    report : dict (conversion, smoothing, transfer error, timings)
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(4)
+    >>> s = Surface(V, F, {"z": V[:, 2].copy()})
+    >>> out, rep = smooth_surface_implicit(s, ["z"], Flow("heat"), TimeSpec(time=0.1), GridSpec(resolution=48))
+    >>> bool(abs(out.fields["z"] - np.exp(-0.2) * V[:, 2]).max() < 0.01)
+    True
+    """
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
     from .implicit.closest_point import interpolation_matrix
@@ -93,14 +117,13 @@ def smooth_surface_implicit(
     from .smooth_levelset import smooth_levelset
 
     t0 = _time.perf_counter()
+    grid = grid.with_band(5.0)
     mesh, warnings, _ = prepare_mesh(surface, allow_nonmanifold=True)
     names = list(fields) if fields else list(surface.fields)
-    grid = grid_for_mesh(mesh.vertices, mesh.faces, voxel_size=voxel_size, resolution=resolution, band=band)
-    ls, crep = mesh_to_levelset(mesh, names, grid, band=band, engine=engine, sign=sign, max_memory=max_memory)
+    ls, crep = mesh_to_levelset(mesh, names, grid)
     t_conv = _time.perf_counter() - t0
     t = _time.perf_counter()
-    ls_s, srep = smooth_levelset(ls, names, flow, scheme=scheme, time=time, fwhm=fwhm, steps=steps, dt=dt,
-                                 integrator=integrator, order=order, color_mode=color_mode,
+    ls_s, srep = smooth_levelset(ls, names, flow, timing, scheme=scheme, color_mode=color_mode,
                                  vertices=mesh.vertices, faces=mesh.faces, progress=progress)
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()

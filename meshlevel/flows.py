@@ -18,6 +18,20 @@ Each flow maps the gradients at the quadrature points, J of shape
 For Beltrami with C channels, with the C×C Gram matrix K = I + β² JᵀJ one
 has det G = det K and G⁻¹ J = J K⁻¹ (J's columns are tangent), so
 Φ = √det K · K⁻¹: no 3×3 inverse is needed, only a C×C one.
+
+See also: meshlevel.discretization (where Φ and ψ enter), meshlevel.integrate,
+meshlevel/_conductance.h (the compiled Φ of the scalar flows).
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (the family and its Beltrami member).
+P. Perona and J. Malik, "Scale-space and edge detection using anisotropic
+diffusion", IEEE PAMI 12(7), 1990.
+L. Rudin, S. Osher and E. Fatemi, "Nonlinear total variation based noise
+removal algorithms", Physica D 60, 1992.
+N. Sochen, R. Kimmel and R. Malladi, "A general framework for low level
+vision", IEEE TIP 7(3), 1998 (the Beltrami flow).
 """
 
 from __future__ import annotations
@@ -26,9 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UsageError
-
-FLOWS = ("heat", "tv", "perona-malik", "beltrami")
+from .discretization import CONDUCTANCE_KINDS
+from .errors import ParameterError
+from .vocabulary import FLOWS, PM_KINDS
 
 
 def _det_inv(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +50,7 @@ def _det_inv(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Closed-form cofactors for 2×2 and 3×3 (RGB, tangent vectors), each entry
     one vector operation over all quadrature points: batched LAPACK or einsum
-    over (#Q, 3, 3) stacks cost ~1 µs per matrix and dominated coupled steps.
+    over (#Q, 3, 3) stacks pay a per-matrix overhead that dominates coupled steps.
     """
     C = K.shape[0]
     if C == 2:
@@ -105,15 +119,15 @@ class Flow:
 
     def __post_init__(self) -> None:
         if self.name not in FLOWS:
-            raise UsageError(f"unknown flow '{self.name}' (choose from {', '.join(FLOWS)})")
+            raise ParameterError("name", f"must be one of {', '.join(FLOWS)}, got {self.name!r}")
         if not np.isfinite(self.beta) or self.beta < 0:
-            raise UsageError(f"--beta must be a finite number ≥ 0, got {self.beta}")
+            raise ParameterError("beta", f"must be a finite number ≥ 0, got {self.beta}")
         if not np.isfinite(self.epsilon) or self.epsilon <= 0:
-            raise UsageError(f"--epsilon must be > 0, got {self.epsilon}")
+            raise ParameterError("epsilon", f"must be > 0, got {self.epsilon}")
         if not np.isfinite(self.kappa) or self.kappa <= 0:
-            raise UsageError(f"--kappa must be > 0, got {self.kappa}")
-        if self.pm_kind not in ("exp", "rational"):
-            raise UsageError(f"unknown Perona–Malik kind '{self.pm_kind}' (exp, rational)")
+            raise ParameterError("kappa", f"must be > 0, got {self.kappa}")
+        if self.pm_kind not in PM_KINDS:
+            raise ParameterError("pm_kind", f"must be one of {', '.join(PM_KINDS)}, got {self.pm_kind!r}")
 
     @property
     def linear(self) -> bool:
@@ -150,14 +164,18 @@ class Flow:
 
     def kernel_code(self) -> tuple[int, float] | None:
         """(kind, param) of this scalar flow for the compiled ``flow_rhs`` (meshlevel/_gradient.c),
-        None for linear flows; the kernel evaluates the same Φ and g as ``coefficients``."""
+        None for linear flows or without the kernels; the kernel evaluates the same Φ and g as
+        ``coefficients``, its kinds numbered in meshlevel/_conductance.h (discretization.CONDUCTANCE_KINDS)."""
         if self.linear:
             return None
         if self.name == "tv":
-            return 1, self.epsilon**2
-        if self.name == "perona-malik":
-            return (2 if self.pm_kind == "exp" else 3), 1.0 / self.kappa**2
-        return 4, self.beta**2
+            key, param = "tv", self.epsilon**2
+        elif self.name == "perona-malik":
+            key, param = f"perona-malik/{self.pm_kind}", 1.0 / self.kappa**2
+        else:
+            key, param = "beltrami", self.beta**2
+        kind = CONDUCTANCE_KINDS.get(key)
+        return None if kind is None else (kind, param)
 
     def flux(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Φ-weighted gradients (#Q, 3, C) and the prefactor quantity g."""
@@ -172,6 +190,7 @@ class Flow:
         return np.einsum("qda,qab->qdb", J, Phi), g
 
     def describe(self) -> dict:
+        """The flow and the parameters it reads, for reports."""
         d = {"flow": self.name}
         if self.name == "beltrami":
             d["beta"] = self.beta

@@ -1,11 +1,18 @@
 """The one time integrator shared by every flow and both backends.
 
 Given a problem M u_t = −ψ(u) ⊙ K(u) u (see discretization, flows), advance
-the data to a time T (or for N steps of dt, or until the standard deviation
-over a region falls to a threshold).
+the data as a :class:`meshlevel.options.TimeSpec` says: to a time T, for N
+steps of dt, or until the standard deviation over a region falls to a
+threshold.
 
-Schemes
--------
+integrate(problem, U0, timing, *, max_steps, project, progress) -> (U, info)
+    resolve_plan (which integrator, how many steps of which size), then
+    one stepper per integrator.
+resolve_plan(problem, timing, *, chebyshev, max_steps) -> Plan
+    The plan alone, from the TimeSpec and the problem's stable step.
+
+Integrators (vocabulary.INTEGRATORS)
+------------------------------------
 explicit
     Forward Euler with a step that is stable whatever the data:
     dt = 1.8 / (λ̄ · max Φψ), λ̄ ≥ λ_max(M⁻¹K_heat) a Gershgorin bound (never
@@ -20,44 +27,60 @@ semi-implicit
     (M/ψ + dt K(ū)) uⁿ⁺¹ = (M/ψ) uⁿ  (order 1, backward Euler), or the
     second-order BDF2 form ((3/2)M/ψ + dt K(ū)) uⁿ⁺¹ = (M/ψ)(2uⁿ − ½uⁿ⁻¹)
     with ū = 2uⁿ − uⁿ⁻¹ (order 2, default; its first step is backward Euler).
-    Linear flows factor the matrix once (sparse LU); nonlinear flows solve
-    each step by Jacobi-preconditioned CG warm-started from ū.
+    Linear flows factor the matrix once (sparse LU) on meshes of at most
+    SPLU_MAX_NODES nodes, where its fill-in stays small; larger meshes,
+    band matrices and nonlinear flows solve each step by
+    Jacobi-preconditioned CG warm-started from ū.
 chebyshev  (linear, symmetric flows: heat on the cotangent operator)
     u(T) = exp(−T M⁻¹K) u₀ exactly in time: the Chebyshev expansion of the
     exponential on [0, λ̄] (coefficients 2(−1)^k e^{−a} I_k(a), a = Tλ̄/2,
     modified Bessel functions by Miller's backward recurrence), truncated
     when the rest is below 1e-12. It needs ≈ √(2a·28) matrix–vector products
-    where Euler-type steps need ≈ a: 6× fewer on fsaverage5 at FWHM 9.4 mm,
-    and every mode, noise included, is damped exactly as the heat equation
-    says.
+    where Euler-type steps need ≈ a, and every mode, noise included, is
+    damped exactly as the heat equation says.
 auto
     chebyshev for heat given a time; otherwise explicit when it needs at
-    most 1000 steps, else semi-implicit.
+    most AUTO_EXPLICIT_MAX_STEPS steps, else semi-implicit.
 
-Why order 2 by default: ``--time T`` must mean the solution at T. One
+Why order 2 by default: a time T must mean the solution at T. One
 backward-Euler step of heat to t = 0.05 on the unit sphere is 4 % off; 64
 BDF2 steps or the stable SSP-RK2 steps are within 0.01 %.
+
+See also: meshlevel.options (TimeSpec), meshlevel.discretization,
+meshlevel.flows.
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (explicit steps, discrete maximum principle).
+C.-W. Shu and S. Osher, "Efficient implementation of essentially
+non-oscillatory shock-capturing schemes", J. Comput. Phys. 77, 1988.
+H. Tal-Ezer and R. Kosloff, "An accurate and efficient scheme for
+propagating the time dependent Schrödinger equation", J. Chem. Phys. 81,
+1984 (the Chebyshev series of the exponential).
+C. R. Vogel and M. E. Oman, "Iterative methods for total variation
+denoising", SIAM J. Sci. Comput. 17, 1996 (lagged diffusivity).
 """
 
 from __future__ import annotations
 
 import math
 import time as _time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from .discretization import Discretization
-from .errors import DataError, UsageError
+from .errors import DataError, ParameterError
 from .flows import Flow
+from .options import TimeSpec
 
 SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
 AUTO_EXPLICIT_MAX_STEPS = 1000
 DEFAULT_IMPLICIT_STEPS = 64
-SCHEMES = ("auto", "explicit", "semi-implicit", "chebyshev")
 CHEBYSHEV_TOL = 1e-12
-SPLU_MAX_NODES = 40_000
+SPLU_MAX_NODES = 40_000  # sparse LU above this: fill-in grows faster than CG's cost
 
 
 @dataclass
@@ -74,32 +97,35 @@ class Problem:
     linear: object = None
 
     def __post_init__(self) -> None:
-        self._lam = None
-        self._K = None
-        self._Kcsr = None
+        self._lam = None  # λ̄, computed once (lambda_bound)
+        self._Kcsr = None  # the heat stiffness as scipy CSR, assembled once (heat_stiffness)
 
-    def heat_stiffness(self, scipy: bool = False):
-        """K assembled once for linear flows: numpy-only COO for meshes (no scipy import on the
-        heat path), scipy CSR when scipy is loaded anyway or a solve needs it (5× faster products)."""
-        import sys
+    def heat_stiffness(self, solve: bool = False):
+        """K of a linear flow (heat conductance), assembled once.
 
-        want_csr = scipy or "scipy.sparse" in sys.modules or "heat" not in self.disc._pattern
-        if want_csr:
-            if self._Kcsr is None:
-                # band discretizations: COO → CSR summation beats sorting 16 keys per voxel
-                self._Kcsr = self._K.tocsr() if self._K is not None else self.disc.stiffness()
-            return self._Kcsr
-        if self._K is None:
-            self._K = self.disc.stiffness_operator()
-        return self._K
+        solve : False when only products K @ U are needed: the backend's
+            numpy-only operator (``Discretization.heat``, the mesh's cotangent
+            matrix) when it has one, so that heat on a mesh never imports
+            scipy.sparse; otherwise, and with True (a factorization or CG
+            needs it), scipy CSR. Band discretizations have no numpy-only
+            operator: COO → CSR summation is cheaper there than sorting
+            the numpy assembly's keys.
+        """
+        heat = self.disc.heat
+        if not solve and heat is not None:
+            return heat
+        if self._Kcsr is None:
+            self._Kcsr = heat.tocsr() if heat is not None else self.disc.stiffness()
+        return self._Kcsr
 
     @property
     def symmetric_linear(self) -> bool:
+        """Whether u_t = −M⁻¹K u with K symmetric and fixed (heat on a discretization)."""
         return self.linear is None and self.flow.linear
 
     def chebyshev_form(self) -> tuple[Callable[[np.ndarray], np.ndarray], float] | None:
         """(B, λ̄) with u_t = −B u and the spectrum of B within [0, λ̄] (up to small imaginary
-        parts), for the chebyshev scheme; None when the flow has no such linear form."""
+        parts), for the chebyshev integrator; None when the flow has no such linear form."""
         if not self.symmetric_linear:
             return None
         K = self.heat_stiffness()
@@ -108,10 +134,12 @@ class Problem:
 
     @property
     def n_nodes(self) -> int:
+        """Number of unknowns per channel (#N)."""
         return self.disc.n_nodes if self.disc is not None else self.linear.shape[0]
 
     @property
     def is_linear(self) -> bool:
+        """Whether the right-hand side is linear in u (heat, or a fixed operator)."""
         return self.linear is not None or self.flow.linear
 
     def rhs(self, U: np.ndarray) -> np.ndarray:
@@ -144,6 +172,7 @@ class Problem:
         return self._lam
 
     def dt_stable(self) -> float:
+        """The explicit Euler step that is stable whatever the data: SAFETY · 2 / (λ̄ · max Φψ)."""
         bound = self.lambda_bound() * (1.0 if self.flow is None else self.flow.max_conductance)
         return SAFETY * 2.0 / bound if bound > 0 else math.inf
 
@@ -155,11 +184,11 @@ class Problem:
         if self.linear is not None:
             return np.ones(self.n_nodes), -self.linear
         if self.flow.linear:
-            return self.disc.mass, self.heat_stiffness(scipy=True)
+            return self.disc.mass, self.heat_stiffness(solve=True)
         J = self.disc.gradient(Ubar)
         Phi, g = self.flow.coefficients(J)
         m = self.disc.mass if g is None else self.disc.mass * np.sqrt(self.disc.to_nodes(g))
-        return m, self.disc.stiffness(Phi, channels)
+        return m, self.disc.stiffness(Phi, channels, reuse_pattern=True)
 
 
 def _clamp(U: np.ndarray, Unew: np.ndarray, nb) -> np.ndarray:
@@ -175,193 +204,231 @@ def _region_std(U: np.ndarray, region: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((R - R.mean(axis=0)) ** 2, axis=1))))
 
 
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """How :func:`integrate` advances the data, resolved once (:func:`resolve_plan`).
+
+    Attributes
+    ----------
+    integrator : "explicit", "semi-implicit" or "chebyshev" (never "auto")
+    order : 1 or 2
+    dt : float
+        Step size; chebyshev: the whole time.
+    nmax : int
+        Steps to take; with ``until_std`` the most steps allowed.
+    time : float or None
+        The total time, None for ``until_std`` without a cap.
+    clamp : bool
+        Clamp every explicit Euler stage (explicit integrator only).
+    until_std : float or None
+    region : (#R,) int64 or None
+    dt_stable : float
+        The problem's stable explicit step.
+    """
+
+    integrator: str
+    order: int
+    dt: float
+    nmax: int
+    time: float | None
+    clamp: bool
+    until_std: float | None
+    region: np.ndarray | None
+    dt_stable: float
+
+
+def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_steps: int = 1_000_000) -> Plan:
+    """The integrator, step size and number of steps for ``timing`` on ``problem``.
+
+    Parameters
+    ----------
+    problem : Problem
+    timing : TimeSpec
+    chebyshev : whether the problem has a Chebyshev form (Problem.chebyshev_form)
+    max_steps : the most steps ``until_std`` may take without a time
+
+    Returns
+    -------
+    Plan
+
+    Raises ParameterError (``integrator``) for chebyshev without a linear form,
+    and (``dt``) for an explicit step above the stable one.
+    """
+    integrator = timing.integrator
+    if integrator == "chebyshev" and not chebyshev:
+        raise ParameterError("integrator", "chebyshev solves linear heat only")
+    dt_stable = problem.dt_stable()
+    T, dt, steps, until_std = timing.total_time, timing.dt, timing.steps, timing.until_std
+    if integrator == "auto":
+        if chebyshev and until_std is None and not timing.fixed_steps:
+            integrator = "chebyshev"
+        elif dt is not None and dt > dt_stable:
+            integrator = "semi-implicit"
+        elif until_std is not None:
+            integrator = "explicit"
+        else:
+            integrator = "explicit" if T <= AUTO_EXPLICIT_MAX_STEPS * dt_stable else "semi-implicit"
+    if integrator == "explicit" and dt is not None and dt > dt_stable * (1 + 1e-12) and problem.linear is None:
+        raise ParameterError("dt", f"{dt:g} is unstable for the explicit integrator (stable up to {dt_stable:.4g}); "
+                                   "use a smaller dt or the semi-implicit integrator")
+    if until_std is None:
+        if steps is None:
+            if dt is not None:
+                steps = max(1, math.ceil(T / dt - 1e-9))
+            elif integrator == "explicit":
+                steps = max(1, math.ceil(T / dt_stable))
+            else:
+                steps = DEFAULT_IMPLICIT_STEPS
+        dt = T / steps if steps > 0 else 0.0
+        nmax = steps
+    else:
+        if dt is None:
+            dt = dt_stable if integrator == "explicit" else 10 * dt_stable
+        nmax = max_steps if T is None else max(1, math.ceil(T / dt - 1e-9))
+    return Plan(integrator=integrator, order=timing.order, dt=dt, nmax=nmax, time=T,
+                clamp=bool(timing.clamp and integrator == "explicit"), until_std=until_std, region=timing.region,
+                dt_stable=dt_stable)
+
+
 def integrate(
     problem: Problem,
     U0: np.ndarray,
-    time: float | None = None,
-    steps: int | None = None,
-    dt: float | None = None,
-    scheme: str = "auto",
-    order: int = 2,
-    clamp: bool = False,
-    until_std: float | None = None,
-    region: np.ndarray | None = None,
+    timing: TimeSpec,
+    *,
     max_steps: int = 1_000_000,
     project: Callable[[np.ndarray], np.ndarray] | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> tuple[np.ndarray, dict]:
-    """Advance U0 under the problem's flow.
+    """Advance U0 under the problem's flow as ``timing`` says.
 
     Parameters
     ----------
     problem : Problem
     U0 : (#N,) or (#N, C) float
-    time : total time T (world units²: heat variance σ² = 2T)
-    steps, dt : alternatively the number of steps and their size (either
-        with ``time``: the other is derived)
-    scheme : {"auto", "explicit", "semi-implicit"}
-    order : 1 or 2 (see module header)
-    clamp : clamp each explicit Euler stage to the neighbourhood min–max
-    until_std, region : stop as soon as the standard deviation of U over the
-        node indices ``region`` is ≤ until_std (``time`` then is a cap)
-    project : applied to U after every step (e.g. renormalize chromaticity)
+    timing : TimeSpec
+        Time (or FWHM), steps and dt, integrator, order, clamp, until_std
+        with its region (node indices); see the module header.
+    max_steps : the most steps ``until_std`` may take when no time caps it
+    project : applied to U after every step (e.g. renormalize chromaticity,
+        or the closest-point re-extension)
     progress : called with the fraction done
 
     Returns
     -------
     U : same shape as U0
-    info : dict — scheme, order, dt, steps, time, dt_stable, solver stats, seconds
+    info : dict — integrator, order, dt, steps, time, dt_stable_explicit,
+        lambda_max_bound, clamp, solver statistics, seconds
+
+    Examples
+    --------
+    >>> from meshlevel.explicit.discretization import mesh_discretization
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(3)
+    >>> U, info = integrate(Problem(mesh_discretization(V, F), Flow("heat")), V[:, 2], TimeSpec(time=0.1))
+    >>> info["integrator"], bool(abs(U / V[:, 2] - math.exp(-0.2)).max() < 0.01)
+    ('chebyshev', True)
     """
     t0 = _time.perf_counter()
     squeeze = U0.ndim == 1
     U = np.array(U0, dtype=np.float64).reshape(U0.shape[0], -1)
-    C = U.shape[1]
-    if order not in (1, 2):
-        raise UsageError(f"--order must be 1 or 2, got {order}")
-    if scheme not in SCHEMES:
-        raise UsageError(f"unknown scheme '{scheme}' ({', '.join(SCHEMES)})")
     cheb = problem.chebyshev_form()
-    if scheme == "chebyshev" and cheb is None:
-        raise UsageError("--scheme chebyshev solves linear heat only")
-    if scheme == "chebyshev" and until_std is not None:
-        raise UsageError("--scheme chebyshev jumps straight to the final time: it cannot stop at --until-std")
-    for name, v in (("time", time), ("dt", dt)):
-        if v is not None and (not np.isfinite(v) or v < 0):
-            raise UsageError(f"--{name} must be a finite number ≥ 0, got {v}")
-    if dt is not None and dt == 0:
-        raise UsageError("--dt must be > 0")
-    if steps is not None and steps < 0:
-        raise UsageError(f"--steps must be ≥ 0, got {steps}")
-    if until_std is not None:
-        if region is None or len(region) < 2:
-            raise UsageError("--until-std needs --region with at least two vertices")
-        if until_std < 0:
-            raise UsageError("--until-std must be ≥ 0")
-    elif time is None and (steps is None or dt is None) and not (steps is not None and steps == 0):
-        if steps is None and dt is None:
-            raise UsageError("give --time, --fwhm, --steps with --dt, or --until-std with --region")
-
-    dt_stable = problem.dt_stable()
-    # resolve the step plan
-    if time is not None and steps is not None and dt is not None and not math.isclose(steps * dt, time, rel_tol=1e-9):
-        raise UsageError(f"--steps × --dt = {steps * dt} differs from --time {time}")
-    if scheme == "auto":
-        if cheb is not None and until_std is None and dt is None and steps is None:
-            scheme = "chebyshev"
-        elif dt is not None and dt > dt_stable:
-            scheme = "semi-implicit"
-        elif until_std is not None:
-            scheme = "explicit"
-        else:
-            T = time if time is not None else (steps or 0) * (dt or dt_stable)
-            scheme = "explicit" if T <= AUTO_EXPLICIT_MAX_STEPS * dt_stable else "semi-implicit"
-    if scheme == "explicit" and dt is not None and dt > dt_stable * (1 + 1e-12) and problem.linear is None:
-        raise UsageError(
-            f"--dt {dt:g} is unstable for the explicit scheme (stable up to {dt_stable:.4g}); "
-            "use a smaller --dt or --scheme semi-implicit"
-        )
-    if until_std is None:
-        if time is None:
-            time = steps * dt
-        if steps is None:
-            if dt is not None:
-                steps = max(1, math.ceil(time / dt - 1e-9))
-            elif scheme == "explicit":
-                steps = max(1, math.ceil(time / dt_stable))
-            else:
-                steps = DEFAULT_IMPLICIT_STEPS
-        dt = time / steps if steps > 0 else 0.0
-        nmax = steps
-    else:
-        if dt is None:
-            dt = dt_stable if scheme == "explicit" else 10 * dt_stable
-        nmax = max_steps if time is None else max(1, math.ceil(time / dt - 1e-9))
-        region = np.asarray(region, dtype=np.int64)
-
+    plan = resolve_plan(problem, timing, chebyshev=cheb is not None, max_steps=max_steps)
     info: dict = {
-        "scheme": scheme,
-        "order": order,
-        "dt": dt,
-        "dt_stable_explicit": dt_stable,
+        "integrator": plan.integrator,
+        "order": plan.order,
+        "dt": plan.dt,
+        "dt_stable_explicit": plan.dt_stable,
         "lambda_max_bound": problem.lambda_bound(),
-        "clamp": bool(clamp and scheme == "explicit"),
+        "clamp": plan.clamp,
     }
-    if until_std is not None:
-        info["std_start"] = _region_std(U, region)
-
-    done = 0
-    cg_iters = 0
-    if scheme == "chebyshev":
-        if time is None:
-            time = steps * dt
-        scale = float(np.abs(U).max()) if U.size else 0.0
-        U, terms = chebyshev_exp(cheb[0], cheb[1], U, time)
-        if not np.all(np.isfinite(U)) or (U.size and np.abs(U).max() > 2.0 * scale + 1e-300):
-            # heat cannot double the data's largest magnitude: the spectrum left the interval
-            raise DataError("the Chebyshev heat series diverged (operator spectrum outside its bound); "
-                            "use --integrator explicit")
-        if project is not None:
-            U = project(U)
-        info.update(dt=time, chebyshev_terms=terms, tolerance=getattr(cheb[0], "tolerance", CHEBYSHEV_TOL),
-                    lambda_max_bound=cheb[1])
-        done, dt = 1, time
-    elif nmax > 0 and dt > 0:
-        if scheme == "explicit":
-            nb = problem.disc.neighbors if (clamp and problem.disc is not None) else None
-
-            def euler(V: np.ndarray) -> np.ndarray:
-                W = V + dt * problem.rhs(V)
-                return _clamp(V, W, nb) if nb is not None else W
-
-            for done in range(1, nmax + 1):
-                if order == 1:
-                    U = euler(U)
-                else:
-                    U = 0.5 * (U + euler(euler(U)))
-                if project is not None:
-                    U = project(U)
-                if progress is not None and done % 10 == 0:
-                    progress(done / nmax)
-                if until_std is not None and _region_std(U, region) <= until_std:
-                    break
+    if plan.until_std is not None:
+        info["std_start"] = _region_std(U, plan.region)
+    done, dt, cg_iters = 0, plan.dt, 0
+    if plan.integrator == "chebyshev":
+        U, extra = _chebyshev_run(U, plan, cheb, project)
+        info.update(extra)
+        done, dt = 1, plan.time
+    elif plan.nmax > 0 and plan.dt > 0:
+        if plan.integrator == "explicit":
+            U, done = _explicit_run(problem, U, plan, project, progress)
         else:
-            U, done, cg_iters = _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, progress)
-    else:
-        done = 0
-    if until_std is not None:
-        info["std_end"] = _region_std(U, region)
-        if info["std_end"] > until_std:
+            U, done, cg_iters = _semi_implicit_run(problem, U, plan, project, progress)
+    if plan.until_std is not None:
+        info["std_end"] = _region_std(U, plan.region)
+        if info["std_end"] > plan.until_std:
             raise DataError(
-                f"the standard deviation over the region is still {info['std_end']:.4g} > {until_std:g} "
-                f"after {done} steps (t = {done * dt:.4g}); raise --time or check the region"
+                f"the standard deviation over the region is still {info['std_end']:.4g} > {plan.until_std:g} "
+                f"after {done} steps (t = {done * dt:.4g}); raise the time or check the region"
             )
     if not np.all(np.isfinite(U)):
-        raise DataError("the flow produced non-finite values (unstable step?); try --scheme semi-implicit")
+        raise DataError("the flow produced non-finite values (unstable step?); try the semi-implicit integrator")
     info.update(steps=int(done), time=float(done * dt), seconds=_time.perf_counter() - t0)
-    if scheme == "semi-implicit" and not problem.is_linear:
+    if plan.integrator == "semi-implicit" and not problem.is_linear:
         info["cg_iterations"] = int(cg_iters)
     return (U[:, 0] if squeeze else U), info
 
 
-def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, progress):
+def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project) -> tuple[np.ndarray, dict]:
+    """exp(−T B) U in one series, then ``project`` once; refuses a diverged series (DataError)."""
+    B, lam = cheb
+    scale = float(np.abs(U).max()) if U.size else 0.0
+    U, terms = chebyshev_exp(B, lam, U, plan.time)
+    if not np.all(np.isfinite(U)) or (U.size and np.abs(U).max() > 2.0 * scale + 1e-300):
+        # heat cannot double the data's largest magnitude: the spectrum left the interval
+        raise DataError("the Chebyshev heat series diverged (operator spectrum outside its bound); "
+                        "use the explicit integrator")
+    if project is not None:
+        U = project(U)
+    return U, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": getattr(B, "tolerance", CHEBYSHEV_TOL),
+               "lambda_max_bound": lam}
+
+
+def _explicit_run(problem: Problem, U: np.ndarray, plan: Plan, project, progress) -> tuple[np.ndarray, int]:
+    """Forward Euler (order 1) or SSP-RK2 (order 2) steps, optionally clamped; returns (U, steps done)."""
+    nb = problem.disc.neighbors if (plan.clamp and problem.disc is not None) else None
+    dt, nmax = plan.dt, plan.nmax
+
+    def euler(V: np.ndarray) -> np.ndarray:
+        W = V + dt * problem.rhs(V)
+        return _clamp(V, W, nb) if nb is not None else W
+
+    done = 0
+    for done in range(1, nmax + 1):
+        if plan.order == 1:
+            U = euler(U)
+        else:
+            U = 0.5 * (U + euler(euler(U)))
+        if project is not None:
+            U = project(U)
+        if progress is not None and done % 10 == 0:
+            progress(done / nmax)
+        if plan.until_std is not None and _region_std(U, plan.region) <= plan.until_std:
+            break
+    return U, done
+
+
+def _semi_implicit_run(problem: Problem, U: np.ndarray, plan: Plan, project, progress) -> tuple[np.ndarray, int, int]:
+    """Backward Euler (order 1) or BDF2 (order 2) steps; returns (U, steps done, CG iterations)."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
     n, C = U.shape
-    coupled = problem.flow is not None and problem.flow.name == "beltrami" and problem.flow.coupled and C > 1 and not problem.flow.linear
+    dt, nmax = plan.dt, plan.nmax
+    flow = problem.flow
+    coupled = flow is not None and flow.name == "beltrami" and flow.coupled and C > 1 and not flow.linear
     Uprev = None
     factors: dict = {}
     cg_total = 0
     done = 0
     for done in range(1, nmax + 1):
-        bdf2 = order == 2 and Uprev is not None
+        bdf2 = plan.order == 2 and Uprev is not None
         a, rhs_old = (1.5, 2.0 * U - 0.5 * Uprev) if bdf2 else (1.0, U)
         Ubar = 2.0 * U - Uprev if bdf2 else U
         if problem.is_linear:
             if a not in factors:
                 m, K = problem.system(U, 1)
                 A = (sp.diags(a * m) + dt * K).tocsr()
-                # SuperLU fills in badly on large meshes (13 s for 164k vertices) and on band matrices: CG there
+                # sparse LU fills in badly on large meshes and on band (3-D) matrices: CG there
                 direct = problem.linear is not None or (n <= SPLU_MAX_NODES and not problem.disc.iterative)
                 factors[a] = (m, A, spla.splu(A.tocsc()) if direct else None)
             m, A, lu = factors[a]
@@ -392,7 +459,7 @@ def _semi_implicit(problem, U, dt, nmax, order, until_std, region, project, prog
             U = project(U)
         if progress is not None:
             progress(done / nmax)
-        if until_std is not None and _region_std(U, region) <= until_std:
+        if plan.until_std is not None and _region_std(U, plan.region) <= plan.until_std:
             break
     return U, done, cg_total
 

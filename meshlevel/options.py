@@ -162,6 +162,13 @@ class TimeSpec:
         return None
 
     @property
+    def requested_time(self) -> float | None:
+        """T as asked for by ``time`` or ``fwhm`` (None when steps × dt or ``until_std`` decide it)."""
+        if self.fwhm is not None:
+            return fwhm_to_time(self.fwhm)
+        return None if self.time is None else float(self.time)
+
+    @property
     def fixed_steps(self) -> bool:
         """Whether the caller fixed the steps or their size (no automatic step choice)."""
         return self.steps is not None or self.dt is not None
@@ -206,7 +213,7 @@ class GridSpec:
 
     voxel_size: float | None = None
     resolution: int | None = None
-    like: "Grid | None" = None
+    like: Grid | None = None
     margin: int | None = None
     band: float | None = None
     engine: str = "auto"
@@ -234,7 +241,7 @@ class GridSpec:
         if self.max_memory is not None and (not _finite(self.max_memory) or self.max_memory <= 0):
             raise ParameterError("max_memory", f"must be a number of bytes > 0, got {self.max_memory}")
 
-    def with_band(self, default: float) -> "GridSpec":
+    def with_band(self, default: float) -> GridSpec:
         """This spec with ``band`` set to ``default`` when it was left to the caller."""
         if self.band is not None:
             return self
@@ -242,7 +249,7 @@ class GridSpec:
 
         return replace(self, band=float(default))
 
-    def grid_for(self, vertices: np.ndarray, faces: np.ndarray) -> "Grid":
+    def grid_for(self, vertices: np.ndarray, faces: np.ndarray) -> Grid:
         """The grid for a mesh (#V by 3 vertices, #F by 3 faces): ``like``, or one chosen around it."""
         if self.like is not None:
             return self.like

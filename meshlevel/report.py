@@ -28,9 +28,9 @@ def input_record(path: str) -> dict:
 
 def versions() -> dict:
     """Versions of Python, meshlevel and the numerical libraries actually loaded."""
-    from . import __version__
-
     from importlib import metadata
+
+    from . import __version__
 
     out = {"meshlevel": __version__, "python": platform.python_version(), "numpy": np.__version__}
     # installed versions from package metadata: no import (scipy alone would cost 0.2 s)
@@ -64,7 +64,6 @@ def write_report(report: dict, path: str) -> None:
     """Write ``report`` as JSON (non-finite numbers as strings), atomically."""
     from .io import atomic_output
 
-    with atomic_output(path) as tmp:
-        with open(tmp, "w") as f:
-            json.dump(_clean(report), f, indent=2, sort_keys=False)
-            f.write("\n")
+    with atomic_output(path) as tmp, open(tmp, "w") as f:
+        json.dump(_clean(report), f, indent=2, sort_keys=False)
+        f.write("\n")

@@ -1,10 +1,13 @@
 """Smoothing of per-vertex fields on a triangle mesh: dispatch of flows and fields.
 
-smooth_surface(surface, fields, flow, ...) -> (Surface, report)
+smooth_surface(surface, fields, flow, timing, *, operator, mass, ...) -> (Surface, report)
 
 Reads nothing and writes nothing: it takes a Surface and returns a new one
 whose named fields are smoothed, plus a report dict (parameters, the
 integrator's actual dt and steps, timings, field statistics, warnings).
+
+Shared with the implicit backend (meshlevel.smooth_levelset):
+select_fields, field_stats, chromaticity_project, smooth_by_kind.
 
 Field kinds: scalars are one channel; vectors are C channels (heat, TV and
 Perona–Malik act channel by channel with a joint gradient norm, Beltrami
@@ -13,41 +16,39 @@ through one metric); colours ("rgb") either the same way as vectors
 on the unit sphere, renormalized after every step (color_mode="chromaticity",
 thesis §6.2.2).
 
-See also: meshlevel.integrate, meshlevel.flows, meshlevel.explicit.
+See also: meshlevel.integrate, meshlevel.flows, meshlevel.explicit,
+meshlevel.options (TimeSpec).
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (§6.2.2: colour as brightness and chromaticity).
+M. Meyer, M. Desbrun, P. Schröder and A. H. Barr, "Discrete
+differential-geometry operators for triangulated 2-manifolds",
+Visualization and Mathematics III, 2003 (cotangent operator, mixed
+Voronoi mass).
 """
 
 from __future__ import annotations
 
 import math
 import time as _time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .errors import DataError, UsageError
+from .errors import DataError, ParameterError, UsageError
 from .flows import Flow
 from .integrate import Problem, integrate
+from .options import TimeSpec
 from .surface import Surface
-
-OPERATORS = ("cotan", "parametric")
-MASSES = ("voronoi", "barycentric")
-COLOR_MODES = ("coupled", "chromaticity")
+from .vocabulary import COLOR_MODES, MASSES, OPERATORS
 
 
-def fwhm_to_time(fwhm: float) -> float:
-    """Heat time whose Gaussian has this full width at half maximum: FWHM = 4√(ln2·t)."""
-    if not np.isfinite(fwhm) or fwhm < 0:
-        raise UsageError(f"--fwhm must be a finite number ≥ 0, got {fwhm}")
-    return fwhm**2 / (16.0 * math.log(2.0))
-
-
-def resolve_time(time: float | None, fwhm: float | None) -> float | None:
-    """The flow time from --time or --fwhm (one of them, or neither for step-based runs)."""
-    if fwhm is None:
-        return time
-    if time is not None:
-        raise UsageError("give either --time or --fwhm, not both")
-    return fwhm_to_time(fwhm)
+def check_choice(parameter: str, value: str, choices: Sequence[str]) -> None:
+    """Refuse (ParameterError naming ``parameter``) a ``value`` not among ``choices`` (vocabulary)."""
+    if value not in choices:
+        raise ParameterError(parameter, f"must be one of {', '.join(choices)}, got {value!r}")
 
 
 def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> list[str]:
@@ -70,6 +71,7 @@ def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> lis
 
 
 def field_stats(values: np.ndarray) -> dict:
+    """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
     v = values.reshape(values.shape[0], -1)
     return {
         "min": float(v.min()) if v.size else None,
@@ -116,7 +118,7 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
         edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
         if geometry is not None:
             geometry = tuple(g[~bad] for g in geometry)
-    # only what the operators need to know: the full mesh_report costs more than the smoothing
+    # only what the operators need to know: diagnostics.mesh_report computes far more than they read
     per_edge = np.bincount(face_edges.ravel(), minlength=len(edges))
     nm = int(np.count_nonzero(per_edge > 2))
     used = int(np.count_nonzero(np.bincount(surface.faces.ravel(), minlength=surface.n_vertices)))
@@ -132,12 +134,18 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     if nm:
         msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
         if not allow_nonmanifold:
-            raise DataError(msg + "; repair it, or pass --allow-nonmanifold to smooth anyway")
-        warnings.append(msg + "; smoothing anyway (--allow-nonmanifold)")
+            raise DataError(msg + "; repair it, or allow non-manifold meshes (allow_nonmanifold) to smooth anyway")
+        warnings.append(msg + "; smoothing anyway (allow_nonmanifold)")
     return surface, warnings, report
 
 
-def _chromaticity_project(U: np.ndarray) -> np.ndarray:
+def chromaticity_project(U: np.ndarray) -> np.ndarray:
+    """Each row of the (#N, C) colours U scaled onto the unit sphere (its chromaticity).
+
+    Rows of norm ≤ 1e-12 (black) have no direction: they become grey,
+    (1, …, 1)/√C. Used after every step of the chromaticity flow
+    (thesis §6.2.2), on both backends.
+    """
     r = np.linalg.norm(U, axis=1, keepdims=True)
     grey = np.full((1, U.shape[1]), 1.0 / math.sqrt(U.shape[1]))
     return np.where(r > 1e-12, U / np.where(r > 1e-12, r, 1.0), grey)
@@ -154,7 +162,7 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     """
     if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
         b_new, info_b = run(np.linalg.norm(U, axis=1, keepdims=True), flow, False)
-        c_new, info_c = run(_chromaticity_project(U), flow, True)
+        c_new, info_c = run(chromaticity_project(U), flow, True)
         R, info = np.clip(b_new, 0, None) * c_new, {"brightness": info_b, "chromaticity": info_c}
     elif U.shape[1] > 1 and flow.name == "beltrami" and not flow.coupled and not flow.linear:
         cols = [run(U[:, [c]], flow, False) for c in range(U.shape[1])]
@@ -170,18 +178,10 @@ def smooth_surface(
     surface: Surface,
     fields: Sequence[str],
     flow: Flow,
+    timing: TimeSpec,
     *,
-    time: float | None = None,
-    fwhm: float | None = None,
-    steps: int | None = None,
-    dt: float | None = None,
-    scheme: str = "auto",
-    order: int = 2,
     operator: str = "cotan",
     mass: str = "voronoi",
-    clamp: bool = False,
-    until_std: float | None = None,
-    region: np.ndarray | None = None,
     color_mode: str = "coupled",
     allow_nonmanifold: bool = False,
     geometry=None,
@@ -194,13 +194,15 @@ def smooth_surface(
     surface : Surface
     fields : names of fields of ``surface`` to smooth (all of them if empty)
     flow : Flow
-    time, fwhm, steps, dt, scheme, order, clamp, until_std, region :
-        see :func:`meshlevel.integrate.integrate`; ``fwhm`` (world units)
-        is converted to time by FWHM = 4√(ln2·t).
-    operator : {"cotan", "parametric"}  (parametric: heat only)
-    mass : {"voronoi", "barycentric"}
-    color_mode : {"coupled", "chromaticity"}
+    timing : TimeSpec
+        How long and how (see :func:`meshlevel.integrate.integrate`); its
+        ``region`` lists vertex indices.
+    operator : one of vocabulary.OPERATORS ("parametric": heat only)
+    mass : one of vocabulary.MASSES
+    color_mode : one of vocabulary.COLOR_MODES
+    allow_nonmanifold : smooth a mesh with non-manifold edges (with a warning)
     geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
+    progress : called with the fraction done
 
     Returns
     -------
@@ -212,29 +214,23 @@ def smooth_surface(
     >>> from meshlevel.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
-    >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), time=0.1)
+    >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
     >>> bool(abs(out.fields["z"] / V[:, 2] - math.exp(-0.2)).max() < 0.01)
     True
     """
     from .explicit.discretization import mesh_discretization
+    from .explicit.massmatrix import corner_geometry
 
     t_start = _time.perf_counter()
-    if operator not in OPERATORS:
-        raise UsageError(f"unknown operator '{operator}' (choose from {', '.join(OPERATORS)})")
-    if mass not in MASSES:
-        raise UsageError(f"unknown mass '{mass}' (choose from {', '.join(MASSES)})")
-    if color_mode not in COLOR_MODES:
-        raise UsageError(f"unknown color mode '{color_mode}' (choose from {', '.join(COLOR_MODES)})")
+    check_choice("operator", operator, OPERATORS)
+    check_choice("mass", mass, MASSES)
+    check_choice("color_mode", color_mode, COLOR_MODES)
     if operator == "parametric" and not flow.linear:
-        raise UsageError("--operator parametric is an isotropic operator: use it with --flow heat")
-    time = resolve_time(time, fwhm)
+        raise ParameterError("operator", "parametric is an isotropic operator: use it with the heat flow")
     names = select_fields(surface.fields, fields, "the input", "vertices", "name one with --field-file")
-    if region is not None:
-        region = np.asarray(region)
-        if region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
-            raise DataError(f"--region lists vertex indices outside 0..{surface.n_vertices - 1}")
-
-    from .explicit.massmatrix import corner_geometry
+    region = timing.region
+    if region is not None and region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
+        raise DataError(f"the region lists vertex indices outside 0..{surface.n_vertices - 1}")
 
     if geometry is None:
         geometry = corner_geometry(surface.vertices, surface.faces)
@@ -250,8 +246,6 @@ def smooth_surface(
 
     out = surface.copy()
     per_field: dict = {}
-    kw = dict(time=time, steps=steps, dt=dt, scheme=scheme, order=order, clamp=clamp,
-              until_std=until_std, region=region)
     for name in names:
         values = surface.fields[name]
         kind = surface.kind(name)
@@ -260,7 +254,7 @@ def smooth_surface(
 
         def run(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
             prob = Problem(disc, fl) if linear is None else Problem(linear=linear)
-            return integrate(prob, data, project=_chromaticity_project if renorm else None, progress=progress, **kw)
+            return integrate(prob, data, timing, project=chromaticity_project if renorm else None, progress=progress)
 
         R, info = smooth_by_kind(U, kind, flow, color_mode, run)
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
@@ -279,8 +273,9 @@ def smooth_surface(
         "mass": mass if operator == "cotan" else None,
         "flow": flow.describe(),
         "color_mode": color_mode,
-        "time_requested": time,
-        "fwhm_requested": fwhm,
+        "time_requested": timing.requested_time,
+        "fwhm_requested": timing.fwhm,
+        "timing": timing.describe(),
         "mesh": diag,
         "fields": per_field,
         "warnings": warnings,

@@ -1,8 +1,8 @@
 """Smoothing of band fields on a level set: the implicit backend's dispatch.
 
-smooth_levelset(ls, fields, flow, scheme="closest-point", ...) -> (LevelSet, report)
+smooth_levelset(ls, fields, flow, timing, *, scheme="closest-point", ...) -> (LevelSet, report)
 
-Schemes (meshlevel.implicit):
+Schemes (vocabulary.SCHEMES; meshlevel.implicit):
 
 closest-point (default)
     The Closest Point Method: the flat 3-D operator on the band, followed by
@@ -21,23 +21,39 @@ Time is in the same units as on meshes (world units², σ² = 2T for heat).
 
 See also: meshlevel.smooth (meshes), meshlevel.chain (mesh → level set →
 mesh), meshlevel.implicit.
+
+References
+----------
+S. J. Ruuth and B. Merriman, "A simple embedding method for solving
+partial differential equations on surfaces", J. Comput. Phys. 227, 2008
+(the Closest Point Method).
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (the projected-gradient scheme).
 """
 
 from __future__ import annotations
 
 import math
 import time as _time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from .errors import DataError, UsageError
+from .errors import DataError, ParameterError
 from .flows import Flow
 from .integrate import Problem, integrate
 from .levelset import LevelSet
-from .smooth import _chromaticity_project, field_stats, resolve_time, select_fields, smooth_by_kind
+from .options import TimeSpec
+from .smooth import (
+    check_choice,
+    chromaticity_project,
+    field_stats,
+    select_fields,
+    smooth_by_kind,
+)
+from .vocabulary import COLOR_MODES, SCHEMES
 
-IMPLICIT_SCHEMES = ("closest-point", "projection")
 MAX_EXPLICIT_STEPS = 2000
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
 
@@ -74,15 +90,9 @@ def smooth_levelset(
     ls: LevelSet,
     fields: Sequence[str],
     flow: Flow,
+    timing: TimeSpec,
     *,
     scheme: str = "closest-point",
-    time: float | None = None,
-    fwhm: float | None = None,
-    steps: int | None = None,
-    dt: float | None = None,
-    integrator: str = "auto",
-    order: int = 2,
-    clamp: bool = False,
     color_mode: str = "coupled",
     vertices: np.ndarray | None = None,
     faces: np.ndarray | None = None,
@@ -96,27 +106,46 @@ def smooth_levelset(
     ls : LevelSet
     fields : field names (all if empty)
     flow : Flow
-    scheme : {"closest-point", "projection"}
-    time, fwhm, steps, dt, integrator, order, clamp : as for meshes
-        (meshlevel.integrate.integrate; ``integrator`` is its ``scheme``)
-    vertices, faces : the source mesh; its exact closest points are used only with
-        ``exact_closest_points=True``: on a polyhedron the closest-point map is
-        kinked at every edge and the extension with it, which costs accuracy
-        (unit icosphere, 5 subdivisions, 79³: 0.65 % against 0.062 % with the
-        closest points from ψ, x − ψ∇ψ, whose central differences smooth the kinks)
+    timing : TimeSpec
+        As for meshes (meshlevel.integrate.integrate); ``until_std`` is
+        read on meshes only.
+    scheme : one of vocabulary.SCHEMES
+    color_mode : one of vocabulary.COLOR_MODES
+    vertices, faces : (#V, 3) and (#F, 3), the source mesh. Where ψ has a
+        ridge its exact closest points replace x − ψ∇ψ; everywhere only
+        with ``exact_closest_points=True``: on a polyhedron the
+        closest-point map is kinked at every edge and the extension with
+        it, which costs accuracy (unit icosphere, 5 subdivisions, 79³:
+        0.65 % against 0.062 % with the closest points from ψ, whose
+        central differences smooth the kinks)
+    progress : called with the fraction done
 
     Returns
     -------
     LevelSet (a copy with the fields smoothed), report dict
+
+    Examples
+    --------
+    >>> from meshlevel.convert.pipeline import mesh_to_levelset
+    >>> from meshlevel.options import GridSpec
+    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.surface import Surface
+    >>> V, F = icosphere(4)
+    >>> ls, _ = mesh_to_levelset(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], GridSpec(resolution=40))
+    >>> out, rep = smooth_levelset(ls, ["z"], Flow("heat"), TimeSpec(time=0.1))
+    >>> rep["scheme"], rep["fields"]["z"]["integrator"]["integrator"]
+    ('closest-point', 'chebyshev')
     """
     from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
     from .implicit.projection import projection_discretization
     from .implicit.stencil import orthogonal_axes
 
     t0 = _time.perf_counter()
-    if scheme not in IMPLICIT_SCHEMES:
-        raise UsageError(f"unknown implicit scheme '{scheme}' (choose from {', '.join(IMPLICIT_SCHEMES)})")
-    time = resolve_time(time, fwhm)
+    check_choice("scheme", scheme, SCHEMES)
+    check_choice("color_mode", color_mode, COLOR_MODES)
+    if timing.until_std is not None:
+        raise ParameterError("until_std", "is read on meshes only (smooth_surface)")
+    time = timing.requested_time
     # NaN on band voxels: the data do not cover the band (a field volume masked to a ribbon, say)
     names = select_fields(ls.fields, fields, "the level set", "band voxels",
                           "convert the mesh with --field or --field-file")
@@ -155,37 +184,38 @@ def smooth_levelset(
         def run(data: np.ndarray, fl: Flow, renorm: bool):
             if scheme == "projection":
                 prob = Problem(projection_discretization(ls), fl)
-                return integrate(prob, data, time=time, steps=steps, dt=dt, scheme=integrator, order=order, clamp=clamp,
-                                 project=_chromaticity_project if renorm else None, progress=progress)
-            # heat on an orthogonal grid: one Chebyshev series of the stabilized operator, ≈ 3× fewer
+                return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
+                                 progress=progress)
+            integrator, steps, dt = timing.integrator, timing.steps, timing.dt
+            # heat on an orthogonal grid: one Chebyshev series of the stabilized operator, with fewer
             # extensions than SSP-RK2 steps (ClosestPointProblem.chebyshev_form)
-            cheb_ok = fl.linear and steps is None and dt is None and orthogonal_axes(ls.affine)
+            cheb_ok = fl.linear and not timing.fixed_steps and orthogonal_axes(ls.affine)
             if integrator == "chebyshev" and not cheb_ok:
-                raise UsageError("--integrator chebyshev on the closest-point scheme needs heat, --time or --fwhm "
-                                 "(not --steps/--dt), and a grid with orthogonal axes")
+                raise ParameterError("integrator", "chebyshev on the closest-point scheme needs heat, a time or an "
+                                                   "FWHM (not steps or dt), and a grid with orthogonal axes")
             use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
-            reach = 1 if use_cheb or order == 1 else 2
+            reach = 1 if use_cheb or timing.order == 1 else 2
             # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would
-            # carry data from bank to bank (fsaverage5 pial: 46 vertices off the mesh result by > 0.1, none
-            # once the ridge is cut; cutting made the stepped scheme worse: 11 such vertices instead of 0)
+            # carry data from bank to bank: the series cuts the ridge's stencil edges; the stepped scheme,
+            # re-extended after every step, does not need the cut and is less accurate with it
             prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb)
             for w in prob.warnings:
                 if w not in warnings:
                     warnings.append(w)
             cut_edges[0] = prob.cut_edges
-            proj = (lambda U: _chromaticity_project(extend(U))) if renorm else extend
+            proj = (lambda U: chromaticity_project(extend(U))) if renorm else extend
             sch, st = ("chebyshev" if use_cheb else integrator), steps
-            T_total = time if time is not None else (steps or 0) * (dt or 0)
             if sch == "auto":
                 # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
-                # extension per step, where each semi-implicit step needs a CG solve (≈ 1.6× the time on the
-                # icosphere at 79³ for 1/2 the steps, same accuracy); semi-implicit only for very long runs
+                # extension per step, where each semi-implicit step needs a CG solve for twice the step at
+                # the same accuracy; semi-implicit only for very long runs
+                T_total = timing.total_time or 0.0
                 n_expl = math.ceil(T_total / prob.dt_stable()) if dt is None else (steps or 0)
                 sch = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
             if sch == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
-            return integrate(prob, extend(data), time=time, steps=st, dt=dt, scheme=sch, order=order, clamp=clamp,
-                             project=proj, progress=progress)
+            return integrate(prob, extend(data), replace(timing, integrator=sch, steps=st), project=proj,
+                             progress=progress)
 
         R, info = smooth_by_kind(U0, kind, flow, color_mode, run)
         v = ls.fields[name]
@@ -204,6 +234,7 @@ def smooth_levelset(
         "voxel_size": ls.h,
         "distance_check": dist,
         "time_requested": time,
+        "timing": timing.describe(),
         "fields": per_field,
         "warnings": warnings,
         "timings": {"operators": t_ops, "total": _time.perf_counter() - t0},

@@ -80,7 +80,7 @@ class Surface:
         if kind is not None:
             self.kinds[name] = kind
 
-    def copy(self) -> "Surface":
+    def copy(self) -> Surface:
         return Surface(
             self.vertices.copy(),
             self.faces.copy(),

@@ -1,12 +1,11 @@
 """Volume data smoothed along a surface: fMRI voxels along the cortex, not across a sulcus.
 
-smooth_volume_along_surface(volumes, affine, surface, flow, ...) -> (out, report)
-    ψ of the surface on the data's own grid (the ``--like`` grid: exact
-    shape and affine), then the data's band voxels smoothed along the level
+smooth_volume_along_surface(volumes, affine, surface, flow, timing, grid, *, outside) -> (out, report)
+    ψ of the surface on the data's own grid (exact shape and affine), then the data's band voxels smoothed along the level
     sets of ψ with the projected-gradient scheme — every level set, so each
     depth of the cortical ribbon diffuses within itself — and voxels outside
     the band left untouched, zeroed or set to NaN.
-smooth_nifti_along_surface(in_path, out_path, surface, flow, ...) -> report
+smooth_nifti_along_surface(in_path, out_path, surface, flow, timing, grid, *, outside) -> report
     the same for NIfTI files, volume by volume: a 4-D series is read one
     volume at a time and written through a memory-mapped temporary file, so
     a series larger than memory is processed in chunks.
@@ -15,25 +14,45 @@ Leaks: where two banks of a sulcus are closer than the band is wide,
 band voxels see both (convert.folds); they are counted and reported with
 the voxel size that would avoid them.
 
+The grid is always the data's own: the GridSpec given carries the band
+(3 voxels when None), the distance engine, the sign method and the memory
+cap; a voxel size, resolution or reference grid in it is refused
+(ParameterError).
+
 See also: meshlevel.convert (grid_like, mesh_to_levelset),
 meshlevel.implicit.projection, meshlevel.integrate.
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006 (the projected-gradient scheme on every level set).
 """
 
 from __future__ import annotations
 
 import os
 import time as _time
+from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
-from .errors import DataError, UsageError
+from .errors import DataError, ParameterError
 from .flows import Flow
+from .options import GridSpec, TimeSpec
 from .surface import Surface
+from .vocabulary import OUTSIDE
 
-OUTSIDE = ("keep", "zero", "nan")
+
+def _data_grid_spec(grid: GridSpec) -> GridSpec:
+    """``grid`` with its band defaulted to 3 voxels, refusing what would choose another grid than the data's."""
+    for name in ("voxel_size", "resolution", "like"):
+        if getattr(grid, name) is not None:
+            raise ParameterError(name, "cannot be set for volume data: they are smoothed on their own grid")
+    return grid.with_band(3.0)
 
 
-def _prepare(shape, affine, surface: Surface, flow: Flow, band: float, engine: str, sign: str, max_memory):
+def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
     from .convert.folds import count_folds
     from .convert.grid import grid_like
     from .convert.pipeline import mesh_to_levelset
@@ -44,12 +63,12 @@ def _prepare(shape, affine, surface: Surface, flow: Flow, band: float, engine: s
     ijk = grid.world_to_index(surface.vertices)
     inside = np.all((ijk >= -0.5) & (ijk <= np.array(grid.shape) - 0.5), axis=1)
     if not inside.any():
-        raise DataError("the --surface does not overlap the volume: none of its vertices lies inside the data's grid "
+        raise DataError("the surface does not overlap the volume: none of its vertices lies inside the data's grid "
                         "(same space? check the affine / the surface's coordinate system)")
     bare = Surface(surface.vertices, surface.faces, source=surface.source)
-    ls, crep = mesh_to_levelset(bare, [], grid, band=band, engine=engine, sign=sign, max_memory=max_memory)
+    ls, crep = mesh_to_levelset(bare, [], replace(spec, like=grid, margin=None))
     if ls.n_band == 0:
-        raise DataError("the --surface does not overlap the volume: no voxel lies within the band")
+        raise DataError("the surface does not overlap the volume: no voxel lies within the band")
     problem = Problem(projection_discretization(ls), flow)
     folds = count_folds(ls, surface.vertices, surface.faces)
     crep["surface_vertices_inside_grid"] = float(inside.mean())
@@ -61,41 +80,51 @@ def smooth_volume_along_surface(
     affine: np.ndarray,
     surface: Surface,
     flow: Flow,
+    timing: TimeSpec,
+    grid: GridSpec,
     *,
-    band: float = 3.0,
-    time: float | None = None,
-    fwhm: float | None = None,
-    steps: int | None = None,
-    dt: float | None = None,
-    integrator: str = "auto",
     outside: str = "keep",
-    engine: str = "auto",
-    sign: str = "auto",
-    max_memory: int | None = None,
-    progress=None,
+    progress: Callable[[float], None] | None = None,
 ) -> tuple[np.ndarray, dict]:
-    """Smooth (X, Y, Z) or (X, Y, Z, T) data along the surface's level sets (see module header)."""
+    """Smooth (X, Y, Z) or (X, Y, Z, T) data along the surface's level sets (see module header).
+
+    Parameters
+    ----------
+    volumes : (X, Y, Z) or (X, Y, Z, T) float
+    affine : (4, 4) voxel index → world (the surface's coordinates)
+    surface : Surface
+    flow : Flow
+    timing : TimeSpec (``until_std`` is read on meshes only)
+    grid : GridSpec: band (3 voxels when None), engine, sign, max_memory
+    outside : one of vocabulary.OUTSIDE: voxels outside the band kept, zeroed or NaN
+    progress : called with the fraction of volumes done
+
+    Returns
+    -------
+    out : float64 array of the shape of ``volumes``
+    report : dict
+    """
     data = np.asarray(volumes)
     out = np.array(data, dtype=np.float64, copy=True)
     rep = _run(data.shape, affine, surface, flow, lambda t: data[..., t] if data.ndim == 4 else data,
                lambda t, v: out.__setitem__((Ellipsis, t) if data.ndim == 4 else Ellipsis, v),
-               band=band, time=time, fwhm=fwhm, steps=steps, dt=dt, integrator=integrator, outside=outside,
-               engine=engine, sign=sign, max_memory=max_memory, progress=progress)
+               timing, grid, outside, progress)
     return out, rep
 
 
-def _run(shape, affine, surface, flow, get, put, *, band, time, fwhm, steps, dt, integrator, outside, engine, sign,
-         max_memory, progress):
+def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpec, outside: str, progress):
+    """The volume loop: ``get(t)`` reads volume t, ``put(t, v)`` stores its result."""
     from .integrate import integrate
-    from .smooth import resolve_time
+    from .smooth import check_choice
 
-    if outside not in OUTSIDE:
-        raise UsageError(f"--outside must be one of {', '.join(OUTSIDE)}")
+    check_choice("outside", outside, OUTSIDE)
+    if timing.until_std is not None:
+        raise ParameterError("until_std", "is read on meshes only (smooth_surface)")
+    spec = _data_grid_spec(grid)
     if len(shape) not in (3, 4):
         raise DataError(f"volume data must be 3-D or 4-D, got shape {tuple(shape)}")
-    time = resolve_time(time, fwhm)
     t0 = _time.perf_counter()
-    ls, problem, crep, folds = _prepare(shape, affine, surface, flow, band, engine, sign, max_memory)
+    ls, problem, crep, folds = _prepare(shape, affine, surface, flow, spec)
     t_prep = _time.perf_counter() - t0
     n_t = shape[3] if len(shape) == 4 else 1
     idx = ls.band_index
@@ -105,17 +134,15 @@ def _run(shape, affine, surface, flow, get, put, *, band, time, fwhm, steps, dt,
         warnings.append(
             f"{folds['fold_voxels']} band voxels ({100 * folds['fold_fraction']:.2f}%) lie between two sheets of the "
             f"surface: data can leak across there; a voxel size ≤ {folds.get('voxel_size_to_avoid', float('nan')):.3g} "
-            "or a thinner --band would avoid it"
+            "or a thinner band would avoid it"
         )
-    nonfinite = 0
     for t in range(n_t):  # one volume at a time: memory stays at one volume whatever the series length
         vol = np.asarray(get(t), dtype=np.float64)
         u = vol.reshape(-1)[idx]
         bad = ~np.isfinite(u)
         if bad.any():
-            nonfinite += int(bad.sum())
             raise DataError(f"volume {t} has {int(bad.sum())} NaN/inf voxels inside the band")
-        u_s, info = integrate(problem, u, time=time, steps=steps, dt=dt, scheme=integrator)
+        u_s, info = integrate(problem, u, timing)
         res = vol.copy()
         if outside == "zero":
             res[:] = 0.0
@@ -134,6 +161,7 @@ def _run(shape, affine, surface, flow, get, put, *, band, time, fwhm, steps, dt,
         "volumes": int(n_t),
         "outside": outside,
         "integrator": info,
+        "timing": timing.describe(),
         "conversion": crep,
         "folds": folds,
         "warnings": warnings,
@@ -142,8 +170,23 @@ def _run(shape, affine, surface, flow, get, put, *, band, time, fwhm, steps, dt,
     return report
 
 
-def smooth_nifti_along_surface(in_path: str, out_path: str, surface: Surface, flow: Flow, **kw) -> dict:
-    """File version of :func:`smooth_volume_along_surface`: streams 4-D series volume by volume."""
+def smooth_nifti_along_surface(
+    in_path: str,
+    out_path: str,
+    surface: Surface,
+    flow: Flow,
+    timing: TimeSpec,
+    grid: GridSpec,
+    *,
+    outside: str = "keep",
+    progress: Callable[[float], None] | None = None,
+) -> dict:
+    """File version of :func:`smooth_volume_along_surface`: streams 4-D series volume by volume.
+
+    Reads ``in_path`` (NIfTI), writes ``out_path`` (NIfTI, float32, the
+    input's header and affine) atomically; the other parameters are
+    smooth_volume_along_surface's. Returns its report.
+    """
     import nibabel as nib
 
     from .io import atomic_output
@@ -151,12 +194,11 @@ def smooth_nifti_along_surface(in_path: str, out_path: str, surface: Surface, fl
     try:
         img = nib.load(in_path)
         shape = img.shape
-    except Exception as err:  # nibabel raises many kinds for a bad file
+    except Exception as err:  # noqa: BLE001 (nibabel raises many kinds for a bad file)
         raise DataError(f"cannot read {in_path} as NIfTI: {err}") from None
     if len(shape) == 4 and shape[3] == 1:
         shape = shape[:3]
     proxy = img.dataobj
-    folder = os.path.dirname(os.path.abspath(out_path))
     with atomic_output(out_path) as tmp:
         buf_path = tmp + ".buffer.npy"
         try:
@@ -171,15 +213,14 @@ def smooth_nifti_along_surface(in_path: str, out_path: str, surface: Surface, fl
                 else:
                     buf[...] = v
 
-            rep = _run(shape, img.affine, surface, flow, get, put, **kw)
+            rep = _run(shape, img.affine, surface, flow, get, put, timing, grid, outside, progress)
             buf.flush()
             hdr = img.header.copy()
             hdr.set_data_dtype(np.float32)
             out = nib.Nifti1Image(buf, img.affine, hdr)
             nib.save(out, tmp)
-            del buf, out
+            buf = out = None  # release the memory map before its file is removed
         finally:
             if os.path.exists(buf_path):
                 os.remove(buf_path)
-    del folder
     return rep

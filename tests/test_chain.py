@@ -12,6 +12,7 @@ from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
 from meshlevel.io import write_surface
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
 from meshlevel.surface import Surface
@@ -35,7 +36,7 @@ def test_chained_heat_on_the_sphere_converges(ico5):
     ref = sphere_exact(V, T)
     rows = []
     for res in (20, 32, 40, None):  # None: the default grid (79³ here)
-        out, rep = smooth_surface_implicit(ico5, ["u"], Flow("heat"), time=T, resolution=res)
+        out, rep = smooth_surface_implicit(ico5, ["u"], Flow("heat"), TimeSpec(time=T), GridSpec(resolution=res))
         err = np.linalg.norm(out.fields["u"] - ref) / np.linalg.norm(ref)
         rows.append((rep["conversion"]["grid"]["shape"][0], rep["conversion"]["band"]["voxels"], err,
                      rep["transfer"]["data"]["u"]["relative_rms"]))
@@ -50,8 +51,8 @@ def test_chained_heat_on_the_sphere_converges(ico5):
 
 @pytest.mark.parametrize("flow", [Flow("beltrami", beta=0.1), Flow("tv", epsilon=0.1)], ids=["beltrami", "tv"])
 def test_implicit_agrees_with_explicit(ico5, flow):
-    imp, rep = smooth_surface_implicit(ico5, ["u"], flow, time=T)
-    exp, _ = smooth_surface(ico5, ["u"], flow, time=T)
+    imp, rep = smooth_surface_implicit(ico5, ["u"], flow, TimeSpec(time=T), GridSpec())
+    exp, _ = smooth_surface(ico5, ["u"], flow, TimeSpec(time=T))
     a, b = exp.fields["u"], imp.fields["u"]
     diff = np.linalg.norm(a - b) / np.linalg.norm(a)
     floor = rep["transfer"]["data"]["u"]["relative_rms"]

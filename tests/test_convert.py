@@ -13,6 +13,7 @@ from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
+from meshlevel.options import GridSpec
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
 from meshlevel_cli.main import main
@@ -180,15 +181,15 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     V, F = icosphere(3)
     s = Surface(V, F, {"u": sphere_field(V)})
     g = grid_for_mesh(V, F, resolution=40, band=3)
-    ls_e, rep_e = mesh_to_levelset(s, ["u"], g, band=3, engine="embree")
-    ls_o, rep_o = mesh_to_levelset(s, ["u"], g, band=3, engine="octree")
+    ls_e, rep_e = mesh_to_levelset(s, ["u"], GridSpec(like=g, band=3, engine="embree"))
+    ls_o, rep_o = mesh_to_levelset(s, ["u"], GridSpec(like=g, band=3, engine="octree"))
     assert rep_e["distance_engine"] == "igl" and rep_e["sign"]["method"] == "rays"
     assert "embree" in rep_e["sign"]["why"]
     assert np.array_equal(ls_e.band_index, ls_o.band_index)
     b = ls_o.band_index
     assert np.abs(ls_e.psi.ravel()[b] - ls_o.psi.ravel()[b]).max() < 1e-12  # same distances, same signs
     # an explicit sign method still wins
-    _, rep_w = mesh_to_levelset(s, [], g, band=3, engine="embree", sign="winding")
+    _, rep_w = mesh_to_levelset(s, [], GridSpec(like=g, band=3, engine="embree", sign="winding"))
     assert rep_w["sign"]["method"] == "winding"
     write_surface(s, str(tmp_path / "in.ply"))
     r = run("convert", tmp_path / "in.ply", tmp_path / "x.npz", "--engine", "embree", "--resolution", 40)
@@ -216,7 +217,7 @@ def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
         A = g.affine.copy()
         A[:3, 3] += crop * A[:3, :3].sum(axis=1)
         g = Grid(shape=tuple(n - 2 * crop for n in g.shape), affine=A)
-    ls, _ = mesh_to_levelset(s, [], g, band=3, sign="winding")
+    ls, _ = mesh_to_levelset(s, [], GridSpec(like=g, band=3, sign="winding"))
     if crop:
         ijk = g.flat_to_ijk(ls.band_index)
         assert np.any(ijk == np.array(g.shape) - 1) and np.any(ijk == 0)

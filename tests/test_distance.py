@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from meshlevel.options import GridSpec
 import meshlevel.convert.distance as distance_mod
 from meshlevel.convert.distance import band_distances, closest_points_on_triangles
 from meshlevel.convert.grid import Grid, grid_for_mesh, grid_like
@@ -397,7 +398,7 @@ def test_near_distance_equals_brute_force(shape):
 
     V, F = icosphere(2) if shape == "sphere" else torus(1.0, 0.35, 24, 12)
     s = Surface(V, F)
-    ls, _ = mesh_to_levelset(s, [], grid_for_mesh(V, F, resolution=40, band=3), band=3)
+    ls, _ = mesh_to_levelset(s, [], GridSpec(like=grid_for_mesh(V, F, resolution=40, band=3), band=3))
     rng = np.random.default_rng(6)
     band_pts = ls.band_points()
     P = np.concatenate([levelset_to_mesh(ls, fields=[]).vertices,

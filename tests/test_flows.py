@@ -7,6 +7,7 @@ from conftest import random_mesh, random_sphere
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
 from meshlevel.integrate import Problem, integrate
+from meshlevel.options import TimeSpec
 from meshlevel.shapes import grid, icosphere
 
 FLOWS = [Flow("heat"), Flow("tv", epsilon=0.1), Flow("perona-malik", kappa=0.5),
@@ -22,7 +23,7 @@ def test_constants_are_in_the_kernel(flow, channels):
     r = Problem(d, flow).rhs(U)
     assert np.abs(r).max() < 1e-12
     for scheme in ("explicit", "semi-implicit"):
-        out, _ = integrate(Problem(d, flow), U, time=0.01, scheme=scheme)
+        out, _ = integrate(Problem(d, flow), U, TimeSpec(time=0.01, integrator=scheme))
         assert np.abs(out - U).max() < 1e-10
 
 
@@ -30,8 +31,8 @@ def test_beltrami_small_beta_is_heat():
     V, F = icosphere(3)
     d = mesh_discretization(V, F)
     u0 = V[:, 2] + V[:, 0] * V[:, 1]
-    h, _ = integrate(Problem(d, Flow("heat")), u0, time=0.05, scheme="explicit")
-    b, _ = integrate(Problem(d, Flow("beltrami", beta=1e-4)), u0, time=0.05, scheme="explicit")
+    h, _ = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=0.05, integrator="explicit"))
+    b, _ = integrate(Problem(d, Flow("beltrami", beta=1e-4)), u0, TimeSpec(time=0.05, integrator="explicit"))
     assert np.abs(b - h).max() < 1e-6
 
 
@@ -65,10 +66,10 @@ def test_semi_implicit_converges_to_explicit(flow):
     V, F = icosphere(3)
     d = mesh_discretization(V, F)
     U = np.stack([V[:, 2], V[:, 0] ** 2], axis=1)
-    ref, _ = integrate(Problem(d, flow), U, time=0.02, scheme="explicit")
+    ref, _ = integrate(Problem(d, flow), U, TimeSpec(time=0.02, integrator="explicit"))
     e = []
     for steps in (8, 16):
-        u, _ = integrate(Problem(d, flow), U, time=0.02, steps=steps, scheme="semi-implicit")
+        u, _ = integrate(Problem(d, flow), U, TimeSpec(time=0.02, steps=steps, integrator="semi-implicit"))
         e.append(np.abs(u - ref).max())
     assert e[1] < 0.45 * e[0] or e[1] < 1e-6  # second order: ≈ 4× per halving
 
@@ -146,7 +147,7 @@ def test_step_edge_survives_beltrami_better_than_heat():
     s = Surface(V, F, {"u": noisy})
     res = {}
     for name, flow in (("heat", Flow("heat")), ("beltrami", Flow("beltrami", beta=10.0))):
-        out, rep = smooth_surface(s, ["u"], flow, until_std=target, region=flat)
+        out, rep = smooth_surface(s, ["u"], flow, TimeSpec(until_std=target, region=flat))
         u = out.fields["u"]
         near_l = (x > 0.5 - 0.03) & (x < 0.5)  # the column next to the edge
         near_r = (x > 0.5) & (x < 0.5 + 0.03)
@@ -178,7 +179,7 @@ def test_colour_modes():
     bright = 0.5 + 0.3 * V[:, 2] + 0.05 * rng.standard_normal(len(V))
     rgb = np.clip(bright[:, None] * chroma[None, :], 0, 1)
     s = Surface(V, F, {"rgb": rgb}, {"rgb": "rgb"})
-    out, _ = smooth_surface(s, ["rgb"], Flow("beltrami", beta=2.0), time=0.01, color_mode="chromaticity")
+    out, _ = smooth_surface(s, ["rgb"], Flow("beltrami", beta=2.0), TimeSpec(time=0.01), color_mode="chromaticity")
     R = out.fields["rgb"]
     # one chromaticity everywhere: only the brightness may change
     assert np.abs(R / np.linalg.norm(R, axis=1)[:, None] - chroma).max() < 1e-9
@@ -187,7 +188,7 @@ def test_colour_modes():
     # uncoupled Beltrami = each channel its own scalar flow
     U = np.stack([V[:, 0], V[:, 1] ** 2, np.sin(3 * V[:, 2])], axis=1)
     s2 = Surface(V, F, {"w": U}, {"w": "vector"})
-    out2, _ = smooth_surface(s2, ["w"], Flow("beltrami", beta=2.0, coupled=False), time=0.01)
+    out2, _ = smooth_surface(s2, ["w"], Flow("beltrami", beta=2.0, coupled=False), TimeSpec(time=0.01))
     for c in range(3):
-        one, _ = smooth_surface(Surface(V, F, {"c": U[:, c].copy()}), ["c"], Flow("beltrami", beta=2.0), time=0.01)
+        one, _ = smooth_surface(Surface(V, F, {"c": U[:, c].copy()}), ["c"], Flow("beltrami", beta=2.0), TimeSpec(time=0.01))
         assert np.abs(out2.fields["w"][:, c] - one.fields["c"]).max() < 1e-12

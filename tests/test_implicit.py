@@ -28,6 +28,7 @@ from meshlevel.implicit.closest_point import (
 from meshlevel.implicit.projection import projection_discretization
 from meshlevel.integrate import Problem, integrate
 from meshlevel.levelset import LevelSet
+from meshlevel.options import TimeSpec
 from meshlevel.shapes import icosphere
 
 T = 0.05
@@ -113,7 +114,7 @@ def test_projection_scheme_does_not_converge(spheres, surface_points):
     for n, ls in spheres.items():
         cp = exact_cp(ls)
         d = projection_discretization(ls)
-        u, info = integrate(Problem(d, Flow("heat")), sphere_field(cp), time=T, scheme="explicit")
+        u, info = integrate(Problem(d, Flow("heat")), sphere_field(cp), TimeSpec(time=T, integrator="explicit"))
         errs.append(surface_error(ls, u, surface_points))
         near = np.abs(ls.psi.reshape(-1)[ls.band_index]) <= 0.5 * ls.h
         ref = sphere_exact(cp[near], T)
@@ -131,7 +132,7 @@ def test_projection_with_reextension_is_second_order(spheres, surface_points):
         cp = exact_cp(ls)
         E = extension_matrix(ls, cp)
         d = projection_discretization(ls)
-        u, _ = integrate(Problem(d, Flow("heat")), sphere_field(cp), time=T, scheme="explicit", project=lambda U: E @ U)
+        u, _ = integrate(Problem(d, Flow("heat")), sphere_field(cp), TimeSpec(time=T, integrator="explicit"), project=lambda U: E @ U)
         errs.append(surface_error(ls, u, surface_points))
     assert errs[0] < 2e-3 and errs[2] < 5e-4, errs
     assert 1.8 < errs[0] / errs[1] < 2.8 and 1.4 < errs[1] / errs[2] < 2.2, errs  # (3/2)² = 2.25, (4/3)² = 1.78
@@ -143,7 +144,7 @@ def test_closest_point_method_is_second_order(spheres, surface_points):
     for n, ls in spheres.items():
         cp = exact_cp(ls)
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
-        u, info = integrate(problem, project(sphere_field(cp)), time=T, scheme="explicit", project=project)
+        u, info = integrate(problem, project(sphere_field(cp)), TimeSpec(time=T, integrator="explicit"), project=project)
         assert info["time"] == pytest.approx(T, rel=1e-12)
         errs.append(surface_error(ls, u, surface_points))
     assert errs[0] < 5e-4 and errs[2] < 1.3e-4, errs
@@ -159,7 +160,7 @@ def test_closest_point_method_semi_implicit(spheres, surface_points):
     problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=0)
     steps = semi_implicit_steps(problem, T)
     assert steps == int(np.ceil(T / (0.3 * ls.h**2)))
-    u, info = integrate(problem, sphere_field(cp), time=T, steps=steps, scheme="semi-implicit", project=project)
+    u, info = integrate(problem, sphere_field(cp), TimeSpec(time=T, steps=steps, integrator="semi-implicit"), project=project)
     assert surface_error(ls, u, surface_points) < 8e-5
 
 
@@ -168,7 +169,7 @@ def test_trilinear_extension_is_inconsistent(spheres, surface_points):
     ls = spheres[32]
     cp = exact_cp(ls)
     problem, project = cpm_problem(ls, Flow("heat"), cp=cp, order=1)
-    u, _ = integrate(problem, project(sphere_field(cp)), time=T, scheme="explicit", project=project)
+    u, _ = integrate(problem, project(sphere_field(cp)), TimeSpec(time=T, integrator="explicit"), project=project)
     assert surface_error(ls, u, surface_points) > 0.03
 
 
@@ -181,7 +182,7 @@ def test_closest_points_from_psi(spheres, surface_points):
     assert err[dist <= 3.5].max() < 5e-4  # measured 2.7e-4: O(ψh²) from central differences
     # and the heat result barely notices (measured 1.63e-4 against 1.51e-4 with exact closest points)
     problem, project = cpm_problem(ls, Flow("heat"))
-    u, _ = integrate(problem, project(sphere_field(exact_cp(ls))), time=T, scheme="explicit", project=project)
+    u, _ = integrate(problem, project(sphere_field(exact_cp(ls))), TimeSpec(time=T, integrator="explicit"), project=project)
     assert surface_error(ls, u, surface_points) < 2.5e-4
 
 
@@ -200,9 +201,9 @@ def test_oblique_affine_matches_axis_aligned(surface_points):
         cp = exact_cp(ls)
         u0 = sphere_field(cp)
         I = interpolation_matrix(ls, surface_points)
-        up, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0, time=T, scheme="explicit")
+        up, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0, TimeSpec(time=T, integrator="explicit"))
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
-        uc, _ = integrate(problem, u0, time=T, scheme="explicit", project=project)
+        uc, _ = integrate(problem, u0, TimeSpec(time=T, integrator="explicit"), project=project)
         out[name] = (I @ up, I @ uc)
     ref = sphere_exact(surface_points, T)
     rel = lambda a, b: np.linalg.norm(a - b) / np.linalg.norm(ref)  # noqa: E731
@@ -238,7 +239,7 @@ def test_band_needed_by_the_step():
         ls = sphere_levelset(32, band=band)
         cp = exact_cp(ls)
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
-        u, _ = integrate(problem, sphere_field(cp), steps=20, dt=5e-4, scheme="explicit", project=project)
+        u, _ = integrate(problem, sphere_field(cp), TimeSpec(steps=20, dt=5e-4, integrator="explicit"), project=project)
         out.append(interpolation_matrix(ls, icosphere(2)[0]) @ u)
     assert np.abs(out[0] - out[1]).max() < 1e-13
 
@@ -273,7 +274,7 @@ def test_constants_are_in_the_kernel(flow, scheme):
         U = np.full((ls.n_band, C), c)
         assert np.abs(problem.rhs(U)).max() < 1e-9  # stencil entries ~1/h² ≈ 60, so rounding ~1e-12
         for sch in ("explicit", "semi-implicit"):
-            V, _ = integrate(problem, U, steps=3, dt=problem.dt_stable(), scheme=sch, order=1, project=project)
+            V, _ = integrate(problem, U, TimeSpec(steps=3, dt=problem.dt_stable(), integrator=sch, order=1), project=project)
             assert np.abs(V - c).max() < 1e-11, (sch, C)
 
 
@@ -288,7 +289,7 @@ def test_beltrami_small_beta_is_heat(scheme):
             problem, project = Problem(projection_discretization(ls), flow), None
         else:
             problem, project = cpm_problem(ls, flow, cp=cp)
-        u, _ = integrate(problem, u0, steps=20, dt=1e-3, scheme="explicit", project=project)
+        u, _ = integrate(problem, u0, TimeSpec(steps=20, dt=1e-3, integrator="explicit"), project=project)
         res.append(u)
     diff = np.abs(res[0] - res[1]).max()
     assert diff < 1e-5 * np.abs(u0).max(), diff  # O(β²|∇u|²)
@@ -325,8 +326,8 @@ def test_flat_plane_is_planar_heat_on_each_slice():
     # and the integrator on both gives the same numbers, slice by slice
     u0 = np.random.default_rng(3).standard_normal(ls.n_band)
     dt = 0.9 / abs(L2).sum(axis=1).max()
-    u, _ = integrate(Problem(d, Flow("heat")), u0, steps=50, dt=dt, scheme="explicit")
-    v, _ = integrate(Problem(linear=-L2.tocsr()), u0, steps=50, dt=dt, scheme="explicit")
+    u, _ = integrate(Problem(d, Flow("heat")), u0, TimeSpec(steps=50, dt=dt, integrator="explicit"))
+    v, _ = integrate(Problem(linear=-L2.tocsr()), u0, TimeSpec(steps=50, dt=dt, integrator="explicit"))
     assert np.abs(u - v).max() < 1e-12
     # no flux between slices: each slice's mean is conserved on its own
     assert np.abs(u.reshape(nx * ny, ns).mean(axis=0) - u0.reshape(nx * ny, ns).mean(axis=0)).max() < 1e-12
@@ -345,9 +346,9 @@ def test_cpm_chebyshev_heat_is_second_order_and_matches_explicit(spheres, surfac
         cp = exact_cp(ls)
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=1)
         u0 = project(sphere_field(cp))
-        u, info = integrate(problem, u0, time=T, project=project)
-        assert info["scheme"] == "chebyshev"
-        ue, inf_e = integrate(problem, u0, time=T, scheme="explicit", project=project)
+        u, info = integrate(problem, u0, TimeSpec(time=T), project=project)
+        assert info["integrator"] == "chebyshev"
+        ue, inf_e = integrate(problem, u0, TimeSpec(time=T, integrator="explicit"), project=project)
         errs.append(surface_error(ls, u, surface_points))
         terms.append((info["chebyshev_terms"], inf_e["steps"]))
         assert errs[-1] < 1.6 * surface_error(ls, ue, surface_points)
@@ -361,16 +362,16 @@ def test_cpm_chebyshev_needs_heat_and_auto_picks_a_stepper_otherwise():
     cp = exact_cp(ls)
     problem, project = cpm_problem(ls, Flow("tv", epsilon=0.5), cp=cp)
     with pytest.raises(UsageError):
-        integrate(problem, sphere_field(cp), time=0.01, scheme="chebyshev", project=project)
-    _, info = integrate(problem, sphere_field(cp), time=0.001, project=project)
-    assert info["scheme"] == "explicit"
+        integrate(problem, sphere_field(cp), TimeSpec(time=0.01, integrator="chebyshev"), project=project)
+    _, info = integrate(problem, sphere_field(cp), TimeSpec(time=0.001), project=project)
+    assert info["integrator"] == "explicit"
     # an oblique grid has no 7-point Laplacian: heat falls back to time stepping
     A = np.array([[1, 0.25, 0], [0, 1, -0.15], [0, 0, 1]]) * (3.6 / 28)
     ob = sphere_levelset(28, 5.5, A, extent=1.8)
     problem, project = cpm_problem(ob, Flow("heat"), cp=exact_cp(ob))
     assert problem.chebyshev_form() is None
-    _, info = integrate(problem, sphere_field(exact_cp(ob)), time=0.001, project=project)
-    assert info["scheme"] == "explicit"
+    _, info = integrate(problem, sphere_field(exact_cp(ob)), TimeSpec(time=0.001), project=project)
+    assert info["integrator"] == "explicit"
 
 
 def test_projection_heat_conserves_weighted_mean_and_clamps():
@@ -379,10 +380,9 @@ def test_projection_heat_conserves_weighted_mean_and_clamps():
     rng = np.random.default_rng(4)
     u0 = rng.standard_normal(ls.n_band) + 2.0
     for sch in ("explicit", "semi-implicit"):
-        u, _ = integrate(Problem(d, Flow("heat")), u0, time=0.01, scheme=sch)
+        u, _ = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=0.01, integrator=sch))
         assert abs(d.mass @ u - d.mass @ u0) < 1e-10 * d.mass.sum()
-    u, info = integrate(Problem(d, Flow("tv", epsilon=0.5)), u0, steps=10, dt=Problem(d, Flow("tv", epsilon=0.5)).dt_stable(),
-                        scheme="explicit", clamp=True)
+    u, info = integrate(Problem(d, Flow("tv", epsilon=0.5)), u0, TimeSpec(steps=10, dt=Problem(d, Flow("tv", epsilon=0.5)).dt_stable(), integrator="explicit", clamp=True))
     assert info["clamp"] and u.min() >= u0.min() - 1e-12 and u.max() <= u0.max() + 1e-12
 
 
@@ -390,7 +390,7 @@ def test_explicit_cpm_is_stable_on_noise():
     ls = small_sphere()
     problem, project = cpm_problem(ls, Flow("heat"), cp=exact_cp(ls))
     u0 = project(np.random.default_rng(5).standard_normal(ls.n_band))
-    u, info = integrate(problem, u0, steps=400, dt=problem.dt_stable(), scheme="explicit", project=project)
+    u, info = integrate(problem, u0, TimeSpec(steps=400, dt=problem.dt_stable(), integrator="explicit"), project=project)
     assert np.abs(u).max() < 0.05 * np.abs(u0).max()
 
 

@@ -1,5 +1,7 @@
 """Compiled D and Dᵀ W (meshlevel/_gradient.c) against the CSR products they replace."""
 
+import types
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,24 @@ from meshlevel.implicit.projection import projection_discretization
 from meshlevel.shapes import icosphere
 
 from test_implicit import sphere_levelset
+
+
+def _spy(m, name: str) -> list:
+    """Replace the kernel module by a copy whose ``name`` records its calls (inside ``m``, a monkeypatch)."""
+    real = DM._gradient
+    spy = types.ModuleType("spy")
+    for attr in dir(real):
+        if not attr.startswith("__"):
+            setattr(spy, attr, getattr(real, attr))
+    calls: list = []
+
+    def wrapped(*args):
+        calls.append(name)
+        return getattr(real, name)(*args)
+
+    setattr(spy, name, wrapped)
+    m.setattr(DM, "_gradient", spy)
+    return calls
 
 
 def _both(disc, U, monkeypatch):
@@ -51,8 +71,10 @@ def test_fused_flow_rhs_equals_numpy_composition(flow, monkeypatch):
     for disc in (mesh_discretization(V, F), projection_discretization(sphere_levelset(24))):
         P = Problem(disc, flow)
         U = rng.standard_normal((disc.n_nodes, 1))
-        got = P.rhs(U)
-        assert disc._pattern.get("scratch") is not None  # the kernel ran
+        with monkeypatch.context() as m:
+            calls = _spy(m, "flow_rhs")
+            got = P.rhs(U)
+        assert calls == ["flow_rhs"]  # the kernel ran, once
         with monkeypatch.context() as m:
             m.setattr(DM, "_gradient", None)
             ref = Problem(disc, flow).rhs(U)
@@ -71,8 +93,10 @@ def test_gershgorin_kernel_equals_numpy_bound(monkeypatch):
     V, F = icosphere(3)
     for make in (lambda: mesh_discretization(V, F), lambda: projection_discretization(sphere_levelset(24))):
         disc = make()
-        got = disc.lambda_max_bound()
-        assert "E" not in disc._pattern  # the kernel ran, no local stiffnesses built
+        with monkeypatch.context() as m:
+            calls = _spy(m, "gershgorin_rows")
+            got = disc.lambda_max_bound()
+        assert calls == ["gershgorin_rows"] and "local_stiffness" not in vars(disc)  # no local stiffnesses built
         with monkeypatch.context() as m:
             m.setattr(DM, "_gradient", None)
             ref = make().lambda_max_bound()
@@ -156,7 +180,7 @@ def test_coo_operator_products_equal_bincount(channels, monkeypatch):
     V, F = icosphere(3)
     mesh = mesh_discretization(V, F)
     band = projection_discretization(sphere_levelset(16))
-    assert "heat" in mesh._pattern and "heat" not in band._pattern
+    assert mesh.heat is not None and band.heat is None  # the mesh's cotangent operator, the band's assembly
     for disc in (mesh, band):
         K = disc.stiffness_operator()
         x = rng.standard_normal(disc.n_nodes if channels == 0 else (disc.n_nodes, channels))

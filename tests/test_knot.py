@@ -32,6 +32,7 @@ from meshlevel.convert.transfer import transfer_error
 from meshlevel.errors import UsageError
 from meshlevel.flows import Flow
 from meshlevel.implicit.closest_point import interpolation_matrix
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import trefoil_tube
 from meshlevel.smooth_levelset import smooth_levelset
 from meshlevel.surface import Surface
@@ -90,7 +91,7 @@ def knot():
 def build(knot, h):
     V, F = knot["V"], knot["F"]
     g = grid_for_mesh(V, F, voxel_size=h, band=BAND)
-    ls, _ = mesh_to_levelset(knot["surface"], ["u"], grid=g, band=BAND)
+    ls, _ = mesh_to_levelset(knot["surface"], ["u"], GridSpec(like=g, band=BAND))
     return ls
 
 
@@ -181,7 +182,7 @@ def test_heat_on_the_level_set_does_not_cross_the_gap(knot):
     ls = build(knot, H_FINE)
     folds = count_folds(ls, V, F)
     assert folds["fold_voxels"] == 0
-    out, rep = smooth_levelset(ls, ["u"], Flow("heat"), scheme="closest-point", time=T_HEAT)
+    out, rep = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=T_HEAT), scheme="closest-point")
     E = interpolation_matrix(ls, V, order=3)
     u_ls = E @ out.fields["u"]
     peak = u_ls.max()
@@ -239,8 +240,7 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
     E = interpolation_matrix(ls, V, order=3)
     leak = {}
     for integrator in ("explicit", "semi-implicit"):
-        out, _ = smooth_levelset(ls, ["u"], Flow("heat"), time=T_HEAT, integrator=integrator,
-                                 vertices=V, faces=F, exact_closest_points=True)
+        out, _ = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=T_HEAT, integrator=integrator), vertices=V, faces=F, exact_closest_points=True)
         u = E @ out.fields["u"]
         leak[integrator] = np.abs(u[B]).max() / u.max()
     print(f"\ncoarse grid h = {ls.h:.4g} (gap {GAP / ls.h:.1f} voxels < 2 band widths = {2 * BAND}), "

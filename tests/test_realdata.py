@@ -8,6 +8,7 @@ import pytest
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
 from meshlevel.io import read_field, read_surface
+from meshlevel.options import TimeSpec
 from meshlevel.smooth import smooth_surface
 
 
@@ -25,7 +26,7 @@ def test_fsaverage5_heat_schemes_agree_and_conserve(pial):
     u0 = pial.fields["sulc"]
     res = {}
     for scheme in ("chebyshev", "explicit", "semi-implicit"):
-        out, rep = smooth_surface(pial, ["sulc"], Flow("heat"), fwhm=9.4, scheme=scheme)
+        out, rep = smooth_surface(pial, ["sulc"], Flow("heat"), TimeSpec(fwhm=9.4, integrator=scheme))
         u = out.fields["sulc"]
         assert abs(M @ u - M @ u0) < 1e-10 * abs(M @ np.abs(u0))
         res[scheme] = u
@@ -38,7 +39,7 @@ def test_fsaverage5_heat_schemes_agree_and_conserve(pial):
 
 def test_fsaverage5_nonlinear_flows_run(pial):
     for flow in (Flow("beltrami", beta=1.0), Flow("tv", epsilon=0.1), Flow("perona-malik", kappa=0.5)):
-        out, rep = smooth_surface(pial, ["sulc"], flow, time=2.0)
+        out, rep = smooth_surface(pial, ["sulc"], flow, TimeSpec(time=2.0))
         u = out.fields["sulc"]
         assert np.all(np.isfinite(u))
         # maximum principle (up to time-discretization error)

@@ -15,6 +15,7 @@ from meshlevel.implicit import stencil
 from meshlevel.implicit.closest_point import closest_points, cpm_problem, extension_matrix
 from meshlevel.implicit.stencil import Laplacian7, TricubicExtension
 from meshlevel.levelset import LevelSet
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
 
@@ -23,7 +24,7 @@ from meshlevel.surface import Surface
 def sphere_ls():
     V, F = icosphere(3)
     s = Surface(V, F, {"u": V[:, 2].copy()})
-    ls, _ = mesh_to_levelset(s, ["u"], grid_for_mesh(V, F, resolution=40, band=5), band=5)
+    ls, _ = mesh_to_levelset(s, ["u"], GridSpec(like=grid_for_mesh(V, F, resolution=40, band=5), band=5))
     return ls
 
 
@@ -98,8 +99,8 @@ def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=1)
         B, _ = problem.chebyshev_form()
         assert hasattr(B, "recurrence") == (mode == "kernel")
-        out[mode], info = integrate(problem, project(U0), time=0.05, project=project)
-        assert info["scheme"] == "chebyshev" and info["tolerance"] == 1e-6
+        out[mode], info = integrate(problem, project(U0), TimeSpec(time=0.05), project=project)
+        assert info["integrator"] == "chebyshev" and info["tolerance"] == 1e-6
     assert np.abs(out["kernel"] - out["numpy"]).max() < 1e-12 * np.abs(out["numpy"]).max()
 
 

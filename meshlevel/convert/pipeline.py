@@ -1,6 +1,6 @@
 """The convert stage, end to end: mesh → level set with data, level set → mesh.
 
-mesh_to_levelset(surface, fields, grid, band, engine, sign) -> (LevelSet, report)
+mesh_to_levelset(surface, fields, spec, *, progress) -> (LevelSet, report)
     exact band distances (distance.band_distances), signs (sign.signs), ψ
     clamped to ±(W+1)h outside the band with the inside/outside of every
     other voxel from the band's signs (flood fill of the non-band regions),
@@ -11,17 +11,19 @@ levelset_to_mesh(ls, level, interp, onto) -> Surface
     marching cubes (extract.extract_surface), or sampling the band fields at
     the vertices of a given mesh (how implicit results come home).
 
-See also: grid, distance, sign, extract, transfer.
+See also: grid, distance, sign, extract, transfer, meshlevel.options (GridSpec).
 """
 
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ..errors import DataError, UsageError
 from ..levelset import LevelSet
+from ..options import GridSpec
 from ..surface import Surface
 from .grid import Grid, check_memory
 
@@ -55,7 +57,7 @@ def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray, value
     """
     shape = grid.shape
     if _graph is not None and shape[2] < 2**31 - 1:
-        # compiled run-based union-find: the same rule without scipy.ndimage (0.28 s to import)
+        # compiled run-based union-find: the same rule without importing scipy.ndimage
         signs = np.zeros(int(np.prod(shape)), dtype=np.int8)
         signs[band_index] = band_sign
         full = np.empty(signs.shape, dtype=np.int8 if value is None else np.float64)
@@ -91,13 +93,10 @@ def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray, value
 
 def mesh_to_levelset(
     surface: Surface,
-    fields=(),
-    grid: Grid | None = None,
-    band: float = 5.0,
-    engine: str = "auto",
-    sign: str = "auto",
-    max_memory: int | None = None,
-    progress=None,
+    fields: Sequence[str] = (),
+    spec: GridSpec = GridSpec(),  # noqa: B008 (frozen: one shared default is safe)
+    *,
+    progress: Callable[[float], None] | None = None,
 ) -> tuple[LevelSet, dict]:
     """Signed distance of a mesh on a grid, with its fields carried into the band.
 
@@ -105,23 +104,35 @@ def mesh_to_levelset(
     ----------
     surface : Surface
     fields : names of fields to carry (all if empty)
-    grid : Grid (default: grid.grid_for_mesh with its default voxel size)
-    band : half-width in voxels (5 by default: the closest-point scheme's
-        tricubic stencils need ≈ 4.1)
-    engine : distance engine (distance.ENGINES), or "embree": libigl's AABB tree for the closest
-        points and Embree's ray votes for the signs (when ``sign`` is "auto")
-    sign : {"auto", "pseudonormal", "winding", "rays", "floodfill"}
-    max_memory : bytes allowed for dense volumes (default: see grid.default_max_memory)
+    spec : GridSpec
+        The grid (``spec.grid_for``: ``like`` exactly, or one around the mesh
+        from ``voxel_size`` / ``resolution`` / ``margin``); the band's
+        half-width in voxels (5 when None: the closest-point scheme's
+        tricubic stencils need ≈ 4.1); the distance ``engine``
+        (vocabulary.ENGINES: "embree" takes libigl's AABB tree for the
+        closest points and Embree's ray votes for the signs when ``sign`` is
+        "auto"); the ``sign`` method (vocabulary.SIGN_METHODS); ``max_memory``,
+        the bytes dense volumes may take (default: grid.default_max_memory).
+    progress : accepted for symmetry with the smoothing functions; unused
 
     Returns
     -------
-    LevelSet, report dict (grid, band voxels, timings, sign method and why)
+    LevelSet, report dict (grid, band voxels, timings, sign method and why, the spec)
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(3)
+    >>> ls, rep = mesh_to_levelset(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], GridSpec(resolution=32))
+    >>> rep["band"]["half_width_voxels"], ls.fields["z"].shape == (ls.n_band,)
+    (5.0, True)
     """
     from ..diagnostics import mesh_report
     from .distance import band_distances
-    from .grid import grid_for_mesh
     from .sign import choose_sign_method, sign_band
 
+    spec = spec.with_band(5.0)
+    band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
     t0 = _time.perf_counter()
     if surface.n_faces == 0:
         raise DataError("the mesh has no triangles")
@@ -133,8 +144,7 @@ def mesh_to_levelset(
             raise UsageError(f"no field '{name}' in the input (fields: {', '.join(surface.fields) or 'none'})")
         if not np.all(np.isfinite(surface.fields[name])):
             raise DataError(f"field '{name}' has NaN or inf values")
-    if grid is None:
-        grid = grid_for_mesh(surface.vertices, surface.faces, band=band)
+    grid = spec.grid_for(surface.vertices, surface.faces)
     # per voxel, before any allocation: the band's signs and ψ, which the compiled fill writes directly
     # (1 + 8 B; its runs are a few per row), or scipy's labels, masks and result besides (~16 B)
     check_memory(grid, 16, max_memory)
@@ -147,7 +157,7 @@ def mesh_to_levelset(
     if sign != "auto":
         method, why = sign, "asked for"
     elif engine == "embree":
-        method, why = "rays", "--engine embree: Embree ray votes"
+        method, why = "rays", "engine embree: Embree ray votes"
     else:
         method, why = choose_sign_method(diag)
     t = _time.perf_counter()
@@ -183,6 +193,7 @@ def mesh_to_levelset(
         "fields": names,
         "timings": timings,
         "mesh_topology": {"components": diag["components"], "euler_characteristic": diag["euler_characteristic"]},
+        "grid_spec": spec.describe(),
     }
     return ls, report
 

@@ -68,6 +68,4 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     def grad():
         return local_gradients(vertices, faces)[0]
 
-    d = Discretization(cols=faces.astype(np.int64), grad=grad, weights=areas, mass=M, avg=avg, neighbors=neighbors)
-    d._pattern["heat"] = heat
-    return d
+    return Discretization(cols=faces, grad=grad, weights=areas, mass=M, avg=avg, neighbors=neighbors, heat=heat)
