@@ -1,19 +1,42 @@
 """meshlevel: PDE regularization of data on triangle meshes and level sets.
 
 Imported lazily: ``import meshlevel`` loads nothing else until a name is
-used, so that ``meshlevel --help`` and short runs start fast.
+used, so that ``meshlevel --help`` and short runs import only what they use.
+
+Names: smooth_data (meshlevel.api: arrays in, array out), Surface,
+LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
+DataError, ParameterError.
 """
 
 __version__ = "0.1.0"
 
-__all__ = ["DataError", "LevelSet", "MeshlevelError", "Surface", "UsageError", "__version__"]
+__all__ = [
+    "DataError",
+    "GridSpec",
+    "LevelSet",
+    "MeshlevelError",
+    "ParameterError",
+    "Surface",
+    "TimeSpec",
+    "UsageError",
+    "__version__",
+    "smooth_data",
+]
 
 
 def __getattr__(name: str):
-    if name in ("DataError", "MeshlevelError", "UsageError"):
+    if name in ("DataError", "MeshlevelError", "ParameterError", "UsageError"):
         from . import errors
 
         return getattr(errors, name)
+    if name == "smooth_data":
+        from .api import smooth_data
+
+        return smooth_data
+    if name in ("TimeSpec", "GridSpec"):
+        from . import options
+
+        return getattr(options, name)
     if name == "Surface":
         from .surface import Surface
 

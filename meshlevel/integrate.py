@@ -325,7 +325,7 @@ def integrate(
     >>> from meshlevel.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> U, info = integrate(Problem(mesh_discretization(V, F), Flow("heat")), V[:, 2], TimeSpec(time=0.1))
-    >>> info["integrator"], bool(abs(U / V[:, 2] - math.exp(-0.2)).max() < 0.01)
+    >>> info["integrator"], bool(abs(U - math.exp(-0.2) * V[:, 2]).max() < 0.01)
     ('chebyshev', True)
     """
     t0 = _time.perf_counter()

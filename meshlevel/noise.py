@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import UsageError
+from .errors import ParameterError
 
 
 def add_noise(values: np.ndarray, sigma: float, seed: int = 0) -> np.ndarray:
@@ -26,7 +26,7 @@ def add_noise(values: np.ndarray, sigma: float, seed: int = 0) -> np.ndarray:
     True
     """
     if not np.isfinite(sigma) or sigma < 0:
-        raise UsageError(f"--sigma must be a finite number ≥ 0, got {sigma}")
+        raise ParameterError("sigma", f"must be a finite number ≥ 0, got {sigma}")
     rng = np.random.Generator(np.random.PCG64(seed))
     v = np.asarray(values, dtype=np.float64)
     return v + sigma * rng.standard_normal(v.shape)

@@ -2,6 +2,7 @@
 
 input_record(path) -> dict(path, bytes, sha256)
 versions() -> dict of library versions
+clean(x) -> the same data as plain JSON types
 write_report(report, path) -> atomic JSON write (never half-written)
 """
 
@@ -33,7 +34,7 @@ def versions() -> dict:
     from . import __version__
 
     out = {"meshlevel": __version__, "python": platform.python_version(), "numpy": np.__version__}
-    # installed versions from package metadata: no import (scipy alone would cost 0.2 s)
+    # installed versions from package metadata: nothing is imported to ask
     for dist in ("scipy", "nibabel", "scikit-image", "trimesh", "embreex", "libigl", "click"):
         try:
             out[dist] = metadata.version(dist)
@@ -43,13 +44,23 @@ def versions() -> dict:
     return out
 
 
-def _clean(x):
+def clean(x):
+    """``x`` with numpy scalars and arrays as Python numbers and lists, for JSON.
+
+    Dict keys become strings, tuples lists; non-finite floats become the
+    strings "nan", "inf", "-inf" (JSON has no such numbers).
+
+    Examples
+    --------
+    >>> clean({1: np.float32(0.5), "a": (np.int64(2), float("nan"))})
+    {'1': 0.5, 'a': [2, 'nan']}
+    """
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
+        return {str(k): clean(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [clean(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return clean(x.tolist())
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, (np.floating, float)):
@@ -65,5 +76,5 @@ def write_report(report: dict, path: str) -> None:
     from .io import atomic_output
 
     with atomic_output(path) as tmp, open(tmp, "w") as f:
-        json.dump(_clean(report), f, indent=2, sort_keys=False)
+        json.dump(clean(report), f, indent=2, sort_keys=False)
         f.write("\n")

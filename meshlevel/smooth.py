@@ -215,7 +215,7 @@ def smooth_surface(
     >>> V, F = icosphere(3)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
     >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
-    >>> bool(abs(out.fields["z"] / V[:, 2] - math.exp(-0.2)).max() < 0.01)
+    >>> bool(abs(out.fields["z"] - math.exp(-0.2) * V[:, 2]).max() < 0.01)
     True
     """
     from .explicit.discretization import mesh_discretization
