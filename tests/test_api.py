@@ -10,9 +10,9 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import sphere_field
 
 import meshlevel
-from conftest import sphere_field
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError, ParameterError
 from meshlevel.flows import Flow
