@@ -146,6 +146,62 @@ def test_volume_along_surface_keeps_the_banks_apart(tmp_path):
     assert np.array_equal(res[..., 0].reshape(-1)[far], data.reshape(-1)[far].astype(np.float32))
 
 
+def test_volume_along_surface_library_calls(tmp_path):
+    """smooth_volume_along_surface / smooth_nifti_along_surface called directly: the banks stay apart,
+    volume by volume, the file version writes the array version's numbers (float32), and a grid
+    other than the data's is refused naming the parameter."""
+    nib = pytest.importorskip("nibabel")
+    from scipy import ndimage
+
+    from meshlevel.errors import ParameterError
+    from meshlevel.volume_smooth import smooth_nifti_along_surface, smooth_volume_along_surface
+
+    gap, h, n, t = 0.6, 0.15, 56, 0.2
+    surf = _slabs(gap)
+    rng = np.random.default_rng(0)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # an oblique acquisition
+    A = np.eye(4)
+    A[:3, :3] = Q * h
+    A[:3, 3] = -A[:3, :3] @ np.full(3, (n - 1) / 2)
+    ijk = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3).astype(float)
+    X = ijk @ A[:3, :3].T + A[:3, 3]
+    data = np.where(X[:, 2] < 0, 1.0, 0.0).reshape(n, n, n)
+    series = np.stack([data, 2 * data], axis=3)
+    res, rep = smooth_volume_along_surface(series, A, surf, Flow("heat"), TimeSpec(time=t), GridSpec(band=3))
+    assert res.shape == series.shape and rep["volumes"] == 2 and rep["folds"]["fold_voxels"] > 0
+    assert rep["conversion"]["band"]["half_width_voxels"] == 3.0
+    inner = (np.abs(X[:, 0]) < 2) & (np.abs(X[:, 1]) < 2)
+    lo = inner & (X[:, 2] < -gap / 2) & (X[:, 2] > -gap / 2 - 0.3)
+    hi = inner & (X[:, 2] > gap / 2) & (X[:, 2] < gap / 2 + 0.3)
+    g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
+    along = res[..., 0].reshape(-1)
+    c_along, c_3d = along[lo].mean() - along[hi].mean(), g3[lo].mean() - g3[hi].mean()
+    print(f"\nmust-show library volume smoothing: contrast across the gap {c_along:.4f} (3-D Gaussian {c_3d:.4f})")
+    assert c_along > 0.95 and c_3d < 0.7
+    assert np.allclose(res[..., 1], 2 * res[..., 0], atol=1e-12)
+    far = np.abs(X[:, 2]) > 3.5  # outside the band: untouched
+    assert np.array_equal(res[..., 0].reshape(-1)[far], data.reshape(-1)[far])
+    # the default band is 3 voxels: the same run
+    res3, _ = smooth_volume_along_surface(series, A, surf, Flow("heat"), TimeSpec(time=t), GridSpec())
+    assert np.array_equal(res3, res)
+    bold, out = tmp_path / "bold.nii.gz", tmp_path / "bold_s.nii.gz"
+    nib.save(nib.Nifti1Image(series, A), str(bold))
+    frep = smooth_nifti_along_surface(str(bold), str(out), surf, Flow("heat"), TimeSpec(time=t), GridSpec(band=3))
+    assert frep["volumes"] == 2
+    # the file stores the affine in float32: the array version on the stored affine is the reference
+    ref, _ = smooth_volume_along_surface(series, nib.load(str(bold)).affine, surf, Flow("heat"), TimeSpec(time=t),
+                                         GridSpec(band=3))
+    assert np.array_equal(np.asarray(nib.load(str(out)).dataobj), ref.astype(np.float32))
+    for bad in (GridSpec(voxel_size=0.1), GridSpec(resolution=32)):
+        with pytest.raises(ParameterError) as err:
+            smooth_volume_along_surface(data, A, surf, Flow("heat"), TimeSpec(time=t), bad)
+        assert err.value.parameter in ("voxel_size", "resolution")
+    with pytest.raises(ParameterError, match="outside"):
+        smooth_volume_along_surface(data, A, surf, Flow("heat"), TimeSpec(time=t), GridSpec(), outside="drop")
+    zeroed, _ = smooth_volume_along_surface(data, A, surf, Flow("heat"), TimeSpec(time=t), GridSpec(), outside="zero")
+    assert np.array_equal(zeroed.reshape(-1)[far], np.zeros(int(far.sum())))
+
+
 def test_volume_surface_not_overlapping(tmp_path):
     nib = pytest.importorskip("nibabel")
     V, F = icosphere(2)
