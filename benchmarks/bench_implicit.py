@@ -4,8 +4,8 @@ Cases (targets from the issue):
 
 (a) ``step <flow> <scheme>``: one step of each flow (heat, tv, perona-malik,
     beltrami beta 0.1) on the band of ``icosphere(5)`` (unit radius) at
-    ``--resolution 128``, band 5 (``mesh_to_levelset(surface, ['u'], grid,
-    band=5)``).  Ours: ``Problem.rhs`` on ``projection_discretization(ls)``;
+    ``--resolution 128``, band 5 (``mesh_to_levelset(surface, ['u'],
+    GridSpec(like=grid, band=5))``).  Ours: ``Problem.rhs`` on ``projection_discretization(ls)``;
     for the closest-point scheme ``problem.rhs`` + ``project`` from
     ``cpm_problem(ls, flow)``.  Baseline: a bare numpy 7-point Laplacian of
     the same band data, two ways, and the faster one is the baseline:
@@ -20,8 +20,8 @@ Cases (targets from the issue):
 (b) ``2.7M band voxels, 20 Beltrami steps``: ``icosphere(6)`` of radius 1,
     band 5, at the resolution that gives about 2.7 million band voxels (the
     thesis's "Ella" case: 3.5 minutes), 20 explicit steps of Beltrami
-    beta = 0.1 with ``integrate(problem, U0, steps=20, dt=problem.dt_stable(),
-    scheme='explicit')`` (SSP-RK2, the default order: 2 rhs per step), on the
+    beta = 0.1 with ``integrate(problem, U0, TimeSpec(steps=20, dt=problem.dt_stable(),
+    integrator='explicit'))`` (SSP-RK2, the default order: 2 rhs per step), on the
     projection scheme and on the closest-point scheme (``project`` after
     every step).  Target: the 20 steps under 10 s; the operator setup is
     reported beside them (and whether setup + steps would also pass).
@@ -31,7 +31,7 @@ Cases (targets from the issue):
     sulc.func.gii --fwhm 9.4 --backend implicit`` if the CLI has
     ``--backend``; otherwise a small script calling
     ``meshlevel.chain.smooth_surface_implicit(surface, ['sulc'], Flow('heat'),
-    fwhm=9.4)`` (reading and writing with meshlevel.io), run by the same
+    TimeSpec(fwhm=9.4), GridSpec())`` (reading and writing with meshlevel.io), run by the same
     Python.  Target under 10 s.  The transfer error lines and the breakdown
     of ``report['timings']`` are in the record.  If the command refuses the
     default band (the closest-point reach check on the folded pial), that is
@@ -76,6 +76,7 @@ def _sphere_levelset(subdiv: int, resolution: int, band: float, seed: int = 0):
 
     from meshlevel.convert.grid import grid_for_mesh
     from meshlevel.convert.pipeline import mesh_to_levelset
+    from meshlevel.options import GridSpec
     from meshlevel.shapes import icosphere
     from meshlevel.surface import Surface
 
@@ -246,6 +247,7 @@ def worker_b(rounds: int) -> dict:
     from meshlevel.implicit.closest_point import cpm_problem
     from meshlevel.implicit.projection import projection_discretization
     from meshlevel.integrate import Problem, integrate
+    from meshlevel.options import TimeSpec
 
     ls, grid, t_conv, crep = _sphere_levelset(6, RES_B, BAND_B)
     U0 = ls.fields["u"].reshape(-1, 1).copy()
@@ -307,10 +309,11 @@ from meshlevel.chain import smooth_surface_implicit
 from meshlevel.convert.transfer import format_transfer
 from meshlevel.flows import Flow
 from meshlevel.io import read_field, read_surface, write_field
+from meshlevel.options import GridSpec, TimeSpec
 surf_path, field_path, out_path, rep_path, fwhm, band = sys.argv[1:7]
 surface = read_surface(surf_path)
 surface.add_field("sulc", read_field(field_path, n_vertices=surface.n_vertices))
-out, report = smooth_surface_implicit(surface, ["sulc"], Flow("heat"), fwhm=float(fwhm), band=float(band))
+out, report = smooth_surface_implicit(surface, ["sulc"], Flow("heat"), TimeSpec(fwhm=float(fwhm)), GridSpec(band=float(band)))
 write_field(out.fields["sulc"], out_path)
 print(format_transfer(report["transfer"]), file=sys.stderr)
 with open(rep_path, "w") as f:
@@ -458,7 +461,7 @@ def _chain_case(case: str, argv: list[str], how: str, work: str, surf: str, func
              "report timings (probe run): " + ", ".join(f"{k} {v:.2f} s" for k, v in tm.items() if isinstance(v, (int, float)))
              + "; conversion: " + ", ".join(f"{k} {v:.2f} s" for k, v in ct.items())
              + f"; smoothing: operators {sm.get('timings', {}).get('operators', 0):.2f} s, field sulc {sulc_s or 0:.2f} s "
-             f"of which integrator {info.get('seconds', 0):.2f} s ({info.get('scheme')}, {info.get('steps')} steps, "
+             f"of which integrator {info.get('seconds', 0):.2f} s ({info.get('integrator')}, {info.get('steps')} steps, "
              f"dt {info.get('dt', 0):.3g}) -> cpm_problem setup about {(sulc_s or 0) - info.get('seconds', 0):.1f} s"
              + "; " + " | ".join(transfer_lines))
     return C.result(case, what="mesh -> level set -> heat (closest point) -> vertices, whole process", ours=ours,

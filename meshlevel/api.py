@@ -27,10 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DataError, ParameterError
-from .vocabulary import FLOWS
-
-#: The backends smooth_data offers (vocabulary.BACKENDS without the CLI's "auto" and "both").
-DATA_BACKENDS = ("explicit", "implicit")
+from .vocabulary import DATA_BACKENDS, FLOWS
 
 
 def smooth_data(
@@ -69,7 +66,7 @@ def smooth_data(
         Total variation's regularization of |∇u|.
     kappa : float > 0
         Perona–Malik's contrast.
-    backend : "explicit" or "implicit"
+    backend : one of vocabulary.DATA_BACKENDS ("explicit" or "implicit")
         The mesh's cotangent operator, or the mesh's level set on a grid
         with the Closest Point Method (results sampled back at the vertices).
 

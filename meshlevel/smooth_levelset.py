@@ -196,7 +196,7 @@ def smooth_levelset(
             use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
             reach = 1 if use_cheb or timing.order == 1 else 2
             # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would
-            # carry data from bank to bank: the series cuts the ridge's stencil edges; the stepped scheme,
+            # carry data from bank to bank: the series cuts the ridge's stencil edges; stepped integration,
             # re-extended after every step, does not need the cut and is less accurate with it
             prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb)
             for w in prob.warnings:
@@ -204,17 +204,17 @@ def smooth_levelset(
                     warnings.append(w)
             cut_edges[0] = prob.cut_edges
             proj = (lambda U: chromaticity_project(extend(U))) if renorm else extend
-            sch, st = ("chebyshev" if use_cheb else integrator), steps
-            if sch == "auto":
+            integrator, st = ("chebyshev" if use_cheb else integrator), steps
+            if integrator == "auto":
                 # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
                 # extension per step, where each semi-implicit step needs a CG solve for twice the step at
                 # the same accuracy; semi-implicit only for very long runs
                 T_total = timing.total_time or 0.0
                 n_expl = math.ceil(T_total / prob.dt_stable()) if dt is None else (steps or 0)
-                sch = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
-            if sch == "semi-implicit" and st is None and dt is None:
+                integrator = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
+            if integrator == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
-            return integrate(prob, extend(data), replace(timing, integrator=sch, steps=st), project=proj,
+            return integrate(prob, extend(data), replace(timing, integrator=integrator, steps=st), project=proj,
                              progress=progress)
 
         R, info = smooth_by_kind(U0, kind, flow, color_mode, run)

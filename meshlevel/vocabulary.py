@@ -19,6 +19,7 @@ OPERATORS = ("cotan", "parametric")
 MASSES = ("voronoi", "barycentric")
 COLOR_MODES = ("coupled", "chromaticity")
 BACKENDS = ("auto", "explicit", "implicit", "both")
+DATA_BACKENDS = ("explicit", "implicit")  # what meshlevel.smooth_data offers: one result per call
 ENGINES = ("auto", "octree", "igl", "embree")
 SIGN_METHODS = ("auto", "pseudonormal", "winding", "rays", "floodfill")
 OUTSIDE = ("keep", "zero", "nan")
