@@ -1,74 +1,72 @@
 """`meshlevel` command line: parse, call the library, print.
 
-Data and numbers go to stdout; talk (summaries, warnings, progress) to
-stderr. Exit codes: 0 success, 1 bad data, 2 bad usage.
+Data and numbers go to stdout; talk (summaries, warnings, progress) to stderr. Exit codes, which a
+Makefile can rely on: 0 success, 1 bad data, 2 bad usage, 130 interrupted (SIGINT), 143 terminated
+(SIGTERM). An interrupted or failed command leaves no output and no temporary file
+(meshlevel.io.OutputPlan).
 """
 
 from __future__ import annotations
 
-import os
+import signal
 import sys
-import time
 
 import click
 
 from meshlevel import __version__
 
+from .compare import compare
+from .convert import convert
+from .flags import flag_message
+from .info import info
+from .noise import noise
+from .smooth import smooth
+
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 
-class Talk:
-    """stderr messages and a progress line, quiet when asked or not a terminal."""
-
-    def __init__(self, quiet: bool) -> None:
-        self.quiet = quiet
-        self.tty = sys.stderr.isatty()
-        self._shown = False
-
-    def say(self, msg: str) -> None:
-        if not self.quiet:
-            self._end()
-            click.echo(msg, err=True)
-
-    def warn(self, msg: str) -> None:
-        self._end()
-        click.echo(f"meshlevel: warning: {msg}", err=True)
-
-    def progress(self, label: str):
-        if self.quiet or not self.tty:
-            return None
-
-        def cb(frac: float) -> None:
-            click.echo(f"\r{label}: {100 * min(frac, 1):5.1f}%", err=True, nl=False)
-            self._shown = True
-
-        return cb
-
-    def _end(self) -> None:
-        if self._shown:
-            click.echo("", err=True)
-            self._shown = False
+class Terminated(BaseException):
+    """SIGTERM (what `timeout`, SLURM, `docker stop` and Dask send), raised like KeyboardInterrupt
+    so that every clean-up on the way out runs."""
 
 
-def _fail(err) -> None:
-    click.echo(f"meshlevel: error: {err}", err=True)
-    sys.exit(err.exit_code)
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+def _fail(message: str, code: int) -> None:
+    click.echo(f"meshlevel: error: {message}", err=True)
+    sys.exit(code)
 
 
 class Group(click.Group):
-    def invoke(self, ctx):
-        from meshlevel.errors import MeshlevelError
+    """The command group: library errors, interrupts and memory exhaustion as one line and an exit code."""
 
+    def invoke(self, ctx):
+        from meshlevel.errors import MeshlevelError, ParameterError
+
+        old = None
+        try:
+            old = signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:  # not the main thread (an embedding application): its own handler stays
+            pass
         try:
             return super().invoke(ctx)
+        except ParameterError as err:
+            _fail(flag_message(err), err.exit_code)
         except MeshlevelError as err:
-            _fail(err)
+            _fail(str(err), err.exit_code)
         except MemoryError:
-            click.echo("meshlevel: error: out of memory", err=True)
-            sys.exit(1)
+            _fail("out of memory", 1)
         except KeyboardInterrupt:
             click.echo("meshlevel: interrupted", err=True)
             sys.exit(130)
+        except Terminated:
+            click.echo("meshlevel: terminated", err=True)
+            sys.exit(143)
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGTERM, old)
 
 
 @click.group(cls=Group, context_settings=CONTEXT)
@@ -76,14 +74,17 @@ class Group(click.Group):
 def main() -> None:
     """Regularize data painted on surfaces with PDE flows (heat, TV, Perona–Malik, Beltrami).
 
-    Meshes: PLY, OBJ, OFF, STL, VTK legacy, GIfTI, FreeSurfer. Per-vertex data: fields of the
-    mesh file, or side-car .npy/.txt/.csv/.func.gii/.shape.gii/curv/.mgh files.
+    Meshes: PLY, OBJ, OFF, STL, VTK legacy, GIfTI, FreeSurfer (and GLB/glTF, 3MF, DAE read through
+    trimesh). Per-vertex data: fields of the mesh file, or side-car .npy/.txt/.csv/.func.gii/
+    .shape.gii/curv/.mgh files.
 
+    Exit codes: 0 success, 1 bad data, 2 bad usage, 130 interrupted, 143 terminated.
     Run `meshlevel COMMAND --help` for each command.
     """
 
 
-from . import commands, convert  # noqa: E402,F401  (registers the commands)
+for _command in (smooth, convert, info, noise, compare):
+    main.add_command(_command)
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -40,8 +40,8 @@ from ..errors import DataError, MeshlevelError, UsageError
 from ..surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
-from ._paths import is_data_path, is_mesh_path
-from .atomic import atomic_output
+from ._paths import is_data_path, is_mesh_path, is_volume_path, mesh_format
+from .atomic import OutputPlan, atomic_output, same_file
 
 __all__ = [
     "read_surface",
@@ -50,8 +50,21 @@ __all__ = [
     "write_field",
     "is_data_path",
     "is_mesh_path",
+    "is_volume_path",
+    "mesh_format",
+    "carries_fields",
     "atomic_output",
+    "OutputPlan",
+    "same_file",
 ]
+
+#: Mesh formats whose files hold per-vertex fields besides the geometry.
+FIELD_MESH_FORMATS = ("ply", "vtk")
+
+
+def carries_fields(path: str) -> bool:
+    """Whether a mesh file of this name stores per-vertex fields (PLY, VTK) or geometry only."""
+    return _paths.mesh_format(path) in FIELD_MESH_FORMATS
 
 _FORMAT_NAMES = {
     "ply": "PLY",

@@ -81,3 +81,144 @@ def atomic_output(path: str) -> Iterator[str]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def same_file(a: str, b: str) -> bool:
+    """Whether two paths name one file: the same resolved path (symlinks, ``./``, ``..``) or,
+    for files that exist, the same inode (hard links)."""
+    a, b = os.fspath(a), os.fspath(b)
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+class OutputPlan:
+    """The files one command reads and writes: checked apart, written aside, committed together.
+
+    A command declares every path it reads (:meth:`read`) and writes
+    (:meth:`write`), then calls :meth:`check` before any work: no written path
+    may be a read one or another written one (:func:`same_file`). Inside
+    :meth:`commit_on_success` each output is written to :meth:`temp` — a file
+    of the same name in a hidden folder ``.tmp-XXXXXXXX`` beside the target, so
+    that writers choosing a format by name behave as for the real name — and
+    all outputs are renamed onto their targets together only when the block
+    ends without an exception. Any exception (KeyboardInterrupt and the CLI's
+    SIGTERM exception included) removes every temporary and leaves the
+    targets as they were. Background writers registered with :meth:`wait_for`
+    are joined before the clean-up, so none writes after it.
+
+    Signals are blocked while the renames run: once the commit has begun the
+    command has succeeded, and a late SIGINT/SIGTERM is discarded rather than
+    leaving half the outputs.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp()
+    >>> plan = OutputPlan()
+    >>> out = plan.write("OUTPUT", os.path.join(d, "a.txt"))
+    >>> plan.check()
+    >>> with plan.commit_on_success():
+    ...     open(plan.temp(out), "w").write("x")
+    1
+    >>> sorted(os.listdir(d))
+    ['a.txt']
+
+    Known bugs
+    ----------
+    SIGKILL or a power loss can leave a ``.tmp-*`` folder behind; it never
+    replaces a target.
+    """
+
+    def __init__(self) -> None:
+        self.reads: list[tuple[str, str]] = []
+        self.writes: list[tuple[str, str]] = []
+        self._temps: dict[str, str] = {}
+        self._dirs: list[str] = []
+        self._threads: list = []
+
+    def read(self, label: str, path: str | None) -> str | None:
+        """Declare an input (``label`` names it in messages, e.g. ``"--field-file"``); None is ignored."""
+        if path is not None:
+            self.reads.append((label, os.fspath(path)))
+        return path
+
+    def write(self, label: str, path: str | None) -> str | None:
+        """Declare an output; None is ignored. Returns ``path``."""
+        if path is not None:
+            self.writes.append((label, os.fspath(path)))
+        return path
+
+    def check(self) -> None:
+        """Refuse (UsageError) a written path that is a read one or another written one, or a
+        written path whose folder does not exist or that is a folder."""
+        for i, (wl, w) in enumerate(self.writes):
+            check_output_path(w)
+            for rl, r in self.reads:
+                if same_file(w, r):
+                    raise UsageError(f"{wl} {w} is the {rl} {r}: inputs are never modified")
+            for wl2, w2 in self.writes[:i]:
+                if same_file(w, w2):
+                    raise UsageError(f"{wl} {w} is the {wl2} {w2}: each output needs its own path")
+
+    def temp(self, path: str) -> str:
+        """The temporary path the declared output ``path`` is written to (inside commit_on_success)."""
+        path = os.fspath(path)
+        if path not in self._temps:
+            if not any(w == path for _, w in self.writes):
+                raise ValueError(f"{path} was not declared as an output")
+            folder = check_output_path(path)
+            try:
+                d = tempfile.mkdtemp(prefix=".tmp-", dir=folder)
+            except PermissionError:
+                raise UsageError(f"cannot write to output folder '{folder}': permission denied") from None
+            self._dirs.append(d)
+            self._temps[path] = os.path.join(d, os.path.basename(path))
+        return self._temps[path]
+
+    def wait_for(self, thread) -> None:
+        """Join ``thread`` (a writer of a temporary) before any clean-up or commit."""
+        self._threads.append(thread)
+
+    def _join(self) -> None:
+        for t in self._threads:
+            t.join()
+        self._threads.clear()
+
+    def _discard(self) -> None:
+        import shutil
+
+        for d in self._dirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self._dirs.clear()
+        self._temps.clear()
+
+    @contextlib.contextmanager
+    def commit_on_success(self) -> Iterator[OutputPlan]:
+        """Run the block; rename every written temporary onto its target if it succeeds, else remove them."""
+        import signal
+
+        try:
+            yield self
+            self._join()
+        except BaseException:
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+            try:
+                self._join()
+                self._discard()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            raise
+        missing = [p for p, t in self._temps.items() if not os.path.exists(t)]
+        if missing:
+            self._discard()
+            raise RuntimeError(f"outputs not written: {', '.join(missing)}")
+        # from here on the command has succeeded: a late signal must not leave half the outputs
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        for path, tmp in self._temps.items():
+            os.chmod(tmp, _final_mode(path))
+            os.replace(tmp, path)
+        self._discard()

@@ -1,0 +1,91 @@
+"""meshlevel info: what a mesh or a level set holds, and what is wrong with it."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from .flags import refuse_unused
+from .loading import load_surface
+
+
+@click.command(context_settings={"max_content_width": 100})
+@click.argument("input", type=click.Path())
+@click.option("--field-file", "field_files", multiple=True, metavar="[NAME=]FILE",
+              help="Side-car per-vertex data to check.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+@click.pass_context
+def info(ctx, input, field_files, as_json):
+    """Describe a mesh: counts, components, Euler characteristic and genus, boundary loops,
+    non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges.
+    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
+    import numpy as np
+
+    from meshlevel.diagnostics import format_report, mesh_report
+    from meshlevel.io import is_volume_path
+    from meshlevel.report import clean
+    from meshlevel.smooth import field_stats
+
+    if is_volume_path(input):
+        refuse_unused(ctx, ["field_files"], "a level set (its fields are in the file)")
+        _info_levelset(input, as_json)
+        return
+    surface, _ = load_surface(input, field_files)
+    rep = mesh_report(surface.vertices, surface.faces)
+    fields = {}
+    for name, v in surface.fields.items():
+        st = field_stats(v)
+        st["kind"] = surface.kind(name)
+        st["nonfinite"] = int(np.count_nonzero(~np.isfinite(v)))
+        fields[name] = st
+    if as_json:
+        click.echo(json.dumps(clean({"file": input, "mesh": rep, "fields": fields}), indent=2))
+        return
+    click.echo(f"file: {input}")
+    click.echo(format_report(rep))
+    if fields:
+        click.echo("fields:")
+        for name, st in fields.items():
+            extra = f", {st['nonfinite']} non-finite" if st["nonfinite"] else ""
+            click.echo(f"  {name}: {st['kind']}, {st['channels']} channel(s), range [{st['min']:.6g}, "
+                       f"{st['max']:.6g}], mean {st['mean']:.6g}, std {st['std']:.6g}{extra}")
+    else:
+        click.echo("fields: none")
+
+
+def _info_levelset(path: str, as_json: bool) -> None:
+    """`meshlevel info` of a level set: grid, band, ψ, fields."""
+    import numpy as np
+
+    from meshlevel.io.levelset import read_levelset
+    from meshlevel.report import clean
+    from meshlevel.smooth import field_stats
+    from meshlevel.smooth_levelset import check_distance
+
+    ls = read_levelset(path)
+    psi_b = ls.psi.reshape(-1)[ls.band_index]
+    rep = {"file": path, "grid": list(ls.shape), "voxel_size": ls.spacing.tolist(), "affine": ls.affine.tolist(),
+           "band_half_width": ls.band, "band_voxels": ls.n_band,
+           "psi_band_range": [float(psi_b.min()), float(psi_b.max())],
+           "closest_triangles": ls.closest_face is not None,
+           "fields": {n: dict(field_stats(v), kind=ls.kind(n)) for n, v in ls.fields.items()}}
+    try:
+        rep["distance_check"] = check_distance(ls)
+    except Exception as err:  # report, do not fail: info describes what is there
+        rep["distance_check"] = {"error": str(err)}
+    if as_json:
+        click.echo(json.dumps(clean(rep), indent=2))
+        return
+    click.echo(f"file: {path}\nlevel set: grid {'×'.join(map(str, ls.shape))}, voxel "
+               f"{', '.join(f'{x:.4g}' for x in ls.spacing)}, band ±{ls.band:g} voxels ({ls.n_band} voxels, "
+               f"{100 * ls.n_band / np.prod(ls.shape):.2f}% of the box)")
+    click.echo(f"ψ in the band: {psi_b.min():.4g} .. {psi_b.max():.4g}; closest-triangle table: "
+               f"{'yes' if rep['closest_triangles'] else 'no'}")
+    dc = rep["distance_check"]
+    click.echo(f"|∇ψ|: median {dc['grad_norm_median']:.4g}, 5–95% {dc['grad_norm_p5']:.3g}–{dc['grad_norm_p95']:.3g}"
+               if "grad_norm_median" in dc else f"|∇ψ|: {dc['error']}")
+    click.echo("fields:" if ls.fields else "fields: none")
+    for n, st in rep["fields"].items():
+        click.echo(f"  {n}: {st['kind']}, {st['channels']} channel(s), range [{st['min']:.6g}, {st['max']:.6g}], "
+                   f"std {st['std']:.6g}")

@@ -1,0 +1,64 @@
+"""Reading a command's inputs: the mesh with its side-car fields, and a vertex region."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+_DATA_SUFFIXES = (".func.gii", ".shape.gii", ".label.gii", ".gii.gz", ".gii", ".npy", ".txt", ".csv", ".mgh",
+                  ".mgz", ".annot", ".gz")
+
+
+def field_name_from_path(path: str) -> str:
+    """A field's default name: the file's name without its data suffix (``lh.thickness.mgh`` → ``lh.thickness``)."""
+    base = os.path.basename(path)
+    for suf in _DATA_SUFFIXES:
+        if base.lower().endswith(suf):
+            base = base[: -len(suf)]
+            break
+    return base or "field"
+
+
+def parse_field_file(spec: str) -> tuple[str, str]:
+    """``NAME=FILE`` or ``FILE`` → (name, path). A file whose own name contains ``=`` is taken whole."""
+    name, sep, path = spec.partition("=")
+    if not sep or not name or os.path.exists(spec):
+        return field_name_from_path(spec), spec
+    return name, path
+
+
+def field_file_paths(field_files: tuple[str, ...]) -> list[str]:
+    """The paths of ``--field-file`` specs (what the command reads)."""
+    return [parse_field_file(s)[1] for s in field_files]
+
+
+def load_surface(path: str, field_files: tuple[str, ...]):
+    """The mesh of ``path`` with each side-car field attached; returns (Surface, names added)."""
+    from meshlevel.io import read_field, read_surface
+
+    surface = read_surface(path)
+    added = []
+    for spec in field_files:
+        name, fpath = parse_field_file(spec)
+        surface.add_field(name, read_field(fpath, n_vertices=surface.n_vertices))
+        added.append(name)
+    return surface, added
+
+
+def read_region(path: str | None, n_vertices: int) -> np.ndarray | None:
+    """Vertex indices from a file of indices or a 0/1 mask of ``n_vertices`` values (None → None)."""
+    if path is None:
+        return None
+    from meshlevel.errors import DataError
+    from meshlevel.io import read_field
+
+    r = np.asarray(read_field(path)).ravel()
+    if r.size == n_vertices and np.isin(r, (0, 1)).all() and n_vertices > 2:
+        return np.flatnonzero(r)
+    if not np.all(r == np.round(r)):
+        raise DataError(f"--region {path}: expected vertex indices (integers) or a 0/1 mask of {n_vertices} values")
+    r = r.astype(np.int64)
+    if r.size and (r.min() < 0 or r.max() >= n_vertices):
+        raise DataError(f"--region {path} lists vertex indices outside 0..{n_vertices - 1}")
+    return r

@@ -1,0 +1,246 @@
+"""meshlevel smooth: a mesh's fields (on the mesh, on its level set, or both), a level set's band
+fields, or volume data along a surface."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import click
+
+from .flags import (
+    GRID_FLAGS,
+    backend_option,
+    build_flow,
+    build_grid,
+    build_timing,
+    field_options,
+    flow_options,
+    given,
+    grid_options,
+    mesh_operator_options,
+    quiet_option,
+    refuse_unused,
+    report_option,
+    scheme_option,
+    spelling,
+    time_options,
+)
+from .loading import field_file_paths, load_surface, read_region
+from .results import absolute, check_field_output, input_records, say_fields, write_result
+from .talk import Talk
+
+#: Flags read only on the mesh (explicit backend), and only by the mesh paths.
+EXPLICIT_ONLY = ("until_std", "region", "operator", "mass", "allow_nonmanifold")
+MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "region")
+
+
+@click.command(context_settings={"max_content_width": 100})
+@click.argument("input", type=click.Path())
+@click.argument("output", type=click.Path())
+@field_options("smooth")
+@flow_options
+@time_options
+@scheme_option
+@mesh_operator_options
+@backend_option
+@grid_options("5 on surfaces, 3 for volume data")
+@click.option("--surface", "surface_path", type=click.Path(), default=None,
+              help="Volume data (NIfTI INPUT): smooth its voxels along this surface's level sets (e.g. lh.white).")
+@click.option("--outside", type=click.Choice(["keep", "zero", "nan"]), default="keep", show_default=True,
+              help="With --surface: what happens to voxels outside the band.")
+@click.option("--allow-nonmanifold", is_flag=True, help="Smooth meshes with non-manifold edges instead of refusing.")
+@report_option
+@quiet_option
+@click.pass_context
+def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, uncoupled, color_mode,
+           time_, fwhm, steps, dt, until_std, region, integrator, order, clamp, scheme, operator, mass, backend,
+           voxel_size, resolution, band, engine, sign, max_memory, surface_path, outside, allow_nonmanifold,
+           report_path, quiet):
+    """Smooth fields of INPUT and write OUTPUT.
+
+    \b
+    INPUT is
+      a mesh: its per-vertex fields (or --field-file side-cars) are smoothed on the mesh
+        (--backend explicit), on its level set (implicit: converted, smoothed, sampled back onto
+        the mesh's own vertices, transfer error reported), or both;
+      a level set (.npz, .nii, .nii.gz written by `meshlevel convert`): its band fields;
+      volume data (NIfTI, 3-D or 4-D) with --surface: smoothed along the surface's level sets on
+        the data's own grid, voxels outside the band untouched (--outside).
+
+    OUTPUT is a mesh file that carries fields (.ply, .vtk) holding the smoothed fields under their
+    names or, by its extension, a data file (.npy .txt .csv .func.gii .shape.gii .mgh, curv) holding
+    the one field; for volume inputs a volume of the same kind. A geometry-only OUTPUT (.obj .off
+    .stl .surf.gii, FreeSurfer) is refused: the fields would be lost.
+
+    Every flag given is used or refused: --beta alone selects the Beltrami flow, --voxel-size alone
+    the implicit backend, and a flag the chosen path does not read is a usage error.
+
+    \b
+    Examples:
+      meshlevel smooth lh.pial lh.sulc.smooth.mgh --field-file lh.sulc --fwhm 10
+      meshlevel smooth scan.ply out.ply --field rgb --beta 10 --time 0.5
+      meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
+      meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
+    """
+    from meshlevel.io import OutputPlan, is_volume_path
+    from meshlevel.report import versions, write_report
+
+    talk = Talk(quiet)
+    t0 = time.perf_counter()
+    plan = OutputPlan()
+    plan.read("INPUT", input)
+    for p in field_file_paths(field_files):
+        plan.read("--field-file", p)
+    plan.read("--region", region)
+    plan.read("--surface", surface_path)
+    plan.write("OUTPUT", output)
+    plan.write("--report", report_path)
+    plan.check()
+    fl = build_flow(ctx, flow, beta, epsilon, kappa, pm_kind, uncoupled)
+    timing = build_timing(ctx, time_, fwhm, steps, dt, until_std, region, integrator, order, clamp)
+    grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory)
+    if surface_path is None:
+        refuse_unused(ctx, ["outside"], "smoothing without --surface")
+    with plan.commit_on_success():
+        if surface_path or is_volume_path(input):
+            rep = _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside,
+                                 talk)
+        else:
+            rep = _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk)
+        if report_path:
+            inputs = [input, *field_file_paths(field_files)] + [p for p in (region, surface_path) if p]
+            rep.update(command="smooth", inputs=input_records(inputs), output=absolute(output), versions=versions())
+            rep.setdefault("timings", {})["wall"] = time.perf_counter() - t0
+            write_report(rep, plan.temp(report_path))
+    talk.say(f"wrote {output} ({time.perf_counter() - t0:.2f} s)")
+
+
+def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk) -> dict:
+    """A mesh's fields on the chosen backend(s); the result's temporary is written, not committed."""
+    from meshlevel.errors import UsageError
+
+    p = ctx.params
+    backend, why = p["backend"], "asked for"
+    grid_given = [n for n in (*GRID_FLAGS, "scheme") if given(ctx, n)]
+    if backend == "explicit":
+        refuse_unused(ctx, [*GRID_FLAGS, "scheme"], "--backend explicit (they set up the level set)")
+    elif backend == "implicit":
+        refuse_unused(ctx, EXPLICIT_ONLY, "--backend implicit (the level set is smoothed, not the mesh)")
+    if backend == "auto" and grid_given:
+        backend, why = "implicit", f"{spelling(ctx, grid_given[0])} given"
+        refuse_unused(ctx, EXPLICIT_ONLY, f"the implicit backend that {spelling(ctx, grid_given[0])} selects")
+    explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n)]
+    if backend == "auto" and explicit_given:
+        backend, why = "explicit", f"{spelling(ctx, explicit_given[0])} given"
+    t0 = time.perf_counter()
+    surface, added = load_surface(input, field_files)
+    t_read = time.perf_counter() - t0
+    names = list(fields) if fields else (added or list(surface.fields))
+    check_field_output(output, names)
+    if p["color_mode"] != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
+                                                                           if n in surface.fields):
+        raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
+    if timing.region is not None:
+        timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
+    from meshlevel.explicit.massmatrix import corner_geometry
+
+    geometry = corner_geometry(surface.vertices, surface.faces) if surface.n_faces else None
+    if backend == "auto":
+        from meshlevel.chain import choose_backend, mesh_quality
+
+        backend, why = choose_backend(mesh_quality(surface.vertices, surface.faces, geometry))
+    if backend != "explicit" and timing.until_std is not None:
+        raise UsageError("--until-std works on the mesh only (--backend explicit)")
+    if backend != "explicit" and p["operator"] != "cotan":
+        raise UsageError("--operator applies to the explicit backend only")
+    results = {}
+    if backend in ("explicit", "both"):
+        from meshlevel.smooth import smooth_surface
+
+        out_e, rep_e = smooth_surface(surface, names, fl, timing, operator=p["operator"], mass=p["mass"],
+                                      color_mode=p["color_mode"], allow_nonmanifold=p["allow_nonmanifold"],
+                                      geometry=geometry, progress=talk.progress("smoothing"))
+        for w in rep_e["warnings"]:
+            talk.warn(w)
+        say_fields(talk, rep_e, fl.name)
+        results["explicit"] = (out_e, rep_e)
+    if backend in ("implicit", "both"):
+        from meshlevel.chain import smooth_surface_implicit
+        from meshlevel.convert.transfer import format_transfer
+
+        out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(5.0),
+                                               scheme=p["scheme"] or "closest-point", color_mode=p["color_mode"],
+                                               progress=talk.progress("smoothing on the level set"))
+        for w in rep_i["warnings"]:
+            talk.warn(w)
+        say_fields(talk, rep_i, fl.name)
+        talk.always(format_transfer(rep_i["transfer"]))  # always: what the passage cost
+        results["implicit"] = (out_i, rep_i)
+    rep: dict = {"backend": backend, "backend_reason": why}
+    if backend == "both":
+        from meshlevel.compare import compare_fields
+
+        rep["explicit"], rep["implicit"] = results["explicit"][1], results["implicit"][1]
+        rep["difference"] = {n: compare_fields(results["explicit"][0].fields[n], results["implicit"][0].fields[n])
+                             for n in names}
+        for n, d in rep["difference"].items():
+            floor = rep["implicit"]["transfer"]["data"].get(n, {}).get("relative_rms")
+            tail = f", max {d['max_abs']:.3g}, r {d['pearson_r']:.6f} (round-trip floor {100 * floor:.3g}%)" \
+                if floor is not None else ""
+            talk.always(f"{n}: implicit vs explicit relative RMS {100 * d['relative_rmse']:.3g}%{tail}")
+        out = results["explicit"][0]  # the file holds the explicit result; the report has both
+    else:
+        out, sub = results[backend]
+        rep.update(sub)
+    talk.say(f"backend: {backend} ({why})")
+    t1 = time.perf_counter()
+    write_result(out, names, output, plan.temp(output))
+    rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
+    return rep
+
+
+def _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside, talk) -> dict:
+    """Volume data along a surface, or a level set's band fields; the temporary is written, not committed."""
+    from meshlevel.errors import UsageError
+    from meshlevel.io import is_volume_path
+
+    if not is_volume_path(output):
+        raise UsageError(f"{output}: a volume input is written as a volume (.npz, .nii, .nii.gz)")
+    refuse_unused(ctx, MESH_ONLY, "a volume INPUT (they apply to meshes)")
+    refuse_unused(ctx, ["field_files"], "a volume INPUT (its fields are in the file)")
+    if timing.until_std is not None:
+        raise UsageError("--until-std works on meshes only")
+    if surface_path:
+        from meshlevel.io import read_surface
+        from meshlevel.volume_smooth import smooth_nifti_along_surface
+
+        refuse_unused(ctx, ["fields", "color_mode"], "volume data along --surface (every voxel is smoothed)")
+        refuse_unused(ctx, ["voxel_size", "resolution"], "volume data along --surface (the data's own grid is used)")
+        if input.lower().endswith(".npz") or output.lower().endswith(".npz"):
+            raise UsageError("--surface smooths NIfTI volume data: INPUT and OUTPUT must be .nii or .nii.gz")
+        if scheme == "closest-point":
+            raise UsageError("volume data are smoothed along every level set (--scheme projection); "
+                             "closest-point would flatten the data across the ribbon")
+        surface = read_surface(surface_path)
+        rep = smooth_nifti_along_surface(input, plan.temp(output), surface, fl, timing, grid.with_band(3.0),
+                                         outside=outside, progress=talk.progress("volumes"))
+        for w in rep["warnings"]:
+            talk.warn(w)
+        info = rep["integrator"]
+        talk.say(f"{rep['volumes']} volume(s), {rep['band_voxels']} band voxels along {surface_path}: {fl.name}, "
+                 f"{info['integrator']}, {info['steps']} steps to t={info['time']:.4g}; "
+                 f"{rep['folds'].get('fold_voxels', 0)} fold voxels")
+        return rep
+    from meshlevel.io.levelset import read_levelset, write_levelset
+    from meshlevel.smooth_levelset import smooth_levelset
+
+    refuse_unused(ctx, GRID_FLAGS, "a level-set INPUT (its grid and band are in the file)")
+    ls = read_levelset(input)
+    out, rep = smooth_levelset(ls, list(fields), fl, timing, scheme=scheme or "closest-point",
+                               color_mode=ctx.params["color_mode"], progress=talk.progress("smoothing"))
+    for w in rep["warnings"]:
+        talk.warn(w)
+    say_fields(talk, rep, fl.name)
+    write_levelset(out, plan.temp(output))
+    return rep

@@ -1,0 +1,48 @@
+"""Talk on stderr: messages, warnings and a progress line, quiet when asked or not a terminal."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import click
+
+
+class Talk:
+    """stderr messages and a progress line.
+
+    ``say`` is silenced by ``-q``; ``warn`` and ``always`` are not (warnings and the transfer error are
+    what a run cost, which a quiet run must still show). Progress is drawn only on a terminal.
+    """
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self._shown = False
+
+    def say(self, msg: str) -> None:
+        if not self.quiet:
+            self.always(msg)
+
+    def always(self, msg: str) -> None:
+        self._end()
+        click.echo(msg, err=True)
+
+    def warn(self, msg: str) -> None:
+        self.always(f"meshlevel: warning: {msg}")
+
+    def progress(self, label: str) -> Callable[[float], None] | None:
+        """A callback drawing ``label: 42.0%`` (None when quiet or not a terminal)."""
+        if self.quiet or not self.tty:
+            return None
+
+        def cb(frac: float) -> None:
+            click.echo(f"\r{label}: {100 * min(frac, 1):5.1f}%", err=True, nl=False)
+            self._shown = True
+
+        return cb
+
+    def _end(self) -> None:
+        if self._shown:
+            click.echo("", err=True)
+            self._shown = False

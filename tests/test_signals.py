@@ -1,0 +1,100 @@
+"""SIGINT and SIGTERM at any point of a long convert: never a temporary file, never an output
+unless the command exited 0 (and then both outputs, complete).
+
+The run is a convert of icosphere(7) (163,842 vertices) at 256 voxels a side with its transfer
+error, the size the issue names; the signal is sent from 10 % of a clean run's duration to past
+its end, so it lands in start-up, the distances, the concurrent write and the commit.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from meshlevel.io import read_surface, write_surface
+from meshlevel.io.levelset import read_levelset
+from meshlevel.shapes import icosphere
+from meshlevel.surface import Surface
+
+MESHLEVEL = os.path.join(os.path.dirname(sys.executable), "meshlevel")
+
+
+@pytest.fixture(scope="module")
+def big_mesh(tmp_path_factory):
+    d = tmp_path_factory.mktemp("signals")
+    V, F = icosphere(7)
+    p = d / "ico7.ply"
+    write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(p))
+    assert read_surface(str(p)).n_vertices == 163_842
+    return p
+
+
+def _convert(mesh, out_dir):
+    out, rep = out_dir / "ico7.npz", out_dir / "ico7.json"
+    cmd = [MESHLEVEL, "convert", str(mesh), str(out), "--resolution", "256", "--band", "3", "--report", str(rep), "-q"]
+    return cmd, out, rep
+
+
+def _leftovers(folder):
+    return [p for p in os.listdir(folder) if p.startswith(".tmp")]
+
+
+def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
+    clean = tmp_path / "clean"
+    clean.mkdir()
+    cmd, out, rep = _convert(big_mesh, clean)
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    duration = time.perf_counter() - t0
+    assert done.returncode == 0, done.stderr
+    assert out.exists() and rep.exists() and not _leftovers(clean)
+    rows = []
+    for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+        for frac in (0.1, 0.3, 0.5, 0.7, 0.85, 0.95, 1.05):
+            folder = tmp_path / f"{sig.name}-{frac}"
+            folder.mkdir()
+            cmd, out, rep = _convert(big_mesh, folder)
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            time.sleep(frac * duration)
+            proc.send_signal(sig)
+            _, err = proc.communicate(timeout=120)
+            status = proc.returncode
+            rows.append((sig.name, frac, status, out.exists(), rep.exists()))
+            assert not _leftovers(folder), (sig.name, frac, os.listdir(folder))
+            assert "Traceback" not in err, err
+            if status == 0:  # finished before the signal: both outputs, complete
+                assert out.exists() and rep.exists()
+                assert read_levelset(str(out)).n_band > 0 and json.load(open(rep))["command"] == "convert"
+            else:
+                assert status == code, (sig.name, frac, status, err)
+                assert not out.exists() and not rep.exists(), (sig.name, frac, os.listdir(folder))
+    print("\nmust-show signals: signal | at | exit | output | report")
+    for row in rows:
+        print("must-show signals: %s | %.2f of %.2f s | %d | %s | %s" % (row[0], row[1], duration, *row[2:]))
+    interrupted = [r for r in rows if r[2] != 0]
+    assert len(interrupted) >= 8  # the signals really landed during the runs
+
+
+def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
+    """The level set is written on a second thread: interrupting the transfer error must not let it commit."""
+    V, F = icosphere(6)
+    mesh = tmp_path / "m.ply"
+    write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(mesh))
+    out = tmp_path / "m.npz"
+    code = ("import signal, threading, sys\n"
+            "import meshlevel.convert.transfer as t\n"
+            "orig = t.transfer_error\n"
+            "def slow(*a, **k):\n"
+            "    signal.raise_signal(signal.SIGINT)\n"
+            "    return orig(*a, **k)\n"
+            "t.transfer_error = slow\n"
+            "from meshlevel_cli.main import main\n"
+            f"sys.argv = ['meshlevel', 'convert', {str(mesh)!r}, {str(out)!r}, '--resolution', '96', '-q']\n"
+            "main()\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 130, r.stderr
+    assert not out.exists() and not _leftovers(tmp_path)
