@@ -135,10 +135,11 @@ def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
 def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
     from meshlevel.convert.pipeline import mesh_to_levelset
     from meshlevel.convert.transfer import format_transfer, transfer_error
-    from meshlevel.io.levelset import write_levelset
+    from meshlevel.io.levelset import levelset_files, write_levelset
 
     surface, added = load_surface(input, field_files)
     names = list(fields) if fields else (added or list(surface.fields))
+    plan.add_siblings(output, levelset_files(output, names))
     ls, crep = mesh_to_levelset(surface, names, grid, progress=talk.progress("converting"))
     # the file is written on a second thread while the transfer error is measured (I/O and CRCs release
     # the GIL); it writes a temporary only: the commit, after the transfer error, is the plan's

@@ -46,7 +46,7 @@ def flag_of(parameter: str) -> str:
 
 def flag_message(err) -> str:
     """A ParameterError's message naming the flag instead of the library parameter."""
-    return err.named(flag_of(err.parameter))
+    return err.named(flag_of)
 
 
 def given(ctx: click.Context, name: str) -> bool:

@@ -232,11 +232,12 @@ def _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, g
                  f"{info['integrator']}, {info['steps']} steps to t={info['time']:.4g}; "
                  f"{rep['folds'].get('fold_voxels', 0)} fold voxels")
         return rep
-    from meshlevel.io.levelset import read_levelset, write_levelset
+    from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
     from meshlevel.smooth_levelset import smooth_levelset
 
     refuse_unused(ctx, GRID_FLAGS, "a level-set INPUT (its grid and band are in the file)")
     ls = read_levelset(input)
+    plan.add_siblings(output, levelset_files(output, list(ls.fields)))
     out, rep = smooth_levelset(ls, list(fields), fl, timing, scheme=scheme or "closest-point",
                                color_mode=ctx.params["color_mode"], progress=talk.progress("smoothing"))
     for w in rep["warnings"]:

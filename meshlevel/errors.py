@@ -31,16 +31,19 @@ class ParameterError(UsageError):
     """A library parameter has a value it cannot take (exit code 2).
 
     ``parameter`` is the library's name of it (``"time"``, ``"voxel_size"``);
-    ``problem`` completes the sentence ("must be ≥ 0, got -1"). ``str(err)``
-    names the library parameter; the CLI names its own flag instead with
-    :meth:`named`.
+    ``problem`` completes the sentence ("must be ≥ 0, got -1") and may name
+    other parameters as ``{name}`` ("needs {dt}"). ``str(err)`` names the
+    library parameters; the CLI names its own flags instead with :meth:`named`.
     """
 
     def __init__(self, parameter: str, problem: str) -> None:
         self.parameter = parameter
         self.problem = problem
-        super().__init__(f"{parameter} {problem}")
+        super().__init__(self.named(lambda name: name))
 
-    def named(self, name: str) -> str:
-        """The message with ``name`` (e.g. ``"--time"``) in place of the parameter."""
-        return f"{name} {self.problem}"
+    def named(self, spell) -> str:
+        """The message with every parameter spelled by ``spell(name)`` (e.g. ``"dt"`` → ``"--dt"``)."""
+        import re
+
+        text = re.sub(r"\{([a-z_]+)\}", lambda m: spell(m.group(1)), self.problem)
+        return f"{spell(self.parameter)} {text}"

@@ -270,7 +270,7 @@ def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_ste
             integrator = "explicit" if T <= AUTO_EXPLICIT_MAX_STEPS * dt_stable else "semi-implicit"
     if integrator == "explicit" and dt is not None and dt > dt_stable * (1 + 1e-12) and problem.linear is None:
         raise ParameterError("dt", f"{dt:g} is unstable for the explicit integrator (stable up to {dt_stable:.4g}); "
-                                   "use a smaller dt or the semi-implicit integrator")
+                                   "use a smaller {dt} or the semi-implicit {integrator}")
     if until_std is None:
         if steps is None:
             if dt is not None:

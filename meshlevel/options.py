@@ -111,7 +111,7 @@ class TimeSpec:
         if self.fwhm is not None:
             fwhm_to_time(self.fwhm)
             if self.time is not None:
-                raise ParameterError("time", "and fwhm both give the time: give one of them")
+                raise ParameterError("time", "and {fwhm} both give the time: give one of them")
         if self.dt is not None and (not _finite(self.dt) or self.dt <= 0):
             raise ParameterError("dt", f"must be a finite number > 0, got {self.dt}")
         if self.steps is not None:
@@ -129,24 +129,24 @@ class TimeSpec:
         T = self.total_time
         if self.until_std is not None:
             if self.region is None or self.region.size < 2:
-                raise ParameterError("until_std", "needs a region of at least two nodes")
+                raise ParameterError("until_std", "needs a {region} of at least two nodes")
             if self.integrator == "chebyshev":
                 raise ParameterError("integrator", "chebyshev jumps straight to the final time: "
-                                                   "it cannot stop at until_std")
+                                                   "it cannot stop at {until_std}")
         else:
             if self.region is not None:
-                raise ParameterError("region", "is read only with until_std")
+                raise ParameterError("region", "is read only with {until_std}")
             if T is None:
                 if self.steps is None and self.dt is None:
-                    raise ParameterError("time", "is needed: give time or fwhm, steps with dt, or until_std "
-                                                 "with a region")
+                    raise ParameterError("time", "is needed: give {time} or {fwhm}, {steps} with {dt}, or {until_std} "
+                                                 "with a {region}")
                 if self.dt is None and self.steps != 0:
-                    raise ParameterError("steps", "needs dt, or a time (time or fwhm) to divide")
+                    raise ParameterError("steps", "needs {dt}, or a time ({time} or {fwhm}) to divide")
                 if self.steps is None:
-                    raise ParameterError("dt", "needs steps, or a time (time or fwhm) to fill")
+                    raise ParameterError("dt", "needs {steps}, or a time ({time} or {fwhm}) to fill")
         if T is not None and self.steps is not None and self.dt is not None \
                 and not math.isclose(self.steps * self.dt, T, rel_tol=1e-9):
-            raise ParameterError("steps", f"× dt = {self.steps * self.dt:g} differs from the time {T:g}")
+            raise ParameterError("steps", f"× {{dt}} = {self.steps * self.dt:g} differs from the time {T:g}")
 
     @property
     def total_time(self) -> float | None:
@@ -227,11 +227,11 @@ class GridSpec:
                                             or self.resolution < 2):
             raise ParameterError("resolution", f"must be an integer ≥ 2, got {self.resolution}")
         if self.voxel_size is not None and self.resolution is not None:
-            raise ParameterError("voxel_size", "and resolution both fix the voxel: give one of them")
+            raise ParameterError("voxel_size", "and {resolution} both fix the voxel: give one of them")
         if self.like is not None:
             for name in ("voxel_size", "resolution", "margin"):
                 if getattr(self, name) is not None:
-                    raise ParameterError(name, "cannot be combined with a reference grid (like): it fixes the grid")
+                    raise ParameterError(name, "cannot be combined with a reference grid ({like}): it fixes the grid")
         if self.margin is not None and (int(self.margin) != self.margin or self.margin < 0):
             raise ParameterError("margin", f"must be an integer ≥ 0, got {self.margin}")
         if self.band is not None and (not _finite(self.band) or self.band <= 0):

@@ -191,8 +191,8 @@ def smooth_levelset(
             # extensions than SSP-RK2 steps (ClosestPointProblem.chebyshev_form)
             cheb_ok = fl.linear and not timing.fixed_steps and orthogonal_axes(ls.affine)
             if integrator == "chebyshev" and not cheb_ok:
-                raise ParameterError("integrator", "chebyshev on the closest-point scheme needs heat, a time or an "
-                                                   "FWHM (not steps or dt), and a grid with orthogonal axes")
+                raise ParameterError("integrator", "chebyshev on the closest-point scheme needs heat, a {time} or "
+                                                   "an {fwhm} (not {steps} or {dt}), and a grid with orthogonal axes")
             use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
             reach = 1 if use_cheb or timing.order == 1 else 2
             # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would

@@ -32,6 +32,7 @@ def digest(path):
 def files(tmp_path):
     V, F = icosphere(1)
     write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(tmp_path / "m.ply"))
+    write_surface(Surface(V, F), str(tmp_path / "white.ply"))
     write_field(V[:, 0], str(tmp_path / "u.npy"))
     write_field(np.arange(5.0), str(tmp_path / "r.txt"))
     for name in ("ls.npz", "ref.nii.gz", "bold.nii.gz", "o.ply", "o.npz", "rep.json"):
@@ -42,11 +43,11 @@ def files(tmp_path):
 # command, its other arguments, {label: (argument template, the file it names)}: reads, then writes
 CASES = {
     "smooth": (["--fwhm", "1"],
-               {"INPUT": "m.ply", "--field-file": "u.npy", "--region": "r.txt", "--surface": "m.ply"},
+               {"INPUT": "m.ply", "--field-file": "u.npy", "--region": "r.txt", "--surface": "white.ply"},
                {"OUTPUT": "o.ply", "--report": "rep.json"}),
     "convert": ([], {"INPUT": "m.ply", "--field-file": "u.npy", "--like": "ref.nii.gz"},
                 {"OUTPUT": "o.npz", "--report": "rep.json"}),
-    "convert-back": ([], {"INPUT": "ls.npz", "--onto": "m.ply"}, {"OUTPUT": "o.ply", "--report": "rep.json"}),
+    "convert-back": ([], {"INPUT": "ls.npz", "--onto": "white.ply"}, {"OUTPUT": "o.ply", "--report": "rep.json"}),
     "noise": (["--field", "u", "--sigma", "0.1"], {"INPUT": "m.ply", "--field-file": "u.npy"}, {"OUTPUT": "o.ply"}),
 }
 
@@ -83,7 +84,7 @@ def command_line(cmd, extra, reads, writes, tmp_path, override):
 
 
 def pairs():
-    for cmd, (extra, reads, writes) in CASES.items():
+    for cmd, (_, reads, writes) in CASES.items():
         for w, r in itertools.product(writes, reads):
             yield cmd, w, r
         for w1, w2 in itertools.combinations(writes, 2):
@@ -128,3 +129,21 @@ def test_report_onto_output_or_input_is_refused(files):
     assert r.exit_code == 2 and "--report" in r.stderr
     r = run("smooth", files / "m.ply", files / "o.ply", "--fwhm", "1", "--report", files / "m.ply")
     assert r.exit_code == 2 and digest(files / "m.ply") == before
+
+
+def test_nifti_field_files_beside_the_output_are_checked_and_committed(files):
+    """A NIfTI level set writes one STEM.NAME.nii.gz per field beside OUTPUT: they may not be inputs
+    either, and they appear (with OUTPUT) only when the command succeeds."""
+    import nibabel as nib
+
+    side = files / "ls2.u.nii.gz"
+    nib.save(nib.Nifti1Image(np.zeros((16, 16, 16), np.float32), np.diag([0.2, 0.2, 0.2, 1.0])), str(side))
+    before = digest(side)
+    r = run("convert", files / "m.ply", files / "ls2.nii.gz", "--field", "u", "--like", side)
+    assert r.exit_code == 2 and "field file" in r.stderr and "--like" in r.stderr, r.stderr
+    assert digest(side) == before
+    assert not (files / "ls2.nii.gz").exists()
+    r = run("convert", files / "m.ply", files / "ls3.nii.gz", "--field", "u", "--resolution", "24", "-q")
+    assert r.exit_code == 0, r.output
+    assert (files / "ls3.nii.gz").exists() and (files / "ls3.u.nii.gz").exists()
+    assert not [p for p in os.listdir(files) if p.startswith(".tmp-")]

@@ -139,6 +139,7 @@ class OutputPlan:
         self._temps: dict[str, str] = {}
         self._dirs: list[str] = []
         self._threads: list = []
+        self._siblings: dict[str, list[str]] = {}
 
     def read(self, label: str, path: str | None) -> str | None:
         """Declare an input (``label`` names it in messages, e.g. ``"--field-file"``); None is ignored."""
@@ -152,10 +153,24 @@ class OutputPlan:
             self.writes.append((label, os.fspath(path)))
         return path
 
+    def add_siblings(self, path: str, siblings: list[str], label: str = "OUTPUT's field file") -> None:
+        """Declare files a writer of ``path`` puts beside it (``STEM.NAME.nii.gz``) and check them
+        at once: they are written into ``path``'s temporary folder and committed with it."""
+        path = os.fspath(path)
+        new = [os.fspath(s) for s in siblings if os.fspath(s) != path]
+        start = len(self.writes)
+        self.writes.extend((label, s) for s in new)
+        self._siblings.setdefault(path, []).extend(new)
+        self._check_from(start)
+
     def check(self) -> None:
         """Refuse (UsageError) a written path that is a read one or another written one, or a
         written path whose folder does not exist or that is a folder."""
-        for i, (wl, w) in enumerate(self.writes):
+        self._check_from(0)
+
+    def _check_from(self, start: int) -> None:
+        for i in range(start, len(self.writes)):
+            wl, w = self.writes[i]
             check_output_path(w)
             for rl, r in self.reads:
                 if same_file(w, r):
@@ -212,13 +227,17 @@ class OutputPlan:
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)
             raise
-        missing = [p for p, t in self._temps.items() if not os.path.exists(t)]
+        moves = [(t, p) for p, t in self._temps.items()]
+        for p, sib in self._siblings.items():
+            if p in self._temps:
+                moves += [(os.path.join(os.path.dirname(self._temps[p]), os.path.basename(s)), s) for s in sib]
+        missing = [p for t, p in moves if not os.path.exists(t)]
         if missing:
             self._discard()
             raise RuntimeError(f"outputs not written: {', '.join(missing)}")
         # from here on the command has succeeded: a late signal must not leave half the outputs
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        for path, tmp in self._temps.items():
+        for tmp, path in moves:
             os.chmod(tmp, _final_mode(path))
             os.replace(tmp, path)
         self._discard()

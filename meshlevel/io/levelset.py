@@ -48,6 +48,16 @@ def _stem(path: str) -> str:
     return base
 
 
+def levelset_files(path: str, field_names) -> list[str]:
+    """Every file :func:`write_levelset` writes for ``path``: the file itself and, for NIfTI, one
+    ``STEM.NAME.nii.gz`` beside it per field (a NIfTI holds one volume)."""
+    low = path.lower()
+    if not low.endswith((".nii", ".nii.gz")):
+        return [path]
+    folder = os.path.dirname(os.path.abspath(path))
+    return [path] + [os.path.join(folder, f"{_stem(path)}.{name}.nii.gz") for name in field_names]
+
+
 def write_levelset(ls: LevelSet, path: str) -> None:
     """Write a level set to ``.npz`` or NIfTI (see module header), atomically."""
     low = path.lower()
@@ -81,11 +91,8 @@ def write_levelset(ls: LevelSet, path: str) -> None:
             img.header.set_xyzt_units("mm")
             return img
 
-        folder = os.path.dirname(os.path.abspath(path))
-        stem = _stem(path)
-        outputs = [(path, ls.psi)] + [
-            (os.path.join(folder, f"{stem}.{name}.nii.gz"), ls.dense_field(name)) for name in ls.fields
-        ]
+        files = levelset_files(path, list(ls.fields))
+        outputs = [(path, ls.psi)] + [(f, ls.dense_field(name)) for f, name in zip(files[1:], ls.fields)]
         # write every file to its temporary name first, so that a failure leaves none behind
         from contextlib import ExitStack
 
