@@ -39,6 +39,11 @@ def _convert(mesh, out_dir):
     return cmd, out, rep
 
 
+def _default_sigint():
+    """Children of a test runner may inherit an ignored SIGINT (xdist workers ignore it): undo that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _leftovers(folder):
     return [p for p in os.listdir(folder) if p.startswith(".tmp")]
 
@@ -48,7 +53,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
     clean.mkdir()
     cmd, out, rep = _convert(big_mesh, clean)
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    done = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_default_sigint)
     duration = time.perf_counter() - t0
     assert done.returncode == 0, done.stderr
     assert out.exists() and rep.exists() and not _leftovers(clean)
@@ -58,7 +63,8 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
             folder = tmp_path / f"{sig.name}-{frac}"
             folder.mkdir()
             cmd, out, rep = _convert(big_mesh, folder)
-            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    preexec_fn=_default_sigint)
             time.sleep(frac * duration)
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=120)
@@ -95,6 +101,6 @@ def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
             "from meshlevel_cli.main import main\n"
             f"sys.argv = ['meshlevel', 'convert', {str(mesh)!r}, {str(out)!r}, '--resolution', '96', '-q']\n"
             "main()\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=_default_sigint)
     assert r.returncode == 130, r.stderr
     assert not out.exists() and not _leftovers(tmp_path)
