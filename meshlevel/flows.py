@@ -97,14 +97,14 @@ class Flow:
 
     Parameters
     ----------
-    name : {"heat", "tv", "perona-malik", "beltrami"}
+    name : one of vocabulary.FLOWS ("heat", "tv", "perona-malik", "beltrami")
     beta : float
         Beltrami's aspect ratio β ≥ 0 (β → 0 is heat, β → ∞ the L1 flow).
     epsilon : float
         TV regularization ε > 0 of |∇u|.
     kappa : float
         Perona–Malik contrast K > 0.
-    pm_kind : {"exp", "rational"}
+    pm_kind : one of vocabulary.PM_KINDS ("exp", "rational")
     coupled : bool
         Multi-channel Beltrami with one metric for all channels (default);
         False runs each channel as its own scalar flow.

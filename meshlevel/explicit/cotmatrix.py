@@ -10,6 +10,14 @@ It is the reference that the general assembly Dᵀ diag(A) D (grad,
 discretization.Discretization.stiffness) must reproduce; tests compare them.
 
 See also: grad, massmatrix.
+
+References
+----------
+U. Pinkall and K. Polthier, "Computing discrete minimal surfaces and their
+conjugates", Experimental Mathematics 2(1), 1993.
+M. Meyer, M. Desbrun, P. Schröder and A. H. Barr, "Discrete
+differential-geometry operators for triangulated 2-manifolds",
+Visualization and Mathematics III, Springer, 2003.
 """
 
 from __future__ import annotations

@@ -31,7 +31,8 @@ def face_normals_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (#F, 3) arrays (np.cross is several times slower here)."""
+    """Row-wise cross product of (#F, 3) arrays, one vector operation per component (np.cross's general
+    broadcasting costs more on such rows)."""
     out = np.empty_like(a)
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]

@@ -9,6 +9,12 @@ kind="voronoi": the mixed Voronoi area of Meyer et al. 2003 — the Voronoi
     others) for obtuse faces, so that it never goes negative.
 
 See also: grad, cotmatrix.
+
+References
+----------
+M. Meyer, M. Desbrun, P. Schröder and A. H. Barr, "Discrete
+differential-geometry operators for triangulated 2-manifolds",
+Visualization and Mathematics III, Springer, 2003.
 """
 
 from __future__ import annotations

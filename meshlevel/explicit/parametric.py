@@ -29,6 +29,11 @@ cotangent rows −K_i/M_i (natural zero-flux condition, Voronoi mass).
 
 Known bugs: first-order accurate on irregular meshes like every local fit;
 not symmetric, so only the heat flow accepts it.
+
+References
+----------
+M. López-Pérez, *Regularisation of images defined on non-flat surfaces*,
+PhD thesis, 2006, §2.3.1 (after Chung et al.).
 """
 
 from __future__ import annotations
