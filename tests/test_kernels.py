@@ -241,3 +241,22 @@ def test_compiled_edge_groups_equal_numpy(monkeypatch):
         assert np.array_equal(np.sort(order), np.arange(3 * len(f)))     # a permutation of the half-edges
         assert np.array_equal(he[order], he_ref[order_ref])              # grouped by edge, in edge order
         assert D.mesh_report(verts, f) == rep_ref
+
+
+@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+def test_conductance_kinds_come_from_the_kernel():
+    """The kinds are numbered once (meshlevel/_conductance.h), exported by the kernel module, and
+    Flow.kernel_code hands the kernels exactly those numbers."""
+    import meshlevel.flows as FM
+
+    kinds = DM.CONDUCTANCE_KINDS
+    assert kinds == {"tv": DM._gradient.CONDUCTANCE_TV, "perona-malik/exp": DM._gradient.CONDUCTANCE_PM_EXP,
+                     "perona-malik/rational": DM._gradient.CONDUCTANCE_PM_RATIONAL,
+                     "beltrami": DM._gradient.CONDUCTANCE_BELTRAMI}
+    assert len(set(kinds.values())) == 4
+    got = {f.name + "/" + f.pm_kind: f.kernel_code()[0] for f in
+           (Flow("tv"), Flow("perona-malik"), Flow("perona-malik", pm_kind="rational"), Flow("beltrami", beta=0.5))}
+    assert got == {"tv/exp": kinds["tv"], "perona-malik/exp": kinds["perona-malik/exp"],
+                   "perona-malik/rational": kinds["perona-malik/rational"], "beltrami/exp": kinds["beltrami"]}
+    assert Flow("heat").kernel_code() is None and Flow("beltrami", beta=0.0).kernel_code() is None
+    assert FM.CONDUCTANCE_KINDS is kinds
