@@ -88,7 +88,7 @@ class Discretization:
         self.mass = np.ascontiguousarray(mass, dtype=np.float64)
         self.iterative = bool(iterative)
         self.heat = heat
-        self._grad = grad
+        self._grad = grad if callable(grad) else np.ascontiguousarray(grad, dtype=np.float64)
         self._avg = avg
         self._neighbors = neighbors
         # sparsity patterns of the repeated assembly, per number of channels (stiffness(reuse_pattern=True))
@@ -102,9 +102,6 @@ class Discretization:
         """(#Q, 3, K) float64 stencil weights (built on first read when given as a builder)."""
         if callable(self._grad):
             self._grad = np.ascontiguousarray(self._grad(), dtype=np.float64)
-        elif not (isinstance(self._grad, np.ndarray) and self._grad.dtype == np.float64
-                  and self._grad.flags.c_contiguous):
-            self._grad = np.ascontiguousarray(self._grad, dtype=np.float64)
         return self._grad
 
     @property
