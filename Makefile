@@ -14,7 +14,7 @@ env: $(STAMP)
 $(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch])
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test,render]'
 	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, each run would compile the sources (~50 ms)
 	$(PY) -m compileall -q meshlevel cli > /dev/null
 	touch $(STAMP)

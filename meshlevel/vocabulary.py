@@ -26,3 +26,6 @@ INTERPOLATIONS = ("linear", "cubic")
 
 #: The flow parameter each flow reads, so that giving one selects its flow (``--beta`` → beltrami).
 FLOW_PARAMETERS = {"beta": "beltrami", "epsilon": "tv", "kappa": "perona-malik", "pm_kind": "perona-malik"}
+RENDER_VIEWS = ("lateral", "medial", "dorsal", "ventral", "anterior", "posterior")
+ANGLE_UNITS = ("radians", "degrees")
+VFS_SMOOTHING = ("phases", "gradients")
