@@ -84,6 +84,7 @@ def main() -> None:
 
 
 from . import commands, convert  # noqa: E402,F401  (registers the commands)
+from . import render, retinotopy  # noqa: E402,F401  (render, gradient, vfs)
 
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -24,8 +24,9 @@ Known bugs
     * Depth is resolved per triangle by its centroid, not per pixel: where
       two front-facing sheets overlap (deep sulci seen edge-on, knots), a
       far triangle can show through a near one along their silhouettes.
-    * Triangles are filled without antialiasing, so that colours stay
-      blends of the colour map's (the tests invert them); silhouettes are jagged.
+    * Inside the silhouette, pixels are blends of the colour map's colours
+      (the tests invert them); Agg's Gouraud fill blends the silhouette's
+      own pixels with the background.
     * Angles: a triangle whose corners straddle the wrap blends colours
       across the cut; the cyclic map has the same colour at both ends, so
       the blend is off only on triangles spanning a large part of a turn.
@@ -35,8 +36,8 @@ from __future__ import annotations
 
 import io as _io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -50,6 +51,11 @@ AMBIENT = 0.35  # shading = AMBIENT + (1 − AMBIENT)·|n·d|: dark sides stay r
 ANGLE_CMAP = "twilight"
 SCALAR_CMAP = "viridis"
 FIELD_KINDS = ("scalar", "angle", "rgb")
+
+
+def check_renderer() -> None:
+    """Raise UsageError (what to install) unless matplotlib can be imported."""
+    _pyplot()
 
 
 def _pyplot():
@@ -398,6 +404,6 @@ def write_gif(path: str, frames: Sequence[np.ndarray], *, fps: float = 4.0, loop
               for f in frames]
     buf = _io.BytesIO()
     images[0].save(buf, format="GIF", save_all=True, append_images=images[1:],
-                   duration=int(round(1000 / fps)), loop=0 if loop else 1)
+                   duration=round(1000 / fps), loop=0 if loop else 1)
     with atomic_output(path) as tmp, open(tmp, "wb") as fh:
         fh.write(buf.getvalue())

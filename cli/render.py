@@ -1,0 +1,139 @@
+"""`meshlevel render`: pictures of fields on surfaces (PNG), a strip of panels, or an animated GIF."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from meshlevel.vocabulary import ANGLE_UNITS, RENDER_VIEWS
+
+from .main import Talk, main
+
+LEVELSET_SUFFIXES = (".npz", ".nii", ".nii.gz")
+#: The library's parameter names and the flags that set them.
+FLAGS = {"size": "--size", "vrange": "--range", "cmap": "--cmap", "view": "--view", "fps": "--fps"}
+
+
+def parse_pair(text: str | None, sep: str, what: str, kind=float):
+    """'A<sep>B' as two numbers, or None; a UsageError naming the option otherwise."""
+    from meshlevel.errors import UsageError
+
+    if text is None:
+        return None
+    parts = text.lower().split(sep)
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return kind(parts[0]), kind(parts[1])
+    except ValueError:
+        raise UsageError(f"{what} must be two numbers as A{sep}B, got '{text}'") from None
+
+
+def read_input(path: str, field_files: tuple[str, ...]):
+    """A mesh with its fields and the named side-car fields, or a level set's marching-cubes surface."""
+    from meshlevel.io import read_field, read_surface
+
+    if path.lower().endswith(LEVELSET_SUFFIXES):
+        from meshlevel.convert.extract import extract_surface
+        from meshlevel.io.levelset import read_levelset
+
+        ls = read_levelset(path)
+        surface = extract_surface(ls, fields=list(ls.fields))
+        surface.source = path
+    else:
+        surface = read_surface(path)
+    for spec in field_files:
+        name, fpath = field_file_name(spec)
+        surface.add_field(name, read_field(fpath, n_vertices=surface.n_vertices))
+    return surface
+
+
+def field_file_name(spec: str) -> tuple[str, str]:
+    """(name, path) of a --field-file NAME=FILE or FILE (named by its stem)."""
+    name, sep, fpath = spec.partition("=")
+    if not sep or os.path.exists(spec):
+        fpath = spec
+        name = os.path.basename(spec).split(".")[0] or "field"
+    return name, fpath
+
+
+@main.command("render")
+@click.argument("paths", nargs=-1, required=True, metavar="INPUT... OUT")
+@click.option("--field", "fields", multiple=True, metavar="NAME", help="Field to draw (repeatable with --grid).")
+@click.option("--field-file", "field_files", multiple=True, metavar="[NAME=]FILE",
+              help="Side-car per-vertex data to draw (.npy .txt .csv .func.gii .shape.gii curv .mgh).")
+@click.option("--view", default="lateral", show_default=True, metavar="|".join(RENDER_VIEWS) + "|AZ,EL",
+              help="Camera: a named view (RAS axes; lateral by the mesh's side of x = 0) or azimuth,elevation in degrees.")
+@click.option("--cmap", default=None, metavar="NAME", help="matplotlib colour map (default viridis; twilight for angles).")
+@click.option("--range", "vrange", default=None, metavar="LO,HI", help="Colour range (default: min,max of all panels).")
+@click.option("--size", default="800x600", show_default=True, metavar="WxH", help="Picture size in pixels.")
+@click.option("--grid", is_flag=True, help="Several fields or inputs side by side, one view and one range.")
+@click.option("--title", "titles", multiple=True, metavar="TEXT", help="Panel titles in order (default: field names).")
+@click.option("--angle", "angles", multiple=True, metavar="NAME", help="This field is an angle: cyclic colour map.")
+@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True, help="Units of --angle fields.")
+@click.option("--label", default="", help="Colour bar label.")
+@click.option("--no-shading", is_flag=True, help="The colour map's colours unshaded.")
+@click.option("--fps", type=float, default=4.0, show_default=True, help="Frames per second of an OUT.gif.")
+@click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
+def render(paths, fields, field_files, view, cmap, vrange, size, grid, titles, angles, units, label, no_shading,
+           fps, quiet):
+    """Draw fields of INPUT (meshes, or level sets through their marching-cubes surface) into OUT.
+
+    \b
+    OUT.png: one panel, or with --grid one panel per field and input, side by side.
+    OUT.gif: every panel is a frame of an animation (one range), e.g. the
+             numbered frames `smooth --snapshot-every` writes.
+    """
+    from meshlevel import render as rd
+    from meshlevel.errors import ParameterError, UsageError
+
+    talk = Talk(quiet)
+    if len(paths) < 2:
+        raise UsageError("render needs INPUT... and OUT")
+    *inputs, out = paths
+    gif = out.lower().endswith(".gif")
+    if not (gif or out.lower().endswith(".png")):
+        raise UsageError(f"OUT must be a .png or .gif file, got {out}")
+    rd.check_renderer()
+    size_wh = parse_pair(size, "x", "--size", int)
+    rng = parse_pair(vrange, ",", "--range")
+    cam = view if view in RENDER_VIEWS else parse_pair(view, ",", "--view")
+
+    panels = []
+    for path in inputs:
+        surface = read_input(path, field_files)
+        names = list(dict.fromkeys([*fields, *(field_file_name(s)[0] for s in field_files)])) or list(surface.fields)
+        if not names:
+            raise UsageError(f"{path} carries no fields: name one with --field-file")
+        for name in names:
+            kind = "angle" if name in angles else None
+            title = name if len(inputs) == 1 else f"{os.path.basename(path)}: {name}"
+            panels.append(rd.panel_from_surface(surface, name, kind=kind, title=title, units=units))
+    if titles:
+        if len(titles) != len(panels):
+            raise UsageError(f"{len(titles)} --title for {len(panels)} panels")
+        for p, t in zip(panels, titles):
+            p.title = t
+    if len(panels) > 1 and not (grid or gif):
+        raise UsageError(f"{len(panels)} panels ({', '.join(p.title for p in panels)}): pick one with --field, "
+                         "or put them side by side with --grid")
+    options = {"view": cam, "cmap": cmap, "vrange": rng, "size": size_wh, "shading": not no_shading, "label": label}
+    try:
+        _draw(panels, out, gif, fps, options, talk)
+    except ParameterError as err:
+        raise UsageError(err.named(FLAGS.get(err.parameter, err.parameter))) from None
+
+
+def _draw(panels, out: str, gif: bool, fps: float, options: dict, talk: Talk) -> None:
+    from meshlevel import render as rd
+
+    if gif:
+        rng_all = rd.value_range(panels, options["vrange"])
+        options["vrange"] = rng_all
+        frames = [rd.render_image([p], **options)[0] for p in panels]
+        rd.write_gif(out, frames, fps=fps)
+        talk.say(f"wrote {out}: {len(frames)} frames, range {rng_all}")
+    else:
+        info = rd.render_png(out, panels, **options)
+        talk.say(f"wrote {out}: {len(panels)} panel(s), range {info['range']}")
