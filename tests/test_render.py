@@ -222,3 +222,49 @@ def test_cli_render_level_set(sphere_file, tmp_path):
     r = run("render", tmp_path / "s.npz", tmp_path / "ls.png", "--field", "u", "--size", "160x120")
     assert r.exit_code == 0, r.output
     assert os.path.getsize(tmp_path / "ls.png") > 1000
+
+
+def test_snapshots_equal_one_run_and_write_numbered_frames(tmp_path):
+    from meshlevel.angles import smooth_angles, smooth_with_timing
+    from meshlevel.flows import Flow
+    from meshlevel.io import read_surface
+    from meshlevel.options import TimeSpec
+    from meshlevel.snapshots import frame_writer, smooth_snapshots
+
+    V, F = icosphere(2)
+    s = Surface(V, F, {"u": V[:, 2] + np.sin(4 * V[:, 0]), "phase": np.arctan2(V[:, 1], V[:, 0])})
+    timing = TimeSpec(dt=0.002, steps=7, integrator="explicit")
+    for flow in (Flow("heat"), Flow("beltrami", beta=2.0)):
+        times = []
+        out, rep = smooth_snapshots(s, ["u", "phase"], flow, timing, 3,
+                                    lambda i, t, f, seen=times: seen.append((i, t)), angles=["phase"])
+        assert rep["frames"] == 4 and rep["steps"] == 7
+        assert times == [(0, 0.0), (1, pytest.approx(0.006)), (2, pytest.approx(0.012)), (3, pytest.approx(0.014))]
+        one_u, _ = smooth_with_timing(s, ["u"], flow, timing)
+        one_a, _ = smooth_angles(s, ["phase"], flow, timing)
+        assert np.abs(out.fields["u"] - one_u.fields["u"]).max() < 1e-12
+        assert np.abs(out.fields["phase"] - one_a.fields["phase"]).max() < 1e-12
+    writer = frame_writer(str(tmp_path), ".ply")
+    smooth_snapshots(s, ["u"], Flow("heat"), timing, 2, writer)
+    files = sorted(os.listdir(tmp_path))
+    assert files == [f"frame_{i:04d}.ply" for i in range(5)]
+    assert np.allclose(read_surface(str(tmp_path / "frame_0000.ply")).fields["u"], s.fields["u"], atol=1e-6)
+    r = run("render", *(tmp_path / f for f in files), tmp_path / "evolution.gif", "--field", "u", "--size", "120x90")
+    assert r.exit_code == 0, r.output
+    from PIL import Image
+
+    assert Image.open(tmp_path / "evolution.gif").n_frames == 5
+
+
+def test_snapshots_need_fixed_steps():
+    from meshlevel.errors import ParameterError
+    from meshlevel.flows import Flow
+    from meshlevel.options import TimeSpec
+    from meshlevel.snapshots import smooth_snapshots
+
+    V, F = icosphere(1)
+    s = Surface(V, F, {"u": V[:, 0].copy()})
+    with pytest.raises(ParameterError, match="^steps"):
+        smooth_snapshots(s, ["u"], Flow("heat"), TimeSpec(time=0.1), 2, lambda *a: None)
+    with pytest.raises(ParameterError, match="^every"):
+        smooth_snapshots(s, ["u"], Flow("heat"), TimeSpec(time=0.1, steps=4), 0, lambda *a: None)
