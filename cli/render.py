@@ -12,7 +12,8 @@ from .main import Talk, main
 
 LEVELSET_SUFFIXES = (".npz", ".nii", ".nii.gz")
 #: The library's parameter names and the flags that set them.
-FLAGS = {"size": "--size", "vrange": "--range", "cmap": "--cmap", "view": "--view", "fps": "--fps"}
+FLAGS = {"size": "--size", "vrange": "--range", "cmap": "--cmap", "view": "--view", "fps": "--fps",
+         "columns": "--columns"}
 
 
 def parse_pair(text: str | None, sep: str, what: str, kind=float):
@@ -69,6 +70,7 @@ def field_file_name(spec: str) -> tuple[str, str]:
 @click.option("--range", "vrange", default=None, metavar="LO,HI", help="Colour range (default: min,max of all panels).")
 @click.option("--size", default="800x600", show_default=True, metavar="WxH", help="Picture size in pixels.")
 @click.option("--grid", is_flag=True, help="Several fields or inputs side by side, one view and one range.")
+@click.option("--columns", type=int, default=None, metavar="N", help="With --grid: panels per row (default: one row).")
 @click.option("--title", "titles", multiple=True, metavar="TEXT", help="Panel titles in order (default: field names).")
 @click.option("--angle", "angles", multiple=True, metavar="NAME", help="This field is an angle: cyclic colour map.")
 @click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True, help="Units of --angle fields.")
@@ -76,7 +78,7 @@ def field_file_name(spec: str) -> tuple[str, str]:
 @click.option("--no-shading", is_flag=True, help="The colour map's colours unshaded.")
 @click.option("--fps", type=float, default=4.0, show_default=True, help="Frames per second of an OUT.gif.")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
-def render(paths, fields, field_files, view, cmap, vrange, size, grid, titles, angles, units, label, no_shading,
+def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, titles, angles, units, label, no_shading,
            fps, quiet):
     """Draw fields of INPUT (meshes, or level sets through their marching-cubes surface) into OUT.
 
@@ -118,7 +120,8 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, titles, a
     if len(panels) > 1 and not (grid or gif):
         raise UsageError(f"{len(panels)} panels ({', '.join(p.title for p in panels)}): pick one with --field, "
                          "or put them side by side with --grid")
-    options = {"view": cam, "cmap": cmap, "vrange": rng, "size": size_wh, "shading": not no_shading, "label": label}
+    options = {"view": cam, "cmap": cmap, "vrange": rng, "size": size_wh, "shading": not no_shading, "label": label,
+               "columns": columns}
     try:
         _draw(panels, out, gif, fps, options, talk)
     except ParameterError as err:

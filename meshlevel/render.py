@@ -268,7 +268,7 @@ def _parse_size(size: tuple[int, int]) -> tuple[int, int]:
 
 def render_figure(panels: Sequence[Panel], *, view: str | tuple[float, float] = "lateral", cmap: str | None = None,
                   vrange: tuple[float, float] | None = None, size: tuple[int, int] = (800, 600),
-                  shading: bool = True, colorbar: bool = True, label: str = ""):
+                  shading: bool = True, colorbar: bool = True, label: str = "", columns: int | None = None):
     """A matplotlib Figure of the panels side by side; see :func:`render_image`. Returns (figure, info)."""
     if not panels:
         raise UsageError("nothing to render: give at least one field")
@@ -289,12 +289,19 @@ def render_figure(panels: Sequence[Panel], *, view: str | tuple[float, float] = 
     dpi = 100
     fig = plt.figure(figsize=(w / dpi, h / dpi), dpi=dpi, facecolor="white")
     n = len(panels)
+    cols = n if columns is None else int(columns)
+    if cols < 1:
+        raise ParameterError("columns", f"must be ≥ 1, got {columns}")
+    cols = min(cols, n)
+    rows = -(-n // cols)
     bar = colorbar and rng is not None
     titled = any(p.title for p in panels)
     bottom = 0.14 if bar else 0.01
-    top = 0.92 if titled else 0.99
+    top = 0.99
+    cell = (top - bottom) / rows
     for i, p in enumerate(panels):
-        ax = fig.add_axes((i / n, bottom, 1.0 / n, top - bottom))
+        r, c = divmod(i, cols)
+        ax = fig.add_axes((c / cols, bottom + (rows - 1 - r) * cell, 1.0 / cols, cell * (0.92 if titled else 1.0)))
         ax.set_axis_off()
         tri, shade, idx = _visible_faces(p, d, right, up, shading)
         col = vertex_colors(p, cm, rng)[p.faces[idx]]  # #F' by 3 corners by RGBA
@@ -336,6 +343,8 @@ def render_image(panels: Sequence[Panel], **options) -> tuple[np.ndarray, dict]:
     vrange : (lo, hi), optional
         The colour range (default: all panels' min..max; a full turn for angles).
     size : (width, height) pixels, default (800, 600)
+    columns : int, optional
+        Panels per row (default: all in one row); rows fill top to bottom.
     shading : bool, default True
         Head-light Lambert shading; False fills the map's colours unchanged.
     colorbar : bool, default True

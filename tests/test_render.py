@@ -99,6 +99,10 @@ def test_grid_panels_share_one_range():
     assert spans[0][0] < 10 and spans[0][1] > 245
     # x/2 covers [-0.5, 0.5] of [-1, 1]: LUT entries 64..191, not the whole map
     assert 55 <= spans[1][0] <= 72 and 183 <= spans[1][1] <= 200
+    # two rows of two: each quarter of the picture holds one sphere
+    img, _ = rd.render_image(panels * 2, columns=2, size=(200, 200), colorbar=False)
+    quarters = [painted(img[r:r + 100, c:c + 100]).mean() for r in (0, 100) for c in (0, 100)]
+    assert min(quarters) > 0.4
     # a range given by the caller is taken as it is
     _, info = rd.render_image(panels, vrange=(-2, 3), size=(100, 60))
     assert info["range"] == [-2.0, 3.0]
