@@ -11,6 +11,8 @@ from meshlevel.vocabulary import ANGLE_UNITS, RENDER_VIEWS
 from .main import Talk, main
 
 LEVELSET_SUFFIXES = (".npz", ".nii", ".nii.gz")
+DATA_SUFFIXES = (".func.gii.gz", ".shape.gii.gz", ".label.gii.gz", ".func.gii", ".shape.gii", ".label.gii", ".gii.gz",
+                 ".gii", ".npy", ".txt", ".csv", ".mgh", ".mgz", ".gz")
 #: The library's parameter names and the flags that set them.
 FLAGS = {"size": "--size", "vrange": "--range", "cmap": "--cmap", "view": "--view", "fps": "--fps",
          "columns": "--columns"}
@@ -51,11 +53,16 @@ def read_input(path: str, field_files: tuple[str, ...]):
 
 
 def field_file_name(spec: str) -> tuple[str, str]:
-    """(name, path) of a --field-file NAME=FILE or FILE (named by its stem)."""
+    """(name, path) of a --field-file NAME=FILE or FILE (named by its file name less the data extension)."""
     name, sep, fpath = spec.partition("=")
     if not sep or os.path.exists(spec):
         fpath = spec
-        name = os.path.basename(spec).split(".")[0] or "field"
+        name = os.path.basename(spec)
+        for suffix in DATA_SUFFIXES:
+            if name.lower().endswith(suffix):
+                name = name[: -len(suffix)]
+                break
+        name = name or "field"
     return name, fpath
 
 
