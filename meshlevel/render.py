@@ -36,13 +36,18 @@ from __future__ import annotations
 
 import io as _io
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import DataError, ParameterError, UsageError
+from .surface import Surface
 from .vocabulary import RENDER_VIEWS
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 INSTALL_HINT = "rendering needs matplotlib: pip install 'meshlevel[render]'"
 #: Largest picture side in pixels (an RGBA canvas of 8192² is 256 MiB).
@@ -55,19 +60,21 @@ FIELD_KINDS = ("scalar", "angle", "rgb")
 
 def check_renderer() -> None:
     """Raise UsageError (what to install) unless matplotlib can be imported."""
-    _pyplot()
+    _matplotlib()
 
 
-def _pyplot():
-    """matplotlib with the Agg canvas, or a UsageError naming the extra to install."""
+def _matplotlib():
+    """matplotlib, or a UsageError naming the extra to install.
+
+    Figures are built on their own Agg canvas (matplotlib.figure.Figure),
+    never through pyplot, so rendering changes no global backend or state.
+    """
     try:
         import matplotlib
-
-        matplotlib.use("Agg", force=True)
-        import matplotlib.pyplot as plt
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401
     except ImportError:
         raise UsageError(INSTALL_HINT) from None
-    return plt
+    return matplotlib
 
 
 @dataclass
@@ -111,7 +118,7 @@ class Panel:
             raise DataError("the mesh has no triangles to draw")
 
 
-def panel_from_surface(surface, field: str, *, kind: str | None = None, title: str | None = None,
+def panel_from_surface(surface: Surface, field: str, *, kind: str | None = None, title: str | None = None,
                        units: str = "radians") -> Panel:
     """A panel of one field of a :class:`meshlevel.surface.Surface` (kind from the surface unless given)."""
     if field not in surface.fields:
@@ -189,7 +196,7 @@ def value_range(panels: Sequence[Panel], vrange: tuple[float, float] | None = No
     return lo, hi
 
 
-def vertex_colors(panel: Panel, cmap, vrange: tuple[float, float] | None) -> np.ndarray:
+def vertex_colors(panel: Panel, cmap: Callable[[np.ndarray], np.ndarray], vrange: tuple[float, float] | None) -> np.ndarray:
     """#V by 4 RGBA in [0, 1]: RGB as given, else the value through the map (angles wrapped into the range's turn)."""
     u = panel.values
     if panel.kind == "rgb":
@@ -206,26 +213,33 @@ def vertex_colors(panel: Panel, cmap, vrange: tuple[float, float] | None) -> np.
 
 
 def _visible_faces(panel: Panel, d: np.ndarray, right: np.ndarray, up: np.ndarray, shading: bool):
-    """Screen triangles (#F' by 3 by 2), their shading (#F',) and the face indices, far to near."""
+    """Screen triangles (#F' by 3 by 2), their shading (#F',) and the face indices, far to near.
+
+    Orthographic: with d = right × up, n·d of a face is the signed area of its
+    projection ((a×b)·(r×u) = (a·r)(b·u) − (a·u)(b·r)), so the facing test
+    needs only the screen coordinates; |n| is computed for the kept faces.
+    """
     V, F = panel.vertices, panel.faces
-    x0, x1, x2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    n = np.cross(x1 - x0, x2 - x0)
-    norm = np.linalg.norm(n, axis=1)
-    facing = n @ d
     from .diagnostics import edges_unique
 
+    S = V @ np.stack([right, up, d], axis=1)  # screen x, screen y, depth per vertex
+    Q = S[F]  # #F by 3 corners by (x, y, depth)
+    ax, ay = Q[:, 1, 0] - Q[:, 0, 0], Q[:, 1, 1] - Q[:, 0, 1]
+    bx, by = Q[:, 2, 0] - Q[:, 0, 0], Q[:, 2, 1] - Q[:, 0, 1]
+    facing = ax * by - ay * bx  # = n·d, n = (x1 − x0) × (x2 − x0)
     _, face_edges = edges_unique(F, len(V))
     closed = not np.any(np.bincount(face_edges.ravel()) == 1)
-    keep = facing > 0 if closed else norm > 0  # a mesh with a boundary shows its back too
-    idx = np.flatnonzero(keep)
-    depth = (x0[idx] + x1[idx] + x2[idx]) @ d
-    idx = idx[np.argsort(depth, kind="stable")]
-    P = np.stack([V @ right, V @ up], axis=1)
-    tri = P[F[idx]]
+    idx = np.flatnonzero(facing > 0) if closed else np.arange(len(F))  # a mesh with a boundary shows its back
+    idx = idx[np.argsort(Q[idx, :, 2].sum(axis=1), kind="stable")]
+    tri = Q[idx, :, :2]
     if shading:
+        x0 = V[F[idx, 0]]
+        e1, e2 = V[F[idx, 1]] - x0, V[F[idx, 2]] - x0
+        n2 = ((e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]) ** 2 + (e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]) ** 2
+              + (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) ** 2)
         with np.errstate(invalid="ignore", divide="ignore"):
-            lam = np.abs(facing[idx]) / norm[idx]
-        shade = AMBIENT + (1.0 - AMBIENT) * np.nan_to_num(lam)
+            lam = np.abs(facing[idx]) / np.sqrt(n2)
+        shade = AMBIENT + (1.0 - AMBIENT) * np.clip(np.nan_to_num(lam), 0.0, 1.0)
     else:
         shade = np.ones(len(idx))
     return tri, shade, idx
@@ -268,26 +282,30 @@ def _parse_size(size: tuple[int, int]) -> tuple[int, int]:
 
 def render_figure(panels: Sequence[Panel], *, view: str | tuple[float, float] = "lateral", cmap: str | None = None,
                   vrange: tuple[float, float] | None = None, size: tuple[int, int] = (800, 600),
-                  shading: bool = True, colorbar: bool = True, label: str = "", columns: int | None = None):
+                  shading: bool = True, colorbar: bool = True, label: str = "",
+                  columns: int | None = None) -> tuple[Figure, dict]:
     """A matplotlib Figure of the panels side by side; see :func:`render_image`. Returns (figure, info)."""
     if not panels:
         raise UsageError("nothing to render: give at least one field")
     w, h = _parse_size(size)
-    plt = _pyplot()
+    mpl = _matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
 
     rng = value_range(panels, vrange)
     angles = any(p.kind == "angle" for p in panels)
     name = cmap or (ANGLE_CMAP if angles else SCALAR_CMAP)
     try:
-        cm = plt.get_cmap(name)
-    except ValueError:
+        cm = mpl.colormaps[name]
+    except KeyError:
         raise ParameterError("cmap", f"is not a matplotlib colour map: {name!r}") from None
     d = view_direction(view, panels[0].vertices)
     right, up = camera_frame(d)
 
     dpi = 100
-    fig = plt.figure(figsize=(w / dpi, h / dpi), dpi=dpi, facecolor="white")
+    fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi, facecolor="white")
+    FigureCanvasAgg(fig)
     n = len(panels)
     cols = n if columns is None else int(columns)
     if cols < 1:
@@ -369,13 +387,8 @@ def render_image(panels: Sequence[Panel], **options) -> tuple[np.ndarray, dict]:
        Principles and Practice*, 2nd ed., §15.5 (the depth-sort algorithm).
     """
     fig, info = render_figure(panels, **options)
-    plt = _pyplot()
-    try:
-        fig.canvas.draw()
-        img = np.asarray(fig.canvas.buffer_rgba()).copy()
-    finally:
-        plt.close(fig)
-    return img, info
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba()).copy(), info
 
 
 def render_png(path: str, panels: Sequence[Panel], **options) -> dict:
@@ -383,12 +396,8 @@ def render_png(path: str, panels: Sequence[Panel], **options) -> dict:
     from .io import atomic_output
 
     fig, info = render_figure(panels, **options)
-    plt = _pyplot()
-    try:
-        with atomic_output(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=100, metadata={"Software": None})
-    finally:
-        plt.close(fig)
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100, metadata={"Software": None})
     return info
 
 
@@ -404,7 +413,7 @@ def write_gif(path: str, frames: Sequence[np.ndarray], *, fps: float = 4.0, loop
     shapes = {f.shape[:2] for f in frames}
     if len(shapes) > 1:
         raise DataError(f"the frames differ in size: {sorted(shapes)}")
-    _pyplot()
+    _matplotlib()  # Pillow comes with it
     from PIL import Image
 
     from .io import atomic_output
