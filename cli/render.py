@@ -109,16 +109,20 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     rng = parse_pair(vrange, ",", "--range")
     cam = view if view in RENDER_VIEWS else parse_pair(view, ",", "--view")
 
-    panels = []
+    panels, drawn = [], set()
     for path in inputs:
         surface = read_input(path, field_files)
         names = list(dict.fromkeys([*fields, *(field_file_name(s)[0] for s in field_files)])) or list(surface.fields)
         if not names:
             raise UsageError(f"{path} carries no fields: name one with --field-file")
+        drawn.update(names)
         for name in names:
             kind = "angle" if name in angles else None
             title = name if len(inputs) == 1 else f"{os.path.basename(path)}: {name}"
             panels.append(rd.panel_from_surface(surface, name, kind=kind, title=title, units=units))
+    unknown = [a for a in angles if a not in drawn]
+    if unknown:
+        raise UsageError(f"--angle {unknown[0]}: no such field is drawn ({', '.join(sorted(drawn))})")
     if titles:
         if len(titles) != len(panels):
             raise UsageError(f"{len(titles)} --title for {len(panels)} panels")

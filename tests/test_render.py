@@ -143,13 +143,16 @@ def test_deterministic_and_fast_on_164k_vertices():
     assert len(V) == 163_842
     u = V[:, 0] + np.sin(5 * V[:, 2])
     rd.render_image([rd.Panel(V, F, u)], size=(80, 60))  # warm: the matplotlib import is not the renderer's time
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     a, _ = rd.render_image([rd.Panel(V, F, u)])
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     b, _ = rd.render_image([rd.Panel(V, F, u)])
-    print(f"\nrender: icosphere(7) {len(V)} vertices {len(F)} faces at 800x600 in {seconds:.2f} s")
+    print(f"\nrender: icosphere(7) {len(V)} vertices {len(F)} faces at 800x600 in {cpu:.2f} s CPU "
+          f"({seconds:.2f} s wall, load average {os.getloadavg()[0]:.1f})")
     assert np.array_equal(a, b)
-    assert seconds < 3.0
+    # CPU time: one thread (Agg and numpy here), so it is the wall time of an unloaded machine;
+    # the wall time of a shared machine says more about the other jobs than about the renderer
+    assert cpu < 3.0
 
 
 def test_bad_panels_and_options():
@@ -207,6 +210,8 @@ def test_cli_render_errors(sphere_file, tmp_path):
     assert r.exit_code == 2 and ".png or .gif" in r.output
     r = run("render", sphere_file, tmp_path / "x.png", "--field", "u", "--range", "3")
     assert r.exit_code == 2 and "--range" in r.output
+    r = run("render", sphere_file, tmp_path / "x.png", "--field", "u", "--angle", "phase")
+    assert r.exit_code == 2 and "--angle phase" in r.output
     r = run("render", sphere_file, tmp_path / "nodir" / "x.png", "--field", "u")
     assert r.exit_code == 2 and "does not exist" in r.output
     assert not os.path.exists(tmp_path / "x.png")
