@@ -70,9 +70,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     V = np.asarray(vertices, dtype=np.float64)
     F = np.asarray(faces, dtype=np.int64)
     fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # length 2A: area weights
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
+    corners = F.ravel()
+    N = np.stack([np.bincount(corners, weights=np.repeat(fn[:, j], 3), minlength=len(V)) for j in range(3)], axis=1)
     norm = np.linalg.norm(N, axis=1, keepdims=True)
     return np.divide(N, norm, out=np.zeros_like(N), where=norm > 0)
 
