@@ -20,6 +20,8 @@ from .convert import convert
 from .flags import flag_message
 from .info import info
 from .noise import noise
+from .render import render
+from .retinotopy import gradient, vfs
 from .smooth import smooth
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
@@ -83,7 +85,7 @@ def main() -> None:
     """
 
 
-for _command in (smooth, convert, info, noise, compare):
+for _command in (smooth, convert, info, noise, compare, render, gradient, vfs):
     main.add_command(_command)
 
 if __name__ == "__main__":  # pragma: no cover
