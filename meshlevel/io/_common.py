@@ -31,22 +31,33 @@ def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
         ``(p0, p_j, p_j+1)``, in polygon order.
     """
     counts = np.asarray(counts, dtype=np.int64)
-    flat = np.asarray(flat, dtype=np.int64)
+    flat = np.asarray(flat)
+    if flat.dtype.kind not in "iuf":
+        flat = flat.astype(np.int64)
     if counts.size == 0:
         return np.zeros((0, 3), dtype=np.int64)
     if counts.sum() != flat.size:
         raise ValueError("polygon corner counts do not match the index list")
+    if np.all(counts == 3):
+        return flat.reshape(-1, 3).astype(np.int64)
     first = np.zeros(counts.size, dtype=np.int64)
     np.cumsum(counts[:-1], out=first[1:])
-    if np.all(counts == 3):
-        return flat.reshape(-1, 3)
     ntri = np.maximum(counts - 2, 0)
-    poly = np.repeat(np.arange(counts.size), ntri)
     tri_first = np.zeros(counts.size, dtype=np.int64)
     np.cumsum(ntri[:-1], out=tri_first[1:])
-    j = np.arange(poly.size) - tri_first[poly] + 1  # 1 .. c-2 within each polygon
-    base = first[poly]
-    return np.stack([flat[base], flat[base + j], flat[base + j + 1]], axis=1)
+    # Column by column into the result, so that the temporaries are one
+    # index array and one gathered column (not an index table per corner):
+    # triangle t of polygon p is (p0, p_j, p_j+1) with
+    # flat index of p_j = first[p] + (t - tri_first[p]) + 1.
+    out = np.empty((int(ntri.sum()), 3), dtype=np.int64)
+    idx = np.repeat(first, ntri)
+    out[:, 0] = flat[idx]
+    idx = np.repeat(first - tri_first + 1, ntri)
+    idx += np.arange(idx.size)
+    out[:, 1] = flat[idx]
+    idx += 1
+    out[:, 2] = flat[idx]
+    return out
 
 
 def check_geometry(vertices: np.ndarray, faces: np.ndarray, path: str) -> None:

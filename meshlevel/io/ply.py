@@ -19,35 +19,47 @@ Reads
       normal is not data to be smoothed.
 
     Element ``face`` (list property ``vertex_indices`` or ``vertex_index``)
-    gives ``faces`` (#F, 3) int64; polygons are fan-triangulated.  Other
-    elements (edges, materials, ...) are skipped.
+    gives ``faces`` (#F, 3) int64.  Polygons of any corner count, mixed in
+    any order (a quad or pentagon first, then triangles), are
+    fan-triangulated from their first corner: a c-gon ``(p0 .. p_{c-1})``
+    gives the c - 2 triangles ``(p0, p_j, p_{j+1})`` in order, as plyfile +
+    trimesh and meshio would.  Other elements (edges, materials, ...) are
+    skipped.  The header ends at the first line that is exactly
+    ``end_header`` (a comment may contain the word).
 Writes
     ``binary_little_endian``: x, y, z and scalar fields as ``double``, vector
     fields as ``double`` properties ``name_0 .. name_{K-1}``, the first rgb
     field as ``uchar red, green, blue``; faces as ``list uchar int
     vertex_indices``.  ``comment meshlevel kind NAME KIND`` lines record every
     field's name and kind (``comment meshlevel rgb NAME`` the colour's), so a
-    round trip restores names and kinds.
+    round trip restores names and kinds.  Field names are written as
+    printable ASCII (:func:`ply_name`: other bytes, spaces and ``%`` as
+    ``%XX`` of their UTF-8), which plyfile and meshio read; our reader
+    decodes them in files that carry the ``written by meshlevel`` comment.
 
 Known bugs / limitations
     * Colours are stored with 8 bits: an rgb field comes back rounded to
       multiples of 1/255 (and clipped to [0, 1]).
-    * Property names cannot hold whitespace: spaces in field names are
-      written as ``_``.  A field named like a coordinate (``x``) or colour
-      channel (``red``) cannot be written (DataError).
-    * List properties on vertices are skipped.  Faces with different corner
-      counts are found with a vectorized pointer-doubling walk whose cost is
-      about log2(#F) passes over the face bytes (~0.5 s for 326k mixed
-      faces); all-triangle or all-quad files take the direct strided path.
+    * A field named like a coordinate (``x``) or colour channel (``red``)
+      cannot be written (DataError).
+    * Fan triangulation is exact only for convex (or star-shaped from the
+      first corner) polygons.
+    * List properties on vertices are skipped.  Records of different sizes
+      (mixed polygons) are located by pointer doubling in windows of
+      ``_WINDOW`` candidate positions: about log2(_WINDOW) vectorized passes
+      over the element's bytes, with working memory bounded by the window
+      and the output; all-triangle or all-quad files take the direct strided
+      path (:func:`read_layout` tells which path a file takes).
 
-Speed (164k vertices, 326k faces, binary, 3 fields): read ~0.04 s, write
-~0.1 s.  meshio 5.3.5 needs ~0.10 s to read the same file plus ~0.15 s to
-import, which is why PLY is parsed here.
+PLY is parsed here rather than through meshio or plyfile (slower to import
+and to read large binary files); tests/test_corpus.py checks this reader
+against plyfile value for value.
 """
 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -76,6 +88,10 @@ _TYPES = {
 _COLOUR_NAMES = (("red", "green", "blue"), ("diffuse_red", "diffuse_green", "diffuse_blue"))
 _ALPHA_NAMES = ("alpha", "diffuse_alpha")
 _FACE_LISTS = ("vertex_indices", "vertex_index")
+_END_HEADER = re.compile(rb"(?:\A|\n)(end_header)[ \t\r]*(?:\n|\Z)")
+#: Candidate record starts examined per pointer-doubling window (bounds the
+#: working memory of a variable-size element to a few MB, whatever its size).
+_WINDOW = 1 << 16
 
 
 class _Prop:
@@ -104,13 +120,13 @@ class _Element:
 def _parse_header(data: bytes) -> tuple[str, list[_Element], list[str], int]:
     if not data.startswith(b"ply"):
         raise ValueError("not a PLY file (no 'ply' magic line)")
-    end = data.find(b"end_header")
-    if end < 0:
+    # The header ends at the first line that is exactly "end_header" (a
+    # comment may contain the word); the body starts after its newline.
+    m = _END_HEADER.search(data)
+    if m is None:
         raise ValueError("no 'end_header' line")
-    nl = data.find(b"\n", end)
-    if nl < 0:
-        raise ValueError("file ends in the header")
-    body_start = nl + 1
+    end = m.start(1)
+    body_start = m.end()
     try:
         lines = data[:end].decode("utf-8").splitlines()
     except UnicodeDecodeError:
@@ -178,21 +194,35 @@ class _BinaryBody:
         return dt.newbyteorder(self.order)
 
     def gather(self, offsets: np.ndarray, dt: np.dtype) -> np.ndarray:
-        """Values of type dt at arbitrary byte offsets (clipped into the buffer)."""
+        """Values of type dt at arbitrary byte offsets (clipped into the buffer).
+
+        Built one byte plane at a time, so the temporaries are one offset
+        array and the result, not an (n, itemsize) index table.
+        """
         k = dt.itemsize
         offsets = np.clip(offsets, 0, max(self.length - k, 0))
-        raw = self.buf[offsets[:, None] + np.arange(k)]
-        return np.ascontiguousarray(raw).view(self.dtype(dt)).reshape(-1)
+        raw = np.empty((offsets.size, k), dtype=np.uint8)
+        for b in range(k):
+            raw[:, b] = self.buf[offsets + b] if self.length else 0
+        return raw.view(self.dtype(dt)).reshape(-1)
+
+    def ranges(self, lo: np.ndarray, hi: np.ndarray, dt: np.dtype) -> np.ndarray:
+        """Values of type dt in the disjoint byte ranges [lo, hi), concatenated in order."""
+        return _take_ranges(self.buf, lo, hi).view(self.dtype(dt))
 
     def strided(self, offset: int, n: int, stride: int, dt: np.dtype, count: int = 1) -> np.ndarray:
         """(n, count) values of type dt starting at offset, one row every stride bytes."""
         if n == 0:
             return np.zeros((0, count), dtype=self.dtype(dt))
-        if offset + (n - 1) * stride + count * dt.itemsize > self.length:
+        if not self.fits(offset, n, stride, count * dt.itemsize):
             raise ValueError("the file is truncated")
         return np.ndarray(
             (n, count), dtype=self.dtype(dt), buffer=self.data, offset=offset, strides=(stride, dt.itemsize)
         )
+
+    def fits(self, offset: int, n: int, stride: int, width: int) -> bool:
+        """Whether n rows of ``width`` units, ``stride`` apart from ``offset``, lie in the body."""
+        return offset + (n - 1) * stride + width <= self.length
 
 
 class _AsciiBody:
@@ -209,11 +239,37 @@ class _AsciiBody:
             return np.zeros(offsets.shape)
         return self.values[np.clip(offsets, 0, self.length - 1)]
 
+    def ranges(self, lo: np.ndarray, hi: np.ndarray, dt: np.dtype) -> np.ndarray:
+        return _take_ranges(self.values, lo, hi)
+
     def strided(self, offset: int, n: int, stride: int, dt: np.dtype, count: int = 1) -> np.ndarray:
-        if n and offset + (n - 1) * stride + count > self.length:
+        if n and not self.fits(offset, n, stride, count):
             raise ValueError("the file is truncated (fewer numbers than the header announces)")
         idx = offset + np.arange(n)[:, None] * stride + np.arange(count)
         return self.values[idx].reshape(n, count)
+
+    def fits(self, offset: int, n: int, stride: int, width: int) -> bool:
+        return offset + (n - 1) * stride + width <= self.length
+
+
+def _take_ranges(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``a[lo[0]:hi[0]], a[lo[1]:hi[1]], ...`` concatenated; the ranges are disjoint and ascending.
+
+    A mask over the span the ranges cover (one byte per entry) replaces a
+    per-item index array, so the temporaries stay at about the span's size.
+    """
+    if lo.size == 0:
+        return a[:0]
+    first, last = int(lo[0]), int(hi[-1])
+    if last > a.size:
+        raise ValueError("the file is truncated")
+    diff = np.zeros(last - first + 1, dtype=np.int8)
+    # lo and hi are each free of repeats, so plain fancy-index updates are
+    # exact; an empty range (lo == hi) cancels out.
+    diff[lo - first] += 1
+    diff[hi - first] -= 1
+    inside = np.cumsum(diff[:-1], dtype=np.int8).view(bool)
+    return a[first:last][inside]
 
 
 def _walk(body, props: list[_Prop], starts: np.ndarray):
@@ -233,35 +289,57 @@ def _walk(body, props: list[_Prop], starts: np.ndarray):
 
 
 def _chain(body, props: list[_Prop], start: int, n: int) -> np.ndarray:
-    """Start positions of n variable-size records by pointer doubling over all positions."""
-    pos = np.arange(start, body.length + 1, dtype=np.int64)
-    _, nxt = _walk(body, props, pos)
-    # Position body.length is a sink; every step moves forward by >= 1.
-    jump = np.minimum(nxt, body.length) - start
-    jump[-1] = pos.size - 1
-    reach = np.zeros(pos.size, dtype=bool)
-    reach[0] = True
-    for _ in range(max(1, math.ceil(math.log2(max(n, 2))))):
-        reach[jump[reach]] = True
-        jump = jump[jump]
-    found = np.flatnonzero(reach[:-1])[:n] + start
-    if found.size < n:
-        raise ValueError("the file is truncated")
-    return found
+    """Start positions of n variable-size records.
+
+    Every record's end depends on all records before it.  Within a window of
+    ``_WINDOW`` candidate positions, the record that would start at each
+    position is measured at once and the chain from the window's first
+    (known) start is followed by pointer doubling (log2(_WINDOW) vectorized
+    passes); the window's last record end is the next window's start.  The
+    windows keep the working memory bounded and proportional to the output
+    (one Python pass per window, not per record).
+    """
+    found: list[np.ndarray] = []
+    total = 0
+    s = start
+    passes = max(1, math.ceil(math.log2(_WINDOW + 1)))
+    while total < n:
+        if s >= body.length:
+            raise ValueError("the file is truncated")
+        w = min(_WINDOW, body.length - s)
+        _, nxt = _walk(body, props, np.arange(s, s + w, dtype=np.int64))
+        # Index w is a sink: records that end beyond the window go there.
+        jump = np.empty(w + 1, dtype=np.int64)
+        np.minimum(nxt - s, w, out=jump[:w])
+        jump[w] = w
+        reach = np.zeros(w + 1, dtype=bool)
+        reach[0] = True
+        for _ in range(passes):
+            reach[jump[reach]] = True
+            jump = jump[jump]
+        starts = np.flatnonzero(reach[:w])[: n - total] + s
+        found.append(starts)
+        total += starts.size
+        s = int(nxt[starts[-1] - s])
+    return np.concatenate(found)
 
 
 def _read_element(body, el: _Element, pos: int):
     """Values of element ``el`` starting at ``pos``: scalars (#n,), lists (counts, flat)."""
     n = el.count
     if n == 0:
-        return {p.name: (np.zeros(0, np.int64), np.zeros(0)) if p.is_list else np.zeros(0) for p in el.props}, pos
+        empty = {p.name: (np.zeros(0, np.int64), np.zeros(0)) if p.is_list else np.zeros(0) for p in el.props}
+        return empty, pos, "strided"
     first, end0 = _walk(body, el.props, np.array([pos]))
     stride = int(end0[0]) - pos
-    # Try the common case first: every record as long as the first one.
+    # Try the common case first: every record as long as the first one.  If
+    # the first record is the largest (a quad before triangles), n records of
+    # its length do not fit in the file: that is a variable-size element, not
+    # a truncated file, and the walk below decides.
     out = {}
-    uniform = True
+    uniform = body.fits(pos, n, stride, stride)
     off = pos
-    for p in el.props:
+    for p in el.props if uniform else ():
         if p.is_list:
             cnt = body.strided(off, n, stride, p.count_dtype)[:, 0]
             c0 = int(first[p.name][1][0])
@@ -276,7 +354,13 @@ def _read_element(body, el: _Element, pos: int):
             out[p.name] = body.strided(off, n, stride, p.dtype)[:, 0]
             off += body.size(p.dtype)
     if uniform:
-        return out, pos + n * stride
+        return out, pos + n * stride, "strided"
+    return (*_read_variable(body, el, pos), "variable")
+
+
+def _read_variable(body, el: _Element, pos: int):
+    """Values of an element whose records differ in size (polygons of mixed corner counts)."""
+    n = el.count
     starts = _chain(body, el.props, pos, n)
     vals, ends = _walk(body, el.props, starts)
     if ends[-1] > body.length:
@@ -285,13 +369,7 @@ def _read_element(body, el: _Element, pos: int):
     for p in el.props:
         if p.is_list:
             item_off, cnt = vals[p.name]
-            total = int(cnt.sum())
-            first_item = np.zeros(n, dtype=np.int64)
-            np.cumsum(cnt[:-1], out=first_item[1:])
-            rec = np.repeat(np.arange(n), cnt)
-            k = np.arange(total) - first_item[rec]
-            flat = body.gather(item_off[rec] + k * body.size(p.dtype), p.dtype)
-            out[p.name] = (cnt, flat)
+            out[p.name] = (cnt, body.ranges(item_off, item_off + cnt * body.size(p.dtype), p.dtype))
         else:
             out[p.name] = vals[p.name]
     return out, int(ends[-1])
@@ -303,14 +381,16 @@ def _read_element(body, el: _Element, pos: int):
 
 
 def _parse_comments(comments: list[str]) -> tuple[dict[str, str], str | None]:
+    """Field kinds and the colour's name from our ``comment meshlevel ...`` lines."""
     kinds: dict[str, str] = {}
     rgb_name = None
+    decode = _field_name if _WRITER_MARK in comments else str
     for c in comments:
         words = c.split()
         if len(words) >= 4 and words[0] == "meshlevel" and words[1] == "kind":
-            kinds[words[2]] = words[3]
+            kinds[decode(words[2])] = words[3]
         elif len(words) >= 3 and words[0] == "meshlevel" and words[1] == "rgb":
-            rgb_name = words[2]
+            rgb_name = decode(words[2])
     return kinds, rgb_name
 
 
@@ -385,6 +465,60 @@ def _vertex_fields(el: _Element, cols: dict, comments: list[str]):
     return fields, kinds
 
 
+def _read_body(path: str):
+    """Header and all element values of a PLY file, and how each element was read."""
+    with open(path, "rb") as f:
+        data = f.read()
+    fmt, elements, comments, body_start = _parse_header(data)
+    if fmt == "ascii":
+        body = _AsciiBody(data, body_start)
+        pos = 0
+    else:
+        body = _BinaryBody(data, body_start, "<" if fmt == "binary_little_endian" else ">")
+        pos = body_start
+    vertex_el = next((e for e in elements if e.name == "vertex"), None)
+    if vertex_el is None:
+        raise ValueError("no 'vertex' element")
+    for c in ("x", "y", "z"):
+        if c not in [p.name for p in vertex_el.props if not p.is_list]:
+            raise ValueError(f"vertex element has no '{c}' property")
+    cols_of: dict[str, dict] = {}
+    layout: dict[str, str] = {}
+    for el in elements:
+        cols, pos, how = _read_element(body, el, pos)
+        cols_of.setdefault(el.name, cols)
+        layout.setdefault(el.name, how)
+    if fmt == "ascii" and pos != body.length:
+        raise ValueError(f"{body.length - pos} numbers more than the header announces")
+    return fmt, elements, comments, cols_of, layout
+
+
+def read_layout(path: str) -> dict[str, str]:
+    """How each element of a PLY file is read: ``"strided"`` or ``"variable"``.
+
+    ``"strided"``: every record has the size of the first one and the values
+    are read as strided views of the file (the fast path: all-triangle or
+    all-quad faces, any vertex element); ``"variable"``: records differ in
+    size (mixed polygons) and are located by windowed pointer doubling.
+
+    Parameters
+    ----------
+    path : str
+        A ``.ply`` file.
+
+    Returns
+    -------
+    dict
+        Element name -> ``"strided"`` or ``"variable"``, in file order.
+
+    Examples
+    --------
+    >>> read_layout("mesh.ply")  # doctest: +SKIP
+    {'vertex': 'strided', 'face': 'strided'}
+    """
+    return _read_body(path)[4]
+
+
 def read_ply(path: str) -> Surface:
     """Read a PLY mesh (ascii or binary) with all vertex properties as fields.
 
@@ -404,27 +538,8 @@ def read_ply(path: str) -> Surface:
     ValueError
         For malformed or truncated files (the caller makes it a DataError).
     """
-    with open(path, "rb") as f:
-        data = f.read()
-    fmt, elements, comments, body_start = _parse_header(data)
-    if fmt == "ascii":
-        body = _AsciiBody(data, body_start)
-        pos = 0
-    else:
-        body = _BinaryBody(data, body_start, "<" if fmt == "binary_little_endian" else ">")
-        pos = body_start
-    vertex_el = next((e for e in elements if e.name == "vertex"), None)
-    if vertex_el is None:
-        raise ValueError("no 'vertex' element")
-    for c in ("x", "y", "z"):
-        if c not in [p.name for p in vertex_el.props if not p.is_list]:
-            raise ValueError(f"vertex element has no '{c}' property")
-    cols_of: dict[str, dict] = {}
-    for el in elements:
-        cols, pos = _read_element(body, el, pos)
-        cols_of.setdefault(el.name, cols)
-    if fmt == "ascii" and pos != body.length:
-        raise ValueError(f"{body.length - pos} numbers more than the header announces")
+    _, elements, comments, cols_of, _ = _read_body(path)
+    vertex_el = next(e for e in elements if e.name == "vertex")
     vc = cols_of["vertex"]
     vertices = np.stack([np.asarray(vc[c], dtype=np.float64) for c in ("x", "y", "z")], axis=1)
     faces = np.zeros((0, 3), dtype=np.int64)
@@ -438,7 +553,13 @@ def read_ply(path: str) -> Surface:
         counts, flat = cols_of["face"][lst]
         if flat.dtype.kind == "f" and np.any(flat != np.round(flat)):
             raise ValueError("non-integer face indices")
-        faces = fan_triangulate(counts, flat.astype(np.int64))
+        faces = fan_triangulate(counts, flat)
+    if _WRITER_MARK in comments:
+        # our own file: property names and the names in our comments are %-encoded (see ply_name)
+        for p in vertex_el.props:
+            if p.name not in ("x", "y", "z"):
+                vc[_field_name(p.name)] = vc.pop(p.name)
+                p.name = _field_name(p.name)
     fields, kinds = _vertex_fields(vertex_el, vc, comments)
     return Surface(vertices, faces, fields, kinds, source=str(path))
 
@@ -448,6 +569,37 @@ def read_ply(path: str) -> Surface:
 # ---------------------------------------------------------------------------
 
 _RESERVED = {"x", "y", "z", "red", "green", "blue"}
+#: Printable ASCII but ``%``: what a PLY property name may hold unchanged.
+_NAME_SAFE = "".join(chr(c) for c in range(0x21, 0x7F) if chr(c) != "%")
+_WRITER_MARK = "written by meshlevel"
+
+
+def ply_name(name: str) -> str:
+    """A field name as a PLY property name: printable ASCII, reversible.
+
+    PLY headers are ASCII and split on whitespace, so every UTF-8 byte of the
+    name outside ``!``..``~`` (spaces, accents, ...) and ``%`` itself is
+    written as ``%XX`` (as URLs and VTK legacy names do): ``"Dicke (µm)"``
+    becomes ``"Dicke%20(%C2%B5m)"``.  :func:`read_ply` decodes the names of
+    files that carry our ``written by meshlevel`` comment; other readers
+    (plyfile, meshio) show the encoded name.  An empty name is written as
+    ``field``.
+
+    Examples
+    --------
+    >>> ply_name("cortical thickness")
+    'cortical%20thickness'
+    """
+    from urllib.parse import quote
+
+    return quote(name, safe=_NAME_SAFE, encoding="utf-8", errors="strict") or "field"
+
+
+def _field_name(prop: str) -> str:
+    """The field name of a property name written by :func:`ply_name`."""
+    from urllib.parse import unquote
+
+    return unquote(prop, encoding="utf-8", errors="strict") if "%" in prop else prop
 
 
 def write_ply(surface: Surface, path: str) -> None:
@@ -469,7 +621,7 @@ def write_ply(surface: Surface, path: str) -> None:
         ("y", "f8", surface.vertices[:, 1]),
         ("z", "f8", surface.vertices[:, 2]),
     ]
-    comments = ["written by meshlevel"]
+    comments = [_WRITER_MARK]
     colour = None
     names = list(surface.fields)
     # Prefer a field literally named rgb for the one red/green/blue slot.
@@ -481,7 +633,7 @@ def write_ply(surface: Surface, path: str) -> None:
     for nm in names:
         values = as_field(surface.fields[nm])
         kind = surface.kind(nm)
-        safe = "_".join(nm.split()) or "field"
+        safe = ply_name(nm)
         if nm == colour:
             continue
         if safe in _RESERVED:
@@ -497,7 +649,7 @@ def write_ply(surface: Surface, path: str) -> None:
             taken.add(pname)
             columns.append((pname, "f8", col))
     if colour is not None:
-        safe = "_".join(colour.split())
+        safe = ply_name(colour)
         comments.append(f"meshlevel kind {safe} rgb")
         if safe != "rgb":
             comments.append(f"meshlevel rgb {safe}")
@@ -524,6 +676,6 @@ def write_ply(surface: Surface, path: str) -> None:
     frec["n"] = 3
     frec["v"] = surface.faces
     with open(path, "wb") as f:
-        f.write(("\n".join(header) + "\n").encode("utf-8"))
+        f.write(("\n".join(header) + "\n").encode("ascii"))
         f.write(vrec.tobytes())
         f.write(frec.tobytes())
