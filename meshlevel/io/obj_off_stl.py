@@ -2,7 +2,7 @@
 
 meshio and trimesh can read these, but neither fits: meshio's OBJ reader is a
 per-line Python loop, its OFF reader accepts only triangles and an exact
-``OFF`` line, and its failures end in ``sys.exit``; trimesh costs ~1 s to
+``OFF`` line, and its failures end in ``sys.exit``; trimesh is slow to
 import and, by default, merges/reorders vertices (which would break the
 vertex order side-car data files rely on).  These formats are simple text
 or fixed records, so they are parsed here with vectorized numpy.
@@ -11,13 +11,17 @@ Reads
     * ``.obj``: ``v`` lines (x y z; a trailing ``r g b`` on every ``v`` line
       becomes an ``"rgb"`` field) and ``f`` lines (``i``, ``i/t``, ``i//n``,
       ``i/t/n``; negative = relative indices), polygons fan-triangulated.
-      ``vt``, ``vn``, ``l``, groups and materials are ignored.
+      ``vt``, ``vn``, ``l``, groups and materials are ignored.  A ``\\``
+      ending a line continues it on the next (the break counts as a space).
     * ``.off`` (also ``COFF``, ``NOFF``, ``CNOFF``, ``STOFF`` headers, ``#``
-      comments, counts on the header line): vertices in file order, faces
-      of any size (trailing face colours ignored); ``COFF`` vertex colours
-      become an ``"rgb"`` field.
-    * ``.stl`` binary or ASCII: triangle soup whose exactly equal corners are
-      merged (vertices numbered in order of first appearance).
+      comments, counts on the header line, the edge count optional):
+      vertices in file order, faces of any size (trailing face colours
+      ignored); ``COFF`` vertex colours become an ``"rgb"`` field.
+    * ``.stl`` binary or ASCII (keywords in any case: ``SOLID``, ``FACET
+      NORMAL``, ``VERTEX``, ...; an ASCII file must end its last facet with
+      ``endsolid``, so one cut between facets is refused): triangle soup
+      whose exactly equal corners are merged (vertices numbered in order of
+      first appearance).
 Writes
     geometry only (fields are not stored): OBJ and OFF as text with 17
     significant digits (exact round trip), STL binary (float32).
@@ -33,11 +37,15 @@ Known bugs / limitations
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from ..surface import Surface
 from ._common import fan_triangulate
 from ._text import Tokens
+
+_CONTINUATION = re.compile(rb"\\[ \t]*\r?\n")
 
 
 def _line_ranks(tok: Tokens) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +79,13 @@ def read_obj(path: str) -> Surface:
         int64, and an ``"rgb"`` field if every ``v`` line carries a colour.
     """
     with open(path, "rb") as f:
-        tok = Tokens(f.read(), comment=b"#")
+        data = f.read()
+    if b"\\" in data:
+        # A backslash ending a line continues it on the next: the line break
+        # becomes a space (the break separated words; joining them would glue
+        # "2", backslash, newline, "3" into 23, as trimesh does).
+        data = _CONTINUATION.sub(b" ", data)
+    tok = Tokens(data, comment=b"#")
     if len(tok) == 0:
         raise ValueError("empty file")
     rank, head = _line_ranks(tok)
@@ -150,14 +164,17 @@ def read_off(path: str) -> Surface:
     opts = key[:-3]
     if "4" in opts or "n" in opts:
         raise ValueError(f"{key} (homogeneous / n-dimensional) files are not supported")
-    if len(tok) < 4:
+    if len(tok) < 3:
         raise ValueError("missing vertex/face counts")
-    counts = tok.numbers(1, 3)
+    # The count line holds "#V #F #E" or, as many writers leave out the edge
+    # count that no reader uses, "#V #F".
+    body_first = int(np.searchsorted(tok.line, tok.line[1], side="right"))
+    if body_first - 1 not in (2, 3):
+        raise ValueError("bad vertex/face count line (expected '#V #F' or '#V #F #E')")
+    counts = tok.numbers(1, body_first - 1)
     n_v, n_f = int(counts[0]), int(counts[1])
     if n_v < 0 or n_f < 0 or counts[0] != n_v or counts[1] != n_f:
         raise ValueError("bad vertex/face counts")
-    # Body lines after the counts, in order; vertex lines first, then faces.
-    body_first = int(np.searchsorted(tok.line, tok.line[3], side="right"))
     line_ids = tok.line[body_first:]
     if line_ids.size:
         starts = np.flatnonzero(np.r_[True, line_ids[1:] != line_ids[:-1]]) + body_first
@@ -239,7 +256,7 @@ def read_stl(path: str) -> Surface:
     with open(path, "rb") as f:
         data = f.read()
     n = int(np.frombuffer(data, dtype="<u4", count=1, offset=80)[0]) if len(data) >= 84 else -1
-    looks_ascii = data.lstrip()[:5].lower() == b"solid" and b"facet" in data[:1000]
+    looks_ascii = data.lstrip()[:5].lower() == b"solid" and b"facet" in data[:1000].lower()
     # Binary files may also begin with "solid", so the size decides first;
     # some exporters pad binary files, so a longer file is binary too unless it reads as text.
     if n >= 0 and (len(data) == 84 + 50 * n or (len(data) > 84 + 50 * n and not looks_ascii)):
@@ -249,7 +266,16 @@ def read_stl(path: str) -> Surface:
     if not looks_ascii:
         raise ValueError("neither a binary STL (file shorter than its triangle count) nor ASCII ('solid ... facet')")
     tok = Tokens(data)
+    # Keywords in any case (SOLID, FACET NORMAL, VERTEX, ... as some CAD tools write).
     at = np.flatnonzero(tok.equals(b"vertex"))
+    n_facet = int(np.count_nonzero(tok.equals(b"facet")))
+    n_end = int(np.count_nonzero(tok.equals(b"endfacet")))
+    ends = np.flatnonzero(tok.equals(b"endsolid"))
+    # A file cut between two facets still parses; its missing 'endsolid' tells.
+    if ends.size == 0 or (at.size and ends[-1] < at[-1]):
+        raise ValueError("the file is truncated (no 'endsolid' after the last facet)")
+    if not (n_facet == n_end == at.size // 3):
+        raise ValueError(f"{n_facet} 'facet' and {n_end} 'endfacet' lines for {at.size} vertices")
     sel = np.zeros(len(tok), dtype=bool)
     for k in (1, 2, 3):
         if at.size and at[-1] + k >= len(tok):
