@@ -15,6 +15,7 @@ Formats (module: library)
     GIfTI .gii(.gz)         gifti                       nibabel
     FreeSurfer surf/curv    freesurfer                  nibabel
     .mgh .mgz               freesurfer                  nibabel
+    .annot (read only)      freesurfer                  nibabel
     .npy .txt .csv          sidecar                     numpy
     ======================  ==========================  ========================
 
@@ -44,13 +45,13 @@ from ._paths import is_data_path, is_mesh_path
 from .atomic import atomic_output
 
 __all__ = [
-    "read_surface",
-    "write_surface",
-    "read_field",
-    "write_field",
+    "atomic_output",
     "is_data_path",
     "is_mesh_path",
-    "atomic_output",
+    "read_field",
+    "read_surface",
+    "write_field",
+    "write_surface",
 ]
 
 _FORMAT_NAMES = {
@@ -66,6 +67,7 @@ _FORMAT_NAMES = {
     "csv": "CSV",
     "mgh": "MGH",
     "curv": "a FreeSurfer curv file",
+    "annot": "a FreeSurfer annotation",
 }
 
 
@@ -96,6 +98,8 @@ def _data_reader(fmt: str):
         from .gifti import read_gifti_data as r
     elif fmt == "mgh":
         from .freesurfer import read_mgh as r
+    elif fmt == "annot":
+        from .freesurfer import read_annot as r
     else:
         from .freesurfer import read_curv as r
     return r
@@ -237,7 +241,8 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         ``.npy``, ``.txt``/``.csv``, GIfTI ``.func.gii``/``.shape.gii``/
         ``.label.gii`` (or any ``.gii``/``.gii.gz`` with data arrays), a
         FreeSurfer curv file (``lh.thickness``, ``*.curv``, ``*.sulc``, ...),
-        ``.mgh``/``.mgz``.
+        ``.mgh``/``.mgz``, a FreeSurfer annotation ``.annot`` (label
+        indices: see :func:`meshlevel.io.freesurfer.read_annot`).
     n_vertices : int, optional
         The mesh's vertex count; a different length raises DataError.
 
@@ -261,6 +266,8 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         fmt = "gifti"  # a plain .gii / .gii.gz (nilearn's sulc_left.gii.gz): use its data arrays
     if fmt is None or fmt == "curv":
         sniff = _paths.sniff_freesurfer(path)
+        if sniff == "surface" and fmt == "curv" and _paths.freesurfer_magic(path) == _paths.NEW_CURV_MAGIC:
+            sniff = "curv"  # a curv name and the curv magic: a curv file, whole or cut short (read_curv says)
         if sniff == "surface" or (fmt is None and mesh not in (None, "freesurfer")):
             raise UsageError(f"{path} is a mesh, not a per-vertex data file")
         if sniff == "curv":
@@ -318,8 +325,10 @@ def write_field(values: np.ndarray, path: str) -> None:
         else:
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
     low = path.lower()
-    if fmt == "gifti" and (low.endswith(".label.gii") or low.endswith(".label.gii.gz")):
+    if fmt == "gifti" and low.endswith((".label.gii", ".label.gii.gz")):
         raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
+    if fmt == "annot":
+        raise UsageError(f"writing .annot is not supported ({path}); use .mgh, .func.gii or .npy")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "npy":
             from .sidecar import write_npy

@@ -7,7 +7,8 @@ Meshes
     ``smoothwm``, ``sphere``, ``midthickness``, ...).
 Data (per-vertex fields)
     ``.npy .txt .csv``; GIfTI ``.func.gii .shape.gii .label.gii`` (optionally
-    ``.gz``); ``.mgh .mgz``; FreeSurfer curv files: a name with a curv word
+    ``.gz``); ``.mgh .mgz``; FreeSurfer annotations ``.annot`` (read only);
+    FreeSurfer curv files: a name with a curv word
     (``curv``, ``thickness``, ``sulc``, ``area``, ``volume``, ``jacobian_white``,
     ``H``, ``K``, ...), e.g. ``lh.thickness``, ``sub01.sulc``, ``lh.area.pial``.
 
@@ -45,6 +46,7 @@ DATA_SUFFIXES = {
     ".label.gii.gz": "gifti",
     ".mgh": "mgh",
     ".mgz": "mgh",
+    ".annot": "annot",
 }
 # Name parts that mark a FreeSurfer per-vertex data (curv/"morph") file.
 CURV_WORDS = ("curv", "thickness", "sulc", "area", "volume", "jacobian", "avg_curv", "h", "k")
@@ -63,7 +65,7 @@ SURF_WORDS = (
     "reg",
 )
 # Things we refuse by name because they look like ours but are not.
-_OTHER = (".nii", ".nii.gz", ".npz", ".annot", ".label", ".patch", ".gz")
+_OTHER = (".nii", ".nii.gz", ".npz", ".label", ".patch", ".gz")
 
 MESH_EXTENSIONS_TEXT = (
     ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
@@ -71,7 +73,7 @@ MESH_EXTENSIONS_TEXT = (
 )
 DATA_EXTENSIONS_TEXT = (
     ".npy, .txt, .csv, .func.gii/.shape.gii/.label.gii, .mgh/.mgz, "
-    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...)"
+    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...), FreeSurfer .annot (read only)"
 )
 
 TRIANGLE_MAGIC = 0xFFFFFE
@@ -173,6 +175,16 @@ def is_data_path(path: str) -> bool:
 def is_mesh_path(path: str) -> bool:
     """Whether a path names a mesh file (see the module docstring for the names)."""
     return mesh_format(path) is not None
+
+
+def freesurfer_magic(path: str) -> int | None:
+    """The first three bytes of a file as a big-endian number (FreeSurfer's magic), or None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(3)
+    except OSError:
+        return None
+    return int.from_bytes(head, "big") if len(head) == 3 else None
 
 
 def sniff_freesurfer(path: str) -> str | None:

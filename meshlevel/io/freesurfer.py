@@ -7,7 +7,10 @@ Reads
     * curv files (``lh.curv``, ``lh.thickness``, ``*.sulc``, ...):
       ``read_morph_data`` -> (#V,) float64;
     * ``.mgh``/``.mgz`` overlays: data of shape (#V, 1, 1[, K]) -> (#V,) or
-      (#V, K) float64 (any shape with one non-singleton axis besides K works).
+      (#V, K) float64 (any shape with one non-singleton axis besides K works);
+    * annotations (``lh.aparc.annot``): ``read_annot`` -> (#V,) float64 label
+      indices into the file's colour table, -1 for unlabelled vertices (read
+      only: writing one needs the names and colours a field does not carry).
 Writes
     * surfaces with ``write_geometry`` (float32 coordinates, no fields);
     * curv files with ``write_morph_data`` (float32, one value per vertex);
@@ -78,9 +81,47 @@ def read_curv(path: str) -> np.ndarray:
     else:
         nvert = int.from_bytes(head[:3], "big")  # the old format: int16 values / 100
         expected = 6 + 2 * nvert
+    if size < expected:
+        raise ValueError(
+            f"the curv file is truncated: its header announces {nvert} vertices "
+            f"({expected} bytes), the file has {size} bytes"
+        )
     if size != expected:
-        raise ValueError(f"not a curv file, or truncated: {size} bytes where the header implies {expected}")
+        raise ValueError(f"not a curv file: {size} bytes where the header implies {expected}")
     return np.asarray(read_morph_data(path), dtype=np.float64)
+
+
+def read_annot(path: str) -> np.ndarray:
+    """Read a FreeSurfer annotation (``lh.aparc.annot``) as per-vertex label indices.
+
+    Parameters
+    ----------
+    path : str
+        A ``.annot`` file.
+
+    Returns
+    -------
+    (#V,) float64
+        For each vertex, the index of its label in the file's colour table
+        (0 .. #labels - 1, as ``nibabel.freesurfer.read_annot`` gives it),
+        and -1 for a vertex that carries no label (or a colour the table
+        does not list).  The label names and colours are not kept; read
+        them with nibabel when needed.  The values are categories: smoothing
+        them as numbers mixes unrelated labels.
+
+    References
+    ----------
+    .. [1] nibabel.freesurfer.io.read_annot,
+       https://nipy.org/nibabel/reference/nibabel.freesurfer.html
+
+    Examples
+    --------
+    >>> labels = read_annot("lh.aparc.annot")  # doctest: +SKIP
+    """
+    from nibabel.freesurfer import read_annot as nib_read_annot
+
+    labels, _ctab, _names = nib_read_annot(path)
+    return np.asarray(labels, dtype=np.float64)
 
 
 def write_curv(values: np.ndarray, path: str) -> None:
