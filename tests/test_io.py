@@ -647,30 +647,102 @@ def test_binary_stl_with_solid_header(surface, tmp_path):
     assert read_surface(str(path)).n_faces == surface.n_faces
 
 
-def test_fast_gifti_codec_agrees_with_nibabel(tmp_path):
+def gifti_external(path, arrays, order: str = "LittleEndian") -> None:
+    """A GIfTI file whose data arrays are ExternalFileBinary in ``<path>.dat`` (nibabel cannot write one).
+
+    ``arrays``: list of (intent, ndarray) pairs; float32 and int32 only.
+    """
+    dat = os.path.basename(path) + ".dat"
+    e = "<" if order == "LittleEndian" else ">"
+    blobs, parts, off = [], [], 0
+    for intent, a in arrays:
+        dt = {"f": "NIFTI_TYPE_FLOAT32", "i": "NIFTI_TYPE_INT32"}[a.dtype.kind]
+        raw = np.ascontiguousarray(a, dtype=e + a.dtype.kind + "4").tobytes()
+        dims = "".join(f' Dim{k}="{n}"' for k, n in enumerate(a.shape))
+        parts.append(
+            f'<DataArray Intent="{intent}" DataType="{dt}" ArrayIndexingOrder="RowMajorOrder" '
+            f'Dimensionality="{a.ndim}"{dims} Encoding="ExternalFileBinary" Endian="{order}" '
+            f'ExternalFileName="{dat}" ExternalFileOffset="{off}">\n<MetaData/>\n<Data></Data>\n</DataArray>\n'
+        )
+        blobs.append(raw)
+        off += len(raw)
+    xml = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+           f'<GIFTI Version="1.0" NumberOfDataArrays="{len(arrays)}">\n<MetaData/>\n<LabelTable/>\n'
+           + "".join(parts) + "</GIFTI>\n")
+    with open(path, "w") as f:
+        f.write(xml)
+    with open(os.path.join(os.path.dirname(path), dat), "wb") as f:
+        f.write(b"".join(blobs))
+
+
+@pytest.mark.parametrize("order", ["LittleEndian", "BigEndian"])
+def test_gifti_external_file_binary(tmp_path, order):
+    """ExternalFileBinary arrays (data in a side file) read as nibabel reads them from the path."""
     import nibabel as nib
 
-    from meshlevel.io.gifti import _fast_darrays, read_gifti_data, write_gifti_data
+    v, f = _grid(4, 5)
+    thick = np.linspace(1.0, 3.0, v.shape[0]).astype(np.float32)
+    surf = str(tmp_path / "ext.surf.gii")
+    gifti_external(surf, [("NIFTI_INTENT_POINTSET", v.astype(np.float32)),
+                          ("NIFTI_INTENT_TRIANGLE", f.astype(np.int32))], order)
+    s = read_surface(surf)
+    ref = nib.load(surf)
+    np.testing.assert_array_equal(s.vertices, ref.darrays[0].data.astype(np.float64))
+    np.testing.assert_array_equal(s.faces, f)
+    data = str(tmp_path / "ext.func.gii")
+    gifti_external(data, [("NIFTI_INTENT_NONE", thick)], order)
+    np.testing.assert_array_equal(read_field(data, v.shape[0]), thick.astype(np.float64))
+    os.remove(data + ".dat")
+    with pytest.raises(DataError, match=r"^cannot read .*ext\.func\.gii as GIfTI: "):
+        read_field(data)
+
+
+@pytest.mark.parametrize("encoding", ["GIFTI_ENCODING_ASCII", "GIFTI_ENCODING_B64BIN", "GIFTI_ENCODING_B64GZ"])
+@pytest.mark.parametrize("ordering", ["RowMajorOrder", "ColumnMajorOrder"])
+def test_gifti_encodings_read_as_nibabel_reads_them(tmp_path, encoding, ordering):
+    import nibabel as nib
 
     rng = np.random.default_rng(0)
-    vals = rng.standard_normal((50, 2))
-    p = str(tmp_path / "x.func.gii")
-    write_gifti_data(vals, p)
-    img = nib.load(p)  # nibabel reads what the fast writer wrote
-    assert np.allclose(np.stack([d.data for d in img.darrays], 1), vals.astype(np.float32))
-    for enc in ("GIFTI_ENCODING_B64BIN", "GIFTI_ENCODING_B64GZ"):
-        for order in ("RowMajorOrder", "ColumnMajorOrder"):
-            arr = rng.standard_normal((7, 3)).astype(np.float32)
-            da = nib.gifti.GiftiDataArray(arr, intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
-                                          encoding=enc, ordering=order)
-            raw = nib.gifti.GiftiImage(darrays=[da]).to_bytes()
-            fast = _fast_darrays(raw)
-            assert fast is not None and fast[0].intent == 1008
-            assert np.array_equal(fast[0].data, nib.gifti.GiftiImage.from_bytes(raw).darrays[0].data)
-    ascii_da = nib.gifti.GiftiDataArray(np.arange(4, dtype=np.float32), encoding="GIFTI_ENCODING_ASCII")
-    q = str(tmp_path / "a.func.gii")
-    nib.save(nib.gifti.GiftiImage(darrays=[ascii_da]), q)
-    assert np.array_equal(read_gifti_data(q), np.arange(4.0))  # falls back to nibabel
+    pts = rng.standard_normal((7, 3)).astype(np.float32)
+    tri = np.array([[0, 1, 2], [2, 3, 4], [4, 5, 6]], dtype=np.int32)
+    cols = rng.standard_normal((7, 2)).astype(np.float32)
+    das = [nib.gifti.GiftiDataArray(pts, intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
+                                    encoding=encoding, ordering=ordering),
+           nib.gifti.GiftiDataArray(tri, intent="NIFTI_INTENT_TRIANGLE", datatype="NIFTI_TYPE_INT32",
+                                    encoding=encoding, ordering=ordering),
+           nib.gifti.GiftiDataArray(cols, intent="NIFTI_INTENT_NONE", datatype="NIFTI_TYPE_FLOAT32",
+                                    encoding=encoding, ordering=ordering)]
+    p = str(tmp_path / "x.surf.gii")
+    nib.save(nib.gifti.GiftiImage(darrays=das), p)
+    s = read_surface(p)
+    ref = [d.data for d in nib.load(p).darrays]  # ASCII keeps fewer digits than float32: compare with nibabel
+    np.testing.assert_allclose(ref[0], pts, rtol=1e-5)
+    np.testing.assert_array_equal(s.vertices, ref[0].astype(np.float64))
+    np.testing.assert_array_equal(s.faces, tri)
+    np.testing.assert_array_equal(s.fields["darray2"], ref[2].astype(np.float64))
+
+
+def test_gifti_written_data_is_read_by_nibabel(tmp_path):
+    import nibabel as nib
+
+    vals = np.random.default_rng(1).standard_normal((50, 2))
+    for name in ("x.func.gii", "x.shape.gii.gz"):
+        p = str(tmp_path / name)
+        write_field(vals, p)
+        img = nib.load(p)
+        assert [d.intent for d in img.darrays] == [2005 if "shape" in name else 0] * 2
+        np.testing.assert_array_equal(np.stack([d.data for d in img.darrays], 1), vals.astype(np.float32))
+        np.testing.assert_array_equal(read_field(p), vals.astype(np.float32).astype(np.float64))
+
+
+def test_gifti_has_one_codec():
+    """Issue 10: GIfTI is decoded and encoded by nibabel only (no base64/zlib codec of ours)."""
+    import inspect
+
+    import meshlevel.io.gifti as g
+
+    src = inspect.getsource(g)
+    assert "base64" not in src and "zlib" not in src and "ElementTree" not in src
 
 
 def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):

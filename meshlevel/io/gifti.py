@@ -9,13 +9,19 @@ Reads
     * data: every array that is neither a pointset nor a triangle list,
       stacked as columns -> (#V,) for one array, (#V, K) for K arrays (a
       2-D array contributes all its columns).
+    Every encoding nibabel reads: ASCII, Base64Binary, GZipBase64Binary and
+    ExternalFileBinary (the external file is found relative to the ``.gii``
+    file, as nibabel does when given the file's path).
 Writes
     * surfaces: a pointset (float32) and a triangle (int32) array only --
       GIfTI geometry files carry no data, so fields are not stored (write
       them to a ``.func.gii``/``.shape.gii``);
     * data: one float32 array per column, intent NIFTI_INTENT_SHAPE for
-      ``.shape.gii`` and NIFTI_INTENT_NONE otherwise.  ``.gz`` names are
-      gzipped.
+      ``.shape.gii`` and NIFTI_INTENT_NONE otherwise, GZipBase64Binary.
+      ``.gz`` names are gzipped.
+
+nibabel is the one GIfTI codec (decoding and encoding): its import is paid
+on the first GIfTI file a run touches.
 
 Known bugs / limitations
     * Coordinates and values are stored as float32 (what GIfTI readers such as
@@ -24,13 +30,8 @@ Known bugs / limitations
       is not applied (world coordinates stay as in the file).
     * ``.label.gii`` label tables are not read (only the integer keys) and
       ``.label.gii`` cannot be written.
-
-Speed: the common encodings (Base64Binary, GZipBase64Binary; any endian or
-indexing order) are read and data files written by a small stdlib-XML
-codec here (`_fast_darrays`, `_fast_data_bytes`), since importing nibabel
-costs 0.1 s — a third of a whole smoothing run on fsaverage5; anything else
-(ASCII, external files) goes through nibabel. Read of 164k vertices ~0.04 s;
-writing geometry goes through nibabel (~0.4 s, the zlib compression).
+    * A ``.gii.gz`` file is decompressed in memory, so its arrays cannot
+      be ExternalFileBinary (nibabel finds external files from a path).
 """
 
 from __future__ import annotations
@@ -45,93 +46,18 @@ from ._common import as_field
 
 _POINTSET = 1008
 _TRIANGLE = 1009
-_SHAPE = 2005
-_NONE = 0
-_INTENTS = {"NIFTI_INTENT_POINTSET": _POINTSET, "NIFTI_INTENT_TRIANGLE": _TRIANGLE,
-            "NIFTI_INTENT_SHAPE": _SHAPE, "NIFTI_INTENT_NONE": _NONE}
-_DTYPES = {"NIFTI_TYPE_FLOAT32": "f4", "NIFTI_TYPE_FLOAT64": "f8", "NIFTI_TYPE_INT32": "i4",
-           "NIFTI_TYPE_UINT8": "u1", "NIFTI_TYPE_INT16": "i2", "NIFTI_TYPE_INT8": "i1",
-           "NIFTI_TYPE_UINT16": "u2", "NIFTI_TYPE_UINT32": "u4", "NIFTI_TYPE_INT64": "i8"}
-
-
-class _FastArray:
-    """The two things callers use of a nibabel GiftiDataArray: intent, data, meta."""
-
-    def __init__(self, intent: int, data: np.ndarray, meta: dict) -> None:
-        self.intent, self.data, self.meta = intent, data, meta
-
-
-def _fast_darrays(raw: bytes):
-    """Data arrays of a GIfTI document, or None when an encoding needs nibabel."""
-    import base64
-    import xml.etree.ElementTree as ET
-    import zlib
-
-    try:
-        root = ET.fromstring(raw)
-    except ET.ParseError:
-        return None
-    out = []
-    for da in root.iter("DataArray"):
-        a = da.attrib
-        enc = a.get("Encoding", "")
-        if enc not in ("Base64Binary", "GZipBase64Binary") or a.get("ExternalFileName"):
-            return None
-        intent = _INTENTS.get(a.get("Intent", "NIFTI_INTENT_NONE"))
-        dt = _DTYPES.get(a.get("DataType", ""))
-        if intent is None and not a.get("Intent", "").startswith("NIFTI_INTENT_"):
-            return None
-        if dt is None:
-            return None
-        ndim = int(a.get("Dimensionality", "1"))
-        dims = tuple(int(a[f"Dim{k}"]) for k in range(ndim))
-        text = (da.findtext("Data") or "").encode()
-        buf = base64.b64decode(text)
-        if enc == "GZipBase64Binary":
-            buf = zlib.decompress(buf)
-        order = "<" if a.get("Endian", "LittleEndian") == "LittleEndian" else ">"
-        data = np.frombuffer(buf, dtype=order + dt)
-        if data.size != int(np.prod(dims)):
-            raise ValueError(f"a data array holds {data.size} values, its header says {dims}")
-        data = data.reshape(dims, order="F" if a.get("ArrayIndexingOrder") == "ColumnMajorOrder" else "C")
-        meta = {md.findtext("Name"): md.findtext("Value") for md in da.iter("MD")} if da.find("MetaData") is not None else {}
-        out.append(_FastArray(_NONE if intent is None else intent, data, meta))
-    return out
-
-
-def _fast_data_bytes(cols: np.ndarray, intent: str) -> bytes:
-    """A GIfTI document with one float32 GZipBase64Binary array per column (what nibabel writes)."""
-    import base64
-    import zlib
-
-    n, k = cols.shape
-    parts = ['<?xml version="1.0" encoding="UTF-8"?>\n<!DOCTYPE GIFTI SYSTEM "http://www.nitrc.org/frs/download.php/115/gifti.dtd">\n',
-             f'<GIFTI Version="1.0" NumberOfDataArrays="{k}">\n<MetaData/>\n<LabelTable/>\n']
-    for c in range(k):
-        payload = base64.b64encode(zlib.compress(np.ascontiguousarray(cols[:, c], dtype="<f4").tobytes(), 6)).decode()
-        parts.append(f'<DataArray Intent="{intent}" DataType="NIFTI_TYPE_FLOAT32" ArrayIndexingOrder="RowMajorOrder" '
-                     f'Dimensionality="1" Dim0="{n}" Encoding="GZipBase64Binary" Endian="LittleEndian" '
-                     f'ExternalFileName="" ExternalFileOffset="">\n<MetaData/>\n<Data>{payload}</Data>\n</DataArray>\n')
-    parts.append("</GIFTI>\n")
-    return "".join(parts).encode()
-
-
-class _FastImage:
-    def __init__(self, darrays) -> None:
-        self.darrays = darrays
 
 
 def _load(path: str):
-    with open(path, "rb") as f:
-        raw = f.read()
-    if raw[:2] == b"\x1f\x8b":
-        raw = gzip.decompress(raw)
-    fast = _fast_darrays(raw)
-    if fast is not None:
-        return _FastImage(fast)
+    """The nibabel GiftiImage of a ``.gii`` (by path: external data files resolve) or ``.gii.gz``."""
     import nibabel as nib
 
-    return nib.gifti.GiftiImage.from_bytes(raw)
+    with open(path, "rb") as f:
+        magic = f.read(2)
+    if magic == b"\x1f\x8b":
+        with open(path, "rb") as f:
+            return nib.gifti.GiftiImage.from_bytes(gzip.decompress(f.read()))
+    return nib.gifti.GiftiImage.from_filename(path)
 
 
 def _array_name(da, i: int) -> str:
@@ -221,11 +147,19 @@ def write_gifti_surface(surface: Surface, path: str, gz: bool = False) -> None:
 
 
 def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: bool = False) -> None:
-    """Write (#V,) or (#V, K) values as K float32 GIfTI data arrays."""
+    """Write (#V,) or (#V, K) values as K float32 GIfTI data arrays (GZipBase64Binary)."""
+    import nibabel as nib
+
     values = np.asarray(values, dtype=np.float64)
     cols = values[:, None] if values.ndim == 1 else values
-    raw = _fast_data_bytes(cols, "NIFTI_INTENT_SHAPE" if shape else "NIFTI_INTENT_NONE")
-    if gz:
-        raw = gzip.compress(raw)
-    with open(path, "wb") as f:
-        f.write(raw)
+    intent = "NIFTI_INTENT_SHAPE" if shape else "NIFTI_INTENT_NONE"
+    darrays = [
+        nib.gifti.GiftiDataArray(
+            np.ascontiguousarray(cols[:, c], dtype=np.float32),
+            intent=intent,
+            datatype="NIFTI_TYPE_FLOAT32",
+            encoding="GIFTI_ENCODING_B64GZ",
+        )
+        for c in range(cols.shape[1])
+    ]
+    _save(nib.gifti.GiftiImage(darrays=darrays), path, gz)
