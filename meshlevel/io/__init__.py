@@ -17,6 +17,7 @@ Formats (module: library)
     .mgh .mgz               freesurfer                  nibabel
     .annot (read only)      freesurfer                  nibabel
     .npy .txt .csv          sidecar                     numpy
+    .glb .gltf .3mf .dae    scene (read only)           trimesh
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,
@@ -68,6 +69,7 @@ _FORMAT_NAMES = {
     "mgh": "MGH",
     "curv": "a FreeSurfer curv file",
     "annot": "a FreeSurfer annotation",
+    "scene": "a mesh (through trimesh)",
 }
 
 
@@ -84,6 +86,8 @@ def _mesh_reader(fmt: str):
         from .obj_off_stl import read_stl as r
     elif fmt == "gifti":
         from .gifti import read_gifti_surface as r
+    elif fmt == "scene":
+        from .scene import read_scene as r
     else:
         from .freesurfer import read_freesurfer_surface as r
     return r
@@ -116,7 +120,9 @@ def read_surface(path: str) -> Surface:
     ----------
     path : str
         ``.ply``, ``.obj``, ``.off``, ``.stl``, ``.vtk``, ``.surf.gii``/``.gii``/
-        ``.gii.gz`` or a FreeSurfer surface (``lh.pial``, ``rh.white``, ...).
+        ``.gii.gz`` or a FreeSurfer surface (``lh.pial``, ``rh.white``, ...);
+        through trimesh (see :mod:`meshlevel.io.scene`): ``.glb``, ``.gltf``,
+        ``.3mf``, ``.dae``, ``.zae``, ``.3dxml``, ``.xaml``.
 
     Returns
     -------
@@ -189,6 +195,11 @@ def write_surface(surface: Surface, path: str) -> None:
         if _paths.data_format(path):
             raise UsageError(f"{path} names a per-vertex data file; a mesh needs one of: {_paths.MESH_EXTENSIONS_TEXT}")
         raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
+    if fmt == "scene":
+        raise UsageError(
+            f"writing {os.path.splitext(path)[1]} is not supported ({path}: read only, through trimesh); "
+            f"write one of: {_paths.WRITABLE_MESH_TEXT}"
+        )
     gz = path.lower().endswith(".gz")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "ply":

@@ -2,6 +2,7 @@
 
 Meshes
     ``.ply .obj .off .stl .vtk``; GIfTI ``.surf.gii``/``.gii``/``.gii.gz``;
+    read only, through trimesh: ``.glb .gltf .3mf .3dxml .xaml .dae .zae``;
     FreeSurfer surfaces: names without an extension, ``lh.*``/``rh.*``, or
     with a surface word (``pial``, ``white``, ``inflated``, ``orig``,
     ``smoothwm``, ``sphere``, ``midthickness``, ...).
@@ -33,6 +34,14 @@ MESH_SUFFIXES = {
     ".surf.gii.gz": "gifti",
     ".gii": "gifti",
     ".gii.gz": "gifti",
+    # read only, through trimesh (meshlevel.io.scene)
+    ".glb": "scene",
+    ".gltf": "scene",
+    ".3mf": "scene",
+    ".3dxml": "scene",
+    ".xaml": "scene",
+    ".dae": "scene",
+    ".zae": "scene",
 }
 DATA_SUFFIXES = {
     ".npy": "npy",
@@ -68,6 +77,11 @@ SURF_WORDS = (
 _OTHER = (".nii", ".nii.gz", ".npz", ".label", ".patch", ".gz")
 
 MESH_EXTENSIONS_TEXT = (
+    ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
+    "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension), "
+    "and read only: .glb/.gltf/.3mf/.dae/.zae/.3dxml/.xaml"
+)
+WRITABLE_MESH_TEXT = (
     ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
     "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension)"
 )
@@ -135,7 +149,7 @@ def _is_gifti_data_name(name: str) -> bool:
 
 
 def mesh_format(path: str) -> str | None:
-    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer, or None."""
+    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer scene, or None."""
     name = _name(path)
     if _suffix_match(name, DATA_SUFFIXES) or _is_gifti_data_name(name):
         return None
