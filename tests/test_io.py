@@ -745,8 +745,8 @@ def test_gifti_has_one_codec():
     assert "base64" not in src and "zlib" not in src and "ElementTree" not in src
 
 
-def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
-    """read_levelset maps the stored members of the .npz (copy-on-write): the arrays equal np.load's,
+def test_levelset_npz_members_equal_np_load(tmp_path):
+    """read_levelset reads the .npz members through zipfile + np.lib.format: the arrays equal np.load's,
     writing to them never touches the file, and a compressed .npz still reads."""
     import hashlib
 
@@ -766,7 +766,7 @@ def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
     assert np.allclose(got.psi, ls.psi, rtol=1e-6, atol=0)
     for name in ls.fields:
         assert np.array_equal(got.fields[name], ls.fields[name])
-    got.band_index[0] = -7  # private copy-on-write pages
+    got.band_index[0] = -7  # our own memory, not the file's
     got.fields["u"][:] = 0.0
     assert hashlib.sha256(open(path, "rb").read()).hexdigest() == digest
     packed = str(tmp_path / "packed.npz")
@@ -775,7 +775,17 @@ def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
     assert np.array_equal(again.band_index, z["band_index"]) and np.array_equal(again.psi, got.psi)
 
 
-@pytest.mark.parametrize("damage", ["truncated", "not a zip"])
+def test_levelset_reader_parses_no_zip_offsets():
+    """Issue 10: the level-set reader uses zipfile/numpy APIs only, no hand-parsed local headers."""
+    import inspect
+
+    import meshlevel.io.levelset as m
+
+    src = inspect.getsource(m)
+    assert "header_offset" not in src and "PK\\x03\\x04" not in src and "memmap" not in src
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a zip", "bad crc"])
 def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
     """A cut-short or foreign .npz: one-line error, exit 1, no output (zipfile's BadZipFile is a data error)."""
     from click.testing import CliRunner
@@ -788,8 +798,16 @@ def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
     write_levelset(sphere_levelset(16), good)
     bad = str(tmp_path / "bad.npz")
     data = open(good, "rb").read()
+    if damage == "bad crc":  # one byte of ψ's data flipped: zipfile's CRC check refuses the member
+        import zipfile
+
+        with zipfile.ZipFile(good) as zf:
+            info = zf.getinfo("psi.npy")
+        data = bytearray(data)
+        data[info.header_offset + 30 + len("psi.npy") + 200] ^= 0xFF
+        data = bytes(data)
     with open(bad, "wb") as f:
-        f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n")
+        f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n" if damage == "not a zip" else data)
     for args in (["convert", bad, str(tmp_path / "out.ply")], ["smooth", bad, str(tmp_path / "out.npz"), "--time", "0.1"]):
         r = CliRunner().invoke(main, args)
         assert r.exit_code == 1, r.output

@@ -66,10 +66,10 @@ def write_levelset(ls: LevelSet, path: str) -> None:
             arrays[f"field:{name}"] = v
         meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds, "provenance": ls.provenance}
         arrays["meta"] = np.array(json.dumps(meta, default=str))
-        with atomic_output(path) as tmp:
-            with open(tmp, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
-                for name, a in arrays.items():
-                    _write_member(zf, name, a, np.float32 if name == "psi" else None)
+        with atomic_output(path) as tmp, open(tmp, "wb") as f, \
+                zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, a in arrays.items():
+                _write_member(zf, name, a, np.float32 if name == "psi" else None)
     elif low.endswith((".nii", ".nii.gz")):
         import nibabel as nib
 
@@ -135,50 +135,49 @@ def _write_member(zf: zipfile.ZipFile, name: str, array, dtype=None) -> None:
             fid.write(memoryview(chunk).cast("B"))
 
 
-class _NpzMembers:
-    """The arrays of an .npz, those stored uncompressed mapped from the file (copy-on-write) rather
-    than read: the closest-triangle table (a third of the file) costs nothing unless used, and ψ is
-    converted straight from the page cache. Compressed members are read by np.load."""
+def _npz_members(zf: zipfile.ZipFile) -> set[str]:
+    """Names of the arrays of an open .npz (members ``NAME.npy``)."""
+    return {n[:-4] for n in zf.namelist() if n.endswith(".npy")}
 
-    def __init__(self, path: str) -> None:
-        self.path = path
-        self._npz = np.load(path, allow_pickle=False)
-        self.files = self._npz.files
-        self._where = {}
-        with zipfile.ZipFile(path) as zf, open(path, "rb") as f:
-            for info in zf.infolist():
-                if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
-                    continue
-                f.seek(info.header_offset)
-                local = f.read(30)
-                if local[:4] != b"PK\x03\x04":
-                    continue
-                start = info.header_offset + 30 + int.from_bytes(local[26:28], "little") + int.from_bytes(local[28:30], "little")
-                f.seek(start)
-                version = np.lib.format.read_magic(f)
-                if version == (1, 0):
-                    shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
-                elif version == (2, 0):
-                    shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
-                else:
-                    continue
-                if dtype.hasobject:
-                    continue
-                self._where[info.filename[:-4]] = (f.tell(), shape, fortran, dtype)
 
-    def __contains__(self, key: str) -> bool:
-        return key in self.files
+def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
+    """Array ``name`` of an open .npz, read with np.lib.format from ``ZipFile.open``.
 
-    def __getitem__(self, key: str) -> np.ndarray:
-        where = self._where.get(key)
-        if where is None or int(np.prod(where[1])) == 0:
-            return self._npz[key]
-        offset, shape, fortran, dtype = where
-        try:
-            return np.asarray(np.memmap(self.path, dtype=dtype, mode="c", offset=offset, shape=shape,
-                                        order="F" if fortran else "C"))
-        except (OSError, ValueError):  # a file system without mmap, a short file: read it the plain way
-            return self._npz[key]
+    Stored or deflated members alike; zipfile checks each member's CRC as its
+    last byte is read.  With ``dtype`` (ψ: float32 on disk, float64 in
+    memory) the values are converted through one ``_CHUNK``-byte buffer
+    straight into the result, instead of reading the whole stored array and
+    then converting a copy of it.  numpy offers no memory map of a zip member
+    (and zipfile no documented data offset), so members are read, not mapped.
+    """
+    with zf.open(name + ".npy") as fp:
+        if dtype is None:
+            return np.lib.format.read_array(fp, allow_pickle=False)
+        version = np.lib.format.read_magic(fp)
+        if version == (1, 0):
+            shape, fortran, stored = np.lib.format.read_array_header_1_0(fp)
+        elif version == (2, 0):
+            shape, fortran, stored = np.lib.format.read_array_header_2_0(fp)
+        else:
+            raise ValueError(f"member {name}: .npy format version {version} is not one we write")
+        if stored.hasobject or stored.kind not in "biuf":
+            raise ValueError(f"member {name} holds {stored}, not numbers")
+        out = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
+        flat = out.reshape(-1, order="F" if fortran else "C")  # a view: out is contiguous in that order
+        step = max(1, _CHUNK // stored.itemsize)
+        buf = np.empty(min(step, flat.size), dtype=stored)
+        raw = memoryview(buf).cast("B")
+        for i in range(0, flat.size, step):
+            k = min(step, flat.size - i)
+            want = k * stored.itemsize
+            got = 0
+            while got < want:
+                n = fp.readinto(raw[got:want])
+                if not n:
+                    raise EOFError(f"member {name} ends after {i * stored.itemsize + got} bytes of data")
+                got += n
+            flat[i : i + k] = buf[:k]
+        return out
 
 
 def read_levelset(path: str) -> LevelSet:
@@ -187,20 +186,25 @@ def read_levelset(path: str) -> LevelSet:
     low = path.lower()
     if low.endswith(".npz"):
         try:
-            z = _NpzMembers(path)
-            meta = json.loads(str(z["meta"])) if "meta" in z else {}
-            psi = z["psi"].astype(np.float64)
-            band_index = z["band_index"].astype(np.int64, copy=False)  # no copies of what is already right
-            if "psi_band" in z:
-                psi.reshape(-1)[band_index] = z["psi_band"]
-            fields = {k[6:]: z[k].astype(np.float64, copy=False) for k in z.files if k.startswith("field:")}
-            ls = LevelSet(
-                psi=psi, affine=z["affine"], band=float(z["band"]), band_index=band_index, fields=fields,
-                kinds=meta.get("kinds", {}),
-                closest_face=z["closest_face"].astype(np.int64, copy=False) if "closest_face" in z else None,
-                closest_bary=z["closest_bary"].astype(np.float64, copy=False) if "closest_bary" in z else None,
-                provenance=meta.get("provenance", {}),
-            )
+            with zipfile.ZipFile(path) as zf:
+                names = _npz_members(zf)
+
+                def member(key: str, dtype=None) -> np.ndarray:
+                    return _read_member(zf, key, dtype)
+
+                meta = json.loads(str(member("meta"))) if "meta" in names else {}
+                psi = member("psi", np.float64)
+                band_index = member("band_index").astype(np.int64, copy=False)  # no copies of what is already right
+                if "psi_band" in names:
+                    psi.reshape(-1)[band_index] = member("psi_band")
+                fields = {k[6:]: member(k).astype(np.float64, copy=False) for k in sorted(names) if k.startswith("field:")}
+                ls = LevelSet(
+                    psi=psi, affine=member("affine"), band=float(member("band")), band_index=band_index,
+                    fields=fields, kinds=meta.get("kinds", {}),
+                    closest_face=member("closest_face").astype(np.int64, copy=False) if "closest_face" in names else None,
+                    closest_bary=member("closest_bary").astype(np.float64, copy=False) if "closest_bary" in names else None,
+                    provenance=meta.get("provenance", {}),
+                )
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
             raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
         return ls
@@ -211,7 +215,7 @@ def read_levelset(path: str) -> LevelSet:
             img = nib.load(path)
             psi = np.asarray(img.dataobj, dtype=np.float64)
         except Exception as err:  # nibabel raises many kinds for a bad file
-            raise DataError(f"cannot read {path} as NIfTI: {err}") from None
+            raise DataError(f"cannot read {path} as NIfTI: {err}") from err
         if psi.ndim == 4 and psi.shape[3] == 1:
             psi = psi[..., 0]
         if psi.ndim != 3:
