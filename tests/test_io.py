@@ -260,13 +260,35 @@ def test_read_binary_ply_mixed_polygons(tmp_path, order):
 
 
 def test_read_ply_is_fast_path_for_large_meshes(tmp_path):
+    """All-triangle files (ours, any size) take the strided path; one quad among them makes the face
+    element variable-size, and both paths give the same triangles."""
+    from meshlevel.io.ply import read_layout
+
     v, f = _grid(60, 60)
+    half = len(f) // 2
+    f = np.concatenate([f[[0, half]], np.delete(f, [0, half], axis=0)])  # (a, b, c), (a, c, d) first
     s = Surface(v, f)
     s.add_field("t", v[:, 0])
     path = str(tmp_path / "g.ply")
     write_surface(s, path)
+    assert read_layout(path) == {"vertex": "strided", "face": "strided"}
     r = read_surface(path)
     np.testing.assert_array_equal(r.faces, f)
+    # the same mesh with its first two triangles (a, b, c), (a, c, d) written as the quad (a, b, c, d)
+    data = open(path, "rb").read()
+    head, body = data.split(b"end_header\n", 1)
+    nv = v.shape[0]
+    vbytes = body[: nv * 4 * 8]
+    quad = np.r_[f[0], f[1][2]].astype("<i4")
+    assert f[1][0] == f[0][0] and f[1][1] == f[0][2]
+    rest = np.empty(len(f) - 2, dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    rest["n"], rest["v"] = 3, f[2:]
+    head = head.replace(f"element face {len(f)}".encode(), f"element face {len(f) - 1}".encode())
+    mixed = str(tmp_path / "mixed.ply")
+    with open(mixed, "wb") as fh:
+        fh.write(head + b"end_header\n" + vbytes + b"\x04" + quad.tobytes() + rest.tobytes())
+    assert read_layout(mixed) == {"vertex": "strided", "face": "variable"}
+    np.testing.assert_array_equal(read_surface(mixed).faces, f)
 
 
 VTK_POLYDATA = """# vtk DataFile Version 5.1
