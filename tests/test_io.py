@@ -275,7 +275,8 @@ def test_read_ply_is_fast_path_for_large_meshes(tmp_path):
     r = read_surface(path)
     np.testing.assert_array_equal(r.faces, f)
     # the same mesh with its first two triangles (a, b, c), (a, c, d) written as the quad (a, b, c, d)
-    data = open(path, "rb").read()
+    with open(path, "rb") as fh:
+        data = fh.read()
     head, body = data.split(b"end_header\n", 1)
     nv = v.shape[0]
     vbytes = body[: nv * 4 * 8]
@@ -582,26 +583,23 @@ def test_output_folder_missing(surface, tmp_path):
         write_surface(surface, str(missing / "o.ply"))
     with pytest.raises(UsageError, match="does not exist"):
         write_field(np.zeros(3), str(missing / "o.npy"))
-    with pytest.raises(UsageError, match="does not exist"):
-        with atomic_output(str(missing / "x.txt")):
-            pass
+    with pytest.raises(UsageError, match="does not exist"), atomic_output(str(missing / "x.txt")):
+        pass
 
 
 def test_failing_writer_leaves_nothing(tmp_path):
     target = tmp_path / "out.ply"
-    with pytest.raises(RuntimeError):
-        with atomic_output(str(target)) as tmp:
-            assert os.path.dirname(tmp) == str(tmp_path)
-            assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
-            with open(tmp, "wb") as f:
-                f.write(b"half")
-            raise RuntimeError("writer failed")
+    with pytest.raises(RuntimeError), atomic_output(str(target)) as tmp:
+        assert os.path.dirname(tmp) == str(tmp_path)
+        assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
+        with open(tmp, "wb") as f:
+            f.write(b"half")
+        raise RuntimeError("writer failed")
     assert os.listdir(tmp_path) == []
     # an existing output is kept untouched when the new write fails
     target.write_bytes(b"old")
-    with pytest.raises(RuntimeError):
-        with atomic_output(str(target)) as tmp:
-            raise RuntimeError("writer failed")
+    with pytest.raises(RuntimeError), atomic_output(str(target)) as tmp:
+        raise RuntimeError("writer failed")
     assert target.read_bytes() == b"old"
     assert os.listdir(tmp_path) == ["out.ply"]
 
@@ -617,9 +615,8 @@ def test_unwritable_field_leaves_nothing(tmp_path):
 
 def test_atomic_output_replaces_and_sets_mode(tmp_path):
     target = tmp_path / "o.txt"
-    with atomic_output(str(target)) as tmp:
-        with open(tmp, "w") as f:
-            f.write("new")
+    with atomic_output(str(target)) as tmp, open(tmp, "w") as f:
+        f.write("new")
     assert target.read_text() == "new"
     mask = os.umask(0)
     os.umask(mask)
@@ -772,14 +769,16 @@ def test_levelset_npz_members_equal_np_load(tmp_path):
     writing to them never touches the file, and a compressed .npz still reads."""
     import hashlib
 
-    from meshlevel.io.levelset import read_levelset, write_levelset
     from test_implicit import sphere_levelset
+
+    from meshlevel.io.levelset import read_levelset, write_levelset
 
     ls = sphere_levelset(16)
     ls.fields["u"] = np.linspace(0.0, 1.0, ls.n_band)
     path = str(tmp_path / "ls.npz")
     write_levelset(ls, path)
-    digest = hashlib.sha256(open(path, "rb").read()).hexdigest()
+    with open(path, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
     got = read_levelset(path)
     z = np.load(path)
     assert np.array_equal(got.band_index, z["band_index"])
@@ -790,7 +789,8 @@ def test_levelset_npz_members_equal_np_load(tmp_path):
         assert np.array_equal(got.fields[name], ls.fields[name])
     got.band_index[0] = -7  # our own memory, not the file's
     got.fields["u"][:] = 0.0
-    assert hashlib.sha256(open(path, "rb").read()).hexdigest() == digest
+    with open(path, "rb") as fh:
+        assert hashlib.sha256(fh.read()).hexdigest() == digest
     packed = str(tmp_path / "packed.npz")
     np.savez_compressed(packed, **{k: z[k] for k in z.files})
     again = read_levelset(packed)
@@ -811,15 +811,16 @@ def test_levelset_reader_parses_no_zip_offsets():
 def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
     """A cut-short or foreign .npz: one-line error, exit 1, no output (zipfile's BadZipFile is a data error)."""
     from click.testing import CliRunner
-
-    from meshlevel.io.levelset import write_levelset
     from meshlevel_cli.main import main
     from test_implicit import sphere_levelset
+
+    from meshlevel.io.levelset import write_levelset
 
     good = str(tmp_path / "good.npz")
     write_levelset(sphere_levelset(16), good)
     bad = str(tmp_path / "bad.npz")
-    data = open(good, "rb").read()
+    with open(good, "rb") as fh:
+        data = fh.read()
     if damage == "bad crc":  # one byte of ψ's data flipped: zipfile's CRC check refuses the member
         import zipfile
 

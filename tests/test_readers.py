@@ -139,7 +139,8 @@ def test_ply_names_are_ascii_that_plyfile_reads(tmp_path):
     s.add_field("farbe", np.full((6, 3), 0.2), "rgb")
     path = str(tmp_path / "n.ply")
     write_surface(s, path)
-    header = open(path, "rb").read().split(b"end_header\n")[0]
+    with open(path, "rb") as fh:
+        header = fh.read().split(b"end_header\n")[0]
     assert all(32 <= c < 127 or c == 10 for c in header)
     ref = plyfile.PlyData.read(path)["vertex"].data
     assert ref.dtype.names == ("x", "y", "z", "Dicke%20(%C2%B5m)", "%CF%89%20vector_0", "%CF%89%20vector_1",
@@ -198,7 +199,8 @@ def test_off_without_edge_count_and_obj_continuation(tmp_path):
 def test_truncated_curv_is_named_as_such(tmp_path):
     path = str(tmp_path / "lh.thickness")
     write_field(np.arange(100.0), path)
-    data = open(path, "rb").read()
+    with open(path, "rb") as fh:
+        data = fh.read()
     with open(path, "wb") as f:
         f.write(data[:200])
     with pytest.raises(DataError, match=r"curv file is truncated: its header announces 100 vertices"):
@@ -274,14 +276,14 @@ def test_glb_with_vertex_colours_through_the_cli(tmp_path):
     glb = str(tmp_path / "scan.glb")
     trimesh.Trimesh(m.vertices, m.faces, vertex_colors=colours, process=False).export(glb)
     exe = os.path.join(os.path.dirname(sys.executable), "meshlevel")
-    info = subprocess.run([exe, "info", glb], capture_output=True, text=True, timeout=120)
+    info = subprocess.run([exe, "info", glb], check=False, capture_output=True, text=True, timeout=120)
     print("\n$ meshlevel info scan.glb\n" + info.stdout)
     assert info.returncode == 0, info.stderr
     assert f"mesh: {len(m.vertices)} vertices, {len(m.faces)} faces" in info.stdout
     assert "rgb: rgb, 3 channel(s)" in info.stdout
     out = str(tmp_path / "out.ply")
     run = subprocess.run([exe, "smooth", glb, out, "--field", "rgb", "--fwhm", "0.1"],
-                         capture_output=True, text=True, timeout=300)
+                         check=False, capture_output=True, text=True, timeout=300)
     print("$ meshlevel smooth scan.glb out.ply --field rgb --fwhm 0.1\n" + run.stdout + run.stderr)
     assert run.returncode == 0, run.stderr
     ref = plyfile.PlyData.read(out)["vertex"].data
@@ -294,7 +296,7 @@ def test_glb_with_vertex_colours_through_the_cli(tmp_path):
     same.add_field("rgb", before, "rgb")
     write_surface(same, ply_in)
     again = subprocess.run([exe, "smooth", ply_in, ply_out, "--field", "rgb", "--fwhm", "0.1"],
-                           capture_output=True, text=True, timeout=300)
+                           check=False, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     ref2 = plyfile.PlyData.read(ply_out)["vertex"].data
     np.testing.assert_array_equal(np.stack([ref2[c] for c in ("red", "green", "blue")], 1) / 255.0, smoothed)
