@@ -7,6 +7,8 @@ Reads
 
     * char/uchar/short/ushort/int/uint/float/double properties -> scalar
       fields (#V,) float64, named as the property;
+    * in ASCII files a ``float`` property's value is the float32 nearest its
+      text (the declared type; binary files and plyfile give the same);
     * ``red, green, blue`` (or ``diffuse_red, ...``) -> one field ``"rgb"``
       (#V, 3) in [0, 1] with kind ``"rgb"`` (integers are divided by 255 for
       uchar, 65535 for ushort; float colours are kept as they are);
@@ -234,19 +236,24 @@ class _AsciiBody:
     def size(self, dt: np.dtype) -> int:
         return 1
 
+    @staticmethod
+    def typed(values: np.ndarray, dt: np.dtype) -> np.ndarray:
+        """A ``float`` property's text as the float32 nearest it (its declared type, as plyfile reads it)."""
+        return values.astype(np.float32) if dt == np.float32 else values
+
     def gather(self, offsets: np.ndarray, dt: np.dtype) -> np.ndarray:
         if self.length == 0:
             return np.zeros(offsets.shape)
-        return self.values[np.clip(offsets, 0, self.length - 1)]
+        return self.typed(self.values[np.clip(offsets, 0, self.length - 1)], dt)
 
     def ranges(self, lo: np.ndarray, hi: np.ndarray, dt: np.dtype) -> np.ndarray:
-        return _take_ranges(self.values, lo, hi)
+        return self.typed(_take_ranges(self.values, lo, hi), dt)
 
     def strided(self, offset: int, n: int, stride: int, dt: np.dtype, count: int = 1) -> np.ndarray:
         if n and not self.fits(offset, n, stride, count):
             raise ValueError("the file is truncated (fewer numbers than the header announces)")
         idx = offset + np.arange(n)[:, None] * stride + np.arange(count)
-        return self.values[idx].reshape(n, count)
+        return self.typed(self.values[idx].reshape(n, count), dt)
 
     def fits(self, offset: int, n: int, stride: int, width: int) -> bool:
         return offset + (n - 1) * stride + width <= self.length

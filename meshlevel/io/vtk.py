@@ -25,6 +25,8 @@ Reads
 
     CELL_DATA, lookup tables, METADATA blocks and dataset-level FIELD data
     are read past and dropped.  Names are un-escaped (``%20`` -> space).
+    ASCII values of a ``float`` array are rounded to float32, the declared
+    type (as VTK reads them), so ASCII and BINARY files agree.
 Writes
     BINARY ``DATASET POLYDATA`` (version 3.0 header): POINTS double,
     POLYGONS, and POINT_DATA with ``SCALARS name double 1`` for scalar
@@ -136,7 +138,8 @@ class _Cursor:
         if self.ascii:
             out = self.tok.numbers(self.ti, n)
             self.ti += n
-            return out
+            # A value declared float is the float32 nearest the text, as VTK and binary files hold it.
+            return out.astype(np.float32) if dt == np.float32 else out
         be = dt.newbyteorder(">")
         nbytes = n * be.itemsize
         if self.pos + nbytes > len(self.data):
