@@ -21,11 +21,15 @@ Formats (module: library)
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,
-FreeSurfer and MGH functions when they are first called.
+FreeSurfer and MGH functions and trimesh by :mod:`.scene` when they are first
+called.  tests/test_corpus.py checks every reader against the reference
+library of its format (plyfile, meshio, VTK, trimesh, nibabel) value for value.
 
 Errors
-    A missing input, an unknown extension, a data file given as a mesh (or the
-    reverse) and a missing output folder raise :class:`UsageError`; corrupt or
+    A missing input, a folder or unreadable file given as input, an unknown
+    extension, a data file given as a mesh (or the reverse), a read-only
+    format given as output and a missing output folder raise
+    :class:`UsageError`; corrupt or
     truncated content, NaN/inf coordinates, out-of-range face indices and a
     field whose length does not match the mesh raise :class:`DataError`, with a
     one-line message naming the file.  NaNs inside fields are returned as read.

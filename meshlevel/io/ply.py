@@ -345,6 +345,8 @@ def _read_element(body, el: _Element, pos: int):
     # a truncated file, and the walk below decides.
     out = {}
     uniform = body.fits(pos, n, stride, stride)
+    if not uniform and not any(p.is_list for p in el.props):
+        raise ValueError("the file is truncated")  # fixed-size records that do not fit
     off = pos
     for p in el.props if uniform else ():
         if p.is_list:
