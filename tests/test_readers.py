@@ -261,6 +261,17 @@ def test_scene_formats_are_read_through_trimesh(tmp_path):
             np.testing.assert_array_equal(s.fields["_temperature"], t.vertex_attributes["_temperature"])
     with pytest.raises(UsageError, match=r"writing \.glb is not supported .*read only.*\.ply"):
         write_surface(s, str(tmp_path / "out.glb"))
+    # two meshes, one without colours: no invented colours for it (trimesh would fill in grey)
+    box = trimesh.creation.box()
+    two = str(tmp_path / "two.glb")
+    trimesh.Scene([t, box]).export(two)
+    s = read_surface(two)
+    assert s.n_vertices == len(m.vertices) + len(box.vertices) and "rgb" not in s.fields
+    np.testing.assert_allclose(s.vertices[: len(m.vertices)], m.vertices, atol=1e-6)
+    points_only = str(tmp_path / "points.glb")
+    trimesh.Scene([trimesh.PointCloud(m.vertices)]).export(points_only)
+    with pytest.raises(DataError, match="holds no triangle mesh"):
+        read_surface(points_only)
 
 
 def test_glb_with_vertex_colours_through_the_cli(tmp_path):

@@ -7,7 +7,8 @@ Reads
     both.  The file is loaded with ``trimesh.load_scene(path,
     process=False)``, so no vertex is merged, dropped or reordered; the
     scene's triangle meshes are placed by its node transforms (world
-    coordinates) and concatenated in scene order (``Scene.to_mesh``):
+    coordinates) and concatenated in the file's mesh order (a mesh placed
+    by several nodes appears once per node):
 
     * vertices (#V, 3) float64, faces (#F, 3) int64 as trimesh gives them
       (glTF primitives are triangles already; 3MF/COLLADA polygons are
@@ -33,8 +34,10 @@ Known bugs / limitations
     * Texture colours (UV-mapped images) are not per-vertex data and are not
       read; nor are point clouds or lines inside a scene (only triangle
       meshes count).
-    * A scene whose meshes carry different attributes keeps only what trimesh
-      keeps when concatenating (attributes present in every mesh).
+    * A scene whose meshes carry different attributes keeps only what every
+      mesh has: no ``"rgb"`` unless all meshes have vertex colours (trimesh
+      would give the others a default grey), and the vertex attributes
+      trimesh keeps when concatenating.
 """
 
 from __future__ import annotations
@@ -112,17 +115,28 @@ def read_scene(path: str) -> Surface:
     import trimesh
 
     scene = trimesh.load_scene(path, process=False)
-    meshes = [g for g in scene.geometry.values() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+    # Every placement (scene node) of a triangle mesh, in the file's mesh order (the scene graph's own
+    # node order is not the file's), moved by its node transform.
+    rank = {name: i for i, name in enumerate(scene.geometry)}
+    nodes = sorted(scene.graph.nodes_geometry, key=lambda nd: (rank.get(scene.graph[nd][1], len(rank)), nd))
+    meshes = []
+    for node in nodes:
+        transform, name = scene.graph[node]
+        g = scene.geometry.get(name)
+        if isinstance(g, trimesh.Trimesh) and len(g.faces):
+            meshes.append(g.copy().apply_transform(transform))
     if not meshes:
         raise ValueError("the file holds no triangle mesh")
-    mesh = scene.to_mesh()
+    mesh = meshes[0] if len(meshes) == 1 else trimesh.util.concatenate(meshes)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
     n = vertices.shape[0]
     fields: dict[str, np.ndarray] = {}
     kinds: dict[str, str] = {}
     visual = getattr(mesh, "visual", None)
-    if visual is not None and getattr(visual, "kind", None) == "vertex":
+    # Only colours every mesh of the scene carries: trimesh fills the others with a default grey.
+    coloured = all(getattr(getattr(g, "visual", None), "kind", None) == "vertex" for g in meshes)
+    if coloured and visual is not None and getattr(visual, "kind", None) == "vertex":
         colours = np.asarray(visual.vertex_colors)
         if colours.shape[:1] == (n,) and colours.shape[1] >= 3:
             fields["rgb"] = colours[:, :3].astype(np.float64) / 255.0
