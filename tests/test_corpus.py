@@ -568,6 +568,7 @@ CASES = [
     Case("glb vertex colours", scene_file("glb"), ref_scene, "trimesh"),
     Case("gltf + .bin vertex colours", scene_file("gltf"), ref_scene, "trimesh"),
     Case("3mf", scene_file("3mf"), ref_scene, "trimesh"),
+    Case("dae (COLLADA)", scene_file("dae"), ref_scene, "trimesh"),
 ]
 
 
@@ -591,6 +592,15 @@ def back_plyfile(path: str, s: Surface) -> Ref:
     flow = np.stack([v[f"flow_{i}"] for i in range(3)], 1)
     return Ref(np.stack([v[c] for c in "xyz"], 1), fan(d["face"].data["vertex_indices"]),
                {"thickness": v["thickness"], "flow": flow, "rgb": rgb})
+
+
+def back_plyfile_names(path: str, s: Surface) -> Ref:
+    """plyfile reads our %-encoded property names (meshlevel.io.ply.ply_name); decoded, they are ours."""
+    from urllib.parse import unquote
+
+    v = plyfile.PlyData.read(path)["vertex"].data
+    f = plyfile.PlyData.read(path)["face"].data["vertex_indices"]
+    return Ref(np.stack([v[c] for c in "xyz"], 1), fan(f), {unquote(n): v[n] for n in v.dtype.names if n not in "xyz"})
 
 
 def back_meshio(path: str, s: Surface) -> Ref:
@@ -621,6 +631,7 @@ WRITES = [
     ("write ply -> meshio", "o.ply", "meshio", back_meshio, "fields", ["field rgb"],
      "meshio is wrong: it reads PLY uchar as int8 (228 -> -28); plyfile and trimesh read our bytes as written"),
     ("write ply -> trimesh", "o.ply", "trimesh", back_trimesh, "rgb"),
+    ("write ply, non-ASCII names -> plyfile", "o.ply", "plyfile", back_plyfile_names, "names"),
     ("write vtk -> vtk", "o.vtk", "vtk", lambda p, s: ref_vtk(p), "fields"),
     ("write obj -> trimesh", "o.obj", "trimesh", back_trimesh, "geometry"),
     ("write off -> trimesh", "o.off", "trimesh", back_trimesh, "geometry"),
@@ -717,11 +728,15 @@ def run_write(name, filename, library, reader, keeps, *rest) -> tuple[str, str, 
     *expected_diff, folder = rest
     differs, note = expected_diff if expected_diff else ([], "")
     s = written_surface()
+    if keeps == "names":
+        s = Surface(POINTS, TRIS)
+        s.add_field("Dicke (µm)", SCALAR.astype(np.float64))
+        s.add_field("100% ω", -SCALAR.astype(np.float64))
     path = os.path.join(folder, filename)
     write_surface(s, path)
     ref = reader(path, s)
     expected = Surface(s.vertices, s.faces)
-    wanted = {"fields": ["thickness", "flow", "rgb"], "rgb": ["rgb"], "fields-no-rgb": ["thickness", "flow"]}
+    wanted = {"fields": ["thickness", "flow", "rgb"], "rgb": ["rgb"], "names": list(s.fields)}
     for n in wanted.get(keeps, []):
         expected.add_field(n, s.fields[n], s.kind(n))
     if filename.endswith((".stl", ".gii", ".pial")):  # float32 formats: what we meant is the float32 value
