@@ -24,8 +24,9 @@ Reads
     gives ``faces`` (#F, 3) int64.  Polygons of any corner count, mixed in
     any order (a quad or pentagon first, then triangles), are
     fan-triangulated from their first corner: a c-gon ``(p0 .. p_{c-1})``
-    gives the c - 2 triangles ``(p0, p_j, p_{j+1})`` in order, as plyfile +
-    trimesh and meshio would.  Other elements (edges, materials, ...) are
+    gives the c - 2 triangles ``(p0, p_j, p_{j+1})`` in order (the corpus
+    test fans plyfile's polygons the same way and compares value for value).
+    Other elements (edges, materials, ...) are
     skipped.  The header ends at the first line that is exactly
     ``end_header`` (a comment may contain the word).
 Writes
