@@ -261,6 +261,9 @@ def test_scene_formats_are_read_through_trimesh(tmp_path):
             np.testing.assert_array_equal(s.fields["_temperature"], t.vertex_attributes["_temperature"])
     with pytest.raises(UsageError, match=r"writing \.glb is not supported .*read only.*\.ply"):
         write_surface(s, str(tmp_path / "out.glb"))
+    from meshlevel.io import is_mesh_path, is_writable_mesh_path
+
+    assert is_mesh_path("a.glb") and not is_writable_mesh_path("a.glb") and is_writable_mesh_path("lh.pial")
     # two meshes, one without colours: no invented colours for it (trimesh would fill in grey)
     box = trimesh.creation.box()
     two = str(tmp_path / "two.glb")

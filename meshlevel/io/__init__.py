@@ -3,7 +3,8 @@
 Public API
     ``read_surface(path) -> Surface``, ``write_surface(surface, path)``,
     ``read_field(path, n_vertices=None) -> ndarray``, ``write_field(values, path)``,
-    ``is_data_path(path)``, ``is_mesh_path(path)``, ``atomic_output(path)``.
+    ``is_data_path(path)``, ``is_mesh_path(path)``, ``is_writable_mesh_path(path)``,
+    ``atomic_output(path)``.
 
 Formats (module: library)
     ======================  ==========================  ========================
@@ -46,13 +47,14 @@ from ..errors import DataError, MeshlevelError, UsageError
 from ..surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
-from ._paths import is_data_path, is_mesh_path
+from ._paths import is_data_path, is_mesh_path, is_writable_mesh_path
 from .atomic import atomic_output
 
 __all__ = [
     "atomic_output",
     "is_data_path",
     "is_mesh_path",
+    "is_writable_mesh_path",
     "read_field",
     "read_surface",
     "write_field",

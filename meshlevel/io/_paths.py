@@ -201,6 +201,19 @@ def freesurfer_magic(path: str) -> int | None:
     return int.from_bytes(head, "big") if len(head) == 3 else None
 
 
+def is_writable_mesh_path(path: str) -> bool:
+    """Whether a path names a mesh format we can write (the read-only trimesh formats cannot be).
+
+    Lets a caller refuse an output such as ``out.glb`` before any work is done.
+
+    Examples
+    --------
+    >>> is_writable_mesh_path("out.ply"), is_writable_mesh_path("out.glb")
+    (True, False)
+    """
+    return mesh_format(path) not in (None, "scene")
+
+
 def sniff_freesurfer(path: str) -> str | None:
     """``"surface"``, ``"curv"`` or None from a FreeSurfer file's magic number."""
     try:
