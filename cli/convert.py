@@ -10,7 +10,7 @@ import click
 
 from .flags import build_grid, field_options, grid_options, quiet_option, refuse_unused, report_option
 from .loading import field_file_paths, load_surface
-from .results import absolute, input_records
+from .results import absolute, check_writable, input_records
 from .talk import Talk
 
 TO_LEVELSET = ("field_files", "voxel_size", "resolution", "like", "margin", "band", "engine", "sign", "max_memory")
@@ -115,6 +115,7 @@ def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
     if is_data_path(output):
         raise UsageError(f"{output} names a data file: a level set converts to a mesh (.ply .vtk .obj .off .stl "
                          f".surf.gii, FreeSurfer)")
+    check_writable(output)
     ls = read_levelset(input)
     if fields and not carries_fields(output):
         raise UsageError(f"{output} stores geometry only, so the fields {', '.join(fields)} asked for with --field "

@@ -11,6 +11,7 @@ def check_field_output(output: str, names: list[str], what: str = "smoothed") ->
     from meshlevel.errors import UsageError
     from meshlevel.io import carries_fields, is_data_path, mesh_format
 
+    check_writable(output)
     if is_data_path(output):
         if len(names) > 1:
             raise UsageError(f"{output} is a data file and holds one field; {len(names)} would be {what} "
@@ -22,6 +23,16 @@ def check_field_output(output: str, names: list[str], what: str = "smoothed") ->
         raise UsageError(f"{output}: {fmt.upper() if fmt != 'freesurfer' else 'a FreeSurfer surface'} stores geometry "
                          f"only, so the {what} field(s) {shown} would be lost; write a .ply or .vtk mesh, or one "
                          f"field to a data file (.npy .txt .csv .func.gii .shape.gii .mgh, curv)")
+
+
+def check_writable(output: str) -> None:
+    """Refuse (UsageError) an OUTPUT mesh format that is read only (GLB, 3MF, DAE …), before any work."""
+    from meshlevel.errors import UsageError
+    from meshlevel.io import is_writable_mesh_path, mesh_format
+
+    if mesh_format(output) is not None and not is_writable_mesh_path(output):
+        raise UsageError(f"{output}: this mesh format is read only here; write .ply or .vtk (with fields), "
+                         ".obj .off .stl .surf.gii or FreeSurfer (geometry only)")
 
 
 def write_result(surface, names: list[str], output: str, target: str) -> None:

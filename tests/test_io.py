@@ -260,13 +260,36 @@ def test_read_binary_ply_mixed_polygons(tmp_path, order):
 
 
 def test_read_ply_is_fast_path_for_large_meshes(tmp_path):
+    """All-triangle files (ours, any size) take the strided path; one quad among them makes the face
+    element variable-size, and both paths give the same triangles."""
+    from meshlevel.io.ply import read_layout
+
     v, f = _grid(60, 60)
+    half = len(f) // 2
+    f = np.concatenate([f[[0, half]], np.delete(f, [0, half], axis=0)])  # (a, b, c), (a, c, d) first
     s = Surface(v, f)
     s.add_field("t", v[:, 0])
     path = str(tmp_path / "g.ply")
     write_surface(s, path)
+    assert read_layout(path) == {"vertex": "strided", "face": "strided"}
     r = read_surface(path)
     np.testing.assert_array_equal(r.faces, f)
+    # the same mesh with its first two triangles (a, b, c), (a, c, d) written as the quad (a, b, c, d)
+    with open(path, "rb") as fh:
+        data = fh.read()
+    head, body = data.split(b"end_header\n", 1)
+    nv = v.shape[0]
+    vbytes = body[: nv * 4 * 8]
+    quad = np.r_[f[0], f[1][2]].astype("<i4")
+    assert f[1][0] == f[0][0] and f[1][1] == f[0][2]
+    rest = np.empty(len(f) - 2, dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    rest["n"], rest["v"] = 3, f[2:]
+    head = head.replace(f"element face {len(f)}".encode(), f"element face {len(f) - 1}".encode())
+    mixed = str(tmp_path / "mixed.ply")
+    with open(mixed, "wb") as fh:
+        fh.write(head + b"end_header\n" + vbytes + b"\x04" + quad.tobytes() + rest.tobytes())
+    assert read_layout(mixed) == {"vertex": "strided", "face": "variable"}
+    np.testing.assert_array_equal(read_surface(mixed).faces, f)
 
 
 VTK_POLYDATA = """# vtk DataFile Version 5.1
@@ -560,26 +583,23 @@ def test_output_folder_missing(surface, tmp_path):
         write_surface(surface, str(missing / "o.ply"))
     with pytest.raises(UsageError, match="does not exist"):
         write_field(np.zeros(3), str(missing / "o.npy"))
-    with pytest.raises(UsageError, match="does not exist"):
-        with atomic_output(str(missing / "x.txt")):
-            pass
+    with pytest.raises(UsageError, match="does not exist"), atomic_output(str(missing / "x.txt")):
+        pass
 
 
 def test_failing_writer_leaves_nothing(tmp_path):
     target = tmp_path / "out.ply"
-    with pytest.raises(RuntimeError):
-        with atomic_output(str(target)) as tmp:
-            assert os.path.dirname(tmp) == str(tmp_path)
-            assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
-            with open(tmp, "wb") as f:
-                f.write(b"half")
-            raise RuntimeError("writer failed")
+    with pytest.raises(RuntimeError), atomic_output(str(target)) as tmp:
+        assert os.path.dirname(tmp) == str(tmp_path)
+        assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
+        with open(tmp, "wb") as f:
+            f.write(b"half")
+        raise RuntimeError("writer failed")
     assert os.listdir(tmp_path) == []
     # an existing output is kept untouched when the new write fails
     target.write_bytes(b"old")
-    with pytest.raises(RuntimeError):
-        with atomic_output(str(target)) as tmp:
-            raise RuntimeError("writer failed")
+    with pytest.raises(RuntimeError), atomic_output(str(target)) as tmp:
+        raise RuntimeError("writer failed")
     assert target.read_bytes() == b"old"
     assert os.listdir(tmp_path) == ["out.ply"]
 
@@ -595,9 +615,8 @@ def test_unwritable_field_leaves_nothing(tmp_path):
 
 def test_atomic_output_replaces_and_sets_mode(tmp_path):
     target = tmp_path / "o.txt"
-    with atomic_output(str(target)) as tmp:
-        with open(tmp, "w") as f:
-            f.write("new")
+    with atomic_output(str(target)) as tmp, open(tmp, "w") as f:
+        f.write("new")
     assert target.read_text() == "new"
     mask = os.umask(0)
     os.umask(mask)
@@ -647,45 +666,119 @@ def test_binary_stl_with_solid_header(surface, tmp_path):
     assert read_surface(str(path)).n_faces == surface.n_faces
 
 
-def test_fast_gifti_codec_agrees_with_nibabel(tmp_path):
+def gifti_external(path, arrays, order: str = "LittleEndian") -> None:
+    """A GIfTI file whose data arrays are ExternalFileBinary in ``<path>.dat`` (nibabel cannot write one).
+
+    ``arrays``: list of (intent, ndarray) pairs; float32 and int32 only.
+    """
+    dat = os.path.basename(path) + ".dat"
+    e = "<" if order == "LittleEndian" else ">"
+    blobs, parts, off = [], [], 0
+    for intent, a in arrays:
+        dt = {"f": "NIFTI_TYPE_FLOAT32", "i": "NIFTI_TYPE_INT32"}[a.dtype.kind]
+        raw = np.ascontiguousarray(a, dtype=e + a.dtype.kind + "4").tobytes()
+        dims = "".join(f' Dim{k}="{n}"' for k, n in enumerate(a.shape))
+        parts.append(
+            f'<DataArray Intent="{intent}" DataType="{dt}" ArrayIndexingOrder="RowMajorOrder" '
+            f'Dimensionality="{a.ndim}"{dims} Encoding="ExternalFileBinary" Endian="{order}" '
+            f'ExternalFileName="{dat}" ExternalFileOffset="{off}">\n<MetaData/>\n<Data></Data>\n</DataArray>\n'
+        )
+        blobs.append(raw)
+        off += len(raw)
+    xml = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+           f'<GIFTI Version="1.0" NumberOfDataArrays="{len(arrays)}">\n<MetaData/>\n<LabelTable/>\n'
+           + "".join(parts) + "</GIFTI>\n")
+    with open(path, "w") as f:
+        f.write(xml)
+    with open(os.path.join(os.path.dirname(path), dat), "wb") as f:
+        f.write(b"".join(blobs))
+
+
+@pytest.mark.parametrize("order", ["LittleEndian", "BigEndian"])
+def test_gifti_external_file_binary(tmp_path, order):
+    """ExternalFileBinary arrays (data in a side file) read as nibabel reads them from the path."""
     import nibabel as nib
 
-    from meshlevel.io.gifti import _fast_darrays, read_gifti_data, write_gifti_data
+    v, f = _grid(4, 5)
+    thick = np.linspace(1.0, 3.0, v.shape[0]).astype(np.float32)
+    surf = str(tmp_path / "ext.surf.gii")
+    gifti_external(surf, [("NIFTI_INTENT_POINTSET", v.astype(np.float32)),
+                          ("NIFTI_INTENT_TRIANGLE", f.astype(np.int32))], order)
+    s = read_surface(surf)
+    ref = nib.load(surf)
+    np.testing.assert_array_equal(s.vertices, ref.darrays[0].data.astype(np.float64))
+    np.testing.assert_array_equal(s.faces, f)
+    data = str(tmp_path / "ext.func.gii")
+    gifti_external(data, [("NIFTI_INTENT_NONE", thick)], order)
+    np.testing.assert_array_equal(read_field(data, v.shape[0]), thick.astype(np.float64))
+    os.remove(data + ".dat")
+    with pytest.raises(DataError, match=r"^cannot read .*ext\.func\.gii as GIfTI: "):
+        read_field(data)
+
+
+@pytest.mark.parametrize("encoding", ["GIFTI_ENCODING_ASCII", "GIFTI_ENCODING_B64BIN", "GIFTI_ENCODING_B64GZ"])
+@pytest.mark.parametrize("ordering", ["RowMajorOrder", "ColumnMajorOrder"])
+def test_gifti_encodings_read_as_nibabel_reads_them(tmp_path, encoding, ordering):
+    import nibabel as nib
 
     rng = np.random.default_rng(0)
-    vals = rng.standard_normal((50, 2))
-    p = str(tmp_path / "x.func.gii")
-    write_gifti_data(vals, p)
-    img = nib.load(p)  # nibabel reads what the fast writer wrote
-    assert np.allclose(np.stack([d.data for d in img.darrays], 1), vals.astype(np.float32))
-    for enc in ("GIFTI_ENCODING_B64BIN", "GIFTI_ENCODING_B64GZ"):
-        for order in ("RowMajorOrder", "ColumnMajorOrder"):
-            arr = rng.standard_normal((7, 3)).astype(np.float32)
-            da = nib.gifti.GiftiDataArray(arr, intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
-                                          encoding=enc, ordering=order)
-            raw = nib.gifti.GiftiImage(darrays=[da]).to_bytes()
-            fast = _fast_darrays(raw)
-            assert fast is not None and fast[0].intent == 1008
-            assert np.array_equal(fast[0].data, nib.gifti.GiftiImage.from_bytes(raw).darrays[0].data)
-    ascii_da = nib.gifti.GiftiDataArray(np.arange(4, dtype=np.float32), encoding="GIFTI_ENCODING_ASCII")
-    q = str(tmp_path / "a.func.gii")
-    nib.save(nib.gifti.GiftiImage(darrays=[ascii_da]), q)
-    assert np.array_equal(read_gifti_data(q), np.arange(4.0))  # falls back to nibabel
+    pts = rng.standard_normal((7, 3)).astype(np.float32)
+    tri = np.array([[0, 1, 2], [2, 3, 4], [4, 5, 6]], dtype=np.int32)
+    cols = rng.standard_normal((7, 2)).astype(np.float32)
+    das = [nib.gifti.GiftiDataArray(pts, intent="NIFTI_INTENT_POINTSET", datatype="NIFTI_TYPE_FLOAT32",
+                                    encoding=encoding, ordering=ordering),
+           nib.gifti.GiftiDataArray(tri, intent="NIFTI_INTENT_TRIANGLE", datatype="NIFTI_TYPE_INT32",
+                                    encoding=encoding, ordering=ordering),
+           nib.gifti.GiftiDataArray(cols, intent="NIFTI_INTENT_NONE", datatype="NIFTI_TYPE_FLOAT32",
+                                    encoding=encoding, ordering=ordering)]
+    p = str(tmp_path / "x.surf.gii")
+    nib.save(nib.gifti.GiftiImage(darrays=das), p)
+    s = read_surface(p)
+    ref = [d.data for d in nib.load(p).darrays]  # ASCII keeps fewer digits than float32: compare with nibabel
+    np.testing.assert_allclose(ref[0], pts, rtol=1e-5)
+    np.testing.assert_array_equal(s.vertices, ref[0].astype(np.float64))
+    np.testing.assert_array_equal(s.faces, tri)
+    np.testing.assert_array_equal(s.fields["darray2"], ref[2].astype(np.float64))
 
 
-def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
-    """read_levelset maps the stored members of the .npz (copy-on-write): the arrays equal np.load's,
+def test_gifti_written_data_is_read_by_nibabel(tmp_path):
+    import nibabel as nib
+
+    vals = np.random.default_rng(1).standard_normal((50, 2))
+    for name in ("x.func.gii", "x.shape.gii.gz"):
+        p = str(tmp_path / name)
+        write_field(vals, p)
+        img = nib.load(p)
+        assert [d.intent for d in img.darrays] == [2005 if "shape" in name else 0] * 2
+        np.testing.assert_array_equal(np.stack([d.data for d in img.darrays], 1), vals.astype(np.float32))
+        np.testing.assert_array_equal(read_field(p), vals.astype(np.float32).astype(np.float64))
+
+
+def test_gifti_has_one_codec():
+    """Issue 10: GIfTI is decoded and encoded by nibabel only (no base64/zlib codec of ours)."""
+    import inspect
+
+    import meshlevel.io.gifti as g
+
+    src = inspect.getsource(g)
+    assert "base64" not in src and "zlib" not in src and "ElementTree" not in src
+
+
+def test_levelset_npz_members_equal_np_load(tmp_path):
+    """read_levelset reads the .npz members through zipfile + np.lib.format: the arrays equal np.load's,
     writing to them never touches the file, and a compressed .npz still reads."""
     import hashlib
 
-    from meshlevel.io.levelset import read_levelset, write_levelset
     from test_implicit import sphere_levelset
+
+    from meshlevel.io.levelset import read_levelset, write_levelset
 
     ls = sphere_levelset(16)
     ls.fields["u"] = np.linspace(0.0, 1.0, ls.n_band)
     path = str(tmp_path / "ls.npz")
     write_levelset(ls, path)
-    digest = hashlib.sha256(open(path, "rb").read()).hexdigest()
+    with open(path, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
     got = read_levelset(path)
     z = np.load(path)
     assert np.array_equal(got.band_index, z["band_index"])
@@ -694,30 +787,50 @@ def test_levelset_npz_members_are_mapped_and_equal_np_load(tmp_path):
     assert np.allclose(got.psi, ls.psi, rtol=1e-6, atol=0)
     for name in ls.fields:
         assert np.array_equal(got.fields[name], ls.fields[name])
-    got.band_index[0] = -7  # private copy-on-write pages
+    got.band_index[0] = -7  # our own memory, not the file's
     got.fields["u"][:] = 0.0
-    assert hashlib.sha256(open(path, "rb").read()).hexdigest() == digest
+    with open(path, "rb") as fh:
+        assert hashlib.sha256(fh.read()).hexdigest() == digest
     packed = str(tmp_path / "packed.npz")
     np.savez_compressed(packed, **{k: z[k] for k in z.files})
     again = read_levelset(packed)
     assert np.array_equal(again.band_index, z["band_index"]) and np.array_equal(again.psi, got.psi)
 
 
-@pytest.mark.parametrize("damage", ["truncated", "not a zip"])
+def test_levelset_reader_parses_no_zip_offsets():
+    """Issue 10: the level-set reader uses zipfile/numpy APIs only, no hand-parsed local headers."""
+    import inspect
+
+    import meshlevel.io.levelset as m
+
+    src = inspect.getsource(m)
+    assert "header_offset" not in src and "PK\\x03\\x04" not in src and "memmap" not in src
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a zip", "bad crc"])
 def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
     """A cut-short or foreign .npz: one-line error, exit 1, no output (zipfile's BadZipFile is a data error)."""
     from click.testing import CliRunner
-
-    from meshlevel.io.levelset import write_levelset
     from meshlevel_cli.main import main
     from test_implicit import sphere_levelset
+
+    from meshlevel.io.levelset import write_levelset
 
     good = str(tmp_path / "good.npz")
     write_levelset(sphere_levelset(16), good)
     bad = str(tmp_path / "bad.npz")
-    data = open(good, "rb").read()
+    with open(good, "rb") as fh:
+        data = fh.read()
+    if damage == "bad crc":  # one byte of ψ's data flipped: zipfile's CRC check refuses the member
+        import zipfile
+
+        with zipfile.ZipFile(good) as zf:
+            info = zf.getinfo("psi.npy")
+        data = bytearray(data)
+        data[info.header_offset + 30 + len("psi.npy") + 200] ^= 0xFF
+        data = bytes(data)
     with open(bad, "wb") as f:
-        f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n")
+        f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n" if damage == "not a zip" else data)
     for args in (["convert", bad, str(tmp_path / "out.ply")], ["smooth", bad, str(tmp_path / "out.npz"), "--time", "0.1"]):
         r = CliRunner().invoke(main, args)
         assert r.exit_code == 1, r.output

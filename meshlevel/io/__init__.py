@@ -3,7 +3,8 @@
 Public API
     ``read_surface(path) -> Surface``, ``write_surface(surface, path)``,
     ``read_field(path, n_vertices=None) -> ndarray``, ``write_field(values, path)``,
-    ``is_data_path(path)``, ``is_mesh_path(path)``, ``atomic_output(path)``.
+    ``is_data_path(path)``, ``is_mesh_path(path)``, ``is_writable_mesh_path(path)``,
+    ``atomic_output(path)``.
 
 Formats (module: library)
     ======================  ==========================  ========================
@@ -15,15 +16,21 @@ Formats (module: library)
     GIfTI .gii(.gz)         gifti                       nibabel
     FreeSurfer surf/curv    freesurfer                  nibabel
     .mgh .mgz               freesurfer                  nibabel
+    .annot (read only)      freesurfer                  nibabel
     .npy .txt .csv          sidecar                     numpy
+    .glb .gltf .3mf .dae    scene (read only)           trimesh
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,
-FreeSurfer and MGH functions when they are first called.
+FreeSurfer and MGH functions and trimesh by :mod:`.scene` when they are first
+called.  tests/test_corpus.py checks every reader against the reference
+library of its format (plyfile, meshio, VTK, trimesh, nibabel) value for value.
 
 Errors
-    A missing input, an unknown extension, a data file given as a mesh (or the
-    reverse) and a missing output folder raise :class:`UsageError`; corrupt or
+    A missing input, a folder or unreadable file given as input, an unknown
+    extension, a data file given as a mesh (or the reverse), a read-only
+    format given as output and a missing output folder raise
+    :class:`UsageError`; corrupt or
     truncated content, NaN/inf coordinates, out-of-range face indices and a
     field whose length does not match the mesh raise :class:`DataError`, with a
     one-line message naming the file.  NaNs inside fields are returned as read.
@@ -40,20 +47,21 @@ from ..errors import DataError, MeshlevelError, UsageError
 from ..surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
-from ._paths import is_data_path, is_mesh_path, is_volume_path, mesh_format
+from ._paths import is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
 from .atomic import OutputPlan, atomic_output, same_file
 
 __all__ = [
-    "read_surface",
-    "write_surface",
-    "read_field",
-    "write_field",
+    "atomic_output",
     "is_data_path",
     "is_mesh_path",
+    "is_writable_mesh_path",
+    "read_field",
+    "read_surface",
+    "write_field",
+    "write_surface",
     "is_volume_path",
     "mesh_format",
     "carries_fields",
-    "atomic_output",
     "OutputPlan",
     "same_file",
 ]
@@ -79,6 +87,8 @@ _FORMAT_NAMES = {
     "csv": "CSV",
     "mgh": "MGH",
     "curv": "a FreeSurfer curv file",
+    "annot": "a FreeSurfer annotation",
+    "scene": "a mesh (through trimesh)",
 }
 
 
@@ -95,6 +105,8 @@ def _mesh_reader(fmt: str):
         from .obj_off_stl import read_stl as r
     elif fmt == "gifti":
         from .gifti import read_gifti_surface as r
+    elif fmt == "scene":
+        from .scene import read_scene as r
     else:
         from .freesurfer import read_freesurfer_surface as r
     return r
@@ -109,6 +121,8 @@ def _data_reader(fmt: str):
         from .gifti import read_gifti_data as r
     elif fmt == "mgh":
         from .freesurfer import read_mgh as r
+    elif fmt == "annot":
+        from .freesurfer import read_annot as r
     else:
         from .freesurfer import read_curv as r
     return r
@@ -125,7 +139,9 @@ def read_surface(path: str) -> Surface:
     ----------
     path : str
         ``.ply``, ``.obj``, ``.off``, ``.stl``, ``.vtk``, ``.surf.gii``/``.gii``/
-        ``.gii.gz`` or a FreeSurfer surface (``lh.pial``, ``rh.white``, ...).
+        ``.gii.gz`` or a FreeSurfer surface (``lh.pial``, ``rh.white``, ...);
+        through trimesh (see :mod:`meshlevel.io.scene`): ``.glb``, ``.gltf``,
+        ``.3mf``, ``.dae``, ``.zae``, ``.3dxml``, ``.xaml``.
 
     Returns
     -------
@@ -198,6 +214,11 @@ def write_surface(surface: Surface, path: str) -> None:
         if _paths.data_format(path):
             raise UsageError(f"{path} names a per-vertex data file; a mesh needs one of: {_paths.MESH_EXTENSIONS_TEXT}")
         raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
+    if fmt == "scene":
+        raise UsageError(
+            f"writing {os.path.splitext(path)[1]} is not supported ({path}: read only, through trimesh); "
+            f"write one of: {_paths.WRITABLE_MESH_TEXT}"
+        )
     gz = path.lower().endswith(".gz")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "ply":
@@ -250,7 +271,8 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         ``.npy``, ``.txt``/``.csv``, GIfTI ``.func.gii``/``.shape.gii``/
         ``.label.gii`` (or any ``.gii``/``.gii.gz`` with data arrays), a
         FreeSurfer curv file (``lh.thickness``, ``*.curv``, ``*.sulc``, ...),
-        ``.mgh``/``.mgz``.
+        ``.mgh``/``.mgz``, a FreeSurfer annotation ``.annot`` (label
+        indices: see :func:`meshlevel.io.freesurfer.read_annot`).
     n_vertices : int, optional
         The mesh's vertex count; a different length raises DataError.
 
@@ -274,6 +296,8 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         fmt = "gifti"  # a plain .gii / .gii.gz (nilearn's sulc_left.gii.gz): use its data arrays
     if fmt is None or fmt == "curv":
         sniff = _paths.sniff_freesurfer(path)
+        if sniff == "surface" and fmt == "curv" and _paths.freesurfer_magic(path) == _paths.NEW_CURV_MAGIC:
+            sniff = "curv"  # a curv name and the curv magic: a curv file, whole or cut short (read_curv says)
         if sniff == "surface" or (fmt is None and mesh not in (None, "freesurfer")):
             raise UsageError(f"{path} is a mesh, not a per-vertex data file")
         if sniff == "curv":
@@ -331,8 +355,10 @@ def write_field(values: np.ndarray, path: str) -> None:
         else:
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
     low = path.lower()
-    if fmt == "gifti" and (low.endswith(".label.gii") or low.endswith(".label.gii.gz")):
+    if fmt == "gifti" and low.endswith((".label.gii", ".label.gii.gz")):
         raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
+    if fmt == "annot":
+        raise UsageError(f"writing .annot is not supported ({path}); use .mgh, .func.gii or .npy")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "npy":
             from .sidecar import write_npy

@@ -2,12 +2,14 @@
 
 Meshes
     ``.ply .obj .off .stl .vtk``; GIfTI ``.surf.gii``/``.gii``/``.gii.gz``;
+    read only, through trimesh: ``.glb .gltf .3mf .3dxml .xaml .dae .zae``;
     FreeSurfer surfaces: names without an extension, ``lh.*``/``rh.*``, or
     with a surface word (``pial``, ``white``, ``inflated``, ``orig``,
     ``smoothwm``, ``sphere``, ``midthickness``, ...).
 Data (per-vertex fields)
     ``.npy .txt .csv``; GIfTI ``.func.gii .shape.gii .label.gii`` (optionally
-    ``.gz``); ``.mgh .mgz``; FreeSurfer curv files: a name with a curv word
+    ``.gz``); ``.mgh .mgz``; FreeSurfer annotations ``.annot`` (read only);
+    FreeSurfer curv files: a name with a curv word
     (``curv``, ``thickness``, ``sulc``, ``area``, ``volume``, ``jacobian_white``,
     ``H``, ``K``, ...), e.g. ``lh.thickness``, ``sub01.sulc``, ``lh.area.pial``.
 
@@ -32,6 +34,14 @@ MESH_SUFFIXES = {
     ".surf.gii.gz": "gifti",
     ".gii": "gifti",
     ".gii.gz": "gifti",
+    # read only, through trimesh (meshlevel.io.scene)
+    ".glb": "scene",
+    ".gltf": "scene",
+    ".3mf": "scene",
+    ".3dxml": "scene",
+    ".xaml": "scene",
+    ".dae": "scene",
+    ".zae": "scene",
 }
 DATA_SUFFIXES = {
     ".npy": "npy",
@@ -45,6 +55,7 @@ DATA_SUFFIXES = {
     ".label.gii.gz": "gifti",
     ".mgh": "mgh",
     ".mgz": "mgh",
+    ".annot": "annot",
 }
 # Name parts that mark a FreeSurfer per-vertex data (curv/"morph") file.
 CURV_WORDS = ("curv", "thickness", "sulc", "area", "volume", "jacobian", "avg_curv", "h", "k")
@@ -63,15 +74,20 @@ SURF_WORDS = (
     "reg",
 )
 # Things we refuse by name because they look like ours but are not.
-_OTHER = (".nii", ".nii.gz", ".npz", ".annot", ".label", ".patch", ".gz")
+_OTHER = (".nii", ".nii.gz", ".npz", ".label", ".patch", ".gz")
 
 MESH_EXTENSIONS_TEXT = (
+    ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
+    "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension), "
+    "and read only: .glb/.gltf/.3mf/.dae/.zae/.3dxml/.xaml"
+)
+WRITABLE_MESH_TEXT = (
     ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
     "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension)"
 )
 DATA_EXTENSIONS_TEXT = (
     ".npy, .txt, .csv, .func.gii/.shape.gii/.label.gii, .mgh/.mgz, "
-    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...)"
+    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...), FreeSurfer .annot (read only)"
 )
 
 TRIANGLE_MAGIC = 0xFFFFFE
@@ -133,7 +149,7 @@ def _is_gifti_data_name(name: str) -> bool:
 
 
 def mesh_format(path: str) -> str | None:
-    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer, or None."""
+    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer scene, or None."""
     name = _name(path)
     if _suffix_match(name, DATA_SUFFIXES) or _is_gifti_data_name(name):
         return None
@@ -173,6 +189,29 @@ def is_data_path(path: str) -> bool:
 def is_mesh_path(path: str) -> bool:
     """Whether a path names a mesh file (see the module docstring for the names)."""
     return mesh_format(path) is not None
+
+
+def freesurfer_magic(path: str) -> int | None:
+    """The first three bytes of a file as a big-endian number (FreeSurfer's magic), or None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(3)
+    except OSError:
+        return None
+    return int.from_bytes(head, "big") if len(head) == 3 else None
+
+
+def is_writable_mesh_path(path: str) -> bool:
+    """Whether a path names a mesh format we can write (the read-only trimesh formats cannot be).
+
+    Lets a caller refuse an output such as ``out.glb`` before any work is done.
+
+    Examples
+    --------
+    >>> is_writable_mesh_path("out.ply"), is_writable_mesh_path("out.glb")
+    (True, False)
+    """
+    return mesh_format(path) not in (None, "scene")
 
 
 def sniff_freesurfer(path: str) -> str | None:
