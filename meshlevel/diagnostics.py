@@ -34,6 +34,10 @@ __all__ = [
     "DEGENERATE_REL_AREA",
     "NEEDLE_EDGE_RATIO",
     "NEEDLE_MIN_ANGLE_DEG",
+    "DELAUNAY_TOL_RAD",
+    "FOLD_COS",
+    "CRACK_REL_DIST",
+    "GEOMETRY_KEYS",
 ]
 
 #: A face is degenerate when its area is at most this times the squared mean
@@ -45,6 +49,23 @@ NEEDLE_EDGE_RATIO = 10.0
 #: also catches "caps" (one angle near 180 degrees, edges of similar length),
 #: which spoil cotangent weights as badly as needles do.
 NEEDLE_MIN_ANGLE_DEG = 5.0
+#: An edge is non-Delaunay when the angles opposite it sum to more than pi plus
+#: this (radians; one angle above pi/2 on a boundary edge): its cotangent weight
+#: (cot a + cot b) / 2 is negative.  The margin keeps the cyclic quads of
+#: latitude-longitude grids (angle sum pi to rounding) out of the count.
+DELAUNAY_TOL_RAD = 1e-6
+#: Two faces across an edge are folded onto each other when their unit
+#: normals' dot product is below this (dihedral angle under 60 degrees).
+FOLD_COS = -0.5
+#: A boundary vertex or edge midpoint lies on another boundary edge when it is
+#: within this fraction of that edge's length from it (a T-junction or crack;
+#: 5 % covers a hanging vertex pushed onto a curved surface, l / 8 of the chord).
+CRACK_REL_DIST = 0.05
+
+#: mesh_report's keys that need the per-face geometry (None with quality=False).
+GEOMETRY_KEYS = ("degenerate_faces", "needle_faces", "obtuse_fraction", "obtuse_faces", "max_angle_deg",
+                 "nondelaunay_edges", "nondelaunay_fraction", "inverted_faces", "t_junctions", "crack_edges",
+                 "crack_loops", "edge_length", "area")
 
 
 def _check_faces(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
@@ -250,6 +271,105 @@ def _repeated(f: np.ndarray) -> np.ndarray:
     return (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
 
 
+def _nondelaunay_edges(angles: np.ndarray, ok: np.ndarray, he_edge: np.ndarray, per_edge: np.ndarray) -> np.ndarray:
+    """(#E,) bool: edges whose cotangent weight is negative (opposite angles sum above pi).
+
+    ``angles[f, k]`` is the angle at corner k, opposite half-edge 3 f + k;
+    degenerate faces add nothing.  A boundary edge has one opposite angle.
+    """
+    a = np.where(ok[:, None], angles, 0.0).ravel()
+    total = np.bincount(he_edge, weights=a, minlength=len(per_edge))
+    limit = np.where(per_edge == 1, 0.5 * np.pi, np.pi) + DELAUNAY_TOL_RAD
+    return (per_edge <= 2) & (total > limit)
+
+
+def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray, g1: np.ndarray, g2: np.ndarray,
+                    same_dir: np.ndarray, areas: np.ndarray) -> int:
+    """Faces folded over against the rest of the surface (a vertex pulled across an edge).
+
+    Faces are joined across consistently oriented two-face edges whose
+    normals are not folded (dot > FOLD_COS); in each connected component
+    of the mesh the patch with the largest area is the surface's side, and
+    the faces of the other patches are inverted.  Known bug: both sheets of
+    a genuinely thin, sharp-rimmed part (a blade folded at under 60 degrees
+    all round) are told apart the same way, and the smaller counts as inverted.
+    """
+    m = len(f)
+    if m == 0:
+        return 0
+    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    nrm /= np.where(ok, 2.0 * areas, 1.0)[:, None]
+    join = ~same_dir & ok[g1] & ok[g2]
+    join &= _dot(nrm[g1], nrm[g2]) > FOLD_COS
+    if join.all():
+        return 0
+    _, patch = _n_components(m, g1[join], g2[join])
+    _, comp = _n_components(m, g1, g2)          # the mesh's components, through any shared edge
+    # the patch of largest area in each component
+    patch_area = np.bincount(patch, weights=np.where(ok, areas, 0.0))
+    patch_comp = np.zeros(len(patch_area), dtype=np.int64)
+    patch_comp[patch] = comp
+    order = np.lexsort((-patch_area, patch_comp))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = patch_comp[order[1:]] != patch_comp[order[:-1]]
+    main = np.zeros(len(patch_area), dtype=bool)
+    main[order[first]] = True
+    return int(np.count_nonzero(ok & ~main[patch]))
+
+
+def _segment_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of points x (n, 3) to segments p q (n, 3), and the parameter t in [0, 1] of the nearest point."""
+    d = q - p
+    t = np.clip(_dot(x - p, d) / np.maximum(_dot(d, d), 1e-300), 0.0, 1.0)
+    return _norm(x - (p + t[:, None] * d)), t
+
+
+def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dict[str, int]:
+    """T-junctions and cracks: boundary that lies on other boundary (a seam that was never stitched).
+
+    t_junctions
+        Boundary vertices inside another boundary edge (a hanging vertex:
+        one side of the seam was split, the other not).
+    crack_edges
+        Boundary edges whose midpoint lies on another boundary edge.
+    crack_loops
+        Connected pieces of the boundary all of whose edges are crack edges:
+        holes that are not holes.
+    Within CRACK_REL_DIST of the other edge's length.  Candidate pairs come
+    from a k-d tree of edge midpoints within twice the longest boundary edge:
+    a few per edge on ordinary boundaries.
+    """
+    zero = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
+    nb = len(b_edges)
+    if nb < 2:
+        return zero
+    from scipy.spatial import cKDTree  # lazily: only meshes with a boundary pay for the import
+
+    P, Q = v[b_edges[:, 0]], v[b_edges[:, 1]]
+    mid = 0.5 * (P + Q)
+    length = _norm(Q - P)
+    pairs = cKDTree(mid).query_pairs(r=float(length.max()) * (1.0 + CRACK_REL_DIST), output_type="ndarray")
+    if len(pairs) == 0:
+        return zero
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    tol = CRACK_REL_DIST * length[j]
+    dist, _ = _segment_distance(mid[i], P[j], Q[j])
+    covered = np.zeros(nb, dtype=bool)
+    covered[i[dist <= tol]] = True
+    hanging = []
+    for end in (0, 1):                           # an end of edge i inside edge j
+        x = b_edges[i, end]
+        dist, t = _segment_distance(v[x], P[j], Q[j])
+        inside = (x != b_edges[j, 0]) & (x != b_edges[j, 1]) & (dist <= tol)
+        inside &= (t * length[j] > tol) & ((1.0 - t) * length[j] > tol)
+        hanging.append(x[inside])
+    hanging = np.unique(np.concatenate(hanging))
+    labels, inverse = np.unique(b_edge_label, return_inverse=True)
+    all_covered = np.bincount(inverse, weights=covered, minlength=len(labels)) == np.bincount(inverse, minlength=len(labels))
+    return {"t_junctions": int(len(hanging)), "crack_edges": int(covered.sum()),
+            "crack_loops": int(np.count_nonzero(all_covered))}
+
+
 def _stats(x: np.ndarray) -> dict[str, float] | None:
     if x.size == 0:
         return None
@@ -325,7 +445,28 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             angle < 5 degrees (see the module constants).
         obtuse_fraction
             Fraction of non-degenerate faces with an angle above 90 degrees
-            (where the cotangent weights turn negative); None without faces.
+            (where a cotangent turns negative); None without faces.
+        obtuse_faces
+            The number of those faces.
+        max_angle_deg
+            The largest angle of a non-degenerate face, in degrees (the
+            maximum-angle condition: caps near 180 degrees spoil the
+            cotangent operator, needles alone do not); None without faces.
+        nondelaunay_edges, nondelaunay_fraction
+            Edges whose opposite angles sum above pi (a boundary edge: its one
+            angle above pi/2), i.e. whose cotangent weight is negative; and
+            their share of all edges.  What the intrinsic-Delaunay operator repairs.
+        inverted_faces
+            Faces folded over against their surroundings (normals more than
+            120 degrees from the neighbours', in a patch smaller than the
+            rest of their component), as when a vertex is pulled across an edge.
+        t_junctions
+            Boundary vertices lying inside another boundary edge (hanging vertices).
+        crack_edges
+            Boundary edges whose midpoint lies on another boundary edge.
+        crack_loops
+            Boundary pieces made only of crack edges: seams that are not holes.
+            The cotangent operator sees a crack as a cut; the level set does not.
         edge_length
             {min, mean, median, max, std} over unique edges, or None.
         area
@@ -450,11 +591,20 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         # the two sides at corner k are e_{k+1} and e_{k+2}.
         obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
         n_ok = int(ok.sum())
+        nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
+        b_edge_label = b_label[b_edges[:, 0]] if len(b_edges) else np.zeros(0, dtype=np.int64)
+        cracks = _cracks(v, b_edges, b_edge_label)
 
         geometry = {
             "degenerate_faces": int(degenerate.sum()),
             "needle_faces": int(needle.sum()),
             "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
+            "obtuse_faces": int(obtuse.sum()),
+            "max_angle_deg": float(np.degrees(angles[ok].max())) if n_ok else None,
+            "nondelaunay_edges": int(nondelaunay.sum()),
+            "nondelaunay_fraction": float(nondelaunay.sum() / n_e) if n_e else None,
+            "inverted_faces": _inverted_faces(v, f, ok, g1, g2, same_dir, areas),
+            **cracks,
             "edge_length": _stats(lengths),
             "area": None if m == 0 else {
                 "total": float(areas.sum()),
@@ -479,7 +629,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         "nonmanifold_vertices": nonmanifold_v,
         "inconsistent_edges": inconsistent,
         "duplicate_faces": duplicates,
-        **(geometry or dict.fromkeys(("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area"))),
+        **(geometry or dict.fromkeys(GEOMETRY_KEYS)),
         "bbox": _bbox(v, used, n_used),
     }
 
@@ -523,8 +673,12 @@ def format_report(report: dict[str, Any]) -> str:
         ("duplicate_faces", "duplicate face", None),
         ("degenerate_faces", "degenerate face", None),
         ("needle_faces", "needle face", None),
+        ("inverted_faces", "inverted (folded-over) face", None),
+        ("t_junctions", "T-junction (hanging vertex)", "T-junctions (hanging vertices)"),
+        ("crack_edges", "crack edge (boundary lying on boundary)", "crack edges (boundary lying on boundary)"),
+        ("crack_loops", "boundary loop that is a crack", "boundary loops that are cracks"),
     ]:
-        if r[key]:
+        if r.get(key):
             problems.append(_plural(r[key], word, plural))
     lines.append("defects: " + (", ".join(problems) if problems else "none"))
 
@@ -539,7 +693,11 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(
             f"faces: total area {r['area']['total']:.6g}, min area {r['area']['min']:.3g}"
             + ("" if obtuse is None else f", {100 * obtuse:.1f}% obtuse")
+            + ("" if r.get("max_angle_deg") is None else f", largest angle {r['max_angle_deg']:.1f} deg")
         )
+    if r.get("nondelaunay_fraction") is not None:
+        lines.append(f"cotangent weights: {r['nondelaunay_edges']} negative "
+                     f"({100 * r['nondelaunay_fraction']:.2f}% of edges non-Delaunay)")
     if r["bbox"] is not None:
         lo = ", ".join(f"{x:.4g}" for x in r["bbox"]["min"])
         hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])

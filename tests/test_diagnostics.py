@@ -276,7 +276,8 @@ def test_mesh_report_without_quality_keeps_topology_and_defects():
     V, F = icosphere(3)
     F = np.concatenate([F, F[:3], F[10:12, ::-1]])  # duplicates and flipped copies: defects to count
     full, lean = mesh_report(V, F), mesh_report(V, F, quality=False)
-    geometry = ("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area")
+    from meshlevel.diagnostics import GEOMETRY_KEYS as geometry
+
     assert set(full) == set(lean)
     for k in full:
         if k in geometry:
