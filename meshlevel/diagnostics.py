@@ -25,19 +25,19 @@ except ImportError:
 from .errors import DataError
 
 __all__ = [
-    "edges_unique",
-    "face_areas",
-    "degenerate_face_mask",
-    "connected_components",
-    "mesh_report",
-    "format_report",
+    "CRACK_REL_DIST",
     "DEGENERATE_REL_AREA",
-    "NEEDLE_EDGE_RATIO",
-    "NEEDLE_MIN_ANGLE_DEG",
     "DELAUNAY_TOL_RAD",
     "FOLD_COS",
-    "CRACK_REL_DIST",
     "GEOMETRY_KEYS",
+    "NEEDLE_EDGE_RATIO",
+    "NEEDLE_MIN_ANGLE_DEG",
+    "connected_components",
+    "degenerate_face_mask",
+    "edges_unique",
+    "face_areas",
+    "format_report",
+    "mesh_report",
 ]
 
 #: A face is degenerate when its area is at most this times the squared mean
@@ -74,9 +74,9 @@ def _check_faces(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray
         return np.zeros((0, 3), dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise DataError(f"faces must be triangles (#F by 3), got shape {faces.shape}")
-    if not np.issubdtype(faces.dtype, np.integer):
-        if not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces)):
-            raise DataError("face indices must be integers")
+    if not np.issubdtype(faces.dtype, np.integer) and (
+            not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces))):
+        raise DataError("face indices must be integers")
     faces = faces.astype(np.int64, copy=False)
     if faces.min() < 0:
         raise DataError(f"faces contain a negative vertex index ({int(faces.min())})")
@@ -241,7 +241,7 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
     rank = np.empty(len(uniq), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(uniq))
     labels[idx] = rank[inverse.reshape(-1)]
-    return int(len(uniq)), labels
+    return len(uniq), labels
 
 
 def _n_components(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
@@ -343,7 +343,8 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
     nb = len(b_edges)
     if nb < 2:
         return zero
-    from scipy.spatial import cKDTree  # lazily: only meshes with a boundary pay for the import
+    # lazily: only meshes with a boundary pay for the import
+    from scipy.spatial import cKDTree
 
     P, Q = v[b_edges[:, 0]], v[b_edges[:, 1]]
     mid = 0.5 * (P + Q)
@@ -366,7 +367,7 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
     hanging = np.unique(np.concatenate(hanging))
     labels, inverse = np.unique(b_edge_label, return_inverse=True)
     all_covered = np.bincount(inverse, weights=covered, minlength=len(labels)) == np.bincount(inverse, minlength=len(labels))
-    return {"t_junctions": int(len(hanging)), "crack_edges": int(covered.sum()),
+    return {"t_junctions": len(hanging), "crack_edges": int(covered.sum()),
             "crack_loops": int(np.count_nonzero(all_covered))}
 
 
@@ -721,6 +722,6 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     # numpy 2.4, is 30x slower here: 0.45 s against 0.015 s for 1.3 M half-edges)
     keys = np.sort(np.minimum(start, end) * n + np.maximum(start, end))
     n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if len(f) else 0
-    count, labels = connected_components(f, n)
+    count, _ = connected_components(f, n)
     used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n)))
     return {"components": int(count), "euler_characteristic": used - n_edges + len(f)}
