@@ -7,10 +7,8 @@ smooth_surface_implicit(surface, fields, flow, ...) -> (Surface, report)
     uses, and report the transfer error beside the result: the data round
     trip mesh → band → vertices without smoothing is the floor under the
     implicit result; geometry and topology of ψ = 0; folds.
-choose_backend(report) -> (backend, reason)
-    "auto": explicit for a healthy mesh; implicit where the explicit
-    operators are known to do badly (thesis §5.2.3 and §5.3): many needle
-    triangles, strongly non-uniform edge lengths.
+choose_backend, mesh_quality
+    "auto": re-exported from meshlevel.backend_choice (the rule is there).
 
 See also: meshlevel.smooth (explicit), meshlevel.smooth_levelset (implicit),
 meshlevel.convert.
@@ -22,45 +20,9 @@ import time as _time
 
 import numpy as np
 
+from .backend_choice import choose_backend, mesh_quality  # noqa: F401  (re-exported: --backend auto)
 from .flows import Flow
 from .surface import Surface
-
-NEEDLE_FRACTION = 0.05  # more needle faces than this: cotangent weights become unreliable
-EDGE_SPREAD = 1.0  # edge-length coefficient of variation above this: strongly non-uniform
-
-
-def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
-    """The few numbers choose_backend reads, numpy only (mesh_report costs a scipy import).
-
-    needle faces: longest/shortest edge above diagnostics.NEEDLE_EDGE_RATIO or
-    smallest angle below diagnostics.NEEDLE_MIN_ANGLE_DEG, as ``meshlevel info`` counts them.
-    geometry: explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it.
-    """
-    from .diagnostics import NEEDLE_EDGE_RATIO, NEEDLE_MIN_ANGLE_DEG
-    from .explicit.massmatrix import corner_geometry
-
-    _, _, l2, dots = corner_geometry(vertices, faces) if geometry is None else geometry
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio2 = l2.max(axis=1) / l2.min(axis=1)
-        # cosine at corner k from its dot product and the two edges meeting there
-        cos = dots / np.sqrt(l2[:, [1, 2, 0]] * l2[:, [2, 0, 1]])
-    needle = (ratio2 > NEEDLE_EDGE_RATIO**2) | (cos.max(axis=1) > np.cos(np.radians(NEEDLE_MIN_ANGLE_DEG)))
-    L = np.sqrt(l2)
-    return {"n_faces": int(len(faces)), "needle_faces": int(np.count_nonzero(needle)),
-            "edge_length": {"mean": float(L.mean()), "std": float(L.std())}}
-
-
-def choose_backend(report: dict) -> tuple[str, str]:
-    """Which backend ``--backend auto`` uses for a mesh, and why (from mesh_quality or diagnostics.mesh_report)."""
-    nf = max(int(report.get("n_faces", 0)), 1)
-    needle = int(report.get("needle_faces", 0)) / nf
-    el = report.get("edge_length") or {}
-    cv = (el.get("std", 0.0) / el["mean"]) if el.get("mean") else 0.0
-    if needle > NEEDLE_FRACTION:
-        return "implicit", f"{100 * needle:.1f}% needle triangles (> {100 * NEEDLE_FRACTION:g}%): cotangent weights are unreliable"
-    if cv > EDGE_SPREAD:
-        return "implicit", f"edge lengths vary strongly (coefficient of variation {cv:.2f} > {EDGE_SPREAD:g})"
-    return "explicit", f"healthy mesh ({100 * needle:.1f}% needle triangles, edge-length variation {cv:.2f})"
 
 
 def smooth_surface_implicit(

@@ -38,6 +38,7 @@ __all__ = [
     "face_areas",
     "format_report",
     "mesh_report",
+    "operator_diagnostics",
 ]
 
 #: A face is degenerate when its area is at most this times the squared mean
@@ -633,6 +634,85 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         **(geometry or dict.fromkeys(GEOMETRY_KEYS)),
         "bbox": _bbox(v, used, n_used),
     }
+
+
+def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict[str, Any]:
+    """The mesh defects that decide which surface operator is accurate: what ``--backend auto`` reads.
+
+    A lean subset of :func:`mesh_report` (same definitions, same numbers):
+    one edge table, the corner angles, a components pass only when some
+    faces are folded, a k-d tree only when the mesh has a boundary.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int  (#F may be 0: a point cloud)
+    geometry : tuple, optional
+        ``explicit.massmatrix.corner_geometry(vertices, faces)`` if the caller has it
+        (area (#F,), cot (#F, 3), squared opposite edge lengths (#F, 3), corner dots (#F, 3)).
+
+    Returns
+    -------
+    dict
+        n_vertices, n_faces, boundary_edges, nonmanifold_edges, needle_faces,
+        max_angle_deg, nondelaunay_edges, nondelaunay_fraction, inverted_faces,
+        t_junctions, crack_edges, crack_loops (as in :func:`mesh_report`) and
+        edge_length {mean, std} over face edges (interior edges counted twice).
+
+    See also: mesh_report, meshlevel.backend_choice.choose_route.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    n = len(v)
+    f = _check_faces(faces, n)
+    m = len(f)
+    out: dict[str, Any] = {"n_vertices": n, "n_faces": m}
+    if m == 0:
+        out.update(dict.fromkeys(("boundary_edges", "nonmanifold_edges", "needle_faces", "nondelaunay_edges",
+                                  "inverted_faces", "t_junctions", "crack_edges", "crack_loops"), 0))
+        out.update(max_angle_deg=None, nondelaunay_fraction=None, edge_length=None)
+        return out
+    if geometry is None:
+        from .explicit.massmatrix import corner_geometry
+
+        geometry = corner_geometry(v, f)
+    area, _, l2, dots = geometry
+    lens = np.sqrt(l2)
+    mean_len = float(lens.mean())
+    ok = ~_repeated(f) & (area > DEGENERATE_REL_AREA * mean_len**2)
+    angles = np.arctan2(2.0 * area[:, None], dots)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = lens.max(axis=1) / lens.min(axis=1)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+
+    edges, he_edge, order = _edge_groups(f, n)
+    n_e = len(edges)
+    per_edge = np.bincount(he_edge, minlength=n_e)
+    nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
+    first = np.cumsum(per_edge) - per_edge
+    two = np.flatnonzero(per_edge == 2)
+    h1, h2 = order[first[two]], order[first[two] + 1]
+    he_start = f[:, [1, 2, 0]].ravel()
+    same_dir = he_start[h1] == he_start[h2]
+    boundary = per_edge == 1
+    b_edges = edges[boundary]
+    if len(b_edges):
+        _, b_label = _n_components(n, b_edges[:, 0], b_edges[:, 1])
+        cracks = _cracks(v, b_edges, b_label[b_edges[:, 0]])
+    else:
+        cracks = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
+    n_ok = int(ok.sum())
+    out.update(
+        boundary_edges=int(boundary.sum()),
+        nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
+        needle_faces=int(needle.sum()),
+        max_angle_deg=float(np.degrees(angles[ok].max())) if n_ok else None,
+        nondelaunay_edges=int(nondelaunay.sum()),
+        nondelaunay_fraction=float(nondelaunay.sum() / n_e),
+        inverted_faces=_inverted_faces(v, f, ok, h1 // 3, h2 // 3, same_dir, area),
+        edge_length={"mean": mean_len, "std": float(lens.std())},
+        **cracks,
+    )
+    return out
 
 
 def _bbox(v: np.ndarray, used: np.ndarray, n_used: int) -> dict | None:

@@ -28,8 +28,8 @@ from .errors import DataError, UsageError
 from .flows import Flow
 from .integrate import Problem, integrate
 from .surface import Surface
+from .vocabulary import OPERATORS  # cotan, parametric, intrinsic-delaunay
 
-OPERATORS = ("cotan", "parametric")
 MASSES = ("voronoi", "barycentric")
 COLOR_MODES = ("coupled", "chromaticity")
 
@@ -236,17 +236,27 @@ def smooth_surface(
 
     from .explicit.massmatrix import corner_geometry
 
-    if geometry is None:
-        geometry = corner_geometry(surface.vertices, surface.faces)
-    mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
-    t_ops = _time.perf_counter()
-    disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
-    linear = None
-    if operator == "parametric":
-        from .explicit.parametric import parametric_laplacian
+    # -- intrinsic-Delaunay and point-cloud Laplacians (heat only): meshlevel.explicit.intrinsic_delaunay --
+    if operator == "intrinsic-delaunay" or surface.n_faces == 0:
+        from .explicit.intrinsic_delaunay import robust_problem
 
-        linear = parametric_laplacian(mesh.vertices, mesh.faces)
-    t_ops = _time.perf_counter() - t_ops
+        t_ops = _time.perf_counter()
+        mesh, warnings, diag, linear = robust_problem(surface, flow, operator)
+        disc, operator = None, diag["operator"]
+        t_ops = _time.perf_counter() - t_ops
+    # -- end of the robust-laplacian hunk; the cotangent and parametric operators follow --
+    else:
+        if geometry is None:
+            geometry = corner_geometry(surface.vertices, surface.faces)
+        mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
+        t_ops = _time.perf_counter()
+        disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
+        linear = None
+        if operator == "parametric":
+            from .explicit.parametric import parametric_laplacian
+
+            linear = parametric_laplacian(mesh.vertices, mesh.faces)
+        t_ops = _time.perf_counter() - t_ops
 
     out = surface.copy()
     per_field: dict = {}

@@ -1,0 +1,107 @@
+"""What ``--backend auto`` runs: the surface operator that is accurate on this mesh.
+
+mesh_quality(vertices, faces, geometry) -> dict
+    The defects the choice reads (diagnostics.operator_diagnostics).
+choose_route(report) -> (backend, operator, reason)
+    backend "explicit" or "implicit"; operator "cotan", "intrinsic-delaunay"
+    or "point-cloud" for the explicit backend, None for the implicit one.
+choose_backend(report) -> (backend, reason)
+    The backend alone (callers that do not pass an operator on).
+
+The rule follows what the cotangent operator is sensitive to (thesis §5.2.3,
+§5.3, and the table in benchmarks/README.md, "operators"):
+
+1. No faces: a point cloud, smoothed with the point-cloud Laplacian.
+2. T-junctions or crack edges (boundary lying on other boundary): the mesh
+   operators see a cut where the surface is whole, so data cannot diffuse
+   across it; the level set does not see the crack -> implicit.
+3. Non-Delaunay edges (negative cotangent weights: caps, obtuse pairs,
+   folded-over faces) above NONDELAUNAY_FRACTION of the edges -> the
+   intrinsic-Delaunay Laplacian, whose weights are never negative.
+4. Otherwise the cotangent operator, needles included: long thin triangles
+   with no obtuse angle keep the cotangent weights positive and accurate.
+
+Rule 2 wins over rule 3 (a cracked mesh stays cracked intrinsically).
+Folded-over faces alone do not send a mesh to the level set: its inside
+is ill-defined there, and the explicit operators stay within a few percent
+of the healthy mesh's error.
+
+See also: meshlevel.diagnostics, meshlevel.explicit.intrinsic_delaunay,
+meshlevel.chain.smooth_surface_implicit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UsageError
+
+__all__ = ["NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route", "mesh_quality"]
+
+#: Share of non-Delaunay edges above which auto takes the intrinsic-Delaunay
+#: operator. Calibrated on benchmarks/bench_operators.py: the caps mesh (13.8 %)
+#: gains 1.5x with it; meshes at or under 1.1 % (pulled vertices, noisy
+#: icospheres) are within 1.1x either way, and the cotangent operator is
+#: cheaper and keeps the nonlinear flows.
+NONDELAUNAY_FRACTION = 0.02
+
+
+def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
+    """The numbers :func:`choose_route` reads (see diagnostics.operator_diagnostics).
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int, #F may be 0 (a point cloud)
+    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
+
+    Returns
+    -------
+    dict, JSON-serializable
+    """
+    from .diagnostics import operator_diagnostics
+
+    return operator_diagnostics(vertices, faces, geometry)
+
+
+def choose_route(report: dict) -> tuple[str, str | None, str]:
+    """(backend, operator, reason) for a :func:`mesh_quality` or ``diagnostics.mesh_report`` dict.
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> choose_route(mesh_quality(*icosphere(3)))[:2]
+    ('explicit', 'cotan')
+    """
+    nf = int(report.get("n_faces", 0))
+    if nf == 0:
+        return "explicit", "point-cloud", "no faces: a point cloud, smoothed with the point-cloud Laplacian"
+    tj, crack = int(report.get("t_junctions") or 0), int(report.get("crack_edges") or 0)
+    if tj or crack:
+        return ("implicit", None,
+                (f"{tj} T-junctions and {crack} crack edges: the mesh operators see cuts where the surface is "
+                "whole; the level set does not"))
+    frac = float(report.get("nondelaunay_fraction") or 0.0)
+    inv = int(report.get("inverted_faces") or 0)
+    extra = f", {inv} inverted faces" if inv else ""
+    if frac > NONDELAUNAY_FRACTION:
+        return ("explicit", "intrinsic-delaunay",
+                (f"{100 * frac:.1f}% non-Delaunay edges (> {100 * NONDELAUNAY_FRACTION:g}%: negative cotangent "
+                f"weights{extra}): the intrinsic-Delaunay Laplacian"))
+    needle = int(report.get("needle_faces") or 0) / nf
+    return ("explicit", "cotan",
+            (f"{100 * frac:.1f}% non-Delaunay edges (<= {100 * NONDELAUNAY_FRACTION:g}%){extra}, "
+            f"{100 * needle:.1f}% needle triangles (harmless without obtuse angles): the cotangent operator"))
+
+
+def choose_backend(report: dict) -> tuple[str, str]:
+    """Which backend ``--backend auto`` uses, and why: :func:`choose_route` without the operator."""
+    backend, _, why = choose_route(report)
+    return backend, why
+
+
+def check_backend(backend: str, n_faces: int) -> None:
+    """Refuse (UsageError) the level-set backends for a point cloud: there is no surface to convert."""
+    if n_faces == 0 and backend in ("implicit", "both"):
+        raise UsageError(f"--backend {backend} needs triangles: the input is a point cloud (no faces); "
+                         "use --backend explicit (the point-cloud Laplacian)")
