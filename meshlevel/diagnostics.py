@@ -65,7 +65,7 @@ CRACK_REL_DIST = 0.05
 
 #: mesh_report's keys that need the per-face geometry (None with quality=False).
 GEOMETRY_KEYS = ("degenerate_faces", "needle_faces", "obtuse_fraction", "obtuse_faces", "max_angle_deg",
-                 "nondelaunay_edges", "nondelaunay_fraction", "inverted_faces", "t_junctions", "crack_edges",
+                 "nondelaunay_edges", "nondelaunay_fraction", "t_junctions", "crack_edges",
                  "crack_loops", "edge_length", "area")
 
 
@@ -284,8 +284,8 @@ def _nondelaunay_edges(angles: np.ndarray, ok: np.ndarray, he_edge: np.ndarray, 
     return (per_edge <= 2) & (total > limit)
 
 
-def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray, g1: np.ndarray, g2: np.ndarray,
-                    same_dir: np.ndarray, areas: np.ndarray) -> int:
+def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.ndarray, g2: np.ndarray,
+                    same_dir: np.ndarray, areas: np.ndarray | None) -> int:
     """Faces folded over against the rest of the surface (a vertex pulled across an edge).
 
     Faces are joined across consistently oriented two-face edges whose
@@ -299,6 +299,10 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray, g1: np.ndarray
     if m == 0:
         return 0
     nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
+        areas = 0.5 * _norm(nrm)
+        mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
+        ok = ~_repeated(f) & (areas > DEGENERATE_REL_AREA * mean_len**2)
     nrm /= np.where(ok, 2.0 * areas, 1.0)[:, None]
     join = ~same_dir & ok[g1] & ok[g2]
     join &= _dot(nrm[g1], nrm[g2]) > FOLD_COS
@@ -462,6 +466,8 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             Faces folded over against their surroundings (normals more than
             120 degrees from the neighbours', in a patch smaller than the
             rest of their component), as when a vertex is pulled across an edge.
+            Counted with ``quality=False`` too: pseudonormal signs are wrong
+            next to such faces, and the sign choice reads this.
         t_junctions
             Boundary vertices lying inside another boundary edge (hanging vertices).
         crack_edges
@@ -605,7 +611,6 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             "max_angle_deg": float(np.degrees(angles[ok].max())) if n_ok else None,
             "nondelaunay_edges": int(nondelaunay.sum()),
             "nondelaunay_fraction": float(nondelaunay.sum() / n_e) if n_e else None,
-            "inverted_faces": _inverted_faces(v, f, ok, g1, g2, same_dir, areas),
             **cracks,
             "edge_length": _stats(lengths),
             "area": None if m == 0 else {
@@ -631,6 +636,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         "nonmanifold_vertices": nonmanifold_v,
         "inconsistent_edges": inconsistent,
         "duplicate_faces": duplicates,
+        "inverted_faces": _inverted_faces(v, f, None, g1, g2, same_dir, None),
         **(geometry or dict.fromkeys(GEOMETRY_KEYS)),
         "bbox": _bbox(v, used, n_used),
     }

@@ -503,8 +503,8 @@ def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
       it only needs the closest points already computed);
     * closed and manifold but with flipped faces (inconsistent orientation)
       -> ``rays`` (parity ignores orientation);
-    * anything else (holes, non-manifold edges, duplicates, self-intersections)
-      -> ``winding`` (degrades smoothly near the defects).
+    * anything else (holes, non-manifold edges, duplicates, self-intersections,
+      folded-over faces) -> ``winding`` (degrades smoothly near the defects).
 
     Returns
     -------
@@ -527,6 +527,8 @@ def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
     si = r.get("self_intersections")
     if si:
         problems.append(f"{si} self-intersections")
+    if r.get("inverted_faces"):  # a folded-over face's pseudonormal points inward: its near voxels flip sign
+        problems.append(f"{r['inverted_faces']} inverted (folded-over) faces")
     if not problems:
         return "pseudonormal", "closed, manifold, consistently oriented mesh: pseudonormal signs are exact"
     flipped_only = (r.get("closed", False) and r.get("manifold", False) and not r.get("duplicate_faces", 0)
