@@ -59,7 +59,8 @@ def relative_error(u: np.ndarray, V: np.ndarray, t: float = T) -> float:
 
 # -- the meshes -----------------------------------------------------------------------------------------------
 
-def _unit(X: np.ndarray) -> np.ndarray:
+def on_sphere(X: np.ndarray) -> np.ndarray:
+    """The (#P, 3) points X pushed radially onto the unit sphere."""
     return X / np.linalg.norm(X, axis=1, keepdims=True)
 
 
@@ -110,12 +111,12 @@ def split_near_edge(k: int = 4, eta: float = 0.04, hanging: bool = False) -> tup
     ip = n + np.arange(m)
     if hanging:
         new = np.vstack([np.c_[A, P, ip], np.c_[Q, A, ip], centre])
-        V2 = np.vstack([V, _unit(mid)])
+        V2 = np.vstack([V, on_sphere(mid)])
     else:
         iq = n + m + np.arange(m)
         new = np.vstack([np.c_[A, P, ip], np.c_[P, Q, ip], np.c_[Q, A, ip],
                          np.c_[P, C, iq], np.c_[C, Q, iq], np.c_[Q, P, iq]])
-        V2 = np.vstack([V, _unit((1 - eta) * mid + eta * V[A]), _unit((1 - eta) * mid + eta * V[C])])
+        V2 = np.vstack([V, on_sphere((1 - eta) * mid + eta * V[A]), on_sphere((1 - eta) * mid + eta * V[C])])
     return V2, np.vstack([rest, new]).astype(np.int64)
 
 
@@ -144,7 +145,7 @@ def pulled(k: int = 5, frac: float = 0.03, lo: float = 0.6, hi: float = 1.15, se
     v, w = half[first, 0], half[first, 1]
     W = V.copy()
     W[v] = V[v] + rng.uniform(lo, hi, len(v))[:, None] * (V[w] - V[v])
-    return _unit(W), F
+    return on_sphere(W), F
 
 
 def noisy(k: int = 5, sigma: float = 0.3, seed: int = 1):
@@ -157,7 +158,7 @@ def noisy(k: int = 5, sigma: float = 0.3, seed: int = 1):
     h = float(np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1).mean())
     D = rng.normal(scale=sigma * h, size=V.shape)
     D -= np.einsum("ij,ij->i", D, V)[:, None] * V
-    return _unit(V + D), F
+    return on_sphere(V + D), F
 
 
 def marching_cubes(h: float = 0.04):
@@ -169,17 +170,18 @@ def marching_cubes(h: float = 0.04):
     X, Y, Z = np.meshgrid(x, x, x, indexing="ij")
     V, F, _, _ = mc(np.sqrt(X**2 + Y**2 + Z**2) - 1.0, 0.0, spacing=(h, h, h))
     V = V + x[0]
-    return _unit(V), F.astype(np.int64)
+    return on_sphere(V), F.astype(np.int64)
 
 
 def decimated(k: int = 6, faces: int = 20000):
     """icosphere(k) decimated by libigl's edge collapse to ``faces`` faces, vertices put back on the sphere."""
     import igl
+
     from meshlevel.shapes import icosphere
 
     V, F = icosphere(k)
     U, G, _, _ = igl.decimate(V, F, faces)
-    return _unit(np.asarray(U, dtype=np.float64)), np.asarray(G, dtype=np.int64)
+    return on_sphere(np.asarray(U, dtype=np.float64)), np.asarray(G, dtype=np.int64)
 
 
 def meshes() -> dict:
@@ -191,8 +193,10 @@ def meshes() -> dict:
         "lat-long 40x400": ("needles, no non-Delaunay edge", latlong),
         "icosphere(4) caps": ("half the faces split near an edge, conforming", split_near_edge),
         "icosphere(4) T-junctions": ("the same split with hanging vertices", lambda: split_near_edge(hanging=True)),
-        "icosphere(5) pulled": ("slivers and folded-over faces", pulled),
-        "icosphere(5) noisy": ("tangential noise 0.3 edge", noisy),
+        "icosphere(5) pulled 3%": ("slivers and folded-over faces", pulled),
+        "icosphere(5) pulled 10%": ("more slivers and folded-over faces", lambda: pulled(frac=0.1)),
+        "icosphere(5) noisy 0.2": ("tangential noise 0.2 edge", lambda: noisy(sigma=0.2)),
+        "icosphere(5) noisy 0.3": ("tangential noise 0.3 edge", noisy),
         "marching cubes h=0.04": ("converted volume", marching_cubes),
         "decimated icosphere(6)": ("libigl edge collapse to 20k faces", decimated),
     }
@@ -228,6 +232,7 @@ def smooth_implicit(surface):
 def table() -> list[dict]:
     """One record per mesh: diagnostics, each route's error (None when it failed), auto's choice."""
     from meshlevel.backend_choice import choose_route, mesh_quality
+    from meshlevel.errors import MeshlevelError
 
     rows = []
     for name, (what, build) in meshes().items():
@@ -240,7 +245,7 @@ def table() -> list[dict]:
             t0 = time.perf_counter()
             try:
                 errors[route] = run_route(route, V, F)
-            except Exception as e:  # a route that fails is a table entry, not the end of the table
+            except MeshlevelError as e:  # a route that refuses the mesh is a table entry, not the end of it
                 errors[route], failures[route] = None, f"{type(e).__name__}: {e}"
             seconds[route] = time.perf_counter() - t0
         ok = [e for e in errors.values() if e is not None]

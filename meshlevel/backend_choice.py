@@ -9,22 +9,24 @@ choose_backend(report) -> (backend, reason)
     The backend alone (callers that do not pass an operator on).
 
 The rule follows what the cotangent operator is sensitive to (thesis §5.2.3,
-§5.3, and the table in benchmarks/README.md, "operators"):
+§5.3, and the table benchmarks/bench_operators.py prints):
 
 1. No faces: a point cloud, smoothed with the point-cloud Laplacian.
 2. T-junctions or crack edges (boundary lying on other boundary): the mesh
    operators see a cut where the surface is whole, so data cannot diffuse
    across it; the level set does not see the crack -> implicit.
-3. Non-Delaunay edges (negative cotangent weights: caps, obtuse pairs,
-   folded-over faces) above NONDELAUNAY_FRACTION of the edges -> the
-   intrinsic-Delaunay Laplacian, whose weights are never negative.
-4. Otherwise the cotangent operator, needles included: long thin triangles
+3. Folded-over (inverted) faces above INVERTED_FRACTION of the faces: both
+   mesh operators integrate over the folds as if they were surface (area
+   counted twice, gradients reversed), the level set rebuilds the surface
+   from the distance (winding-number signs there) -> implicit.
+4. Non-Delaunay edges (negative cotangent weights: caps, obtuse pairs)
+   above NONDELAUNAY_FRACTION of the edges -> the intrinsic-Delaunay
+   Laplacian, whose weights are never negative.
+5. Otherwise the cotangent operator, needles included: long thin triangles
    with no obtuse angle keep the cotangent weights positive and accurate.
 
-Rule 2 wins over rule 3 (a cracked mesh stays cracked intrinsically).
-Folded-over faces alone do not send a mesh to the level set: its inside
-is ill-defined there, and the explicit operators stay within a few percent
-of the healthy mesh's error.
+The earlier rule wins: a cracked mesh stays cracked intrinsically, and
+flipping edges does not unfold a face.
 
 See also: meshlevel.diagnostics, meshlevel.explicit.intrinsic_delaunay,
 meshlevel.chain.smooth_surface_implicit.
@@ -36,7 +38,7 @@ import numpy as np
 
 from .errors import UsageError
 
-__all__ = ["NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route", "mesh_quality"]
+__all__ = ["INVERTED_FRACTION", "NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route", "mesh_quality"]
 
 #: Share of non-Delaunay edges above which auto takes the intrinsic-Delaunay
 #: operator. Calibrated on benchmarks/bench_operators.py: the caps mesh (13.8 %)
@@ -44,6 +46,11 @@ __all__ = ["NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_ro
 #: icospheres) are within 1.1x either way, and the cotangent operator is
 #: cheaper and keeps the nonlinear flows.
 NONDELAUNAY_FRACTION = 0.02
+#: Share of inverted faces above which auto takes the level set. Calibrated on
+#: the same table: at 0.07 % (noise 0.2 edge) the mesh operators are 2x better
+#: than the level set; from 0.8 % (pulled vertices, noise 0.25 edge) on the
+#: level set is as good or up to 4x better.
+INVERTED_FRACTION = 0.005
 
 
 def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
@@ -83,6 +90,10 @@ def choose_route(report: dict) -> tuple[str, str | None, str]:
                 "whole; the level set does not"))
     frac = float(report.get("nondelaunay_fraction") or 0.0)
     inv = int(report.get("inverted_faces") or 0)
+    if inv > INVERTED_FRACTION * nf:
+        return ("implicit", None,
+                (f"{inv} inverted (folded-over) faces ({100 * inv / nf:.2f}% > {100 * INVERTED_FRACTION:g}%): "
+                 "the mesh operators smooth across the folds; the level set rebuilds the surface"))
     extra = f", {inv} inverted faces" if inv else ""
     if frac > NONDELAUNAY_FRACTION:
         return ("explicit", "intrinsic-delaunay",

@@ -737,6 +737,9 @@ def _plural(k: int, word: str, plural: str | None = None) -> str:
 def format_report(report: dict[str, Any]) -> str:
     """A compact multi-line summary of :func:`mesh_report`'s dict (``meshlevel info``)."""
     r = report
+    if r["n_faces"] == 0 and r["n_vertices"] > 0:
+        return (f"point cloud: {r['n_vertices']} points, no faces (smoothed with the point-cloud Laplacian; "
+                "the level-set backend needs triangles)")
     lines = [
         f"mesh: {r['n_vertices']} vertices, {r['n_faces']} faces, {r['n_edges']} edges"
         + (f" ({_plural(r['isolated_vertices'], 'isolated vertex', 'isolated vertices')})"
