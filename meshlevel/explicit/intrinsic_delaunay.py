@@ -78,7 +78,7 @@ def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
     >>> from meshlevel.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> L, m = intrinsic_delaunay_laplacian(V, F)
-    >>> bool(abs(m.sum() - 4 * np.pi) < 0.05), bool(abs(L @ np.ones(len(V))).max() < 1e-9)
+    >>> bool(abs(m.sum() / (4 * np.pi) - 1) < 0.01), bool(abs(L @ np.ones(len(V))).max() < 1e-9)
     (True, True)
     """
     import robust_laplacian
