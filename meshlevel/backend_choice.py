@@ -12,6 +12,8 @@ The rule follows what the cotangent operator is sensitive to (thesis §5.2.3,
 §5.3, and the table benchmarks/bench_operators.py prints):
 
 1. No faces: a point cloud, smoothed with the point-cloud Laplacian.
+   Non-manifold edges: the cotangent operator, which refuses them unless
+   allowed; allowed, the intrinsic-Delaunay Laplacian (see choose_route).
 2. T-junctions or crack edges (boundary lying on other boundary): the mesh
    operators see a cut where the surface is whole, so data cannot diffuse
    across it; the level set does not see the crack -> implicit.
@@ -71,8 +73,14 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict
     return operator_diagnostics(vertices, faces, geometry)
 
 
-def choose_route(report: dict) -> tuple[str, str | None, str]:
+def choose_route(report: dict, allow_nonmanifold: bool = False) -> tuple[str, str | None, str]:
     """(backend, operator, reason) for a :func:`mesh_quality` or ``diagnostics.mesh_report`` dict.
+
+    ``allow_nonmanifold``: whether the caller accepts smoothing a mesh with
+    non-manifold edges. Without it such a mesh gets the cotangent operator,
+    which refuses it with a message saying how to proceed (auto never takes a
+    route just because it tolerates a defect the user was not told of);
+    with it, the intrinsic-Delaunay operator, which is built for them.
 
     Examples
     --------
@@ -83,6 +91,12 @@ def choose_route(report: dict) -> tuple[str, str | None, str]:
     nf = int(report.get("n_faces", 0))
     if nf == 0:
         return "explicit", "point-cloud", "no faces: a point cloud, smoothed with the point-cloud Laplacian"
+    nm = int(report.get("nonmanifold_edges") or 0)
+    if nm:
+        if not allow_nonmanifold:
+            return "explicit", "cotan", f"{nm} non-manifold edges: refused unless allowed"
+        return ("explicit", "intrinsic-delaunay",
+                f"{nm} non-manifold edges, allowed: the intrinsic-Delaunay Laplacian of their tufted cover")
     tj, crack = int(report.get("t_junctions") or 0), int(report.get("crack_edges") or 0)
     if tj or crack:
         return ("implicit", None,
@@ -105,9 +119,9 @@ def choose_route(report: dict) -> tuple[str, str | None, str]:
             f"{100 * needle:.1f}% needle triangles (harmless without obtuse angles): the cotangent operator"))
 
 
-def choose_backend(report: dict) -> tuple[str, str]:
+def choose_backend(report: dict, allow_nonmanifold: bool = False) -> tuple[str, str]:
     """Which backend ``--backend auto`` uses, and why: :func:`choose_route` without the operator."""
-    backend, _, why = choose_route(report)
+    backend, _, why = choose_route(report, allow_nonmanifold)
     return backend, why
 
 

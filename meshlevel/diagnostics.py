@@ -360,8 +360,22 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
     i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
     tol = CRACK_REL_DIST * length[j]
     dist, _ = _segment_distance(mid[i], P[j], Q[j])
+    on = dist <= tol
+    # Two boundary edges from one vertex lie on each other only if one's far end lies on the other
+    # (a T-junction's halves along the long side); a thin fin's two sides come close but do not.
+    ei, ej = b_edges[i], b_edges[j]
+    share_0 = (ei[:, 0] == ej[:, 0]) | (ei[:, 0] == ej[:, 1])
+    share_1 = (ei[:, 1] == ej[:, 0]) | (ei[:, 1] == ej[:, 1])
+    shared = share_0 | share_1
+    if shared.any():
+        k = np.flatnonzero(shared & on)
+        far_i = np.where(share_0[k], ei[k, 1], ei[k, 0])
+        far_j = np.where((ej[k, 0] == ei[k, 0]) | (ej[k, 0] == ei[k, 1]), ej[k, 1], ej[k, 0])
+        d_i, _ = _segment_distance(v[far_i], P[j[k]], Q[j[k]])
+        d_j, _ = _segment_distance(v[far_j], P[i[k]], Q[i[k]])
+        on[k] = (d_i <= tol[k]) | (d_j <= CRACK_REL_DIST * length[i[k]])
     covered = np.zeros(nb, dtype=bool)
-    covered[i[dist <= tol]] = True
+    covered[i[on]] = True
     hanging = []
     for end in (0, 1):                           # an end of edge i inside edge j
         x = b_edges[i, end]

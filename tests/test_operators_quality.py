@@ -272,3 +272,14 @@ def test_auto_threshold_separates_the_table():
     """The non-Delaunay threshold lies between the meshes the cotangent operator handles (<= 1.1 %) and caps."""
     assert mesh_quality(*B.pulled())["nondelaunay_fraction"] < NONDELAUNAY_FRACTION
     assert mesh_quality(*B.split_near_edge())["nondelaunay_fraction"] > NONDELAUNAY_FRACTION
+
+
+def test_thin_fin_is_not_a_crack_and_auto_does_not_take_nonmanifold_meshes_silently():
+    """A long fin on one edge: its two boundary sides meet at a 6 degree apex (close, but not on each other)."""
+    V, F = icosphere(1)
+    V2 = np.vstack([V, [[3.0, 3.0, 3.0]]])
+    F2 = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]]])
+    r = mesh_report(V2, F2)
+    assert (r["t_junctions"], r["crack_edges"], r["nonmanifold_edges"]) == (0, 0, 1)
+    assert choose_route(r)[:2] == ("explicit", "cotan")            # which refuses it, saying how to proceed
+    assert choose_route(r, allow_nonmanifold=True)[:2] == ("explicit", "intrinsic-delaunay")
