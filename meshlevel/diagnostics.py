@@ -298,14 +298,20 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     m = len(f)
     if m == 0:
         return 0
-    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])   # 2 A n, unnormalized
+    # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
+    # meshes out without any norm
+    d = _dot(nrm[g1], nrm[g2])
+    if not np.any((d < 0) & ~same_dir):
+        return 0
+    dbl = _norm(nrm)
     if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
-        areas = 0.5 * _norm(nrm)
         mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
-        ok = ~_repeated(f) & (areas > DEGENERATE_REL_AREA * mean_len**2)
-    nrm /= np.where(ok, 2.0 * areas, 1.0)[:, None]
+        ok = ~_repeated(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
+    areas = 0.5 * dbl if areas is None else areas
     join = ~same_dir & ok[g1] & ok[g2]
-    join &= _dot(nrm[g1], nrm[g2]) > FOLD_COS
+    with np.errstate(invalid="ignore", divide="ignore"):
+        join &= d > FOLD_COS * dbl[g1] * dbl[g2]
     if join.all():
         return 0
     _, patch = _n_components(m, g1[join], g2[join])
