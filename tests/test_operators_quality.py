@@ -240,13 +240,15 @@ def test_point_cloud_randomly_sampled_and_through_the_cli(tmp_path):
     """Uniformly random points (no blue-noise spacing) are 1.3 % off at 5000 points (the point-cloud Laplacian
     is consistent only weakly: its error does not fall with more random points); a PLY with no faces goes
     through ``meshlevel smooth`` as a point cloud with no option."""
-    from meshlevel.io import read_surface, write_surface
     from meshlevel_cli.main import main
+
+    from meshlevel.io import read_surface, write_surface
 
     P = B.on_sphere(np.random.default_rng(0).normal(size=(5000, 3)))
     u, rep = heat(P, np.zeros((0, 3), dtype=np.int64))
     e = rel_error(u, P)
     print(f"point cloud of 5000 random points: error {100 * e:.4f}%")
+    assert rep["operator"] == "point-cloud"
     assert 0.005 < e < 0.015
     src, dst = tmp_path / "cloud.ply", tmp_path / "out.ply"
     write_surface(Surface(P, np.zeros((0, 3), dtype=np.int64), {"f": sphere_field(P)}), str(src))
