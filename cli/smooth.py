@@ -146,19 +146,30 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     from meshlevel.explicit.massmatrix import corner_geometry
 
     geometry = corner_geometry(surface.vertices, surface.faces) if surface.n_faces else None
+    quality = None
+    operator = p["operator"]
     if backend == "auto":
-        from meshlevel.chain import choose_backend, mesh_quality
+        from meshlevel.backend_choice import choose_route, mesh_quality
 
-        backend, why = choose_backend(mesh_quality(surface.vertices, surface.faces, geometry))
+        quality = mesh_quality(surface.vertices, surface.faces, geometry)
+        backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"])
+        if backend == "explicit" and route_operator not in (None, "point-cloud") and not given(ctx, "operator"):
+            if route_operator == "intrinsic-delaunay" and not fl.linear:
+                why += f"; the cotangent operator all the same: intrinsic-delaunay serves heat only, not {fl.name}"
+            else:
+                operator = route_operator  # the operator the mesh's quality asks for, unless one was given
+    from meshlevel.backend_choice import check_backend
+
+    check_backend(backend, surface.n_faces)
     if backend != "explicit" and timing.until_std is not None:
         raise UsageError("--until-std works on the mesh only (--backend explicit)")
-    if backend != "explicit" and p["operator"] != "cotan":
+    if backend != "explicit" and operator != "cotan":
         raise UsageError("--operator applies to the explicit backend only")
     results = {}
     if backend in ("explicit", "both"):
         from meshlevel.smooth import smooth_surface
 
-        out_e, rep_e = smooth_surface(surface, names, fl, timing, operator=p["operator"], mass=p["mass"],
+        out_e, rep_e = smooth_surface(surface, names, fl, timing, operator=operator, mass=p["mass"],
                                       color_mode=p["color_mode"], allow_nonmanifold=p["allow_nonmanifold"],
                                       geometry=geometry, progress=talk.progress("smoothing"))
         for w in rep_e["warnings"]:
@@ -177,7 +188,9 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         say_fields(talk, rep_i, fl.name)
         talk.always(format_transfer(rep_i["transfer"]))  # always: what the passage cost
         results["implicit"] = (out_i, rep_i)
-    rep: dict = {"backend": backend, "backend_reason": why}
+    rep: dict = {"backend": backend, "backend_reason": why, "operator": operator if backend != "implicit" else None}
+    if quality is not None:
+        rep["mesh_quality"] = quality
     if backend == "both":
         from meshlevel.compare import compare_fields
 

@@ -25,15 +25,20 @@ except ImportError:
 from .errors import DataError
 
 __all__ = [
-    "edges_unique",
-    "face_areas",
-    "degenerate_face_mask",
-    "connected_components",
-    "mesh_report",
-    "format_report",
+    "CRACK_REL_DIST",
     "DEGENERATE_REL_AREA",
+    "DELAUNAY_TOL_RAD",
+    "FOLD_COS",
+    "GEOMETRY_KEYS",
     "NEEDLE_EDGE_RATIO",
     "NEEDLE_MIN_ANGLE_DEG",
+    "connected_components",
+    "degenerate_face_mask",
+    "edges_unique",
+    "face_areas",
+    "format_report",
+    "mesh_report",
+    "operator_diagnostics",
 ]
 
 #: A face is degenerate when its area is at most this times the squared mean
@@ -45,6 +50,23 @@ NEEDLE_EDGE_RATIO = 10.0
 #: also catches "caps" (one angle near 180 degrees, edges of similar length),
 #: which spoil cotangent weights as badly as needles do.
 NEEDLE_MIN_ANGLE_DEG = 5.0
+#: An edge is non-Delaunay when the angles opposite it sum to more than pi plus
+#: this (radians; one angle above pi/2 on a boundary edge): its cotangent weight
+#: (cot a + cot b) / 2 is negative.  The margin keeps the cyclic quads of
+#: latitude-longitude grids (angle sum pi to rounding) out of the count.
+DELAUNAY_TOL_RAD = 1e-6
+#: Two faces across an edge are folded onto each other when their unit
+#: normals' dot product is below this (dihedral angle under 60 degrees).
+FOLD_COS = -0.5
+#: A boundary vertex or edge midpoint lies on another boundary edge when it is
+#: within this fraction of that edge's length from it (a T-junction or crack;
+#: 5 % covers a hanging vertex pushed onto a curved surface, l / 8 of the chord).
+CRACK_REL_DIST = 0.05
+
+#: mesh_report's keys that need the per-face geometry (None with quality=False).
+GEOMETRY_KEYS = ("degenerate_faces", "needle_faces", "obtuse_fraction", "obtuse_faces", "max_angle_deg",
+                 "nondelaunay_edges", "nondelaunay_fraction", "t_junctions", "crack_edges",
+                 "crack_loops", "edge_length", "area")
 
 
 def _check_faces(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
@@ -53,9 +75,9 @@ def _check_faces(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray
         return np.zeros((0, 3), dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise DataError(f"faces must be triangles (#F by 3), got shape {faces.shape}")
-    if not np.issubdtype(faces.dtype, np.integer):
-        if not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces)):
-            raise DataError("face indices must be integers")
+    if not np.issubdtype(faces.dtype, np.integer) and (
+            not np.all(np.isfinite(faces)) or np.any(faces != np.round(faces))):
+        raise DataError("face indices must be integers")
     faces = faces.astype(np.int64, copy=False)
     if faces.min() < 0:
         raise DataError(f"faces contain a negative vertex index ({int(faces.min())})")
@@ -220,7 +242,7 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
     rank = np.empty(len(uniq), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(uniq))
     labels[idx] = rank[inverse.reshape(-1)]
-    return int(len(uniq)), labels
+    return len(uniq), labels
 
 
 def _n_components(n: int, rows: np.ndarray, cols: np.ndarray) -> tuple[int, np.ndarray]:
@@ -248,6 +270,130 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _repeated(f: np.ndarray) -> np.ndarray:
     return (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+
+
+def _nondelaunay_edges(angles: np.ndarray, ok: np.ndarray, he_edge: np.ndarray, per_edge: np.ndarray) -> np.ndarray:
+    """(#E,) bool: edges whose cotangent weight is negative (opposite angles sum above pi).
+
+    ``angles[f, k]`` is the angle at corner k, opposite half-edge 3 f + k;
+    degenerate faces add nothing.  A boundary edge has one opposite angle.
+    """
+    a = np.where(ok[:, None], angles, 0.0).ravel()
+    total = np.bincount(he_edge, weights=a, minlength=len(per_edge))
+    limit = np.where(per_edge == 1, 0.5 * np.pi, np.pi) + DELAUNAY_TOL_RAD
+    return (per_edge <= 2) & (total > limit)
+
+
+def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.ndarray, g2: np.ndarray,
+                    same_dir: np.ndarray, areas: np.ndarray | None) -> int:
+    """Faces folded over against the rest of the surface (a vertex pulled across an edge).
+
+    Faces are joined across consistently oriented two-face edges whose
+    normals are not folded (dot > FOLD_COS); in each connected component
+    of the mesh the patch with the largest area is the surface's side, and
+    the faces of the other patches are inverted.  Known bug: both sheets of
+    a genuinely thin, sharp-rimmed part (a blade folded at under 60 degrees
+    all round) are told apart the same way, and the smaller counts as inverted.
+    """
+    m = len(f)
+    if m == 0:
+        return 0
+    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])   # 2 A n, unnormalized
+    # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
+    # meshes out without any norm
+    d = _dot(nrm[g1], nrm[g2])
+    if not np.any((d < 0) & ~same_dir):
+        return 0
+    dbl = _norm(nrm)
+    if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
+        mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
+        ok = ~_repeated(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
+    areas = 0.5 * dbl if areas is None else areas
+    join = ~same_dir & ok[g1] & ok[g2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        join &= d > FOLD_COS * dbl[g1] * dbl[g2]
+    if join.all():
+        return 0
+    _, patch = _n_components(m, g1[join], g2[join])
+    _, comp = _n_components(m, g1, g2)          # the mesh's components, through any shared edge
+    # the patch of largest area in each component
+    patch_area = np.bincount(patch, weights=np.where(ok, areas, 0.0))
+    patch_comp = np.zeros(len(patch_area), dtype=np.int64)
+    patch_comp[patch] = comp
+    order = np.lexsort((-patch_area, patch_comp))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = patch_comp[order[1:]] != patch_comp[order[:-1]]
+    main = np.zeros(len(patch_area), dtype=bool)
+    main[order[first]] = True
+    return int(np.count_nonzero(ok & ~main[patch]))
+
+
+def _segment_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of points x (n, 3) to segments p q (n, 3), and the parameter t in [0, 1] of the nearest point."""
+    d = q - p
+    t = np.clip(_dot(x - p, d) / np.maximum(_dot(d, d), 1e-300), 0.0, 1.0)
+    return _norm(x - (p + t[:, None] * d)), t
+
+
+def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dict[str, int]:
+    """T-junctions and cracks: boundary that lies on other boundary (a seam that was never stitched).
+
+    t_junctions
+        Boundary vertices inside another boundary edge (a hanging vertex:
+        one side of the seam was split, the other not).
+    crack_edges
+        Boundary edges whose midpoint lies on another boundary edge.
+    crack_loops
+        Connected pieces of the boundary all of whose edges are crack edges:
+        holes that are not holes.
+    Within CRACK_REL_DIST of the other edge's length.  Candidate pairs come
+    from a k-d tree of edge midpoints within twice the longest boundary edge:
+    a few per edge on ordinary boundaries.
+    """
+    zero = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
+    nb = len(b_edges)
+    if nb < 2:
+        return zero
+    # lazily: only meshes with a boundary pay for the import
+    from scipy.spatial import cKDTree
+
+    P, Q = v[b_edges[:, 0]], v[b_edges[:, 1]]
+    mid = 0.5 * (P + Q)
+    length = _norm(Q - P)
+    pairs = cKDTree(mid).query_pairs(r=float(length.max()) * (1.0 + CRACK_REL_DIST), output_type="ndarray")
+    if len(pairs) == 0:
+        return zero
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    tol = CRACK_REL_DIST * length[j]
+    dist, _ = _segment_distance(mid[i], P[j], Q[j])
+    on = dist <= tol
+    # Two boundary edges from one vertex lie on each other only if one's far end lies on the other
+    # (a T-junction's halves along the long side); a thin fin's two sides come close but do not.
+    ei, ej = b_edges[i], b_edges[j]
+    share_0 = (ei[:, 0] == ej[:, 0]) | (ei[:, 0] == ej[:, 1])
+    share_1 = (ei[:, 1] == ej[:, 0]) | (ei[:, 1] == ej[:, 1])
+    shared = share_0 | share_1
+    if shared.any():
+        k = np.flatnonzero(shared & on)
+        far_i = np.where(share_0[k], ei[k, 1], ei[k, 0])
+        far_j = np.where((ej[k, 0] == ei[k, 0]) | (ej[k, 0] == ei[k, 1]), ej[k, 1], ej[k, 0])
+        d_i, _ = _segment_distance(v[far_i], P[j[k]], Q[j[k]])
+        d_j, _ = _segment_distance(v[far_j], P[i[k]], Q[i[k]])
+        on[k] = (d_i <= tol[k]) | (d_j <= CRACK_REL_DIST * length[i[k]])
+    covered = np.zeros(nb, dtype=bool)
+    covered[i[on]] = True
+    hanging = []
+    for end in (0, 1):                           # an end of edge i inside edge j
+        x = b_edges[i, end]
+        dist, t = _segment_distance(v[x], P[j], Q[j])
+        inside = (x != b_edges[j, 0]) & (x != b_edges[j, 1]) & (dist <= tol)
+        inside &= (t * length[j] > tol) & ((1.0 - t) * length[j] > tol)
+        hanging.append(x[inside])
+    hanging = np.unique(np.concatenate(hanging))
+    labels, inverse = np.unique(b_edge_label, return_inverse=True)
+    all_covered = np.bincount(inverse, weights=covered, minlength=len(labels)) == np.bincount(inverse, minlength=len(labels))
+    return {"t_junctions": len(hanging), "crack_edges": int(covered.sum()),
+            "crack_loops": int(np.count_nonzero(all_covered))}
 
 
 def _stats(x: np.ndarray) -> dict[str, float] | None:
@@ -325,7 +471,30 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             angle < 5 degrees (see the module constants).
         obtuse_fraction
             Fraction of non-degenerate faces with an angle above 90 degrees
-            (where the cotangent weights turn negative); None without faces.
+            (where a cotangent turns negative); None without faces.
+        obtuse_faces
+            The number of those faces.
+        max_angle_deg
+            The largest angle of a non-degenerate face, in degrees (the
+            maximum-angle condition: caps near 180 degrees spoil the
+            cotangent operator, needles alone do not); None without faces.
+        nondelaunay_edges, nondelaunay_fraction
+            Edges whose opposite angles sum above pi (a boundary edge: its one
+            angle above pi/2), i.e. whose cotangent weight is negative; and
+            their share of all edges.  What the intrinsic-Delaunay operator repairs.
+        inverted_faces
+            Faces folded over against their surroundings (normals more than
+            120 degrees from the neighbours', in a patch smaller than the
+            rest of their component), as when a vertex is pulled across an edge.
+            Counted with ``quality=False`` too: pseudonormal signs are wrong
+            next to such faces, and the sign choice reads this.
+        t_junctions
+            Boundary vertices lying inside another boundary edge (hanging vertices).
+        crack_edges
+            Boundary edges whose midpoint lies on another boundary edge.
+        crack_loops
+            Boundary pieces made only of crack edges: seams that are not holes.
+            The cotangent operator sees a crack as a cut; the level set does not.
         edge_length
             {min, mean, median, max, std} over unique edges, or None.
         area
@@ -450,11 +619,19 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         # the two sides at corner k are e_{k+1} and e_{k+2}.
         obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
         n_ok = int(ok.sum())
+        nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
+        b_edge_label = b_label[b_edges[:, 0]] if len(b_edges) else np.zeros(0, dtype=np.int64)
+        cracks = _cracks(v, b_edges, b_edge_label)
 
         geometry = {
             "degenerate_faces": int(degenerate.sum()),
             "needle_faces": int(needle.sum()),
             "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
+            "obtuse_faces": int(obtuse.sum()),
+            "max_angle_deg": float(np.degrees(angles[ok].max())) if n_ok else None,
+            "nondelaunay_edges": int(nondelaunay.sum()),
+            "nondelaunay_fraction": float(nondelaunay.sum() / n_e) if n_e else None,
+            **cracks,
             "edge_length": _stats(lengths),
             "area": None if m == 0 else {
                 "total": float(areas.sum()),
@@ -479,9 +656,89 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         "nonmanifold_vertices": nonmanifold_v,
         "inconsistent_edges": inconsistent,
         "duplicate_faces": duplicates,
-        **(geometry or dict.fromkeys(("degenerate_faces", "needle_faces", "obtuse_fraction", "edge_length", "area"))),
+        "inverted_faces": _inverted_faces(v, f, None, g1, g2, same_dir, None),
+        **(geometry or dict.fromkeys(GEOMETRY_KEYS)),
         "bbox": _bbox(v, used, n_used),
     }
+
+
+def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict[str, Any]:
+    """The mesh defects that decide which surface operator is accurate: what ``--backend auto`` reads.
+
+    A lean subset of :func:`mesh_report` (same definitions, same numbers):
+    one edge table, the corner angles, a components pass only when some
+    faces are folded, a k-d tree only when the mesh has a boundary.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int  (#F may be 0: a point cloud)
+    geometry : tuple, optional
+        ``explicit.massmatrix.corner_geometry(vertices, faces)`` if the caller has it
+        (area (#F,), cot (#F, 3), squared opposite edge lengths (#F, 3), corner dots (#F, 3)).
+
+    Returns
+    -------
+    dict
+        n_vertices, n_faces, boundary_edges, nonmanifold_edges, needle_faces,
+        max_angle_deg, nondelaunay_edges, nondelaunay_fraction, inverted_faces,
+        t_junctions, crack_edges, crack_loops (as in :func:`mesh_report`) and
+        edge_length {mean, std} over face edges (interior edges counted twice).
+
+    See also: mesh_report, meshlevel.backend_choice.choose_route.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    n = len(v)
+    f = _check_faces(faces, n)
+    m = len(f)
+    out: dict[str, Any] = {"n_vertices": n, "n_faces": m}
+    if m == 0:
+        out.update(dict.fromkeys(("boundary_edges", "nonmanifold_edges", "needle_faces", "nondelaunay_edges",
+                                  "inverted_faces", "t_junctions", "crack_edges", "crack_loops"), 0))
+        out.update(max_angle_deg=None, nondelaunay_fraction=None, edge_length=None)
+        return out
+    if geometry is None:
+        from .explicit.massmatrix import corner_geometry
+
+        geometry = corner_geometry(v, f)
+    area, _, l2, dots = geometry
+    lens = np.sqrt(l2)
+    mean_len = float(lens.mean())
+    ok = ~_repeated(f) & (area > DEGENERATE_REL_AREA * mean_len**2)
+    angles = np.arctan2(2.0 * area[:, None], dots)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = lens.max(axis=1) / lens.min(axis=1)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+
+    edges, he_edge, order = _edge_groups(f, n)
+    n_e = len(edges)
+    per_edge = np.bincount(he_edge, minlength=n_e)
+    nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
+    first = np.cumsum(per_edge) - per_edge
+    two = np.flatnonzero(per_edge == 2)
+    h1, h2 = order[first[two]], order[first[two] + 1]
+    he_start = f[:, [1, 2, 0]].ravel()
+    same_dir = he_start[h1] == he_start[h2]
+    boundary = per_edge == 1
+    b_edges = edges[boundary]
+    if len(b_edges):
+        _, b_label = _n_components(n, b_edges[:, 0], b_edges[:, 1])
+        cracks = _cracks(v, b_edges, b_label[b_edges[:, 0]])
+    else:
+        cracks = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
+    n_ok = int(ok.sum())
+    out.update(
+        boundary_edges=int(boundary.sum()),
+        nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
+        needle_faces=int(needle.sum()),
+        max_angle_deg=float(np.degrees(angles[ok].max())) if n_ok else None,
+        nondelaunay_edges=int(nondelaunay.sum()),
+        nondelaunay_fraction=float(nondelaunay.sum() / n_e),
+        inverted_faces=_inverted_faces(v, f, ok, h1 // 3, h2 // 3, same_dir, area),
+        edge_length={"mean": mean_len, "std": float(lens.std())},
+        **cracks,
+    )
+    return out
 
 
 def _bbox(v: np.ndarray, used: np.ndarray, n_used: int) -> dict | None:
@@ -500,6 +757,9 @@ def _plural(k: int, word: str, plural: str | None = None) -> str:
 def format_report(report: dict[str, Any]) -> str:
     """A compact multi-line summary of :func:`mesh_report`'s dict (``meshlevel info``)."""
     r = report
+    if r["n_faces"] == 0 and r["n_vertices"] > 0:
+        return (f"point cloud: {r['n_vertices']} points, no faces (smoothed with the point-cloud Laplacian; "
+                "the level-set backend needs triangles)")
     lines = [
         f"mesh: {r['n_vertices']} vertices, {r['n_faces']} faces, {r['n_edges']} edges"
         + (f" ({_plural(r['isolated_vertices'], 'isolated vertex', 'isolated vertices')})"
@@ -523,8 +783,12 @@ def format_report(report: dict[str, Any]) -> str:
         ("duplicate_faces", "duplicate face", None),
         ("degenerate_faces", "degenerate face", None),
         ("needle_faces", "needle face", None),
+        ("inverted_faces", "inverted (folded-over) face", None),
+        ("t_junctions", "T-junction (hanging vertex)", "T-junctions (hanging vertices)"),
+        ("crack_edges", "crack edge (boundary lying on boundary)", "crack edges (boundary lying on boundary)"),
+        ("crack_loops", "boundary loop that is a crack", "boundary loops that are cracks"),
     ]:
-        if r[key]:
+        if r.get(key):
             problems.append(_plural(r[key], word, plural))
     lines.append("defects: " + (", ".join(problems) if problems else "none"))
 
@@ -539,7 +803,11 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(
             f"faces: total area {r['area']['total']:.6g}, min area {r['area']['min']:.3g}"
             + ("" if obtuse is None else f", {100 * obtuse:.1f}% obtuse")
+            + ("" if r.get("max_angle_deg") is None else f", largest angle {r['max_angle_deg']:.1f} deg")
         )
+    if r.get("nondelaunay_fraction") is not None:
+        lines.append(f"cotangent weights: {r['nondelaunay_edges']} negative "
+                     f"({100 * r['nondelaunay_fraction']:.2f}% of edges non-Delaunay)")
     if r["bbox"] is not None:
         lo = ", ".join(f"{x:.4g}" for x in r["bbox"]["min"])
         hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])
@@ -563,6 +831,6 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     # numpy 2.4, is 30x slower here: 0.45 s against 0.015 s for 1.3 M half-edges)
     keys = np.sort(np.minimum(start, end) * n + np.maximum(start, end))
     n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if len(f) else 0
-    count, labels = connected_components(f, n)
+    count, _ = connected_components(f, n)
     used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n)))
     return {"components": int(count), "euler_characteristic": used - n_edges + len(f)}

@@ -232,17 +232,26 @@ def smooth_surface(
     if region is not None and region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
         raise DataError(f"the region lists vertex indices outside 0..{surface.n_vertices - 1}")
 
-    if geometry is None:
-        geometry = corner_geometry(surface.vertices, surface.faces)
-    mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
-    t_ops = _time.perf_counter()
-    disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
-    linear = None
-    if operator == "parametric":
-        from .explicit.parametric import parametric_laplacian
+    # the intrinsic-Delaunay and point-cloud Laplacians (heat only) are linear operators of their own
+    if operator == "intrinsic-delaunay" or surface.n_faces == 0:
+        from .explicit.intrinsic_delaunay import robust_problem
 
-        linear = parametric_laplacian(mesh.vertices, mesh.faces)
-    t_ops = _time.perf_counter() - t_ops
+        t_ops = _time.perf_counter()
+        mesh, warnings, diag, linear = robust_problem(surface, flow, operator)
+        disc, operator = None, diag["operator"]
+        t_ops = _time.perf_counter() - t_ops
+    else:
+        if geometry is None:
+            geometry = corner_geometry(surface.vertices, surface.faces)
+        mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
+        t_ops = _time.perf_counter()
+        disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
+        linear = None
+        if operator == "parametric":
+            from .explicit.parametric import parametric_laplacian
+
+            linear = parametric_laplacian(mesh.vertices, mesh.faces)
+        t_ops = _time.perf_counter() - t_ops
 
     out = surface.copy()
     per_field: dict = {}
