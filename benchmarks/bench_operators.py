@@ -28,6 +28,8 @@ import time
 
 import numpy as np
 
+from meshlevel.options import GridSpec, TimeSpec
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
@@ -214,9 +216,9 @@ def run_route(route: str, V: np.ndarray, F: np.ndarray) -> float:
     if route == "implicit":
         out = smooth_implicit(s)
     elif route == "intrinsic-delaunay":
-        out, _ = smooth_surface(s, ["f"], Flow("heat"), time=T, scheme="semi-implicit", operator=route)
+        out, _ = smooth_surface(s, ["f"], Flow("heat"), TimeSpec(time=T, integrator="semi-implicit"), operator=route)
     else:
-        out, _ = smooth_surface(s, ["f"], Flow("heat"), time=T, operator=route, allow_nonmanifold=True)
+        out, _ = smooth_surface(s, ["f"], Flow("heat"), TimeSpec(time=T), operator=route, allow_nonmanifold=True)
     return relative_error(out.fields["f"], V)
 
 
@@ -225,7 +227,7 @@ def smooth_implicit(surface):
     from meshlevel.chain import smooth_surface_implicit
     from meshlevel.flows import Flow
 
-    out, _ = smooth_surface_implicit(surface, ["f"], Flow("heat"), time=T)
+    out, _ = smooth_surface_implicit(surface, ["f"], Flow("heat"), TimeSpec(time=T), GridSpec())
     return out
 
 

@@ -15,6 +15,7 @@ import pytest
 from click.testing import CliRunner
 from conftest import sphere_exact, sphere_field
 
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.backend_choice import (
     NONDELAUNAY_FRACTION,
     check_backend,
@@ -40,7 +41,7 @@ def rel_error(u, V):
 
 
 def heat(V, F, **kw):
-    out, rep = smooth_surface(Surface(V, F, {"f": sphere_field(V)}), ["f"], Flow("heat"), time=T, **kw)
+    out, rep = smooth_surface(Surface(V, F, {"f": sphere_field(V)}), ["f"], Flow("heat"), TimeSpec(time=T), **kw)
     return out.fields["f"], rep
 
 
@@ -211,7 +212,7 @@ def test_folded_mesh_runs_implicit():
     backend, _, why = choose_route(mesh_quality(V, F))
     assert backend == "implicit", why
     s = Surface(V, F, {"f": sphere_field(V)})
-    out, rep = smooth_surface_implicit(s, ["f"], Flow("heat"), time=T)
+    out, rep = smooth_surface_implicit(s, ["f"], Flow("heat"), TimeSpec(time=T), GridSpec())
     e = rel_error(out.fields["f"], V)
     sign = rep["conversion"]["sign"]
     e_cot = rel_error(heat(V, F)[0], V)
@@ -264,10 +265,10 @@ def test_point_cloud_refuses_implicit_and_nonlinear_flows():
     check_backend("implicit", 10)
     P = B.on_sphere(np.random.default_rng(0).normal(size=(200, 3)))
     with pytest.raises(UsageError, match="flow heat"):
-        smooth_surface(Surface(P, np.zeros((0, 3), dtype=np.int64), {"f": P[:, 0].copy()}), ["f"], Flow("tv"), time=0.01)
+        smooth_surface(Surface(P, np.zeros((0, 3), dtype=np.int64), {"f": P[:, 0].copy()}), ["f"], Flow("tv"), TimeSpec(time=0.01))
     V, F = icosphere(2)
     with pytest.raises(UsageError, match="flow heat"):
-        smooth_surface(Surface(V, F, {"f": V[:, 0].copy()}), ["f"], Flow("tv"), time=0.01, operator="intrinsic-delaunay")
+        smooth_surface(Surface(V, F, {"f": V[:, 0].copy()}), ["f"], Flow("tv"), TimeSpec(time=0.01), operator="intrinsic-delaunay")
 
 
 def test_intrinsic_delaunay_accepts_nonmanifold_meshes():
@@ -283,7 +284,7 @@ def test_intrinsic_delaunay_accepts_nonmanifold_meshes():
     with pytest.raises(DataError, match="non-manifold"):
         heat(V2, F2)
     f = sphere_field(B.on_sphere(V2))                   # the fin carries the value at its radial projection
-    out, _ = smooth_surface(Surface(V2, F2, {"f": f}), ["f"], Flow("heat"), time=T, operator="intrinsic-delaunay")
+    out, _ = smooth_surface(Surface(V2, F2, {"f": f}), ["f"], Flow("heat"), TimeSpec(time=T), operator="intrinsic-delaunay")
     ex = sphere_exact(V, T)
     e = np.linalg.norm(out.fields["f"][:len(V)] - ex) / np.linalg.norm(ex)
     print(f"non-manifold fin, intrinsic Delaunay: error on the sphere's vertices {100 * e:.4f}%")
