@@ -26,13 +26,16 @@ from .flags import (
     spelling,
     time_options,
 )
+from meshlevel.vocabulary import ANGLE_UNITS
+
 from .loading import field_file_paths, load_surface, read_region
 from .results import absolute, check_field_output, input_records, say_fields, write_result
 from .talk import Talk
 
 #: Flags read only on the mesh (explicit backend), and only by the mesh paths.
-EXPLICIT_ONLY = ("until_std", "region", "operator", "mass", "allow_nonmanifold")
-MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "region")
+EXPLICIT_ONLY = ("until_std", "region", "operator", "mass", "allow_nonmanifold", "snapshot_every", "snapshot_dir")
+MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "region", "angles", "units",
+             "snapshot_every", "snapshot_dir")
 
 
 @click.command(context_settings={"max_content_width": 100})
@@ -50,13 +53,24 @@ MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "r
 @click.option("--outside", type=click.Choice(["keep", "zero", "nan"]), default="keep", show_default=True,
               help="With --surface: what happens to voxels outside the band.")
 @click.option("--allow-nonmanifold", is_flag=True, help="Smooth meshes with non-manifold edges instead of refusing.")
+@click.option("--angle", "angles", multiple=True, metavar="NAME",
+              help="This field is an angle (e.g. a polar-angle map): smoothed as the unit vector (cos, sin), "
+                   "one metric for both under Beltrami, and written back as an angle (repeatable).")
+@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True,
+              help="Units of the --angle fields.")
+@click.option("--snapshot-every", type=int, default=None, metavar="K",
+              help="Write the evolution every K steps as numbered frames into --snapshot-dir (fixed steps: "
+                   "--steps with --dt, or a time with one of them; explicit backend).")
+@click.option("--snapshot-dir", type=click.Path(), default=None, metavar="DIR",
+              help="Existing folder of the frames frame_0000.EXT … (EXT: OUTPUT's); `meshlevel render` turns them "
+                   "into a GIF.")
 @report_option
 @quiet_option
 @click.pass_context
 def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, uncoupled, color_mode,
            time_, fwhm, steps, dt, until_std, region, integrator, order, clamp, scheme, operator, mass, backend,
            voxel_size, resolution, band, engine, sign, max_memory, surface_path, outside, allow_nonmanifold,
-           report_path, quiet):
+           angles, units, snapshot_every, snapshot_dir, report_path, quiet):
     """Smooth fields of INPUT and write OUTPUT.
 
     \b
@@ -83,6 +97,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
       meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
       meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
     """
+    from meshlevel.errors import UsageError
     from meshlevel.io import OutputPlan, is_volume_path
     from meshlevel.report import versions, write_report
 
@@ -102,6 +117,10 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
     grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory)
     if surface_path is None:
         refuse_unused(ctx, ["outside"], "smoothing without --surface")
+    if not angles:
+        refuse_unused(ctx, ["units"], "smoothing without --angle (it gives the angles' units)")
+    if (snapshot_every is None) != (snapshot_dir is None):
+        raise UsageError("--snapshot-every and --snapshot-dir go together")
     with plan.commit_on_success():
         if surface_path or is_volume_path(input):
             rep = _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside,
@@ -166,12 +185,27 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if backend != "explicit" and operator != "cotan":
         raise UsageError("--operator applies to the explicit backend only")
     results = {}
+    angles = list(p["angles"])
+    missing = [a for a in angles if a not in names]
+    if missing:
+        raise UsageError(f"--angle {missing[0]}: not among the smoothed fields ({', '.join(names)})")
+    if p["snapshot_every"] is not None and backend != "explicit":
+        raise UsageError("--snapshot-every writes the mesh's evolution: it needs --backend explicit")
     if backend in ("explicit", "both"):
-        from meshlevel.smooth import smooth_surface
+        options = dict(operator=operator, mass=p["mass"], color_mode=p["color_mode"],
+                       allow_nonmanifold=p["allow_nonmanifold"], geometry=geometry,
+                       progress=talk.progress("smoothing"))
+        if p["snapshot_every"] is not None:
+            out_e, rep_e = _snapshots(surface, names, fl, timing, angles, output, plan, options)
+        elif angles:
+            from meshlevel.angles import smooth_angles
 
-        out_e, rep_e = smooth_surface(surface, names, fl, timing, operator=operator, mass=p["mass"],
-                                      color_mode=p["color_mode"], allow_nonmanifold=p["allow_nonmanifold"],
-                                      geometry=geometry, progress=talk.progress("smoothing"))
+            out_e, rep_e = smooth_angles(surface, angles, fl, timing, units=p["units"],
+                                         others=[n for n in names if n not in angles], **options)
+        else:
+            from meshlevel.smooth import smooth_surface
+
+            out_e, rep_e = smooth_surface(surface, names, fl, timing, **options)
         for w in rep_e["warnings"]:
             talk.warn(w)
         say_fields(talk, rep_e, fl.name)
@@ -180,9 +214,20 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         from meshlevel.chain import smooth_surface_implicit
         from meshlevel.convert.transfer import format_transfer
 
-        out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(5.0),
-                                               scheme=p["scheme"] or "closest-point", color_mode=p["color_mode"],
-                                               progress=talk.progress("smoothing on the level set"))
+        implicit_options = dict(scheme=p["scheme"] or "closest-point", color_mode=p["color_mode"],
+                                progress=talk.progress("smoothing on the level set"))
+        if angles:
+            from meshlevel.angles import smooth_angles
+
+            def on_level_set(s, fields, flow, timing, **kw):
+                return smooth_surface_implicit(s, fields, flow, timing, grid.with_band(5.0), **kw)
+
+            out_i, rep_i = smooth_angles(surface, angles, fl, timing, units=p["units"],
+                                         others=[n for n in names if n not in angles], smoother=on_level_set,
+                                         **implicit_options)
+        else:
+            out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(5.0),
+                                                   **implicit_options)
         for w in rep_i["warnings"]:
             talk.warn(w)
         say_fields(talk, rep_i, fl.name)
@@ -211,6 +256,36 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     write_result(out, names, output, plan.temp(output))
     rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
     return rep
+
+
+def _snapshots(surface, names, fl, timing, angles, output, plan, options):
+    """Smooth on the mesh writing frame_0000.EXT … into --snapshot-dir (EXT: OUTPUT's), each frame
+    declared in the plan (checked against the inputs) and committed with OUTPUT."""
+    import math
+    import os
+
+    from meshlevel.errors import UsageError
+    from meshlevel.io import is_data_path
+    from meshlevel.snapshots import fixed_steps, smooth_snapshots
+
+    p = click.get_current_context().params
+    folder, every = p["snapshot_dir"], p["snapshot_every"]
+    if not os.path.isdir(folder):
+        raise UsageError(f"--snapshot-dir '{folder}' is not an existing folder")
+    if every < 1:
+        raise UsageError(f"--snapshot-every must be ≥ 1, got {every}")
+    n, _ = fixed_steps(timing)
+    ext = next((e for e in (".func.gii", ".shape.gii", ".surf.gii", ".nii.gz") if output.lower().endswith(e)),
+               os.path.splitext(output)[1])
+    frames = [os.path.join(folder, f"frame_{i:04d}{ext}") for i in range(1 + math.ceil(n / every))]
+    for f in frames:
+        plan.write("--snapshot-dir frame", f)
+    plan.check()
+
+    def on_frame(index: int, t: float, s) -> None:
+        write_result(s, names, frames[index] if not is_data_path(output) else output, plan.temp(frames[index]))
+
+    return smooth_snapshots(surface, names, fl, timing, every, on_frame, angles=angles, units=p["units"], **options)
 
 
 def _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside, talk) -> dict:
