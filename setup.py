@@ -1,32 +1,47 @@
 """Compiled kernels. Everything else is in pyproject.toml.
 
-The extensions are optional: without a C compiler (or OpenMP) the install
-still succeeds and meshlevel falls back to its numpy/scipy paths, which
-compute the same numbers more slowly (tests/test_kernels.py,
-tests/test_stencil.py and tests/test_distance.py compare them).
+Extensions are optional by default: without a C compiler (or OpenMP) the
+install still succeeds and meshlevel runs its numpy/scipy fallbacks, which
+compute the same numbers (meshlevel/_kernels.py loads the kernels; the
+``needs_kernels`` tests compare both paths).
 
--march=native: the kernels are built on the machine that runs them (pip
-install from source); AVX2 FMAs took the tricubic extension from 39 to 31 ms
-per product on 2.33 M rows. The distance kernel keeps numpy's rounding
-instead (no contraction), so both of its paths agree bit for bit.
+Environment switches, read at build time:
+
+``MESHLEVEL_REQUIRE_KERNELS=1``
+    Every extension is mandatory (``optional=False``): a kernel that does not
+    compile fails the install.  ``make test`` and ``.ci/run`` set it.
+``MESHLEVEL_NATIVE=1``
+    Adds ``-march=native`` to the kernels that profit from wide vector units
+    (the stencil, gradient and marching-cubes kernels).  Off by default, so
+    that a built wheel runs on any x86-64 machine.
+
+The point-triangle kernel is always compiled with ``-ffp-contract=off``: it
+repeats numpy's arithmetic operation for operation, so both paths of
+convert.distance agree bit for bit; fused multiply-adds would round differently.
 """
+
+import os
+
 from setuptools import Extension, setup
 
-FLAGS = dict(extra_compile_args=["-O3", "-fopenmp"], extra_link_args=["-fopenmp"], optional=True)
-NATIVE = {**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-march=native"]}
+REQUIRED = os.environ.get("MESHLEVEL_REQUIRE_KERNELS", "") == "1"
+NATIVE_FLAGS = ["-march=native"] if os.environ.get("MESHLEVEL_NATIVE", "") == "1" else []
+
+FLAGS = dict(extra_compile_args=["-O3", "-fopenmp"], extra_link_args=["-fopenmp"], optional=not REQUIRED)
+VECTOR = {**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + NATIVE_FLAGS}
+NO_FMA = {**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-ffp-contract=off"]}
 
 setup(
     ext_modules=[
         Extension("meshlevel.implicit._stencil", ["meshlevel/implicit/_stencil.c"],
-                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **NATIVE),
+                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **VECTOR),
         Extension("meshlevel._gradient", ["meshlevel/_gradient.c"],
-                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **NATIVE),
-        Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **NATIVE),
+                  depends=["meshlevel/_conductance.h", "meshlevel/_buffers.h"], **VECTOR),
+        Extension("meshlevel.convert._marching", ["meshlevel/convert/_marching.c"], **VECTOR),
         Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], depends=["meshlevel/_buffers.h"],
                   **FLAGS),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], depends=["meshlevel/_buffers.h"], **FLAGS),
-        # no fused multiply-adds: the kernel repeats numpy's arithmetic bit for bit
         Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"], depends=["meshlevel/_buffers.h"],
-                  **{**FLAGS, "extra_compile_args": FLAGS["extra_compile_args"] + ["-ffp-contract=off"]}),
+                  **NO_FMA),
     ]
 )

@@ -17,12 +17,10 @@ from typing import Any
 
 import numpy as np
 
-try:  # union-find in C (meshlevel/_graph.c): spares the scipy.sparse.csgraph import
-    from . import _graph
-except ImportError:
-    _graph = None
-
+from ._kernels import load
 from .errors import DataError
+
+_graph = load("meshlevel._graph")  # union-find in C (meshlevel/_graph.c): spares the scipy.sparse.csgraph import
 
 __all__ = [
     "edges_unique",

@@ -21,10 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-try:  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
-    from . import _gradient
-except ImportError:
-    _gradient = None
+from ._kernels import load
+
+_gradient = load("meshlevel._gradient")  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
 
 
 @dataclass

@@ -1,29 +1,74 @@
+"""Test configuration: BLAS threads, the ``needs_kernels`` marker, and skips that fail in CI.
+
+* ``@pytest.mark.needs_kernels``: the test compares a compiled kernel with its
+  numpy fallback, so it needs every extension; it is skipped when
+  :func:`meshlevel._kernels.status` reports one missing (or
+  ``MESHLEVEL_NO_KERNELS=1``).  The fallback pass of ``make test`` deselects
+  these with ``-m "not needs_kernels"`` instead.
+* When ``CI`` is set (to anything but "" / "0" / "false") or
+  ``MESHLEVEL_NO_SKIPS=1``, a skipped test -- or a test module skipped at
+  collection, e.g. by ``pytest.importorskip`` -- is reported as a failure:
+  a missing dependency, kernel or data set must not let the run pass.
+  Expected failures (xfail) are not skips and are left alone.
+
+Shared meshes and exact answers are in ``helpers.py``.
+"""
+
 import os
 
-# one BLAS thread, as the CLI runs: OpenBLAS threads slow CG's small dot products 20× on 2 busy cores
+# one BLAS thread, as the CLI runs: OpenBLAS threads spin on CG's small dot products on busy cores
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np
-import pytest
+import pytest  # noqa: E402  (after the BLAS setting, which numpy reads at import)
 
 
-def random_mesh(seed: int = 0, n: int = 12):
-    """A perturbed, irregular flat-ish mesh with obtuse triangles and a boundary."""
-    from meshlevel.shapes import grid
-
-    rng = np.random.default_rng(seed)
-    V, F = grid(n, n, spacing=1.0 / (n - 1), triangulation="symmetric")
-    V = V + np.c_[rng.uniform(-0.3, 0.3, (len(V), 2)) / (n - 1), rng.uniform(-0.2, 0.2, len(V))]
-    return V, F
+def skips_fail() -> bool:
+    """Whether a skip must fail the run (CI, or MESHLEVEL_NO_SKIPS=1)."""
+    ci = os.environ.get("CI", "").strip().lower()
+    return ci not in ("", "0", "false", "no") or os.environ.get("MESHLEVEL_NO_SKIPS", "") == "1"
 
 
-def random_sphere(seed: int = 0, k: int = 2):
-    from meshlevel.shapes import icosphere
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "needs_kernels: compares the compiled kernels with their numpy fallbacks (needs every extension)"
+    )
 
-    rng = np.random.default_rng(seed)
-    V, F = icosphere(k)
-    V = V * rng.uniform(0.8, 1.2, (len(V), 1))
-    return V, F
+
+def pytest_collection_modifyitems(config, items):
+    from meshlevel._kernels import status
+
+    missing = [name for name, ok in status().items() if not ok]
+    if not missing:
+        return
+    skip = pytest.mark.skip(reason=f"compiled kernels not loaded: {', '.join(missing)}")
+    for item in items:
+        if "needs_kernels" in item.keywords:
+            item.add_marker(skip)
+
+
+def _as_failure(report, what: str) -> None:
+    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    report.outcome = "failed"
+    report.longrepr = (
+        f"{what} skipped, and skips fail this run (CI / MESHLEVEL_NO_SKIPS=1): {reason}\n"
+        "Install what it needs, or deselect it explicitly (-m / -k / --deselect)."
+    )
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and not hasattr(report, "wasxfail") and skips_fail():
+        _as_failure(report, item.nodeid)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and skips_fail():
+        _as_failure(report, f"module {collector.nodeid}")
 
 
 @pytest.fixture
@@ -31,13 +76,3 @@ def fsaverage5():
     nilearn = pytest.importorskip("nilearn")
     d = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5")
     return d
-
-
-def sphere_field(V):
-    x, y, z = V.T
-    return z + (x * x - y * y) + 3 * x * y * z
-
-
-def sphere_exact(V, t):
-    x, y, z = V.T
-    return np.exp(-2 * t) * z + np.exp(-6 * t) * (x * x - y * y) + 3 * np.exp(-12 * t) * x * y * z

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import sphere_exact, sphere_field
+from helpers import sphere_exact, sphere_field
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import sphere_field
+from helpers import sphere_field
 from meshlevel.convert.grid import grid_like
 from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
@@ -196,6 +196,7 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     assert "distances igl" in r.output and "sign rays" in r.output
 
 
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("crop", [0, 9])
 def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     """The compiled fold scan gives the numpy scan's fold voxels and narrowest gap, on a mesh of two
@@ -204,8 +205,6 @@ def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     import meshlevel.convert.folds as FO
     from meshlevel.convert.grid import Grid, grid_for_mesh
 
-    if FO._folds is None:
-        pytest.skip("C kernel not built")
     V, F = icosphere(3)
     h = 2.4 / 40
     V2 = np.concatenate([V, V * (1 - 1.5 * h)])

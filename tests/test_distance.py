@@ -11,7 +11,7 @@ from meshlevel.shapes import icosphere, torus
 
 igl = pytest.importorskip("igl")
 
-needs_kernel = pytest.mark.skipif(not distance_mod.KERNELS, reason="the compiled kernel _pointtri is not built")
+needs_kernel = pytest.mark.needs_kernels  # compares the compiled kernel _pointtri with the numpy octree
 
 #: "octree" is the compiled kernel when it is built; "numpy" forces the numpy octree.
 ENGINES = ["octree", "numpy", "igl"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import random_mesh, random_sphere
+from helpers import random_mesh, random_sphere
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
 from meshlevel.integrate import Problem, integrate

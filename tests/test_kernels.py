@@ -23,7 +23,7 @@ def _both(disc, U, monkeypatch):
     return J, J_ref, div, div_ref
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("channels", [1, 3])
 def test_kernels_equal_csr_on_mesh_and_band(channels, monkeypatch):
     rng = np.random.default_rng(3)
@@ -40,7 +40,7 @@ def test_kernels_equal_csr_on_mesh_and_band(channels, monkeypatch):
         assert np.abs(c).max() < 1e-10 * np.abs(div_ref).max()
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("flow", [Flow("tv", epsilon=0.05), Flow("perona-malik", kappa=0.7),
                                   Flow("perona-malik", kappa=0.7, pm_kind="rational"), Flow("beltrami", beta=0.3)])
 def test_fused_flow_rhs_equals_numpy_composition(flow, monkeypatch):
@@ -62,7 +62,7 @@ def test_fused_flow_rhs_equals_numpy_composition(flow, monkeypatch):
         assert np.array_equal(P.rhs(U), got)
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 def test_gershgorin_kernel_equals_numpy_bound(monkeypatch):
     """The compiled Gershgorin row sums give the numpy bound (from the local stiffnesses) to rounding,
     and the bound is above the true largest eigenvalue of M⁻¹K."""
@@ -83,7 +83,7 @@ def test_gershgorin_kernel_equals_numpy_bound(monkeypatch):
         assert lam <= got * (1 + 1e-12)
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 def test_union_find_components_equal_scipy(monkeypatch):
     import meshlevel.diagnostics as diag
 
@@ -109,7 +109,7 @@ def test_union_find_components_equal_scipy(monkeypatch):
     assert len(set(zip(l1.tolist(), l2.tolist()))) == c1
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 def test_region_sign_fill_equals_ndimage(monkeypatch):
     """Compiled fill of the regions the band separates against the scipy.ndimage.label path: a shell
     band (inside, outside, and a pocket of outside voxels enclosed in the band) and random bands."""
@@ -147,7 +147,7 @@ def test_region_sign_fill_equals_ndimage(monkeypatch):
     assert np.array_equal(got, ref) and (ref[~inband] == -1).any() and (ref[~inband] == 1).any()
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("channels", [0, 1, 3])
 def test_coo_operator_products_equal_bincount(channels, monkeypatch):
     """The compiled CSR product of the numpy-only stiffness against its np.bincount form, for the
@@ -168,7 +168,7 @@ def test_coo_operator_products_equal_bincount(channels, monkeypatch):
         assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 def test_compiled_topology_equals_numpy(monkeypatch):
     """Components and Euler characteristic by the compiled counting (meshlevel/_graph.c mesh_topology)
     against the sort-based numpy count: a sphere, a torus, a disk with a hole's worth of faces removed,
@@ -193,7 +193,7 @@ def test_compiled_topology_equals_numpy(monkeypatch):
         assert got["components"] == comp and (chi is None or got["euler_characteristic"] == chi)
 
 
-@pytest.mark.skipif(DM._gradient is None, reason="C kernels not built")
+@pytest.mark.needs_kernels
 def test_compiled_edge_groups_equal_numpy(monkeypatch):
     """Unique edges and half-edge grouping by the compiled counting sort against the argsort of edge
     keys: the same edges in the same order, the same edge per half-edge, groups holding the same

@@ -8,7 +8,7 @@ import meshlevel.convert.marching_cubes as MC
 from meshlevel.convert.marching_cubes import marching_cubes
 from meshlevel.diagnostics import topology
 
-needs_kernel = pytest.mark.skipif(MC._marching is None, reason="C kernel not built")
+needs_kernel = pytest.mark.needs_kernels  # the compiled marching cubes itself (_marching.c)
 
 
 def _grid(n=41):

@@ -226,6 +226,7 @@ def test_fsaverage5_pial_signs_agree(fsaverage5):
     assert np.array_equal(ref[rows], exact)
 
 
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("name", ["sphere3", "torus12", "torus48"])
 def test_compiled_pseudonormal_signs_equal_numpy(bands, name, monkeypatch):
     """The compiled pseudonormal signs (pseudonormals and voxel centres inside the kernel) against the
@@ -233,8 +234,6 @@ def test_compiled_pseudonormal_signs_equal_numpy(bands, name, monkeypatch):
     edge table."""
     import meshlevel.convert.sign as S
 
-    if S._pointtri is None:
-        pytest.skip("C kernels not built")
     v, f, bd, truth, _ = bands[name]
     tables = {}
     rep = mesh_report(v, f, quality=False, tables=tables)

@@ -27,10 +27,8 @@ def sphere_ls():
     return ls
 
 
-@pytest.fixture(params=["kernel", "numpy"])
+@pytest.fixture(params=[pytest.param("kernel", marks=pytest.mark.needs_kernels), "numpy"])
 def mode(request, monkeypatch):
-    if request.param == "kernel" and not stencil.KERNELS:
-        pytest.skip("C kernels not built")
     if request.param == "numpy":
         monkeypatch.setattr(stencil, "KERNELS", False)
     return request.param
@@ -83,9 +81,8 @@ def test_stencil_outside_band_is_refused(sphere_ls):
         TricubicExtension(ls, far)
 
 
+@pytest.mark.needs_kernels
 def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
-    if not stencil.KERNELS:
-        pytest.skip("C kernels not built")
     from meshlevel.integrate import integrate
 
     ls = sphere_ls
@@ -103,9 +100,8 @@ def test_fused_chebyshev_equals_numpy_series(sphere_ls, monkeypatch):
     assert np.abs(out["kernel"] - out["numpy"]).max() < 1e-12 * np.abs(out["numpy"]).max()
 
 
+@pytest.mark.needs_kernels
 def test_band_normals_kernel_equals_numpy(monkeypatch):
-    if not stencil.KERNELS:
-        pytest.skip("C kernels not built")
     import sys
 
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
@@ -122,7 +118,7 @@ def test_band_normals_kernel_equals_numpy(monkeypatch):
         assert np.abs(fast - slow).max() <= 1e-14 * np.abs(slow).max()  # FMAs may round differently
 
 
-@pytest.mark.skipif(not stencil.KERNELS, reason="C kernels not built")
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("flow", [Flow("tv", epsilon=0.05), Flow("perona-malik", kappa=0.7),
                                   Flow("perona-malik", kappa=0.7, pm_kind="rational"), Flow("beltrami", beta=0.3)])
 def test_flat_flow_kernel_equals_flat_discretization(sphere_ls, flow):

@@ -127,17 +127,14 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import DataError, UsageError
-from .grid import Grid, _check_mesh, _refuse_if_needed, default_max_memory, format_bytes
+from .._kernels import load
+from .grid import Grid, default_max_memory, format_bytes, refuse_if_needed
+from .mesh_check import check_mesh
 
-try:
-    from . import _pointtri  # type: ignore[attr-defined]
-
-    #: Whether the compiled kernel (meshlevel/convert/_pointtri.c) was built;
-    #: without it the "octree" engine runs in numpy (tests set it False to compare).
-    KERNELS = True
-except ImportError:  # no compiler at install time: the numpy engines
-    _pointtri = None
-    KERNELS = False
+_pointtri = load("meshlevel.convert._pointtri")
+#: Whether the compiled kernel (meshlevel/convert/_pointtri.c) is loaded;
+#: without it the "octree" engine runs in numpy (tests set it False to compare).
+KERNELS = _pointtri is not None
 
 __all__ = ["BandDistance", "band_distances", "closest_points_on_triangles", "ENGINES"]
 
@@ -209,6 +206,13 @@ class BandDistance:
     def ijk(self) -> np.ndarray:
         """(nb, 3) int64 voxel indices of the band voxels."""
         return self.grid.flat_to_ijk(self.index)
+
+    @property
+    def computed_points(self) -> np.ndarray | None:
+        """The (nb, 3) voxel centres if :meth:`points` has computed them already, else None (no work)."""
+        if self._points is None or self._points.shape[0] != self.index.shape[0]:
+            return None
+        return self._points
 
     def points(self) -> np.ndarray:
         """(nb, 3) world positions of the band voxel centres (computed once, read-only)."""
@@ -784,7 +788,7 @@ def band_distances(
         raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
     if not isinstance(grid, Grid):
         raise UsageError("band_distances needs a Grid (see meshlevel.convert.grid)")
-    v, f = _check_mesh(vertices, faces)
+    v, f = check_mesh(vertices, faces)
     if threads is None:
         threads = min(8, os.cpu_count() or 1)
     threads = max(1, int(threads))
@@ -817,7 +821,7 @@ def band_distances(
         index, dist, face, bary, closest = _kernel(v, f, grid, float(band) * grid.h, stats, threads)
         return _finish(index, dist, face, bary, closest, grid, band, stats, t_start)
     dims = "×".join(str(s) for s in grid.shape)
-    _refuse_if_needed(
+    refuse_if_needed(
         int(table + 100 * est_band + 100 * GROUP_PAIRS * (threads + 2)), limit,
         f"the band of the grid {dims} (~{est_band:.3g} voxels)", "use a larger --voxel-size",
     )

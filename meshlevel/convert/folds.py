@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..implicit.band_index import axis_neighbors
 from ..levelset import LevelSet
 
-try:  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
-    from . import _folds
-except ImportError:
-    _folds = None
+from .._kernels import load
+
+_folds = load("meshlevel.convert._folds")  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
 
 
 def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
@@ -48,8 +48,6 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
             np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
             fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
-    from ..implicit.band import axis_neighbors
-
     forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []

@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DataError, UsageError
+from .mesh_check import check_mesh
+from .rays import RayScene
 
 __all__ = [
     "Grid",
@@ -55,6 +57,7 @@ __all__ = [
     "default_voxel_size",
     "sheet_separation",
     "format_bytes",
+    "refuse_if_needed",
 ]
 
 #: Fraction of physical memory a single dense allocation may use by default.
@@ -256,7 +259,13 @@ def parse_memory_size(text: str | int | float) -> int:
     return int(value)
 
 
-def _refuse_if_needed(need: int, limit: int | None, what: str, advice: str) -> int:
+def refuse_if_needed(need: int, limit: int | None, what: str, advice: str) -> int:
+    """Raise DataError when ``need`` bytes exceed ``limit`` (default :func:`default_max_memory`); else return need.
+
+    ``what`` names the allocation and ``advice`` the first remedy in the
+    one-line message ("{what} would need 3.1 GiB (limit 2.0 GiB): {advice} or
+    raise --max-memory").
+    """
     limit = default_max_memory() if limit is None else int(limit)
     if need > limit:
         raise DataError(
@@ -292,37 +301,10 @@ def check_memory(grid: Grid, bytes_per_voxel: float, max_memory_bytes: int | Non
     """
     need = int(math.ceil(grid.n_voxels * float(bytes_per_voxel)))
     dims = "×".join(str(s) for s in grid.shape)
-    return _refuse_if_needed(need, max_memory_bytes, f"the grid {dims}", "use a larger --voxel-size")
+    return refuse_if_needed(need, max_memory_bytes, f"the grid {dims}", "use a larger --voxel-size")
 
 
 # ---------------------------------------------------------------- construction
-def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Validated float64 vertices and int64 faces; DataError on empty/NaN/out-of-range input."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise DataError(f"vertices must be #V by 3, got shape {v.shape}")
-    if f.size == 0 or len(v) == 0:
-        raise DataError("the mesh is empty (no faces): there is no surface to convert")
-    if f.ndim != 2 or f.shape[1] != 3:
-        raise DataError(f"faces must be triangles (#F by 3), got shape {f.shape}")
-    if not np.issubdtype(f.dtype, np.integer):
-        if not np.all(np.isfinite(f)) or np.any(f != np.round(f)):
-            raise DataError("face indices must be integers")
-    f = f.astype(np.int64, copy=False)
-    if f.min() < 0 or f.max() >= len(v):
-        raise DataError(
-            f"faces refer to vertex {int(f.max()) if f.max() >= len(v) else int(f.min())} "
-            f"but the mesh has {len(v)} vertices"
-        )
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    if not np.all(np.isfinite(v[used])):
-        bad = int(np.count_nonzero(~np.all(np.isfinite(v[used]), axis=1)))
-        raise DataError(f"vertex coordinates contain NaN or infinity ({bad} vertices)")
-    return v, f
-
-
 def sheet_separation(
     vertices: np.ndarray, faces: np.ndarray, max_faces: int = 50_000, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -344,9 +326,7 @@ def sheet_separation(
     inward : (k',) float64
         Same on the other side (a plate's thickness for a closed mesh).
     """
-    from .sign import _RayScene
-
-    v, f = _check_mesh(vertices, faces)
+    v, f = check_mesh(vertices, faces)
     if len(f) > max_faces:
         f = f[np.sort(np.random.default_rng(seed).choice(len(f), max_faces, replace=False))]
     x = v[f]
@@ -355,7 +335,7 @@ def sheet_separation(
     ln = np.sqrt(np.einsum("ij,ij->i", n, n))
     ok = ln > 0
     c, n = c[ok], n[ok] / ln[ok, None]
-    scene = _RayScene(v, np.asarray(faces, dtype=np.int64))
+    scene = RayScene(v, np.asarray(faces, dtype=np.int64))
     out = []
     for sgn in (1.0, -1.0):
         t, prim = scene.first_hit(c, sgn * n, start=scene.eps)
@@ -375,7 +355,7 @@ def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.
     reason : str
         The candidates and which one won, for reports.
     """
-    v, f = _check_mesh(vertices, faces)
+    v, f = check_mesh(vertices, faces)
     used = np.flatnonzero(np.bincount(np.asarray(f).ravel()))  # sorted used vertices; np.unique hashes slowly
     ext = np.ptp(v[used], axis=0)
     L = float(ext.max())
@@ -449,7 +429,7 @@ def grid_for_mesh(
     DataError
         Empty mesh, NaN coordinates.
     """
-    v, f = _check_mesh(vertices, faces)
+    v, f = check_mesh(vertices, faces)
     if not band > 0 or not math.isfinite(band):
         raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
     need_margin = int(math.ceil(band)) + 2

@@ -31,10 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from . import _marching
-except ImportError:  # optional extension not built
-    _marching = None
+from .._kernels import load
+
+_marching = load("meshlevel.convert._marching")  # None: scikit-image's marching cubes
 
 
 def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

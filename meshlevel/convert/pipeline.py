@@ -20,15 +20,13 @@ import time as _time
 
 import numpy as np
 
+from .._kernels import load
 from ..errors import DataError, UsageError
 from ..levelset import LevelSet
 from ..surface import Surface
 from .grid import Grid, check_memory
 
-try:  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
-    from .. import _graph
-except ImportError:
-    _graph = None
+_graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
 
 def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -> dict:
@@ -169,8 +167,8 @@ def mesh_to_levelset(
         kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
         provenance={"source": surface.source},
     )
-    if bd._points is not None:  # the sign step computed them: spare the smoothing a second pass
-        ls.remember_band_points(bd._points)
+    if bd.computed_points is not None:  # the sign step computed them: spare the smoothing a second pass
+        ls.remember_band_points(bd.computed_points)
     timings["total"] = _time.perf_counter() - t0
     report = {
         "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing], "affine": grid.affine.tolist(),

@@ -79,7 +79,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import DataError, UsageError
-from .distance import _pointtri  # the compiled kernels, or None
+from .._kernels import load
+from .grid import check_memory
+from .mesh_check import check_mesh
+from .rays import RayScene
+
+_pointtri = load("meshlevel.convert._pointtri")  # the compiled pseudonormal signs, or None
 
 __all__ = [
     "METHODS",
@@ -113,12 +118,6 @@ RAY_DIRECTIONS = _directions(7)
 
 
 # ---------------------------------------------------------------- helpers
-def _check(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from .grid import _check_mesh
-
-    return _check_mesh(vertices, faces)
-
-
 def _unit_rows(x: np.ndarray) -> np.ndarray:
     n = np.sqrt(np.einsum("ij,ij->i", x, x))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -299,60 +298,6 @@ def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
 
 
 # ---------------------------------------------------------------- rays
-class _RayScene:
-    """An Embree scene of the mesh, float32 around the bounding-box centre."""
-
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
-        from embreex import mesh_construction, rtcore_scene
-
-        v = np.asarray(vertices, dtype=np.float64)
-        f = np.asarray(faces, dtype=np.int64)
-        used = np.flatnonzero(np.bincount(np.asarray(f).ravel()))  # sorted used vertices; np.unique hashes slowly
-        lo, hi = v[used].min(axis=0), v[used].max(axis=0)
-        self.centre = 0.5 * (lo + hi)
-        self.scale = float(max(np.max(hi - lo), 1e-300))
-        #: Step past a hit before casting again: ~16 float32 ulps of the scene size.
-        self.eps = 2e-6 * self.scale
-        self.scene = rtcore_scene.EmbreeScene()
-        mesh_construction.TriangleMesh(
-            scene=self.scene,
-            vertices=np.ascontiguousarray(v - self.centre, dtype=np.float32),
-            indices=np.ascontiguousarray(f, dtype=np.int32),
-        )
-
-    def first_hit(self, origins: np.ndarray, directions: np.ndarray, start: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Distance along each ray (from ``origins + start * dir``) to the first hit, and the face (-1: none)."""
-        o = np.asarray(origins, dtype=np.float64) - self.centre + start * np.asarray(directions)
-        r = self.scene.run(o.astype(np.float32), np.asarray(directions, dtype=np.float32), output=1)
-        return r["tfar"].astype(np.float64) + start, np.asarray(r["primID"], dtype=np.int64)
-
-    def crossings(self, origins: np.ndarray, direction: np.ndarray, max_hits: int = 10_000) -> np.ndarray:
-        """Number of faces each ray from ``origins`` along one ``direction`` crosses."""
-        o = np.asarray(origins, dtype=np.float64) - self.centre
-        n = len(o)
-        d = np.broadcast_to(np.asarray(direction, dtype=np.float64), (n, 3))
-        count = np.zeros(n, dtype=np.int64)
-        t = np.zeros(n)
-        last = np.full(n, -1, dtype=np.int64)
-        live = np.arange(n)
-        d32 = np.ascontiguousarray(d, dtype=np.float32)
-        for _ in range(max_hits):
-            if len(live) == 0:
-                break
-            org = (o[live] + t[live, None] * d[live]).astype(np.float32)
-            r = self.scene.run(org, d32[live], output=1)
-            prim = np.asarray(r["primID"], dtype=np.int64)
-            hit = prim >= 0
-            live, prim, tf = live[hit], prim[hit], r["tfar"][hit].astype(np.float64)
-            # The same face again right away is the hit we stepped past, seen
-            # again through float32 rounding: move on without counting it.
-            fresh = prim != last[live]
-            count[live[fresh]] += 1
-            last[live] = prim
-            t[live] += tf + self.eps
-        return count
-
-
 def ray_votes(
     vertices: np.ndarray, faces: np.ndarray, points: np.ndarray,
     directions: np.ndarray | None = None, stop_at: int | None = None,
@@ -381,7 +326,7 @@ def ray_votes(
     k = len(dirs)
     stop = k // 2 + 1 if stop_at is None else int(stop_at)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    scene = _RayScene(vertices, faces)
+    scene = RayScene(vertices, faces)
     inside = np.zeros(len(p), dtype=np.int64)
     cast = np.zeros(len(p), dtype=np.int64)
     todo = np.arange(len(p))
@@ -408,8 +353,6 @@ def _floodfill(
     import scipy.ndimage as ndi
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
-
-    from .grid import check_memory
 
     if grid is None or index is None or distance is None:
         raise UsageError("the floodfill sign needs the grid, the band's voxel indices and distances")
@@ -597,7 +540,7 @@ def signs(
     """
     if method not in METHODS:
         raise UsageError(f"unknown sign method {method!r}; choose one of {', '.join(METHODS)}")
-    v, f = _check(vertices, faces)
+    v, f = check_mesh(vertices, faces)
     if points is None:
         if grid is None or index is None:
             raise UsageError("signs needs the query points, or the grid and the voxel indices")

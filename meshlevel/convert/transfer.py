@@ -26,10 +26,14 @@ import os
 
 import numpy as np
 
+from .._kernels import load
 from ..levelset import LevelSet
 from ..surface import Surface
+from .distance import DEGENERATE_REL, closest_points_on_triangles
 from .folds import count_folds
 from .sample import sample_band
+
+_pointtri = load("meshlevel.convert._pointtri")  # the compiled near-point search, or None
 
 
 def _stats(d: np.ndarray, h: float) -> dict:
@@ -49,9 +53,7 @@ def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarra
     the kernel is missing, the level set has no closest-triangle table, or some point's nearest
     voxel is not a band voxel (then the caller's tree answers).
     """
-    from .distance import DEGENERATE_REL, KERNELS, _pointtri
-
-    if not KERNELS or ls.closest_face is None or len(points) == 0 or len(F) == 0:
+    if _pointtri is None or ls.closest_face is None or len(points) == 0 or len(F) == 0:
         return None
     # d(p) ≤ |p − v| + d(v) for the nearest voxel centre v, exact where v is a band voxel (|ψ| ≤ W h;
     # outside the band ψ is clamped and bounds nothing)
@@ -97,8 +99,6 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
         return np.sqrt(d2)
     except ImportError:
         pass
-    from .distance import closest_points_on_triangles
-
     # vertex → incident faces, as CSR
     order = np.argsort(F.ravel(), kind="stable")
     vf_faces = order // 3

@@ -1,13 +1,5 @@
-"""Band-voxel bookkeeping shared by the implicit discretizations.
+"""Normals and the forward-difference gradient on the band, shared by the implicit discretizations.
 
-lookup(ls, ijk) -> (...,) int64
-    Position in ``ls.band_index`` of each voxel index triple (..., 3), −1 for
-    voxels outside the band or outside the grid.
-shifted(ls, axis, step) -> (#B,) int32
-    Band position of the voxel ``step`` voxels along ``axis``, −1 if absent.
-axis_neighbors(ls, sign), forward_neighbors(ls) -> (#B, 3) int32
-    Band position of the ±1 neighbour along each voxel axis, −1 if absent
-    (cached on the level set, read-only).
 band_normals(ls) -> (#B, 3) float64
     N = ∇ψ in world coordinates at the band voxels, by central differences
     where both axis neighbours are in the band, second-order one-sided
@@ -22,7 +14,8 @@ convert.pipeline) store ψ as exactly ±(W+1)h outside the band, not the true
 distance, so a central difference reaching outside would be off by up to
 0.35 in N there (and the closest points x − ψN/|N|² by a third of a voxel).
 
-See also: projection, closest_point, meshlevel.levelset.LevelSet.
+See also: band_index (positions, neighbours), projection, closest_point,
+meshlevel.levelset.LevelSet.
 
 Known bugs: at a kink of ψ inside the band (medial axis, e.g. the centre of
 a sphere when the band is wider than its radius) N may vanish; |N| is then
@@ -35,111 +28,14 @@ import numpy as np
 
 from ..discretization import Discretization
 from ..levelset import LevelSet
+from . import stencil
+from .band_index import axis_neighbors, forward_neighbors, lookup, position_map, shifted
+
+__all__ = ["MIN_NORM", "band_normals", "voxel_volume", "forward_discretization",
+           # re-exported from band_index, where they live
+           "lookup", "shifted", "axis_neighbors", "forward_neighbors"]
 
 MIN_NORM = 1e-2  # |∇ψ| ≈ 1 for a distance; below this the voxel sits on a kink of ψ
-
-
-def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
-    """Band positions of voxel indices.
-
-    Parameters
-    ----------
-    ls : LevelSet
-    ijk : (..., 3) int
-        Voxel index triples (may lie outside the grid).
-
-    Returns
-    -------
-    pos : (...,) int64
-        Index into ``ls.band_index`` (and so into band data), −1 when the
-        voxel is not a band voxel.
-    """
-    ijk = np.asarray(ijk, dtype=np.int64)
-    shape = np.array(ls.shape, dtype=np.int64)
-    inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
-    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
-    flat = np.where(inside, ijk @ strides, 0)
-    pmap = _position_map(ls)
-    if pmap is not None:
-        return np.where(inside, pmap[flat], -1).astype(np.int64)
-    return _find(ls.band_index, flat, inside)
-
-
-DENSE_MAP_MAX_BYTES = 1 << 30
-
-
-def _position_map(ls: LevelSet):
-    """A dense box → band-position map (int32, −1 outside the band), cached on the level set.
-
-    One gather per lookup instead of a binary search into the band index: the
-    searches were half the set-up time of the closest-point operators (8.7 s of
-    17.5 s at 2.7M band voxels). Skipped (None) when the box would need more than
-    DENSE_MAP_MAX_BYTES.
-    """
-    n = int(np.prod(ls.shape))
-    if 4 * n > DENSE_MAP_MAX_BYTES or ls.n_band >= 2**31:
-        return None
-    cached = ls.__dict__.get("_position_map")
-    if cached is not None and cached[0] is ls.band_index:
-        return cached[1]
-    pmap = np.full(n, -1, dtype=np.int32)
-    pmap[ls.band_index] = np.arange(ls.n_band, dtype=np.int32)
-    ls.__dict__["_position_map"] = (ls.band_index, pmap)
-    return pmap
-
-
-def _find(band_index: np.ndarray, flat: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Positions of flat voxel indices in the sorted band index (−1: absent or not valid)."""
-    if band_index.size == 0:
-        return np.full(flat.shape, -1, dtype=np.int64)
-    pos = np.minimum(np.searchsorted(band_index, flat), band_index.size - 1)
-    return np.where(valid & (band_index[pos] == flat), pos, -1).astype(np.int64)
-
-
-def _cached(ls: LevelSet, key: str, make):
-    """A per-level-set cache entry, valid while ``ls.band_index`` is the same array."""
-    hit = ls.__dict__.get(key)
-    if hit is not None and hit[0] is ls.band_index:
-        return hit[1]
-    value = make()
-    if isinstance(value, np.ndarray):
-        value.setflags(write=False)  # shared by every caller
-    ls.__dict__[key] = (ls.band_index, value)
-    return value
-
-
-def shifted(ls: LevelSet, axis: int, step: int) -> np.ndarray:
-    """(#B,) band positions of the voxels ``step`` voxels along ``axis`` from each band voxel, −1 if absent.
-
-    With the dense position map this is one gather per voxel (no index triples,
-    no search); the neighbour tables, normals and fold checks all go through it.
-    """
-    pmap = _position_map(ls)
-    stride = int(np.prod(ls.shape[axis + 1 :]))
-    # the voxel's index along the axis, by arithmetic on the flat index (unravel_index and stack of
-    # the whole (#B, 3) table cost 0.6 s at 2.3 M voxels)
-    column = _cached(ls, f"_ijk{axis}", lambda: (ls.band_index // stride % ls.shape[axis]).astype(np.int32))
-    if pmap is None:
-        e = np.zeros(3, dtype=np.int64)
-        e[axis] = step
-        return lookup(ls, ls.band_ijk() + e)
-    valid = (column >= -step) & (column < ls.shape[axis] - step)
-    flat = ls.band_index + step * stride
-    return np.where(valid, pmap[np.where(valid, flat, 0)], np.int32(-1))
-
-
-def axis_neighbors(ls: LevelSet, sign: int) -> np.ndarray:
-    """(#B, 3) band positions (int32, read-only, cached) of the ``sign`` (±1) neighbour along each axis, −1 if absent."""
-
-    def make():
-        return np.stack([shifted(ls, a, sign) for a in range(3)], axis=1).astype(np.int32)
-
-    return _cached(ls, f"_axis_neighbors{sign:+d}", make)
-
-
-def forward_neighbors(ls: LevelSet) -> np.ndarray:
-    """(#B, 3) band positions of the +1 neighbour along each voxel axis, −1 if absent."""
-    return axis_neighbors(ls, +1)
 
 
 def band_normals(ls: LevelSet) -> np.ndarray:
@@ -167,13 +63,9 @@ def _band_normals(ls: LevelSet) -> np.ndarray:
     shape = np.array(ls.shape)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     g = np.empty((ls.n_band, 3))
-    pmap = _position_map(ls)
-    from . import stencil
-
+    pmap = position_map(ls)
     if stencil.KERNELS and pmap is not None:  # the same formulas in one compiled pass
-        lonely = np.empty(ls.n_band, dtype=np.int8)
-        stencil._stencil.band_gradient(pmap, shape.astype(np.int64), np.ascontiguousarray(ls.band_index, dtype=np.int64),
-                                       f0, g, lonely)
+        lonely = stencil.band_gradient(pmap, ls.shape, ls.band_index, f0, g)
         for a in range(3):
             sel = np.flatnonzero(lonely & (1 << a))
             if sel.size:

@@ -116,8 +116,12 @@ from ..errors import DataError, UsageError
 from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
-from .band import _find, band_normals, forward_discretization, _position_map
+from .._kernels import load
 from . import stencil
+from .band import band_normals, forward_discretization
+from .band_index import axis_neighbors, find_positions, position_map
+
+_stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; stencil.KERNELS decides its use
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 ORDERS = (1, 3)
@@ -240,11 +244,11 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
         data[start : start + t.shape[0]] = np.einsum("pa,pb,pc->pabc", w[0], w[1], w[2]).reshape(-1, k**3)
         in_grid = np.all((base + lo >= 0) & (base + lo + k - 1 < shape), axis=1)
         flat = (np.where(in_grid[:, None], base, 0) @ strides)[:, None] + flat_off[None, :]
-        pmap = _position_map(ls)
-        if pmap is not None:  # one gather per stencil voxel (see band._position_map)
+        pmap = position_map(ls)
+        if pmap is not None:  # one gather per stencil voxel (see band_index.position_map)
             pos = np.where(in_grid[:, None], pmap[np.where(in_grid[:, None], flat, 0)], -1).astype(np.int64)
         else:
-            pos = _find(ls.band_index, flat, in_grid[:, None])
+            pos = find_positions(ls.band_index, flat, in_grid[:, None])
         missing = np.any(pos < 0, axis=1)
         bad += int(missing.sum())
         off_grid += int((~in_grid).sum())
@@ -367,7 +371,7 @@ class ClosestPointProblem(Problem):
         # the method's own error is ≥ 1e-5 of the data (sphere, 96³: 5.5e-5): a 1e-6 series tail needs
         # 30 % fewer terms than 1e-12 (pial: 67 against 96)
         B.tolerance = CHEBYSHEV_TOL_CPM
-        if stencil.KERNELS and isinstance(E, TricubicExtension):
+        if stencil.KERNELS and _stencil is not None and isinstance(E, TricubicExtension):
             # only the voxels some stencil reads (U) carry information: the recurrence runs on U, the
             # extension on U and its neighbours (what L reads); pial at 0.56 mm: 62 % and 75 % of the band.
             # The other rows of v, v_prev and out go stale, and nothing reads them but the final E.
@@ -385,8 +389,8 @@ class ClosestPointProblem(Problem):
                 W = work.get(C)
                 if W is None:
                     W = work[C] = np.zeros(v.shape)
-                stencil._stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
-                stencil._stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
+                _stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
+                _stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
             B.rows = (rows_u.size, rows_e.size)
@@ -442,8 +446,6 @@ def _reach_leaves(ls: LevelSet, mask: np.ndarray, layers: int) -> str | None:
     "grid" when some missing neighbour lies outside the grid box (a wider
     band would not help), "band" otherwise.
     """
-    from .band import axis_neighbors
-
     nbs = (axis_neighbors(ls, +1), axis_neighbors(ls, -1))
     shape = np.array(ls.shape)
     where = None

@@ -33,15 +33,12 @@ import numpy as np
 
 from ..errors import DataError
 from ..levelset import LevelSet
-from .band import _find, _position_map, axis_neighbors
+from .._kernels import load
+from .band_index import axis_neighbors, find_positions, position_map
 
-try:
-    from . import _stencil  # type: ignore[attr-defined]
-
-    KERNELS = True
-except ImportError:  # no compiler at install time: numpy/scipy paths
-    _stencil = None
-    KERNELS = False
+_stencil = load("meshlevel.implicit._stencil")
+#: Whether the C kernels are loaded (tests set it False to run the numpy/scipy paths).
+KERNELS = _stencil is not None
 
 _CHUNK = 1 << 18
 
@@ -87,6 +84,29 @@ def stencil_error(order: int, bad: int, off_grid: int, total: int, band: float) 
     )
 
 
+def band_gradient(pmap: np.ndarray, shape, band_index: np.ndarray, f0: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """The compiled pass of band.band_normals' difference formulas (needs the kernels).
+
+    Parameters
+    ----------
+    pmap : (nx ny nz,) int32, band_index.position_map
+    shape : 3 ints, the grid
+    band_index : (#B,) int64, sorted flat indices of the band voxels
+    f0 : (#B,) float64, ψ at the band voxels
+    g : (#B, 3) float64, filled with ∂ψ/∂i, ∂ψ/∂j, ∂ψ/∂k (index coordinates)
+
+    Returns
+    -------
+    lonely : (#B,) int8
+        Bit ``a`` set where axis ``a`` had no band neighbour on either side:
+        ``g[:, a]`` is left for the caller's fallback there.
+    """
+    lonely = np.empty(len(band_index), dtype=np.int8)
+    _stencil.band_gradient(pmap, np.asarray(shape, dtype=np.int64), np.ascontiguousarray(band_index, dtype=np.int64),
+                           f0, g, lonely)
+    return lonely
+
+
 def frac_weights(frac: np.ndarray) -> np.ndarray:
     """(#P, 12) wx | wy | wz: the tricubic Lagrange weights at fractional cell positions (#P, 3)."""
     return np.concatenate([axis_weights(frac[:, a], 3) for a in range(3)], axis=1)
@@ -123,7 +143,7 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray, with_weights: bool = False):
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
     a, b = np.meshgrid(np.arange(-1, 3), np.arange(-1, 3), indexing="ij")
     run_off = (a * strides[0] + b * strides[1] - 1).ravel()
-    pmap = _position_map(ls)
+    pmap = position_map(ls)
     starts = np.empty((P, 16), dtype=np.int32)
     frac = np.empty((P, 3))
     weights = np.empty((P, 12)) if with_weights else None
@@ -148,7 +168,7 @@ def tricubic_runs(ls: LevelSet, points: np.ndarray, with_weights: bool = False):
             first, last = pmap[flat].astype(np.int64), pmap[flat + 3].astype(np.int64)
         else:
             valid = np.broadcast_to(in_grid[:, None], flat.shape)
-            first, last = _find(ls.band_index, flat, valid), _find(ls.band_index, flat + 3, valid)
+            first, last = find_positions(ls.band_index, flat, valid), find_positions(ls.band_index, flat + 3, valid)
         # the run is whole iff its ends are 3 apart in the sorted band
         ok = np.all((first >= 0) & (last == first + 3), axis=1) & in_grid
         bad += int((~ok & in_grid).sum())

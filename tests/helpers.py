@@ -1,0 +1,45 @@
+"""Meshes and exact answers shared by the tests (import as a module: ``from helpers import sphere_field``).
+
+random_mesh(seed, n) -> (V, F)
+    A perturbed n by n grid of the unit square: irregular, obtuse triangles, a boundary.
+random_sphere(seed, k) -> (V, F)
+    icosphere(k) with each vertex's radius scaled by a factor in [0.8, 1.2].
+sphere_field(V) -> (#V,)
+    z + (x² − y²) + 3xyz: spherical harmonics of degrees 1, 2 and 3 on the unit sphere.
+sphere_exact(V, t) -> (#V,)
+    Its heat flow on the unit sphere at time t: degree l decays as exp(−l(l+1) t).
+"""
+
+import numpy as np
+
+
+def random_mesh(seed: int = 0, n: int = 12):
+    """A perturbed, irregular flat-ish mesh with obtuse triangles and a boundary."""
+    from meshlevel.shapes import grid
+
+    rng = np.random.default_rng(seed)
+    V, F = grid(n, n, spacing=1.0 / (n - 1), triangulation="symmetric")
+    V = V + np.c_[rng.uniform(-0.3, 0.3, (len(V), 2)) / (n - 1), rng.uniform(-0.2, 0.2, len(V))]
+    return V, F
+
+
+def random_sphere(seed: int = 0, k: int = 2):
+    """icosphere(k) with radii scaled by uniform factors in [0.8, 1.2] (seeded)."""
+    from meshlevel.shapes import icosphere
+
+    rng = np.random.default_rng(seed)
+    V, F = icosphere(k)
+    V = V * rng.uniform(0.8, 1.2, (len(V), 1))
+    return V, F
+
+
+def sphere_field(V):
+    """z + (x² − y²) + 3xyz at the rows of V (#V by 3)."""
+    x, y, z = V.T
+    return z + (x * x - y * y) + 3 * x * y * z
+
+
+def sphere_exact(V, t):
+    """sphere_field under the heat flow on the unit sphere at time t (eigenvalues l(l+1) = 2, 6, 12)."""
+    x, y, z = V.T
+    return np.exp(-2 * t) * z + np.exp(-6 * t) * (x * x - y * y) + 3 * np.exp(-12 * t) * x * y * z
