@@ -6,7 +6,14 @@ PY      = $(VENV)/bin/python
 ML      = $(VENV)/bin/meshlevel
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test bench env clean sample-data
+.PHONY: demo test test-kernels test-fallback lint bench env clean sample-data
+
+# The tests the fallback pass runs again with MESHLEVEL_NO_KERNELS=1: the ones that check exact or
+# reference answers through code with a compiled path (operators, implicit, convert). Tests marked
+# needs_kernels compare kernel against fallback and are deselected there.
+FALLBACK_TESTS = tests/test_operators.py tests/test_heat_sphere.py tests/test_flows.py tests/test_implicit.py \
+                 tests/test_stencil.py tests/test_convert.py tests/test_distance.py tests/test_sign.py \
+                 tests/test_grid.py tests/test_extract.py tests/test_marching_cubes.py tests/test_knot.py
 
 env: $(STAMP)
 
@@ -15,7 +22,8 @@ $(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch]
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
-	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, each run would compile the sources (~50 ms)
+	$(PY) -m pip install -q 'ruff>=0.6'
+	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, every run would compile the sources again
 	$(PY) -m compileall -q meshlevel cli > /dev/null
 	touch $(STAMP)
 
@@ -51,8 +59,19 @@ demo: $(STAMP)
 	    --backend both --report demo_out/sphere_heat_both.json
 	@echo "demo outputs and JSON reports are in demo_out/"
 
-test: $(STAMP)
-	$(PY) -m pytest -n 2 tests
+# make test: every test with the kernels required (a kernel that does not build or import fails the
+# run), then the fallback pass without them. CI (CI=true, .ci/run) also turns skips into failures.
+test: export MESHLEVEL_REQUIRE_KERNELS = 1
+test: test-kernels test-fallback
+
+test-kernels: $(STAMP)
+	MESHLEVEL_REQUIRE_KERNELS=1 $(PY) -m pytest -n 2 tests
+
+test-fallback: $(STAMP)
+	MESHLEVEL_NO_KERNELS=1 $(PY) -m pytest -n 2 -m "not needs_kernels" $(FALLBACK_TESTS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

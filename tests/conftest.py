@@ -19,7 +19,7 @@ import os
 # one BLAS thread, as the CLI runs: OpenBLAS threads spin on CG's small dot products on busy cores
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import pytest  # noqa: E402  (after the BLAS setting, which numpy reads at import)
+import pytest
 
 
 def skips_fail() -> bool:

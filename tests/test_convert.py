@@ -6,16 +6,15 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
-
 from helpers import sphere_field
-from meshlevel.convert.grid import grid_like
+from meshlevel_cli.main import main
+
 from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
-from meshlevel_cli.main import main
 
 
 def run(*args):
@@ -36,7 +35,8 @@ def test_round_trip_icosphere_default_grid(ico5):
     g = t["geometry"]
     print(f"\nmust-show 4: icosphere(5), default grid {'×'.join(map(str, ls.shape))} ({ls.n_band} band voxels): "
           f"data {100 * t['data']['u']['relative_rms']:.3f} % relative RMS, input vertices → ψ=0 RMS "
-          f"{g['input_to_levelset']['rms'] / h:.4f} h, new vertices → mesh RMS {g['extracted_to_input']['rms'] / h:.4f} h "
+          f"{g['input_to_levelset']['rms'] / h:.4f} h, "
+          f"new vertices → mesh RMS {g['extracted_to_input']['rms'] / h:.4f} h "
           f"(max {g['extracted_to_input']['max'] / h:.4f} h), topology {t['topology']}")
     assert t["data"]["u"]["relative_rms"] <= 0.005  # measured 0.10 %
     assert t["geometry"]["input_to_levelset"]["rms"] <= 0.05 * h  # measured 0.011 h
@@ -129,7 +129,7 @@ def test_bad_input(tmp_path, case, code, ico5):
     elif case == "nan":
         V = ico5.vertices.copy()
         V[3] = np.nan
-        (tmp_path / "n.off").write_text("OFF\n%d %d 0\n" % (len(V), len(ico5.faces))
+        (tmp_path / "n.off").write_text(f"OFF\n{len(V)} {len(ico5.faces)} 0\n"
                                         + "\n".join(" ".join(map(str, v)) for v in V) + "\n"
                                         + "\n".join("3 " + " ".join(map(str, f)) for f in ico5.faces) + "\n")
         args[1] = tmp_path / "n.off"

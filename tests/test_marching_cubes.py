@@ -71,7 +71,10 @@ def test_noise_volume_is_closed_away_from_the_box_and_matches_skimage():
     _, dirc = _edge_counts(v, f)
     assert np.all(dirc == 1)
     open_ = u[cnt == 1]
-    on_box = lambda p: np.any((p == 0) | (p == np.array(psi.shape) - 1), axis=1)
+
+    def on_box(p):
+        return np.any((p == 0) | (p == np.array(psi.shape) - 1), axis=1)
+
     assert open_.size > 0 and np.all(on_box(v[open_ // n]) & on_box(v[open_ % n]))  # open only at the box
     # the grid-edge vertices are skimage's (it computes them in float32), both ways; the centre
     # vertices each side adds for its ambiguous cells differ

@@ -126,8 +126,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import DataError, UsageError
 from .._kernels import load
+from ..errors import UsageError
 from .grid import Grid, default_max_memory, format_bytes, refuse_if_needed
 from .mesh_check import check_mesh
 
@@ -543,7 +543,10 @@ def _group_work(s: _Setup, axis: int, tris: np.ndarray, with_d2: bool = True):
             out_d.append(d2[keep])
         out_b.append(((i >> _BRICK_SHIFT) * nb[1] + (j >> _BRICK_SHIFT)) * nb[2] + (k >> _BRICK_SHIFT))
         out_l.append((((i & _MASK) << _BRICK_SHIFT) | (j & _MASK)) << _BRICK_SHIFT | (k & _MASK))
-    cat = (lambda xs, dt: np.concatenate(xs) if xs else np.zeros(0, dt))
+
+    def cat(xs, dt):
+        return np.concatenate(xs) if xs else np.zeros(0, dt)
+
     return n_pairs, cat(out_t, np.int64), cat(out_b, np.int64), cat(out_l, np.int64), cat(out_d, np.float64)
 
 

@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernels import load
 from ..implicit.band_index import axis_neighbors
 from ..levelset import LevelSet
-
-from .._kernels import load
 
 _folds = load("meshlevel.convert._folds")  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
 
@@ -45,8 +44,8 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
             np.ascontiguousarray(ls.band_index, dtype=np.int64), np.asarray(ls.shape, dtype=np.int64),
             np.ascontiguousarray(face),
             np.ascontiguousarray(ls.closest_bary, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
-            np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
-            fold)
+            np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n),
+            np.asarray(ls.spacing, dtype=np.float64), fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
     forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)

@@ -365,7 +365,8 @@ def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.
     if L <= 0 or el.size == 0:
         raise DataError("the mesh has zero extent: all its vertices coincide")
     h_edge = float(np.median(el))
-    cands = {"median edge length": h_edge, f"1/{MIN_DEFAULT_RESOLUTION} of the longest side": L / MIN_DEFAULT_RESOLUTION}
+    cands = {"median edge length": h_edge,
+             f"1/{MIN_DEFAULT_RESOLUTION} of the longest side": L / MIN_DEFAULT_RESOLUTION}
     try:
         out, inn = sheet_separation(v, f)
         sep = np.concatenate([out, inn])
@@ -454,7 +455,9 @@ def grid_for_mesh(
         res = int(resolution)
         inner = res - 1 - 2 * margin
         if inner < 1:
-            raise UsageError(f"--resolution must be at least {2 * margin + 2} with a margin of {margin} voxels, got {resolution}")
+            raise UsageError(
+                f"--resolution must be at least {2 * margin + 2} with a margin of {margin} voxels, got {resolution}"
+            )
         if L <= 0:
             raise DataError("the mesh has zero extent: all its vertices coincide")
         h = L / inner

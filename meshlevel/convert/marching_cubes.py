@@ -54,6 +54,9 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
     if _marching is None:
         from skimage.measure import marching_cubes as skimage_mc
 
+        if not vol.min() < level < vol.max():  # scikit-image raises here; no crossing is an empty mesh
+            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+
         verts, faces, _, _ = skimage_mc(vol, level=level, gradient_direction="descent", allow_degenerate=False)
         verts, faces = verts.astype(np.float64), faces.astype(np.int64)
         e1, e2 = verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]]

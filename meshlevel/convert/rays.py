@@ -49,7 +49,9 @@ class RayScene:
             indices=np.ascontiguousarray(f, dtype=np.int32),
         )
 
-    def first_hit(self, origins: np.ndarray, directions: np.ndarray, start: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def first_hit(
+        self, origins: np.ndarray, directions: np.ndarray, start: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Distance along each ray (from ``origins + start * dir``) to the first hit, and the face (-1: none)."""
         o = np.asarray(origins, dtype=np.float64) - self.centre + start * np.asarray(directions)
         r = self.scene.run(o.astype(np.float32), np.asarray(directions, dtype=np.float32), output=1)

@@ -59,7 +59,8 @@ def _keys_weights(t: np.ndarray) -> np.ndarray:
     """(#P, 4) Catmull–Rom weights for offsets −1, 0, 1, 2 at fraction t."""
     t2, t3 = t * t, t * t * t
     return np.stack(
-        [-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0, -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2], axis=1
+        [-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0, -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2],
+        axis=1,
     )
 
 

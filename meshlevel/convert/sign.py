@@ -78,8 +78,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DataError, UsageError
 from .._kernels import load
+from ..errors import DataError, UsageError
 from .grid import check_memory
 from .mesh_check import check_mesh
 from .rays import RayScene
@@ -265,7 +265,9 @@ def _winding_direct(v: np.ndarray, f: np.ndarray, q: np.ndarray, budget: int = 1
     return out
 
 
-def winding_numbers(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, exact: bool | None = None) -> np.ndarray:
+def winding_numbers(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, exact: bool | None = None
+) -> np.ndarray:
     """Generalized winding numbers of points with respect to a triangle mesh.
 
     Parameters

@@ -152,7 +152,10 @@ def shifted(ls: LevelSet, axis: int, step: int) -> np.ndarray:
 
 
 def axis_neighbors(ls: LevelSet, sign: int) -> np.ndarray:
-    """(#B, 3) band positions (int32, read-only, cached) of the ``sign`` (±1) neighbour along each axis, −1 if absent."""
+    """(#B, 3) band positions (int32, read-only, cached) of the ``sign`` (±1) neighbour along each axis.
+
+    −1 where that neighbour is not a band voxel or lies outside the grid.
+    """
 
     def make():
         return np.stack([shifted(ls, a, sign) for a in range(3)], axis=1).astype(np.int32)

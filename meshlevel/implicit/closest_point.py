@@ -107,22 +107,22 @@ smooth data it is the O(h⁴) per step above.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
+from .._kernels import load
 from ..discretization import Discretization
 from ..errors import DataError, UsageError
 from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
-from .._kernels import load
 from . import stencil
 from .band import band_normals, forward_discretization
 from .band_index import axis_neighbors, find_positions, position_map
+from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 _stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; stencil.KERNELS decides its use
-from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)

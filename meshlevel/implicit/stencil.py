@@ -31,9 +31,9 @@ import math
 
 import numpy as np
 
+from .._kernels import load
 from ..errors import DataError
 from ..levelset import LevelSet
-from .._kernels import load
 from .band_index import axis_neighbors, find_positions, position_map
 
 _stencil = load("meshlevel.implicit._stencil")
@@ -273,7 +273,7 @@ class Laplacian7:
         self.shape = (n, n)
 
     @classmethod
-    def of(cls, ls: LevelSet) -> "Laplacian7 | None":
+    def of(cls, ls: LevelSet) -> Laplacian7 | None:
         if not orthogonal_axes(ls.affine) or ls.n_band >= 2**31:
             return None
         A = np.asarray(ls.affine, dtype=np.float64)[:3, :3]
