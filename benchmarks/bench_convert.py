@@ -44,7 +44,6 @@ import os
 import resource
 import subprocess
 import sys
-import time
 
 import _common as C
 

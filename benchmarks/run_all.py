@@ -95,7 +95,7 @@ def _environment(repeats: int) -> dict:
 
         py = bench_convert.openvdb_python()
         env["openvdb"] = bench_convert.openvdb_version(py) if py else None
-    except Exception:  # noqa: BLE001 - the environment record must not stop the run
+    except Exception:  # the environment record must not stop the run
         env["openvdb"] = None
     wb = C.wb_command_exe()
     if wb:

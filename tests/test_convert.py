@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from helpers import sphere_field
-from meshlevel_cli.main import main
 
 from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
@@ -15,6 +14,7 @@ from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
+from meshlevel_cli.main import main
 
 
 def run(*args):

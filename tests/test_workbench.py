@@ -28,6 +28,7 @@ def _gunzip(src, dst):
 
 def _cli(*args):
     from click.testing import CliRunner
+
     from meshlevel_cli.main import main
 
     res = CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)

@@ -1,0 +1,154 @@
+"""Every module of meshlevel and meshlevel_cli imports on its own, and the package has no import cycle.
+
+Each module is imported first in a fresh interpreter (one subprocess per module, batched in
+parallel): an import cycle shows up as an ImportError ("partially initialized module") for the
+module that enters the cycle at the wrong end, which an import of the whole package in the usual
+order hides.  A second test builds the graph of the imports between the packages' modules (from
+the source, ``ast``, deferred imports inside functions included) and asserts it has no cycle.
+The library never imports click (the CLI's job).
+"""
+
+import ast
+import importlib.util
+import os
+import pkgutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+import meshlevel
+import meshlevel_cli
+
+PACKAGES = {"meshlevel": meshlevel, "meshlevel_cli": meshlevel_cli}
+
+
+def _modules() -> list[str]:
+    names = []
+    for pkg_name, pkg in PACKAGES.items():
+        names.append(pkg_name)
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=pkg_name + "."):
+            names.append(info.name)
+    return sorted(names)
+
+
+MODULES = _modules()
+
+
+def _import_alone(name: str) -> tuple[str, int, str]:
+    code = f"import importlib, sys; importlib.import_module({name!r}); print('click' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return name, proc.returncode, (proc.stdout + proc.stderr).strip()
+
+
+@pytest.fixture(scope="module")
+def imported() -> dict[str, tuple[int, str]]:
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return {name: (rc, out) for name, rc, out in pool.map(_import_alone, MODULES)}
+
+
+def test_the_module_list_is_complete():
+    # the packages' own listing: an empty or truncated walk would make the next tests vacuous
+    assert "meshlevel.convert.distance" in MODULES and "meshlevel.implicit.band_index" in MODULES
+    assert "meshlevel_cli.main" in MODULES
+    assert len(MODULES) >= 40, MODULES
+
+
+@pytest.mark.parametrize("name", [m for m in MODULES if m.startswith("meshlevel.") or m == "meshlevel"])
+def test_library_module_imports_alone_without_click(imported, name):
+    rc, out = imported[name]
+    assert rc == 0, f"importing {name} first fails:\n{out}"
+    assert out.splitlines()[-1] == "False", f"{name} imports click (the library must not)"
+
+
+@pytest.mark.parametrize("name", [m for m in MODULES if m.startswith("meshlevel_cli")])
+def test_cli_module_imports_alone(imported, name):
+    rc, out = imported[name]
+    assert rc == 0, f"importing {name} first fails:\n{out}"
+
+
+def _imports(name: str, path: str, is_package: bool) -> set[str]:
+    """Modules of the two packages that ``name`` imports anywhere in its source.
+
+    Imports deferred into functions count too: deferring an import lets a cycle load, it does not
+    make the modules independent (the cycles this test was written for were such deferred imports).
+    """
+    with open(path, encoding="utf-8") as fh:
+        tree = ast.parse(fh.read(), path)
+    base = name if is_package else name.rpartition(".")[0]
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = base.split(".")
+                root = ".".join(parts[: len(parts) - node.level + 1])
+                mod = f"{root}.{node.module}" if node.module else root
+            else:
+                mod = node.module or ""
+            out.add(mod)
+            out.update(f"{mod}.{a.name}" for a in node.names)  # "from . import stencil"
+    return {m for m in out if m in MODULES and m != name}
+
+
+def _graph() -> dict[str, set[str]]:
+    g = {}
+    for name in MODULES:
+        path = importlib.util.find_spec(name).origin
+        if path.endswith(".py"):  # compiled extensions import nothing of ours
+            g[name] = _imports(name, path, os.path.basename(path) == "__init__.py")
+    return g
+
+
+def _cycles(g: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan, iterative)."""
+    index, low, on, stack, out = {}, {}, set(), [], []
+    counter = 0
+    for root in sorted(g):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(g.get(root, ()))))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        x = stack.pop()
+                        on.discard(x)
+                        comp.append(x)
+                        if x == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+            elif w not in index:
+                index[w] = low[w] = counter
+                counter += 1
+                stack.append(w)
+                on.add(w)
+                work.append((w, iter(sorted(g.get(w, ())))))
+            elif w in on:
+                low[v] = min(low[v], index[w])
+    return out
+
+
+def test_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+@pytest.mark.parametrize("package", ["meshlevel", "meshlevel_cli"])
+def test_no_import_cycles(package):
+    g = _graph()
+    cycles = [c for c in _cycles(g) if any(m == package or m.startswith(package + ".") for m in c)]
+    assert cycles == [], f"module-level import cycles: {cycles}"
