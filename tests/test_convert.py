@@ -110,10 +110,19 @@ def test_fsaverage5_topology_kept_and_folds_reported(name):
     fo = t["folds"]
     print(f"\nmust-show 4: fsaverage5 {name}, grid {'×'.join(map(str, ls.shape))}, h {ls.h:.3f}, sign "
           f"{rep['sign']['method']}: topology {t['topology']}, folds {fo['fold_voxels']} "
-          f"({100 * fo['fold_fraction']:.1f} %) band voxels see two sheets")
+          f"({100 * fo['fold_fraction']:.1f} %) band voxels see two sheets, narrowest gap "
+          f"{fo['narrowest_gap'] / ls.h:.2f} h")
     assert t["topology"]["before"]["euler_characteristic"] == 2
     assert t["topology"]["after"] == t["topology"]["before"], (t["topology"], rep["grid"]["shape"])
-    assert t["folds"]["fold_voxels"] is not None
+    # the default grid keeps touching bands to a few per cent of the band (grid.default_voxel_size: 95 % of
+    # the surface's sheet separations); measured 3.8 % (white) and 2.8 % (pial)
+    assert fo["band_voxels"] == ls.n_band and fo["fold_voxels"] == round(fo["fold_fraction"] * ls.n_band)
+    assert 0.01 < fo["fold_fraction"] < 0.06, fo
+    # a fold pair's closest points are more than a voxel apart, and two sheets whose bands overlap are
+    # closer than the band's width (2W + 1) h: the narrowest gap lies in between, and the voxel size
+    # that would separate the bands there is below the one used
+    assert ls.h < fo["narrowest_gap"] < (2 * ls.band + 1) * ls.h, fo
+    assert fo["voxel_size_to_avoid"] < ls.h
 
 
 @pytest.mark.parametrize("case,code", [("empty", 1), ("nan", 1), ("memory", 1), ("volume", 2), ("like", 2),
