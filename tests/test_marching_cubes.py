@@ -110,3 +110,61 @@ def test_fallback_is_skimage(monkeypatch):
 def test_refuses_flat_volume():
     with pytest.raises(ValueError, match="at least 2"):
         marching_cubes(np.zeros((1, 5, 5)))
+
+
+def _volumes():
+    (X, Y, Z), _ = _grid()
+    t1 = np.sqrt((np.sqrt((X - 0.4) ** 2 + Y**2) - 0.35) ** 2 + Z**2) - 0.15
+    t2 = np.sqrt((np.sqrt((X + 0.4) ** 2 + Y**2) - 0.35) ** 2 + Z**2) - 0.15
+    smooth = {
+        "sphere": np.sqrt(X**2 + Y**2 + Z**2) - 0.7,
+        "torus": np.sqrt((np.sqrt(X**2 + Y**2) - 0.6) ** 2 + Z**2) - 0.25,
+        "two spheres": np.minimum(np.sqrt((X - 0.45) ** 2 + Y**2 + Z**2), np.sqrt((X + 0.45) ** 2 + Y**2 + Z**2)) - 0.4,
+        "genus 2": np.minimum(t1, t2),
+        "plane through grid points": X.copy(),
+    }
+    import scipy.ndimage as ndi
+
+    rng = np.random.default_rng(0)
+    noise = {f"noise, sigma {s}": ndi.gaussian_filter(rng.standard_normal((40, 41, 42)), s) for s in (2.5, 1.5, 1.0)}
+    noise["white noise"] = rng.standard_normal((30, 31, 32))
+    return smooth, noise
+
+
+def _mc_topology(v, f, shape):
+    """Components, χ, and edges that are open (one face) away from the box or shared by > 2 faces."""
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = len(v)
+    keys, cnt = np.unique(np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1]), return_counts=True)
+    ends = np.stack([keys[cnt == 1] // n, keys[cnt == 1] % n])
+    on_box = np.any((np.abs(v) < 1e-9) | (np.abs(v - (np.array(shape) - 1)) < 1e-9), axis=1)
+    t = topology(v, f)
+    return {"components": t["components"], "euler_characteristic": t["euler_characteristic"],
+            "open_inside": int(np.sum(~(on_box[ends[0]] & on_box[ends[1]]))), "nonmanifold": int(np.sum(cnt > 2))}
+
+
+@needs_kernel
+def test_compiled_and_skimage_fallback_agree_on_topology(monkeypatch):
+    """Where the two marching cubes may differ: cells whose faces do not decide the surface. Lewiner's
+    fallback resolves them with a cell-interior test, the compiled one does not (its Known bugs), so on
+    rough volumes the fallback makes tunnels the compiled one lacks. Measured: identical on the five smooth
+    volumes; on noise (Gaussian-filtered at σ voxels) χ −66 vs −68 (σ 2.5), −271 vs −273 (1.5), −890 vs −938
+    (1.0) with the same components; white noise 101 vs 94 components, χ −4806 vs −5172. Both are closed and
+    manifold inside the box on every volume."""
+    smooth, noise = _volumes()
+    kernel = MC._marching
+    for name, psi in {**smooth, **noise}.items():
+        monkeypatch.setattr(MC, "_marching", kernel)
+        a = _mc_topology(*marching_cubes(psi), psi.shape)
+        monkeypatch.setattr(MC, "_marching", None)
+        b = _mc_topology(*marching_cubes(psi), psi.shape)
+        print(f"\nmarching cubes topology, {name}: compiled {a}, scikit-image {b}")
+        for t in (a, b):
+            assert t["open_inside"] == 0 and t["nonmanifold"] == 0, (name, t)
+        if name in smooth:
+            assert a == b, name
+        else:
+            # the fallback's extra tunnels lower χ (each by 2); only the ambiguous cells differ
+            assert a["euler_characteristic"] >= b["euler_characteristic"], name
+            assert (a["euler_characteristic"] - b["euler_characteristic"]) % 2 == 0
+            assert abs(a["components"] - b["components"]) <= 0.1 * a["components"], name

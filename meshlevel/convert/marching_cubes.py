@@ -25,6 +25,21 @@ See also: extract.extract_surface (world coordinates, fields), skimage.measure.m
 
 Known bugs: no cell-interior ambiguity test (a tunnel through one cell whose
 six faces do not show it is not generated), as in the original algorithm.
+scikit-image's fallback has one, so the two agree on components, Euler
+characteristic and closedness wherever the volume is smooth at the voxel
+scale (every level set of the tests), and differ on volumes rough at that
+scale: there the fallback has more tunnels (Gaussian-filtered noise,
+σ = 1 voxel: χ −938 against −890; tests/test_marching_cubes.py).
+
+References
+----------
+.. [1] W. E. Lorensen and H. E. Cline, "Marching cubes: a high resolution 3D
+   surface construction algorithm", SIGGRAPH Comput. Graph. 21(4), 163-169, 1987.
+.. [2] G. M. Nielson and B. Hamann, "The asymptotic decider: resolving the
+   ambiguity in marching cubes", Proc. IEEE Visualization 1991, 83-91.
+.. [3] T. Lewiner, H. Lopes, A. W. Vieira and G. Tavares, "Efficient
+   implementation of marching cubes' cases with topological guarantees",
+   J. Graphics Tools 8(2), 1-15, 2003 (scikit-image's algorithm).
 """
 
 from __future__ import annotations
