@@ -3,9 +3,9 @@
  * gradient(cols, grad, u, out, K, C)
  *     out[q, d, c] = sum_k grad[q, d, k] u[cols[q, k], c]
  *     cols #Q by K int64, grad #Q by 3 by K float64, u #N by C float64,
- *     out #Q by 3 by C float64. Rows split over OpenMP threads. Fast for
- *     C = 1 (three sums in registers: 1.8 ms against CSR's 2.8 ms on 305k
- *     band voxels); for C > 1 the CSR product is faster and is used.
+ *     out #Q by 3 by C float64. Rows split over OpenMP threads. Faster than
+ *     the CSR product for C = 1 (three sums in registers); for C > 1 the CSR
+ *     product is faster and is used (benchmarks/README.md).
  * divergence(cols, grad, weights, flux, out, K, C)
  *     out[n, c] = sum over (q, k) with cols[q, k] = n of
  *                 sum_d grad[q, d, k] weights[q] flux[q, d, c]
@@ -29,18 +29,18 @@
  *              weights[q] sum_l |grad_q[:, k] . grad_q[:, l]| s[cols[q, l]]
  *     (out overwritten): the row sums of |M^-1/2 K M^-1/2| before the outer
  *     scaling, for Discretization.lambda_max_bound, without the #Q by K by K
- *     local stiffnesses (7 s and 650 MB at 2.7 M band voxels). One thread.
+ *     local stiffnesses (#Q K^2 doubles). One thread.
  * csr_matvec(indptr, cols, vals, x, out, C)
  *     out[i, c] = sum_{p in indptr[i]..indptr[i+1]} vals[p] x[cols[p], c]: the
  *     products of Discretization's numpy-only COO stiffness (CooOperator),
  *     rows split over threads. indptr #N+1 int64, cols int64, vals float64.
- *     The heat series on a 164k-vertex mesh takes 27 of them: 134 ms by
- *     np.bincount, a few ms here, and no scipy.sparse import.
+ *     The Chebyshev heat series makes one per term: np.bincount's scatter
+ *     would dominate it, and there is no scipy.sparse import.
  *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
  * form reads an index per nonzero and the transposed product scatters
- * through a CSC view, 10.8 ms of a 22 ms Beltrami step on 401,584 band voxels.
+ * through a CSC view; these kernels read the stencils once, in place.
  * The callers check shapes and index ranges; these functions check buffer
  * sizes and that indices are below #N.
  */

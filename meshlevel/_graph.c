@@ -34,8 +34,8 @@
  *     and the vertices some face uses -- what diagnostics.topology returns.
  *
  * Why: scipy.sparse.csgraph.connected_components is as fast, but importing
- * scipy.sparse and csgraph costs 0.25-0.5 s, more than the whole topology
- * check of a marching-cubes mesh (diagnostics.connected_components falls back
+ * scipy.sparse and csgraph costs more than the whole topology check of a
+ * marching-cubes mesh (diagnostics.connected_components falls back
  * to scipy when this module is not built).
  */
 #define PY_SSIZE_T_CLEAN

@@ -7,7 +7,7 @@ convention as :class:`meshlevel.surface.Surface`.  Wrap them with
 ``Surface(*icosphere(4))``.
 
 Only numpy is used: these shapes are built in tests and benchmarks many times,
-and going through trimesh would cost its 1.5 s import for nothing.
+and going through trimesh would add its import to every one of them.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def icosphere(subdivisions: int, radius: float = 1.0) -> tuple[np.ndarray, np.nd
     for _ in range(subdivisions):
         # One midpoint per undirected edge: sorting each pair makes the two
         # half-edges of an edge identical, so np.unique shares the midpoint.
-        # (np.unique on a single int64 key is several times faster than on rows.)
+        # (one int64 key per edge: np.unique on rows would sort structured records)
         half = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
         keys, inverse = np.unique(half[:, 0] * len(v) + half[:, 1], return_inverse=True)
         inverse = inverse.reshape(-1)

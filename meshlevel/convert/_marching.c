@@ -174,7 +174,7 @@ static int build_tables(void)
         NCENTER[cfg] = 0;
         if (c == 0 || c == 255) continue;
         /* join bits of faces that are not ambiguous change nothing: such a configuration is a copy
-         * of the one without them, built earlier (a smaller number); 50x less work at import */
+         * of the one without them, built earlier (a smaller number): the table builds each once */
         const int canon = c | ((joined & AMBIG[c]) << 8);
         if (canon != cfg) {
             NTRI[cfg] = NTRI[canon];

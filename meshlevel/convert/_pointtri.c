@@ -703,7 +703,7 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
             lo[c] -= R;
             hi[c] += R;
         }
-        /* cells of edge >= R, at most ~2 per point (measured best of 0.5-16 on pial and icosphere(7)) */
+        /* cells of edge >= R, at most ~2 per point (the best ratio measured: benchmarks/README.md) */
         double cell = R;
         int64_t dims[3];
         for (;;) {

@@ -8,112 +8,78 @@ band_distances(V, F, grid, band=3.0, engine="auto") -> BandDistance
     .face : (nb,) int64 closest triangle; .bary : (nb, 3) barycentric
         coordinates of the closest point on it; .closest : (nb, 3) the point.
 closest_points_on_triangles(P, A, B, C) -> (d2, bary, closest)
-    Row-wise exact closest points (Ericson's region method), degenerate
+    Row-wise exact closest points (Ericson's region method [2]_), degenerate
     triangles handled as the union of their edges.
 
 Engines
 -------
-``"octree"``: the closest point transform of the thesis: every triangle
+``"octree"``: the closest point transform of the thesis [1]_: every triangle
 scatters exact distances to the voxels near it and each voxel keeps the
-minimum.  No approximation anywhere: the distance of each band voxel is the
-minimum over all triangles within ``r = band h``.  Two implementations of it,
+minimum, so the distance of each band voxel is the minimum over all
+triangles within ``r = band h``, with no approximation.  Two implementations,
 which return bit-identical arrays (tests/test_distance.py):
 
-* the compiled kernel (meshlevel/convert/_pointtri.c, C + OpenMP, used
-  whenever it was built; ``KERNELS`` says whether it was).  A triangle visits
-  the voxels of its index-space bounding box dilated by r (half-widths
-  ``r |row a of A^-1|``, so oblique and anisotropic grids get the ellipsoid's
-  box), in columns along the grid axis closest to its normal, each column
-  cut to the slab ``|n . (x - a)| <= r`` and to the ball of radius ``R + r``
-  around the centroid (R its farthest corner; it matters for triangles
-  smaller than the band: icosphere(7) at 256³ has 65 M candidate pairs
-  against the numpy enumeration's 93 M).  The minimum per
-  voxel goes into a dense per-thread buffer of ``SLAB_PLANES`` grid planes:
-  the work is split into such slabs along axis 0 (dynamic schedule), each
-  voxel belongs to one slab and so to one thread, and a triangle spanning
-  several slabs is visited once per slab -- no locks, no atomics, and no
-  array the size of the box.  A pair is skipped without its exact distance
-  when a lower bound already exceeds the voxel's best -- the plane's
-  distance, then the plane's and the in-plane distance to the triangle's
-  circumscribed disc together -- which cannot change the result (not even a
-  tie): icosphere(7) at 256³ skips 56 M of its 65 M pairs (scatter 0.83 ->
-  0.65 s), fsaverage5 pial 5.2 M of 10.9 M (0.14 -> 0.13 s); ``stats``
-  counts them.  A slab's band voxels come out in flat order,
-  so the slabs concatenated are the sorted band; barycentric coordinates and
-  closest points are recomputed at the voxel centres in parallel.
-* numpy, vectorized (the fallback without a compiler).  For a chunk of
-  triangles the same columns are enumerated (cut to the slab only), the
-  exact distance of every (triangle, voxel) pair is computed, and the
-  minimum per voxel is kept in a sparse two-level structure (8³ bricks
-  allocated when a band voxel falls in them), so memory follows the band,
-  not the box.
+* the compiled kernel (convert/_pointtri.c, C + OpenMP; ``KERNELS`` says
+  whether it is loaded).  A triangle visits the voxels of its index-space
+  bounding box dilated by r (half-widths ``r |row a of A^-1|``, so oblique and
+  anisotropic grids get the ellipsoid's box), in columns along the grid axis
+  closest to its normal, each column cut to the slab ``|n . (x - a)| <= r`` and
+  to the ball of radius ``R + r`` around the centroid (R its farthest corner).
+  The work is split into slabs of ``SLAB_PLANES`` grid planes along axis 0;
+  each voxel belongs to one slab and so to one thread's dense buffer (no locks,
+  no atomics, no array the size of the box).  A pair is skipped without its
+  exact distance when a lower bound (the plane's distance, then the plane's
+  and the in-plane distance to the triangle's circumscribed disc) already
+  exceeds the voxel's best: this cannot change the result, not even a tie
+  (``stats['pairs_skipped_by_bound']`` counts them).
+* numpy, vectorized (the fallback).  For a chunk of triangles the same
+  columns are enumerated (cut to the slab only), the exact distance of every
+  (triangle, voxel) pair is computed, and the minimum per voxel is kept in a
+  sparse two-level structure (8³ bricks allocated when a band voxel falls in
+  them), so memory follows the band, not the box.
 
-Both repeat the same floating-point operations in the same order (the
-kernel is compiled without contraction into fused multiply-adds) and break
-exact ties towards the smallest face index, so the result does not depend on
-the implementation, the number of threads or the slab size.
+Both repeat the same floating-point operations in the same order (the kernel
+is compiled without contraction into fused multiply-adds) and break exact ties
+towards the smallest face index, so the result depends neither on the
+implementation nor on the number of threads or the slab size.
 
 ``"igl"``: the numpy octree's candidate voxels (its enumeration without the
-distances, marked in the bricks), then libigl's AABB-tree point-mesh distance
-on them in flat-index order (compiled, 2 threads); closest face re-evaluated
-with :func:`closest_points_on_triangles` for the barycentric coordinates, so
-both engines return bit-identical results when they pick the same face.
+distances), then libigl's AABB-tree point-mesh distance on them in flat-index
+order; the closest face is re-evaluated with :func:`closest_points_on_triangles`
+for the barycentric coordinates, so both engines return bit-identical results
+when they pick the same face.
 
-``"auto"``: the compiled octree whenever it is built -- it beat igl on every
-mesh measured, by 6x where igl was at its best (timings below).  Without the
-kernel, a cost model fitted on the 2-core development machine:
-``135 ns`` per candidate pair for the numpy octree against ``55 ns`` per pair
-(enumeration) plus ``120 ns x log2(#F)`` per candidate voxel for igl.  The
-numpy octree wins when triangles are not much smaller than the band; igl
-wins on meshes of many tiny triangles, where every band voxel sees ~50-80
-triangles within the band.  ``stats['auto']`` says what was chosen and why.
-(A coarse-to-fine variant -- blocks of voxels culled by libigl or by a k-d
-tree of surface samples before the exact queries -- was measured slower than
-both numpy engines: 2.3-4.0 s and 7.7-8.2 s.)
+``"auto"``: the compiled octree whenever it is loaded (it was the fastest on
+every mesh measured: benchmarks/README.md).  Without it, a cost model per
+candidate pair and per candidate voxel (``OCTREE_NS_PER_PAIR``,
+``ENUM_NS_PER_PAIR``, ``IGL_NS_PER_QUERY_LOG2F``, fitted on the development
+machine) picks the numpy octree when triangles are not much smaller than the
+band and igl on meshes of many tiny triangles; ``stats['auto']`` says what was
+chosen and why.
 
-Timings (whole ``band_distances``, in-process, best of 5, 2 threads on the
-2-core development machine; "before" is the numpy octree or igl as "auto"
-chose them; the machine was shared, so single runs vary by up to 2x):
+Degenerate triangles (``2 A <= DEGENERATE_REL L^2``, L the longest edge) are
+measured as the union of their three edges: the interior formula is
+ill-conditioned there, the segments are exact, and the two differ by at most
+the sliver's width.
 
-===================================  =========  ===================  ========
-case                                 band vox.  before               kernel
-===================================  =========  ===================  ========
-fsaverage5 pial, 256³ (110×256×190)  895 k      1.04 s (octree)      0.11 s
-icosphere(7), 330k faces, 256³       1.13 M     4.5 s (igl)          0.70 s
-pial, default grid 140×324×240, b=5  2.33 M     3.5 s (octree)       0.31 s
-===================================  =========  ===================  ========
+See also: grid.Grid, sign.sign_band (uses ``bary`` and ``closest``),
+pipeline.mesh_to_levelset.
 
-(1 thread: 0.21 s, 1.29 s, 0.59 s.  The numpy octree on icosphere(7): 7.0 s.)
-With the lower-bound skip, measured against the kernel without it in one
-session (2026-12-16, a slower moment of the machine: best of 5, two rounds):
-icosphere(7) 0.83-0.86 -> 0.62-0.64 s (1 thread 1.49-1.51 -> 1.17 s), pial at
-the default grid 0.40-0.45 -> 0.37-0.38 s, pial at 256³ 0.15-0.19 -> 0.16 s
-(within the noise: half its pairs are skipped, but they were the cheap ones).
-The kernel costs ~18 ns per candidate pair per thread (region method with
-branches, the column bounds, the buffer update) plus 20-50 ns per band voxel
-per thread for the closest points; the numpy octree ~85 ns per pair of wall
-time with 2 threads.
-
-Degenerate triangles (``2 A <= 1e-8 L^2``, L the longest edge) are measured
-as the union of their three edges: the interior formula is ill-conditioned
-there, the segments are exact, and the two differ by at most the sliver's
-width.
-
-Known limitations: the band must fit in memory as ~100 bytes per band voxel
-(~70 in the result); the kernel adds 12 bytes per thread per voxel of
-``SLAB_PLANES`` planes of the mesh's dilated box and ~250 bytes per face,
-the numpy octree 4 bytes per 512 voxels
-of the box for its brick table (the numpy path is taken when the kernel's
+Known bugs: the band must fit in memory as ~100 bytes per band voxel (~70 in
+the result); the kernel adds 12 bytes per thread per voxel of ``SLAB_PLANES``
+planes of the mesh's dilated box and ~250 bytes per face, the numpy octree 4
+bytes per 512 voxels of the box (the numpy path is taken when the kernel's
 share does not fit under ``max_memory_bytes``).  Meshes of triangles much
-smaller than the voxels still visit ~50 candidate pairs per band voxel
-(icosphere(7) at 256³: 65 M pairs for 1.1 M voxels, 8 M of them measured
-exactly, 0.65 s); coarsen such meshes or raise the voxel size.  The kernel is
-scalar: a branch-free region method, the plane bound alone, a root-free
-bounding-ball bound, a sweep order of the triangles and walking the columns
-along x or y plane by plane (so that consecutive pairs are neighbours in the
-buffer) were tried: each gained less than 10 % or lost.  numpy has no
-fused loops, so the numpy octree's ~85 array operations per pair cost
-~60 ns/pair even with cache-sized chunks.
+smaller than the voxels still visit ~50 candidate pairs per band voxel:
+coarsen such meshes or raise the voxel size.
+
+References
+----------
+.. [1] M. López-Pérez, *Regularisation of images defined on non-flat
+   surfaces*, PhD thesis, 2006 (the closest point transform of a mesh on a
+   narrow band).
+.. [2] C. Ericson, *Real-Time Collision Detection*, Morgan Kaufmann, 2005,
+   section 5.1.5 (closest point on a triangle to a point).
 """
 
 from __future__ import annotations
@@ -144,7 +110,7 @@ DEGENERATE_REL = 1e-8
 #: Candidate (triangle, voxel) pairs per chunk: small enough for the ~40
 #: temporaries of the closest-point routine to stay in the L2 cache.
 PAIRS_PER_CHUNK = 1 << 15
-#: Cost model of "auto" (ns, measured on the 2-core development machine):
+#: Cost model of "auto" without the kernel (ns, fitted on the 2-core development machine):
 #: octree per candidate pair, enumeration alone per pair, and libigl per
 #: query per log2(#faces).
 OCTREE_NS_PER_PAIR = 135.0
@@ -673,7 +639,7 @@ def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> 
 
     The candidates are the voxels of the slab-cut boxes (the octree engine's
     enumeration without the distances), queried in flat-index order, which
-    keeps neighbouring queries close in the tree (2-5x faster than random order).
+    keeps neighbouring queries close in the tree.
     """
     import igl
 
@@ -800,8 +766,8 @@ def band_distances(
     # from the surface area: 2 r A / h^3 voxels, ~100 bytes each with the
     # bricks' slack and the outputs).
     table = 4 * int(np.prod([(s + _BRICK - 1) // _BRICK for s in grid.shape]))
-    # corner by corner and component by component: np.cross and reductions over (#F, 3, 3) cost
-    # 0.1 s on 330k faces, ten times the arithmetic
+    # corner by corner and component by component: np.cross and reductions over (#F, 3, 3) temporaries
+    # would cost several times the arithmetic
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     e1, e2 = b - a, c - a
     cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]

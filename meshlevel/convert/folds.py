@@ -37,8 +37,7 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     face = np.asarray(ls.closest_face, dtype=np.int64)
     if _folds is not None:
-        # the neighbours by merges over the sorted band, in the kernel: the (#B, 3) table cost more
-        # than the scan (0.11 of 0.19 s on icosphere(7) at 256³)
+        # the neighbours by merges over the sorted band, in the kernel: no (#B, 3) neighbour table
         fold = np.empty(ls.n_band, dtype=np.uint8)
         _, narrowest = _folds.fold_pairs(
             np.ascontiguousarray(ls.band_index, dtype=np.int64), np.asarray(ls.shape, dtype=np.int64),

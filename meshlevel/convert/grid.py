@@ -196,8 +196,8 @@ class Grid:
         """World positions (n, 3) of the voxels with flat indices ``index``.
 
         Bit-identical to ``index_to_world(flat_to_ijk(index))`` (same sums in
-        the same order), one column at a time: no (n, 3) temporaries, which
-        cost 1 s of the 2.33 M-voxel band on a busy machine.
+        the same order), one column at a time: no (n, 3) temporaries, whose
+        fresh pages dominate on bands of millions of voxels.
         """
         idx = np.asarray(index, dtype=np.int64)
         ny, nz = self.shape[1], self.shape[2]
@@ -465,7 +465,7 @@ def grid_for_mesh(
     else:
         # sheets are kept apart for the 3-voxel reach of the 3-D stencils, whatever the band: a wider
         # band only carries interpolation stencils (closest-point method), and halving h for it would
-        # cost 8× the voxels (fsaverage5 pial: 6.6M band voxels at band 5, and a 6-vertex bubble)
+        # cost 8× the voxels
         h, why = default_voxel_size(v, f, band=min(band, STENCIL_BAND))
     # Number of steps to cover each extent (a hair of tolerance so that an
     # exact multiple does not gain a voxel from rounding).

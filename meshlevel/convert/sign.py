@@ -54,19 +54,31 @@ The pseudonormal signs of a band (with barycentric coordinates and a grid)
 run compiled (convert/_pointtri.c ``pseudonormal_signs``: the pseudonormals
 and the voxel centres computed inside the kernel, the edge table taken from
 ``mesh_report`` when it ran); the numpy path stays as the fallback and the
-tests' reference.
+tests' reference.  On a closed, consistently oriented mesh all four methods
+give the same sign on every band voxel (tests/test_sign.py, fsaverage5 pial);
+their costs are in benchmarks/README.md.
 
-Measured (fsaverage5 pial at 256³, 895k band voxels, 2 cores): pseudonormal
-0.011 s compiled (0.15 s in numpy; icosphere(7): 0.06 s and 0.41 s),
-winding 2.1 s, rays 3.8 s (4.0 rays per voxel with the early stop),
-floodfill 4.4 s; all four agree on every voxel (and with a direct-sum
-winding number on a sample).
+See also: distance.band_distances (closest points, barycentric coordinates),
+rays.RayScene, meshlevel.diagnostics.mesh_report, pipeline.mesh_to_levelset.
 
-Known limitations: self-intersecting meshes have no well-defined inside;
-winding and rays then give "inside an odd number of times" / "total
-winding > 1/2" answers.  Ray casting is float32 (Embree): points within
-~1e-6 of the mesh's size from the surface may get either sign (their
-distance is ~0 anyway).
+Known bugs: self-intersecting meshes have no well-defined inside; winding
+and rays then give "inside an odd number of times" / "total winding > 1/2"
+answers.  Ray casting is float32 (Embree): points within ~1e-6 of the mesh's
+size from the surface may get either sign (their distance is ~0 anyway).
+
+References
+----------
+.. [1] J. A. Bærentzen and H. Aanæs, "Signed distance computation using the
+   angle weighted pseudonormal", IEEE Trans. Vis. Comput. Graph. 11(3),
+   243-253, 2005.
+.. [2] A. Jacobson, L. Kavan and O. Sorkine-Hornung, "Robust inside-outside
+   segmentation using generalized winding numbers", ACM Trans. Graph. 32(4),
+   33, 2013.
+.. [3] A. van Oosterom and J. Strackee, "The solid angle of a plane
+   triangle", IEEE Trans. Biomed. Eng. 30(2), 125-126, 1983.
+.. [4] G. Barill, N. Dickson, R. Schmidt, D. I. W. Levin and A. Jacobson,
+   "Fast winding numbers for soups and clouds", ACM Trans. Graph. 37(4), 43,
+   2018 (libigl's fast_winding_number).
 """
 
 from __future__ import annotations

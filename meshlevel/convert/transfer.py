@@ -125,8 +125,8 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
 
 def trilinear(volume: np.ndarray, ijk: np.ndarray) -> np.ndarray:
     """(#P,) trilinear interpolation of a (nx, ny, nz) volume at index coordinates (#P, 3); points
-    outside the grid take the nearest grid point's value (scipy.ndimage.map_coordinates(order=1,
-    mode="nearest") without its 0.2-0.3 s import)."""
+    outside the grid take the nearest grid point's value: scipy.ndimage.map_coordinates(order=1,
+    mode="nearest") value for value, without importing scipy.ndimage on the convert path."""
     shape = np.array(volume.shape)
     p = np.clip(ijk, 0, shape - 1)
     base = np.minimum(np.floor(p).astype(np.int64), np.maximum(shape - 2, 0))

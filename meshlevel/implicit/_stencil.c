@@ -6,9 +6,9 @@
  *     4x4x4 stencil is 16 runs of 4 consecutive band positions (the band is
  *     sorted by flat voxel index, so voxels adjacent along the last axis are
  *     adjacent in the band). 16 int32 + 12 doubles per row instead of 64
- *     (index, value) pairs: 160 bytes read per row against 768. (Recomputing
- *     the 12 weights from 3 cell fractions per row reads less but was
- *     measured 15-40 % slower: the product is bound by arithmetic, not memory.)
+ *     (index, value) pairs: 160 bytes read per row against 768. (The 12
+ *     weights are stored, not recomputed from 3 cell fractions per row: the
+ *     product is bound by arithmetic, not memory; benchmarks/README.md.)
  *     The 16 runs are summed into 4 lanes weighted by wx wy, then dotted with
  *     wz: 16 vector multiply-adds per row instead of 84 scalar ones.
  *     starts  #R by 16 int32, weights #R by 12 float64 (wx | wy | wz),

@@ -20,6 +20,11 @@ meshlevel.levelset.LevelSet.
 Known bugs: at a kink of ψ inside the band (medial axis, e.g. the centre of
 a sphere when the band is wider than its radius) N may vanish; |N| is then
 floored at MIN_NORM and P taken as the identity there.
+
+References
+----------
+.. [1] M. López-Pérez, *Regularisation of images defined on non-flat
+   surfaces*, PhD thesis, 2006.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ MIN_NORM = 1e-2  # |∇ψ| ≈ 1 for a distance; below this the voxel sits on a 
 
 def band_normals(ls: LevelSet) -> np.ndarray:
     """∇ψ at the band voxels, computed once per level set (the distance check, the closest points
-    and the projection all need it; 3.8 s each at 2.3M voxels)."""
+    and the projection all need it). Cached in ``ls.__dict__`` while band_index and psi are the same arrays."""
     cached = ls.__dict__.get("_normals")
     if cached is not None and cached[0] is ls.band_index and cached[1] is ls.psi:
         return cached[2]
@@ -129,7 +134,7 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
     me = np.arange(n, dtype=np.int64)
     cols = np.empty((n, 4), dtype=np.int64)
     cols[:, 0] = me
-    for a in range(3):  # column by column: a (#B, 3) where with a broadcast costs 5x more
+    for a in range(3):  # column by column: no broadcast (#B, 3) temporaries
         cols[:, 1 + a] = np.where(has[:, a], nb[:, a], me)
     # column a of A^{-T}: the world gradient of a unit step of u along index axis a
     BT = np.linalg.inv(ls.affine[:3, :3]).T
@@ -141,7 +146,7 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
         ok = norm >= MIN_NORM
         scale = np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
         hasf = has.astype(np.float64)
-        # in blocks that stay in cache: nine strided passes over the whole (#B, 3, 4) array cost 1 s at 2.7 M
+        # in blocks that stay in cache, not nine strided passes over the whole (#B, 3, 4) array
         for b0 in range(0, n, _BLOCK):
             b1 = min(n, b0 + _BLOCK)
             u = N[b0:b1] * scale[b0:b1, None]
@@ -152,7 +157,7 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
     else:
         np.multiply(BT[None, :, :], has[:, None, :], out=grad[:, :, 1:])
         w = np.full(n, vol)
-    # rows of D annihilate constants exactly (up to rounding); three adds, not a strided sum (1.2 s at 2.7 M)
+    # rows of D annihilate constants exactly (up to rounding); three contiguous adds, not a strided sum
     g0 = grad[:, :, 0]
     np.add(grad[:, :, 1], grad[:, :, 2], out=g0)
     g0 += grad[:, :, 3]

@@ -40,9 +40,9 @@ products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
 9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
 an extension). Without re-extension between steps the 3-D stencil carries
 data across the ridge between two close sheets for the whole time T, so the
-Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets);
-that removed the 46 pial vertices the uncut series put > 0.1 away from the
-mesh backend. The stepped scheme is better off uncut (it re-extends every step,
+Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets):
+uncut, the series puts vertices on the banks of narrow sulci more than 0.1 away
+from the mesh backend (fsaverage5 pial). The stepped scheme is better off uncut (it re-extends every step,
 and the cut edges' one-sided Laplacians then cost it accuracy).
 
 Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
@@ -102,6 +102,18 @@ content (extended white noise on the 32³ sphere: −5.6 % after one, −44 %
 after 64), so on data rough at the voxel scale the result depends on the
 number of steps as well as on T — the method's numerical diffusion; on
 smooth data it is the O(h⁴) per step above.
+
+References
+----------
+.. [1] S. J. Ruuth and B. Merriman, "A simple embedding method for solving
+   partial differential equations on surfaces", J. Comput. Phys. 227(3),
+   1943-1961, 2008.
+.. [2] C. B. Macdonald and S. J. Ruuth, "The implicit closest point method for
+   the numerical solution of partial differential equations on surfaces",
+   SIAM J. Sci. Comput. 31(6), 4330-4350, 2009.
+.. [3] C. B. Macdonald, J. Brandman and S. J. Ruuth, "Solving eigenvalue
+   problems on curved surfaces using the Closest Point Method", J. Comput.
+   Phys. 230(22), 7944-7956, 2011.
 """
 
 from __future__ import annotations
@@ -314,8 +326,8 @@ class ClosestPointProblem(Problem):
     (the symmetric Chebyshev scheme jumps to the final time in one go and would
     never call ``project``, so the integrator refuses it), and that heat on a
     grid with orthogonal axes runs on the matrix-free 7-point Laplacian
-    (stencil.Laplacian7, ``laplacian``): same numbers as −K/M, no K assembled
-    (6.6 s at 2.3 M voxels) and 5× faster products.
+    (stencil.Laplacian7, ``laplacian``): same numbers as −K/M, and neither K
+    nor D is assembled (benchmarks/README.md has the costs).
     """
 
     laplacian = None
@@ -324,7 +336,7 @@ class ClosestPointProblem(Problem):
 
     @property
     def disc(self):  # type: ignore[override]
-        # heat on the 7-point Laplacian never needs D (1.5 s at 2.3 M voxels): build it when asked
+        # heat on the 7-point Laplacian never needs D: built on first use
         if self._disc is None and self._band is not None:
             self._disc = flat_discretization(self._band)
         return self._disc

@@ -42,8 +42,16 @@ meshlevel.integrate.integrate.
 Known bugs: without re-extension the error does not fall with h (above);
 on a kink of ψ inside the band (|N| < band.MIN_NORM) P is the identity and
 |N| is floored. The integrator factors linear semi-implicit systems with
-SuperLU up to 40 000 nodes, which fills in badly on band matrices (2.3 s for
-20 000 band voxels, where CG needs 12 iterations).
+SuperLU up to 40 000 nodes, which fills in badly on band matrices (3-D
+stencils), where CG converges in a dozen iterations.
+
+References
+----------
+.. [1] M. López-Pérez, *Regularisation of images defined on non-flat
+   surfaces*, PhD thesis, 2006.
+.. [2] M. Bertalmío, L.-T. Cheng, S. Osher and G. Sapiro, "Variational
+   problems and partial differential equations on implicit surfaces",
+   J. Comput. Phys. 174(2), 759-780, 2001.
 """
 
 from __future__ import annotations

@@ -17,12 +17,18 @@ KERNELS : bool
     them the same operators run through scipy.sparse and numpy
     (tests/test_stencil.py checks that both give the same numbers).
 
-Why matrix-free: one closest-point step on 2.33 M band voxels (fsaverage5
-pial at 0.56 mm) spent 205 ms in ``E @ U`` as a CSR product (64 nonzeros per
-row, 1.8 GB read), more than all the rest of the step.
+Why matrix-free: as a CSR product ``E @ U`` reads 64 nonzeros and their
+column indices per row (768 bytes) and costs more than all the rest of a
+closest-point step; the run form reads 16 starts and 12 weights.
 
 See also: closest_point (the method, the error messages and band-width rules),
 band (positions, neighbours).
+
+References
+----------
+.. [1] S. J. Ruuth and B. Merriman, "A simple embedding method for solving
+   partial differential equations on surfaces", J. Comput. Phys. 227(3),
+   1943-1961, 2008.
 """
 
 from __future__ import annotations
