@@ -61,7 +61,7 @@ class CommandFailed(RuntimeError):
 def run_once(argv: list[str], cwd: str | None = None) -> float:
     """Run ``argv`` to completion; return its wall time in seconds. Raise CommandFailed on a non-zero exit."""
     t0 = time.perf_counter()
-    proc = subprocess.run(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    proc = subprocess.run(argv, cwd=cwd, capture_output=True, stdin=subprocess.DEVNULL)
     dt = time.perf_counter() - t0
     if proc.returncode != 0:
         raise CommandFailed(
@@ -111,7 +111,7 @@ def time_interleaved(commands: dict[str, list[str]], repeats: int = REPEATS, cwd
 
 def run_json(argv: list[str], cwd: str | None = None) -> dict:
     """Run a command that prints JSON on stdout and parse it."""
-    proc = subprocess.run(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    proc = subprocess.run(argv, cwd=cwd, capture_output=True, stdin=subprocess.DEVNULL)
     if proc.returncode != 0:
         raise CommandFailed(f"exit {proc.returncode}: {' '.join(argv)}\n{proc.stderr.decode(errors='replace')[-2000:]}")
     return json.loads(proc.stdout)

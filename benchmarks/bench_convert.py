@@ -92,7 +92,8 @@ if len(T):
 if len(Q):
     q = np.empty(len(Q), dtype=[("n", "u1"), ("v", "<i4", 4)]); q["n"] = 4; q["v"] = Q; faces.append(q.tobytes())
 head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\nproperty float y\n"
-        "property float z\nelement face %d\nproperty list uchar int vertex_indices\nend_header\n" % (len(P), len(T) + len(Q)))
+        "property float z\nelement face %d\nproperty list uchar int vertex_indices\nend_header\n"
+        % (len(P), len(T) + len(Q)))
 with open(sys.argv[2], "wb") as f:
     f.write(head.encode()); f.write(P.tobytes()); [f.write(b) for b in faces]
 print(len(P), len(T), len(Q))
@@ -274,10 +275,12 @@ def compare_levelsets(ours_npz: str, dump_npz: str, V, F, grid, sample: int = 20
         "max_abs_diff_voxels": float(diff.max() / h) if diff.size else None,
         "p99_abs_diff_voxels": float(np.percentile(diff, 99) / h) if diff.size else None,
         # the same without the sign flips (|psi| against |psi|): how far OpenVDB's magnitudes are off
-        "max_abs_magnitude_diff_voxels": float(np.abs(np.abs(psi_band[ia]) - np.abs(vval[ib])).max() / h) if diff.size else None,
+        "max_abs_magnitude_diff_voxels": (float(np.abs(np.abs(psi_band[ia]) - np.abs(vval[ib])).max() / h)
+                                          if diff.size else None),
         "median_abs_diff_voxels": float(np.median(diff) / h) if diff.size else None,
         "sign_differs_band": int(wrong_band.size),
-        "sign_differs_band_max_abs_psi_voxels": float(np.abs(psi_band[ia][wrong_band]).max() / h) if wrong_band.size else None,
+        "sign_differs_band_max_abs_psi_voxels": (float(np.abs(psi_band[ia][wrong_band]).max() / h)
+                                                 if wrong_band.size else None),
         "sign_differs_box": box_wrong,
         "sign_differs_box_outside_band": box_wrong_out_band,
         "winding_number_agrees_with_ours_at_sign_differences": ours_agrees_wn,
@@ -318,7 +321,8 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
         build = os.path.join(work, "vdb_build.py")
         with open(build, "w") as f:
             f.write(VDB_BUILD)
-        cmds["baseline"] = [vdb_py, build, vnpy, fnpy, repr(float(h)), repr(float(o[0])), repr(float(o[1])), repr(float(o[2])), str(BAND), vdb_file]
+        cmds["baseline"] = [vdb_py, build, vnpy, fnpy, repr(float(h)), repr(float(o[0])), repr(float(o[1])),
+                            repr(float(o[2])), str(BAND), vdb_file]
     reports = []
 
     def after(n):
@@ -361,7 +365,8 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
               f"{cmpv['max_abs_magnitude_diff_voxels']:.3f} h)"
               f"; signs differ at {cmpv['sign_differs_band']} common band voxels, {cmpv['sign_differs_box']} in the box"
               f" (winding number sides with ours at {cmpv['winding_number_agrees_with_ours_at_sign_differences']}"
-              f"/{cmpv['sign_differs_band']}); our |psi| vs igl exact distance max {cmpv['our_distance_vs_igl_max_abs']:.2g}"
+              f"/{cmpv['sign_differs_band']}); our |psi| vs igl exact distance max "
+              f"{cmpv['our_distance_vs_igl_max_abs']:.2g}"
               f"; CPU best ours {min(cpu['ours']):.2f} s, OpenVDB {min(cpu['baseline']):.2f} s")
     recs.append(C.result(f"{name} -> level set", what=what, ours=ours, baseline=base, target=target,
                          passed=ours.best <= base.best, pass_median=ours.median <= base.median, notes=notes, **extra))

@@ -214,10 +214,10 @@ def worker_a(rounds: int) -> dict:
         t_cpm_setup = time.perf_counter() - t
         V = project(U)
         fns = {
-            "projection": lambda: P.rhs(U),
-            "cpm_rhs": lambda: cp.rhs(V),
-            "cpm_project": lambda: project(V),
-            "cpm_step": lambda: project(V + 1e-6 * cp.rhs(V)),
+            "projection": lambda: P.rhs(U),  # noqa: B023, F821 (called in this iteration)
+            "cpm_rhs": lambda: cp.rhs(V),  # noqa: B023, F821 (called in this iteration)
+            "cpm_project": lambda: project(V),  # noqa: B023, F821 (called in this iteration)
+            "cpm_step": lambda: project(V + 1e-6 * cp.rhs(V)),  # noqa: B023, F821 (called in this iteration)
             "gather": gather,
             "dense": dense_lap,
         }
@@ -353,8 +353,10 @@ def case_a(repeats: int) -> list[dict]:
         bname = min(("gather", "dense"), key=lambda k: T[k].best)
         base = T[bname]
         mem = r["memory_bytes"]
-        for scheme, key, setup, membytes in (("projection", "projection", r["setup_projection_s"], mem["projection_operators"]),
-                                             ("closest-point", "cpm_step", r["setup_cpm_s"], mem["cpm_operators"])):
+        for scheme, key, setup, membytes in (
+            ("projection", "projection", r["setup_projection_s"], mem["projection_operators"]),
+            ("closest-point", "cpm_step", r["setup_cpm_s"], mem["cpm_operators"]),
+        ):
             ours = T[key]
             label = f"beltrami b={BETA}" if name == "beltrami" else name
             case = f"step {label} {scheme}"
@@ -364,7 +366,8 @@ def case_a(repeats: int) -> list[dict]:
                      f"ours {ours.best * 1e3:.1f} ms = {ours.best / base.best:.1f}x")
             if scheme == "closest-point":
                 notes += (f" (rhs {T['cpm_rhs'].best * 1e3:.1f} ms + project {T['cpm_project'].best * 1e3:.1f} ms; "
-                          f"E has {mem['extension_nnz'] / nB:.0f} nonzeros per row, {_mb(mem['cpm_extension_matrix'])})")
+                          f"E has {mem['extension_nnz'] / nB:.0f} nonzeros per row, "
+                          f"{_mb(mem['cpm_extension_matrix'])})")
             notes += (f"; setup {setup:.2f} s; operator memory {_mb(membytes)} vs gather table {_mb(gmem['gather'])} "
                       f"/ dense box in+out {_mb(gmem['dense'])}")
             rows.append(C.result(case, what=f"one step, icosphere(5) band {BAND_A} at {RES_A}^3, in-process",
@@ -372,7 +375,8 @@ def case_a(repeats: int) -> list[dict]:
                                  passed=judge(ours.best, base.best), pass_median=judge(ours.median, base.median),
                                  notes=notes, band_voxels=nB, box_voxels=nbox, setup_s=setup,
                                  baseline_kind=bname, all_times={k: v.as_dict() for k, v in T.items()},
-                                 operator_bytes=membytes, baseline_bytes=gmem, worker=got if name == FLOWS[0] and scheme == "projection" else None))
+                                 operator_bytes=membytes, baseline_bytes=gmem,
+                                 worker=got if name == FLOWS[0] and scheme == "projection" else None))
     return rows
 
 
@@ -454,10 +458,12 @@ def _chain_case(case: str, argv: list[str], how: str, work: str, surf: str, func
     grid = conv.get("grid", {})
     sulc_s = (sm.get("fields", {}).get("sulc", {}) or {}).get("seconds")
     notes = (f"{how}; {n} timed runs; grid {'x'.join(map(str, grid.get('shape', report.get('grid', []))))}, "
-             f"h {max(grid.get('voxel_size', report.get('voxel_size', [0]))):.3g} mm, {band.get('voxels')} band voxels; "
-             "report timings (probe run): " + ", ".join(f"{k} {v:.2f} s" for k, v in tm.items() if isinstance(v, (int, float)))
+             f"h {max(grid.get('voxel_size', report.get('voxel_size', [0]))):.3g} mm, "
+             f"{band.get('voxels')} band voxels; report timings (probe run): "
+             + ", ".join(f"{k} {v:.2f} s" for k, v in tm.items() if isinstance(v, (int, float)))
              + "; conversion: " + ", ".join(f"{k} {v:.2f} s" for k, v in ct.items())
-             + f"; smoothing: operators {sm.get('timings', {}).get('operators', 0):.2f} s, field sulc {sulc_s or 0:.2f} s "
+             + f"; smoothing: operators {sm.get('timings', {}).get('operators', 0):.2f} s, "
+             f"field sulc {sulc_s or 0:.2f} s "
              f"of which integrator {info.get('seconds', 0):.2f} s ({info.get('scheme')}, {info.get('steps')} steps, "
              f"dt {info.get('dt', 0):.3g}) -> cpm_problem setup about {(sulc_s or 0) - info.get('seconds', 0):.1f} s"
              + "; " + " | ".join(transfer_lines))

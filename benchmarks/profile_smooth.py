@@ -60,6 +60,7 @@ def import_summary(args: list[str], cwd: str, min_ms: float = 5.0) -> list[tuple
 
 def run_cli(args: list[str]) -> float:
     from click.testing import CliRunner
+
     from meshlevel_cli.main import main
 
     t0 = time.perf_counter()
