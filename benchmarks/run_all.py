@@ -116,8 +116,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     print(f"meshlevel: {C.meshlevel_exe()}")
-    # byte-compile the library first: with PYTHONDONTWRITEBYTECODE set (as in some CI and sandbox
-    # shells) every timed process would otherwise compile ~30 modules from source (45-65 ms)
+    # byte-compile the library first: with PYTHONDONTWRITEBYTECODE set (as in some CI shells) every
+    # timed process would otherwise compile ~30 modules from source
     root = os.path.dirname(HERE)
     subprocess.run([sys.executable, "-m", "compileall", "-q", os.path.join(root, "meshlevel"),
                     os.path.join(root, "cli")], check=False, capture_output=True)

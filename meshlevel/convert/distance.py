@@ -699,7 +699,7 @@ def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, thr
 
 
 def _choose_engine(s: _Setup, n_faces: int, est_band: float) -> tuple[str, str]:
-    """octree or igl from the cost model fitted on this machine (see the module header)."""
+    """octree or igl from the cost model fitted on the development machine (see the module header)."""
     if not _igl_available():
         return "octree", "libigl is not installed"
     pairs = float(s.cost.sum())
