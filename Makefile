@@ -61,17 +61,26 @@ demo: $(STAMP)
 
 # make test: every test with the kernels required (a kernel that does not build or import fails the
 # run), then the fallback pass without them. CI (CI=true, .ci/run) also turns skips into failures.
-test: export MESHLEVEL_REQUIRE_KERNELS = 1
-test: test-kernels test-fallback
+# Both passes run even when the first fails; the target fails if either did.
+TEST_KERNELS  = MESHLEVEL_REQUIRE_KERNELS=1 $(PY) -m pytest -n 2 tests
+TEST_FALLBACK = MESHLEVEL_NO_KERNELS=1 $(PY) -m pytest -n 2 -m "not needs_kernels" $(FALLBACK_TESTS)
 
+test: export MESHLEVEL_REQUIRE_KERNELS = 1
+test: $(STAMP)
+	@status=0; \
+	echo '$(TEST_KERNELS)'; $(TEST_KERNELS) || status=1; \
+	echo '$(TEST_FALLBACK)'; $(TEST_FALLBACK) || status=1; \
+	exit $$status
+
+test-kernels: export MESHLEVEL_REQUIRE_KERNELS = 1
 test-kernels: $(STAMP)
-	MESHLEVEL_REQUIRE_KERNELS=1 $(PY) -m pytest -n 2 tests
+	$(TEST_KERNELS)
 
 test-fallback: $(STAMP)
-	MESHLEVEL_NO_KERNELS=1 $(PY) -m pytest -n 2 -m "not needs_kernels" $(FALLBACK_TESTS)
+	$(TEST_FALLBACK)
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff check --output-format concise .
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
