@@ -152,3 +152,42 @@ def test_no_import_cycles(package):
     g = _graph()
     cycles = [c for c in _cycles(g) if any(m == package or m.startswith(package + ".") for m in c)]
     assert cycles == [], f"module-level import cycles: {cycles}"
+
+
+# ---------------------------------------------------------------- kernel loading (meshlevel/_kernels.py)
+def test_kernel_switches(monkeypatch):
+    from meshlevel import _kernels as K
+
+    missing = "meshlevel._no_such_kernel"
+    monkeypatch.setattr(K, "EXTENSIONS", K.EXTENSIONS + (missing,))
+    monkeypatch.delenv("MESHLEVEL_NO_KERNELS", raising=False)
+    monkeypatch.delenv("MESHLEVEL_REQUIRE_KERNELS", raising=False)
+    assert K.load(missing) is None  # optional: the fallback runs
+    monkeypatch.setenv("MESHLEVEL_REQUIRE_KERNELS", "1")
+    with pytest.raises(ImportError, match="_no_such_kernel does not import .* MESHLEVEL_REQUIRE_KERNELS=1"):
+        K.load(missing)
+    monkeypatch.setenv("MESHLEVEL_NO_KERNELS", "1")  # wins over REQUIRE: the fallback pass sets both
+    assert K.load(missing) is None
+    assert not any(K.status().values())
+    with pytest.raises(ValueError, match="not a compiled extension"):
+        K.load("meshlevel.implicit._stencill")
+
+
+@pytest.mark.needs_kernels
+def test_every_extension_loads_when_required():
+    """Under MESHLEVEL_REQUIRE_KERNELS=1 (make test's first pass) every extension setup.py builds imports."""
+    code = "from meshlevel._kernels import status; s = status(); print(sum(s.values()), len(s))"
+    env = {**os.environ, "MESHLEVEL_REQUIRE_KERNELS": "1"}
+    env.pop("MESHLEVEL_NO_KERNELS", None)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["6", "6"]
+
+
+def test_no_kernels_means_the_fallbacks_run():
+    code = ("import meshlevel.convert.distance as d, meshlevel.implicit.stencil as s, "
+            "meshlevel.convert.marching_cubes as m; print(d.KERNELS, s.KERNELS, m._marching)")
+    env = {**os.environ, "MESHLEVEL_NO_KERNELS": "1"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "False", "None"]
