@@ -4,7 +4,8 @@
 against ``wb_command -metric-smoothing pial.surf.gii sulc.func.gii 9.4 wb.func.gii -fwhm``
 must correlate to r >= 0.999 (area-weighted, as ``meshlevel compare`` reports it).
 Agreement only: the timing half of the requirement is benchmarks/bench_explicit.py.
-Skips when wb_command (apt-get install connectome-workbench) or nilearn is missing.
+Skips when wb_command (apt-get install connectome-workbench) or nilearn is missing; under CI a skip
+fails the run (tests/conftest.py), and .ci/run installs connectome-workbench from Debian first.
 """
 
 import gzip
