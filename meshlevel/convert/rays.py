@@ -29,7 +29,21 @@ __all__ = ["RayScene"]
 
 
 class RayScene:
-    """An Embree scene of the mesh, float32 around the bounding-box centre."""
+    """An Embree scene of the mesh, float32 around the bounding-box centre.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from meshlevel.shapes import icosphere
+    >>> t, face = RayScene(*icosphere(2)).first_hit(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
+    >>> bool(0.95 < t[0] <= 1.0 and face[0] >= 0)
+    True
+    """
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
         from embreex import mesh_construction, rtcore_scene
