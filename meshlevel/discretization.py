@@ -35,10 +35,9 @@ from functools import cached_property
 
 import numpy as np
 
-try:  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
-    from . import _gradient
-except ImportError:
-    _gradient = None
+from ._kernels import load
+
+_gradient = load("meshlevel._gradient")  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
 
 #: Conductance kind of each scalar nonlinear flow for the compiled flow_rhs kernels, keyed by
 #: Flow.name (and pm_kind for Perona–Malik), as the kernels' module exports them.

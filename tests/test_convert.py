@@ -6,9 +6,8 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from helpers import sphere_field
 
-from conftest import sphere_field
-from meshlevel.convert.grid import grid_like
 from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
 from meshlevel.io import read_surface, write_surface
@@ -37,7 +36,8 @@ def test_round_trip_icosphere_default_grid(ico5):
     g = t["geometry"]
     print(f"\nmust-show 4: icosphere(5), default grid {'×'.join(map(str, ls.shape))} ({ls.n_band} band voxels): "
           f"data {100 * t['data']['u']['relative_rms']:.3f} % relative RMS, input vertices → ψ=0 RMS "
-          f"{g['input_to_levelset']['rms'] / h:.4f} h, new vertices → mesh RMS {g['extracted_to_input']['rms'] / h:.4f} h "
+          f"{g['input_to_levelset']['rms'] / h:.4f} h, "
+          f"new vertices → mesh RMS {g['extracted_to_input']['rms'] / h:.4f} h "
           f"(max {g['extracted_to_input']['max'] / h:.4f} h), topology {t['topology']}")
     assert t["data"]["u"]["relative_rms"] <= 0.005  # measured 0.10 %
     assert t["geometry"]["input_to_levelset"]["rms"] <= 0.05 * h  # measured 0.011 h
@@ -111,10 +111,19 @@ def test_fsaverage5_topology_kept_and_folds_reported(name):
     fo = t["folds"]
     print(f"\nmust-show 4: fsaverage5 {name}, grid {'×'.join(map(str, ls.shape))}, h {ls.h:.3f}, sign "
           f"{rep['sign']['method']}: topology {t['topology']}, folds {fo['fold_voxels']} "
-          f"({100 * fo['fold_fraction']:.1f} %) band voxels see two sheets")
+          f"({100 * fo['fold_fraction']:.1f} %) band voxels see two sheets, narrowest gap "
+          f"{fo['narrowest_gap'] / ls.h:.2f} h")
     assert t["topology"]["before"]["euler_characteristic"] == 2
     assert t["topology"]["after"] == t["topology"]["before"], (t["topology"], rep["grid"]["shape"])
-    assert t["folds"]["fold_voxels"] is not None
+    # the default grid keeps touching bands to a few per cent of the band (grid.default_voxel_size: 95 % of
+    # the surface's sheet separations); measured 3.8 % (white) and 2.8 % (pial)
+    assert fo["band_voxels"] == ls.n_band and fo["fold_voxels"] == round(fo["fold_fraction"] * ls.n_band)
+    assert 0.01 < fo["fold_fraction"] < 0.06, fo
+    # a fold pair's closest points are more than a voxel apart, and two sheets whose bands overlap are
+    # closer than the band's width (2W + 1) h: the narrowest gap lies in between, and the voxel size
+    # that would separate the bands there is below the one used
+    assert ls.h < fo["narrowest_gap"] < (2 * ls.band + 1) * ls.h, fo
+    assert fo["voxel_size_to_avoid"] < ls.h
 
 
 @pytest.mark.parametrize("case,code", [("empty", 1), ("nan", 1), ("memory", 1), ("volume", 2), ("like", 2),
@@ -130,7 +139,7 @@ def test_bad_input(tmp_path, case, code, ico5):
     elif case == "nan":
         V = ico5.vertices.copy()
         V[3] = np.nan
-        (tmp_path / "n.off").write_text("OFF\n%d %d 0\n" % (len(V), len(ico5.faces))
+        (tmp_path / "n.off").write_text(f"OFF\n{len(V)} {len(ico5.faces)} 0\n"
                                         + "\n".join(" ".join(map(str, v)) for v in V) + "\n"
                                         + "\n".join("3 " + " ".join(map(str, f)) for f in ico5.faces) + "\n")
         args[1] = tmp_path / "n.off"
@@ -197,6 +206,7 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     assert "distances igl" in r.output and "sign rays" in r.output
 
 
+@pytest.mark.needs_kernels
 @pytest.mark.parametrize("crop", [0, 9])
 def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     """The compiled fold scan gives the numpy scan's fold voxels and narrowest gap, on a mesh of two
@@ -205,8 +215,6 @@ def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     import meshlevel.convert.folds as FO
     from meshlevel.convert.grid import Grid, grid_for_mesh
 
-    if FO._folds is None:
-        pytest.skip("C kernel not built")
     V, F = icosphere(3)
     h = 2.4 / 40
     V2 = np.concatenate([V, V * (1 - 1.5 * h)])

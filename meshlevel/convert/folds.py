@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._kernels import load
+from ..implicit.band_index import axis_neighbors
 from ..levelset import LevelSet
 
-try:  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
-    from . import _folds
-except ImportError:
-    _folds = None
+_folds = load("meshlevel.convert._folds")  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
 
 
 def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
@@ -38,18 +37,15 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
     n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     face = np.asarray(ls.closest_face, dtype=np.int64)
     if _folds is not None:
-        # the neighbours by merges over the sorted band, in the kernel: the (#B, 3) table cost more
-        # than the scan (0.11 of 0.19 s on icosphere(7) at 256³)
+        # the neighbours by merges over the sorted band, in the kernel: no (#B, 3) neighbour table
         fold = np.empty(ls.n_band, dtype=np.uint8)
         _, narrowest = _folds.fold_pairs(
             np.ascontiguousarray(ls.band_index, dtype=np.int64), np.asarray(ls.shape, dtype=np.int64),
             np.ascontiguousarray(face),
             np.ascontiguousarray(ls.closest_bary, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
-            np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n), np.asarray(ls.spacing, dtype=np.float64),
-            fold)
+            np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n),
+            np.asarray(ls.spacing, dtype=np.float64), fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
-    from ..implicit.band import axis_neighbors
-
     forward = axis_neighbors(ls, +1)
     fold = np.zeros(ls.n_band, dtype=bool)
     gaps = []

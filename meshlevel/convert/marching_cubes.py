@@ -25,16 +25,30 @@ See also: extract.extract_surface (world coordinates, fields), skimage.measure.m
 
 Known bugs: no cell-interior ambiguity test (a tunnel through one cell whose
 six faces do not show it is not generated), as in the original algorithm.
+scikit-image's fallback has one, so the two agree on components, Euler
+characteristic and closedness wherever the volume is smooth at the voxel
+scale (every level set of the tests), and differ on volumes rough at that
+scale: there the fallback has more tunnels (Gaussian-filtered noise,
+σ = 1 voxel: χ −938 against −890; tests/test_marching_cubes.py).
+
+References
+----------
+.. [1] W. E. Lorensen and H. E. Cline, "Marching cubes: a high resolution 3D
+   surface construction algorithm", SIGGRAPH Comput. Graph. 21(4), 163-169, 1987.
+.. [2] G. M. Nielson and B. Hamann, "The asymptotic decider: resolving the
+   ambiguity in marching cubes", Proc. IEEE Visualization 1991, 83-91.
+.. [3] T. Lewiner, H. Lopes, A. W. Vieira and G. Tavares, "Efficient
+   implementation of marching cubes' cases with topological guarantees",
+   J. Graphics Tools 8(2), 1-15, 2003 (scikit-image's algorithm).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-try:
-    from . import _marching
-except ImportError:  # optional extension not built
-    _marching = None
+from .._kernels import load
+
+_marching = load("meshlevel.convert._marching")  # None: scikit-image's marching cubes
 
 
 def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -54,6 +68,9 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
         raise ValueError(f"marching cubes needs a 3-D volume of at least 2 voxels per axis, got {vol.shape}")
     if _marching is None:
         from skimage.measure import marching_cubes as skimage_mc
+
+        if not vol.min() < level < vol.max():  # scikit-image raises here; no crossing is an empty mesh
+            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
 
         verts, faces, _, _ = skimage_mc(vol, level=level, gradient_direction="descent", allow_degenerate=False)
         verts, faces = verts.astype(np.float64), faces.astype(np.int64)

@@ -40,9 +40,9 @@ products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
 9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
 an extension). Without re-extension between steps the 3-D stencil carries
 data across the ridge between two close sheets for the whole time T, so the
-Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets);
-that removed the 46 pial vertices the uncut series put > 0.1 away from the
-mesh backend. The stepped scheme is better off uncut (it re-extends every step,
+Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets):
+uncut, the series puts vertices on the banks of narrow sulci more than 0.1 away
+from the mesh backend (fsaverage5 pial). The stepped scheme is better off uncut (it re-extends every step,
 and the cut edges' one-sided Laplacians then cost it accuracy).
 
 Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
@@ -102,23 +102,39 @@ content (extended white noise on the 32³ sphere: −5.6 % after one, −44 %
 after 64), so on data rough at the voxel scale the result depends on the
 number of steps as well as on T — the method's numerical diffusion; on
 smooth data it is the O(h⁴) per step above.
+
+References
+----------
+.. [1] S. J. Ruuth and B. Merriman, "A simple embedding method for solving
+   partial differential equations on surfaces", J. Comput. Phys. 227(3),
+   1943-1961, 2008.
+.. [2] C. B. Macdonald and S. J. Ruuth, "The implicit closest point method for
+   the numerical solution of partial differential equations on surfaces",
+   SIAM J. Sci. Comput. 31(6), 4330-4350, 2009.
+.. [3] C. B. Macdonald, J. Brandman and S. J. Ruuth, "Solving eigenvalue
+   problems on curved surfaces using the Closest Point Method", J. Comput.
+   Phys. 230(22), 7944-7956, 2011.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
+from .._kernels import load
 from ..discretization import Discretization
 from ..errors import DataError, UsageError
 from ..flows import Flow
 from ..integrate import SAFETY, Problem
 from ..levelset import LevelSet
-from .band import _find, band_normals, forward_discretization, _position_map
 from . import stencil
+from .band import band_normals, forward_discretization
+from .band_index import axis_neighbors, find_positions, position_map
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
+
+_stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; stencil.KERNELS decides its use
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
@@ -240,11 +256,11 @@ def interpolation_matrix(ls: LevelSet, points: np.ndarray, order: int = 3):
         data[start : start + t.shape[0]] = np.einsum("pa,pb,pc->pabc", w[0], w[1], w[2]).reshape(-1, k**3)
         in_grid = np.all((base + lo >= 0) & (base + lo + k - 1 < shape), axis=1)
         flat = (np.where(in_grid[:, None], base, 0) @ strides)[:, None] + flat_off[None, :]
-        pmap = _position_map(ls)
-        if pmap is not None:  # one gather per stencil voxel (see band._position_map)
+        pmap = position_map(ls)
+        if pmap is not None:  # one gather per stencil voxel (see band_index.position_map)
             pos = np.where(in_grid[:, None], pmap[np.where(in_grid[:, None], flat, 0)], -1).astype(np.int64)
         else:
-            pos = _find(ls.band_index, flat, in_grid[:, None])
+            pos = find_positions(ls.band_index, flat, in_grid[:, None])
         missing = np.any(pos < 0, axis=1)
         bad += int(missing.sum())
         off_grid += int((~in_grid).sum())
@@ -310,8 +326,8 @@ class ClosestPointProblem(Problem):
     (the symmetric Chebyshev scheme jumps to the final time in one go and would
     never call ``project``, so the integrator refuses it), and that heat on a
     grid with orthogonal axes runs on the matrix-free 7-point Laplacian
-    (stencil.Laplacian7, ``laplacian``): same numbers as −K/M, no K assembled
-    (6.6 s at 2.3 M voxels) and 5× faster products.
+    (stencil.Laplacian7, ``laplacian``): same numbers as −K/M, and neither K
+    nor D is assembled (benchmarks/README.md has the costs).
     """
 
     laplacian = None
@@ -320,7 +336,7 @@ class ClosestPointProblem(Problem):
 
     @property
     def disc(self):  # type: ignore[override]
-        # heat on the 7-point Laplacian never needs D (1.5 s at 2.3 M voxels): build it when asked
+        # heat on the 7-point Laplacian never needs D: built on first use
         if self._disc is None and self._band is not None:
             self._disc = flat_discretization(self._band)
         return self._disc
@@ -367,7 +383,7 @@ class ClosestPointProblem(Problem):
         # the method's own error is ≥ 1e-5 of the data (sphere, 96³: 5.5e-5): a 1e-6 series tail needs
         # 30 % fewer terms than 1e-12 (pial: 67 against 96)
         B.tolerance = CHEBYSHEV_TOL_CPM
-        if stencil.KERNELS and isinstance(E, TricubicExtension):
+        if stencil.KERNELS and _stencil is not None and isinstance(E, TricubicExtension):
             # only the voxels some stencil reads (U) carry information: the recurrence runs on U, the
             # extension on U and its neighbours (what L reads); pial at 0.56 mm: 62 % and 75 % of the band.
             # The other rows of v, v_prev and out go stale, and nothing reads them but the final E.
@@ -385,8 +401,8 @@ class ClosestPointProblem(Problem):
                 W = work.get(C)
                 if W is None:
                     W = work[C] = np.zeros(v.shape)
-                stencil._stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
-                stencil._stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
+                _stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
+                _stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
             B.rows = (rows_u.size, rows_e.size)
@@ -442,8 +458,6 @@ def _reach_leaves(ls: LevelSet, mask: np.ndarray, layers: int) -> str | None:
     "grid" when some missing neighbour lies outside the grid box (a wider
     band would not help), "band" otherwise.
     """
-    from .band import axis_neighbors
-
     nbs = (axis_neighbors(ls, +1), axis_neighbors(ls, -1))
     shape = np.array(ls.shape)
     where = None
