@@ -8,6 +8,8 @@ from dataclasses import replace
 
 import click
 
+from meshlevel.vocabulary import ANGLE_UNITS
+
 from .flags import (
     GRID_FLAGS,
     backend_option,
@@ -26,8 +28,6 @@ from .flags import (
     spelling,
     time_options,
 )
-from meshlevel.vocabulary import ANGLE_UNITS
-
 from .loading import field_file_paths, load_surface, read_region
 from .results import absolute, check_field_output, input_records, say_fields, write_result
 from .talk import Talk

@@ -38,11 +38,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from .angles import smooth_angles, wrap
-from .smooth import smooth_surface
 from .errors import DataError, ParameterError, UsageError
 from .explicit.gradient import local_gradients
 from .flows import Flow
 from .options import TimeSpec
+from .smooth import smooth_surface
 from .surface import Surface
 from .vocabulary import ANGLE_UNITS, VFS_SMOOTHING
 

@@ -28,10 +28,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 from .angles import from_unit_vectors, to_unit_vectors
-from .smooth import smooth_surface
 from .errors import ParameterError, UsageError
 from .flows import Flow
 from .options import TimeSpec
+from .smooth import smooth_surface
 from .surface import Surface
 
 #: Most frames one run may write (a typo in ``every`` should not fill a disk).

@@ -194,7 +194,7 @@ def smooth_nifti_along_surface(
     try:
         img = nib.load(in_path)
         shape = img.shape
-    except Exception as err:  # noqa: BLE001 (nibabel raises many kinds for a bad file)
+    except Exception as err:  # nibabel raises many kinds of error for a bad file
         raise DataError(f"cannot read {in_path} as NIfTI: {err}") from None
     if len(shape) == 4 and shape[3] == 1:
         shape = shape[:3]

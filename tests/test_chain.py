@@ -1,15 +1,13 @@
 """The implicit backend from the user's side: chained from meshes, level-set files, volumes along a surface."""
 
 import json
-import os
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-
 from helpers import sphere_exact, sphere_field
+
 from meshlevel.chain import smooth_surface_implicit
-from meshlevel.errors import DataError
 from meshlevel.flows import Flow
 from meshlevel.io import write_surface
 from meshlevel.options import GridSpec, TimeSpec

@@ -8,11 +8,11 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from meshlevel_cli.main import main
 
 from meshlevel.io import read_surface, write_field, write_surface
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
+from meshlevel_cli.main import main
 
 
 def run(*args):

@@ -706,7 +706,7 @@ def run_case(case: Case, folder: str) -> tuple[str, str, str, bool]:
         ours = err
     try:
         ref = case.reference(path)
-    except Exception as err:  # noqa: BLE001 (the reference refusing is a result, whatever it raises)
+    except Exception as err:  # the reference refusing is a result, whatever it raises
         ref = err
     ours_refused, ref_refused = isinstance(ours, BaseException), isinstance(ref, BaseException)
     if case.outcome == "ours refuses":

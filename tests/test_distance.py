@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from meshlevel.options import GridSpec
 import meshlevel.convert.distance as distance_mod
 from meshlevel.convert.distance import band_distances, closest_points_on_triangles
 from meshlevel.convert.grid import Grid, grid_for_mesh, grid_like
 from meshlevel.errors import DataError, UsageError
+from meshlevel.options import GridSpec
 from meshlevel.shapes import icosphere, torus
 
 igl = pytest.importorskip("igl")

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from helpers import random_sphere
 
-from helpers import random_mesh, random_sphere
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
 from meshlevel.integrate import Problem, integrate

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from helpers import sphere_exact, sphere_field
+
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
 from meshlevel.integrate import Problem, integrate

@@ -11,8 +11,8 @@ e^(−2t) z + e^(−6t)(x² − y²) + 3 e^(−12t) xyz. Errors are relative L2 
 
 import numpy as np
 import pytest
-
 from helpers import sphere_exact, sphere_field
+
 from meshlevel.errors import DataError, UsageError
 from meshlevel.flows import Flow
 from meshlevel.implicit.band import band_normals

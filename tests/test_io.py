@@ -811,10 +811,10 @@ def test_levelset_reader_parses_no_zip_offsets():
 def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
     """A cut-short or foreign .npz: one-line error, exit 1, no output (zipfile's BadZipFile is a data error)."""
     from click.testing import CliRunner
-    from meshlevel_cli.main import main
     from test_implicit import sphere_levelset
 
     from meshlevel.io.levelset import write_levelset
+    from meshlevel_cli.main import main
 
     good = str(tmp_path / "good.npz")
     write_levelset(sphere_levelset(16), good)

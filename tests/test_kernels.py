@@ -4,15 +4,14 @@ import types
 
 import numpy as np
 import pytest
+from test_implicit import sphere_levelset
 
 import meshlevel.discretization as DM
-from meshlevel.flows import Flow
-from meshlevel.integrate import Problem
 from meshlevel.explicit.discretization import mesh_discretization
+from meshlevel.flows import Flow
 from meshlevel.implicit.projection import projection_discretization
+from meshlevel.integrate import Problem
 from meshlevel.shapes import icosphere
-
-from test_implicit import sphere_levelset
 
 
 def _spy(m, name: str) -> list:

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from helpers import random_mesh, random_sphere
+
 from meshlevel.explicit.cotmatrix import cotmatrix
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.explicit.gradient import grad

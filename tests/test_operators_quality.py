@@ -15,7 +15,6 @@ import pytest
 from click.testing import CliRunner
 from conftest import sphere_exact, sphere_field
 
-from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.backend_choice import (
     NONDELAUNAY_FRACTION,
     check_backend,
@@ -25,6 +24,7 @@ from meshlevel.backend_choice import (
 from meshlevel.diagnostics import format_report, mesh_report
 from meshlevel.errors import UsageError
 from meshlevel.flows import Flow
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import icosphere, torus
 from meshlevel.smooth import smooth_surface
 from meshlevel.surface import Surface
@@ -126,9 +126,8 @@ def test_operator_diagnostics_agree_with_mesh_report():
 ])
 def test_info_names_what_is_wrong(tmp_path, name, words):
     """must-show 4: ``meshlevel info`` on each bad mesh names its defect."""
-    from meshlevel_cli.main import main
-
     from meshlevel.io import write_surface
+    from meshlevel_cli.main import main
 
     V, F = {"caps": B.split_near_edge, "tjunctions": lambda: B.split_near_edge(hanging=True),
             "pulled": B.pulled, "latlong": B.latlong}[name]()
@@ -241,9 +240,8 @@ def test_point_cloud_randomly_sampled_and_through_the_cli(tmp_path):
     """Uniformly random points (no blue-noise spacing) are 1.3 % off at 5000 points (the point-cloud Laplacian
     is consistent only weakly: its error does not fall with more random points); a PLY with no faces goes
     through ``meshlevel smooth`` as a point cloud with no option."""
-    from meshlevel_cli.main import main
-
     from meshlevel.io import read_surface, write_surface
+    from meshlevel_cli.main import main
 
     P = B.on_sphere(np.random.default_rng(0).normal(size=(5000, 3)))
     u, rep = heat(P, np.zeros((0, 3), dtype=np.int64))

@@ -8,12 +8,12 @@ import time
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from meshlevel_cli.main import main
 
 from meshlevel import render as rd
 from meshlevel.io import write_field, write_surface
 from meshlevel.shapes import icosphere
 from meshlevel.surface import Surface
+from meshlevel_cli.main import main
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 REFERENCE = os.path.join(DATA, "render_reference.png")
@@ -235,10 +235,10 @@ def test_cli_render_level_set(sphere_file, tmp_path):
 
 def test_snapshots_equal_one_run_and_write_numbered_frames(tmp_path):
     from meshlevel.angles import smooth_angles
-    from meshlevel.smooth import smooth_surface
     from meshlevel.flows import Flow
     from meshlevel.io import read_surface
     from meshlevel.options import TimeSpec
+    from meshlevel.smooth import smooth_surface
     from meshlevel.snapshots import frame_writer, smooth_snapshots
 
     V, F = icosphere(2)

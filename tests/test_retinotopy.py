@@ -8,7 +8,6 @@ import nilearn
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from meshlevel_cli.main import main
 
 from meshlevel import retinotopy as rt
 from meshlevel.angles import from_unit_vectors, smooth_angles, to_unit_vectors, wrap
@@ -18,6 +17,7 @@ from meshlevel.options import TimeSpec
 from meshlevel.shapes import grid, icosphere
 from meshlevel.smooth import smooth_surface
 from meshlevel.surface import Surface
+from meshlevel_cli.main import main
 
 FSAVERAGE5 = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5")
 
