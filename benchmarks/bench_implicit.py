@@ -313,7 +313,8 @@ from meshlevel.options import GridSpec, TimeSpec
 surf_path, field_path, out_path, rep_path, fwhm, band = sys.argv[1:7]
 surface = read_surface(surf_path)
 surface.add_field("sulc", read_field(field_path, n_vertices=surface.n_vertices))
-out, report = smooth_surface_implicit(surface, ["sulc"], Flow("heat"), TimeSpec(fwhm=float(fwhm)), GridSpec(band=float(band)))
+out, report = smooth_surface_implicit(surface, ["sulc"], Flow("heat"), TimeSpec(fwhm=float(fwhm)),
+                                      GridSpec(band=float(band)))
 write_field(out.fields["sulc"], out_path)
 print(format_transfer(report["transfer"]), file=sys.stderr)
 with open(rep_path, "w") as f:
@@ -467,7 +468,8 @@ def _chain_case(case: str, argv: list[str], how: str, work: str, surf: str, func
              + "; conversion: " + ", ".join(f"{k} {v:.2f} s" for k, v in ct.items())
              + f"; smoothing: operators {sm.get('timings', {}).get('operators', 0):.2f} s, "
              f"field sulc {sulc_s or 0:.2f} s "
-             f"of which integrator {info.get('seconds', 0):.2f} s ({info.get('integrator')}, {info.get('steps')} steps, "
+             f"of which integrator {info.get('seconds', 0):.2f} s "
+             f"({info.get('integrator')}, {info.get('steps')} steps, "
              f"dt {info.get('dt', 0):.3g}) -> cpm_problem setup about {(sulc_s or 0) - info.get('seconds', 0):.1f} s"
              + "; " + " | ".join(transfer_lines))
     return C.result(case, what="mesh -> level set -> heat (closest point) -> vertices, whole process", ours=ours,

@@ -285,7 +285,8 @@ def run(repeats: int = 1) -> list[dict]:
 
     out = []
     for r in table():
-        out.append(C.result(f"operators {r['mesh']}", what=f"heat t={T} on a unit sphere, {r['what']}; auto -> {r['auto']}",
+        out.append(C.result(f"operators {r['mesh']}",
+                            what=f"heat t={T} on a unit sphere, {r['what']}; auto -> {r['auto']}",
                             ours=None, target=f"auto error <= {TARGET}x best route", passed=r["pass"],
                             notes=", ".join(f"{k} {'fails' if v is None else f'{100 * v:.3f}%'}"
                                             for k, v in r["errors"].items()),

@@ -131,8 +131,10 @@ TIME_FLAGS = ("time_", "fwhm", "steps", "dt", "until_std", "region", "integrator
 
 def grid_options(default_band: str) -> Callable:
     return compose(
-        click.option("--voxel-size", type=float, default=None, help="Voxel edge in world units (default: from the mesh)."),
-        click.option("--resolution", type=int, default=None, help="Voxels along the longest side instead of --voxel-size."),
+        click.option("--voxel-size", type=float, default=None,
+                     help="Voxel edge in world units (default: from the mesh)."),
+        click.option("--resolution", type=int, default=None,
+                     help="Voxels along the longest side instead of --voxel-size."),
         click.option("--band", type=float, default=None, help=f"Band half-width in voxels (default {default_band})."),
         click.option("--engine", type=click.Choice(ENGINES), default="auto", show_default=True,
                      help="Exact-distance engine: the thesis's triangle scatter (octree, compiled), libigl's AABB tree "

@@ -57,21 +57,24 @@ def read_input(path: str, field_files: tuple[str, ...]):
 @click.option("--field-file", "field_files", multiple=True, metavar="[NAME=]FILE",
               help="Side-car per-vertex data to draw (.npy .txt .csv .func.gii .shape.gii curv .mgh).")
 @click.option("--view", default="lateral", show_default=True, metavar="|".join(RENDER_VIEWS) + "|AZ,EL",
-              help="Camera: a named view (RAS axes; lateral by the mesh's side of x = 0) or azimuth,elevation in degrees.")
-@click.option("--cmap", default=None, metavar="NAME", help="matplotlib colour map (default viridis; twilight for angles).")
+              help="Camera: a named view (RAS axes; lateral by the mesh's side of x = 0) "
+                   "or azimuth,elevation in degrees.")
+@click.option("--cmap", default=None, metavar="NAME",
+              help="matplotlib colour map (default viridis; twilight for angles).")
 @click.option("--range", "vrange", default=None, metavar="LO,HI", help="Colour range (default: min,max of all panels).")
 @click.option("--size", default="800x600", show_default=True, metavar="WxH", help="Picture size in pixels.")
 @click.option("--grid", is_flag=True, help="Several fields or inputs side by side, one view and one range.")
 @click.option("--columns", type=int, default=None, metavar="N", help="With --grid: panels per row (default: one row).")
 @click.option("--title", "titles", multiple=True, metavar="TEXT", help="Panel titles in order (default: field names).")
 @click.option("--angle", "angles", multiple=True, metavar="NAME", help="This field is an angle: cyclic colour map.")
-@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True, help="Units of --angle fields.")
+@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True,
+              help="Units of --angle fields.")
 @click.option("--label", default="", help="Colour bar label.")
 @click.option("--no-shading", is_flag=True, help="The colour map's colours unshaded.")
 @click.option("--fps", type=float, default=4.0, show_default=True, help="Frames per second of an OUT.gif.")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
-def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, titles, angles, units, label, no_shading,
-           fps, quiet):
+def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, titles, angles, units, label,
+           no_shading, fps, quiet):
     """Draw fields of INPUT (meshes, or level sets through their marching-cubes surface) into OUT.
 
     \b

@@ -55,10 +55,12 @@ def plan_outputs(inputs: list[str | None], output: str):
 @click.command("gradient", context_settings={"max_content_width": 100})
 @click.argument("input", type=click.Path())
 @click.argument("output", type=click.Path())
-@click.option("--field", required=True, metavar="NAME|FILE", help="The field to differentiate (a field or a data file).")
+@click.option("--field", required=True, metavar="NAME|FILE",
+              help="The field to differentiate (a field or a data file).")
 @click.option("--field-file", "field_files", multiple=True, metavar="[NAME=]FILE", help="Side-car per-vertex data.")
 @click.option("--angle", is_flag=True, help="The field is an angle: differentiated as one (no jump at the wrap).")
-@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True, help="Units of an angle.")
+@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True,
+              help="Units of an angle.")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
 def gradient(input, output, field, field_files, angle, units, quiet):
     """The intrinsic gradient per vertex (#V by 3, tangent to the surface) of a field of INPUT.
@@ -110,7 +112,8 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
 @click.option("--fwhm", type=float, default=None, help="Smoothing time as a heat FWHM (world units).")
 @click.option("--steps", type=int, default=None, help="Number of steps (with --dt or --time).")
 @click.option("--dt", type=float, default=None, help="Step size.")
-@click.option("--integrator", type=click.Choice(INTEGRATORS), default="auto", show_default=True, help="Time integrator.")
+@click.option("--integrator", type=click.Choice(INTEGRATORS), default="auto", show_default=True,
+              help="Time integrator.")
 @click.option("--smooth", "smoothing", type=click.Choice(VFS_SMOOTHING), default="phases", show_default=True,
               help="Smooth the phase maps (as angles) or the two gradient fields (as tangent vectors).")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")

@@ -40,7 +40,8 @@ import numpy as np
 
 from .errors import UsageError
 
-__all__ = ["INVERTED_FRACTION", "NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route", "mesh_quality"]
+__all__ = ["INVERTED_FRACTION", "NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route",
+           "mesh_quality"]
 
 #: Share of non-Delaunay edges above which auto takes the intrinsic-Delaunay
 #: operator. Calibrated on benchmarks/bench_operators.py: the caps mesh (13.8 %)

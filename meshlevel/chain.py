@@ -112,6 +112,7 @@ def smooth_surface_implicit(
         "fields": srep["fields"],
         "flow": srep["flow"],
         "warnings": warnings + srep["warnings"] + tr["warnings"],
-        "timings": {"convert": t_conv, "smooth": t_smooth, "back_and_transfer": t_back, "total": _time.perf_counter() - t0},
+        "timings": {"convert": t_conv, "smooth": t_smooth, "back_and_transfer": t_back,
+                    "total": _time.perf_counter() - t0},
     }
     return out, report

@@ -389,7 +389,8 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
         hanging.append(x[inside])
     hanging = np.unique(np.concatenate(hanging))
     labels, inverse = np.unique(b_edge_label, return_inverse=True)
-    all_covered = np.bincount(inverse, weights=covered, minlength=len(labels)) == np.bincount(inverse, minlength=len(labels))
+    all_covered = (np.bincount(inverse, weights=covered, minlength=len(labels))
+                   == np.bincount(inverse, minlength=len(labels)))
     return {"t_junctions": len(hanging), "crack_edges": int(covered.sum()),
             "crack_loops": int(np.count_nonzero(all_covered))}
 

@@ -345,7 +345,8 @@ class CooOperator:
         if x.ndim == 1:
             return np.bincount(self.rows, weights=self.vals * x[self.cols], minlength=self.n)
         prod = self.vals[:, None] * x[self.cols]
-        return np.stack([np.bincount(self.rows, weights=prod[:, j], minlength=self.n) for j in range(x.shape[1])], axis=1)
+        return np.stack([np.bincount(self.rows, weights=prod[:, j], minlength=self.n) for j in range(x.shape[1])],
+                        axis=1)
 
     def tocsr(self):
         import scipy.sparse as sp

@@ -59,7 +59,8 @@ class LevelSet:
             raise DataError(f"the affine must be 4×4, got {self.affine.shape}")
         for name, v in self.fields.items():
             if v.shape[0] != self.band_index.shape[0]:
-                raise DataError(f"field '{name}' has {v.shape[0]} band values for {self.band_index.shape[0]} band voxels")
+                raise DataError(f"field '{name}' has {v.shape[0]} band values "
+                                f"for {self.band_index.shape[0]} band voxels")
 
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -196,7 +196,8 @@ def value_range(panels: Sequence[Panel], vrange: tuple[float, float] | None = No
     return lo, hi
 
 
-def vertex_colors(panel: Panel, cmap: Callable[[np.ndarray], np.ndarray], vrange: tuple[float, float] | None) -> np.ndarray:
+def vertex_colors(panel: Panel, cmap: Callable[[np.ndarray], np.ndarray],
+                  vrange: tuple[float, float] | None) -> np.ndarray:
     """#V by 4 RGBA in [0, 1]: RGB as given, else the value through the map (angles wrapped into the range's turn)."""
     u = panel.values
     if panel.kind == "rgb":

@@ -245,7 +245,8 @@ def smooth_surface(
             geometry = corner_geometry(surface.vertices, surface.faces)
         mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
         t_ops = _time.perf_counter()
-        disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"), geometry=diag.pop("_geometry"))
+        disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"),
+                                   geometry=diag.pop("_geometry"))
         linear = None
         if operator == "parametric":
             from .explicit.parametric import parametric_laplacian

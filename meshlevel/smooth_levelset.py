@@ -225,7 +225,8 @@ def smooth_levelset(
     report = {
         "backend": "implicit",
         "scheme": scheme,
-        "closest_points": ("exact, from the mesh" if exact_cp else "from ψ (x − ψ∇ψ)") if scheme == "closest-point" else None,
+        "closest_points": (("exact, from the mesh" if exact_cp else "from ψ (x − ψ∇ψ)")
+                           if scheme == "closest-point" else None),
         "closest_points_from_mesh_on_ridges": cp_fixed,
         "stencil_edges_cut_between_sheets": cut_edges[0],
         "flow": flow.describe(),

@@ -1,8 +1,8 @@
 """Volume data smoothed along a surface: fMRI voxels along the cortex, not across a sulcus.
 
 smooth_volume_along_surface(volumes, affine, surface, flow, timing, grid, *, outside) -> (out, report)
-    ψ of the surface on the data's own grid (exact shape and affine), then the data's band voxels smoothed along the level
-    sets of ψ with the projected-gradient scheme — every level set, so each
+    ψ of the surface on the data's own grid (exact shape and affine), then the data's band voxels smoothed along
+    the level sets of ψ with the projected-gradient scheme — every level set, so each
     depth of the cortical ribbon diffuses within itself — and voxels outside
     the band left untouched, zeroed or set to NaN.
 smooth_nifti_along_surface(in_path, out_path, surface, flow, timing, grid, *, outside) -> report

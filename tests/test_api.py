@@ -114,7 +114,8 @@ def test_heat_on_a_mesh_imports_no_scipy():
             "[meshlevel.smooth_data(V, F, V[:, 2], time=0.1) for _ in range(2)]; "
             "from meshlevel.smooth import smooth_surface; from meshlevel.surface import Surface; "
             "from meshlevel.flows import Flow; from meshlevel.options import TimeSpec; "
-            "[smooth_surface(Surface(V, F, {'z': V[:, 2].copy()}), ['z'], Flow('heat'), TimeSpec(time=0.1, integrator=i)) "
+            "[smooth_surface(Surface(V, F, {'z': V[:, 2].copy()}), ['z'], Flow('heat'), "
+            "TimeSpec(time=0.1, integrator=i)) "
             "for i in ('explicit', 'chebyshev')]; print(sorted(m for m in sys.modules if m.startswith('scipy')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out

@@ -44,7 +44,8 @@ def report(tmp_path, *args):
 
 
 @pytest.mark.parametrize("flag,value,flow", [("--beta", "0.1", "beltrami"), ("--epsilon", "0.05", "tv"),
-                                             ("--kappa", "2", "perona-malik"), ("--pm-kind", "rational", "perona-malik")])
+                                             ("--kappa", "2", "perona-malik"),
+                                             ("--pm-kind", "rational", "perona-malik")])
 def test_a_flow_parameter_alone_selects_its_flow(sphere, tmp_path, flag, value, flow):
     d = report(tmp_path, "smooth", sphere, tmp_path / "o.ply", "--field", "u", "--time", "0.001", flag, value)
     assert d["flow"]["flow"] == flow

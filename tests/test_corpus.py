@@ -193,7 +193,8 @@ def ref_trimesh(as_set: bool = False, soup: bool = False, colours: bool = False)
 
 
 def obj_text(face_fmt="{}", polygons=None, continuation=False, negative=False, colours=False, head="") -> str:
-    rows = [f"v {p[0]!r} {p[1]!r} {p[2]!r}" + (" {!r} {!r} {!r}".format(*(np.array(c) / 255.0).tolist()) if colours else "")
+    rows = [f"v {p[0]!r} {p[1]!r} {p[2]!r}"
+            + (" {!r} {!r} {!r}".format(*(np.array(c) / 255.0).tolist()) if colours else "")
             for p, c in zip(POINTS.tolist(), COLOURS.tolist())]
     out = ["# obj", *head.splitlines(), *rows]
     polys = polygons if polygons is not None else [list(q) for q in QUADS]

@@ -21,7 +21,8 @@ def sphere_levelset(n=40, affine=None, band=3.0):
     bi = np.flatnonzero(np.abs(psi).ravel() <= band * hh)
     P = X[bi] / np.linalg.norm(X[bi], axis=1)[:, None]
     u = P[:, 2] + P[:, 0] ** 2 - P[:, 1] ** 2 + 3 * P[:, 0] * P[:, 1] * P[:, 2]
-    return LevelSet(np.clip(psi, -(band + 1) * hh, (band + 1) * hh), affine, band, bi, {"u": u, "v": P.copy()}, {"v": "vector"})
+    return LevelSet(np.clip(psi, -(band + 1) * hh, (band + 1) * hh), affine, band, bi, {"u": u, "v": P.copy()},
+                    {"v": "vector"})
 
 
 def exact(V):

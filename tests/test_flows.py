@@ -111,8 +111,9 @@ def _fd_explicit_rhs_biased(u, beta=None, eps=None):
     out = -div / (count / 6.0)
     if beta is not None:
         g = np.zeros_like(u)
-        for arr, sls in ((1 + beta**2 * s1, ((slice(None, -1), slice(None, -1)), (slice(None, -1), slice(1, None)), (slice(1, None), slice(1, None)))),
-                         (1 + beta**2 * s2, ((slice(None, -1), slice(None, -1)), (slice(1, None), slice(1, None)), (slice(1, None), slice(None, -1))))):
+        lo, hi = slice(None, -1), slice(1, None)
+        for arr, sls in ((1 + beta**2 * s1, ((lo, lo), (lo, hi), (hi, hi))),
+                         (1 + beta**2 * s2, ((lo, lo), (hi, hi), (hi, lo)))):
             for sl in sls:
                 g[sl] += arr
         out = out / np.sqrt(g / count)
@@ -190,5 +191,6 @@ def test_colour_modes():
     s2 = Surface(V, F, {"w": U}, {"w": "vector"})
     out2, _ = smooth_surface(s2, ["w"], Flow("beltrami", beta=2.0, coupled=False), TimeSpec(time=0.01))
     for c in range(3):
-        one, _ = smooth_surface(Surface(V, F, {"c": U[:, c].copy()}), ["c"], Flow("beltrami", beta=2.0), TimeSpec(time=0.01))
+        one, _ = smooth_surface(Surface(V, F, {"c": U[:, c].copy()}), ["c"], Flow("beltrami", beta=2.0),
+                                TimeSpec(time=0.01))
         assert np.abs(out2.fields["w"][:, c] - one.fields["c"]).max() < 1e-12

@@ -51,7 +51,8 @@ def test_one_backward_euler_step_is_not_accurate(meshes):
     # the reason the default is not a single implicit step
     V, F = meshes[5]
     d = mesh_discretization(V, F)
-    u, _ = integrate(Problem(d, Flow("heat")), sphere_field(V), TimeSpec(time=T, steps=1, integrator="semi-implicit", order=1))
+    u, _ = integrate(Problem(d, Flow("heat")), sphere_field(V),
+                     TimeSpec(time=T, steps=1, integrator="semi-implicit", order=1))
     err = rel_l2(u, sphere_exact(V, T), d.mass)
     assert 0.02 < err < 0.06, err
 

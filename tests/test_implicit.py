@@ -111,7 +111,7 @@ def test_projection_scheme_does_not_converge(spheres, surface_points):
     # kind. The band edge (no flux, staircase) leaks in through the grid-scale normal coupling
     # of P D₊, and the band (5h) thins as h falls while T is fixed.
     errs, near_errs = [], []
-    for n, ls in spheres.items():
+    for ls in spheres.values():
         cp = exact_cp(ls)
         d = projection_discretization(ls)
         u, info = integrate(Problem(d, Flow("heat")), sphere_field(cp), TimeSpec(time=T, integrator="explicit"))
@@ -128,11 +128,12 @@ def test_projection_with_reextension_is_second_order(spheres, surface_points):
     # re-extending after every step removes both the drift of the shells and the band-edge
     # leak: measured 0.135 %, 0.060 %, 0.034 % (0.015 % at 96³)
     errs = []
-    for n, ls in spheres.items():
+    for ls in spheres.values():
         cp = exact_cp(ls)
         E = extension_matrix(ls, cp)
         d = projection_discretization(ls)
-        u, _ = integrate(Problem(d, Flow("heat")), sphere_field(cp), TimeSpec(time=T, integrator="explicit"), project=lambda U: E @ U)
+        u, _ = integrate(Problem(d, Flow("heat")), sphere_field(cp), TimeSpec(time=T, integrator="explicit"),
+                         project=lambda U, E=E: E @ U)
         errs.append(surface_error(ls, u, surface_points))
     assert errs[0] < 2e-3 and errs[2] < 5e-4, errs
     assert 1.8 < errs[0] / errs[1] < 2.8 and 1.4 < errs[1] / errs[2] < 2.2, errs  # (3/2)² = 2.25, (4/3)² = 1.78
@@ -141,10 +142,11 @@ def test_projection_with_reextension_is_second_order(spheres, surface_points):
 def test_closest_point_method_is_second_order(spheres, surface_points):
     # measured 0.034 %, 0.015 %, 0.0086 % (0.0038 % at 96³): 40–90 times the projection's accuracy
     errs = []
-    for n, ls in spheres.items():
+    for ls in spheres.values():
         cp = exact_cp(ls)
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
-        u, info = integrate(problem, project(sphere_field(cp)), TimeSpec(time=T, integrator="explicit"), project=project)
+        u, info = integrate(problem, project(sphere_field(cp)), TimeSpec(time=T, integrator="explicit"),
+                            project=project)
         assert info["time"] == pytest.approx(T, rel=1e-12)
         errs.append(surface_error(ls, u, surface_points))
     assert errs[0] < 5e-4 and errs[2] < 1.3e-4, errs
@@ -160,7 +162,8 @@ def test_closest_point_method_semi_implicit(spheres, surface_points):
     problem, project = cpm_problem(ls, Flow("heat"), cp=cp, reach=0)
     steps = semi_implicit_steps(problem, T)
     assert steps == int(np.ceil(T / (0.3 * ls.h**2)))
-    u, info = integrate(problem, sphere_field(cp), TimeSpec(time=T, steps=steps, integrator="semi-implicit"), project=project)
+    u, info = integrate(problem, sphere_field(cp), TimeSpec(time=T, steps=steps, integrator="semi-implicit"),
+                        project=project)
     assert surface_error(ls, u, surface_points) < 8e-5
 
 
@@ -182,7 +185,8 @@ def test_closest_points_from_psi(spheres, surface_points):
     assert err[dist <= 3.5].max() < 5e-4  # measured 2.7e-4: O(ψh²) from central differences
     # and the heat result barely notices (measured 1.63e-4 against 1.51e-4 with exact closest points)
     problem, project = cpm_problem(ls, Flow("heat"))
-    u, _ = integrate(problem, project(sphere_field(exact_cp(ls))), TimeSpec(time=T, integrator="explicit"), project=project)
+    u, _ = integrate(problem, project(sphere_field(exact_cp(ls))), TimeSpec(time=T, integrator="explicit"),
+                     project=project)
     assert surface_error(ls, u, surface_points) < 2.5e-4
 
 
@@ -201,7 +205,8 @@ def test_oblique_affine_matches_axis_aligned(surface_points):
         cp = exact_cp(ls)
         u0 = sphere_field(cp)
         I = interpolation_matrix(ls, surface_points)
-        up, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0, TimeSpec(time=T, integrator="explicit"))
+        up, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0,
+                          TimeSpec(time=T, integrator="explicit"))
         problem, project = cpm_problem(ls, Flow("heat"), cp=cp)
         uc, _ = integrate(problem, u0, TimeSpec(time=T, integrator="explicit"), project=project)
         out[name] = (I @ up, I @ uc)
@@ -274,7 +279,8 @@ def test_constants_are_in_the_kernel(flow, scheme):
         U = np.full((ls.n_band, C), c)
         assert np.abs(problem.rhs(U)).max() < 1e-9  # stencil entries ~1/h² ≈ 60, so rounding ~1e-12
         for sch in ("explicit", "semi-implicit"):
-            V, _ = integrate(problem, U, TimeSpec(steps=3, dt=problem.dt_stable(), integrator=sch, order=1), project=project)
+            V, _ = integrate(problem, U, TimeSpec(steps=3, dt=problem.dt_stable(), integrator=sch, order=1),
+                             project=project)
             assert np.abs(V - c).max() < 1e-11, (sch, C)
 
 
@@ -321,7 +327,8 @@ def test_flat_plane_is_planar_heat_on_each_slice():
 
     ns = int(inside.sum())
     # band order is C-order (i, j, k), k fastest: slices interleave
-    L2 = sp.kron(sp.kron(neumann(nx, hx), sp.eye(ny)), sp.eye(ns)) + sp.kron(sp.kron(sp.eye(nx), neumann(ny, hy)), sp.eye(ns))
+    L2 = (sp.kron(sp.kron(neumann(nx, hx), sp.eye(ny)), sp.eye(ns))
+          + sp.kron(sp.kron(sp.eye(nx), neumann(ny, hy)), sp.eye(ns)))
     assert abs(L - L2).max() < 1e-9 * abs(L2).max()
     # and the integrator on both gives the same numbers, slice by slice
     u0 = np.random.default_rng(3).standard_normal(ls.n_band)
@@ -382,7 +389,9 @@ def test_projection_heat_conserves_weighted_mean_and_clamps():
     for sch in ("explicit", "semi-implicit"):
         u, _ = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=0.01, integrator=sch))
         assert abs(d.mass @ u - d.mass @ u0) < 1e-10 * d.mass.sum()
-    u, info = integrate(Problem(d, Flow("tv", epsilon=0.5)), u0, TimeSpec(steps=10, dt=Problem(d, Flow("tv", epsilon=0.5)).dt_stable(), integrator="explicit", clamp=True))
+    u, info = integrate(Problem(d, Flow("tv", epsilon=0.5)), u0,
+                        TimeSpec(steps=10, dt=Problem(d, Flow("tv", epsilon=0.5)).dt_stable(), integrator="explicit",
+                                 clamp=True))
     assert info["clamp"] and u.min() >= u0.min() - 1e-12 and u.max() <= u0.max() + 1e-12
 
 
@@ -390,7 +399,8 @@ def test_explicit_cpm_is_stable_on_noise():
     ls = small_sphere()
     problem, project = cpm_problem(ls, Flow("heat"), cp=exact_cp(ls))
     u0 = project(np.random.default_rng(5).standard_normal(ls.n_band))
-    u, info = integrate(problem, u0, TimeSpec(steps=400, dt=problem.dt_stable(), integrator="explicit"), project=project)
+    u, info = integrate(problem, u0, TimeSpec(steps=400, dt=problem.dt_stable(), integrator="explicit"),
+                        project=project)
     assert np.abs(u).max() < 0.05 * np.abs(u0).max()
 
 

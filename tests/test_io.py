@@ -632,7 +632,8 @@ def test_inputs_not_modified(surface, tmp_path):
 
 
 def test_import_is_cheap():
-    code = "import sys, meshlevel.io; print(sorted({m.split('.')[0] for m in sys.modules} & {'nibabel', 'meshio', 'trimesh', 'scipy'}))"
+    code = ("import sys, meshlevel.io; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'nibabel', 'meshio', 'trimesh', 'scipy'}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
@@ -831,7 +832,8 @@ def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
         data = bytes(data)
     with open(bad, "wb") as f:
         f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n" if damage == "not a zip" else data)
-    for args in (["convert", bad, str(tmp_path / "out.ply")], ["smooth", bad, str(tmp_path / "out.npz"), "--time", "0.1"]):
+    for args in (["convert", bad, str(tmp_path / "out.ply")],
+                 ["smooth", bad, str(tmp_path / "out.npz"), "--time", "0.1"]):
         r = CliRunner().invoke(main, args)
         assert r.exit_code == 1, r.output
         assert "not a meshlevel level set" in r.output and "Traceback" not in r.output

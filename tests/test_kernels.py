@@ -228,7 +228,8 @@ def test_compiled_edge_groups_equal_numpy(monkeypatch):
     v2, f2 = torus(1.0, 0.3, 24, 12)
     rng = np.random.default_rng(3)
     cases = [(len(v1), f1), (len(v2), f2), (len(v1), f1[rng.random(len(f1)) < 0.7]),
-             (len(v1), np.concatenate([f1, f1[:7], f1[:3, ::-1]])), (9, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3], [0, 1, 4]]))]
+             (len(v1), np.concatenate([f1, f1[:7], f1[:3, ::-1]])),
+             (9, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3], [0, 1, 4]]))]
     for n, f in cases:
         verts = rng.random((n, 3))
         e, he, order = D._edge_groups(f, n)

@@ -240,7 +240,8 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
     E = interpolation_matrix(ls, V, order=3)
     leak = {}
     for integrator in ("explicit", "semi-implicit"):
-        out, _ = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=T_HEAT, integrator=integrator), vertices=V, faces=F, exact_closest_points=True)
+        out, _ = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=T_HEAT, integrator=integrator),
+                                 vertices=V, faces=F, exact_closest_points=True)
         u = E @ out.fields["u"]
         leak[integrator] = np.abs(u[B]).max() / u.max()
     print(f"\ncoarse grid h = {ls.h:.4g} (gap {GAP / ls.h:.1f} voxels < 2 band widths = {2 * BAND}), "

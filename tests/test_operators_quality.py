@@ -263,10 +263,12 @@ def test_point_cloud_refuses_implicit_and_nonlinear_flows():
     check_backend("implicit", 10)
     P = B.on_sphere(np.random.default_rng(0).normal(size=(200, 3)))
     with pytest.raises(UsageError, match="flow heat"):
-        smooth_surface(Surface(P, np.zeros((0, 3), dtype=np.int64), {"f": P[:, 0].copy()}), ["f"], Flow("tv"), TimeSpec(time=0.01))
+        smooth_surface(Surface(P, np.zeros((0, 3), dtype=np.int64), {"f": P[:, 0].copy()}), ["f"], Flow("tv"),
+                       TimeSpec(time=0.01))
     V, F = icosphere(2)
     with pytest.raises(UsageError, match="flow heat"):
-        smooth_surface(Surface(V, F, {"f": V[:, 0].copy()}), ["f"], Flow("tv"), TimeSpec(time=0.01), operator="intrinsic-delaunay")
+        smooth_surface(Surface(V, F, {"f": V[:, 0].copy()}), ["f"], Flow("tv"), TimeSpec(time=0.01),
+                       operator="intrinsic-delaunay")
 
 
 def test_intrinsic_delaunay_accepts_nonmanifold_meshes():
@@ -282,7 +284,8 @@ def test_intrinsic_delaunay_accepts_nonmanifold_meshes():
     with pytest.raises(DataError, match="non-manifold"):
         heat(V2, F2)
     f = sphere_field(B.on_sphere(V2))                   # the fin carries the value at its radial projection
-    out, _ = smooth_surface(Surface(V2, F2, {"f": f}), ["f"], Flow("heat"), TimeSpec(time=T), operator="intrinsic-delaunay")
+    out, _ = smooth_surface(Surface(V2, F2, {"f": f}), ["f"], Flow("heat"), TimeSpec(time=T),
+                            operator="intrinsic-delaunay")
     ex = sphere_exact(V, T)
     e = np.linalg.norm(out.fields["f"][:len(V)] - ex) / np.linalg.norm(ex)
     print(f"non-manifold fin, intrinsic Delaunay: error on the sphere's vertices {100 * e:.4f}%")

@@ -56,7 +56,8 @@ def test_angles_near_pi_stay_near_pi():
         dist_angle = np.abs(wrap(as_angle - math.pi))  # distance to ±π round the circle
         dist_number = np.abs(wrap(as_number.fields["phase"] - math.pi))
         print(f"\nmust-show 3: {flow.name}: |θ − π| mean {dist_angle.mean():.3f}, max {dist_angle.max():.3f} "
-              f"as angles; as numbers {dist_number.mean():.3f} (|θ| mean {np.abs(as_number.fields['phase']).mean():.3f}); "
+              f"as angles; as numbers {dist_number.mean():.3f} "
+              f"(|θ| mean {np.abs(as_number.fields['phase']).mean():.3f}); "
               f"raw {np.abs(wrap(theta - math.pi)).mean():.3f}; resultant length mean "
               f"{rep['angles']['phase']['resultant_mean']:.3f}")
         raw = np.abs(wrap(theta - math.pi)).mean()

@@ -32,7 +32,8 @@ def torus_signed(p, R=1.0, r=0.35):
 def deviation(v, f, analytic):
     """An upper bound of how far the mesh strays from the analytic surface."""
     x = v[f]
-    pts = np.concatenate([x.mean(axis=1), 0.5 * (x[:, 0] + x[:, 1]), 0.5 * (x[:, 1] + x[:, 2]), 0.5 * (x[:, 2] + x[:, 0])])
+    pts = np.concatenate([x.mean(axis=1), 0.5 * (x[:, 0] + x[:, 1]), 0.5 * (x[:, 1] + x[:, 2]),
+                          0.5 * (x[:, 2] + x[:, 0])])
     return float(np.max(np.abs(analytic(pts)))) * 1.01
 
 

@@ -80,7 +80,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
                 assert not out.exists() and not rep.exists(), (sig.name, frac, os.listdir(folder))
     print("\nmust-show signals: signal | at | exit | output | report")
     for row in rows:
-        print("must-show signals: %s | %.2f of %.2f s | %d | %s | %s" % (row[0], row[1], duration, *row[2:]))
+        print(f"must-show signals: {row[0]} | {row[1]:.2f} of {duration:.2f} s | {row[2]:d} | {row[3]} | {row[4]}")
     interrupted = [r for r in rows if r[2] != 0]
     assert len(interrupted) >= 8  # the signals really landed during the runs
 

@@ -181,8 +181,8 @@ def mesh_to_levelset(
         ls.remember_band_points(bd.computed_points)
     timings["total"] = _time.perf_counter() - t0
     report = {
-        "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing], "affine": grid.affine.tolist(),
-                 "voxels": int(grid.n_voxels)},
+        "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing],
+                 "affine": grid.affine.tolist(), "voxels": int(grid.n_voxels)},
         "band": {"half_width_voxels": float(band), "voxels": int(bd.index.size),
                  "fraction": float(bd.index.size / grid.n_voxels)},
         "distance_engine": bd.engine,

@@ -56,6 +56,7 @@ def cotmatrix(vertices: np.ndarray, faces: np.ndarray):
     i = np.concatenate([faces[:, (k + 1) % 3] for k in range(3)])
     j = np.concatenate([faces[:, (k + 2) % 3] for k in range(3)])
     w = -0.5 * np.concatenate([cot[:, k] for k in range(3)])
-    off = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n)).tocsr()
+    off = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([i, j]), np.concatenate([j, i]))),
+                        shape=(n, n)).tocsr()
     diag = -np.asarray(off.sum(axis=1)).ravel()
     return (off + sp.diags(diag)).tocsr()

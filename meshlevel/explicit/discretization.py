@@ -62,8 +62,8 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     # gradients (three cross products per face) are then built only if a nonlinear flow asks for them
     w = -0.5 * np.bincount(fe.ravel(), weights=cot.ravel(), minlength=len(e))
     diag = -(np.bincount(e[:, 0], weights=w, minlength=n) + np.bincount(e[:, 1], weights=w, minlength=n))
-    heat = CooOperator(np.concatenate([np.arange(n), e[:, 0], e[:, 1]]), np.concatenate([np.arange(n), e[:, 1], e[:, 0]]),
-                       np.concatenate([diag, w, w]), n)
+    heat = CooOperator(np.concatenate([np.arange(n), e[:, 0], e[:, 1]]),
+                       np.concatenate([np.arange(n), e[:, 1], e[:, 0]]), np.concatenate([diag, w, w]), n)
 
     def grad():
         return local_gradients(vertices, faces)[0]

@@ -70,7 +70,8 @@ def mass_from_geometry(faces, n, area, cot, l2, dots, kind: str = "voronoi") -> 
     elif kind == "voronoi":
         # Voronoi share of corner i: (|e_{i+1}|² cot_{i+1} + |e_{i+2}|² cot_{i+2}) / 8
         per = np.stack(
-            [(l2[:, (i + 1) % 3] * cot[:, (i + 1) % 3] + l2[:, (i + 2) % 3] * cot[:, (i + 2) % 3]) / 8.0 for i in range(3)],
+            [(l2[:, (i + 1) % 3] * cot[:, (i + 1) % 3] + l2[:, (i + 2) % 3] * cot[:, (i + 2) % 3]) / 8.0
+             for i in range(3)],
             axis=1,
         )
         obtuse = dots < 0

@@ -74,7 +74,8 @@ def write_levelset(ls: LevelSet, path: str) -> None:
             arrays["closest_bary"] = ls.closest_bary
         for name, v in ls.fields.items():
             arrays[f"field:{name}"] = v
-        meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds, "provenance": ls.provenance}
+        meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds,
+                "provenance": ls.provenance}
         arrays["meta"] = np.array(json.dumps(meta, default=str))
         with atomic_output(path) as tmp, open(tmp, "wb") as f, \
                 zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
@@ -204,12 +205,15 @@ def read_levelset(path: str) -> LevelSet:
                 band_index = member("band_index").astype(np.int64, copy=False)  # no copies of what is already right
                 if "psi_band" in names:
                     psi.reshape(-1)[band_index] = member("psi_band")
-                fields = {k[6:]: member(k).astype(np.float64, copy=False) for k in sorted(names) if k.startswith("field:")}
+                fields = {k[6:]: member(k).astype(np.float64, copy=False)
+                          for k in sorted(names) if k.startswith("field:")}
                 ls = LevelSet(
                     psi=psi, affine=member("affine"), band=float(member("band")), band_index=band_index,
                     fields=fields, kinds=meta.get("kinds", {}),
-                    closest_face=member("closest_face").astype(np.int64, copy=False) if "closest_face" in names else None,
-                    closest_bary=member("closest_bary").astype(np.float64, copy=False) if "closest_bary" in names else None,
+                    closest_face=(member("closest_face").astype(np.int64, copy=False)
+                                  if "closest_face" in names else None),
+                    closest_bary=(member("closest_bary").astype(np.float64, copy=False)
+                                  if "closest_bary" in names else None),
                     provenance=meta.get("provenance", {}),
                 )
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
