@@ -228,7 +228,7 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
         used8[f.ravel()] = 1
         count = _graph.components(n_vertices, rows.astype(np.int64), cols.astype(np.int64), used8, labels)
         return int(count), labels
-    import scipy.sparse as sp  # lazily: csgraph costs 0.2 s of start-up that smoothing does not need
+    import scipy.sparse as sp  # lazily: csgraph's import is start-up time that smoothing does not need
     from scipy.sparse.csgraph import connected_components as _cc
 
     graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
@@ -822,12 +822,12 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     """
     f = _check_faces(faces, len(vertices))
     n = len(vertices)
-    if _graph is not None:  # compiled: no sort of the 3#F edge keys (0.07 -> 0.02 s on a 450k-face mesh)
+    if _graph is not None:  # compiled: no sort of the 3#F edge keys
         count, n_edges, used = _graph.mesh_topology(np.ascontiguousarray(f, dtype=np.int64), n)
         return {"components": int(count), "euler_characteristic": int(used - n_edges + len(f))}
     start, end = f[:, [1, 2, 0]].ravel(), f[:, [2, 0, 1]].ravel()
-    # only the number of distinct edges is needed: one sort of int64 keys (np.unique's hash path,
-    # numpy 2.4, is 30x slower here: 0.45 s against 0.015 s for 1.3 M half-edges)
+    # only the number of distinct edges is needed: one sort of int64 keys, not np.unique (whose hash
+    # path, numpy 2.4, is the slower one on such keys)
     keys = np.sort(np.minimum(start, end) * n + np.maximum(start, end))
     n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if len(f) else 0
     count, _ = connected_components(f, n)

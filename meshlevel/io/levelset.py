@@ -113,9 +113,8 @@ def _write_member(zf: zipfile.ZipFile, name: str, array, dtype=None) -> None:
     """``name``.npy in an uncompressed zip, as np.savez writes it, from the array's own memory.
 
     np.savez copies each array into fresh 16 MB buffers (tobytes), and ψ would need a float32 copy of
-    the whole box first; fresh pages are what a write costs on a VM (64 MB of ψ: 0.14 s to convert,
-    against 0.03 s to write). Here the data goes out in 4 MB slices of the array, and a conversion to
-    ``dtype`` goes through one 4 MB buffer.
+    the whole box first; touching fresh pages costs more than the write itself. Here the data goes out
+    in 4 MB slices of the array, and a conversion to ``dtype`` goes through one 4 MB buffer.
     """
     a = np.asarray(array)
     out = a.dtype if dtype is None else np.dtype(dtype)
