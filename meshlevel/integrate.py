@@ -161,15 +161,20 @@ class Problem:
         return out
 
     def lambda_bound(self) -> float:
-        """Upper bound of the spectral radius of the linearized operator at Φψ ≡ 1."""
+        """Upper bound of the spectral radius of the linearized operator at Φψ ≡ 1, computed once
+        (by :meth:`compute_lambda_bound`)."""
         if self._lam is None:
-            if self.linear is not None:
-                self._lam = float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
-            elif self.flow.linear:
-                self._lam = self.disc.lambda_max_bound(self.heat_stiffness())
-            else:
-                self._lam = self.disc.lambda_max_bound()
+            self._lam = self.compute_lambda_bound()
         return self._lam
+
+    def compute_lambda_bound(self) -> float:
+        """The bound of :meth:`lambda_bound` itself, not cached: a problem with an operator of its own
+        (the closest-point problem's Laplacian) overrides this."""
+        if self.linear is not None:
+            return float(np.max(abs(self.linear) @ np.ones(self.n_nodes)))
+        if self.flow.linear:
+            return self.disc.lambda_max_bound(self.heat_stiffness())
+        return self.disc.lambda_max_bound()
 
     def dt_stable(self) -> float:
         """The explicit Euler step that is stable whatever the data: SAFETY · 2 / (λ̄ · max Φψ)."""

@@ -420,10 +420,10 @@ class ClosestPointProblem(Problem):
                 return out
         return super().rhs(U)
 
-    def lambda_bound(self) -> float:
-        if self.laplacian is not None and self.flow.linear and self._lam is None:
-            self._lam = self.laplacian.lambda_max_bound()
-        return super().lambda_bound()
+    def compute_lambda_bound(self) -> float:
+        if self.laplacian is not None and self.flow.linear:
+            return self.laplacian.lambda_max_bound()
+        return super().compute_lambda_bound()
 
 
 def semi_implicit_steps(problem: Problem, time: float, ratio: float = SEMI_IMPLICIT_STEP) -> int:
