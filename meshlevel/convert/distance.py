@@ -229,14 +229,37 @@ def _segment(apx, apy, apz, ex, ey, ez, ee):
     return t, dx * dx + dy * dy + dz * dz
 
 
-def _closest_core(apx, apy, apz, abx, aby, abz, acx, acy, acz, aa, bc, cc, ee, D, degenerate=None, want_u=False):
+@dataclass(frozen=True)
+class _PairConstants:
+    """The triangle constants of each (point, triangle) pair, 1-D arrays of one length: the edge
+    vectors ab and ac by component, aa = ab·ab, bc = ab·ac, cc = ac·ac, ee = |c − b|², D = |ab × ac|²
+    (the fields of :class:`_Triangles`, gathered per pair)."""
+
+    abx: np.ndarray
+    aby: np.ndarray
+    abz: np.ndarray
+    acx: np.ndarray
+    acy: np.ndarray
+    acz: np.ndarray
+    aa: np.ndarray
+    bc: np.ndarray
+    cc: np.ndarray
+    ee: np.ndarray
+    D: np.ndarray
+
+
+def _closest_core(ap, tri: _PairConstants, degenerate=None, want_u=False):
     """Ericson's closest point on triangle, vectorized over pairs (all 1-D arrays).
 
-    ``ap = p - a``; the other arguments are the triangle constants of each pair.
-    Returns ``(d2, v, w)``: squared distance and the barycentric weights of b
-    and c, with exact 0/1 in the vertex and edge regions; with ``want_u`` also
-    the weight of a, ``1 - v - w`` but exactly 0 on edge BC.
+    ``ap = p - a`` as its three components (1-D arrays); ``tri`` the triangle
+    constants of each pair. Returns ``(d2, v, w)``: squared distance and the
+    barycentric weights of b and c, with exact 0/1 in the vertex and edge
+    regions; with ``want_u`` also the weight of a, ``1 - v - w`` but exactly 0
+    on edge BC.
     """
+    apx, apy, apz = ap
+    abx, aby, abz, acx, acy, acz = tri.abx, tri.aby, tri.abz, tri.acx, tri.acy, tri.acz
+    aa, bc, cc, ee, D = tri.aa, tri.bc, tri.cc, tri.ee, tri.D
     d1 = abx * apx + aby * apy + abz * apz
     d2 = acx * apx + acy * apy + acz * apz
     d3 = d1 - aa          # ab . (p - b)
@@ -341,11 +364,9 @@ def _closest_rows(tri: _Triangles, face: np.ndarray, p: np.ndarray, chunk: int =
         a = tri.a[fc]
         ap = p[sl] - a
         ab, ac = tri.ab[fc], tri.ac[fc]
-        d2[sl], u, v, w = _closest_core(
-            ap[:, 0], ap[:, 1], ap[:, 2], ab[:, 0], ab[:, 1], ab[:, 2], ac[:, 0], ac[:, 1], ac[:, 2],
-            tri.aa[fc], tri.bc[fc], tri.cc[fc], tri.ee[fc], tri.D[fc], tri.degenerate[fc],
-            want_u=True,
-        )
+        consts = _PairConstants(ab[:, 0], ab[:, 1], ab[:, 2], ac[:, 0], ac[:, 1], ac[:, 2],
+                                tri.aa[fc], tri.bc[fc], tri.cc[fc], tri.ee[fc], tri.D[fc])
+        d2[sl], u, v, w = _closest_core((ap[:, 0], ap[:, 1], ap[:, 2]), consts, tri.degenerate[fc], want_u=True)
         bary[sl, 0], bary[sl, 1], bary[sl, 2] = u, v, w
         closest[sl] = a + v[:, None] * ab + w[:, None] * ac
     return d2, bary, closest
@@ -484,9 +505,9 @@ def _group_pairs(s: _Setup, tris: np.ndarray, axis: int):
 
 def _pair_d2(s: _Setup, t: np.ndarray, ap: list) -> np.ndarray:
     """Squared distance of every (triangle, voxel) pair."""
-    consts = [np.take(x, t) for x in s.soa]
+    consts = _PairConstants(*(np.take(x, t) for x in s.soa))
     deg = s.tri.degenerate[t] if s.any_degenerate else None
-    d2, _, _ = _closest_core(ap[0], ap[1], ap[2], *consts, degenerate=deg)
+    d2, _, _ = _closest_core(ap, consts, degenerate=deg)
     return d2
 
 

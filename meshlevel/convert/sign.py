@@ -86,6 +86,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -361,15 +362,17 @@ _OFFSETS = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in 
 _HALF = np.array([o for o in _OFFSETS if tuple(o) > (0, 0, 0)])
 
 
-def _floodfill(
-    v, f, points, closest, face, bary, grid, index, distance, band, max_memory_bytes
-) -> tuple[np.ndarray, dict[str, Any]]:
+def _floodfill(v, f, query: _SignQuery, max_memory_bytes: int | None) -> tuple[np.ndarray, dict[str, Any]]:
     import scipy.ndimage as ndi
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
+    grid, index = query.grid, None if query.index is None else np.asarray(query.index)
+    distance = None if query.distance is None else np.asarray(query.distance, dtype=np.float64)
+    band = 3.0 if query.band is None else float(query.band)
     if grid is None or index is None or distance is None:
-        raise UsageError("the floodfill sign needs the grid, the band's voxel indices and distances")
+        raise UsageError("the floodfill sign needs the grid, the band's voxel indices and distances "
+                         "(sign_band signs a band's voxels)")
     check_memory(grid, 1 + 4, max_memory_bytes)   # the non-band mask and its labels
     nb = len(index)
     free = np.ones(grid.shape, dtype=bool)
@@ -442,8 +445,8 @@ def _floodfill(
         "fallback": int(unresolved.sum()),
     }
     if unresolved.any():
-        s2, _ = _pseudonormal_signs(v, f, points[unresolved], closest[unresolved], face[unresolved],
-                                    None if bary is None else bary[unresolved], 0.0)
+        s2, _ = _pseudonormal_signs(v, f, query.query_points()[unresolved], query.closest[unresolved],
+                                    query.face[unresolved], None if query.bary is None else query.bary[unresolved], 0.0)
         s[unresolved] = s2
     if info["inside_regions"] == 0:
         info["note"] = ("no region outside the band is enclosed by it (the mesh is open wider than the band, "
@@ -498,21 +501,15 @@ def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
 def signs(
     vertices: np.ndarray,
     faces: np.ndarray,
-    points: np.ndarray | None,
+    points: np.ndarray,
     closest: np.ndarray,
     face: np.ndarray,
     method: str = "auto",
     *,
     bary: np.ndarray | None = None,
     report: dict[str, Any] | None = None,
-    grid=None,
-    index: np.ndarray | None = None,
-    distance: np.ndarray | None = None,
-    band: float | None = None,
     strict: bool = False,
-    max_memory_bytes: int | None = None,
-    face_edges: np.ndarray | None = None,
-    n_edges: int | None = None,
+    tables: dict | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """Inside (-1) / outside (+1) sign of each point.
 
@@ -520,31 +517,27 @@ def signs(
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int
-    points : (n, 3) float, or None
-        Query points (band voxel centres); None: the centres of the voxels
-        ``index`` of ``grid`` (computed only by the methods that need them).
+    points : (n, 3) float
+        Query points.
     closest : (n, 3) float
         Their closest points on the mesh.
     face : (n,) int
         The closest triangles.
     method : {"pseudonormal", "winding", "rays", "floodfill", "auto"}
         See the module header; "auto" asks :func:`choose_sign_method`.
+        "floodfill" needs a band: :func:`sign_band`.
     bary : (n, 3) float, optional
         Barycentric coordinates of the closest points (from BandDistance,
         with exact zeros on edges/vertices); recomputed from ``closest``
         with a 1e-9 tolerance if missing.
     report : dict, optional
         ``mesh_report`` of the mesh, for "auto" (computed if missing).
-    grid, index, distance, band
-        The band (Grid, sorted flat indices, unsigned distances, half-width
-        in voxels), needed by "floodfill" only.
     strict : bool
         Raise DataError instead of warning when pseudonormal is asked for a
         mesh it is not exact on.
-    max_memory_bytes : int, optional
-        Limit for floodfill's dense label volume.
-    face_edges, n_edges : optional
-        The mesh's edge table (``mesh_report(..., tables=)``) for the pseudonormals.
+    tables : dict, optional
+        What ``mesh_report(..., tables=)`` filled in (the edge table ``face_edges``,
+        ``n_edges``), for the pseudonormals.
 
     Returns
     -------
@@ -554,22 +547,55 @@ def signs(
         ``seconds``, method-specific counts, and ``warning`` when the method
         is not reliable on this mesh.
     """
+    query = _SignQuery(points, closest, face, bary)
+    return _signs(vertices, faces, query, method, report, strict, None, tables)
+
+
+@dataclass(frozen=True)
+class _SignQuery:
+    """The points to sign and what is known of them.
+
+    points : (n, 3) float, or None: the centres of the voxels ``index`` of ``grid``
+        (computed only by the methods that need them).
+    closest, face, bary : their closest points on the mesh (n by 3), closest triangles (n,),
+        barycentric coordinates (n by 3, or None).
+    grid, index, distance, band : the band of band voxels (Grid, sorted flat indices, unsigned
+        distances, half-width in voxels; None for other points), needed by "floodfill" only.
+    """
+
+    points: np.ndarray | None
+    closest: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray | None = None
+    grid: Any = None
+    index: np.ndarray | None = None
+    distance: np.ndarray | None = None
+    band: float | None = None
+
+    def query_points(self) -> np.ndarray:
+        return self.grid.points(self.index) if self.points is None else self.points
+
+
+def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool, max_memory_bytes, tables):
+    """:func:`signs` and :func:`sign_band`: the points of ``query`` signed by ``method``."""
     if method not in METHODS:
         raise UsageError(f"unknown sign method {method!r}; choose one of {', '.join(METHODS)}")
     v, f = check_mesh(vertices, faces)
-    if points is None:
-        if grid is None or index is None:
-            raise UsageError("signs needs the query points, or the grid and the voxel indices")
-        index = np.asarray(index, dtype=np.int64)
-    c = np.asarray(closest, dtype=np.float64).reshape(-1, 3)
-    fc = np.asarray(face, dtype=np.int64).ravel()
-    n_points = len(index) if points is None else len(points)
+    if query.points is None:
+        if query.grid is None or query.index is None:
+            raise UsageError("signs needs the query points (sign_band signs the voxels of a band)")
+        query = replace(query, index=np.asarray(query.index, dtype=np.int64))
+    c = np.asarray(query.closest, dtype=np.float64).reshape(-1, 3)
+    fc = np.asarray(query.face, dtype=np.int64).ravel()
+    n_points = len(query.index) if query.points is None else len(query.points)
     if not (n_points == len(c) == len(fc)):
         raise UsageError(f"points, closest and face disagree in length ({n_points}, {len(c)}, {len(fc)})")
-    p = None if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 3)
-
-    def query_points() -> np.ndarray:
-        return grid.points(index) if p is None else p
+    if query.points is not None:
+        query = replace(query, points=np.asarray(query.points, dtype=np.float64).reshape(-1, 3))
+    query = replace(query, closest=c, face=fc)
+    p, grid, index, bary = query.points, query.grid, query.index, query.bary
+    face_edges, n_edges = (tables or {}).get("face_edges"), (tables or {}).get("n_edges")
+    query_points = query.query_points
 
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
@@ -616,9 +642,7 @@ def signs(
         info["rays_cast"] = int(cast.sum())
         info["split_votes"] = int(np.sum((ins > 0) & (ins < cast)))
     else:  # floodfill
-        s, extra = _floodfill(v, f, query_points(), c, fc, bary, grid, None if index is None else np.asarray(index),
-                              None if distance is None else np.asarray(distance, dtype=np.float64),
-                              3.0 if band is None else float(band), max_memory_bytes)
+        s, extra = _floodfill(v, f, query, max_memory_bytes)
         info.update(extra)
     info["inside"] = int(np.sum(s < 0))
     info["outside"] = int(np.sum(s > 0))
@@ -633,7 +657,8 @@ def sign_band(
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """:func:`signs` for the voxels of a :class:`~meshlevel.convert.distance.BandDistance`.
 
-    ``tables``: what ``mesh_report(..., tables=)`` filled in (the edge table), if it ran.
+    ``tables``: what ``mesh_report(..., tables=)`` filled in (the edge table), if it ran;
+    ``max_memory_bytes``: the limit for floodfill's dense label volume.
 
     Returns
     -------
@@ -641,8 +666,7 @@ def sign_band(
         Multiply ``bd.distance`` by it for the signed distance ψ (negative inside).
     info : dict
     """
-    return signs(
-        vertices, faces, None, bd.closest, bd.face, method, bary=bd.bary, report=report,
-        grid=bd.grid, index=bd.index, distance=bd.distance, band=bd.band, strict=strict,
-        max_memory_bytes=max_memory_bytes, **(tables or {}),
-    )
+    query = _SignQuery(None, bd.closest, bd.face, bd.bary, bd.grid, bd.index, bd.distance, bd.band)
+    return _signs(vertices, faces, query, method, report, strict, max_memory_bytes, tables)
+
+
