@@ -123,8 +123,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
         raise UsageError("--snapshot-every and --snapshot-dir go together")
     with plan.commit_on_success():
         if surface_path or is_volume_path(input):
-            rep = _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside,
-                                 talk)
+            rep = _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk)
         else:
             rep = _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk)
         if report_path:
@@ -288,8 +287,12 @@ def _snapshots(surface, names, fl, timing, angles, output, plan, options):
     return smooth_snapshots(surface, names, fl, timing, every, on_frame, angles=angles, units=p["units"], **options)
 
 
-def _smooth_volume(ctx, input, output, plan, surface_path, fields, fl, timing, grid, scheme, outside, talk) -> dict:
-    """Volume data along a surface, or a level set's band fields; the temporary is written, not committed."""
+def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
+    """Volume data along a surface, or a level set's band fields; the temporary is written, not committed.
+
+    --surface, --field, --scheme and --outside are read from ``ctx.params``."""
+    surface_path, fields = ctx.params["surface_path"], ctx.params["fields"]
+    scheme, outside = ctx.params["scheme"], ctx.params["outside"]
     from meshlevel.errors import UsageError
     from meshlevel.io import is_volume_path
 
