@@ -1,16 +1,16 @@
 """meshlevel.smooth_data (numpy in, numpy out) against spherical harmonics and the functions it calls;
 the library's shape rules that an audit can check (parameter counts, names)."""
 
-import ast
 import doctest
 import importlib
 import pathlib
 import subprocess
 import sys
 
+import audit
 import numpy as np
 import pytest
-from conftest import sphere_field
+from helpers import sphere_field
 
 import meshlevel
 from meshlevel.chain import smooth_surface_implicit
@@ -137,27 +137,38 @@ def test_docstring_examples_run(module):
     assert result.attempted > 0 and result.failed == 0, result
 
 
-# Functions over ten parameters in files of other parts of the package, to be split there; this list
-# may only shrink (the test fails on any function not in it).
-OVER_TEN_ELSEWHERE = {("meshlevel/convert/distance.py", "_closest_core"), ("meshlevel/convert/sign.py", "_floodfill"),
-                      ("meshlevel/convert/sign.py", "signs")}
-
-
-def _functions(path: pathlib.Path):
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            a = node.args
-            n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + (a.vararg is not None) + (a.kwarg is not None)
-            if a.args and a.args[0].arg in ("self", "cls"):
-                n -= 1
-            yield node.name, n
-
-
-def test_no_library_function_takes_more_than_ten_parameters():
-    over = {(str(p.relative_to(ROOT)), name): n for p in sorted((ROOT / "meshlevel").rglob("*.py"))
-            for name, n in _functions(p) if n > 10}
-    print("must-show library functions over ten parameters:", over)
-    assert set(over) <= OVER_TEN_ELSEWHERE, over
+def test_no_function_takes_more_than_ten_parameters():
+    """Over meshlevel/ and cli/ (audit.over_ten_parameters; click command functions excepted)."""
+    over = audit.over_ten_parameters(ROOT)
+    print("must-show functions over ten parameters:", over)
+    assert over == {}, over
     for name in ("integrate", "smooth_surface", "smooth_levelset", "smooth_surface_implicit", "mesh_to_levelset",
                  "smooth_volume_along_surface", "smooth_nifti_along_surface", "smooth_data"):
         assert not any(k[1] == name for k in over)
+
+
+def test_no_timing_figures_in_code():
+    """No durations in the comments, docstrings or strings of meshlevel/ and cli/ (.py, .c, .h):
+    measurements belong in benchmarks/README.md."""
+    found = audit.timing_figures(ROOT)
+    print("must-show timing figures in code:", len(found))
+    assert found == [], "\n".join(found)
+
+
+def test_the_audits_find_what_they_look_for(tmp_path):
+    """The audits of the two tests above on a made-up tree: each finds its planted case, and only it."""
+    (tmp_path / "meshlevel").mkdir()
+    (tmp_path / "cli").mkdir()
+    eleven = ", ".join(f"a{i}" for i in range(11))
+    (tmp_path / "meshlevel" / "m.py").write_text(
+        f"def wide({eleven}):\n    pass\n\n\nclass C:\n    def method(self, {', '.join(f'a{i}' for i in range(10))}):\n"
+        "        pass\n\n\n# c1s and 3 * s are names; the next line is a measurement\n# this took 0.25 s\n"
+    )
+    (tmp_path / "meshlevel" / "k.c").write_text("/* 12 ms per call */\n")
+    (tmp_path / "cli" / "c.py").write_text(
+        "import click\n\n\n@click.command()\n"
+        f"def cmd({eleven}):\n    pass\n\n\ndef helper({eleven}):\n    pass\n"
+    )
+    assert audit.over_ten_parameters(tmp_path) == {("meshlevel/m.py", "wide"): 11, ("cli/c.py", "helper"): 11}
+    found = audit.timing_figures(tmp_path)
+    assert [f.split(":")[:2] for f in found] == [["meshlevel/k.c", "1"], ["meshlevel/m.py", "11"]], found

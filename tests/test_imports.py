@@ -16,6 +16,7 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
+import audit
 import pytest
 
 import meshlevel
@@ -152,6 +153,58 @@ def test_no_import_cycles(package):
     g = _graph()
     cycles = [c for c in _cycles(g) if any(m == package or m.startswith(package + ".") for m in c)]
     assert cycles == [], f"module-level import cycles: {cycles}"
+
+
+def test_no_import_cycles_in_the_source_audit():
+    """The same graph read from the files alone (audit.import_graph, what ``python tests/audit.py`` counts)."""
+    g = audit.import_graph()
+    assert set(g) == {m for m in _graph()}, "the audit and the installed packages list different modules"
+    cycles = audit.cycles(g)
+    print("must-show import cycles:", len(cycles))
+    assert cycles == [], cycles
+
+
+# ---------------------------------------------------------------- private names (rule: audit.private_name_uses)
+def test_no_private_name_used_across_modules():
+    """No ``from m import _x``, ``m._x`` or another module's ``obj._x`` in meshlevel/ and cli/.
+
+    A leading underscore makes a name private to the module that defines it, and a private module
+    (``_kernels``, ``io/_common``, the compiled ``convert/_pointtri`` ...) private to its package,
+    sub-packages included: the rule as audit.private_name_uses states it.
+    """
+    found = audit.private_name_uses()
+    print("must-show private names used across modules:", len(found))
+    assert found == [], "\n".join(found)
+
+
+def test_the_private_name_audit_finds_each_kind(tmp_path):
+    pkg = tmp_path / "meshlevel"
+    (pkg / "sub").mkdir(parents=True)
+    (tmp_path / "cli").mkdir()
+    for d in (pkg, pkg / "sub", tmp_path / "cli"):
+        (d / "__init__.py").write_text("")
+    (pkg / "_priv.py").write_text("def load(name):\n    return name\n")
+    (pkg / "_kern.c").write_text("")
+    (pkg / "a.py").write_text(
+        "_HIDDEN = 1\n\n\nclass Base:\n    def __init__(self):\n        self._cache = None\n"
+        "\n    def _helper(self):\n        return self._cache\n"
+    )
+    (pkg / "sub" / "b.py").write_text(
+        "from .. import a\nfrom .._priv import load  # a private module of the package: allowed\n"
+        "from ..a import _HIDDEN, Base\n\n_k = load('meshlevel._kern')\n\n\n"
+        "class Child(Base):\n    def f(self):\n        self._cache = 2\n        return a._HIDDEN\n\n\n"
+        "def g(obj):\n    return obj._helper(), _k\n"
+    )
+    (tmp_path / "cli" / "c.py").write_text("from meshlevel._priv import load\nfrom meshlevel import _kern\n")
+    found = [f.split(": ", 1)[1] for f in audit.private_name_uses(tmp_path)]
+    assert sorted(found) == sorted([
+        "from meshlevel.a import _HIDDEN",
+        "self._cache (defined by a base class in another module)",
+        "a._HIDDEN (meshlevel.a)",
+        "obj._helper",
+        "from meshlevel._priv import ...",
+        "from meshlevel import _kern",
+    ]), found
 
 
 # ---------------------------------------------------------------- kernel loading (meshlevel/_kernels.py)
