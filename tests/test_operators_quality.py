@@ -3,7 +3,7 @@ the defect, the intrinsic-Delaunay and point-cloud Laplacians against the exact 
 unit sphere, and the --backend auto choice on each kind of bad mesh.
 
 Errors are plain relative L2 over the vertices, ‖u − u*‖ / ‖u*‖, for heat to t = 0.05 from
-f = z + (x² − y²) + 3xyz (tests/conftest.py). The numbers print with
+f = z + (x² − y²) + 3xyz (tests/helpers.py). The numbers print with
 ``pytest -s tests/test_operators_quality.py | grep must-show``.
 """
 
@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import sphere_exact, sphere_field
+from helpers import sphere_exact, sphere_field
 
 from meshlevel.backend_choice import (
     NONDELAUNAY_FRACTION,
