@@ -40,8 +40,10 @@ def _convert(mesh, out_dir):
 
 
 def _default_sigint():
-    """Children of a test runner may inherit an ignored SIGINT (xdist workers ignore it): undo that."""
+    """Children of a test runner may inherit an ignored SIGINT (xdist workers ignore it) and a blocked
+    SIGINT/SIGTERM (an in-process CLI run's successful commit blocks them for good): undo both."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
 def _leftovers(folder):
