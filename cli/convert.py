@@ -70,7 +70,7 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    plan = OutputPlan()
+    plan = OutputPlan(late_signals="discard")
     plan.read("INPUT", input)
     for p in field_file_paths(field_files):
         plan.read("--field-file", p)

@@ -28,7 +28,7 @@ def noise(input, output, field, field_files, sigma, seed, quiet):
     from meshlevel.noise import add_noise
 
     talk = Talk(quiet)
-    plan = OutputPlan()
+    plan = OutputPlan(late_signals="discard")
     plan.read("INPUT", input)
     for p in field_file_paths(field_files):
         plan.read("--field-file", p)

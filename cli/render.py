@@ -90,7 +90,7 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     if len(paths) < 2:
         raise UsageError("render needs INPUT... and OUT")
     *inputs, out = paths
-    plan = OutputPlan()
+    plan = OutputPlan(late_signals="discard")
     for p in inputs:
         plan.read("INPUT", p)
     for spec in field_files:

@@ -44,7 +44,7 @@ def plan_outputs(inputs: list[str | None], output: str):
     """The OutputPlan of a one-output command, checked (INPUT and field files are read)."""
     from meshlevel.io import OutputPlan
 
-    plan = OutputPlan()
+    plan = OutputPlan(late_signals="discard")
     for p in inputs:
         plan.read("INPUT", p)
     plan.write("OUTPUT", output)

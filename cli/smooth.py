@@ -103,7 +103,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    plan = OutputPlan()
+    plan = OutputPlan(late_signals="discard")
     plan.read("INPUT", input)
     for p in field_file_paths(field_files):
         plan.read("--field-file", p)

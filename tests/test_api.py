@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import sphere_field
+from helpers import sphere_field
 
 import meshlevel
 from meshlevel.chain import smooth_surface_implicit

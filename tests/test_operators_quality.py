@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import sphere_exact, sphere_field
+from helpers import sphere_exact, sphere_field
 
 from meshlevel.backend_choice import (
     NONDELAUNAY_FRACTION,

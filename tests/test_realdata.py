@@ -60,10 +60,10 @@ def test_fsaverage5_nonlinear_flows_tend_to_heat(pial):
     by another route; they must agree to the time-discretization error of the explicit steps (measured for
     heat above: 1e-5; bound 2e-4)."""
     u0 = pial.fields["sulc"]
-    heat, _ = smooth_surface(pial, ["sulc"], Flow("heat"), time=2.0, scheme="chebyshev")
+    heat, _ = smooth_surface(pial, ["sulc"], Flow("heat"), TimeSpec(time=2.0, integrator="chebyshev"))
     ref = heat.fields["sulc"]
     for flow in (Flow("perona-malik", kappa=1e3), Flow("beltrami", beta=1e-3)):
-        out, _ = smooth_surface(pial, ["sulc"], flow, time=2.0)
+        out, _ = smooth_surface(pial, ["sulc"], flow, TimeSpec(time=2.0))
         rel = np.linalg.norm(out.fields["sulc"] - ref) / np.linalg.norm(ref - u0)
         print(f"\n{flow.name} in its heat limit against Chebyshev heat: relative difference {rel:.2e} of the change")
         assert rel < 2e-4, (flow.name, rel)

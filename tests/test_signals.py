@@ -81,8 +81,8 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
     print("\nmust-show signals: signal | at | exit | output | report")
     for row in rows:
         print(f"must-show signals: {row[0]} | {row[1]:.2f} of {duration:.2f} s | {row[2]:d} | {row[3]} | {row[4]}")
-    interrupted = [r for r in rows if r[2] != 0]
-    assert len(interrupted) >= 8  # the signals really landed during the runs
+    for name in ("SIGINT", "SIGTERM"):  # the signals really landed during runs (how many depends on the load)
+        assert sum(1 for r in rows if r[0] == name and r[2] != 0) >= 3
 
 
 def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
@@ -104,3 +104,43 @@ def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=_default_sigint)
     assert r.returncode == 130, r.stderr
     assert not out.exists() and not _leftovers(tmp_path)
+
+
+def test_the_signal_mask_is_restored_after_a_commit(tmp_path, monkeypatch):
+    """In-process callers (a batch worker, a test runner) keep their signals after a command, and a
+    library caller's plan delivers a signal that arrived during the renames once they are all done."""
+    from click.testing import CliRunner
+
+    import meshlevel.io.atomic as atomic
+    from meshlevel.io import OutputPlan
+    from meshlevel_cli.main import main
+
+    V, F = icosphere(2)
+    mesh = tmp_path / "m.ply"
+    write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(mesh))
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    r = CliRunner().invoke(main, ["smooth", str(mesh), str(tmp_path / "o.ply"), "--fwhm", "0.1", "-q"])
+    assert r.exit_code == 0, r.output
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before
+
+    plan = OutputPlan()
+    outs = [plan.write("OUTPUT", str(tmp_path / f"{k}.txt")) for k in "ab"]
+    plan.check()
+    real_replace = os.replace
+
+    def replace_then_signal(src, dst):  # SIGINT lands between the two renames
+        real_replace(src, dst)
+        signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(atomic.os, "replace", replace_then_signal)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with plan.commit_on_success():
+                for out in outs:
+                    with open(plan.temp(out), "w") as f:
+                        f.write("x")
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert all(open(o).read() == "x" for o in outs)  # both renamed before the signal was delivered
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before

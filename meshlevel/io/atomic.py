@@ -110,9 +110,12 @@ class OutputPlan:
     targets as they were. Background writers registered with :meth:`wait_for`
     are joined before the clean-up, so none writes after it.
 
-    Signals are blocked while the renames run: once the commit has begun the
-    command has succeeded, and a late SIGINT/SIGTERM is discarded rather than
-    leaving half the outputs.
+    SIGINT and SIGTERM are blocked while the renames run, so that all outputs
+    or none appear. A signal that arrived meanwhile is then delivered
+    (``late_signals="deliver"``, for library callers that must stop), or
+    discarded (``"discard"``: a command about to exit 0, which has succeeded —
+    its outputs are complete — and must not exit 130 beside them). The signal
+    mask is restored either way.
 
     Examples
     --------
@@ -133,7 +136,10 @@ class OutputPlan:
     replaces a target.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, late_signals: str = "deliver") -> None:
+        if late_signals not in ("deliver", "discard"):
+            raise ValueError(f"late_signals must be 'deliver' or 'discard', got {late_signals!r}")
+        self.late_signals = late_signals
         self.reads: list[tuple[str, str]] = []
         self.writes: list[tuple[str, str]] = []
         self._temps: dict[str, str] = {}
@@ -235,9 +241,16 @@ class OutputPlan:
         if missing:
             self._discard()
             raise RuntimeError(f"outputs not written: {', '.join(missing)}")
-        # from here on the command has succeeded: a late signal must not leave half the outputs
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        for tmp, path in moves:
-            os.chmod(tmp, _final_mode(path))
-            os.replace(tmp, path)
-        self._discard()
+        # from here on the command has succeeded: a signal waits until every output is renamed
+        stop = {signal.SIGINT, signal.SIGTERM}
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, stop)
+        try:
+            for tmp, path in moves:
+                os.chmod(tmp, _final_mode(path))
+                os.replace(tmp, path)
+            self._discard()
+            if self.late_signals == "discard":
+                while signal.sigtimedwait(stop, 0) is not None:
+                    pass
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
