@@ -3,7 +3,6 @@
 import math
 import os
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -138,21 +137,16 @@ def test_rgb_is_shown_as_it_is():
     assert np.abs(centre - [51, 153, 230]).max() <= 1
 
 
-def test_deterministic_and_fast_on_164k_vertices():
+def test_deterministic_on_164k_vertices():
+    """Same input, same picture (the ≤ 3 s target is timed by benchmarks/bench_render.py)."""
     V, F = icosphere(7)
     assert len(V) == 163_842
     u = V[:, 0] + np.sin(5 * V[:, 2])
     rd.render_image([rd.Panel(V, F, u)], size=(80, 60))  # warm: the matplotlib import is not the renderer's time
-    t0, c0 = time.perf_counter(), time.process_time()
     a, _ = rd.render_image([rd.Panel(V, F, u)])
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     b, _ = rd.render_image([rd.Panel(V, F, u)])
-    print(f"\nrender: icosphere(7) {len(V)} vertices {len(F)} faces at 800x600 in {cpu:.2f} s CPU "
-          f"({seconds:.2f} s wall, load average {os.getloadavg()[0]:.1f})")
     assert np.array_equal(a, b)
-    # CPU time: one thread (Agg and numpy here), so it is the wall time of an unloaded machine;
-    # the wall time of a shared machine says more about the other jobs than about the renderer
-    assert cpu < 3.0
+    assert len(np.unique(a.reshape(-1, a.shape[2]), axis=0)) > 100  # a picture, not a blank canvas
 
 
 def test_bad_panels_and_options():
