@@ -9,7 +9,7 @@ import time
 import click
 
 from .flags import build_grid, field_options, grid_options, quiet_option, refuse_unused, report_option
-from .loading import field_file_paths, load_surface
+from .loading import command_plan, field_file_paths, load_surface
 from .results import absolute, check_writable, input_records
 from .talk import Talk
 
@@ -65,20 +65,13 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
       meshlevel convert smoothed.npz back.ply --onto cortex.ply
     """
     from meshlevel.errors import UsageError
-    from meshlevel.io import OutputPlan, is_volume_path
+    from meshlevel.io import is_volume_path
     from meshlevel.report import versions, write_report
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    plan = OutputPlan(late_signals="discard")
-    plan.read("INPUT", input)
-    for p in field_file_paths(field_files):
-        plan.read("--field-file", p)
-    plan.read("--like", like)
-    plan.read("--onto", onto)
-    plan.write("OUTPUT", output)
-    plan.write("--report", report_path)
-    plan.check()
+    plan = command_plan([input], field_files, {"--like": like, "--onto": onto},
+                        {"OUTPUT": output, "--report": report_path})
     rep: dict = {"command": "convert", "versions": versions() if report_path else None}
     with plan.commit_on_success():
         if is_volume_path(input):
@@ -164,8 +157,7 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
     writer.join()
     if "error" in written:
         raise written["error"]
-    for w in tr["warnings"]:
-        talk.warn(w)
+    talk.warn_all(tr["warnings"])
     g = crep["grid"]
     talk.say(f"{input} -> {output}: grid {'×'.join(map(str, g['shape']))}, voxel {max(g['voxel_size']):.4g}, "
              f"band ±{grid.band:g} voxels ({crep['band']['voxels']} voxels), distances {crep['distance_engine']}, "

@@ -33,6 +33,26 @@ def field_file_paths(field_files: tuple[str, ...]) -> list[str]:
     return [parse_field_file(s)[1] for s in field_files]
 
 
+def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: dict | None = None,
+                 writes: dict | None = None):
+    """The checked OutputPlan of a command: its INPUTs, the paths of its ``--field-file`` specs and
+    the other files it reads (``reads``: label → path or None), against what it writes
+    (``writes``: label → path or None). A late signal is discarded: the command has succeeded."""
+    from meshlevel.io import OutputPlan
+
+    plan = OutputPlan(late_signals="discard")
+    for p in inputs:
+        plan.read("INPUT", p)
+    for p in field_file_paths(field_files):
+        plan.read("--field-file", p)
+    for label, p in (reads or {}).items():
+        plan.read(label, p)
+    for label, p in (writes or {}).items():
+        plan.write(label, p)
+    plan.check()
+    return plan
+
+
 def load_surface(path: str, field_files: tuple[str, ...]):
     """The mesh of ``path`` with each side-car field attached; returns (Surface, names added)."""
     from meshlevel.io import read_field, read_surface

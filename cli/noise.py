@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .loading import field_file_paths, load_surface
+from .loading import command_plan, load_surface
 from .results import check_field_output, write_result
 from .talk import Talk
 
@@ -24,16 +24,10 @@ def noise(input, output, field, field_files, sigma, seed, quiet):
     import numpy as np
 
     from meshlevel.errors import UsageError
-    from meshlevel.io import OutputPlan
     from meshlevel.noise import add_noise
 
     talk = Talk(quiet)
-    plan = OutputPlan(late_signals="discard")
-    plan.read("INPUT", input)
-    for p in field_file_paths(field_files):
-        plan.read("--field-file", p)
-    plan.write("OUTPUT", output)
-    plan.check()
+    plan = command_plan([input], field_files, writes={"OUTPUT": output})
     check_field_output(output, [field], "noisy")
     with plan.commit_on_success():
         surface, _ = load_surface(input, field_files)

@@ -9,7 +9,7 @@ import click
 from meshlevel.vocabulary import ANGLE_UNITS, RENDER_VIEWS
 
 from .flags import flag_of
-from .loading import parse_field_file
+from .loading import command_plan, parse_field_file
 from .talk import Talk
 
 #: The library's parameter names and the flags that set them.
@@ -84,19 +84,12 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     """
     from meshlevel import render as rd
     from meshlevel.errors import ParameterError, UsageError
-    from meshlevel.io import OutputPlan
 
     talk = Talk(quiet)
     if len(paths) < 2:
         raise UsageError("render needs INPUT... and OUT")
     *inputs, out = paths
-    plan = OutputPlan(late_signals="discard")
-    for p in inputs:
-        plan.read("INPUT", p)
-    for spec in field_files:
-        plan.read("--field-file", parse_field_file(spec)[1])
-    plan.write("OUT", out)
-    plan.check()
+    plan = command_plan(inputs, field_files, writes={"OUT": out})
     gif = out.lower().endswith(".gif")
     if not (gif or out.lower().endswith(".png")):
         raise UsageError(f"OUT must be a .png or .gif file, got {out}")

@@ -9,7 +9,7 @@ import click
 from meshlevel.vocabulary import ANGLE_UNITS, FLOWS, INTEGRATORS, VFS_SMOOTHING
 
 from .flags import build_flow, given
-from .loading import load_surface, parse_field_file
+from .loading import command_plan, load_surface, parse_field_file
 from .talk import Talk
 
 
@@ -40,18 +40,6 @@ def write_vertex_data(surface, name: str, values, output: str, target: str) -> N
         write_surface(out, target)
 
 
-def plan_outputs(inputs: list[str | None], output: str):
-    """The OutputPlan of a one-output command, checked (INPUT and field files are read)."""
-    from meshlevel.io import OutputPlan
-
-    plan = OutputPlan(late_signals="discard")
-    for p in inputs:
-        plan.read("INPUT", p)
-    plan.write("OUTPUT", output)
-    plan.check()
-    return plan
-
-
 @click.command("gradient", context_settings={"max_content_width": 100})
 @click.argument("input", type=click.Path())
 @click.argument("output", type=click.Path())
@@ -71,8 +59,8 @@ def gradient(input, output, field, field_files, angle, units, quiet):
     from meshlevel.retinotopy import vertex_gradient
 
     talk = Talk(quiet)
-    reads = [input, *(parse_field_file(s)[1] for s in field_files), field if os.path.exists(field) else None]
-    plan = plan_outputs(reads, output)
+    plan = command_plan([input], field_files, {"--field": field if os.path.exists(field) else None},
+                        {"OUTPUT": output})
     with plan.commit_on_success():
         surface, _ = load_surface(input, field_files)
         name = field_or_file(surface, field, "--field")
@@ -136,7 +124,8 @@ def vfs(ctx, mesh, output, polar, ecc, units, flow, beta, epsilon, kappa, time_,
     from meshlevel.retinotopy import visual_field_sign_maps
 
     talk = Talk(quiet)
-    plan = plan_outputs([mesh, *(f for f in (polar, ecc) if os.path.exists(f))], output)
+    plan = command_plan([mesh], (), {"--polar-angle": polar if os.path.exists(polar) else None,
+                                     "--eccentricity": ecc if os.path.exists(ecc) else None}, {"OUTPUT": output})
     fl, timing = timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, integrator)
     if fl is None and given(ctx, "smoothing"):
         raise UsageError("--smooth chooses what is smoothed: it needs --time, --fwhm or --steps with --dt")

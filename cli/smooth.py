@@ -28,7 +28,7 @@ from .flags import (
     spelling,
     time_options,
 )
-from .loading import field_file_paths, load_surface, read_region
+from .loading import command_plan, field_file_paths, load_surface, read_region
 from .results import absolute, check_field_output, input_records, say_fields, write_result
 from .talk import Talk
 
@@ -98,20 +98,13 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
       meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
     """
     from meshlevel.errors import UsageError
-    from meshlevel.io import OutputPlan, is_volume_path
+    from meshlevel.io import is_volume_path
     from meshlevel.report import versions, write_report
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    plan = OutputPlan(late_signals="discard")
-    plan.read("INPUT", input)
-    for p in field_file_paths(field_files):
-        plan.read("--field-file", p)
-    plan.read("--region", region)
-    plan.read("--surface", surface_path)
-    plan.write("OUTPUT", output)
-    plan.write("--report", report_path)
-    plan.check()
+    plan = command_plan([input], field_files, {"--region": region, "--surface": surface_path},
+                        {"OUTPUT": output, "--report": report_path})
     fl = build_flow(ctx, flow, beta, epsilon, kappa, pm_kind, uncoupled)
     timing = build_timing(ctx, time_, fwhm, steps, dt, until_std, region, integrator, order, clamp)
     grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory)
@@ -205,8 +198,7 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
             from meshlevel.smooth import smooth_surface
 
             out_e, rep_e = smooth_surface(surface, names, fl, timing, **options)
-        for w in rep_e["warnings"]:
-            talk.warn(w)
+        talk.warn_all(rep_e["warnings"])
         say_fields(talk, rep_e, fl.name)
         results["explicit"] = (out_e, rep_e)
     if backend in ("implicit", "both"):
@@ -227,8 +219,7 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         else:
             out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(5.0),
                                                    **implicit_options)
-        for w in rep_i["warnings"]:
-            talk.warn(w)
+        talk.warn_all(rep_i["warnings"])
         say_fields(talk, rep_i, fl.name)
         talk.always(format_transfer(rep_i["transfer"]))  # always: what the passage cost
         results["implicit"] = (out_i, rep_i)
@@ -316,8 +307,7 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
         surface = read_surface(surface_path)
         rep = smooth_nifti_along_surface(input, plan.temp(output), surface, fl, timing, grid.with_band(3.0),
                                          outside=outside, progress=talk.progress("volumes"))
-        for w in rep["warnings"]:
-            talk.warn(w)
+        talk.warn_all(rep["warnings"])
         info = rep["integrator"]
         talk.say(f"{rep['volumes']} volume(s), {rep['band_voxels']} band voxels along {surface_path}: {fl.name}, "
                  f"{info['integrator']}, {info['steps']} steps to t={info['time']:.4g}; "
@@ -331,8 +321,7 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
     plan.add_siblings(output, levelset_files(output, list(ls.fields)))
     out, rep = smooth_levelset(ls, list(fields), fl, timing, scheme=scheme or "closest-point",
                                color_mode=ctx.params["color_mode"], progress=talk.progress("smoothing"))
-    for w in rep["warnings"]:
-        talk.warn(w)
+    talk.warn_all(rep["warnings"])
     say_fields(talk, rep, fl.name)
     write_levelset(out, plan.temp(output))
     return rep

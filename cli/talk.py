@@ -31,6 +31,11 @@ class Talk:
     def warn(self, msg: str) -> None:
         self.always(f"meshlevel: warning: {msg}")
 
+    def warn_all(self, warnings: list[str]) -> None:
+        """Each of a report's warnings, one line each."""
+        for w in warnings:
+            self.warn(w)
+
     def progress(self, label: str) -> Callable[[float], None] | None:
         """A callback drawing ``label: 42.0%`` (None when quiet or not a terminal)."""
         if self.quiet or not self.tty:

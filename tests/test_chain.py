@@ -104,12 +104,9 @@ def _slabs(gap):
     return Surface(np.vstack([A.vertices, B.vertices]), np.vstack([A.faces, B.faces + len(A.vertices)]))
 
 
-def test_volume_along_surface_keeps_the_banks_apart(tmp_path):
-    nib = pytest.importorskip("nibabel")
-    from scipy import ndimage
-
-    gap, h, n, t = 0.6, 0.15, 56, 0.2
-    surf = _slabs(gap)
+def _oblique_two_banks(h, n):
+    """An oblique n³ grid of spacing h centred on the slabs, and data 1 below z = 0, 0 above:
+    (affine (4, 4), voxel centres (n³, 3), data (n, n, n))."""
     rng = np.random.default_rng(0)
     Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # an oblique acquisition
     A = np.eye(4)
@@ -117,7 +114,28 @@ def test_volume_along_surface_keeps_the_banks_apart(tmp_path):
     A[:3, 3] = -A[:3, :3] @ np.full(3, (n - 1) / 2)
     ijk = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3).astype(float)
     X = ijk @ A[:3, :3].T + A[:3, 3]
-    data = np.where(X[:, 2] < 0, 1.0, 0.0).reshape(n, n, n)
+    return A, X, np.where(X[:, 2] < 0, 1.0, 0.0).reshape(n, n, n)
+
+
+def _contrasts(smoothed, data, X, gap, h, t):
+    """The contrast between the two banks next to the gap: of ``smoothed``, and of a 3-D Gaussian of
+    the same σ = √(2t) applied to ``data``."""
+    from scipy import ndimage
+
+    inner = (np.abs(X[:, 0]) < 2) & (np.abs(X[:, 1]) < 2)
+    lo = inner & (X[:, 2] < -gap / 2) & (X[:, 2] > -gap / 2 - 0.3)
+    hi = inner & (X[:, 2] > gap / 2) & (X[:, 2] < gap / 2 + 0.3)
+    g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
+    along = smoothed.reshape(-1)
+    return along[lo].mean() - along[hi].mean(), g3[lo].mean() - g3[hi].mean()
+
+
+def test_volume_along_surface_keeps_the_banks_apart(tmp_path):
+    nib = pytest.importorskip("nibabel")
+
+    gap, h, n, t = 0.6, 0.15, 56, 0.2
+    surf = _slabs(gap)
+    A, X, data = _oblique_two_banks(h, n)
     series = np.stack([data, 2 * data], axis=3)  # 4-D: smoothed volume by volume
     bold = tmp_path / "bold.nii.gz"
     nib.save(nib.Nifti1Image(series.astype(np.float32), A), str(bold))
@@ -128,13 +146,7 @@ def test_volume_along_surface_keeps_the_banks_apart(tmp_path):
     assert r.exit_code == 0, r.output
     res = np.asarray(nib.load(str(out)).dataobj)
     assert res.shape == series.shape
-    inner = (np.abs(X[:, 0]) < 2) & (np.abs(X[:, 1]) < 2)
-    lo = inner & (X[:, 2] < -gap / 2) & (X[:, 2] > -gap / 2 - 0.3)
-    hi = inner & (X[:, 2] > gap / 2) & (X[:, 2] < gap / 2 + 0.3)
-    g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
-    along = res[..., 0].reshape(-1)
-    c_along = along[lo].mean() - along[hi].mean()
-    c_3d = g3[lo].mean() - g3[hi].mean()
+    c_along, c_3d = _contrasts(res[..., 0], data, X, gap, h, t)
     print(f"\ncontrast across the gap: along the surface {c_along:.4f}, 3-D Gaussian {c_3d:.4f}")
     assert c_along > 0.95 and c_3d < 0.7
     assert np.allclose(res[..., 1], 2 * res[..., 0], atol=1e-5)
@@ -149,31 +161,18 @@ def test_volume_along_surface_library_calls(tmp_path):
     volume by volume, the file version writes the array version's numbers (float32), and a grid
     other than the data's is refused naming the parameter."""
     nib = pytest.importorskip("nibabel")
-    from scipy import ndimage
 
     from meshlevel.errors import ParameterError
     from meshlevel.volume_smooth import smooth_nifti_along_surface, smooth_volume_along_surface
 
     gap, h, n, t = 0.6, 0.15, 56, 0.2
     surf = _slabs(gap)
-    rng = np.random.default_rng(0)
-    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # an oblique acquisition
-    A = np.eye(4)
-    A[:3, :3] = Q * h
-    A[:3, 3] = -A[:3, :3] @ np.full(3, (n - 1) / 2)
-    ijk = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3).astype(float)
-    X = ijk @ A[:3, :3].T + A[:3, 3]
-    data = np.where(X[:, 2] < 0, 1.0, 0.0).reshape(n, n, n)
+    A, X, data = _oblique_two_banks(h, n)
     series = np.stack([data, 2 * data], axis=3)
     res, rep = smooth_volume_along_surface(series, A, surf, Flow("heat"), TimeSpec(time=t), GridSpec(band=3))
     assert res.shape == series.shape and rep["volumes"] == 2 and rep["folds"]["fold_voxels"] > 0
     assert rep["conversion"]["band"]["half_width_voxels"] == 3.0
-    inner = (np.abs(X[:, 0]) < 2) & (np.abs(X[:, 1]) < 2)
-    lo = inner & (X[:, 2] < -gap / 2) & (X[:, 2] > -gap / 2 - 0.3)
-    hi = inner & (X[:, 2] > gap / 2) & (X[:, 2] < gap / 2 + 0.3)
-    g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
-    along = res[..., 0].reshape(-1)
-    c_along, c_3d = along[lo].mean() - along[hi].mean(), g3[lo].mean() - g3[hi].mean()
+    c_along, c_3d = _contrasts(res[..., 0], data, X, gap, h, t)
     print(f"\nmust-show library volume smoothing: contrast across the gap {c_along:.4f} (3-D Gaussian {c_3d:.4f})")
     assert c_along > 0.95 and c_3d < 0.7
     assert np.allclose(res[..., 1], 2 * res[..., 0], atol=1e-12)

@@ -8,7 +8,6 @@ the source, ``ast``, deferred imports inside functions included) and asserts it 
 The library never imports click (the CLI's job).
 """
 
-import ast
 import importlib.util
 import os
 import pkgutil
@@ -69,96 +68,16 @@ def test_cli_module_imports_alone(imported, name):
     assert rc == 0, f"importing {name} first fails:\n{out}"
 
 
-def _imports(name: str, path: str, is_package: bool) -> set[str]:
-    """Modules of the two packages that ``name`` imports anywhere in its source.
-
-    Imports deferred into functions count too: deferring an import lets a cycle load, it does not
-    make the modules independent (the cycles this test was written for were such deferred imports).
-    """
-    with open(path, encoding="utf-8") as fh:
-        tree = ast.parse(fh.read(), path)
-    base = name if is_package else name.rpartition(".")[0]
-    out: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = base.split(".")
-                root = ".".join(parts[: len(parts) - node.level + 1])
-                mod = f"{root}.{node.module}" if node.module else root
-            else:
-                mod = node.module or ""
-            out.add(mod)
-            out.update(f"{mod}.{a.name}" for a in node.names)  # "from . import stencil"
-    return {m for m in out if m in MODULES and m != name}
-
-
-def _graph() -> dict[str, set[str]]:
-    g = {}
-    for name in MODULES:
-        path = importlib.util.find_spec(name).origin
-        if path.endswith(".py"):  # compiled extensions import nothing of ours
-            g[name] = _imports(name, path, os.path.basename(path) == "__init__.py")
-    return g
-
-
-def _cycles(g: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components with more than one module (Tarjan, iterative)."""
-    index, low, on, stack, out = {}, {}, set(), [], []
-    counter = 0
-    for root in sorted(g):
-        if root in index:
-            continue
-        work = [(root, iter(sorted(g.get(root, ()))))]
-        index[root] = low[root] = counter
-        counter += 1
-        stack.append(root)
-        on.add(root)
-        while work:
-            v, it = work[-1]
-            w = next(it, None)
-            if w is None:
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
-                if low[v] == index[v]:
-                    comp = []
-                    while True:
-                        x = stack.pop()
-                        on.discard(x)
-                        comp.append(x)
-                        if x == v:
-                            break
-                    if len(comp) > 1:
-                        out.append(sorted(comp))
-            elif w not in index:
-                index[w] = low[w] = counter
-                counter += 1
-                stack.append(w)
-                on.add(w)
-                work.append((w, iter(sorted(g.get(w, ())))))
-            elif w in on:
-                low[v] = min(low[v], index[w])
-    return out
-
-
 def test_cycle_finder_finds_a_cycle():
-    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-    assert _cycles({"a": {"b"}, "b": set()}) == []
-
-
-@pytest.mark.parametrize("package", ["meshlevel", "meshlevel_cli"])
-def test_no_import_cycles(package):
-    g = _graph()
-    cycles = [c for c in _cycles(g) if any(m == package or m.startswith(package + ".") for m in c)]
-    assert cycles == [], f"module-level import cycles: {cycles}"
+    assert audit.cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert audit.cycles({"a": {"b"}, "b": set()}) == []
 
 
 def test_no_import_cycles_in_the_source_audit():
     """The same graph read from the files alone (audit.import_graph, what ``python tests/audit.py`` counts)."""
     g = audit.import_graph()
-    assert set(g) == {m for m in _graph()}, "the audit and the installed packages list different modules"
+    installed = {m for m in MODULES if importlib.util.find_spec(m).origin.endswith(".py")}
+    assert set(g) == installed, "the audit and the installed packages list different modules"
     cycles = audit.cycles(g)
     print("must-show import cycles:", len(cycles))
     assert cycles == [], cycles
