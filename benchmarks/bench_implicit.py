@@ -225,8 +225,9 @@ def worker_a(rounds: int) -> dict:
         times = _interleaved(fns, rounds)
         Ks = [getattr(P, a, None) for a in ("_K", "_Kcsr")]          # heat: its assembled K (COO or CSR)
         Kc = [getattr(cp, a, None) for a in ("_K", "_Kcsr")]
-        mem_proj = _nbytes(disc.cols, disc.grad, disc.weights, disc.mass, disc._D, *Ks)
-        mem_cpm = _nbytes(cp.disc.cols, cp.disc.grad, cp.disc.weights, cp.disc.mass, cp.disc._D, *Kc, cp.extension)
+        mem_proj = _nbytes(disc.cols, disc.grad, disc.weights, disc.mass, vars(disc).get("D"), *Ks)
+        mem_cpm = _nbytes(cp.disc.cols, cp.disc.grad, cp.disc.weights, cp.disc.mass, vars(cp.disc).get("D"), *Kc,
+                          cp.extension)
         records[name] = {"times": times, "setup_projection_s": t_proj_setup, "setup_cpm_s": t_cpm_setup,
                          "memory_bytes": {"projection_operators": mem_proj, "cpm_operators": mem_cpm,
                                           "cpm_extension_matrix": _nbytes(cp.extension),
@@ -291,11 +292,11 @@ def worker_b(rounds: int) -> dict:
     out["schemes"] = {
         "projection": {"runs_s": runs["projection"], "setup_s": setup_p, "dt": dtP, "info": infos["projection"],
                        **prof["projection"],
-                       "operator_bytes": _nbytes(disc.cols, disc.grad, disc.weights, disc.mass, disc._D)},
+                       "operator_bytes": _nbytes(disc.cols, disc.grad, disc.weights, disc.mass, vars(disc).get("D"))},
         "closest-point": {"runs_s": runs["closest-point"], "setup_s": setup_c, "dt": dtC,
                           "info": infos["closest-point"], **prof["closest-point"],
                           "operator_bytes": _nbytes(cp.disc.cols, cp.disc.grad, cp.disc.weights, cp.disc.mass,
-                                                    cp.disc._D, cp.extension),
+                                                    vars(cp.disc).get("D"), cp.extension),
                           "extension_nnz": int(cp.extension.nnz)},
     }
     out["maxrss_mb"] = _maxrss_mb()

@@ -89,12 +89,17 @@ class Problem:
 
     Give either ``disc`` and ``flow``, or ``linear`` (a sparse #N by #N
     matrix approximating the Laplace–Beltrami operator, e.g. the parametric
-    one; heat only).
+    one; heat only). ``symmetric=True`` says that ``linear`` is −M⁻¹K with K
+    symmetric positive semidefinite and M a non-negative diagonal (the
+    intrinsic-Delaunay and point-cloud Laplacians): its spectrum is then real
+    and ≤ 0, and the chebyshev integrator applies. The parametric operator is
+    not of that form.
     """
 
     disc: Discretization | None = None
     flow: Flow | None = None
     linear: object = None
+    symmetric: bool = False
 
     def __post_init__(self) -> None:
         self._lam = None  # λ̄, computed once (lambda_bound)
@@ -120,14 +125,18 @@ class Problem:
 
     @property
     def symmetric_linear(self) -> bool:
-        """Whether u_t = −M⁻¹K u with K symmetric and fixed (heat on a discretization)."""
-        return self.linear is None and self.flow.linear
+        """Whether u_t = −M⁻¹K u with K symmetric and fixed (heat on a discretization, or a
+        ``linear`` operator declared ``symmetric``)."""
+        return self.symmetric if self.linear is not None else self.flow.linear
 
     def chebyshev_form(self) -> tuple[Callable[[np.ndarray], np.ndarray], float] | None:
         """(B, λ̄) with u_t = −B u and the spectrum of B within [0, λ̄] (up to small imaginary
         parts), for the chebyshev integrator; None when the flow has no such linear form."""
         if not self.symmetric_linear:
             return None
+        if self.linear is not None:
+            A = self.linear
+            return (lambda V: -(A @ V)), self.lambda_bound()
         K = self.heat_stiffness()
         m = self.disc.mass[:, None]
         return (lambda V: (K @ V) / m), self.lambda_bound()

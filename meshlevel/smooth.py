@@ -263,7 +263,8 @@ def smooth_surface(
         t0 = _time.perf_counter()
 
         def run(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
-            prob = Problem(disc, fl) if linear is None else Problem(linear=linear)
+            prob = Problem(disc, fl) if linear is None else Problem(
+                linear=linear, symmetric=operator in ("intrinsic-delaunay", "point-cloud"))
             return integrate(prob, data, timing, project=chromaticity_project if renorm else None, progress=progress)
 
         R, info = smooth_by_kind(U, kind, flow, color_mode, run)
