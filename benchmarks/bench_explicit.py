@@ -107,16 +107,20 @@ def _heat_case(case: str, what: str, work: str, surf: str, func: str, ours_extra
                     pearson_r=r, compare=cmp, pearson_r_of_change=_change_r(func, ref, out))
 
 
-def case_fsaverage5(wb, ml, repeats) -> dict:
-    case, what = "fsaverage5 heat FWHM 9.4", "lh pial (10242 v) sulc, heat to FWHM 9.4 mm vs wb -metric-smoothing -fwhm"
+def case_fsaverage5(wb, ml, repeats, operator: str | None = None) -> dict:
+    """The default command (``--backend auto`` picks the operator: intrinsic Delaunay on this pial,
+    9.9 % of whose edges are non-Delaunay), or with ``--operator`` given."""
+    case = "fsaverage5 heat FWHM 9.4" + (f" --operator {operator}" if operator else "")
+    what = "lh pial (10242 v) sulc, heat to FWHM 9.4 mm vs wb -metric-smoothing -fwhm"
     target = "ours <= 2x wb; r >= 0.999"
     work = C.work_dir("fsaverage5")
     files = prepare_fsaverage5(work)
     if files is None:
         return C.skipped(case, what, target, "nilearn (with its bundled fsaverage5) is not installed")
     surf, func = files
-    rec = _heat_case(case, what, work, surf, func, ["--fwhm", str(FWHM_FS)], [str(FWHM_FS), "-fwhm"], wb, ml,
-                     repeats, lambda o, b, r: (o <= 2 * b) and (r >= 0.999), target)
+    extra = ["--operator", operator] if operator else []
+    rec = _heat_case(case, what, work, surf, func, ["--fwhm", str(FWHM_FS), *extra], [str(FWHM_FS), "-fwhm"], wb,
+                     ml, repeats, lambda o, b, r: (o <= 2 * b) and (r >= 0.999), target)
     rec.update(n_vertices=10242, fwhm_mm=FWHM_FS)
     return rec
 
@@ -161,7 +165,7 @@ def run(repeats: int = C.REPEATS) -> list[dict]:
     """Run every explicit-backend case; one result record each (see _common.result)."""
     ml = C.meshlevel_exe()
     wb = C.wb_command_exe()
-    rows = [case_fsaverage5(wb, ml, repeats)]
+    rows = [case_fsaverage5(wb, ml, repeats), case_fsaverage5(wb, ml, repeats, "cotan")]
     files = prepare_ico7(C.work_dir("ico7"))
     rows.append(case_ico7_heat(wb, ml, repeats, files))
     rows.append(case_ico7_beltrami(wb, ml, repeats, files))
