@@ -162,7 +162,9 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if backend == "auto":
         from meshlevel.backend_choice import choose_route, mesh_quality
 
-        quality = mesh_quality(surface.vertices, surface.faces, geometry)
+        tables: dict = {}
+        quality = mesh_quality(surface.vertices, surface.faces, geometry, tables)
+        geometry = tables or geometry   # the edge table too, for the operators
         backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"])
         if backend == "explicit" and route_operator not in (None, "point-cloud") and not given(ctx, "operator"):
             if route_operator == "intrinsic-delaunay" and not fl.linear:

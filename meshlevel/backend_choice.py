@@ -1,6 +1,6 @@
 """What ``--backend auto`` runs: the surface operator that is accurate on this mesh.
 
-mesh_quality(vertices, faces, geometry) -> dict
+mesh_quality(vertices, faces, geometry, tables) -> dict
     The defects the choice reads (diagnostics.operator_diagnostics).
 choose_route(report) -> (backend, operator, reason)
     backend "explicit" or "implicit"; operator "cotan", "intrinsic-delaunay"
@@ -56,7 +56,7 @@ NONDELAUNAY_FRACTION = 0.02
 INVERTED_FRACTION = 0.005
 
 
-def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict:
+def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None, tables: dict | None = None) -> dict:
     """The numbers :func:`choose_route` reads (see diagnostics.operator_diagnostics).
 
     Parameters
@@ -64,6 +64,10 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict
     vertices : (#V, 3) float
     faces : (#F, 3) int, #F may be 0 (a point cloud)
     geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
+    tables : dict, optional
+        Receives "corners" (that geometry) and "edges" (edges (#E, 2), face_edges (#F, 3), as from
+        diagnostics.edges_unique) when the mesh has faces: pass it on as smooth_surface's
+        ``geometry`` so that the operators do not build them again.
 
     Returns
     -------
@@ -71,7 +75,7 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict
     """
     from .diagnostics import operator_diagnostics
 
-    return operator_diagnostics(vertices, faces, geometry)
+    return operator_diagnostics(vertices, faces, geometry, tables)
 
 
 def choose_route(report: dict, allow_nonmanifold: bool = False) -> tuple[str, str | None, str]:

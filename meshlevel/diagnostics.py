@@ -296,13 +296,21 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     m = len(f)
     if m == 0:
         return 0
-    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])   # 2 A n, unnormalized
+    # 2 A n, unnormalized, coordinate by coordinate: gathers of contiguous 1-D columns and
+    # elementwise products are several times cheaper than np.cross and einsum on (#F, 3) rows
+    # (the same products in the same order, so the same numbers)
+    x, y, z = (np.ascontiguousarray(v[:, i]) for i in range(3))
+    f0, f1, f2 = (np.ascontiguousarray(f[:, i]) for i in range(3))
+    x0, y0, z0 = x[f0], y[f0], z[f0]
+    ax, ay, az = x[f1] - x0, y[f1] - y0, z[f1] - z0
+    bx, by, bz = x[f2] - x0, y[f2] - y0, z[f2] - z0
+    nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
     # meshes out without any norm
-    d = _dot(nrm[g1], nrm[g2])
+    d = nx[g1] * nx[g2] + ny[g1] * ny[g2] + nz[g1] * nz[g2]
     if not np.any((d < 0) & ~same_dir):
         return 0
-    dbl = _norm(nrm)
+    dbl = np.sqrt(nx * nx + ny * ny + nz * nz)
     if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
         mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
         ok = ~_repeated(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
@@ -661,7 +669,8 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
     }
 
 
-def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict[str, Any]:
+def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
+                         tables: dict | None = None) -> dict[str, Any]:
     """The mesh defects that decide which surface operator is accurate: what ``--backend auto`` reads.
 
     A lean subset of :func:`mesh_report` (same definitions, same numbers):
@@ -675,6 +684,10 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None)
     geometry : tuple, optional
         ``explicit.massmatrix.corner_geometry(vertices, faces)`` if the caller has it
         (area (#F,), cot (#F, 3), squared opposite edge lengths (#F, 3), corner dots (#F, 3)).
+    tables : dict, optional
+        If given and the mesh has faces, receives "corners" (that geometry,
+        computed here if not given) and "edges" ((edges (#E, 2), face_edges
+        (#F, 3)) as :func:`edges_unique` returns them): for the operators next.
 
     Returns
     -------
@@ -710,6 +723,9 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None)
     needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
 
     edges, he_edge, order = _edge_groups(f, n)
+    if tables is not None:
+        tables["corners"] = geometry
+        tables["edges"] = (edges, he_edge.reshape(-1, 3))
     n_e = len(edges)
     per_edge = np.bincount(he_edge, minlength=n_e)
     nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)

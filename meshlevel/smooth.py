@@ -82,12 +82,16 @@ def field_stats(values: np.ndarray) -> dict:
     }
 
 
-def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=None) -> tuple[Surface, list[str], dict]:
+def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=None,
+                 edges=None) -> tuple[Surface, list[str], dict]:
     """Check the mesh the operators are about to use; remove degenerate faces.
 
     Returns the (possibly repaired) surface, warnings, and the diagnostics.
     Refuses (DataError) an empty mesh, non-finite coordinates, and — unless
     allowed — non-manifold edges, where "the surface" is not a surface.
+    ``geometry`` is explicit.massmatrix.corner_geometry of the surface and
+    ``edges`` its diagnostics.edges_unique (edges (#E, 2), face_edges (#F, 3)),
+    if the caller has them (backend_choice.mesh_quality fills both).
     """
     from .diagnostics import degenerate_face_mask, edges_unique
 
@@ -98,7 +102,7 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
         raise DataError("the mesh has non-finite (NaN or inf) vertex coordinates")
     if surface.faces.min() < 0 or surface.faces.max() >= surface.n_vertices:
         raise DataError("the mesh has faces referring to vertices that do not exist")
-    edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
+    edges, face_edges = edges_unique(surface.faces, surface.n_vertices) if edges is None else edges
     V = surface.vertices
     if geometry is None:
         mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
@@ -201,7 +205,9 @@ def smooth_surface(
     mass : one of vocabulary.MASSES
     color_mode : one of vocabulary.COLOR_MODES
     allow_nonmanifold : smooth a mesh with non-manifold edges (with a warning)
-    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
+    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it; or the
+        ``tables`` dict backend_choice.mesh_quality filled (that tuple as "corners", and "edges":
+        the edge table, built once for the diagnostics and the operators)
     progress : called with the fraction done
 
     Returns
@@ -241,9 +247,12 @@ def smooth_surface(
         disc, operator = None, diag["operator"]
         t_ops = _time.perf_counter() - t_ops
     else:
+        edges = None
+        if isinstance(geometry, dict):
+            geometry, edges = geometry.get("corners"), geometry.get("edges")
         if geometry is None:
             geometry = corner_geometry(surface.vertices, surface.faces)
-        mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry)
+        mesh, warnings, diag = prepare_mesh(surface, allow_nonmanifold, geometry, edges)
         t_ops = _time.perf_counter()
         disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"),
                                    geometry=diag.pop("_geometry"))
