@@ -266,6 +266,17 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
 
+def _row_min(a: np.ndarray) -> np.ndarray:
+    """a.min(axis=1) of an (n, 3) array, as two elementwise minima of its columns: the same values
+    (NaN included), without numpy's slow per-row reduction over three elements."""
+    return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def _row_max(a: np.ndarray) -> np.ndarray:
+    """a.max(axis=1) of an (n, 3) array (see _row_min)."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
 def _repeated(f: np.ndarray) -> np.ndarray:
     return (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
 
@@ -593,8 +604,9 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
 
     # Duplicates: sort each face's indices, then sort the faces, then compare neighbours.
     if m and n < 1 << 21:   # the sorted triple as one int64 key: one sort instead of a lexsort
-        s = np.sort(f, axis=1)
-        key = np.sort((s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2])
+        # the triple sorted from its columns (min, middle, max): np.sort along rows of three is far slower
+        lo, hi = _row_min(f), _row_max(f)
+        key = np.sort((lo << 42) | ((f[:, 0] + f[:, 1] + f[:, 2] - lo - hi) << 21) | hi)
         duplicates = int(np.count_nonzero(key[1:] == key[:-1]))
     elif m:
         s = np.sort(f, axis=1)
@@ -620,11 +632,11 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         ok = ~degenerate
         angles = np.arctan2(2.0 * areas[:, None], dots)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = lens.max(axis=1) / lens.min(axis=1)
-        needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+            ratio = _row_max(lens) / _row_min(lens)
+        needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (_row_min(angles) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
         # Relative tolerance so that exact right angles (grids) are not obtuse;
         # the two sides at corner k are e_{k+1} and e_{k+2}.
-        obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
+        obtuse = ok & _row_max(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]])
         n_ok = int(ok.sum())
         nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
         b_edge_label = b_label[b_edges[:, 0]] if len(b_edges) else np.zeros(0, dtype=np.int64)
@@ -635,7 +647,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             "needle_faces": int(needle.sum()),
             "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
             "obtuse_faces": int(obtuse.sum()),
-            "max_angle_deg": float(np.degrees(angles[ok].max())) if n_ok else None,
+            "max_angle_deg": float(np.degrees(_row_max(angles)[ok].max())) if n_ok else None,
             "nondelaunay_edges": int(nondelaunay.sum()),
             "nondelaunay_fraction": float(nondelaunay.sum() / n_e) if n_e else None,
             **cracks,
@@ -719,8 +731,8 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
     ok = ~_repeated(f) & (area > DEGENERATE_REL_AREA * mean_len**2)
     angles = np.arctan2(2.0 * area[:, None], dots)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = lens.max(axis=1) / lens.min(axis=1)
-    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+        ratio = _row_max(lens) / _row_min(lens)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (_row_min(angles) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
 
     edges, he_edge, order = _edge_groups(f, n)
     if tables is not None:
@@ -746,7 +758,7 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
         boundary_edges=int(boundary.sum()),
         nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
         needle_faces=int(needle.sum()),
-        max_angle_deg=float(np.degrees(angles[ok].max())) if n_ok else None,
+        max_angle_deg=float(np.degrees(_row_max(angles)[ok].max())) if n_ok else None,
         nondelaunay_edges=int(nondelaunay.sum()),
         nondelaunay_fraction=float(nondelaunay.sum() / n_e),
         inverted_faces=_inverted_faces(v, f, ok, h1 // 3, h2 // 3, same_dir, area),
