@@ -308,8 +308,9 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     if m == 0:
         return 0
     # 2 A n, unnormalized, coordinate by coordinate: gathers of contiguous 1-D columns and
-    # elementwise products are several times cheaper than np.cross and einsum on (#F, 3) rows
-    # (the same products in the same order, so the same numbers)
+    # elementwise products are several times cheaper than np.cross and einsum on (#F, 3) rows.
+    # np.cross's products, and sums in the order (x + z) + y that numpy's einsum takes over three
+    # terms: the values of the row-wise version to the last bit
     x, y, z = (np.ascontiguousarray(v[:, i]) for i in range(3))
     f0, f1, f2 = (np.ascontiguousarray(f[:, i]) for i in range(3))
     x0, y0, z0 = x[f0], y[f0], z[f0]
@@ -318,10 +319,10 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
     # meshes out without any norm
-    d = nx[g1] * nx[g2] + ny[g1] * ny[g2] + nz[g1] * nz[g2]
+    d = (nx[g1] * nx[g2] + nz[g1] * nz[g2]) + ny[g1] * ny[g2]
     if not np.any((d < 0) & ~same_dir):
         return 0
-    dbl = np.sqrt(nx * nx + ny * ny + nz * nz)
+    dbl = np.sqrt((nx * nx + nz * nz) + ny * ny)
     if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
         mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
         ok = ~_repeated(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
