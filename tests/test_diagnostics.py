@@ -285,3 +285,27 @@ def test_mesh_report_without_quality_keeps_topology_and_defects():
         else:
             assert lean[k] == full[k], k
     assert full["duplicate_faces"] >= 3
+
+
+def test_mesh_quality_tables_feed_smooth_surface_unchanged():
+    """The edge table and corner geometry mesh_quality hands on are edges_unique's and
+    corner_geometry's, and smooth_surface given them returns exactly what it computes alone."""
+    from meshlevel.backend_choice import mesh_quality
+    from meshlevel.explicit.massmatrix import corner_geometry
+    from meshlevel.flows import Flow
+    from meshlevel.options import TimeSpec
+    from meshlevel.smooth import smooth_surface
+    from meshlevel.surface import Surface
+
+    V, F = icosphere(3)
+    V = V * (1.0 + 0.1 * V[:, [0]])          # not a sphere: unequal cotangent weights
+    tables: dict = {}
+    q = mesh_quality(V, F, None, tables)
+    assert q["n_faces"] == 1280 and q["inverted_faces"] == 0
+    edges, face_edges = edges_unique(F, len(V))
+    assert np.array_equal(tables["edges"][0], edges) and np.array_equal(tables["edges"][1], face_edges)
+    assert all(np.array_equal(a, b) for a, b in zip(tables["corners"], corner_geometry(V, F)))
+    s = Surface(V, F, {"z": V[:, 2].copy()})
+    alone, _ = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
+    shared, _ = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1), geometry=tables)
+    assert np.array_equal(alone.fields["z"], shared.fields["z"])
