@@ -266,6 +266,17 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
 
+def _row_min(a: np.ndarray) -> np.ndarray:
+    """a.min(axis=1) of an (n, 3) array, as two elementwise minima of its columns: the same values
+    (NaN included), without numpy's slow per-row reduction over three elements."""
+    return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def _row_max(a: np.ndarray) -> np.ndarray:
+    """a.max(axis=1) of an (n, 3) array (see _row_min)."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
 def _repeated(f: np.ndarray) -> np.ndarray:
     return (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
 
@@ -296,13 +307,22 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     m = len(f)
     if m == 0:
         return 0
-    nrm = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])   # 2 A n, unnormalized
+    # 2 A n, unnormalized, coordinate by coordinate: gathers of contiguous 1-D columns and
+    # elementwise products are several times cheaper than np.cross and einsum on (#F, 3) rows.
+    # np.cross's products, and sums in the order (x + z) + y that numpy's einsum takes over three
+    # terms: the values of the row-wise version to the last bit
+    x, y, z = (np.ascontiguousarray(v[:, i]) for i in range(3))
+    f0, f1, f2 = (np.ascontiguousarray(f[:, i]) for i in range(3))
+    x0, y0, z0 = x[f0], y[f0], z[f0]
+    ax, ay, az = x[f1] - x0, y[f1] - y0, z[f1] - z0
+    bx, by, bz = x[f2] - x0, y[f2] - y0, z[f2] - z0
+    nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
     # meshes out without any norm
-    d = _dot(nrm[g1], nrm[g2])
+    d = (nx[g1] * nx[g2] + nz[g1] * nz[g2]) + ny[g1] * ny[g2]
     if not np.any((d < 0) & ~same_dir):
         return 0
-    dbl = _norm(nrm)
+    dbl = np.sqrt((nx * nx + nz * nz) + ny * ny)
     if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
         mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
         ok = ~_repeated(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
@@ -585,8 +605,9 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
 
     # Duplicates: sort each face's indices, then sort the faces, then compare neighbours.
     if m and n < 1 << 21:   # the sorted triple as one int64 key: one sort instead of a lexsort
-        s = np.sort(f, axis=1)
-        key = np.sort((s[:, 0] << 42) | (s[:, 1] << 21) | s[:, 2])
+        # the triple sorted from its columns (min, middle, max): np.sort along rows of three is far slower
+        lo, hi = _row_min(f), _row_max(f)
+        key = np.sort((lo << 42) | ((f[:, 0] + f[:, 1] + f[:, 2] - lo - hi) << 21) | hi)
         duplicates = int(np.count_nonzero(key[1:] == key[:-1]))
     elif m:
         s = np.sort(f, axis=1)
@@ -612,11 +633,11 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
         ok = ~degenerate
         angles = np.arctan2(2.0 * areas[:, None], dots)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = lens.max(axis=1) / lens.min(axis=1)
-        needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+            ratio = _row_max(lens) / _row_min(lens)
+        needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (_row_min(angles) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
         # Relative tolerance so that exact right angles (grids) are not obtuse;
         # the two sides at corner k are e_{k+1} and e_{k+2}.
-        obtuse = ok & np.any(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]], axis=1)
+        obtuse = ok & _row_max(dots < -1e-12 * lens[:, [1, 2, 0]] * lens[:, [2, 0, 1]])
         n_ok = int(ok.sum())
         nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
         b_edge_label = b_label[b_edges[:, 0]] if len(b_edges) else np.zeros(0, dtype=np.int64)
@@ -627,7 +648,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
             "needle_faces": int(needle.sum()),
             "obtuse_fraction": float(obtuse.sum() / n_ok) if n_ok else None,
             "obtuse_faces": int(obtuse.sum()),
-            "max_angle_deg": float(np.degrees(angles[ok].max())) if n_ok else None,
+            "max_angle_deg": float(np.degrees(_row_max(angles)[ok].max())) if n_ok else None,
             "nondelaunay_edges": int(nondelaunay.sum()),
             "nondelaunay_fraction": float(nondelaunay.sum() / n_e) if n_e else None,
             **cracks,
@@ -661,7 +682,8 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
     }
 
 
-def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None) -> dict[str, Any]:
+def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
+                         tables: dict | None = None) -> dict[str, Any]:
     """The mesh defects that decide which surface operator is accurate: what ``--backend auto`` reads.
 
     A lean subset of :func:`mesh_report` (same definitions, same numbers):
@@ -675,6 +697,10 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None)
     geometry : tuple, optional
         ``explicit.massmatrix.corner_geometry(vertices, faces)`` if the caller has it
         (area (#F,), cot (#F, 3), squared opposite edge lengths (#F, 3), corner dots (#F, 3)).
+    tables : dict, optional
+        If given and the mesh has faces, receives "corners" (that geometry,
+        computed here if not given) and "edges" ((edges (#E, 2), face_edges
+        (#F, 3)) as :func:`edges_unique` returns them): for the operators next.
 
     Returns
     -------
@@ -706,10 +732,13 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None)
     ok = ~_repeated(f) & (area > DEGENERATE_REL_AREA * mean_len**2)
     angles = np.arctan2(2.0 * area[:, None], dots)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = lens.max(axis=1) / lens.min(axis=1)
-    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (angles.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+        ratio = _row_max(lens) / _row_min(lens)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (_row_min(angles) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
 
     edges, he_edge, order = _edge_groups(f, n)
+    if tables is not None:
+        tables["corners"] = geometry
+        tables["edges"] = (edges, he_edge.reshape(-1, 3))
     n_e = len(edges)
     per_edge = np.bincount(he_edge, minlength=n_e)
     nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
@@ -730,7 +759,7 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None)
         boundary_edges=int(boundary.sum()),
         nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
         needle_faces=int(needle.sum()),
-        max_angle_deg=float(np.degrees(angles[ok].max())) if n_ok else None,
+        max_angle_deg=float(np.degrees(_row_max(angles)[ok].max())) if n_ok else None,
         nondelaunay_edges=int(nondelaunay.sum()),
         nondelaunay_fraction=float(nondelaunay.sum() / n_e),
         inverted_faces=_inverted_faces(v, f, ok, h1 // 3, h2 // 3, same_dir, area),
