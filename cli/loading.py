@@ -38,9 +38,14 @@ def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: di
     """The checked OutputPlan of a command: its INPUTs, the paths of its ``--field-file`` specs and
     the other files it reads (``reads``: label → path or None), against what it writes
     (``writes``: label → path or None). A late signal is discarded: the command has succeeded."""
+    import click
+
     from meshlevel.io import OutputPlan
 
     plan = OutputPlan(late_signals="discard")
+    ctx = click.get_current_context(silent=True)
+    if ctx is not None:  # main's error handling asks whether the outputs were committed
+        ctx.find_root().meta.setdefault("output_plans", []).append(plan)
     for p in inputs:
         plan.read("INPUT", p)
     for p in field_file_paths(field_files):

@@ -60,12 +60,13 @@ class Group(click.Group):
             _fail(str(err), err.exit_code)
         except MemoryError:
             _fail("out of memory", 1)
-        except KeyboardInterrupt:
-            click.echo("meshlevel: interrupted", err=True)
-            sys.exit(130)
-        except Terminated:
-            click.echo("meshlevel: terminated", err=True)
-            sys.exit(143)
+        except (KeyboardInterrupt, Terminated) as err:
+            plans = ctx.meta.get("output_plans", [])
+            if plans and all(p.committed for p in plans):
+                sys.exit(0)  # every output was already committed: the command has succeeded
+            interrupted = isinstance(err, KeyboardInterrupt)
+            click.echo(f"meshlevel: {'interrupted' if interrupted else 'terminated'}", err=True)
+            sys.exit(130 if interrupted else 143)
         finally:
             if old is not None:
                 signal.signal(signal.SIGTERM, old)
@@ -88,5 +89,15 @@ def main() -> None:
 for _command in (smooth, convert, info, noise, compare, render, gradient, vfs):
     main.add_command(_command)
 
+
+def entry() -> None:
+    """The ``meshlevel`` console script: :data:`main`, after which a late SIGINT or SIGTERM (one that
+    arrives while the interpreter exits) cannot turn a finished command's status into a signal's."""
+    try:
+        main()
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    entry()

@@ -78,7 +78,9 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
                 assert out.exists() and rep.exists()
                 assert read_levelset(str(out)).n_band > 0 and json.load(open(rep))["command"] == "convert"
             else:
-                assert status == code, (sig.name, frac, status, err)
+                # handled (130/143), or killed by it before the interpreter installed its handlers,
+                # which a shell reports as the same 128 + signal number
+                assert status in (code, -sig), (sig.name, frac, status, err)
                 assert not out.exists() and not rep.exists(), (sig.name, frac, os.listdir(folder))
     print("\nmust-show signals: signal | at | exit | output | report")
     for row in rows:

@@ -140,6 +140,7 @@ class OutputPlan:
         if late_signals not in ("deliver", "discard"):
             raise ValueError(f"late_signals must be 'deliver' or 'discard', got {late_signals!r}")
         self.late_signals = late_signals
+        self.committed = False  # True once every output has been renamed onto its target
         self.reads: list[tuple[str, str]] = []
         self.writes: list[tuple[str, str]] = []
         self._temps: dict[str, str] = {}
@@ -248,6 +249,7 @@ class OutputPlan:
             for tmp, path in moves:
                 os.chmod(tmp, _final_mode(path))
                 os.replace(tmp, path)
+            self.committed = True
             self._discard()
             if self.late_signals == "discard":
                 while signal.sigtimedwait(stop, 0) is not None:
