@@ -26,8 +26,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = {"meshlevel": "meshlevel", "cli": "meshlevel_cli"}
 
 #: A number followed by ``s`` or ``ms`` as a word: a duration. Sizes ("#V by 3"), units of an API
-#: ("seconds" as a report key, "world units²") and names such as ``c1s`` (a digit after a letter) do not
-#: match.
+#: (a report key named seconds, world units²) and identifiers whose digit follows a letter (``c1s``)
+#: are not durations and do not match.
 TIMING = re.compile(r"(?<![A-Za-z_])[0-9](\.[0-9]+)? ?(ms|s)\b")
 
 #: Attributes with a leading underscore that are public API of the standard library (namedtuple).
