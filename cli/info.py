@@ -64,7 +64,7 @@ def _info_levelset(path: str, as_json: bool) -> None:
     from meshlevel.smooth_levelset import check_distance
 
     ls = read_levelset(path)
-    psi_b = ls.psi.reshape(-1)[ls.band_index]
+    psi_b = ls.psi_band
     rep = {"file": path, "grid": list(ls.shape), "voxel_size": ls.spacing.tolist(), "affine": ls.affine.tolist(),
            "band_half_width": ls.band, "band_voxels": ls.n_band,
            "psi_band_range": [float(psi_b.min()), float(psi_b.max())],

@@ -1,70 +1,228 @@
 """The implicit representation: a signed distance on a voxel grid, data in a narrow band.
 
-A LevelSet holds ψ densely (exact in the band, clamped to ±(W+1)h outside),
-the voxel-to-world affine, and per-band-voxel data: the fields, and for
-each band voxel the closest triangle and barycentric coordinates of its
-closest point on the source mesh (so fields can be re-extended later
-without the mesh). Band data are stored sparsely (#B values, channels last),
-so memory grows with the band, not the box; `dense_field` expands one field
-with NaN outside the band, as the files store it.
+A LevelSet keeps the band only: ψ at the band voxels (exact), their sorted
+flat indices, the voxel-to-world affine and the box shape, and per band
+voxel the fields and the closest triangle and barycentric coordinates of the
+closest point on the source mesh (so fields can be re-extended later with
+the mesh). Memory grows with the band, not the box.
+
+Outside the band ψ is ±(W+1)h by contract, its sign recomputed from the
+band's signs (convert.outside.fill_signs: each region of non-band voxels
+takes the sign of the band voxels around it) or, for a level set built from
+a dense ψ or read from a file that stores them, from packed sign bits (one
+bit per box voxel). ``ls.psi`` expands the dense (nx, ny, nz) volume on
+first use and keeps it (``release_dense`` drops it); dense consumers (the
+NIfTI writer, ``dense_field``, marching cubes of a level set given densely)
+use it, the band code uses ``psi_band``.
+
+Storage types (the narrowest that keep every result): ψ float64 (the
+closest points x − ψ∇ψ need it), band_index int64 in memory (int32 on disk
+when the box allows), closest_face int32 (int64 beyond 2³¹ faces), the
+barycentric coordinates as the two float64 weights (v, w) of the triangle's
+second and third corners, the first recomputed as max(1 − v − w, 0): the
+closest-point routines compute it exactly so, except on the edge opposite
+the first corner, where they return 0 and the formula returns 0 or one
+rounding error (≤ 1.2e-16) instead.
+
+See also: meshlevel.io.levelset (files), meshlevel.implicit.band_index
+(box → band positions), meshlevel.convert.pipeline (builds one from a mesh).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import DataError
 
+__all__ = ["LevelSet"]
 
-@dataclass
+
 class LevelSet:
-    """Signed distance ψ and band data.
+    """Signed distance ψ and band data, stored on the band.
 
-    Attributes
+    Parameters
     ----------
-    psi : (nx, ny, nz) float64
-        Signed distance in world units, negative inside.
-    affine : (4, 4) float64
+    psi : (nx, ny, nz) float or None
+        A dense ψ (negative inside). Kept as ``ls.psi`` as given; its band
+        values become ``psi_band`` and the signs of the rest become packed
+        sign bits. None with ``psi_band`` and ``shape`` (band-only).
+    affine : (4, 4) float
         Voxel index (i, j, k, 1) → world (x, y, z, 1).
     band : float
         Half-width W of the band, in voxels (of the largest spacing h).
-    band_index : (#B,) int64
+    band_index : (#B,) int
         Sorted flat (C-order) indices of the band voxels.
     fields : dict name -> (#B,) or (#B, C) float64
     kinds : dict name -> "scalar" | "vector" | "rgb"
-    closest_face : (#B,) int64 or None
-    closest_bary : (#B, 3) float64 or None
+    closest_face : (#B,) int or None
+    closest_bary : (#B, 3) float or None
+        Stored as its last two columns (module header).
     provenance : dict (source file, its hash, options, version)
+    psi_band : (#B,) float, keyword only
+        ψ at the band voxels (with ``shape``, instead of ``psi``).
+    shape : 3 ints, keyword only
+    outside_bits : (ceil(nx ny nz / 8),) uint8 or None, keyword only
+        ``np.packbits`` of ψ > 0 over the box (flat C order); None: the
+        outside signs are recomputed from the band's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ls = LevelSet(None, np.eye(4), 1.0, [13], psi_band=[-0.5], shape=(3, 3, 3))
+    >>> ls.psi[1, 1, 1], ls.psi[0, 0, 0]
+    (-0.5, -2.0)
     """
 
-    psi: np.ndarray
-    affine: np.ndarray
-    band: float
-    band_index: np.ndarray
-    fields: dict = field(default_factory=dict)
-    kinds: dict = field(default_factory=dict)
-    closest_face: np.ndarray | None = None
-    closest_bary: np.ndarray | None = None
-    provenance: dict = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.psi = np.asarray(self.psi, dtype=np.float64)
-        self.affine = np.asarray(self.affine, dtype=np.float64)
-        self.band_index = np.asarray(self.band_index, dtype=np.int64)
-        if self.psi.ndim != 3:
-            raise DataError(f"ψ must be a 3-D volume, got shape {self.psi.shape}")
+    def __init__(self, psi=None, affine=None, band: float = 5.0, band_index=None, fields: dict | None = None,
+                 kinds: dict | None = None, closest_face=None, closest_bary=None, provenance: dict | None = None,
+                 *, psi_band=None, shape=None, outside_bits=None) -> None:
+        if affine is None or band_index is None:
+            raise DataError("a level set needs an affine and its band indices")
+        self.affine = np.asarray(affine, dtype=np.float64)
+        self.band = float(band)
+        self.band_index = np.asarray(band_index, dtype=np.int64)
+        self.fields = {} if fields is None else fields
+        self.kinds = {} if kinds is None else kinds
+        self.provenance = {} if provenance is None else provenance
         if self.affine.shape != (4, 4):
             raise DataError(f"the affine must be 4×4, got {self.affine.shape}")
+        self._dense = None
+        self._outside = None
+        if psi is not None:
+            self.psi = psi
+        else:
+            if psi_band is None or shape is None:
+                raise DataError("a level set needs a dense ψ, or ψ on the band and the box shape")
+            self._shape = tuple(int(s) for s in shape)
+            if len(self._shape) != 3:
+                raise DataError(f"ψ must be a 3-D volume, got shape {self._shape}")
+            self.psi_band = np.asarray(psi_band, dtype=np.float64)
+            if outside_bits is not None:
+                self._outside = np.asarray(outside_bits, dtype=np.uint8)
+        if self.psi_band.shape != self.band_index.shape:
+            raise DataError(f"{self.psi_band.shape[0]} band values of ψ for {self.band_index.shape[0]} band voxels")
+        self.closest_face = closest_face
+        self.closest_bary = closest_bary
         for name, v in self.fields.items():
             if v.shape[0] != self.band_index.shape[0]:
                 raise DataError(f"field '{name}' has {v.shape[0]} band values "
                                 f"for {self.band_index.shape[0]} band voxels")
 
+    # -- ψ ------------------------------------------------------------------
+    @property
+    def psi(self) -> np.ndarray:
+        """(nx, ny, nz) float64 dense ψ: as given, or expanded from the band on first use (and kept)."""
+        if self._dense is None:
+            self._dense = self._expand()
+        return self._dense
+
+    @psi.setter
+    def psi(self, value) -> None:
+        dense = np.asarray(value, dtype=np.float64)
+        if dense.ndim != 3:
+            raise DataError(f"ψ must be a 3-D volume, got shape {dense.shape}")
+        self._shape = tuple(int(s) for s in dense.shape)
+        self._dense = dense
+        self.psi_band = dense.reshape(-1)[self.band_index]
+        self._outside = np.packbits(dense.reshape(-1) > 0)  # what the files keep of the rest
+
+    @property
+    def has_dense(self) -> bool:
+        """Whether the dense ψ is in memory (given, or expanded by an earlier ``psi``)."""
+        return self._dense is not None
+
+    @property
+    def outside_bits(self) -> np.ndarray | None:
+        """Packed signs (ψ > 0) of the box, flat C order, or None when they follow from the band's."""
+        return self._outside
+
+    def release_dense(self) -> None:
+        """Drop an expanded dense ψ (band values and sign bits keep everything the files keep)."""
+        self._dense = None
+
+    def _expand(self) -> np.ndarray:
+        from .convert.grid import refuse_if_needed
+        from .convert.outside import band_signs, fill_signs
+
+        n = self.n_voxels
+        value = (self.band + 1.0) * self.h
+        dims = "×".join(map(str, self.shape))
+        if self._outside is not None:
+            refuse_if_needed(9 * n, None, f"the dense ψ of the grid {dims}", "write .npz rather than NIfTI")
+            out = np.empty(n)
+            step = 1 << 23  # a multiple of 8: whole bytes of the packed signs per slice
+            for i in range(0, n, step):
+                k = min(step, n - i)
+                bits = np.unpackbits(self._outside[i // 8: (i + k + 7) // 8], count=k)
+                np.multiply(bits, 2.0 * value, out=out[i:i + k])
+                out[i:i + k] -= value
+        else:
+            refuse_if_needed(10 * n, None, f"the dense ψ of the grid {dims}", "write .npz rather than NIfTI")
+            out = fill_signs(self.shape, self.band_index, band_signs(self.psi_band), value=value).reshape(-1)
+        out[self.band_index] = self.psi_band
+        return out.reshape(self.shape)
+
+    # -- closest triangles ----------------------------------------------------
+    @property
+    def closest_bary(self) -> np.ndarray | None:
+        """(#B, 3) float64 barycentric coordinates (u, v, w), u recomputed from the stored (v, w)."""
+        vw = self._bary_vw
+        if vw is None:
+            return None
+        out = np.empty((vw.shape[0], 3))
+        out[:, 1:] = vw
+        np.subtract(1.0, vw[:, 0], out=out[:, 0])
+        out[:, 0] -= vw[:, 1]
+        np.maximum(out[:, 0], 0.0, out=out[:, 0])
+        return out
+
+    @closest_bary.setter
+    def closest_bary(self, value) -> None:
+        if value is None:
+            self._bary_vw = None
+            return
+        b = np.asarray(value, dtype=np.float64)
+        if b.ndim != 2 or b.shape[1] not in (2, 3) or b.shape[0] != self.n_band:
+            raise DataError(f"closest_bary must be ({self.n_band}, 3), got {b.shape}")
+        self._bary_vw = np.ascontiguousarray(b[:, -2:])
+
+    @property
+    def closest_vw(self) -> np.ndarray | None:
+        """(#B, 2) float64 the stored weights (v, w) of the closest triangle's second and third corners."""
+        return self._bary_vw
+
+    @property
+    def closest_face(self) -> np.ndarray | None:
+        """(#B,) closest triangle of each band voxel (int32, or int64 for meshes of 2³¹ faces or more)."""
+        return self._face
+
+    @closest_face.setter
+    def closest_face(self, value) -> None:
+        if value is None:
+            self._face = None
+            return
+        f = np.asarray(value)
+        if f.shape != (self.n_band,):
+            raise DataError(f"closest_face must be ({self.n_band},), got {f.shape}")
+        small = f.size == 0 or (f.min() >= -(2**31) and f.max() < 2**31)
+        self._face = f.astype(np.int32 if small else np.int64, copy=False)
+
+    def with_fields(self, fields: dict, kinds: dict | None = None) -> LevelSet:
+        """A level set sharing this one's ψ, band and closest triangles (no copies), with other fields."""
+        out = LevelSet(None, self.affine, self.band, self.band_index, fields,
+                       dict(self.kinds) if kinds is None else kinds, None, None, dict(self.provenance),
+                       psi_band=self.psi_band, shape=self.shape, outside_bits=self._outside)
+        out._dense, out._face, out._bary_vw = self._dense, self._face, self._bary_vw
+        return out
+
+    # -- geometry -------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, int, int]:
-        return tuple(int(s) for s in self.psi.shape)
+        return self._shape
+
+    @property
+    def n_voxels(self) -> int:
+        return int(self._shape[0]) * int(self._shape[1]) * int(self._shape[2])
 
     @property
     def spacing(self) -> np.ndarray:
@@ -124,6 +282,6 @@ class LevelSet:
         """(nx, ny, nz) or (nx, ny, nz, C) volume of a field, ``fill`` outside the band."""
         v = self.fields[name]
         C = () if v.ndim == 1 else (v.shape[1],)
-        out = np.full((int(np.prod(self.shape)),) + C, fill, dtype=np.float64)
+        out = np.full((self.n_voxels,) + C, fill, dtype=np.float64)
         out[self.band_index] = v
         return out.reshape(self.shape + C)

@@ -71,7 +71,7 @@ def check_distance(ls: LevelSet) -> dict:
 
     N = band_normals(ls)
     g = np.linalg.norm(N, axis=1)
-    inner = np.abs(ls.psi.reshape(-1)[ls.band_index]) <= (ls.band - 1) * ls.h
+    inner = np.abs(ls.psi_band) <= (ls.band - 1) * ls.h
     g_in = g[inner] if inner.any() else g
     bad = float(np.mean(np.abs(g_in - 1.0) > NORM_TOLERANCE))
     out = {"grad_norm_median": float(np.median(g_in)), "grad_norm_p5": float(np.percentile(g_in, 5)),
@@ -159,7 +159,7 @@ def smooth_levelset(
             # x − ψ∇ψ is only a closest point where ψ is smooth: on the ridge between two sheets closer
             # than the band (|∇ψ| ≪ 1) it lands far off; take the mesh's exact closest points there
             dist_cp = np.linalg.norm(cp - ls.band_points(), axis=1)
-            off = np.abs(dist_cp - np.abs(ls.psi.reshape(-1)[ls.band_index])) > 0.5 * ls.h
+            off = np.abs(dist_cp - np.abs(ls.psi_band)) > 0.5 * ls.h
             if off.any():
                 if ls.closest_face is None or vertices is None or faces is None:
                     raise DataError(
@@ -171,8 +171,7 @@ def smooth_levelset(
                 cp_fixed = int(off.sum())
     t_ops = _time.perf_counter() - t_ops
 
-    out = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds),
-                   ls.closest_face, ls.closest_bary, dict(ls.provenance))
+    out = ls.with_fields(dict(ls.fields), dict(ls.kinds))
     per_field = {}
     warnings: list[str] = []
     cut_edges = [0]

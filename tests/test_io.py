@@ -826,9 +826,9 @@ def test_damaged_levelset_npz_is_one_line_error(tmp_path, damage):
         import zipfile
 
         with zipfile.ZipFile(good) as zf:
-            info = zf.getinfo("psi.npy")
+            info = zf.getinfo("psi_band.npy")
         data = bytearray(data)
-        data[info.header_offset + 30 + len("psi.npy") + 200] ^= 0xFF
+        data[info.header_offset + 30 + len("psi_band.npy") + 200] ^= 0xFF
         data = bytes(data)
     with open(bad, "wb") as f:
         f.write(data[: len(data) // 3] if damage == "truncated" else b"hello\n" if damage == "not a zip" else data)

@@ -27,6 +27,7 @@ from ..levelset import LevelSet
 from ..options import GridSpec
 from ..surface import Surface
 from .grid import Grid, check_memory
+from .outside import fill_signs
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -47,46 +48,9 @@ def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -
 
 
 def _fill_signs(grid: Grid, band_index: np.ndarray, band_sign: np.ndarray, value: float | None = None) -> np.ndarray:
-    """(nx, ny, nz) ±1 (int8) for every voxel: band voxels their own, others their region's.
-
-    The band separates the grid into regions of non-band voxels (6-connected);
-    each takes the majority sign of the band voxels touching it. With ``value``:
-    float64 ±value instead (the clamped ψ outside the band, in one pass).
-    """
-    shape = grid.shape
-    if _graph is not None and shape[2] < 2**31 - 1:
-        # compiled run-based union-find: the same rule without importing scipy.ndimage
-        signs = np.zeros(int(np.prod(shape)), dtype=np.int8)
-        signs[band_index] = band_sign
-        full = np.empty(signs.shape, dtype=np.int8 if value is None else np.float64)
-        _graph.fill_signs(signs, *shape, full, 1.0 if value is None else float(value))
-        return full.reshape(shape)
-    from scipy import ndimage
-
-    inband = np.zeros(shape, dtype=bool)
-    inband.reshape(-1)[band_index] = True
-    labels, n = ndimage.label(~inband)
-    sign_vol = np.zeros(int(np.prod(shape)), dtype=np.int8)
-    sign_vol[band_index] = band_sign
-    sign_vol = sign_vol.reshape(shape)
-    votes = np.zeros(n + 1)
-    for axis in range(3):  # band/non-band neighbours along each axis, both ways
-        for a, b in ((slice(None, -1), slice(1, None)), (slice(1, None), slice(None, -1))):
-            sa = [slice(None)] * 3
-            sb = [slice(None)] * 3
-            sa[axis], sb[axis] = a, b
-            la = labels[tuple(sa)]
-            sbv = sign_vol[tuple(sb)]
-            touch = (la > 0) & inband[tuple(sb)]
-            votes += np.bincount(la[touch], weights=sbv[touch].astype(np.float64), minlength=n + 1)
-    region_sign = np.where(votes >= 0, 1, -1).astype(np.int8)  # a region touching no band: outside
-    full = region_sign[labels]
-    full.reshape(-1)[band_index] = band_sign
-    if value is not None:
-        out = full.astype(np.float64)
-        out *= value
-        return out
-    return full
+    """(nx, ny, nz) ±1 (int8) for every voxel, or float64 ±value: outside.fill_signs on ``grid``'s box
+    (the compiled fill when this module's ``_graph`` is loaded, scipy.ndimage otherwise)."""
+    return fill_signs(grid.shape, band_index, band_sign, value=value, use_kernel=_graph is not None)
 
 
 def mesh_to_levelset(
@@ -143,9 +107,10 @@ def mesh_to_levelset(
         if not np.all(np.isfinite(surface.fields[name])):
             raise DataError(f"field '{name}' has NaN or inf values")
     grid = spec.grid_for(surface.vertices, surface.faces)
-    # per voxel, before any allocation: the band's signs and ψ, which the compiled fill writes directly
-    # (1 + 8 B; its runs are a few per row), or scipy's labels, masks and result besides (~16 B)
-    check_memory(grid, 16, max_memory)
+    # per voxel, before any allocation: nothing of the box is allocated here (the band is checked by the
+    # distance engines), but a dense ψ expanded later (NIfTI, marching cubes of a dense level set) takes
+    # 8 B, and the sign fill 2 B more
+    check_memory(grid, 10, max_memory)
     timings = {}
     tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
     diag = mesh_report(surface.vertices, surface.faces, quality=False, tables=tables)  # the sign choice
@@ -167,15 +132,15 @@ def mesh_to_levelset(
                              tables=tables)
     timings["sign"] = _time.perf_counter() - t
     t = _time.perf_counter()
-    h = grid.h
-    psi = _fill_signs(grid, bd.index, s.astype(np.int8), value=(band + 1) * h)
-    psi.reshape(-1)[bd.index] = s * bd.distance
+    # ψ on the band only: s·d keeps the sign of a zero distance (−0.0 inside), so the outside signs,
+    # recomputed from the band's when a dense ψ is asked for (LevelSet.psi), are the ones the band had
+    psi_band = s * bd.distance
     values = extend_fields(surface, names, bd.face, bd.bary)
     timings["assemble"] = _time.perf_counter() - t
     ls = LevelSet(
-        psi=psi, affine=grid.affine, band=float(band), band_index=bd.index, fields=values,
+        None, grid.affine, float(band), bd.index, fields=values,
         kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
-        provenance={"source": surface.source},
+        provenance={"source": surface.source}, psi_band=psi_band, shape=grid.shape,
     )
     if bd.computed_points is not None:  # the sign step computed them: spare the smoothing a second pass
         ls.remember_band_points(bd.computed_points)

@@ -59,11 +59,15 @@ def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarra
     # outside the band ψ is clamped and bounds nothing)
     scale = float(np.abs(V).max()) if len(V) else 1.0
     threads = int(min(8, os.cpu_count() or 1))
-    ub = np.empty(len(points))
-    status, top = _pointtri.band_bounds(
-        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(ls.psi, dtype=np.float64),
-        np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(np.linalg.inv(ls.affine)[:3]),
-        np.ascontiguousarray(ls.affine[:3], dtype=np.float64), float(ls.band * ls.h * (1 + 1e-9)), scale, ub, threads)
+    limit = float(ls.band * ls.h * (1 + 1e-9))
+    if ls.has_dense:
+        ub = np.empty(len(points))
+        status, top = _pointtri.band_bounds(
+            np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(ls.psi, dtype=np.float64),
+            np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(np.linalg.inv(ls.affine)[:3]),
+            np.ascontiguousarray(ls.affine[:3], dtype=np.float64), limit, scale, ub, threads)
+    else:  # the band alone: no dense ψ for a bound that reads one voxel per point
+        status, top, ub = band_bounds(ls, points, limit, scale)
     if status < 0:
         return None
     R = float(top) + 1e-300
@@ -105,12 +109,13 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=V.shape[0]))])
     shape = np.array(ls.shape)
     base = np.floor(ls.world_to_index(points)).astype(np.int64)
-    face_of = np.full(int(np.prod(shape)), -1, dtype=np.int64)
-    face_of[ls.band_index] = ls.closest_face
+    from ..implicit.band_index import lookup
+
     best = np.full(points.shape[0], np.inf)
     for off in np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T:
         idx = np.clip(base + off, 0, shape - 1)
-        f = face_of[np.ravel_multi_index(idx.T, ls.shape)]
+        pos = lookup(ls, idx)  # the band's closest triangles, no box-sized table
+        f = np.where(pos >= 0, np.asarray(ls.closest_face, dtype=np.int64)[np.maximum(pos, 0)], -1)
         for corner in range(3):  # the one-rings of the candidate's three vertices
             ok = np.flatnonzero(f >= 0)
             v = F[f[ok], corner]
@@ -127,19 +132,82 @@ def trilinear(volume: np.ndarray, ijk: np.ndarray) -> np.ndarray:
     """(#P,) trilinear interpolation of a (nx, ny, nz) volume at index coordinates (#P, 3); points
     outside the grid take the nearest grid point's value: scipy.ndimage.map_coordinates(order=1,
     mode="nearest") value for value, without importing scipy.ndimage on the convert path."""
-    shape = np.array(volume.shape)
+    flat = volume.reshape(-1)
+    return _trilinear(volume.shape, lambda idx: flat[idx], ijk)
+
+
+def trilinear_band(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
+    """:func:`trilinear` of ``ls.psi`` from the band values alone (no dense ψ), value for value.
+
+    A point whose eight corners are not all band voxels (none, for points on the surface of a band
+    wider than √3 voxels) sends the whole call to the dense ψ.
+    """
+    from ..implicit.band_index import lookup
+
+    shape = np.array(ls.shape, dtype=np.int64)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    missing = []
+
+    def gather(idx: np.ndarray) -> np.ndarray:
+        ijk3 = np.stack([idx // strides[0], idx // strides[1] % shape[1], idx % shape[2]], axis=-1)
+        pos = lookup(ls, ijk3)
+        missing.append(bool((pos < 0).any()))
+        return np.where(pos >= 0, ls.psi_band[np.maximum(pos, 0)], np.nan)
+
+    out = _trilinear(ls.shape, gather, ijk)
+    if any(missing):
+        return trilinear(ls.psi, ijk)
+    return out
+
+
+def _trilinear(shape, gather, ijk: np.ndarray) -> np.ndarray:
+    shape = np.array(shape)
     p = np.clip(ijk, 0, shape - 1)
     base = np.minimum(np.floor(p).astype(np.int64), np.maximum(shape - 2, 0))
     t = p - base
-    flat = volume.reshape(-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     out = np.zeros(len(p))
     for corner in range(8):
         d = np.array([(corner >> 2) & 1, (corner >> 1) & 1, corner & 1])
         w = np.prod(np.where(d == 1, t, 1.0 - t), axis=1)
         idx = np.minimum(base + d, shape - 1) @ strides
-        out += w * flat[idx]
+        out += w * gather(idx)
     return out
+
+
+def band_bounds(ls: LevelSet, points: np.ndarray, limit: float, scale: float) -> tuple[int, float, np.ndarray]:
+    """The compiled ``band_bounds`` of convert/_pointtri.c from the band values (no dense ψ), number for number.
+
+    Returns
+    -------
+    status : int
+        0; −1 when a point's nearest voxel is outside the grid; −2 when some
+        nearest voxel is not a band voxel or |ψ| > limit there (no bound).
+    top : float
+        The largest bound.
+    ub : (#P,) float64
+        (|p − v| + |ψ(v)|)(1 + 1e-9) + 1e-12 scale, v the nearest voxel
+        centre; inf for points outside the grid.
+    """
+    from ..implicit.band_index import lookup
+
+    P = np.asarray(points, dtype=np.float64)
+    inv, aff = np.linalg.inv(ls.affine)[:3], ls.affine[:3]
+    shape = np.array(ls.shape)
+    v = np.empty_like(P)
+    for a in range(3):  # the kernel's sums, in its order
+        v[:, a] = np.rint(P[:, 0] * inv[a, 0] + P[:, 1] * inv[a, 1] + P[:, 2] * inv[a, 2] + inv[a, 3])
+    inside = np.all((v >= 0) & (v <= shape - 1), axis=1)
+    pos = lookup(ls, np.where(inside[:, None], v, 0).astype(np.int64))
+    d = np.where(pos >= 0, np.abs(ls.psi_band[np.maximum(pos, 0)]), np.inf)
+    s = np.zeros(len(P))
+    for c in range(3):
+        w = aff[c, 0] * v[:, 0] + aff[c, 1] * v[:, 1] + aff[c, 2] * v[:, 2] + aff[c, 3] - P[:, c]
+        s += w * w
+    ub = np.where(inside, (np.sqrt(s) + d) * (1.0 + 1e-9) + 1e-12 * scale, np.inf)
+    status = -1 if not inside.all() else (-2 if (d[inside] > limit).any() else 0)
+    finite = ub[np.isfinite(ub)]
+    return status, float(finite.max()) if finite.size else 0.0, ub
 
 
 def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = None, fields=(),
@@ -191,9 +259,9 @@ def _transfer(surface: Surface, ls: LevelSet, extracted: Surface | None, fields,
     before = topology(surface.vertices, surface.faces) if before is None else before
     topo = {"before": {"components": before["components"], "euler_characteristic": before["euler_characteristic"]}}
     warnings = []
-    # ψ is dense already: interpolate it directly (extending it like a band field swept the whole box)
+    # ψ from the band (a dense ψ already in memory directly): the same trilinear interpolation
     ijk = ls.world_to_index(surface.vertices)
-    psi_at_input = trilinear(ls.psi, ijk)
+    psi_at_input = trilinear(ls.psi, ijk) if ls.has_dense else trilinear_band(ls, ijk)
     geo = {"input_to_levelset": _stats(psi_at_input, h)}
     if extracted is not None:
         after = topology(extracted.vertices, extracted.faces)

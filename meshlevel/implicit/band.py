@@ -47,10 +47,10 @@ def band_normals(ls: LevelSet) -> np.ndarray:
     """∇ψ at the band voxels, computed once per level set (the distance check, the closest points
     and the projection all need it). Cached in ``ls.__dict__`` while band_index and psi are the same arrays."""
     cached = ls.__dict__.get("_normals")
-    if cached is not None and cached[0] is ls.band_index and cached[1] is ls.psi:
+    if cached is not None and cached[0] is ls.band_index and cached[1] is ls.psi_band:
         return cached[2]
     N = _band_normals(ls)
-    ls.__dict__["_normals"] = (ls.band_index, ls.psi, N)
+    ls.__dict__["_normals"] = (ls.band_index, ls.psi_band, N)
     return N
 
 
@@ -59,37 +59,50 @@ def _band_normals(ls: LevelSet) -> np.ndarray:
 
     Per axis: central differences where both neighbours are band voxels;
     second-order one-sided ones (−3f₀ + 4f₁ − f₂)/2 where only one side has
-    two band voxels; first-order where it has one; the stored (clamped)
-    volume as a last resort (a band one voxel thin). No formula reads ψ
-    outside the band, where the files store ±(W+1)h instead of a distance.
+    two band voxels; first-order where it has one; as a last resort (a band
+    one voxel thin along the axis) the difference of ψ outside the band:
+    the dense ψ when the level set has one in memory, else ±(W+1)h with the
+    voxel's own sign (the sign the outside has next to a band voxel, whose
+    |ψ| > (W−1)h there: convert.outside). No other formula reads ψ outside
+    the band, where the files store ±(W+1)h instead of a distance. Reads
+    ``ls.psi_band`` only (no dense ψ).
     """
-    psi = ls.psi.reshape(-1)
-    f0 = np.ascontiguousarray(psi[ls.band_index], dtype=np.float64)
+    f0 = np.ascontiguousarray(ls.psi_band, dtype=np.float64)
     shape = np.array(ls.shape)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     g = np.empty((ls.n_band, 3))
+    clamp = (ls.band + 1.0) * ls.h
+
+    def lonely_difference(sel: np.ndarray, a: int) -> np.ndarray:
+        col = ls.band_index[sel] // strides[a] % shape[a]
+        ip, im = np.minimum(col + 1, shape[a] - 1), np.maximum(col - 1, 0)
+        base = ls.band_index[sel] - col * strides[a]
+        if ls.has_dense:
+            psi = ls.psi.reshape(-1)
+            fp, fm = psi[base + ip * strides[a]], psi[base + im * strides[a]]
+        else:
+            out = np.where(np.signbit(f0[sel]), -clamp, clamp)
+            fp = np.where(ip == col, f0[sel], out)  # the grid's edge: the voxel itself
+            fm = np.where(im == col, f0[sel], out)
+        return (fp - fm) / np.maximum(ip - im, 1)
+
     pmap = position_map(ls)
     if stencil.KERNELS and pmap is not None:  # the same formulas in one compiled pass
         lonely = stencil.band_gradient(pmap, ls.shape, ls.band_index, f0, g)
         for a in range(3):
             sel = np.flatnonzero(lonely & (1 << a))
             if sel.size:
-                col = ls.band_index[sel] // strides[a] % shape[a]
-                ip, im = np.minimum(col + 1, shape[a] - 1), np.maximum(col - 1, 0)
-                base = ls.band_index[sel] - col * strides[a]
-                g[sel, a] = (psi[base + ip * strides[a]] - psi[base + im * strides[a]]) / np.maximum(ip - im, 1)
+                g[sel, a] = lonely_difference(sel, a)
         return g @ np.linalg.inv(ls.affine[:3, :3])
     for a in range(3):  # three axes, each vectorized over the band
         nb = {s: shifted(ls, a, s) for s in (-2, -1, 1, 2)}
         f = {s: np.where(p >= 0, f0[np.maximum(p, 0)], 0.0) for s, p in nb.items()}
         has = {s: p >= 0 for s, p in nb.items()}
-        col = ls.band_index // strides[a] % shape[a]
-        ip = np.minimum(col + 1, shape[a] - 1)
-        im = np.maximum(col - 1, 0)
-        base = ls.band_index - col * strides[a]
-        fallback = (psi[base + ip * strides[a]] - psi[base + im * strides[a]]) / np.maximum(ip - im, 1)
         # from the least to the most accurate formula: later ones overwrite where they apply
-        d = fallback
+        d = np.zeros(ls.n_band)
+        sel = np.flatnonzero(~(has[-1] | has[1]))
+        if sel.size:
+            d[sel] = lonely_difference(sel, a)
         d = np.where(has[-1], f0 - f[-1], d)
         d = np.where(has[1], f[1] - f0, d)
         d = np.where(has[-1] & has[-2], 0.5 * (3.0 * f0 - 4.0 * f[-1] + f[-2]), d)

@@ -5,7 +5,15 @@ lookup(ls, ijk) -> (...,) int64
     voxels outside the band or outside the grid.
 position_map(ls) -> (nx ny nz,) int32 or None
     The dense box → band-position map (−1 outside the band), cached on the
-    level set; None when it would exceed DENSE_MAP_MAX_BYTES.
+    level set; None when it would exceed DENSE_MAP_MAX_BYTES (boxes above
+    256³): then the block table answers.
+block_table(ls) -> (table, blocks)
+    The box → band-position map by blocks of 8³ voxels: ``table`` (one int32
+    per block of the box, −1 for a block without band voxels) and
+    ``blocks`` (#occupied blocks, 512) int32 positions, −1 outside the band.
+    Memory ≈ 4 B per 512 box voxels plus 2 KiB per occupied block (a thin
+    band fills a good share of the blocks it crosses: a few bytes per band
+    voxel), cached on the level set.
 find_positions(band_index, flat, valid) -> int64
     The same by binary search in the sorted band index (no dense map).
 shifted(ls, axis, step) -> (#B,) int32
@@ -13,6 +21,9 @@ shifted(ls, axis, step) -> (#B,) int32
 axis_neighbors(ls, sign), forward_neighbors(ls) -> (#B, 3) int32
     Band position of the ±1 neighbour along each voxel axis, −1 if absent
     (cached on the level set, read-only).
+
+lookup and shifted use the dense map when it exists and the block table
+otherwise; both give the same positions (tests/test_band_storage.py).
 
 Band data are stored in the order of the sorted flat C-order voxel indices
 ``ls.band_index``, so these maps are all the implicit operators need to find
@@ -35,14 +46,19 @@ __all__ = [
     "lookup",
     "position_map",
     "find_positions",
+    "block_table",
+    "block_positions",
     "cached_on_levelset",
     "shifted",
     "axis_neighbors",
     "forward_neighbors",
 ]
 
-#: The dense position map is built only when it takes at most this many bytes (4 per box voxel).
-DENSE_MAP_MAX_BYTES = 1 << 30
+#: The dense position map is built only when it takes at most this many bytes (4 per box voxel): a
+#: 256³ box; beyond it the block table's few bytes per band voxel replace the map's 4 per box voxel.
+DENSE_MAP_MAX_BYTES = 1 << 26
+#: log2 of the block edge of block_table (8 voxels).
+BLOCK_BITS = 3
 
 
 def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
@@ -68,7 +84,7 @@ def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
     pmap = position_map(ls)
     if pmap is not None:
         return np.where(inside, pmap[flat], -1).astype(np.int64)
-    return find_positions(ls.band_index, flat, inside)
+    return block_positions(ls, flat, inside).astype(np.int64)
 
 
 def position_map(ls: LevelSet) -> np.ndarray | None:
@@ -116,6 +132,72 @@ def find_positions(band_index: np.ndarray, flat: np.ndarray, valid: np.ndarray) 
     return np.where(valid & (band_index[pos] == flat), pos, -1).astype(np.int64)
 
 
+def block_table(ls: LevelSet) -> tuple[np.ndarray, np.ndarray]:
+    """The box → band-position map by blocks of 8³ voxels (module header), cached on the level set.
+
+    Returns
+    -------
+    table : (#blocks of the box,) int32
+        Row of each block in ``blocks``, −1 for a block without band voxels.
+    blocks : (#occupied, 512) int32
+        Band position of each voxel of an occupied block (local index
+        ((i mod 8) · 8 + j mod 8) · 8 + k mod 8), −1 outside the band.
+    """
+
+    def make():
+        nb = [-(-int(s) // (1 << BLOCK_BITS)) for s in ls.shape]
+        n_blocks = nb[0] * nb[1] * nb[2]
+        bid, local = _block_of(ls, ls.band_index)
+        table = np.zeros(n_blocks, dtype=np.int32)
+        table[bid] = 1
+        occupied = np.flatnonzero(table)
+        table[:] = -1
+        table[occupied] = np.arange(occupied.size, dtype=np.int32)
+        blocks = np.full((occupied.size, 1 << (3 * BLOCK_BITS)), -1, dtype=np.int32)
+        blocks[table[bid], local] = np.arange(ls.n_band, dtype=np.int32)
+        table.setflags(write=False)
+        blocks.setflags(write=False)
+        return table, blocks
+
+    if ls.n_band >= 2**31:
+        raise ValueError("block_table: a band of 2³¹ voxels or more")
+    hit = ls.__dict__.get("_block_table")
+    if hit is not None and hit[0] is ls.band_index:
+        return hit[1]
+    value = make()
+    ls.__dict__["_block_table"] = (ls.band_index, value)
+    return value
+
+
+def _block_of(ls: LevelSet, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Block number and local index (block_table's) of flat voxel indices."""
+    nx, ny, nz = ls.shape
+    nby, nbz = -(-ny >> BLOCK_BITS), -(-nz >> BLOCK_BITS)
+    m = (1 << BLOCK_BITS) - 1
+    i, rem = np.divmod(flat, ny * nz)
+    j, k = np.divmod(rem, nz)
+    bid = ((i >> BLOCK_BITS) * nby + (j >> BLOCK_BITS)) * nbz + (k >> BLOCK_BITS)
+    local = (((i & m) << BLOCK_BITS) | (j & m)) << BLOCK_BITS | (k & m)
+    return bid, local
+
+
+def block_positions(ls: LevelSet, flat: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(...) int32 positions of flat voxel indices in the band by the block table, −1 where absent or not valid.
+
+    Parameters
+    ----------
+    ls : LevelSet
+    flat : (...) int64 flat C-order voxel indices (any value where not valid)
+    valid : (...) bool, broadcastable to ``flat``
+    """
+    table, blocks = block_table(ls)
+    flat = np.where(valid, flat, 0)
+    bid, local = _block_of(ls, flat)
+    row = table[bid]
+    ok = valid & (row >= 0)
+    return np.where(ok, blocks[np.where(ok, row, 0), local], np.int32(-1))
+
+
 def cached_on_levelset(ls: LevelSet, key: str, make):
     """``make()`` computed once per level set and band: a cache entry in ``ls.__dict__[key]``.
 
@@ -135,19 +217,18 @@ def cached_on_levelset(ls: LevelSet, key: str, make):
 def shifted(ls: LevelSet, axis: int, step: int) -> np.ndarray:
     """(#B,) band positions of the voxels ``step`` voxels along ``axis`` from each band voxel, −1 if absent.
 
-    With the dense position map this is one gather per voxel (no index triples,
-    no search); the neighbour tables, normals and fold checks all go through it.
+    With the dense position map this is one gather per voxel, with the block
+    table two (no index triples, no search); the neighbour tables, normals and
+    fold checks all go through it.
     """
     pmap = position_map(ls)
     stride = int(np.prod(ls.shape[axis + 1 :]))
     # the voxel's index along the axis, by arithmetic on the flat index: no (#B, 3) table of index triples
     column = cached_on_levelset(ls, f"_ijk{axis}", lambda: (ls.band_index // stride % ls.shape[axis]).astype(np.int32))
-    if pmap is None:
-        e = np.zeros(3, dtype=np.int64)
-        e[axis] = step
-        return lookup(ls, ls.band_ijk() + e)
     valid = (column >= -step) & (column < ls.shape[axis] - step)
     flat = ls.band_index + step * stride
+    if pmap is None:
+        return block_positions(ls, flat, valid)
     return np.where(valid, pmap[np.where(valid, flat, 0)], np.int32(-1))
 
 

@@ -193,7 +193,7 @@ def closest_points(ls: LevelSet, vertices: np.ndarray | None = None, faces: np.n
         raise UsageError("closest_points: rows need the mesh (vertices and faces)")
     N = band_normals(ls)
     n2 = np.einsum("bd,bd->b", N, N)
-    psi = ls.psi.reshape(-1)[ls.band_index]
+    psi = ls.psi_band
     with np.errstate(divide="ignore", invalid="ignore"):
         step = np.where(n2 > 0, psi / n2, 0.0)
     return ls.band_points() - step[:, None] * N

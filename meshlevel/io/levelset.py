@@ -1,26 +1,47 @@
-"""Level-set files: ``.npz`` (everything) and NIfTI (ψ plus one volume per field).
+"""Level-set files: ``.npz`` (everything, on the band) and NIfTI (ψ plus one volume per field).
 
 read_levelset(path) -> LevelSet, write_levelset(ls, path)
 
-.npz keys
-    ``psi`` (nx, ny, nz) float32, ψ everywhere (clamped outside the band);
-    ``psi_band`` (#B,) float64, the exact band values; ``band_index`` (#B,)
-    int64 flat C-order indices of the band voxels; ``affine`` (4, 4);
-    ``band`` (); ``closest_face`` (#B,) int64 and ``closest_bary`` (#B, 3)
-    (if known); ``field:NAME`` (#B,) or (#B, C): each field on the band
-    only, aligned with ``band_index`` (``LevelSet.dense_field`` expands it
-    with NaN elsewhere, channels last); ``meta``: JSON with kinds,
-    provenance and the format version. Not compressed: a 256³ volume writes
-    in a fraction of a second.
+.npz keys (format version 2: the band only)
+    ``psi_band`` (#B,) float64, ψ at the band voxels; ``band_index`` (#B,)
+    their sorted flat C-order indices, int32 (int64 for boxes of 2³¹ voxels
+    or more); ``shape`` (3,) int64 the box; ``affine`` (4, 4); ``band`` ();
+    ``closest_face`` (#B,) int32 (int64 beyond 2³¹ faces) and
+    ``closest_vw`` (#B, 2) float64, the barycentric weights of the closest
+    triangle's second and third corners (the first is max(1 − v − w, 0):
+    LevelSet); ``outside_bits`` (⌈nx ny nz / 8⌉,) uint8, np.packbits of
+    ψ > 0 over the box, only for level sets given a dense ψ (those built
+    from a mesh recompute the outside signs from the band's:
+    convert.outside); ``field:NAME`` (#B,) or (#B, C): each field on the
+    band, aligned with ``band_index``; ``meta``: JSON with kinds,
+    provenance and the format version.  That is 32 bytes per band voxel
+    (8 + 4 + 4 + 16) plus 8 per field channel, plus at most one bit per box
+    voxel; outside the band ψ reads back as ±(W+1)h.  Members are stored,
+    not compressed, so reading is a straight copy (checked by its CRC).
+Version 1 (still read)
+    ``psi`` (nx, ny, nz) float32 dense, ``psi_band`` float64, ``band_index``
+    int64, ``closest_face`` int64, ``closest_bary`` (#B, 3) float64. The
+    dense member is not read: its band values are ``psi_band`` and its
+    outside signs those recomputed from the band's (how version 1 files
+    were written).
 NIfTI
     ψ (float32) in the named file with the affine in its header (sform and
     qform) and ``meshlevel band=W`` in ``descrip``; each field beside it as
     ``<stem>.<field>.nii.gz``, dense with NaN outside the band (4-D for
     several channels). Reading a NIfTI level set finds those siblings.
 
+Why no other chunked format: HDF5 (h5py) or Zarr would add a dependency
+for what the band layout already gives: files that grow with the band and
+read at copy speed; their chunking and compression pay off for dense
+volumes, and the dense volume is what this layout no longer stores. zlib
+compression of the members (np.savez_compressed, still readable) saves
+little on ψ and the weights (doubles of full precision) and costs a
+decompression pass on every read.
+
 Known bugs: NIfTI cannot carry the closest-triangle table, so a level set
 read from NIfTI has none (fields can still be smoothed; re-extension from
-the mesh needs the .npz); ψ in NIfTI is float32 (≈ 1e-7 relative).
+the mesh needs the .npz); ψ in NIfTI is float32 (≈ 1e-7 relative). A dense
+ψ given to a LevelSet keeps only its signs outside the band in the .npz.
 """
 
 from __future__ import annotations
@@ -37,7 +58,7 @@ from ..levelset import LevelSet
 from ._common import check_input_file
 from .atomic import atomic_output
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def _stem(path: str) -> str:
@@ -62,16 +83,19 @@ def write_levelset(ls: LevelSet, path: str) -> None:
     """Write a level set to ``.npz`` or NIfTI (see module header), atomically."""
     low = path.lower()
     if low.endswith(".npz"):
+        small = ls.n_voxels < 2**31
         arrays = {
-            "psi": ls.psi,                      # stored as float32, converted chunk by chunk
-            "psi_band": ls.psi.reshape(-1)[ls.band_index],
-            "band_index": ls.band_index,
+            "psi_band": ls.psi_band,
+            "band_index": ls.band_index.astype(np.int32) if small else ls.band_index,
+            "shape": np.asarray(ls.shape, dtype=np.int64),
             "affine": ls.affine,
             "band": np.float64(ls.band),
         }
-        if ls.closest_face is not None:
+        if ls.closest_face is not None and ls.closest_vw is not None:
             arrays["closest_face"] = ls.closest_face
-            arrays["closest_bary"] = ls.closest_bary
+            arrays["closest_vw"] = ls.closest_vw
+        if ls.outside_bits is not None:
+            arrays["outside_bits"] = ls.outside_bits
         for name, v in ls.fields.items():
             arrays[f"field:{name}"] = v
         meta = {"format": "meshlevel-levelset", "version": FORMAT_VERSION, "kinds": ls.kinds,
@@ -80,7 +104,7 @@ def write_levelset(ls: LevelSet, path: str) -> None:
         with atomic_output(path) as tmp, open(tmp, "wb") as f, \
                 zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
             for name, a in arrays.items():
-                _write_member(zf, name, a, np.float32 if name == "psi" else None)
+                _write_member(zf, name, a)
     elif low.endswith((".nii", ".nii.gz")):
         import nibabel as nib
 
@@ -154,12 +178,11 @@ def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
     last byte is read.  With ``dtype`` (ψ: float32 on disk, float64 in
     memory) the values are converted through one ``_CHUNK``-byte buffer
     straight into the result, instead of reading the whole stored array and
-    then converting a copy of it.  numpy offers no memory map of a zip member
+    then converting a copy of it; without (or with the stored type) the bytes
+    go straight into the result.  numpy offers no memory map of a zip member
     (and zipfile no documented data offset), so members are read, not mapped.
     """
     with zf.open(name + ".npy") as fp:
-        if dtype is None:
-            return np.lib.format.read_array(fp, allow_pickle=False)
         version = np.lib.format.read_magic(fp)
         if version == (1, 0):
             shape, fortran, stored = np.lib.format.read_array_header_1_0(fp)
@@ -167,8 +190,21 @@ def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
             shape, fortran, stored = np.lib.format.read_array_header_2_0(fp)
         else:
             raise ValueError(f"member {name}: .npy format version {version} is not one we write")
+        if stored.kind == "U" and dtype is None:  # the JSON meta
+            count = int(np.prod(shape))
+            return np.frombuffer(fp.read(count * stored.itemsize), dtype=stored).reshape(shape).copy()
         if stored.hasobject or stored.kind not in "biuf":
             raise ValueError(f"member {name} holds {stored}, not numbers")
+        if dtype is None or np.dtype(dtype) == stored:  # straight into the result, 4 MB at a time
+            out = np.empty(shape, dtype=stored, order="F" if fortran else "C")
+            raw = memoryview(out.reshape(-1, order="A")).cast("B")
+            got = 0
+            while got < len(raw):
+                n = fp.readinto(raw[got:got + _CHUNK])
+                if not n:
+                    raise EOFError(f"member {name} ends after {got} bytes of data")
+                got += n
+            return out
         out = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
         flat = out.reshape(-1, order="F" if fortran else "C")  # a view: out is contiguous in that order
         step = max(1, _CHUNK // stored.itemsize)
@@ -187,6 +223,19 @@ def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
         return out
 
 
+def _member_shape(zf: zipfile.ZipFile, name: str) -> tuple[int, ...]:
+    """The shape in the .npy header of member ``name``, without reading its data."""
+    with zf.open(name + ".npy") as fp:
+        version = np.lib.format.read_magic(fp)
+        if version == (1, 0):
+            shape, _, _ = np.lib.format.read_array_header_1_0(fp)
+        elif version == (2, 0):
+            shape, _, _ = np.lib.format.read_array_header_2_0(fp)
+        else:
+            raise ValueError(f"member {name}: .npy format version {version} is not one we write")
+    return tuple(int(x) for x in shape)
+
+
 def read_levelset(path: str) -> LevelSet:
     """Read a level set written by :func:`write_levelset` (or any NIfTI distance volume)."""
     check_input_file(path)
@@ -200,20 +249,29 @@ def read_levelset(path: str) -> LevelSet:
                     return _read_member(zf, key, dtype)
 
                 meta = json.loads(str(member("meta"))) if "meta" in names else {}
-                psi = member("psi", np.float64)
-                band_index = member("band_index").astype(np.int64, copy=False)  # no copies of what is already right
-                if "psi_band" in names:
-                    psi.reshape(-1)[band_index] = member("psi_band")
+                band_index = member("band_index").astype(np.int64)  # int32 on disk
+                if "shape" in names:  # version 2: the band only
+                    shape = tuple(int(x) for x in member("shape"))
+                    psi_band = member("psi_band")
+                else:  # version 1: the dense member's shape from its header, its values not read
+                    shape = _member_shape(zf, "psi")
+                    psi_band = (member("psi_band") if "psi_band" in names
+                                else member("psi", np.float64).reshape(-1)[band_index])
+                if "closest_vw" in names:
+                    bary = member("closest_vw")
+                elif "closest_bary" in names:
+                    bary = member("closest_bary")
+                else:
+                    bary = None
                 fields = {k[6:]: member(k).astype(np.float64, copy=False)
                           for k in sorted(names) if k.startswith("field:")}
                 ls = LevelSet(
-                    psi=psi, affine=member("affine"), band=float(member("band")), band_index=band_index,
+                    None, member("affine"), float(member("band")), band_index,
                     fields=fields, kinds=meta.get("kinds", {}),
-                    closest_face=(member("closest_face").astype(np.int64, copy=False)
-                                  if "closest_face" in names else None),
-                    closest_bary=(member("closest_bary").astype(np.float64, copy=False)
-                                  if "closest_bary" in names else None),
-                    provenance=meta.get("provenance", {}),
+                    closest_face=member("closest_face") if "closest_face" in names and bary is not None else None,
+                    closest_bary=bary, provenance=meta.get("provenance", {}),
+                    psi_band=psi_band, shape=shape,
+                    outside_bits=member("outside_bits") if "outside_bits" in names else None,
                 )
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
             raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
