@@ -1,7 +1,14 @@
 /* Marching cubes over a dense volume, one slab of cells at a time.
  *
- * marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner, dropped)
- *     psi      nx*ny*nz float64, C order (the volume)
+ * marching_cubes(psi, nx, ny, nz, level[, i0]) -> (verts, faces, corner, dropped[, first_end, last_start,
+ *                                                   last_end])
+ *     psi      nx*ny*nz float64, C order (the volume; with i0, the planes
+ *              i0 .. i0 + nx - 1 of a larger one, whose vertices and corner
+ *              indices are those of the larger volume)
+ *     first_end, last_start, last_end (with i0) the vertices of the first
+ *              plane's y and z edges are 0 .. first_end - 1, those of the
+ *              last plane last_start .. last_end - 1: the slab after this one
+ *              starts with the same vertices, in the same order
  *     verts    bytes of #V by 3 float64: vertex positions in index coordinates
  *     faces    bytes of #F by 3 int64, oriented so that the normal points
  *              towards increasing psi (right-hand rule)
@@ -307,12 +314,11 @@ static void plane_flags(const double *psi, Py_ssize_t i, Py_ssize_t P, double le
     for (Py_ssize_t p = 0; p < P; p++) ib[p] = w[p] < level;
 }
 
-/* the y and z edges of plane i: a vertex where the flags differ, -1 elsewhere */
-static void plane_edges(Mesh *M, const double *psi, const uint8_t *ib, Py_ssize_t i, Py_ssize_t ny, Py_ssize_t nz,
+/* the y and z edges of plane i (values w): a vertex where the flags differ, -1 elsewhere */
+static void plane_edges(Mesh *M, const double *w, const uint8_t *ib, Py_ssize_t i, Py_ssize_t ny, Py_ssize_t nz,
                         double level, int32_t *ey, int32_t *ez)
 {
     Py_ssize_t P = ny * nz;
-    const double *w = psi + i * P;
     for (Py_ssize_t j = 0; j < ny; j++)
         for (Py_ssize_t k = 0; k < nz; k++) {
             Py_ssize_t p = j * nz + k;
@@ -404,9 +410,9 @@ static void march_slab(Mesh *M, const double *psi, Py_ssize_t i, const uint8_t *
 static PyObject *marching_cubes(PyObject *self, PyObject *args)
 {
     Py_buffer bp;
-    Py_ssize_t nx, ny, nz;
+    Py_ssize_t nx, ny, nz, i0 = 0;
     double level;
-    if (!PyArg_ParseTuple(args, "y*nnnd", &bp, &nx, &ny, &nz, &level)) return NULL;
+    if (!PyArg_ParseTuple(args, "y*nnnd|n", &bp, &nx, &ny, &nz, &level, &i0)) return NULL;
     PyObject *ret = NULL;
     if (!TABLE_OK) {
         PyErr_SetString(PyExc_RuntimeError, "marching_cubes: the case table failed to build");
@@ -427,10 +433,13 @@ static PyObject *marching_cubes(PyObject *self, PyObject *args)
         }
         Mesh M = {0};
         M.err = !ex || !flags[0] || !flags[1] || !cases || !eyb[0] || !eyb[1] || !ezb[0] || !ezb[1];
+        /* the vertices of the first plane, and the range of those of the last (a slab's neighbours share them) */
+        Py_ssize_t first_end = 0, last_start = 0, last_end = 0;
         Py_BEGIN_ALLOW_THREADS
         if (!M.err) {
             plane_flags(psi, 0, P, level, flags[0]);
-            plane_edges(&M, psi, flags[0], 0, ny, nz, level, eyb[0], ezb[0]);
+            plane_edges(&M, psi, flags[0], i0, ny, nz, level, eyb[0], ezb[0]);
+            first_end = last_end = M.nv;
         }
         for (Py_ssize_t i = 0; i + 1 < nx && !M.err; i++) {
             uint8_t *fa = flags[i % 2], *fb = flags[(i + 1) % 2];
@@ -438,11 +447,13 @@ static PyObject *marching_cubes(PyObject *self, PyObject *args)
             const double *a = psi + i * P, *b = a + P;
             for (Py_ssize_t p = 0; p < P; p++) {
                 if (fa[p] == fb[p]) { ex[p] = -1; continue; }
-                int64_t flat = (int64_t)i * P + p;
-                ex[p] = edge_vertex(&M, a[p] - level, b[p] - level, i, p / nz, p % nz, 0, flat, flat + P);
+                int64_t flat = (int64_t)(i + i0) * P + p;
+                ex[p] = edge_vertex(&M, a[p] - level, b[p] - level, i + i0, p / nz, p % nz, 0, flat, flat + P);
             }
             int32_t *ey[2] = {eyb[i % 2], eyb[(i + 1) % 2]}, *ez[2] = {ezb[i % 2], ezb[(i + 1) % 2]};
-            plane_edges(&M, psi, fb, i + 1, ny, nz, level, ey[1], ez[1]);
+            last_start = M.nv;
+            plane_edges(&M, b, fb, i + i0 + 1, ny, nz, level, ey[1], ez[1]);
+            last_end = M.nv;
             march_slab(&M, psi, i, fa, fb, cases, ex, ey, ez, ny, nz, level);
         }
         Py_END_ALLOW_THREADS
@@ -468,7 +479,12 @@ static PyObject *marching_cubes(PyObject *self, PyObject *args)
         free(M.corner);
         free(M.f);
         PyObject *nd = PyLong_FromSsize_t(M.dropped);
-        if (bv && bf && bc && nd) ret = PyTuple_Pack(4, bv, bf, bc, nd);
+        if (bv && bf && bc && nd) {
+            if (PyTuple_Size(args) > 5)
+                ret = Py_BuildValue("OOOOnnn", bv, bf, bc, nd, first_end, last_start, last_end);
+            else
+                ret = PyTuple_Pack(4, bv, bf, bc, nd);
+        }
         Py_XDECREF(nd);
         Py_XDECREF(bv);
         Py_XDECREF(bf);
@@ -481,7 +497,8 @@ done:
 
 static PyMethodDef methods[] = {
     {"marching_cubes", marching_cubes, METH_VARARGS,
-     "marching_cubes(psi, nx, ny, nz, level) -> (verts, faces, corner, dropped) (see the file header)."},
+     "marching_cubes(psi, nx, ny, nz, level[, i0]) -> (verts, faces, corner, dropped[, first_end, last_start, "
+     "last_end]) (see the file header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -19,18 +19,28 @@ import numpy as np
 from ..errors import DataError
 from ..levelset import LevelSet
 from ..surface import Surface
-from .marching_cubes import marching_cubes
+from .marching_cubes import KERNELS as MC_KERNELS
+from .marching_cubes import marching_cubes, marching_cubes_slabs
+from .outside import band_planes
 from .sample import sample_band
 
 
 def extract_surface(ls: LevelSet, level: float = 0.0, interp: str = "linear", fields=None) -> Surface:
     """Marching-cubes mesh of ψ = level carrying the band fields (see module header)."""
-    psi = ls.psi
     # normals towards increasing ψ (outward for ψ < 0 inside): checked by the signed volume of the
     # extracted unit sphere in the tests
-    verts, faces = marching_cubes(psi, level)
+    if ls.has_dense or not MC_KERNELS or min(ls.shape) < 2:
+        psi = ls.psi
+        verts, faces = marching_cubes(psi, level)
+        lo, hi = (psi.min(), psi.max()) if len(faces) == 0 else (0.0, 0.0)
+    else:  # slab by slab from the band: no dense ψ (outside.band_planes; the same mesh, convert.outside)
+        value = (ls.band + 1.0) * ls.h
+        verts, faces = marching_cubes_slabs(
+            ls.shape, lambda i0, i1: band_planes(ls.shape, ls.band_index, ls.psi_band, value, i0, i1), level)
+        lo = min(float(ls.psi_band.min(initial=value)), -value)
+        hi = max(float(ls.psi_band.max(initial=-value)), value)
     if len(faces) == 0:  # the range only for the message: two passes over the box otherwise wasted
-        raise DataError(f"ψ never crosses {level:g} (range {psi.min():.4g} .. {psi.max():.4g}): no surface to extract")
+        raise DataError(f"ψ never crosses {level:g} (range {lo:.4g} .. {hi:.4g}): no surface to extract")
     V = ls.index_to_world(verts)
     if np.linalg.det(ls.affine[:3, :3]) < 0:  # a mirroring affine turns index orientation inside out
         faces = faces[:, ::-1]

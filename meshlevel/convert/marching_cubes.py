@@ -2,6 +2,11 @@
 
 marching_cubes(volume, level=0.0) -> (verts, faces)
     volume : (nx, ny, nz) float array, at least 2 voxels along each axis
+marching_cubes_slabs(shape, planes, level=0.0, slab_bytes=None) -> (verts, faces)
+    The same mesh, number for number and in the same order, from a volume
+    never held whole: ``planes(i0, i1)`` returns the (i1 - i0, ny, nz)
+    float64 planes i0 .. i1 - 1 (consecutive slabs share one plane; a slab
+    holds about ``slab_bytes``, default SLAB_BYTES).
     verts : #V by 3 float64 vertex positions in index coordinates (voxel
         (i, j, k) at (i, j, k)), one per grid edge the level crosses, at the
         linear zero along that edge
@@ -85,6 +90,68 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
     if on_point.size or dropped:
         return _compact(verts, faces, corner, on_point)
     return verts, faces
+
+
+#: Bytes of one slab of marching_cubes_slabs.
+SLAB_BYTES = 1 << 25
+
+
+def marching_cubes_slabs(shape, planes, level: float = 0.0,
+                         slab_bytes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`marching_cubes` of a volume given slab by slab (module header): verts (#V, 3), faces (#F, 3).
+
+    Each slab is run by the compiled kernel with its plane offset, so vertex
+    coordinates and grid-point indices are those of the whole volume; a slab
+    repeats the last plane of the one before, whose vertices (the same, in
+    the same order) it maps to the earlier ones instead of adding. The raw
+    arrays so joined are the single pass's, and the welding after it is
+    the same. Needs the compiled kernel (``KERNELS``).
+    """
+    if _marching is None:
+        raise RuntimeError("marching_cubes_slabs needs the compiled kernel")
+    nx, ny, nz = (int(s) for s in shape)
+    if min(nx, ny, nz) < 2:
+        raise ValueError(f"marching cubes needs a 3-D volume of at least 2 voxels per axis, got {tuple(shape)}")
+    slab_bytes = SLAB_BYTES if slab_bytes is None else int(slab_bytes)
+    step = max(1, slab_bytes // (8 * ny * nz))  # cells (planes - 1) per slab
+    verts, faces, corners = [], [], []
+    dropped = 0
+    count = 0          # vertices kept so far
+    shared = None      # global number of the first vertex of the previous slab's last plane
+    n_shared = 0
+    for i0 in range(0, nx - 1, step):
+        i1 = min(nx, i0 + step + 1)
+        vol = np.ascontiguousarray(planes(i0, i1), dtype=np.float64)
+        if vol.shape != (i1 - i0, ny, nz):
+            raise ValueError(f"planes({i0}, {i1}) returned shape {vol.shape}, not {(i1 - i0, ny, nz)}")
+        bv, bf, bc, nd, first_end, last_start, last_end = _marching.marching_cubes(vol, *vol.shape, float(level), i0)
+        del vol
+        v = np.frombuffer(bv, dtype=np.float64).reshape(-1, 3)
+        f = np.frombuffer(bf, dtype=np.int64).reshape(-1, 3)
+        c = np.frombuffer(bc, dtype=np.int64)
+        skip = 0 if shared is None else first_end
+        if shared is not None and first_end != n_shared:
+            raise RuntimeError("marching_cubes_slabs: a shared plane's vertices differ between slabs")
+        remap = np.empty(len(v), dtype=np.int64)
+        remap[:skip] = np.arange(skip) + (shared if shared is not None else 0)
+        remap[skip:] = count + np.arange(len(v) - skip)
+        verts.append(v[skip:])
+        corners.append(c[skip:])
+        faces.append(remap[f])
+        dropped += nd
+        shared, n_shared = count + last_start - skip, last_end - last_start
+        count += len(v) - skip
+    verts_all = np.concatenate(verts) if verts else np.zeros((0, 3))
+    faces_all = np.concatenate(faces) if faces else np.zeros((0, 3), dtype=np.int64)
+    corner = np.concatenate(corners) if corners else np.zeros(0, dtype=np.int64)
+    on_point = np.flatnonzero(corner >= 0)
+    if on_point.size or dropped:
+        return _compact(verts_all, faces_all, corner, on_point)
+    return verts_all, faces_all
+
+
+#: Whether the compiled kernel is loaded (marching_cubes_slabs needs it).
+KERNELS = _marching is not None
 
 
 def _compact(verts: np.ndarray, faces: np.ndarray, corner: np.ndarray, on_point: np.ndarray):

@@ -10,6 +10,9 @@ row_signs(shape, band_index, band_sign, flat) -> (#Q,) int8
     voxel indices and without a box-sized array: a non-band voxel takes the
     sign of the band voxel before it in its row (along axis 2), or after it
     when none is before, or +1 in a row without band voxels.
+band_planes(shape, band_index, psi_band, value, i0, i1) -> (i1 - i0, ny, nz)
+    Planes i0 .. i1 - 1 of the dense ψ with the row rule outside the band
+    (±value there): what marching cubes by slabs reads.
 
 Why recomputed rather than stored: the band's signs decide the outside
 completely (this is how meshlevel.convert.pipeline built ψ), so a level set
@@ -34,7 +37,7 @@ import numpy as np
 
 from .._kernels import load
 
-__all__ = ["fill_signs", "row_signs", "band_signs"]
+__all__ = ["fill_signs", "row_signs", "band_signs", "band_planes"]
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -125,3 +128,39 @@ def row_signs(shape, band_index: np.ndarray, band_sign: np.ndarray, flat: np.nda
     after = ~same & (pos + 1 < band_index.size) & (band_index[nxt] // nz == row)
     out[after] = band_sign[nxt[after]]
     return out
+
+
+def band_planes(shape, band_index: np.ndarray, psi_band: np.ndarray, value: float, i0: int, i1: int) -> np.ndarray:
+    """(i1 - i0, ny, nz) float64 planes of ψ: band values, ±value by the row rule elsewhere (module header).
+
+    Parameters
+    ----------
+    shape : 3 ints, the box
+    band_index : (#B,) int64 sorted; psi_band : (#B,) float64
+    value : float, |ψ| outside the band ((W+1)h)
+    i0, i1 : the planes along axis 0, 0 <= i0 < i1 <= nx
+
+    Memory: the 8 bytes per voxel of the result, and a few per band voxel; nothing of the rest of the box.
+    """
+    _, ny, nz = (int(s) for s in shape)
+    P = ny * nz
+    lo, hi = np.searchsorted(band_index, [i0 * P, i1 * P])
+    idx = band_index[lo:hi] - i0 * P
+    vals = psi_band[lo:hi]
+    rows = (i1 - i0) * ny
+    n = rows * nz
+    sb = band_signs(vals)
+    # the sign along the planes changes only at events: at each row start the row's first band sign (+1
+    # in a row without band voxels), at each band voxel its own; each holds up to the next event
+    brow = idx // nz
+    starts = np.flatnonzero(np.r_[True, brow[1:] != brow[:-1]]) if idx.size else np.zeros(0, dtype=np.int64)
+    row_sign = np.ones(rows, dtype=np.int8)
+    row_sign[brow[starts]] = sb[starts]
+    keep = idx % nz != 0  # a band voxel at a row start is that row's start event already
+    pos = np.concatenate([np.arange(rows, dtype=np.int64) * nz, idx[keep]])
+    val = np.concatenate([row_sign, sb[keep]])
+    order = np.argsort(pos, kind="stable")
+    pos, val = pos[order], val[order]
+    out = np.repeat(val * float(value), np.diff(pos, append=n))  # each event's sign up to the next event
+    out[idx] = vals
+    return out.reshape(i1 - i0, ny, nz)
