@@ -30,11 +30,33 @@ See also: meshlevel.io.levelset (files), meshlevel.implicit.band_index
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .errors import DataError
 
-__all__ = ["LevelSet"]
+__all__ = ["LevelSet", "BandPsi"]
+
+
+@dataclass(frozen=True)
+class BandPsi:
+    """ψ given on the band only, for :class:`LevelSet`.
+
+    Attributes
+    ----------
+    values : (#B,) float
+        ψ at the band voxels, in the order of the level set's band_index.
+    shape : 3 ints
+        The box.
+    outside_bits : (ceil(nx ny nz / 8),) uint8 or None
+        ``np.packbits`` of ψ > 0 over the box (flat C order); None: the
+        outside signs are recomputed from the band's.
+    """
+
+    values: np.ndarray
+    shape: tuple
+    outside_bits: np.ndarray | None = None
 
 
 class LevelSet:
@@ -42,10 +64,10 @@ class LevelSet:
 
     Parameters
     ----------
-    psi : (nx, ny, nz) float or None
-        A dense ψ (negative inside). Kept as ``ls.psi`` as given; its band
-        values become ``psi_band`` and the signs of the rest become packed
-        sign bits. None with ``psi_band`` and ``shape`` (band-only).
+    psi : (nx, ny, nz) float, or BandPsi
+        A dense ψ (negative inside): kept as ``ls.psi`` as given, its band
+        values become ``psi_band`` and the signs of the rest packed sign
+        bits. Or ψ on the band only (:class:`BandPsi`).
     affine : (4, 4) float
         Voxel index (i, j, k, 1) → world (x, y, z, 1).
     band : float
@@ -58,26 +80,18 @@ class LevelSet:
     closest_bary : (#B, 3) float or None
         Stored as its last two columns (module header).
     provenance : dict (source file, its hash, options, version)
-    psi_band : (#B,) float, keyword only
-        ψ at the band voxels (with ``shape``, instead of ``psi``).
-    shape : 3 ints, keyword only
-    outside_bits : (ceil(nx ny nz / 8),) uint8 or None, keyword only
-        ``np.packbits`` of ψ > 0 over the box (flat C order); None: the
-        outside signs are recomputed from the band's.
 
     Examples
     --------
     >>> import numpy as np
-    >>> ls = LevelSet(None, np.eye(4), 1.0, [13], psi_band=[-0.5], shape=(3, 3, 3))
+    >>> ls = LevelSet(BandPsi([-0.5], (3, 3, 3)), np.eye(4), 1.0, [13])
     >>> ls.psi[1, 1, 1], ls.psi[0, 0, 0]
     (-0.5, -2.0)
     """
 
-    def __init__(self, psi=None, affine=None, band: float = 5.0, band_index=None, fields: dict | None = None,
-                 kinds: dict | None = None, closest_face=None, closest_bary=None, provenance: dict | None = None,
-                 *, psi_band=None, shape=None, outside_bits=None) -> None:
-        if affine is None or band_index is None:
-            raise DataError("a level set needs an affine and its band indices")
+    def __init__(self, psi, affine, band: float, band_index, fields: dict | None = None,
+                 kinds: dict | None = None, closest_face=None, closest_bary=None,
+                 provenance: dict | None = None) -> None:
         self.affine = np.asarray(affine, dtype=np.float64)
         self.band = float(band)
         self.band_index = np.asarray(band_index, dtype=np.int64)
@@ -88,17 +102,15 @@ class LevelSet:
             raise DataError(f"the affine must be 4×4, got {self.affine.shape}")
         self._dense = None
         self._outside = None
-        if psi is not None:
-            self.psi = psi
-        else:
-            if psi_band is None or shape is None:
-                raise DataError("a level set needs a dense ψ, or ψ on the band and the box shape")
-            self._shape = tuple(int(s) for s in shape)
+        if isinstance(psi, BandPsi):
+            self._shape = tuple(int(s) for s in psi.shape)
             if len(self._shape) != 3:
                 raise DataError(f"ψ must be a 3-D volume, got shape {self._shape}")
-            self.psi_band = np.asarray(psi_band, dtype=np.float64)
-            if outside_bits is not None:
-                self._outside = np.asarray(outside_bits, dtype=np.uint8)
+            self.psi_band = np.asarray(psi.values, dtype=np.float64)
+            if psi.outside_bits is not None:
+                self._outside = np.asarray(psi.outside_bits, dtype=np.uint8)
+        else:
+            self.psi = psi
         if self.psi_band.shape != self.band_index.shape:
             raise DataError(f"{self.psi_band.shape[0]} band values of ψ for {self.band_index.shape[0]} band voxels")
         self.closest_face = closest_face
@@ -209,9 +221,8 @@ class LevelSet:
 
     def with_fields(self, fields: dict, kinds: dict | None = None) -> LevelSet:
         """A level set sharing this one's ψ, band and closest triangles (no copies), with other fields."""
-        out = LevelSet(None, self.affine, self.band, self.band_index, fields,
-                       dict(self.kinds) if kinds is None else kinds, None, None, dict(self.provenance),
-                       psi_band=self.psi_band, shape=self.shape, outside_bits=self._outside)
+        out = LevelSet(BandPsi(self.psi_band, self.shape, self._outside), self.affine, self.band, self.band_index,
+                       fields, dict(self.kinds) if kinds is None else kinds, None, None, dict(self.provenance))
         out._dense, out._face, out._bary_vw = self._dense, self._face, self._bary_vw
         return out
 

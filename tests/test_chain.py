@@ -85,7 +85,6 @@ def test_levelset_file_smoothing_and_errors(tmp_path, ico5):
     assert r.exit_code == 1 and "band voxels" in r.stderr
     # ψ that is not a distance: refused
     z = dict(np.load(tmp_path / "bare.npz"))
-    z["psi"] = z["psi"] * 5
     z["psi_band"] = z["psi_band"] * 5
     np.savez(tmp_path / "scaled.npz", **z)
     r = run("smooth", tmp_path / "scaled.npz", tmp_path / "x.npz", "--time", "0.01")

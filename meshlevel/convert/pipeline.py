@@ -23,7 +23,7 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError, UsageError
-from ..levelset import LevelSet
+from ..levelset import BandPsi, LevelSet
 from ..options import GridSpec
 from ..surface import Surface
 from .grid import Grid, check_memory
@@ -138,9 +138,9 @@ def mesh_to_levelset(
     values = extend_fields(surface, names, bd.face, bd.bary)
     timings["assemble"] = _time.perf_counter() - t
     ls = LevelSet(
-        None, grid.affine, float(band), bd.index, fields=values,
+        BandPsi(psi_band, grid.shape), grid.affine, float(band), bd.index, fields=values,
         kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
-        provenance={"source": surface.source}, psi_band=psi_band, shape=grid.shape,
+        provenance={"source": surface.source},
     )
     if bd.computed_points is not None:  # the sign step computed them: spare the smoothing a second pass
         ls.remember_band_points(bd.computed_points)

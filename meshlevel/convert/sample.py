@@ -64,15 +64,86 @@ def _keys_weights(t: np.ndarray) -> np.ndarray:
     )
 
 
+def extended_values(ls: LevelSet, values: np.ndarray, flat: np.ndarray, layers: int) -> np.ndarray:
+    """(#Q, C) values of :func:`extend_band`'s volume at flat voxel indices, without the dense volume.
+
+    A voxel filled by pass t of the extension holds the mean of its 6-neighbours filled before (all of
+    pass t − 1: its layer is one more than its nearest band neighbour's), summed in extend_band's order,
+    so the values are the same number for number; NaN where ``layers`` passes do not reach. Each query
+    outside the band asks for its neighbours one layer down: work and memory follow the queries.
+    """
+    from ..implicit.band_index import lookup
+
+    V = values.reshape(values.shape[0], -1)
+    shape = np.array(ls.shape, dtype=np.int64)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    flat = np.asarray(flat, dtype=np.int64)
+    ijk = np.stack([flat // strides[0], flat // strides[1] % shape[1], flat % shape[2]], axis=1)
+    pos = lookup(ls, ijk)
+    out = np.full((flat.size, V.shape[1]), np.nan)
+    hit = pos >= 0
+    out[hit] = V[pos[hit]]
+    miss = np.flatnonzero(~hit)
+    if layers <= 0 or miss.size == 0:
+        return out
+    q = ijk[miss]
+    # the neighbour x − o for o in extend_band's offsets, in its order of addition
+    nb = q[:, None, :] - np.array(_OFFSETS6)[None, :, :]
+    ok = np.all((nb >= 0) & (nb < shape), axis=2)
+    nflat = np.where(ok, nb @ strides, -1)
+    uniq, inv = np.unique(nflat[ok], return_inverse=True)
+    below = extended_values(ls, V, uniq, layers - 1)
+    have = np.zeros(nflat.shape, dtype=bool)
+    nval = np.zeros(nflat.shape + (V.shape[1],))
+    have[ok] = np.isfinite(below[inv, 0])
+    nval[ok] = np.where(np.isfinite(below[inv]), below[inv], 0.0)
+    # layers of the neighbours: only those filled one pass before this voxel count (extend_band's snapshot)
+    nlayer = np.full(nflat.shape, layers + 1)
+    nlayer[ok] = _layers(ls, uniq, layers - 1)[inv]
+    top = np.where(have, nlayer, layers + 1).min(axis=1)
+    use = have & (nlayer == top[:, None])
+    acc = np.zeros((miss.size, V.shape[1]))
+    for o in range(6):
+        acc += np.where(use[:, o, None], nval[:, o], 0.0)
+    cnt = use.sum(axis=1)
+    filled = cnt > 0
+    out[miss[filled]] = acc[filled] / cnt[filled][:, None].astype(np.float64)
+    return out
+
+
+def _layers(ls: LevelSet, flat: np.ndarray, layers: int) -> np.ndarray:
+    """(#Q,) extension pass that fills each voxel (0 in the band), layers + 1 beyond ``layers``."""
+    from ..implicit.band_index import lookup
+
+    shape = np.array(ls.shape, dtype=np.int64)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
+    ijk = np.stack([flat // strides[0], flat // strides[1] % shape[1], flat % shape[2]], axis=1)
+    out = np.where(lookup(ls, ijk) >= 0, 0, layers + 1)
+    miss = np.flatnonzero(out > 0)
+    if layers <= 0 or miss.size == 0:
+        return out
+    nb = ijk[miss][:, None, :] - np.array(_OFFSETS6)[None, :, :]
+    ok = np.all((nb >= 0) & (nb < shape), axis=2)
+    uniq, inv = np.unique((nb @ strides)[ok], return_inverse=True)
+    nl = np.full(ok.shape, layers + 1)
+    nl[ok] = _layers(ls, uniq, layers - 1)[inv]
+    out[miss] = np.minimum(nl.min(axis=1) + 1, layers + 1)
+    return out
+
+
 def sample_band(ls: LevelSet, values: np.ndarray, points: np.ndarray, interp: str = "linear") -> np.ndarray:
-    """Interpolate band data at world points (see module header)."""
+    """Interpolate band data at world points (see module header).
+
+    Reads the stencil voxels through the band's maps (:func:`extended_values`): nothing the size of
+    the box, the same numbers as interpolating :func:`extend_band`'s volume.
+    """
     if interp not in ("linear", "cubic"):
         raise ValueError(f"interp must be 'linear' or 'cubic', got {interp!r}")
     squeeze = values.ndim == 1
     ijk = ls.world_to_index(np.asarray(points, dtype=np.float64))
     layers = 2 if interp == "linear" else 3
-    vol, _ = extend_band(ls, values, layers)
     shape = np.array(ls.shape)
+    strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
     base = np.floor(ijk).astype(np.int64)
     frac = ijk - base
     if interp == "linear":
@@ -81,14 +152,32 @@ def sample_band(ls: LevelSet, values: np.ndarray, points: np.ndarray, interp: st
     else:
         offs = np.array([-1, 0, 1, 2])
         w = [_keys_weights(frac[:, a]) for a in range(3)]
-    out = np.zeros((ijk.shape[0], vol.shape[3]))
-    for a, oa in enumerate(offs):  # the k³ stencil offsets, vectorized over points
-        for b, ob in enumerate(offs):
-            for c, oc in enumerate(offs):
-                idx = base + np.array([oa, ob, oc])
-                inside = np.all((idx >= 0) & (idx < shape), axis=1)
-                idx = np.clip(idx, 0, shape - 1)
-                val = vol[idx[:, 0], idx[:, 1], idx[:, 2]]
+    from ..implicit.band_index import lookup
+
+    V = values.reshape(values.shape[0], -1)
+    stencil = [np.array([oa, ob, oc]) for oa in offs for ob in offs for oc in offs]
+
+    def at(d: np.ndarray):
+        idx = base + d
+        inside = np.all((idx >= 0) & (idx < shape), axis=1)
+        idx = np.clip(idx, 0, shape - 1)
+        return idx, inside, lookup(ls, idx)
+
+    # voxels outside the band that a stencil reads: their extension values once, by binary search after
+    missing = [idx[pos < 0] @ strides for idx, _, pos in map(at, stencil)]
+    extra = np.unique(np.concatenate(missing)) if missing else np.zeros(0, dtype=np.int64)
+    extra_val = extended_values(ls, V, extra, layers) if extra.size else np.zeros((0, V.shape[1]))
+    out = np.zeros((ijk.shape[0], V.shape[1]))
+    k = 0
+    for a in range(len(offs)):  # the k³ stencil offsets, vectorized over points
+        for b in range(len(offs)):
+            for c in range(len(offs)):
+                idx, inside, pos = at(stencil[k])
+                k += 1
+                val = V[np.maximum(pos, 0)]
+                miss = np.flatnonzero(pos < 0)
+                if miss.size:
+                    val[miss] = extra_val[np.searchsorted(extra, idx[miss] @ strides)]
                 val[~inside] = np.nan
                 out += (w[0][:, a] * w[1][:, b] * w[2][:, c])[:, None] * val
     return out[:, 0] if squeeze else out

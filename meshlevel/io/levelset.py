@@ -54,7 +54,7 @@ import zipfile
 import numpy as np
 
 from ..errors import DataError, UsageError
-from ..levelset import LevelSet
+from ..levelset import BandPsi, LevelSet
 from ._common import check_input_file
 from .atomic import atomic_output
 
@@ -265,13 +265,12 @@ def read_levelset(path: str) -> LevelSet:
                     bary = None
                 fields = {k[6:]: member(k).astype(np.float64, copy=False)
                           for k in sorted(names) if k.startswith("field:")}
+                outside = member("outside_bits") if "outside_bits" in names else None
                 ls = LevelSet(
-                    None, member("affine"), float(member("band")), band_index,
+                    BandPsi(psi_band, shape, outside), member("affine"), float(member("band")), band_index,
                     fields=fields, kinds=meta.get("kinds", {}),
                     closest_face=member("closest_face") if "closest_face" in names and bary is not None else None,
                     closest_bary=bary, provenance=meta.get("provenance", {}),
-                    psi_band=psi_band, shape=shape,
-                    outside_bits=member("outside_bits") if "outside_bits" in names else None,
                 )
         except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
             raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
