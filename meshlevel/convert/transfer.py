@@ -181,17 +181,21 @@ def band_bounds(ls: LevelSet, points: np.ndarray, limit: float, scale: float) ->
     Returns
     -------
     status : int
-        0; −1 when a point's nearest voxel is outside the grid; −2 when some
-        nearest voxel is not a band voxel or |ψ| > limit there (no bound).
+        0; −2 when some nearest voxel is not a band voxel or |ψ| > limit
+        there (no bound); else −1 when a point's nearest voxel is outside
+        the grid.
     top : float
         The largest bound.
     ub : (#P,) float64
         (|p − v| + |ψ(v)|)(1 + 1e-9) + 1e-12 scale, v the nearest voxel
         centre; inf for points outside the grid.
     """
-    from ..implicit.band_index import lookup
+    from ..implicit.band_index import CHUNK, lookup
 
     P = np.asarray(points, dtype=np.float64)
+    if P.shape[0] > CHUNK:  # in pieces: the temporaries stay a few MB
+        parts = [band_bounds(ls, P[i:i + CHUNK], limit, scale) for i in range(0, P.shape[0], CHUNK)]
+        return min(p[0] for p in parts), max(p[1] for p in parts), np.concatenate([p[2] for p in parts])
     inv, aff = np.linalg.inv(ls.affine)[:3], ls.affine[:3]
     shape = np.array(ls.shape)
     v = np.empty_like(P)
@@ -205,7 +209,7 @@ def band_bounds(ls: LevelSet, points: np.ndarray, limit: float, scale: float) ->
         w = aff[c, 0] * v[:, 0] + aff[c, 1] * v[:, 1] + aff[c, 2] * v[:, 2] + aff[c, 3] - P[:, c]
         s += w * w
     ub = np.where(inside, (np.sqrt(s) + d) * (1.0 + 1e-9) + 1e-12 * scale, np.inf)
-    status = -1 if not inside.all() else (-2 if (d[inside] > limit).any() else 0)
+    status = -2 if (d[inside] > limit).any() else (-1 if not inside.all() else 0)  # the kernel's min
     finite = ub[np.isfinite(ub)]
     return status, float(finite.max()) if finite.size else 0.0, ub
 

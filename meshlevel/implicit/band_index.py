@@ -59,6 +59,8 @@ __all__ = [
 DENSE_MAP_MAX_BYTES = 1 << 26
 #: log2 of the block edge of block_table (8 voxels).
 BLOCK_BITS = 3
+#: Rows per piece of lookup and block_table on long inputs.
+CHUNK = 1 << 20
 
 
 def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
@@ -77,6 +79,8 @@ def lookup(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
         voxel is not a band voxel.
     """
     ijk = np.asarray(ijk, dtype=np.int64)
+    if ijk.ndim == 2 and ijk.shape[0] > CHUNK:  # in pieces: the temporaries stay a few MB
+        return np.concatenate([lookup(ls, ijk[i:i + CHUNK]) for i in range(0, ijk.shape[0], CHUNK)])
     shape = np.array(ls.shape, dtype=np.int64)
     inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
@@ -147,14 +151,17 @@ def block_table(ls: LevelSet) -> tuple[np.ndarray, np.ndarray]:
     def make():
         nb = [-(-int(s) // (1 << BLOCK_BITS)) for s in ls.shape]
         n_blocks = nb[0] * nb[1] * nb[2]
-        bid, local = _block_of(ls, ls.band_index)
         table = np.zeros(n_blocks, dtype=np.int32)
-        table[bid] = 1
+        pieces = range(0, ls.n_band, CHUNK)  # the band in pieces: no (#B,) int64 temporaries
+        for i in pieces:
+            table[_block_of(ls, ls.band_index[i:i + CHUNK])[0]] = 1
         occupied = np.flatnonzero(table)
         table[:] = -1
         table[occupied] = np.arange(occupied.size, dtype=np.int32)
         blocks = np.full((occupied.size, 1 << (3 * BLOCK_BITS)), -1, dtype=np.int32)
-        blocks[table[bid], local] = np.arange(ls.n_band, dtype=np.int32)
+        for i in pieces:
+            bid, local = _block_of(ls, ls.band_index[i:i + CHUNK])
+            blocks[table[bid], local] = np.arange(i, i + bid.size, dtype=np.int32)
         table.setflags(write=False)
         blocks.setflags(write=False)
         return table, blocks
