@@ -180,6 +180,11 @@ class BandDistance:
             return None
         return self._points
 
+    def release_points(self) -> None:
+        """Drop the closest points and the computed voxel centres (48 B per band voxel) once the signs are known."""
+        self.closest = None
+        self._points = None
+
     def points(self) -> np.ndarray:
         """(nb, 3) world positions of the band voxel centres (computed once, read-only)."""
         if self._points is None or self._points.shape[0] != self.index.shape[0]:

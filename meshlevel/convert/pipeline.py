@@ -32,6 +32,11 @@ from .outside import fill_signs
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
 
+#: The band's voxel centres, when the sign step computed them, stay cached on the level set up to this
+#: size (a band of 5.6 M voxels); beyond, the memory matters more than computing them again on demand.
+KEEP_POINTS_BYTES = 1 << 27
+
+
 def extend_fields(surface: Surface, names, face: np.ndarray, bary: np.ndarray) -> dict:
     """Closest-point extension: (#B,) or (#B, C) values per field from the closest triangles."""
     out = {}
@@ -136,14 +141,18 @@ def mesh_to_levelset(
     # recomputed from the band's when a dense ψ is asked for (LevelSet.psi), are the ones the band had
     psi_band = s * bd.distance
     values = extend_fields(surface, names, bd.face, bd.bary)
+    points = bd.computed_points
+    if points is not None and points.nbytes > KEEP_POINTS_BYTES:
+        points = None
+    bd.release_points()  # before the level set's own copies of the closest triangles
     timings["assemble"] = _time.perf_counter() - t
     ls = LevelSet(
         BandPsi(psi_band, grid.shape), grid.affine, float(band), bd.index, fields=values,
         kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
         provenance={"source": surface.source},
     )
-    if bd.computed_points is not None:  # the sign step computed them: spare the smoothing a second pass
-        ls.remember_band_points(bd.computed_points)
+    if points is not None:  # the sign step computed them: spare the smoothing a second pass
+        ls.remember_band_points(points)
     timings["total"] = _time.perf_counter() - t0
     report = {
         "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing],
