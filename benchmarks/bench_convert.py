@@ -222,11 +222,12 @@ def compare_levelsets(ours_npz: str, dump_npz: str, V, F, grid, sample: int = 20
     """Band counts, max distance difference and sign disagreements (ours exact = reference)."""
     import numpy as np
 
-    z = np.load(ours_npz)
-    band_index = z["band_index"]
-    psi_band = z["psi_band"]
-    psi = z["psi"].astype(np.float64)
-    psi.reshape(-1)[band_index] = psi_band
+    from meshlevel.io.levelset import read_levelset
+
+    ls = read_levelset(ours_npz)
+    band_index = ls.band_index
+    psi_band = ls.psi_band
+    psi = ls.psi  # the dense ψ (band values, ±(W+1)h outside with the signs of the band's regions)
     d = np.load(dump_npz)
     h = grid.h
     # OpenVDB voxel -> our voxel through the world position (both transforms are checked, not assumed)

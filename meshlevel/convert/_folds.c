@@ -6,7 +6,9 @@
  *              neighbour is found by one merge per axis (the neighbours'
  *              indices increase with the voxel's), not by a table
  *     face     #B int64 closest triangle, bary #B by 3 float64 its barycentric
- *              coordinates (the level set's closest-triangle table)
+ *              coordinates (the level set's closest-triangle table), or #B
+ *              by 2: the weights (v, w) of its second and third corners, the
+ *              first max(1 - v - w, 0) (LevelSet.closest_vw)
  *     V #V by 3 float64, F #F by 3 int64: the mesh; normals #F by 3 float64
  *              (unnormalized face normals: only signs of dot products matter)
  *     spacing  3 float64: the voxel step along each axis (world units)
@@ -40,7 +42,7 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*w*", &bi, &bsh, &bf, &bb, &bv, &bF, &bN, &bs, &bo)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t B = bf.len / 8, nV = bv.len / 24, nF = bF.len / 24;
-    if (check_len(&bi, B * 8, "index") || check_len(&bsh, 3 * 8, "shape") || check_len(&bb, B * 3 * 8, "bary") ||
+    if (check_len(&bi, B * 8, "index") || check_len(&bsh, 3 * 8, "shape") || (bb.len != B * 16 && check_len(&bb, B * 3 * 8, "bary")) ||
         check_len(&bN, nF * 3 * 8, "normals") || check_len(&bs, 3 * 8, "spacing") || check_len(&bo, B, "fold"))
         goto done;
     {
@@ -48,6 +50,7 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
         const int64_t *face = (const int64_t *)bf.buf, *F = (const int64_t *)bF.buf;
         const double *bary = (const double *)bb.buf, *V = (const double *)bv.buf, *N = (const double *)bN.buf;
         const double *sp = (const double *)bs.buf;
+        const int vw = bb.len == B * 16 && B > 0; /* (v, w) only: u = max(1 - v - w, 0), as LevelSet.closest_bary */
         uint8_t *fold = (uint8_t *)bo.buf;
         long pairs = 0;
         double narrowest = INFINITY;
@@ -75,9 +78,20 @@ static PyObject *fold_pairs(PyObject *self, PyObject *args)
                 if (fj == fi) continue;
                 const double *ni = N + 3 * fi, *nj = N + 3 * fj;
                 if (ni[0] * nj[0] + ni[1] * nj[1] + ni[2] * nj[2] >= 0) continue;
-                double ci[3], cj[3];
-                closest_point(V, F, fi, bary + 3 * i, ci);
-                closest_point(V, F, fj, bary + 3 * j, cj);
+                double ci[3], cj[3], bi3[3], bj3[3];
+                const double *pi = bary + 3 * i, *pj = bary + 3 * j;
+                if (vw) {
+                    bi3[1] = bary[2 * i], bi3[2] = bary[2 * i + 1], bj3[1] = bary[2 * j], bj3[2] = bary[2 * j + 1];
+                    bi3[0] = 1.0 - bi3[1];
+                    bi3[0] -= bi3[2];
+                    bi3[0] = bi3[0] > 0.0 ? bi3[0] : 0.0;
+                    bj3[0] = 1.0 - bj3[1];
+                    bj3[0] -= bj3[2];
+                    bj3[0] = bj3[0] > 0.0 ? bj3[0] : 0.0;
+                    pi = bi3, pj = bj3;
+                }
+                closest_point(V, F, fi, pi, ci);
+                closest_point(V, F, fj, pj, cj);
                 double dx = ci[0] - cj[0], dy = ci[1] - cj[1], dz = ci[2] - cj[2];
                 double sep = sqrt(dx * dx + dy * dy + dz * dz);
                 if (sep > sp[a]) {

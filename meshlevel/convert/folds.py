@@ -42,7 +42,7 @@ def count_folds(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray) -> dict:
         _, narrowest = _folds.fold_pairs(
             np.ascontiguousarray(ls.band_index, dtype=np.int64), np.asarray(ls.shape, dtype=np.int64),
             np.ascontiguousarray(face),
-            np.ascontiguousarray(ls.closest_bary, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
+            np.ascontiguousarray(ls.closest_vw, dtype=np.float64), np.ascontiguousarray(vertices, dtype=np.float64),
             np.ascontiguousarray(faces, dtype=np.int64), np.ascontiguousarray(n),
             np.asarray(ls.spacing, dtype=np.float64), fold)
         return _summary(ls, fold.astype(bool), np.array([narrowest]) if np.isfinite(narrowest) else np.zeros(0))
