@@ -186,3 +186,31 @@ def test_convert_memory_follows_the_band(monkeypatch):
     assert peak_convert <= 400 * B + 4 * N / 512 + 2e6  # the band's arrays (and a block table), not the box
     assert peak_transfer <= 400 * B + (1 << 20) * 4 + 2e6
     assert tr["topology"]["before"] == tr["topology"]["after"]
+
+
+@pytest.mark.needs_kernels
+def test_marching_cubes_by_slabs_is_the_single_pass():
+    """Slabs of 1, 3 and all cells: the same vertices and faces, in the same order, as one pass over the
+    volume, on a rough volume with a grid point exactly on the level (welded vertices)."""
+    from meshlevel.convert.marching_cubes import marching_cubes, marching_cubes_slabs
+
+    rng = np.random.default_rng(0)
+    x = np.linspace(-1, 1, 37)
+    psi = (np.sqrt(x[:, None, None] ** 2 + x[None, :, None] ** 2 + (1.3 * x[None, None, :]) ** 2) - 0.6
+           + 0.05 * rng.standard_normal((37, 37, 37)))
+    psi[5, 5, 5] = 0.0
+    v, f = marching_cubes(psi)
+    assert len(f) > 5000
+    for planes in (1, 3, 100):
+        v2, f2 = marching_cubes_slabs(psi.shape, lambda a, b: psi[a:b], 0.0, 8 * 37 * 37 * planes)
+        assert np.array_equal(v, v2) and np.array_equal(f, f2) and f2.dtype == np.int64
+
+
+def test_fold_count_alone_or_beside_the_extraction(sphere_ls, monkeypatch):
+    from meshlevel.convert import transfer as T
+
+    s, ls = sphere_ls
+    beside = T.transfer_error(s, ls, None, ["z"], extract=True)
+    monkeypatch.setattr(T, "CONCURRENT_FOLDS_MAX_BAND", 0)
+    alone = T.transfer_error(s, ls, None, ["z"], extract=True)
+    assert alone == beside and "folds" in alone

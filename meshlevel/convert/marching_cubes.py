@@ -137,12 +137,12 @@ def marching_cubes_slabs(shape, planes, level: float = 0.0,
         remap[skip:] = count + np.arange(len(v) - skip)
         verts.append(v[skip:])
         corners.append(c[skip:])
-        faces.append(remap[f])
+        faces.append(remap[f].astype(np.int32))  # < 2³¹ vertices (the kernel's limit): half the memory
         dropped += nd
         shared, n_shared = count + last_start - skip, last_end - last_start
         count += len(v) - skip
     verts_all = np.concatenate(verts) if verts else np.zeros((0, 3))
-    faces_all = np.concatenate(faces) if faces else np.zeros((0, 3), dtype=np.int64)
+    faces_all = np.concatenate(faces, dtype=np.int64) if faces else np.zeros((0, 3), dtype=np.int64)
     corner = np.concatenate(corners) if corners else np.zeros(0, dtype=np.int64)
     on_point = np.flatnonzero(corner >= 0)
     if on_point.size or dropped:

@@ -45,6 +45,11 @@ def _stats(d: np.ndarray, h: float) -> dict:
     return out
 
 
+#: Bands up to this many voxels count their folds on a second thread while the surface is extracted;
+#: larger ones count them first, alone (the two passes' temporaries would add up).
+CONCURRENT_FOLDS_MAX_BAND = 1 << 23
+
+
 def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarray) -> np.ndarray | None:
     """Exact distances by the compiled near-point search (convert/_pointtri.c near_distance), or None.
 
@@ -234,7 +239,11 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
                 folds["error"] = err
 
         counter = threading.Thread(target=count, name="count-folds")
-        counter.start()
+        if ls.n_band <= CONCURRENT_FOLDS_MAX_BAND:
+            counter.start()
+        else:  # a large band: first, alone, so that its memory and the extraction's do not add up
+            count()
+            counter = None
     try:
         if extracted is None and extract:
             from .pipeline import levelset_to_mesh
