@@ -293,6 +293,48 @@ def _nondelaunay_edges(angles: np.ndarray, ok: np.ndarray, he_edge: np.ndarray, 
     return (per_edge <= 2) & (total > limit)
 
 
+#: cot(NEEDLE_MIN_ANGLE_DEG): an angle is below that iff its cotangent is above this.
+_COT_NEEDLE = 1.0 / np.tan(np.deg2rad(NEEDLE_MIN_ANGLE_DEG))
+#: Relative margin of the cotangent prefilters (operator_diagnostics): rounding moves a cotangent by
+#: ~1e-16 of its size, a counted angle lies at least DELAUNAY_TOL_RAD beyond its threshold.
+_MARGIN = 1e-9
+
+
+def _angles(area: np.ndarray, dots: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(len(rows), 3) corner angles of the faces ``rows``, computed as mesh_report computes them."""
+    return np.arctan2(2.0 * area[rows, None], dots[rows])
+
+
+def _nondelaunay_count(area: np.ndarray, cot_ok: np.ndarray, dots: np.ndarray, h1: np.ndarray, h2: np.ndarray,
+                       hb: np.ndarray) -> int:
+    """The number of edges :func:`_nondelaunay_edges` marks, from the half-edge pairs of the two-face
+    edges (h1, h2) and the half-edges hb of the boundary edges.
+
+    cot_ok is the corner cotangent, NaN on degenerate faces (which add no angle: an edge with one
+    never sums above pi). An angle sum above pi + DELAUNAY_TOL_RAD makes cot a + cot b =
+    sin(a + b) / (sin a sin b) below -1e-6, so the sums that are not clearly positive are the
+    candidates, and the angles decide among them.
+    """
+    c = cot_ok.ravel()
+    d = dots.ravel()
+    a1, a2 = c[h1], c[h2]
+    total = a1 + a2
+    with np.errstate(invalid="ignore"):
+        # with both cotangents >= 0 the test below reads total < _MARGIN (1 + total): a cheap first cut
+        pre = np.flatnonzero((total < 2 * _MARGIN) | (np.minimum(a1, a2) < 0))
+        a1, a2 = a1[pre], a2[pre]
+        cand = pre[total[pre] < _MARGIN * (1.0 + np.abs(a1) + np.abs(a2))]
+    k1, k2 = h1[cand], h2[cand]
+    total = np.arctan2(2.0 * area[k1 // 3], d[k1]) + np.arctan2(2.0 * area[k2 // 3], d[k2])
+    count = int(np.count_nonzero(total > np.pi + DELAUNAY_TOL_RAD))
+    if len(hb):
+        cb = c[hb]
+        with np.errstate(invalid="ignore"):
+            kb = hb[cb < _MARGIN * (1.0 + np.abs(cb))]
+        count += int(np.count_nonzero(np.arctan2(2.0 * area[kb // 3], d[kb]) > 0.5 * np.pi + DELAUNAY_TOL_RAD))
+    return count
+
+
 def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.ndarray, g2: np.ndarray,
                     same_dir: np.ndarray, areas: np.ndarray | None) -> int:
     """Faces folded over against the rest of the surface (a vertex pulled across an edge).
@@ -310,16 +352,34 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
     # 2 A n, unnormalized, coordinate by coordinate: gathers of contiguous 1-D columns and
     # elementwise products are several times cheaper than np.cross and einsum on (#F, 3) rows.
     # np.cross's products, and sums in the order (x + z) + y that numpy's einsum takes over three
-    # terms: the values of the row-wise version to the last bit
+    # terms: the values of the row-wise version to the last bit. Computed in place, because every
+    # fresh (#F,) or (#E,) array is memory the process touches for the first time.
     x, y, z = (np.ascontiguousarray(v[:, i]) for i in range(3))
     f0, f1, f2 = (np.ascontiguousarray(f[:, i]) for i in range(3))
     x0, y0, z0 = x[f0], y[f0], z[f0]
-    ax, ay, az = x[f1] - x0, y[f1] - y0, z[f1] - z0
-    bx, by, bz = x[f2] - x0, y[f2] - y0, z[f2] - z0
-    nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    ax, ay, az = x[f1], y[f1], z[f1]
+    bx, by, bz = x[f2], y[f2], z[f2]
+    for p, q, o in ((ax, bx, x0), (ay, by, y0), (az, bz, z0)):
+        np.subtract(p, o, out=p)
+        np.subtract(q, o, out=q)
+    nx, ny, nz = x0, y0, z0                       # reused: the corner positions are no longer needed
+    tmp = np.empty_like(nx)
+    for out, (p, q, r, s) in ((nx, (ay, bz, az, by)), (ny, (az, bx, ax, bz)), (nz, (ax, by, ay, bx))):
+        np.multiply(p, q, out=out)
+        np.multiply(r, s, out=tmp)
+        np.subtract(out, tmp, out=out)
+    del ax, ay, az, bx, by, bz, tmp
     # a fold needs normals more than 90 degrees apart: the sign of the raw dot product rules most
-    # meshes out without any norm
-    d = (nx[g1] * nx[g2] + nz[g1] * nz[g2]) + ny[g1] * ny[g2]
+    # meshes out without any norm; d = (nx nx' + nz nz') + ny ny', in that order
+    d = nx[g1]
+    d *= nx[g2]
+    t = nz[g1]
+    t *= nz[g2]
+    d += t
+    np.take(ny, g1, out=t)
+    t *= ny[g2]
+    d += t
+    del t
     if not np.any((d < 0) & ~same_dir):
         return 0
     dbl = np.sqrt((nx * nx + nz * nz) + ny * ny)
@@ -726,14 +786,19 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
         from .explicit.massmatrix import corner_geometry
 
         geometry = corner_geometry(v, f)
-    area, _, l2, dots = geometry
+    area, cot, l2, dots = geometry
     lens = np.sqrt(l2)
     mean_len = float(lens.mean())
     ok = ~_repeated(f) & (area > DEGENERATE_REL_AREA * mean_len**2)
-    angles = np.arctan2(2.0 * area[:, None], dots)
+    # The angles are mesh_report's, atan2(2A, dot), but taken only where a test could be decided by
+    # them: each test has an exact cotangent counterpart (cot = dot / 2A is decreasing in the angle),
+    # which picks the candidates with a margin far above rounding; the angles then decide.
+    cot_ok = np.where(ok[:, None], cot, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = _row_max(lens) / _row_min(lens)
-    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (_row_min(angles) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+        small = np.flatnonzero(_row_max(cot_ok) > _COT_NEEDLE * (1.0 - _MARGIN))   # an angle near or under 5°
+    needle = ok & (ratio > NEEDLE_EDGE_RATIO)
+    needle[small] |= _row_min(_angles(area, dots, small)) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)
 
     edges, he_edge, order = _edge_groups(f, n)
     if tables is not None:
@@ -741,13 +806,16 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
         tables["edges"] = (edges, he_edge.reshape(-1, 3))
     n_e = len(edges)
     per_edge = np.bincount(he_edge, minlength=n_e)
-    nondelaunay = _nondelaunay_edges(angles, ok, he_edge, per_edge)
-    first = np.cumsum(per_edge) - per_edge
-    two = np.flatnonzero(per_edge == 2)
-    h1, h2 = order[first[two]], order[first[two] + 1]
+    boundary = per_edge == 1
+    if len(he_edge) == 2 * n_e and per_edge.min() == 2:  # every edge has two faces (a closed manifold mesh)
+        h1, h2, hb = order[0::2], order[1::2], order[:0]
+    else:
+        first = np.cumsum(per_edge) - per_edge
+        two = np.flatnonzero(per_edge == 2)
+        h1, h2, hb = order[first[two]], order[first[two] + 1], order[first[boundary]]
     he_start = f[:, [1, 2, 0]].ravel()
     same_dir = he_start[h1] == he_start[h2]
-    boundary = per_edge == 1
+    nondelaunay = _nondelaunay_count(area, cot_ok, dots, h1, h2, hb)
     b_edges = edges[boundary]
     if len(b_edges):
         _, b_label = _n_components(n, b_edges[:, 0], b_edges[:, 1])
@@ -755,13 +823,18 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
     else:
         cracks = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
     n_ok = int(ok.sum())
+    if n_ok:  # the largest angle is at the corner of smallest cotangent
+        low = _row_min(cot_ok)
+        c_min = float(np.nanmin(low))
+        near = np.flatnonzero(low <= c_min + _MARGIN * (1.0 + abs(c_min)))
+        max_angle = float(np.degrees(_row_max(_angles(area, dots, near)).max()))
     out.update(
         boundary_edges=int(boundary.sum()),
         nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
         needle_faces=int(needle.sum()),
-        max_angle_deg=float(np.degrees(_row_max(angles)[ok].max())) if n_ok else None,
-        nondelaunay_edges=int(nondelaunay.sum()),
-        nondelaunay_fraction=float(nondelaunay.sum() / n_e),
+        max_angle_deg=max_angle if n_ok else None,
+        nondelaunay_edges=nondelaunay,
+        nondelaunay_fraction=float(nondelaunay / n_e),
         inverted_faces=_inverted_faces(v, f, ok, h1 // 3, h2 // 3, same_dir, area),
         edge_length={"mean": mean_len, "std": float(lens.std())},
         **cracks,
