@@ -168,6 +168,86 @@ def test_intrinsic_delaunay_laplacian_properties():
     assert abs(A @ np.ones(len(V))).max() < 1e-9
 
 
+#: The meshes of bench_operators.py the numpy flips take; the others (a boundary, folds with near ties)
+#: go to robust-laplacian. Listed so that a path that always declines cannot pass.
+NUMPY_FLIP_MESHES = {"icosphere(5)", "lat-long 40x400", "icosphere(4) caps", "icosphere(5) noisy 0.2",
+                     "decimated icosphere(6)"}
+
+
+def test_intrinsic_delaunay_numpy_flips_equal_robust_laplacian():
+    """The numpy edge flips give robust-laplacian's mesh_laplacian value for value (L and mass), and
+    robust_problem's operator (built without scipy) equals heat_operator of the reference."""
+    import scipy.sparse as sp
+
+    from meshlevel.explicit.intrinsic_delaunay import (
+        HeatOperator,
+        heat_operator,
+        intrinsic_delaunay_laplacian,
+        intrinsic_delaunay_weights,
+        robust_problem,
+    )
+
+    taken = set()
+    rng = np.random.default_rng(0)
+    for name, (_what, build) in B.meshes().items():
+        V, F = build()
+        L_ref, m_ref = intrinsic_delaunay_laplacian(V, F)
+        direct = intrinsic_delaunay_weights(V, F)
+        if direct is None:
+            continue
+        taken.add(name)
+        rows, cols, w, mass = direct
+        n = len(V)
+        W = sp.coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
+        L = sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W
+        dL = abs(L - L_ref).max() / abs(L_ref).max()
+        dm = np.abs(mass - m_ref).max() / m_ref.max()
+        _, _, _, A = robust_problem(Surface(V, F, {"f": V[:, 0].copy()}), Flow("heat"), "intrinsic-delaunay")
+        assert isinstance(A, HeatOperator)
+        X = rng.standard_normal((n, 2))
+        ref = heat_operator(L_ref, m_ref) @ X
+        dA = np.abs(A @ X - ref).max() / np.abs(ref).max()
+        print(f"numpy flips vs robust-laplacian, {name}: L {dL:.1e}, mass {dm:.1e}, A @ X {dA:.1e} (relative max)")
+        assert dL < 1e-10 and dm < 1e-10 and dA < 1e-10, name
+        assert w.min() >= -1e-6
+    assert taken == NUMPY_FLIP_MESHES
+
+
+def test_intrinsic_delaunay_numpy_flips_decline():
+    """A mesh with a boundary, or with inconsistently oriented faces, goes to robust-laplacian (None here)."""
+    from meshlevel.explicit.intrinsic_delaunay import intrinsic_delaunay_weights
+
+    V, F = icosphere(2)
+    assert intrinsic_delaunay_weights(V, F) is not None
+    assert intrinsic_delaunay_weights(V, F[1:]) is None                  # a hole
+    flipped = F.copy()
+    flipped[0] = flipped[0, ::-1]
+    assert intrinsic_delaunay_weights(V, flipped) is None                # one face turned over
+    V2, F2 = B.split_near_edge(hanging=True)
+    assert intrinsic_delaunay_weights(V2, F2) is None                    # T-junctions: boundary edges
+
+
+def test_kite_flip_in_numpy():
+    """A closed pillow: a flat rhombus split along its long diagonal 0-1 (front, whose opposite angles
+    are 2 atan(1/0.3) = 146.6° each: non-Delaunay) glued to a back split along the short one 2-3. One
+    flip: the front gets 2-3 too, with the exact cotangent weight and a third of each area per corner."""
+    from meshlevel.explicit.intrinsic_delaunay import intrinsic_delaunay_weights
+
+    V = np.array([[0, 0, 0], [2, 0, 0], [1, 0.3, 0], [1, -0.3, 0]], dtype=float)
+    F = np.array([[0, 1, 2], [1, 0, 3], [0, 2, 3], [1, 3, 2]])          # front (ccw from +z), back (cw)
+    out = intrinsic_delaunay_weights(V, F)
+    assert out is not None
+    rows, cols, w, mass = out
+    pairs = {tuple(sorted(p)) for p in zip(rows.tolist(), cols.tolist())}
+    assert (0, 1) not in pairs and (2, 3) in pairs                       # the short diagonal replaced the long one
+    # each side: triangles (0, 3, 2) and (1, 2, 3) of area 0.3: a third of it per corner, two sides
+    np.testing.assert_allclose(mass, [0.2, 0.2, 0.4, 0.4], rtol=1e-12)
+    # the diagonal 2-3 twice (front and back), each ½ (cot α + cot β) with α = β = 2 atan 0.3 at 0 and 1:
+    # cot(2 atan 0.3) = (1 − 0.09) / 0.6, listed in both directions
+    w23 = w[(np.minimum(rows, cols) == 2) & (np.maximum(rows, cols) == 3)]
+    np.testing.assert_allclose(w23, np.full(4, 0.91 / 0.6), rtol=1e-12)
+
+
 def test_caps_get_intrinsic_delaunay_within_0_08_percent():
     """must-show 2a: the conforming mesh with caps goes to the intrinsic-Delaunay operator, ≤ 0.08 %."""
     V, F = B.split_near_edge()

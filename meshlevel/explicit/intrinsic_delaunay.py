@@ -34,7 +34,8 @@ surface itself: ``intrinsic_delaunay_weights`` computes it directly with
 the same mollification, the same flip test (edge cotangent weight below
 −FLIP_EPS) and the same Euclidean flip, flipping in rounds of edges that
 share no face (an order of flips like any other: the Delaunay Laplacian
-does not depend on it, up to edges whose weight is within FLIP_EPS of 0).
+does not depend on it, except at near ties: a flipped triangle left with an
+edge weight under TIE_WEIGHT sends the mesh to robust-laplacian).
 ``robust_problem`` takes that path when it applies and robust-laplacian
 otherwise; tests/test_operators_quality.py compares both value for value.
 
@@ -42,7 +43,10 @@ Heat only. The nonlinear flows (TV, Perona–Malik, Beltrami) need a
 gradient per face of the *intrinsic* triangulation, which neither path
 returns; they are refused with this operator.
 
-Known bugs: none known. The report does not say how many edges were flipped.
+Known bugs: the numpy path is checked against robust-laplacian on the meshes of
+benchmarks/bench_operators.py and fsaverage5 pial, not proven to pick the same
+diagonal at every tie outside TIE_WEIGHT. The report does not say how many
+edges were flipped, nor which of the two paths ran.
 
 References
 ----------
@@ -67,13 +71,17 @@ from ..errors import DataError, UsageError
 from ..flows import Flow
 from ..surface import Surface
 
-__all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
+__all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "TIE_WEIGHT", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
            "intrinsic_delaunay_weights", "robust_problem"]
 
 #: robust-laplacian's default mollification, in mean edge lengths.
 MOLLIFY_FACTOR = 1e-5
 #: An edge is flipped while its cotangent weight ½ (cot α + cot β) is below −FLIP_EPS (robust-laplacian's test).
 FLIP_EPS = 1e-6
+#: A flipped triangle with an edge of weight below this is a near tie (its quad almost cyclic): there the
+#: order of the flips can decide which diagonal stays, which moves the lumped mass (the Laplacian barely),
+#: so intrinsic_delaunay_weights leaves such meshes to robust-laplacian.
+TIE_WEIGHT = 1e-5
 
 
 def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
@@ -163,8 +171,9 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
 
     Returns
     -------
-    None when the mesh is not closed, consistently oriented and edge-manifold, or when some
-    non-Delaunay edge cannot be flipped here (a face glued to itself); otherwise
+    None when the mesh is not closed, consistently oriented and edge-manifold, when some
+    non-Delaunay edge cannot be flipped here (a face glued to itself), or when a flipped
+    triangle ends with an edge weight below TIE_WEIGHT (a near tie, see there); otherwise
 
     rows, cols : (2 #E,) int64
         Both directions of every edge of the intrinsic triangulation (an edge may join a vertex
@@ -199,6 +208,7 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
     slack = np.max(L3 - (np.roll(L3, 1, axis=1) + np.roll(L3, 2, axis=1)) + delta)
     if mollify_factor > 0 and slack > 0:
         le = le + slack
+    touched = np.zeros(len(fv), dtype=bool)
     for _ in range(max_rounds):
         cot, area = _corner_cotangents(fe, le)
         cf = cot.ravel()
@@ -206,9 +216,12 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
         cand = np.flatnonzero(w < -FLIP_EPS)
         if len(cand) == 0:
             break
-        if not _flip_round(cand, w, fv, fe, eh, le):
+        if not _flip_round(cand, w, fv, fe, eh, le, touched):
             return None
     else:
+        return None
+    near_tie = (w < TIE_WEIGHT) & (touched[eh[:, 0] // 3] | touched[eh[:, 1] // 3])
+    if near_tie.any():
         return None
     e_from = fv[eh[:, 0] // 3, (eh[:, 0] % 3 + 1) % 3]
     e_to = fv[eh[:, 0] // 3, (eh[:, 0] % 3 + 2) % 3]
@@ -217,7 +230,7 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
 
 
 def _flip_round(cand: np.ndarray, w: np.ndarray, fv: np.ndarray, fe: np.ndarray, eh: np.ndarray,
-                le: np.ndarray) -> bool:
+                le: np.ndarray, touched: np.ndarray) -> bool:
     """Flip, in place, the candidate edges that carry the most negative weight of both their faces.
 
     Those share no face, so their flips are independent; the most negative one of all is always
@@ -262,6 +275,7 @@ def _flip_round(cand: np.ndarray, w: np.ndarray, fv: np.ndarray, fe: np.ndarray,
     col = (eh[moved, 0] != old).astype(np.int64)
     eh[moved, col] = new
     eh[e, 0], eh[e, 1] = 3 * f1 + 1, 3 * f2 + 1
+    touched[f1] = touched[f2] = True
     fv[f1] = np.stack([a, p, b], axis=1)
     fv[f2] = np.stack([b, q, a], axis=1)
     fe[f1] = np.stack([e_pb, e, e_ap], axis=1)
