@@ -309,3 +309,64 @@ def test_mesh_quality_tables_feed_smooth_surface_unchanged():
     alone, _ = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
     shared, _ = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1), geometry=tables)
     assert np.array_equal(alone.fields["z"], shared.fields["z"])
+
+
+def _angle_reference(V, F):
+    """needle_faces, max_angle_deg and nondelaunay_edges from every corner angle (atan2(2A, dot)), the
+    definitions of mesh_report written out in full: what operator_diagnostics' cotangent prefilters
+    must reproduce exactly."""
+    from meshlevel.diagnostics import DEGENERATE_REL_AREA, DELAUNAY_TOL_RAD, NEEDLE_EDGE_RATIO, NEEDLE_MIN_ANGLE_DEG
+    from meshlevel.explicit.massmatrix import corner_geometry
+
+    area, _, l2, dots = corner_geometry(V, F)
+    lens = np.sqrt(l2)
+    rep = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    ok = ~rep & (area > DEGENERATE_REL_AREA * lens.mean() ** 2)
+    ang = np.arctan2(2.0 * area[:, None], dots)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = lens.max(axis=1) / lens.min(axis=1)
+    needle = ok & ((ratio > NEEDLE_EDGE_RATIO) | (ang.min(axis=1) < np.deg2rad(NEEDLE_MIN_ANGLE_DEG)))
+    _, fe = edges_unique(F, len(V))
+    per = np.bincount(fe.ravel())
+    total = np.bincount(fe.ravel(), weights=np.where(ok[:, None], ang, 0.0).ravel(), minlength=len(per))
+    limit = np.where(per == 1, 0.5 * np.pi, np.pi) + DELAUNAY_TOL_RAD
+    return {"needle_faces": int(needle.sum()), "max_angle_deg": float(np.degrees(ang.max(axis=1)[ok].max())),
+            "nondelaunay_edges": int(np.count_nonzero((per <= 2) & (total > limit)))}
+
+
+def test_operator_diagnostics_prefilters_equal_the_angles():
+    """The cotangent prefilters of operator_diagnostics give the counts of all the angles, exactly, on
+    meshes with obtuse pairs, right angles (grids: cyclic quads, angle sums pi to rounding), boundaries,
+    needles below 5 degrees, a zero-area and a repeated-vertex face, and non-manifold edges."""
+    import os
+    import sys
+
+    from meshlevel.diagnostics import operator_diagnostics
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+    import bench_operators as B
+
+    rng = np.random.default_rng(3)
+    V, F = icosphere(4)
+    noisy = V + 0.01 * rng.standard_normal(V.shape)
+    Vd = np.vstack([V, V[F[0]].mean(axis=0)])                          # a zero-area face on an edge's midpoint
+    Fd = np.vstack([F, [[F[0, 0], F[0, 1], len(V)], [F[1, 0], F[1, 0], F[1, 1]]]])
+    gv, gf = grid(12, 9)
+    cases = {
+        "noisy icosphere": (noisy, F),
+        "noisy icosphere with a hole": (noisy, F[40:]),
+        "degenerate and repeated faces": (Vd, Fd),
+        "grid (right angles)": (gv, gf),
+        "grid, jittered": (gv + 0.02 * rng.standard_normal(gv.shape) * [1, 1, 0], gf),
+        "needles": (gv * [30.0, 1.0, 1.0], gf),
+        "annulus": annulus(),
+        "caps": B.split_near_edge(),
+        "T-junctions": B.split_near_edge(hanging=True),
+        "pulled": B.pulled(),
+        "lat-long": B.latlong(),
+    }
+    for name, (V_, F_) in cases.items():
+        got, ref = operator_diagnostics(V_, F_), _angle_reference(V_, F_)
+        assert {k: got[k] for k in ref} == ref, name
+    assert _angle_reference(*cases["caps"])["nondelaunay_edges"] > 0
+    assert _angle_reference(*cases["needles"])["needle_faces"] > 0
