@@ -13,6 +13,11 @@ Cases (targets from the issue):
   to t = 2.  Under 3 s whole process (no baseline: wb_command has no such
   flow; r against wb_command's heat result is shown for information, since
   beta = 0.1 is close to heat on this field).
+* ``GIfTI start-up``: what reading and writing GIfTI through nibabel adds to a
+  single-file run (batch runs pay the import once): a Python that imports
+  numpy, nibabel and meshlevel.io and reads the case's surface and data and
+  writes the data (as ``smooth`` does), against one that imports numpy alone.
+  Information only (no target); the difference is printed in the notes.
 
 Timings are whole processes, best (and median) of N interleaved repeats.
 """
@@ -21,6 +26,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 import _common as C
 
@@ -161,6 +167,32 @@ def case_ico7_beltrami(wb, ml, repeats, files) -> dict:
                     beta=BETA, time=T_ICO, **extra)
 
 
+_GIFTI_RUN = """
+import sys
+import numpy
+import nibabel
+from meshlevel.io.gifti import read_gifti_data, read_gifti_surface, write_gifti_data
+s = read_gifti_surface(sys.argv[1])
+write_gifti_data(read_gifti_data(sys.argv[2]), sys.argv[3])
+"""
+
+
+def case_gifti_startup(name: str, work: str, surf: str, func: str, repeats: int) -> dict:
+    """Whole-process cost of one GIfTI decoder (nibabel) in a run: import, read the surface and the
+    data, write the data, over a bare ``import numpy`` process."""
+    case = f"GIfTI start-up, {name}"
+    what = "python: import numpy + nibabel + meshlevel.io, read surface and data, write data; vs import numpy"
+    out = os.path.join(work, "gifti_startup.func.gii")
+    t = C.time_interleaved({"ours": [sys.executable, "-c", _GIFTI_RUN, surf, func, out],
+                            "baseline": [sys.executable, "-c", "import numpy"]}, repeats, cwd=work)
+    ours, base = t["ours"], t["baseline"]
+    C.remove(out)
+    return C.result(case, what=what, ours=ours, baseline=base, target="information", passed=None,
+                    notes=(f"GIfTI costs {ours.best - base.best:.3f} s (best), "
+                           f"{ours.median - base.median:.3f} s (median) per run"),
+                    gifti_cost_best_s=ours.best - base.best, gifti_cost_median_s=ours.median - base.median)
+
+
 def run(repeats: int = C.REPEATS) -> list[dict]:
     """Run every explicit-backend case; one result record each (see _common.result)."""
     ml = C.meshlevel_exe()
@@ -169,4 +201,8 @@ def run(repeats: int = C.REPEATS) -> list[dict]:
     files = prepare_ico7(C.work_dir("ico7"))
     rows.append(case_ico7_heat(wb, ml, repeats, files))
     rows.append(case_ico7_beltrami(wb, ml, repeats, files))
+    fs = C.work_dir("fsaverage5")
+    if os.path.exists(os.path.join(fs, "sulc.func.gii")):
+        rows.append(case_gifti_startup("fsaverage5", fs, "pial.surf.gii", "sulc.func.gii", repeats))
+    rows.append(case_gifti_startup("ico7", C.work_dir("ico7"), *(os.path.basename(f) for f in files), repeats))
     return rows

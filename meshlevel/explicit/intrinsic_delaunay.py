@@ -307,9 +307,12 @@ def heat_operator(L, mass: np.ndarray):
         rows, cols, w = L
         n = len(mass)
         diag = np.bincount(rows, weights=w, minlength=n)
-        # −M⁻¹ (diag(Σ w) − W): off-diagonal +w / m_i, diagonal −Σ w / m_i
-        return HeatOperator(np.concatenate([np.arange(n), rows]), np.concatenate([np.arange(n), cols]),
-                            np.concatenate([-diag * inv, w * inv[rows]]), n)
+        # −M⁻¹ (diag(Σ w) − W): off-diagonal +w / m_i, diagonal −Σ w / m_i; rows sorted once here,
+        # so that neither A nor abs(A) sorts them again for the compiled product
+        r = np.concatenate([np.arange(n), rows])
+        order = np.argsort(r, kind="stable")
+        return HeatOperator(r[order], np.concatenate([np.arange(n), cols])[order],
+                            np.concatenate([-diag * inv, w * inv[rows]])[order], n)
     import scipy.sparse as sp
 
     return (-(sp.diags(inv) @ L)).tocsr()
