@@ -22,7 +22,7 @@ from meshlevel.backend_choice import (
     mesh_quality,
 )
 from meshlevel.diagnostics import format_report, mesh_report
-from meshlevel.errors import UsageError
+from meshlevel.errors import DataError, UsageError
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import icosphere, torus
@@ -225,6 +225,8 @@ def test_intrinsic_delaunay_numpy_flips_decline():
     assert intrinsic_delaunay_weights(V, flipped) is None                # one face turned over
     V2, F2 = B.split_near_edge(hanging=True)
     assert intrinsic_delaunay_weights(V2, F2) is None                    # T-junctions: boundary edges
+    with pytest.raises(DataError, match="outside"):
+        intrinsic_delaunay_weights(V, F + 1)
 
 
 def test_kite_flip_in_numpy():

@@ -169,6 +169,11 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
     max_rounds : int
         Rounds of independent flips before giving up (None is returned).
 
+    Raises
+    ------
+    DataError
+        A face refers to a vertex that does not exist.
+
     Returns
     -------
     None when the mesh is not closed, consistently oriented and edge-manifold, when some
@@ -193,6 +198,8 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
     v = np.asarray(vertices, dtype=np.float64)
     fv = np.array(faces, dtype=np.int64).reshape(-1, 3)
     n = len(v)
+    if fv.size and (fv.min() < 0 or fv.max() >= n):
+        raise DataError(f"faces refer to vertices outside 0..{n - 1}")
     tables = _closed_manifold_edges(fv, n)
     if tables is None:
         return None
