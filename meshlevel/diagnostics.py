@@ -813,8 +813,13 @@ def operator_diagnostics(vertices: np.ndarray, faces: np.ndarray, geometry=None,
         first = np.cumsum(per_edge) - per_edge
         two = np.flatnonzero(per_edge == 2)
         h1, h2, hb = order[first[two]], order[first[two] + 1], order[first[boundary]]
-    he_start = f[:, [1, 2, 0]].ravel()
-    same_dir = he_start[h1] == he_start[h2]
+    # whether half-edge 3 f + k runs from its edge's larger vertex: two that agree traverse the edge
+    # the same way (one byte per half-edge where the start vertices would take eight)
+    down = np.empty(f.shape, dtype=bool)
+    for k in range(3):
+        np.greater(f[:, (k + 1) % 3], f[:, (k + 2) % 3], out=down[:, k])
+    down = down.ravel()
+    same_dir = down[h1] == down[h2]
     nondelaunay = _nondelaunay_count(area, cot_ok, dots, h1, h2, hb)
     b_edges = edges[boundary]
     if len(b_edges):
