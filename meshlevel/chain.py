@@ -71,7 +71,7 @@ def smooth_surface_implicit(
     """
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
-    from .implicit.closest_point import interpolation_matrix
+    from .implicit.sheets import vertex_interpolation_matrix
     from .smooth import field_stats, prepare_mesh
     from .smooth_levelset import smooth_levelset
 
@@ -86,7 +86,8 @@ def smooth_surface_implicit(
                                  vertices=mesh.vertices, faces=mesh.faces, progress=progress)
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()
-    W = interpolation_matrix(ls, surface.vertices, order=3)
+    # read back on each vertex's own sheet only: a vertex on one bank of a narrow sulcus never reads the other's voxels
+    W = vertex_interpolation_matrix(ls, surface.vertices, mesh.faces)
     out = surface.copy()
     roundtrip = {}
     for name in names:

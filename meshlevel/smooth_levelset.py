@@ -138,6 +138,7 @@ def smooth_levelset(
     """
     from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
     from .implicit.projection import projection_discretization
+    from .implicit.sheets import Sheets, cut_discretization, sheet_cuts
     from .implicit.stencil import orthogonal_axes
 
     t0 = _time.perf_counter()
@@ -169,6 +170,9 @@ def smooth_levelset(
                     )
                 cp[off] = closest_points(ls, vertices, faces, rows=np.flatnonzero(off))
                 cp_fixed = int(off.sum())
+    # sheets: with the mesh, no stencil connects voxels whose closest triangles are far apart along it
+    sheets = (Sheets(vertices, faces, ls.h) if vertices is not None and faces is not None
+              and ls.closest_face is not None else None)
     t_ops = _time.perf_counter() - t_ops
 
     out = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, dict(ls.fields), dict(ls.kinds),
@@ -183,7 +187,12 @@ def smooth_levelset(
 
         def run(data: np.ndarray, fl: Flow, renorm: bool):
             if scheme == "projection":
-                prob = Problem(projection_discretization(ls), fl)
+                disc = projection_discretization(ls)
+                if sheets is not None:
+                    cuts = sheet_cuts(ls, sheets)
+                    cut_edges[0] = int(cuts[0].size)
+                    disc = cut_discretization(disc, *cuts)
+                prob = Problem(disc, fl)
                 return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
                                  progress=progress)
             integrator, steps, dt = timing.integrator, timing.steps, timing.dt
@@ -195,10 +204,12 @@ def smooth_levelset(
                                                    "an {fwhm} (not {steps} or {dt}), and a grid with orthogonal axes")
             use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
             reach = 1 if use_cheb or timing.order == 1 else 2
-            # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would
-            # carry data from bank to bank: the series cuts the ridge's stencil edges; stepped integration,
-            # re-extended after every step, does not need the cut and is less accurate with it
-            prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb)
+            # with the mesh, every integrator runs on operators cut between sheets (implicit.sheets); without
+            # it, one series with no re-extension in between would carry data from bank to bank through the
+            # 3-D stencil across a sulcus's ridge: the series cuts the ridge's stencil edges (stepped
+            # integration, re-extended after every step, is less accurate with that cut)
+            prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb,
+                                       sheets=sheets)
             for w in prob.warnings:
                 if w not in warnings:
                     warnings.append(w)
@@ -229,6 +240,9 @@ def smooth_levelset(
                            if scheme == "closest-point" else None),
         "closest_points_from_mesh_on_ridges": cp_fixed,
         "stencil_edges_cut_between_sheets": cut_edges[0],
+        "sheets": ({"decided_by": "closest triangles along the mesh", "rings": sheets.rings}
+                   if sheets is not None else
+                   {"decided_by": "ridges of ψ (no mesh)" if scheme == "closest-point" else None}),
         "flow": flow.describe(),
         "band_voxels": ls.n_band,
         "grid": list(ls.shape),

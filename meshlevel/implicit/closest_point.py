@@ -132,6 +132,7 @@ from ..levelset import LevelSet
 from . import stencil
 from .band import band_normals, forward_discretization
 from .band_index import axis_neighbors, find_positions, position_map
+from .sheets import SheetExtension, Sheets, cut_discretization, interface_mask, sheet_cuts
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 _stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; stencil.KERNELS decides its use
@@ -333,12 +334,13 @@ class ClosestPointProblem(Problem):
     laplacian = None
     extension = None
     _band = None  # the level set, for a flat discretization built on first use
+    sheet_cuts = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))  # sheets.sheet_cuts: no flux there
 
     @property
     def disc(self):  # type: ignore[override]
         # heat on the 7-point Laplacian never needs D: built on first use
         if self._disc is None and self._band is not None:
-            self._disc = flat_discretization(self._band)
+            self._disc = cut_discretization(flat_discretization(self._band), *self.sheet_cuts)
         return self._disc
 
     @disc.setter
@@ -396,12 +398,16 @@ class ClosestPointProblem(Problem):
             rows_e = np.flatnonzero(need).astype(np.int32)
             work: dict = {}
 
+            patch = E.apply_patch if isinstance(E, SheetExtension) else None
+
             def recurrence(v, v_prev, out, ck, alpha):
                 C = 1 if v.ndim == 1 else v.shape[1]
                 W = work.get(C)
                 if W is None:
                     W = work[C] = np.zeros(v.shape)
                 _stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
+                if patch is not None:  # the rows that read only their own sheet (sheets.SheetExtension)
+                    patch(v.reshape(v.shape[0], -1), W.reshape(W.shape[0], -1))
                 _stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
@@ -411,7 +417,8 @@ class ClosestPointProblem(Problem):
     def rhs(self, U: np.ndarray) -> np.ndarray:
         if self.laplacian is not None and self.flow.linear:
             return self.laplacian @ U
-        if self.laplacian is not None and not getattr(self, "cut_edges", 0) and U.shape[1] == 1:
+        if self.laplacian is not None and (not getattr(self, "cut_edges", 0) or self.sheet_cuts[0].size) \
+                and U.shape[1] == 1:
             # scalar nonlinear flows on the neighbour table: the flat discretization's numbers, a
             # quarter of its memory traffic (its stencils are the same for every voxel)
             code = self.flow.kernel_code()
@@ -488,6 +495,7 @@ def cpm_problem(
     reach: int = 2,
     strict_reach: bool = True,
     cut_folds: bool = False,
+    sheets: Sheets | None = None,
 ) -> tuple[ClosestPointProblem, Callable[[np.ndarray], np.ndarray]]:
     """The Closest Point Method as a Problem for the shared integrator, and its re-extension.
 
@@ -507,6 +515,16 @@ def cpm_problem(
         within that reach must be band voxels, or the no-flux band edge
         leaks into the result; 0 skips the check (semi-implicit steps reach
         everywhere anyway, with an effect that decays like e^{−d²/4dt}).
+
+    cut_folds : bool
+        Without ``sheets``: cut the Laplacian's edges across ridges of ψ
+        (Laplacian7.cut_between_sheets; for the one-series heat scheme).
+    sheets : sheets.Sheets or None
+        The mesh's sheet decision (needs ``ls.closest_face``): the Laplacian,
+        the flat discretization and the extension E then never connect
+        voxels of two sheets (sheets.sheet_cuts, sheets.SheetExtension);
+        ``problem.sheet_cuts`` holds the cut edges, ``problem.cut_edges``
+        their number. Without any cut the operators are the uncut ones.
 
     Returns
     -------
@@ -530,7 +548,17 @@ def cpm_problem(
     flow = Flow("heat") if flow is None else flow
     if cp is None:
         cp = closest_points(ls, vertices, faces)
-    E = TricubicExtension(ls, cp) if order == 3 else extension_matrix(ls, cp, order)
+    cuts = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))
+    if sheets is not None:
+        if ls.closest_face is None:
+            raise DataError("sheets need the level set's closest triangles (closest_face)")
+        if order != 3:
+            raise UsageError("sheets: the sheet-aware extension is tricubic (order 3)")
+        cuts = sheet_cuts(ls, sheets)
+    if cuts[0].size:
+        E = SheetExtension(ls, cp, sheets, interface_mask(ls, *cuts))
+    else:
+        E = TricubicExtension(ls, cp) if order == 3 else extension_matrix(ls, cp, order)
     warnings: list[str] = []
     if reach > 0:
         if order == 3:
@@ -562,11 +590,14 @@ def cpm_problem(
     problem = ClosestPointProblem(None, flow)
     problem._band = ls
     problem.extension = E
+    problem.sheet_cuts = cuts
     problem.laplacian = Laplacian7.of(ls)
+    if problem.laplacian is not None and cuts[0].size:
+        problem.laplacian.cut_edges(ls, *cuts)
     if problem.laplacian is None or not flow.linear:
-        problem.disc = flat_discretization(ls)
-    problem.cut_edges = 0
-    if cut_folds and problem.laplacian is not None:
+        problem.disc = cut_discretization(flat_discretization(ls), *cuts)
+    problem.cut_edges = int(cuts[0].size)
+    if sheets is None and cut_folds and problem.laplacian is not None:
         problem.cut_edges = problem.laplacian.cut_between_sheets(band_normals(ls), cp, FOLD_CUT * ls.h)
     problem.warnings = warnings
 

@@ -290,6 +290,13 @@ class Laplacian7:
         nb[:, 1::2] = minus
         return cls(nb, 1.0 / np.diag(G))
 
+    def cut_edges(self, ls: LevelSet, pos: np.ndarray, axis: np.ndarray) -> None:
+        """Remove the edges (pos, +axis neighbour) in both directions (sheets.sheet_cuts' edges)."""
+        a = axis.astype(np.int64)
+        other = self.neighbors[pos, 2 * a].astype(np.int64)
+        self.neighbors[pos, 2 * a] = -1
+        self.neighbors[other, 2 * a + 1] = -1
+
     def cut_between_sheets(self, normals: np.ndarray, cp: np.ndarray, gap: float) -> int:
         """Drop the edges between neighbours that belong to two sheets of a folded surface.
 

@@ -1,0 +1,477 @@
+"""Sheets of a folded surface in a narrow band: which band voxels may exchange data.
+
+Sheets(vertices, faces, h) -> the sheet decision
+    ``same(f, g)``: whether triangles f and g lie on one sheet of the
+    surface, i.e. within a few rings of each other along the mesh
+    (decided by the surface, never by 3-D distance).
+sheet_cuts(ls, sheets) -> (pos (#C,) int64, axis (#C,) int8)
+    The 6-neighbour band edges (pos, its +axis neighbour) whose voxels'
+    closest triangles lie on two sheets: the 3-D stencils must not use them.
+sheet_rows(ls, starts, weights, rows_face, sheets, interface) -> (rows, patch)
+    Tricubic interpolation rows (tricubic_runs form) that read voxels of
+    another sheet than their own, reweighted to read only their own sheet's
+    voxels: ``patch`` (#R by #B, CSR) replaces those rows.
+SheetExtension(ls, cp, sheets)
+    The closest-point extension E of stencil.TricubicExtension, with the
+    rows of sheet_rows patched: ``E @ U`` never reads across a gap.
+cut_discretization(disc, pos, axis) -> disc
+    A forward-difference band discretization (flat or projected) without
+    the cut edges.
+sheet_interpolation_matrix(ls, points, point_faces, sheets) -> CSR (#P by #B)
+    stencil/closest_point tricubic interpolation at world points lying on
+    known triangles (mesh vertices), reading only voxels of their sheet.
+vertex_interpolation_matrix(ls, vertices, faces) -> CSR (#V by #B)
+    The same at a mesh's vertices (what the chain samples back with).
+
+Why: where two sheets of a surface (the banks of a sulcus, the strands of a
+knot) come closer than the band is wide, a 3-D stencil connects voxels whose
+closest points are far apart along the surface, and heat crosses the gap
+(Cheung, Ling & Ruuth 2015 discuss the same failure for meshless
+closest-point discretizations of folded surfaces). Each band voxel knows its
+closest triangle (``ls.closest_face``); two voxels belong to one sheet when
+their closest triangles are within SHEET_RADIUS voxel sizes of each other
+along the mesh, measured in rings of the vertex-sharing face adjacency
+(K = ⌈SHEET_RADIUS h / ē⌉ rings, ē the median edge length: between about
+0.5 and 2 × SHEET_RADIUS h of geodesic distance). The stencils of the
+Closest Point Method span at most 2√3 h ≈ 3.5 h around a closest point, so
+the closest points of voxels of one sheet in one stencil are well within
+that radius, while the two banks of a gap are as far apart along the
+surface as the gap is deep on both sides.
+
+How the band is cut (option (b) of the two measured in tests/test_sheets.py):
+the 7-point Laplacian loses its edges between voxels of two sheets (no flux
+across the medial surface between them), and an interpolation row keeps only
+the voxels of its own sheet, its weights renormalised to sum to one. Where
+too little of a tricubic stencil remains (kept weights summing below
+MIN_KEPT_WEIGHT, or a renormalised weight above MAX_WEIGHT) the row falls
+back to trilinear weights on the kept voxels of the central cell, then to
+the nearest kept voxel, then to the voxel itself.
+
+Cost: only pairs whose closest triangles' normals are not aligned
+(n_f · n_g < ALIGNED) are tested along the mesh: two sheets facing each
+other across a gap have opposed normals, a smooth sheet within a stencil has
+aligned ones. Without any such pair (a sphere, say) nothing is cut and the
+operators are exactly the uncut ones.
+
+Known bugs: a voxel between two banks belongs to the sheet of its closest
+triangle only: the other sheet loses it (one value per voxel; the band of
+the other sheet is thinner there and its interpolation one-sided). Where the
+walls touch (gap below a voxel) a sheet may keep no voxel of a stencil and
+falls back to first order there. Level sets without their mesh
+(``closest_face`` and the mesh absent) cannot be cut by sheets: the callers
+keep their former behaviour (smooth_levelset: the ridge cut of
+Laplacian7.cut_between_sheets for heat series).
+
+References
+----------
+.. [1] K. C. Cheung, L. Ling and S. J. Ruuth, "A localized meshless method
+   for diffusion on folded surfaces", J. Comput. Phys. 297, 194-206, 2015.
+.. [2] S. J. Ruuth and B. Merriman, "A simple embedding method for solving
+   partial differential equations on surfaces", J. Comput. Phys. 227(3),
+   1943-1961, 2008.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..discretization import Discretization
+from ..errors import DataError
+from ..levelset import LevelSet
+from . import stencil
+from .band_index import axis_neighbors
+from .stencil import TricubicExtension
+
+__all__ = ["SHEET_RADIUS", "ALIGNED", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
+           "sheet_rows", "SheetExtension", "cut_discretization",
+           "sheet_interpolation_matrix", "vertex_interpolation_matrix"]
+
+SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh
+ALIGNED = 0.5        # closest triangles with n_f · n_g ≥ this are on one sheet without a test along the mesh
+MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of its weight
+MAX_WEIGHT = 1.5     # and no weight above this after renormalisation (else the trilinear fallback)
+MAX_RINGS = 64       # bound on the ring count (a mesh far finer than the grid)
+_CHUNK = 1 << 16
+
+
+class Sheets:
+    """The sheet decision of a mesh at voxel size h: ``same(f, g)`` for triangle index arrays.
+
+    Parameters
+    ----------
+    vertices : #V by 3 float
+    faces : #F by 3 int
+    h : float > 0, the voxel size (world units)
+    radius : float, SHEET_RADIUS: the geodesic radius of one sheet, in voxel sizes
+
+    Attributes
+    ----------
+    normals : #F by 3 unit face normals (zero for degenerate triangles)
+    rings : int, K (module header)
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(3)
+    >>> s = Sheets(V, F, h=0.05)
+    >>> bool(s.same(np.array([0]), np.array([0]))[0])
+    True
+    """
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, h: float, radius: float = SHEET_RADIUS) -> None:
+        V = np.asarray(vertices, dtype=np.float64)
+        F = np.asarray(faces, dtype=np.int64)
+        if F.ndim != 2 or F.shape[1] != 3 or (F.size and (F.min() < 0 or F.max() >= V.shape[0])):
+            raise DataError("sheets: faces must be #F by 3 indices into the vertices")
+        self.vertices, self.faces = V, F
+        n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+        ln = np.linalg.norm(n, axis=1)
+        self.normals = n / np.where(ln > 0, ln, 1.0)[:, None]
+        edges = np.linalg.norm(V[F] - V[np.roll(F, 1, axis=1)], axis=2)
+        e = float(np.median(edges)) if edges.size else 1.0
+        self.rings = int(min(MAX_RINGS, max(1, math.ceil(radius * h / max(e, 1e-300)))))
+        self._adjacency = None
+
+    def adjacency(self):
+        """#F by #F CSR of the faces sharing a vertex (self included), built on first use."""
+        if self._adjacency is None:
+            nF, nV = self.faces.shape[0], self.vertices.shape[0]
+            M = sp.csr_matrix((np.ones(3 * nF, dtype=np.int8), (np.repeat(np.arange(nF), 3), self.faces.ravel())),
+                              shape=(nF, nV))
+            A = (M @ M.T).tocsr()
+            A.data[:] = 1
+            self._adjacency = A
+        return self._adjacency
+
+    def within_rings(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Whether g[i] lies within ``rings`` rings of f[i] (vectorized breadth-first growth from the unique f)."""
+        f = np.asarray(f, dtype=np.int64)
+        g = np.asarray(g, dtype=np.int64)
+        if f.size == 0:
+            return np.zeros(0, dtype=bool)
+        src, row = np.unique(f, return_inverse=True)
+        A = self.adjacency()
+        nF = A.shape[0]
+        S = sp.csr_matrix((np.ones(src.size, dtype=np.int8), (np.arange(src.size), src)), shape=(src.size, nF))
+        for _ in range(self.rings):
+            S = S @ A
+            S.data[:] = 1
+        S.sort_indices()
+        # membership of (row, g) among S's nonzeros: one sorted key array, one binary search
+        keys = np.repeat(np.arange(src.size, dtype=np.int64), np.diff(S.indptr)) * nF + S.indices
+        q = row.astype(np.int64) * nF + g
+        pos = np.minimum(np.searchsorted(keys, q), keys.size - 1)
+        return keys[pos] == q
+
+    def same(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """(#P,) bool: triangles f[i] and g[i] lie on one sheet (module header)."""
+        f = np.asarray(f, dtype=np.int64)
+        g = np.asarray(g, dtype=np.int64)
+        out = f == g
+        rest = np.flatnonzero(~out)
+        if rest.size:
+            d = np.einsum("pd,pd->p", self.normals[f[rest]], self.normals[g[rest]])
+            out[rest[d >= ALIGNED]] = True
+            t = rest[d < ALIGNED]
+            if t.size:
+                out[t] = self.within_rings(f[t], g[t])
+        return out
+
+
+def sheet_cuts(ls: LevelSet, sheets: Sheets) -> tuple[np.ndarray, np.ndarray]:
+    """6-neighbour band edges between two sheets.
+
+    Parameters
+    ----------
+    ls : LevelSet with ``closest_face`` (#B,)
+    sheets : Sheets of the mesh the level set was built from
+
+    Returns
+    -------
+    pos : (#C,) int64, band positions b
+    axis : (#C,) int8, the edge is (b, +axis neighbour of b)
+    """
+    face = np.asarray(ls.closest_face, dtype=np.int64)
+    plus = axis_neighbors(ls, +1)
+    out_p, out_a = [], []
+    for a in range(3):
+        k = plus[:, a]
+        has = np.flatnonzero(k >= 0)
+        fi, fj = face[has], face[k[has]]
+        cand = fi != fj
+        b = has[cand]
+        diff = ~sheets.same(fi[cand], fj[cand])
+        out_p.append(b[diff])
+        out_a.append(np.full(int(diff.sum()), a, dtype=np.int8))
+    return np.concatenate(out_p).astype(np.int64), np.concatenate(out_a)
+
+
+def interface_mask(ls: LevelSet, pos: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(#B,) bool: the voxels at either end of the cut edges (sheet_cuts)."""
+    plus = axis_neighbors(ls, +1)
+    m = np.zeros(ls.n_band, dtype=bool)
+    m[pos] = True
+    m[plus[pos, axis.astype(np.int64)]] = True
+    return m
+
+
+def _tensor(weights: np.ndarray) -> np.ndarray:
+    """(#R, 64) tricubic weights wx[a] wy[b] wz[c] in run order (4a + b, then c) from (#R, 12)."""
+    wx, wy, wz = weights[:, 0:4], weights[:, 4:8], weights[:, 8:12]
+    return np.einsum("pa,pb,pc->pabc", wx, wy, wz).reshape(-1, 64)
+
+
+def _reweight(w: np.ndarray, keep: np.ndarray, frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Renormalised weights on the kept voxels of each row, with the fallbacks of the module header.
+
+    Returns (weights (#R, 64), alone (#R,) bool: rows that kept no stencil voxel at all,
+    n_fallback: rows that left tricubic interpolation).
+    """
+    kw = np.where(keep, w, 0.0)
+    s = kw.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = kw / s[:, None]
+    ok = (s >= MIN_KEPT_WEIGHT) & (np.abs(out).max(axis=1) <= MAX_WEIGHT)
+    out[~ok] = 0.0
+    bad = np.flatnonzero(~ok)
+    alone = np.zeros(w.shape[0], dtype=bool)
+    if bad.size:
+        # trilinear on the central cell (stencil nodes 0 and 1 of −1..2 are indices 1 and 2)
+        fr = frac[bad]
+        lin = [np.stack([np.zeros_like(fr[:, d]), 1.0 - fr[:, d], fr[:, d], np.zeros_like(fr[:, d])], axis=1)
+               for d in range(3)]
+        tl = np.einsum("pa,pb,pc->pabc", lin[0], lin[1], lin[2]).reshape(-1, 64)
+        tl = np.where(keep[bad], tl, 0.0)
+        s2 = tl.sum(axis=1)
+        good = s2 > 1e-12
+        out[bad[good]] = tl[good] / s2[good, None]
+        rest = bad[~good]
+        if rest.size:
+            # nearest kept stencil voxel to the point (index-space distance)
+            off = np.arange(-1, 3, dtype=np.float64)
+            gx, gy, gz = np.meshgrid(off, off, off, indexing="ij")
+            nodes = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)  # (64, 3) in run order
+            d2 = ((nodes[None, :, :] - frac[rest][:, None, :]) ** 2).sum(axis=2)
+            d2 = np.where(keep[rest], d2, np.inf)
+            j = np.argmin(d2, axis=1)
+            has = np.isfinite(d2[np.arange(rest.size), j])
+            out[rest[has], j[has]] = 1.0
+            alone[rest[~has]] = True
+    return out, alone, int(bad.size)
+
+
+def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.ndarray, row_face: np.ndarray,
+               sheets: Sheets, interface: np.ndarray, self_pos: np.ndarray | None = None):
+    """Interpolation rows that read another sheet's voxels, reweighted to read only their own sheet.
+
+    Parameters
+    ----------
+    ls : LevelSet with ``closest_face``
+    starts, frac, weights : (#P, 16) int32, (#P, 3), (#P, 12): stencil.tricubic_runs(..., with_weights=True)
+    row_face : (#P,) int, the triangle each point lies on (its sheet)
+    sheets : Sheets
+    interface : (#B,) bool, interface_mask: only rows whose stencil holds such a voxel are examined
+    self_pos : (#P,) int or None, the band position of each row's own voxel (the last fallback);
+        None: a row that keeps no voxel keeps its tricubic weights (points off the band)
+
+    Returns
+    -------
+    rows : (#R,) int64, the rows that changed
+    patch : CSR (#R by #B), their new weights
+    n_fallback : int, rows that left tricubic interpolation (module header)
+    """
+    face = np.asarray(ls.closest_face, dtype=np.int64)
+    cs = np.concatenate([[0], np.cumsum(interface, dtype=np.int64)])
+    P = starts.shape[0]
+    rows_all, cols_all, data_all = [], [], []
+    fallback = 0
+    for lo in range(0, P, _CHUNK):
+        st = starts[lo:lo + _CHUNK].astype(np.int64)
+        hit = np.flatnonzero(((cs[st + 4] - cs[st]) > 0).any(axis=1))
+        if hit.size == 0:
+            continue
+        pos = (st[hit][:, :, None] + np.arange(4)).reshape(-1, 64)
+        rf = np.asarray(row_face[lo + hit], dtype=np.int64)
+        keep = sheets.same(np.repeat(rf, 64), face[pos].ravel()).reshape(-1, 64)
+        cut = ~keep.all(axis=1)
+        if not cut.any():
+            continue
+        hit, pos, keep = hit[cut], pos[cut], keep[cut]
+        w = _tensor(weights[lo + hit])
+        nw, alone, nf = _reweight(w, keep, frac[lo + hit])
+        fallback += nf
+        if alone.any():
+            if self_pos is not None:
+                r = np.flatnonzero(alone)
+                pos[r] = np.asarray(self_pos)[lo + hit[r]][:, None]
+                nw[r] = 0.0
+                nw[r, 0] = 1.0
+            else:
+                nw[alone] = w[alone]
+        rows_all.append(lo + hit)
+        cols_all.append(pos)
+        data_all.append(nw)
+    if not rows_all:
+        return np.zeros(0, dtype=np.int64), sp.csr_matrix((0, ls.n_band)), 0
+    rows = np.concatenate(rows_all)
+    cols = np.concatenate(cols_all)
+    data = np.concatenate(data_all)
+    indptr = np.arange(0, 64 * rows.size + 1, 64, dtype=np.int64)
+    patch = sp.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(rows.size, ls.n_band))
+    patch.sum_duplicates()
+    return rows, patch, fallback
+
+
+class SheetExtension(TricubicExtension):
+    """The closest-point extension whose rows read only voxels of their own sheet (module header).
+
+    ``E @ U`` is TricubicExtension's product with the rows ``patch_rows``
+    replaced by ``patch @ U``; ``used()`` includes the voxels the patch reads.
+
+    Parameters
+    ----------
+    ls : LevelSet with ``closest_face``
+    cp : #B by 3 closest points
+    sheets : Sheets
+    interface : (#B,) bool, interface_mask of sheet_cuts
+    """
+
+    def __init__(self, ls: LevelSet, cp: np.ndarray, sheets: Sheets, interface: np.ndarray) -> None:
+        super().__init__(ls, cp)
+        self.patch_rows, self.patch, self.fallback_rows = sheet_rows(
+            ls, self.starts, self.frac, self.weights, ls.closest_face, sheets, interface,
+            self_pos=np.arange(ls.n_band))
+
+    def used(self) -> np.ndarray:
+        if getattr(self, "_used", None) is not None:
+            return self._used
+        mask = super().used().copy()
+        mask[self.patch.indices] = True
+        mask.setflags(write=False)
+        self._used = mask
+        return mask
+
+    def tocsr(self):
+        if self._csr is None:
+            base = super().tocsr()
+            keep = np.ones(self.shape[0], dtype=bool)
+            keep[self.patch_rows] = False
+            D = sp.diags(keep.astype(np.float64))
+            P = sp.csr_matrix((np.ones(self.patch_rows.size), (self.patch_rows, np.arange(self.patch_rows.size))),
+                              shape=(self.shape[0], self.patch_rows.size))
+            self._csr = (D @ base + P @ self.patch).tocsr()
+        return self._csr
+
+    def apply_patch(self, U: np.ndarray, out: np.ndarray) -> None:
+        """Overwrite the patched rows of ``out`` (= the run form's E @ U) by patch @ U."""
+        if self.patch_rows.size:
+            out[self.patch_rows] = self.patch @ U
+
+    def __matmul__(self, U: np.ndarray) -> np.ndarray:
+        U = np.asarray(U, dtype=np.float64)
+        if not stencil.KERNELS:
+            return self.tocsr() @ U
+        out = super().__matmul__(U)
+        V = U.reshape(U.shape[0], -1)
+        o = out.reshape(out.shape[0], -1)
+        self.apply_patch(V, o)
+        return out
+
+
+def cut_discretization(disc: Discretization, pos: np.ndarray, axis: np.ndarray) -> Discretization:
+    """A forward-difference band discretization with the forward edges (pos, +axis) removed: no flux through them.
+
+    Parameters
+    ----------
+    disc : Discretization of band.forward_discretization (flat or projected; cols (#B, 4): self, +x, +y, +z)
+    pos, axis : (#C,) the edges, as sheets.sheet_cuts returns them
+
+    Returns
+    -------
+    disc, changed in place (its gradient column for each edge zeroed and the
+    row's self column re-balanced so rows still annihilate constants).
+    """
+    if pos.size == 0:
+        return disc
+    a = axis.astype(np.int64)
+    disc.cols[pos, 1 + a] = pos
+    disc.grad[pos, :, 1 + a] = 0.0
+    disc.grad[pos, :, 0] = -disc.grad[pos, :, 1:].sum(axis=2)
+    return disc
+
+
+def sheet_interpolation_matrix(ls: LevelSet, points: np.ndarray, point_faces: np.ndarray, sheets: Sheets,
+                               interface: np.ndarray | None = None):
+    """Tricubic interpolation at points on known triangles, reading only voxels of their sheet.
+
+    Parameters
+    ----------
+    ls : LevelSet with ``closest_face``
+    points : #P by 3 world points (mesh vertices, say)
+    point_faces : (#P,) int, a triangle each point lies on (for a vertex: any incident one)
+    sheets : Sheets
+    interface : (#B,) bool or None; None examines every row
+
+    Returns
+    -------
+    W : CSR (#P by #B), rows summing to one
+
+    Examples
+    --------
+    >>> W = sheet_interpolation_matrix(ls, V, vertex_faces, Sheets(V, F, ls.h))   # doctest: +SKIP
+    """
+    starts, frac, weights = stencil.tricubic_runs(ls, points, with_weights=True)
+    base = stencil.runs_to_csr(starts, frac, ls.n_band)
+    if interface is None:
+        interface = np.ones(ls.n_band, dtype=bool)
+    rows, patch, _ = sheet_rows(ls, starts, frac, weights, point_faces, sheets, interface)
+    if rows.size == 0:
+        return base
+    keep = np.ones(base.shape[0])
+    keep[rows] = 0.0
+    P = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(base.shape[0], rows.size))
+    return (sp.diags(keep) @ base + P @ patch).tocsr()
+
+
+def vertex_interpolation_matrix(ls: LevelSet, vertices: np.ndarray, faces: np.ndarray):
+    """Tricubic interpolation at a mesh's vertices, each reading only voxels of its own sheet.
+
+    Parameters
+    ----------
+    ls : LevelSet built from (vertices, faces) (``closest_face`` indexes ``faces``); without
+        ``closest_face`` the plain interpolation (closest_point.interpolation_matrix's numbers)
+    vertices : #V by 3 float
+    faces : #F by 3 int
+
+    Returns
+    -------
+    W : CSR (#V by #B); a vertex on no triangle reads its plain tricubic stencil
+
+    See also: sheet_interpolation_matrix (the rows), Sheets (the decision).
+
+    Examples
+    --------
+    >>> W = vertex_interpolation_matrix(ls, V, F)   # doctest: +SKIP
+    >>> u_at_vertices = W @ ls.fields["u"]          # doctest: +SKIP
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    if ls.closest_face is None:
+        starts, frac = stencil.tricubic_runs(ls, V)
+        return stencil.runs_to_csr(starts, frac, ls.n_band)
+    sheets = Sheets(V, F, ls.h)
+    cuts = sheet_cuts(ls, sheets)
+    vf = np.full(V.shape[0], -1, dtype=np.int64)
+    vf[F.ravel()] = np.repeat(np.arange(F.shape[0]), 3)  # one incident triangle per vertex
+    inter = interface_mask(ls, *cuts)
+    on = vf >= 0
+    if not on.all():
+        # vertices on no triangle have no sheet: their rows stay plain (no interface voxel is theirs)
+        starts, frac = stencil.tricubic_runs(ls, V)
+        W = stencil.runs_to_csr(starts, frac, ls.n_band).tolil()
+        W[np.flatnonzero(on)] = sheet_interpolation_matrix(ls, V[on], vf[on], sheets, inter)
+        return W.tocsr()
+    return sheet_interpolation_matrix(ls, V, vf, sheets, inter)
