@@ -16,8 +16,9 @@ surface): peak 0.193, strand B 1.4e-136 (7e-136 of the peak; 4e-98 with
 semi-implicit steps) on the level set, 0.0149 (0.105 of the peak) with the
 3-D Gaussian; coarse grid h = 0.06 (gap 8.6 voxels < 2 band widths): 676
 fold voxels, all of them at the three crossings, narrowest gap 0.520,
-voxel size to avoid 0.0472; strand B gets 1.2e-6 (explicit) or 1.1e-3
-(semi-implicit) of the peak on the level set there.
+voxel size to avoid 0.0472; through the band uncut strand B gets ~1e-6 of the
+peak (explicit steps); cut between sheets (implicit.sheets, what
+smooth_levelset does when it has the mesh) nothing measurable crosses.
 """
 
 import math
@@ -31,7 +32,9 @@ from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
 from meshlevel.errors import UsageError
 from meshlevel.flows import Flow
-from meshlevel.implicit.closest_point import interpolation_matrix
+from meshlevel.implicit.closest_point import closest_points, cpm_problem, interpolation_matrix
+from meshlevel.implicit.sheets import vertex_interpolation_matrix
+from meshlevel.integrate import integrate
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.shapes import trefoil_tube
 from meshlevel.smooth_levelset import smooth_levelset
@@ -237,7 +240,16 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
     # medial voxels between the strands ∇ψ nearly vanishes and x − ψ∇ψ/|∇ψ|² lands off the grid.
     # Explicit steps reach 2 voxels per re-extension, so only the contact's edge leaks; each
     # semi-implicit flat step couples the whole band, and leaks ~1000× more.
-    E = interpolation_matrix(ls, V, order=3)
+    # Read back on each vertex's own sheet (implicit.sheets), so what is measured is what the band carries.
+    # Without the sheet cut (cpm_problem with no sheets, as before issue 12) the leak is real; with the
+    # mesh, smooth_levelset cuts the band between the strands and nothing crosses, whatever the integrator.
+    E = vertex_interpolation_matrix(ls, V, F)
+    cp = closest_points(ls, V, F)
+    prob, ext = cpm_problem(ls, Flow("heat"), cp=cp, strict_reach=False)
+    u_uncut, _ = integrate(prob, ext(ls.fields["u"][:, None]), TimeSpec(time=T_HEAT, integrator="explicit"),
+                           project=ext)
+    u = E @ u_uncut[:, 0]
+    uncut = np.abs(u[B]).max() / u.max()
     leak = {}
     for integrator in ("explicit", "semi-implicit"):
         out, _ = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=T_HEAT, integrator=integrator),
@@ -248,8 +260,9 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
           f"{ls.n_band} band voxels: fold voxels {folds['fold_voxels']}, narrowest gap "
           f"{folds['narrowest_gap']:.4g}, voxel size to avoid {folds['voxel_size_to_avoid']:.4g}; "
           f"{cross.size} voxels touch the other strand, all within {at.max():.3f} rad of a crossing; "
-          f"strand B gets {leak['explicit']:.3g} (explicit steps), {leak['semi-implicit']:.3g} (semi-implicit) "
-          f"of the peak\n  warning: {tr['warnings'][-1]}")
+          f"strand B gets {uncut:.3g} of the peak with the band uncut (explicit steps); cut between sheets "
+          f"{leak['explicit']:.3g} (explicit steps), {leak['semi-implicit']:.3g} (semi-implicit)"
+          f"\n  warning: {tr['warnings'][-1]}")
     assert folds["fold_voxels"] > 0
     assert folds["voxel_size_to_avoid"] < ls.h
     assert H_FINE <= folds["voxel_size_to_avoid"]          # the fine grid is what it asks for
@@ -257,4 +270,31 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
     assert any("leak" in w for w in tr["warnings"])
     assert cross.size > 0 and at.max() < 0.3                # the contact is at the crossings, nowhere else
     assert cross.size == folds["fold_voxels"]               # and every fold voxel is on it (none inside the tube)
-    assert leak["explicit"] > 1e-9 and leak["semi-implicit"] > 1e-4   # fine grid: < 1e-90
+    assert uncut > 1e-9                                     # the contact leaks through an uncut band
+    assert leak["explicit"] < 1e-12 and leak["semi-implicit"] < 1e-12   # and not through the cut one
+
+
+def test_must_show_1_ring_source_at_the_default_grid(knot):
+    """Issue 12 must-show 1: a ring of strand A at the crossing set to 1, heat to t = 0.5 on the default
+    grid (no voxel size: h ≈ 0.096, the gap 5.3 voxels, the bands of the strands overlap), what
+    ``--backend implicit`` runs: strand B gets ≤ 1e-9 of the peak (2.9e-4 before the sheet cut)."""
+    from meshlevel.chain import smooth_surface_implicit
+    from meshlevel.smooth import smooth_surface
+
+    V, F, B, tv = knot["V"], knot["F"], knot["B"], knot["t"]
+    ring = np.flatnonzero(np.abs(tv - tv[knot["src"]]) < 1e-12)
+    u = np.zeros(len(V))
+    u[ring] = 1.0
+    s = Surface(V, F, {"u": u})
+    imp, rep = smooth_surface_implicit(s, ["u"], Flow("heat"), TimeSpec(time=0.5), GridSpec())
+    exp, _ = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.5))
+    wi, we = imp.fields["u"], exp.fields["u"]
+    li, le = np.abs(wi[B]).max() / wi.max(), np.abs(we[B]).max() / we.max()
+    sm = rep["smoothing"]
+    print(f"\nmust-show 1: trefoil tube, default grid h = {sm['voxel_size']:.3g} (gap {GAP / sm['voxel_size']:.1f} "
+          f"voxels), {sm['band_voxels']} band voxels, {sm['stencil_edges_cut_between_sheets']} edges cut between "
+          f"sheets; ring source, heat t = 0.5: strand B {li:.3g} of the peak (explicit backend {le:.3g}); "
+          f"peaks {wi.max():.4g} / {we.max():.4g}")
+    assert GAP < 2 * 5 * sm["voxel_size"]                   # the bands do overlap at this grid
+    assert li <= 1e-9
+    assert abs(wi.max() - we.max()) < 0.05 * we.max()

@@ -47,11 +47,12 @@ MIN_KEPT_WEIGHT, or a renormalised weight above MAX_WEIGHT) the row falls
 back to trilinear weights on the kept voxels of the central cell, then to
 the nearest kept voxel, then to the voxel itself.
 
-Cost: only pairs whose closest triangles' normals are not aligned
-(n_f · n_g < ALIGNED) are tested along the mesh: two sheets facing each
-other across a gap have opposed normals, a smooth sheet within a stencil has
-aligned ones. Without any such pair (a sphere, say) nothing is cut and the
-operators are exactly the uncut ones.
+Cost: each distinct pair of closest triangles met by a 6-neighbour edge, or
+by an interpolation row next to a cut edge, is looked up once in the K-ring
+adjacency grown from its first triangle (sparse products). No shortcut by
+normals: the two lips of a sulcus face the same way and are two sheets.
+Without any cut edge (a sphere, say) the operators are exactly the uncut
+ones.
 
 Known bugs: a voxel between two banks belongs to the sheet of its closest
 triangle only: the other sheet loses it (one value per voxel; the band of
@@ -85,12 +86,11 @@ from . import stencil
 from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
-__all__ = ["SHEET_RADIUS", "ALIGNED", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
+__all__ = ["SHEET_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
            "sheet_rows", "SheetExtension", "cut_discretization",
            "sheet_interpolation_matrix", "vertex_interpolation_matrix"]
 
 SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh
-ALIGNED = 0.5        # closest triangles with n_f · n_g ≥ this are on one sheet without a test along the mesh
 MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of its weight
 MAX_WEIGHT = 1.5     # and no weight above this after renormalisation (else the trilinear fallback)
 MAX_RINGS = 64       # bound on the ring count (a mesh far finer than the grid)
@@ -167,17 +167,20 @@ class Sheets:
         return keys[pos] == q
 
     def same(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """(#P,) bool: triangles f[i] and g[i] lie on one sheet (module header)."""
+        """(#P,) bool: triangles f[i] and g[i] lie on one sheet (module header).
+
+        Every pair of distinct triangles is looked up along the mesh, once per distinct pair:
+        no shortcut by normals (the two lips of a sulcus, or two boxes side by side, face the same
+        way and are still two sheets).
+        """
         f = np.asarray(f, dtype=np.int64)
         g = np.asarray(g, dtype=np.int64)
         out = f == g
         rest = np.flatnonzero(~out)
         if rest.size:
-            d = np.einsum("pd,pd->p", self.normals[f[rest]], self.normals[g[rest]])
-            out[rest[d >= ALIGNED]] = True
-            t = rest[d < ALIGNED]
-            if t.size:
-                out[t] = self.within_rings(f[t], g[t])
+            nF = self.faces.shape[0]
+            keys, inv = np.unique(f[rest] * nF + g[rest], return_inverse=True)
+            out[rest] = self.within_rings(keys // nF, keys % nF)[inv]
         return out
 
 

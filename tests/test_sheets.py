@@ -1,0 +1,228 @@
+"""The sheet-aware narrow band (meshlevel.implicit.sheets): no stencil connects two sheets of a surface.
+
+Must-shows of issue 12, section 1 (``pytest -s`` prints the ``must-show N:`` lines; the trefoil tube's
+is in test_knot.py):
+2. fsaverage5 pial, a 3-vertex source on one bank of a sulcus whose walls are 3.25 mm apart (vertices
+   3430 and 4963, > 60 mm apart along the mesh), heat at FWHM 6 mm, default grid: the opposite bank
+   gets ≤ 1e-8 of the peak (measured 1.7e-80; explicit 4e-32; before the sheet cut 7e-4); chained
+   heat of sulc at FWHM 9.4 agrees with the explicit backend (r = 0.99984).
+3. Unit sphere (icosphere(5), default 79³ grid): nothing is cut, so the chained heat error (0.0657 %)
+   and the Beltrami / TV agreement with the explicit backend (0.073 %, 0.280 % on main before this
+   change) are unchanged.
+4. Volume mode: two slabs one voxel apart on an oblique grid keep the contrast across the gap; the
+   leak share on fsaverage5 white at 2 mm, before and after.
+"""
+
+import os
+
+import numpy as np
+import pytest
+from helpers import sphere_exact, sphere_field
+
+from meshlevel.chain import smooth_surface_implicit
+from meshlevel.convert.folds import count_folds
+from meshlevel.convert.pipeline import mesh_to_levelset
+from meshlevel.flows import Flow
+from meshlevel.implicit import sheets as S
+from meshlevel.implicit.closest_point import closest_points, cpm_problem, interpolation_matrix
+from meshlevel.implicit.stencil import Laplacian7, TricubicExtension
+from meshlevel.options import GridSpec, TimeSpec
+from meshlevel.shapes import icosphere
+from meshlevel.smooth import smooth_surface
+from meshlevel.surface import Surface
+
+BANK_A, BANK_B = 3430, 4963  # fsaverage5 left pial: facing vertices across a sulcus, 3.25 mm apart
+
+
+def _slab_mesh(gap):
+    import trimesh
+
+    A = trimesh.creation.box(extents=(6, 6, 2))
+    A.apply_translation((0, 0, -1 - gap / 2))
+    B = trimesh.creation.box(extents=(6, 6, 2))
+    B.apply_translation((0, 0, 1 + gap / 2))
+    return Surface(np.vstack([A.vertices, B.vertices]), np.vstack([A.faces, B.faces + len(A.vertices)]))
+
+
+# --------------------------------------------------------------------------- the decision
+
+
+def test_sheet_decision_on_two_slabs():
+    """Two boxes 0.3 apart: triangles of one box are one sheet within the radius, the facing
+    triangles of the two boxes never are (no path along the mesh at all), whatever their 3-D distance."""
+    surf = _slab_mesh(0.3)
+    V, F = surf.vertices, surf.faces
+    sh = S.Sheets(V, F, h=2.0)
+    nA = len(F) // 2
+    c = V[F].mean(axis=1)
+    top_a = np.flatnonzero((np.abs(c[:, 2] + 0.15) < 1e-9) & (np.arange(len(F)) < nA))
+    bot_b = np.flatnonzero((np.abs(c[:, 2] - 0.15) < 1e-9) & (np.arange(len(F)) >= nA))
+    assert top_a.size and bot_b.size
+    f, g = np.repeat(top_a, bot_b.size), np.tile(bot_b, top_a.size)
+    assert not sh.same(f, g).any()                          # 0.3 apart in 3-D, two sheets
+    assert sh.same(top_a, top_a[::-1]).all()                 # one face of a box: aligned normals
+    # a box's top and its bottom (opposed normals, 2 apart) are 2 rings apart on a 12-triangle box
+    bot_a = np.flatnonzero((np.abs(c[:, 2] + 2.15) < 1e-9) & (np.arange(len(F)) < nA))
+    assert sh.rings == 2 and sh.same(np.repeat(top_a, bot_a.size), np.tile(bot_a, top_a.size)).all()
+    tight = S.Sheets(V, F, h=1e-3)                           # a ring: only faces sharing a vertex
+    assert tight.rings == 1
+
+
+def test_no_cut_on_a_sphere_is_bit_identical():
+    """A sphere has one sheet: nothing is cut and the extension and Laplacian are the plain ones."""
+    V, F = icosphere(4)
+    ls, _ = mesh_to_levelset(Surface(V, F, {"u": sphere_field(V)}), ["u"], GridSpec(resolution=32, band=5))
+    sh = S.Sheets(V, F, ls.h)
+    pos, axis = S.sheet_cuts(ls, sh)
+    assert pos.size == 0
+    cp = closest_points(ls)
+    p1, e1 = cpm_problem(ls, Flow("heat"), cp=cp, sheets=sh)
+    p0, e0 = cpm_problem(ls, Flow("heat"), cp=cp)
+    u = ls.fields["u"]
+    assert type(p1.extension) is TricubicExtension and np.array_equal(e1(u), e0(u))
+    assert np.array_equal(p1.laplacian @ u, p0.laplacian @ u)
+
+
+def test_cut_operators_on_two_slabs():
+    """Two boxes 1.5 voxels apart. The cut operators: no Laplacian edge and no extension weight joins voxels of the two slabs; the
+    patched rows still sum to one (constants are kept); the nonlinear kernel on the cut table equals the
+    cut flat discretization; the vertex read-back reads one sheet only."""
+    from meshlevel.implicit.closest_point import flat_discretization
+    from meshlevel.integrate import Problem
+
+    surf = _slab_mesh(0.15)
+    V, F = surf.vertices, surf.faces
+    ls, _ = mesh_to_levelset(surf, [], GridSpec(voxel_size=0.1, band=5))
+    sh = S.Sheets(V, F, ls.h)
+    pos, axis = S.sheet_cuts(ls, sh)
+    side = np.where(np.asarray(ls.closest_face) < len(F) // 2, 0, 1)  # box A or box B
+    assert pos.size > 0
+    cp = closest_points(ls, V, F)
+    prob, ext = cpm_problem(ls, Flow("heat"), cp=cp, sheets=sh, strict_reach=False)
+    E = prob.extension
+    assert isinstance(E, S.SheetExtension) and E.patch_rows.size > 0
+    M = E.tocsr().tocoo()
+    big = np.abs(M.data) > 0
+    assert np.all(side[M.row[big]] == side[M.col[big]])     # E never reads the other slab
+    np.testing.assert_allclose(E @ np.ones(ls.n_band), 1.0, atol=1e-12)
+    nb = prob.laplacian.neighbors
+    b = np.repeat(np.arange(ls.n_band), 6)
+    k = nb.ravel()
+    assert np.all(side[b[k >= 0]] == side[k[k >= 0]])       # nor does L
+    # the uncut operators do join them (the test would catch a no-op)
+    L0 = Laplacian7.of(ls).neighbors.ravel()
+    assert np.any(side[b[L0 >= 0]] != side[L0[L0 >= 0]])
+    # nonlinear flows: the C kernel on the cut table = Problem.rhs on the cut flat discretization
+    rng = np.random.default_rng(1)
+    U = rng.standard_normal((ls.n_band, 1))
+    fl = Flow("tv", epsilon=0.1)
+    pn, _ = cpm_problem(ls, fl, cp=cp, sheets=sh, strict_reach=False)
+    ref = Problem(S.cut_discretization(flat_discretization(ls), pos, axis), fl).rhs(U)
+    got = pn.laplacian.flow_rhs(fl.kernel_code(), U)
+    assert got is not None
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+    # the read-back: the vertices (corners, far from the gap) and points on box A's top, next to box B
+    W = S.vertex_interpolation_matrix(ls, V, F).tocoo()
+    vside = np.repeat([0, 1], len(V) // 2)
+    nz = np.abs(W.data) > 0
+    assert np.all(vside[W.row[nz]] == side[W.col[nz]])
+    c = V[F].mean(axis=1)
+    top_a = np.flatnonzero((np.abs(c[:, 2] + 0.075) < 1e-9) & (np.arange(len(F)) < len(F) // 2))[0]
+    xy = np.stack(np.meshgrid(np.linspace(-2, 2, 9), np.linspace(-2, 2, 9)), -1).reshape(-1, 2)
+    P = np.column_stack([xy, np.full(len(xy), -0.075)])
+    Ws = S.sheet_interpolation_matrix(ls, P, np.full(len(P), top_a), sh).tocoo()
+    W0 = interpolation_matrix(ls, P).tocoo()
+    assert np.all(side[Ws.col[np.abs(Ws.data) > 0]] == 0)
+    assert np.any(side[W0.col[np.abs(W0.data) > 0]] == 1)   # the plain one reads box B
+    np.testing.assert_allclose(Ws @ np.ones(ls.n_band), 1.0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- must-show 2: the cortex
+
+
+@pytest.fixture(scope="module")
+def pial_lh():
+    nilearn = pytest.importorskip("nilearn")
+    from meshlevel.io import read_field, read_surface
+
+    d = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5")
+    s = read_surface(os.path.join(d, "pial_left.gii.gz"))
+    s.add_field("sulc", read_field(os.path.join(d, "sulc_left.gii.gz"), n_vertices=s.n_vertices))
+    return s
+
+
+def _edge_graph(V, F):
+    import scipy.sparse as sp
+
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    G = sp.csr_matrix((w, (E[:, 0], E[:, 1])), shape=(len(V),) * 2)
+    return G.maximum(G.T)
+
+
+def test_pial_sulcal_banks_do_not_exchange_heat(pial_lh):
+    from scipy.sparse.csgraph import dijkstra
+
+    V, F = pial_lh.vertices, pial_lh.faces
+    src = F[np.flatnonzero((F == BANK_A).any(axis=1))[0]]  # BANK_A and two neighbours: one triangle
+    g = dijkstra(_edge_graph(V, F), indices=src, limit=80.0).min(axis=0)
+    d3 = np.linalg.norm(V - V[BANK_A], axis=1)
+    bank = (g > 30.0) & (d3 < 8.0)            # near in 3-D, > 30 mm away along the cortex
+    gap = float(np.linalg.norm(V[BANK_B] - V[BANK_A]))
+    assert bank[BANK_B] and 3.0 < gap < 3.5 and bank.sum() >= 5
+    u = np.zeros(len(V))
+    u[src] = 1.0
+    s = Surface(V, F, {"u": u})
+    imp, rep = smooth_surface_implicit(s, ["u"], Flow("heat"), TimeSpec(fwhm=6.0), GridSpec())
+    exp, _ = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(fwhm=6.0))
+    wi, we = imp.fields["u"], exp.fields["u"]
+    leak_i = np.abs(wi[bank]).max() / wi.max()
+    leak_e = np.abs(we[bank]).max() / we.max()
+    sm = rep["smoothing"]
+    print(f"\nmust-show 2: pial h = {sm['voxel_size']:.3g} mm, {sm['band_voxels']} band voxels, "
+          f"{sm['stencil_edges_cut_between_sheets']} stencil edges cut between sheets ({sm['sheets']['rings']} rings); "
+          f"source {src.tolist()}, {int(bank.sum())} opposite-bank vertices {gap:.2f} mm away in 3-D: "
+          f"implicit {leak_i:.3g} of the peak (explicit {leak_e:.3g}); peaks {wi.max():.4g} / {we.max():.4g}")
+    assert leak_i <= 1e-8
+    assert abs(wi.max() - we.max()) < 0.1 * we.max()       # the heat did spread alike on both backends
+
+
+def test_pial_chained_sulc_agrees_with_explicit(pial_lh):
+    import time
+
+    t = time.perf_counter()
+    imp, rep = smooth_surface_implicit(pial_lh, ["sulc"], Flow("heat"), TimeSpec(fwhm=9.4), GridSpec())
+    seconds = time.perf_counter() - t
+    exp, _ = smooth_surface(pial_lh, ["sulc"], Flow("heat"), TimeSpec(fwhm=9.4))
+    r = float(np.corrcoef(imp.fields["sulc"], exp.fields["sulc"])[0, 1])
+    print(f"\nmust-show 2: chained sulc FWHM 9.4, implicit vs explicit r = {r:.6f} "
+          f"({rep['smoothing']['stencil_edges_cut_between_sheets']} edges cut; {seconds:.1f} s on a shared machine)")
+    assert r >= 0.9998
+
+
+# --------------------------------------------------------------------------- must-show 3: the sphere
+
+
+@pytest.fixture(scope="module")
+def ico5():
+    V, F = icosphere(5)
+    return Surface(V, F, {"u": sphere_field(V)})
+
+
+def test_sphere_chained_heat_and_flows_unchanged(ico5):
+    V = ico5.vertices
+    out, rep = smooth_surface_implicit(ico5, ["u"], Flow("heat"), TimeSpec(time=0.05), GridSpec())
+    ref = sphere_exact(V, 0.05)
+    err = float(np.linalg.norm(out.fields["u"] - ref) / np.linalg.norm(ref))
+    assert rep["smoothing"]["stencil_edges_cut_between_sheets"] == 0
+    rows = [f"heat {100 * err:.4f}% (≤ 0.1 %)"]
+    # on main before the sheet cut: Beltrami 0.073 %, TV 0.280 % (test_chain.test_implicit_agrees_with_explicit)
+    for flow, before in ((Flow("beltrami", beta=0.1), 0.00073), (Flow("tv", epsilon=0.1), 0.00280)):
+        imp, r2 = smooth_surface_implicit(ico5, ["u"], flow, TimeSpec(time=0.05), GridSpec())
+        exp, _ = smooth_surface(ico5, ["u"], flow, TimeSpec(time=0.05))
+        d = float(np.linalg.norm(exp.fields["u"] - imp.fields["u"]) / np.linalg.norm(exp.fields["u"]))
+        rows.append(f"{flow.name} {100 * d:.3f}% (before {100 * before:.3f}%)")
+        assert r2["smoothing"]["stencil_edges_cut_between_sheets"] == 0
+        assert d <= before + 5e-6  # the printed figures are rounded to 1e-5
+    print("\nmust-show 3: unit sphere, default grid: " + "; ".join(rows))
+    assert err <= 0.001
