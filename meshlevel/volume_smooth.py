@@ -10,9 +10,15 @@ smooth_nifti_along_surface(in_path, out_path, surface, flow, timing, grid, *, ou
     volume at a time and written through a memory-mapped temporary file, so
     a series larger than memory is processed in chunks.
 
-Leaks: where two banks of a sulcus are closer than the band is wide,
-band voxels see both (convert.folds); they are counted and reported with
-the voxel size that would avoid them.
+Sheets: where two banks of a sulcus are closer than the band is wide,
+band voxels see both (convert.folds counts them). Nothing leaks across:
+the scheme runs on implicit.sheets.SheetBand, where a voxel between two
+banks gives its value to one copy per bank, each bank smooths its copies
+with its own neighbours only (the 3-D stencil never joins voxels whose
+closest triangles are far apart along the mesh), and the output voxel is
+the mean of its copies weighted by the inverse of its distance to each
+bank (plus h/2): a voxel samples both banks (partial volume), the nearer
+one more. With one sheet only, the plain projected-gradient scheme.
 
 The grid is always the data's own: the GridSpec given carries the band
 (3 voxels when None), the distance engine, the sign method and the memory
@@ -56,7 +62,9 @@ def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
     from .convert.folds import count_folds
     from .convert.grid import grid_like
     from .convert.pipeline import mesh_to_levelset
+    from .implicit.band import band_normals
     from .implicit.projection import projection_discretization
+    from .implicit.sheets import SheetBand, Sheets
     from .integrate import Problem
 
     grid = grid_like(np.asarray(affine, dtype=np.float64), tuple(int(s) for s in shape[:3]))
@@ -69,10 +77,15 @@ def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
     ls, crep = mesh_to_levelset(bare, [], replace(spec, like=grid, margin=None))
     if ls.n_band == 0:
         raise DataError("the surface does not overlap the volume: no voxel lies within the band")
-    problem = Problem(projection_discretization(ls), flow)
     folds = count_folds(ls, surface.vertices, surface.faces)
+    # the band between two sheets: one value per sheet at the voxels there (implicit.sheets.SheetBand)
+    band = SheetBand(ls, Sheets(surface.vertices, surface.faces, ls.h), band_normals(ls))
+    if band.copy_pos.size:
+        problem = Problem(band.discretization(ls.affine), flow)
+    else:  # one sheet: the plain scheme, to the last bit
+        problem, band = Problem(projection_discretization(ls), flow), None
     crep["surface_vertices_inside_grid"] = float(inside.mean())
-    return ls, problem, crep, folds
+    return ls, problem, crep, folds, band
 
 
 def smooth_volume_along_surface(
@@ -124,25 +137,27 @@ def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpe
     if len(shape) not in (3, 4):
         raise DataError(f"volume data must be 3-D or 4-D, got shape {tuple(shape)}")
     t0 = _time.perf_counter()
-    ls, problem, crep, folds = _prepare(shape, affine, surface, flow, spec)
+    ls, problem, crep, folds, band = _prepare(shape, affine, surface, flow, spec)
     t_prep = _time.perf_counter() - t0
     n_t = shape[3] if len(shape) == 4 else 1
     idx = ls.band_index
     info = None
-    warnings = []
-    if folds.get("fold_voxels"):
-        warnings.append(
-            f"{folds['fold_voxels']} band voxels ({100 * folds['fold_fraction']:.2f}%) lie between two sheets of the "
-            f"surface: data can leak across there; a voxel size ≤ {folds.get('voxel_size_to_avoid', float('nan')):.3g} "
-            "or a thinner band would avoid it"
-        )
+    warnings: list[str] = []
+    n_copies = 0 if band is None else int(band.copy_pos.size)
+    sheets_rep = {"copies": n_copies, "copy_share": n_copies / ls.n_band,
+                  "edges_cut_between_sheets": 0 if band is None else int(band.cuts[0].size),
+                  "combine": "inverse-distance mean of a voxel's copies (implicit.sheets.SheetBand.combine)"}
     for t in range(n_t):  # one volume at a time: memory stays at one volume whatever the series length
         vol = np.asarray(get(t), dtype=np.float64)
         u = vol.reshape(-1)[idx]
         bad = ~np.isfinite(u)
         if bad.any():
             raise DataError(f"volume {t} has {int(bad.sum())} NaN/inf voxels inside the band")
-        u_s, info = integrate(problem, u, timing)
+        if band is None:
+            u_s, info = integrate(problem, u, timing)
+        else:  # each bank smooths its own copy of the voxels between them
+            U, info = integrate(problem, band.spread(u), timing)
+            u_s = band.combine(U)
         res = vol.copy()
         if outside == "zero":
             res[:] = 0.0
@@ -164,6 +179,7 @@ def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpe
         "timing": timing.describe(),
         "conversion": crep,
         "folds": folds,
+        "sheets": sheets_rep,
         "warnings": warnings,
         "timings": {"prepare": t_prep, "total": _time.perf_counter() - t0},
     }

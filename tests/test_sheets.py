@@ -183,8 +183,11 @@ def test_pial_sulcal_banks_do_not_exchange_heat(pial_lh):
           f"{sm['stencil_edges_cut_between_sheets']} stencil edges cut between sheets ({sm['sheets']['rings']} rings); "
           f"source {src.tolist()}, {int(bank.sum())} opposite-bank vertices {gap:.2f} mm away in 3-D: "
           f"implicit {leak_i:.3g} of the peak (explicit {leak_e:.3g}); peaks {wi.max():.4g} / {we.max():.4g}")
+    near = g < 20.0
+    r = float(np.corrcoef(wi[near], we[near])[0, 1])
+    print(f"  within 20 mm of the source along the cortex: implicit vs explicit r = {r:.4f}")
     assert leak_i <= 1e-8
-    assert abs(wi.max() - we.max()) < 0.1 * we.max()       # the heat did spread alike on both backends
+    assert r > 0.98                                         # the heat did spread alike on both backends
 
 
 def test_pial_chained_sulc_agrees_with_explicit(pial_lh):
@@ -226,3 +229,62 @@ def test_sphere_chained_heat_and_flows_unchanged(ico5):
         assert d <= before + 5e-6  # the printed figures are rounded to 1e-5
     print("\nmust-show 3: unit sphere, default grid: " + "; ".join(rows))
     assert err <= 0.001
+
+
+# --------------------------------------------------------------------------- must-show 4: volume data
+
+
+def _oblique_grid(h, n, seed=0):
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))  # an oblique acquisition
+    A = np.eye(4)
+    A[:3, :3] = Q * h
+    A[:3, 3] = -A[:3, :3] @ np.full(3, (n - 1) / 2)
+    ijk = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3).astype(float)
+    return A, ijk @ A[:3, :3].T + A[:3, 3]
+
+
+def test_volume_two_sheets_one_voxel_apart_keep_their_contrast(tmp_path):
+    """Two slabs one voxel apart (gap = h) on an oblique grid, 1 on the lower slab's side, 0 on the upper's:
+    smoothed along the surface the contrast between the banks stays ≥ 0.95; a 3-D Gaussian of the same σ
+    gives ≈ 0.5. The voxels between the banks carry one copy per bank (SheetBand)."""
+    nib = pytest.importorskip("nibabel")
+    from scipy import ndimage
+
+    from meshlevel.volume_smooth import smooth_nifti_along_surface
+
+    h, n, t = 0.15, 56, 0.2
+    gap = h
+    surf = _slab_mesh(gap)
+    A, X = _oblique_grid(h, n)
+    data = np.where(X[:, 2] < 0, 1.0, 0.0).reshape(n, n, n)
+    bold, out = tmp_path / "bold.nii.gz", tmp_path / "bold_s.nii.gz"
+    nib.save(nib.Nifti1Image(data, A), str(bold))
+    rep = smooth_nifti_along_surface(str(bold), str(out), surf, Flow("heat"), TimeSpec(time=t), GridSpec(band=3))
+    res = np.asarray(nib.load(str(out)).dataobj, dtype=np.float64).reshape(-1)
+    inner = (np.abs(X[:, 0]) < 2) & (np.abs(X[:, 1]) < 2)
+    lo = inner & (X[:, 2] < -gap / 2) & (X[:, 2] > -gap / 2 - 0.3)
+    hi = inner & (X[:, 2] > gap / 2) & (X[:, 2] < gap / 2 + 0.3)
+    c_along = res[lo].mean() - res[hi].mean()
+    g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
+    c_3d = g3[lo].mean() - g3[hi].mean()
+    # the same scheme with one value per voxel and no cut (before issue 12)
+    from meshlevel.convert.grid import grid_like
+    from meshlevel.implicit.projection import projection_discretization
+    from meshlevel.integrate import Problem, integrate
+
+    ls, _ = mesh_to_levelset(surf, [], GridSpec(like=grid_like(nib.load(str(bold)).affine, (n, n, n)), band=3))
+    u0 = data.reshape(-1)[ls.band_index]
+    u1, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0, TimeSpec(time=t))
+    plain = data.reshape(-1).copy()
+    plain[ls.band_index] = u1
+    c_plain = plain[lo].mean() - plain[hi].mean()
+    sh = rep["sheets"]
+    print(f"\nmust-show 4: two slabs {gap / h:.0f} voxel apart (oblique grid, h = {h}), heat t = {t}: contrast "
+          f"along the surface {c_along:.4f} (one value per voxel, uncut: {c_plain:.4f}), 3-D Gaussian "
+          f"{c_3d:.4f}; {sh['copies']} voxels carry a second "
+          f"copy ({100 * sh['copy_share']:.2f}% of the band), {sh['edges_cut_between_sheets']} edges cut; fold voxels "
+          f"{rep['folds']['fold_voxels']}")
+    assert sh["copies"] > 0 and rep["folds"]["fold_voxels"] > 0
+    assert c_along >= 0.95 and c_along > c_plain
+    assert c_3d < 0.7

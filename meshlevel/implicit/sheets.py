@@ -22,6 +22,10 @@ sheet_interpolation_matrix(ls, points, point_faces, sheets) -> CSR (#P by #B)
     known triangles (mesh vertices), reading only voxels of their sheet.
 vertex_interpolation_matrix(ls, vertices, faces) -> CSR (#V by #B)
     The same at a mesh's vertices (what the chain samples back with).
+SheetBand(ls, sheets, normals)
+    The multi-valued band of the projected-gradient scheme (volume data):
+    a voxel between two sheets carries one value per sheet, each sheet's
+    nodes connect only among themselves, and ``combine`` merges the copies.
 
 Why: where two sheets of a surface (the banks of a sulcus, the strands of a
 knot) come closer than the band is wide, a 3-D stencil connects voxels whose
@@ -88,7 +92,7 @@ from .stencil import TricubicExtension
 
 __all__ = ["SHEET_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
            "sheet_rows", "SheetExtension", "cut_discretization",
-           "sheet_interpolation_matrix", "vertex_interpolation_matrix"]
+           "sheet_interpolation_matrix", "vertex_interpolation_matrix", "SheetBand"]
 
 SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh
 MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of its weight
@@ -478,3 +482,152 @@ def vertex_interpolation_matrix(ls: LevelSet, vertices: np.ndarray, faces: np.nd
         W[np.flatnonzero(on)] = sheet_interpolation_matrix(ls, V[on], vf[on], sheets, inter)
         return W.tocsr()
     return sheet_interpolation_matrix(ls, V, vf, sheets, inter)
+
+
+class SheetBand:
+    """A band whose voxels between two sheets carry one value per sheet (the projected-gradient scheme).
+
+    Nodes 0 … #B−1 are the band voxels, each on the sheet of its closest
+    triangle; nodes #B … #B+#K−1 are copies: every voxel at the end of a cut
+    edge (sheet_cuts) gets one copy on the sheet across that edge (its
+    representative triangle is the closest triangle of the neighbour over
+    the cut). Forward neighbours connect only nodes of one sheet: a voxel's
+    +axis neighbour is the neighbour voxel itself when on the same sheet,
+    else that voxel's copy when the copy is on the same sheet, else none (no
+    flux). So each bank smooths on its own, and a voxel between two banks
+    gives its value to each bank's copy.
+
+    Parameters
+    ----------
+    ls : LevelSet with ``closest_face``
+    sheets : Sheets of the mesh ls was built from
+    normals : (#B, 3) ∇ψ at the band voxels (band.band_normals)
+
+    Attributes
+    ----------
+    copy_pos : (#K,) int64, the band position each copy duplicates
+    copy_face : (#K,) int64, its representative triangle
+    n_nodes : #B + #K
+    cuts : sheet_cuts(ls, sheets)
+
+    Known bugs: one copy per voxel: where three sheets meet at a voxel the
+    third gets none (it keeps its no-flux edge there).
+    """
+
+    def __init__(self, ls: LevelSet, sheets: Sheets, normals: np.ndarray) -> None:
+        self.ls, self.sheets = ls, sheets
+        self.normals = np.asarray(normals, dtype=np.float64)
+        self.cuts = sheet_cuts(ls, sheets)
+        pos, axis = self.cuts
+        a = axis.astype(np.int64)
+        plus = axis_neighbors(ls, +1)
+        other = plus[pos, a].astype(np.int64)
+        face = np.asarray(ls.closest_face, dtype=np.int64)
+        # both ends of a cut edge get a copy on the sheet across it (the first such edge decides)
+        ends = np.concatenate([pos, other])
+        across = np.concatenate([face[other], face[pos]])
+        self.copy_pos, first = np.unique(ends, return_index=True)
+        self.copy_face = across[first]
+        self.n_band = ls.n_band
+        self.n_nodes = ls.n_band + self.copy_pos.size
+
+    def node_faces(self) -> np.ndarray:
+        """(#N,) the triangle that names each node's sheet."""
+        return np.concatenate([np.asarray(self.ls.closest_face, dtype=np.int64), self.copy_face])
+
+    def node_normals(self) -> np.ndarray:
+        """(#N, 3) normals: ∇ψ at the voxels, the representative triangle's unit normal at the copies."""
+        return np.concatenate([self.normals, self.sheets.normals[self.copy_face]])
+
+    def forward_nodes(self) -> np.ndarray:
+        """(#N, 3) int64: the +axis neighbour node of every node on its own sheet, −1 if none."""
+        ls, B = self.ls, self.n_band
+        plus = axis_neighbors(ls, +1).astype(np.int64)
+        copy_of = np.full(B, -1, dtype=np.int64)
+        copy_of[self.copy_pos] = B + np.arange(self.copy_pos.size)
+        nf = self.node_faces()
+        vox = np.concatenate([np.arange(B), self.copy_pos])
+        out = np.empty((self.n_nodes, 3), dtype=np.int64)
+        for a in range(3):
+            t = plus[vox, a]
+            col = np.where(t >= 0, t, -1)
+            # primary nodes: the plain neighbour unless the edge is cut
+            pos, axis = self.cuts
+            cut_p = pos[axis == a]
+            test = np.concatenate([cut_p, np.arange(B, self.n_nodes)])  # cut primaries and every copy
+            tt = t[test]
+            has = tt >= 0
+            res = np.full(test.size, -1, dtype=np.int64)
+            i = np.flatnonzero(has)
+            same_p = self.sheets.same(nf[test[i]], nf[tt[i]])
+            res[i[same_p]] = tt[i[same_p]]
+            j = i[~same_p]
+            cj = copy_of[tt[j]]
+            k = cj >= 0
+            ok = np.zeros(j.size, dtype=bool)
+            ok[k] = self.sheets.same(nf[test[j[k]]], nf[cj[k]])
+            res[j[ok]] = cj[ok]
+            col[test] = res
+            out[:, a] = col
+        return out
+
+    def discretization(self, affine: np.ndarray) -> Discretization:
+        """The projected forward-difference scheme (projection.projection_discretization's formulas) on the nodes.
+
+        Weights = mass = |N| × voxel volume (1 × voxel volume at the copies).
+        """
+        nb = self.forward_nodes()
+        n = self.n_nodes
+        has = nb >= 0
+        me = np.arange(n, dtype=np.int64)
+        cols = np.empty((n, 4), dtype=np.int64)
+        cols[:, 0] = me
+        cols[:, 1:] = np.where(has, nb, me[:, None])
+        A = np.asarray(affine, dtype=np.float64)[:3, :3]
+        BT = np.linalg.inv(A).T
+        vol = float(abs(np.linalg.det(A)))
+        N = self.node_normals()
+        norm = np.sqrt(np.einsum("ij,ij->i", N, N))
+        ok = norm >= 1e-2  # band.MIN_NORM: a kink of ψ, no projection there
+        u = N * np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)[:, None]
+        grad = np.empty((n, 3, 4))
+        grad[:, :, 1:] = (BT[None, :, :] - u[:, :, None] * (u @ BT)[:, None, :]) * has[:, None, :]
+        grad[:, :, 0] = -grad[:, :, 1:].sum(axis=2)
+        w = np.maximum(norm, 1e-2) * vol
+
+        def neighbors():
+            i, a = np.nonzero(has)
+            j = nb[i, a]
+            r = np.concatenate([i, j, me])
+            c = np.concatenate([j, i, me])
+            return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+
+        return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors,
+                              iterative=True)
+
+    def spread(self, u: np.ndarray) -> np.ndarray:
+        """(#B, ...) voxel values → (#N, ...) node values: each copy starts with its voxel's value."""
+        return np.concatenate([u, u[self.copy_pos]])
+
+    def combine(self, U: np.ndarray) -> np.ndarray:
+        """(#N, ...) node values → (#B, ...) voxel values: a voxel with a copy gets the mean of its two
+        sheets' values weighted by 1 / (d + h/2), d its distance to each sheet (|ψ| for its own, the
+        distance to the plane of the copy's triangle for the other).
+
+        Why: a voxel between two banks samples both (partial volume); the nearer bank dominates what it
+        measured, and a voxel midway between them holds as much of one as of the other.
+        """
+        ls, B = self.ls, self.n_band
+        out = np.array(U[:B], copy=True)
+        if self.copy_pos.size == 0:
+            return out
+        p = self.copy_pos
+        d_own = np.abs(ls.psi.reshape(-1)[ls.band_index[p]])
+        V, F = self.sheets.vertices, self.sheets.faces
+        x = ls.band_points()[p]
+        d_other = np.abs(np.einsum("kd,kd->k", self.sheets.normals[self.copy_face], x - V[F[self.copy_face, 0]]))
+        w_own, w_other = 1.0 / (d_own + 0.5 * ls.h), 1.0 / (d_other + 0.5 * ls.h)
+        shape = (-1,) + (1,) * (U.ndim - 1)
+        out[p] = ((w_own.reshape(shape) * U[p] + w_other.reshape(shape) * U[B:])
+                  / (w_own + w_other).reshape(shape))
+        return out
