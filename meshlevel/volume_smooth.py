@@ -64,7 +64,7 @@ def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
     from .convert.pipeline import mesh_to_levelset
     from .implicit.band import band_normals
     from .implicit.projection import projection_discretization
-    from .implicit.sheets import SheetBand, Sheets
+    from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
     from .integrate import Problem
 
     grid = grid_like(np.asarray(affine, dtype=np.float64), tuple(int(s) for s in shape[:3]))
@@ -79,7 +79,7 @@ def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
         raise DataError("the surface does not overlap the volume: no voxel lies within the band")
     folds = count_folds(ls, surface.vertices, surface.faces)
     # the band between two sheets: one value per sheet at the voxels there (implicit.sheets.SheetBand)
-    band = SheetBand(ls, Sheets(surface.vertices, surface.faces, ls.h), band_normals(ls))
+    band = SheetBand(ls, Sheets(surface.vertices, surface.faces, ls.h, radius=NEIGHBOUR_RADIUS), band_normals(ls))
     if band.copy_pos.size:
         problem = Problem(band.discretization(ls.affine), flow)
     else:  # one sheet: the plain scheme, to the last bit

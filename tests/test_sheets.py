@@ -288,3 +288,76 @@ def test_volume_two_sheets_one_voxel_apart_keep_their_contrast(tmp_path):
     assert sh["copies"] > 0 and rep["folds"]["fold_voxels"] > 0
     assert c_along >= 0.95 and c_along > c_plain
     assert c_3d < 0.7
+
+
+def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
+    """fsaverage5 white in a 2 mm fMRI grid (band 3): the share of band voxels between two sheets, and the
+    heat that crosses from a patch on one bank of a sulcus to band voxels > 30 mm away along the cortex,
+    with one value per voxel and no cut (before) and on the SheetBand (after)."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
+    from meshlevel.convert.grid import grid_like
+    from meshlevel.implicit.band import band_normals
+    from meshlevel.implicit.projection import projection_discretization
+    from meshlevel.integrate import Problem, integrate
+    from meshlevel.io import read_surface
+
+    s = read_surface(os.path.join(fsaverage5, "white_left.gii.gz"))
+    V, F = s.vertices, s.faces
+    G = _edge_graph(V, F)
+    # a patch on one bank: 10 mm around a vertex facing another 3–6 mm away in 3-D, > 40 mm along the mesh
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    vn = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(vn, F[:, k], fn)
+    vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+    pairs = cKDTree(V).query_pairs(6.0, output_type="ndarray")
+    d = np.linalg.norm(V[pairs[:, 0]] - V[pairs[:, 1]], axis=1)
+    facing = ((np.einsum("ij,ij->i", vn[pairs[:, 0]], vn[pairs[:, 1]]) < -0.8) & (d > 3.0)
+              & (np.einsum("ij,ij->i", vn[pairs[:, 0]], V[pairs[:, 1]] - V[pairs[:, 0]]) > 0))  # across a sulcus
+    cand = pairs[facing]
+    cand = cand[:: max(1, len(cand) // 100)]
+    geo = dijkstra(G, indices=cand[:, 0], limit=60.0)[np.arange(len(cand)), cand[:, 1]]
+    v0 = int(cand[np.argmax(geo), 0])
+    assert geo.max() > 40.0
+    g0 = dijkstra(G, indices=v0, limit=80.0)
+    patch_f = (g0[F] < 10.0).all(axis=1)
+    far_f = (g0[F] > 30.0).all(axis=1)
+    lo, hi = V.min(axis=0) - 8.0, V.max(axis=0) + 8.0
+    h = 2.0
+    shape = tuple(int(x) for x in np.ceil((hi - lo) / h) + 1)
+    A = np.eye(4)
+    A[:3, :3] *= h
+    A[:3, 3] = lo
+    ls, _ = mesh_to_levelset(s, [], GridSpec(like=grid_like(A, shape), band=3))
+    folds = count_folds(ls, V, F)
+    face = np.asarray(ls.closest_face)
+    u0 = patch_f[face].astype(np.float64)
+    t = (6.0 / (2 * np.sqrt(2 * np.log(2)))) ** 2 / 2          # FWHM 6 mm
+    before, _ = integrate(Problem(projection_discretization(ls), Flow("heat")), u0, TimeSpec(time=t))
+    band = S.SheetBand(ls, S.Sheets(V, F, ls.h, radius=S.NEIGHBOUR_RADIUS), band_normals(ls))
+    # data on the surface (1 on the nodes of the patch's sheet, primaries and copies alike), so that what
+    # reaches far nodes crossed through the operator (volume data spread to both copies would start there)
+    U, _ = integrate(Problem(band.discretization(ls.affine), Flow("heat")),
+                     patch_f[band.node_faces()].astype(np.float64), TimeSpec(time=t))
+    far_nodes = far_f[band.node_faces()]
+    cross_before = np.abs(before[far_f[face]]).sum() / np.abs(before).sum()
+    cross_after = np.abs(U[far_nodes]).sum() / np.abs(U).sum()
+    # stencil edges of the scheme joining two sheets: uncut (the 6-neighbour pairs of sheet_cuts), and on SheetBand
+    nb = band.forward_nodes()
+    nf = band.node_faces()
+    i, a = np.nonzero(nb >= 0)
+    joined_after = int((~band.sheets.same(nf[i], nf[nb[i, a]])).sum())
+    print(f"\nmust-show 4: fsaverage5 white, 2 mm grid {'×'.join(map(str, ls.shape))}, band 3, {ls.n_band} band voxels: "
+          f"fold voxels {folds['fold_voxels']} ({100 * folds['fold_fraction']:.1f}% of the band), voxels with a "
+          f"neighbour on another sheet {band.copy_pos.size} ({100 * band.copy_pos.size / ls.n_band:.1f}%); stencil "
+          f"edges joining two sheets before {band.cuts[0].size}, after {joined_after}; heat (FWHM 6 mm) from a "
+          f"10 mm patch reaching voxels > 30 mm away along the cortex: before {100 * cross_before:.3g}% of it, "
+          f"after {100 * cross_after:.3g}%")
+    assert folds["fold_fraction"] > 0.05 and band.cuts[0].size > 0
+    assert joined_after == 0
+    # what still arrives went along the mesh in hops of up to 2 rings (≈ 6 mm on this mesh; rings are as
+    # coarse as its edges): measured 2.2e-7 against 0.17
+    assert cross_before > 0.05 and cross_after < 1e-5

@@ -13,7 +13,10 @@ count_folds(ls, vertices, faces) -> dict
 Returns the number of fold voxels, their fraction of the band, the
 narrowest gap seen (distance between the two closest points) and the
 largest voxel size that would separate the bands there:
-h_max = gap / (2W + 1), W the band half-width in voxels.
+h_max = gap / (2W + 1), W the band half-width in voxels. The implicit
+schemes given the mesh cut their stencils between sheets
+(meshlevel.implicit.sheets), so that voxel size matters only for a level
+set smoothed without its mesh.
 
 See also: meshlevel.levelset.LevelSet (closest_face, closest_bary).
 """

@@ -179,7 +179,9 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
         if f.get("fold_voxels"):
             out["warnings"].append(
                 f"{f['fold_voxels']} band voxels ({100 * f['fold_fraction']:.2f}%) see two sheets of the surface: "
-                f"data can leak across; a voxel size ≤ {f.get('voxel_size_to_avoid', float('nan')):.3g} would avoid it"
+                "smoothed with its mesh the band is cut between them (no leak); a level set smoothed without "
+                f"its mesh can leak across (a voxel size ≤ {f.get('voxel_size_to_avoid', float('nan')):.3g} "
+                "would avoid that)"
             )
     return out
 

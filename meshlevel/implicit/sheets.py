@@ -90,11 +90,12 @@ from . import stencil
 from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
-__all__ = ["SHEET_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
+__all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
            "sheet_rows", "SheetExtension", "cut_discretization",
            "sheet_interpolation_matrix", "vertex_interpolation_matrix", "SheetBand"]
 
-SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh
+SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh (tricubic rows)
+NEIGHBOUR_RADIUS = 2.0  # the same for schemes whose stencils reach one voxel only (SheetBand)
 MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of its weight
 MAX_WEIGHT = 1.5     # and no weight above this after renormalisation (else the trilinear fallback)
 MAX_RINGS = 64       # bound on the ring count (a mesh far finer than the grid)
