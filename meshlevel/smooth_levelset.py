@@ -111,7 +111,12 @@ def smooth_levelset(
         read on meshes only.
     scheme : one of vocabulary.SCHEMES
     color_mode : one of vocabulary.COLOR_MODES
-    vertices, faces : (#V, 3) and (#F, 3), the source mesh. Where ψ has a
+    vertices, faces : (#V, 3) and (#F, 3), the source mesh. With it (and
+        ``ls.closest_face``) the band is cut between sheets of the surface
+        (implicit.sheets: no stencil joins voxels whose closest triangles
+        are far apart along the mesh, so heat never crosses the gap between
+        two banks of a sulcus); without it, only the one-series heat scheme
+        cuts the ridges of ψ. Where ψ has a
         ridge its exact closest points replace x − ψ∇ψ; everywhere only
         with ``exact_closest_points=True``: on a polyhedron the
         closest-point map is kinked at every edge and the extension with

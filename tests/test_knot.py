@@ -241,7 +241,7 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
     # Explicit steps reach 2 voxels per re-extension, so only the contact's edge leaks; each
     # semi-implicit flat step couples the whole band, and leaks ~1000× more.
     # Read back on each vertex's own sheet (implicit.sheets), so what is measured is what the band carries.
-    # Without the sheet cut (cpm_problem with no sheets, as before issue 12) the leak is real; with the
+    # Through the uncut band (cpm_problem with no sheets) the leak is real; with the
     # mesh, smooth_levelset cuts the band between the strands and nothing crosses, whatever the integrator.
     E = vertex_interpolation_matrix(ls, V, F)
     cp = closest_points(ls, V, F)
@@ -277,7 +277,8 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
 def test_must_show_1_ring_source_at_the_default_grid(knot):
     """Issue 12 must-show 1: a ring of strand A at the crossing set to 1, heat to t = 0.5 on the default
     grid (no voxel size: h ≈ 0.096, the gap 5.3 voxels, the bands of the strands overlap), what
-    ``--backend implicit`` runs: strand B gets ≤ 1e-9 of the peak (2.9e-4 before the sheet cut)."""
+    ``--backend implicit`` runs: strand B gets ≤ 1e-9 of the peak (measured 2.6e-20; 2.9e-4 through
+    the uncut band)."""
     from meshlevel.chain import smooth_surface_implicit
     from meshlevel.smooth import smooth_surface
 

@@ -4,11 +4,11 @@ Must-shows of issue 12, section 1 (``pytest -s`` prints the ``must-show N:`` lin
 is in test_knot.py):
 2. fsaverage5 pial, a 3-vertex source on one bank of a sulcus whose walls are 3.25 mm apart (vertices
    3430 and 4963, > 60 mm apart along the mesh), heat at FWHM 6 mm, default grid: the opposite bank
-   gets ≤ 1e-8 of the peak (measured 1.7e-80; explicit 4e-32; before the sheet cut 7e-4); chained
-   heat of sulc at FWHM 9.4 agrees with the explicit backend (r = 0.99984).
+   gets ≤ 1e-8 of the peak (measured 1.3e-81; explicit backend 4e-32); chained heat of sulc at
+   FWHM 9.4 agrees with the explicit backend (r = 0.99984).
 3. Unit sphere (icosphere(5), default 79³ grid): nothing is cut, so the chained heat error (0.0657 %)
-   and the Beltrami / TV agreement with the explicit backend (0.073 %, 0.280 % on main before this
-   change) are unchanged.
+   and the Beltrami / TV agreement with the explicit backend are those of the uncut operators
+   (0.073 %, 0.280 %, as test_chain.test_implicit_agrees_with_explicit measures them).
 4. Volume mode: two slabs one voxel apart on an oblique grid keep the contrast across the gap; the
    leak share on fsaverage5 white at 2 mm, before and after.
 """
@@ -84,9 +84,9 @@ def test_no_cut_on_a_sphere_is_bit_identical():
 
 
 def test_cut_operators_on_two_slabs():
-    """Two boxes 1.5 voxels apart. The cut operators: no Laplacian edge and no extension weight joins voxels of the two slabs; the
-    patched rows still sum to one (constants are kept); the nonlinear kernel on the cut table equals the
-    cut flat discretization; the vertex read-back reads one sheet only."""
+    """Two boxes 1.5 voxels apart. The cut operators: no Laplacian edge and no extension weight joins
+    voxels of the two slabs; the patched rows still sum to one (constants are kept); the nonlinear
+    kernel on the cut table equals the cut flat discretization; the read-back reads one sheet only."""
     from meshlevel.implicit.closest_point import flat_discretization
     from meshlevel.integrate import Problem
 
@@ -219,12 +219,12 @@ def test_sphere_chained_heat_and_flows_unchanged(ico5):
     err = float(np.linalg.norm(out.fields["u"] - ref) / np.linalg.norm(ref))
     assert rep["smoothing"]["stencil_edges_cut_between_sheets"] == 0
     rows = [f"heat {100 * err:.4f}% (≤ 0.1 %)"]
-    # on main before the sheet cut: Beltrami 0.073 %, TV 0.280 % (test_chain.test_implicit_agrees_with_explicit)
+    # the uncut operators' agreement: Beltrami 0.073 %, TV 0.280 % (test_chain.test_implicit_agrees_with_explicit)
     for flow, before in ((Flow("beltrami", beta=0.1), 0.00073), (Flow("tv", epsilon=0.1), 0.00280)):
         imp, r2 = smooth_surface_implicit(ico5, ["u"], flow, TimeSpec(time=0.05), GridSpec())
         exp, _ = smooth_surface(ico5, ["u"], flow, TimeSpec(time=0.05))
         d = float(np.linalg.norm(exp.fields["u"] - imp.fields["u"]) / np.linalg.norm(exp.fields["u"]))
-        rows.append(f"{flow.name} {100 * d:.3f}% (before {100 * before:.3f}%)")
+        rows.append(f"{flow.name} {100 * d:.3f}% (uncut operators {100 * before:.3f}%)")
         assert r2["smoothing"]["stencil_edges_cut_between_sheets"] == 0
         assert d <= before + 5e-6  # the printed figures are rounded to 1e-5
     print("\nmust-show 3: unit sphere, default grid: " + "; ".join(rows))
@@ -294,7 +294,6 @@ def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
     """fsaverage5 white in a 2 mm fMRI grid (band 3): the share of band voxels between two sheets, and the
     heat that crosses from a patch on one bank of a sulcus to band voxels > 30 mm away along the cortex,
     with one value per voxel and no cut (before) and on the SheetBand (after)."""
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
     from scipy.spatial import cKDTree
 
@@ -350,9 +349,9 @@ def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
     nf = band.node_faces()
     i, a = np.nonzero(nb >= 0)
     joined_after = int((~band.sheets.same(nf[i], nf[nb[i, a]])).sum())
-    print(f"\nmust-show 4: fsaverage5 white, 2 mm grid {'×'.join(map(str, ls.shape))}, band 3, {ls.n_band} band voxels: "
-          f"fold voxels {folds['fold_voxels']} ({100 * folds['fold_fraction']:.1f}% of the band), voxels with a "
-          f"neighbour on another sheet {band.copy_pos.size} ({100 * band.copy_pos.size / ls.n_band:.1f}%); stencil "
+    print(f"\nmust-show 4: fsaverage5 white, 2 mm grid {'×'.join(map(str, ls.shape))}, band 3, {ls.n_band} band "
+          f"voxels: fold voxels {folds['fold_voxels']} ({100 * folds['fold_fraction']:.1f}% of the band), voxels "
+          f"with a neighbour on another sheet {band.copy_pos.size} ({100 * band.copy_pos.size / ls.n_band:.1f}%); stencil "
           f"edges joining two sheets before {band.cuts[0].size}, after {joined_after}; heat (FWHM 6 mm) from a "
           f"10 mm patch reaching voxels > 30 mm away along the cortex: before {100 * cross_before:.3g}% of it, "
           f"after {100 * cross_after:.3g}%")

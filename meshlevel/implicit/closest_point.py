@@ -38,12 +38,19 @@ the rest, and its spectrum lies along [−1.03 λ̄_L, 0] (see chebyshev_form):
 the integrator's Chebyshev expansion of the exponential then needs ≈ √(Tλ̄)
 products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
 9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
-an extension). Without re-extension between steps the 3-D stencil carries
-data across the ridge between two close sheets for the whole time T, so the
-Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets):
-uncut, the series puts vertices on the banks of narrow sulci more than 0.1 away
-from the mesh backend (fsaverage5 pial). The stepped scheme is better off uncut (it re-extends every step,
-and the cut edges' one-sided Laplacians then cost it accuracy).
+an extension).
+
+Sheets: where two sheets of the surface come closer than the band is wide
+(the banks of a sulcus, the strands of a knot) the 3-D stencils join voxels
+that are far apart along the surface, and heat crosses the gap. Given the
+mesh's sheet decision (``sheets=``, implicit.sheets) the Laplacian, the flat
+discretization and E are cut between sheets, for every integrator: no edge
+and no interpolation weight joins voxels whose closest triangles are far
+apart along the mesh (fsaverage5 pial, heat from one bank of a sulcus to
+the other 3.25 mm away: 1e-81 of the peak; tests/test_sheets.py). Without the mesh,
+the one-series heat scheme still cuts the Laplacian's edges across ridges of
+ψ (Laplacian7.cut_between_sheets: opposed ∇ψ and closest points 2.5 voxels
+apart), which leaves E uncut; stepped schemes then run uncut.
 
 Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
 _stencil.c) on 16 runs of 4 band positions per row, no sparse matrix.

@@ -90,8 +90,8 @@ from . import stencil
 from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
-__all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts", "interface_mask",
-           "sheet_rows", "SheetExtension", "cut_discretization",
+__all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts",
+           "interface_mask", "sheet_rows", "SheetExtension", "cut_discretization",
            "sheet_interpolation_matrix", "vertex_interpolation_matrix", "SheetBand"]
 
 SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh (tricubic rows)
@@ -354,24 +354,23 @@ class SheetExtension(TricubicExtension):
             self_pos=np.arange(ls.n_band))
 
     def used(self) -> np.ndarray:
-        if getattr(self, "_used", None) is not None:
-            return self._used
-        mask = super().used().copy()
-        mask[self.patch.indices] = True
-        mask.setflags(write=False)
-        self._used = mask
+        mask = self.__dict__.get("_sheet_used")
+        if mask is None:
+            mask = super().used().copy()
+            mask[self.patch.indices] = True
+            mask.setflags(write=False)
+            self.__dict__["_sheet_used"] = mask
         return mask
 
     def tocsr(self):
-        if self._csr is None:
-            base = super().tocsr()
-            keep = np.ones(self.shape[0], dtype=bool)
-            keep[self.patch_rows] = False
-            D = sp.diags(keep.astype(np.float64))
+        M = self.__dict__.get("_sheet_csr")
+        if M is None:
+            keep = np.ones(self.shape[0])
+            keep[self.patch_rows] = 0.0
             P = sp.csr_matrix((np.ones(self.patch_rows.size), (self.patch_rows, np.arange(self.patch_rows.size))),
                               shape=(self.shape[0], self.patch_rows.size))
-            self._csr = (D @ base + P @ self.patch).tocsr()
-        return self._csr
+            M = self.__dict__["_sheet_csr"] = (sp.diags(keep) @ super().tocsr() + P @ self.patch).tocsr()
+        return M
 
     def apply_patch(self, U: np.ndarray, out: np.ndarray) -> None:
         """Overwrite the patched rows of ``out`` (= the run form's E @ U) by patch @ U."""
