@@ -351,8 +351,8 @@ def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
     joined_after = int((~band.sheets.same(nf[i], nf[nb[i, a]])).sum())
     print(f"\nmust-show 4: fsaverage5 white, 2 mm grid {'×'.join(map(str, ls.shape))}, band 3, {ls.n_band} band "
           f"voxels: fold voxels {folds['fold_voxels']} ({100 * folds['fold_fraction']:.1f}% of the band), voxels "
-          f"with a neighbour on another sheet {band.copy_pos.size} ({100 * band.copy_pos.size / ls.n_band:.1f}%); stencil "
-          f"edges joining two sheets before {band.cuts[0].size}, after {joined_after}; heat (FWHM 6 mm) from a "
+          f"with a neighbour on another sheet {band.copy_pos.size} ({100 * band.copy_pos.size / ls.n_band:.1f}%); "
+          f"stencil edges joining two sheets before {band.cuts[0].size}, after {joined_after}; heat (FWHM 6 mm) from a "
           f"10 mm patch reaching voxels > 30 mm away along the cortex: before {100 * cross_before:.3g}% of it, "
           f"after {100 * cross_after:.3g}%")
     assert folds["fold_fraction"] > 0.05 and band.cuts[0].size > 0
