@@ -141,9 +141,10 @@ def smooth_levelset(
     >>> rep["scheme"], rep["fields"]["z"]["integrator"]["integrator"]
     ('closest-point', 'chebyshev')
     """
+    from .implicit.band import band_normals
     from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
     from .implicit.projection import projection_discretization
-    from .implicit.sheets import Sheets, cut_discretization, sheet_cuts
+    from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
     from .implicit.stencil import orthogonal_axes
 
     t0 = _time.perf_counter()
@@ -192,14 +193,18 @@ def smooth_levelset(
 
         def run(data: np.ndarray, fl: Flow, renorm: bool):
             if scheme == "projection":
-                disc = projection_discretization(ls)
-                if sheets is not None:
-                    cuts = sheet_cuts(ls, sheets)
-                    cut_edges[0] = int(cuts[0].size)
-                    disc = cut_discretization(disc, *cuts)
-                prob = Problem(disc, fl)
-                return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
-                                 progress=progress)
+                # one-voxel stencils: the voxels between two sheets carry one value per sheet (SheetBand),
+                # combined back into one value per voxel at the end (volume_smooth does the same)
+                band = (SheetBand(ls, Sheets(vertices, faces, ls.h, radius=NEIGHBOUR_RADIUS), band_normals(ls))
+                        if sheets is not None else None)
+                if band is None or band.copy_pos.size == 0:
+                    prob = Problem(projection_discretization(ls), fl)
+                    return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
+                                     progress=progress)
+                cut_edges[0] = int(band.cuts[0].size)
+                U, inf = integrate(Problem(band.discretization(ls.affine), fl), band.spread(data, measured=False),
+                                   timing, project=chromaticity_project if renorm else None, progress=progress)
+                return band.combine(U), inf
             integrator, steps, dt = timing.integrator, timing.steps, timing.dt
             # heat on an orthogonal grid: one Chebyshev series of the stabilized operator, with fewer
             # extensions than SSP-RK2 steps (ClosestPointProblem.chebyshev_form)

@@ -360,3 +360,27 @@ def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
     # what still arrives went along the mesh in hops of up to 2 rings (≈ 6 mm on this mesh; rings are as
     # coarse as its edges): measured 2.2e-7 against 0.17
     assert cross_before > 0.05 and cross_after < 1e-5
+
+
+def test_projection_scheme_on_a_levelset_keeps_the_slabs_apart():
+    """smooth_levelset(scheme="projection") given the mesh: 1 on box A's voxels, 0 on box B's, 1.5 voxels
+    apart; box B's voxels off the interface stay exactly 0 (its copies start from B's own values), where
+    the uncut scheme (no mesh) carries data across."""
+    from meshlevel.levelset import LevelSet
+    from meshlevel.smooth_levelset import smooth_levelset
+
+    surf = _slab_mesh(0.15)
+    V, F = surf.vertices, surf.faces
+    ls, _ = mesh_to_levelset(surf, [], GridSpec(voxel_size=0.1, band=5))
+    side = np.asarray(ls.closest_face) >= len(F) // 2
+    ls = LevelSet(ls.psi, ls.affine, ls.band, ls.band_index, {"u": np.where(side, 0.0, 1.0)}, {},
+                  ls.closest_face, ls.closest_bary)
+    cut, rep = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=0.02), scheme="projection", vertices=V, faces=F)
+    plain, _ = smooth_levelset(ls, ["u"], Flow("heat"), TimeSpec(time=0.02), scheme="projection")
+    band = S.SheetBand(ls, S.Sheets(V, F, ls.h, radius=S.NEIGHBOUR_RADIUS), np.zeros((ls.n_band, 3)))
+    off = side.copy()
+    off[band.copy_pos] = False
+    b_cut, b_plain = np.abs(cut.fields["u"][off]).max(), np.abs(plain.fields["u"][off]).max()
+    print(f"\nprojection scheme, two slabs 1.5 voxels apart: box B off the interface gets {b_cut:.3g} "
+          f"({rep['stencil_edges_cut_between_sheets']} edges cut), uncut {b_plain:.3g}")
+    assert b_cut == 0.0 and b_plain > 1e-3

@@ -506,7 +506,8 @@ class SheetBand:
     Attributes
     ----------
     copy_pos : (#K,) int64, the band position each copy duplicates
-    copy_face : (#K,) int64, its representative triangle
+    copy_src : (#K,) int64, the band position across the cut edge that named the copy's sheet
+    copy_face : (#K,) int64, its representative triangle (closest_face of copy_src)
     n_nodes : #B + #K
     cuts : sheet_cuts(ls, sheets)
 
@@ -525,9 +526,10 @@ class SheetBand:
         face = np.asarray(ls.closest_face, dtype=np.int64)
         # both ends of a cut edge get a copy on the sheet across it (the first such edge decides)
         ends = np.concatenate([pos, other])
-        across = np.concatenate([face[other], face[pos]])
+        across = np.concatenate([other, pos])
         self.copy_pos, first = np.unique(ends, return_index=True)
-        self.copy_face = across[first]
+        self.copy_src = across[first]
+        self.copy_face = face[self.copy_src]
         self.n_band = ls.n_band
         self.n_nodes = ls.n_band + self.copy_pos.size
 
@@ -605,9 +607,14 @@ class SheetBand:
         return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors,
                               iterative=True)
 
-    def spread(self, u: np.ndarray) -> np.ndarray:
-        """(#B, ...) voxel values → (#N, ...) node values: each copy starts with its voxel's value."""
-        return np.concatenate([u, u[self.copy_pos]])
+    def spread(self, u: np.ndarray, measured: bool = True) -> np.ndarray:
+        """(#B, ...) voxel values → (#N, ...) node values.
+
+        measured=True (volume data: the voxel measured both banks): each copy starts with its voxel's
+        value. measured=False (surface data extended along the normals of each voxel's own sheet): each
+        copy starts with the value of the voxel across the cut edge, which lies on the copy's sheet.
+        """
+        return np.concatenate([u, u[self.copy_pos if measured else self.copy_src]])
 
     def combine(self, U: np.ndarray) -> np.ndarray:
         """(#N, ...) node values → (#B, ...) voxel values: a voxel with a copy gets the mean of its two
