@@ -111,7 +111,12 @@ def smooth_levelset(
         read on meshes only.
     scheme : one of vocabulary.SCHEMES
     color_mode : one of vocabulary.COLOR_MODES
-    vertices, faces : (#V, 3) and (#F, 3), the source mesh. Where ψ has a
+    vertices, faces : (#V, 3) and (#F, 3), the source mesh. With it (and
+        ``ls.closest_face``) the band is cut between sheets of the surface
+        (implicit.sheets: no stencil joins voxels whose closest triangles
+        are far apart along the mesh, so heat never crosses the gap between
+        two banks of a sulcus); without it, only the one-series heat scheme
+        cuts the ridges of ψ. Where ψ has a
         ridge its exact closest points replace x − ψ∇ψ; everywhere only
         with ``exact_closest_points=True``: on a polyhedron the
         closest-point map is kinked at every edge and the extension with
@@ -136,8 +141,10 @@ def smooth_levelset(
     >>> rep["scheme"], rep["fields"]["z"]["integrator"]["integrator"]
     ('closest-point', 'chebyshev')
     """
+    from .implicit.band import band_normals
     from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
     from .implicit.projection import projection_discretization
+    from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
     from .implicit.stencil import orthogonal_axes
 
     t0 = _time.perf_counter()
@@ -169,6 +176,9 @@ def smooth_levelset(
                     )
                 cp[off] = closest_points(ls, vertices, faces, rows=np.flatnonzero(off))
                 cp_fixed = int(off.sum())
+    # sheets: with the mesh, no stencil connects voxels whose closest triangles are far apart along it
+    sheets = (Sheets(vertices, faces, ls.h) if vertices is not None and faces is not None
+              and ls.closest_face is not None else None)
     t_ops = _time.perf_counter() - t_ops
 
     out = ls.with_fields(dict(ls.fields), dict(ls.kinds))
@@ -182,9 +192,18 @@ def smooth_levelset(
 
         def run(data: np.ndarray, fl: Flow, renorm: bool):
             if scheme == "projection":
-                prob = Problem(projection_discretization(ls), fl)
-                return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
-                                 progress=progress)
+                # one-voxel stencils: the voxels between two sheets carry one value per sheet (SheetBand),
+                # combined back into one value per voxel at the end (volume_smooth does the same)
+                band = (SheetBand(ls, Sheets(vertices, faces, ls.h, radius=NEIGHBOUR_RADIUS), band_normals(ls))
+                        if sheets is not None else None)
+                if band is None or band.copy_pos.size == 0:
+                    prob = Problem(projection_discretization(ls), fl)
+                    return integrate(prob, data, timing, project=chromaticity_project if renorm else None,
+                                     progress=progress)
+                cut_edges[0] = int(band.cuts[0].size)
+                U, inf = integrate(Problem(band.discretization(ls.affine), fl), band.spread(data, measured=False),
+                                   timing, project=chromaticity_project if renorm else None, progress=progress)
+                return band.combine(U), inf
             integrator, steps, dt = timing.integrator, timing.steps, timing.dt
             # heat on an orthogonal grid: one Chebyshev series of the stabilized operator, with fewer
             # extensions than SSP-RK2 steps (ClosestPointProblem.chebyshev_form)
@@ -194,10 +213,12 @@ def smooth_levelset(
                                                    "an {fwhm} (not {steps} or {dt}), and a grid with orthogonal axes")
             use_cheb = integrator == "chebyshev" or (integrator == "auto" and cheb_ok)
             reach = 1 if use_cheb or timing.order == 1 else 2
-            # with one series and no re-extension in between, the 3-D stencil across a sulcus's ridge would
-            # carry data from bank to bank: the series cuts the ridge's stencil edges; stepped integration,
-            # re-extended after every step, does not need the cut and is less accurate with it
-            prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb)
+            # with the mesh, every integrator runs on operators cut between sheets (implicit.sheets); without
+            # it, one series with no re-extension in between would carry data from bank to bank through the
+            # 3-D stencil across a sulcus's ridge: the series cuts the ridge's stencil edges (stepped
+            # integration, re-extended after every step, is less accurate with that cut)
+            prob, extend = cpm_problem(ls, fl, cp=cp, reach=reach, strict_reach=False, cut_folds=use_cheb,
+                                       sheets=sheets)
             for w in prob.warnings:
                 if w not in warnings:
                     warnings.append(w)
@@ -228,6 +249,9 @@ def smooth_levelset(
                            if scheme == "closest-point" else None),
         "closest_points_from_mesh_on_ridges": cp_fixed,
         "stencil_edges_cut_between_sheets": cut_edges[0],
+        "sheets": ({"decided_by": "closest triangles along the mesh", "rings": sheets.rings}
+                   if sheets is not None else
+                   {"decided_by": "ridges of ψ (no mesh)" if scheme == "closest-point" else None}),
         "flow": flow.describe(),
         "band_voxels": ls.n_band,
         "grid": list(ls.shape),

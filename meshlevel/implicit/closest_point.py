@@ -38,12 +38,19 @@ the rest, and its spectrum lies along [−1.03 λ̄_L, 0] (see chebyshev_form):
 the integrator's Chebyshev expansion of the exponential then needs ≈ √(Tλ̄)
 products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
 9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
-an extension). Without re-extension between steps the 3-D stencil carries
-data across the ridge between two close sheets for the whole time T, so the
-Laplacian's edges across such ridges are cut (Laplacian7.cut_between_sheets):
-uncut, the series puts vertices on the banks of narrow sulci more than 0.1 away
-from the mesh backend (fsaverage5 pial). The stepped scheme is better off uncut (it re-extends every step,
-and the cut edges' one-sided Laplacians then cost it accuracy).
+an extension).
+
+Sheets: where two sheets of the surface come closer than the band is wide
+(the banks of a sulcus, the strands of a knot) the 3-D stencils join voxels
+that are far apart along the surface, and heat crosses the gap. Given the
+mesh's sheet decision (``sheets=``, implicit.sheets) the Laplacian, the flat
+discretization and E are cut between sheets, for every integrator: no edge
+and no interpolation weight joins voxels whose closest triangles are far
+apart along the mesh (fsaverage5 pial, heat from one bank of a sulcus to
+the other 3.25 mm away: 1e-81 of the peak; tests/test_sheets.py). Without the mesh,
+the one-series heat scheme still cuts the Laplacian's edges across ridges of
+ψ (Laplacian7.cut_between_sheets: opposed ∇ψ and closest points 2.5 voxels
+apart), which leaves E uncut; stepped schemes then run uncut.
 
 Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
 _stencil.c) on 16 runs of 4 band positions per row, no sparse matrix.
@@ -132,6 +139,7 @@ from ..levelset import LevelSet
 from . import stencil
 from .band import band_normals, forward_discretization
 from .band_index import axis_neighbors, find_positions, position_map
+from .sheets import SheetExtension, Sheets, cut_discretization, interface_mask, sheet_cuts
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 
 _stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; stencil.KERNELS decides its use
@@ -333,12 +341,13 @@ class ClosestPointProblem(Problem):
     laplacian = None
     extension = None
     _band = None  # the level set, for a flat discretization built on first use
+    sheet_cuts = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))  # sheets.sheet_cuts: no flux there
 
     @property
     def disc(self):  # type: ignore[override]
         # heat on the 7-point Laplacian never needs D: built on first use
         if self._disc is None and self._band is not None:
-            self._disc = flat_discretization(self._band)
+            self._disc = cut_discretization(flat_discretization(self._band), *self.sheet_cuts)
         return self._disc
 
     @disc.setter
@@ -396,12 +405,16 @@ class ClosestPointProblem(Problem):
             rows_e = np.flatnonzero(need).astype(np.int32)
             work: dict = {}
 
+            patch = E.apply_patch if isinstance(E, SheetExtension) else None
+
             def recurrence(v, v_prev, out, ck, alpha):
                 C = 1 if v.ndim == 1 else v.shape[1]
                 W = work.get(C)
                 if W is None:
                     W = work[C] = np.zeros(v.shape)
                 _stencil.tricubic_apply(E.starts, E.weights, v, W, C, rows_e)
+                if patch is not None:  # the rows that read only their own sheet (sheets.SheetExtension)
+                    patch(v.reshape(v.shape[0], -1), W.reshape(W.shape[0], -1))
                 _stencil.chebyshev_step(nb, L.inv_h2, W, v, v_prev, out, C, alpha, gamma, ck, rows_u)
 
             B.recurrence = recurrence
@@ -411,7 +424,8 @@ class ClosestPointProblem(Problem):
     def rhs(self, U: np.ndarray) -> np.ndarray:
         if self.laplacian is not None and self.flow.linear:
             return self.laplacian @ U
-        if self.laplacian is not None and not getattr(self, "cut_edges", 0) and U.shape[1] == 1:
+        if self.laplacian is not None and (not getattr(self, "cut_edges", 0) or self.sheet_cuts[0].size) \
+                and U.shape[1] == 1:
             # scalar nonlinear flows on the neighbour table: the flat discretization's numbers, a
             # quarter of its memory traffic (its stencils are the same for every voxel)
             code = self.flow.kernel_code()
@@ -488,6 +502,7 @@ def cpm_problem(
     reach: int = 2,
     strict_reach: bool = True,
     cut_folds: bool = False,
+    sheets: Sheets | None = None,
 ) -> tuple[ClosestPointProblem, Callable[[np.ndarray], np.ndarray]]:
     """The Closest Point Method as a Problem for the shared integrator, and its re-extension.
 
@@ -507,6 +522,16 @@ def cpm_problem(
         within that reach must be band voxels, or the no-flux band edge
         leaks into the result; 0 skips the check (semi-implicit steps reach
         everywhere anyway, with an effect that decays like e^{−d²/4dt}).
+
+    cut_folds : bool
+        Without ``sheets``: cut the Laplacian's edges across ridges of ψ
+        (Laplacian7.cut_between_sheets; for the one-series heat scheme).
+    sheets : sheets.Sheets or None
+        The mesh's sheet decision (needs ``ls.closest_face``): the Laplacian,
+        the flat discretization and the extension E then never connect
+        voxels of two sheets (sheets.sheet_cuts, sheets.SheetExtension);
+        ``problem.sheet_cuts`` holds the cut edges, ``problem.cut_edges``
+        their number. Without any cut the operators are the uncut ones.
 
     Returns
     -------
@@ -530,7 +555,17 @@ def cpm_problem(
     flow = Flow("heat") if flow is None else flow
     if cp is None:
         cp = closest_points(ls, vertices, faces)
-    E = TricubicExtension(ls, cp) if order == 3 else extension_matrix(ls, cp, order)
+    cuts = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))
+    if sheets is not None:
+        if ls.closest_face is None:
+            raise DataError("sheets need the level set's closest triangles (closest_face)")
+        if order != 3:
+            raise UsageError("sheets: the sheet-aware extension is tricubic (order 3)")
+        cuts = sheet_cuts(ls, sheets)
+    if cuts[0].size:
+        E = SheetExtension(ls, cp, sheets, interface_mask(ls, *cuts))
+    else:
+        E = TricubicExtension(ls, cp) if order == 3 else extension_matrix(ls, cp, order)
     warnings: list[str] = []
     if reach > 0:
         if order == 3:
@@ -562,11 +597,14 @@ def cpm_problem(
     problem = ClosestPointProblem(None, flow)
     problem._band = ls
     problem.extension = E
+    problem.sheet_cuts = cuts
     problem.laplacian = Laplacian7.of(ls)
+    if problem.laplacian is not None and cuts[0].size:
+        problem.laplacian.cut_edges(ls, *cuts)
     if problem.laplacian is None or not flow.linear:
-        problem.disc = flat_discretization(ls)
-    problem.cut_edges = 0
-    if cut_folds and problem.laplacian is not None:
+        problem.disc = cut_discretization(flat_discretization(ls), *cuts)
+    problem.cut_edges = int(cuts[0].size)
+    if sheets is None and cut_folds and problem.laplacian is not None:
         problem.cut_edges = problem.laplacian.cut_between_sheets(band_normals(ls), cp, FOLD_CUT * ls.h)
     problem.warnings = warnings
 
