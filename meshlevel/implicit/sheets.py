@@ -629,7 +629,7 @@ class SheetBand:
         if self.copy_pos.size == 0:
             return out
         p = self.copy_pos
-        d_own = np.abs(ls.psi.reshape(-1)[ls.band_index[p]])
+        d_own = np.abs(ls.psi_band[p])
         V, F = self.sheets.vertices, self.sheets.faces
         x = ls.band_points()[p]
         d_other = np.abs(np.einsum("kd,kd->k", self.sheets.normals[self.copy_face], x - V[F[self.copy_face, 0]]))
