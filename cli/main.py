@@ -15,6 +15,7 @@ import click
 
 from meshlevel import __version__
 
+from .batch import add_commands, batch
 from .compare import compare
 from .convert import convert
 from .flags import flag_message
@@ -88,6 +89,8 @@ def main() -> None:
 
 for _command in (smooth, convert, info, noise, compare, render, gradient, vfs):
     main.add_command(_command)
+add_commands([smooth, convert])
+main.add_command(batch)
 
 
 def entry() -> None:

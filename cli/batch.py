@@ -1,0 +1,410 @@
+"""meshlevel batch smooth|convert: one command over many inputs, on local cores or a Dask cluster.
+
+Each item is the single-file command itself (``meshlevel smooth INPUT OUTPUT OPTIONS``) run in a
+worker process that imported meshlevel once: :func:`run_item` calls the command group in process, so
+an item's outputs are the bytes the single-file command writes. The scheduling, resuming and
+reporting are :mod:`meshlevel.batch`'s.
+"""
+
+from __future__ import annotations
+
+import glob
+import io
+import json
+import os
+import re
+import sys
+import threading
+import time
+
+import click
+
+from .flags import quiet_option
+
+#: The name templates of --output and of the command's option values.
+TEMPLATES = ("stem", "name", "parent", "dir", "subject")
+TEMPLATE = re.compile(r"\{(" + "|".join(TEMPLATES) + r")\}")
+
+#: Suffixes {stem} drops (the longest that matches); a name without one (FreeSurfer lh.white) is its own stem.
+SUFFIXES = (".surf.gii", ".func.gii", ".shape.gii", ".label.gii", ".nii.gz", ".gii", ".ply", ".vtk", ".obj", ".off",
+            ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz", ".npy", ".txt", ".csv")
+
+#: The default --output of each command.
+DEFAULT_OUTPUT = {"smooth": "{stem}.smoothed.ply", "convert": "{stem}.npz"}
+
+#: Parameters of the single-file commands that the batch sets itself.
+OWN = ("input", "output", "report_path", "quiet")
+
+#: Set in a worker once an item was stopped by a signal: the items queued behind it are not started.
+STOPPED = threading.Event()
+
+
+class StderrRouter(io.TextIOBase):
+    """``sys.stderr`` that sends each thread's writes to its own file (an item's log), or to the
+    original stream: Dask runs items on threads of one process, which share ``sys.stderr``."""
+
+    encoding = "utf-8"
+    errors = "replace"
+
+    def __init__(self, original) -> None:
+        self.original = original
+        self.local = threading.local()
+
+    def target(self):
+        return getattr(self.local, "file", None) or self.original
+
+    def write(self, s: str) -> int:
+        return self.target().write(s)
+
+    def flush(self) -> None:
+        self.target().flush()
+
+    def isatty(self) -> bool:
+        return False if getattr(self.local, "file", None) else self.original.isatty()
+
+
+ROUTER_LOCK = threading.Lock()
+
+
+def router() -> StderrRouter:
+    """The process's StderrRouter, installed as ``sys.stderr`` and ``sys.stdout`` on first use."""
+    with ROUTER_LOCK:
+        if not isinstance(sys.stderr, StderrRouter):
+            sys.stderr = StderrRouter(sys.stderr)
+        if not isinstance(sys.stdout, StderrRouter):
+            sys.stdout = StderrRouter(sys.stdout)
+        return sys.stderr
+
+
+def invoke(args: list[str]) -> int:
+    """Run ``meshlevel ARGS`` in this process; its exit status (the single-file command's)."""
+    import importlib
+
+    # by name: the command group (cli/main.py, whose Group maps errors to exit codes) registers this module
+    main = importlib.import_module("meshlevel_cli.main").main
+
+    try:
+        main.main(args=list(args), prog_name="meshlevel", standalone_mode=False)
+        return 0
+    except SystemExit as err:
+        return err.code if isinstance(err.code, int) else (0 if err.code is None else 1)
+    except click.ClickException as err:  # usage errors: printed as the command prints them
+        err.show()
+        return err.exit_code
+    except click.exceptions.Abort:
+        return 130
+    except Exception:  # a bug: the traceback goes to the item's log, the batch goes on
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)
+        return 1
+
+
+def remove_stale_temporaries(outputs: tuple[str, ...]) -> None:
+    """Remove the ``.tmp-*`` folders beside this item's outputs that hold only files named like its
+    outputs: what a worker killed mid-item (SIGKILL, a lost node) left behind. Items of one batch have
+    distinct outputs, so nothing of another item is touched."""
+    import shutil
+
+    for out in outputs:
+        folder, base = os.path.split(os.path.abspath(out))
+        for d in glob.glob(os.path.join(glob.escape(folder), ".tmp-*")):
+            try:
+                names = os.listdir(d)
+            except OSError:
+                continue
+            # the output itself must be there: another item's temporary never holds this item's file name
+            if base in names and all(n == base or n.startswith(stem_of(base) + ".") for n in names):
+                shutil.rmtree(d, ignore_errors=True)
+
+
+def last_error(log_path: str | None) -> str:
+    """The command's one-line message: the last ``meshlevel: error:`` / ``Error:`` line of its log."""
+    if not log_path or not os.path.exists(log_path):
+        return ""
+    with open(log_path, errors="replace") as f:
+        lines = [ln.strip() for ln in f if ln.strip()]
+    for ln in reversed(lines):
+        for head in ("meshlevel: error: ", "Error: "):
+            if ln.startswith(head):
+                return ln[len(head):]
+        if ln in ("meshlevel: interrupted", "meshlevel: terminated"):
+            return ln[len("meshlevel: "):]
+    return lines[-1] if lines else ""
+
+
+def run_item(item, options: dict) -> dict:
+    """Run one item (a :class:`meshlevel.batch.Item` whose ``args`` are ``meshlevel``'s arguments)
+    with its messages in ``item.log``; the result :func:`meshlevel.batch.run` expects."""
+    import socket
+
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    if STOPPED.is_set():
+        return {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
+                "seconds": None, "worker": worker}
+    remove_stale_temporaries(item.outputs)
+    t0 = time.perf_counter()
+    r = router()
+    os.makedirs(os.path.dirname(item.log), exist_ok=True)
+    with open(item.log, "w") as log:
+        r.local.file = log
+        try:
+            code = invoke(item.args)
+        finally:
+            r.local.file = None
+    seconds = time.perf_counter() - t0
+    status = "ok" if code == 0 else "interrupted" if code in (130, 143) else "failed"
+    if status == "interrupted":
+        STOPPED.set()
+    report, inputs = None, []
+    if code == 0 and options.get("report"):
+        with open(options["report"].format(id=item.id)) as f:
+            report = json.load(f)
+        inputs = [r["path"] for r in report.get("inputs", [])]
+    return {"status": status, "exit_code": code, "message": "" if code == 0 else last_error(item.log),
+            "seconds": seconds, "report": report, "inputs": inputs, "worker": worker}
+
+
+def stem_of(name: str) -> str:
+    """The file name without its format suffix (the longest of SUFFIXES that matches)."""
+    low = name.lower()
+    for suf in sorted(SUFFIXES, key=len, reverse=True):
+        if low.endswith(suf) and len(name) > len(suf):
+            return name[: -len(suf)]
+    return name
+
+
+def name_fields(path: str, subject: str | None) -> dict:
+    """The template values of one input: stem, name, parent, dir, subject."""
+    folder = os.path.dirname(path)
+    return {"stem": stem_of(os.path.basename(path)), "name": os.path.basename(path),
+            "parent": os.path.basename(os.path.abspath(folder or ".")), "dir": folder or ".", "subject": subject}
+
+
+def fill(text: str, values: dict, what: str) -> str:
+    """``text`` with its templates replaced; a {subject} without a subject is a usage error."""
+    from meshlevel.errors import UsageError
+
+    def one(m):
+        v = values[m.group(1)]
+        if v is None:
+            raise UsageError(f"{what} '{text}' uses {{subject}}, but the input {values['name']} was not matched by "
+                             "a {subject} placeholder (write INPUT as e.g. 'subjects/{subject}/surf/lh.white')")
+        return v
+
+    return TEMPLATE.sub(one, text)
+
+
+def expand(pattern: str) -> list[tuple[str, str | None]]:
+    """(path, subject) of the files an INPUT names: a path, a glob, or a glob with one {subject}
+    placeholder (matching one path component) whose matched text is the item's subject."""
+    from meshlevel.errors import UsageError
+
+    if "{subject}" in pattern:
+        if pattern.count("{subject}") > 1:
+            raise UsageError(f"INPUT '{pattern}': one {{subject}} placeholder at most")
+        head, tail = pattern.split("{subject}")
+        rx = re.compile("".join(re.escape(p).replace(r"\*", "[^/]*").replace(r"\?", "[^/]") if i % 2 == 0 else p
+                                for i, p in enumerate([head, "([^/]+)", tail])) + r"\Z")
+        found = sorted(glob.glob(head + "*" + tail))
+        return [(p, rx.match(p).group(1)) for p in found if rx.match(p)]
+    if glob.has_magic(pattern):
+        return [(p, None) for p in sorted(glob.glob(pattern))]
+    return [(pattern, None)]  # a missing file is an item that fails, recorded like any bad input
+
+
+def read_list(path: str) -> list[dict]:
+    """Items of --from-list: one path a line (blank lines and # comments skipped), or a CSV (a .csv
+    file, or a first line holding an ``input`` column) whose columns are ``input``, optional
+    ``output`` (a template), ``subject``, and options of the command (``field-file`` or
+    ``--field-file``: the value is given to that option; empty cells are left out)."""
+    import csv
+
+    from meshlevel.errors import UsageError
+
+    try:
+        with open(path, newline="") as f:
+            text = f.read()
+    except OSError as err:
+        raise UsageError(f"--from-list {path}: {err.strerror}") from None
+    first = text.splitlines()[0] if text.strip() else ""
+    if path.lower().endswith(".csv") or "input" in [c.strip() for c in first.split(",")]:
+        rows = list(csv.DictReader(io.StringIO(text)))
+        if rows and "input" not in rows[0]:
+            raise UsageError(f"--from-list {path}: a CSV needs an 'input' column")
+        out = []
+        for row in rows:
+            extra = []
+            for k, v in row.items():
+                if k in ("input", "output", "subject") or k is None or v is None or v.strip() == "":
+                    continue
+                extra += ["--" + k.strip().lstrip("-"), v.strip()]
+            out.append({"input": row["input"].strip(), "output": (row.get("output") or "").strip() or None,
+                        "subject": (row.get("subject") or "").strip() or None, "args": extra})
+        return out
+    return [{"input": ln.strip(), "output": None, "subject": None, "args": []}
+            for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+
+
+def option_tokens(ctx: click.Context, params: list[click.Parameter]) -> list[str]:
+    """The command-line tokens of the command's options the user gave (in the command's order),
+    rebuilt from their parsed values: each item's command parses exactly these."""
+    from click.core import ParameterSource
+
+    out: list[str] = []
+    for p in params:
+        if ctx.get_parameter_source(p.name) not in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT):
+            continue
+        value = ctx.params[p.name]
+        opt = max(p.opts, key=len)
+        if p.is_flag:
+            if value == p.flag_value or value is True:
+                out.append(opt)
+            elif p.secondary_opts:
+                out.append(max(p.secondary_opts, key=len))
+            continue
+        for v in (value if p.multiple else [value]):
+            out += [opt, *(map(token, v) if isinstance(v, tuple) else [token(v)])]
+    return out
+
+
+def token(v) -> str:
+    """A parsed value as the command line spells it (floats by repr: read back to the same float)."""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def draw(counts: dict) -> None:
+    eta = counts.get("eta")
+    left = "" if eta is None else f", ETA {int(eta) // 60}:{int(eta) % 60:02d}"
+    click.echo(f"\rbatch: {counts['done'] + counts['skipped']}/{counts['total']} done, {counts['failed']} failed, "
+               f"{counts['running']} running{left}   ", err=True, nl=False)
+
+
+def batch_command(command: click.Command) -> click.Command:
+    """``meshlevel batch NAME``: the command's own options, plus the batch's."""
+    name = command.name
+    passed = [p for p in command.params if isinstance(p, click.Option) and p.name not in OWN]
+
+    def callback(**kw):
+        from meshlevel.batch import Item, options_hash, run
+        from meshlevel.errors import UsageError
+
+        ctx = click.get_current_context()
+        out_dir = kw["output_dir"]
+        if not kw["inputs"] and not kw["from_list"]:
+            raise UsageError("no INPUTS: give files or globs, or --from-list FILE")
+        if kw["jobs"] is not None and kw["jobs"] < 1:
+            raise UsageError(f"--jobs must be ≥ 1, got {kw['jobs']}")
+        common = option_tokens(ctx, passed)
+        entries = []
+        for pattern in kw["inputs"]:
+            found = expand(pattern)
+            if not found:
+                raise UsageError(f"INPUT '{pattern}' matches no file")
+            entries += [{"input": p, "subject": s, "output": None, "args": []} for p, s in found]
+        if kw["from_list"]:
+            entries += read_list(kw["from_list"])
+        os.makedirs(out_dir, exist_ok=True)
+        state = os.path.join(out_dir, ".meshlevel-batch")
+        report_of = os.path.join(state, "{id}.report.json")
+        items, seen = [], {}
+        for e in entries:
+            values = name_fields(e["input"], e["subject"])
+            rel = fill(e["output"] or kw["output"], values, "--output")
+            output = os.path.join(out_dir, rel)
+            if os.path.abspath(output) in seen:
+                raise UsageError(f"inputs {seen[os.path.abspath(output)]} and {e['input']} both give the output "
+                                 f"{output}: use {{parent}} or {{subject}} in --output")
+            seen[os.path.abspath(output)] = e["input"]
+            os.makedirs(os.path.dirname(output) or ".", exist_ok=True)
+            args = [fill(t, values, "option value") for t in [*common, *e["args"]]]
+            item_id = rel.replace(os.sep, "__")
+            report = report_of.format(id=item_id)
+            items.append(Item(id=item_id, args=(name, e["input"], output, *args, "--report", report),
+                              inputs=(e["input"],), outputs=(output, report), options_hash=options_hash(name, args),
+                              log=os.path.join(out_dir, "logs", item_id + ".log")))
+        talk_progress = draw if sys.stderr.isatty() and not kw["quiet"] else None
+        rep = run(items, run_item, {"report": report_of}, jobs=kw["jobs"], scheduler=kw["scheduler"], state_dir=state,
+                  report_path=os.path.join(out_dir, "batch-report.json"), force=kw["force"],
+                  fail_fast=kw["fail_fast"], progress=talk_progress)
+        if talk_progress:
+            click.echo("", err=True)
+        for e in rep["items"]:
+            if e["status"] == "failed" or e.get("previous_status") == "failed":
+                again = "" if e["status"] == "failed" else "; not run again: same inputs and options, --force retries"
+                click.echo(f"meshlevel: batch: {e['id']}: {e['message']} (exit {e['exit_code']}; log {e['log']}"
+                           f"{again})", err=True)
+        c = rep["counts"]
+        before = sum(e.get("previous_status") == "failed" for e in rep["items"])
+        if not kw["quiet"] or c["failed"] or before:
+            click.echo(f"batch {name}: {c['total']} items: {c['ok']} done, {c['skipped'] - before} up to date, "
+                       f"{c['failed'] + before} failed{f' ({before} before, not run again)' if before else ''}, "
+                       f"{c['cancelled']} cancelled; report {os.path.join(out_dir, 'batch-report.json')}", err=True)
+        if rep["exit_code"]:
+            sys.exit(rep["exit_code"])
+
+    own = [
+        click.Argument(["inputs"], nargs=-1),
+        click.Option(["--output-dir", "-d", "output_dir"], required=True, type=click.Path(), metavar="DIR",
+                     help="Folder of the outputs (created), with batch-report.json, logs/ and the records "
+                          ".meshlevel-batch/ of finished items."),
+        click.Option(["--output", "-o", "output"], default=DEFAULT_OUTPUT[name], show_default=True,
+                     metavar="TEMPLATE", help="Each item's OUTPUT inside DIR (sub-folders are created)."),
+        click.Option(["--from-list", "from_list"], type=click.Path(), default=None, metavar="FILE",
+                     help="Inputs one path a line, or a CSV with columns input[, output, subject, OPTION…]."),
+        click.Option(["--jobs", "-j", "jobs"], type=int, default=None,
+                     help="Worker processes (local, or of --scheduler local). Default: the usable cores."),
+        click.Option(["--scheduler", "scheduler"], default=None, metavar="ADDRESS",
+                     help="Run on a Dask cluster: a scheduler address (tcp://host:8786), or 'local' for a "
+                          "LocalCluster of --jobs workers on this machine. Needs meshlevel[distributed]."),
+        click.Option(["--force", "force"], is_flag=True, help="Run items whose outputs are up to date too."),
+        click.Option(["--fail-fast", "fail_fast"], is_flag=True,
+                     help="Stop at the first failed item (items not started are recorded as cancelled)."),
+    ]
+    help_text = f"""Run `meshlevel {name}` on every input: INPUT → DIR/TEMPLATE, the same options for all.
+
+    \b
+    INPUTS are files or globs (quote them), or come from --from-list. Templates, in --output and in
+    the {name} options' values (e.g. --field-file):
+      {{name}}     the input's file name                  lh.white, s01.ply
+      {{stem}}     the name without its format suffix     lh.white, s01
+      {{parent}}   the name of the input's folder         surf
+      {{dir}}      the input's folder as given            subjects/s01/surf
+      {{subject}}  what the {{subject}} placeholder of INPUT matched (one path component):
+                 INPUT 'subjects/{{subject}}/surf/lh.white' with
+                 --field-file 'subjects/{{subject}}/surf/lh.thickness' -o '{{subject}}.lh.thickness.mgh'
+
+    \b
+    Each item is `meshlevel {name} INPUT OUTPUT OPTIONS` with its messages in DIR/logs/ITEM.log;
+    its outputs are committed only when it succeeds. An item is skipped when its outputs exist, are
+    newer than its inputs and were made with the same options (its record in DIR/.meshlevel-batch/);
+    --force runs it again. DIR/batch-report.json lists every item: status, exit code, message,
+    seconds, transfer errors, options hash.
+
+    \b
+    Exit status: 0 all items succeeded or were up to date; 1 an item failed (the others ran);
+    2 bad usage before any item ran; 130/143 interrupted (no partial output; a rerun finishes
+    what is missing).
+
+    \b
+    Examples:
+      meshlevel batch smooth 'meshes/*.ply' -d out --field u --fwhm 10 -j 4
+      meshlevel batch smooth 'subjects/{{subject}}/surf/lh.white' -d out -o '{{subject}}.lh.sm.mgh' \\
+          --field-file 'subjects/{{subject}}/surf/lh.thickness' --fwhm 10 --scheduler tcp://head:8786
+      meshlevel batch convert --from-list items.csv -d levelsets --resolution 128
+    """
+    quiet = quiet_option(lambda: None).__click_params__[0]
+    return click.Command(name, callback=callback, params=[*own, quiet, *passed], help=help_text,
+                         context_settings={"max_content_width": 100},
+                         short_help=f"`meshlevel {name}` over many inputs, in parallel, resumable.")
+
+
+@click.group(context_settings={"max_content_width": 100, "help_option_names": ["-h", "--help"]})
+def batch() -> None:
+    """Run smooth or convert over many inputs, on local cores or a Dask cluster (resumable, make-like)."""
+
+
+def add_commands(commands: list[click.Command]) -> None:
+    """Register ``batch NAME`` for each single-file command."""
+    for c in commands:
+        batch.add_command(batch_command(c))
