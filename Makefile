@@ -21,7 +21,7 @@ env: $(STAMP)
 $(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch])
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,render]'
+	$(PY) -m pip install -q -e '.[test,render,distributed]'
 	$(PY) -m pip install -q 'ruff>=0.6'
 	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, every run would compile the sources again
 	$(PY) -m compileall -q meshlevel cli > /dev/null

@@ -52,8 +52,8 @@ import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
-#: Version of the report layout (``docs/report.schema.json``); every report carries it as "schema".
-REPORT_SCHEMA = "meshlevel-report/1"
+from .report import REPORT_SCHEMA
+
 
 #: Statuses of an item in the batch report.
 STATUSES = ("ok", "failed", "skipped", "cancelled", "interrupted")
@@ -394,9 +394,7 @@ def batch_report(items, entries, wall, jobs, scheduler, stopped) -> dict:
     for it in items:
         e = entries.get(it.id)
         if e is None:
-            e = item_entry(it, {"status": "interrupted" if stopped is not None else "cancelled", "exit_code": None,
-                                "message": "not finished: the batch was stopped" if stopped is not None
-                                else "not run", "seconds": None})
+            e = cancelled(it, "not run: the batch was stopped" if stopped is not None else "not run")
         listed.append(e)
     counts = {s: sum(e["status"] == s for e in listed) for s in STATUSES}
     counts["total"] = len(listed)

@@ -3,7 +3,11 @@
 input_record(path) -> dict(path, bytes, sha256)
 versions() -> dict of library versions
 clean(x) -> the same data as plain JSON types
-write_report(report, path) -> atomic JSON write (never half-written)
+write_report(report, path) -> atomic JSON write (never half-written), with the "schema" key first
+
+Every report carries ``"schema": REPORT_SCHEMA``, the version of its layout, described by
+``docs/report.schema.json`` (JSON Schema draft 2020-12). A change that removes or retypes a key
+gives a new version; added keys do not.
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ import platform
 import sys
 
 import numpy as np
+
+#: The version of the reports' layout (docs/report.schema.json).
+REPORT_SCHEMA = "meshlevel-report/1"
 
 
 def input_record(path: str) -> dict:
@@ -72,9 +79,10 @@ def clean(x):
 
 
 def write_report(report: dict, path: str) -> None:
-    """Write ``report`` as JSON (non-finite numbers as strings), atomically."""
+    """Write ``report`` as JSON (non-finite numbers as strings), atomically, with the schema version first."""
     from .io import atomic_output
 
+    report = {"schema": REPORT_SCHEMA, **{k: v for k, v in report.items() if k != "schema"}}
     with atomic_output(path) as tmp, open(tmp, "w") as f:
         json.dump(clean(report), f, indent=2, sort_keys=False)
         f.write("\n")
