@@ -120,14 +120,14 @@ def up_to_date(item: Item, record: dict | None) -> bool:
 
     * it succeeded, every output exists and none is older than any input (``item.inputs`` and the
       record's), or
-    * it failed on bad data (exit 1) and no input changed since: the commands are deterministic, so
+    * it failed on bad data or bad usage (exit 1, 2) and no input changed since: the commands are deterministic, so
       it would fail the same way (the batch still exits 1; ``force`` tries again).
     """
     if not record or record.get("options_hash") != item.options_hash:
         return False
     try:
         newest_input = max((os.stat(p).st_mtime_ns for p in {*item.inputs, *record.get("inputs", [])}), default=0)
-        if record.get("status") == "failed" and record.get("exit_code") == 1:
+        if record.get("status") == "failed" and record.get("exit_code") in (1, 2):
             return newest_input <= record.get("recorded_ns", 0)
         oldest_output = min(os.stat(p).st_mtime_ns for p in item.outputs)
     except (OSError, ValueError):
