@@ -40,15 +40,15 @@ STOPPED = threading.Event()
 
 
 class StderrRouter(io.TextIOBase):
-    """``sys.stderr`` that sends each thread's writes to its own file (an item's log), or to the
-    original stream: Dask runs items on threads of one process, which share ``sys.stderr``."""
+    """``sys.stderr`` (or ``sys.stdout``) that sends each thread's writes to its own file (an item's
+    log), or to the original stream: Dask runs items on threads of one process, which share them."""
 
     encoding = "utf-8"
     errors = "replace"
 
-    def __init__(self, original) -> None:
+    def __init__(self, original, local: threading.local) -> None:
         self.original = original
-        self.local = threading.local()
+        self.local = local
 
     def target(self):
         return getattr(self.local, "file", None) or self.original
@@ -66,14 +66,15 @@ class StderrRouter(io.TextIOBase):
 ROUTER_LOCK = threading.Lock()
 
 
-def router() -> StderrRouter:
-    """The process's StderrRouter, installed as ``sys.stderr`` and ``sys.stdout`` on first use."""
+def router() -> threading.local:
+    """The thread-local target of ``sys.stderr`` and ``sys.stdout`` (its ``file``: this thread's log),
+    both routed on first use."""
     with ROUTER_LOCK:
         if not isinstance(sys.stderr, StderrRouter):
-            sys.stderr = StderrRouter(sys.stderr)
-        if not isinstance(sys.stdout, StderrRouter):
-            sys.stdout = StderrRouter(sys.stdout)
-        return sys.stderr
+            local = threading.local()
+            sys.stderr = StderrRouter(sys.stderr, local)
+            sys.stdout = StderrRouter(sys.stdout, local)
+        return sys.stderr.local
 
 
 def invoke(args: list[str]) -> int:
@@ -144,14 +145,14 @@ def run_item(item, options: dict) -> dict:
                 "seconds": None, "worker": worker}
     remove_stale_temporaries(item.outputs)
     t0 = time.perf_counter()
-    r = router()
+    target = router()
     os.makedirs(os.path.dirname(item.log), exist_ok=True)
     with open(item.log, "w") as log:
-        r.local.file = log
+        target.file = log
         try:
             code = invoke(item.args)
         finally:
-            r.local.file = None
+            target.file = None
     seconds = time.perf_counter() - t0
     status = "ok" if code == 0 else "interrupted" if code in (130, 143) else "failed"
     if status == "interrupted":
@@ -268,6 +269,24 @@ def option_tokens(ctx: click.Context, params: list[click.Parameter]) -> list[str
     return out
 
 
+def canonical(tokens: list[str], params: list[click.Option], command: str) -> list[str]:
+    """``tokens`` (the shared options, then an item's own from --from-list) grouped by option and in
+    the command's order of options, so that one option set is one argument list (and one hash)
+    however it was given; an option the command does not have is a usage error."""
+    from meshlevel.errors import UsageError
+
+    rank = {opt: (i, p) for i, p in enumerate(params) for opt in (*p.opts, *p.secondary_opts)}
+    units, k = [], 0
+    while k < len(tokens):
+        if tokens[k] not in rank:
+            raise UsageError(f"{tokens[k]} is not an option of meshlevel {command}")
+        i, p = rank[tokens[k]]
+        width = 1 if p.is_flag else 1 + p.nargs
+        units.append((i, tokens[k:k + width]))
+        k += width
+    return [t for _, unit in sorted(units, key=lambda u: u[0]) for t in unit]
+
+
 def token(v) -> str:
     """A parsed value as the command line spells it (floats by repr: read back to the same float)."""
     return repr(v) if isinstance(v, float) else str(v)
@@ -317,7 +336,7 @@ def batch_command(command: click.Command) -> click.Command:
                                  f"{output}: use {{parent}} or {{subject}} in --output")
             seen[os.path.abspath(output)] = e["input"]
             os.makedirs(os.path.dirname(output) or ".", exist_ok=True)
-            args = [fill(t, values, "option value") for t in [*common, *e["args"]]]
+            args = [fill(t, values, "option value") for t in canonical([*common, *e["args"]], passed, name)]
             item_id = rel.replace(os.sep, "__")
             report = report_of.format(id=item_id)
             items.append(Item(id=item_id, args=(name, e["input"], output, *args, "--report", report),

@@ -54,7 +54,6 @@ from dataclasses import asdict, dataclass
 
 from .report import REPORT_SCHEMA
 
-
 #: Statuses of an item in the batch report.
 STATUSES = ("ok", "failed", "skipped", "cancelled", "interrupted")
 
@@ -332,7 +331,7 @@ def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast)
             for fut in done:
                 it = pending.pop(fut)
                 if finish(it, fut.result(), state_dir, entries, prog) and fail_fast:
-                    for f, other in pending.items():
+                    for f in pending:
                         f.cancel()
                     for other in [*pending.values(), *queue]:
                         entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
