@@ -373,3 +373,15 @@ def test_example_pipeline_make_j2_then_make_q(tmp_path):
     assert subprocess.run(["make", "-C", folder, "-q", *var]).returncode == 0
     os.utime(tmp_path / "out" / "noisy" / "sphere_pattern.ply")
     assert subprocess.run(["make", "-C", folder, "-q", *var]).returncode == 1
+
+
+def test_fail_fast_stops_at_the_first_failure(data, tmp_path):
+    """The broken inputs sort first (bad_*): --fail-fast on one worker cancels what was not started."""
+    p, _, report = batch(data, tmp_path / "o", "--fail-fast", "-j", "1")
+    c = report["counts"]
+    print(f"--fail-fast: {c}")
+    assert p.returncode == 1
+    assert c["failed"] >= 1 and c["cancelled"] >= N_GOOD and c["ok"] + c["failed"] <= 4
+    assert report["items"][0]["status"] == "failed"
+    assert all(e["message"] == "not run: --fail-fast after a failure" for e in report["items"]
+               if e["status"] == "cancelled")
