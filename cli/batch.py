@@ -143,6 +143,9 @@ def run_item(item, options: dict) -> dict:
     if STOPPED.is_set():
         return {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
                 "seconds": None, "worker": worker}
+    from meshlevel.reuse import enable
+
+    enable()  # the items of a worker share the operators of a mesh they have in common
     remove_stale_temporaries(item.outputs)
     t0 = time.perf_counter()
     target = router()

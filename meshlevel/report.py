@@ -12,6 +12,7 @@ gives a new version; added keys do not.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -36,19 +37,26 @@ def input_record(path: str) -> dict:
 
 def versions() -> dict:
     """Versions of Python, meshlevel and the numerical libraries actually loaded."""
+    out = dict(installed_versions())
+    out["loaded"] = sorted(m for m in ("scipy", "nibabel", "skimage", "trimesh", "embreex", "igl") if m in sys.modules)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def installed_versions() -> tuple:
+    """(name, version) of Python, meshlevel, numpy and the installed numerical libraries, read once
+    per process (package metadata: nothing is imported to ask; a batch worker asks for every item)."""
     from importlib import metadata
 
     from . import __version__
 
-    out = {"meshlevel": __version__, "python": platform.python_version(), "numpy": np.__version__}
-    # installed versions from package metadata: nothing is imported to ask
+    out = [("meshlevel", __version__), ("python", platform.python_version()), ("numpy", np.__version__)]
     for dist in ("scipy", "nibabel", "scikit-image", "trimesh", "embreex", "libigl", "click"):
         try:
-            out[dist] = metadata.version(dist)
+            out.append((dist, metadata.version(dist)))
         except metadata.PackageNotFoundError:
             pass
-    out["loaded"] = sorted(m for m in ("scipy", "nibabel", "skimage", "trimesh", "embreex", "igl") if m in sys.modules)
-    return out
+    return tuple(out)
 
 
 def clean(x):

@@ -385,3 +385,53 @@ def test_fail_fast_stops_at_the_first_failure(data, tmp_path):
     assert report["items"][0]["status"] == "failed"
     assert all(e["message"] == "not run: --fail-fast after a failure" for e in report["items"]
                if e["status"] == "cancelled")
+
+
+def test_reuse_memo_returns_copies_and_is_off_by_default():
+    from meshlevel.reuse import by_content, enable
+
+    calls = []
+
+    @by_content(2)
+    def double(a, k=1):
+        calls.append(1)
+        return {"x": 2 * a * k}
+
+    a = np.arange(5.0)
+    double(a), double(a)
+    assert len(calls) == 2  # off: every call computes
+    enable()
+    try:
+        r1 = double(a)
+        r1["x"][0] = 99  # a caller modifying its result cannot change the memo
+        r2 = double(a.copy())
+        assert len(calls) == 3 and r2["x"].tolist() == [0, 2, 4, 6, 8]
+        double(a, k=2), double(a.astype(np.float32)), double(a)  # other arguments, dtype: other keys
+        assert len(calls) == 6  # maxsize 2: the first key was dropped
+    finally:
+        enable(False)
+
+
+def test_items_on_one_mesh_reuse_its_operator_with_the_same_bytes(tmp_path):
+    """Several data files on one surface (intrinsic Delaunay operator, rebuilt once per worker):
+    each output equals the single-file command's."""
+    from meshlevel.io import write_field, write_surface
+    from meshlevel.shapes import icosphere
+    from meshlevel.surface import Surface
+
+    V, F = icosphere(3, 1.0)
+    write_surface(Surface(V, F, {}), str(tmp_path / "sphere.ply"))
+    rows = ["input,field-file,output"]
+    for k in range(4):
+        write_field(V[:, k % 3] + 0.1 * np.random.default_rng(k).standard_normal(len(V)), str(tmp_path / f"d{k}.npy"))
+        rows.append(f"{tmp_path / 'sphere.ply'},{tmp_path / f'd{k}.npy'},d{k}.smoothed.npy")
+    (tmp_path / "items.csv").write_text("\n".join(rows) + "\n")
+    opts = ["--operator", "intrinsic-delaunay", "--fwhm", "0.3"]
+    p = subprocess.run([ML, "batch", "smooth", "--from-list", str(tmp_path / "items.csv"), "-d", str(tmp_path / "o"),
+                        "-j", "1", *opts], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    for k in (0, 3):
+        single = tmp_path / f"single{k}.npy"
+        subprocess.run([ML, "smooth", str(tmp_path / "sphere.ply"), str(single), "--field-file",
+                        str(tmp_path / f"d{k}.npy"), *opts, "-q"], check=True)
+        assert single.read_bytes() == (tmp_path / "o" / f"d{k}.smoothed.npy").read_bytes()

@@ -46,6 +46,7 @@ import numpy as np
 
 from ..errors import DataError, UsageError
 from ..flows import Flow
+from ..reuse import by_content
 from ..surface import Surface
 
 __all__ = ["MOLLIFY_FACTOR", "heat_operator", "intrinsic_delaunay_laplacian", "robust_problem"]
@@ -54,6 +55,7 @@ __all__ = ["MOLLIFY_FACTOR", "heat_operator", "intrinsic_delaunay_laplacian", "r
 MOLLIFY_FACTOR = 1e-5
 
 
+@by_content()  # a batch worker reuses the operator of a mesh it has seen (meshlevel.reuse)
 def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
                                  mollify_factor: float = MOLLIFY_FACTOR):
     """Weak Laplacian and lumped mass of the intrinsic Delaunay triangulation.
