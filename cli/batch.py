@@ -317,6 +317,9 @@ def batch_command(command: click.Command) -> click.Command:
             raise UsageError("no INPUTS: give files or globs, or --from-list FILE")
         if kw["jobs"] is not None and kw["jobs"] < 1:
             raise UsageError(f"--jobs must be ≥ 1, got {kw['jobs']}")
+        if kw["jobs"] is not None and kw["scheduler"] not in (None, "local"):
+            raise UsageError("--jobs sets the local workers (or those of --scheduler local); a running Dask cluster "
+                             "has its own")
         common = option_tokens(ctx, passed)
         entries = []
         for pattern in kw["inputs"]:

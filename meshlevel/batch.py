@@ -143,8 +143,9 @@ def worker_init() -> None:
 class Progress:
     """Counts of a running batch, handed to the ``progress`` callback after every change."""
 
-    def __init__(self, total: int, callback: Callable[[dict], None] | None) -> None:
+    def __init__(self, total: int, callback: Callable[[dict], None] | None, workers: int) -> None:
         self.counts = {"total": total, "done": 0, "failed": 0, "skipped": 0, "running": 0}
+        self.workers = workers  # items in flight beyond this many are queued, not running
         self.callback = callback
         self.t0 = time.perf_counter()
         self.finished_runs = 0
@@ -154,7 +155,7 @@ class Progress:
         for k, v in changes.items():
             self.counts[k] += v
         if self.callback is not None:
-            c = dict(self.counts)
+            c = dict(self.counts, running=min(self.counts["running"], self.workers))
             elapsed = time.perf_counter() - self.t0
             left = self.to_run - self.finished_runs
             c["elapsed"] = elapsed
@@ -179,7 +180,8 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     options : dict
         Passed to every call of ``command`` (picklable).
     jobs : int, optional
-        Local worker processes, or the LocalCluster's workers; default: the usable cores.
+        Local worker processes, or the LocalCluster's workers; default: the usable cores. A running
+        Dask cluster has its own (the report's "jobs" is then null).
     scheduler : str, optional
         None: local processes; "local": a Dask LocalCluster; else a Dask scheduler address.
     state_dir : str
@@ -237,7 +239,8 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
             entries[it.id].pop("recorded_ns", None)
         else:
             todo.append(it)
-    prog = Progress(len(items), progress)
+    local = scheduler in (None, "local")
+    prog = Progress(len(items), progress, jobs if local else len(items))
     prog.to_run = len(todo)
     prog.update(skipped=len(items) - len(todo))
     stopped: BaseException | None = None
@@ -251,7 +254,7 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
         stopped = err
         raise
     finally:
-        report = batch_report(items, entries, time.perf_counter() - t0, jobs, scheduler, stopped)
+        report = batch_report(items, entries, time.perf_counter() - t0, jobs if local else None, scheduler, stopped)
         if report_path is not None:
             from .report import write_report
 

@@ -328,9 +328,13 @@ def test_per_item_overhead_in_process(tmp_path):
     n = 200
     items = [Item(id=f"i{k:03d}", args=("--version",), inputs=(), outputs=(str(tmp_path / f"none{k}"),),
                   options_hash="0" * 16, log=str(tmp_path / "logs" / f"i{k:03d}.log")) for k in range(n)]
+    seen = []
     t0 = time.perf_counter()
-    rep = run(items, run_item, {}, jobs=1, state_dir=str(tmp_path / "state"))
+    rep = run(items, run_item, {}, jobs=1, state_dir=str(tmp_path / "state"), progress=seen.append)
     per_item = (time.perf_counter() - t0) / n  # an upper bound: the worker's start-up is included
+    # the progress callback: one call per change, never more running than workers, an ETA once items finished
+    assert seen[-1]["done"] == n and seen[-1]["running"] == 0 and max(c["running"] for c in seen) == 1
+    assert seen[-1]["eta"] == 0 and all(c["done"] + c["running"] <= n for c in seen)
     print(f"per-item overhead: {1000 * per_item:.2f} ms (of which the command: "
           f"{1000 * np.median([e['seconds'] for e in rep['items']]):.2f} ms median)")
     assert rep["counts"]["ok"] == n
@@ -435,3 +439,24 @@ def test_items_on_one_mesh_reuse_its_operator_with_the_same_bytes(tmp_path):
         subprocess.run([ML, "smooth", str(tmp_path / "sphere.ply"), str(single), "--field-file",
                         str(tmp_path / f"d{k}.npy"), *opts, "-q"], check=True)
         assert single.read_bytes() == (tmp_path / "o" / f"d{k}.smoothed.npy").read_bytes()
+
+
+def test_progress_line(capsys):
+    from meshlevel_cli.batch import draw
+
+    draw({"total": 40, "done": 12, "skipped": 3, "failed": 1, "running": 2, "eta": 75.2})
+    assert capsys.readouterr().err.strip() == "batch: 15/40 done, 1 failed, 2 running, ETA 1:15"
+
+
+def test_batch_convert_equals_single_file(data, tmp_path):
+    src = [os.path.join(data["inputs"], f"m{i:02d}.ply") for i in (0, 1)]
+    p = subprocess.run([ML, "batch", "convert", *src, "-d", str(tmp_path / "o"), "--field", "u", "--resolution",
+                        "32", "-j", "2"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    with open(tmp_path / "o" / "batch-report.json") as f:
+        report = json.load(f)
+    for e in report["items"]:  # the transfer error of each conversion, from the command's own report
+        assert 0 < e["transfer"]["data"]["u"]["relative_rms"] < 0.5
+    single = tmp_path / "single.npz"
+    subprocess.run([ML, "convert", src[1], str(single), "--field", "u", "--resolution", "32", "-q"], check=True)
+    assert single.read_bytes() == (tmp_path / "o" / "m01.npz").read_bytes()
