@@ -314,14 +314,25 @@ def cancelled(item: Item, why: str) -> dict:
 
 
 def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast) -> None:
-    """The items on ``jobs`` forkserver worker processes (see the module header)."""
+    """The items on ``jobs`` forkserver worker processes (see the module header).
+
+    A worker that dies (SIGKILL, the out-of-memory killer) breaks the pool: its items in flight are
+    run again on a new pool, and an item in flight at two such deaths is recorded as failed (with
+    exit code null) so that one poisonous input cannot stop the batch.
+    """
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     mp = multiprocessing.get_context("forkserver")
     mp.set_forkserver_preload([command.__module__])
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init)
-    pending = {}
+
+    def new_pool():
+        return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init)
+
+    pool = new_pool()
+    pending: dict = {}
+    deaths: dict[str, int] = {}
     queue = list(reversed(todo))
     try:
         # at most two items per worker in flight: a cancel (fail-fast, a signal) leaves the rest unstarted
@@ -331,14 +342,32 @@ def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast)
                 pending[pool.submit(command, it, options)] = it
                 prog.update(running=1)
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            broken = False
             for fut in done:
                 it = pending.pop(fut)
-                if finish(it, fut.result(), state_dir, entries, prog) and fail_fast:
+                if fut.cancelled():  # by --fail-fast: already booked
+                    prog.update(running=-1)
+                    continue
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    deaths[it.id] = deaths.get(it.id, 0) + 1
+                    if deaths[it.id] < 2:
+                        queue.append(it)
+                        prog.update(running=-1)
+                        continue
+                    result = {"status": "failed", "exit_code": None, "seconds": None,
+                              "message": "its worker process died twice while running it (killed, or out of memory)"}
+                if finish(it, result, state_dir, entries, prog) and fail_fast:
                     for f in pending:
                         f.cancel()
                     for other in [*pending.values(), *queue]:
                         entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
                     queue.clear()
+            if broken:
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
         for child in multiprocessing.active_children():

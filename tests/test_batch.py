@@ -292,6 +292,45 @@ def test_external_cluster_same_outputs_and_a_worker_killed_mid_batch(data, first
     assert len(os.listdir(state)) == 2 * N_GOOD + len(BROKEN)  # a record (+ report) per item, none twice
 
 
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(d))
+            except OSError:
+                pass
+    return out
+
+
+def test_local_worker_killed_mid_batch(data, first_run, tmp_path):
+    """SIGKILL one local worker process while items run: its items run again on a new pool; the
+    batch completes with every output once and equal to the first run's."""
+    first = outputs(first_run[0])
+    out = tmp_path / "o"
+    proc = subprocess.Popen([ML, "batch", "smooth", os.path.join(data["inputs"], "*.ply"), "-d", str(out), *OPTIONS,
+                             "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while time.time() - t0 < 60 and len(outputs(out) if out.exists() else {}) < 3:
+        time.sleep(0.01)
+    # the workers: children of the batch's forkserver, i.e. grandchildren of the batch
+    workers = [g for k in children(proc.pid) for g in children(k)]
+    assert len(workers) == 2, workers
+    done_before = len(outputs(out))
+    os.kill(workers[0], signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=300)
+    print(f"killed local worker {workers[0]} after {done_before} of {N_GOOD} outputs")
+    assert done_before < N_GOOD
+    with open(out / "batch-report.json") as f:
+        report = json.load(f)
+    assert proc.returncode == 1, stderr
+    assert report["counts"]["ok"] == N_GOOD and report["counts"]["failed"] == 4
+    check_complete(data, out, report, first)
+
+
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_batch_leaves_no_partial_output_and_rerun_completes(data, first_run, tmp_path, sig, code):
     first = outputs(first_run[0])
@@ -379,13 +418,15 @@ def test_example_pipeline_make_j2_then_make_q(tmp_path):
     assert subprocess.run(["make", "-C", folder, "-q", *var]).returncode == 1
 
 
-def test_fail_fast_stops_at_the_first_failure(data, tmp_path):
-    """The broken inputs sort first (bad_*): --fail-fast on one worker cancels what was not started."""
-    p, _, report = batch(data, tmp_path / "o", "--fail-fast", "-j", "1")
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_fail_fast_stops_at_the_first_failure(data, tmp_path, jobs):
+    """The broken inputs sort first (bad_*): --fail-fast cancels what was not started (at most two
+    items per worker are in flight)."""
+    p, _, report = batch(data, tmp_path / "o", "--fail-fast", "-j", str(jobs))
     c = report["counts"]
-    print(f"--fail-fast: {c}")
-    assert p.returncode == 1
-    assert c["failed"] >= 1 and c["cancelled"] >= N_GOOD and c["ok"] + c["failed"] <= 4
+    print(f"--fail-fast -j {jobs}: {c}")
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    assert c["failed"] >= 1 and c["ok"] + c["failed"] <= 2 * jobs and c["cancelled"] >= 40 - 2 * jobs
     assert report["items"][0]["status"] == "failed"
     assert all(e["message"] == "not run: --fail-fast after a failure" for e in report["items"]
                if e["status"] == "cancelled")

@@ -36,7 +36,7 @@ $(OUT)/noisy $(OUT)/smoothed $(OUT)/compare:
 
 # noisy/S.ply: the clean field plus N(0, SIGMA²) noise, seed SEED
 .SECONDEXPANSION:
-$(OUT)/noisy/%.ply: $(DATA)/%.$$(call ext,%) | $(OUT)/noisy
+$(OUT)/noisy/%.ply: $(DATA)/$$*.$$(call ext,$$*) | $(OUT)/noisy
 	$(ML) noise $< $@ --field clean --sigma $(SIGMA) --seed $(SEED) -q
 
 # smoothed/S.betaB.BACKEND.ply and its report
