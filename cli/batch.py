@@ -119,6 +119,24 @@ def remove_stale_temporaries(outputs: tuple[str, ...]) -> None:
                 shutil.rmtree(d, ignore_errors=True)
 
 
+def remove_leftovers(items) -> None:
+    """After a batch in which every item finished: remove the ``.tmp-*`` folders beside its outputs
+    that are empty or hold only files named like its outputs (a worker killed between making its
+    temporary folder and writing into it leaves an empty one, which no rerun of the item claims)."""
+    import shutil
+
+    names = {os.path.basename(o) for it in items for o in it.outputs}
+    stems = tuple(stem_of(n) + "." for n in names)
+    for folder in {os.path.dirname(os.path.abspath(o)) for it in items for o in it.outputs}:
+        for d in glob.glob(os.path.join(glob.escape(folder), ".tmp-*")):
+            try:
+                inside = os.listdir(d)
+            except OSError:
+                continue
+            if all(n in names or n.startswith(stems) for n in inside):
+                shutil.rmtree(d, ignore_errors=True)
+
+
 def last_error(log_path: str | None) -> str:
     """The command's one-line message: the last ``meshlevel: error:`` / ``Error:`` line of its log."""
     if not log_path or not os.path.exists(log_path):
@@ -354,6 +372,8 @@ def batch_command(command: click.Command) -> click.Command:
                   fail_fast=kw["fail_fast"], progress=talk_progress)
         if talk_progress:
             click.echo("", err=True)
+        if not rep["counts"]["cancelled"] and not rep["counts"]["interrupted"]:
+            remove_leftovers(items)  # nothing of this batch runs any more
         for e in rep["items"]:
             if e["status"] == "failed" or e.get("previous_status") == "failed":
                 again = "" if e["status"] == "failed" else "; not run again: same inputs and options, --force retries"
