@@ -178,13 +178,14 @@ def run_item(item, options: dict) -> dict:
     status = "ok" if code == 0 else "interrupted" if code in (130, 143) else "failed"
     if status == "interrupted":
         STOPPED.set()
-    report, inputs = None, []
+    report, inputs, path = None, [], None
     if code == 0 and options.get("report"):
-        with open(options["report"].format(id=item.id)) as f:
+        path = options["report"].format(id=item.id)
+        with open(path) as f:
             report = json.load(f)
         inputs = [r["path"] for r in report.get("inputs", [])]
     return {"status": status, "exit_code": code, "message": "" if code == 0 else last_error(item.log),
-            "seconds": seconds, "report": report, "inputs": inputs, "worker": worker}
+            "seconds": seconds, "report": report, "report_path": path, "inputs": inputs, "worker": worker}
 
 
 def stem_of(name: str) -> str:

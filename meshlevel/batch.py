@@ -60,6 +60,9 @@ STATUSES = ("ok", "failed", "skipped", "cancelled", "interrupted")
 #: Dask retries of a task that raised (not an item that failed: that is a result).
 RETRIES = 2
 
+#: Seconds local workers get to stop (their command discards its temporaries) before being killed.
+STOP_GRACE = 10.0
+
 
 @dataclass(frozen=True)
 class Item:
@@ -175,7 +178,8 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     command : callable (Item, dict) -> dict
         Picklable (a module-level function). Runs one item in a worker and returns ``status``
         ("ok", "failed", "cancelled" or "interrupted"), ``exit_code`` (int or None), ``message``
-        (one line), ``seconds``, ``inputs`` (files read), ``report`` (the command's report or None).
+        (one line), ``seconds``, ``inputs`` (files read), ``report`` (the command's report or None,
+        read for its transfer errors) and ``report_path`` (where that report is).
         An item's failure is a result; an exception means the worker could not run it.
     options : dict
         Passed to every call of ``command`` (picklable).
@@ -200,7 +204,7 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     dict
         ``{"schema", "command": "batch", "items": [...], "counts": {...}, "exit_code": 0 or 1, ...}``:
         one entry per item in the order given, with its status, exit code, message, seconds, options
-        hash and record of the command's report.
+        hash, transfer errors and the path of the command's report.
 
     Raises
     ------
@@ -272,7 +276,7 @@ def item_entry(item: Item, result: dict) -> dict:
              "log": item.log, "transfer": transfer_errors(rep)}
     if result.get("worker"):
         entry["worker"] = result["worker"]
-    entry["report"] = rep or None
+    entry["report"] = result.get("report_path")  # the command's own report, kept in its file
     return entry
 
 
@@ -370,8 +374,17 @@ def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast)
                 pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
-        for child in multiprocessing.active_children():
+        children = multiprocessing.active_children()
+        for child in children:
             child.terminate()  # SIGTERM: the running command discards its temporaries and exits 143
+        # a worker that does not exit (blocked on the pool's queues once its item stopped) is killed,
+        # or the pool's shutdown would wait for it for ever
+        deadline = time.monotonic() + STOP_GRACE
+        for child in children:
+            child.join(max(0.0, deadline - time.monotonic()))
+            if child.is_alive():
+                child.kill()
+                child.join()
         pool.shutdown(wait=True, cancel_futures=True)
         for fut, it in pending.items():
             if fut.done() and not fut.cancelled() and fut.exception() is None:

@@ -137,7 +137,7 @@ def test_rerun_skips_all_then_force_on_local_cluster_redoes(data, first_run):
     out, _, first_seconds, _ = first_run
     first = outputs(out)
     mtimes = {n: os.stat(os.path.join(out, n)).st_mtime_ns for n in first}
-    reruns = [batch(data, out, "--jobs", "2") for _ in range(2)]  # the faster of two: the machine is shared
+    reruns = [batch(data, out, "--jobs", "2") for _ in range(3)]  # the fastest of three: the machine is shared
     p, seconds, report = min(reruns, key=lambda r: r[1])
     print(f"rerun: {seconds:.3f} s, {seconds / first_seconds:.3f} of the first run's {first_seconds:.2f} s")
     assert report["counts"]["skipped"] == 40 and report["counts"]["ok"] == 0

@@ -75,6 +75,8 @@ def reports(tmp_path_factory):
     out["batch"] = json.loads((batch / "batch-report.json").read_text())
     for n in ("sphere.smoothed.ply", "bad.smoothed.ply"):
         out[f"record {n}"] = json.loads((batch / ".meshlevel-batch" / f"{n}.json").read_text())
+    out["batch item's command report"] = json.loads((batch / ".meshlevel-batch" / "sphere.smoothed.ply.report.json")
+                                                    .read_text())
     subprocess.run([ML, "batch", "smooth", mesh, str(bad), "-d", str(batch), "--field", "u", "--time", "0.01"],
                    capture_output=True)
     out["batch_rerun"] = json.loads((batch / "batch-report.json").read_text())
@@ -83,7 +85,7 @@ def reports(tmp_path_factory):
 
 NAMES = ["smooth_explicit", "smooth_implicit", "smooth_both", "convert_to_levelset", "smooth_levelset",
          "convert_to_mesh", "smooth_volume", "batch", "record sphere.smoothed.ply", "record bad.smoothed.ply",
-         "batch_rerun"]
+         "batch_rerun", "batch item's command report"]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -96,7 +98,9 @@ def test_every_report_validates(reports, name):
 def test_batch_report_carries_the_items_transfer_and_status(reports):
     items = {e["id"]: e for e in reports["batch"]["items"]}
     assert items["sphere.smoothed.ply"]["status"] == "ok" and items["bad.smoothed.ply"]["exit_code"] == 1
-    assert items["sphere.smoothed.ply"]["report"]["command"] == "smooth"
+    with open(items["sphere.smoothed.ply"]["report"]) as f:
+        assert json.load(f)["command"] == "smooth"
+    assert items["bad.smoothed.ply"]["report"] is None and items["sphere.smoothed.ply"]["transfer"] is None
     assert [e["status"] for e in reports["batch_rerun"]["items"]] == ["skipped", "skipped"]
 
 
