@@ -397,7 +397,8 @@ def batch_command(command: click.Command) -> click.Command:
         click.Option(["--output", "-o", "output"], default=DEFAULT_OUTPUT[name], show_default=True,
                      metavar="TEMPLATE", help="Each item's OUTPUT inside DIR (sub-folders are created)."),
         click.Option(["--from-list", "from_list"], type=click.Path(), default=None, metavar="FILE",
-                     help="Inputs one path a line, or a CSV with columns input[, output, subject, OPTION…]."),
+                     help="Inputs one path a line, or a CSV with columns input[, output, subject, OPTION…] "
+                          "(paths relative to the current folder)."),
         click.Option(["--jobs", "-j", "jobs"], type=int, default=None,
                      help="Worker processes (local, or of --scheduler local). Default: the usable cores."),
         click.Option(["--scheduler", "scheduler"], default=None, metavar="ADDRESS",

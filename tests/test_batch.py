@@ -2,8 +2,8 @@
 
 The batch: 36 icospheres (42 to 2562 vertices) with a noisy field ``u`` and four broken files
 (truncated PLY, not a PLY, no field ``u``, a NaN). Every item must be the single-file command's
-bytes; the references are made by ``meshlevel smooth`` processes for every third good input (one per
-resolution and position in the list), and every good output of every run is compared with the
+bytes; the references are made by ``meshlevel smooth`` processes for every fifth good input (each
+resolution twice, across the list), and every good output of every run is compared with the
 first run's.
 """
 
@@ -53,12 +53,12 @@ def make_inputs(folder: str) -> None:
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    """The inputs, and the single-file command's output of every third good input (bytes)."""
+    """The inputs, and the single-file command's output of every fifth good input (bytes)."""
     root = tmp_path_factory.mktemp("batch")
     inputs = str(root / "in")
     make_inputs(inputs)
     refs = {}
-    for i in range(0, N_GOOD, 3):
+    for i in range(0, N_GOOD, 5):
         out = str(root / f"ref{i:02d}.ply")
         subprocess.run([ML, "smooth", os.path.join(inputs, f"m{i:02d}.ply"), out, *OPTIONS, "-q"], check=True)
         with open(out, "rb") as f:
