@@ -3,11 +3,16 @@
 input_record(path) -> dict(path, bytes, sha256)
 versions() -> dict of library versions
 clean(x) -> the same data as plain JSON types
-write_report(report, path) -> atomic JSON write (never half-written)
+write_report(report, path) -> atomic JSON write (never half-written), with the "schema" key first
+
+Every report carries ``"schema": REPORT_SCHEMA``, the version of its layout, described by
+``docs/report.schema.json`` (JSON Schema draft 2020-12). A change that removes or retypes a key
+gives a new version; added keys do not.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -16,6 +21,9 @@ import platform
 import sys
 
 import numpy as np
+
+#: The version of the reports' layout (docs/report.schema.json).
+REPORT_SCHEMA = "meshlevel-report/1"
 
 
 def input_record(path: str) -> dict:
@@ -29,19 +37,26 @@ def input_record(path: str) -> dict:
 
 def versions() -> dict:
     """Versions of Python, meshlevel and the numerical libraries actually loaded."""
+    out = dict(installed_versions())
+    out["loaded"] = sorted(m for m in ("scipy", "nibabel", "skimage", "trimesh", "embreex", "igl") if m in sys.modules)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def installed_versions() -> tuple:
+    """(name, version) of Python, meshlevel, numpy and the installed numerical libraries, read once
+    per process (package metadata: nothing is imported to ask; a batch worker asks for every item)."""
     from importlib import metadata
 
     from . import __version__
 
-    out = {"meshlevel": __version__, "python": platform.python_version(), "numpy": np.__version__}
-    # installed versions from package metadata: nothing is imported to ask
+    out = [("meshlevel", __version__), ("python", platform.python_version()), ("numpy", np.__version__)]
     for dist in ("scipy", "nibabel", "scikit-image", "trimesh", "embreex", "libigl", "click"):
         try:
-            out[dist] = metadata.version(dist)
+            out.append((dist, metadata.version(dist)))
         except metadata.PackageNotFoundError:
             pass
-    out["loaded"] = sorted(m for m in ("scipy", "nibabel", "skimage", "trimesh", "embreex", "igl") if m in sys.modules)
-    return out
+    return tuple(out)
 
 
 def clean(x):
@@ -72,9 +87,10 @@ def clean(x):
 
 
 def write_report(report: dict, path: str) -> None:
-    """Write ``report`` as JSON (non-finite numbers as strings), atomically."""
+    """Write ``report`` as JSON (non-finite numbers as strings), atomically, with the schema version first."""
     from .io import atomic_output
 
+    report = {"schema": REPORT_SCHEMA, **{k: v for k, v in report.items() if k != "schema"}}
     with atomic_output(path) as tmp, open(tmp, "w") as f:
         json.dump(clean(report), f, indent=2, sort_keys=False)
         f.write("\n")

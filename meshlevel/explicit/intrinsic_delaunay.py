@@ -69,6 +69,7 @@ import numpy as np
 from ..discretization import CooOperator
 from ..errors import DataError, UsageError
 from ..flows import Flow
+from ..reuse import by_content
 from ..surface import Surface
 
 __all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "TIE_WEIGHT", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
@@ -84,6 +85,7 @@ FLIP_EPS = 1e-6
 TIE_WEIGHT = 1e-5
 
 
+@by_content()  # a batch worker reuses the operator of a mesh it has seen (meshlevel.reuse)
 def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
                                  mollify_factor: float = MOLLIFY_FACTOR):
     """Weak Laplacian and lumped mass of the intrinsic Delaunay triangulation, through robust-laplacian.
