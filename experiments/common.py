@@ -196,8 +196,8 @@ def denoise_rows(step: Callable[[np.ndarray, Flow, float], np.ndarray], read: Ca
     """The denoising table: for each (label, flow, t_max), its best-PSNR time and its equal-noise time.
 
     ``step(X, flow, dt)`` advances the data X (vertex or band values) and ``read(X)`` gives them at the
-    vertices, where they are measured against ``clean_v``. ``masks``: "flat" (clean constant, for the
-    stopping rule), "edge" (two rings around the true edges), optionally "ramp" (a smooth ramp).
+    vertices, where they are measured against ``clean_v``. ``masks``: "flat" (clean constant or smooth: the
+    stopping rule reads the std of u − clean there), "edge" (two rings around the true edges), optionally "ramp" (a smooth ramp).
     Returns rows [label, t_best, PSNR, edge RMSE, plateau, TV excess, t_eq, PSNR, edge RMSE, plateau]
     and label → (field at the best time, field at equal noise or None) at the vertices.
     """
@@ -208,7 +208,7 @@ def denoise_rows(step: Callable[[np.ndarray, Flow, float], np.ndarray], read: Ca
     def measure(X):
         u = read(X)
         r = {"psnr": psnr(u, clean_v), "edge": edge_rmse(u, clean_v, masks["edge"]),
-             "flat_std": flat_std(u, masks["flat"])}
+             "flat_std": flat_std(u - clean_v, masks["flat"])}
         if ramp is not None:
             r["plateau"] = plateau_fraction(u, clean_v, faces, ramp)
             r["tvx"] = tv_excess(u, clean_v, faces, ramp)
@@ -246,3 +246,25 @@ def intermediate_beats(rows: list[list], middle: str, others: Sequence[str], col
         ok = ok and (v != v or m >= v)
         parts.append(f"{o}: {v:.2f}")
     return bool(ok), f"{middle}: {m:.2f} vs " + ", ".join(parts)
+
+
+def image_masks(F: np.ndarray, clean: np.ndarray, jump: float = 30.0, far: int = 4) -> dict:
+    """Masks for denoise_rows from the clean image alone: "edge" (two rings around mesh edges where it
+    jumps by more than ``jump``), "flat" and "ramp" (the vertices more than ``far`` rings from any such edge:
+    the smooth parts, where the noise is read off u − clean and staircasing off the clean slopes)."""
+    from metrics import edge_vertices, ring_mask
+
+    n = len(clean)
+    e = edge_vertices(F, clean, jump)
+    smooth = ~ring_mask(F, n, e, far)
+    return {"edge": ring_mask(F, n, e, 2), "flat": smooth, "ramp": smooth}
+
+
+def standard_flows(t_heat: float, betas: Sequence[float], g: float = 40.0, cap: float = 6.0,
+                   t_tv: float | None = None) -> list[tuple[str, Flow, float]]:
+    """(label, flow, t_max): heat to t_heat, Beltrami β to t_heat·min(1 + (gβ)², cap) (Beltrami slows by
+    about 1 + β²|∇u|² where the noise's gradient is g), TV ε = 1 to ``t_tv`` (default 6 t_heat)."""
+    flows = [("heat", Flow("heat"), t_heat)]
+    flows += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t_heat * min(1 + (g * b) ** 2, cap)) for b in betas]
+    flows.append(("TV ε = 1", Flow("tv", epsilon=1.0), t_tv or cap * t_heat))
+    return flows

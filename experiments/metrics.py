@@ -86,7 +86,11 @@ def edge_rmse(u: np.ndarray, clean: np.ndarray, mask: np.ndarray) -> float:
 
 
 def flat_std(u: np.ndarray, mask: np.ndarray) -> float:
-    """Standard deviation of u over the masked nodes of a region where the clean data are constant."""
+    """Standard deviation of u over the masked nodes (pass u − clean where the clean data are not constant).
+
+    The stopping rule of §7.2.2 reads it in a region where the clean data are constant; there the std
+    of u and of u − clean are the same.
+    """
     return float(np.std(np.asarray(u, dtype=np.float64)[mask]))
 
 

@@ -35,7 +35,7 @@ def gifti(name: str) -> list[np.ndarray]:
 def methods(quick: bool) -> list:
     t = TimeSpec(time=SIGMA_MM**2 / 2)
     m = [("raw", None, None, "phases"), (f"heat σ = {SIGMA_MM:g} mm", Flow("heat"), t, "phases")]
-    m += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t, "phases") for b in ((0.3,) if quick else (0.1, 0.3, 0.5))]
+    m += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t, "phases") for b in ((0.3, 3.0) if quick else (0.1, 0.3, 0.5, 1.0, 3.0))]
     m += [("TV ε = 0.05", Flow("tv", epsilon=0.05), t, "phases"),
           ("gradients, heat dt = 0.1, n = 10", Flow("heat"), TimeSpec(dt=0.1, steps=10), "gradients")]
     return m
@@ -80,14 +80,15 @@ def run(quick: bool, outdir: str) -> dict:
                         [Panel(infl, F, ecc, title="noisy eccentricity"), Panel(infl, F, on_mesh, title="mesh"),
                          Panel(infl, F, on_ls, title="level set")], view="posterior", size=(900, 330),
                         vrange=(0.0, 10.0), label="eccentricity (deg)"))
-    belt = {k: v for k, v in by.items() if k.startswith("Beltrami")}
+    belt = {k: v for k, v in by.items() if k.startswith("Beltrami") and float(k.split("= ")[1]) <= 0.5}
     b_best = max(belt, key=belt.get)
     heat, tv = by[f"heat σ = {SIGMA_MM:g} mm"], by["TV ε = 0.05"]
     ok_heat, ok_tv = belt[b_best] >= heat, belt[b_best] >= tv
     verdict = "holds" if ok_heat and ok_tv else ("partly holds" if ok_heat or ok_tv else "does not hold")
     why = (f"Rule: holds if the best Beltrami β in 0.1–0.5 gets at least as many signs right as heat and as TV. "
            f"{b_best}: {belt[b_best]:.1%}; heat: {heat:.1%}; TV: {tv:.1%}; raw: {by['raw']:.1%}; the thesis's "
-           f"gradient smoothing: {by['gradients, heat dt = 0.1, n = 10']:.1%}. Fig. 5.5: the mesh and level-set "
+           f"gradient smoothing: {by['gradients, heat dt = 0.1, n = 10']:.1%}; Beltrami β = 3 (outside the thesis's "
+           f"range, for scale): {by['Beltrami β = 3']:.1%}. Fig. 5.5: the mesh and level-set "
            f"results differ by {t55['rows'][3][1]:.3f} RMS (noise 1); their errors are {t55['rows'][1][1]:.3f} and "
            f"{t55['rows'][2][1]:.3f}. The thesis's cortex slice (97×222×143) and its fMRI data are not available: "
            "the synthetic maps stand in for them.")
