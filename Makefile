@@ -6,7 +6,7 @@ PY      = $(VENV)/bin/python
 ML      = $(VENV)/bin/meshlevel
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-kernels test-fallback lint bench env clean sample-data
+.PHONY: demo test test-kernels test-fallback lint bench env clean sample-data experiments
 
 # The tests the fallback pass runs again with MESHLEVEL_NO_KERNELS=1: the ones that check exact or
 # reference answers through code with a compiled path (operators, implicit, convert). Tests marked
@@ -84,6 +84,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
+
+# the thesis's experiments at full size: tables, pictures and experiments/README.md (see there for the run time)
+experiments: $(STAMP)
+	$(PY) experiments/run.py
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache

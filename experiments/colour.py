@@ -14,14 +14,14 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from common import BandRun, add_noise, mean_edge, picture, result
+from metrics import brightness_rmse, chroma_angle_deg, psnr
 from skimage import data, transform
 
-from common import BandRun, add_noise, mean_edge, picture, result
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec
 from meshlevel.render import Panel
 from meshlevel.shapes import grid, icosphere
-from metrics import brightness_rmse, chroma_angle_deg, psnr
 
 NAME = "colour"
 BETA_255 = 0.1  # the thesis's scale (0–255); on [0, 1] colours β is 255 times larger
@@ -49,7 +49,8 @@ def run(quick: bool, outdir: str) -> dict:
                                                                    astronaut_quadric(40 if quick else 80))]
     beta = BETA_255 * 255.0
     flows = [("heat", Flow("heat"), (0.15, 0.5, 1.5) if quick else (0.1, 0.3, 1.0, 3.0)),
-             (f"Beltrami β = {BETA_255:g} (0–255)", Flow("beltrami", beta=beta), (1.0, 3.0, 10.0) if quick else (1.0, 3.0, 10.0, 30.0))]
+             (f"Beltrami β = {BETA_255:g} (0–255)", Flow("beltrami", beta=beta),
+              (1.0, 3.0, 10.0) if quick else (1.0, 3.0, 10.0, 30.0))]
     rows, shown = [], {}
     for cname, (V, F, clean) in cases:
         noisy_v = None

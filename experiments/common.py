@@ -197,7 +197,8 @@ def denoise_rows(step: Callable[[np.ndarray, Flow, float], np.ndarray], read: Ca
 
     ``step(X, flow, dt)`` advances the data X (vertex or band values) and ``read(X)`` gives them at the
     vertices, where they are measured against ``clean_v``. ``masks``: "flat" (clean constant or smooth: the
-    stopping rule reads the std of u − clean there), "edge" (two rings around the true edges), optionally "ramp" (a smooth ramp).
+    stopping rule reads the std of u − clean there), "edge" (two rings around the true edges), optionally
+    "ramp" (a smooth ramp).
     Returns rows [label, t_best, PSNR, edge RMSE, plateau, TV excess, t_eq, PSNR, edge RMSE, plateau]
     and label → (field at the best time, field at equal noise or None) at the vertices.
     """

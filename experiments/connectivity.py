@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 
 import numpy as np
-
 from common import picture, result, smooth_mesh
+
 from meshlevel.flows import Flow
 from meshlevel.render import Panel
 from meshlevel.shapes import grid
@@ -63,7 +63,8 @@ def run(quick: bool, outdir: str) -> dict:
     verdict = "holds" if not blind else ("partly holds" if sensitive else "does not hold")
     why = (f"Rule: a scheme 'sees the mesh' when its anisotropy (λ ratio) differs by more than 0.01 between the "
            f"two meshings, or its results differ by more than 1 % of the peak anywhere; holds if every scheme "
-           f"does, partly if some do. Sensitive: {', '.join(sensitive) or 'none'}; blind: {', '.join(blind) or 'none'}. "
+           f"does, partly if some do. Sensitive: {', '.join(sensitive) or 'none'}; "
+           f"blind: {', '.join(blind) or 'none'}. "
            + "; ".join(f"{lab}: largest difference {gap[lab]:.2%} of the peak" for lab in labels)
            + ". For heat with the cotangent operator the two meshings give the same 5-point operator (the "
            "hypotenuse of a right isosceles triangle has cotangent weight 0).")

@@ -13,10 +13,21 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from common import (
+    DENOISE_COLUMNS,
+    BandRun,
+    Clock,
+    add_noise,
+    denoise_rows,
+    image_masks,
+    intermediate_beats,
+    picture,
+    result,
+    smooth_mesh,
+    standard_flows,
+)
 from skimage import data, transform
 
-from common import (DENOISE_COLUMNS, BandRun, Clock, add_noise, denoise_rows, image_masks, intermediate_beats,
-                    picture, result, smooth_mesh, standard_flows)
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.render import Panel

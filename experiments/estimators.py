@@ -18,8 +18,8 @@ from __future__ import annotations
 import os
 
 import numpy as np
-
 from common import picture, result
+
 from meshlevel.explicit.cotmatrix import cotmatrix
 from meshlevel.explicit.massmatrix import massmatrix
 from meshlevel.explicit.parametric import parametric_laplacian

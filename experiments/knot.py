@@ -17,9 +17,9 @@ import math
 import os
 
 import numpy as np
+from common import Clock, picture, result, smooth_mesh
 from scipy import ndimage
 
-from common import Clock, picture, result, smooth_mesh
 from meshlevel.convert.folds import count_folds
 from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset

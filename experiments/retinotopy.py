@@ -16,8 +16,8 @@ import os
 import nibabel as nib
 import nilearn
 import numpy as np
-
 from common import Clock, picture, result, smooth_implicit, smooth_mesh
+
 from meshlevel import retinotopy as rt
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec, TimeSpec
@@ -35,7 +35,8 @@ def gifti(name: str) -> list[np.ndarray]:
 def methods(quick: bool) -> list:
     t = TimeSpec(time=SIGMA_MM**2 / 2)
     m = [("raw", None, None, "phases"), (f"heat σ = {SIGMA_MM:g} mm", Flow("heat"), t, "phases")]
-    m += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t, "phases") for b in ((0.3, 3.0) if quick else (0.1, 0.3, 0.5, 1.0, 3.0))]
+    betas = (0.3, 3.0) if quick else (0.1, 0.3, 0.5, 1.0, 3.0)
+    m += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t, "phases") for b in betas]
     m += [("TV ε = 0.05", Flow("tv", epsilon=0.05), t, "phases"),
           ("gradients, heat dt = 0.1, n = 10", Flow("heat"), TimeSpec(dt=0.1, steps=10), "gradients")]
     return m

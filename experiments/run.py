@@ -53,9 +53,9 @@ def tables_md(res: dict) -> str:
     return "\n\n".join(parts)
 
 
-def run_one(name: str, quick: bool) -> dict:
+def run_one(name: str, quick: bool, results: str = RESULTS) -> dict:
     mod = importlib.import_module(name.replace("-", "_"))
-    out = os.path.join(RESULTS, name)
+    out = os.path.join(results, name)
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     res = mod.run(quick, out)
@@ -155,14 +155,16 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", choices=NAMES, metavar="NAME", help=f"among: {', '.join(NAMES)}")
     ap.add_argument("--quick", action="store_true", help="small sizes (seconds to a minute each)")
     ap.add_argument("--no-readme", action="store_true", help="do not rewrite experiments/README.md")
+    ap.add_argument("--out", default=RESULTS, help="results directory (default experiments/results; another "
+                                                    "one implies --no-readme)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     for name in args.only or NAMES:
         print(f"== {name}", flush=True)
-        res = run_one(name, args.quick)
+        res = run_one(name, args.quick, args.out)
         print(tables_md(res))
         print(f"verdict: {res['verdict']} ({res['seconds']} s)", flush=True)
-    if not args.no_readme:
+    if not args.no_readme and os.path.abspath(args.out) == RESULTS:
         with open(os.path.join(HERE, "README.md"), "w") as f:
             f.write(readme(load_all(), time.perf_counter() - t0))
     return 0

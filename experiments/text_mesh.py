@@ -11,10 +11,20 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from common import (
+    DENOISE_COLUMNS,
+    Clock,
+    add_noise,
+    denoise_rows,
+    image_masks,
+    intermediate_beats,
+    picture,
+    result,
+    smooth_mesh,
+    standard_flows,
+)
 from skimage import data, transform
 
-from common import (DENOISE_COLUMNS, Clock, add_noise, denoise_rows, image_masks, intermediate_beats, picture,
-                    result, smooth_mesh, standard_flows)
 from meshlevel.render import Panel
 from meshlevel.shapes import grid
 

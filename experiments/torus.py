@@ -12,14 +12,23 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from common import (
+    DENOISE_COLUMNS,
+    BandRun,
+    Clock,
+    add_noise,
+    denoise_rows,
+    intermediate_beats,
+    mean_edge,
+    picture,
+    result,
+)
+from metrics import edge_rmse, edge_vertices, plateau_fraction, psnr, ring_mask, tv_excess
 
-from common import (DENOISE_COLUMNS, BandRun, Clock, add_noise, denoise_rows, intermediate_beats, mean_edge,
-                    picture, result)
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.render import Panel
 from meshlevel.shapes import torus
-from metrics import edge_rmse, edge_vertices, plateau_fraction, psnr, ring_mask, tv_excess
 
 NAME = "torus"
 THESIS_SECONDS = 2.0  # line 1538: "less than 2 seconds for 20 iterations" (12,500 pixels)

@@ -13,12 +13,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-
 from common import geometric_times, mean_edge, picture, result, smooth_mesh, sweep
+from metrics import angle_deg, edge_vertices, ring_mask
+
 from meshlevel.flows import Flow
 from meshlevel.render import Panel
 from meshlevel.shapes import icosphere
-from metrics import angle_deg, edge_vertices, ring_mask
 
 NAME = "vectors"
 
