@@ -269,3 +269,25 @@ def standard_flows(t_heat: float, betas: Sequence[float], g: float = 40.0, cap: 
     flows += [(f"Beltrami β = {b:g}", Flow("beltrami", beta=b), t_heat * min(1 + (g * b) ** 2, cap)) for b in betas]
     flows.append(("TV ε = 1", Flow("tv", epsilon=1.0), t_tv or cap * t_heat))
     return flows
+
+
+def middle_beta_verdict(rows: list[list], middle: str, heat: str, tv: str, stop: str) -> tuple[str, str]:
+    """The verdict on "an intermediate β denoises like heat, keeps edges, and does not staircase like TV".
+
+    At equal noise (``stop`` describes the rule), the row ``middle`` must have (a) the highest PSNR of
+    heat, middle and TV, (b) an edge error ≤ heat's and (c) a plateau share ≤ TV's: "holds" if all three,
+    "partly holds" if one or two, "does not hold" if none. Returns (verdict, why).
+    """
+    ok_a, text_a = intermediate_beats(rows, middle, [heat, tv])
+    by = {r[0]: r for r in rows}
+    m, h, t = by[middle], by[heat], by[tv]
+    ok_b = m[8] == m[8] and (h[8] != h[8] or m[8] <= h[8])
+    ok_c = m[9] == m[9] and (t[9] != t[9] or m[9] <= t[9])
+    n = sum([ok_a, ok_b, ok_c])
+    verdict = "holds" if n == 3 else ("does not hold" if n == 0 else "partly holds")
+    yes = {True: "yes", False: "no"}
+    why = (f"Rule: at equal noise ({stop}), {middle} must have (a) the highest PSNR of heat, it and TV, (b) an edge "
+           f"error ≤ heat's and (c) a plateau share ≤ TV's; holds if all three, partly if one or two. "
+           f"(a) {yes[ok_a]} ({text_a}); (b) {yes[ok_b]} ({m[8]:.1f} vs {h[8]:.1f}); "
+           f"(c) {yes[ok_c]} ({m[9]:.3f} vs {t[9]:.3f}).")
+    return verdict, why

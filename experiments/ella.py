@@ -20,7 +20,7 @@ from common import (
     add_noise,
     denoise_rows,
     image_masks,
-    intermediate_beats,
+    middle_beta_verdict,
     picture,
     result,
     smooth_mesh,
@@ -74,12 +74,9 @@ def run(quick: bool, outdir: str) -> dict:
                "columns": ["grid", "band voxels", "convert (s)", "20 iterations (s)", "thesis (s)"],
                "rows": [[f"{m}×{m} pixels, voxel 1, {band.ls.shape}", band.n_band, band.convert_seconds, s20,
                          THESIS_SECONDS]]}
-    ok, cmp_text = intermediate_beats(rows, "Beltrami β = 0.1", ["β = 0 (heat)", "TV ε = 1"])
-    okb, cmp_best = intermediate_beats(rows, "Beltrami β = 0.1", ["β = 0 (heat)", "TV ε = 1"], col=2)
-    verdict = "holds" if ok and okb else ("partly holds" if ok or okb else "does not hold")
-    why = (f"Rule: β = 0.1 must have the highest PSNR of heat, β = 0.1 and TV at equal noise "
-           f"({'yes' if ok else 'no'}: {cmp_text}) and at each flow's best time ({'yes' if okb else 'no'}: "
-           f"{cmp_best}). Time: 20 iterations on {band.n_band:,} band voxels took {s20:.1f} s "
+    verdict, why = middle_beta_verdict(rows, "Beltrami β = 0.1", "β = 0 (heat)", "TV ε = 1",
+                                       "std of u − clean ≤ 10 away from edges")
+    why += (f" Time: 20 iterations on {band.n_band:,} band voxels took {s20:.1f} s "
            f"(thesis: {THESIS_SECONDS:g} s on 2.744 M voxels, a dense 140³ volume, on a 2006 Sun).")
     return result(
         NAME, title="A photograph on a paraboloid: which β?",

@@ -101,7 +101,9 @@ def run(quick: bool, outdir: str) -> dict:
         thesis="figs. 1.1–1.2 (lines 60–71, 110–115)",
         setup=(f"Trefoil tube, radius {RADIUS}, {n_around}×{n_tube} mesh; strands 0.514 apart in space at the "
                f"crossings; bump of std 0.1 on strand A; heat to t = {', '.join(map(str, times))}; level sets at "
-               f"h = {', '.join(map(str, grids))}, band ±{BAND} voxels."),
+               f"h = {', '.join(map(str, grids))}, band ±{BAND} voxels. The level-set rows use the implicit "
+               "backend as it is: rerun `python experiments/run.py --only knot` after a change to the band "
+               "(sheets closer than its width) to update them and the verdict."),
         claim="A 3-D (Euclidean) smoothing mixes data of surface parts close in space but far along the "
               "surface; an intrinsic operator does not (figs. 1.1–1.2).",
         columns=["t", "route", "voxel h", "fold voxels", "strand B / peak", "seconds (convert + smooth)"],

@@ -119,8 +119,9 @@ def readme(results: list[dict], total: float | None) -> str:
     full = [r for r in results if not r.get("quick")]
     secs = sum(r["seconds"] for r in results)
     if results and len(full) == len(results):
-        runtime = (f"The last full run of all {len(results)} experiments took {secs / 60:.1f} min of wall time "
-                   f"on this machine ({results[0]['machine']}), shared with other jobs.")
+        runtime = (f"The latest full-size runs of the {len(results)} experiments add up to {secs / 60:.1f} min of "
+                   f"wall time on this machine ({results[0]['machine']}), shared with other jobs (the seconds "
+                   "below are wall times under that load; on an idle machine they are shorter).")
     else:
         runtime = (f"Some results below are from `--quick` runs (small sizes); a full run is `make experiments`. "
                    f"These took {secs / 60:.1f} min.")

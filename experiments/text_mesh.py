@@ -17,7 +17,7 @@ from common import (
     add_noise,
     denoise_rows,
     image_masks,
-    intermediate_beats,
+    middle_beta_verdict,
     picture,
     result,
     smooth_mesh,
@@ -52,19 +52,15 @@ def run(quick: bool, outdir: str) -> dict:
     rows, fields = denoise_rows(lambda U, fl, dt: smooth_mesh(V, F, U, fl, dt), lambda U: U, noisy, clean, F,
                                 flows, masks, target=10.0, n_times=3 if quick else 6)
     seconds = clock()
-    show = ["noisy", "heat", "Beltrami β = 0.1", "TV ε = 1"]
-    panels = [Panel(V, F, clean, title="clean")] + [
+    show = ["heat", "Beltrami β = 0.01", "Beltrami β = 0.1", "TV ε = 1"]
+    panels = [Panel(V, F, clean, title="clean"), Panel(V, F, np.clip(noisy, 0, 255), title="noisy")] + [
         Panel(V, F, np.clip(fields[k][1] if fields[k][1] is not None else fields[k][0], 0, 255), title=k)
         for k in show]
-    pics = [picture(os.path.join(outdir, "text_mesh.png"), panels, view=(0.0, 60.0), columns=5,
-                    size=(1500, 260), vrange=(0, 255), label="0–255, at equal noise")]
-    ok, cmp_text = intermediate_beats(rows, "Beltrami β = 0.1", ["heat", "TV ε = 1"])
-    by = {r[0]: r for r in rows}
-    stair = by["Beltrami β = 0.1"][9] <= by["TV ε = 1"][9]
-    verdict = "holds" if ok and stair else ("partly holds" if ok or stair else "does not hold")
-    why = (f"Rule: at equal noise (std of u − clean ≤ 10 away from the letters' edges) Beltrami β = 0.1 must have "
-           f"the highest PSNR of heat, β = 0.1 and TV ({'yes' if ok else 'no'}: {cmp_text}) and a plateau share "
-           f"≤ TV's ({'yes' if stair else 'no'}: {by['Beltrami β = 0.1'][9]:.3f} vs {by['TV ε = 1'][9]:.3f}). "
+    pics = [picture(os.path.join(outdir, "text_mesh.png"), panels, view=(0.0, 90.0), columns=2,
+                    size=(1000, 720), cmap="gray", vrange=(0, 255), label="0–255, at equal noise")]
+    verdict, why = middle_beta_verdict(rows, "Beltrami β = 0.1", "heat", "TV ε = 1",
+                                       "std of u − clean ≤ 10 away from the letters' edges")
+    why += (" "
            f"The whole sweep ({len(flows)} flows × {3 if quick else 6} times) took {seconds:.0f} s on {len(V):,} "
            f"vertices; the thesis's set-up took about 2 minutes and its iterations 1–5 minutes (its mesh size "
            "is not given).")

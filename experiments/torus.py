@@ -18,8 +18,8 @@ from common import (
     Clock,
     add_noise,
     denoise_rows,
-    intermediate_beats,
     mean_edge,
+    middle_beta_verdict,
     picture,
     result,
 )
@@ -89,18 +89,10 @@ def run(quick: bool, outdir: str) -> dict:
         vals[k] = fields[k][1] if fields[k][1] is not None else fields[k][0]
     pics = [picture(os.path.join(outdir, "torus.png"),
                     [Panel(V, F, np.clip(vals[k], 0, 255), title=k) for k in names], vrange=(0, 255),
-                    view=(30.0, 50.0), columns=3, size=(900, 560), label="0–255, at equal noise")]
-    verdict_ok, cmp_text = intermediate_beats(rows, "Beltrami β = 0.1", ["heat", "TV ε = 1"])
-    by = {r[0]: r for r in rows}
-    stair_ok = by["Beltrami β = 0.1"][9] <= by["TV ε = 1"][9]
-    edge_ok = by["Beltrami β = 0.1"][8] <= by["heat"][8]
-    n_ok = sum([verdict_ok, stair_ok, edge_ok])
-    verdict = "holds" if n_ok == 3 else ("does not hold" if n_ok == 0 else "partly holds")
-    why = (f"Rule: at equal noise (flat-region std ≤ {target:g}), β = 0.1 must have (a) the highest PSNR of "
-           f"heat, β = 0.1 and TV, (b) an edge error ≤ heat's and (c) a plateau share ≤ TV's. "
-           f"(a) {'yes' if verdict_ok else 'no'} ({cmp_text}); (b) {'yes' if edge_ok else 'no'} "
-           f"({by['Beltrami β = 0.1'][8]:.1f} vs {by['heat'][8]:.1f}); (c) {'yes' if stair_ok else 'no'} "
-           f"({by['Beltrami β = 0.1'][9]:.3f} vs {by['TV ε = 1'][9]:.3f}). "
+                    view=(30.0, 12.0), columns=3, size=(900, 560), label="0–255, at equal noise")]
+    verdict, why = middle_beta_verdict(rows, "Beltrami β = 0.1", "heat", "TV ε = 1",
+                                       f"flat-region std ≤ {target:g}")
+    why += (" "
            f"Time: 20 explicit Beltrami iterations on {band.n_band:,} band voxels took {seconds20:.2f} s "
            f"(thesis: < {THESIS_SECONDS:g} s on its 12,500-pixel image, unknown band size); the level set "
            f"took {band.convert_seconds:.1f} s to build.")
