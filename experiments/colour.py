@@ -48,9 +48,9 @@ def run(quick: bool, outdir: str) -> dict:
     cases = [("sphere slabs", sphere_slabs(3 if quick else 4)), ("astronaut on a paraboloid",
                                                                    astronaut_quadric(40 if quick else 80))]
     beta = BETA_255 * 255.0
-    flows = [("heat", Flow("heat"), (0.15, 0.5, 1.5) if quick else (0.1, 0.3, 1.0, 3.0)),
+    flows = [("heat", Flow("heat"), (0.15, 0.5, 1.5) if quick else (0.03, 0.1, 0.3, 1.0, 3.0)),
              (f"Beltrami β = {BETA_255:g} (0–255)", Flow("beltrami", beta=beta),
-              (1.0, 3.0, 10.0) if quick else (1.0, 3.0, 10.0, 30.0))]
+              (1.0, 3.0, 10.0) if quick else (0.3, 1.0, 3.0, 10.0, 30.0))]
     rows, shown = [], {}
     for cname, (V, F, clean) in cases:
         noisy_v = None
@@ -88,13 +88,17 @@ def run(quick: bool, outdir: str) -> dict:
                             view=(30.0, 20.0) if i == 0 else (0.0, 90.0)))
     by = {(r[0], r[1], r[2]): r for r in rows}
     bl = f"Beltrami β = {BETA_255:g} (0–255)"
+    first = {label: times[0] for label, _, times in flows}
+    edge_t = [f"{r[0]}, {r[1]}, {r[2]}" for r in rows if r[2] != "–" and r[3] == first[r[1]]]
     wins = [c for c, _ in cases if by[(c, bl, "chromaticity")][5] < by[(c, bl, "coupled")][5]]
     verdict = ("holds" if len(wins) == len(cases) else "partly holds" if wins else "does not hold")
     why = (f"Rule: the brightness + chromaticity model must give a smaller chroma angle error than coupled "
            f"Beltrami on each image. It does on: {', '.join(wins) or 'neither'}. "
            + "; ".join(f"{c}: chroma {by[(c, bl, 'chromaticity')][5]:.2f}° vs {by[(c, bl, 'coupled')][5]:.2f}° "
                        f"(coupled), PSNR {by[(c, bl, 'chromaticity')][4]:.2f} vs {by[(c, bl, 'coupled')][4]:.2f} dB"
-                       for c, _ in cases) + ".")
+                       for c, _ in cases) + "."
+           + (f" Best times at the first time tried (smaller ones might do better): {', '.join(edge_t)}."
+              if edge_t else ""))
     return result(
         NAME, title="Colour images on level sets: coupled channels or brightness + chromaticity",
         thesis="§6.2, figs. 6.4–6.6 (lines 2250–2278)",

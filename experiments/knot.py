@@ -94,7 +94,9 @@ def run(quick: bool, outdir: str) -> dict:
            f"{'yes' if eucl_ok else 'no'}. "
            + ("On the coarse grid h = 0.06 (the two strands' bands overlap: "
               f"{coarse[0][3]} fold voxels) the level set carries "
-              + ", ".join(f"{r[4]:.1e} (t = {r[0]})" for r in coarse) + " across: the band, not the method, leaks."
+              + ", ".join(f"{r[4]:.1e} (t = {r[0]})" for r in coarse)
+              + (" across: there the band, not the method, leaks." if max(r[4] for r in coarse) > LEAK_SURFACE
+                 else f" across: below {LEAK_SURFACE:g} even there.")
               if coarse else ""))
     return result(
         NAME, title="The knot: surface heat stays on its strand, 3-D smoothing does not",
