@@ -368,9 +368,17 @@ def batch_command(command: click.Command) -> click.Command:
                               inputs=(e["input"],), outputs=(output, report), options_hash=options_hash(name, args),
                               log=os.path.join(out_dir, "logs", item_id + ".log")))
         talk_progress = draw if sys.stderr.isatty() and not kw["quiet"] else None
-        rep = run(items, run_item, {"report": report_of}, jobs=kw["jobs"], scheduler=kw["scheduler"], state_dir=state,
-                  report_path=os.path.join(out_dir, "batch-report.json"), force=kw["force"],
-                  fail_fast=kw["fail_fast"], progress=talk_progress)
+        try:
+            rep = run(items, run_item, {"report": report_of}, jobs=kw["jobs"], scheduler=kw["scheduler"],
+                      state_dir=state, report_path=os.path.join(out_dir, "batch-report.json"), force=kw["force"],
+                      fail_fast=kw["fail_fast"], progress=talk_progress)
+        except BaseException:
+            # a signal: local workers have all stopped by now (run_local joins them, or kills them after
+            # STOP_GRACE), so a temporary one of them left (killed mid-write) is nobody's any more; a Dask
+            # task that is still running may own its temporary, so those are left to the rerun
+            if kw["scheduler"] is None:
+                remove_leftovers(items)
+            raise
         if talk_progress:
             click.echo("", err=True)
         if not rep["counts"]["cancelled"] and not rep["counts"]["interrupted"]:
