@@ -226,7 +226,7 @@ def connected_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.nd
     if _graph is not None:
         used8 = np.zeros(n_vertices, dtype=np.int8)
         used8[f.ravel()] = 1
-        count = _graph.components(n_vertices, rows.astype(np.int64), cols.astype(np.int64), used8, labels)
+        count = _graph.components(n_vertices, rows, cols, used8, labels)  # int64 already: no copies
         return int(count), labels
     import scipy.sparse as sp  # lazily: csgraph's import is start-up time that smoothing does not need
     from scipy.sparse.csgraph import connected_components as _cc
@@ -542,32 +542,52 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
     if tables is not None:
         tables["face_edges"] = he_edge.reshape(-1, 3)
         tables["n_edges"] = n_e
-    he_start = f[:, [1, 2, 0]].ravel()          # half-edge 3f+k runs opposite corner k
     per_edge = np.bincount(he_edge, minlength=n_e)
     boundary = per_edge == 1
     nonmanifold_e = per_edge > 2
 
-    # The two half-edges of each two-face edge, side by side.
-    first = np.cumsum(per_edge) - per_edge
-    two = np.flatnonzero(per_edge == 2)
-    h1, h2 = order[first[two]], order[first[two] + 1]
-    same_dir = he_start[h1] == he_start[h2]
+    # The two half-edges of each two-face edge, side by side: an edge's group in ``order`` ends at the
+    # running sum of the multiplicities.  Each temporary is dropped once read, so that the peak is a
+    # few (#E,) arrays beyond the edge table rather than all of them at once.
+    at = np.cumsum(per_edge)
+    at = at[per_edge == 2]
+    at -= 2
+    h1 = order[at]
+    at += 1
+    h2 = order[at]
+    del at, order
+    # half-edge 3f+k runs opposite corner k, from corner (k+1) % 3 to corner (k+2) % 3
+    after, before_ = np.array([1, 2, 0]), np.array([2, 0, 1])   # the corners that start / end half-edge k
+    g1, k1 = np.divmod(h1, 3)
+    g2, k2 = np.divmod(h2, 3)
+    del h1, h2
+    fr = f.ravel()
+    c1s = 3 * g1 + after[k1]
+    c2s = 3 * g2 + after[k2]
+    same_dir = fr[c1s] == fr[c2s]
     inconsistent = int(same_dir.sum())
 
     # Fans around vertices: corners 3f+k of the same vertex are joined across
     # each two-face edge they share; a manifold vertex has a single fan.
-    g1, k1 = np.divmod(h1, 3)
-    g2, k2 = np.divmod(h2, 3)
-    after, before_ = np.array([1, 2, 0]), np.array([2, 0, 1])   # the corners that start / end half-edge k
-    c1s, c1e = 3 * g1 + after[k1], 3 * g1 + before_[k1]
-    c2s, c2e = 3 * g2 + after[k2], 3 * g2 + before_[k2]
-    rows = np.concatenate([c1s, c1e])
-    cols = np.concatenate([np.where(same_dir, c2s, c2e), np.where(same_dir, c2e, c2s)])
+    nt = len(g1)
+    rows = np.empty(2 * nt, dtype=np.int64)
+    cols = np.empty(2 * nt, dtype=np.int64)
+    rows[:nt] = c1s
+    np.add(3 * g1, before_[k1], out=rows[nt:])
+    del c1s, k1
+    c2e = 3 * g2 + before_[k2]
+    del k2
+    np.copyto(cols[:nt], np.where(same_dir, c2s, c2e))
+    np.copyto(cols[nt:], np.where(same_dir, c2e, c2s))
+    del c2s, c2e
     if m:
         n_fans, corner_label = _n_components(3 * m, rows, cols)
+        del rows, cols
         fan_vertex = np.empty(n_fans, dtype=np.int64)
-        fan_vertex[corner_label] = f.ravel()
+        fan_vertex[corner_label] = fr
+        del corner_label
         fans = np.bincount(fan_vertex, minlength=n)
+        del fan_vertex
     else:
         fans = np.zeros(n, dtype=np.int64)
     bad_vertex = fans > 1
