@@ -100,7 +100,8 @@ typedef struct {
 
 typedef struct {
     Py_ssize_t m;
-    Tri *tri;
+    Tri *tri;               /* NULL once the scatter is done: gather recomputes a triangle's constants */
+    double deg_rel;         /* from the vertices and faces, the same operations, hence the same bits */
     double lin[9], org[3];
     int64_t shape[3];
     Py_ssize_t nslab, total;
@@ -362,6 +363,7 @@ static PyObject *scatter(PyObject *self, PyObject *args)
     res = calloc(1, sizeof(Result));
     if (!res) { PyErr_NoMemory(); goto done; }
     res->m = m;
+    res->deg_rel = deg_rel;
     memcpy(res->lin, bl.buf, 9 * 8);
     memcpy(res->org, bo.buf, 3 * 8);
     memcpy(res->shape, bs.buf, 3 * 8);
@@ -588,6 +590,10 @@ static PyObject *scatter(PyObject *self, PyObject *args)
     if (failed) { PyErr_NoMemory(); goto done; }
     res->total = 0;
     for (Py_ssize_t s = 0; s < res->nslab; s++) res->total += res->count[s];
+    /* the per-face constants (#F Tri) are not kept for the gather: beside the gather's outputs they
+     * would be the largest block of the distance step */
+    free(res->tri);
+    res->tri = NULL;
     {
         PyObject *cap = PyCapsule_New(res, "meshlevel._pointtri.Result", capsule_free);
         if (!cap) goto done;
@@ -613,14 +619,22 @@ done:
 static PyObject *gather(PyObject *self, PyObject *args)
 {
     PyObject *cap;
-    Py_buffer bi, bd, bf, bb, bc;
+    Py_buffer bv, bF, bi, bd, bf, bb, bc;
     Py_ssize_t nthreads;
-    if (!PyArg_ParseTuple(args, "Ow*w*w*w*w*n", &cap, &bi, &bd, &bf, &bb, &bc, &nthreads))
+    if (!PyArg_ParseTuple(args, "Oy*y*w*w*w*w*w*n", &cap, &bv, &bF, &bi, &bd, &bf, &bb, &bc, &nthreads))
         return NULL;
     PyObject *ret = NULL;
     Result *res = PyCapsule_GetPointer(cap, "meshlevel._pointtri.Result");
     int64_t *offset = NULL;
     if (!res) goto done;
+    if (res->total < 0) {
+        PyErr_SetString(PyExc_ValueError, "gather: this scatter's band was gathered already");
+        goto done;
+    }
+    if (bF.len != res->m * 3 * (Py_ssize_t)sizeof(int64_t)) {
+        PyErr_SetString(PyExc_ValueError, "gather: the faces are not those of the scatter");
+        goto done;
+    }
     Py_ssize_t n = res->total;
     if (check_len(&bi, n * 8, "index") || check_len(&bd, n * 8, "dist") || check_len(&bf, n * 8, "face") ||
         check_len(&bb, n * 24, "bary") || check_len(&bc, n * 24, "closest"))
@@ -632,6 +646,8 @@ static PyObject *gather(PyObject *self, PyObject *args)
     {
         int64_t *oi = bi.buf, *of = bf.buf;
         double *od = bd.buf, *ob = bb.buf, *oc = bc.buf;
+        const double *V = bv.buf, deg_rel = res->deg_rel;
+        const int64_t *F = bF.buf;
         const double *lin = res->lin, *org = res->org;
         const int64_t ny = res->shape[1], nz = res->shape[2];
         const int nt = (int)(nthreads < 1 ? 1 : nthreads);
@@ -640,7 +656,10 @@ static PyObject *gather(PyObject *self, PyObject *args)
         for (Py_ssize_t s = 0; s < res->nslab; s++) {
             for (int64_t e = 0; e < res->count[s]; e++) {
                 const int64_t o = offset[s] + e, flat = res->idx[s][e];
-                const Tri *T = &res->tri[res->face[s][e]];
+                Tri Tl;
+                double nrm[3];
+                tri_constants(V, F, res->face[s][e], deg_rel, &Tl, nrm);
+                const Tri *T = &Tl;
                 double ap[3];
                 voxel_centre(flat, ny, nz, lin, org, ap);
                 for (int c = 0; c < 3; c++) ap[c] -= T->a[c];
@@ -654,13 +673,21 @@ static PyObject *gather(PyObject *self, PyObject *args)
                 ob[3 * o + 2] = w;
                 for (int c = 0; c < 3; c++) oc[3 * o + c] = T->a[c] + v * T->ab[c] + w * T->ac[c];
             }
+            /* this slab's list is copied: its memory goes back before the next slabs' outputs are written */
+            free(res->idx[s]);
+            free(res->face[s]);
+            res->idx[s] = NULL;
+            res->face[s] = NULL;
         }
         Py_END_ALLOW_THREADS
+        res->total = -1;
     }
     Py_INCREF(Py_None);
     ret = Py_None;
 done:
     free(offset);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bF);
     PyBuffer_Release(&bi);
     PyBuffer_Release(&bd);
     PyBuffer_Release(&bf);

@@ -702,8 +702,11 @@ def _kernel_bytes(grid: Grid, lo: np.ndarray, hi: np.ndarray, n_faces: int, r: f
 def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
     """The band by the compiled scatter: (index, distance, face, bary, closest), sorted by index."""
     t0 = time.perf_counter()
+    # the gather recomputes each closest triangle's constants from these (the scatter does not keep
+    # #F of them beside the outputs)
+    v, f = np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64)
     res, nb, pairs, within, nslab, skipped = _pointtri.scatter(
-        np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64),
+        v, f,
         np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
         np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
         float(r), float(DEGENERATE_REL), int(SLAB_PLANES), int(threads),
@@ -714,8 +717,8 @@ def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, thr
     face = np.empty(nb, dtype=np.int64)
     bary = np.empty((nb, 3))
     closest = np.empty((nb, 3))
-    _pointtri.gather(res, index, dist, face, bary, closest, int(threads))
-    del res                                     # frees the kernel's band lists
+    _pointtri.gather(res, v, f, index, dist, face, bary, closest, int(threads))  # frees each slab's list once copied
+    del res
     stats.update(
         implementation=f"C kernel, {threads} threads", pairs=int(pairs), pairs_within_band=int(within),
         pairs_skipped_by_bound=int(skipped),
