@@ -871,6 +871,8 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     """
     f = _check_faces(faces, len(vertices))
     n = len(vertices)
+    if _graph is not None and len(f) > TOPOLOGY_LEAN_FACES:
+        return _topology_lean(f, n)
     if _graph is not None:  # compiled: no sort of the 3#F edge keys
         count, n_edges, used = _graph.mesh_topology(np.ascontiguousarray(f, dtype=np.int64), n)
         return {"components": int(count), "euler_characteristic": int(used - n_edges + len(f))}
@@ -882,3 +884,46 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     count, _ = connected_components(f, n)
     used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n)))
     return {"components": int(count), "euler_characteristic": used - n_edges + len(f)}
+
+
+#: Above this many faces, topology counts with about 32 B per face (one int64 edge key per half-edge,
+#: sorted in place; components joined a slice of faces at a time) instead of the compiled single pass's
+#: 72 B per face of half-edge tables: a marching-cubes mesh of a 1024³ grid has ~10 M faces.
+TOPOLOGY_LEAN_FACES = 1 << 21
+
+#: Faces joined per call of the components kernel in _topology_lean.
+TOPOLOGY_SLICE_FACES = 1 << 20
+
+
+def _topology_lean(f: np.ndarray, n: int) -> dict[str, int]:
+    """topology's numbers (the same definitions) with memory in proportion to 3 int64 per face.
+
+    Edges: the key lo * n + hi of each half-edge, sorted in place; the distinct keys are the edges.
+    Components: union-find over a slice of faces at a time, each slice's pairs read through the
+    labels of the slices before (labels compose: a vertex's final label is its component's).
+    """
+    m = len(f)
+    keys = np.empty(3 * m, dtype=np.int64)
+    for j, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
+        out = keys[j * m:(j + 1) * m]
+        np.minimum(f[:, a], f[:, b], out=out)
+        out *= n
+        out += np.maximum(f[:, a], f[:, b])
+    keys.sort()
+    n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if m else 0
+    del keys
+    used = np.bincount(f.ravel(), minlength=n) > 0
+    n_used = int(np.count_nonzero(used))
+    labels = np.arange(n, dtype=np.int64)
+    every = np.ones(n, dtype=np.int8)
+    step = TOPOLOGY_SLICE_FACES
+    for start in range(0, m, step):
+        fs = f[start:start + step]
+        rows = labels[np.concatenate([fs[:, 0], fs[:, 1]])]
+        cols = labels[np.concatenate([fs[:, 1], fs[:, 2]])]
+        joined = np.empty(n, dtype=np.int64)
+        _graph.components(n, rows, cols, every, joined)
+        del rows, cols
+        labels = joined[labels]
+    count = len(np.unique(labels[used])) if m else 0
+    return {"components": int(count), "euler_characteristic": n_used - n_edges + m}

@@ -267,6 +267,29 @@ def test_topology_matches_mesh_report():
         == {"components": 2, "euler_characteristic": 2}
 
 
+@pytest.mark.parametrize("slice_faces", [1, 7, 1 << 20])
+def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces):
+    """The large-mesh path (in-place sorted edge keys, components a slice of faces at a time) against
+    the known answers: a sphere, a torus (χ = 0), an open annulus, a stray vertex, the torus's faces
+    shuffled (slices then join pieces in any order)."""
+    import meshlevel.diagnostics as D
+
+    if D._graph is None:
+        pytest.skip("the lean path needs the compiled components kernel (meshlevel._graph)")
+    monkeypatch.setattr(D, "TOPOLOGY_LEAN_FACES", 0)
+    monkeypatch.setattr(D, "TOPOLOGY_SLICE_FACES", slice_faces)
+    V1, F1 = icosphere(2)
+    V2, F2 = torus(1.0, 0.3, 24, 12)
+    V3, F3 = annulus()
+    F2 = F2[np.random.default_rng(0).permutation(len(F2))]
+    V = np.vstack([V1, V2 + 5.0, V3 + 10.0, [[20.0, 0.0, 0.0]]])
+    F = np.vstack([F1, F2 + len(V1), F3 + len(V1) + len(V2)])
+    assert D.topology(V, F) == {"components": 3, "euler_characteristic": 2 + 0 + 0}
+    assert D.topology(V2, F2) == {"components": 1, "euler_characteristic": 0}
+    monkeypatch.setattr(D, "TOPOLOGY_LEAN_FACES", 1 << 40)
+    assert D.topology(V, F) == {"components": 3, "euler_characteristic": 2}
+
+
 def test_mesh_report_without_quality_keeps_topology_and_defects():
     """quality=False (the sign choice of convert) gives the same topology and defect counts, and None
     for the per-face geometry."""

@@ -745,9 +745,8 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         int64_t ncell = dims[0] * dims[1] * dims[2];
         int64_t *start = calloc((size_t)ncell + 1, sizeof(int64_t));
         Tri *tri = malloc((size_t)(m ? m : 1) * sizeof(Tri));
-        double *box = malloc((size_t)(m ? m : 1) * 6 * sizeof(double));
         Entry *entries = NULL;
-        if (!start || !tri || !box || m >= INT32_MAX) oom = 1;
+        if (!start || !tri || m >= INT32_MAX) oom = 1;
         /* two passes (count, fill) over the triangles, split over threads: a cell's entries end up
          * in no particular order, which the minimum below does not depend on */
         for (int pass = 0; pass < 2 && !oom; pass++) {
@@ -756,12 +755,13 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                 double n[3];
                 const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
                 int64_t c0[3], c1[3];
+                double box[6];   /* recomputed in each pass (no #F table): the same operations, the same box */
                 int empty = 0;
                 if (pass == 0) tri_constants(V, F, t, deg_rel, tri + t, n);
                 for (int c = 0; c < 3; c++) {
                     double bl = dmin(dmin(pa[c], pb[c]), pc[c]), bh = dmax(dmax(pa[c], pb[c]), pc[c]);
-                    box[6 * t + c] = bl;
-                    box[6 * t + 3 + c] = bh;
+                    box[c] = bl;
+                    box[3 + c] = bh;
                     double a = (bl - lo[c]) / cell, b = (bh - lo[c]) / cell;
                     if (b < 0 || a > (double)(dims[c] - 1) + 1.0) empty = 1;
                     a = dmax(a, 0.0);
@@ -779,8 +779,8 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                             else {
                                 Entry *en = entries + __atomic_fetch_add(start + id, 1, __ATOMIC_RELAXED);
                                 for (int c = 0; c < 3; c++) {   /* float box, rounded outwards */
-                                    en->lo[c] = nextafterf((float)box[6 * t + c], -INFINITY);
-                                    en->hi[c] = nextafterf((float)box[6 * t + 3 + c], INFINITY);
+                                    en->lo[c] = nextafterf((float)box[c], -INFINITY);
+                                    en->hi[c] = nextafterf((float)box[3 + c], INFINITY);
                                 }
                                 en->t = (int32_t)t;
                             }
@@ -841,7 +841,6 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         }
         free(start);
         free(tri);
-        free(box);
         free(entries);
         Py_END_ALLOW_THREADS
         if (oom) {
