@@ -744,20 +744,17 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         }
         int64_t ncell = dims[0] * dims[1] * dims[2];
         int64_t *start = calloc((size_t)ncell + 1, sizeof(int64_t));
-        Tri *tri = malloc((size_t)(m ? m : 1) * sizeof(Tri));
         Entry *entries = NULL;
-        if (!start || !tri || m >= INT32_MAX) oom = 1;
+        if (!start || m >= INT32_MAX) oom = 1;
         /* two passes (count, fill) over the triangles, split over threads: a cell's entries end up
          * in no particular order, which the minimum below does not depend on */
         for (int pass = 0; pass < 2 && !oom; pass++) {
 #pragma omp parallel for schedule(static, 4096) num_threads(threads)
             for (Py_ssize_t t = 0; t < m; t++) {
-                double n[3];
                 const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
                 int64_t c0[3], c1[3];
                 double box[6];   /* recomputed in each pass (no #F table): the same operations, the same box */
                 int empty = 0;
-                if (pass == 0) tri_constants(V, F, t, deg_rel, tri + t, n);
                 for (int c = 0; c < 3; c++) {
                     double bl = dmin(dmin(pa[c], pb[c]), pc[c]), bh = dmax(dmax(pa[c], pb[c]), pc[c]);
                     box[c] = bl;
@@ -822,8 +819,12 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                                     q += d * d;
                                 }
                                 if (q > best) continue;
-                                const int64_t t = en->t;
-                                const Tri *T = tri + t;
+                                /* the constants of a candidate that passed its box, computed here: no #F
+                                 * table of them beside the band (the same function, the same bits) */
+                                Tri Tl;
+                                double nrm[3];
+                                tri_constants(V, F, en->t, deg_rel, &Tl, nrm);
+                                const Tri *T = &Tl;
                                 double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL,
                                                         NULL);
                                 if (dd <= best) {
@@ -840,7 +841,6 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
             }
         }
         free(start);
-        free(tri);
         free(entries);
         Py_END_ALLOW_THREADS
         if (oom) {
