@@ -803,10 +803,12 @@ def band_distances(
     cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
     cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     area = 0.5 * float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) if len(f) else 0.0
+    del a, b, c, e1, e2, cx, cy, cz  # 18 doubles per face: not to be held through the band's computation
     # the box of all vertices (strays only enlarge the estimate, which is clipped to the grid), each
     # coordinate reduced as a contiguous row
     vt = np.ascontiguousarray(v.T)
     lo, hi = vt.min(axis=1), vt.max(axis=1)
+    del vt
     vox = float(np.prod(grid.spacing))
     est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
     kernel_need = _kernel_bytes(grid, lo, hi, len(f), float(band) * grid.h, est_band, threads)
