@@ -886,32 +886,56 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
     return {"components": int(count), "euler_characteristic": used - n_edges + len(f)}
 
 
-#: Above this many faces, topology counts with about 32 B per face (one int64 edge key per half-edge,
-#: sorted in place; components joined a slice of faces at a time) instead of the compiled single pass's
-#: 72 B per face of half-edge tables: a marching-cubes mesh of a 1024³ grid has ~10 M faces.
+#: Above this many faces, topology counts with memory in proportion to a bucket of edge keys
+#: (below) instead of the compiled single pass's 72 B per face of half-edge tables: a marching-cubes
+#: mesh of a 1024³ grid has ~10 M faces.
 TOPOLOGY_LEAN_FACES = 1 << 21
 
-#: Faces joined per call of the components kernel in _topology_lean.
+#: Faces read per step of _topology_lean (edge keys, and pairs joined per components call).
 TOPOLOGY_SLICE_FACES = 1 << 20
+
+#: Edge keys sorted at once by _topology_lean: the half-edges are split into buckets by their
+#: smaller vertex (an edge's two half-edges fall in the same bucket), about this many keys each.
+TOPOLOGY_BUCKET_KEYS = 1 << 22
+
+
+def _edge_keys(f: np.ndarray, n: int, v0: int, v1: int) -> np.ndarray:
+    """Sorted keys lo * n + hi of the half-edges of ``f`` whose smaller vertex lo is in [v0, v1)."""
+    parts = []
+    step = TOPOLOGY_SLICE_FACES
+    for start in range(0, len(f), step):
+        fs = f[start:start + step]
+        for a, b in ((1, 2), (2, 0), (0, 1)):
+            lo = np.minimum(fs[:, a], fs[:, b])
+            keep = (lo >= v0) & (lo < v1)
+            lo = lo[keep]
+            hi = np.maximum(fs[keep, a], fs[keep, b])
+            lo *= n
+            lo += hi
+            parts.append(lo)
+    keys = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+    del parts
+    keys.sort()
+    return keys
 
 
 def _topology_lean(f: np.ndarray, n: int) -> dict[str, int]:
-    """topology's numbers (the same definitions) with memory in proportion to 3 int64 per face.
+    """topology's numbers (the same definitions) without half-edge tables.
 
-    Edges: the key lo * n + hi of each half-edge, sorted in place; the distinct keys are the edges.
-    Components: union-find over a slice of faces at a time, each slice's pairs read through the
-    labels of the slices before (labels compose: a vertex's final label is its component's).
+    Edges: the half-edges split into buckets by their smaller vertex, each bucket's keys
+    lo * n + hi sorted in place; the distinct keys are the edges.  Components: union-find over a
+    slice of faces at a time, each slice's pairs read through the labels of the slices before
+    (labels compose: a vertex's final label is its component's).
     """
     m = len(f)
-    keys = np.empty(3 * m, dtype=np.int64)
-    for j, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
-        out = keys[j * m:(j + 1) * m]
-        np.minimum(f[:, a], f[:, b], out=out)
-        out *= n
-        out += np.maximum(f[:, a], f[:, b])
-    keys.sort()
-    n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if m else 0
-    del keys
+    n_buckets = max(1, -(-3 * m // TOPOLOGY_BUCKET_KEYS))
+    width = -(-n // n_buckets)
+    n_edges = 0
+    for v0 in range(0, n, width):
+        keys = _edge_keys(f, n, v0, v0 + width)
+        if len(keys):
+            n_edges += 1 + int(np.count_nonzero(keys[1:] != keys[:-1]))
+        del keys
     used = np.bincount(f.ravel(), minlength=n) > 0
     n_used = int(np.count_nonzero(used))
     labels = np.arange(n, dtype=np.int64)

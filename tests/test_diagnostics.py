@@ -267,9 +267,9 @@ def test_topology_matches_mesh_report():
         == {"components": 2, "euler_characteristic": 2}
 
 
-@pytest.mark.parametrize("slice_faces", [1, 7, 1 << 20])
-def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces):
-    """The large-mesh path (in-place sorted edge keys, components a slice of faces at a time) against
+@pytest.mark.parametrize("slice_faces,bucket_keys", [(1, 1), (7, 50), (1 << 20, 1 << 22)])
+def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces, bucket_keys):
+    """The large-mesh path (edge keys sorted by buckets of vertices, components a slice of faces at a time) against
     the known answers: a sphere, a torus (χ = 0), an open annulus, a stray vertex, the torus's faces
     shuffled (slices then join pieces in any order)."""
     import meshlevel.diagnostics as D
@@ -278,6 +278,7 @@ def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces):
         pytest.skip("the lean path needs the compiled components kernel (meshlevel._graph)")
     monkeypatch.setattr(D, "TOPOLOGY_LEAN_FACES", 0)
     monkeypatch.setattr(D, "TOPOLOGY_SLICE_FACES", slice_faces)
+    monkeypatch.setattr(D, "TOPOLOGY_BUCKET_KEYS", bucket_keys)
     V1, F1 = icosphere(2)
     V2, F2 = torus(1.0, 0.3, 24, 12)
     V3, F3 = annulus()
