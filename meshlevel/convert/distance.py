@@ -702,8 +702,11 @@ def _kernel_bytes(grid: Grid, lo: np.ndarray, hi: np.ndarray, n_faces: int, r: f
 def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
     """The band by the compiled scatter: (index, distance, face, bary, closest), sorted by index."""
     t0 = time.perf_counter()
+    # the gather recomputes each closest triangle's constants from these (the scatter does not keep
+    # #F of them beside the outputs)
+    v, f = np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64)
     res, nb, pairs, within, nslab, skipped = _pointtri.scatter(
-        np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64),
+        v, f,
         np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
         np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
         float(r), float(DEGENERATE_REL), int(SLAB_PLANES), int(threads),
@@ -714,8 +717,8 @@ def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, thr
     face = np.empty(nb, dtype=np.int64)
     bary = np.empty((nb, 3))
     closest = np.empty((nb, 3))
-    _pointtri.gather(res, index, dist, face, bary, closest, int(threads))
-    del res                                     # frees the kernel's band lists
+    _pointtri.gather(res, v, f, index, dist, face, bary, closest, int(threads))  # frees each slab's list once copied
+    del res
     stats.update(
         implementation=f"C kernel, {threads} threads", pairs=int(pairs), pairs_within_band=int(within),
         pairs_skipped_by_bound=int(skipped),
@@ -800,10 +803,12 @@ def band_distances(
     cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
     cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     area = 0.5 * float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) if len(f) else 0.0
+    del a, b, c, e1, e2, cx, cy, cz  # 18 doubles per face: not to be held through the band's computation
     # the box of all vertices (strays only enlarge the estimate, which is clipped to the grid), each
     # coordinate reduced as a contiguous row
     vt = np.ascontiguousarray(v.T)
     lo, hi = vt.min(axis=1), vt.max(axis=1)
+    del vt
     vox = float(np.prod(grid.spacing))
     est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
     kernel_need = _kernel_bytes(grid, lo, hi, len(f), float(band) * grid.h, est_band, threads)
