@@ -62,7 +62,7 @@ demo: $(STAMP)
 # make test: every test with the kernels required (a kernel that does not build or import fails the
 # run), then the fallback pass without them. CI (CI=true, .ci/run) also turns skips into failures.
 # Both passes run even when the first fails; the target fails if either did.
-TEST_KERNELS  = MESHLEVEL_REQUIRE_KERNELS=1 $(PY) -m pytest -n 2 tests
+TEST_KERNELS  = MESHLEVEL_REQUIRE_KERNELS=1 $(PY) -m pytest -n 2 --durations=15 tests
 TEST_FALLBACK = MESHLEVEL_NO_KERNELS=1 $(PY) -m pytest -n 2 -m "not needs_kernels" $(FALLBACK_TESTS)
 
 test: export MESHLEVEL_REQUIRE_KERNELS = 1
