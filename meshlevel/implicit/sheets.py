@@ -152,24 +152,44 @@ class Sheets:
         return self._adjacency
 
     def within_rings(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Whether g[i] lies within ``rings`` rings of f[i] (vectorized breadth-first growth from the unique f)."""
+        """Whether g[i] lies within ``rings`` rings of f[i].
+
+        Vectorized breadth-first growth from the unique f, one ring at a time; a pair is settled
+        as soon as g[i] is reached, and a source whose pairs are all settled stops growing. Pairs on
+        one sheet are reached after about (their distance) / (edge length) rings, well before
+        ``rings``, so only the sources of pairs on two sheets grow to the full radius (the cost of
+        growing every source to ``rings`` rings is quadratic in rings).
+        """
         f = np.asarray(f, dtype=np.int64)
         g = np.asarray(g, dtype=np.int64)
+        out = np.zeros(f.size, dtype=bool)
         if f.size == 0:
-            return np.zeros(0, dtype=bool)
+            return out
         src, row = np.unique(f, return_inverse=True)
         A = self.adjacency()
         nF = A.shape[0]
+        live = np.arange(src.size)          # the sources still growing: row r of S is source live[r]
         S = sp.csr_matrix((np.ones(src.size, dtype=np.int8), (np.arange(src.size), src)), shape=(src.size, nF))
-        for _ in range(self.rings):
-            S = S @ A
-            S.data[:] = 1
-        S.sort_indices()
-        # membership of (row, g) among S's nonzeros: one sorted key array, one binary search
-        keys = np.repeat(np.arange(src.size, dtype=np.int64), np.diff(S.indptr)) * nF + S.indices
-        q = row.astype(np.int64) * nF + g
-        pos = np.minimum(np.searchsorted(keys, q), keys.size - 1)
-        return keys[pos] == q
+        todo = np.arange(f.size)            # the pairs not reached yet
+        for step in range(self.rings + 1):
+            if step:
+                S = S @ A
+                S.data[:] = 1
+            S.sort_indices()
+            # membership of (row, g) among S's nonzeros: one sorted key array, one binary search
+            keys = np.repeat(np.arange(S.shape[0], dtype=np.int64), np.diff(S.indptr)) * nF + S.indices
+            q = np.searchsorted(live, row[todo]).astype(np.int64) * nF + g[todo]
+            pos = np.minimum(np.searchsorted(keys, q), keys.size - 1)
+            hit = keys[pos] == q
+            out[todo[hit]] = True
+            todo = todo[~hit]
+            if todo.size == 0:
+                break
+            keep = np.unique(row[todo])
+            if keep.size < live.size:
+                S = S[np.searchsorted(live, keep)]
+                live = keep
+        return out
 
     def same(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
         """(#P,) bool: triangles f[i] and g[i] lie on one sheet (module header).
