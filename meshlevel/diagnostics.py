@@ -685,7 +685,7 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
 
     # Duplicates: sort each face's indices, then sort the faces, then compare neighbours.
     if m and n < 1 << 21:   # the sorted triple as one int64 key: one sort instead of a lexsort
-        # the triple sorted from its columns (min, middle, max): np.sort along rows of three is far slower
+        # the triple sorted from its columns (min, middle, max) with elementwise min/max, not np.sort(axis=1)
         lo, hi = _row_min(f), _row_max(f)
         key = np.sort((lo << 42) | ((f[:, 0] + f[:, 1] + f[:, 2] - lo - hi) << 21) | hi)
         duplicates = int(np.count_nonzero(key[1:] == key[:-1]))
@@ -955,8 +955,8 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:
         count, n_edges, used = _graph.mesh_topology(np.ascontiguousarray(f, dtype=np.int64), n)
         return {"components": int(count), "euler_characteristic": int(used - n_edges + len(f))}
     start, end = f[:, [1, 2, 0]].ravel(), f[:, [2, 0, 1]].ravel()
-    # only the number of distinct edges is needed: one sort of int64 keys, not np.unique (whose hash
-    # path, numpy 2.4, is the slower one on such keys)
+    # only the number of distinct edges is needed: one sort of int64 keys and a count of changes
+    # (np.unique would also build the unique array; see benchmarks/README.md for the choice)
     keys = np.sort(np.minimum(start, end) * n + np.maximum(start, end))
     n_edges = int(1 + np.count_nonzero(keys[1:] != keys[:-1])) if len(f) else 0
     count, _ = connected_components(f, n)

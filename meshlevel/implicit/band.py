@@ -36,11 +36,30 @@ from ..levelset import LevelSet
 from . import stencil
 from .band_index import axis_neighbors, forward_neighbors, lookup, position_map, shifted
 
-__all__ = ["MIN_NORM", "band_normals", "voxel_volume", "forward_discretization",
+__all__ = ["MIN_NORM", "band_normals", "neighbor_pattern", "voxel_volume", "forward_discretization",
            # re-exported from band_index, where they live
            "lookup", "shifted", "axis_neighbors", "forward_neighbors"]
 
 MIN_NORM = 1e-2  # |∇ψ| ≈ 1 for a distance; below this the voxel sits on a kink of ψ
+
+
+def neighbor_pattern(has: np.ndarray, nb: np.ndarray):
+    """The Discretization's ``neighbors`` callable: the #n by #n symmetric sparsity pattern (self
+    included) of the forward neighbours ``nb`` (#n by 3 positions) where ``has`` (#n by 3 bool).
+    Built only when called (the semi-implicit integrator asks for it)."""
+    n = has.shape[0]
+
+    def neighbors():
+        import scipy.sparse as sp
+
+        me = np.arange(n, dtype=np.int64)
+        i, a = np.nonzero(has)
+        j = nb[i, a]
+        r = np.concatenate([i, j, me])
+        c = np.concatenate([j, i, me])
+        return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+
+    return neighbors
 
 
 def band_normals(ls: LevelSet) -> np.ndarray:
@@ -176,13 +195,6 @@ def forward_discretization(ls: LevelSet, normals: np.ndarray | None = None, proj
     g0 += grad[:, :, 3]
     np.negative(g0, out=g0)
 
-    def neighbors():
-        import scipy.sparse as sp
-
-        i, a = np.nonzero(has)
-        j = nb[i, a]
-        r = np.concatenate([i, j, me])
-        c = np.concatenate([j, i, me])
-        return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+    neighbors = neighbor_pattern(has, nb)
 
     return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors, iterative=True)

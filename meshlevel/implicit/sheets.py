@@ -87,6 +87,7 @@ from ..discretization import Discretization
 from ..errors import DataError
 from ..levelset import LevelSet
 from . import stencil
+from .band import neighbor_pattern
 from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
@@ -617,14 +618,8 @@ class SheetBand:
         grad[:, :, 0] = -grad[:, :, 1:].sum(axis=2)
         w = np.maximum(norm, 1e-2) * vol
 
-        def neighbors():
-            i, a = np.nonzero(has)
-            j = nb[i, a]
-            r = np.concatenate([i, j, me])
-            c = np.concatenate([j, i, me])
-            return sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
-
-        return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None, neighbors=neighbors,
+        return Discretization(cols=cols, grad=grad, weights=w, mass=w.copy(), avg=None,
+                              neighbors=neighbor_pattern(has, nb),
                               iterative=True)
 
     def spread(self, u: np.ndarray, measured: bool = True) -> np.ndarray:
