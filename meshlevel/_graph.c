@@ -33,6 +33,19 @@
  *     vertex by a counting sort, then counted with a marker: no sort of keys)
  *     and the vertices some face uses -- what diagnostics.topology returns.
  *
+ * within_rings(vf_ptr, vf_idx, F, f, g, rings, out, threads)
+ *     out[i] = 1 when face g[i] lies within `rings` rings of face f[i] in
+ *     the vertex-sharing face adjacency (ring 0: f itself; ring k+1: every
+ *     face sharing a vertex with a face of rings <= k), else 0 --
+ *     implicit.sheets.Sheets.within_rings's sparse-product growth, by a
+ *     breadth-first search from f that stops at the ring where g appears.
+ *     vf_ptr (#V+1 int64) and vf_idx (3#F int64): the faces of each vertex
+ *     (CSR); F #F*3 int64; f, g #P int64; out #P int8. Consecutive pairs
+ *     with the same f reuse the search so far (the callers list the pairs
+ *     of one stencil or one voxel row together); pairs are split over
+ *     `threads` OpenMP threads in contiguous blocks, each with its own
+ *     marks (3 int32 per face, 1 per vertex).
+ *
  * Why: scipy.sparse.csgraph.connected_components is as fast, but importing
  * scipy.sparse and csgraph costs more than the whole topology check of a
  * marching-cubes mesh (diagnostics.connected_components falls back
@@ -411,6 +424,123 @@ done:
     return ret;
 }
 
+/* One thread's breadth-first search state (within_rings). */
+typedef struct {
+    int32_t *fstamp, *vstamp, *queue;
+    uint8_t *level;
+    int32_t stamp;        /* marks of the current source */
+    int64_t source;       /* -1: none yet */
+    int64_t qlen, lstart; /* queue length; start of the deepest level enqueued */
+    int depth;            /* the deepest level enqueued */
+} Search;
+
+static void search_start(Search *S, int64_t source)
+{
+    S->stamp++;
+    S->source = source;
+    S->queue[0] = (int32_t)source;
+    S->fstamp[source] = S->stamp;
+    S->level[source] = 0;
+    S->qlen = 1;
+    S->lstart = 0;
+    S->depth = 0;
+}
+
+/* Enqueue the next ring; 0 when it is empty (the search has reached everything). */
+static int search_grow(Search *S, const int64_t *vf_ptr, const int64_t *vf_idx, const int64_t *F)
+{
+    int64_t end = S->qlen;
+    int next = S->depth + 1;
+    for (int64_t q = S->lstart; q < end; q++) {
+        const int64_t *tri = F + 3 * (int64_t)S->queue[q];
+        for (int k = 0; k < 3; k++) {
+            int64_t v = tri[k];
+            if (S->vstamp[v] == S->stamp) continue;
+            S->vstamp[v] = S->stamp;
+            for (int64_t e = vf_ptr[v]; e < vf_ptr[v + 1]; e++) {
+                int64_t h = vf_idx[e];
+                if (S->fstamp[h] == S->stamp) continue;
+                S->fstamp[h] = S->stamp;
+                S->level[h] = (uint8_t)next;
+                S->queue[S->qlen++] = (int32_t)h;
+            }
+        }
+    }
+    S->lstart = end;
+    S->depth = next;
+    return S->qlen > end;
+}
+
+static PyObject *within_rings(PyObject *self, PyObject *args)
+{
+    Py_buffer bp, bi, bF, bf, bg, bo;
+    int rings, threads;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*iw*i", &bp, &bi, &bF, &bf, &bg, &rings, &bo, &threads))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t nV = bp.len / 8 - 1, nF = bF.len / 24, P = bf.len / 8;
+    if (nV < 0 || rings < 0 || rings > 255 || nF >= INT32_MAX) {
+        PyErr_SetString(PyExc_ValueError, "within_rings: bad vertex table, ring count or face count");
+        goto done;
+    }
+    if (check_len(&bi, 3 * nF * 8, "vf_idx") || check_len(&bg, P * 8, "g") || check_len(&bo, P, "out"))
+        goto done;
+    {
+        const int64_t *vf_ptr = (const int64_t *)bp.buf, *vf_idx = (const int64_t *)bi.buf;
+        const int64_t *F = (const int64_t *)bF.buf, *f = (const int64_t *)bf.buf, *g = (const int64_t *)bg.buf;
+        int8_t *out = (int8_t *)bo.buf;
+        int bad = 0, oom = 0;
+        /* index checks first: the search trusts every face and vertex it meets */
+        for (Py_ssize_t i = 0; i < 3 * nF && !bad; i++) bad = F[i] < 0 || F[i] >= nV;
+        for (Py_ssize_t v = 0; v <= nV && !bad; v++) bad = vf_ptr[v] < 0 || vf_ptr[v] > 3 * nF || (v && vf_ptr[v] < vf_ptr[v - 1]);
+        for (Py_ssize_t e = 0; e < 3 * nF && !bad; e++) bad = vf_idx[e] < 0 || vf_idx[e] >= nF;
+        for (Py_ssize_t i = 0; i < P && !bad; i++) bad = f[i] < 0 || f[i] >= nF || g[i] < 0 || g[i] >= nF;
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "within_rings: a face or vertex index is out of range");
+            goto done;
+        }
+        if (threads < 1) threads = 1;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel num_threads(threads) reduction(| : oom) if (P > 4096)
+        {
+            Search S = {0};
+            S.fstamp = calloc((size_t)nF, sizeof(int32_t));
+            S.vstamp = calloc((size_t)nV + 1, sizeof(int32_t));
+            S.queue = malloc((size_t)nF * sizeof(int32_t) + 4);
+            S.level = malloc((size_t)nF + 1);
+            S.source = -1;
+            if (!S.fstamp || !S.vstamp || !S.queue || !S.level) oom = 1;
+#pragma omp for schedule(static)
+            for (Py_ssize_t i = 0; i < P; i++) {
+                if (oom) continue;
+                if (f[i] == g[i]) { out[i] = 1; continue; }
+                if (f[i] != S.source) {
+                    if (S.stamp == INT32_MAX) { /* marks wrap: clear them */
+                        memset(S.fstamp, 0, (size_t)nF * sizeof(int32_t));
+                        memset(S.vstamp, 0, ((size_t)nV + 1) * sizeof(int32_t));
+                        S.stamp = 0;
+                    }
+                    search_start(&S, f[i]);
+                }
+                int64_t t = g[i];
+                while (S.fstamp[t] != S.stamp && S.depth < rings && search_grow(&S, vf_ptr, vf_idx, F)) {}
+                out[i] = S.fstamp[t] == S.stamp && S.level[t] <= rings;
+            }
+            free(S.fstamp); free(S.vstamp); free(S.queue); free(S.level);
+        }
+        Py_END_ALLOW_THREADS
+        if (oom) {
+            PyErr_NoMemory();
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    release_buffers(6, &bp, &bi, &bF, &bf, &bg, &bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"components", components, METH_VARARGS,
      "components(n, rows, cols, used, labels) -> count: connected components by union-find."},
@@ -420,6 +550,8 @@ static PyMethodDef methods[] = {
      "mesh_topology(F, n) -> (components, edges, used_vertices) of a triangle mesh (F #F*3 int64)."},
     {"fill_signs", fill_signs, METH_VARARGS,
      "fill_signs(signs, nx, ny, nz, out): signs of the regions the band separates (see the file header)."},
+    {"within_rings", within_rings, METH_VARARGS,
+     "within_rings(vf_ptr, vf_idx, F, f, g, rings, out, threads): face g[i] within rings of f[i] (see the header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -140,6 +140,47 @@ def test_cut_operators_on_two_slabs():
 # --------------------------------------------------------------------------- must-show 2: the cortex
 
 
+@pytest.mark.needs_kernels
+@pytest.mark.parametrize("h", [0.56, 2.0, 5.0])
+def test_within_rings_kernel_equals_sparse_growth(pial_lh, h):
+    """The compiled breadth-first search (meshlevel/_graph.c within_rings) answers every pair as the
+    sparse-product growth does, on fsaverage5 pial (a folded mesh) at 2, 4 and 10 rings: pairs a
+    random walk of 1-11 steps apart, every seventh pair random, sorted and unsorted by source."""
+    V, F = pial_lh.vertices, pial_lh.faces
+    sh = S.Sheets(V, F, h)
+    rng = np.random.default_rng(int(h * 10))
+    f = rng.integers(0, len(F), 60000)
+    A = sh.adjacency()
+    g = f.copy()
+    for _ in range(int(rng.integers(1, 12))):
+        g = A.indices[A.indptr[g] + (rng.random(g.size) * np.diff(A.indptr)[g]).astype(np.int64)]
+    g[::7] = rng.integers(0, len(F), g[::7].size)
+    want = sh.within_rings_sparse(f, g)
+    assert 0.05 < want.mean() < 0.99                      # both answers occur
+    assert np.array_equal(sh.within_rings(f, g), want)
+    order = np.argsort(f, kind="stable")
+    assert np.array_equal(sh.within_rings(f[order], g[order]), want[order])
+
+
+@pytest.mark.needs_kernels
+@pytest.mark.parametrize("channels", [1, 3])
+def test_patched_rows_kernel_equals_csr(channels):
+    """SheetExtension's patched rows by the compiled rows_apply equal the CSR product bit for bit (the
+    same sums in the same order), on the two slabs 0.3 apart at h 0.25."""
+    surf = _slab_mesh(0.3)
+    ls, _ = mesh_to_levelset(surf, [], GridSpec(voxel_size=0.25).with_band(5.0))
+    sh = S.Sheets(surf.vertices, surf.faces, ls.h)
+    cuts = S.sheet_cuts(ls, sh)
+    E = S.SheetExtension(ls, closest_points(ls, surf.vertices, surf.faces), sh, S.interface_mask(ls, *cuts))
+    assert E.patch_rows.size > 100
+    U = np.random.default_rng(channels).random((ls.n_band, channels))
+    out = np.zeros_like(U)
+    E.apply_patch(U, out)
+    want = np.zeros_like(U)
+    want[E.patch_rows] = E.patch @ U
+    assert np.array_equal(out, want)
+
+
 @pytest.fixture(scope="module")
 def pial_lh():
     nilearn = pytest.importorskip("nilearn")

@@ -92,8 +92,10 @@ def marching_cubes(volume: np.ndarray, level: float = 0.0) -> tuple[np.ndarray, 
     return verts, faces
 
 
-#: Bytes of one slab of marching_cubes_slabs.
-SLAB_BYTES = 1 << 25
+#: Bytes of one slab of marching_cubes_slabs. Small on purpose: slabs of equal size reuse the memory the
+#: previous one freed, where each slab of a large size would be fresh memory paying its first-touch page
+#: faults (benchmarks/README.md, marching cubes back).
+SLAB_BYTES = 1 << 22
 
 
 def marching_cubes_slabs(shape, planes, level: float = 0.0,

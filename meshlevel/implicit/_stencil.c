@@ -62,6 +62,14 @@
  *     alone, both passes gathers (no scatter): 24 bytes of table per voxel
  *     instead of 128 of stencil columns and weights.
  *
+ * rows_apply(cols, weights, width, dest, u, out, channels)
+ *     out[dest[r]] = sum_k weights[r, k] u[cols[r, k]] for r < #R, in k order
+ *     (so a CSR row's sum, padded with zero weights, is reproduced exactly):
+ *     the rows of the closest-point extension that read one sheet only
+ *     (sheets.SheetExtension), whose weights are not a tensor product.
+ *     cols #R by width int32, weights #R by width float64, dest #R int32,
+ *     u #B by C float64, out #N by C float64.
+ *
  * All of them release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
@@ -463,6 +471,55 @@ done:
     return ret;
 }
 
+static PyObject *rows_apply(PyObject *self, PyObject *args)
+{
+    Py_buffer bc, bw, bd, bu, bo;
+    Py_ssize_t K, C;
+    if (!PyArg_ParseTuple(args, "y*y*ny*y*w*n", &bc, &bw, &K, &bd, &bu, &bo, &C))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t R = bd.len / 4;
+    if (K < 1 || C < 1) {
+        PyErr_SetString(PyExc_ValueError, "rows_apply: width and channels must be >= 1");
+        goto done;
+    }
+    if (check_len(&bc, R * K * 4, "cols") || check_len(&bw, R * K * 8, "weights"))
+        goto done;
+    {
+        const int32_t *cols = (const int32_t *)bc.buf, *dest = (const int32_t *)bd.buf;
+        const double *w = (const double *)bw.buf, *u = (const double *)bu.buf;
+        double *out = (double *)bo.buf;
+        Py_ssize_t nu = bu.len / (8 * C), no = bo.len / (8 * C);
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t r = 0; r < R; r++) {
+            const int32_t *cr = cols + r * K;
+            const double *wr = w + r * K;
+            if (dest[r] < 0 || dest[r] >= no) { bad = 1; continue; }
+            int ok = 1;
+            for (Py_ssize_t k = 0; k < K; k++) ok &= cr[k] >= 0 && cr[k] < nu;
+            if (!ok) { bad = 1; continue; }
+            double *o = out + (Py_ssize_t)dest[r] * C;
+            for (Py_ssize_t c = 0; c < C; c++) {
+                double acc = 0.0;
+                for (Py_ssize_t k = 0; k < K; k++) acc += wr[k] * u[(Py_ssize_t)cr[k] * C + c];
+                o[c] = acc;
+            }
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "rows_apply: a column or destination row is outside the data");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    release_buffers(5, &bc, &bw, &bd, &bu, &bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"tricubic_apply", tricubic_apply, METH_VARARGS,
      "tricubic_apply(starts, weights, u, out, channels): out = E u, matrix-free (see the file header)."},
@@ -476,6 +533,8 @@ static PyMethodDef methods[] = {
      "band_gradient(pmap, dims, band_index, f, g, lonely): index-space gradient of band values."},
     {"flat_flow_rhs", flat_flow_rhs, METH_VARARGS,
      "flat_flow_rhs(neighbors, inv_h2, u, flux, g, out, kind, param): scalar flow on the flat band (header)."},
+    {"rows_apply", rows_apply, METH_VARARGS,
+     "rows_apply(cols, weights, width, dest, u, out, channels): out[dest] = rows of fixed width (see the header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -79,10 +79,12 @@ References
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import scipy.sparse as sp
 
+from .._kernels import load
 from ..discretization import Discretization
 from ..errors import DataError
 from ..levelset import LevelSet
@@ -101,6 +103,9 @@ MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of i
 MAX_WEIGHT = 1.5     # and no weight above this after renormalisation (else the trilinear fallback)
 MAX_RINGS = 64       # bound on the ring count (a mesh far finer than the grid)
 _CHUNK = 1 << 16
+
+_graph = load("meshlevel._graph")  # within_rings by breadth-first search (meshlevel/_graph.c)
+_stencil = load("meshlevel.implicit._stencil")  # rows_apply: the patched rows of SheetExtension
 
 
 class Sheets:
@@ -140,6 +145,18 @@ class Sheets:
         e = float(np.median(edges)) if edges.size else 1.0
         self.rings = int(min(MAX_RINGS, max(1, math.ceil(radius * h / max(e, 1e-300)))))
         self._adjacency = None
+        self._vertex_faces = None
+
+    def vertex_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The faces of each vertex as CSR: (ptr (#V+1,) int64, idx (3#F,) int64), built on first use."""
+        if self._vertex_faces is None:
+            nV = self.vertices.shape[0]
+            flat = self.faces.ravel()
+            idx = (np.argsort(flat, kind="stable") // 3).astype(np.int64)
+            ptr = np.zeros(nV + 1, dtype=np.int64)
+            np.cumsum(np.bincount(flat, minlength=nV), out=ptr[1:])
+            self._vertex_faces = (ptr, idx)
+        return self._vertex_faces
 
     def adjacency(self):
         """#F by #F CSR of the faces sharing a vertex (self included), built on first use."""
@@ -153,7 +170,25 @@ class Sheets:
         return self._adjacency
 
     def within_rings(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Whether g[i] lies within ``rings`` rings of f[i].
+        """(#P,) bool: whether g[i] lies within ``rings`` rings of f[i] (ring 0: f itself; ring k + 1:
+        the faces sharing a vertex with rings ≤ k).
+
+        Compiled (meshlevel/_graph.c ``within_rings``): a breadth-first search from each f that stops
+        at the ring where g appears, reused by the next pair with the same f, so list pairs with the
+        same f together. Otherwise :meth:`within_rings_sparse`, the same answers.
+        """
+        f = np.ascontiguousarray(f, dtype=np.int64)
+        g = np.ascontiguousarray(g, dtype=np.int64)
+        if _graph is None or f.size == 0:
+            return self.within_rings_sparse(f, g)
+        ptr, idx = self.vertex_faces()
+        out = np.empty(f.size, dtype=np.int8)
+        _graph.within_rings(ptr, idx, np.ascontiguousarray(self.faces), f, g, int(self.rings), out,
+                            int(min(8, os.cpu_count() or 1)))
+        return out.view(bool)
+
+    def within_rings_sparse(self, f: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """:meth:`within_rings` by sparse products (the fallback of the compiled search).
 
         Vectorized breadth-first growth from the unique f, one ring at a time; a pair is settled
         as soon as g[i] is reached, and a source whose pairs are all settled stops growing. Pairs on
@@ -201,6 +236,8 @@ class Sheets:
         """
         f = np.asarray(f, dtype=np.int64)
         g = np.asarray(g, dtype=np.int64)
+        if _graph is not None:  # the compiled search takes the pairs as they come (within_rings)
+            return self.within_rings(f, g)
         out = f == g
         rest = np.flatnonzero(~out)
         if rest.size:
@@ -313,16 +350,21 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
     n_fallback : int, rows that left tricubic interpolation (module header)
     """
     face = np.asarray(ls.closest_face, dtype=np.int64)
-    cs = np.concatenate([[0], np.cumsum(interface, dtype=np.int64)])
+    # run_hit[p]: the run of 4 band positions starting at p holds an interface voxel (one byte per
+    # start to gather, from a table that stays in cache)
+    m = np.asarray(interface, dtype=bool)
+    run_hit = m.copy()
+    for k in (1, 2, 3):
+        run_hit[:-k] |= m[k:]
     P = starts.shape[0]
     rows_all, cols_all, data_all = [], [], []
     fallback = 0
     for lo in range(0, P, _CHUNK):
-        st = starts[lo:lo + _CHUNK].astype(np.int64)
-        hit = np.flatnonzero(((cs[st + 4] - cs[st]) > 0).any(axis=1))
+        st = starts[lo:lo + _CHUNK]
+        hit = np.flatnonzero(run_hit[st].view(np.uint64).any(axis=1))  # 16 flags read as two words
         if hit.size == 0:
             continue
-        pos = (st[hit][:, :, None] + np.arange(4)).reshape(-1, 64)
+        pos = (st[hit].astype(np.int64)[:, :, None] + np.arange(4)).reshape(-1, 64)
         rf = np.asarray(row_face[lo + hit], dtype=np.int64)
         keep = sheets.same(np.repeat(rf, 64), face[pos].ravel()).reshape(-1, 64)
         cut = ~keep.all(axis=1)
@@ -373,6 +415,19 @@ class SheetExtension(TricubicExtension):
         self.patch_rows, self.patch, self.fallback_rows = sheet_rows(
             ls, self.starts, self.frac, self.weights, ls.closest_face, sheets, interface,
             self_pos=np.arange(ls.n_band))
+        # the patch as rows of one width for the compiled rows_apply: each row padded with zero weights on
+        # its own first column (every row has one), in CSR order, so the sums are the CSR product's
+        P = self.patch
+        count = np.diff(P.indptr)
+        width = int(count.max()) if count.size else 1
+        at = np.arange(P.nnz) - np.repeat(P.indptr[:-1], count)
+        row = np.repeat(np.arange(P.shape[0]), count)
+        first = P.indices[P.indptr[:-1]] if P.nnz else np.zeros(P.shape[0], dtype=np.int64)
+        self.patch_cols = np.repeat(first.astype(np.int32)[:, None], width, axis=1)
+        self.patch_cols[row, at] = P.indices
+        self.patch_weights = np.zeros((P.shape[0], width))
+        self.patch_weights[row, at] = P.data
+        self.patch_dest = self.patch_rows.astype(np.int32)
 
     def used(self) -> np.ndarray:
         mask = self.__dict__.get("_sheet_used")
@@ -394,8 +449,16 @@ class SheetExtension(TricubicExtension):
         return M
 
     def apply_patch(self, U: np.ndarray, out: np.ndarray) -> None:
-        """Overwrite the patched rows of ``out`` (= the run form's E @ U) by patch @ U."""
-        if self.patch_rows.size:
+        """Overwrite the patched rows of ``out`` (= the run form's E @ U) by patch @ U.
+
+        U, out : #B by C float64, C-contiguous.
+        """
+        if not self.patch_rows.size:
+            return
+        if stencil.KERNELS and _stencil is not None:
+            _stencil.rows_apply(self.patch_cols, self.patch_weights, self.patch_cols.shape[1], self.patch_dest,
+                                U, out, U.shape[1])
+        else:
             out[self.patch_rows] = self.patch @ U
 
     def __matmul__(self, U: np.ndarray) -> np.ndarray:
@@ -491,18 +554,17 @@ def vertex_interpolation_matrix(ls: LevelSet, vertices: np.ndarray, faces: np.nd
         starts, frac = stencil.tricubic_runs(ls, V)
         return stencil.runs_to_csr(starts, frac, ls.n_band)
     sheets = Sheets(V, F, ls.h)
-    cuts = sheet_cuts(ls, sheets)
     vf = np.full(V.shape[0], -1, dtype=np.int64)
     vf[F.ravel()] = np.repeat(np.arange(F.shape[0]), 3)  # one incident triangle per vertex
-    inter = interface_mask(ls, *cuts)
     on = vf >= 0
+    # every row is examined (64 pairs a vertex: fewer than the band's edges that sheet_cuts would look up)
     if not on.all():
-        # vertices on no triangle have no sheet: their rows stay plain (no interface voxel is theirs)
+        # vertices on no triangle have no sheet: their rows stay plain
         starts, frac = stencil.tricubic_runs(ls, V)
         W = stencil.runs_to_csr(starts, frac, ls.n_band).tolil()
-        W[np.flatnonzero(on)] = sheet_interpolation_matrix(ls, V[on], vf[on], sheets, inter)
+        W[np.flatnonzero(on)] = sheet_interpolation_matrix(ls, V[on], vf[on], sheets)
         return W.tocsr()
-    return sheet_interpolation_matrix(ls, V, vf, sheets, inter)
+    return sheet_interpolation_matrix(ls, V, vf, sheets)
 
 
 class SheetBand:
