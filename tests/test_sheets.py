@@ -83,6 +83,7 @@ def test_no_cut_on_a_sphere_is_bit_identical():
     assert np.array_equal(p1.laplacian @ u, p0.laplacian @ u)
 
 
+@pytest.mark.needs_kernels  # it also compares the compiled flow_rhs on the cut table with Problem.rhs
 def test_cut_operators_on_two_slabs():
     """Two boxes 1.5 voxels apart. The cut operators: no Laplacian edge and no extension weight joins
     voxels of the two slabs; the patched rows still sum to one (constants are kept); the nonlinear
@@ -425,3 +426,19 @@ def test_projection_scheme_on_a_levelset_keeps_the_slabs_apart():
     print(f"\nprojection scheme, two slabs 1.5 voxels apart: box B off the interface gets {b_cut:.3g} "
           f"({rep['stencil_edges_cut_between_sheets']} edges cut), uncut {b_plain:.3g}")
     assert b_cut == 0.0 and b_plain > 1e-3
+
+
+@pytest.mark.needs_kernels
+def test_rows_touching_kernel_equals_numpy(monkeypatch):
+    """Rows whose tricubic stencil holds a flagged voxel: the compiled runs_touch and the numpy runs
+    give the same rows (two slabs 0.3 apart, h 0.25, the interface voxels of the cut edges)."""
+    surf = _slab_mesh(0.3)
+    ls, _ = mesh_to_levelset(surf, [], GridSpec(voxel_size=0.25).with_band(5.0))
+    sh = S.Sheets(surf.vertices, surf.faces, ls.h)
+    inter = S.interface_mask(ls, *S.sheet_cuts(ls, sh))
+    E = TricubicExtension(ls, closest_points(ls, surf.vertices, surf.faces))
+    got = S.rows_touching(E.starts, inter)
+    monkeypatch.setattr(S, "_stencil", None)
+    want = S.rows_touching(E.starts, inter)
+    assert 0 < want.sum() < want.size
+    assert np.array_equal(got, want)

@@ -70,6 +70,12 @@
  *     cols #R by width int32, weights #R by width float64, dest #R int32,
  *     u #B by C float64, out #N by C float64.
  *
+ * runs_touch(starts, flags, out)
+ *     out[r] = 1 when some voxel of row r's 16 runs of 4 (starts, as for
+ *     tricubic_apply) has flags[p] != 0, else 0: the interpolation rows
+ *     whose stencil holds an interface voxel (sheets.sheet_rows).
+ *     starts #R by 16 int32, flags #B uint8, out #R uint8.
+ *
  * All of them release the GIL and split rows over OpenMP threads (OMP_NUM_THREADS).
  * The Python side (closest_point.py) checks shapes and index ranges before
  * calling; these functions check only buffer sizes.
@@ -520,6 +526,45 @@ done:
     return ret;
 }
 
+static PyObject *runs_touch(PyObject *self, PyObject *args)
+{
+    Py_buffer bs, bf, bo;
+    if (!PyArg_ParseTuple(args, "y*y*w*", &bs, &bf, &bo))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t R = bs.len / (16 * 4), nb = bf.len;
+    if (check_len(&bo, R, "out"))
+        goto done;
+    {
+        const int32_t *starts = (const int32_t *)bs.buf;
+        const uint8_t *flags = (const uint8_t *)bf.buf;
+        uint8_t *out = (uint8_t *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) reduction(| : bad)
+        for (Py_ssize_t r = 0; r < R; r++) {
+            const int32_t *s = starts + 16 * r;
+            uint8_t any = 0;
+            for (int k = 0; k < 16; k++) {
+                if (s[k] < 0 || (Py_ssize_t)s[k] + 4 > nb) { bad = 1; break; }
+                const uint8_t *q = flags + s[k];
+                any |= q[0] | q[1] | q[2] | q[3];
+            }
+            out[r] = any != 0;
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "runs_touch: a run leaves the band");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    release_buffers(3, &bs, &bf, &bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"tricubic_apply", tricubic_apply, METH_VARARGS,
      "tricubic_apply(starts, weights, u, out, channels): out = E u, matrix-free (see the file header)."},
@@ -535,6 +580,8 @@ static PyMethodDef methods[] = {
      "flat_flow_rhs(neighbors, inv_h2, u, flux, g, out, kind, param): scalar flow on the flat band (header)."},
     {"rows_apply", rows_apply, METH_VARARGS,
      "rows_apply(cols, weights, width, dest, u, out, channels): out[dest] = rows of fixed width (see the header)."},
+    {"runs_touch", runs_touch, METH_VARARGS,
+     "runs_touch(starts, flags, out): rows whose 16 runs of 4 hold a flagged voxel (see the header)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -94,7 +94,7 @@ from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
 __all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts",
-           "interface_mask", "sheet_rows", "SheetExtension", "cut_discretization",
+           "interface_mask", "rows_touching", "sheet_rows", "SheetExtension", "cut_discretization",
            "sheet_interpolation_matrix", "vertex_interpolation_matrix", "SheetBand"]
 
 SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh (tricubic rows)
@@ -329,6 +329,24 @@ def _reweight(w: np.ndarray, keep: np.ndarray, frac: np.ndarray) -> tuple[np.nda
     return out, alone, int(bad.size)
 
 
+def rows_touching(starts: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """(#R,) bool: the rows whose stencil (16 runs of 4 band positions from ``starts``, #R by 16 int32)
+    holds a voxel with ``flags`` (#B,) set. Compiled (implicit/_stencil.c ``runs_touch``) or numpy."""
+    m = np.ascontiguousarray(flags, dtype=np.uint8)
+    st = np.ascontiguousarray(starts, dtype=np.int32)
+    if stencil.KERNELS and _stencil is not None:
+        out = np.empty(st.shape[0], dtype=np.uint8)
+        _stencil.runs_touch(st, m, out)
+        return out.view(bool)
+    run = m.astype(bool)  # run[p]: the run of 4 positions from p holds a flagged voxel
+    for k in (1, 2, 3):
+        run[:-k] |= m[k:].astype(bool)
+    out = np.empty(st.shape[0], dtype=bool)
+    for lo in range(0, st.shape[0], _CHUNK):
+        out[lo:lo + _CHUNK] = run[st[lo:lo + _CHUNK]].any(axis=1)
+    return out
+
+
 def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.ndarray, row_face: np.ndarray,
                sheets: Sheets, interface: np.ndarray, self_pos: np.ndarray | None = None):
     """Interpolation rows that read another sheet's voxels, reweighted to read only their own sheet.
@@ -350,18 +368,13 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
     n_fallback : int, rows that left tricubic interpolation (module header)
     """
     face = np.asarray(ls.closest_face, dtype=np.int64)
-    # run_hit[p]: the run of 4 band positions starting at p holds an interface voxel (one byte per
-    # start to gather, from a table that stays in cache)
-    m = np.asarray(interface, dtype=bool)
-    run_hit = m.copy()
-    for k in (1, 2, 3):
-        run_hit[:-k] |= m[k:]
+    touch = rows_touching(starts, interface)
     P = starts.shape[0]
     rows_all, cols_all, data_all = [], [], []
     fallback = 0
     for lo in range(0, P, _CHUNK):
         st = starts[lo:lo + _CHUNK]
-        hit = np.flatnonzero(run_hit[st].view(np.uint64).any(axis=1))  # 16 flags read as two words
+        hit = np.flatnonzero(touch[lo:lo + _CHUNK])
         if hit.size == 0:
             continue
         pos = (st[hit].astype(np.int64)[:, :, None] + np.arange(4)).reshape(-1, 64)
