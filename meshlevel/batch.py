@@ -325,14 +325,49 @@ def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast)
     exit code null) so that one poisonous input cannot stop the batch.
     """
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
+    from concurrent.futures import ProcessPoolExecutor
 
     mp = multiprocessing.get_context("forkserver")
     mp.set_forkserver_preload([command.__module__])
 
     def new_pool():
         return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init)
+
+    with worker_threads(jobs):
+        run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, fail_fast)
+
+
+#: The thread counts of the kernels (OpenMP) and of BLAS, read when a worker process starts them.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def worker_threads(jobs: int):
+    """Within the block, processes started by this one (the forkserver and its workers) use
+    cpu_count // jobs threads each (at least 1), unless the user set the variable.
+
+    Why: every worker's compiled kernels would otherwise start one OpenMP thread per core, so
+    ``jobs`` workers oversubscribe the cores and OpenMP's spinning threads wait on each other (the
+    2-worker batch ran slower than 1 worker). Dask's workers get 1 from Dask itself. The variables
+    are read once, when a process initializes its OpenMP or BLAS: a forkserver already running in
+    this process (an earlier batch) keeps the counts it started with.
+    """
+    n = str(max(1, (os.cpu_count() or 1) // max(1, jobs)))
+    set_here = [k for k in THREAD_VARIABLES if k not in os.environ]
+    for k in set_here:
+        os.environ[k] = n
+    try:
+        yield
+    finally:
+        for k in set_here:
+            os.environ.pop(k, None)
+
+
+def run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, fail_fast) -> None:
+    """run_local's loop over a pool made by ``new_pool()`` (made again after a worker death)."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     pool = new_pool()
     pending: dict = {}

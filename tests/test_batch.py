@@ -1,6 +1,6 @@
 """meshlevel batch: the issue's must-shows as tests that assert numbers.
 
-The batch: 36 icospheres (642 to 40 962 vertices) with a noisy field ``u`` and four broken files
+The batch: 36 icospheres (2 562 to 163 842 vertices) with a noisy field ``u`` and four broken files
 (truncated PLY, not a PLY, no field ``u``, a NaN). Every item must be the single-file command's
 bytes; the references are made by ``meshlevel smooth`` processes for every fifth good input (each
 resolution twice, across the list), and every good output of every run is compared with the
@@ -35,7 +35,7 @@ def make_inputs(folder: str) -> None:
     os.makedirs(folder, exist_ok=True)
     rng = np.random.default_rng(0)
     for i in range(N_GOOD):
-        m = trimesh.creation.icosphere(subdivisions=3 + i % 4)
+        m = trimesh.creation.icosphere(subdivisions=4 + i % 4)
         V = np.asarray(m.vertices)
         write_surface(Surface(V, np.asarray(m.faces), {"u": V[:, 2] + 0.1 * rng.standard_normal(len(V))}),
                       os.path.join(folder, f"m{i:02d}.ply"))
