@@ -101,6 +101,13 @@ def invoke(args: list[str]) -> int:
         return 1
 
 
+def own_name(name: str) -> str:
+    """``name`` without the ``.tmp-XXXX.`` prefix of a writer's own temporary inside a temporary folder."""
+    if name.startswith(".tmp-") and "." in name[5:]:
+        return name[5:].split(".", 1)[1]
+    return name
+
+
 def remove_stale_temporaries(outputs: tuple[str, ...]) -> None:
     """Remove the ``.tmp-*`` folders beside this item's outputs that hold only files named like its
     outputs: what a worker killed mid-item (SIGKILL, a lost node) left behind. Items of one batch have
@@ -114,8 +121,10 @@ def remove_stale_temporaries(outputs: tuple[str, ...]) -> None:
                 names = os.listdir(d)
             except OSError:
                 continue
-            # the output itself must be there: another item's temporary never holds this item's file name
-            if base in names and all(n == base or n.startswith(stem_of(base) + ".") for n in names):
+            # the output itself (or its writer's temporary) must be there: another item's temporary never
+            # holds this item's file name
+            owned = [own_name(n) for n in names]
+            if base in owned and all(n == base or n.startswith(stem_of(base) + ".") for n in owned):
                 shutil.rmtree(d, ignore_errors=True)
 
 
@@ -133,7 +142,7 @@ def remove_leftovers(items) -> None:
                 inside = os.listdir(d)
             except OSError:
                 continue
-            if all(n in names or n.startswith(stems) for n in inside):
+            if all(own_name(n) in names or own_name(n).startswith(stems) for n in inside):
                 shutil.rmtree(d, ignore_errors=True)
 
 

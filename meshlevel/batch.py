@@ -380,7 +380,9 @@ def run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, f
                 it = queue.pop()
                 pending[pool.submit(command, it, options)] = it
                 prog.update(running=1)
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            # a timeout, so that the main thread runs Python code at least once a second: a signal the
+            # kernel delivered to one of the pool's threads is handled there and then
+            done, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
             broken = False
             for fut in done:
                 it = pending.pop(fut)

@@ -501,3 +501,27 @@ def test_batch_convert_equals_single_file(data, tmp_path):
     single = tmp_path / "single.npz"
     subprocess.run([ML, "convert", src[1], str(single), "--field", "u", "--resolution", "32", "-q"], check=True)
     assert single.read_bytes() == (tmp_path / "o" / "m01.npz").read_bytes()
+
+
+def test_leftovers_of_a_killed_writer_are_removed(tmp_path):
+    """A worker killed mid-write leaves a temporary folder holding its writer's own temporary
+    (``.tmp-XXXX.NAME``): the clean-up after the batch removes it, and never a folder holding a file
+    of no item of the batch."""
+    from meshlevel.batch import Item
+    from meshlevel_cli.batch import remove_leftovers, remove_stale_temporaries
+
+    out = tmp_path / "m04.smoothed.ply"
+    items = [Item(id="m04", args=(), inputs=(), outputs=(str(out),), options_hash="", log="")]
+    killed = tmp_path / ".tmp-skqf24qh"
+    killed.mkdir()
+    (killed / ".tmp-e7th23fj.m04.smoothed.ply").write_bytes(b"ply\n")
+    foreign = tmp_path / ".tmp-other"
+    foreign.mkdir()
+    (foreign / "not_ours.ply").write_bytes(b"ply\n")
+    remove_leftovers(items)
+    assert not killed.exists() and foreign.exists()
+    # the item's own rerun removes a temporary folder that holds its output's writer temporary
+    killed.mkdir()
+    (killed / ".tmp-e7th23fj.m04.smoothed.ply").write_bytes(b"ply\n")
+    remove_stale_temporaries((str(out),))
+    assert not killed.exists() and foreign.exists()
