@@ -8,7 +8,11 @@ sphere_field(V) -> (#V,)
     z + (x² − y²) + 3xyz: spherical harmonics of degrees 1, 2 and 3 on the unit sphere.
 sphere_exact(V, t) -> (#V,)
     Its heat flow on the unit sphere at time t: degree l decays as exp(−l(l+1) t).
+default_sigint()
+    ``preexec_fn`` for a child that must receive SIGINT as a terminal sends it.
 """
+
+import signal
 
 import numpy as np
 
@@ -43,3 +47,12 @@ def sphere_exact(V, t):
     """sphere_field under the heat flow on the unit sphere at time t (eigenvalues l(l+1) = 2, 6, 12)."""
     x, y, z = V.T
     return np.exp(-2 * t) * z + np.exp(-6 * t) * (x * x - y * y) + 3 * np.exp(-12 * t) * x * y * z
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child that must see SIGINT as a terminal delivers it: children of a test
+    runner may inherit an ignored SIGINT (xdist workers, or a suite started in the background of a
+    non-interactive shell; Python then keeps it ignored) and a blocked SIGINT/SIGTERM (an in-process
+    CLI run's successful commit blocks them for good): undo both."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import default_sigint
 
 BIN = os.path.dirname(sys.executable)
 ML = os.path.join(BIN, "meshlevel")
@@ -336,7 +337,8 @@ def test_signal_mid_batch_leaves_no_partial_output_and_rerun_completes(data, fir
     first = outputs(first_run[0])
     out = tmp_path / "o"
     proc = subprocess.Popen([ML, "batch", "smooth", os.path.join(data["inputs"], "*.ply"), "-d", str(out), *OPTIONS,
-                             "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # SIGINT as a terminal sends it
     t0 = time.time()
     while time.time() - t0 < 60 and len(outputs(out) if out.exists() else {}) < 2:
         time.sleep(0.01)

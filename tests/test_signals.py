@@ -14,6 +14,7 @@ import sys
 import time
 
 import pytest
+from helpers import default_sigint
 
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
@@ -39,11 +40,6 @@ def _convert(mesh, out_dir):
     return cmd, out, rep
 
 
-def _default_sigint():
-    """Children of a test runner may inherit an ignored SIGINT (xdist workers ignore it) and a blocked
-    SIGINT/SIGTERM (an in-process CLI run's successful commit blocks them for good): undo both."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
 
 def _leftovers(folder):
@@ -55,7 +51,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
     clean.mkdir()
     cmd, out, rep = _convert(big_mesh, clean)
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_default_sigint)
+    done = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=default_sigint)
     duration = time.perf_counter() - t0
     assert done.returncode == 0, done.stderr
     assert out.exists() and rep.exists() and not _leftovers(clean)
@@ -66,7 +62,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
             folder.mkdir()
             cmd, out, rep = _convert(big_mesh, folder)
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                    preexec_fn=_default_sigint)
+                                    preexec_fn=default_sigint)
             time.sleep(frac * duration)
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=120)
@@ -105,7 +101,7 @@ def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
             "from meshlevel_cli.main import main\n"
             f"sys.argv = ['meshlevel', 'convert', {str(mesh)!r}, {str(out)!r}, '--resolution', '96', '-q']\n"
             "main()\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=_default_sigint)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=default_sigint)
     assert r.returncode == 130, r.stderr
     assert not out.exists() and not _leftovers(tmp_path)
 
