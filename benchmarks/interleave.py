@@ -24,7 +24,7 @@ import time
 
 def main(argv: list[str]) -> int:
     if len(argv) < 2 or not argv[0].isdigit() or any("=" not in a for a in argv[1:]):
-        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
+        print("usage: " + __doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
     repeats = int(argv[0])
     variants = [tuple(a.split("=", 1)) for a in argv[1:]]

@@ -347,8 +347,8 @@ def worker_threads(jobs: int):
     cpu_count // jobs threads each (at least 1), unless the user set the variable.
 
     Why: every worker's compiled kernels would otherwise start one OpenMP thread per core, so
-    ``jobs`` workers oversubscribe the cores and OpenMP's spinning threads wait on each other (the
-    2-worker batch ran slower than 1 worker). Dask's workers get 1 from Dask itself. The variables
+    ``jobs`` workers oversubscribe the cores and OpenMP's spinning threads wait on each other
+    (benchmarks/README.md, batch). Dask's workers get 1 from Dask itself. The variables
     are read once, when a process initializes its OpenMP or BLAS: a forkserver already running in
     this process (an earlier batch) keeps the counts it started with.
     """

@@ -428,8 +428,14 @@ class SheetExtension(TricubicExtension):
         self.patch_rows, self.patch, self.fallback_rows = sheet_rows(
             ls, self.starts, self.frac, self.weights, ls.closest_face, sheets, interface,
             self_pos=np.arange(ls.n_band))
-        # the patch as rows of one width for the compiled rows_apply: each row padded with zero weights on
-        # its own first column (every row has one), in CSR order, so the sums are the CSR product's
+        self.patch_cols = self.patch_weights = self.patch_dest = None
+        if stencil.KERNELS and _stencil is not None:
+            self.fixed_width_patch()
+
+    def fixed_width_patch(self) -> None:
+        """The patch as rows of one width for the compiled rows_apply: each row padded with zero
+        weights on its own first column (every row has one), in CSR order, so the sums are the CSR
+        product's."""
         P = self.patch
         count = np.diff(P.indptr)
         width = int(count.max()) if count.size else 1
