@@ -157,11 +157,26 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
     writer.join()
     if "error" in written:
         raise written["error"]
-    talk.warn_all(tr["warnings"])
+    talk.warn_all(([crep["sign"]["warning"]] if "warning" in crep["sign"] else []) + tr["warnings"])
     g = crep["grid"]
+    if grid.voxel_size == "auto-thin":
+        talk.say(_memory_line(crep, grid.max_memory))
+    merged = crep["merged_vertices"]["vertices"]
     talk.say(f"{input} -> {output}: grid {'×'.join(map(str, g['shape']))}, voxel {max(g['voxel_size']):.4g}, "
              f"band ±{grid.band:g} voxels ({crep['band']['voxels']} voxels), distances {crep['distance_engine']}, "
-             f"sign {crep['sign']['method']} ({crep['sign']['why']})")
+             f"sign {crep['sign']['method']} ({crep['sign']['why']})"
+             + (f"; {merged} coincident vertices merged" if merged else ""))
     talk.always(format_transfer(tr))  # always: what the passage cost
     crep["timings"].update(write=written["seconds"], transfer=t_transfer, write_concurrent_with_transfer=True)
     return {"direction": "mesh_to_levelset", "conversion": crep, "transfer": tr}
+
+
+def _memory_line(crep: dict, max_memory) -> str:
+    """What ``--voxel-size auto-thin`` chose and what it costs (the grid's reason, dense bytes, band bytes)."""
+    from meshlevel.convert.grid import default_max_memory, format_bytes
+
+    g = crep["grid"]
+    limit = default_max_memory() if max_memory is None else int(max_memory)
+    why = crep["grid_description"].split(", ", 1)[-1]
+    return (f"{why}; memory: dense volumes {format_bytes(10 * g['voxels'])} (limit {format_bytes(limit)}), "
+            f"band {crep['band']['voxels']} voxels")

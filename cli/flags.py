@@ -129,10 +129,28 @@ time_options = compose(
 TIME_FLAGS = ("time_", "fwhm", "steps", "dt", "until_std", "region", "integrator", "order", "clamp")
 
 
+class VoxelSize(click.ParamType):
+    """``--voxel-size``: a number, or ``auto-thin`` (three voxels across the mesh's thinnest part)."""
+
+    name = "voxel_size"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) or value == "auto-thin":
+            return value
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is neither a number nor auto-thin", param, ctx)
+
+    def get_metavar(self, param, ctx=None) -> str:
+        return "H|auto-thin"
+
+
 def grid_options(default_band: str) -> Callable:
     return compose(
-        click.option("--voxel-size", type=float, default=None,
-                     help="Voxel edge in world units (default: from the mesh)."),
+        click.option("--voxel-size", type=VoxelSize(), default=None,
+                     help="Voxel edge in world units (default: from the mesh); auto-thin: three voxels across the "
+                          "thinnest part, measured from the mesh."),
         click.option("--resolution", type=int, default=None,
                      help="Voxels along the longest side instead of --voxel-size."),
         click.option("--band", type=float, default=None, help=f"Band half-width in voxels (default {default_band})."),

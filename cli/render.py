@@ -75,7 +75,8 @@ def read_input(path: str, field_files: tuple[str, ...]):
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
 def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, titles, angles, units, label,
            no_shading, fps, quiet):
-    """Draw fields of INPUT (meshes, or level sets through their marching-cubes surface) into OUT.
+    """Draw fields of INPUT (meshes, or level sets through their marching-cubes surface) into OUT; an INPUT
+    without fields is drawn as bare geometry (shaded grey, no colour bar).
 
     \b
     OUT.png: one panel, or with --grid one panel per field and input, side by side.
@@ -102,8 +103,9 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     for path in inputs:
         surface = read_input(path, field_files)
         names = list(dict.fromkeys([*fields, *(parse_field_file(s)[0] for s in field_files)])) or list(surface.fields)
-        if not names:
-            raise UsageError(f"{path} carries no fields: name one with --field-file")
+        if not names:  # no field given and none carried: the bare geometry, shaded
+            panels.append(rd.panel_of_geometry(surface, "" if len(inputs) == 1 else os.path.basename(path)))
+            continue
         drawn.update(names)
         for name in names:
             kind = "angle" if name in angles else None
@@ -117,6 +119,10 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
             raise UsageError(f"{len(titles)} --title for {len(panels)} panels")
         for p, t in zip(panels, titles):
             p.title = t
+    if all(p.kind == "geometry" for p in panels):
+        for flag, value in (("--range", vrange), ("--cmap", cmap), ("--label", label)):
+            if value:
+                raise UsageError(f"{flag} colours a field, and no field is drawn (bare geometry)")
     if len(panels) > 1 and not (grid or gif):
         raise UsageError(f"{len(panels)} panels ({', '.join(p.title for p in panels)}): pick one with --field, "
                          "or put them side by side with --grid")
@@ -129,7 +135,9 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
         raise UsageError(err.named(lambda n: FLAGS.get(n, flag_of(n)))) from None
 
 
-    talk.say(f"wrote {out}: {len(panels)} {'frames' if gif else 'panel(s)'}, range {rd.value_range(panels, rng)}")
+    rng_drawn = rd.value_range(panels, rng)
+    talk.say(f"wrote {out}: {len(panels)} {'frames' if gif else 'panel(s)'}, "
+             + ("bare geometry (no field)" if all(p.kind == "geometry" for p in panels) else f"range {rng_drawn}"))
 
 
 def _draw(panels, target: str, gif: bool, fps: float, options: dict) -> None:

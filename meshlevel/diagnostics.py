@@ -8,7 +8,9 @@ after a conversion.  The small building blocks (:func:`edges_unique`,
 
 Everything is vectorized: the meshes people bring (cortical surfaces,
 scans) have 10^5 - 10^6 faces, and ``meshlevel info`` must answer in well
-under a second on them.
+under a second on them.  :func:`self_intersections` (faces passing through
+other faces, within one part or between parts) costs more and is asked for
+separately: what decides whether pseudonormal signs are exact.
 """
 
 from __future__ import annotations
@@ -36,7 +38,11 @@ __all__ = [
     "face_areas",
     "format_report",
     "mesh_report",
+    "describe_self_intersections",
+    "intersecting_faces",
     "operator_diagnostics",
+    "part_orientation",
+    "self_intersections",
 ]
 
 #: A face is degenerate when its area is at most this times the squared mean
@@ -939,6 +945,147 @@ def format_report(report: dict[str, Any]) -> str:
         hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])
         lines.append(f"bounding box: [{lo}] to [{hi}]")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- self-intersections
+def intersecting_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """Pairs of faces that intersect other than in the vertices or the edge they share.
+
+    libigl's CGAL module (``igl.copyleft.cgal.remesh_self_intersections``
+    with ``detect_only``): a box-intersection broad phase over the faces'
+    bounding boxes and exact predicates (CGAL's exact kernel) on the pairs,
+    so touching counts as intersecting and nothing is lost to rounding.
+    Faces that share an edge intersect only when they overlap in their
+    plane; faces that share a vertex, only away from it.  libigl compares
+    vertices by position, so copies of a vertex at the same place count as
+    shared.
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+
+    Returns
+    -------
+    (k, 2) int64 or None
+        Rows (f, g) with f < g, sorted; None when libigl's CGAL module cannot
+        be imported (the question is then not answered).
+    """
+    try:
+        from igl.copyleft.cgal import remesh_self_intersections
+    except ImportError:
+        return None
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = _check_faces(faces, len(v))
+    if len(f) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = np.asarray(remesh_self_intersections(v, np.ascontiguousarray(f), detect_only=True)[2],
+                       dtype=np.int64).reshape(-1, 2)
+    pairs = np.sort(pairs, axis=1)
+    return np.unique(pairs, axis=0) if len(pairs) else pairs
+
+
+def part_orientation(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The parts (connected components through vertices) of a mesh, which are closed, and their volume.
+
+    Returns
+    -------
+    face_part : (#F,) int64
+        The part of each face, numbered as :func:`connected_components` numbers them.
+    closed : (#parts,) bool
+        No boundary edge (an edge of one face).
+    volume : (#parts,) float64
+        Signed volume (divergence theorem; positive for outward-oriented closed parts).
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = _check_faces(faces, len(v))
+    n_parts, labels = connected_components(f, len(v))
+    if len(f) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool), np.zeros(0)
+    face_part = labels[f[:, 0]]
+    edges, he_edge, _ = _edge_groups(f, len(v))
+    per_edge = np.bincount(he_edge, minlength=len(edges))
+    closed = np.ones(n_parts, dtype=bool)
+    closed[face_part[np.flatnonzero(per_edge[he_edge] == 1) // 3]] = False   # half-edge 3 f + k is face f's
+    x = v[f]
+    six = np.einsum("ij,ij->i", x[:, 0], np.cross(x[:, 1], x[:, 2]))
+    return face_part, closed, np.bincount(face_part, weights=six, minlength=n_parts) / 6.0
+
+
+def self_intersections(vertices: np.ndarray, faces: np.ndarray, pairs: np.ndarray | None = None) -> dict[str, Any]:
+    """Where a mesh passes through itself, by part (connected component).
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    pairs : (k, 2) int, optional
+        :func:`intersecting_faces` of this mesh, if already computed.
+
+    Returns
+    -------
+    dict
+        self_intersections
+            Intersecting face pairs (:func:`intersecting_faces`); None when
+            not checked (libigl's CGAL module missing), and then the counts
+            below that depend on it are None too.
+        parts, closed_parts
+            Connected components (through vertices), and those without a
+            boundary edge.
+        intersecting_part_pairs
+            Pairs of distinct parts that intersect each other.
+        self_intersecting_parts
+            Parts with an intersecting face pair of their own.
+        negative_volume_parts
+            Closed parts of negative signed volume: their faces are oriented
+            inward, either inside out (the winding number inside is -1) or as
+            the wall of a cavity in another part (0 inside: outside).
+
+    Several closed parts that overlap bound their union: a point inside two
+    of them has winding number 2.  Pseudonormal signs are wrong there (the
+    closest sheet may be the inner one of the other part), ray parity too
+    (an even count), the winding number is not.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = _check_faces(faces, len(v))
+    face_part, closed, volume = part_orientation(v, f)
+    n_parts = len(closed)
+    out: dict[str, Any] = {"parts": int(n_parts), "closed_parts": int(np.count_nonzero(closed)),
+                           "negative_volume_parts": int(np.count_nonzero(closed & (volume < 0)))}
+    if pairs is None:
+        pairs = intersecting_faces(v, f)
+    if pairs is None:
+        out.update(self_intersections=None, intersecting_part_pairs=None, self_intersecting_parts=None)
+        return out
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    pa, pb = face_part[pairs[:, 0]], face_part[pairs[:, 1]]
+    between = pa != pb
+    lo, hi = np.minimum(pa[between], pb[between]), np.maximum(pa[between], pb[between])
+    out.update(
+        self_intersections=int(len(pairs)),
+        intersecting_part_pairs=int(len(np.unique(lo * max(n_parts, 1) + hi))),
+        self_intersecting_parts=int(len(np.unique(pa[~between]))),
+    )
+    return out
+
+
+def describe_self_intersections(report: dict[str, Any]) -> str:
+    """One phrase for :func:`self_intersections`' dict, e.g. "2 closed parts, 1 intersecting pair"."""
+    r = report
+    if r.get("self_intersections") is None:
+        return "self-intersections not checked (libigl's CGAL module is missing)"
+    parts = (_plural(r["parts"], "closed part") if r["closed_parts"] == r["parts"]
+             else f"{_plural(r['parts'], 'part')} ({r['closed_parts']} closed)")
+    if not r["self_intersections"]:
+        return f"{parts}, no self-intersections"
+    what = []
+    if r["intersecting_part_pairs"]:
+        what.append(_plural(r["intersecting_part_pairs"], "intersecting pair"))
+    k = r["self_intersecting_parts"]
+    if k:
+        what.append("intersecting itself" if r["parts"] == 1 else
+                    "1 part intersecting itself" if k == 1 else f"{k} parts intersecting themselves")
+    return f"{parts}, " + ", ".join(what) + f" ({_plural(r['self_intersections'], 'face pair')})"
 
 
 def topology(vertices: np.ndarray, faces: np.ndarray) -> dict[str, int]:

@@ -188,8 +188,9 @@ class GridSpec:
 
     Parameters
     ----------
-    voxel_size : float > 0, optional
-        Voxel edge in world units (default: from the mesh, convert.grid.default_voxel_size).
+    voxel_size : float > 0 or "auto-thin", optional
+        Voxel edge in world units (default: from the mesh, convert.grid.default_voxel_size);
+        "auto-thin": three voxels across the mesh's thinnest part (convert.grid.thin_voxel_size).
     resolution : int ≥ 2, optional
         Voxels along the longest side instead; excludes ``voxel_size``.
     like : convert.grid.Grid, optional
@@ -211,7 +212,7 @@ class GridSpec:
     5.0
     """
 
-    voxel_size: float | None = None
+    voxel_size: float | str | None = None
     resolution: int | None = None
     like: Grid | None = None
     margin: int | None = None
@@ -221,7 +222,10 @@ class GridSpec:
     max_memory: int | None = None
 
     def __post_init__(self) -> None:
-        if self.voxel_size is not None and (not _finite(self.voxel_size) or self.voxel_size <= 0):
+        if isinstance(self.voxel_size, str):
+            if self.voxel_size != "auto-thin":
+                raise ParameterError("voxel_size", f"must be a number or auto-thin, got {self.voxel_size!r}")
+        elif self.voxel_size is not None and (not _finite(self.voxel_size) or self.voxel_size <= 0):
             raise ParameterError("voxel_size", f"must be a finite number > 0, got {self.voxel_size}")
         if self.resolution is not None and (isinstance(self.resolution, bool) or int(self.resolution) != self.resolution
                                             or self.resolution < 2):

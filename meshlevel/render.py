@@ -11,7 +11,9 @@ triangles of a mesh with a boundary) are filled far to near (the painter's
 algorithm) with their corners' colours interpolated (Gouraud), times the
 face's head-light Lambert shading AMBIENT + (1 − AMBIENT)|n·d|. Scalars go through a colour map and a
 range; angles through a cyclic map (twilight) over a full turn; RGB fields
-(three channels in [0, 1]) are shown as they are, without a colour bar.
+(three channels in [0, 1]) are shown as they are, without a colour bar; a
+panel without a field (kind "geometry", :func:`panel_of_geometry`) is the
+bare surface in one light grey, shaded, without a colour bar.
 
 The renderer is matplotlib's Agg (software, no display, no GPU): the same
 input gives the same pixels. It is an optional dependency (the ``render``
@@ -55,7 +57,9 @@ MAX_SIDE = 8192
 AMBIENT = 0.35  # shading = AMBIENT + (1 − AMBIENT)·|n·d|: dark sides stay readable
 ANGLE_CMAP = "twilight"
 SCALAR_CMAP = "viridis"
-FIELD_KINDS = ("scalar", "angle", "rgb")
+FIELD_KINDS = ("scalar", "angle", "rgb", "geometry")
+#: The colour of bare geometry (before shading): a light grey.
+GEOMETRY_GREY = 0.82
 
 
 def check_renderer() -> None:
@@ -85,15 +89,15 @@ class Panel:
     ----------
     vertices : #V by 3 float
     faces : #F by 3 int
-    values : (#V,) float, or #V by 3 RGB in [0, 1]
-    kind : {"scalar", "angle", "rgb"}
+    values : (#V,) float, or #V by 3 RGB in [0, 1]; None for kind "geometry"
+    kind : {"scalar", "angle", "rgb", "geometry"}
     title : str, shown above the panel ("" for none)
     units : {"radians", "degrees"}, for angles
     """
 
     vertices: np.ndarray
     faces: np.ndarray
-    values: np.ndarray
+    values: np.ndarray | None
     kind: str = "scalar"
     title: str = ""
     units: str = "radians"
@@ -101,9 +105,15 @@ class Panel:
     def __post_init__(self) -> None:
         self.vertices = np.asarray(self.vertices, dtype=np.float64)
         self.faces = np.asarray(self.faces, dtype=np.int64)
-        self.values = np.asarray(self.values, dtype=np.float64)
         if self.kind not in FIELD_KINDS:
             raise ParameterError("kind", f"must be one of {', '.join(FIELD_KINDS)}, got {self.kind!r}")
+        if self.kind == "geometry":
+            if self.values is not None:
+                raise DataError("a geometry panel carries no values")
+            self.values = np.full(len(self.vertices), np.nan)
+        elif self.values is None:
+            raise DataError(f"a {self.kind} panel needs values (bare geometry: kind 'geometry')")
+        self.values = np.asarray(self.values, dtype=np.float64)
         if self.values.ndim == 2 and self.values.shape[1] == 1:
             self.values = self.values[:, 0]
         n = self.vertices.shape[0]
@@ -130,6 +140,11 @@ def panel_from_surface(surface: Surface, field: str, *, kind: str | None = None,
         if kind == "vector":
             raise DataError(f"field '{field}' is a vector field: render its norm or one component")
     return Panel(surface.vertices, surface.faces, values, kind, field if title is None else title, units)
+
+
+def panel_of_geometry(surface: Surface, title: str = "") -> Panel:
+    """A panel of the bare surface: no field, one grey, shaded (no colour bar)."""
+    return Panel(surface.vertices, surface.faces, None, "geometry", title)
 
 
 def view_direction(view: str | tuple[float, float], vertices: np.ndarray | None = None) -> np.ndarray:
@@ -169,15 +184,17 @@ def value_range(panels: Sequence[Panel], vrange: tuple[float, float] | None = No
     """The one colour range of all panels: ``vrange`` if given, a full turn for angles, else min..max.
 
     Angles: (−π, π) or (0, 2π) (degrees: ±180 or 0..360) by whether any value is negative.
-    RGB panels take no range (None when every panel is RGB).
+    RGB and geometry panels take no range (None when every panel is one of them).
     """
+    if all(p.kind == "geometry" for p in panels):
+        return None                     # bare geometry: nothing to map
     if vrange is not None:
         lo, hi = (float(v) for v in vrange)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ParameterError("vrange", f"must be two finite numbers LO < HI, got {vrange}")
         return lo, hi
-    kinds = {p.kind for p in panels}
-    if kinds == {"rgb"}:
+    kinds = {p.kind for p in panels} - {"geometry"}
+    if kinds <= {"rgb"}:
         return None
     if "angle" in kinds:
         if len(kinds - {"rgb"}) > 1:
@@ -200,6 +217,10 @@ def vertex_colors(panel: Panel, cmap: Callable[[np.ndarray], np.ndarray],
                   vrange: tuple[float, float] | None) -> np.ndarray:
     """#V by 4 RGBA in [0, 1]: RGB as given, else the value through the map (angles wrapped into the range's turn)."""
     u = panel.values
+    if panel.kind == "geometry":
+        rgba = np.ones((len(u), 4))
+        rgba[:, :3] = GEOMETRY_GREY
+        return rgba
     if panel.kind == "rgb":
         rgba = np.ones((len(u), 4))
         rgba[:, :3] = np.clip(np.nan_to_num(u, nan=0.6), 0.0, 1.0)

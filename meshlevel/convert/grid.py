@@ -30,8 +30,19 @@ and then at least ``L / 512`` (the default never exceeds 512 voxels along the
 longest side; ``--voxel-size`` / ``--resolution`` override it).  The rule and
 the numbers behind it are kept in ``Grid.description`` for the report.
 
+``voxel_size="auto-thin"`` (:func:`thin_voxel_size`) asks instead for
+THIN_VOXELS voxels across the thinnest *part*: the thickness of each
+connected component measured inward from its faces (:func:`part_thickness`,
+the THIN_PERCENTILE-th area-weighted percentile of each part), the smallest
+over the parts.  The default's percentile is over all faces, so a part with
+few faces (a tail fin on a fuselage, an insect's legs) does not move it, and
+the default grid can lose such a part; auto-thin keeps it, at the cost of a
+finer grid (no 512 cap: the memory check refuses what does not fit).
+
 Known limitations: the thin-feature estimate looks along face normals only
-(a narrow gap seen at a grazing angle is missed) and needs embreex.
+(a narrow gap seen at a grazing angle is missed) and needs embreex.  A thin
+region of a part (a fin that is not a component of its own) counts only
+where it covers THIN_PERCENTILE % of its part's area.
 """
 
 from __future__ import annotations
@@ -56,6 +67,10 @@ __all__ = [
     "parse_memory_size",
     "default_voxel_size",
     "sheet_separation",
+    "PartThickness",
+    "part_thickness",
+    "thin_voxel_size",
+    "AUTO_THIN",
     "format_bytes",
     "refuse_if_needed",
 ]
@@ -68,6 +83,13 @@ MIN_DEFAULT_RESOLUTION = 64
 MAX_DEFAULT_RESOLUTION = 512
 #: Percentile of the sheet separation used by the thin-feature rule.
 THIN_PERCENTILE = 5.0
+#: The ``voxel_size`` that asks for a voxel from the thinnest part (:func:`thin_voxel_size`).
+AUTO_THIN = "auto-thin"
+#: Voxels across the thinnest part that :func:`thin_voxel_size` asks for.  Two keep a flat plate
+#: one closed part wherever the grid falls; the third covers a part thinner than its percentile.
+THIN_VOXELS = 3.0
+#: Faces whose inward thickness part_thickness measures (a sample above it).
+THICKNESS_MAX_FACES = 1_000_000
 
 
 @dataclass(eq=False)
@@ -343,6 +365,132 @@ def sheet_separation(
     return out[0], out[1]
 
 
+@dataclass(frozen=True)
+class PartThickness:
+    """Thickness of each part (connected component) of a mesh: :func:`part_thickness`.
+
+    Attributes
+    ----------
+    thickness : (#parts,) float64
+        The ``percentile``-th area-weighted percentile of the inward thickness of
+        each part's faces; NaN for a part with nothing measured (an open sheet
+        whose rays escape).
+    measured : (#parts,) int64
+        Faces whose inward ray met the part again.
+    percentile : float
+    """
+
+    thickness: np.ndarray
+    measured: np.ndarray
+    percentile: float
+
+    def thinnest(self) -> tuple[int, float] | None:
+        """(part, thickness) of the thinnest measured part, or None when none was measured."""
+        ok = np.isfinite(self.thickness)
+        if not ok.any():
+            return None
+        k = int(np.flatnonzero(ok)[np.argmin(self.thickness[ok])])
+        return k, float(self.thickness[k])
+
+
+def part_thickness(vertices: np.ndarray, faces: np.ndarray, percentile: float = THIN_PERCENTILE,
+                   max_faces: int = THICKNESS_MAX_FACES, seed: int = 0) -> PartThickness:
+    """How thick each part of a mesh is, measured inward from its faces.
+
+    From each face's centroid a ray is cast into the part (against the
+    normal; along it for a part whose signed volume is negative, i.e. that is
+    oriented inside out) to the next face *of the same part*: other parts'
+    faces on the way (parts pushed into each other) are stepped through.
+    The distance is the local thickness; per part, the ``percentile``-th
+    percentile of it weighted by face area (a low percentile: the thin region
+    of a part, without the near-zero distances next to its sharp edges).
+
+    Parameters
+    ----------
+    vertices : (#V, 3) float
+    faces : (#F, 3) int
+    percentile : float in [0, 100]
+    max_faces : int
+        At most this many faces cast rays (a uniform, reproducible sample).
+    seed : int
+
+    Returns
+    -------
+    PartThickness
+        Parts numbered as :func:`meshlevel.diagnostics.connected_components` numbers them.
+    """
+    from ..diagnostics import connected_components
+
+    v, f = check_mesh(vertices, faces)
+    if not 0.0 <= percentile <= 100.0:
+        raise UsageError(f"the thickness percentile must be in [0, 100], got {percentile}")
+    n_parts, labels = connected_components(f, len(v))
+    part = labels[f[:, 0]]
+    x = v[f]
+    n = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    # signed volume per part: sum of x0 · (x1 × x2) / 6 over its faces
+    vol = np.bincount(part, weights=np.einsum("ij,ij->i", x[:, 0], np.cross(x[:, 1], x[:, 2])), minlength=n_parts)
+    ln = np.sqrt(np.einsum("ij,ij->i", n, n))
+    rows = np.flatnonzero(ln > 0)
+    if len(rows) > max_faces:
+        rows = np.sort(np.random.default_rng(seed).choice(rows, max_faces, replace=False))
+    inward = -np.where(vol[part[rows]] < 0, -1.0, 1.0)[:, None] * n[rows] / ln[rows, None]
+    origin = x[rows].mean(axis=1)
+    scene = RayScene(v, f)
+    t = np.full(len(rows), np.nan)
+    travelled = np.zeros(len(rows))
+    live = np.arange(len(rows))
+    for _ in range(16):          # rays through other parts: step past each hit, at most 16 of them
+        if len(live) == 0:
+            break
+        d, hit = scene.first_hit(origin[live] + travelled[live, None] * inward[live], inward[live], start=scene.eps)
+        met = hit >= 0
+        own = met & (part[np.maximum(hit, 0)] == part[rows[live]])
+        t[live[own]] = travelled[live[own]] + d[own]
+        go = met & ~own
+        travelled[live[go]] += d[go]
+        live = live[go]
+    ok = np.isfinite(t) & (t > 0)
+    area = 0.5 * ln[rows]
+    p, tk, a = part[rows][ok], t[ok], area[ok]
+    measured = np.bincount(p, minlength=n_parts)
+    thick = np.full(n_parts, np.nan)
+    if len(p):
+        order = np.lexsort((tk, p))             # by part, then thickness
+        p, tk, a = p[order], tk[order], a[order]
+        cum = np.cumsum(a)
+        start = np.searchsorted(p, np.arange(n_parts), side="left")
+        stop = np.searchsorted(p, np.arange(n_parts), side="right")
+        has = stop > start
+        before = np.where(start > 0, cum[np.maximum(start - 1, 0)], 0.0)
+        total = np.where(has, cum[np.maximum(stop - 1, 0)] - before, 0.0)
+        goal = before + percentile / 100.0 * total
+        # the first face of each part at which the part's cumulative area reaches the goal
+        k = np.minimum(np.searchsorted(cum, goal[has] * (1.0 - 1e-12), side="left"), stop[has] - 1)
+        thick[has] = tk[np.maximum(k, start[has])]
+    return PartThickness(thick, measured.astype(np.int64), float(percentile))
+
+
+def thin_voxel_size(vertices: np.ndarray, faces: np.ndarray, voxels: float = THIN_VOXELS,
+                    thickness: PartThickness | None = None) -> tuple[float, str]:
+    """``voxels`` voxels across the thinnest part (:func:`part_thickness`): the voxel size and the reason.
+
+    Raises DataError when no part has an inside to measure (every part an open sheet).
+    """
+    v, f = check_mesh(vertices, faces)
+    th = part_thickness(v, f) if thickness is None else thickness
+    thin = th.thinnest()
+    if thin is None:
+        raise DataError("--voxel-size auto-thin: no part of the mesh has an inside to measure (an open sheet has "
+                        "no thickness); give a --voxel-size")
+    k, t = thin
+    n_parts = len(th.thickness)
+    which = "the mesh" if n_parts == 1 else f"part {k + 1} of {n_parts}"
+    h = t / float(voxels)
+    return h, (f"voxel size {h:.4g} from auto-thin: {voxels:g} voxels across the thinnest part ({which}, "
+               f"{th.percentile:g}th percentile thickness {t:.4g})")
+
+
 STENCIL_BAND = 3.0
 
 
@@ -403,8 +551,9 @@ def grid_for_mesh(
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int
-    voxel_size : float, optional
-        Voxel edge in world units (``--voxel-size``).
+    voxel_size : float or "auto-thin", optional
+        Voxel edge in world units (``--voxel-size``), or AUTO_THIN: THIN_VOXELS
+        voxels across the thinnest part (:func:`thin_voxel_size`).
     resolution : int, optional
         Voxels along the longest side of the *whole grid*, margins included
         (``--resolution``; "256³" means 256 here).  Exclusive with voxel_size.
@@ -446,7 +595,11 @@ def grid_for_mesh(
     L = float(ext.max())
     if voxel_size is not None and resolution is not None:
         raise UsageError("give either --voxel-size or --resolution, not both")
-    if voxel_size is not None:
+    if isinstance(voxel_size, str):
+        if voxel_size != AUTO_THIN:
+            raise UsageError(f"--voxel-size must be a number or {AUTO_THIN}, got {voxel_size!r}")
+        h, why = thin_voxel_size(v, f)
+    elif voxel_size is not None:
         h = float(voxel_size)
         if not (h > 0 and math.isfinite(h)):
             raise UsageError(f"--voxel-size must be positive, got {voxel_size}")

@@ -95,8 +95,9 @@ def mesh_to_levelset(
     (5.0, True)
     """
     from ..diagnostics import mesh_report
+    from ..merge_vertices import merge_duplicate_vertices
     from .distance import band_distances
-    from .sign import choose_sign_method, sign_band
+    from .sign import choose_sign_method, sign_band, with_intersection_check
 
     spec = spec.with_band(5.0)
     band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
@@ -111,36 +112,50 @@ def mesh_to_levelset(
             raise UsageError(f"no field '{name}' in the input (fields: {', '.join(surface.fields) or 'none'})")
         if not np.all(np.isfinite(surface.fields[name])):
             raise DataError(f"field '{name}' has NaN or inf values")
-    grid = spec.grid_for(surface.vertices, surface.faces)
+    timings = {}
+    # coincident vertices (seams, poles written as fans of copies) merged: the distances, the signs and
+    # the topology see the surface, not the file's cuts; the faces keep their corners' positions and
+    # order, so closest triangles map back to the input's faces (for the fields) through merged.kept
+    t = _time.perf_counter()
+    merged = merge_duplicate_vertices(surface.vertices, surface.faces)
+    faces = merged.faces
+    timings["merge_vertices"] = _time.perf_counter() - t
+    grid = spec.grid_for(surface.vertices, faces)
     # per voxel, before any allocation: nothing of the box is allocated here (the band is checked by the
     # distance engines), but a dense ψ expanded later (NIfTI, marching cubes of a dense level set) takes
     # 8 B, and the sign fill 2 B more
-    check_memory(grid, 10, max_memory)
-    timings = {}
+    _check_grid_memory(grid, spec, max_memory)
     tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
-    diag = mesh_report(surface.vertices, surface.faces, quality=False, tables=tables)  # the sign choice
+    diag = mesh_report(surface.vertices, faces, quality=False, tables=tables)  # the sign choice
     # Embree answers ray queries only: with it, closest points come from the compiled AABB tree
     # (libigl) and inside/outside from Embree's ray votes, unless a sign method is asked for
     dist_engine = "igl" if engine == "embree" else engine
+    t = _time.perf_counter()
+    # whether parts pass through each other: only where it can change the signs (a closed manifold
+    # mesh signed by pseudonormals or ray parity)
+    diag = with_intersection_check(surface.vertices, faces, diag, "rays" if sign == "auto" and engine == "embree"
+                                   else sign)
+    timings["self_intersections"] = _time.perf_counter() - t
     if sign != "auto":
         method, why = sign, "asked for"
-    elif engine == "embree":
+    elif engine == "embree" and not diag.get("self_intersections"):
         method, why = "rays", "engine embree: Embree ray votes"
     else:
         method, why = choose_sign_method(diag)
     t = _time.perf_counter()
-    bd = band_distances(surface.vertices, surface.faces, grid, band=band, engine=dist_engine,
+    bd = band_distances(surface.vertices, faces, grid, band=band, engine=dist_engine,
                         max_memory_bytes=max_memory)
     timings["distance"] = _time.perf_counter() - t
     t = _time.perf_counter()
-    s, sign_info = sign_band(surface.vertices, surface.faces, bd, method, report=diag, max_memory_bytes=max_memory,
+    s, sign_info = sign_band(surface.vertices, faces, bd, method, report=diag, max_memory_bytes=max_memory,
                              tables=tables)
     timings["sign"] = _time.perf_counter() - t
     t = _time.perf_counter()
     # ψ on the band only: s·d keeps the sign of a zero distance (−0.0 inside), so the outside signs,
     # recomputed from the band's when a dense ψ is asked for (LevelSet.psi), are the ones the band had
     psi_band = s * bd.distance
-    values = extend_fields(surface, names, bd.face, bd.bary)
+    closest_face = merged.kept[bd.face] if merged.collapsed else bd.face
+    values = extend_fields(surface, names, closest_face, bd.bary)
     points = bd.computed_points
     if points is not None and points.nbytes > KEEP_POINTS_BYTES:
         points = None
@@ -148,7 +163,7 @@ def mesh_to_levelset(
     timings["assemble"] = _time.perf_counter() - t
     ls = LevelSet(
         BandPsi(psi_band, grid.shape), grid.affine, float(band), bd.index, fields=values,
-        kinds={n: surface.kind(n) for n in names}, closest_face=bd.face, closest_bary=bd.bary,
+        kinds={n: surface.kind(n) for n in names}, closest_face=closest_face, closest_bary=bd.bary,
         provenance={"source": surface.source},
     )
     if points is not None:  # the sign step computed them: spare the smoothing a second pass
@@ -164,10 +179,31 @@ def mesh_to_levelset(
         "sign": {"method": method, "why": why, **{k: v for k, v in sign_info.items() if k != "signs"}},
         "fields": names,
         "timings": timings,
-        "mesh_topology": {"components": diag["components"], "euler_characteristic": diag["euler_characteristic"]},
+        "mesh_topology": {"components": diag["components"], "euler_characteristic": diag["euler_characteristic"],
+                          **{k: diag[k] for k in INTERSECTION_KEYS if k in diag}},
+        "merged_vertices": {"vertices": merged.merged, "collapsed_faces": merged.collapsed},
+        "grid_description": grid.description,
         "grid_spec": spec.describe(),
     }
     return ls, report
+
+
+#: The keys of diagnostics.self_intersections that the report's mesh_topology carries (when checked).
+INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersecting_part_pairs",
+                     "self_intersecting_parts")
+
+
+def _check_grid_memory(grid: Grid, spec: GridSpec, max_memory: int | None) -> None:
+    """check_memory for the dense volumes (10 B a voxel); for ``auto-thin`` the refusal says what it chose."""
+    from .grid import AUTO_THIN, THIN_VOXELS, refuse_if_needed
+
+    if spec.voxel_size != AUTO_THIN:
+        check_memory(grid, 10, max_memory)
+        return
+    dims = "×".join(str(s) for s in grid.shape)
+    refuse_if_needed(int(grid.n_voxels) * 10, max_memory,
+                     f"--voxel-size auto-thin: the grid {dims} (voxel {grid.h:.4g}, {THIN_VOXELS:g} across the "
+                     "thinnest part)", "give a larger --voxel-size (the thinnest part may then vanish or split)")
 
 
 def levelset_to_mesh(ls: LevelSet, level: float = 0.0, interp: str = "linear", onto: Surface | None = None,

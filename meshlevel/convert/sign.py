@@ -104,6 +104,9 @@ __all__ = [
     "signs",
     "sign_band",
     "choose_sign_method",
+    "inside_by_winding",
+    "needs_intersection_check",
+    "with_intersection_check",
     "pseudonormals",
     "winding_numbers",
     "ray_votes",
@@ -400,7 +403,8 @@ def _floodfill(v, f, query: _SignQuery, max_memory_bytes: int | None) -> tuple[n
     if reps:
         reps_w = winding_numbers(v, f, grid.index_to_world(np.concatenate(reps)))
         owner_a = np.concatenate(owner)
-        votes = np.bincount(owner_a, weights=np.where(reps_w > 0.5, -1.0, 1.0), minlength=n_regions + 1)
+        votes = np.bincount(owner_a, weights=np.where(inside_by_winding(reps_w), -1.0, 1.0),
+                            minlength=n_regions + 1)
         region_sign[enclosed] = np.where(votes[enclosed] < 0, -1, 1)
     flat_labels = labels.ravel()
 
@@ -455,16 +459,37 @@ def _floodfill(v, f, query: _SignQuery, max_memory_bytes: int | None) -> tuple[n
 
 
 # ---------------------------------------------------------------- dispatch
-def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
-    """The ``--sign auto`` choice from a :func:`meshlevel.diagnostics.mesh_report` dict.
+def needs_intersection_check(report: dict[str, Any], method: str = "auto") -> bool:
+    """Whether :func:`meshlevel.diagnostics.self_intersections` can change the signs of ``method``
+    on a mesh with this ``mesh_report``: a closed manifold mesh (the one kind pseudonormals and ray
+    parity are exact on, if nothing passes through anything) not yet checked."""
+    return (method in ("auto", "pseudonormal", "rays") and "self_intersections" not in report
+            and bool(report.get("closed")) and bool(report.get("manifold")))
 
-    * closed, manifold, consistently oriented, no duplicate faces and no
-      known self-intersections -> ``pseudonormal`` (exact there, and free:
-      it only needs the closest points already computed);
+
+def union_phrase(report: dict[str, Any]) -> str:
+    """What an intersecting mesh's signs mean, for the report (see :func:`choose_sign_method`)."""
+    from ..diagnostics import describe_self_intersections
+
+    return describe_self_intersections(report) + ": signs by winding number, the inside is the union"
+
+
+def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
+    """The ``--sign auto`` choice from a :func:`meshlevel.diagnostics.mesh_report` dict, with the keys of
+    :func:`meshlevel.diagnostics.self_intersections` when that check ran.
+
+    * closed, manifold, consistently oriented, no duplicate faces, no
+      folded-over faces and checked free of self-intersections ->
+      ``pseudonormal`` (exact there, and free: it only needs the closest
+      points already computed); the same mesh not checked for
+      self-intersections -> ``pseudonormal``, with a reason that says so;
     * closed and manifold but with flipped faces (inconsistent orientation)
       -> ``rays`` (parity ignores orientation);
     * anything else (holes, non-manifold edges, duplicates, self-intersections,
       folded-over faces) -> ``winding`` (degrades smoothly near the defects).
+      Parts that pass through each other (or a part through itself) bound
+      their union: the winding number there is 2 or more, and counts as
+      inside (|w| > 1/2).
 
     Returns
     -------
@@ -484,18 +509,37 @@ def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
         problems.append("non-orientable")
     if r.get("duplicate_faces", 0):
         problems.append(f"{r['duplicate_faces']} duplicate faces")
-    si = r.get("self_intersections")
-    if si:
-        problems.append(f"{si} self-intersections")
     if r.get("inverted_faces"):  # a folded-over face's pseudonormal points inward: its near voxels flip sign
         problems.append(f"{r['inverted_faces']} inverted (folded-over) faces")
+    if r.get("inside_out_parts"):  # pseudonormals would put its inside outside; |w| and parity do not
+        n = r["inside_out_parts"]
+        problems.append(f"{n} closed part{'s' if n > 1 else ''} oriented inside out")
+    checked = "self_intersections" in r and r["self_intersections"] is not None
+    si = r.get("self_intersections") or 0
+    if si and not problems:
+        return "winding", union_phrase(r)
+    if si:
+        return "winding", "mesh with " + ", ".join(problems) + "; " + union_phrase(r)
     if not problems:
-        return "pseudonormal", "closed, manifold, consistently oriented mesh: pseudonormal signs are exact"
+        if checked:
+            return "pseudonormal", ("closed, manifold, consistently oriented mesh without self-intersections: "
+                                    "pseudonormal signs are exact")
+        why = ("libigl's CGAL module is missing" if "self_intersections" in r
+               else "self-intersections not checked")
+        return "pseudonormal", (f"closed, manifold, consistently oriented mesh: pseudonormal signs, right unless "
+                                f"parts pass through each other ({why})")
     flipped_only = (r.get("closed", False) and r.get("manifold", False) and not r.get("duplicate_faces", 0)
-                    and not si and r.get("inconsistent_edges", 0))
+                    and r.get("inconsistent_edges", 0))
     if flipped_only:
         return "rays", "closed mesh with " + ", ".join(problems) + ": ray parity does not depend on orientation"
     return "winding", "mesh with " + ", ".join(problems) + ": generalized winding number"
+
+
+def inside_by_winding(w: np.ndarray) -> np.ndarray:
+    """(n,) bool: inside where |w| > 1/2.  Overlapping parts (w = 2) are inside: the union; a part
+    oriented inside out (w = -1) bounds its inside as well; a cavity (an inward shell in an outward
+    one, w = 0) is outside."""
+    return np.abs(w) > 0.5
 
 
 def signs(
@@ -599,11 +643,9 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
 
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
+    if method in ("auto", "pseudonormal", "rays"):
+        report = with_intersection_check(v, f, report, method)
     if method == "auto":
-        if report is None:
-            from ..diagnostics import mesh_report
-
-            report = mesh_report(v, f)
         method, reason = choose_sign_method(report)
         if method == "floodfill" and grid is None:
             method = "winding"
@@ -625,22 +667,36 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
             s, extra = _pseudonormal_signs(v, f, query_points(), c, fc, bary, 0.0, face_edges, n_edges)
         info.update(extra)
         bad = {k: n for k, n in defects.items() if n}
+        msg = None
         if bad:
             what = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
             msg = (f"pseudonormal signs assume a closed, consistently oriented mesh, and this one has {what}: "
                    "signs near those edges may be wrong (use --sign winding or rays)")
+        elif report.get("inside_out_parts"):
+            msg = (f"pseudonormal signs follow the faces' orientation, and {report['inside_out_parts']} closed part(s) "
+                   "of this mesh are oriented inside out: their inside is signed outside (use --sign winding or rays)")
+        elif report.get("self_intersections"):
+            msg = (f"pseudonormal signs assume a mesh that does not pass through itself, and this one does: "
+                   f"{_intersection_words(report)}; signs where it overlaps itself are wrong (use --sign winding)")
+        if msg is not None:
             if strict:
                 raise DataError(msg)
             info["warning"] = msg
     elif method == "winding":
         w = winding_numbers(v, f, query_points())
-        s = np.where(w > 0.5, -1, 1).astype(np.int8)
-        info["uncertain"] = int(np.sum(np.abs(w - 0.5) < 0.25))
+        s = np.where(inside_by_winding(w), -1, 1).astype(np.int8)
+        info["uncertain"] = int(np.sum(np.abs(np.abs(w) - 0.5) < 0.25))
     elif method == "rays":
         ins, cast = ray_votes(v, f, query_points())
         s = np.where(2 * ins > cast, -1, 1).astype(np.int8)
         info["rays_cast"] = int(cast.sum())
         info["split_votes"] = int(np.sum((ins > 0) & (ins < cast)))
+        if report.get("self_intersections"):
+            msg = (f"ray parity counts a point inside two overlapping parts as outside, and this mesh overlaps "
+                   f"itself: {_intersection_words(report)} (use --sign winding)")
+            if strict:
+                raise DataError(msg)
+            info["warning"] = msg
     else:  # floodfill
         s, extra = _floodfill(v, f, query, max_memory_bytes)
         info.update(extra)
@@ -648,6 +704,51 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
     info["outside"] = int(np.sum(s > 0))
     info["seconds"] = time.perf_counter() - t0
     return s, info
+
+
+def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dict[str, Any] | None,
+                            method: str = "auto") -> dict[str, Any]:
+    """``report`` (``mesh_report(vertices, faces, quality=False)`` when None) with the keys of
+    :func:`meshlevel.diagnostics.self_intersections` added when :func:`needs_intersection_check` says
+    they matter to ``method``.  A new dict when it adds them; ``report`` is not changed."""
+    from ..diagnostics import mesh_report, self_intersections
+
+    if report is None:
+        report = mesh_report(vertices, faces, quality=False)
+    if needs_intersection_check(report, method):
+        report = {**report, **self_intersections(vertices, faces)}
+        if report.get("negative_volume_parts"):
+            report["inside_out_parts"] = _inside_out_parts(vertices, faces)
+    return report
+
+
+def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
+    """Closed parts of negative volume whose inside has winding number -1: inside out, not a cavity's wall.
+
+    Probed just inside each such part, off the centroid of its largest face (its normal points into
+    the part), by the exact winding number of the whole mesh: -1 there is an inverted part; 0 is a
+    cavity in another part (outside, and every method agrees).
+    """
+    from ..diagnostics import part_orientation
+
+    v, f = check_mesh(vertices, faces)
+    face_part, closed, volume = part_orientation(v, f)
+    parts = np.flatnonzero(closed & (volume < 0))
+    x = v[f]
+    n = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    area2 = np.sqrt(np.einsum("ij,ij->i", n, n))
+    # the largest face of each candidate part: sort by (part, area), take each part's last
+    order = np.lexsort((area2, face_part))
+    last = order[np.searchsorted(face_part[order], parts, side="right") - 1]
+    step = 1e-4 * np.sqrt(area2[last])
+    probe = x[last].mean(axis=1) + (step / np.maximum(area2[last], 1e-300))[:, None] * n[last]
+    return int(np.count_nonzero(winding_numbers(v, f, probe, exact=True) < -0.5))
+
+
+def _intersection_words(report: dict[str, Any]) -> str:
+    from ..diagnostics import describe_self_intersections
+
+    return describe_self_intersections(report)
 
 
 def sign_band(

@@ -11,7 +11,10 @@ transfer_error(surface, ls, extracted=None, fields=()) -> dict
   zero level set of the interpolant is at first order); max, mean, RMS in
   world units and in voxels;
 * topology: components and Euler characteristic before and after, with a
-  warning when they differ;
+  warning when they differ that says why when it can: a part thinner than
+  THIN_VOXELS voxels (grid.part_thickness; the warning names the voxel
+  size that would keep it), or parts that intersect (their union is what the
+  level set bounds, and its topology is not the parts');
 * data: each field carried mesh → band → back onto the *input* vertices
   (trilinear, no smoothing): relative RMS and max error — the floor under
   any result computed on the level set;
@@ -27,6 +30,7 @@ import os
 import numpy as np
 
 from .._kernels import load
+from ..errors import DataError
 from ..levelset import LevelSet
 from ..surface import Surface
 from .distance import DEGENERATE_REL, closest_points_on_triangles
@@ -248,6 +252,9 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
         if extracted is None and extract:
             from .pipeline import levelset_to_mesh
 
+            if not _crosses_zero(ls):
+                raise DataError("the surface vanished on this grid (ψ never crosses 0: every voxel is outside)"
+                                + (f": {_thin_advice(surface, ls.h, always=True)}" if surface.n_faces else ""))
             extracted = levelset_to_mesh(ls, fields=[])
         out = _transfer(surface, ls, extracted, fields, before, topology)
     finally:
@@ -284,9 +291,10 @@ def _transfer(surface: Surface, ls: LevelSet, extracted: Surface | None, fields,
         if ls.closest_face is not None:
             geo["extracted_to_input"] = _stats(distance_to_input(ls, surface, extracted.vertices), h)
         if topo["after"] != topo["before"]:
+            cause = _topology_cause(surface, h, before)
             warnings.append(
                 f"topology changed: {before['components']} component(s), χ = {before['euler_characteristic']} before; "
-                f"{after['components']}, χ = {after['euler_characteristic']} after (grid too coarse for this surface?)"
+                f"{after['components']}, χ = {after['euler_characteristic']} after ({cause})"
             )
     out["geometry"] = geo
     out["topology"] = topo
@@ -310,6 +318,44 @@ def _transfer(surface: Surface, ls: LevelSet, extracted: Surface | None, fields,
     out["data"] = data
     out["warnings"] = warnings
     return out
+
+
+def _crosses_zero(ls: LevelSet) -> bool:
+    """Whether ψ has a voxel inside (< 0, or −0.0) and one outside: a surface to extract."""
+    psi = ls.psi_band
+    inside = np.signbit(psi)
+    return bool(inside.any() and not inside.all()) if len(psi) else False
+
+
+def _thin_advice(surface: Surface, h: float, always: bool = False) -> str | None:
+    """"the thinnest part is T thick (K voxels): a --voxel-size ≤ H (or auto-thin) would keep it", or
+    None when it is THIN_VOXELS voxels thick or more (unless ``always``) or nothing has an inside."""
+    from ..merge_vertices import merge_duplicate_vertices
+    from .grid import THIN_VOXELS, part_thickness
+
+    faces = merge_duplicate_vertices(surface.vertices, surface.faces).faces
+    th = part_thickness(surface.vertices, faces)
+    thin = th.thinnest()
+    if thin is None:
+        return None
+    k, t = thin
+    if t >= THIN_VOXELS * h and not always:
+        return None
+    which = "the mesh" if len(th.thickness) == 1 else f"part {k + 1} of {len(th.thickness)}"
+    return (f"the thinnest part ({which}) is {t:.4g} thick, {t / h:.2g} voxels: --voxel-size {t / THIN_VOXELS:.3g} "
+            "(or auto-thin) would keep it")
+
+
+def _topology_cause(surface: Surface, h: float, before: dict) -> str:
+    """Why the extracted surface's topology may differ from the input's, for the warning."""
+    causes = []
+    if before.get("self_intersections"):
+        causes.append("the mesh's parts intersect: the level set bounds their union, whose topology is not "
+                      "the parts'")
+    thin = _thin_advice(surface, h)
+    if thin:
+        causes.append(thin)
+    return "; ".join(causes) if causes else "grid too coarse for this surface? two sheets closer than a voxel fuse"
 
 
 def format_transfer(t: dict) -> str:
