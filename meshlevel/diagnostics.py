@@ -1074,6 +1074,8 @@ def describe_self_intersections(report: dict[str, Any]) -> str:
     r = report
     if r.get("self_intersections") is None:
         return "self-intersections not checked (libigl's CGAL module is missing)"
+    if "parts" not in r:  # a count without the parts' summary
+        return _plural(r["self_intersections"], "self-intersection")
     parts = (_plural(r["parts"], "closed part") if r["closed_parts"] == r["parts"]
              else f"{_plural(r['parts'], 'part')} ({r['closed_parts']} closed)")
     if not r["self_intersections"]:

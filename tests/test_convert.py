@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -236,3 +237,130 @@ def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     assert got["fold_voxels"] == ref["fold_voxels"] > 100
     assert got["narrowest_gap"] == pytest.approx(ref["narrowest_gap"], rel=1e-12)
     assert got["voxel_size_to_avoid"] == pytest.approx(ref["voxel_size_to_avoid"], rel=1e-12)
+
+
+def globe(n_lat=18, n_lon=36):
+    """A latitude-longitude unit sphere as exporters write it: the date line's column of vertices twice and
+    each pole as n_lon + 1 copies (36 duplicates), the polar quads split into a triangle and a sliver of zero
+    area between two copies of the pole."""
+    lat = np.linspace(-np.pi / 2, np.pi / 2, n_lat + 1)
+    lon = np.linspace(0.0, 2 * np.pi, n_lon + 1)
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    V = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)
+    V[:, -1] = V[:, 0]                                    # the seam: exact copies
+    V[0], V[-1] = V[0, 0], V[-1, 0]                        # the poles: exact copies
+    idx = np.arange((n_lat + 1) * (n_lon + 1)).reshape(n_lat + 1, n_lon + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    return V.reshape(-1, 3), np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+
+
+def test_globe_with_duplicated_poles_and_seam_converts_as_the_closed_sphere(tmp_path):
+    """Merged before conversion: exact (pseudonormal) signs that agree with the winding number, and the topology
+    before is the sphere's (χ = 2), as after, with no warning."""
+    igl = pytest.importorskip("igl")
+    from meshlevel.convert.grid import Grid
+    from meshlevel.diagnostics import mesh_report
+
+    V, F = globe()
+    stored = mesh_report(V, F)
+    assert not stored["closed"] and stored["euler_characteristic"] == 1      # as the file has it
+    surface = Surface(V, F, {"u": V[:, 2] * 1e9})
+    ls, rep = mesh_to_levelset(surface, ["u"], GridSpec(resolution=40))
+    p = Grid(ls.shape, ls.affine).points(ls.band_index)
+    w = igl.winding_number(V, F, p)
+    far = np.abs(ls.psi_band) > 1e-9 * ls.h
+    assert np.array_equal((w > 0.5)[far], np.signbit(ls.psi_band)[far])
+    assert rep["mesh_topology"]["components"] == 1 and rep["mesh_topology"]["euler_characteristic"] == 2
+    t = transfer_error(surface, ls, None, ["u"], before=rep["mesh_topology"], extract=True)
+    assert t["warnings"] == []
+    assert rep["sign"]["method"] == "pseudonormal" and rep["sign"]["why"].endswith("signs are exact")
+    assert rep["merged_vertices"]["vertices"] == 17 + 2 * 36
+    assert t["topology"]["after"] == {"components": 1, "euler_characteristic": 2}
+    assert t["data"]["u"]["relative_rms"] < 0.01
+    # the faces of the closest triangles are the input's own (the slivers dropped for the distances)
+    assert ls.closest_face.max() < len(F) and np.all(np.isin(ls.closest_face, np.flatnonzero(
+        np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1) > 0)))
+    mesh = tmp_path / "globe.ply"
+    write_surface(surface, str(mesh))
+    r = run("convert", mesh, tmp_path / "g.npz", "--resolution", "40")
+    assert r.exit_code == 0 and "warning" not in r.stderr, r.stderr
+    assert "89 coincident vertices merged" in r.stderr and "χ = 2 -> 1, χ = 2" in r.stderr
+
+
+def plate(nx=10.0, ny=10.0, nz=0.3):
+    import trimesh
+
+    m = trimesh.creation.box(extents=[nx, ny, nz])
+    return np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)
+
+
+def test_thin_plate_vanishes_on_a_coarse_grid_and_auto_thin_keeps_it(tmp_path):
+    V, F = plate()
+    mesh = tmp_path / "plate.ply"
+    write_surface(Surface(V, F), str(mesh))
+    out = tmp_path / "p.npz"
+    r = run("convert", mesh, out, "--resolution", "48")      # voxel 0.303 for a plate 0.3 thick
+    assert r.exit_code == 1 and not out.exists()
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("meshlevel: error: the surface vanished on this grid")
+    assert "0.3 thick" in lines[0] and "--voxel-size 0.1 (or auto-thin)" in lines[0]
+    r = run("convert", mesh, out, "--voxel-size", "auto-thin", "--report", tmp_path / "r.json")
+    assert r.exit_code == 0, r.output
+    assert "voxel size 0.1 from auto-thin: 3 voxels across the thinnest part" in r.stderr
+    assert "memory: dense volumes" in r.stderr and "topology changed" not in r.stderr
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["conversion"]["grid"]["voxel_size"] == pytest.approx([0.1] * 3, rel=1e-6)
+    assert rep["transfer"]["topology"]["after"] == {"components": 1, "euler_characteristic": 2}
+    assert rep["conversion"]["grid_spec"]["voxel_size"] == "auto-thin"
+    os.remove(out)
+    r = run("convert", mesh, out, "--voxel-size", "auto-thin", "--max-memory", "1M")
+    assert r.exit_code == 1 and not out.exists()
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()]
+    assert re.search(r"--voxel-size auto-thin: the grid \d+×\d+×\d+ \(voxel 0\.1, 3 across the thinnest part\) "
+                     r"would need [\d.]+ MiB \(limit 1\.0 MiB\)", r.stderr) and "--max-memory" in r.stderr
+    r = run("convert", mesh, out, "--voxel-size", "thin")
+    assert r.exit_code == 2 and "auto-thin" in r.output
+
+
+def test_thinnest_part_sets_auto_thin_where_the_default_misses_it():
+    """A fin of few faces beside a finely meshed body: the default voxel (a percentile over all faces) is
+    coarser than the fin; auto-thin's per-part thickness finds it; splitting topology names the voxel size."""
+    import trimesh
+
+    from meshlevel.convert.grid import default_voxel_size, grid_for_mesh, part_thickness, thin_voxel_size
+
+    body = trimesh.creation.box(extents=[10.0, 3.0, 3.0]).subdivide().subdivide().subdivide()
+    fin = trimesh.creation.box(extents=[2.0, 0.12, 1.5])
+    fin.apply_translation([2.0, 0.0, 3.0])                                   # above the body, apart from it
+    V = np.vstack([body.vertices, fin.vertices])
+    F = np.vstack([body.faces, fin.faces + len(body.vertices)]).astype(np.int64)
+    th = part_thickness(V, F)
+    assert th.thickness == pytest.approx([3.0, 0.12], rel=1e-5)
+    h_default, _ = default_voxel_size(V, F)
+    h_thin, why = thin_voxel_size(V, F)
+    assert h_default > 0.12 and h_thin == pytest.approx(0.04, rel=1e-5)
+    assert "part 2 of 2" in why
+    # the fin's slab midway between two planes of voxel centres (the body fixes the grid): it vanishes
+    g = grid_for_mesh(V, F, resolution=40, band=5.0)
+    k = np.floor((0.0 - g.origin[1]) / g.h)
+    V[len(body.vertices):, 1] += g.origin[1] + (k + 0.5) * g.h
+    s = Surface(V, F)
+    ls, rep = mesh_to_levelset(s, [], GridSpec(resolution=40))
+    assert ls.h == pytest.approx(g.h) and ls.h > 2 * 0.12
+    t = transfer_error(s, ls, None, [], before=rep["mesh_topology"], extract=True)
+    assert t["topology"]["after"]["components"] == 1
+    assert any("the thinnest part (part 2 of 2) is 0.12 thick" in w and "--voxel-size 0.04 (or auto-thin)" in w
+               for w in t["warnings"]), t["warnings"]
+
+
+def test_overlapping_parts_convert_as_their_union(tmp_path):
+    V, F = icosphere(3)
+    V2, F2 = np.vstack([V, V + [1.1, 0.13, 0.07]]), np.vstack([F, F + len(V)])
+    mesh = tmp_path / "two.ply"
+    write_surface(Surface(V2, F2), str(mesh))
+    r = run("convert", mesh, tmp_path / "two.npz", "--resolution", "40")
+    assert r.exit_code == 0, r.output
+    assert "sign winding (2 closed parts, 1 intersecting pair (" in r.stderr
+    assert "signs by winding number, the inside is the union)" in r.stderr
+    assert "the level set bounds their union" in r.stderr                   # 2 parts, χ = 4 -> 1, χ = 2
+    assert "exact" not in r.stderr

@@ -272,3 +272,34 @@ def test_snapshots_need_fixed_steps():
         smooth_snapshots(s, ["u"], Flow("heat"), TimeSpec(time=0.1), 2, lambda *a: None)
     with pytest.raises(ParameterError, match="^every"):
         smooth_snapshots(s, ["u"], Flow("heat"), TimeSpec(time=0.1, steps=4), 0, lambda *a: None)
+
+
+def test_cli_render_bare_geometry(tmp_path):
+    """A mesh without fields is drawn grey and shaded, with no colour bar: every pixel grey, the shading
+    varying, the mesh taking the height a field's picture gives its colour bar."""
+    from PIL import Image
+
+    V, F = icosphere(3)
+    bare, with_field = tmp_path / "bare.ply", tmp_path / "field.ply"
+    write_surface(Surface(V, F), str(bare))
+    write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(with_field))
+    r = run("render", bare, tmp_path / "g.png", "--size", "240x180", "--view", "30,20")
+    assert r.exit_code == 0, r.output
+    assert "bare geometry" in r.stderr
+    g = np.asarray(Image.open(tmp_path / "g.png").convert("RGB")).astype(int)
+    r = run("render", with_field, tmp_path / "f.png", "--size", "240x180", "--view", "30,20")
+    assert r.exit_code == 0, r.output
+    f = np.asarray(Image.open(tmp_path / "f.png").convert("RGB")).astype(int)
+    assert g.shape == f.shape == (180, 240, 3)
+    mesh = painted(g)
+    assert mesh.mean() > 0.3                                               # the sphere is there
+    assert np.abs(g[..., 0] - g[..., 1]).max() <= 1 and np.abs(g[..., 1] - g[..., 2]).max() <= 1   # all grey
+    assert len(np.unique(g[mesh][:, 0])) > 20                              # shaded, not one flat grey
+    bar = (slice(167, 170), slice(60, 180))                                # inside the bar: y 0.05-0.085, x 0.2-0.8
+    coloured = lambda img: np.ptp(img, axis=-1) > 30                       # noqa: E731
+    assert coloured(f[bar]).mean() > 0.9 and not coloured(g).any()        # the field's picture has its bar
+    rows = lambda m: np.flatnonzero(m.any(axis=1))                         # noqa: E731
+    sphere_rows_f = rows(painted(f)[: int(0.86 * 180)])
+    assert np.ptp(rows(mesh)) > 1.1 * np.ptp(sphere_rows_f)                 # the bar's height goes to the mesh
+    r = run("render", bare, tmp_path / "x.png", "--range", "0,1")
+    assert r.exit_code == 2 and "no field is drawn" in r.output and not os.path.exists(tmp_path / "x.png")

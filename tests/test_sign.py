@@ -181,6 +181,36 @@ def test_choose_sign_method_from_reports():
     assert m == "winding" and "self-intersections" in why
 
 
+def test_exact_is_said_only_of_meshes_checked_free_of_self_intersections():
+    from meshlevel.diagnostics import self_intersections
+
+    v, f = icosphere(2)
+    rep = mesh_report(v, f)
+    m, why = choose_sign_method(rep)                                # not checked: no claim
+    assert m == "pseudonormal" and "exact" not in why and "not checked" in why
+    m, why = choose_sign_method({**rep, **self_intersections(v, f)})
+    assert m == "pseudonormal" and why.endswith("without self-intersections: pseudonormal signs are exact")
+    two_v, two_f = np.vstack([v, v + [1.1, 0.13, 0.07]]), np.vstack([f, f + len(v)])
+    rep = mesh_report(two_v, two_f)
+    m, why = choose_sign_method({**rep, **self_intersections(two_v, two_f)})
+    assert m == "winding" and why.startswith("2 closed parts, 1 intersecting pair (") and "union" in why
+    # sign_band's auto runs the check itself when its report lacks it
+    g = grid_for_mesh(two_v, two_f, resolution=24)
+    _, info = sign_band(two_v, two_f, band_distances(two_v, two_f, g), "auto", report=rep)
+    assert info["method"] == "winding" and "the inside is the union" in info["reason"]
+
+
+def test_winding_sign_is_the_union_of_overlapping_parts():
+    """Points inside two overlapping spheres have winding number 2 and are inside, as are points of one only."""
+    v, f = icosphere(3)
+    two_v, two_f = np.vstack([v, v + [1.0, 0.0, 0.0]]), np.vstack([f, f + len(v)])
+    p = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [1.5, 0.0, 0.0], [0.5, 0.0, 0.95], [3.0, 0.0, 0.0]])
+    w = winding_numbers(two_v, two_f, p, exact=True)
+    assert np.round(w).tolist() == [2, 1, 1, 0, 0]
+    s, _ = signs(two_v, two_f, p, p, np.zeros(len(p), dtype=int), "winding")
+    assert s.tolist() == [-1, -1, -1, 1, 1]
+
+
 def test_fast_winding_matches_direct_sum():
     v, f = torus(1.0, 0.35, 24, 12)
     rng = np.random.default_rng(0)

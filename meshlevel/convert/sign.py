@@ -23,7 +23,10 @@ Methods
     its signs are wrong near those defects (wherever the closest point is on
     a flipped face, or at a hole's rim).
 ``winding``
-    Generalized winding number w (Jacobson et al. 2013) > 1/2 means inside;
+    Generalized winding number w (Jacobson et al. 2013): |w| > 1/2 means
+    inside (:func:`inside_by_winding`), so that parts passing through each
+    other give their union (w = 2 where two overlap) and a part oriented
+    inside out (w = -1) its bounded region;
     libigl's ``fast_winding_number`` (Barnes-Hut, exact near the surface),
     or a direct sum of solid angles when libigl is missing.  Degrades
     gracefully: near a hole w drifts towards 1/2, near a flipped patch it
@@ -61,10 +64,17 @@ their costs are in benchmarks/README.md.
 See also: distance.band_distances (closest points, barycentric coordinates),
 rays.RayScene, meshlevel.diagnostics.mesh_report, pipeline.mesh_to_levelset.
 
-Known bugs: self-intersecting meshes have no well-defined inside; winding
-and rays then give "inside an odd number of times" / "total winding > 1/2"
-answers.  Ray casting is float32 (Embree): points within ~1e-6 of the mesh's
-size from the surface may get either sign (their distance is ~0 anyway).
+Self-intersections (between parts or within one: libigl's exact CGAL test,
+:func:`meshlevel.diagnostics.self_intersections`) make pseudonormals and
+ray parity wrong where the mesh overlaps itself; ``auto`` checks closed
+manifold meshes for them (:func:`with_intersection_check`) and takes the
+winding number, whose inside is then the union, when there are any; the
+word "exact" in the reason is said only of a mesh checked free of them.
+
+Known bugs: ray casting is float32 (Embree): points within ~1e-6 of the
+mesh's size from the surface may get either sign (their distance is ~0
+anyway).  An open mesh is not checked for self-intersections (its signs are
+by winding number already).
 
 References
 ----------
