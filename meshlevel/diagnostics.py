@@ -923,6 +923,8 @@ def format_report(report: dict[str, Any]) -> str:
         if r.get(key):
             problems.append(_plural(r[key], word, plural))
     lines.append("defects: " + (", ".join(problems) if problems else "none"))
+    if "self_intersections" in r:  # when self_intersections() was asked for
+        lines.append("self-intersections: " + describe_self_intersections(r))
 
     el = r["edge_length"]
     if el is not None:
