@@ -1,6 +1,10 @@
 """The convert stage, end to end: mesh → level set with data, level set → mesh.
 
 mesh_to_levelset(surface, fields, spec, *, progress) -> (LevelSet, report)
+    coincident boundary vertices merged first (merge_vertices: seams and
+    poles stored as copies; the level set's closest faces stay the input's),
+    a closed manifold mesh checked for self-intersections where they decide
+    the sign method (sign.with_intersection_check),
     exact band distances (distance.band_distances), signs (sign.signs), ψ
     clamped to ±(W+1)h outside the band with the inside/outside of every
     other voxel from the band's signs (flood fill of the non-band regions),
