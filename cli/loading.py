@@ -36,22 +36,35 @@ def field_file_paths(field_files: tuple[str, ...]) -> list[str]:
 def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: dict | None = None,
                  writes: dict | None = None):
     """The checked OutputPlan of a command: its INPUTs, the paths of its ``--field-file`` specs and
-    the other files it reads (``reads``: label → path or None), against what it writes
-    (``writes``: label → path or None). A late signal is discarded: the command has succeeded."""
+    the other files it reads (``reads``: label → path or None), each with the files reading it
+    opens (meshlevel.io.referenced_files: GIfTI external data, glTF buffers, a NIfTI level set's
+    field volumes), against what it writes (``writes``: label → path or None). A late signal is
+    discarded: the command has succeeded."""
     import click
 
-    from meshlevel.io import OutputPlan
+    from meshlevel.io import OutputPlan, referenced_files
 
     plan = OutputPlan(late_signals="discard")
     ctx = click.get_current_context(silent=True)
     if ctx is not None:  # main's error handling asks whether the outputs were committed
         ctx.find_root().meta.setdefault("output_plans", []).append(plan)
-    for p in inputs:
-        plan.read("INPUT", p)
-    for p in field_file_paths(field_files):
-        plan.read("--field-file", p)
-    for label, p in (reads or {}).items():
+    # A NIfTI INPUT is a level set (with its field volumes) except under smooth --surface (volume
+    # data, one file); a NIfTI named by another option (--like) is a grid: one file.
+    levelset_input = not (ctx is not None and ctx.params.get("surface_path"))
+
+    def read(label: str, p: str | None, levelset: bool = False) -> None:
+        if p is None:
+            return
         plan.read(label, p)
+        for other in referenced_files(p, volume_data=not levelset):
+            plan.read(f"{label}'s referenced file", other)
+
+    for p in inputs:
+        read("INPUT", p, levelset_input)
+    for p in field_file_paths(field_files):
+        read("--field-file", p)
+    for label, p in (reads or {}).items():
+        read(label, p)
     for label, p in (writes or {}).items():
         plan.write(label, p)
     plan.check()

@@ -36,7 +36,32 @@ import numpy as np
 
 from .errors import DataError
 
-__all__ = ["LevelSet", "BandPsi"]
+__all__ = ["LevelSet", "BandPsi", "check_affine"]
+
+#: An affine whose columns span less than this fraction of the volume of their lengths is singular
+#: (axes parallel to within about 1e-9 radians): no grid, and no inverse to map world points into it.
+_SINGULAR = 1e-9
+
+
+def check_affine(affine, what: str | None = None) -> np.ndarray:
+    """The (4, 4) float64 voxel-to-world affine, or DataError (its message begins with ``what``: a file).
+
+    Refused: another shape, NaN or infinite entries, and a singular map: a zero column, or
+    columns so close to parallel that ``|det A| <= 1e-9 |a0| |a1| |a2|`` (A the upper-left
+    3 × 3, a_i its columns: voxel steps of no volume).
+    """
+    head = f"{what}: " if what else ""
+    a = np.asarray(affine, dtype=np.float64)
+    if a.shape != (4, 4):
+        raise DataError(f"{head}the affine must be 4×4, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise DataError(f"{head}the voxel-to-world affine holds NaN or infinite values")
+    lin = a[:3, :3]
+    lengths = np.linalg.norm(lin, axis=0)
+    if not (lengths > 0).all() or abs(np.linalg.det(lin)) <= _SINGULAR * float(np.prod(lengths)):
+        raise DataError(f"{head}the voxel-to-world affine is singular (voxel steps of length "
+                        f"{', '.join(f'{x:.4g}' for x in lengths)} spanning no volume)")
+    return a
 
 
 @dataclass(frozen=True)
@@ -92,23 +117,32 @@ class LevelSet:
     def __init__(self, psi, affine, band: float, band_index, fields: dict | None = None,
                  kinds: dict | None = None, closest_face=None, closest_bary=None,
                  provenance: dict | None = None) -> None:
-        self.affine = np.asarray(affine, dtype=np.float64)
+        self.affine = check_affine(affine)
         self.band = float(band)
-        self.band_index = np.asarray(band_index, dtype=np.int64)
+        if not (np.isfinite(self.band) and self.band > 0):
+            raise DataError(f"the band half-width must be a positive number of voxels, got {band}")
+        index = np.asarray(band_index)
+        if index.size and index.dtype.kind not in "iu":
+            raise DataError(f"band voxel indices must be integers, got {index.dtype}")
+        if index.ndim != 1:
+            raise DataError(f"band voxel indices must be (#B,), got shape {index.shape}")
+        self.band_index = index.astype(np.int64, copy=False)
         self.fields = {} if fields is None else fields
         self.kinds = {} if kinds is None else kinds
         self.provenance = {} if provenance is None else provenance
-        if self.affine.shape != (4, 4):
-            raise DataError(f"the affine must be 4×4, got {self.affine.shape}")
         self._dense = None
         self._outside = None
         if isinstance(psi, BandPsi):
             self._shape = tuple(int(s) for s in psi.shape)
-            if len(self._shape) != 3:
-                raise DataError(f"ψ must be a 3-D volume, got shape {self._shape}")
+            if len(self._shape) != 3 or min(self._shape) < 1:
+                raise DataError(f"ψ must be a 3-D volume of at least one voxel per axis, got shape {self._shape}")
             self.psi_band = np.asarray(psi.values, dtype=np.float64)
             if psi.outside_bits is not None:
                 self._outside = np.asarray(psi.outside_bits, dtype=np.uint8)
+                want = (self.n_voxels + 7) // 8
+                if self._outside.shape != (want,):
+                    raise DataError(f"the packed outside signs hold {self._outside.size} bytes, "
+                                    f"the box {'×'.join(map(str, self._shape))} needs {want}")
         else:
             self.psi = psi
         if self.psi_band.shape != self.band_index.shape:
@@ -119,6 +153,30 @@ class LevelSet:
             if v.shape[0] != self.band_index.shape[0]:
                 raise DataError(f"field '{name}' has {v.shape[0]} band values "
                                 f"for {self.band_index.shape[0]} band voxels")
+
+    def validate(self) -> LevelSet:
+        """Check what the constructor does not (it runs on every derived level set): the band voxel
+        indices strictly increasing inside the box, ψ finite on the band, the closest-triangle table
+        (non-negative triangles, finite weights) and the fields (numbers). Linear in the band;
+        readers call it on what a file gives. Returns self; raises DataError."""
+        b = self.band_index
+        if b.size:
+            if b[0] < 0 or b[-1] >= self.n_voxels:
+                raise DataError(f"band voxel indices range over [{int(b.min())}, {int(b.max())}], "
+                                f"outside the box {'×'.join(map(str, self.shape))} (0 .. {self.n_voxels - 1})")
+            if b.size > 1 and not bool((b[1:] > b[:-1]).all()):
+                raise DataError("band voxel indices are not strictly increasing (sorted, each voxel once)")
+        if not bool(np.isfinite(self.psi_band).all()):
+            raise DataError(f"ψ is NaN or infinite at {int(np.count_nonzero(~np.isfinite(self.psi_band)))} "
+                            "band voxels: not a signed distance")
+        if self._face is not None and self._face.size and int(self._face.min()) < 0:
+            raise DataError("the closest-triangle table holds negative triangle numbers")
+        if self._bary_vw is not None and not bool(np.isfinite(self._bary_vw).all()):
+            raise DataError("the closest-triangle table holds NaN or infinite barycentric weights")
+        for name, v in self.fields.items():
+            if np.asarray(v).dtype.kind not in "biuf":
+                raise DataError(f"field '{name}' holds {np.asarray(v).dtype}, not numbers")
+        return self
 
     # -- ψ ------------------------------------------------------------------
     @property
@@ -216,6 +274,8 @@ class LevelSet:
         f = np.asarray(value)
         if f.shape != (self.n_band,):
             raise DataError(f"closest_face must be ({self.n_band},), got {f.shape}")
+        if f.size and f.dtype.kind not in "iu":
+            raise DataError(f"closest_face must hold triangle numbers (integers), got {f.dtype}")
         small = f.size == 0 or (f.min() >= -(2**31) and f.max() < 2**31)
         self._face = f.astype(np.int32 if small else np.int64, copy=False)
 

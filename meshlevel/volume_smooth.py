@@ -206,12 +206,10 @@ def smooth_nifti_along_surface(
     import nibabel as nib
 
     from .io import atomic_output
+    from .io.nifti import load_nifti
 
-    try:
-        img = nib.load(in_path)
-        shape = img.shape
-    except Exception as err:  # nibabel raises many kinds of error for a bad file
-        raise DataError(f"cannot read {in_path} as NIfTI: {err}") from None
+    img = load_nifti(in_path)  # not CIFTI, a finite invertible affine, a 3-D or 4-D shape
+    shape = img.shape
     if len(shape) == 4 and shape[3] == 1:
         shape = shape[:3]
     proxy = img.dataobj

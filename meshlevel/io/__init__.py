@@ -4,7 +4,8 @@ Public API
     ``read_surface(path) -> Surface``, ``write_surface(surface, path)``,
     ``read_field(path, n_vertices=None) -> ndarray``, ``write_field(values, path)``,
     ``is_data_path(path)``, ``is_mesh_path(path)``, ``is_writable_mesh_path(path)``,
-    ``atomic_output(path)``.
+    ``atomic_output(path)``, ``referenced_files(path)`` (the other files reading a file
+    opens: GIfTI external data, glTF buffers, a NIfTI level set's field volumes).
 
 Formats (module: library)
     ======================  ==========================  ========================
@@ -28,12 +29,15 @@ library of its format (plyfile, meshio, VTK, trimesh, nibabel) value for value.
 
 Errors
     A missing input, a folder or unreadable file given as input, an unknown
-    extension, a data file given as a mesh (or the reverse), a read-only
-    format given as output and a missing output folder raise
-    :class:`UsageError`; corrupt or
-    truncated content, NaN/inf coordinates, out-of-range face indices and a
-    field whose length does not match the mesh raise :class:`DataError`, with a
-    one-line message naming the file.  NaNs inside fields are returned as read.
+    extension, a CIFTI file, a data file given as a mesh (or the reverse), a
+    read-only format given as output and a missing output folder raise
+    :class:`UsageError`; corrupt or truncated content, a header announcing
+    more than the file holds (checked before allocating), NaN/inf
+    coordinates, out-of-range face indices, a field whose length does not
+    match the mesh, and a file naming another file outside its own folder
+    (GIfTI external data, glTF buffers: see :func:`referenced_files`) raise
+    :class:`DataError`, with a one-line message naming the file.  NaNs inside
+    fields are returned as read.
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ __all__ = [
     "carries_fields",
     "OutputPlan",
     "same_file",
+    "referenced_files",
 ]
 
 #: Mesh formats whose files hold per-vertex fields besides the geometry.
@@ -128,6 +133,66 @@ def _data_reader(fmt: str):
     return r
 
 
+def _refuse_cifti(path: str) -> None:
+    """UsageError for a CIFTI file (``.dscalar.nii``, ...) given where a mesh or per-vertex data goes."""
+    from .nifti import cifti_error, is_cifti_name
+
+    if is_cifti_name(path):
+        raise cifti_error(path)
+
+
+def referenced_files(path: str, *, volume_data: bool = False) -> list[str]:
+    """The files besides ``path`` itself that reading ``path`` opens: declare them as inputs.
+
+    Parameters
+    ----------
+    path : str
+        A mesh, per-vertex data or level-set file, as a command is given it.
+    volume_data : bool
+        ``path`` (NIfTI) is read as volume data (``smooth --surface``), not as a level set:
+        then it reads no other file.
+
+    Returns
+    -------
+    list of str
+        In the order the reader opens them, without duplicates, each as
+        ``os.path.join(os.path.dirname(path), name)`` (absolute when ``path`` is):
+
+        * GIfTI (``.gii``): the external data files of its ExternalFileBinary arrays;
+        * glTF/GLB: its buffer and image files; COLLADA (``.dae``): its texture images;
+        * a NIfTI level set (``.nii``/``.nii.gz``): the field volumes ``STEM.NAME.nii.gz``
+          beside it (the reader finds them by that pattern);
+        * any other format: none (PLY, VTK, OBJ, OFF, STL, FreeSurfer, MGH, .npy, text and
+          ``.npz`` files hold everything; meshlevel's OBJ reader ignores ``mtllib``, and a
+          NIfTI ``.hdr``/``.img`` pair is not accepted).
+
+        Only files the reader would open are listed: a name the reader refuses (absolute, or
+        outside the folder of ``path``: the reader refuses the whole file) is left out, and a
+        listed file need not exist (the reader then reports it missing). Listing parses only
+        headers (no data is decoded). A missing, unreadable or damaged ``path`` gives ``[]``:
+        its reader reports what is wrong.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        return []
+    low = os.path.basename(path).lower()
+    if low.endswith((".nii", ".nii.gz")):
+        if volume_data:
+            return []
+        from .levelset import field_volume_files
+
+        return field_volume_files(path)
+    if low.endswith(".gii"):
+        from .gifti import external_files
+
+        return external_files(path)
+    if low.endswith((".gltf", ".glb", ".dae")):
+        from .scene import external_files as scene_files
+
+        return scene_files(path)
+    return []
+
+
 def _unknown(path: str, what: str, supported: str) -> UsageError:
     return UsageError(f"unknown {what} file type: {path} (supported: {supported})")
 
@@ -168,11 +233,13 @@ def read_surface(path: str) -> Surface:
         if sniff == "surface":
             fmt = "freesurfer"
         elif fmt is None:
+            _refuse_cifti(path)
             raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
         else:
             raise DataError(f"cannot read {path} as a FreeSurfer surface: no FreeSurfer magic number")
     try:
-        surface = _mesh_reader(fmt)(path)
+        with np.errstate(all="ignore"):  # damaged values are refused below, not warned about
+            surface = _mesh_reader(fmt)(path)
     except MeshlevelError:
         raise
     except Exception as err:  # any failure on a bad file is the file's fault
@@ -303,9 +370,11 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         if sniff == "curv":
             fmt = "curv"
         elif fmt is None:
+            _refuse_cifti(path)
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
     try:
-        values = as_field(_data_reader(fmt)(path))
+        with np.errstate(all="ignore"):  # NaNs are returned as read, casts of damaged values refused later
+            values = as_field(_data_reader(fmt)(path))
     except MeshlevelError:
         raise
     except Exception as err:  # any failure on a bad file is the file's fault

@@ -87,6 +87,67 @@ def check_input_file(path: str) -> None:
         raise UsageError(f"cannot read {path}: permission denied")
 
 
+def confined_path(owner: str, name: str, what: str) -> str:
+    """The path of a file that the file ``owner`` names inside itself (a GIfTI external data file, a
+    glTF buffer), held to one rule: ``name`` is relative and resolves (symlinks followed) inside the
+    folder of ``owner``, subfolders included.
+
+    Parameters
+    ----------
+    owner : str
+        The file whose content names the other one.
+    name : str
+        The name as the file gives it.
+    what : str
+        What the named file is, for the message ("external data file").
+
+    Returns
+    -------
+    str
+        ``os.path.join(os.path.dirname(owner), name)``: the path a reader opens (absolute when
+        ``owner`` is).
+
+    Raises
+    ------
+    DataError
+        An empty or absolute name, or one that leaves the folder (``../x``, a symlink out of it):
+        refused, never opened.
+    """
+    shown = repr(name)  # the file's own bytes: never let them break the one-line message
+    if not isinstance(name, str) or not name.strip():
+        raise DataError(f"{owner}: its {what} has no name")
+    if os.path.isabs(name) or "\0" in name:
+        raise DataError(f"{owner}: its {what} {shown} is an absolute path: refused "
+                        "(only names relative to the file's own folder are read)")
+    folder = os.path.dirname(os.fspath(owner))
+    target = os.path.join(folder, name)
+    root = os.path.realpath(folder or ".")
+    real = os.path.realpath(target)
+    if os.path.commonpath([root, real]) != root:
+        raise DataError(f"{owner}: its {what} {shown} lies outside the file's folder: refused "
+                        "(only names relative to the file's own folder are read)")
+    return target
+
+
+def memory_limit() -> int:
+    """The bytes one array read from a file may take: the default memory limit
+    (meshlevel.convert.grid.default_max_memory, half the physical memory)."""
+    from ..convert.grid import default_max_memory
+
+    return default_max_memory()
+
+
+def check_declared_size(path: str, count: int, itemsize: int, what: str) -> None:
+    """DataError when a header announces more values than memory can hold, before anything is allocated."""
+    from ..convert.grid import format_bytes
+
+    need = int(count) * int(itemsize)
+    limit = memory_limit()
+    if need > limit:
+        raise DataError(f"{path}: {what} announces {int(count):,} values ({format_bytes(need)}), more than "
+                        f"the memory limit ({format_bytes(limit)}): a damaged or hostile header")
+
+
 def one_line(err: BaseException) -> str:
     """An exception as one short line for a DataError message."""
     msg = " ".join(str(err).split())

@@ -120,8 +120,68 @@ def read_annot(path: str) -> np.ndarray:
     """
     from nibabel.freesurfer import read_annot as nib_read_annot
 
+    _check_annot_layout(path)
     labels, _ctab, _names = nib_read_annot(path)
     return np.asarray(labels, dtype=np.float64)
+
+
+def _check_annot_layout(path: str) -> None:
+    """ValueError unless every count in an annotation's header fits the bytes that follow it.
+
+    nibabel allocates what each count announces before reading (``np.fromfile``), so a damaged
+    count would allocate gigabytes; this walks the layout nibabel reads (FreeSurfer's
+    ``read_annotation.m``: vertex/label pairs, then an old- or new-style colour table) over the
+    file's bytes first, a step per colour-table entry.
+    """
+    import os
+
+    from ._common import check_declared_size
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        head = f.read(4)
+        if len(head) < 4:
+            raise ValueError("the file is truncated")
+        vnum = int.from_bytes(head, "big", signed=True)
+        if vnum < 0 or 4 + 8 * vnum > size:
+            raise ValueError(f"the header announces {vnum} vertices ({8 * vnum} bytes), the file has {size} bytes")
+        f.seek(4 + 8 * vnum)
+        rest = f.read()
+    pos = 0
+
+    def integer() -> int:
+        nonlocal pos
+        if pos + 4 > len(rest):
+            raise ValueError("the colour table is truncated")
+        pos += 4
+        return int.from_bytes(rest[pos - 4:pos], "big", signed=True)
+
+    def skip(n: int, what: str) -> None:
+        nonlocal pos
+        if n < 0 or pos + n > len(rest):
+            raise ValueError(f"the colour table is truncated ({what} of {n} bytes)")
+        pos += n
+
+    if not integer():
+        return  # no colour table: nibabel says so
+    entries = integer()
+    new_format = entries <= 0
+    if not new_format:  # old format: the count, then the table's file name, then the entries
+        check_declared_size(path, entries, 20, "its colour table")
+        skip(integer(), "a file name")
+    else:
+        if entries != -2:
+            return  # nibabel refuses an unknown version itself
+        check_declared_size(path, max(integer(), 0), 20, "its colour table")
+        skip(integer(), "a file name")
+        entries = integer()
+    if entries < 0 or entries * (24 if new_format else 20) > len(rest) - pos:
+        raise ValueError(f"the colour table announces {entries} entries, more than the file holds")
+    for _ in range(entries):  # one step per label (tens to thousands), bounded by the file's size
+        if new_format:
+            skip(4, "a label index")
+        skip(integer(), "a label name")
+        skip(16, "a colour")
 
 
 def write_curv(values: np.ndarray, path: str) -> None:

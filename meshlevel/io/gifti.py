@@ -10,8 +10,15 @@ Reads
       stacked as columns -> (#V,) for one array, (#V, K) for K arrays (a
       2-D array contributes all its columns).
     Every encoding nibabel reads: ASCII, Base64Binary, GZipBase64Binary and
-    ExternalFileBinary (the external file is found relative to the ``.gii``
-    file, as nibabel does when given the file's path).
+    ExternalFileBinary.  An external data file must be named relative to the
+    ``.gii`` file and resolve (symlinks followed) inside the ``.gii``'s
+    folder; an absolute name, ``../``, or a symlink out of the folder is
+    refused (DataError) before nibabel opens anything, as is an external
+    file shorter than the array it should hold.  :func:`external_files`
+    lists them (meshlevel.io.referenced_files: declared inputs).
+    Headers are checked before nibabel acts on them: a ``Dimensionality``
+    outside 0..7 and arrays announcing more values than memory holds are
+    refused.
 Writes
     * surfaces: a pointset (float32) and a triangle (int32) array only --
       GIfTI geometry files carry no data, so fields are not stored (write
@@ -37,27 +44,147 @@ Known bugs / limitations
 from __future__ import annotations
 
 import gzip
+import os
+import stat
+import warnings
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import DataError, UsageError
 from ..surface import Surface
-from ._common import as_field
+from ._common import as_field, check_declared_size, confined_path
 
 _POINTSET = 1008
 _TRIANGLE = 1009
 
 
-def _load(path: str):
-    """The nibabel GiftiImage of a ``.gii`` (by path: external data files resolve) or ``.gii.gz``."""
-    import nibabel as nib
+#: GIfTI allows up to 6 dimensions, NIfTI 7: more is a damaged header (nibabel would loop over it).
+_MAX_DIMENSIONALITY = 7
+_EXTERNAL = "External"  # nibabel's label of the ExternalFileBinary encoding
+_WHAT = "external data file"
 
-    with open(path, "rb") as f:
+
+def _parser_class():
+    """nibabel's GIfTI parser, checking each DataArray's header before nibabel acts on it."""
+    from nibabel.gifti.parse_gifti_fast import GiftiImageParser
+    from nibabel.gifti.util import gifti_encoding_codes
+    from nibabel.nifti1 import data_type_codes
+
+    class CheckedParser(GiftiImageParser):
+        """Refuses (DataError) a DataArray whose dimensions, size or external file are not acceptable.
+
+        nibabel reads an array's data when its ``<Data>`` element closes, after the ``<DataArray>``
+        start tag this handler sees: checks here come before any data is read or decoded.
+        """
+
+        def __init__(self, path: str, **kw) -> None:
+            super().__init__(**kw)
+            self.path = path
+            self.from_bytes = False
+
+        def refuse(self, text: str) -> DataError:
+            return DataError(f"cannot read {self.path} as GIfTI: {text}")
+
+        def StartElementHandler(self, name, attrs):
+            if name == "DataArray":
+                try:
+                    ndim = int(attrs.get("Dimensionality", 0))
+                except ValueError:
+                    ndim = -1
+                if not 0 <= ndim <= _MAX_DIMENSIONALITY:
+                    raise self.refuse(f"a DataArray declares Dimensionality={attrs.get('Dimensionality')!r} "
+                                      "(GIfTI allows 1 to 6)")
+            super().StartElementHandler(name, attrs)
+            if name == "DataArray":
+                self.check(self.img.darrays[-1])
+
+        def check(self, da) -> None:
+            dims = [int(d) for d in da.dims]
+            if any(d < 0 for d in dims):
+                raise self.refuse(f"a DataArray declares negative dimensions {dims}")
+            count = int(np.prod(dims, dtype=object)) if dims else 0
+            itemsize = data_type_codes.dtype[da.datatype].itemsize
+            check_declared_size(self.path, count, itemsize, "a DataArray")
+            if gifti_encoding_codes.label[da.encoding] != _EXTERNAL:
+                return
+            if self.from_bytes:
+                raise self.refuse(f"a gzipped GIfTI cannot use an {_WHAT} (ExternalFileBinary): refused")
+            ext = confined_path(self.path, da.ext_fname, _WHAT)
+            name = repr(da.ext_fname)
+            try:
+                st = os.stat(ext)
+            except OSError:
+                raise self.refuse(f"its {_WHAT} {name} does not exist") from None
+            if not stat.S_ISREG(st.st_mode):
+                raise self.refuse(f"its {_WHAT} {name} is not a regular file")
+            offset, need = int(da.ext_offset), count * itemsize
+            if offset < 0 or offset + need > st.st_size:
+                raise self.refuse(f"its {_WHAT} {name} has {st.st_size} bytes, the array needs {need} "
+                                  f"from offset {offset}")
+
+    return CheckedParser
+
+
+def _load(path: str):
+    """The nibabel GiftiImage of a ``.gii`` or ``.gii.gz``, every DataArray header checked first
+    (module docstring): external data files resolve inside the file's folder only."""
+    with open(path, "rb") as f, warnings.catch_warnings():
+        # a NumberOfDataArrays that miscounts is not used: no warning line beside the output
+        warnings.filterwarnings("ignore", message="Actual # of data arrays")
         magic = f.read(2)
-    if magic == b"\x1f\x8b":
+        f.seek(0)
+        parser = _parser_class()(path, mmap=False)
+        if magic == b"\x1f\x8b":
+            parser.from_bytes = True
+            parser.parse(string=gzip.decompress(f.read()))
+        else:
+            parser.parse(fptr=f)
+    if parser.img is None:
+        raise DataError(f"cannot read {path} as GIfTI: no <GIFTI> element")
+    return parser.img
+
+
+def external_files(path: str) -> list[str]:
+    """The external data files a ``.gii`` file's ExternalFileBinary arrays name, as the reader
+    opens them (``os.path.join(os.path.dirname(path), name)``), in file order, without duplicates.
+
+    Only names the reader accepts (inside the file's folder) are listed; the file's header is
+    parsed by expat without decoding any data. A gzipped file, a file that cannot be read or
+    parsed, and one with no external arrays give ``[]`` (the reader reports what is wrong).
+    """
+    from xml.parsers import expat
+
+    from nibabel.gifti.util import gifti_encoding_codes
+
+    found: list[str] = []
+
+    def start(name, attrs):
+        if name != "DataArray":
+            return
+        try:
+            external = gifti_encoding_codes.label[attrs.get("Encoding", "")] == _EXTERNAL
+        except KeyError:
+            return
+        if not external:
+            return
+        try:
+            target = confined_path(path, attrs.get("ExternalFileName", ""), _WHAT)
+        except DataError:
+            return
+        if target not in found:
+            found.append(target)
+
+    try:
         with open(path, "rb") as f:
-            return nib.gifti.GiftiImage.from_bytes(gzip.decompress(f.read()))
-    return nib.gifti.GiftiImage.from_filename(path)
+            if f.read(2) == b"\x1f\x8b":
+                return []
+            f.seek(0)
+            parser = expat.ParserCreate()
+            parser.StartElementHandler = start
+            parser.ParseFile(f)
+    except (OSError, expat.ExpatError):
+        pass
+    return found
 
 
 def _array_name(da, i: int) -> str:

@@ -53,9 +53,9 @@ import zipfile
 
 import numpy as np
 
-from ..errors import DataError, UsageError
+from ..errors import DataError, MeshlevelError, UsageError
 from ..levelset import BandPsi, LevelSet
-from ._common import check_input_file
+from ._common import check_declared_size, check_input_file, one_line
 from .atomic import atomic_output
 
 FORMAT_VERSION = 2
@@ -171,7 +171,7 @@ def _npz_members(zf: zipfile.ZipFile) -> set[str]:
     return {n[:-4] for n in zf.namelist() if n.endswith(".npy")}
 
 
-def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
+def _read_member(zf: zipfile.ZipFile, name: str, dtype=None, path: str = "the .npz") -> np.ndarray:
     """Array ``name`` of an open .npz, read with np.lib.format from ``ZipFile.open``.
 
     Stored or deflated members alike; zipfile checks each member's CRC as its
@@ -190,8 +190,13 @@ def _read_member(zf: zipfile.ZipFile, name: str, dtype=None) -> np.ndarray:
             shape, fortran, stored = np.lib.format.read_array_header_2_0(fp)
         else:
             raise ValueError(f"member {name}: .npy format version {version} is not one we write")
+        count = int(np.prod(shape, dtype=object))
+        have = zf.getinfo(name + ".npy").file_size - fp.tell()
+        if count * stored.itemsize > have:
+            raise DataError(f"{path}: member {name} announces shape {shape} ({count * stored.itemsize} bytes) "
+                            f"but holds {have} bytes")
+        check_declared_size(path, count, max(stored.itemsize, np.dtype(dtype or stored).itemsize), f"member {name}")
         if stored.kind == "U" and dtype is None:  # the JSON meta
-            count = int(np.prod(shape))
             return np.frombuffer(fp.read(count * stored.itemsize), dtype=stored).reshape(shape).copy()
         if stored.hasobject or stored.kind not in "biuf":
             raise ValueError(f"member {name} holds {stored}, not numbers")
@@ -236,77 +241,182 @@ def _member_shape(zf: zipfile.ZipFile, name: str) -> tuple[int, ...]:
     return tuple(int(x) for x in shape)
 
 
+def field_volume_files(path: str) -> list[str]:
+    """The field volumes :func:`read_levelset` reads with the NIfTI level set ``path``: the files
+    ``STEM.NAME.nii.gz`` in its folder (sorted), as ``os.path.join(os.path.dirname(path), name)``."""
+    folder = os.path.dirname(path)
+    stem = _stem(path)
+    found = glob.glob(os.path.join(glob.escape(folder or "."), glob.escape(stem) + ".*.nii.gz"))
+    return sorted(os.path.join(folder, os.path.basename(f)) for f in found)
+
+
+#: The kinds a level set's fields may have (the .npz meta's "kinds").
+_KINDS = ("scalar", "vector", "rgb")
+
+
+def _check_box(path: str, shape) -> tuple[int, int, int]:
+    """The box (nx, ny, nz) of a level-set file: three positive integers whose voxels, at one bit
+    each (the packed outside signs, the least any whole-box step holds), fit the memory limit."""
+    from ..convert.grid import format_bytes
+    from ._common import memory_limit
+
+    a = np.asarray(shape)
+    if a.shape != (3,) or a.dtype.kind not in "iu":
+        raise DataError(f"{path}: the box shape must be three integers, got {a.tolist()!r} ({a.dtype})")
+    box = tuple(int(x) for x in a)
+    if min(box) < 1:
+        raise DataError(f"{path}: the box shape {'×'.join(map(str, box))} has an empty or negative axis")
+    n = box[0] * box[1] * box[2]
+    limit = memory_limit()
+    if (n + 7) // 8 > limit:
+        raise DataError(f"{path}: the box {'×'.join(map(str, box))} has {n:.3g} voxels: even one bit per voxel "
+                        f"({format_bytes(n / 8)}) exceeds the memory limit ({format_bytes(limit)})")
+    return box
+
+
+def _check_meta(meta) -> dict:
+    """The .npz meta (a JSON object): kinds a mapping of field names to scalar/vector/rgb, provenance a mapping."""
+    if not isinstance(meta, dict):
+        raise ValueError(f"member meta is not a JSON object ({type(meta).__name__})")
+    kinds, provenance = meta.get("kinds", {}), meta.get("provenance", {})
+    if not isinstance(kinds, dict) or not all(isinstance(k, str) and v in _KINDS for k, v in kinds.items()):
+        raise ValueError(f"member meta: kinds must map field names to one of {', '.join(_KINDS)}")
+    if not isinstance(provenance, dict):
+        raise ValueError("member meta: provenance is not a JSON object")
+    return meta
+
+
+def _read_npz(path: str) -> LevelSet:
+    """The level set of an .npz (format versions 1 and 2), every member checked (read_levelset)."""
+    with zipfile.ZipFile(path) as zf:
+        names = _npz_members(zf)
+
+        def member(key: str, dtype=None) -> np.ndarray:
+            return _read_member(zf, key, dtype, path)
+
+        meta = _check_meta(json.loads(str(member("meta")))) if "meta" in names else {}
+        if "shape" in names:  # version 2: the band only
+            shape = _check_box(path, member("shape"))
+        else:  # version 1: the dense member's shape from its header, its values not read
+            dense = _member_shape(zf, "psi")
+            if len(dense) != 3:
+                raise DataError(f"{path}: member psi has shape {dense}, not a 3-D volume")
+            shape = _check_box(path, np.asarray(dense, dtype=np.int64))
+        band_index = member("band_index")
+        if band_index.dtype.kind not in "iu" or band_index.ndim != 1:
+            raise DataError(f"{path}: band_index must be (#B,) integers, got {band_index.shape} {band_index.dtype}")
+        band_index = band_index.astype(np.int64)  # int32 on disk
+        if "psi_band" in names:
+            psi_band = member("psi_band")
+        else:  # version 1 without band values: the dense member (its box checked above)
+            psi_band = member("psi", np.float64).reshape(-1)
+            if band_index.size and (band_index.min() < 0 or band_index.max() >= psi_band.size):
+                raise DataError(f"{path}: band_index points outside the {'×'.join(map(str, shape))} box")
+            psi_band = psi_band[band_index]
+        if psi_band.dtype.kind != "f" or psi_band.ndim != 1:
+            raise DataError(f"{path}: psi_band must be (#B,) floats, got {psi_band.shape} {psi_band.dtype}")
+        if "closest_vw" in names:
+            bary = member("closest_vw")
+        elif "closest_bary" in names:
+            bary = member("closest_bary")
+        else:
+            bary = None
+        fields = {}
+        for k in sorted(names):
+            if k.startswith("field:"):
+                v = member(k)
+                if v.dtype.kind not in "biuf" or v.ndim not in (1, 2):
+                    raise DataError(f"{path}: member {k} must be (#B,) or (#B, C) numbers, got {v.shape} {v.dtype}")
+                fields[k[6:]] = v.astype(np.float64, copy=False)
+        outside = member("outside_bits") if "outside_bits" in names else None
+        if outside is not None and outside.dtype != np.uint8:
+            raise DataError(f"{path}: outside_bits must be packed bytes (uint8), got {outside.dtype}")
+        band = member("band")
+        if band.shape != () or band.dtype.kind not in "iuf":
+            raise DataError(f"{path}: band must be one number, got {band.shape} {band.dtype}")
+        return LevelSet(
+            BandPsi(psi_band, shape, outside), member("affine"), float(band), band_index,
+            fields=fields, kinds=meta.get("kinds", {}),
+            closest_face=member("closest_face") if "closest_face" in names and bary is not None else None,
+            closest_bary=bary, provenance=meta.get("provenance", {}),
+        ).validate()
+
+
+def _read_nifti(path: str) -> LevelSet:
+    """The level set of a NIfTI distance volume and its field volumes (read_levelset)."""
+    from .nifti import load_nifti
+
+    img = load_nifti(path)
+    try:
+        psi = np.asarray(img.dataobj, dtype=np.float64)
+    except Exception as err:  # nibabel raises many kinds for a bad file
+        raise DataError(f"cannot read {path} as NIfTI: {one_line(err)}") from None
+    if psi.ndim == 4 and psi.shape[3] == 1:
+        psi = psi[..., 0]
+    if psi.ndim != 3:
+        raise DataError(f"{path}: a level set is a 3-D volume, got shape {psi.shape}")
+    bad = psi.size - int(np.count_nonzero(np.isfinite(psi)))
+    if bad:
+        raise DataError(f"{path}: ψ is NaN or infinite at {bad} of {psi.size} voxels"
+                        f"{' (all of them)' if bad == psi.size else ''}: not a signed distance")
+    affine = img.affine
+    descrip = img.header["descrip"].item().rstrip(b"\x00").decode(errors="ignore")
+    band = 3.0
+    if "band=" in descrip:
+        try:
+            band = float(descrip.split("band=")[1].split()[0])
+        except ValueError:
+            pass
+        if not (np.isfinite(band) and band > 0):
+            raise DataError(f"{path}: its header gives the band half-width {band:g}, not a positive number")
+    h = float(np.linalg.norm(affine[:3, :3], axis=0).max())
+    band_index = np.flatnonzero(np.abs(psi).reshape(-1) <= band * h)
+    stem = _stem(path)
+    fields = {}
+    for f in field_volume_files(path):
+        name = os.path.basename(f)[len(stem) + 1 : -len(".nii.gz")]
+        vol = load_nifti(f)
+        try:
+            data = np.asarray(vol.dataobj, dtype=np.float64)
+        except Exception as err:  # nibabel raises many kinds for a bad file
+            raise DataError(f"cannot read {f} as NIfTI: {one_line(err)}") from None
+        if data.shape[:3] != psi.shape:
+            raise DataError(f"field volume {f} has shape {data.shape[:3]}, ψ has {psi.shape}")
+        if not np.allclose(vol.affine, affine, rtol=0, atol=1e-6 * max(h, 1e-12)):
+            raise DataError(f"field volume {f} lies on another grid than ψ (its affine differs)")
+        flat = data.reshape(int(np.prod(psi.shape)), -1)[band_index]
+        fields[name] = flat[:, 0] if flat.shape[1] == 1 else flat
+    try:
+        return LevelSet(psi=psi, affine=affine, band=band, band_index=band_index, fields=fields,
+                        provenance={"source": os.path.abspath(path)})
+    except DataError as err:
+        raise DataError(f"{path}: {err}") from None
+
+
 def read_levelset(path: str) -> LevelSet:
-    """Read a level set written by :func:`write_levelset` (or any NIfTI distance volume)."""
+    """Read a level set written by :func:`write_levelset` (or any NIfTI distance volume).
+
+    Everything a file gives is checked before work on it (DataError, one line naming the file):
+    the box (three positive integers; a box whose voxels at one bit each exceed the memory limit
+    is refused before anything is allocated), every member's declared size against its bytes,
+    the affine (finite, invertible), the band half-width (positive), the band voxel indices
+    (integers, strictly increasing, inside the box), ψ (finite: on the band for .npz, everywhere
+    for NIfTI), array lengths that agree, the closest-triangle table and the meta's field kinds.
+    A CIFTI file is refused (UsageError): not supported yet.
+    """
     check_input_file(path)
     low = path.lower()
     if low.endswith(".npz"):
         try:
-            with zipfile.ZipFile(path) as zf:
-                names = _npz_members(zf)
-
-                def member(key: str, dtype=None) -> np.ndarray:
-                    return _read_member(zf, key, dtype)
-
-                meta = json.loads(str(member("meta"))) if "meta" in names else {}
-                band_index = member("band_index").astype(np.int64)  # int32 on disk
-                if "shape" in names:  # version 2: the band only
-                    shape = tuple(int(x) for x in member("shape"))
-                    psi_band = member("psi_band")
-                else:  # version 1: the dense member's shape from its header, its values not read
-                    shape = _member_shape(zf, "psi")
-                    psi_band = (member("psi_band") if "psi_band" in names
-                                else member("psi", np.float64).reshape(-1)[band_index])
-                if "closest_vw" in names:
-                    bary = member("closest_vw")
-                elif "closest_bary" in names:
-                    bary = member("closest_bary")
-                else:
-                    bary = None
-                fields = {k[6:]: member(k).astype(np.float64, copy=False)
-                          for k in sorted(names) if k.startswith("field:")}
-                outside = member("outside_bits") if "outside_bits" in names else None
-                ls = LevelSet(
-                    BandPsi(psi_band, shape, outside), member("affine"), float(member("band")), band_index,
-                    fields=fields, kinds=meta.get("kinds", {}),
-                    closest_face=member("closest_face") if "closest_face" in names and bary is not None else None,
-                    closest_bary=bary, provenance=meta.get("provenance", {}),
-                )
-        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
-            raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {err})") from None
-        return ls
+            return _read_npz(path)
+        except DataError as err:
+            if str(err).startswith(path):
+                raise
+            raise DataError(f"{path}: {err}") from None
+        except (MeshlevelError, MemoryError):
+            raise
+        except Exception as err:  # any failure on a bad file (zip, .npy header, JSON) is the file's fault
+            raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {one_line(err)})") from None
     if low.endswith((".nii", ".nii.gz")):
-        import nibabel as nib
-
-        try:
-            img = nib.load(path)
-            psi = np.asarray(img.dataobj, dtype=np.float64)
-        except Exception as err:  # nibabel raises many kinds for a bad file
-            raise DataError(f"cannot read {path} as NIfTI: {err}") from err
-        if psi.ndim == 4 and psi.shape[3] == 1:
-            psi = psi[..., 0]
-        if psi.ndim != 3:
-            raise DataError(f"{path}: a level set is a 3-D volume, got shape {psi.shape}")
-        affine = img.affine
-        descrip = img.header["descrip"].item().rstrip(b"\x00").decode(errors="ignore")
-        band = 3.0
-        if "band=" in descrip:
-            try:
-                band = float(descrip.split("band=")[1].split()[0])
-            except ValueError:
-                pass
-        h = float(np.linalg.norm(affine[:3, :3], axis=0).max())
-        band_index = np.flatnonzero(np.abs(psi).reshape(-1) <= band * h)
-        folder = os.path.dirname(os.path.abspath(path))
-        stem = _stem(path)
-        fields = {}
-        for f in sorted(glob.glob(os.path.join(glob.escape(folder), glob.escape(stem) + ".*.nii.gz"))):
-            name = os.path.basename(f)[len(stem) + 1 : -len(".nii.gz")]
-            data = np.asarray(nib.load(f).dataobj, dtype=np.float64)
-            if data.shape[:3] != psi.shape:
-                raise DataError(f"field volume {f} has shape {data.shape[:3]}, ψ has {psi.shape}")
-            flat = data.reshape(int(np.prod(psi.shape)), -1)[band_index]
-            fields[name] = flat[:, 0] if flat.shape[1] == 1 else flat
-        return LevelSet(psi=psi, affine=affine, band=band, band_index=band_index, fields=fields,
-                        provenance={"source": os.path.abspath(path)})
+        return _read_nifti(path)
     raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")

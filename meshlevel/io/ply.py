@@ -441,8 +441,10 @@ def _vertex_fields(el: _Element, cols: dict, comments: list[str]):
             groups[head] = max(groups.get(head, -1), int(tail))
     vector_of: dict[str, str] = {}
     for head, top in groups.items():
+        if top < 1 or top >= len(names):  # name_0 .. name_top cannot all be properties of this element
+            continue
         members = [f"{head}_{i}" for i in range(top + 1)]
-        if top < 1 or not all(m in dtypes and m not in used for m in members):
+        if not all(m in dtypes and m not in used for m in members):
             continue
         if declared and head not in declared and all(m in declared for m in members):
             continue  # the writer said these are separate scalars

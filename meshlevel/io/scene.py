@@ -22,6 +22,16 @@ Reads
       file: (#V,) scalar or (#V, K) vector.
 Writes
     nothing: these formats are read only (write ``.ply`` to keep fields).
+Other files
+    A ``.gltf``/``.glb`` names its buffers and images by URI, a ``.dae`` its
+    texture images: :func:`external_files` lists those, and trimesh is given a
+    resolver that serves exactly them, each held to the rule of
+    :func:`meshlevel.io._common.confined_path` (relative, resolving inside the
+    file's folder): an absolute name, ``../`` or a symlink out of the folder is
+    refused (DataError), and nothing else is opened (trimesh's own resolver
+    would fall back to a name's last component).  ``data:`` URIs are read
+    from the file itself.  3MF, ZAE and 3DXML are zip archives that hold
+    their parts.
 
 Our own PLY, OBJ, OFF, STL, VTK, GIfTI and FreeSurfer readers stay in use for
 those formats: they are stricter on bad geometry and keep the file's vertex
@@ -42,11 +52,14 @@ Known bugs / limitations
 
 from __future__ import annotations
 
+import json
+import os
+
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import DataError, UsageError
 from ..surface import Surface
-from ._common import as_field
+from ._common import as_field, confined_path
 
 #: Extension -> (format name, the optional package trimesh needs for it, or None).
 FORMATS = {
@@ -66,6 +79,122 @@ def _needs(path: str) -> str | None:
         if low.endswith(suffix):
             return module
     return None
+
+
+_GLB_MAGIC = b"glTF"
+_WHAT = "referenced file"
+
+
+def _gltf_header(path: str) -> dict | None:
+    """The JSON of a ``.gltf`` file or of a ``.glb``'s first chunk, or None if there is none."""
+    with open(path, "rb") as f:
+        head = f.read(20)
+        if head[:4] == _GLB_MAGIC:
+            if len(head) < 20 or head[16:20] != b"JSON":
+                return None
+            n = int.from_bytes(head[12:16], "little")
+            if n > os.path.getsize(path):
+                return None
+            text = f.read(n)
+        else:
+            text = head + f.read()
+    tree = json.loads(text.decode("utf-8"))
+    return tree if isinstance(tree, dict) else None
+
+
+def _uris(path: str) -> list[str]:
+    """The names (not ``data:`` URIs) a glTF/GLB file's buffers and images, or a COLLADA file's
+    images, give for files beside it, in file order, as written (trimesh does not decode them)."""
+    low = path.lower()
+    names: list[str] = []
+    if low.endswith((".gltf", ".glb")):
+        tree = _gltf_header(path) or {}
+        for key in ("buffers", "images"):
+            items = tree.get(key, [])
+            for item in items if isinstance(items, list) else []:
+                uri = item.get("uri") if isinstance(item, dict) else None
+                if isinstance(uri, str) and "base64," not in uri:  # trimesh decodes those itself
+                    names.append(uri)
+    elif low.endswith(".dae"):
+        from xml.parsers import expat
+
+        stack: list[str] = []
+        text: list[str] = []
+
+        def local(tag: str) -> str:
+            return tag.rsplit("}", 1)[-1].rsplit(" ", 1)[-1]
+
+        def start(tag, attrs):
+            stack.append(local(tag))
+            text.clear()
+
+        def end(tag):
+            # pycollada's CImage: the text of <image><init_from> (COLLADA 1.4) or <init_from><ref> (1.5)
+            if stack[-2:] == ["image", "init_from"] or stack[-3:] == ["image", "init_from", "ref"]:
+                name = "".join(text).strip()
+                if name:
+                    names.append(name)
+            stack.pop()
+            text.clear()
+
+        parser = expat.ParserCreate(namespace_separator=" ")
+        parser.StartElementHandler, parser.EndElementHandler = start, end
+        parser.CharacterDataHandler = text.append
+        with open(path, "rb") as f:
+            parser.ParseFile(f)
+    return list(dict.fromkeys(names))
+
+
+def external_files(path: str) -> list[str]:
+    """The files beside it that :func:`read_scene` reads for ``path`` (glTF buffers and images,
+    COLLADA texture images), as ``os.path.join(os.path.dirname(path), name)``, in file order.
+
+    Only names that resolve inside the file's folder are listed (the others are refused by the
+    reader). A file that cannot be parsed gives ``[]`` (the reader reports what is wrong).
+    """
+    out = []
+    try:
+        names = _uris(path)
+    except Exception:  # any failure on a bad file is reported by the reader
+        return []
+    for name in names:
+        try:
+            out.append(confined_path(path, name, _WHAT))
+        except DataError:
+            continue
+    return out
+
+
+def _resolver(path: str):
+    """A trimesh resolver serving the files :func:`external_files` lists for ``path`` and no other:
+    a name outside the file's folder is a DataError, any name the file does not declare is refused."""
+    import trimesh.resolvers
+
+    allowed = {}
+    for name in _uris(path):
+        allowed[name] = confined_path(path, name, _WHAT)  # DataError for a name outside the folder
+
+    class Declared(trimesh.resolvers.Resolver):
+        def __init__(self) -> None:
+            pass
+
+        def get(self, name: str) -> bytes:
+            target = allowed.get(name)
+            if target is None:
+                raise DataError(f"{path}: asks for {name!r}, which it does not name as a buffer or image: refused")
+            with open(target, "rb") as f:
+                return f.read()
+
+        def write(self, name: str, data) -> None:
+            raise DataError(f"{path}: reading it may not write {name!r}")
+
+        def namespaced(self, namespace: str):
+            raise DataError(f"{path}: asks for the folder {namespace!r}: refused")
+
+        def keys(self):
+            return iter(allowed)
+
+    return Declared()
 
 
 def read_scene(path: str) -> Surface:
@@ -114,7 +243,7 @@ def read_scene(path: str) -> Surface:
             )
     import trimesh
 
-    scene = trimesh.load_scene(path, process=False)
+    scene = trimesh.load_scene(path, process=False, resolver=_resolver(path))
     # Every placement (scene node) of a triangle mesh, in the file's mesh order (the scene graph's own
     # node order is not the file's), moved by its node transform.
     rank = {name: i for i, name in enumerate(scene.geometry)}

@@ -22,6 +22,7 @@ Known bugs / limitations
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
@@ -31,12 +32,31 @@ from ._text import Tokens, parse_numbers
 
 
 def read_npy(path: str) -> np.ndarray:
-    """Read a ``.npy`` array as (#V,) or (#V, K) float64."""
-    a = np.load(path, allow_pickle=False)
-    if a.dtype.kind not in "biuf":
-        raise ValueError(f"array of type {a.dtype} is not numeric")
-    if a.ndim == 0 or a.ndim > 2:
-        raise ValueError(f"array of shape {a.shape} is not per-vertex data ((#V,) or (#V, K))")
+    """Read a ``.npy`` array as (#V,) or (#V, K) float64.
+
+    The header is checked before any data is read: numbers only (no pickles, no structured
+    types), one or two dimensions, and as many data bytes in the file as the shape announces
+    (numpy would allocate the announced array first).
+    """
+    with open(path, "rb") as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise ValueError(f".npy format version {version[0]}.{version[1]} holds no plain numbers")
+        if dtype.hasobject or dtype.kind not in "biuf":
+            raise ValueError(f"array of type {dtype} is not numeric")
+        if len(shape) == 0 or len(shape) > 2:
+            raise ValueError(f"array of shape {shape} is not per-vertex data ((#V,) or (#V, K))")
+        need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        have = os.fstat(f.fileno()).st_size - f.tell()
+        if need > have:
+            raise ValueError(f"the file is truncated: its header announces shape {shape} ({need} bytes of data), "
+                             f"the file holds {have}")
+        f.seek(0)
+        a = np.lib.format.read_array(f, allow_pickle=False)
     return as_field(a)
 
 
