@@ -22,6 +22,7 @@ A row whose ``agree`` is not "yes" is an expected disagreement; its text says wh
 from __future__ import annotations
 
 import gzip
+import json
 import os
 import warnings
 from collections.abc import Callable
@@ -369,6 +370,21 @@ def gifti_external_data(folder: str) -> str:
     return path
 
 
+def gifti_external_named(where: str):
+    """GIfTI data whose external file is named ``where``: "sub" (a subfolder), "up" (``../``) or "absolute"."""
+    def make(folder: str) -> str:
+        from test_io import gifti_external
+
+        name = {"sub": "sub/v.dat", "up": "../v-of-" + os.path.basename(folder) + ".dat",
+                "absolute": os.path.join(os.path.dirname(folder), "abs-" + os.path.basename(folder) + ".dat")}[where]
+        os.makedirs(os.path.join(folder, "sub"), exist_ok=True)
+        path = os.path.join(folder, "ext.func.gii")
+        gifti_external(path, [("NIFTI_INTENT_NONE", SCALAR)], dat=name)
+        return path
+
+    return make
+
+
 def ref_nibabel_gifti(path: str) -> Ref:
     with open(path, "rb") as f:
         raw = f.read()
@@ -469,6 +485,58 @@ def ref_scene(path: str) -> Ref:
     return Ref(np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), fields)
 
 
+def npy_claiming_more(folder: str) -> str:
+    """A .npy whose header announces 10^12 values over the file's 80 bytes of data."""
+    path = os.path.join(folder, "big.npy")
+    np.save(path, SCALAR)
+    with open(path, "rb") as f:
+        raw = f.read()
+    head_len = int.from_bytes(raw[8:10], "little")
+    header = raw[10:10 + head_len].replace(f"({NV},)".encode(), b"(1000000000000,)")
+    header = header.rstrip(b" \n").ljust(head_len - 1) + b"\n"
+    with open(path, "wb") as f:
+        f.write(raw[:10] + header + raw[10 + head_len:])
+    return path
+
+
+def mgh_claiming_more(folder: str) -> str:
+    """An MGH overlay whose header announces 2^20 × 20 × 1 frames of floats, holding 20."""
+    path = mgh("big.mgh")(folder)
+    with open(path, "r+b") as f:
+        f.seek(4)
+        f.write((2**20).to_bytes(4, "big"))
+    return path
+
+
+def annot_claiming_more(folder: str) -> str:
+    """An annotation announcing 2^24 vertices (128 MiB of pairs) in a file of a few hundred bytes."""
+    path = fs_annot(folder)
+    with open(path, "r+b") as f:
+        f.write((2**24).to_bytes(4, "big"))
+    return path
+
+
+def ply_far_numbered_property(folder: str) -> str:
+    """``t_0`` beside ``t_2000000``: two scalars (not the first and last of 2,000,001 channels)."""
+    return ply_variant("binary_little_endian", extra=("t_0", "t_2000000"))(folder)
+
+
+def gltf_absolute_buffer(folder: str) -> str:
+    """A .gltf naming its buffer by an absolute path elsewhere, a file of the same name beside it."""
+    path = scene_file("gltf")(folder)
+    with open(path) as f:
+        tree = json.load(f)
+    name = tree["buffers"][0]["uri"]
+    elsewhere = os.path.join(os.path.dirname(folder), "elsewhere-" + os.path.basename(folder))
+    os.makedirs(elsewhere, exist_ok=True)
+    with open(os.path.join(folder, name), "rb") as src, open(os.path.join(elsewhere, name), "wb") as dst:
+        dst.write(src.read())
+    tree["buffers"][0]["uri"] = os.path.join(elsewhere, name)
+    with open(path, "w") as f:
+        json.dump(tree, f)
+    return path
+
+
 def bad_index_ply(folder: str) -> str:
     path = ply_variant("binary_little_endian", polygons=[[0, 1, 2], [0, 2, NV + 5]])(folder)
     return path
@@ -508,6 +576,8 @@ CASES = [
                                                                      extra=("nx", "ny", "nz", "quality")),
          ref_plyfile, "plyfile"),
     Case("ply binary LE (trimesh writer, colours)", trimesh_file("ply", colours=True), ref_plyfile, "plyfile"),
+    Case("ply binary LE t_0 beside t_2000000", ply_far_numbered_property, ref_plyfile, "plyfile",
+         note="yes: two scalar fields"),
     Case("ply ascii (trimesh writer)", trimesh_file("ply", encoding="ascii"), ref_plyfile, "plyfile"),
     Case("ply face index out of range", bad_index_ply, ref_plyfile, "plyfile",
          outcome="ours refuses",
@@ -554,6 +624,14 @@ CASES = [
     Case("gifti .gii.gz (nilearn style)", gifti_surface("GIFTI_ENCODING_B64GZ", name="v.gii.gz", gz=True),
          ref_nibabel_gifti, "nibabel"),
     Case("gifti func data external big-endian", gifti_external_data, ref_nibabel_gifti, "nibabel", data=True),
+    Case("gifti func data external in a subfolder", gifti_external_named("sub"), ref_nibabel_gifti, "nibabel",
+         data=True),
+    Case("gifti func data external '../' (outside its folder)", gifti_external_named("up"), ref_nibabel_gifti,
+         "nibabel", data=True, outcome="ours refuses",
+         note="ours is right to refuse: the file names data outside its folder (nibabel reads any name)"),
+    Case("gifti func data external, absolute name", gifti_external_named("absolute"), ref_nibabel_gifti,
+         "nibabel", data=True, outcome="ours refuses",
+         note="ours is right to refuse: an absolute external name can reach any file (nibabel reads it)"),
     # FreeSurfer, written and read by nibabel
     Case("freesurfer triangle surface", fs_surface, ref_fs_surface, "nibabel"),
     Case("freesurfer curv", fs_curv, ref_values(fs.read_morph_data), "nibabel", data=True),
@@ -561,15 +639,26 @@ CASES = [
     Case("mgh overlay", mgh("t.mgh"), ref_values(lambda p: nib.load(p).get_fdata()), "nibabel", data=True),
     Case("mgz overlay, 3 frames", mgh("t.mgz", 3), ref_values(lambda p: nib.load(p).get_fdata()), "nibabel",
          data=True),
+    Case("mgh header announcing 2^20 x 20 values", mgh_claiming_more, ref_values(lambda p: nib.load(p).get_fdata()),
+         "nibabel", data=True, outcome="both refuse",
+         note="yes, both refuse: the file is truncated (ours from the header, before allocating)"),
+    Case("annot announcing 2^24 vertices", annot_claiming_more, ref_values(lambda p: fs.read_annot(p)[0]), "nibabel",
+         data=True, outcome="both refuse",
+         note="yes, both refuse: the pairs are not there (ours from the header, before allocating)"),
     # side-car data, numpy
     Case("npy float32", numpy_file("t.npy", "npy"), ref_numpy, "numpy", data=True),
     Case("txt two columns", numpy_file("t.txt", "txt"), ref_numpy, "numpy", data=True),
     Case("csv with a header row", numpy_file("t.csv", "csv"), ref_numpy, "numpy", data=True),
+    Case("npy header announcing 10^12 values", npy_claiming_more, ref_numpy, "numpy", data=True,
+         outcome="both refuse",
+         note="yes, both refuse: the file is truncated (ours from the header, before allocating)"),
     # through trimesh
     Case("glb vertex colours", scene_file("glb"), ref_scene, "trimesh"),
     Case("gltf + .bin vertex colours", scene_file("gltf"), ref_scene, "trimesh"),
     Case("3mf", scene_file("3mf"), ref_scene, "trimesh"),
     Case("dae (COLLADA)", scene_file("dae"), ref_scene, "trimesh"),
+    Case("gltf buffer named by an absolute path", gltf_absolute_buffer, ref_scene, "trimesh", outcome="ours refuses",
+         note="ours is right to refuse: trimesh reads the file of the same last name in the folder instead"),
 ]
 
 

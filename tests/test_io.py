@@ -667,12 +667,13 @@ def test_binary_stl_with_solid_header(surface, tmp_path):
     assert read_surface(str(path)).n_faces == surface.n_faces
 
 
-def gifti_external(path, arrays, order: str = "LittleEndian") -> None:
+def gifti_external(path, arrays, order: str = "LittleEndian", dat: str | None = None) -> None:
     """A GIfTI file whose data arrays are ExternalFileBinary in ``<path>.dat`` (nibabel cannot write one).
 
-    ``arrays``: list of (intent, ndarray) pairs; float32 and int32 only.
+    ``arrays``: list of (intent, ndarray) pairs; float32 and int32 only. ``dat``: the ExternalFileName
+    instead (relative to the GIfTI's folder, or absolute), where the data are written.
     """
-    dat = os.path.basename(path) + ".dat"
+    dat = os.path.basename(path) + ".dat" if dat is None else dat
     e = "<" if order == "LittleEndian" else ">"
     blobs, parts, off = [], [], 0
     for intent, a in arrays:

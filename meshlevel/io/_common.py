@@ -7,6 +7,8 @@ Known bugs / limitations
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 
 import numpy as np
@@ -137,6 +139,29 @@ def memory_limit() -> int:
     return default_max_memory()
 
 
+def gunzip(raw: bytes, path: str) -> bytes:
+    """The decompressed bytes of a gzip file (every member), refused (DataError) past the memory
+    limit instead of inflating without bound: a few kilobytes can announce gigabytes."""
+    import gzip
+    import io
+
+    from ..convert.grid import format_bytes
+
+    limit = memory_limit()
+    parts, total = [], 0
+    with gzip.GzipFile(fileobj=io.BytesIO(raw)) as g:
+        while True:
+            part = g.read(1 << 24)  # in slices: read(n) would take n bytes up front
+            if not part:
+                break
+            total += len(part)
+            if total > limit:
+                raise DataError(f"{path}: decompresses to more than the memory limit ({format_bytes(limit)}): "
+                                "a damaged or hostile file")
+            parts.append(part)
+    return b"".join(parts)
+
+
 def check_declared_size(path: str, count: int, itemsize: int, what: str) -> None:
     """DataError when a header announces more values than memory can hold, before anything is allocated."""
     from ..convert.grid import format_bytes
@@ -146,6 +171,20 @@ def check_declared_size(path: str, count: int, itemsize: int, what: str) -> None
     if need > limit:
         raise DataError(f"{path}: {what} announces {int(count):,} values ({format_bytes(need)}), more than "
                         f"the memory limit ({format_bytes(limit)}): a damaged or hostile header")
+
+
+@contextlib.contextmanager
+def quiet_nibabel():
+    """nibabel's header repairs ("qform_code -1 not valid; setting to 0") not printed while reading:
+    its messages go to its logger ``nibabel.global``, which has no handler of its own, so Python's
+    last-resort handler would print them as extra stderr lines. The logger's level is restored after."""
+    log = logging.getLogger("nibabel.global")
+    old = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        log.setLevel(old)
 
 
 def one_line(err: BaseException) -> str:

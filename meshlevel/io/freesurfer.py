@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..surface import Surface
-from ._common import as_field
+from ._common import as_field, gunzip, quiet_nibabel
 
 
 def read_freesurfer_surface(path: str) -> Surface:
@@ -198,18 +198,30 @@ def write_curv(values: np.ndarray, path: str) -> None:
         write_morph_data(f, values.astype(np.float32))
 
 
+#: MGH: where the data begin, and the bytes per value of each type code (uchar, int, float, short).
+_MGH_DATA_START = 284
+_MGH_ITEMSIZE = {0: 1, 1: 4, 3: 4, 4: 2}
+
+
 def read_mgh(path: str) -> np.ndarray:
     """Read an MGH/MGZ overlay as (#V,) or (#V, K) float64."""
-    import gzip
-
     import nibabel as nib
 
     # Load from bytes: nibabel's lazy file proxy would keep the file open.
     with open(path, "rb") as f:
         raw = f.read()
     if raw[:2] == b"\x1f\x8b":
-        raw = gzip.decompress(raw)
-    img = nib.MGHImage.from_bytes(raw)
+        raw = gunzip(raw, path)
+    # nibabel allocates the array its header announces before reading it: check the bytes are there
+    if len(raw) >= _MGH_DATA_START:
+        dims = np.frombuffer(raw, ">i4", 4, 4).astype(np.int64)
+        itemsize = _MGH_ITEMSIZE.get(int.from_bytes(raw[20:24], "big", signed=True))
+        if itemsize is not None and (dims.min() < 0 or
+                                     _MGH_DATA_START + int(np.prod(dims, dtype=object)) * itemsize > len(raw)):
+            raise ValueError(f"the file is truncated: its header announces {' x '.join(map(str, dims))} values "
+                             f"of {itemsize} bytes, the file holds {len(raw) - _MGH_DATA_START} bytes of data")
+    with quiet_nibabel():
+        img = nib.MGHImage.from_bytes(raw)
     data = np.asarray(img.dataobj, dtype=np.float64)
     if data.ndim == 4:
         k = data.shape[3]

@@ -37,8 +37,12 @@ Known bugs / limitations
       is not applied (world coordinates stay as in the file).
     * ``.label.gii`` label tables are not read (only the integer keys) and
       ``.label.gii`` cannot be written.
-    * A ``.gii.gz`` file is decompressed in memory, so its arrays cannot
-      be ExternalFileBinary (nibabel finds external files from a path).
+    * A ``.gii.gz`` file is decompressed in memory (refused past the memory
+      limit), so its arrays cannot be ExternalFileBinary (nibabel finds
+      external files from a path).
+    * A GZipBase64Binary array is inflated by nibabel in one call: an array
+      whose compressed data inflate far beyond its declared size takes that
+      memory before the size is found wrong.
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ import numpy as np
 
 from ..errors import DataError, UsageError
 from ..surface import Surface
-from ._common import as_field, check_declared_size, confined_path
+from ._common import as_field, check_declared_size, confined_path, gunzip
 
 _POINTSET = 1008
 _TRIANGLE = 1009
@@ -136,7 +140,7 @@ def _load(path: str):
         parser = _parser_class()(path, mmap=False)
         if magic == b"\x1f\x8b":
             parser.from_bytes = True
-            parser.parse(string=gzip.decompress(f.read()))
+            parser.parse(string=gunzip(f.read(), path))
         else:
             parser.parse(fptr=f)
     if parser.img is None:

@@ -348,7 +348,8 @@ def _read_nifti(path: str) -> LevelSet:
 
     img = load_nifti(path)
     try:
-        psi = np.asarray(img.dataobj, dtype=np.float64)
+        with np.errstate(all="ignore"):  # damaged values are counted below, not warned about
+            psi = np.asarray(img.dataobj, dtype=np.float64)
     except Exception as err:  # nibabel raises many kinds for a bad file
         raise DataError(f"cannot read {path} as NIfTI: {one_line(err)}") from None
     if psi.ndim == 4 and psi.shape[3] == 1:
@@ -377,7 +378,8 @@ def _read_nifti(path: str) -> LevelSet:
         name = os.path.basename(f)[len(stem) + 1 : -len(".nii.gz")]
         vol = load_nifti(f)
         try:
-            data = np.asarray(vol.dataobj, dtype=np.float64)
+            with np.errstate(all="ignore"):
+                data = np.asarray(vol.dataobj, dtype=np.float64)
         except Exception as err:  # nibabel raises many kinds for a bad file
             raise DataError(f"cannot read {f} as NIfTI: {one_line(err)}") from None
         if data.shape[:3] != psi.shape:

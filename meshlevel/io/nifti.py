@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import DataError, UsageError
 from ..levelset import check_affine
-from ._common import check_declared_size, check_input_file
+from ._common import check_declared_size, check_input_file, quiet_nibabel
 
 #: CIFTI-2 file name endings (Connectome Workbench's list of CIFTI types).
 CIFTI_SUFFIXES = (
@@ -74,7 +74,8 @@ def load_nifti(path: str):
     if is_cifti_name(path):
         raise cifti_error(path)
     try:
-        img = nib.load(path)
+        with quiet_nibabel():
+            img = nib.load(path)
     except Exception as err:  # nibabel raises many kinds for a bad file
         raise DataError(f"cannot read {path} as NIfTI: {' '.join(str(err).split())[:200]}") from None
     if isinstance(img, nib.cifti2.Cifti2Image):
