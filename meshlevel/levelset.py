@@ -155,11 +155,14 @@ class LevelSet:
                                 f"for {self.band_index.shape[0]} band voxels")
 
     def validate(self) -> LevelSet:
-        """Check what the constructor does not (it runs on every derived level set): the band voxel
-        indices strictly increasing inside the box, ψ finite on the band, the closest-triangle table
+        """Check what the constructor does not (it runs on every derived level set): a band of at least
+        one voxel, its indices strictly increasing inside the box, ψ finite on the band, the closest-triangle table
         (non-negative triangles, finite weights) and the fields (numbers). Linear in the band;
         readers call it on what a file gives. Returns self; raises DataError."""
         b = self.band_index
+        if not b.size:
+            raise DataError(f"no voxel lies within the band (±{self.band:g} voxels of ψ = 0): the level set holds "
+                            "no surface")
         if b.size:
             if b[0] < 0 or b[-1] >= self.n_voxels:
                 raise DataError(f"band voxel indices range over [{int(b.min())}, {int(b.max())}], "

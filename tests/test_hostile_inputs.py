@@ -299,6 +299,7 @@ NIFTI_CASES = {
     "singular affine": (sphere_distance(), np.zeros((3, 4)), "affine is singular"),
     "parallel axes": (sphere_distance(), np.array([[1.0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 1, 0]]), "singular"),
     "all-NaN ψ": (np.full((12, 12, 12), np.nan), None, "NaN or infinite at 1728 of 1728 voxels"),
+    "no voxel near ψ = 0": (np.full((12, 12, 12), 50.0), None, "no voxel lies within the band"),
 }
 
 
@@ -415,6 +416,9 @@ def npz_variant(members: dict, change: str) -> dict:
         m["meta"] = np.array(json.dumps([1, 2]))
     elif change == "unknown kind":
         m["meta"] = np.array(json.dumps({"kinds": {"u": "tensor"}}))
+    elif change == "empty band":
+        keep = np.zeros(b.size, bool)
+        m.update(band_index=b[keep], psi_band=m["psi_band"][keep], **{"field:u": m["field:u"][keep]})
     elif change == "deep meta":
         m["meta"] = np.array("[" * 100000 + "]" * 100000)
     return m
@@ -423,7 +427,7 @@ def npz_variant(members: dict, change: str) -> dict:
 NPZ_CASES = ["negative shape", "10^15 voxels", "float shape", "index out of range", "negative index", "float index",
              "unsorted index", "repeated index", "short psi_band", "NaN psi_band", "NaN affine", "singular affine",
              "zero band", "band of three numbers", "short field", "short outside bits", "meta a list",
-             "unknown kind", "deep meta"]
+             "unknown kind", "deep meta", "empty band"]
 
 
 @pytest.mark.parametrize("change", NPZ_CASES)

@@ -390,7 +390,7 @@ def _read_nifti(path: str) -> LevelSet:
         fields[name] = flat[:, 0] if flat.shape[1] == 1 else flat
     try:
         return LevelSet(psi=psi, affine=affine, band=band, band_index=band_index, fields=fields,
-                        provenance={"source": os.path.abspath(path)})
+                        provenance={"source": os.path.abspath(path)}).validate()
     except DataError as err:
         raise DataError(f"{path}: {err}") from None
 
