@@ -20,6 +20,8 @@ Formats (module: library)
     .annot (read only)      freesurfer                  nibabel
     .npy .txt .csv          sidecar                     numpy
     .glb .gltf .3mf .dae    scene (read only)           trimesh
+    .npz level sets         levelset                    numpy, zipfile
+    NIfTI .nii(.gz)         nifti, levelset             nibabel
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,

@@ -184,6 +184,7 @@ def external_files(path: str) -> list[str]:
                 return []
             f.seek(0)
             parser = expat.ParserCreate()
+            parser.buffer_size = 1 << 20  # the data are skipped, not decoded: large reads go faster
             parser.StartElementHandler = start
             parser.ParseFile(f)
     except (OSError, expat.ExpatError):
