@@ -250,6 +250,25 @@ def test_gltf_names_outside_its_folder_are_refused(tmp_path):
             read_surface(path)
 
 
+@pytest.mark.parametrize("name", ["../tex.png", "/etc/passwd"])
+def test_collada_texture_outside_its_folder_is_refused(tmp_path, name):
+    """A COLLADA image is read through the same resolver as glTF buffers: the same rule."""
+    pytest.importorskip("collada")
+    import trimesh
+
+    dae = trimesh.Trimesh(VERTICES, FACES, process=False).export(file_type="dae")
+    dae = dae.decode() if isinstance(dae, bytes) else dae
+    image = '<library_images><image id="tex"><init_from>{}</init_from></image></library_images><asset>'
+    path = tmp_path / "m.dae"
+    path.write_text(dae.replace("<asset>", image.format(name), 1))
+    with pytest.raises(DataError, match=r"(outside the file's folder|absolute path): refused"):
+        read_surface(str(path))
+    assert referenced_files(str(path)) == []
+    path.write_text(dae.replace("<asset>", image.format("tex.png"), 1))
+    assert read_surface(str(path)).n_vertices == NV
+    assert referenced_files(str(path)) == [os.path.join(str(tmp_path), "tex.png")]
+
+
 def test_output_onto_a_gltf_buffer_is_a_collision(tmp_path):
     """A glTF buffer is an input whatever its name: an OUTPUT that would replace it is refused."""
     path = gltf_files(tmp_path)
