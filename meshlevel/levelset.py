@@ -170,8 +170,8 @@ class LevelSet:
             if b.size > 1 and not bool((b[1:] > b[:-1]).all()):
                 raise DataError("band voxel indices are not strictly increasing (sorted, each voxel once)")
         if not bool(np.isfinite(self.psi_band).all()):
-            raise DataError(f"ψ is NaN or infinite at {int(np.count_nonzero(~np.isfinite(self.psi_band)))} "
-                            "band voxels: not a signed distance")
+            raise DataError(f"ψ is NaN or infinite at {int(np.count_nonzero(~np.isfinite(self.psi_band)))} of the "
+                            f"{self.n_band} band voxels: not a signed distance")
         if self._face is not None and self._face.size and int(self._face.min()) < 0:
             raise DataError("the closest-triangle table holds negative triangle numbers")
         if self._bary_vw is not None and not bool(np.isfinite(self._bary_vw).all()):

@@ -418,7 +418,7 @@ def read_levelset(path: str) -> LevelSet:
         except (MeshlevelError, MemoryError):
             raise
         except Exception as err:  # any failure on a bad file (zip, .npy header, JSON) is the file's fault
-            raise DataError(f"{path} is not a meshlevel level set ({type(err).__name__}: {one_line(err)})") from None
+            raise DataError(f"{path} is not a meshlevel level set ({one_line(err)})") from None
     if low.endswith((".nii", ".nii.gz")):
         return _read_nifti(path)
     raise UsageError(f"unknown level-set format for {path} (use .npz, .nii or .nii.gz)")
