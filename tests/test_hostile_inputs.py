@@ -534,22 +534,25 @@ def test_ply_numbered_property_with_a_huge_number_is_a_plain_scalar(tmp_path):
     assert peak < 20 * 2**20, peak  # the names of 2 million candidate channels would take over 100 MiB
 
 
-@pytest.mark.parametrize("what", ["glb with NaN coordinates", "stl with an infinite coordinate"])
+#: A signalling NaN (float32 0x7f800001): numpy's float arithmetic and casts report it as an invalid value.
+LOUD_NAN = b"\x01\x00\x80\x7f"
+
+
+@pytest.mark.parametrize("what", ["glb", "stl"])
 def test_damaged_values_are_refused_without_a_runtime_warning(tmp_path, recwarn, what):
-    """Float casts of damaged values are refused by the geometry check; numpy's RuntimeWarning about
-    them is not a second line on stderr."""
+    """A coordinate's bytes replaced by a NaN: refused by the geometry check, and numpy's RuntimeWarning
+    about the NaN (trimesh's casts, the STL corner merge) is not a second line on stderr."""
     import trimesh
 
     m = trimesh.Trimesh(VERTICES, FACES, process=False)
-    if what.startswith("glb"):
-        raw = bytearray(m.export(file_type="glb"))
+    raw = bytearray(m.export(file_type=what))
+    if what == "glb":
         at = bytes(raw).find(VERTICES.astype(np.float32)[5].tobytes())
-        raw[at:at + 4] = np.float32(np.nan).tobytes()
-        path = tmp_path / "m.glb"
+        assert at > 0
     else:
-        raw = bytearray(m.export(file_type="stl"))
-        raw[84 + 12: 84 + 16] = np.float32(np.inf).tobytes()  # the first triangle's first corner, x
-        path = tmp_path / "m.stl"
+        at = 84 + 50 * 3 + 12  # the fourth triangle's first corner, x (80 + 4 header bytes, 50 per record)
+    raw[at:at + 4] = LOUD_NAN
+    path = tmp_path / f"m.{what}"
     path.write_bytes(bytes(raw))
     with pytest.raises(DataError, match="NaN or infinite coordinates"):
         read_surface(str(path))
