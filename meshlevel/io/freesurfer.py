@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..surface import Surface
-from ._common import as_field
+from ._common import as_field, gunzip, quiet_nibabel
 
 
 def read_freesurfer_surface(path: str) -> Surface:
@@ -120,8 +120,68 @@ def read_annot(path: str) -> np.ndarray:
     """
     from nibabel.freesurfer import read_annot as nib_read_annot
 
+    _check_annot_layout(path)
     labels, _ctab, _names = nib_read_annot(path)
     return np.asarray(labels, dtype=np.float64)
+
+
+def _check_annot_layout(path: str) -> None:
+    """ValueError unless every count in an annotation's header fits the bytes that follow it.
+
+    nibabel allocates what each count announces before reading (``np.fromfile``), so a damaged
+    count would allocate gigabytes; this walks the layout nibabel reads (FreeSurfer's
+    ``read_annotation.m``: vertex/label pairs, then an old- or new-style colour table) over the
+    file's bytes first, a step per colour-table entry.
+    """
+    import os
+
+    from ._common import check_declared_size
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        head = f.read(4)
+        if len(head) < 4:
+            raise ValueError("the file is truncated")
+        vnum = int.from_bytes(head, "big", signed=True)
+        if vnum < 0 or 4 + 8 * vnum > size:
+            raise ValueError(f"the header announces {vnum} vertices ({8 * vnum} bytes), the file has {size} bytes")
+        f.seek(4 + 8 * vnum)
+        rest = f.read()
+    pos = 0
+
+    def integer() -> int:
+        nonlocal pos
+        if pos + 4 > len(rest):
+            raise ValueError("the colour table is truncated")
+        pos += 4
+        return int.from_bytes(rest[pos - 4:pos], "big", signed=True)
+
+    def skip(n: int, what: str) -> None:
+        nonlocal pos
+        if n < 0 or pos + n > len(rest):
+            raise ValueError(f"the colour table is truncated ({what} of {n} bytes)")
+        pos += n
+
+    if not integer():
+        return  # no colour table: nibabel says so
+    entries = integer()
+    new_format = entries <= 0
+    if not new_format:  # old format: the count, then the table's file name, then the entries
+        check_declared_size(path, entries, 20, "its colour table")
+        skip(integer(), "a file name")
+    else:
+        if entries != -2:
+            return  # nibabel refuses an unknown version itself
+        check_declared_size(path, max(integer(), 0), 20, "its colour table")
+        skip(integer(), "a file name")
+        entries = integer()
+    if entries < 0 or entries * (24 if new_format else 20) > len(rest) - pos:
+        raise ValueError(f"the colour table announces {entries} entries, more than the file holds")
+    for _ in range(entries):  # one step per label (tens to thousands), bounded by the file's size
+        if new_format:
+            skip(4, "a label index")
+        skip(integer(), "a label name")
+        skip(16, "a colour")
 
 
 def write_curv(values: np.ndarray, path: str) -> None:
@@ -138,18 +198,30 @@ def write_curv(values: np.ndarray, path: str) -> None:
         write_morph_data(f, values.astype(np.float32))
 
 
+#: MGH: where the data begin, and the bytes per value of each type code (uchar, int, float, short).
+_MGH_DATA_START = 284
+_MGH_ITEMSIZE = {0: 1, 1: 4, 3: 4, 4: 2}
+
+
 def read_mgh(path: str) -> np.ndarray:
     """Read an MGH/MGZ overlay as (#V,) or (#V, K) float64."""
-    import gzip
-
     import nibabel as nib
 
     # Load from bytes: nibabel's lazy file proxy would keep the file open.
     with open(path, "rb") as f:
         raw = f.read()
     if raw[:2] == b"\x1f\x8b":
-        raw = gzip.decompress(raw)
-    img = nib.MGHImage.from_bytes(raw)
+        raw = gunzip(raw, path)
+    # nibabel allocates the array its header announces before reading it: check the bytes are there
+    if len(raw) >= _MGH_DATA_START:
+        dims = np.frombuffer(raw, ">i4", 4, 4).astype(np.int64)
+        itemsize = _MGH_ITEMSIZE.get(int.from_bytes(raw[20:24], "big", signed=True))
+        if itemsize is not None and (dims.min() < 0 or
+                                     _MGH_DATA_START + int(np.prod(dims, dtype=object)) * itemsize > len(raw)):
+            raise ValueError(f"the file is truncated: its header announces {' x '.join(map(str, dims))} values "
+                             f"of {itemsize} bytes, the file holds {len(raw) - _MGH_DATA_START} bytes of data")
+    with quiet_nibabel():
+        img = nib.MGHImage.from_bytes(raw)
     data = np.asarray(img.dataobj, dtype=np.float64)
     if data.ndim == 4:
         k = data.shape[3]
