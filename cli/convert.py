@@ -64,12 +64,16 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
       meshlevel convert cortex.ply ribbon.nii.gz --like bold.nii.gz --band 3
       meshlevel convert smoothed.npz back.ply --onto cortex.ply
     """
+    import math
+
     from meshlevel.errors import UsageError
     from meshlevel.io import is_volume_path
     from meshlevel.report import versions, write_report
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
+    if not math.isfinite(level):
+        raise UsageError(f"--level must be a finite number, got {level}")
     plan = command_plan([input], field_files, {"--like": like, "--onto": onto},
                         {"OUTPUT": output, "--report": report_path})
     rep: dict = {"command": "convert", "versions": versions() if report_path else None}

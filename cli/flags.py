@@ -10,11 +10,13 @@ function. Two rules hold for every command:
   tv, ``--kappa``/``--pm-kind`` → perona-malik); one contradicting ``--flow`` is a usage error.
 
 Library errors that name a parameter (:class:`meshlevel.errors.ParameterError`) are reported with the
-flag that set it (:func:`flag_message`).
+flag that set it (:func:`flag_message`), and a library parameter named in the text of any other message
+(``allow_nonmanifold``) is spelled as the command's flag (:func:`spell_flags`).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Iterable
 
 import click
@@ -36,7 +38,8 @@ from meshlevel.vocabulary import (
 
 #: Library parameter names whose flag is not ``--`` + the name with dashes.
 _FLAG_OF = {"fields": "--field", "like": "--like", "name": "--flow", "coupled": "--uncoupled",
-            "grid": "--like", "time_": "--time"}
+            "grid": "--like", "time_": "--time", "every": "--snapshot-every", "vrange": "--range",
+            "theta": "--angle", "smoothing": "--smooth"}
 
 
 def flag_of(parameter: str) -> str:
@@ -44,9 +47,31 @@ def flag_of(parameter: str) -> str:
     return _FLAG_OF.get(parameter, "--" + parameter.replace("_", "-"))
 
 
-def flag_message(err) -> str:
-    """A ParameterError's message naming the flag instead of the library parameter."""
-    return err.named(flag_of)
+def command_flags(command: click.Command | None) -> dict[str, str]:
+    """Parameter name → flag of a command's options (its longest spelling: ``smoothing`` → ``--smooth``)."""
+    if command is None:
+        return {}
+    return {p.name: max(p.opts, key=len) for p in command.params
+            if isinstance(p, click.Option) and p.name and p.opts}
+
+
+def flag_message(err, command: click.Command | None = None) -> str:
+    """A ParameterError's message naming the flag instead of the library parameter (the flag of
+    ``command`` when it has an option of that name, else :func:`flag_of`'s)."""
+    flags = command_flags(command)
+    return spell_flags(err.named(lambda n: flags.get(n) or flag_of(n)), command)
+
+
+def spell_flags(text: str, command: click.Command | None) -> str:
+    """``text`` with every library parameter name of two or more words that is an option of
+    ``command`` (``allow_nonmanifold``, ``until_std``) spelled as its flag (``--allow-nonmanifold``).
+    One-word names (``time``, ``band``) are ordinary words and stay; so does a name inside a path
+    or another word (``my_voxel_size.ply``)."""
+    flags = {n: f for n, f in command_flags(command).items() if "_" in n.strip("_")}
+    if not flags:
+        return text
+    pattern = r"(?<![\w/.\-])(" + "|".join(map(re.escape, sorted(flags, key=len, reverse=True))) + r")(?![\w/\-])"
+    return re.sub(pattern, lambda m: flags[m.group(1)], text)
 
 
 def given(ctx: click.Context, name: str) -> bool:
@@ -216,8 +241,12 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
 def build_grid(voxel_size, resolution, band, engine, sign, max_memory, like=None, margin=None):
     """The GridSpec of the grid flags (``max_memory`` as typed: '16G')."""
     from meshlevel.convert.grid import parse_memory_size
+    from meshlevel.errors import ParameterError
     from meshlevel.options import GridSpec
 
-    limit = parse_memory_size(max_memory) if max_memory is not None else None
+    try:
+        limit = parse_memory_size(max_memory) if max_memory is not None else None
+    except OverflowError:  # '1e999': a float infinity has no integer of bytes
+        raise ParameterError("max_memory", f"must be a finite size, got {max_memory!r}") from None
     return GridSpec(voxel_size=voxel_size, resolution=resolution, like=like, margin=margin, band=band, engine=engine,
                     sign=sign, max_memory=limit)

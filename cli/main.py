@@ -1,15 +1,29 @@
 """`meshlevel` command line: parse, call the library, print.
 
 Data and numbers go to stdout; talk (summaries, warnings, progress) to stderr. Exit codes, which a
-Makefile can rely on: 0 success, 1 bad data, 2 bad usage, 130 interrupted (SIGINT), 143 terminated
+Makefile can rely on: 0 success, 1 bad data or a failure of the environment (no space, read-only,
+permission, a lost connection: worth a rerun), 2 bad usage, 130 interrupted (SIGINT), 143 terminated
 (SIGTERM). An interrupted or failed command leaves no output and no temporary file
 (meshlevel.io.OutputPlan).
+
+A failure is one line on stderr, ``meshlevel: error: …``, whatever raised it: the library's errors
+(meshlevel.errors), any OSError (as an environment error naming the user's file, never a temporary),
+an arithmetic overflow or division by zero, memory exhaustion. The exit is :class:`CommandFailed`,
+a SystemExit that carries the failure's record (``error``: class, message, exit code, whether a rerun
+may succeed; meshlevel.errors.error_record) for a caller that runs commands in-process (the batch).
+Python warnings raised during a command (numpy's RuntimeWarnings) are held: after a success each is
+one ``meshlevel: warning:`` line, said once; after a failure they are dropped, the error line says
+what went wrong. A closed pipe on stdout (``meshlevel info x.ply | head -1``) ends the command
+quietly with exit 1.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import signal
 import sys
+import warnings
 
 import click
 
@@ -18,7 +32,7 @@ from meshlevel import __version__
 from .batch import add_commands, batch
 from .compare import compare
 from .convert import convert
-from .flags import flag_message
+from .flags import flag_message, spell_flags
 from .info import info
 from .noise import noise
 from .render import render
@@ -37,13 +51,89 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
-def _fail(message: str, code: int) -> None:
+class CommandFailed(SystemExit):
+    """The exit of a failed command; ``error`` is its record (meshlevel.errors.error_record's keys)."""
+
+    def __init__(self, error: dict) -> None:
+        super().__init__(error["exit_code"])
+        self.error = error
+
+
+def _fail(message: str, code: int, category: str = "data") -> None:
+    from meshlevel.errors import CATEGORIES
+
     click.echo(f"meshlevel: error: {message}", err=True)
-    sys.exit(code)
+    raise CommandFailed({"class": category, "message": message, "exit_code": code,
+                         "retry": CATEGORIES.get(category, False)})
+
+
+#: The warnings of the command running in this thread (None: no command, warnings shown as Python shows them).
+HELD: contextvars.ContextVar[list | None] = contextvars.ContextVar("meshlevel_held_warnings", default=None)
+
+
+def _hold_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    held = HELD.get()
+    if held is None:
+        _hold_warning.previous(message, category, filename, lineno, file, line)
+    else:
+        held.append(" ".join(str(message).split()))
+
+
+@contextlib.contextmanager
+def held_warnings():
+    """Hold the Python warnings of the block (this thread's only); yields their messages."""
+    if warnings.showwarning is not _hold_warning:
+        _hold_warning.previous = warnings.showwarning
+        warnings.showwarning = _hold_warning
+    held: list[str] = []
+    token = HELD.set(held)
+    try:
+        yield held
+    finally:
+        HELD.reset(token)
+
+
+def _os_failure(err: OSError) -> None:
+    """Fail (one line, exit 1) on an OSError that reached the command group.
+
+    Writes of files go through meshlevel.io, which names them (meshlevel.errors.from_os_error); a
+    refused write that names no file is stdout's (a full disk under ``> file``, a closed pipe).
+    stdout is then pointed at /dev/null, so that the interpreter's last flush stays quiet; a
+    closed pipe ends quietly (its reader is gone: ``| head``).
+    """
+    import errno
+    import os
+
+    from meshlevel.errors import WRITE_ERRNOS, EnvironmentalError, from_os_error
+
+    if err.filename is not None or err.errno not in WRITE_ERRNOS:
+        env = from_os_error(err)
+        _fail(str(env), env.exit_code, env.category)
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    if err.errno == errno.EPIPE:
+        raise CommandFailed({"class": "environment", "message": "standard output closed", "exit_code": 1,
+                             "retry": True}) from None
+    env = EnvironmentalError(err.strerror or str(err), "standard output", errno=err.errno)
+    _fail(str(env), env.exit_code, env.category)
+
+
+def _numeric_message(err: ArithmeticError) -> str:
+    what = {ZeroDivisionError: "a division by zero", FloatingPointError: "a floating-point error"}
+    detail = " ".join(str(err).split())
+    return (f"{what.get(type(err), 'a number out of range')} ({type(err).__name__}{': ' + detail if detail else ''}): "
+            "a value given is too large or too small for this computation")
 
 
 class Group(click.Group):
-    """The command group: library errors, interrupts and memory exhaustion as one line and an exit code."""
+    """The command group: every failure as one line and an exit code (module header)."""
+
+    def invoked(self, ctx: click.Context) -> click.Command | None:
+        """The subcommand being run (its options spell the library's parameters in messages)."""
+        name = ctx.invoked_subcommand
+        return self.get_command(ctx, name) if name else None
 
     def invoke(self, ctx):
         from meshlevel.errors import MeshlevelError, ParameterError
@@ -54,13 +144,27 @@ class Group(click.Group):
         except ValueError:  # not the main thread (an embedding application): its own handler stays
             pass
         try:
-            return super().invoke(ctx)
+            with held_warnings() as held:
+                result = super().invoke(ctx)
+                sys.stdout.flush()  # a full disk under `> file` fails here, inside the error handling
+            for message in dict.fromkeys(held):
+                click.echo(f"meshlevel: warning: {message}", err=True)
+            return result
+        except click.UsageError as err:  # a subcommand's flags: one line too, not click's usage block
+            if type(err).__name__ == "NoArgsIsHelpError":  # no arguments: click shows the help
+                raise
+            where = err.ctx.command_path if err.ctx is not None else "meshlevel"
+            _fail(f"{err.format_message().rstrip('.')} (see '{where} --help')", err.exit_code, "usage")
         except ParameterError as err:
-            _fail(flag_message(err), err.exit_code)
+            _fail(flag_message(err, self.invoked(ctx)), err.exit_code, err.category)
         except MeshlevelError as err:
-            _fail(str(err), err.exit_code)
+            _fail(spell_flags(str(err), self.invoked(ctx)), err.exit_code, err.category)
+        except OSError as err:
+            _os_failure(err)
+        except (OverflowError, ZeroDivisionError, FloatingPointError) as err:
+            _fail(_numeric_message(err), 1, "data")
         except MemoryError:
-            _fail("out of memory", 1)
+            _fail("out of memory", 1, "environment")
         except (KeyboardInterrupt, Terminated) as err:
             plans = ctx.meta.get("output_plans", [])
             if plans and all(p.committed for p in plans):
@@ -97,7 +201,10 @@ def entry() -> None:
     """The ``meshlevel`` console script: :data:`main`, after which a late SIGINT or SIGTERM (one that
     arrives while the interpreter exits) cannot turn a finished command's status into a signal's."""
     try:
-        main()
+        try:
+            main()
+        except OSError as err:  # before a command runs: --help or --version on a full disk
+            _os_failure(err)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -27,6 +27,8 @@ def noise(input, output, field, field_files, sigma, seed, quiet):
     from meshlevel.noise import add_noise
 
     talk = Talk(quiet)
+    if seed < 0:  # numpy's generators take seeds ≥ 0
+        raise UsageError(f"--seed must be an integer ≥ 0, got {seed}")
     plan = command_plan([input], field_files, writes={"OUTPUT": output})
     check_field_output(output, [field], "noisy")
     with plan.commit_on_success():

@@ -123,6 +123,8 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     options = {"view": cam, "cmap": cmap, "vrange": rng, "size": size_wh, "shading": not no_shading, "label": label,
                "columns": columns}
     try:
+        if gif:  # before any frame is drawn: the frame rate and the frames' memory
+            rd.check_gif(len(panels), size_wh, fps)
         with plan.commit_on_success():
             _draw(panels, plan.temp(out), gif, fps, options)
     except ParameterError as err:

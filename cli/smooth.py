@@ -253,12 +253,11 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
 def _snapshots(surface, names, fl, timing, angles, output, plan, options):
     """Smooth on the mesh writing frame_0000.EXT … into --snapshot-dir (EXT: OUTPUT's), each frame
     declared in the plan (checked against the inputs) and committed with OUTPUT."""
-    import math
     import os
 
     from meshlevel.errors import UsageError
     from meshlevel.io import is_data_path
-    from meshlevel.snapshots import fixed_steps, smooth_snapshots
+    from meshlevel.snapshots import declare_frames, frame_paths, smooth_snapshots
 
     p = click.get_current_context().params
     folder, every = p["snapshot_dir"], p["snapshot_every"]
@@ -266,13 +265,10 @@ def _snapshots(surface, names, fl, timing, angles, output, plan, options):
         raise UsageError(f"--snapshot-dir '{folder}' is not an existing folder")
     if every < 1:
         raise UsageError(f"--snapshot-every must be ≥ 1, got {every}")
-    n, _ = fixed_steps(timing)
     ext = next((e for e in (".func.gii", ".shape.gii", ".surf.gii", ".nii.gz") if output.lower().endswith(e)),
                os.path.splitext(output)[1])
-    frames = [os.path.join(folder, f"frame_{i:04d}{ext}") for i in range(1 + math.ceil(n / every))]
-    for f in frames:
-        plan.write("--snapshot-dir frame", f)
-    plan.check()
+    frames = frame_paths(folder, timing, every, ext)  # their number refused first (snapshots.MAX_FRAMES)
+    declare_frames(plan, "--snapshot-dir frame", frames)  # checked against every path in linear time
 
     def on_frame(index: int, t: float, s) -> None:
         write_result(s, names, frames[index] if not is_data_path(output) else output, plan.temp(frames[index]))

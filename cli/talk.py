@@ -29,7 +29,11 @@ class Talk:
         click.echo(msg, err=True)
 
     def warn(self, msg: str) -> None:
-        self.always(f"meshlevel: warning: {msg}")
+        """A warning; a library parameter it names is spelled as the running command's flag."""
+        from .flags import spell_flags
+
+        ctx = click.get_current_context(silent=True)
+        self.always(f"meshlevel: warning: {spell_flags(msg, ctx.command if ctx else None)}")
 
     def warn_all(self, warnings: list[str]) -> None:
         """Each of a report's warnings, one line each."""

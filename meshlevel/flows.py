@@ -44,6 +44,9 @@ from .discretization import CONDUCTANCE_KINDS
 from .errors import ParameterError
 from .vocabulary import FLOWS, PM_KINDS
 
+#: The range of β, ε and K (β may also be 0): their squares and the squares' inverses stay finite.
+PARAMETER_RANGE = (1e-150, 1e150)
+
 
 def _det_inv(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Determinants (#Q,) and inverses (C, C, #Q) of small SPD matrices stored planar (C, C, #Q).
@@ -126,6 +129,12 @@ class Flow:
             raise ParameterError("epsilon", f"must be > 0, got {self.epsilon}")
         if not np.isfinite(self.kappa) or self.kappa <= 0:
             raise ParameterError("kappa", f"must be > 0, got {self.kappa}")
+        # the flows use β², ε² and 1/K², which must be finite: bounds well inside floating point
+        for name, low in (("beta", 0.0), ("epsilon", PARAMETER_RANGE[0]), ("kappa", PARAMETER_RANGE[0])):
+            v = float(getattr(self, name))
+            if v > PARAMETER_RANGE[1] or (0 < v < low):
+                raise ParameterError(name, f"must be between {low:g} and {PARAMETER_RANGE[1]:g} (the flows use its "
+                                           f"square), got {v:g}")
         if self.pm_kind not in PM_KINDS:
             raise ParameterError("pm_kind", f"must be one of {', '.join(PM_KINDS)}, got {self.pm_kind!r}")
 

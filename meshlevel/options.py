@@ -14,6 +14,13 @@ derive a changed copy with :func:`dataclasses.replace` (which validates
 again). A bad value raises :class:`meshlevel.errors.ParameterError` naming
 the parameter as it is spelled here; the CLI maps that to its flag.
 
+Work that cannot end is refused before it starts: a TimeSpec whose steps
+are fixed (``steps``, or a time with ``dt``) may not exceed MAX_STEPS, and
+:func:`check_work` refuses a resolved plan (the integrator's steps on a
+problem's nodes) beyond it; :meth:`GridSpec.grid_for` refuses a grid whose
+voxels would not fit in memory (a voxel size far below the mesh's size)
+or that has too few voxels across the mesh for a surface to be found in it.
+
 See also: meshlevel.vocabulary (the choices), meshlevel.integrate,
 meshlevel.convert.grid.
 """
@@ -26,11 +33,26 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import DataError, ParameterError
 from .vocabulary import ENGINES, INTEGRATORS, SIGN_METHODS
 
 if TYPE_CHECKING:  # pragma: no cover
     from .convert.grid import Grid
+
+
+#: Most time steps (or Chebyshev matrix–vector products) one run may take: every step passes over
+#: every node at least once, so more cannot end in a working day on any mesh; such a count is a typo
+#: or a time far beyond the steady state, not a plan.
+MAX_STEPS = 10_000_000
+
+#: Fewest voxel edges along the longest side of a mesh's bounding box: with fewer, a grid's voxel
+#: centres can all lie on one side of a closed surface (at one edge across a sphere, every centre is
+#: outside it), and no surface is found in the level set.
+MIN_VOXELS_ACROSS = 4
+
+#: Bytes per voxel of the dense volumes a level set may be expanded to (ψ as float64 for NIfTI or
+#: marching cubes, and the sign fill's bytes): convert.pipeline checks the same before allocating.
+DENSE_BYTES_PER_VOXEL = 10
 
 
 def fwhm_to_time(fwhm: float) -> float:
@@ -41,7 +63,72 @@ def fwhm_to_time(fwhm: float) -> float:
     """
     if not _finite(fwhm) or fwhm < 0:
         raise ParameterError("fwhm", f"must be a finite number ≥ 0, got {fwhm}")
-    return fwhm**2 / (16.0 * math.log(2.0))
+    t = float(fwhm) * float(fwhm) / (16.0 * math.log(2.0))  # float products overflow to inf, ** raises
+    if not math.isfinite(t):
+        raise ParameterError("fwhm", f"{fwhm:g} is too large: its time FWHM²/(16 ln 2) is beyond floating point")
+    return t
+
+
+def _count(x: float) -> str:
+    """A count for a message: exact below a million, else three digits ('3.2e+11', '> 1e308')."""
+    if not math.isfinite(x):
+        return "more than 1e308"
+    return f"{int(x)}" if x < 1e6 else f"{x:.3g}"
+
+
+def _power(log10: float) -> str:
+    """10**log10 for a message, also beyond floating point: 2.9 → '~794', 900.9 → '~8e+900'."""
+    exponent = math.floor(log10)
+    if exponent < 6:
+        value = 10**log10
+        return f"~{value:.0f}" if value >= 100 else f"~{value:.3g}"
+    return f"~{10 ** (log10 - exponent):.2g}e+{exponent}"
+
+
+def check_work(timing: TimeSpec, integrator: str, steps: float, nodes: int, *, dt: float | None = None) -> None:
+    """Refuse (ParameterError) a resolved plan that cannot end: more than MAX_STEPS steps.
+
+    Parameters
+    ----------
+    timing : the TimeSpec the plan was resolved from; the error names what set the count
+        (``steps``, ``dt``, ``fwhm`` or ``time``)
+    integrator : "explicit", "semi-implicit" or "chebyshev" (then ``steps`` counts its
+        matrix–vector products)
+    steps : the plan's number of steps (a float: a count estimated from T / dt may overflow int)
+    nodes : the problem's nodes (mesh vertices or band voxels)
+    dt : the plan's step, for the message
+
+    The message gives the estimate of the work: steps × nodes node updates.
+
+    Examples
+    --------
+    >>> check_work(TimeSpec(time=1.0), "explicit", 1e12, 5000, dt=1e-12)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    meshlevel.errors.ParameterError: time 1 needs 1e+12 explicit steps (dt 1e-12) on 5000 nodes, ~5e+15 node ...
+    """
+    steps = float(steps)
+    if steps <= MAX_STEPS:
+        return
+    if timing.steps is not None:
+        name, value = "steps", timing.steps
+    elif timing.dt is not None:
+        name, value = "dt", timing.dt
+    elif timing.fwhm is not None:
+        name, value = "fwhm", timing.fwhm
+    else:
+        name, value = "time", timing.time
+    what = "Chebyshev matrix–vector products" if integrator == "chebyshev" else f"{integrator} steps"
+    step = f" (dt {dt:.3g})" if dt is not None and integrator != "chebyshev" else ""
+    if integrator == "explicit":
+        advice = "use the semi-implicit {integrator} (stable at any step) or a shorter time"
+    elif integrator == "chebyshev":
+        advice = "use a shorter time (heat this long has reached the field's mean)"
+    else:
+        advice = "use fewer, larger steps"
+    raise ParameterError(name, f"{value:g} needs {_count(steps)} {what}{step} on {nodes} nodes, "
+                               f"~{steps * nodes:.2g} node updates: more than the {MAX_STEPS} steps one run may "
+                               f"take; {advice}")
 
 
 def _finite(x) -> bool:
@@ -147,6 +234,13 @@ class TimeSpec:
         if T is not None and self.steps is not None and self.dt is not None \
                 and not math.isclose(self.steps * self.dt, T, rel_tol=1e-9):
             raise ParameterError("steps", f"× {{dt}} = {self.steps * self.dt:g} differs from the time {T:g}")
+        if self.steps is not None and self.steps > MAX_STEPS:
+            raise ParameterError("steps", f"{self.steps} is more than the {MAX_STEPS} steps one run may take (each "
+                                          "step passes over every node): use fewer, larger steps")
+        if self.steps is None and self.dt is not None and T is not None and T / self.dt > MAX_STEPS:
+            raise ParameterError("dt", f"{self.dt:g} divides the time {T:g} into {_count(T / self.dt)} steps, more "
+                                       f"than the {MAX_STEPS} steps one run may take (each step passes over every "
+                                       "node): use a larger {dt}")
 
     @property
     def total_time(self) -> float | None:
@@ -250,13 +344,66 @@ class GridSpec:
         return replace(self, band=float(default))
 
     def grid_for(self, vertices: np.ndarray, faces: np.ndarray) -> Grid:
-        """The grid for a mesh (#V by 3 vertices, #F by 3 faces): ``like``, or one chosen around it."""
+        """The grid for a mesh (#V by 3 vertices, #F by 3 faces): ``like``, or one chosen around it.
+
+        Refuses, before the grid is made: a ``resolution`` that leaves fewer than
+        MIN_VOXELS_ACROSS voxel edges across the mesh's longest side inside the margins, or a
+        ``voxel_size`` above a MIN_VOXELS_ACROSS-th of that side (ParameterError); a grid whose
+        dense volume (DENSE_BYTES_PER_VOXEL a voxel) would exceed ``max_memory`` (DataError, with
+        the estimate; a voxel size of 1e-300 gives ~1e900 voxels).
+        """
         if self.like is not None:
             return self.like
         from .convert.grid import grid_for_mesh
+        from .convert.mesh_check import check_mesh
 
-        return grid_for_mesh(vertices, faces, voxel_size=self.voxel_size, resolution=self.resolution,
-                             margin_voxels=self.margin, band=3.0 if self.band is None else self.band)
+        band = 3.0 if self.band is None else self.band
+        v, f = check_mesh(vertices, faces)
+        self.check_size(v, f, band)
+        return grid_for_mesh(v, f, voxel_size=self.voxel_size, resolution=self.resolution,
+                             margin_voxels=self.margin, band=band)
+
+    def check_size(self, vertices: np.ndarray, faces: np.ndarray, band: float) -> None:
+        """Refuse the grid :meth:`grid_for` would make around a checked mesh (see there)."""
+        from .convert.grid import default_max_memory, format_bytes
+
+        used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
+        if not used.any():
+            return  # no triangles: grid_for_mesh says so
+        box = vertices[used]
+        ext = box.max(axis=0) - box.min(axis=0)
+        longest = float(ext.max())
+        margin = float(math.ceil(band) + 2 if self.margin is None else self.margin)
+        if self.resolution is not None:
+            inner = self.resolution - 1 - 2 * margin
+            if inner < MIN_VOXELS_ACROSS:
+                raise ParameterError("resolution", f"must be at least {_count(2 * margin + 1 + MIN_VOXELS_ACROSS)} "
+                                                   f"with a margin of {_count(margin)} voxels ({MIN_VOXELS_ACROSS} "
+                                                   "voxels across the mesh inside the margins, so that voxel "
+                                                   f"centres lie on both sides of it), got {self.resolution}")
+            h = longest / inner if longest > 0 else 1.0
+        elif self.voxel_size is not None:
+            h = float(self.voxel_size)
+            if longest > 0 and h > longest / MIN_VOXELS_ACROSS:
+                raise ParameterError("voxel_size", f"{h:g} is too large for a mesh of longest side {longest:.4g}: "
+                                                   f"at most {longest / MIN_VOXELS_ACROSS:.4g} "
+                                                   f"({MIN_VOXELS_ACROSS} voxels across it, so that voxel centres "
+                                                   "lie on both sides of it)")
+        else:
+            h = math.inf  # chosen from the mesh (bounded in convert.grid): only the margins count here
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            sides = np.where(ext > 0, ext / h, 0.0) + 1.0 + 2.0 * margin
+        if not np.all(np.isfinite(sides)):
+            raise ParameterError("voxel_size", f"{h:g} is too small for a mesh of longest side {longest:.4g}: "
+                                               "the voxel count is beyond floating point")
+        log_voxels = float(np.log10(sides).sum())  # in logs: ~1e900 voxels is not a float
+        limit = default_max_memory() if self.max_memory is None else self.max_memory
+        if log_voxels + math.log10(DENSE_BYTES_PER_VOXEL) > math.log10(limit):
+            shown = "×".join(_count(x) for x in sides)
+            gib = log_voxels + math.log10(DENSE_BYTES_PER_VOXEL / 2**30)
+            raise DataError(f"the grid {shown} ({_power(log_voxels)} voxels) would need {_power(gib)} GiB (limit "
+                            f"{format_bytes(limit)}): use a larger --voxel-size or a thinner --band, or raise "
+                            "--max-memory")
 
     def describe(self) -> dict:
         """The requested values, for reports."""

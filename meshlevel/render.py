@@ -52,6 +52,10 @@ if TYPE_CHECKING:  # pragma: no cover
 INSTALL_HINT = "rendering needs matplotlib: pip install 'meshlevel[render]'"
 #: Largest picture side in pixels (an RGBA canvas of 8192² is 256 MiB).
 MAX_SIDE = 8192
+#: Frame rates a GIF can hold: its frame delay is a 16-bit count of hundredths of a second (1 … 65535).
+GIF_FPS = (100 / 65535, 100.0)
+#: Bytes per pixel an animation holds per frame while it is encoded (RGBA, and the frame's palette image).
+GIF_BYTES_PER_PIXEL = 5
 AMBIENT = 0.35  # shading = AMBIENT + (1 − AMBIENT)·|n·d|: dark sides stay readable
 ANGLE_CMAP = "twilight"
 SCALAR_CMAP = "viridis"
@@ -402,15 +406,38 @@ def render_png(path: str, panels: Sequence[Panel], **options) -> dict:
     return info
 
 
+def check_fps(fps: float) -> None:
+    """Refuse (ParameterError) a frame rate outside GIF_FPS."""
+    lo, hi = GIF_FPS
+    if not (math.isfinite(fps) and lo <= fps <= hi):
+        raise ParameterError("fps", f"must be between {lo:.4g} and {hi:g} (a GIF's frame delay is a count of "
+                                    f"hundredths of a second, 1 to 65535), got {fps:g}")
+
+
+def check_gif(n_frames: int, size: tuple[int, int], fps: float, max_memory: int | None = None) -> None:
+    """Refuse, before any frame is drawn, an animation a GIF cannot hold or memory cannot: ``fps``
+    outside GIF_FPS (ParameterError), or ``n_frames`` frames of ``size`` (W, H) pixels needing more
+    than ``max_memory`` bytes (default: convert.grid.default_max_memory) while encoded (DataError)."""
+    from .convert.grid import default_max_memory, format_bytes
+
+    check_fps(fps)
+    w, h = _parse_size(size)
+    need = float(n_frames) * w * h * GIF_BYTES_PER_PIXEL
+    limit = default_max_memory() if max_memory is None else int(max_memory)
+    if need > limit:
+        raise DataError(f"{n_frames} frames of {w}x{h} pixels would need {format_bytes(need)} while the GIF is "
+                        f"encoded (limit {format_bytes(limit)}): draw fewer frames or a smaller size")
+
+
 def write_gif(path: str, frames: Sequence[np.ndarray], *, fps: float = 4.0, loop: bool = True) -> None:
     """Write H by W by 4 (or 3) uint8 frames of one size as an animated GIF, atomically.
 
-    Uses Pillow (a dependency of matplotlib) with one adaptive palette per frame.
+    Uses Pillow (a dependency of matplotlib) with one adaptive palette per frame; ``fps`` within
+    GIF_FPS.
     """
     if not frames:
         raise UsageError("an animation needs at least one frame")
-    if not (math.isfinite(fps) and fps > 0):
-        raise ParameterError("fps", f"must be > 0, got {fps}")
+    check_fps(fps)
     shapes = {f.shape[:2] for f in frames}
     if len(shapes) > 1:
         raise DataError(f"the frames differ in size: {sorted(shapes)}")

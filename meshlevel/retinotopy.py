@@ -26,7 +26,9 @@ Known bugs
     * A face whose corners' phases spread over more than half a turn is
       unwrapped the short way on each edge, which need not be consistent
       round the face (noise that large has no meaningful gradient anyway).
-    * Degenerate (zero-area) faces contribute nothing to their vertices.
+    * Degenerate (zero-area) faces contribute nothing to their vertices; a vertex with no other
+      face gets a zero gradient. A mesh without triangles (a point cloud) or with no triangle of
+      positive area has no gradient at all and is refused (DataError).
 """
 
 from __future__ import annotations
@@ -54,6 +56,21 @@ def _check_mesh_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarra
     if not np.all(np.isfinite(u)):
         raise DataError(f"{name} has NaN or inf values at {int(np.count_nonzero(~np.isfinite(u)))} vertices")
     return u
+
+
+def check_gradient_mesh(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The faces' areas (#F,) after refusing (DataError) a mesh on which no gradient is defined: no
+    triangles (a point cloud), or none of positive area."""
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        raise DataError(f"the mesh has {len(V)} vertices and no triangles (a point cloud): a gradient along the "
+                        "surface needs its triangles")
+    with np.errstate(invalid="ignore", over="ignore"):
+        areas = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    if not np.any(np.isfinite(areas) & (areas > 0)):
+        raise DataError(f"all {len(F)} triangles of the mesh are degenerate (zero area): the gradient is undefined")
+    return areas
 
 
 def _vertex_face_weights(faces: np.ndarray, areas: np.ndarray, n: int) -> sp.csr_matrix:
@@ -113,7 +130,9 @@ def vertex_gradient(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray,
     if units not in ANGLE_UNITS:
         raise ParameterError("units", f"must be one of {', '.join(ANGLE_UNITS)}, got {units!r}")
     u = _check_mesh_field(V, F, values, "values")
-    G, areas = local_gradients(V, F)  # G[f, :, i] = ∇λ_i
+    check_gradient_mesh(V, F)
+    with np.errstate(invalid="ignore", divide="ignore"):  # degenerate faces: masked out below
+        G, areas = local_gradients(V, F)  # G[f, :, i] = ∇λ_i
     uf = u[F]
     if angle:
         uf = uf[:, :1] + wrap(uf - uf[:, :1], units)
@@ -187,6 +206,7 @@ def visual_field_sign_maps(surface: Surface, polar_angle: str, eccentricity: str
         if name not in surface.fields:
             raise UsageError(f"no field '{name}' in the input (fields: {', '.join(surface.fields) or 'none'})")
     V, F = surface.vertices, surface.faces
+    check_gradient_mesh(V, F)  # before any smoothing: the gradients at the end need triangles
     report: dict = {"smoothing": None if flow is None else smoothing}
     if flow is not None and smoothing == "phases":
         s, rep = smooth_angles(surface, [polar_angle], flow, timing, units=units, others=[eccentricity], **options)

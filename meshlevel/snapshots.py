@@ -2,6 +2,8 @@
 
 smooth_snapshots(surface, fields, flow, timing, every, on_frame, ...) -> (Surface, report)
 frame_writer(directory, extension, digits) -> on_frame callback writing numbered files
+frame_paths(directory, timing, every, extension) -> the frames' paths (their number checked first)
+declare_frames(plan, label, paths) -> the frames declared as outputs of an OutputPlan, checked in linear time
 
 The flow runs in chunks of ``every`` steps of one fixed dt, each chunk a
 call of :func:`meshlevel.smooth.smooth_surface` starting from the
@@ -53,6 +55,58 @@ def fixed_steps(timing: TimeSpec) -> tuple[int, float]:
     raise ParameterError("steps", "or dt is needed for snapshots: frames are taken every K steps of one dt")
 
 
+def frame_count(timing: TimeSpec, every: int) -> int:
+    """The number of frames of a run (frame 0 and one every ``every`` steps), refused (ParameterError)
+    beyond MAX_FRAMES or for an ``every`` that is not an integer ≥ 1."""
+    if isinstance(every, bool) or int(every) != every or every < 1:
+        raise ParameterError("every", f"must be an integer ≥ 1, got {every}")
+    n, _ = fixed_steps(timing)
+    n_frames = 1 + math.ceil(n / int(every))
+    if n_frames > MAX_FRAMES:
+        raise ParameterError("every", f"gives {n_frames} frames (at most {MAX_FRAMES}): take frames less often")
+    return n_frames
+
+
+def frame_paths(directory: str, timing: TimeSpec, every: int, extension: str, digits: int = 4) -> list[str]:
+    """``directory/frame_0000<extension>`` … for every frame of the run (:func:`frame_count`)."""
+    return [os.path.join(directory, f"frame_{i:0{digits}d}{extension}") for i in range(frame_count(timing, every))]
+
+
+def declare_frames(plan, label: str, paths: Sequence[str]) -> None:
+    """Declare ``paths`` as outputs of ``plan`` (a meshlevel.io.OutputPlan whose other paths are
+    declared and checked), refusing (UsageError) a frame that is one of its inputs or outputs.
+
+    The same rule as OutputPlan.check — one resolved path (symlinks, ``..``) or, for files that
+    exist, one inode (hard links) — looked up in a table, so thousands of frames cost linear time
+    (the plan's pairwise check would cost their square). Frames are distinct names in one folder:
+    two frames sharing an inode are two directory entries, each replaced by its own file.
+    """
+    from .io.atomic import check_output_path
+
+    def identities(path: str) -> list[tuple]:
+        ids: list[tuple] = [("path", os.path.realpath(path))]
+        try:
+            st = os.stat(path)
+            ids.append(("inode", st.st_dev, st.st_ino))
+        except OSError:
+            pass
+        return ids
+
+    taken: dict[tuple, tuple[str, str, bool]] = {}
+    for kind, pairs in ((True, plan.reads), (False, plan.writes)):
+        for lbl, p in pairs:
+            for key in identities(p):
+                taken.setdefault(key, (lbl, p, kind))
+    for path in paths:
+        check_output_path(path)
+        for key in identities(path):
+            if key in taken:
+                lbl, p, is_input = taken[key]
+                tail = "inputs are never modified" if is_input else "each output needs its own path"
+                raise UsageError(f"{label} {path} is the {lbl} {p}: {tail}")
+        plan.write(label, path)
+
+
 def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing: TimeSpec, every: int,
                      on_frame: Callable[[int, float, Surface], None], *, angles: Sequence[str] = (),
                      units: str = "radians", **options) -> tuple[Surface, dict]:
@@ -74,7 +128,9 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
     Returns
     -------
     out : Surface at the final time
-    report : {"frames", "steps", "dt", "every", "chunks": [the smoother's reports]}
+    report : smooth_surface's report of the whole run (:func:`merged_report`: each field's
+        integrator with the steps and time of all chunks, the warnings of all chunks said
+        once), with "frames", "steps", "dt" and "every"
 
     Examples
     --------
@@ -87,13 +143,9 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
     >>> times
     [0.0, 0.02, 0.04, 0.05]
     """
-    if isinstance(every, bool) or int(every) != every or every < 1:
-        raise ParameterError("every", f"must be an integer ≥ 1, got {every}")
+    n_frames = frame_count(timing, every)
     every = int(every)
     n, dt = fixed_steps(timing)
-    n_frames = 1 + math.ceil(n / every)
-    if n_frames > MAX_FRAMES:
-        raise ParameterError("every", f"gives {n_frames} frames (at most {MAX_FRAMES}): take frames less often")
     names = list(fields) or list(surface.fields)
     angles = list(angles)
     for a in angles:
@@ -124,7 +176,51 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
         reports.append(rep)
         done += k
         on_frame(len(reports), done * dt, shown(work))
-    return shown(work), {"frames": len(reports) + 1, "steps": n, "dt": dt, "every": every, "chunks": reports}
+    if not reports:  # no steps: one frame, and the report of a run of zero steps
+        work, rep = smooth_surface(work, names, flow, replace(timing, time=None, fwhm=None, steps=0, dt=None),
+                                   **options)
+        reports.append(rep)
+    out = shown(work)
+    report = merged_report(reports, surface, out, timing)
+    report.update(frames=n_frames, steps=n, dt=dt, every=every)
+    return out, report
+
+
+def merged_report(reports: Sequence[dict], before: Surface, after: Surface, timing: TimeSpec) -> dict:
+    """One report of :func:`meshlevel.smooth.smooth_surface`'s shape for a run made of chunks.
+
+    ``reports`` are the chunks' reports in order; ``before`` and ``after`` carry the fields at
+    the start and the end (angles as angles) and ``timing`` is what the caller asked for. Each
+    field's integrator entry is the last chunk's with the steps, time, seconds and CG
+    iterations of all chunks; warnings are each chunk's, each said once.
+    """
+    from .smooth import field_stats
+
+    last = reports[-1]
+    report = dict(last)
+    report.update(timing=timing.describe(), time_requested=timing.requested_time, fwhm_requested=timing.fwhm,
+                  mesh=reports[0]["mesh"],
+                  warnings=list(dict.fromkeys(w for r in reports for w in r["warnings"])),
+                  timings={k: sum(r["timings"][k] for r in reports) for k in last["timings"]})
+    fields = {}
+    for name, entry in last["fields"].items():
+        fields[name] = dict(entry, before=field_stats(before.fields[name]), after=field_stats(after.fields[name]),
+                            integrator=merged_integrator([r["fields"][name]["integrator"] for r in reports]),
+                            seconds=sum(r["fields"][name]["seconds"] for r in reports))
+    report["fields"] = fields
+    return report
+
+
+def merged_integrator(infos: Sequence[dict]) -> dict:
+    """The integrator entries of one field's chunks as one: the last one's, with the chunks' sums."""
+    last = infos[-1]
+    if "integrator" not in last:  # colour by brightness and chromaticity: one entry per part
+        return {k: merged_integrator([i[k] for i in infos]) for k in last}
+    out = dict(last)
+    for key in ("steps", "time", "seconds", "cg_iterations"):
+        if key in last:
+            out[key] = sum(i[key] for i in infos)
+    return out
 
 
 def frame_writer(directory: str, extension: str = ".ply", digits: int = 4,

@@ -43,7 +43,7 @@ import os
 
 import numpy as np
 
-from ..errors import DataError, MeshlevelError, UsageError
+from ..errors import DataError, MeshlevelError, UsageError, from_os_error
 from ..surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
@@ -253,13 +253,14 @@ def write_surface(surface: Surface, path: str) -> None:
 
 @contextlib.contextmanager
 def _write_errors(path: str):
-    """Writers' exceptions as user-facing errors: bad values are data errors, file system ones usage errors."""
+    """Writers' exceptions as user-facing errors: bad values are data errors, the file system's
+    refusals (no space, read-only, permission) environment errors about ``path``."""
     try:
         yield
     except ValueError as err:
         raise DataError(f"cannot write {path}: {one_line(err)}") from err
     except OSError as err:
-        raise UsageError(f"cannot write {path}: {err.strerror or one_line(err)}") from err
+        raise from_os_error(err, path) from err
 
 
 def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:

@@ -22,7 +22,7 @@ import stat
 import tempfile
 from collections.abc import Iterator
 
-from ..errors import UsageError
+from ..errors import WRITE_ERRNOS, EnvironmentalError, UsageError, from_os_error
 
 
 def check_output_path(path: str) -> str:
@@ -64,23 +64,37 @@ def atomic_output(path: str) -> Iterator[str]:
     Raises
     ------
     UsageError
-        If the output folder does not exist or cannot be written to.
+        If the output folder does not exist.
+    EnvironmentalError
+        If the file system refuses (no space, read-only, permission): an OSError of the block
+        or of the rename, naming ``path`` rather than the temporary.
     """
     folder = check_output_path(path)
     base = os.path.basename(os.fspath(path))
     try:
         fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="." + base, dir=folder)
-    except PermissionError:
-        raise UsageError(f"cannot write to output folder '{folder}': permission denied") from None
+    except OSError as err:
+        raise from_os_error(err, os.fspath(path)) from None
     os.close(fd)
     try:
         yield tmp
         os.chmod(tmp, _final_mode(path))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(err, (OSError, EnvironmentalError)) and _names_temporary(err, tmp):
+            raise from_os_error(err, os.fspath(path)) from None
         raise
+
+
+def _names_temporary(err: BaseException, tmp: str) -> bool:
+    """Whether an OSError (or EnvironmentalError) of a writer is about its temporary ``tmp``: it
+    names it, or names no file and is a refused write (no space, read-only, quota)."""
+    name = err.path if isinstance(err, EnvironmentalError) else err.filename
+    if name is None:
+        return err.errno in WRITE_ERRNOS
+    return os.fsdecode(name) == tmp
 
 
 def same_file(a: str, b: str) -> bool:
@@ -147,6 +161,7 @@ class OutputPlan:
         self._dirs: list[str] = []
         self._threads: list = []
         self._siblings: dict[str, list[str]] = {}
+        self._latest: str | None = None  # the output whose temporary was asked for last
 
     def read(self, label: str, path: str | None) -> str | None:
         """Declare an input (``label`` names it in messages, e.g. ``"--field-file"``); None is ignored."""
@@ -195,11 +210,32 @@ class OutputPlan:
             folder = check_output_path(path)
             try:
                 d = tempfile.mkdtemp(prefix=".tmp-", dir=folder)
-            except PermissionError:
-                raise UsageError(f"cannot write to output folder '{folder}': permission denied") from None
+            except OSError as err:
+                raise from_os_error(err, path) from None
             self._dirs.append(d)
             self._temps[path] = os.path.join(d, os.path.basename(path))
+        self._latest = path
         return self._temps[path]
+
+    def shown(self, err: BaseException) -> BaseException:
+        """An OSError or EnvironmentalError raised while writing the temporaries, as an
+        EnvironmentalError naming the output the user gave instead of its temporary (a file in
+        a temporary folder is its output, or the sibling of that name). A refused write that
+        names no file (no space on ``write()``) is the latest output whose temporary was asked
+        for. Other exceptions are returned as they are."""
+        if not isinstance(err, (OSError, EnvironmentalError)):
+            return err
+        env = from_os_error(err)
+        if env.path is None:
+            return env.about(self._latest) if env.errno in WRITE_ERRNOS and self._latest else env
+        name = os.path.abspath(env.path)
+        for path, tmp in self._temps.items():
+            folder = os.path.dirname(tmp)
+            if name == folder or name.startswith(folder + os.sep):
+                inside = os.path.relpath(name, folder).split(os.sep)[0]
+                sibling = [s for s in self._siblings.get(path, []) if os.path.basename(s) == inside]
+                return env.about(sibling[0] if sibling else path)
+        return env
 
     def wait_for(self, thread) -> None:
         """Join ``thread`` (a writer of a temporary) before any clean-up or commit."""
@@ -226,13 +262,16 @@ class OutputPlan:
         try:
             yield self
             self._join()
-        except BaseException:
+        except BaseException as err:
             old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
             try:
                 self._join()
+                shown = self.shown(err)  # before the clean-up forgets which temporary is whose
                 self._discard()
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            if shown is not err:
+                raise shown from None
             raise
         moves = [(t, p) for p, t in self._temps.items()]
         for p, sib in self._siblings.items():
@@ -247,8 +286,13 @@ class OutputPlan:
         old = signal.pthread_sigmask(signal.SIG_BLOCK, stop)
         try:
             for tmp, path in moves:
-                os.chmod(tmp, _final_mode(path))
-                os.replace(tmp, path)
+                try:
+                    os.chmod(tmp, _final_mode(path))
+                    os.replace(tmp, path)
+                except OSError as err:  # the file system changed under the command (read-only, removed)
+                    shown = from_os_error(err, path)
+                    self._discard()
+                    raise shown from None
             self.committed = True
             self._discard()
             if self.late_signals == "discard":
