@@ -77,7 +77,7 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
     plan = command_plan([input], field_files, {"--like": like, "--onto": onto},
                         {"OUTPUT": output, "--report": report_path})
     rep: dict = {"command": "convert", "versions": versions() if report_path else None}
-    with plan.commit_on_success():
+    with talk.held(), plan.commit_on_success():  # the summary and the transfer error once OUTPUT is written
         if is_volume_path(input):
             if is_volume_path(output):
                 raise UsageError("both INPUT and OUTPUT are volumes: convert goes mesh ⇄ level set")

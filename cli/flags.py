@@ -241,12 +241,13 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
 def build_grid(voxel_size, resolution, band, engine, sign, max_memory, like=None, margin=None):
     """The GridSpec of the grid flags (``max_memory`` as typed: '16G')."""
     from meshlevel.convert.grid import parse_memory_size
-    from meshlevel.errors import ParameterError
+    from meshlevel.errors import ParameterError, UsageError
     from meshlevel.options import GridSpec
 
     try:
         limit = parse_memory_size(max_memory) if max_memory is not None else None
-    except OverflowError:  # '1e999': a float infinity has no integer of bytes
-        raise ParameterError("max_memory", f"must be a finite size, got {max_memory!r}") from None
+    except (UsageError, OverflowError):  # OverflowError: '1e999', a float infinity has no integer of bytes
+        raise ParameterError("max_memory", f"must be a finite memory size > 0 such as 500M, 8G or 16GiB, got "
+                                           f"{max_memory!r}") from None
     return GridSpec(voxel_size=voxel_size, resolution=resolution, like=like, margin=margin, band=band, engine=engine,
                     sign=sign, max_memory=limit)

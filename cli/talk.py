@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import click
 
@@ -19,12 +20,30 @@ class Talk:
         self.quiet = quiet
         self.tty = sys.stderr.isatty()
         self._shown = False
+        self._held: list[str] | None = None
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Hold the messages of the block: said when it ends, dropped when it raises (a failed
+        command's summary of a result it did not write would only hide its error line)."""
+        outer, self._held = self._held, []
+        try:
+            yield
+        except BaseException:
+            self._held = outer
+            raise
+        held, self._held = self._held, outer
+        for msg in held:
+            self.always(msg)
 
     def say(self, msg: str) -> None:
         if not self.quiet:
             self.always(msg)
 
     def always(self, msg: str) -> None:
+        if self._held is not None:
+            self._held.append(msg)
+            return
         self._end()
         click.echo(msg, err=True)
 

@@ -105,8 +105,9 @@ WRITE_ERRNOS = frozenset(getattr(_errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG
 
 def from_os_error(err: OSError, path: str | None = None, action: str | None = None) -> EnvironmentalError:
     """An OSError as an :class:`EnvironmentalError`: its reason, about ``path`` (default: the file
-    the error names). ``action`` defaults to "write" for the errors of a refused write (no space,
-    read-only, quota, file size) and to "access" otherwise.
+    the error names). ``action`` defaults to "connect" for a connection refused, reset or timed
+    out, "write" for the errors of a refused write (no space, read-only, quota, file size) and
+    "access" otherwise.
 
     Examples
     --------
@@ -119,7 +120,13 @@ def from_os_error(err: OSError, path: str | None = None, action: str | None = No
     name = path if path is not None else (os.fsdecode(err.filename) if err.filename is not None else None)
     reason = err.strerror or (" ".join(str(err).split()) or type(err).__name__)
     if action is None:
-        action = "write" if err.errno in WRITE_ERRNOS else "access"
+        if isinstance(err, (ConnectionError, TimeoutError)) or "Comm" in type(err).__name__ \
+                or (err.errno is None and "connect" in str(err).lower()):
+            # a scheduler or a worker out of reach: distributed's CommClosedError, and the plain
+            # OSError "Timed out trying to connect to tcp://… after 30 s" of its connect()
+            action = "connect"
+        else:
+            action = "write" if err.errno in WRITE_ERRNOS else "access"
     out = EnvironmentalError(reason, name, errno=err.errno, action=action)
     out.__cause__ = err
     return out
