@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from meshlevel.errors import ParameterError
 from meshlevel.io import write_surface
-from meshlevel.options import MAX_STEPS, TimeSpec, check_work
+from meshlevel.options import TimeSpec
 from meshlevel.shapes import icosphere, torus
 from meshlevel.surface import Surface
 from meshlevel_cli.main import main
@@ -106,7 +106,7 @@ EXTREMES = [
     (["vfs", "{d}/s.ply", "{o}/o.npy", "--polar-angle", "pa", "--eccentricity", "ecc", "--time", "0.01",
       "--kappa", "1e300"], 2, ["--kappa"]),
     (["smooth", "{d}/s.ply", "{o}/o.ply", "--field", "u", "--steps", "1000000000", "--dt", "1e-9"], 2,
-     ["--steps 1000000000", str(MAX_STEPS)]),
+     ["--steps 1000000000", "10000000 steps"]),
     (["smooth", "{d}/s.ply", "{o}/o.ply", "--field", "u", "--time", "1", "--dt", "1e-12"], 2,
      ["--dt 1e-12", "1e+12 steps"]),
     (["smooth", "{d}/s.ply", "{o}/o.ply", "--field", "u", "--time", "1e300", "--dt", "1e-300"], 2, ["--dt"]),
@@ -130,6 +130,7 @@ def test_an_explicit_run_too_long_to_end_is_refused_with_its_work():
     from meshlevel.explicit.discretization import mesh_discretization
     from meshlevel.flows import Flow
     from meshlevel.integrate import Problem, resolve_plan
+    from meshlevel.options import MAX_STEPS, check_work
 
     V, F = icosphere(2)
     timing = TimeSpec(time=1e300, integrator="explicit")

@@ -17,7 +17,6 @@ from meshlevel.io import read_field, read_surface, write_surface
 from meshlevel.options import TimeSpec
 from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.snapshots import declare_frames, frame_paths
 from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
@@ -100,6 +99,7 @@ def test_the_frames_check_is_linear_in_their_number(sphere, tmp_path, monkeypatc
 def test_frame_paths_are_refused_before_they_are_listed(tmp_path):
     from meshlevel.errors import ParameterError, UsageError
     from meshlevel.io import OutputPlan
+    from meshlevel.snapshots import declare_frames, frame_paths
 
     with pytest.raises(ParameterError, match=r"^every gives 10000001 frames \(at most 10000\)"):
         frame_paths(str(tmp_path), TimeSpec(steps=10_000_000, dt=1e-9), 1, ".ply")
