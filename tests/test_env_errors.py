@@ -174,6 +174,24 @@ def test_refused_writes_are_one_line_naming_the_output_and_leave_nothing(case, t
     assert {p: digest(p) for p in inputs.rglob("*") if p.is_file()} == before
 
 
+@pytest.mark.parametrize("code", [errno.EACCES, errno.ENOENT, errno.EDQUOT, errno.EIO], ids=errno.errorcode.get)
+def test_every_kind_of_refusal_is_one_line_naming_the_output(code, inputs, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    real = os.mkdir
+
+    def refused(path, *a, **k):  # the temporary folder beside OUTPUT cannot be made
+        if os.fspath(path).startswith(str(out)):
+            raise OSError(code, os.strerror(code), os.fspath(path))
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(os, "mkdir", refused)
+    r = run("convert", inputs / "s.ply", out / "o.npz", "--field", "u", "--resolution", 24, "-q")
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
+    assert r.stderr.splitlines() == [f"meshlevel: error: cannot write {out / 'o.npz'}: {os.strerror(code)}"]
+    assert r.exception.error["class"] == "environment" and os.listdir(out) == []
+
+
 def test_a_refused_batch_is_one_line(inputs, broken, monkeypatch):
     with broken.refusing(monkeypatch):
         r = run("batch", "smooth", f"{inputs}/batch/*.ply", "-d", broken.out, "--fwhm", "0.1", "-j", "1", "-q")

@@ -61,18 +61,21 @@ def one_line(r, code):
 BASE = {
     "smooth": ["{d}/s.ply", "{o}/o.ply", "--field", "u", "--time", "0.01"],
     "convert": ["{d}/s.ply", "{o}/o.npz", "--field", "u"],
+    "convert back": ["{d}/s.npz", "{o}/o.ply"],
     "noise": ["{d}/s.ply", "{o}/o.ply", "--field", "u", "--sigma", "0.1"],
     "render": ["{d}/s.ply", "{d}/s.ply", "{o}/o.gif", "--field", "u", "--size", "64x48"],
     "vfs": ["{d}/s.ply", "{o}/o.npy", "--polar-angle", "pa", "--eccentricity", "ecc", "--time", "0.01"],
 }
-FLOAT_OPTIONS = [(name, max(p.opts, key=len)) for name in BASE for p in main.commands[name].params
+#: Mesh → level set reads the grid options, level set → mesh --level.
+FLOAT_OPTIONS = [(name, max(p.opts, key=len)) for name in BASE for p in main.commands[name.split()[0]].params
                  if isinstance(p, click.Option) and (isinstance(p.type, click.types.FloatParamType)
-                                                     or p.name == "max_memory")]
+                                                     or p.name == "max_memory")
+                 and (p.name == "level") == (name == "convert back")]
 
 
 def test_every_float_option_is_covered():
     assert len(FLOAT_OPTIONS) >= 20
-    assert {("smooth", "--until-std"), ("convert", "--level"), ("render", "--fps"), ("smooth", "--max-memory"),
+    assert {("smooth", "--until-std"), ("convert back", "--level"), ("render", "--fps"), ("smooth", "--max-memory"),
             ("vfs", "--kappa")} <= set(FLOAT_OPTIONS)
 
 
@@ -82,7 +85,7 @@ def test_non_finite_values_of_every_float_option_are_refused_naming_the_flag(com
     if flag in ("--time", "--fwhm") and "--time" in args:
         del args[args.index("--time"):args.index("--time") + 2]
     for value in ("nan", "inf", "-inf"):
-        message = one_line(run(command, *args, flag, value), 2)
+        message = one_line(run(command.split()[0], *args, flag, value), 2)
         assert message.startswith(flag + " ") or f"{flag} " in message, message
     assert list(tmp_path.iterdir()) == []
 

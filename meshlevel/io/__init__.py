@@ -260,7 +260,7 @@ def _write_errors(path: str):
     except ValueError as err:
         raise DataError(f"cannot write {path}: {one_line(err)}") from err
     except OSError as err:
-        raise from_os_error(err, path) from err
+        raise from_os_error(err, path, "write") from err
 
 
 def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:

@@ -74,7 +74,7 @@ def atomic_output(path: str) -> Iterator[str]:
     try:
         fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="." + base, dir=folder)
     except OSError as err:
-        raise from_os_error(err, os.fspath(path)) from None
+        raise from_os_error(err, os.fspath(path), "write") from None
     os.close(fd)
     try:
         yield tmp
@@ -84,8 +84,14 @@ def atomic_output(path: str) -> Iterator[str]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         if isinstance(err, (OSError, EnvironmentalError)) and _names_temporary(err, tmp):
-            raise from_os_error(err, os.fspath(path)) from None
+            raise _writing(err, os.fspath(path)) from None
         raise
+
+
+def _writing(err: BaseException, path: str) -> EnvironmentalError:
+    """An OSError (or EnvironmentalError) met while writing the output ``path``, about ``path``."""
+    env = from_os_error(err)
+    return EnvironmentalError(env.reason, path, errno=env.errno, action="write")
 
 
 def _names_temporary(err: BaseException, tmp: str) -> bool:
@@ -211,7 +217,7 @@ class OutputPlan:
             try:
                 d = tempfile.mkdtemp(prefix=".tmp-", dir=folder)
             except OSError as err:
-                raise from_os_error(err, path) from None
+                raise from_os_error(err, path, "write") from None
             self._dirs.append(d)
             self._temps[path] = os.path.join(d, os.path.basename(path))
         self._latest = path
@@ -227,14 +233,14 @@ class OutputPlan:
             return err
         env = from_os_error(err)
         if env.path is None:
-            return env.about(self._latest) if env.errno in WRITE_ERRNOS and self._latest else env
+            return _writing(env, self._latest) if env.errno in WRITE_ERRNOS and self._latest else env
         name = os.path.abspath(env.path)
         for path, tmp in self._temps.items():
             folder = os.path.dirname(tmp)
             if name == folder or name.startswith(folder + os.sep):
                 inside = os.path.relpath(name, folder).split(os.sep)[0]
                 sibling = [s for s in self._siblings.get(path, []) if os.path.basename(s) == inside]
-                return env.about(sibling[0] if sibling else path)
+                return _writing(env, sibling[0] if sibling else path)
         return env
 
     def wait_for(self, thread) -> None:
@@ -290,7 +296,7 @@ class OutputPlan:
                     os.chmod(tmp, _final_mode(path))
                     os.replace(tmp, path)
                 except OSError as err:  # the file system changed under the command (read-only, removed)
-                    shown = from_os_error(err, path)
+                    shown = from_os_error(err, path, "write")
                     self._discard()
                     raise shown from None
             self.committed = True
