@@ -5,13 +5,14 @@ used, so that ``meshlevel --help`` and short runs import only what they use.
 
 Names: smooth_data (meshlevel.api: arrays in, array out), Surface,
 LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
-DataError, ParameterError.
+DataError, EnvironmentalError, ParameterError.
 """
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DataError",
+    "EnvironmentalError",
     "GridSpec",
     "LevelSet",
     "MeshlevelError",
@@ -25,7 +26,7 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name in ("DataError", "MeshlevelError", "ParameterError", "UsageError"):
+    if name in ("DataError", "EnvironmentalError", "MeshlevelError", "ParameterError", "UsageError"):
         from . import errors
 
         return getattr(errors, name)

@@ -123,7 +123,7 @@ def from_os_error(err: OSError, path: str | None = None, action: str | None = No
         if isinstance(err, (ConnectionError, TimeoutError)) or "Comm" in type(err).__name__ \
                 or (err.errno is None and "connect" in str(err).lower()):
             # a scheduler or a worker out of reach: distributed's CommClosedError, and the plain
-            # OSError "Timed out trying to connect to tcp://… after 30 s" of its connect()
+            # OSError "Timed out trying to connect to tcp://…" of its connect()
             action = "connect"
         else:
             action = "write" if err.errno in WRITE_ERRNOS else "access"
