@@ -29,6 +29,8 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
+import numpy as np
+
 from .angles import from_unit_vectors, to_unit_vectors
 from .errors import ParameterError, UsageError
 from .flows import Flow
@@ -167,6 +169,7 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
                 out.kinds[a] = surface.kinds[a]
         return out
 
+    start = work
     on_frame(0, 0.0, shown(work))
     reports, done = [], 0
     while done < n:
@@ -180,17 +183,21 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
         work, rep = smooth_surface(work, names, flow, replace(timing, time=None, fwhm=None, steps=0, dt=None),
                                    **options)
         reports.append(rep)
-    out = shown(work)
-    report = merged_report(reports, surface, out, timing)
+    # the fields as smoothed (angles as unit vectors), so that the report is smooth_angles' for one run
+    report = merged_report(reports, start, work, timing)
+    if angles:
+        r = {a: np.hypot(work.fields[a][:, 0], work.fields[a][:, 1]) for a in angles}
+        report["angles"] = {a: {"units": units, "resultant_min": float(r[a].min()),
+                                "resultant_mean": float(r[a].mean())} for a in angles}
     report.update(frames=n_frames, steps=n, dt=dt, every=every)
-    return out, report
+    return shown(work), report
 
 
 def merged_report(reports: Sequence[dict], before: Surface, after: Surface, timing: TimeSpec) -> dict:
     """One report of :func:`meshlevel.smooth.smooth_surface`'s shape for a run made of chunks.
 
-    ``reports`` are the chunks' reports in order; ``before`` and ``after`` carry the fields at
-    the start and the end (angles as angles) and ``timing`` is what the caller asked for. Each
+    ``reports`` are the chunks' reports in order; ``before`` and ``after`` carry the smoothed
+    fields at the start and the end and ``timing`` is what the caller asked for. Each
     field's integrator entry is the last chunk's with the steps, time, seconds and CG
     iterations of all chunks; warnings are each chunk's, each said once.
     """

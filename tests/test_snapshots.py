@@ -111,3 +111,24 @@ def test_frame_paths_are_refused_before_they_are_listed(tmp_path):
     plan.write("OUTPUT", str(tmp_path / "frame_0002.npy"))
     with pytest.raises(UsageError, match="frame_0002.npy is the OUTPUT"):
         declare_frames(plan, "frame", paths)
+
+
+def test_angle_frames_are_angles_and_the_report_is_one_runs(tmp_path):
+    from meshlevel.angles import smooth_angles, wrap
+
+    V, F = icosphere(2)
+    s = Surface(V, F, {"phase": np.arctan2(V[:, 1], V[:, 0] + 0.3)})
+    write_surface(s, str(tmp_path / "s.ply"))
+    (tmp_path / "frames").mkdir()
+    r = run("smooth", tmp_path / "s.ply", tmp_path / "out.ply", "--angle", "phase", "--steps", 4, "--dt", 0.002,
+            "--integrator", "explicit", "--snapshot-every", 2, "--snapshot-dir", tmp_path / "frames",
+            "--report", tmp_path / "rep.json", "-q")
+    assert r.exit_code == 0, r.output
+    one, rep_one = smooth_angles(s, ["phase"], Flow("heat"), TimeSpec(steps=4, dt=0.002, integrator="explicit"))
+    last = read_surface(str(tmp_path / "frames" / "frame_0002.ply")).fields["phase"]
+    assert np.abs(wrap(last - one.fields["phase"], "radians")).max() < 1e-5
+    rep = json.load(open(tmp_path / "rep.json"))
+    for key in ("before", "after"):
+        assert rep["fields"]["phase"][key]["std"] == pytest.approx(rep_one["fields"]["phase"][key]["std"], rel=1e-9)
+    assert rep["angles"]["phase"]["resultant_mean"] == pytest.approx(rep_one["angles"]["phase"]["resultant_mean"],
+                                                                     rel=1e-9)
