@@ -28,7 +28,7 @@ meshlevel.convert.grid.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -343,7 +343,6 @@ class GridSpec:
         """This spec with ``band`` set to ``default`` when it was left to the caller."""
         if self.band is not None:
             return self
-        from dataclasses import replace
 
         return replace(self, band=float(default))
 
@@ -358,14 +357,27 @@ class GridSpec:
         """
         if self.like is not None:
             return self.like
-        from .convert.grid import grid_for_mesh
+        from .convert.grid import AUTO_THIN, THIN_VOXELS, grid_for_mesh, thin_voxel_size
         from .convert.mesh_check import check_mesh
 
         band = 3.0 if self.band is None else self.band
         v, f = check_mesh(vertices, faces)
-        self.check_size(v, f, band)
-        return grid_for_mesh(v, f, voxel_size=self.voxel_size, resolution=self.resolution,
+        spec = self
+        if self.voxel_size == AUTO_THIN:  # measured once: the size check and the grid use the same h
+            h, why = thin_voxel_size(v, f)
+            spec = replace(self, voxel_size=h)
+        try:
+            spec.check_size(v, f, band)
+        except DataError as err:
+            if spec is self:
+                raise
+            raise DataError(f"--voxel-size auto-thin (voxel {h:.4g}, {THIN_VOXELS:g} across the thinnest part): "
+                            f"{err}") from None
+        grid = grid_for_mesh(v, f, voxel_size=spec.voxel_size, resolution=self.resolution,
                              margin_voxels=self.margin, band=band)
+        if spec is not self:
+            grid = replace(grid, description=grid.description.replace(f"voxel size {h:.4g} given", why))
+        return grid
 
     def check_size(self, vertices: np.ndarray, faces: np.ndarray, band: float) -> None:
         """Refuse the grid :meth:`grid_for` would make around a checked mesh (see there)."""

@@ -316,8 +316,9 @@ def test_thin_plate_vanishes_on_a_coarse_grid_and_auto_thin_keeps_it(tmp_path):
     r = run("convert", mesh, out, "--voxel-size", "auto-thin", "--max-memory", "1M")
     assert r.exit_code == 1 and not out.exists()
     assert r.stderr.strip().splitlines() == [r.stderr.strip()]
-    assert re.search(r"--voxel-size auto-thin: the grid \d+×\d+×\d+ \(voxel 0\.1, 3 across the thinnest part\) "
-                     r"would need [\d.]+ MiB \(limit 1\.0 MiB\)", r.stderr) and "--max-memory" in r.stderr
+    assert re.search(r"--voxel-size auto-thin \(voxel 0\.1, 3 across the thinnest part\): the grid \d+×\d+×\d+ "
+                     r"\(~\d+ voxels\) would need ~[\d.]+ GiB \(limit 1\.0 MiB\)", r.stderr)
+    assert "--max-memory" in r.stderr
     r = run("convert", mesh, out, "--voxel-size", "thin")
     assert r.exit_code == 2 and "auto-thin" in r.output
 

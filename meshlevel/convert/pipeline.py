@@ -128,7 +128,7 @@ def mesh_to_levelset(
     # per voxel, before any allocation: nothing of the box is allocated here (the band is checked by the
     # distance engines), but a dense ψ expanded later (NIfTI, marching cubes of a dense level set) takes
     # 8 B, and the sign fill 2 B more
-    _check_grid_memory(grid, spec, max_memory)
+    check_memory(grid, 10, max_memory)
     tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
     diag = mesh_report(surface.vertices, faces, quality=False, tables=tables)  # the sign choice
     # Embree answers ray queries only: with it, closest points come from the compiled AABB tree
@@ -195,19 +195,6 @@ def mesh_to_levelset(
 #: The keys of diagnostics.self_intersections that the report's mesh_topology carries (when checked).
 INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersecting_part_pairs",
                      "self_intersecting_parts")
-
-
-def _check_grid_memory(grid: Grid, spec: GridSpec, max_memory: int | None) -> None:
-    """check_memory for the dense volumes (10 B a voxel); for ``auto-thin`` the refusal says what it chose."""
-    from .grid import AUTO_THIN, THIN_VOXELS, refuse_if_needed
-
-    if spec.voxel_size != AUTO_THIN:
-        check_memory(grid, 10, max_memory)
-        return
-    dims = "×".join(str(s) for s in grid.shape)
-    refuse_if_needed(int(grid.n_voxels) * 10, max_memory,
-                     f"--voxel-size auto-thin: the grid {dims} (voxel {grid.h:.4g}, {THIN_VOXELS:g} across the "
-                     "thinnest part)", "give a larger --voxel-size (the thinnest part may then vanish or split)")
 
 
 def levelset_to_mesh(ls: LevelSet, level: float = 0.0, interp: str = "linear", onto: Surface | None = None,
