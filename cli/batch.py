@@ -77,8 +77,9 @@ def router() -> threading.local:
         return sys.stderr.local
 
 
-def invoke(args: list[str]) -> int:
-    """Run ``meshlevel ARGS`` in this process; its exit status (the single-file command's)."""
+def invoke(args: list[str]) -> tuple[int, BaseException | None]:
+    """Run ``meshlevel ARGS`` in this process; its exit status (the single-file command's) and the
+    error it reported (what the command group's one-line message was about), if known."""
     import importlib
 
     # by name: the command group (cli/main.py, whose Group maps errors to exit codes) registers this module
@@ -86,64 +87,36 @@ def invoke(args: list[str]) -> int:
 
     try:
         main.main(args=list(args), prog_name="meshlevel", standalone_mode=False)
-        return 0
-    except SystemExit as err:
-        return err.code if isinstance(err.code, int) else (0 if err.code is None else 1)
+        return 0, None
+    except SystemExit as err:  # the group's exit after its one line, raised while handling the error
+        code = err.code if isinstance(err.code, int) else (0 if err.code is None else 1)
+        return code, err.__context__
     except click.ClickException as err:  # usage errors: printed as the command prints them
         err.show()
-        return err.exit_code
+        return err.exit_code, err
     except click.exceptions.Abort:
-        return 130
-    except Exception:  # a bug: the traceback goes to the item's log, the batch goes on
+        return 130, None
+    except Exception as err:  # a bug: the traceback goes to the item's log, the batch goes on
         import traceback
 
         traceback.print_exc(file=sys.stderr)
-        return 1
+        return 1, err
 
 
-def own_name(name: str) -> str:
-    """``name`` without the ``.tmp-XXXX.`` prefix of a writer's own temporary inside a temporary folder."""
-    if name.startswith(".tmp-") and "." in name[5:]:
-        return name[5:].split(".", 1)[1]
-    return name
+def item_folders(items) -> list[str]:
+    """The folders a batch's items write into (outputs, logs, files beside the outputs)."""
+    paths = [p for it in items for p in (*it.outputs, *([it.log] if it.log else []))]
+    paths += [h for it in items for h, _ in it.writes_like]
+    return sorted({os.path.dirname(os.path.abspath(p)) for p in paths})
 
 
-def remove_stale_temporaries(outputs: tuple[str, ...]) -> None:
-    """Remove the ``.tmp-*`` folders beside this item's outputs that hold only files named like its
-    outputs: what a worker killed mid-item (SIGKILL, a lost node) left behind. Items of one batch have
-    distinct outputs, so nothing of another item is touched."""
-    import shutil
+def remove_leftovers(items) -> list[str]:
+    """Remove the temporaries of meshlevel beside the items' outputs, logs and records whose process is
+    gone (:func:`meshlevel.io.atomic.abandoned`: a worker killed mid-item); the paths removed.
+    A temporary of a running process, and anything not named like a temporary of meshlevel, stays."""
+    from meshlevel.io.atomic import remove_abandoned
 
-    for out in outputs:
-        folder, base = os.path.split(os.path.abspath(out))
-        for d in glob.glob(os.path.join(glob.escape(folder), ".tmp-*")):
-            try:
-                names = os.listdir(d)
-            except OSError:
-                continue
-            # the output itself (or its writer's temporary) must be there: another item's temporary never
-            # holds this item's file name
-            owned = [own_name(n) for n in names]
-            if base in owned and all(n == base or n.startswith(stem_of(base) + ".") for n in owned):
-                shutil.rmtree(d, ignore_errors=True)
-
-
-def remove_leftovers(items) -> None:
-    """After a batch in which every item finished: remove the ``.tmp-*`` folders beside its outputs
-    that are empty or hold only files named like its outputs (a worker killed between making its
-    temporary folder and writing into it leaves an empty one, which no rerun of the item claims)."""
-    import shutil
-
-    names = {os.path.basename(o) for it in items for o in it.outputs}
-    stems = tuple(stem_of(n) + "." for n in names)
-    for folder in {os.path.dirname(os.path.abspath(o)) for it in items for o in it.outputs}:
-        for d in glob.glob(os.path.join(glob.escape(folder), ".tmp-*")):
-            try:
-                inside = os.listdir(d)
-            except OSError:
-                continue
-            if all(own_name(n) in names or own_name(n).startswith(stems) for n in inside):
-                shutil.rmtree(d, ignore_errors=True)
+    return [p for folder in item_folders(items) for p in remove_abandoned(folder)]
 
 
 def last_error(log_path: str | None) -> str:
@@ -163,8 +136,11 @@ def last_error(log_path: str | None) -> str:
 
 def run_item(item, options: dict) -> dict:
     """Run one item (a :class:`meshlevel.batch.Item` whose ``args`` are ``meshlevel``'s arguments)
-    with its messages in ``item.log``; the result :func:`meshlevel.batch.run` expects."""
+    with its messages in ``item.log``; the result :func:`meshlevel.batch.run` expects, a failure with
+    its class (:func:`meshlevel.batch.failure_class`)."""
     import socket
+
+    from meshlevel.batch import failure_class
 
     worker = f"{socket.gethostname()}:{os.getpid()}"
     if STOPPED.is_set():
@@ -173,14 +149,19 @@ def run_item(item, options: dict) -> dict:
     from meshlevel.reuse import enable
 
     enable()  # the items of a worker share the operators of a mesh they have in common
-    remove_stale_temporaries(item.outputs)
+    remove_leftovers([item])
     t0 = time.perf_counter()
     target = router()
-    os.makedirs(os.path.dirname(item.log), exist_ok=True)
-    with open(item.log, "w") as log:
+    try:
+        os.makedirs(os.path.dirname(item.log), exist_ok=True)
+        log = open(item.log, "w")
+    except OSError as err:
+        return {"status": "failed", "exit_code": 1, "failure": "environment", "seconds": 0.0, "worker": worker,
+                "message": f"cannot write its log {item.log}: {err.strerror}"}
+    with log:
         target.file = log
         try:
-            code = invoke(item.args)
+            code, error = invoke(item.args)
         finally:
             target.file = None
     seconds = time.perf_counter() - t0
@@ -190,11 +171,17 @@ def run_item(item, options: dict) -> dict:
     report, inputs, path = None, [], None
     if code == 0 and options.get("report"):
         path = options["report"].format(id=item.id)
-        with open(path) as f:
-            report = json.load(f)
-        inputs = [r["path"] for r in report.get("inputs", [])]
-    return {"status": status, "exit_code": code, "message": "" if code == 0 else last_error(item.log),
-            "seconds": seconds, "report": report, "report_path": path, "inputs": inputs, "worker": worker}
+        try:
+            with open(path) as f:
+                report = json.load(f)
+            inputs = [r["path"] for r in report.get("inputs", [])]
+        except (OSError, ValueError, TypeError, KeyError, AttributeError):  # its outputs are committed: not a failure
+            report, inputs = None, []
+    result = {"status": status, "exit_code": code, "message": "" if code == 0 else last_error(item.log),
+              "seconds": seconds, "report": report, "report_path": path, "inputs": inputs, "worker": worker}
+    if status == "failed":
+        result["failure"] = failure_class(code, error, item.inputs)
+    return result
 
 
 def stem_of(name: str) -> str:
@@ -240,9 +227,9 @@ def expand(pattern: str) -> list[tuple[str, str | None]]:
                                 for i, p in enumerate([head, "([^/]+)", tail])) + r"\Z")
         found = sorted(glob.glob(head + "*" + tail))
         return [(p, rx.match(p).group(1)) for p in found if rx.match(p)]
-    if glob.has_magic(pattern):
+    if glob.has_magic(pattern) and not os.path.lexists(pattern):  # a file named [ab].ply is itself
         return [(p, None) for p in sorted(glob.glob(pattern))]
-    return [(pattern, None)]  # a missing file is an item that fails, recorded like any bad input
+    return [(pattern, None)]  # a missing file is an item that fails, recorded like any missing input
 
 
 def read_list(path: str) -> list[dict]:
@@ -300,10 +287,11 @@ def option_tokens(ctx: click.Context, params: list[click.Parameter]) -> list[str
     return out
 
 
-def canonical(tokens: list[str], params: list[click.Option], command: str) -> list[str]:
-    """``tokens`` (the shared options, then an item's own from --from-list) grouped by option and in
-    the command's order of options, so that one option set is one argument list (and one hash)
-    however it was given; an option the command does not have is a usage error."""
+def canonical(tokens: list[str], params: list[click.Option], command: str) -> list[list[str]]:
+    """``tokens`` (the shared options, then an item's own from --from-list) as units (an option and
+    its values) grouped by option and in the command's order of options, so that one option set is
+    one argument list (and one hash) however it was given; an option the command does not have is a
+    usage error."""
     from meshlevel.errors import UsageError
 
     rank = {opt: (i, p) for i, p in enumerate(params) for opt in (*p.opts, *p.secondary_opts)}
@@ -315,7 +303,50 @@ def canonical(tokens: list[str], params: list[click.Option], command: str) -> li
         width = 1 if p.is_flag else 1 + p.nargs
         units.append((i, tokens[k:k + width]))
         k += width
-    return [t for _, unit in sorted(units, key=lambda u: u[0]) for t in unit]
+    return [unit for _, unit in sorted(units, key=lambda u: u[0])]
+
+
+#: Options of the commands whose value is a file the command reads (--field-file: NAME=FILE or FILE).
+READ_OPTIONS = ("--field-file", "--region", "--surface", "--like", "--onto")
+
+#: Options whose value is a folder the command writes files into: (option, how those files begin).
+FOLDER_OPTIONS = (("--snapshot-dir", "frame_"),)
+
+#: The suffixes of level sets written as NIfTI, which put one STEM.FIELD.nii.gz beside the file per field.
+NIFTI = (".nii", ".nii.gz")
+
+
+def item_reads(input: str, units: list[list[str]]) -> list[str]:
+    """Every file one item reads: INPUT, the files of READ_OPTIONS, the field volumes beside a NIfTI
+    INPUT (a NIfTI level set's STEM.FIELD.nii.gz) and the files those refer to
+    (:func:`meshlevel.batch.referenced`)."""
+    from meshlevel.batch import referenced
+
+    from .loading import parse_field_file
+
+    paths = [input]
+    for opt, *values in units:
+        if opt == "--field-file":
+            paths.append(parse_field_file(values[0])[1])
+        elif opt in READ_OPTIONS:
+            paths += values
+    if input.lower().endswith(NIFTI):
+        folder = os.path.dirname(input)
+        paths += sorted(glob.glob(os.path.join(glob.escape(folder), glob.escape(stem_of(os.path.basename(input)))
+                                               + ".*.nii.gz")))
+    paths += [r for p in list(paths) for r in referenced(p)]
+    return list(dict.fromkeys(paths))
+
+
+def item_writes_like(output: str, units: list[list[str]]) -> tuple[tuple[str, str], ...]:
+    """The files one item may write besides OUTPUT (:attr:`meshlevel.batch.Item.writes_like`): a NIfTI
+    OUTPUT's field volumes, the frames of FOLDER_OPTIONS."""
+    out = []
+    if output.lower().endswith(NIFTI):
+        out.append((os.path.join(os.path.dirname(output), stem_of(os.path.basename(output)) + "."), ".nii.gz"))
+    starts = dict(FOLDER_OPTIONS)
+    out += [(os.path.join(values[0], starts[opt]), "") for opt, *values in units if opt in starts]
+    return tuple(out)
 
 
 def token(v) -> str:
@@ -330,13 +361,30 @@ def draw(counts: dict) -> None:
                f"{counts['running']} running{left}   ", err=True, nl=False)
 
 
+#: How the batch's lines name each class of failure (meshlevel.batch.FAILURES).
+FAILURE_WORDS = {"data": "bad data", "usage": "bad usage", "environment": "environment: a rerun tries it again",
+                 "internal": "internal error: the traceback is in the log"}
+
+
+def report_failures(rep: dict) -> None:
+    """One line per failed item (now, or before and not run again) and per record not written."""
+    for e in rep["items"]:
+        if e["status"] == "failed" or e.get("previous_status") == "failed":
+            again = "" if e["status"] == "failed" else "; not run again: same inputs and options, --force retries"
+            kind = FAILURE_WORDS.get(e.get("failure"), "failed")
+            click.echo(f"meshlevel: batch: {e['id']}: {e['message']} (exit {e['exit_code']}, {kind}; log {e['log']}"
+                       f"{again})", err=True)
+        if e.get("record_error"):
+            click.echo(f"meshlevel: batch: {e['id']}: {e['record_error']}", err=True)
+
+
 def batch_command(command: click.Command) -> click.Command:
     """``meshlevel batch NAME``: the command's own options, plus the batch's."""
     name = command.name
     passed = [p for p in command.params if isinstance(p, click.Option) and p.name not in OWN]
 
     def callback(**kw):
-        from meshlevel.batch import Item, options_hash, run
+        from meshlevel.batch import FINAL, Item, check_inside, options_hash, run
         from meshlevel.errors import UsageError
 
         ctx = click.get_current_context()
@@ -357,7 +405,7 @@ def batch_command(command: click.Command) -> click.Command:
             entries += [{"input": p, "subject": s, "output": None, "args": []} for p, s in found]
         if kw["from_list"]:
             entries += read_list(kw["from_list"])
-        os.makedirs(out_dir, exist_ok=True)
+        # nothing is created before the whole plan was checked (meshlevel.batch.run checks the rest)
         state = os.path.join(out_dir, ".meshlevel-batch")
         report_of = os.path.join(state, "{id}.report.json")
         items, seen = [], {}
@@ -369,39 +417,37 @@ def batch_command(command: click.Command) -> click.Command:
                 raise UsageError(f"inputs {seen[os.path.abspath(output)]} and {e['input']} both give the output "
                                  f"{output}: use {{parent}} or {{subject}} in --output")
             seen[os.path.abspath(output)] = e["input"]
-            os.makedirs(os.path.dirname(output) or ".", exist_ok=True)
-            args = [fill(t, values, "option value") for t in canonical([*common, *e["args"]], passed, name)]
+            units = [[fill(t, values, "option value") for t in unit]
+                     for unit in canonical([*common, *e["args"]], passed, name)]
+            args = [t for unit in units for t in unit]
             item_id = rel.replace(os.sep, "__")
             report = report_of.format(id=item_id)
             items.append(Item(id=item_id, args=(name, e["input"], output, *args, "--report", report),
-                              inputs=(e["input"],), outputs=(output, report), options_hash=options_hash(name, args),
+                              inputs=tuple(item_reads(e["input"], units)), outputs=(output, report),
+                              options_hash=options_hash(name, args), writes_like=item_writes_like(output, units),
                               log=os.path.join(out_dir, "logs", item_id + ".log")))
+        check_inside(items, out_dir)
         talk_progress = draw if sys.stderr.isatty() and not kw["quiet"] else None
         try:
             rep = run(items, run_item, {"report": report_of}, jobs=kw["jobs"], scheduler=kw["scheduler"],
                       state_dir=state, report_path=os.path.join(out_dir, "batch-report.json"), force=kw["force"],
                       fail_fast=kw["fail_fast"], progress=talk_progress)
         except BaseException:
-            # a signal: local workers have all stopped by now (run_local joins them, or kills them after
-            # STOP_GRACE), so a temporary one of them left (killed mid-write) is nobody's any more; a Dask
-            # task that is still running may own its temporary, so those are left to the rerun
-            if kw["scheduler"] is None:
-                remove_leftovers(items)
+            # a signal: what a worker killed mid-write left is removed (only temporaries whose process is
+            # gone: those of a Dask task still running stay, for it or for the rerun)
+            remove_leftovers(items)
             raise
         if talk_progress:
             click.echo("", err=True)
-        if not rep["counts"]["cancelled"] and not rep["counts"]["interrupted"]:
-            remove_leftovers(items)  # nothing of this batch runs any more
-        for e in rep["items"]:
-            if e["status"] == "failed" or e.get("previous_status") == "failed":
-                again = "" if e["status"] == "failed" else "; not run again: same inputs and options, --force retries"
-                click.echo(f"meshlevel: batch: {e['id']}: {e['message']} (exit {e['exit_code']}; log {e['log']}"
-                           f"{again})", err=True)
+        remove_leftovers(items)
+        report_failures(rep)
         c = rep["counts"]
         before = sum(e.get("previous_status") == "failed" for e in rep["items"])
+        again = sum(e.get("failure") not in FINAL for e in rep["items"] if e["status"] == "failed")
         if not kw["quiet"] or c["failed"] or before:
             click.echo(f"batch {name}: {c['total']} items: {c['ok']} done, {c['skipped'] - before} up to date, "
-                       f"{c['failed'] + before} failed{f' ({before} before, not run again)' if before else ''}, "
+                       f"{c['failed'] + before} failed{f' ({before} before, not run again)' if before else ''}"
+                       f"{f' ({again} of the environment, tried again by a rerun)' if again else ''}, "
                        f"{c['cancelled']} cancelled; report {os.path.join(out_dir, 'batch-report.json')}", err=True)
         if rep["exit_code"]:
             sys.exit(rep["exit_code"])
@@ -410,9 +456,11 @@ def batch_command(command: click.Command) -> click.Command:
         click.Argument(["inputs"], nargs=-1),
         click.Option(["--output-dir", "-d", "output_dir"], required=True, type=click.Path(), metavar="DIR",
                      help="Folder of the outputs (created), with batch-report.json, logs/ and the records "
-                          ".meshlevel-batch/ of finished items."),
+                          ".meshlevel-batch/ of finished items. One batch at a time runs in a DIR."),
         click.Option(["--output", "-o", "output"], default=DEFAULT_OUTPUT[name], show_default=True,
-                     metavar="TEMPLATE", help="Each item's OUTPUT inside DIR (sub-folders are created)."),
+                     metavar="TEMPLATE", help="Each item's OUTPUT, relative to DIR and inside it: one that resolves "
+                                              "outside (.., an absolute path, a symlink) is refused; sub-folders "
+                                              "are created."),
         click.Option(["--from-list", "from_list"], type=click.Path(), default=None, metavar="FILE",
                      help="Inputs one path a line, or a CSV with columns input[, output, subject, OPTION…] "
                           "(paths relative to the current folder)."),
@@ -428,7 +476,9 @@ def batch_command(command: click.Command) -> click.Command:
     help_text = f"""Run `meshlevel {name}` on every input: INPUT → DIR/TEMPLATE, the same options for all.
 
     \b
-    INPUTS are files or globs (quote them), or come from --from-list. Templates, in --output and in
+    INPUTS are files or globs (quote them), or come from --from-list. An INPUT that names an existing
+    file is that file, even with glob characters in its name ([ab].ply); a glob character can also be
+    escaped in brackets: '[[]ab].ply' matches the file [ab].ply. Templates, in --output and in
     the {name} options' values (e.g. --field-file):
       {{name}}     the input's file name                  lh.white, s01.ply
       {{stem}}     the name without its format suffix     lh.white, s01
@@ -439,16 +489,27 @@ def batch_command(command: click.Command) -> click.Command:
                  --field-file 'subjects/{{subject}}/surf/lh.thickness' -o '{{subject}}.lh.thickness.mgh'
 
     \b
-    Each item is `meshlevel {name} INPUT OUTPUT OPTIONS` with its messages in DIR/logs/ITEM.log;
-    its outputs are committed only when it succeeds. An item is skipped when its outputs exist, are
-    newer than its inputs and were made with the same options (its record in DIR/.meshlevel-batch/);
-    --force runs it again. DIR/batch-report.json lists every item: status, exit code, message,
-    seconds, transfer errors, options hash.
+    One plan for the whole batch: before anything runs (and before DIR is made), every file an item
+    writes is checked against every file any item reads (INPUT, --field-file, --region, --surface,
+    --like, --onto, and the files they refer to) and every file another item writes, with symlinks,
+    ./ and .. resolved; a collision is refused (exit 2) naming both items.
 
     \b
-    Exit status: 0 all items succeeded or were up to date; 1 an item failed (the others ran);
-    2 bad usage before any item ran; 130/143 interrupted (no partial output; a rerun finishes
-    what is missing).
+    Each item is `meshlevel {name} INPUT OUTPUT OPTIONS` with its messages in DIR/logs/ITEM.log;
+    its outputs are committed only when it succeeds. Its record in DIR/.meshlevel-batch/, written
+    after the commit, holds the identity (size, mtime, ctime, inode) of its inputs and outputs: an
+    item is skipped when it ran with the same options and no input or output changed since (an
+    input replaced by an older file counts as changed). A failure of the item's data or usage is
+    not run again on the same inputs; a failure of the environment (disk full, read-only,
+    permission, a missing input file, a lost worker) is, by the next run. --force runs every item.
+    DIR/batch-report.json lists every item: status, exit code, failure class, message, seconds,
+    transfer errors, options hash. The workers die with the batch, however it ends; temporaries
+    (.meshlevel-tmp-PID-…) a killed worker left are removed once their process is gone.
+
+    \b
+    Exit status: 0 all items succeeded or were up to date; 1 an item failed (the others ran), or the
+    Dask scheduler cannot be reached; 2 bad usage before any item ran (or another batch is running
+    in DIR); 130/143 interrupted (no partial output; a rerun finishes what is missing).
 
     \b
     Examples:

@@ -2,66 +2,118 @@
 
 run(items, command, options, *, jobs, scheduler, state_dir, report_path, force, fail_fast, progress)
     -> the batch report (dict), also written to ``report_path``
+check_plan(items, also_written) / check_inside(items, folder) -> None: the whole batch's paths, before anything runs
 up_to_date(item, record) -> whether an item's outputs can be kept
 options_hash(command_name, args) -> the hash that ties outputs to the options that made them
+failure_class(exit_code, error, inputs) -> "data", "usage", "environment" or "internal"
 
 An :class:`Item` names what one run of ``command`` reads and writes; ``command(item, options)`` is a
 picklable callable (a module-level function) that does the work in the worker and returns a result
 dict (see :func:`run`). The library never parses a command line: the caller (the ``meshlevel batch``
 CLI) supplies ``command``, so that an item runs exactly the code a single-file command runs.
 
+One plan
+    Before anything runs (nothing is created, no item starts), :func:`check_plan` compares every
+    path any item writes (its outputs, the files it may write beside them, its log, its record and
+    the batch report) with every path any item reads and with every other written path, as
+    resolved paths (symlinks, ``./`` and ``..`` spellings) and, for files that exist, inodes (hard
+    links): a collision is a UsageError naming both items. Files an input refers to (a GIfTI's
+    external data file) count as inputs (:func:`referenced`).
+
 Execution
     * local (``scheduler=None``): ``jobs`` worker processes started by the ``forkserver`` method
       (safe with threads; the command's module is imported once in the server, and every worker
-      takes items until none is left);
+      takes items until none is left). The forkserver and every worker die with the batch's
+      process, however it ends (``kill -9`` included: :mod:`meshlevel.lifeline`), so no orphan
+      goes on writing outputs;
     * Dask (``scheduler="local"``: a ``distributed.LocalCluster`` of ``jobs`` single-threaded
-      worker processes on 127.0.0.1; any other string: the address of a running scheduler). Worker
-      loss is Dask's business: a task whose worker died is resubmitted by the scheduler (up to
+      worker processes on 127.0.0.1; any other string: the address of a running scheduler, which
+      is reached before anything is written: an address that is not one is a UsageError, a
+      scheduler that cannot be reached an :class:`EnvironmentFailure`). Worker loss is Dask's
+      business: a task whose worker died is resubmitted by the scheduler (up to
       ``distributed.scheduler.allowed-failures`` times); ``retries`` covers exceptions raised by
       the task itself (an unreachable shared filesystem), never an item's own failure, which is a
       result, not an exception.
+    A batch holds a lock on ``state_dir`` (``fcntl.flock`` of ``state_dir/lock``, released by the
+    kernel however the process ends): a second batch on the same folder is refused (UsageError
+    naming the process that holds it) before it reads a record.
 
 Resuming
-    An item is skipped when its record ``state_dir/ID.json`` says it succeeded with the same
-    options hash, every output exists, and every output is newer than every input (:func:`up_to_date`).
-    ``force=True`` runs every item. A record is written only after the item's outputs were
-    committed, so an interrupted batch rerun does only what is missing.
+    An item's record ``state_dir/ID.json`` is written only after its outputs were committed. It
+    carries the identity (size, mtime, ctime, inode: :func:`file_identity`) of every input, taken
+    before the item was handed to a worker, and of every output, taken after the commit. An item is
+    skipped (:func:`up_to_date`) when its record has the same options hash, every input and every
+    output still has the recorded identity, and it succeeded, or failed on its data or usage
+    (:data:`FINAL`): a deterministic command would fail the same way. An input replaced by an
+    older file (``mv``, ``cp -p``, ``rsync -a`` keep its mtime) has another inode or ctime, and an
+    output changed since has another identity: both run again. A failure of the environment
+    (disk full, read-only, permission, a missing input, a lost worker) is never final: the rerun
+    tries again. A record that cannot be read or does not have the expected layout counts as none
+    (the item runs). ``force=True`` runs every item.
 
 Signals
     SIGINT or SIGTERM in the caller (KeyboardInterrupt, or whatever exception the caller's
     SIGTERM handler raises) stops the batch: local workers ignore SIGINT (a terminal's Ctrl-C
     reaches the whole process group) and are sent SIGTERM, on which the running command discards its
-    temporaries; queued items are cancelled; the report is written; the exception propagates.
+    temporaries; queued items are cancelled; workers that run no item any more are killed at once
+    (a running one gets :data:`STOP_GRACE` seconds); the report is written; the exception propagates.
 
 Known bugs
     * On an existing Dask cluster an item already running when the batch is interrupted runs to
-      its end (Dask cannot stop a running task); its outputs are committed whole or not at all.
-    * A record written while the clock of the machine that wrote the outputs differs from the
-      inputs' machine can make the mtime comparison wrong on a shared filesystem.
+      its end (Dask cannot stop a running task); its outputs are committed whole or not at all, and
+      without a record (the rerun makes them again). Dask's own worker processes (``"local"``) are
+      Dask's: they are not tied to the batch's process like the local pool's.
+    * The lock is as good as ``flock`` on the folder's filesystem (NFS: version 4, or lockd).
+    * Identity is metadata, not content: a file rewritten in place with the same size within the
+      filesystem's timestamp resolution, keeping its inode, mtime and ctime, is not seen.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
 import signal
+import threading
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
+from .errors import MeshlevelError, UsageError
 from .report import REPORT_SCHEMA
 
 #: Statuses of an item in the batch report.
 STATUSES = ("ok", "failed", "skipped", "cancelled", "interrupted")
 
+#: Classes of a failed item: its data, the way it was called, its environment (disk full, read-only,
+#: permission, a missing input file, a lost worker), or meshlevel itself (a traceback in its log).
+FAILURES = ("data", "usage", "environment", "internal")
+
+#: The failures a rerun with the same inputs and options does not try again.
+FINAL = ("data", "usage")
+
+#: OSError numbers that say how a path was named, not what the machine could do: not environmental.
+NAMING_ERRNOS = frozenset({errno.EISDIR, errno.ENOTDIR, errno.ENAMETOOLONG, errno.ELOOP, errno.EINVAL})
+
 #: Dask retries of a task that raised (not an item that failed: that is a result).
 RETRIES = 2
 
-#: Seconds local workers get to stop (their command discards its temporaries) before being killed.
+#: Seconds a local worker still running an item gets to stop (its command discards its temporaries)
+#: before being killed; workers running no item are killed at once.
 STOP_GRACE = 10.0
+
+#: Seconds between two looks of a stopping batch at its workers.
+STOP_POLL = 0.05
+
+
+class EnvironmentFailure(MeshlevelError):
+    """The machine, not the data or the call, stopped the batch before it ran (a Dask scheduler that
+    cannot be reached, a report that cannot be written): exit code 1; a rerun may succeed."""
+
+    exit_code = 1
 
 
 @dataclass(frozen=True)
@@ -75,11 +127,16 @@ class Item:
     args : tuple of str
         What ``command`` needs to run it (for the CLI: the command's argument vector).
     inputs, outputs : tuple of str
-        Files read and written (for the make-like check; the command's report may add inputs).
+        Files read and written (for the plan and the make-like check; the command's report may add
+        inputs).
     options_hash : str
         :func:`options_hash` of the options that make the outputs.
     log : str or None
         Where the command writes its messages.
+    writes_like : tuple of (str, str)
+        Files the item may write whose names are known only when it runs: every path that begins
+        with the first string and ends with the second (``("out/lh.", ".nii.gz")``: a level set's
+        field volumes beside ``out/lh.nii.gz``; ``("frames/frame_", "")``: snapshot frames).
     """
 
     id: str
@@ -88,6 +145,7 @@ class Item:
     outputs: tuple[str, ...]
     options_hash: str
     log: str | None = None
+    writes_like: tuple[tuple[str, str], ...] = ()
 
 
 def options_hash(command_name: str, args: Sequence[str]) -> str:
@@ -102,45 +160,304 @@ def options_hash(command_name: str, args: Sequence[str]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+# ----------------------------------------------------------------------------------------------
+# the plan
+
+
+def referenced(path: str) -> list[str]:
+    """The files ``path`` refers to and a reader of it reads too (a GIfTI's external data files):
+    ``meshlevel.io.referenced_files(path)`` where the io package has it, else none. A file that
+    cannot be read, or refers to files it may not, gives none here: its item fails when it runs."""
+    from . import io
+
+    find = getattr(io, "referenced_files", None)
+    if find is None or not os.path.isfile(path):
+        return []
+    try:
+        return [os.fspath(p) for p in find(path)]
+    except (MeshlevelError, OSError, ValueError):
+        return []
+
+
+def resolved(path: str) -> str:
+    """``path`` with symlinks, ``./`` and ``..`` resolved (for a path that does not exist: as far as it does)."""
+    return os.path.realpath(os.fspath(path))
+
+
+def inode(path: str) -> tuple[int, int] | None:
+    """(device, inode) of an existing file, else None."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+class Paths:
+    """Paths of a batch by their resolved spelling, their inode and their folder: who reads or writes each."""
+
+    def __init__(self) -> None:
+        self.by_path: dict[str, tuple[str, str]] = {}  # resolved path -> (owner: item id or "", path as given)
+        self.by_inode: dict[tuple[int, int], tuple[str, str]] = {}
+        self.names: dict[str, list[str]] = {}  # resolved folder -> the file names in it (sorted by names_in)
+
+    def find(self, path: str) -> tuple[str, str] | None:
+        hit = self.by_path.get(resolved(path))
+        key = inode(path)
+        return hit if hit is not None or key is None else self.by_inode.get(key)
+
+    def add(self, path: str, owner: str) -> None:
+        real = resolved(path)
+        if real not in self.by_path:
+            self.by_path[real] = (owner, path)
+            folder, name = os.path.split(real)
+            self.names.setdefault(folder, []).append(name)
+        key = inode(path)
+        if key is not None:
+            self.by_inode.setdefault(key, (owner, path))
+
+    def matching(self, pattern: tuple[str, str]) -> Iterator[tuple[str, str]]:
+        """(owner, path as given) of the paths a :attr:`Item.writes_like` pair names."""
+        import bisect
+
+        folder, start = os.path.split(pattern[0])
+        folder = resolved(folder or ".")
+        names = self.names.get(folder, [])
+        k = bisect.bisect_left(names, start)
+        while k < len(names) and names[k].startswith(start):
+            name = names[k]
+            if name.endswith(pattern[1]) and len(name) > len(start) + len(pattern[1]):
+                yield self.by_path[os.path.join(folder, name)]
+            k += 1
+
+    def sort(self) -> None:
+        for names in self.names.values():
+            names.sort()
+
+
+def namer(items: Sequence[Item]) -> Callable[[str], str]:
+    """How a message names the item of an id: ``item ID (of INPUT)``; "" is the batch itself."""
+    first = {it.id: it.inputs[0] for it in items if it.inputs}
+
+    def who(owner: str) -> str:
+        if owner == "":
+            return "the batch"
+        return f"item {owner} (of {first[owner]})" if owner in first else f"item {owner}"
+
+    return who
+
+
+def spelled(given: str, path: str) -> str:
+    """`` (as GIVEN)`` when one file is spelled otherwise there, else nothing."""
+    return "" if given == path else f" (as {given})"
+
+
+def check_plan(items: Sequence[Item], also_written: Sequence[str] = ()) -> None:
+    """Refuse (UsageError naming both) a batch in which a path written by one item is a path any
+    item reads, or is written by another item (or twice by one), or is one of the files an item may
+    write beside its outputs (:attr:`Item.writes_like`), or two items may write such files of one
+    name; ``also_written`` are the batch's own files (its records, its report). Paths are compared
+    resolved (:func:`resolved`) and, for files that exist, by inode. Nothing is created or changed."""
+    reads, writes = Paths(), Paths()
+    who = namer(items)
+    for it in items:
+        for p in it.inputs:
+            reads.add(p, it.id)
+    for p, owner in [(p, "") for p in also_written] + \
+            [(p, it.id) for it in items for p in (*it.outputs, *([it.log] if it.log else []))]:
+        hit = reads.find(p)
+        if hit is not None:
+            raise UsageError(f"{p}, written by {who(owner)}, is an input of {who(hit[0])}{spelled(hit[1], p)}: "
+                             "inputs are never modified; nothing was run")
+        hit = writes.find(p)
+        if hit is not None:
+            raise UsageError(f"{p} would be written by {who(owner)} and by {who(hit[0])}{spelled(hit[1], p)}: each "
+                             "output needs its own path (use {parent} or {subject} in --output); nothing was run")
+        writes.add(p, owner)
+    reads.sort()
+    writes.sort()
+    patterns: dict[str, list[tuple[str, str, str]]] = {}  # resolved folder -> (start, end, item id)
+    for it in items:
+        for pat in it.writes_like:
+            shown = f"{pat[0]}*{pat[1]}"
+            for owner, given in reads.matching(pat):
+                raise UsageError(f"{who(it.id)} may write {shown} beside its output, and {given} is an input of "
+                                 f"{who(owner)}: inputs are never modified; nothing was run")
+            for owner, given in writes.matching(pat):
+                if owner != it.id:
+                    raise UsageError(f"{who(it.id)} may write {shown} beside its output, and {given} is written by "
+                                     f"{who(owner)}: each output needs its own path; nothing was run")
+            folder, start = os.path.split(pat[0])
+            patterns.setdefault(resolved(folder or "."), []).append((start, pat[1], it.id))
+    for pats in patterns.values():
+        pats.sort()
+        for i, (start, end, owner) in enumerate(pats):
+            j = i + 1
+            while j < len(pats) and pats[j][0].startswith(start):
+                if pats[j][2] != owner and (end.endswith(pats[j][1]) or pats[j][1].endswith(end)):
+                    raise UsageError(f"{who(owner)} and {who(pats[j][2])} may both write files named {pats[j][0]}*"
+                                     f"{pats[j][1]}: each output needs its own path; nothing was run")
+                j += 1
+
+
+def check_inside(items: Sequence[Item], folder: str) -> None:
+    """Refuse (UsageError) an item that would write outside ``folder``: an output, its log or a file it
+    may write beside them whose resolved path (``..``, an absolute path, a symlink out of it) is not
+    inside resolved ``folder``."""
+    top = resolved(folder)
+    for it in items:
+        paths = [*it.outputs, *([it.log] if it.log else []), *(os.path.join(os.path.dirname(h), "x")
+                                                             for h, _ in it.writes_like)]
+        for p in paths:
+            real = resolved(p)
+            if os.path.commonpath([top, real]) != top:
+                raise UsageError(f"item {it.id} would write {p}, outside {folder} (resolved: {real}): every output "
+                                 f"goes inside the output folder; nothing was run")
+
+
+# ----------------------------------------------------------------------------------------------
+# records
+
+
 def record_path(state_dir: str, item: Item) -> str:
     """The record of ``item``: ``state_dir/ID.json``."""
     return os.path.join(state_dir, item.id + ".json")
 
 
-def read_record(state_dir: str, item: Item) -> dict | None:
-    """The item's record, or None when there is none or it cannot be read (then the item runs)."""
+def file_identity(path: str) -> list[int] | None:
+    """[size, mtime_ns, ctime_ns, inode] of an existing file (what a replacement, even by an older
+    file that kept its mtime, changes: the inode or the ctime), else None."""
     try:
-        with open(record_path(state_dir, item)) as f:
-            rec = json.load(f)
+        st = os.stat(path)
     except (OSError, ValueError):
         return None
-    return rec if isinstance(rec, dict) else None
+    return [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]
+
+
+def identities(paths) -> dict[str, list[int] | None]:
+    """:func:`file_identity` of each path, by resolved path."""
+    return {resolved(p): file_identity(p) for p in paths}
+
+
+def is_identity_table(x) -> bool:
+    return isinstance(x, dict) and all(
+        isinstance(k, str) and (v is None or (isinstance(v, list) and len(v) == 4 and
+                                              all(type(n) is int for n in v))) for k, v in x.items())
+
+
+def valid_record(rec) -> bool:
+    """Whether ``rec`` (parsed JSON) has a record's layout: anything else counts as no record."""
+    if not isinstance(rec, dict):
+        return False
+    ident = rec.get("identity")
+    return (isinstance(rec.get("options_hash"), str) and rec.get("status") in ("ok", "failed")
+            and (rec.get("failure") is None or rec.get("failure") in FAILURES)
+            and (rec.get("exit_code") is None or type(rec.get("exit_code")) is int)
+            and type(rec.get("recorded_ns")) is int
+            and isinstance(rec.get("inputs"), list) and all(isinstance(p, str) for p in rec["inputs"])
+            and isinstance(rec.get("outputs"), list) and all(isinstance(p, str) for p in rec["outputs"])
+            and isinstance(ident, dict) and is_identity_table(ident.get("inputs"))
+            and is_identity_table(ident.get("outputs")))
+
+
+def read_record(state_dir: str, item: Item) -> dict | None:
+    """The item's record, or None when there is none or it cannot be read or is not a record (then
+    the item runs)."""
+    try:
+        with open(record_path(state_dir, item), "rb") as f:
+            rec = json.loads(f.read().decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    return rec if valid_record(rec) else None
 
 
 def up_to_date(item: Item, record: dict | None) -> bool:
-    """Whether ``item`` can be skipped: its record has the same options hash and says
+    """Whether ``item`` can be skipped: its record (:func:`valid_record`) has the same options hash,
+    holds the identity of every input of ``item``, every input and output of the record still has
+    the identity recorded, and the item succeeded, or failed on its data or usage (:data:`FINAL`)."""
+    if not valid_record(record) or record["options_hash"] != item.options_hash:
+        return False
+    ident = record["identity"]
+    if not {resolved(p) for p in item.inputs} <= set(ident["inputs"]):
+        return False
+    if any(file_identity(p) != v for p, v in ident["inputs"].items()):
+        return False
+    if record["status"] == "failed":
+        return record.get("failure") in FINAL
+    outputs = {resolved(p) for p in item.outputs}
+    return outputs == set(ident["outputs"]) and all(v is not None and file_identity(p) == v
+                                                    for p, v in ident["outputs"].items())
 
-    * it succeeded, every output exists and none is older than any input (``item.inputs`` and the
-      record's), or
-    * it failed on bad data or bad usage (exit 1, 2) and no input changed since: the commands are deterministic, so
-      it would fail the same way (the batch still exits 1; ``force`` tries again).
-    """
-    if not record or record.get("options_hash") != item.options_hash:
-        return False
+
+def error_chain(error: BaseException | None) -> Iterator[BaseException]:
+    """``error`` and the exceptions it was raised from or while handling, outermost first."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        yield error
+        error = error.__cause__ or error.__context__
+
+
+def failure_class(exit_code: int | None, error: BaseException | None, inputs: Sequence[str] = ()) -> str:
+    """The class (:data:`FAILURES`) of a failed item: ``exit_code`` its command's, ``error`` the
+    exception its command reported (None if unknown), ``inputs`` the files it reads.
+
+    An input that does not exist, an OSError (other than a path's naming: :data:`NAMING_ERRNOS`)
+    or a MemoryError anywhere in the error's chain: "environment"; else a meshlevel (or command
+    line) error with exit code 2: "usage", 1: "data"; else, with no error known, exit 2 or 1 is
+    taken for usage or data; anything else is "internal"."""
+    if any(not os.path.lexists(p) for p in inputs):
+        return "environment"
+    chain = list(error_chain(error))
+    if any(isinstance(e, MemoryError) or (isinstance(e, OSError) and e.errno not in NAMING_ERRNOS) for e in chain):
+        return "environment"
+    for e in chain:
+        code = getattr(e, "exit_code", None)
+        if isinstance(e, MeshlevelError) or type(code) is int:
+            return "usage" if code == 2 else "data" if code == 1 else "internal"
+    if error is None or isinstance(error, SystemExit):
+        return {2: "usage", 1: "data"}.get(exit_code, "internal")
+    return "internal"
+
+
+@contextlib.contextmanager
+def locked(state_dir: str) -> Iterator[str]:
+    """Hold the batch lock of ``state_dir`` (created) within the block; the lock file's path.
+
+    Raises UsageError when another process holds it (naming that process, as written in the lock file)."""
+    import fcntl
+
+    make_folder(state_dir)
+    path = os.path.join(state_dir, "lock")
     try:
-        newest_input = max((os.stat(p).st_mtime_ns for p in {*item.inputs, *record.get("inputs", [])}), default=0)
-        if record.get("status") == "failed" and record.get("exit_code") in (1, 2):
-            return newest_input <= record.get("recorded_ns", 0)
-        oldest_output = min(os.stat(p).st_mtime_ns for p in item.outputs)
-    except (OSError, ValueError):
-        return False
-    return record.get("status") == "ok" and oldest_output >= newest_input
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+    except OSError as err:
+        raise EnvironmentFailure(f"cannot open the batch lock {path}: {err.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            raise UsageError(f"another batch (pid {holder}) is running in {os.path.dirname(state_dir) or '.'} (it "
+                             f"holds {path}): one batch at a time per folder") from None
+        except OSError as err:
+            raise EnvironmentFailure(f"cannot lock {path}: {err.strerror}") from None
+        with contextlib.suppress(OSError):  # the holder's id is for the message of the next batch only
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)
 
 
 def worker_init() -> None:
     """Local workers ignore SIGINT: Ctrl-C reaches the whole process group, and the batch sends
-    its workers SIGTERM itself, so that each running command stops once and cleans up."""
+    its workers SIGTERM itself, so that each running command stops once and cleans up. A worker
+    dies with the forkserver that forked it (:mod:`meshlevel.lifeline`), which dies with the batch."""
+    from . import lifeline
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    lifeline.die_with_parent(lifeline.SERVER or os.getppid())
 
 
 class Progress:
@@ -166,6 +483,53 @@ class Progress:
             self.callback(c)
 
 
+class Book:
+    """What a running batch keeps: the records' folder, the report's entries, the progress, and the
+    identity of each item's inputs taken when it was handed to a worker."""
+
+    def __init__(self, state_dir: str, prog: Progress) -> None:
+        self.state_dir = state_dir
+        self.entries: dict[str, dict] = {}
+        self.prog = prog
+        self.started: dict[str, dict] = {}
+        self.record_errors: list[str] = []
+
+    def start(self, item: Item) -> None:
+        """Note the identity of the item's inputs as it is handed to a worker."""
+        self.started[item.id] = identities(item.inputs)
+
+    def finish(self, item: Item, result: dict) -> bool:
+        """Book one result (its record once the outputs are committed); whether it failed."""
+        entry = item_entry(item, result)
+        self.record(item, entry, result)
+        self.entries[item.id] = entry
+        self.prog.finished_runs += 1
+        failed = entry["status"] == "failed"
+        self.prog.update(running=-1, done=int(not failed), failed=int(failed))
+        return failed
+
+    def record(self, item: Item, entry: dict, result: dict) -> None:
+        """Write the item's record (atomically): inputs' identity from :meth:`start` (and of what the
+        command's report adds), outputs' identity now, after the commit. A record that cannot be
+        written is reported (the item runs again next time)."""
+        from .report import write_report
+
+        path = record_path(self.state_dir, item)
+        try:
+            if entry["status"] in ("ok", "failed"):
+                inputs = dict(identities(result.get("inputs") or []), **self.started.get(item.id, {}))
+                ident = {"inputs": inputs, "outputs": identities(item.outputs) if entry["status"] == "ok" else {}}
+                write_report(dict(entry, schema=REPORT_SCHEMA, command="batch-item", recorded_ns=time.time_ns(),
+                                  identity=ident), path)
+            else:  # an interrupted or cancelled item runs again
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(path)
+        except (OSError, MeshlevelError) as err:
+            why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            entry["record_error"] = f"its record {path} could not be written ({why}): a rerun runs it again"
+            self.record_errors.append(item.id)
+
+
 def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: dict, *, jobs: int | None = None,
         scheduler: str | None = None, state_dir: str, report_path: str | None = None, force: bool = False,
         fail_fast: bool = False, progress: Callable[[dict], None] | None = None) -> dict:
@@ -177,10 +541,11 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
         Ids must be unique.
     command : callable (Item, dict) -> dict
         Picklable (a module-level function). Runs one item in a worker and returns ``status``
-        ("ok", "failed", "cancelled" or "interrupted"), ``exit_code`` (int or None), ``message``
-        (one line), ``seconds``, ``inputs`` (files read), ``report`` (the command's report or None,
-        read for its transfer errors) and ``report_path`` (where that report is).
-        An item's failure is a result; an exception means the worker could not run it.
+        ("ok", "failed", "cancelled" or "interrupted"), ``exit_code`` (int or None), ``failure``
+        (:data:`FAILURES`, for a failed item), ``message`` (one line), ``seconds``, ``inputs``
+        (files read), ``report`` (the command's report or None, read for its transfer errors) and
+        ``report_path`` (where that report is). An item's failure is a result; an exception means
+        the worker could not run it.
     options : dict
         Passed to every call of ``command`` (picklable).
     jobs : int, optional
@@ -189,7 +554,7 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     scheduler : str, optional
         None: local processes; "local": a Dask LocalCluster; else a Dask scheduler address.
     state_dir : str
-        Folder of the per-item records (created).
+        Folder of the per-item records and of the batch's lock (created).
     report_path : str, optional
         Where the batch report is written (atomically), also when interrupted.
     force : bool
@@ -199,17 +564,25 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     progress : callable (dict) -> None, optional
         Called with the counts (total, done, failed, skipped, running, elapsed, eta).
 
+    Before anything is created the plan is checked (:func:`check_plan`: the items' paths, their
+    records and the report) and the Dask scheduler reached; then the lock on ``state_dir`` is taken
+    and the folders of the outputs and logs are created.
+
     Returns
     -------
     dict
         ``{"schema", "command": "batch", "items": [...], "counts": {...}, "exit_code": 0 or 1, ...}``:
-        one entry per item in the order given, with its status, exit code, message, seconds, options
-        hash, transfer errors and the path of the command's report.
+        one entry per item in the order given, with its status, exit code, failure class, message,
+        seconds, options hash, transfer errors and the path of the command's report.
 
     Raises
     ------
     UsageError
-        Duplicate ids, ``jobs`` < 1, or a Dask scheduler without the ``distributed`` package.
+        Duplicate ids, ``jobs`` < 1, a collision of paths, a record's path that is a folder, a Dask
+        scheduler without the ``distributed`` package or an address that is not one, another batch
+        holding ``state_dir``.
+    EnvironmentFailure
+        A Dask scheduler that cannot be reached, a report that cannot be written.
 
     Examples
     --------
@@ -221,8 +594,6 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     >>> rep["counts"]["total"], rep["exit_code"]
     (0, 0)
     """
-    from .errors import UsageError
-
     ids = [it.id for it in items]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
@@ -230,50 +601,127 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     jobs = jobs if jobs is not None else len(os.sched_getaffinity(0))
     if jobs < 1:
         raise UsageError(f"jobs must be ≥ 1, got {jobs}")
-    os.makedirs(state_dir, exist_ok=True)
+    own = [record_path(state_dir, it) for it in items] + ([report_path] if report_path else [])
+    check_plan(items, own)
+    for p in own:
+        if os.path.isdir(p):
+            raise UsageError(f"{p}, where the batch keeps {'its report' if p == report_path else 'a record'}, is a "
+                             "folder: move it away; nothing was run")
+    setup = Setup(jobs, scheduler, state_dir, report_path, force, fail_fast, progress)
+    for p in [state_dir, *folders_of(items, report_path)]:
+        check_folder(p)
+    dask = open_dask(scheduler, jobs) if scheduler is not None else None
+    try:
+        with locked(state_dir):
+            return run_locked(items, command, options, setup, dask)
+    finally:
+        if dask is not None:
+            close_dask(dask)
+
+
+def folders_of(items: Sequence[Item], report_path: str | None) -> list[str]:
+    """The folders a batch writes into: those of the outputs, the logs, the files written beside the
+    outputs (:attr:`Item.writes_like`) and the report; created once the lock is held."""
+    written = [p for it in items for p in (*it.outputs, *([it.log] if it.log else []))]
+    written += [h for it in items for h, _ in it.writes_like] + ([report_path] if report_path else [])
+    return sorted({os.path.dirname(os.path.abspath(p)) for p in written})
+
+
+def check_folder(path: str) -> None:
+    """Refuse (UsageError) a folder to be made where a file is (``path`` or one of its parents)."""
+    p = os.path.abspath(path)
+    while not os.path.lexists(p) and os.path.dirname(p) != p:
+        p = os.path.dirname(p)
+    if not os.path.isdir(p):
+        raise UsageError(f"cannot make the folder {path}: {p} is a file; nothing was run")
+
+
+def make_folder(path: str) -> None:
+    """``os.makedirs``; a folder that cannot be made is an EnvironmentFailure (disk full, read-only,
+    permission) or a UsageError (a file in the way)."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as err:
+        cls = UsageError if err.errno in (errno.EEXIST, errno.ENOTDIR) else EnvironmentFailure
+        raise cls(f"cannot make the folder {path}: {err.strerror}") from None
+
+
+@dataclass(frozen=True)
+class Setup:
+    """How a batch runs: :func:`run`'s keyword arguments, checked."""
+
+    jobs: int
+    scheduler: str | None
+    state_dir: str
+    report_path: str | None
+    force: bool
+    fail_fast: bool
+    progress: Callable[[dict], None] | None
+
+
+def run_locked(items, command, options, setup: Setup, dask) -> dict:
+    """:func:`run` once the plan was checked, the scheduler reached and the lock taken."""
+    jobs, scheduler, state_dir, fail_fast = setup.jobs, setup.scheduler, setup.state_dir, setup.fail_fast
+    for p in folders_of(items, setup.report_path):
+        make_folder(p)
     t0 = time.perf_counter()
-    entries: dict[str, dict] = {}
     todo = []
+    local = scheduler in (None, "local")
+    prog = Progress(len(items), setup.progress, jobs if local else len(items))
+    book = Book(state_dir, prog)
     for it in items:
-        rec = None if force else read_record(state_dir, it)
+        rec = None if setup.force else read_record(state_dir, it)
         if up_to_date(it, rec):
-            why = "up to date: same options, outputs newer than inputs" if rec["status"] == "ok" else \
-                "failed before with the same inputs and options (force to try again)"
-            entries[it.id] = dict(rec, status="skipped", skipped_because=why, previous_status=rec["status"])
-            entries[it.id].pop("recorded_ns", None)
+            why = "up to date: same options, inputs and outputs as recorded" if rec["status"] == "ok" else \
+                f"failed before on its {rec.get('failure')}, with the same inputs and options (force to try again)"
+            entry = dict(rec, status="skipped", skipped_because=why, previous_status=rec["status"])
+            for k in ("recorded_ns", "identity", "schema", "command"):
+                entry.pop(k, None)
+            book.entries[it.id] = entry
         else:
             todo.append(it)
-    local = scheduler in (None, "local")
-    prog = Progress(len(items), progress, jobs if local else len(items))
     prog.to_run = len(todo)
     prog.update(skipped=len(items) - len(todo))
     stopped: BaseException | None = None
     try:
         if todo:
             if scheduler is None:
-                run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast)
+                run_local(todo, command, options, jobs, book, fail_fast)
             else:
-                run_dask(todo, command, options, jobs, scheduler, state_dir, entries, prog, fail_fast)
+                run_dask(todo, command, options, dask, book, fail_fast)
     except BaseException as err:  # KeyboardInterrupt, the caller's SIGTERM exception, a broken pool
         stopped = err
         raise
     finally:
-        report = batch_report(items, entries, time.perf_counter() - t0, jobs if local else None, scheduler, stopped)
-        if report_path is not None:
-            from .report import write_report
-
-            write_report(report, report_path)
+        report = batch_report(items, book, time.perf_counter() - t0, jobs if local else None, scheduler, stopped)
+        if setup.report_path is not None:
+            write_batch_report(report, setup.report_path, stopped)
     return report
 
 
+def write_batch_report(report: dict, path: str, stopped: BaseException | None) -> None:
+    """Write the batch report; one that cannot be written is an EnvironmentFailure, unless the batch
+    is already stopping on another exception (which then goes on)."""
+    from .report import write_report
+
+    try:
+        write_report(report, path)
+    except (OSError, MeshlevelError) as err:
+        if stopped is None:
+            why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            raise EnvironmentFailure(f"cannot write the batch report {path}: {why}") from None
+
+
 def item_entry(item: Item, result: dict) -> dict:
-    """The report entry (and the record, when it succeeded) of an item's result."""
+    """The report entry (and the record, when it succeeded or failed) of an item's result."""
     rep = result.get("report") or {}
     entry = {"id": item.id, "status": result["status"], "exit_code": result.get("exit_code"),
              "message": result.get("message", ""), "seconds": result.get("seconds"),
              "options_hash": item.options_hash, "args": list(item.args),
              "inputs": sorted({*item.inputs, *result.get("inputs", [])}), "outputs": list(item.outputs),
              "log": item.log, "transfer": transfer_errors(rep)}
+    if result["status"] == "failed":
+        entry["failure"] = result.get("failure") if result.get("failure") in FAILURES else "internal"
     if result.get("worker"):
         entry["worker"] = result["worker"]
     entry["report"] = result.get("report_path")  # the command's own report, kept in its file
@@ -290,51 +738,35 @@ def transfer_errors(rep: dict) -> dict | None:
     return None
 
 
-def record(state_dir: str, item: Item, entry: dict) -> None:
-    """Write the item's record (atomically) once its outputs are committed."""
-    from .report import write_report
-
-    if entry["status"] in ("ok", "failed"):
-        write_report(dict(entry, schema=REPORT_SCHEMA, command="batch-item", recorded_ns=time.time_ns()),
-                     record_path(state_dir, item))
-    else:  # an interrupted or cancelled item runs again
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(record_path(state_dir, item))
-
-
-def finish(item: Item, result: dict, state_dir: str, entries: dict, prog: Progress) -> bool:
-    """Book one result; whether it failed."""
-    entry = item_entry(item, result)
-    record(state_dir, item, entry)
-    entries[item.id] = entry
-    prog.finished_runs += 1
-    failed = entry["status"] == "failed"
-    prog.update(running=-1, done=int(not failed), failed=int(failed))
-    return failed
-
-
 def cancelled(item: Item, why: str) -> dict:
     return item_entry(item, {"status": "cancelled", "exit_code": None, "message": why, "seconds": None})
 
 
-def run_local(todo, command, options, jobs, state_dir, entries, prog, fail_fast) -> None:
+def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     """The items on ``jobs`` forkserver worker processes (see the module header).
 
     A worker that dies (SIGKILL, the out-of-memory killer) breaks the pool: its items in flight are
     run again on a new pool, and an item in flight at two such deaths is recorded as failed (with
-    exit code null) so that one poisonous input cannot stop the batch.
+    exit code null, an environment failure: a rerun tries it again) so that one poisonous input
+    cannot stop the batch.
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    from . import lifeline
+
     mp = multiprocessing.get_context("forkserver")
-    mp.set_forkserver_preload([command.__module__])
+    mp.set_forkserver_preload(["meshlevel.lifeline", command.__module__])
 
     def new_pool():
         return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init)
 
-    with worker_threads(jobs):
-        run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, fail_fast)
+    # the forkserver (started with the first pool, unless an earlier batch of this process started it)
+    # dies with this process: by the kernel's signal when started from the main thread, by polling else
+    main = threading.current_thread() is threading.main_thread()
+    tie = {lifeline.PARENT_VARIABLE: f"{os.getpid()}" if main else f"{os.getpid()} poll"}
+    with worker_threads(jobs), environment(tie):
+        run_pool(new_pool, todo, command, options, jobs, book, fail_fast)
 
 
 #: The thread counts of the kernels (OpenMP) and of BLAS, read when a worker process starts them.
@@ -342,6 +774,19 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 
 @contextlib.contextmanager
+def environment(values: dict[str, str]):
+    """Within the block, these environment variables are set (for the processes started in it);
+    those the user had set keep the user's value."""
+    set_here = [k for k in values if k not in os.environ]
+    for k in set_here:
+        os.environ[k] = values[k]
+    try:
+        yield
+    finally:
+        for k in set_here:
+            os.environ.pop(k, None)
+
+
 def worker_threads(jobs: int):
     """Within the block, processes started by this one (the forkserver and its workers) use
     cpu_count // jobs threads each (at least 1), unless the user set the variable.
@@ -353,19 +798,11 @@ def worker_threads(jobs: int):
     this process (an earlier batch) keeps the counts it started with.
     """
     n = str(max(1, (os.cpu_count() or 1) // max(1, jobs)))
-    set_here = [k for k in THREAD_VARIABLES if k not in os.environ]
-    for k in set_here:
-        os.environ[k] = n
-    try:
-        yield
-    finally:
-        for k in set_here:
-            os.environ.pop(k, None)
+    return environment(dict.fromkeys(THREAD_VARIABLES, n))
 
 
-def run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, fail_fast) -> None:
+def run_pool(new_pool, todo, command, options, jobs, book, fail_fast) -> None:
     """run_local's loop over a pool made by ``new_pool()`` (made again after a worker death)."""
-    import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -373,16 +810,18 @@ def run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, f
     pending: dict = {}
     deaths: dict[str, int] = {}
     queue = list(reversed(todo))
+    prog = book.prog
     try:
         # at most two items per worker in flight: a cancel (fail-fast, a signal) leaves the rest unstarted
         while queue or pending:
             while queue and len(pending) < 2 * jobs:
                 it = queue.pop()
+                book.start(it)
                 pending[pool.submit(command, it, options)] = it
                 prog.update(running=1)
-            # a timeout, so that the main thread runs Python code at least once a second: a signal the
-            # kernel delivered to one of the pool's threads is handled there and then
-            done, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+            # a timeout, so that the main thread runs Python code often: a signal the kernel delivered
+            # to one of the pool's threads is handled there and then
+            done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
             broken = False
             for fut in done:
                 it = pending.pop(fut)
@@ -398,82 +837,126 @@ def run_pool(new_pool, todo, command, options, jobs, state_dir, entries, prog, f
                         queue.append(it)
                         prog.update(running=-1)
                         continue
-                    result = {"status": "failed", "exit_code": None, "seconds": None,
+                    result = {"status": "failed", "exit_code": None, "seconds": None, "failure": "environment",
                               "message": "its worker process died twice while running it (killed, or out of memory)"}
-                if finish(it, result, state_dir, entries, prog) and fail_fast:
+                if book.finish(it, result) and fail_fast:
                     for f in pending:
                         f.cancel()
                     for other in [*pending.values(), *queue]:
-                        entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
+                        book.entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
                     queue.clear()
             if broken:
                 pool.shutdown(wait=True, cancel_futures=True)
                 pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
-        children = multiprocessing.active_children()
-        for child in children:
-            child.terminate()  # SIGTERM: the running command discards its temporaries and exits 143
-        # a worker that does not exit (blocked on the pool's queues once its item stopped) is killed,
-        # or the pool's shutdown would wait for it for ever
-        deadline = time.monotonic() + STOP_GRACE
-        for child in children:
-            child.join(max(0.0, deadline - time.monotonic()))
-            if child.is_alive():
-                child.kill()
-                child.join()
-        pool.shutdown(wait=True, cancel_futures=True)
+        stop_pool(pool, pending)
         for fut, it in pending.items():
             if fut.done() and not fut.cancelled() and fut.exception() is None:
-                finish(it, fut.result(), state_dir, entries, prog)
+                book.finish(it, fut.result())
         raise
 
 
-def run_dask(todo, command, options, jobs, scheduler, state_dir, entries, prog, fail_fast) -> None:
-    """The items as Dask tasks, on a LocalCluster (``scheduler="local"``) or the scheduler at that address."""
-    from .errors import UsageError
+def stop_pool(pool, pending: dict) -> None:
+    """Stop the pool's workers: SIGTERM to each (the running command discards its temporaries and
+    exits 143); once no item of ``pending`` runs any more (or after :data:`STOP_GRACE`), every worker
+    still there (one blocked on the pool's queues, which would never exit) is killed."""
+    import multiprocessing
+
+    for fut in pending:
+        fut.cancel()  # those not handed to a worker yet never start
+    children = multiprocessing.active_children()
+    for child in children:
+        child.terminate()
+    deadline = time.monotonic() + STOP_GRACE
+    while time.monotonic() < deadline and any(c.is_alive() for c in children) and \
+            not all(f.done() for f in pending):
+        time.sleep(STOP_POLL)
+    for child in children:
+        if child.is_alive():
+            child.kill()
+        child.join()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def open_dask(scheduler: str, jobs: int):
+    """(client, cluster or None) of a Dask ``scheduler`` ("local", or an address), reached now."""
+    import logging
 
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster
+        from distributed.comm.addressing import parse_address
+        from distributed.comm.registry import get_backend
     except ImportError:
         raise UsageError("a Dask scheduler needs the distributed package: pip install 'meshlevel[distributed]'") \
             from None
-    cluster = None
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None)
-    client = Client(cluster if cluster is not None else scheduler)
+        try:
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None)
+            return Client(cluster), cluster
+        except (OSError, TimeoutError) as err:
+            raise EnvironmentFailure(f"cannot start a local Dask cluster: {err}") from None
+    try:
+        get_backend(parse_address(scheduler, strict=True)[0])
+    except (ValueError, TypeError) as err:
+        raise UsageError(f"scheduler {scheduler!r} is not the address of a Dask scheduler (tcp://HOST:PORT, or "
+                         f"'local'): {str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)  # its retries would print lines of their own beside the one error
+    try:
+        return Client(scheduler), None
+    except (ValueError, TypeError) as err:
+        raise UsageError(f"scheduler {scheduler!r} is not the address of a Dask scheduler: {err}") from None
+    except (OSError, TimeoutError) as err:
+        raise EnvironmentFailure(f"cannot reach the Dask scheduler at {scheduler}: "
+                                 f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+    finally:
+        quiet.setLevel(level)
+
+
+def close_dask(dask) -> None:
+    client, cluster = dask
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def run_dask(todo, command, options, dask, book, fail_fast) -> None:
+    """The items as Dask tasks, on the client of :func:`open_dask`."""
+    from distributed import as_completed
+
+    client = dask[0]
     token = uuid.uuid4().hex[:8]
     futures = {}
     try:
         for it in todo:
+            book.start(it)
             fut = client.submit(command, it, options, key=f"meshlevel-batch-{token}-{it.id}", pure=False,
                                 retries=RETRIES)
             futures[fut.key] = (fut, it)
-        prog.update(running=len(todo))
+        book.prog.update(running=len(todo))
         for fut in as_completed([f for f, _ in futures.values()]):
             it = futures[fut.key][1]
-            if finish(it, fut.result(), state_dir, entries, prog) and fail_fast:
-                rest = [f for f, i in futures.values() if i.id not in entries]
+            if book.finish(it, fut.result()) and fail_fast:
+                rest = [f for f, i in futures.values() if i.id not in book.entries]
                 client.cancel(rest)
                 for f in rest:
-                    entries[futures[f.key][1].id] = cancelled(futures[f.key][1], "not run: --fail-fast after a "
-                                                             "failure")
+                    book.entries[futures[f.key][1].id] = cancelled(futures[f.key][1], "not run: --fail-fast after a "
+                                                                  "failure")
                 break
     except BaseException:
-        client.cancel([f for f, i in futures.values() if i.id not in entries])
+        client.cancel([f for f, i in futures.values() if i.id not in book.entries])
         raise
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
-def batch_report(items, entries, wall, jobs, scheduler, stopped) -> dict:
-    """The batch report: every item in order, counts, exit code (0, 1 if any failed; 130/143 stopped)."""
+def batch_report(items, book, wall, jobs, scheduler, stopped) -> dict:
+    """The batch report: every item in order, counts, exit code (0, 1 if any failed or a record could
+    not be written; 130/143 stopped)."""
     listed = []
     for it in items:
-        e = entries.get(it.id)
+        e = book.entries.get(it.id)
         if e is None:
             e = cancelled(it, "not run: the batch was stopped" if stopped is not None else "not run")
         listed.append(e)
@@ -483,7 +966,7 @@ def batch_report(items, entries, wall, jobs, scheduler, stopped) -> dict:
         code = 130 if isinstance(stopped, KeyboardInterrupt) else 1 if isinstance(stopped, Exception) else 143
     else:
         still_failed = sum(e.get("previous_status") == "failed" for e in listed)
-        code = 1 if counts["failed"] or counts["cancelled"] or still_failed else 0
+        code = 1 if counts["failed"] or counts["cancelled"] or still_failed or book.record_errors else 0
     from . import __version__
 
     return {"schema": REPORT_SCHEMA, "command": "batch", "meshlevel": __version__, "exit_code": code,

@@ -89,7 +89,8 @@ def outputs(out) -> dict:
 
 
 def temporaries(out) -> list:
-    return [os.path.join(d, n) for d, dirs, files in os.walk(out) for n in dirs + files if n.startswith(".tmp-")]
+    return [os.path.join(d, n) for d, dirs, files in os.walk(out) for n in dirs + files
+            if n.startswith(".meshlevel-tmp-")]
 
 
 def check_complete(data, out, report, first=None) -> dict:
@@ -290,7 +291,8 @@ def test_external_cluster_same_outputs_and_a_worker_killed_mid_batch(data, first
     assert report["counts"]["ok"] == N_GOOD and report["counts"]["failed"] == 4
     check_complete(data, out, report, first)
     assert all(os.stat(os.path.join(out, n)).st_mtime_ns > before[n] for n in first)  # each one redone
-    assert len(os.listdir(state)) == 2 * N_GOOD + len(BROKEN)  # a record (+ report) per item, none twice
+    records = [n for n in os.listdir(state) if n.endswith(".json")]  # beside them: the batch lock
+    assert len(records) == 2 * N_GOOD + len(BROKEN)  # a record (+ report) per item, none twice
 
 
 def children(pid: int) -> list[int]:
@@ -505,25 +507,38 @@ def test_batch_convert_equals_single_file(data, tmp_path):
     assert single.read_bytes() == (tmp_path / "o" / "m01.npz").read_bytes()
 
 
+def gone_pid() -> int:
+    """The id of a process of this machine that has ended (and was reaped)."""
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
 def test_leftovers_of_a_killed_writer_are_removed(tmp_path):
-    """A worker killed mid-write leaves a temporary folder holding its writer's own temporary
-    (``.tmp-XXXX.NAME``): the clean-up after the batch removes it, and never a folder holding a file
-    of no item of the batch."""
+    """A worker killed mid-write leaves a temporary folder holding its writer's own temporary: the
+    clean-up after the batch (and before an item's rerun) removes it because its process is gone,
+    and leaves a running process's temporary and anything else named like a temporary alone."""
     from meshlevel.batch import Item
-    from meshlevel_cli.batch import remove_leftovers, remove_stale_temporaries
+    from meshlevel.io.atomic import HOST_TAG
+    from meshlevel_cli.batch import remove_leftovers
 
     out = tmp_path / "m04.smoothed.ply"
-    items = [Item(id="m04", args=(), inputs=(), outputs=(str(out),), options_hash="", log="")]
-    killed = tmp_path / ".tmp-skqf24qh"
+    items = [Item(id="m04", args=(), inputs=(), outputs=(str(out),), options_hash="", log=str(tmp_path / "m04.log"))]
+    dead = gone_pid()
+    killed = tmp_path / f".meshlevel-tmp-{dead}-{HOST_TAG}-skqf24qh"
     killed.mkdir()
-    (killed / ".tmp-e7th23fj.m04.smoothed.ply").write_bytes(b"ply\n")
-    foreign = tmp_path / ".tmp-other"
-    foreign.mkdir()
-    (foreign / "not_ours.ply").write_bytes(b"ply\n")
-    remove_leftovers(items)
-    assert not killed.exists() and foreign.exists()
-    # the item's own rerun removes a temporary folder that holds its output's writer temporary
-    killed.mkdir()
-    (killed / ".tmp-e7th23fj.m04.smoothed.ply").write_bytes(b"ply\n")
-    remove_stale_temporaries((str(out),))
-    assert not killed.exists() and foreign.exists()
+    (killed / f".meshlevel-tmp-{dead}-{HOST_TAG}-e7th23fj.m04.smoothed.ply").write_bytes(b"ply\n")
+    lone = tmp_path / f".meshlevel-tmp-{dead}-{HOST_TAG}-k2l3m4n5.other.ply"  # an atomic_output temporary
+    lone.write_bytes(b"ply\n")
+    running = tmp_path / f".meshlevel-tmp-{os.getpid()}-{HOST_TAG}-abcdefgh"
+    running.mkdir()
+    (running / "m04.smoothed.ply").write_bytes(b"ply\n")
+    elsewhere = tmp_path / f".meshlevel-tmp-{dead}-000000-abcdefgh"  # another machine's (a shared folder)
+    elsewhere.mkdir()
+    users = tmp_path / ".tmp-backup"  # the user's own
+    users.mkdir()
+    (users / "m04.smoothed.ply").write_bytes(b"mine")
+    removed = remove_leftovers(items)
+    assert sorted(removed) == sorted([str(killed), str(lone)])
+    assert not killed.exists() and not lone.exists()
+    assert running.exists() and elsewhere.exists() and (users / "m04.smoothed.ply").read_bytes() == b"mine"

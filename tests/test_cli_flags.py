@@ -157,4 +157,4 @@ def test_smoothed_ply_keeps_other_fields(sphere, tmp_path):
     assert run("smooth", sphere, out, "--field", "u", "--beta", "0.5", "--time", "0.001").exit_code == 0
     s = read_surface(str(out))
     assert set(s.fields) == {"u", "rgb"}
-    assert not [p for p in os.listdir(tmp_path) if p.startswith(".tmp-")]
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".meshlevel-tmp-")]

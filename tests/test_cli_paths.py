@@ -109,7 +109,7 @@ def test_written_path_never_equals_a_read_or_written_one(files, cmd, written, ot
     assert written in err and other in err, err  # names both
     after = {p.name: digest(p) for p in files.iterdir() if p.is_file() and p.name in before}
     assert after == before  # nothing written, nothing changed
-    assert not [p for p in os.listdir(files) if p.startswith(".tmp-")]
+    assert not [p for p in os.listdir(files) if p.startswith(".meshlevel-tmp-")]
 
 
 def test_sidecar_of_the_issue_is_never_overwritten(files):
@@ -146,4 +146,4 @@ def test_nifti_field_files_beside_the_output_are_checked_and_committed(files):
     r = run("convert", files / "m.ply", files / "ls3.nii.gz", "--field", "u", "--resolution", "24", "-q")
     assert r.exit_code == 0, r.output
     assert (files / "ls3.nii.gz").exists() and (files / "ls3.u.nii.gz").exists()
-    assert not [p for p in os.listdir(files) if p.startswith(".tmp-")]
+    assert not [p for p in os.listdir(files) if p.startswith(".meshlevel-tmp-")]

@@ -591,7 +591,7 @@ def test_failing_writer_leaves_nothing(tmp_path):
     target = tmp_path / "out.ply"
     with pytest.raises(RuntimeError), atomic_output(str(target)) as tmp:
         assert os.path.dirname(tmp) == str(tmp_path)
-        assert os.path.basename(tmp).startswith(".tmp-") and tmp.endswith(".out.ply")
+        assert os.path.basename(tmp).startswith(f".meshlevel-tmp-{os.getpid()}-") and tmp.endswith(".out.ply")
         with open(tmp, "wb") as f:
             f.write(b"half")
         raise RuntimeError("writer failed")

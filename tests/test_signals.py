@@ -43,7 +43,7 @@ def _convert(mesh, out_dir):
 
 
 def _leftovers(folder):
-    return [p for p in os.listdir(folder) if p.startswith(".tmp")]
+    return [p for p in os.listdir(folder) if p.startswith(".meshlevel-tmp-")]
 
 
 def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):

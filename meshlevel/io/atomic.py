@@ -5,11 +5,15 @@ Writes
     replaces the target with ``os.replace`` only when the writer succeeded.
 
 Known bugs / limitations
-    * The temporary file is named ``.tmp-XXXXXXXX.<name>`` so that writers
-      that choose compression or format by suffix (nibabel: ``.mgz``,
-      ``.gii``) behave as for the real name.
+    * The temporary file is named ``.meshlevel-tmp-PID-HOST-XXXXXXXX.<name>``
+      (:func:`temporary_prefix`) so that writers that choose compression or
+      format by suffix (nibabel: ``.mgz``, ``.gii``) behave as for the real
+      name, and so that a clean-up can tell a temporary of meshlevel, and
+      whether the process that made it still runs (:func:`abandoned`), from
+      a user's own files.
     * A crash that kills the interpreter (SIGKILL, power loss) can leave a
-      ``.tmp-*`` file behind; it never replaces the target.
+      temporary behind; it never replaces the target, and
+      :func:`remove_abandoned` removes it once its process is gone.
     * The final file gets the usual ``0o666 & ~umask`` permissions (or keeps
       those of the file it replaces); reading the umask is not thread-safe.
 """
@@ -17,12 +21,88 @@ Known bugs / limitations
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
+import re
+import shutil
+import socket
 import stat
 import tempfile
 from collections.abc import Iterator
 
 from ..errors import UsageError
+
+#: How every temporary file and folder of meshlevel's writers begins.
+TEMPORARY_PREFIX = ".meshlevel-tmp-"
+
+#: The machine, in a temporary's name: a process id means something only on the machine it ran on
+#: (a folder shared by the nodes of a cluster holds temporaries of processes of several machines).
+HOST_TAG = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]
+
+OWNER = re.compile(re.escape(TEMPORARY_PREFIX) + r"([0-9]+)-([0-9a-f]{6})-")
+
+
+def temporary_prefix() -> str:
+    """``.meshlevel-tmp-PID-HOST-``: the start of the name of a temporary this process makes
+    (HOST: :data:`HOST_TAG`); ``tempfile`` adds random characters after it."""
+    return f"{TEMPORARY_PREFIX}{os.getpid()}-{HOST_TAG}-"
+
+
+def temporary_owner(name: str) -> tuple[int, str] | None:
+    """(process id, host tag) of the process that made the temporary named ``name`` (a file or
+    folder name, not a path), or None when ``name`` is not a temporary of meshlevel."""
+    m = OWNER.match(name)
+    return (int(m.group(1)), m.group(2)) if m else None
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` of this machine runs (on Linux a zombie, dead but not yet reaped,
+    does not)."""
+    if os.path.isdir("/proc/self"):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+        except FileNotFoundError:
+            return False
+        except (OSError, IndexError):
+            pass
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def abandoned(name: str) -> bool:
+    """Whether ``name`` is a temporary of meshlevel made on this machine by a process that is gone
+    (killed before it could remove it). A temporary of another machine is never abandoned here."""
+    owner = temporary_owner(name)
+    return owner is not None and owner[1] == HOST_TAG and not process_alive(owner[0])
+
+
+def remove_abandoned(folder: str) -> list[str]:
+    """Remove the abandoned temporaries (:func:`abandoned`; files, and folders with what they hold)
+    directly inside ``folder``; the paths removed. Anything else, a user's ``.tmp-backup/``
+    included, is left alone; a folder that cannot be listed is skipped."""
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        if not abandoned(name):
+            continue
+        path = os.path.join(folder, name)
+        if os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+        if not os.path.lexists(path):
+            removed.append(path)
+    return removed
 
 
 def check_output_path(path: str) -> str:
@@ -59,7 +139,7 @@ def atomic_output(path: str) -> Iterator[str]:
     ------
     str
         A fresh temporary file path in the same folder ending with the
-        basename of ``path`` (e.g. ``.tmp-ab12cd34.out.ply``).
+        basename of ``path`` (e.g. ``.meshlevel-tmp-4242-3fa2c1-ab12cd34.out.ply``).
 
     Raises
     ------
@@ -69,7 +149,7 @@ def atomic_output(path: str) -> Iterator[str]:
     folder = check_output_path(path)
     base = os.path.basename(os.fspath(path))
     try:
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="." + base, dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(), suffix="." + base, dir=folder)
     except PermissionError:
         raise UsageError(f"cannot write to output folder '{folder}': permission denied") from None
     os.close(fd)
@@ -102,7 +182,7 @@ class OutputPlan:
     (:meth:`write`), then calls :meth:`check` before any work: no written path
     may be a read one or another written one (:func:`same_file`). Inside
     :meth:`commit_on_success` each output is written to :meth:`temp` — a file
-    of the same name in a hidden folder ``.tmp-XXXXXXXX`` beside the target, so
+    of the same name in a hidden folder ``.meshlevel-tmp-PID-HOST-XXXXXXXX`` beside the target, so
     that writers choosing a format by name behave as for the real name — and
     all outputs are renamed onto their targets together only when the block
     ends without an exception. Any exception (KeyboardInterrupt and the CLI's
@@ -132,8 +212,8 @@ class OutputPlan:
 
     Known bugs
     ----------
-    SIGKILL or a power loss can leave a ``.tmp-*`` folder behind; it never
-    replaces a target.
+    SIGKILL or a power loss can leave a temporary folder behind; it never
+    replaces a target (:func:`remove_abandoned` removes it once its process is gone).
     """
 
     def __init__(self, late_signals: str = "deliver") -> None:
@@ -194,7 +274,7 @@ class OutputPlan:
                 raise ValueError(f"{path} was not declared as an output")
             folder = check_output_path(path)
             try:
-                d = tempfile.mkdtemp(prefix=".tmp-", dir=folder)
+                d = tempfile.mkdtemp(prefix=temporary_prefix(), dir=folder)
             except PermissionError:
                 raise UsageError(f"cannot write to output folder '{folder}': permission denied") from None
             self._dirs.append(d)
@@ -211,8 +291,6 @@ class OutputPlan:
         self._threads.clear()
 
     def _discard(self) -> None:
-        import shutil
-
         for d in self._dirs:
             shutil.rmtree(d, ignore_errors=True)
         self._dirs.clear()
