@@ -35,9 +35,6 @@ DEFAULT_OUTPUT = {"smooth": "{stem}.smoothed.ply", "convert": "{stem}.npz"}
 #: Parameters of the single-file commands that the batch sets itself.
 OWN = ("input", "output", "report_path", "quiet")
 
-#: Set in a worker once an item was stopped by a signal: the items queued behind it are not started.
-STOPPED = threading.Event()
-
 
 class StderrRouter(io.TextIOBase):
     """``sys.stderr`` (or ``sys.stdout``) that sends each thread's writes to its own file (an item's
@@ -140,18 +137,21 @@ def run_item(item, options: dict) -> dict:
     its class (:func:`meshlevel.batch.failure_class`)."""
     import socket
 
-    from meshlevel.batch import failure_class
+    from meshlevel.batch import STOP, failure_class
 
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    if STOPPED.is_set():
-        return {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
-                "seconds": None, "worker": worker}
+    stopped = {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
+               "seconds": None, "worker": worker}
+    if STOP.is_set():  # an item of this worker was interrupted: the items queued behind it are not started
+        return stopped
     from meshlevel.reuse import enable
 
     enable()  # the items of a worker share the operators of a mesh they have in common
     remove_leftovers([item])
     t0 = time.perf_counter()
     target = router()
+    if STOP.is_set():  # asked to stop meanwhile (SIGTERM between items)
+        return stopped
     try:
         os.makedirs(os.path.dirname(item.log), exist_ok=True)
         log = open(item.log, "w")
@@ -167,7 +167,7 @@ def run_item(item, options: dict) -> dict:
     seconds = time.perf_counter() - t0
     status = "ok" if code == 0 else "interrupted" if code in (130, 143) else "failed"
     if status == "interrupted":
-        STOPPED.set()
+        STOP.set()
     report, inputs, path = None, [], None
     if code == 0 and options.get("report"):
         path = options["report"].format(id=item.id)

@@ -55,8 +55,9 @@ Signals
     SIGINT or SIGTERM in the caller (KeyboardInterrupt, or whatever exception the caller's
     SIGTERM handler raises) stops the batch: local workers ignore SIGINT (a terminal's Ctrl-C
     reaches the whole process group) and are sent SIGTERM, on which the running command discards its
-    temporaries; queued items are cancelled; workers that run no item any more are killed at once
-    (a running one gets :data:`STOP_GRACE` seconds); the report is written; the exception propagates.
+    temporaries; queued items are cancelled; each worker ends as soon as its item has stopped (one
+    that does not within :data:`STOP_GRACE` seconds is killed); the report is written; the exception
+    propagates.
 
 Known bugs
     * On an existing Dask cluster an item already running when the batch is interrupted runs to
@@ -101,8 +102,8 @@ NAMING_ERRNOS = frozenset({errno.EISDIR, errno.ENOTDIR, errno.ENAMETOOLONG, errn
 #: Dask retries of a task that raised (not an item that failed: that is a result).
 RETRIES = 2
 
-#: Seconds a local worker still running an item gets to stop (its command discards its temporaries)
-#: before being killed; workers running no item are killed at once.
+#: Seconds a stopping batch's local workers get to end (a running command discards its temporaries,
+#: an idle worker ends at once) before being killed.
 STOP_GRACE = 10.0
 
 #: Seconds between two looks of a stopping batch at its workers.
@@ -450,14 +451,39 @@ def locked(state_dir: str) -> Iterator[str]:
         os.close(fd)
 
 
+#: Set in a local worker once the batch asked it to stop (SIGTERM), or once an item of it was
+#: interrupted: the items handed to it after that are not started (:func:`guarded`).
+STOP = threading.Event()
+
+
+def worker_stop(signum, frame) -> None:
+    """A local worker's SIGTERM between items: start no other item (the pool's sentinel ends the
+    process once the items handed to it are answered)."""
+    STOP.set()
+
+
 def worker_init() -> None:
     """Local workers ignore SIGINT: Ctrl-C reaches the whole process group, and the batch sends
-    its workers SIGTERM itself, so that each running command stops once and cleans up. A worker
+    its workers SIGTERM itself, so that each running command stops once and cleans up (the command
+    has its own SIGTERM handler while it runs; between items SIGTERM sets :data:`STOP`). A worker
     dies with the forkserver that forked it (:mod:`meshlevel.lifeline`), which dies with the batch."""
     from . import lifeline
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, worker_stop)
     lifeline.die_with_parent(lifeline.SERVER or os.getppid())
+
+
+def guarded(command: Callable[[Item, dict], dict], item: Item, options: dict) -> dict:
+    """``command(item, options)`` in a local worker, unless the worker was asked to stop (then a
+    cancelled result); an interrupted item stops the worker."""
+    if STOP.is_set():
+        return {"status": "cancelled", "exit_code": None, "message": "not run: the batch was stopped",
+                "seconds": None}
+    result = command(item, options)
+    if result.get("status") == "interrupted":
+        STOP.set()
+    return result
 
 
 class Progress:
@@ -817,7 +843,7 @@ def run_pool(new_pool, todo, command, options, jobs, book, fail_fast) -> None:
             while queue and len(pending) < 2 * jobs:
                 it = queue.pop()
                 book.start(it)
-                pending[pool.submit(command, it, options)] = it
+                pending[pool.submit(guarded, command, it, options)] = it
                 prog.update(running=1)
             # a timeout, so that the main thread runs Python code often: a signal the kernel delivered
             # to one of the pool's threads is handled there and then
@@ -858,25 +884,25 @@ def run_pool(new_pool, todo, command, options, jobs, book, fail_fast) -> None:
 
 
 def stop_pool(pool, pending: dict) -> None:
-    """Stop the pool's workers: SIGTERM to each (the running command discards its temporaries and
-    exits 143); once no item of ``pending`` runs any more (or after :data:`STOP_GRACE`), every worker
-    still there (one blocked on the pool's queues, which would never exit) is killed."""
+    """Stop the pool: the items not handed to a worker yet are cancelled, every worker is sent
+    SIGTERM (a running command discards its temporaries and exits 143; an idle worker starts no other
+    item) and ends at the pool's sentinel once its items are answered. A worker still there after
+    :data:`STOP_GRACE` (a command that does not react) is killed."""
     import multiprocessing
 
-    for fut in pending:
-        fut.cancel()  # those not handed to a worker yet never start
     children = multiprocessing.active_children()
+    pool.shutdown(wait=False, cancel_futures=True)
     for child in children:
-        child.terminate()
+        with contextlib.suppress(OSError):
+            child.terminate()
     deadline = time.monotonic() + STOP_GRACE
-    while time.monotonic() < deadline and any(c.is_alive() for c in children) and \
-            not all(f.done() for f in pending):
+    while time.monotonic() < deadline and any(c.is_alive() for c in children):
         time.sleep(STOP_POLL)
     for child in children:
         if child.is_alive():
             child.kill()
         child.join()
-    pool.shutdown(wait=True, cancel_futures=True)
+    pool.shutdown(wait=True)
 
 
 def open_dask(scheduler: str, jobs: int):

@@ -1,0 +1,187 @@
+"""meshlevel batch: its processes end with it, it stops at once when asked, and a scheduler it
+cannot use is one line before anything is written.
+
+* ``kill -9`` of the batch: its forkserver, resource tracker and workers end too (the kernel's
+  parent-death signal), so no orphan goes on writing; a rerun started at once completes the batch
+  with the bytes of a clean run in another folder.
+* SIGINT: workers that run no item any more are not waited for (the batch is run with a stop grace
+  of an hour: it must end long before).
+* ``--scheduler tcp://127.0.0.1:1`` (nobody there) exits 1, ``garbage://x`` exits 2; one line,
+  no DIR, no report, no records.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from helpers import default_sigint
+
+ML = os.path.join(os.path.dirname(sys.executable), "meshlevel")
+SLOW = ["--field", "u", "--fwhm", "1.0"]  # about a hundred steps on a 10 242-vertex sphere
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory):
+    """Six icospheres of 10 242 vertices with a noisy field ``u``."""
+    from meshlevel.io import write_surface
+    from meshlevel.shapes import icosphere
+    from meshlevel.surface import Surface
+
+    folder = tmp_path_factory.mktemp("meshes")
+    V, F = icosphere(5)
+    for i in range(6):
+        u = V[:, 2] + 0.1 * np.random.default_rng(i).standard_normal(len(V))
+        write_surface(Surface(V, F, {"u": u}), str(folder / f"m{i}.ply"))
+    return folder
+
+
+def parent_of(pid: int) -> int | None:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return int(f.read().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc)."""
+    procs = [int(d) for d in os.listdir("/proc") if d.isdigit()]
+    parents = {p: parent_of(p) for p in procs}
+    out, todo = [], [pid]
+    while todo:
+        parent = todo.pop()
+        kids = [p for p, q in parents.items() if q == parent]
+        out += kids
+        todo += kids
+    return out
+
+
+def alive(pid: int, started: str) -> bool:
+    """Whether process ``pid`` (started at clock tick ``started``: not a later process of that id)
+    still runs (a zombie does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[0] not in ("Z", "X") and fields[19] == started
+
+
+def start_tick(pid: int) -> str:
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()[19]
+
+
+def outputs(folder) -> dict:
+    return {n: (folder / n).read_bytes() for n in sorted(os.listdir(folder)) if n.endswith(".ply")}
+
+
+def test_kill_9_of_the_batch_leaves_no_process_and_the_rerun_completes(meshes, tmp_path):
+    out = tmp_path / "o"
+    args = [ML, "batch", "smooth", str(meshes / "*.ply"), "-d", str(out), *SLOW, "-j", "2", "-q"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    family: dict[int, str] = {}
+    try:
+        t0 = time.monotonic()
+        # the forkserver, the resource tracker and two workers, with the workers inside their first items
+        while time.monotonic() - t0 < 60 and (len(family) < 4 or not os.path.isdir(out / "logs") or
+                                              len(os.listdir(out / "logs")) < 2):
+            family_of(proc.pid, family)
+            time.sleep(0.02)
+        assert len(family) >= 4, family
+        proc.kill()
+        proc.wait()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 2 and any(alive(p, t) for p, t in family.items()):
+            time.sleep(0.02)
+        left = [p for p, t in family.items() if alive(p, t)]
+        print(f"{len(family)} processes of the batch; alive {time.monotonic() - t0:.2f} s after the kill: {left}")
+        assert left == []
+    finally:
+        for p, t in family.items():
+            if alive(p, t):
+                os.kill(p, signal.SIGKILL)
+    # the rerun, at once, in the same DIR; then a clean run in another: the same bytes
+    p = subprocess.run([*args[:5], str(out), *args[6:]], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    with open(out / "batch-report.json") as f:
+        counts = json.load(f)["counts"]
+    assert counts["ok"] + counts["skipped"] == 6 and counts["ok"] >= 4  # at most two were done before the kill
+    clean = tmp_path / "clean"
+    p = subprocess.run([*args[:5], str(clean), *args[6:]], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert len(outputs(clean)) == 6 and outputs(out) == outputs(clean)
+    assert not [n for n in os.listdir(out) if n.startswith(".meshlevel-tmp-")]
+
+
+def family_of(pid: int, family: dict) -> None:
+    """Add the processes below ``pid`` to ``family`` (pid -> start tick)."""
+    for p in descendants(pid):
+        if p not in family:
+            try:
+                family[p] = start_tick(p)
+            except OSError:
+                pass
+
+
+def test_sigint_does_not_wait_for_idle_workers(meshes, tmp_path):
+    """The batch, with a stop grace of an hour, is interrupted while both workers run an item: it and
+    every process of it end (the waits below, an hour shorter than the grace, would time out if
+    they waited for it), exit 130, leave only complete outputs, and the rerun completes."""
+    out = tmp_path / "o"
+    script = ("import sys, meshlevel.batch as b; b.STOP_GRACE = 3600.0; from meshlevel_cli.main import entry; "
+              "sys.argv = ['meshlevel', *sys.argv[1:]]; entry()")
+    args = ["batch", "smooth", str(meshes / "*.ply"), "-d", str(out), *SLOW, "-j", "2"]
+    with open(tmp_path / "stderr", "w") as err:
+        proc = subprocess.Popen([sys.executable, "-c", script, *args], stdout=subprocess.DEVNULL, stderr=err,
+                                preexec_fn=default_sigint)
+    family: dict[int, str] = {}
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and not (os.path.isdir(out / "logs") and len(os.listdir(out / "logs")) >= 2):
+            family_of(proc.pid, family)
+            time.sleep(0.02)
+        family_of(proc.pid, family)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            raise AssertionError("the interrupted batch waited for its workers' stop grace") from None
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and any(alive(p, t) for p, t in family.items()):
+            time.sleep(0.02)
+        assert not [p for p, t in family.items() if alive(p, t)], "processes of the batch outlived it"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for p, t in family.items():
+            if alive(p, t):
+                os.kill(p, signal.SIGKILL)
+    stderr = (tmp_path / "stderr").read_text()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr, stderr
+    with open(out / "batch-report.json") as f:
+        assert json.load(f)["stopped"] == "KeyboardInterrupt"
+    assert not [n for n in os.listdir(out) if n.startswith(".meshlevel-tmp-")]
+    got = outputs(out)
+    p = subprocess.run([ML, *args], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    done = outputs(out)
+    assert len(done) == 6 and all(done[n] == b for n, b in got.items())  # whatever existed was complete
+
+
+@pytest.mark.parametrize("address,code", [("tcp://127.0.0.1:1", 1), ("garbage://x", 2)])
+def test_a_scheduler_that_cannot_be_used_is_one_line_and_writes_nothing(meshes, tmp_path, address, code):
+    out = tmp_path / "o"
+    env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="1s")  # nobody listens on port 1
+    p = subprocess.run([ML, "batch", "smooth", str(meshes / "m0.ply"), "-d", str(out), "--field", "u", "--fwhm",
+                        "0.1", "--scheduler", address], capture_output=True, text=True, env=env)
+    assert p.returncode == code, p.stderr
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("meshlevel: error: ") and address in p.stderr, p.stderr
+    assert not out.exists()
