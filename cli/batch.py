@@ -137,12 +137,12 @@ def run_item(item, options: dict) -> dict:
     its class (:func:`meshlevel.batch.failure_class`)."""
     import socket
 
-    from meshlevel.batch import STOP, failure_class
+    from meshlevel.batch import STOP, failure_class, stopping
 
     worker = f"{socket.gethostname()}:{os.getpid()}"
     stopped = {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
                "seconds": None, "worker": worker}
-    if STOP.is_set():  # an item of this worker was interrupted: the items queued behind it are not started
+    if stopping():  # an item of this worker was interrupted, or its batch stops: the items queued are not started
         return stopped
     from meshlevel.reuse import enable
 
@@ -150,7 +150,7 @@ def run_item(item, options: dict) -> dict:
     remove_leftovers([item])
     t0 = time.perf_counter()
     target = router()
-    if STOP.is_set():  # asked to stop meanwhile (SIGTERM between items)
+    if stopping():  # asked to stop meanwhile
         return stopped
     try:
         os.makedirs(os.path.dirname(item.log), exist_ok=True)

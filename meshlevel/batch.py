@@ -451,9 +451,18 @@ def locked(state_dir: str) -> Iterator[str]:
         os.close(fd)
 
 
-#: Set in a local worker once the batch asked it to stop (SIGTERM), or once an item of it was
-#: interrupted: the items handed to it after that are not started (:func:`guarded`).
+#: Set in a worker once it was asked to stop (SIGTERM between items), or once an item of it was
+#: interrupted: the items handed to it after that are not started (:func:`stopping`).
 STOP = threading.Event()
+
+#: A local worker's view of its batch's stop event (a ``multiprocessing`` Event the batch sets when it
+#: stops, before it signals its workers: a SIGTERM that a committing command discards is not lost).
+SHARED_STOP = None
+
+
+def stopping() -> bool:
+    """Whether this worker must start no other item (:data:`STOP`, or its batch stopping)."""
+    return STOP.is_set() or (SHARED_STOP is not None and SHARED_STOP.is_set())
 
 
 def worker_stop(signum, frame) -> None:
@@ -462,13 +471,16 @@ def worker_stop(signum, frame) -> None:
     STOP.set()
 
 
-def worker_init() -> None:
+def worker_init(stop=None) -> None:
     """Local workers ignore SIGINT: Ctrl-C reaches the whole process group, and the batch sends
     its workers SIGTERM itself, so that each running command stops once and cleans up (the command
-    has its own SIGTERM handler while it runs; between items SIGTERM sets :data:`STOP`). A worker
-    dies with the forkserver that forked it (:mod:`meshlevel.lifeline`), which dies with the batch."""
+    has its own SIGTERM handler while it runs; between items SIGTERM sets :data:`STOP`); ``stop``
+    is the batch's stop event (:data:`SHARED_STOP`). A worker dies with the forkserver that forked
+    it (:mod:`meshlevel.lifeline`), which dies with the batch."""
     from . import lifeline
 
+    global SHARED_STOP
+    SHARED_STOP = stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, worker_stop)
     lifeline.die_with_parent(lifeline.SERVER or os.getppid())
@@ -477,7 +489,7 @@ def worker_init() -> None:
 def guarded(command: Callable[[Item, dict], dict], item: Item, options: dict) -> dict:
     """``command(item, options)`` in a local worker, unless the worker was asked to stop (then a
     cancelled result); an interrupted item stops the worker."""
-    if STOP.is_set():
+    if stopping():
         return {"status": "cancelled", "exit_code": None, "message": "not run: the batch was stopped",
                 "seconds": None}
     result = command(item, options)
@@ -784,15 +796,18 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     mp = multiprocessing.get_context("forkserver")
     mp.set_forkserver_preload(["meshlevel.lifeline", command.__module__])
 
+    stop = mp.Event()
+
     def new_pool():
-        return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init)
+        return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init,
+                                   initargs=(stop,))
 
     # the forkserver (started with the first pool, unless an earlier batch of this process started it)
     # dies with this process: by the kernel's signal when started from the main thread, by polling else
     main = threading.current_thread() is threading.main_thread()
     tie = {lifeline.PARENT_VARIABLE: f"{os.getpid()}" if main else f"{os.getpid()} poll"}
     with worker_threads(jobs), environment(tie):
-        run_pool(new_pool, todo, command, options, jobs, book, fail_fast)
+        run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop)
 
 
 #: The thread counts of the kernels (OpenMP) and of BLAS, read when a worker process starts them.
@@ -827,8 +842,9 @@ def worker_threads(jobs: int):
     return environment(dict.fromkeys(THREAD_VARIABLES, n))
 
 
-def run_pool(new_pool, todo, command, options, jobs, book, fail_fast) -> None:
-    """run_local's loop over a pool made by ``new_pool()`` (made again after a worker death)."""
+def run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop) -> None:
+    """run_local's loop over a pool made by ``new_pool()`` (made again after a worker death); ``stop``:
+    the workers' stop event."""
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -876,20 +892,22 @@ def run_pool(new_pool, todo, command, options, jobs, book, fail_fast) -> None:
                 pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
-        stop_pool(pool, pending)
+        stop_pool(pool, stop)
         for fut, it in pending.items():
             if fut.done() and not fut.cancelled() and fut.exception() is None:
                 book.finish(it, fut.result())
         raise
 
 
-def stop_pool(pool, pending: dict) -> None:
-    """Stop the pool: the items not handed to a worker yet are cancelled, every worker is sent
-    SIGTERM (a running command discards its temporaries and exits 143; an idle worker starts no other
-    item) and ends at the pool's sentinel once its items are answered. A worker still there after
-    :data:`STOP_GRACE` (a command that does not react) is killed."""
+def stop_pool(pool, stop) -> None:
+    """Stop the pool: ``stop`` (the workers' stop event) is set and the items not handed to a worker
+    yet are cancelled, so that no item starts any more; every worker is sent SIGTERM (a running
+    command discards its temporaries and exits 143) and ends at the pool's sentinel once the items
+    handed to it are answered. A worker still there after :data:`STOP_GRACE` (a command that does
+    not react) is killed."""
     import multiprocessing
 
+    stop.set()
     children = multiprocessing.active_children()
     pool.shutdown(wait=False, cancel_futures=True)
     for child in children:

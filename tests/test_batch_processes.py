@@ -4,8 +4,9 @@ cannot use is one line before anything is written.
 * ``kill -9`` of the batch: its forkserver, resource tracker and workers end too (the kernel's
   parent-death signal), so no orphan goes on writing; a rerun started at once completes the batch
   with the bytes of a clean run in another folder.
-* SIGINT: workers that run no item any more are not waited for (the batch is run with a stop grace
-  of an hour: it must end long before).
+* Stopped (Ctrl-C), the batch starts no other item, even in a worker whose SIGTERM was let go by
+  a committing command, and ends once the running items are (its stop grace is set to an hour:
+  it must end long before).
 * ``--scheduler tcp://127.0.0.1:1`` (nobody there) exits 1, ``garbage://x`` exits 2; one line,
   no DIR, no report, no records.
 """
@@ -19,7 +20,6 @@ import time
 
 import numpy as np
 import pytest
-from helpers import default_sigint
 
 ML = os.path.join(os.path.dirname(sys.executable), "meshlevel")
 SLOW = ["--field", "u", "--fwhm", "1.0"]  # about a hundred steps on a 10 242-vertex sphere
@@ -129,29 +129,45 @@ def family_of(pid: int, family: dict) -> None:
                 pass
 
 
-def test_sigint_does_not_wait_for_idle_workers(meshes, tmp_path):
-    """The batch, with a stop grace of an hour, is interrupted while both workers run an item: it and
-    every process of it end (the waits below, an hour shorter than the grace, would time out if
-    they waited for it), exit 130, leave only complete outputs, and the rerun completes."""
-    out = tmp_path / "o"
-    script = ("import sys, meshlevel.batch as b; b.STOP_GRACE = 3600.0; from meshlevel_cli.main import entry; "
-              "sys.argv = ['meshlevel', *sys.argv[1:]]; entry()")
-    args = ["batch", "smooth", str(meshes / "*.ply"), "-d", str(out), *SLOW, "-j", "2"]
-    with open(tmp_path / "stderr", "w") as err:
-        proc = subprocess.Popen([sys.executable, "-c", script, *args], stdout=subprocess.DEVNULL, stderr=err,
-                                preexec_fn=default_sigint)
+STOPPING = """
+import sys
+import meshlevel.batch as b
+from batch_commands import deaf
+
+b.STOP_GRACE = 3600.0
+d = sys.argv[1]
+items = [b.Item(id=f"i{k}", args=(), inputs=(), outputs=(f"{d}/o{k}",), options_hash="0" * 16) for k in range(8)]
+raised = []
+
+
+def progress(counts):
+    if counts["done"] >= 1 and not raised:  # Ctrl-C once the first item is done: the next ones run
+        raised.append(1)
+        raise KeyboardInterrupt
+
+
+try:
+    b.run(items, deaf, {"seconds": 1.0}, jobs=2, state_dir=f"{d}/state", report_path=f"{d}/report.json",
+          progress=progress)
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def test_a_stopping_batch_starts_no_item_even_when_a_worker_misses_its_sigterm(tmp_path):
+    """Items that let SIGTERM go (as a command committing its outputs does): interrupted after the
+    first item is done, the batch starts no other item and ends once the running ones are (the wait
+    below is an hour shorter than the stop grace), with every process of it."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(__file__), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", STOPPING, str(tmp_path)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     family: dict[int, str] = {}
     try:
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 60 and not (os.path.isdir(out / "logs") and len(os.listdir(out / "logs")) >= 2):
+        while proc.poll() is None and time.monotonic() - t0 < 60:
             family_of(proc.pid, family)
             time.sleep(0.02)
-        family_of(proc.pid, family)
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            raise AssertionError("the interrupted batch waited for its workers' stop grace") from None
+        assert proc.poll() == 130, "the stopped batch went on (or waited for its workers' stop grace)"
         t0 = time.monotonic()
         while time.monotonic() - t0 < 60 and any(alive(p, t) for p, t in family.items()):
             time.sleep(0.02)
@@ -163,17 +179,12 @@ def test_sigint_does_not_wait_for_idle_workers(meshes, tmp_path):
         for p, t in family.items():
             if alive(p, t):
                 os.kill(p, signal.SIGKILL)
-    stderr = (tmp_path / "stderr").read_text()
-    assert proc.returncode == 130, stderr
-    assert "Traceback" not in stderr, stderr
-    with open(out / "batch-report.json") as f:
-        assert json.load(f)["stopped"] == "KeyboardInterrupt"
-    assert not [n for n in os.listdir(out) if n.startswith(".meshlevel-tmp-")]
-    got = outputs(out)
-    p = subprocess.run([ML, *args], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    done = outputs(out)
-    assert len(done) == 6 and all(done[n] == b for n, b in got.items())  # whatever existed was complete
+    with open(tmp_path / "report.json") as f:
+        report = json.load(f)
+    c = report["counts"]
+    print(f"stopped batch: {c}")
+    # the two first items, and the one each worker had started when the batch stopped; no other
+    assert report["stopped"] == "KeyboardInterrupt" and 1 <= c["ok"] <= 4 and c["ok"] + c["cancelled"] == 8
 
 
 @pytest.mark.parametrize("address,code", [("tcp://127.0.0.1:1", 1), ("garbage://x", 2)])
