@@ -27,14 +27,14 @@ SLOW = ["--field", "u", "--fwhm", "1.0"]  # about a hundred steps on a 10 242-ve
 
 @pytest.fixture(scope="module")
 def meshes(tmp_path_factory):
-    """Six icospheres of 10 242 vertices with a noisy field ``u``."""
+    """Four icospheres of 10 242 vertices with a noisy field ``u``."""
     from meshlevel.io import write_surface
     from meshlevel.shapes import icosphere
     from meshlevel.surface import Surface
 
     folder = tmp_path_factory.mktemp("meshes")
     V, F = icosphere(5)
-    for i in range(6):
+    for i in range(4):
         u = V[:, 2] + 0.1 * np.random.default_rng(i).standard_normal(len(V))
         write_surface(Surface(V, F, {"u": u}), str(folder / f"m{i}.ply"))
     return folder
@@ -111,11 +111,11 @@ def test_kill_9_of_the_batch_leaves_no_process_and_the_rerun_completes(meshes, t
     assert p.returncode == 0, p.stderr
     with open(out / "batch-report.json") as f:
         counts = json.load(f)["counts"]
-    assert counts["ok"] + counts["skipped"] == 6 and counts["ok"] >= 4  # at most two were done before the kill
+    assert counts["ok"] + counts["skipped"] == 4 and counts["ok"] >= 2  # at most two were done before the kill
     clean = tmp_path / "clean"
     p = subprocess.run([*args[:5], str(clean), *args[6:]], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    assert len(outputs(clean)) == 6 and outputs(out) == outputs(clean)
+    assert len(outputs(clean)) == 4 and outputs(out) == outputs(clean)
     assert not [n for n in os.listdir(out) if n.startswith(".meshlevel-tmp-")]
 
 

@@ -103,28 +103,36 @@ def corrupt(record, how):
         record.write_text(json.dumps(rec))
 
 
-@pytest.mark.parametrize("how", ["inputs 5", "inputs [null]", "recorded_ns", "not JSON"])
-def test_a_corrupted_record_counts_as_none(tmp_path, how):
-    """A good item and a failed one (its data: a mesh without the field), each with its record
-    corrupted: both run again (no traceback); the good output is the single-file command's."""
+CORRUPTIONS = ["inputs 5", "inputs [null]", "recorded_ns", "not JSON"]
+
+
+def test_a_corrupted_record_counts_as_none(tmp_path):
+    """Good items and failed ones (their data: a mesh without the field), each pair with its records
+    corrupted one way (CORRUPTIONS): all run again (no traceback); the good outputs are the
+    single-file command's; the records written then are good."""
     inputs = tmp_path / "in"
     inputs.mkdir()
-    make_mesh(inputs / "good.ply")
-    make_mesh(inputs / "nofield.ply", field="v")
+    for k in range(len(CORRUPTIONS)):
+        make_mesh(inputs / f"good{k}.ply", seed=k)
+        make_mesh(inputs / f"nofield{k}.ply", field="v")
     out = tmp_path / "out"
     p, status, _ = run_batch(inputs / "*.ply", out, *OPTIONS)
-    assert p.returncode == 1 and status == {"good.smoothed.ply": "ok", "nofield.smoothed.ply": "failed"}
-    for n in status:
-        corrupt(out / ".meshlevel-batch" / f"{n}.json", how)
+    assert p.returncode == 1 and sorted(status.values()) == ["failed"] * 4 + ["ok"] * 4, p.stderr
+    for k, how in enumerate(CORRUPTIONS):
+        for stem in (f"good{k}", f"nofield{k}"):
+            corrupt(out / ".meshlevel-batch" / f"{stem}.smoothed.ply.json", how)
     p, status, report = run_batch(inputs / "*.ply", out, *OPTIONS)
     assert p.returncode == 1, p.stderr
-    assert status == {"good.smoothed.ply": "ok", "nofield.smoothed.ply": "failed"}
-    assert [e["failure"] for e in report["items"] if e["status"] == "failed"] == ["usage"]
-    assert (out / "good.smoothed.ply").read_bytes() == single(inputs / "good.ply", tmp_path / "s.ply", *OPTIONS)
-    # the records written now are good again: nothing runs, the failure of the data is not retried
+    assert status == {f"{stem}{k}.smoothed.ply": "ok" if stem == "good" else "failed"
+                      for stem in ("good", "nofield") for k in range(4)}
+    assert {e["failure"] for e in report["items"] if e["status"] == "failed"} == {"usage"}
+    for k in range(4):
+        single(inputs / f"good{k}.ply", tmp_path / "s.ply", *OPTIONS)
+        assert (out / f"good{k}.smoothed.ply").read_bytes() == (tmp_path / "s.ply").read_bytes()
+    # the records written now are good again: nothing runs, the failures of the data are not retried
     p, status, _ = run_batch(inputs / "*.ply", out, *OPTIONS)
     assert p.returncode == 1 and set(status.values()) == {"skipped"}, p.stderr
-    assert "not run again" in p.stderr
+    assert p.stderr.count("not run again: same inputs and options") == 4
 
 
 def test_a_record_path_that_is_a_folder_is_one_line_before_anything_runs(tmp_path, two):
