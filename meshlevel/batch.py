@@ -62,8 +62,8 @@ Signals
 Known bugs
     * On an existing Dask cluster an item already running when the batch is interrupted runs to
       its end (Dask cannot stop a running task); its outputs are committed whole or not at all, and
-      without a record (the rerun makes them again). Dask's own worker processes (``"local"``) are
-      Dask's: they are not tied to the batch's process like the local pool's.
+      without a record (the rerun makes them again). Dask's own worker processes (``"local"``) end
+      by Dask's own watch of their parent, not by :mod:`meshlevel.lifeline`.
     * The lock is as good as ``flock`` on the folder's filesystem (NFS: version 4, or lockd).
     * Identity is metadata, not content: a file rewritten in place with the same size within the
       filesystem's timestamp resolution, keeping its inode, mtime and ctime, is not seen.

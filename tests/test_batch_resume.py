@@ -229,3 +229,30 @@ def test_a_second_batch_in_the_same_DIR_is_refused(tmp_path, two):
     assert (out / "m0.smoothed.ply").stat().st_mtime_ns == before
     p, status, _ = run_batch(inputs / "*.ply", out, *OPTIONS)
     assert p.returncode == 0 and status == {"m0.smoothed.ply": "ok", "m1.smoothed.ply": "skipped"}
+
+
+def test_a_read_only_output_folder_is_retried_by_the_rerun(tmp_path):
+    """The items' outputs go to DIR/ro, a read-only file system: they fail as environment failures
+    (the batch itself, in DIR, goes on); once it is writable the rerun completes them."""
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    for i in (0, 1):
+        make_mesh(inputs / f"m{i}.ply", seed=i)
+    out = tmp_path / "out"
+    ro = out / "ro"
+    ro.mkdir(parents=True)
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m,ro", "tmpfs", str(ro)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs (needs root)")
+    try:
+        args = [*OPTIONS, "-o", "ro/{stem}.ply"]
+        p, status, report = run_batch(inputs / "*.ply", out, *args)
+        assert p.returncode == 1 and set(status.values()) == {"failed"}, p.stderr
+        assert {e["failure"] for e in report["items"]} == {"environment"}
+        assert p.stderr.count("Read-only file system") == 2 and p.stderr.count("a rerun tries it again") == 2
+        subprocess.run(["mount", "-o", "remount,rw", str(ro)], check=True)
+        p, status, _ = run_batch(inputs / "*.ply", out, *args)
+        assert p.returncode == 0 and set(status.values()) == {"ok"}, p.stderr
+        for i in (0, 1):
+            assert (ro / f"m{i}.ply").read_bytes() == single(inputs / f"m{i}.ply", tmp_path / "s.ply", *OPTIONS)
+    finally:
+        subprocess.run(["umount", "-l", str(ro)], check=True)
