@@ -640,7 +640,7 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
     if jobs < 1:
         raise UsageError(f"jobs must be ≥ 1, got {jobs}")
     own = [record_path(state_dir, it) for it in items] + ([report_path] if report_path else [])
-    check_plan(items, own)
+    check_plan(items, [*own, os.path.join(state_dir, "lock")])
     for p in own:
         if os.path.isdir(p):
             raise UsageError(f"{p}, where the batch keeps {'its report' if p == report_path else 'a record'}, is a "
@@ -806,7 +806,8 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     # dies with this process: by the kernel's signal when started from the main thread, by polling else
     main = threading.current_thread() is threading.main_thread()
     tie = {lifeline.PARENT_VARIABLE: f"{os.getpid()}" if main else f"{os.getpid()} poll"}
-    with worker_threads(jobs), environment(tie):
+    # (a batch run inside a worker of another batch inherits that one's variable: replaced here)
+    with worker_threads(jobs), environment(tie, override=True):
         run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop)
 
 
@@ -815,17 +816,21 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 
 @contextlib.contextmanager
-def environment(values: dict[str, str]):
+def environment(values: dict[str, str], override: bool = False):
     """Within the block, these environment variables are set (for the processes started in it);
-    those the user had set keep the user's value."""
-    set_here = [k for k in values if k not in os.environ]
-    for k in set_here:
-        os.environ[k] = values[k]
+    those already set keep their value unless ``override``; afterwards each is as it was."""
+    before = {k: os.environ.get(k) for k in values}
+    for k, v in values.items():
+        if override or before[k] is None:
+            os.environ[k] = v
     try:
         yield
     finally:
-        for k in set_here:
-            os.environ.pop(k, None)
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def worker_threads(jobs: int):
