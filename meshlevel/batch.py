@@ -236,21 +236,19 @@ class Paths:
             names.sort()
 
 
-def namer(items: Sequence[Item]) -> Callable[[str], str]:
-    """How a message names the item of an id: ``item ID (of INPUT)``; "" is the batch itself."""
+def namer(items: Sequence[Item]) -> Callable[..., str]:
+    """How a message names the item of an id: ``item ID (of INPUT)``, and ``(as PATH)`` when it
+    reaches the file in question by a spelling other than the message's and its INPUT's; "" is the
+    batch itself."""
     first = {it.id: it.inputs[0] for it in items if it.inputs}
 
-    def who(owner: str) -> str:
+    def who(owner: str, given: str | None = None, path: str | None = None) -> str:
         if owner == "":
             return "the batch"
-        return f"item {owner} (of {first[owner]})" if owner in first else f"item {owner}"
+        name = f"item {owner} (of {first[owner]})" if owner in first else f"item {owner}"
+        return name if given in (None, path, first.get(owner)) else f"{name} (as {given})"
 
     return who
-
-
-def spelled(given: str, path: str) -> str:
-    """`` (as GIVEN)`` when one file is spelled otherwise there, else nothing."""
-    return "" if given == path else f" (as {given})"
 
 
 def check_plan(items: Sequence[Item], also_written: Sequence[str] = ()) -> None:
@@ -268,11 +266,11 @@ def check_plan(items: Sequence[Item], also_written: Sequence[str] = ()) -> None:
             [(p, it.id) for it in items for p in (*it.outputs, *([it.log] if it.log else []))]:
         hit = reads.find(p)
         if hit is not None:
-            raise UsageError(f"{p}, written by {who(owner)}, is an input of {who(hit[0])}{spelled(hit[1], p)}: "
+            raise UsageError(f"{p}, written by {who(owner)}, is an input of {who(hit[0], hit[1], p)}: "
                              "inputs are never modified; nothing was run")
         hit = writes.find(p)
         if hit is not None:
-            raise UsageError(f"{p} would be written by {who(owner)} and by {who(hit[0])}{spelled(hit[1], p)}: each "
+            raise UsageError(f"{p} would be written by {who(owner)} and by {who(hit[0], hit[1], p)}: each "
                              "output needs its own path (use {parent} or {subject} in --output); nothing was run")
         writes.add(p, owner)
     reads.sort()
@@ -306,14 +304,15 @@ def check_inside(items: Sequence[Item], folder: str) -> None:
     may write beside them whose resolved path (``..``, an absolute path, a symlink out of it) is not
     inside resolved ``folder``."""
     top = resolved(folder)
+    who = namer(items)
     for it in items:
         paths = [*it.outputs, *([it.log] if it.log else []), *(os.path.join(os.path.dirname(h), "x")
                                                              for h, _ in it.writes_like)]
         for p in paths:
             real = resolved(p)
             if os.path.commonpath([top, real]) != top:
-                raise UsageError(f"item {it.id} would write {p}, outside {folder} (resolved: {real}): every output "
-                                 f"goes inside the output folder; nothing was run")
+                raise UsageError(f"{p}, written by {who(it.id)}, resolves to {real}, outside {folder}: every output "
+                                 "goes inside the output folder; nothing was run")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -796,8 +795,6 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     mp = multiprocessing.get_context("forkserver")
     mp.set_forkserver_preload(["meshlevel.lifeline", command.__module__])
 
-    stop = mp.Event()
-
     def new_pool():
         return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init,
                                    initargs=(stop,))
@@ -806,10 +803,17 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     # dies with this process: by the kernel's signal when started from the main thread, by polling else
     main = threading.current_thread() is threading.main_thread()
     tie = {lifeline.PARENT_VARIABLE: f"{os.getpid()}" if main else f"{os.getpid()} poll"}
+    # the resource tracker (started with the first semaphore) removes the pool's semaphores when this
+    # process was killed (kill -9): without a warning of several lines on the batch's stderr
+    tie["PYTHONWARNINGS"] = ",".join(w for w in (os.environ.get("PYTHONWARNINGS"), TRACKER_QUIET) if w)
     # (a batch run inside a worker of another batch inherits that one's variable: replaced here)
     with worker_threads(jobs), environment(tie, override=True):
+        stop = mp.Event()  # the first semaphore: it starts the resource tracker, in this environment
         run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop)
 
+
+#: The warning filter that keeps the resource tracker quiet about the semaphores of a killed batch.
+TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 #: The thread counts of the kernels (OpenMP) and of BLAS, read when a worker process starts them.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
