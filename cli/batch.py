@@ -156,7 +156,7 @@ def run_item(item, options: dict) -> dict:
         os.makedirs(os.path.dirname(item.log), exist_ok=True)
         log = open(item.log, "w")
     except OSError as err:
-        return {"status": "failed", "exit_code": 1, "failure": "environment", "seconds": 0.0, "worker": worker,
+        return {"status": "failed", "exit_code": None, "failure": "environment", "seconds": 0.0, "worker": worker,
                 "message": f"cannot write its log {item.log}: {err.strerror}"}
     with log:
         target.file = log
