@@ -1,7 +1,9 @@
 """meshlevel batch: the clean-up removes only temporaries of meshlevel, and only once their process
 is gone; a user's own files named like temporaries are never touched."""
 
+import hashlib
 import os
+import socket
 import subprocess
 import sys
 
@@ -30,22 +32,21 @@ def test_a_batch_leaves_the_users_tmp_folders_and_removes_what_killed_writers_le
     """In the output folder lv: the user's .tmp-backup/ (a copy of an output, and another file), a
     temporary folder of a killed writer and one of a running process (this one). After the batch
     only the killed writer's is gone."""
-    from meshlevel.io.atomic import HOST_TAG
-
+    host = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]  # the name's machine tag
     make_mesh(tmp_path / "m0.ply")
     lv = tmp_path / "lv"
     backup = lv / ".tmp-backup"
     backup.mkdir(parents=True)
     (backup / "m0.smoothed.ply").write_bytes(b"the user's copy")
     (backup / "notes.txt").write_bytes(b"mine")
-    dead = lv / f".meshlevel-tmp-{gone_pid()}-{HOST_TAG}-k1ll3d00"
+    dead = lv / f".meshlevel-tmp-{gone_pid()}-{host}-k1ll3d00"
     dead.mkdir()
     (dead / "m0.smoothed.ply").write_bytes(b"half")
-    running = lv / f".meshlevel-tmp-{os.getpid()}-{HOST_TAG}-runn1ng0"
+    running = lv / f".meshlevel-tmp-{os.getpid()}-{host}-runn1ng0"
     running.mkdir()
     (running / "m0.smoothed.ply").write_bytes(b"being written")
-    p = subprocess.run([ML, "batch", "smooth", str(tmp_path / "m0.ply"), "-d", str(lv), "--field", "u", "--fwhm", "0.3"],
-                       capture_output=True, text=True)
+    p = subprocess.run([ML, "batch", "smooth", str(tmp_path / "m0.ply"), "-d", str(lv), "--field", "u", "--fwhm",
+                        "0.3"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert (backup / "m0.smoothed.ply").read_bytes() == b"the user's copy" and (backup / "notes.txt").exists()
     assert not dead.exists()
