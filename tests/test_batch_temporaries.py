@@ -29,7 +29,7 @@ def gone_pid() -> int:
 
 
 def test_a_batch_leaves_the_users_tmp_folders_and_removes_what_killed_writers_left(tmp_path):
-    """In the output folder lv: the user's .tmp-backup/ (a copy of an output, and another file), a
+    """In the output folder lv: the user's .tmp-backup/ (copies of outputs), a
     temporary folder of a killed writer and one of a running process (this one). After the batch
     only the killed writer's is gone."""
     host = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:6]  # the name's machine tag
@@ -38,7 +38,7 @@ def test_a_batch_leaves_the_users_tmp_folders_and_removes_what_killed_writers_le
     backup = lv / ".tmp-backup"
     backup.mkdir(parents=True)
     (backup / "m0.smoothed.ply").write_bytes(b"the user's copy")
-    (backup / "notes.txt").write_bytes(b"mine")
+    (backup / "m0.smoothed.2023.ply").write_bytes(b"mine")
     dead = lv / f".meshlevel-tmp-{gone_pid()}-{host}-k1ll3d00"
     dead.mkdir()
     (dead / "m0.smoothed.ply").write_bytes(b"half")
@@ -48,7 +48,7 @@ def test_a_batch_leaves_the_users_tmp_folders_and_removes_what_killed_writers_le
     p = subprocess.run([ML, "batch", "smooth", str(tmp_path / "m0.ply"), "-d", str(lv), "--field", "u", "--fwhm",
                         "0.3"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    assert (backup / "m0.smoothed.ply").read_bytes() == b"the user's copy" and (backup / "notes.txt").exists()
+    assert (backup / "m0.smoothed.ply").read_bytes() == b"the user's copy" and (backup / "m0.smoothed.2023.ply").exists()
     assert not dead.exists()
     assert (running / "m0.smoothed.ply").read_bytes() == b"being written"
     assert sorted(n for n in os.listdir(lv) if n.startswith(".")) == [".meshlevel-batch", running.name, ".tmp-backup"]
