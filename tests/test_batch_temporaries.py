@@ -48,7 +48,8 @@ def test_a_batch_leaves_the_users_tmp_folders_and_removes_what_killed_writers_le
     p = subprocess.run([ML, "batch", "smooth", str(tmp_path / "m0.ply"), "-d", str(lv), "--field", "u", "--fwhm",
                         "0.3"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    assert (backup / "m0.smoothed.ply").read_bytes() == b"the user's copy" and (backup / "m0.smoothed.2023.ply").exists()
+    assert (backup / "m0.smoothed.ply").read_bytes() == b"the user's copy"
+    assert (backup / "m0.smoothed.2023.ply").read_bytes() == b"mine"
     assert not dead.exists()
     assert (running / "m0.smoothed.ply").read_bytes() == b"being written"
     assert sorted(n for n in os.listdir(lv) if n.startswith(".")) == [".meshlevel-batch", running.name, ".tmp-backup"]
