@@ -854,9 +854,11 @@ def worker_threads(jobs: int):
 def run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop) -> None:
     """run_local's loop over a pool made by ``new_pool()`` (made again after a worker death); ``stop``:
     the workers' stop event."""
+    import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
+    others = set(multiprocessing.active_children())  # this process's children that are not the pool's
     pool = new_pool()
     pending: dict = {}
     deaths: dict[str, int] = {}
@@ -901,23 +903,23 @@ def run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop) -> N
                 pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
-        stop_pool(pool, stop)
+        stop_pool(pool, stop, others)
         for fut, it in pending.items():
             if fut.done() and not fut.cancelled() and fut.exception() is None:
                 book.finish(it, fut.result())
         raise
 
 
-def stop_pool(pool, stop) -> None:
+def stop_pool(pool, stop, others: set) -> None:
     """Stop the pool: ``stop`` (the workers' stop event) is set and the items not handed to a worker
     yet are cancelled, so that no item starts any more; every worker is sent SIGTERM (a running
     command discards its temporaries and exits 143) and ends at the pool's sentinel once the items
     handed to it are answered. A worker still there after :data:`STOP_GRACE` (a command that does
-    not react) is killed."""
+    not react) is killed. ``others``: children of this process that are not the pool's (left alone)."""
     import multiprocessing
 
     stop.set()
-    children = multiprocessing.active_children()
+    children = [c for c in multiprocessing.active_children() if c not in others]
     pool.shutdown(wait=False, cancel_futures=True)
     for child in children:
         with contextlib.suppress(OSError):
