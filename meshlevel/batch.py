@@ -437,7 +437,8 @@ def locked(state_dir: str) -> Iterator[str]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            words = os.pread(fd, 64, 0).decode(errors="replace").split()
+            holder = words[0] if words and words[0].isdigit() else "unknown"
             raise UsageError(f"another batch (pid {holder}) is running in {os.path.dirname(state_dir) or '.'} (it "
                              f"holds {path}): one batch at a time per folder") from None
         except OSError as err:
