@@ -198,9 +198,9 @@ def test_a_refused_batch_is_one_line(inputs, broken, monkeypatch):
     lines = r.stderr.strip().splitlines()
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
     assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot write ") and broken.reason in lines[0]
-    assert ".tmp-" not in lines[0] and "Traceback" not in r.output
+    assert ".meshlevel-tmp-" not in lines[0] and "Traceback" not in r.output
     left = [n for n in os.listdir(broken.out) if n != ".meshlevel-batch"]  # the batch's own records may stay
-    assert not [n for n in left if n.startswith("a.") or n.startswith(".tmp-")], left
+    assert not [n for n in left if n.startswith("a.") or n.startswith(".meshlevel-tmp-")], left
 
 
 @pytest.mark.parametrize("args", [["info", "{i}/s.ply"], ["info", "{i}/s.npz", "--json"],

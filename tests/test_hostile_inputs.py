@@ -55,7 +55,7 @@ def refused(r, code: int = 1) -> str:
 
 
 def leftovers(folder) -> list[str]:
-    return sorted(p for p in os.listdir(folder) if p.startswith(".tmp-") or p.startswith("out"))
+    return sorted(p for p in os.listdir(folder) if p.startswith(".meshlevel-tmp-") or p.startswith("out"))
 
 
 @pytest.fixture
@@ -139,7 +139,7 @@ def test_gifti_external_data_outside_its_folder_is_refused_and_never_opened(tmp_
     monkeypatch.undo()
     err = refused(r, 1)
     assert "ext.func.gii" in err and repr(name) in err and ("outside" in err or "absolute" in err), err
-    assert not out.exists() and not [p for p in os.listdir(data) if p.startswith(".tmp-")]
+    assert not out.exists() and not [p for p in os.listdir(data) if p.startswith(".meshlevel-tmp-")]
     forbidden = {os.path.realpath(tmp_path / "secret" / "values.bin"), "/etc/passwd"}
     assert not forbidden & set(opened.paths), opened.paths
     assert referenced_files(str(data / "ext.func.gii")) == []  # a name the reader refuses is no input of it
