@@ -29,7 +29,7 @@ Execution
     * Dask (``scheduler="local"``: a ``distributed.LocalCluster`` of ``jobs`` single-threaded
       worker processes on 127.0.0.1; any other string: the address of a running scheduler, which
       is reached before anything is written: an address that is not one is a UsageError, a
-      scheduler that cannot be reached an :class:`EnvironmentFailure`). Worker loss is Dask's
+      scheduler that cannot be reached an :class:`meshlevel.errors.EnvironmentalError`). Worker loss is Dask's
       business: a task whose worker died is resubmitted by the scheduler (up to
       ``distributed.scheduler.allowed-failures`` times); ``retries`` covers exceptions raised by
       the task itself (an unreachable shared filesystem), never an item's own failure, which is a
@@ -83,7 +83,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
-from .errors import MeshlevelError, UsageError
+from .errors import EnvironmentalError, MeshlevelError, UsageError
 from .report import REPORT_SCHEMA
 
 #: Statuses of an item in the batch report.
@@ -108,13 +108,6 @@ STOP_GRACE = 10.0
 
 #: Seconds between two looks of a stopping batch at its workers.
 STOP_POLL = 0.05
-
-
-class EnvironmentFailure(MeshlevelError):
-    """The machine, not the data or the call, stopped the batch before it ran (a Dask scheduler that
-    cannot be reached, a report that cannot be written): exit code 1; a rerun may succeed."""
-
-    exit_code = 1
 
 
 @dataclass(frozen=True)
@@ -388,17 +381,20 @@ def failure_class(exit_code: int | None, error: BaseException | None, inputs: Se
     exception its command reported (None if unknown), ``inputs`` the files it reads.
 
     An input that does not exist, an OSError (other than a path's naming: :data:`NAMING_ERRNOS`)
-    or a MemoryError anywhere in the error's chain: "environment"; else a meshlevel (or command
-    line) error with exit code 2: "usage", 1: "data"; else, with no error known, exit 2 or 1 is
-    taken for usage or data; anything else is "internal"."""
+    or a MemoryError anywhere in the error's chain: "environment"; else the category of the first
+    meshlevel error in it (an EnvironmentalError's is "environment"), or of the CLI's error record;
+    else, with no error known, exit 2 or 1 is taken for usage or data; anything else is "internal"."""
     if any(not os.path.lexists(p) for p in inputs):
         return "environment"
     chain = list(error_chain(error))
     if any(isinstance(e, MemoryError) or (isinstance(e, OSError) and e.errno not in NAMING_ERRNOS) for e in chain):
         return "environment"
     for e in chain:
+        record = getattr(e, "error", None)  # the CLI's CommandFailed carries errors.error_record
+        if isinstance(e, MeshlevelError) or (isinstance(record, dict) and record.get("class") in FAILURES):
+            return e.category if isinstance(e, MeshlevelError) else record["class"]
         code = getattr(e, "exit_code", None)
-        if isinstance(e, MeshlevelError) or type(code) is int:
+        if type(code) is int:
             return "usage" if code == 2 else "data" if code == 1 else "internal"
     if error is None or isinstance(error, SystemExit):
         return {2: "usage", 1: "data"}.get(exit_code, "internal")
@@ -417,7 +413,7 @@ def locked(state_dir: str) -> Iterator[str]:
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
     except OSError as err:
-        raise EnvironmentFailure(f"cannot open the batch lock {path}: {err.strerror}") from None
+        raise EnvironmentalError(err.strerror, path, errno=err.errno, action="open the batch lock") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -427,7 +423,7 @@ def locked(state_dir: str) -> Iterator[str]:
             raise UsageError(f"another batch (pid {holder}) is running in {os.path.dirname(state_dir) or '.'} (it "
                              f"holds {path}): one batch at a time per folder") from None
         except OSError as err:
-            raise EnvironmentFailure(f"cannot lock {path}: {err.strerror}") from None
+            raise EnvironmentalError(err.strerror, path, errno=err.errno, action="lock") from None
         with contextlib.suppress(OSError):  # the holder's id is for the message of the next batch only
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
@@ -604,7 +600,7 @@ def run(items: Sequence[Item], command: Callable[[Item, dict], dict], options: d
         Duplicate ids, ``jobs`` < 1, a collision of paths, a record's path that is a folder, a Dask
         scheduler without the ``distributed`` package or an address that is not one, another batch
         holding ``state_dir``.
-    EnvironmentFailure
+    EnvironmentalError
         A Dask scheduler that cannot be reached, a report that cannot be written.
 
     Examples
@@ -660,13 +656,14 @@ def check_folder(path: str) -> None:
 
 
 def make_folder(path: str) -> None:
-    """``os.makedirs``; a folder that cannot be made is an EnvironmentFailure (disk full, read-only,
+    """``os.makedirs``; a folder that cannot be made is an EnvironmentalError (disk full, read-only,
     permission) or a UsageError (a file in the way)."""
     try:
         os.makedirs(path, exist_ok=True)
     except OSError as err:
-        cls = UsageError if err.errno in (errno.EEXIST, errno.ENOTDIR) else EnvironmentFailure
-        raise cls(f"cannot make the folder {path}: {err.strerror}") from None
+        if err.errno in (errno.EEXIST, errno.ENOTDIR):
+            raise UsageError(f"cannot make the folder {path}: {err.strerror}") from None
+        raise EnvironmentalError(err.strerror, path, errno=err.errno, action="make the folder") from None
 
 
 @dataclass(frozen=True)
@@ -723,7 +720,7 @@ def run_locked(items, command, options, setup: Setup, dask) -> dict:
 
 
 def write_batch_report(report: dict, path: str, stopped: BaseException | None) -> None:
-    """Write the batch report; one that cannot be written is an EnvironmentFailure, unless the batch
+    """Write the batch report; one that cannot be written is an EnvironmentalError, unless the batch
     is already stopping on another exception (which then goes on)."""
     from .report import write_report
 
@@ -732,7 +729,7 @@ def write_batch_report(report: dict, path: str, stopped: BaseException | None) -
     except (OSError, MeshlevelError) as err:
         if stopped is None:
             why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-            raise EnvironmentFailure(f"cannot write the batch report {path}: {why}") from None
+            raise EnvironmentalError(why, path, action="write the batch report") from None
 
 
 def item_entry(item: Item, result: dict) -> dict:
@@ -937,7 +934,7 @@ def open_dask(scheduler: str, jobs: int):
                                    dashboard_address=None)
             return Client(cluster), cluster
         except (OSError, TimeoutError) as err:
-            raise EnvironmentFailure(f"cannot start a local Dask cluster: {err}") from None
+            raise EnvironmentalError(str(err), action="start a local Dask cluster") from None
     try:
         get_backend(parse_address(scheduler, strict=True)[0])
     except (ValueError, TypeError) as err:
@@ -951,8 +948,8 @@ def open_dask(scheduler: str, jobs: int):
     except (ValueError, TypeError) as err:
         raise UsageError(f"scheduler {scheduler!r} is not the address of a Dask scheduler: {err}") from None
     except (OSError, TimeoutError) as err:
-        raise EnvironmentFailure(f"cannot reach the Dask scheduler at {scheduler}: "
-                                 f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
+        raise EnvironmentalError(str(err).splitlines()[0] if str(err) else type(err).__name__, scheduler,
+                                 action="reach the Dask scheduler at") from None
     finally:
         quiet.setLevel(level)
 

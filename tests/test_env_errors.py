@@ -197,7 +197,7 @@ def test_a_refused_batch_is_one_line(inputs, broken, monkeypatch):
         r = run("batch", "smooth", f"{inputs}/batch/*.ply", "-d", broken.out, "--fwhm", "0.1", "-j", "1", "-q")
     lines = r.stderr.strip().splitlines()
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
-    assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot write ") and broken.reason in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot ") and broken.reason in lines[0]
     assert ".meshlevel-tmp-" not in lines[0] and "Traceback" not in r.output
     left = [n for n in os.listdir(broken.out) if n != ".meshlevel-batch"]  # the batch's own records may stay
     assert not [n for n in left if n.startswith("a.") or n.startswith(".meshlevel-tmp-")], left
@@ -262,8 +262,10 @@ def test_an_unreachable_scheduler_is_one_line(inputs, tmp_path):
                 "--scheduler", "tcp://127.0.0.1:1", "-q")
     lines = r.stderr.strip().splitlines()
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
-    assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot connect: ") and "127.0.0.1:1" in lines[0]
+    assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot reach the Dask scheduler at "
+                                                   "tcp://127.0.0.1:1: "), lines
     assert r.exception.error["class"] == "environment"
+    assert os.listdir(out) == []  # no report, no records
 
 
 def test_warnings_are_held_then_said_once_or_dropped(inputs, tmp_path, monkeypatch):
