@@ -11,6 +11,8 @@ own repetition):
   smooth``: target batch <= 1/5.
 * ``batch 40 medium: 2 workers vs 1``: 40 icospheres of 10242 vertices with a noisy field, heat FWHM
   0.3, ``--jobs 2`` against ``--jobs 1``: target >= 1.7x.
+* ``batch rerun, 40 up to date``: the same batch again without ``--force`` (every record vouches for
+  its outputs): target <= 1/10 of the run's wall time.
 * ``batch per-item overhead``: 200 items that do almost nothing (``meshlevel --version`` in the
   worker) through :func:`meshlevel.batch.run` on one worker: (wall time) / 200, start-up included;
   target < 20 ms.
@@ -131,8 +133,12 @@ def case_workers(ml: str) -> dict:
     argv = [ml, "batch", "smooth", os.path.join(work, "m*.ply"), "-d", os.path.join(work, "out"), "--field", "u",
             "--fwhm", "0.3", "--force", "-q"]
     one, two = timed([*argv, "-j", "1"]), timed([*argv, "-j", "2"])
-    return C.result("batch 40 medium: 2 workers vs 1", what=f"{N_MEDIUM} icospheres ({len(V)} v), heat, --jobs 2 vs 1",
-                    ours=two, baseline=one, target="2 workers >= 1.7x 1 worker", passed=one.best >= 1.7 * two.best)
+    rerun = timed([a for a in argv if a != "--force"] + ["-j", "2"])  # every item up to date
+    return [C.result("batch 40 medium: 2 workers vs 1", what=f"{N_MEDIUM} icospheres ({len(V)} v), heat, --jobs 2 vs 1",
+                     ours=two, baseline=one, target="2 workers >= 1.7x 1 worker", passed=one.best >= 1.7 * two.best),
+            C.result("batch rerun, 40 up to date", what=f"the same batch again without --force: {N_MEDIUM} items "
+                     "skipped by their records", ours=rerun, baseline=two, target="rerun <= 1/10 of the run",
+                     passed=rerun.best <= two.best / 10)]
 
 
 def case_overhead() -> dict:
@@ -156,7 +162,7 @@ def case_overhead() -> dict:
 
 def run(repeats: int = C.REPEATS) -> list[dict]:
     ml = C.meshlevel_exe()
-    return [*cases_fsaverage5(ml, C.wb_command_exe()), case_workers(ml), case_overhead()]
+    return [*cases_fsaverage5(ml, C.wb_command_exe()), *case_workers(ml), case_overhead()]
 
 
 if __name__ == "__main__":

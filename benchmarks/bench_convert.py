@@ -1,6 +1,6 @@
 """Mesh -> narrow-band level set (and back) against OpenVDB.
 
-Cases (targets from the issue):
+Cases and their targets:
 
 * ``pial -> level set``: nilearn's fsaverage5 left pial surface (20480
   triangles), 256 voxels along the longest side, band half-width 3 voxels.

@@ -1,6 +1,6 @@
 """Explicit (triangle-mesh) backend against Connectome Workbench's ``wb_command -metric-smoothing``.
 
-Cases (targets from the issue):
+Cases and their targets:
 
 * ``fsaverage5 heat FWHM 9.4``: the fsaverage5 left pial surface (10242
   vertices, shipped inside nilearn) with its sulcal depth, heat smoothing to a

@@ -1,6 +1,6 @@
 """Implicit (narrow-band level set) backend: step cost, a large band, and the chained mesh case.
 
-Cases (targets from the issue):
+Cases and their targets:
 
 (a) ``step <flow> <scheme>``: one step of each flow (heat, tv, perona-malik,
     beltrami beta 0.1) on the band of ``icosphere(5)`` (unit radius) at

@@ -1,4 +1,4 @@
-"""Memory and file size of mesh -> level set against OpenVDB (issue 12, must-show 5).
+"""Memory and file size of mesh -> level set against OpenVDB.
 
 Case: a sphere of radius 100 meshed by ``icosphere(8)`` (655 362 vertices,
 1 310 720 triangles), 512 and 1024 voxels along the longest side, band
@@ -14,7 +14,7 @@ half-width 3 voxels.
 For each whole process: the peak resident set size (``ru_maxrss`` of the
 child, from ``os.wait4``) and the wall time; for each file its size; for ours
 the band voxels (from the report), the bytes per band voxel, and the
-``.npz``'s bytes beyond 32 per band voxel in bits per box voxel (the issue's
+``.npz``'s bytes beyond 32 per band voxel in bits per box voxel (the
 bound: at most 32 B per band voxel plus 1 bit per box voxel), and the time
 ``read_levelset`` takes in this process. Targets: peak memory <= 1.5x
 OpenVDB's, mesh -> level set time <= 1.0x.

@@ -1,10 +1,10 @@
 """Pictures: ``meshlevel render`` of a 164k-vertex mesh, whole process, against the ≤ 3 s target.
 
-Case (target from the issue "Seeing and using the results"):
+Case and target:
 
 * ``render ico7``: icosphere(7) (163,842 vertices, 327,680 faces) with a smooth field, one 800×600
   panel with its colour bar, written as PNG: at most 3 s for the whole command (interpreter start,
-  imports, reading the PLY, drawing, writing). No baseline: the issue sets an absolute target.
+  imports, reading the PLY, drawing, writing). No baseline: the target is absolute.
 
 Timings are whole processes, best (and median) of N repeats after one warm-up.
 """

@@ -1,4 +1,4 @@
-"""The level set keeps the band only (issue 12, section 2): file layout and size, old files, round trips,
+"""The level set keeps the band only: file layout and size, old files, round trips,
 band-only maps and extraction, and the memory of a convert against the box it would have filled."""
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def test_npz_bytes_per_band_voxel(tmp_path, sphere_ls):
     B, N = ls.n_band, ls.n_voxels
     print(f"\nband-only .npz: {size} bytes, {ls.n_band} band voxels of {N}: {size / B:.2f} B per band voxel; "
           f"beyond 32 B per band voxel: {8 * (size - 32 * B) / N:.4f} bits per box voxel")
-    assert size <= 32 * B + N / 8  # the issue's bound
+    assert size <= 32 * B + N / 8  # 32 B a band voxel plus a bit a box voxel
     assert size / B <= 32.5  # 32 B of arrays per band voxel, a fixed header besides
     m = _members(p)
     assert "psi" not in m and "outside_bits" not in m  # nothing of the box: signs come from the band

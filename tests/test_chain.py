@@ -41,7 +41,7 @@ def test_chained_heat_on_the_sphere_converges(ico5):
     print("\ngrid  band voxels  rel. L2 at vertices  round-trip floor")
     for r in rows:
         print(f"{r[0]:4d}  {r[1]:11d}  {100 * r[2]:18.4f}%  {100 * r[3]:.4f}%")
-    assert rows[-1][2] <= 0.005  # the bar; measured 0.062 % at 79³
+    assert rows[-1][2] <= 0.005  # 0.5 % at the finest grid
     # measured 1.5 %, 0.047 %, 0.031 %: falls until it meets the floor of the mesh's own linear
     # interpolation (≈ 0.04–0.06 % from 48³ on, where the round-trip column sits too)
     assert rows[0][2] > rows[1][2] > rows[2][2]

@@ -1,4 +1,4 @@
-"""The command line: happy paths, reports, and every bad input from the issue."""
+"""The command line: happy paths, reports, and bad inputs."""
 
 import hashlib
 import json

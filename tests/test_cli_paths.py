@@ -112,8 +112,8 @@ def test_written_path_never_equals_a_read_or_written_one(files, cmd, written, ot
     assert not [p for p in os.listdir(files) if p.startswith(".meshlevel-tmp-")]
 
 
-def test_sidecar_of_the_issue_is_never_overwritten(files):
-    """The issue's example: OUTPUT u.npy with --field-file u=u.npy."""
+def test_sidecar_named_as_output_is_never_overwritten(files):
+    """OUTPUT u.npy with --field-file u=u.npy: the side-car is refused as OUTPUT."""
     before = digest(files / "u.npy")
     r = run("smooth", files / "m.ply", files / "u.npy", "--field-file", f"u={files / 'u.npy'}", "--fwhm", "1")
     assert r.exit_code == 2 and "--field-file" in r.stderr and "OUTPUT" in r.stderr

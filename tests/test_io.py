@@ -757,7 +757,7 @@ def test_gifti_written_data_is_read_by_nibabel(tmp_path):
 
 
 def test_gifti_has_one_codec():
-    """Issue 10: GIfTI is decoded and encoded by nibabel only (no base64/zlib codec of ours)."""
+    """GIfTI is decoded and encoded by nibabel only (no base64/zlib codec of ours)."""
     import inspect
 
     import meshlevel.io.gifti as g
@@ -800,7 +800,7 @@ def test_levelset_npz_members_equal_np_load(tmp_path):
 
 
 def test_levelset_reader_parses_no_zip_offsets():
-    """Issue 10: the level-set reader uses zipfile/numpy APIs only, no hand-parsed local headers."""
+    """The level-set reader uses zipfile/numpy APIs only, no hand-parsed local headers."""
     import inspect
 
     import meshlevel.io.levelset as m

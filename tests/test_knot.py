@@ -275,7 +275,7 @@ def test_a_grid_too_coarse_for_the_gap_is_reported(knot):
 
 
 def test_must_show_1_ring_source_at_the_default_grid(knot):
-    """Issue 12 must-show 1: a ring of strand A at the crossing set to 1, heat to t = 0.5 on the default
+    """A ring of strand A at the crossing set to 1, heat to t = 0.5 on the default
     grid (no voxel size: h ≈ 0.096, the gap 5.3 voxels, the bands of the strands overlap), what
     ``--backend implicit`` runs: strand B gets ≤ 1e-9 of the peak (measured 2.6e-20; 2.9e-4 through
     the uncut band)."""

@@ -1,4 +1,4 @@
-"""The right operator for every mesh (issue 15): diagnostics that are exact on meshes built to have
+"""The right operator for every mesh: diagnostics that are exact on meshes built to have
 the defect, the intrinsic-Delaunay and point-cloud Laplacians against the exact heat solution on the
 unit sphere, and the --backend auto choice on each kind of bad mesh.
 

@@ -1,4 +1,4 @@
-"""Reader fixes of issues 9 and 10: each test builds the file that was misread and checks the exact answer.
+"""Readers of files that were misread: each test builds the file that was misread and checks the exact answer.
 
 The reference readers (plyfile, nibabel, trimesh) are used where they define the answer; the
 format corpus (tests/test_corpus.py) compares many more variants value for value.
@@ -278,7 +278,7 @@ def test_scene_formats_are_read_through_trimesh(tmp_path):
 
 
 def test_glb_with_vertex_colours_through_the_cli(tmp_path):
-    """Issue 10's must-show: `meshlevel info scan.glb` prints the mesh and its rgb field, and
+    """`meshlevel info scan.glb` prints the mesh and its rgb field, and
     `meshlevel smooth scan.glb out.ply --field rgb --fwhm 0.1` writes smoothed colours."""
     import plyfile
     import trimesh

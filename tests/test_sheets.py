@@ -1,6 +1,6 @@
 """The sheet-aware narrow band (meshlevel.implicit.sheets): no stencil connects two sheets of a surface.
 
-Must-shows of issue 12, section 1 (``pytest -s`` prints the ``must-show N:`` lines; the trefoil tube's
+Sheet separation on real folds (``pytest -s`` prints the ``must-show N:`` lines; the trefoil tube's
 is in test_knot.py):
 2. fsaverage5 pial, a 3-vertex source on one bank of a sulcus whose walls are 3.25 mm apart (vertices
    3430 and 4963, > 60 mm apart along the mesh), heat at FWHM 6 mm, default grid: the opposite bank
@@ -310,7 +310,7 @@ def test_volume_two_sheets_one_voxel_apart_keep_their_contrast(tmp_path):
     c_along = res[lo].mean() - res[hi].mean()
     g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
     c_3d = g3[lo].mean() - g3[hi].mean()
-    # the same scheme with one value per voxel and no cut (before issue 12)
+    # the same scheme with one value per voxel and no cut (the band without sheets)
     from meshlevel.convert.grid import grid_like
     from meshlevel.implicit.projection import projection_discretization
     from meshlevel.integrate import Problem, integrate

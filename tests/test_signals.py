@@ -2,7 +2,7 @@
 unless the command exited 0 (and then both outputs, complete).
 
 The run is a convert of icosphere(7) (163,842 vertices) at 256 voxels a side with its transfer
-error, the size the issue names; the signal is sent from 10 % of a clean run's duration to past
+error, a size users convert; the signal is sent from 10 % of a clean run's duration to past
 its end, so it lands in start-up, the distances, the concurrent write and the commit.
 """
 
