@@ -107,8 +107,9 @@ def surface_error(ls, u, S, t=T):
 
 def test_projection_scheme_does_not_converge(spheres, surface_points):
     # measured (band 5): 0.28 %, 0.40 %, 0.74 % at the surface (1.29 % at 96³); at the voxels
-    # nearest the surface 1.1 %, 0.86 %, 0.95 %: no gain from 48³ to 96³. The band edge (no flux, staircase) leaks in through the grid-scale normal coupling
-    # of P D₊, and the band (5h) thins as h falls while T is fixed.
+    # nearest the surface 1.1 %, 0.86 %, 0.95 %: no gain from 48³ to 96³. The band edge (no flux,
+    # staircase) leaks in through the grid-scale normal coupling of P D₊, and the band (5h) thins as
+    # h falls while T is fixed.
     errs, near_errs = [], []
     for ls in spheres.values():
         cp = exact_cp(ls)
