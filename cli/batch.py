@@ -158,12 +158,16 @@ def run_item(item, options: dict) -> dict:
     except OSError as err:
         return {"status": "failed", "exit_code": None, "failure": "environment", "seconds": 0.0, "worker": worker,
                 "message": f"cannot write its log {item.log}: {err.strerror}"}
-    with log:
-        target.file = log
-        try:
-            code, error = invoke(item.args)
-        finally:
-            target.file = None
+    lost, code, error = None, None, None
+    try:
+        with log:
+            target.file = log
+            try:
+                code, error = invoke(item.args)
+            finally:
+                target.file = None
+    except OSError as err:  # the log's lines refused as it is written or closed (a full disk)
+        lost = err
     seconds = time.perf_counter() - t0
     status = "ok" if code == 0 else "interrupted" if code in (130, 143) else "failed"
     if status == "interrupted":
@@ -181,7 +185,23 @@ def run_item(item, options: dict) -> dict:
               "seconds": seconds, "report": report, "report_path": path, "inputs": inputs, "worker": worker}
     if status == "failed":
         result["failure"] = failure_class(code, error, item.inputs)
+    if lost is not None and status != "interrupted":
+        result.update(log_lost(item, code, error, lost))
     return result
+
+
+def log_lost(item, code: int | None, error: BaseException | None, lost: OSError) -> dict:
+    """What changes in the result of an item whose log could not be written (a full disk): its
+    message says so after the command's own (which the log would have held). A command that
+    succeeded, or whose end is unknown (the log refused a line while it ran, which ended it), is a
+    failure of the environment: a rerun runs it again and writes the log."""
+    from meshlevel.errors import error_record
+
+    what = f"its log {item.log} could not be written: {lost.strerror or lost}"
+    if code == 0 or code is None:
+        return {"status": "failed", "exit_code": None, "failure": "environment", "message": what}
+    said = error_record(error)["message"] if error is not None else ""
+    return {"message": f"{said} ({what})" if said else what}
 
 
 def stem_of(name: str) -> str:

@@ -544,7 +544,7 @@ class Book:
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(path)
         except (OSError, MeshlevelError) as err:
-            why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            why = reason_of(err)
             entry["record_error"] = f"its record {path} could not be written ({why}): a rerun runs it again"
             self.record_errors.append(item.id)
 
@@ -719,6 +719,16 @@ def run_locked(items, command, options, setup: Setup, dask) -> dict:
     return report
 
 
+def reason_of(err: BaseException) -> str:
+    """The system's words of a refused write ("No space left on device"), without the path that a
+    message naming the file adds again."""
+    if isinstance(err, EnvironmentalError):
+        return err.reason
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
+    return str(err)
+
+
 def write_batch_report(report: dict, path: str, stopped: BaseException | None) -> None:
     """Write the batch report; one that cannot be written is an EnvironmentalError, unless the batch
     is already stopping on another exception (which then goes on)."""
@@ -728,7 +738,7 @@ def write_batch_report(report: dict, path: str, stopped: BaseException | None) -
         write_report(report, path)
     except (OSError, MeshlevelError) as err:
         if stopped is None:
-            why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            why = reason_of(err)
             raise EnvironmentalError(why, path, action="write the batch report") from None
 
 
@@ -779,8 +789,9 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     mp.set_forkserver_preload(["meshlevel.lifeline", command.__module__])
 
     def new_pool():
-        return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init,
-                                   initargs=(stop,))
+        with semaphores():
+            return ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp, initializer=worker_init,
+                                       initargs=(stop,))
 
     # the forkserver (started with the first pool, unless an earlier batch of this process started it)
     # dies with this process: by the kernel's signal when started from the main thread, by polling else
@@ -791,8 +802,21 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     tie["PYTHONWARNINGS"] = ",".join(w for w in (os.environ.get("PYTHONWARNINGS"), TRACKER_QUIET) if w)
     # (a batch run inside a worker of another batch inherits that one's variable: replaced here)
     with worker_threads(jobs), environment(tie, override=True):
-        stop = mp.Event()  # the first semaphore: it starts the resource tracker, in this environment
+        with semaphores():
+            stop = mp.Event()  # the first semaphore: it starts the resource tracker, in this environment
         run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop)
+
+
+@contextlib.contextmanager
+def semaphores():
+    """Within the block, an OSError is the refusal of the pool's semaphores, which are files (of
+    /dev/shm on Linux): a full /dev/shm or a file-size limit is an EnvironmentalError saying so (the
+    OSError names no file, and a refused write that names none would be taken for stdout's)."""
+    try:
+        yield
+    except OSError as err:
+        raise EnvironmentalError(reason_of(err), None, errno=err.errno,
+                                 action="make the semaphores of the batch's worker pool") from None
 
 
 #: The warning filter that keeps the resource tracker quiet about the semaphores of a killed batch.

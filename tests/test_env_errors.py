@@ -12,6 +12,7 @@ on a full disk is /dev/full.
 import contextlib
 import errno
 import hashlib
+import json
 import os
 import resource
 import signal
@@ -199,8 +200,100 @@ def test_a_refused_batch_is_one_line(inputs, broken, monkeypatch):
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
     assert len(lines) == 1 and lines[0].startswith("meshlevel: error: cannot ") and broken.reason in lines[0]
     assert ".meshlevel-tmp-" not in lines[0] and "Traceback" not in r.output
+    # what was refused is said once (a file of DIR, or the pool's semaphores under a file-size limit), never
+    # taken for stdout's
+    assert "standard output" not in lines[0] and lines[0].count("cannot ") == 1, lines[0]
     left = [n for n in os.listdir(broken.out) if n != ".meshlevel-batch"]  # the batch's own records may stay
     assert not [n for n in left if n.startswith("a.") or n.startswith(".meshlevel-tmp-")], left
+
+
+ITEM_WITH_LOG_ON_A_FULL_DISK = """
+import errno, io, json, os, sys
+import meshlevel_cli.batch as batch
+from meshlevel.batch import Item
+
+mesh, out, field, when = sys.argv[1:]
+log = os.path.join(os.path.dirname(out), "a.log")
+
+
+class Full(io.StringIO):  # a log on a full disk: its lines refused as they are written, or as it closes
+    def write(self, s):
+        if when == "write":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return super().write(s)
+
+    def close(self):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+batch.open = lambda path, *a, **k: Full() if path == log else open(path, *a, **k)
+item = Item(id="a", args=("smooth", mesh, out, "--field", field, "--time", "0.01"), inputs=(mesh,), outputs=(out,),
+            options_hash="0" * 16, log=log)
+result = batch.run_item(item, {})
+print(json.dumps({k: result.get(k) for k in ("status", "exit_code", "failure", "message")}))
+"""
+
+
+@pytest.mark.parametrize("field,when", [("u", "close"), ("zz", "close"), ("u", "write")],
+                         ids=["succeeds, refused at close", "fails on its data", "refused as the command writes"])
+def test_an_item_whose_log_cannot_be_written_says_so_in_its_result(field, when, inputs, tmp_path):
+    """The command's messages are refused by its log (a full disk): the item's result says so beside the
+    command's own message. A command that succeeded, or that a refused line ended, is a failure of the
+    environment (a rerun writes the log); one that failed on its own keeps its class."""
+    out = tmp_path / "o.ply"
+    res = subprocess.run([sys.executable, "-c", ITEM_WITH_LOG_ON_A_FULL_DISK, str(inputs / "s.ply"), str(out), field,
+                          when], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    result = json.loads(res.stdout.strip().splitlines()[-1])
+    lost = f"its log {tmp_path / 'a.log'} could not be written: No space left on device"
+    if field == "u":
+        assert result == {"status": "failed", "exit_code": None, "failure": "environment", "message": lost}
+    else:
+        assert result["status"] == "failed" and result["exit_code"] == 2 and result["failure"] == "usage", result
+        assert result["message"].startswith("no field 'zz'") and result["message"].endswith(f"({lost})"), result
+        assert not out.exists()
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".meshlevel-tmp-")]
+
+
+BATCH_UNDER_A_FILE_SIZE_LIMIT = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_FSIZE, (0, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+from meshlevel_cli.main import entry
+sys.argv[0] = "meshlevel"
+entry()
+"""
+
+
+def test_a_batch_whose_worker_pool_cannot_be_made_is_one_line(inputs, tmp_path):
+    """Under a file-size limit of 0 bytes the pool's semaphores (files of /dev/shm) are refused, as on a
+    full /dev/shm: an environment error that says what was refused, not stdout's."""
+    args = ["batch", "smooth", str(inputs / "batch" / "a.ply"), "-d", str(tmp_path / "out"), "--fwhm", "0.1", "-j", "1"]
+    res = subprocess.run([sys.executable, "-c", BATCH_UNDER_A_FILE_SIZE_LIMIT, *args, "-q"], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 1
+    assert res.stderr.splitlines() == ["meshlevel: error: cannot make the semaphores of the batch's worker pool: "
+                                       + os.strerror(errno.EFBIG)]
+
+
+def test_a_batch_report_or_record_that_cannot_be_written_names_its_file_once(tmp_path, monkeypatch):
+    import meshlevel.report
+    from meshlevel.batch import Book, Item, Progress, write_batch_report
+    from meshlevel.errors import EnvironmentalError
+
+    def refused(report, path):  # what meshlevel.io's writers raise on a full disk: the file named
+        raise EnvironmentalError(os.strerror(errno.ENOSPC), path, errno=errno.ENOSPC)
+
+    monkeypatch.setattr(meshlevel.report, "write_report", refused)
+    path = str(tmp_path / "batch-report.json")
+    with pytest.raises(EnvironmentalError) as err:
+        write_batch_report({}, path, None)
+    assert str(err.value) == f"cannot write the batch report {path}: No space left on device"
+    book = Book(str(tmp_path), Progress(1, None, 1))
+    item = Item(id="a", args=(), inputs=(), outputs=(), options_hash="0" * 16)
+    entry = {"status": "ok"}
+    book.record(item, entry, {})
+    assert entry["record_error"] == (f"its record {tmp_path / 'a.json'} could not be written (No space left on "
+                                     "device): a rerun runs it again")
 
 
 @pytest.mark.parametrize("args", [["info", "{i}/s.ply"], ["info", "{i}/s.npz", "--json"],
