@@ -42,6 +42,7 @@ import argparse
 import concurrent.futures
 import contextlib
 import dataclasses
+import errno
 import hashlib
 import json
 import os
@@ -606,6 +607,7 @@ class Refusal:
     launcher: str | None
     again: str
     end: Callable[[], object]
+    reason: str  # the system's words, which the refusal's message must carry
     per_folder: bool = True  # whether other folders take writes meanwhile (a file-size limit refuses all)
 
 
@@ -619,11 +621,13 @@ def refusing_disk(ctx: Context, d: str, kind: str, at: str = "fs") -> Iterator[R
     if not ctx.mount:
         os.makedirs(out)
         if kind == "full":
-            yield Refusal("RLIMIT_FSIZE 0", "fsize", "without the limit", lambda: None, per_folder=False)
+            yield Refusal("RLIMIT_FSIZE 0", "fsize", "without the limit", lambda: None, os.strerror(errno.EFBIG),
+                          per_folder=False)
             return
         os.chmod(out, 0o555)
         try:
-            yield Refusal("a folder of mode 0555", "no-dac-override", "mode 0755", lambda: os.chmod(out, 0o755))
+            yield Refusal("a folder of mode 0555", "no-dac-override", "mode 0755", lambda: os.chmod(out, 0o755),
+                          os.strerror(errno.EACCES))
         finally:
             os.chmod(out, 0o755)
         return
@@ -647,10 +651,12 @@ def refusing_disk(ctx: Context, d: str, kind: str, at: str = "fs") -> Iterator[R
                 os.unlink(fill)
                 mount(f"remount,size={ROOM}")
 
-            yield Refusal(f"a {TMPFS_SIZE} tmpfs filled", None, f"space is free (filler removed, size {ROOM})", free)
+            yield Refusal(f"a {TMPFS_SIZE} tmpfs filled", None, f"space is free (filler removed, size {ROOM})", free,
+                          os.strerror(errno.ENOSPC))
         else:
             mount("remount,ro")
-            yield Refusal("a tmpfs remounted ro", None, "remounted rw", lambda: mount("remount,rw"))
+            yield Refusal("a tmpfs remounted ro", None, "remounted rw", lambda: mount("remount,rw"),
+                          os.strerror(errno.EROFS))
     finally:
         umount(fs)
 
@@ -670,7 +676,7 @@ def environment_case(kind: str, name: str, template: list[str], outputs: list[st
             if batch else None
         with refusing_disk(ctx, d, kind) as refusal:
             refused = run_case(category, f"{name} ({refusal.how})", d, args, inputs="in", new_ok=bookkeeping,
-                               refusal=refusal.launcher)
+                               refusal=refusal.launcher, checks=lambda r: says_why(r, refusal))
             refusal.end()
             rerun = run_case(category, f"  {name}: rerun once {refusal.again}", d, args, promise="completes",
                              inputs="in", outputs=wanted,
@@ -698,14 +704,23 @@ def batch_item_case(kind: str):
             per_item = ("meshlevel: batch: ", "batch smooth: ") if refusal.per_folder else ("meshlevel: error: ",)
             refused = run_case(category, f"batch smooth, its item's output folder inside DIR ({refusal.how})", d, args,
                                inputs="in", new_ok=bookkeeping, said=per_item, refusal=refusal.launcher,
-                               checks=lambda r: recorded_as(os.path.join(d, "dir"), "environment")
-                               if refusal.per_folder else [])
+                               checks=lambda r: says_why(r, refusal) + (
+                                   recorded_as(os.path.join(d, "dir"), "environment") if refusal.per_folder else []))
             refusal.end()
             rerun = run_case(category, f"  batch smooth, its item's output folder: rerun once {refusal.again}", d,
                              args, promise="completes", inputs="in", outputs=["dir/fs/out/s.ply"],
                              checks=lambda r: batch_completed(os.path.join(d, "dir")))
         return [refused, rerun]
     return cases
+
+
+def says_why(r: Result, refusal: Refusal) -> list[str]:
+    """The refusal's first line carries the system's words and names what the user knows: not a
+    temporary, and not stdout (which took no refused write here)."""
+    first = (r.stderr.strip().splitlines() or [""])[0]
+    problems = [] if refusal.reason in first else [f"the message does not say {refusal.reason!r}"]
+    problems += [f"the message names {w}" for w in ("standard output", ".meshlevel-tmp-") if w in first]
+    return problems
 
 
 def recorded_as(folder: str, failure: str) -> list[str]:
