@@ -27,11 +27,13 @@ by the rerun that completes the item once the space is back or the file system w
 batch records, hostile GIfTI / NIfTI / .npz / CIFTI inputs, numeric extremes, degenerate geometry and
 Dask schedulers that cannot be used.
 
-A full disk is a real 64 KiB tmpfs filled to its last byte, a read-only file system the same tmpfs
-remounted read-only (``mount`` needs root). Where mounting is impossible (or with ``--no-mount``) the
-kernel refuses the writes another way, said in the case's name: a file-size limit of 0 bytes
-(RLIMIT_FSIZE: EFBIG, "File too large") for the full disk, and a folder of mode 0555 for the read-only
-one (EACCES; a root process is started without CAP_DAC_OVERRIDE so that the mode binds it).
+A full disk is a real 64 KiB tmpfs filled to its last byte (for the rerun the filler is removed and
+the tmpfs grown to 1 MiB: a level set needs more than 64 KiB), a read-only file system a tmpfs
+remounted read-only, then read-write for the rerun (``mount`` needs root). Where mounting is
+impossible (or with ``--no-mount``) the kernel refuses the writes another way, said in the case's
+name: a file-size limit of 0 bytes (RLIMIT_FSIZE: EFBIG, "File too large") for the full disk, and a
+folder of mode 0555 for the read-only one (EACCES; a root process is started without
+CAP_DAC_OVERRIDE so that the mode binds it).
 
 Exit status 0 when every row keeps its promise, 1 otherwise (the summary line says how many do not).
 """
@@ -78,7 +80,13 @@ CATEGORIES = ("batch collision", "batch escape", "batch lock", "kill -9", "disk 
 HEADER = "case | exit | first stderr line | files left | inputs unchanged"
 
 #: Files of a batch's own bookkeeping in its DIR (not outputs): what a batch whose items ran may leave.
-BOOKKEEPING = re.compile(r"(^|/)(logs(/[^/]+)?|\.meshlevel-batch(/[^/]+)?|batch-report\.json)$")
+BOOKKEEPING = re.compile(r"(logs(/[^/]+)?|\.meshlevel-batch(/[^/]+)?|batch-report\.json)")
+
+
+def bookkeeping_of(folder: str) -> Callable[[str], bool]:
+    """Whether a path is the batch folder ``folder`` or its :data:`BOOKKEEPING` (paths relative to the case)."""
+    return lambda p: p == folder or (p.startswith(folder + "/") and bool(BOOKKEEPING.fullmatch(p[len(folder) + 1:])))
+
 
 #: Starts the console script with a refusal of the kernel set first (argv: how, then the command):
 #: "fsize" a file-size limit of 0 bytes, "no-dac-override" (root only) no CAP_DAC_OVERRIDE, so that
@@ -148,10 +156,6 @@ def snapshot(folder: str) -> dict[str, str]:
                 except OSError as err:
                     out[rel] = f"unreadable: {err.strerror}"
     return out
-
-
-def temporaries(folder: str) -> list[str]:
-    return sorted(p for p, _ in snapshot(folder).items() if os.path.basename(p).startswith(".meshlevel-tmp-"))
 
 
 @dataclasses.dataclass
@@ -426,45 +430,6 @@ def escapes(ctx: Context) -> list[Row]:
 # -- kill -9 of a batch (and, while it runs, a second batch on its DIR)
 
 
-def parent_of(pid: int) -> int | None:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return int(f.read().rsplit(")", 1)[1].split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-def start_tick(pid: int) -> str | None:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[19]
-    except (OSError, IndexError):
-        return None
-
-
-def descendants(pid: int) -> list[int]:
-    """Every process below ``pid``, from /proc."""
-    parents = {int(p): parent_of(int(p)) for p in os.listdir("/proc") if p.isdigit()}
-    out, todo = [], [pid]
-    while todo:
-        parent = todo.pop()
-        kids = [p for p, q in parents.items() if q == parent]
-        out += kids
-        todo += kids
-    return out
-
-
-def alive(pid: int, tick: str) -> bool:
-    """Whether process ``pid``, started at clock tick ``tick`` (not a later process of that id), runs
-    (a zombie does not)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-    except OSError:
-        return False
-    return fields[0] not in ("Z", "X") and fields[19] == tick
-
-
 def outputs_of(folder: str) -> dict[str, bytes]:
     out = {}
     for n in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
@@ -498,13 +463,16 @@ SLOW = ["--field", "u", "--flow", "tv", "--integrator", "semi-implicit", "--step
 
 @case("kill -9", "batch lock")
 def kill_9(ctx: Context) -> list[Row]:
+    from test_batch_processes import alive, family_of  # the processes below a pid, from /proc
+
     d = ctx.folder("kill 9")
     for i in range(KILL_ITEMS):
         write_mesh(os.path.join(d, "in", f"m{i}.ply"), 4, seed=i)
     batch = ["batch", "smooth", "in/*.ply", "-d", "out", *SLOW, "-j", "2", "-q"]
     inputs = snapshot(os.path.join(d, "in"))
-    proc = subprocess.Popen([ML, *batch], cwd=d, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    said = tempfile.TemporaryFile(mode="w+")  # not a pipe: processes that outlived the kill would hold it open
+    proc = subprocess.Popen([ML, *batch], cwd=d, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=said,
+                            start_new_session=True)
     family: dict[int, str] = {}
     rows = []
     try:
@@ -513,30 +481,34 @@ def kill_9(ctx: Context) -> list[Row]:
         # the forkserver, the resource tracker and the two workers, the workers inside their first items
         while time.monotonic() - t0 < 60 and proc.poll() is None and (
                 len(family) < 4 or not os.path.isdir(logs) or len(os.listdir(logs)) < 2):
-            for p in descendants(proc.pid):
-                tick = start_tick(p)
-                if p not in family and tick is not None:
-                    family[p] = tick
+            family_of(proc.pid, family)
             time.sleep(0.02)
         # a second batch on the DIR the running one holds: refused, and nothing of it written
+        # (what the running batch writes meanwhile is its own: its items' files and its processes' temporaries)
+        def first_batchs(p: str) -> bool:
+            tmp = re.match(r"\.meshlevel-tmp-(\d+)-", os.path.basename(p))
+            return ".second" not in p and (tmp is None or int(tmp.group(1)) in {proc.pid, *family})
+
         second = run_case("batch lock", "a second batch on DIR while a batch runs there", d,
                           ["batch", "smooth", "in/*.ply", "-d", "out", "-o", "{stem}.second.ply", *SLOW, "-q"],
-                          inputs="in", new_ok=lambda p: ".second" not in p and not p.startswith("out/.meshlevel-tmp"),
+                          inputs="in", new_ok=first_batchs,
                           checks=lambda r: [] if proc.poll() is None else ["the first batch had ended: no lock held"])
         rows.append(second)
         done = len(outputs_of(os.path.join(d, "out")))
         proc.kill()
-        _, err = proc.communicate()
         t0 = time.monotonic()
+        proc.wait()
         while time.monotonic() - t0 < DEATH and any(alive(p, t) for p, t in family.items()):
             time.sleep(0.01)
         gone_in = time.monotonic() - t0
         left = [f"pid {p} alive" for p, t in family.items() if alive(p, t)]
+        said.seek(0)
+        err = said.read()
         problems = [] if len(family) >= 4 else [f"only {len(family)} processes seen below the batch"]
         if done >= KILL_ITEMS or os.path.exists(os.path.join(d, "out", "batch-report.json")):
             problems.append("the batch had finished before the kill")
         rows.append(Row("kill -9", f"kill -9 of the batch parent ({len(family)} processes below it, {done} of "
-                        f"{KILL_ITEMS} items done): {'none' if not left else len(left)} alive {gone_in:.2f} s after",
+                        f"{KILL_ITEMS} items done): {len(left) or 'none'} alive {gone_in:.2f} s after the kill",
                         "killed", Result(proc.returncode, err, 0.0), left,
                         sorted(p for p, v in inputs.items() if snapshot(os.path.join(d, "in")).get(p) != v),
                         problems))
@@ -547,7 +519,8 @@ def kill_9(ctx: Context) -> list[Row]:
                     os.kill(p, signal.SIGKILL)
         if proc.poll() is None:
             proc.kill()
-            proc.communicate()
+            proc.wait()
+        said.close()
 
     def same_as_clean(r: Result) -> list[str]:
         c = counts(os.path.join(d, "out", "batch-report.json"))
@@ -672,8 +645,7 @@ def environment_case(kind: str, name: str, template: list[str], outputs: list[st
         args = [a.format(**names) for a in template] + ["-q"]
         wanted = [o.format(**names) for o in outputs]
         batch = name.startswith("batch")
-        bookkeeping = (lambda p: p.startswith("fs/out/") and bool(BOOKKEEPING.search(p[len("fs/out/"):]))) \
-            if batch else None
+        bookkeeping = bookkeeping_of("fs/out") if batch else None
         with refusing_disk(ctx, d, kind) as refusal:
             refused = run_case(category, f"{name} ({refusal.how})", d, args, inputs="in", new_ok=bookkeeping,
                                refusal=refusal.launcher, checks=lambda r: says_why(r, refusal))
@@ -694,10 +666,7 @@ def batch_item_case(kind: str):
     def cases(ctx: Context) -> list[Row]:
         d = ctx.folder(f"{kind} batch item", "s.ply")
         args = ["batch", "smooth", "in/s.ply", "-d", "dir", "-o", "fs/out/{stem}.ply", *FWHM, "-j", "1", "-q"]
-
-        def bookkeeping(p: str) -> bool:
-            return p.startswith("dir/") and bool(BOOKKEEPING.search(p[len("dir/"):]))
-
+        bookkeeping = bookkeeping_of("dir")
         os.makedirs(os.path.join(d, "dir"))
         with refusing_disk(ctx, d, kind, at="dir/fs") as refusal:
             # a limit on every file the batch writes refuses its own bookkeeping too: one error line then
@@ -780,9 +749,44 @@ def damaged_records(ctx: Context) -> list[Row]:
             f.write(blob)
         rows.append(run_case("batch records", f"record of item a with {how}: the rerun redoes a", d, batch,
                              promise="completes", inputs="in", checks=redone))
+    # a replaced by an older file (mv of a file with an older mtime, as cp -p or rsync -a leave it)
+    older = os.path.join(d, "older.ply")
+    write_mesh(older, seed=99)
+    past = os.stat(os.path.join(d, "in", "a.ply")).st_mtime - 86400
+    os.utime(older, (past, past))
+    os.replace(older, os.path.join(d, "in", "a.ply"))
+
+    def replaced(r: Result) -> list[str]:
+        st = statuses(os.path.join(d, "out", "batch-report.json"))
+        problems = [] if st == {"a.smoothed.ply": "ok", "b.smoothed.ply": "skipped"} else [f"statuses {st}"]
+        if outputs_of(os.path.join(d, "out")).get("a.smoothed.ply") == made["a.smoothed.ply"]:
+            problems.append("a's output is still the old input's")
+        return problems
+
+    rows.append(run_case("batch records", "input a replaced by an older file (mv, mtime a day back): the rerun "
+                         "redoes a", d, batch, promise="completes", inputs="in", checks=replaced))
     os.unlink(record)
     os.makedirs(os.path.join(record, "inside"))
     rows.append(run_case("batch records", "a folder at item a's record path", d, batch))
+    return rows
+
+
+@case("batch records")
+def missing_sidecar(ctx: Context) -> list[Row]:
+    """A side-car that does not exist yet fails its item on the environment; once it exists the rerun
+    runs the item (not "failed before, not run again")."""
+    from meshlevel.io import write_field
+
+    d = ctx.folder("missing sidecar", "s.ply")
+    batch = ["batch", "smooth", "in/s.ply", "-d", "out", "--field-file", "t=in/{stem}.t.npy", "--fwhm", "0.3",
+             "-o", "{stem}.npy", "-q"]
+    rows = [run_case("batch records", "--field-file in/s.t.npy missing", d, batch, inputs="in",
+                     new_ok=bookkeeping_of("out"),
+                     said=("meshlevel: batch: ", "batch smooth: "),
+                     checks=lambda r: recorded_as(os.path.join(d, "out"), "environment"))]
+    write_field(np.ones(42), os.path.join(d, "in", "s.t.npy"))
+    rows.append(run_case("batch records", "  rerun once in/s.t.npy exists", d, batch, promise="completes",
+                         inputs="in", outputs=["out/s.npy"], checks=lambda r: batch_completed(os.path.join(d, "out"))))
     return rows
 
 
@@ -896,7 +900,7 @@ def schedulers(ctx: Context) -> list[Row]:
 def run_all(root: str, only: Sequence[str], mount: bool, jobs: int) -> tuple[list[Row], bool]:
     """Every case of the categories ``only`` (all when empty), ``jobs`` at a time: the rows in order,
     and whether the machine's refusals were tmpfs mounts."""
-    sys.path.insert(0, HERE)  # the builders of the hostile reader tests
+    sys.path.insert(0, HERE)  # the builders of the reader and batch tests
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     ctx = Context(root, mount)
     build_inputs(ctx.inputs)
@@ -921,7 +925,7 @@ def report(rows: list[Row], seconds: float, mount: bool) -> int:
     print(f"{len(rows)} cases, {len(broken)} not as promised ({seconds:.0f} s; refusals of the machine: "
           f"{'tmpfs mounts' if mount else 'RLIMIT_FSIZE and mode 0555'})")
     for r in broken:
-        print(f"\n--- {r.category}: {r.case.strip()}: {'; '.join(r.broken())}")
+        print(f"\n--- {r.category}: {r.case.strip()} ({r.result.seconds:.1f} s): {'; '.join(r.broken())}")
         print("\n".join(r.lines()[:20]) or "(nothing on stderr)")
         if r.left:
             print("left:", ", ".join(r.left))
