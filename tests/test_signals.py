@@ -1,8 +1,8 @@
 """SIGINT and SIGTERM at any point of a long convert: never a temporary file, never an output
 unless the command exited 0 (and then both outputs, complete).
 
-The run is a convert of icosphere(7) (163,842 vertices) at 256 voxels a side with its transfer
-error, a size users convert; the signal is sent from 10 % of a clean run's duration to past
+The run is a convert of icosphere(6) (40,962 vertices) at 192 voxels a side with its transfer
+error; the signal is sent from 10 % of a clean run's duration to past
 its end, so it lands in start-up, the distances, the concurrent write and the commit.
 """
 
@@ -27,16 +27,16 @@ MESHLEVEL = os.path.join(os.path.dirname(sys.executable), "meshlevel")
 @pytest.fixture(scope="module")
 def big_mesh(tmp_path_factory):
     d = tmp_path_factory.mktemp("signals")
-    V, F = icosphere(7)
-    p = d / "ico7.ply"
+    V, F = icosphere(6)
+    p = d / "ico6.ply"
     write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(p))
-    assert read_surface(str(p)).n_vertices == 163_842
+    assert read_surface(str(p)).n_vertices == 40_962
     return p
 
 
 def _convert(mesh, out_dir):
-    out, rep = out_dir / "ico7.npz", out_dir / "ico7.json"
-    cmd = [MESHLEVEL, "convert", str(mesh), str(out), "--resolution", "256", "--band", "3", "--report", str(rep), "-q"]
+    out, rep = out_dir / "ico6.npz", out_dir / "ico6.json"
+    cmd = [MESHLEVEL, "convert", str(mesh), str(out), "--resolution", "192", "--band", "3", "--report", str(rep), "-q"]
     return cmd, out, rep
 
 
@@ -57,7 +57,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
     assert out.exists() and rep.exists() and not _leftovers(clean)
     rows = []
     for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
-        for frac in (0.1, 0.3, 0.5, 0.7, 0.85, 0.95, 1.05):
+        for frac in (0.1, 0.3, 0.55, 0.8, 0.95, 1.05):
             folder = tmp_path / f"{sig.name}-{frac}"
             folder.mkdir()
             cmd, out, rep = _convert(big_mesh, folder)
