@@ -44,12 +44,20 @@ surface as the gap is deep on both sides.
 
 How the band is cut (option (b) of the two measured in tests/test_sheets.py):
 the 7-point Laplacian loses its edges between voxels of two sheets (no flux
-across the medial surface between them), and an interpolation row keeps only
-the voxels of its own sheet, its weights renormalised to sum to one. Where
-too little of a tricubic stencil remains (kept weights summing below
-MIN_KEPT_WEIGHT, or a renormalised weight above MAX_WEIGHT) the row falls
-back to trilinear weights on the kept voxels of the central cell, then to
-the nearest kept voxel, then to the voxel itself.
+across the medial surface between them), and an interpolation row that would
+read a voxel of another sheet is replaced by trilinear weights on the kept
+voxels of its central cell, renormalised to sum to one; where no voxel of
+the central cell is kept, by the nearest kept voxel of the stencil, then by
+the voxel itself. Why not the tricubic weights of the kept voxels,
+renormalised: cut off on one side they are an extrapolation, with weights
+above one and rows whose absolute sum reaches 2, and such rows next to each
+other make E amplify (closed spheres pushed into each other: spectral
+radius of E 1.21, the stabilized heat operator of the one-series scheme
+with eigenvalues of negative real part, and every integrator of the
+Closest Point Method blowing up; tests/test_route.py). A trilinear row has
+non-negative weights summing to one: it never amplifies, at the price of
+second- instead of fourth-order interpolation on those rows only (the
+chained pial sulc agrees with the explicit backend as closely either way).
 
 Cost: each distinct pair of closest triangles met by a 6-neighbour edge, or
 by an interpolation row next to a cut edge, is looked up once in the K-ring
@@ -61,8 +69,8 @@ ones.
 Known bugs: a voxel between two banks belongs to the sheet of its closest
 triangle only: the other sheet loses it (one value per voxel; the band of
 the other sheet is thinner there and its interpolation one-sided). Where the
-walls touch (gap below a voxel) a sheet may keep no voxel of a stencil and
-falls back to first order there. Level sets without their mesh
+walls touch (gap below a voxel) a sheet may keep no voxel of the central
+cell and reads the nearest kept voxel (first order) there. Level sets without their mesh
 (``closest_face`` and the mesh absent) cannot be cut by sheets: the callers
 keep their former behaviour (smooth_levelset: the ridge cut of
 Laplacian7.cut_between_sheets for heat series).
@@ -93,14 +101,12 @@ from .band import neighbor_pattern
 from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
-__all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "MIN_KEPT_WEIGHT", "MAX_WEIGHT", "Sheets", "sheet_cuts",
+__all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "Sheets", "sheet_cuts",
            "interface_mask", "rows_touching", "sheet_rows", "SheetExtension", "cut_discretization",
            "sheet_interpolation_matrix", "vertex_interpolation_matrix", "SheetBand"]
 
 SHEET_RADIUS = 6.0   # one sheet: closest triangles within this many voxel sizes along the mesh (tricubic rows)
 NEIGHBOUR_RADIUS = 2.0  # the same for schemes whose stencils reach one voxel only (SheetBand)
-MIN_KEPT_WEIGHT = 0.5  # a reweighted tricubic row keeps at least this much of its weight
-MAX_WEIGHT = 1.5     # and no weight above this after renormalisation (else the trilinear fallback)
 MAX_RINGS = 64       # bound on the ring count (a mesh far finer than the grid)
 _CHUNK = 1 << 16
 
@@ -290,43 +296,38 @@ def _tensor(weights: np.ndarray) -> np.ndarray:
     return np.einsum("pa,pb,pc->pabc", wx, wy, wz).reshape(-1, 64)
 
 
-def _reweight(w: np.ndarray, keep: np.ndarray, frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Renormalised weights on the kept voxels of each row, with the fallbacks of the module header.
+def _reweight(keep: np.ndarray, frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Non-negative weights on the kept voxels of each row, as the module header says.
 
-    Returns (weights (#R, 64), alone (#R,) bool: rows that kept no stencil voxel at all,
-    n_fallback: rows that left tricubic interpolation).
+    keep : (#R, 64) bool, the stencil voxels (run order) of the row's own sheet
+    frac : (#R, 3), the point's position in its cell
+
+    Returns (weights (#R, 64), each row non-negative and summing to one unless ``alone``;
+    alone (#R,) bool: rows that kept no stencil voxel at all).
     """
-    kw = np.where(keep, w, 0.0)
-    s = kw.sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = kw / s[:, None]
-    ok = (s >= MIN_KEPT_WEIGHT) & (np.abs(out).max(axis=1) <= MAX_WEIGHT)
-    out[~ok] = 0.0
-    bad = np.flatnonzero(~ok)
-    alone = np.zeros(w.shape[0], dtype=bool)
-    if bad.size:
-        # trilinear on the central cell (stencil nodes 0 and 1 of −1..2 are indices 1 and 2)
-        fr = frac[bad]
-        lin = [np.stack([np.zeros_like(fr[:, d]), 1.0 - fr[:, d], fr[:, d], np.zeros_like(fr[:, d])], axis=1)
-               for d in range(3)]
-        tl = np.einsum("pa,pb,pc->pabc", lin[0], lin[1], lin[2]).reshape(-1, 64)
-        tl = np.where(keep[bad], tl, 0.0)
-        s2 = tl.sum(axis=1)
-        good = s2 > 1e-12
-        out[bad[good]] = tl[good] / s2[good, None]
-        rest = bad[~good]
-        if rest.size:
-            # nearest kept stencil voxel to the point (index-space distance)
-            off = np.arange(-1, 3, dtype=np.float64)
-            gx, gy, gz = np.meshgrid(off, off, off, indexing="ij")
-            nodes = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)  # (64, 3) in run order
-            d2 = ((nodes[None, :, :] - frac[rest][:, None, :]) ** 2).sum(axis=2)
-            d2 = np.where(keep[rest], d2, np.inf)
-            j = np.argmin(d2, axis=1)
-            has = np.isfinite(d2[np.arange(rest.size), j])
-            out[rest[has], j[has]] = 1.0
-            alone[rest[~has]] = True
-    return out, alone, int(bad.size)
+    # trilinear on the central cell (stencil nodes 0 and 1 of −1..2 are indices 1 and 2)
+    lin = [np.stack([np.zeros_like(frac[:, d]), 1.0 - frac[:, d], frac[:, d], np.zeros_like(frac[:, d])], axis=1)
+           for d in range(3)]
+    out = np.einsum("pa,pb,pc->pabc", lin[0], lin[1], lin[2]).reshape(-1, 64)
+    out = np.where(keep, out, 0.0)
+    s = out.sum(axis=1)
+    good = s > 1e-12
+    out[good] /= s[good, None]
+    out[~good] = 0.0
+    rest = np.flatnonzero(~good)
+    alone = np.zeros(keep.shape[0], dtype=bool)
+    if rest.size:
+        # nearest kept stencil voxel to the point (index-space distance)
+        off = np.arange(-1, 3, dtype=np.float64)
+        gx, gy, gz = np.meshgrid(off, off, off, indexing="ij")
+        nodes = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)  # (64, 3) in run order
+        d2 = ((nodes[None, :, :] - frac[rest][:, None, :]) ** 2).sum(axis=2)
+        d2 = np.where(keep[rest], d2, np.inf)
+        j = np.argmin(d2, axis=1)
+        has = np.isfinite(d2[np.arange(rest.size), j])
+        out[rest[has], j[has]] = 1.0
+        alone[rest[~has]] = True
+    return out, alone
 
 
 def rows_touching(starts: np.ndarray, flags: np.ndarray) -> np.ndarray:
@@ -365,7 +366,7 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
     -------
     rows : (#R,) int64, the rows that changed
     patch : CSR (#R by #B), their new weights
-    n_fallback : int, rows that left tricubic interpolation (module header)
+    n_fallback : int, rows that left tricubic interpolation (every row returned: module header)
     """
     face = np.asarray(ls.closest_face, dtype=np.int64)
     touch = rows_touching(starts, interface)
@@ -384,9 +385,8 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
         if not cut.any():
             continue
         hit, pos, keep = hit[cut], pos[cut], keep[cut]
-        w = _tensor(weights[lo + hit])
-        nw, alone, nf = _reweight(w, keep, frac[lo + hit])
-        fallback += nf
+        nw, alone = _reweight(keep, frac[lo + hit])
+        fallback += int(hit.size)
         if alone.any():
             if self_pos is not None:
                 r = np.flatnonzero(alone)
@@ -394,7 +394,7 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
                 nw[r] = 0.0
                 nw[r, 0] = 1.0
             else:
-                nw[alone] = w[alone]
+                nw[alone] = _tensor(weights[lo + hit[alone]])
         rows_all.append(lo + hit)
         cols_all.append(pos)
         data_all.append(nw)
