@@ -42,6 +42,23 @@ auto
     chebyshev for heat given a time; otherwise explicit when it needs at
     most AUTO_EXPLICIT_MAX_STEPS steps, else semi-implicit.
 
+A Chebyshev series that diverges (the operator's spectrum leaves [0, λ̄]:
+the data grow) is not an answer: integrate falls back by itself to the
+semi-implicit integrator (``Problem.fallback_steps`` steps), with a warning
+in ``info["warnings"]``.
+
+Work that cannot end is refused before it starts: resolve_plan estimates
+the run's cost from the step count and the problem's size (STEP_COST, lower
+bounds of what one step costs) and raises ParameterError naming the
+parameter that asked for it when the estimate exceeds MAX_ESTIMATED_HOURS.
+
+What the result must satisfy, for the caller's check
+(meshlevel.result_check): ``info["monotone"]`` says whether the scheme as
+run has a discrete maximum principle (Problem.monotone), ``info["tolerance"]``
+the integrator's own error relative to the data's largest magnitude, and
+for heat on an operator that conserves ∫u dA (Problem.conserving)
+``info["mass"]`` the integral before and after with its tolerance.
+
 Why order 2 by default: a time T must mean the solution at T. One
 backward-Euler step of heat to t = 0.05 on the unit sphere is 4 % off; 64
 BDF2 steps or the stable SSP-RK2 steps are within 0.01 %.
@@ -67,7 +84,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -81,6 +98,16 @@ AUTO_EXPLICIT_MAX_STEPS = 1000
 DEFAULT_IMPLICIT_STEPS = 64
 CHEBYSHEV_TOL = 1e-12
 SPLU_MAX_NODES = 40_000  # sparse LU above this: fill-in grows faster than CG's cost
+CG_RTOL = 1e-10  # relative residual of every CG solve
+#: A run estimated to take longer than this is refused before it starts (resolve_plan).
+MAX_ESTIMATED_HOURS = 2.0
+#: (seconds per step, seconds per step per node and channel): deliberately low bounds of what one
+#: step (explicit: per Euler stage; chebyshev: per series term) costs, so that a refused run is one
+#: that would take at least the estimate.
+STEP_COST = {"explicit": (2e-5, 1e-8), "semi-implicit": (5e-5, 5e-8), "chebyshev": (5e-6, 5e-9)}
+#: An off-diagonal stiffness entry above this fraction of the largest diagonal one is positive: the
+#: operator is then no M-matrix and the scheme has no discrete maximum principle (Problem.monotone).
+OFFDIAG_TOL = 1e-9
 
 
 @dataclass
@@ -93,17 +120,20 @@ class Problem:
     symmetric positive semidefinite and M a non-negative diagonal (the
     intrinsic-Delaunay and point-cloud Laplacians): its spectrum is then real
     and ≤ 0, and the chebyshev integrator applies. The parametric operator is
-    not of that form.
+    not of that form. ``mass`` (#N,), with a symmetric ``linear``, is that M:
+    heat then conserves Σ M u (Problem.conserving), which integrate reports.
     """
 
     disc: Discretization | None = None
     flow: Flow | None = None
     linear: object = None
     symmetric: bool = False
+    mass: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self._lam = None  # λ̄, computed once (lambda_bound)
         self._Kcsr = None  # the heat stiffness as scipy CSR, assembled once (heat_stiffness)
+        self._rates = False  # (largest diagonal rate, M-matrix?), computed once (rate_bounds)
 
     def heat_stiffness(self, solve: bool = False):
         """K of a linear flow (heat conductance), assembled once.
@@ -190,6 +220,92 @@ class Problem:
         bound = self.lambda_bound() * (1.0 if self.flow is None else self.flow.max_conductance)
         return SAFETY * 2.0 / bound if bound > 0 else math.inf
 
+    def rate_bounds(self) -> tuple[float, bool]:
+        """(a, mmatrix) of the heat operator u_t = −A u as assembled: a = max_i A_ii (the largest
+        diagonal rate), and whether A's off-diagonal entries are all ≤ 0 up to OFFDIAG_TOL (an
+        M-matrix: Delaunay cotangent weights, the intrinsic-Delaunay and flat band operators). For a
+        nonlinear flow, whether every quadrature point's own stiffness has that sign pattern (a mesh
+        without obtuse angles): then K(Φ) is an M-matrix for every conductance Φ ≥ 0. Computed once.
+        """
+        if self._rates is False:
+            self._rates = self._compute_rates()
+        return self._rates
+
+    def _compute_rates(self) -> tuple[float, bool]:
+        if self.linear is not None:
+            r, c, v = _coo(self.linear)
+            off = r != c
+            d = -v[~off]
+            scale = float(np.abs(v).max()) if v.size else 0.0
+            return (float(d.max()) if d.size else 0.0), not bool(np.any(v[off] < -OFFDIAG_TOL * scale))
+        disc = self.disc
+        r, c, v = _coo(self.heat_stiffness())
+        off = r != c
+        diag = np.bincount(r[~off], weights=v[~off], minlength=disc.n_nodes)
+        a = float(np.max(diag / disc.mass)) if diag.size else 0.0
+        scale = float(np.abs(diag).max()) if diag.size else 0.0
+        if self.flow.linear:
+            return a, not bool(np.any(v[off] > OFFDIAG_TOL * scale))
+        if disc.iterative and "local_stiffness" not in disc.__dict__:
+            return a, False  # a band's stencils: not worth their memory for a check (no claim made)
+        g = disc.grad
+        k = g.shape[2]
+        for i in range(k):
+            gi2 = np.einsum("qd,qd->q", g[:, :, i], g[:, :, i])
+            for j in range(i + 1, k):
+                e = np.einsum("qd,qd->q", g[:, :, i], g[:, :, j])
+                gj2 = np.einsum("qd,qd->q", g[:, :, j], g[:, :, j])
+                if np.any(e > OFFDIAG_TOL * np.maximum(gi2, gj2)):
+                    return a, False
+        return a, True
+
+    def monotone(self, plan: Plan, channels: int = 1) -> bool:
+        """Whether the scheme ``plan`` describes has a discrete maximum principle on this problem:
+        every channel's result lies within that channel's initial range (for vectors: the norm).
+
+        True for an M-matrix (:meth:`rate_bounds`) with a scalar conductance, advanced by the
+        chebyshev series (e^{−tA} is then non-negative with rows summing to one: up to the series
+        tolerance), by backward Euler (order 1: (M + dt K)⁻¹ M is non-negative), or by explicit
+        stages whose coefficients stay non-negative (dt · max Φψ · max A_ii ≤ 1, SSP-RK2 being a
+        convex combination of them); and for the clamped explicit integrator whatever the operator.
+        False for BDF2 (its two-step combination 2uⁿ − ½uⁿ⁻¹ overshoots when a few large steps meet
+        a sharp peak), coupled multi-channel Beltrami (its conductance mixes channels) and the
+        parametric operator's kind.
+        """
+        if plan.integrator == "explicit" and plan.clamp:
+            return True
+        if plan.integrator == "semi-implicit" and plan.order == 2:
+            return False
+        flow = self.flow
+        if flow is not None and flow.name == "beltrami" and flow.coupled and channels > 1 and not flow.linear:
+            return False
+        if self.linear is not None and not self.symmetric:
+            return False
+        a, mmatrix = self.rate_bounds()
+        if not mmatrix:
+            return False
+        if plan.integrator == "explicit":
+            phi = 1.0 if flow is None else flow.max_conductance
+            return plan.dt * phi * a <= 1.0 + 1e-12
+        return True
+
+    @property
+    def conserving(self) -> bool:
+        """Whether heat conserves Σ_i m_i u_i (∫u dA) on this operator: a symmetric stiffness with rows
+        summing to zero (cotangent and band operators, natural boundary: closed or open), or a
+        symmetric ``linear`` operator given with its ``mass``."""
+        if self.linear is not None:
+            return self.symmetric and self.mass is not None
+        return self.flow.linear
+
+    def mass_weights(self) -> np.ndarray:
+        """The (#N,) weights m of the conserved Σ m u (see :attr:`conserving`)."""
+        return self.mass if self.linear is not None else self.disc.mass
+
+    def fallback_steps(self, time: float) -> int:
+        """Semi-implicit steps to take to ``time`` when a Chebyshev series diverged (integrate)."""
+        return DEFAULT_IMPLICIT_STEPS
+
     def system(self, Ubar: np.ndarray, channels: int):
         """(mass weights (#N,), K) at the lagged data: (M/ψ) u_t = −K u.
 
@@ -216,6 +332,42 @@ def _clamp(U: np.ndarray, Unew: np.ndarray, nb) -> np.ndarray:
 def _region_std(U: np.ndarray, region: np.ndarray) -> float:
     R = U[region]
     return float(np.sqrt(np.mean(np.sum((R - R.mean(axis=0)) ** 2, axis=1))))
+
+
+def _coo(A) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, cols, values) of a CooOperator or a scipy sparse matrix."""
+    if hasattr(A, "rows") and hasattr(A, "vals"):
+        return np.asarray(A.rows), np.asarray(A.cols), np.asarray(A.vals)
+    C = A.tocoo()
+    return C.row.astype(np.int64), C.col.astype(np.int64), C.data
+
+
+def refuse_long_run(problem: Problem, integrator: str, count: float, channels: int, timing: TimeSpec,
+                    what: str = "steps") -> float:
+    """The estimated seconds of ``count`` steps (or series terms, ``what``) of ``integrator``; raises
+    ParameterError, naming the parameter that asked for them, when the estimate exceeds
+    MAX_ESTIMATED_HOURS (STEP_COST: lower bounds, so the run would take at least that long)."""
+    fixed, per = STEP_COST[integrator]
+    stages = timing.order if integrator == "explicit" else 1
+    seconds = float(count) * stages * (fixed + per * problem.n_nodes * max(1, channels))
+    if not seconds <= MAX_ESTIMATED_HOURS * 3600.0:  # also inf and NaN
+        if timing.steps is not None:
+            name, value = "steps", f"{timing.steps:d}"
+        elif timing.dt is not None:
+            name, value = "dt", f"{timing.dt:g}"
+        else:
+            name = "fwhm" if timing.fwhm is not None else "time"
+            value = f"{getattr(timing, name):g}"
+        if integrator != "semi-implicit":
+            hint = ("{integrator} semi-implicit (unconditionally stable: "
+                    f"{DEFAULT_IMPLICIT_STEPS} steps by default) or a shorter time")
+        else:
+            hint = "fewer {steps}" if timing.steps is not None else "a shorter time, or fix the count with {steps}"
+        raise ParameterError(
+            name, f"{value} asks for {count:.3g} {integrator} {what} on {problem.n_nodes} nodes: estimated at least "
+                  f"{seconds / 3600.0:.3g} hours, more than the {MAX_ESTIMATED_HOURS:g} hours a run may be "
+                  f"estimated at; use {hint}")
+    return seconds
 
 
 @dataclass(frozen=True, eq=False)
@@ -251,7 +403,8 @@ class Plan:
     dt_stable: float
 
 
-def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_steps: int = 1_000_000) -> Plan:
+def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_steps: int = 1_000_000,
+                 channels: int = 1) -> Plan:
     """The integrator, step size and number of steps for ``timing`` on ``problem``.
 
     Parameters
@@ -260,13 +413,16 @@ def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_ste
     timing : TimeSpec
     chebyshev : whether the problem has a Chebyshev form (Problem.chebyshev_form)
     max_steps : the most steps ``until_std`` may take without a time
+    channels : the data's channels (for the cost estimate)
 
     Returns
     -------
     Plan
 
     Raises ParameterError (``integrator``) for chebyshev without a linear form,
-    and (``dt``) for an explicit step above the stable one.
+    (``dt``) for an explicit step above the stable one, and (naming the
+    parameter that asked for them) for steps estimated to take longer than
+    MAX_ESTIMATED_HOURS (refuse_long_run).
     """
     integrator = timing.integrator
     if integrator == "chebyshev" and not chebyshev:
@@ -288,17 +444,22 @@ def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_ste
     if until_std is None:
         if steps is None:
             if dt is not None:
-                steps = max(1, math.ceil(T / dt - 1e-9))
+                n = T / dt
             elif integrator == "explicit":
-                steps = max(1, math.ceil(T / dt_stable))
+                n = T / dt_stable
             else:
-                steps = DEFAULT_IMPLICIT_STEPS
+                n = DEFAULT_IMPLICIT_STEPS
+            if integrator != "chebyshev":  # before ceil: T / dt may be inf
+                refuse_long_run(problem, integrator, n, channels, timing)
+            steps = max(1, math.ceil(n - 1e-9)) if dt is not None else max(1, math.ceil(n))
+        elif integrator != "chebyshev":
+            refuse_long_run(problem, integrator, steps, channels, timing)
         dt = T / steps if steps > 0 else 0.0
         nmax = steps
     else:
         if dt is None:
             dt = dt_stable if integrator == "explicit" else 10 * dt_stable
-        nmax = max_steps if T is None else max(1, math.ceil(T / dt - 1e-9))
+        nmax = max_steps if T is None else max(1, math.ceil(min(T / dt, 1e18) - 1e-9))
     return Plan(integrator=integrator, order=timing.order, dt=dt, nmax=nmax, time=T,
                 clamp=bool(timing.clamp and integrator == "explicit"), until_std=until_std, region=timing.region,
                 dt_stable=dt_stable)
@@ -346,7 +507,11 @@ def integrate(
     squeeze = U0.ndim == 1
     U = np.array(U0, dtype=np.float64).reshape(U0.shape[0], -1)
     cheb = problem.chebyshev_form()
-    plan = resolve_plan(problem, timing, chebyshev=cheb is not None, max_steps=max_steps)
+    plan = resolve_plan(problem, timing, chebyshev=cheb is not None, max_steps=max_steps, channels=U.shape[1])
+    if plan.integrator == "chebyshev":
+        refuse_long_run(problem, "chebyshev", chebyshev_terms(cheb[1], plan.time, getattr(cheb[0], "tolerance",
+                                                                                          CHEBYSHEV_TOL)),
+                        U.shape[1], timing, what="series terms")
     info: dict = {
         "integrator": plan.integrator,
         "order": plan.order,
@@ -355,18 +520,41 @@ def integrate(
         "lambda_max_bound": problem.lambda_bound(),
         "clamp": plan.clamp,
     }
+    conserve = problem.conserving and project is None and not plan.clamp
+    if conserve:
+        m = problem.mass_weights()
+        mass_before = m @ U
     if plan.until_std is not None:
         info["std_start"] = _region_std(U, plan.region)
     done, dt, cg_iters = 0, plan.dt, 0
+    tolerance = 0.0  # the integrator's own error, relative to the data's largest magnitude
+    U_start = U
     if plan.integrator == "chebyshev":
         U, extra = _chebyshev_run(U, plan, cheb, project)
-        info.update(extra)
-        done, dt = 1, plan.time
+        if extra is None:
+            # the series diverged (the data grew: the spectrum left [0, λ̄]); backward-Euler type
+            # steps are stable for every spectrum in the right half-plane
+            steps = problem.fallback_steps(plan.time)
+            refuse_long_run(problem, "semi-implicit", steps, U.shape[1], timing)
+            plan = replace(plan, integrator="semi-implicit", dt=plan.time / steps, nmax=steps)
+            info.update(integrator="semi-implicit", dt=plan.dt, warnings=[
+                f"the Chebyshev heat series diverged (operator spectrum outside [0, {cheb[1]:.4g}]): "
+                f"smoothed with the semi-implicit integrator instead ({steps} steps)"])
+            U, done, cg_iters = _semi_implicit_run(problem, U_start, plan, project, progress)
+        else:
+            info.update(extra)
+            tolerance = float(extra["tolerance"])
+            done, dt = 1, plan.time
     elif plan.nmax > 0 and plan.dt > 0:
         if plan.integrator == "explicit":
             U, done = _explicit_run(problem, U, plan, project, progress)
         else:
             U, done, cg_iters = _semi_implicit_run(problem, U, plan, project, progress)
+    dt = plan.dt if plan.integrator != "chebyshev" else dt
+    if plan.integrator == "semi-implicit" and (cg_iters or not problem.is_linear):
+        # CG leaves a residual of CG_RTOL per solve: its error, summed over the steps, bounded by the
+        # condition number 1 + dt λ̄ of the system (a bound; measured errors are far below it)
+        tolerance = min(1.0, CG_RTOL * done * (1.0 + dt * problem.lambda_bound()))
     if plan.until_std is not None:
         info["std_end"] = _region_std(U, plan.region)
         if info["std_end"] > plan.until_std:
@@ -376,24 +564,44 @@ def integrate(
             )
     if not np.all(np.isfinite(U)):
         raise DataError("the flow produced non-finite values (unstable step?); try the semi-implicit integrator")
-    info.update(steps=int(done), time=float(done * dt), seconds=_time.perf_counter() - t0)
+    info.update(steps=int(done), time=float(done * dt), seconds=_time.perf_counter() - t0,
+                monotone=problem.monotone(plan, U.shape[1]), tolerance=tolerance)
+    if conserve:
+        mass_after = m @ U
+        # Σ m u changes by round-off per step, by the series tail (chebyshev) and, per CG solve, by at
+        # most √N times its residual (1ᵀ r ≤ √N ‖r‖₂ ≤ √N CG_RTOL ‖M u‖₂)
+        eps_steps = 64 * np.finfo(float).eps * (done + 1)
+        cg = CG_RTOL * done * math.sqrt(problem.n_nodes) if cg_iters else 0.0
+        info["mass"] = {"before": mass_before.tolist(), "after": mass_after.tolist(),
+                        "scale": (m @ np.abs(U_start)).tolist(),
+                        "tolerance": float(eps_steps + cg + tolerance)}
     if plan.integrator == "semi-implicit" and not problem.is_linear:
         info["cg_iterations"] = int(cg_iters)
     return (U[:, 0] if squeeze else U), info
 
 
-def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project) -> tuple[np.ndarray, dict]:
-    """exp(−T B) U in one series, then ``project`` once; refuses a diverged series (DataError)."""
+def chebyshev_terms(lam: float, T: float, tol: float = CHEBYSHEV_TOL) -> float:
+    """How many terms the Chebyshev series of exp(−T B) on [0, λ̄] takes (an upper estimate, float:
+    inf for a time whose series could never be summed); what :func:`chebyshev_exp` allocates."""
+    a = 0.5 * T * lam
+    if not math.isfinite(a):
+        return math.inf
+    return math.sqrt(2.0 * max(a, 1.0) * (math.log(1.0 / tol) + 10.0)) + 60.0
+
+
+def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project) -> tuple[np.ndarray, dict | None]:
+    """exp(−T B) U in one series, then ``project`` once; (U, None) for a diverged series.
+
+    Diverged: a non-finite result, or one whose largest magnitude exceeds twice the data's (heat
+    cannot double it: the spectrum of B left the interval and some mode grew)."""
     B, lam = cheb
     scale = float(np.abs(U).max()) if U.size else 0.0
-    U, terms = chebyshev_exp(B, lam, U, plan.time)
-    if not np.all(np.isfinite(U)) or (U.size and np.abs(U).max() > 2.0 * scale + 1e-300):
-        # heat cannot double the data's largest magnitude: the spectrum left the interval
-        raise DataError("the Chebyshev heat series diverged (operator spectrum outside its bound); "
-                        "use the explicit integrator")
+    V, terms = chebyshev_exp(B, lam, U, plan.time)
+    if not np.all(np.isfinite(V)) or (V.size and np.abs(V).max() > 2.0 * scale + 1e-300):
+        return U, None
     if project is not None:
-        U = project(U)
-    return U, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": getattr(B, "tolerance", CHEBYSHEV_TOL),
+        V = project(V)
+    return V, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": getattr(B, "tolerance", CHEBYSHEV_TOL),
                "lambda_max_bound": lam}
 
 
@@ -488,7 +696,7 @@ def _cg(A, b, x0):
     def cb(_):
         count[0] += 1
 
-    x, status = spla.cg(A, b, x0=x0, rtol=1e-10, atol=0.0, maxiter=5000, M=Minv, callback=cb)
+    x, status = spla.cg(A, b, x0=x0, rtol=CG_RTOL, atol=0.0, maxiter=5000, M=Minv, callback=cb)
     if status != 0:
         x = spla.spsolve(A.tocsc(), b)
     return x, count[0]
@@ -500,7 +708,7 @@ def _scaled_bessel_i(a: float, tol: float) -> np.ndarray:
     Miller's backward recurrence I_{k−1} = (2k/a) I_k + I_{k+1}, normalized by
     e^{a} = I_0 + 2 Σ_{k≥1} I_k; stable for every a > 0, no special functions.
     """
-    n_start = int(np.sqrt(2.0 * max(a, 1.0) * (np.log(1.0 / tol) + 10.0)) + 30 + (a < 50) * 30)
+    n_start = int(np.sqrt(2.0 * max(a, 1.0) * (np.log(1.0 / tol) + 10.0)) + 30 + (a < 50) * 30)  # chebyshev_terms
     b = np.zeros(n_start + 2)
     b[n_start] = 1e-300
     for k in range(n_start, 0, -1):  # scalar recurrence over series terms, not data

@@ -33,7 +33,6 @@ PhD thesis, 2006 (the projected-gradient scheme).
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -42,7 +41,7 @@ import numpy as np
 
 from .errors import DataError, ParameterError
 from .flows import Flow
-from .integrate import Problem, integrate
+from .integrate import Problem, integrate, refuse_long_run
 from .levelset import LevelSet
 from .options import TimeSpec
 from .smooth import (
@@ -230,10 +229,11 @@ def smooth_levelset(
                 # extension per step, where each semi-implicit step needs a CG solve for twice the step at
                 # the same accuracy; semi-implicit only for very long runs
                 T_total = timing.total_time or 0.0
-                n_expl = math.ceil(T_total / prob.dt_stable()) if dt is None else (steps or 0)
+                n_expl = T_total / prob.dt_stable() if dt is None else (steps or 0)
                 integrator = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
             if integrator == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
+                refuse_long_run(prob, integrator, st, data.shape[1], timing)  # named by the time asked for
             return integrate(prob, extend(data), replace(timing, integrator=integrator, steps=st), project=proj,
                              progress=progress)
 

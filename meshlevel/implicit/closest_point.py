@@ -439,6 +439,18 @@ class ClosestPointProblem(Problem):
             return self.laplacian.lambda_max_bound()
         return super().compute_lambda_bound()
 
+    def monotone(self, plan, channels: int = 1) -> bool:
+        """Never: the tricubic extension's weights are partly negative (no discrete maximum principle)."""
+        return False
+
+    @property
+    def conserving(self) -> bool:
+        """No: the re-extension E does not conserve Σ m u."""
+        return False
+
+    def fallback_steps(self, time: float) -> int:
+        return semi_implicit_steps(self, time)
+
 
 def semi_implicit_steps(problem: Problem, time: float, ratio: float = SEMI_IMPLICIT_STEP) -> int:
     """Number of semi-implicit CPM steps to reach ``time``: dt ≈ ``ratio`` × the explicit heat step.
@@ -463,7 +475,10 @@ def semi_implicit_steps(problem: Problem, time: float, ratio: float = SEMI_IMPLI
     steps : int, ≥ 1
     """
     dt = ratio * 2.0 * SAFETY / problem.lambda_bound()
-    return max(1, math.ceil(time / dt - 1e-9))
+    n = time / dt
+    # T / dt beyond every float (a time no run could reach): the largest int64, which the integrator's
+    # cost estimate refuses
+    return max(1, math.ceil(n - 1e-9)) if math.isfinite(n) else 2**63 - 1
 
 
 def _reach_leaves(ls: LevelSet, mask: np.ndarray, layers: int) -> str | None:

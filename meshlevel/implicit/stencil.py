@@ -324,8 +324,11 @@ class Laplacian7:
         return cut
 
     def lambda_max_bound(self) -> float:
-        """Gershgorin bound of the spectral radius: 4 Σ 1/h_a²."""
-        return float(4.0 * self.inv_h2.sum())
+        """Gershgorin bound of the spectral radius of this operator as built: the largest row's
+        2 Σ 1/h_a² over the neighbours it has (at most 4 Σ 1/h_a², less where edges are cut or the
+        band ends)."""
+        w = np.repeat(self.inv_h2, 2)  # columns +x, −x, +y, −y, +z, −z
+        return float(2.0 * np.max((self.neighbors >= 0) @ w)) if self.shape[0] else 0.0
 
     def flow_rhs(self, code: tuple[int, float], U: np.ndarray) -> np.ndarray | None:
         """u_t of a scalar (#B, 1) U under the nonlinear flow with ``Flow.kernel_code()`` ``code`` on
