@@ -26,7 +26,10 @@ import numpy as np
 
 from .flows import Flow
 from .options import GridSpec, TimeSpec
+from .result_check import ResultError, Route, check_result
 from .surface import Surface
+
+MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails
 
 
 def smooth_surface_implicit(
@@ -82,8 +85,11 @@ def smooth_surface_implicit(
     ls, crep = mesh_to_levelset(mesh, names, grid)
     t_conv = _time.perf_counter() - t0
     t = _time.perf_counter()
-    ls_s, srep = smooth_levelset(ls, names, flow, timing, scheme=scheme, color_mode=color_mode,
-                                 vertices=mesh.vertices, faces=mesh.faces, progress=progress)
+    try:
+        ls_s, srep = smooth_levelset(ls, names, flow, timing, scheme=scheme, color_mode=color_mode,
+                                     vertices=mesh.vertices, faces=mesh.faces, progress=progress)
+    except ResultError as err:
+        raise err.with_suggestion(MESH_ROUTE) from None
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()
     # read back on each vertex's own sheet only: a vertex on one bank of a narrow sulcus never reads the other's voxels
@@ -93,6 +99,13 @@ def smooth_surface_implicit(
     for name in names:
         back = W @ ls_s.fields[name]
         kind = surface.kind(name)
+        # the read-back's tricubic weights are partly negative: no maximum principle (result_check.GUARD)
+        sub = srep["fields"][name]["integrator"]
+        route = Route("implicit", scheme, sub.get("brightness", sub).get("integrator", "auto"),
+                      (MESH_ROUTE, "a finer grid"))
+        srep["fields"][name]["result_check_on_mesh"] = check_result(
+            surface.fields[name], back, {"monotone": False}, route, name=name,
+            kind="vector" if kind == "vector" else "scalar")
         if kind == "rgb":
             back = np.clip(back, 0, 1)
         out.fields[name] = back.reshape(surface.fields[name].shape)

@@ -41,6 +41,7 @@ from .errors import DataError, ParameterError, UsageError
 from .flows import Flow
 from .integrate import Problem, integrate
 from .options import TimeSpec
+from .result_check import Route, check_result
 from .surface import Surface
 from .vocabulary import COLOR_MODES, MASSES, OPERATORS
 
@@ -155,6 +156,19 @@ def chromaticity_project(U: np.ndarray) -> np.ndarray:
     return np.where(r > 1e-12, U / np.where(r > 1e-12, r, 1.0), grey)
 
 
+def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ...]:
+    """What to try when a result of the explicit backend fails the check (result_check.Route)."""
+    out = []
+    if info.get("integrator") == "explicit":
+        out.append("--integrator semi-implicit")
+    if operator == "cotan" and flow.linear:
+        out.append("--operator intrinsic-delaunay (weights never negative)")
+    elif operator == "cotan" and info.get("integrator") == "explicit":
+        out.append("--clamp (the discrete maximum principle, enforced)")
+    out.append("--backend implicit")
+    return tuple(out)
+
+
 def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
     """Run a backend over one field's channels as its kind asks; shared by both backends.
 
@@ -244,7 +258,7 @@ def smooth_surface(
 
         t_ops = _time.perf_counter()
         mesh, warnings, diag, linear = robust_problem(surface, flow, operator)
-        disc, operator = None, diag["operator"]
+        disc, operator, linear_mass = None, diag["operator"], diag.pop("_mass")
         t_ops = _time.perf_counter() - t_ops
     else:
         edges = None
@@ -256,7 +270,7 @@ def smooth_surface(
         t_ops = _time.perf_counter()
         disc = mesh_discretization(mesh.vertices, mesh.faces, mass, edges=diag.pop("_edges"),
                                    geometry=diag.pop("_geometry"))
-        linear = None
+        linear = linear_mass = None
         if operator == "parametric":
             from .explicit.parametric import parametric_laplacian
 
@@ -271,10 +285,19 @@ def smooth_surface(
         U = values.reshape(surface.n_vertices, -1).astype(np.float64)
         t0 = _time.perf_counter()
 
-        def run(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
+        checks: list[dict] = []
+
+        def run(data: np.ndarray, fl: Flow, renorm: bool, checks: list = checks, name: str = name,
+                kind: str = kind) -> tuple[np.ndarray, dict]:
             prob = Problem(disc, fl) if linear is None else Problem(
-                linear=linear, symmetric=operator in ("intrinsic-delaunay", "point-cloud"))
-            return integrate(prob, data, timing, project=chromaticity_project if renorm else None, progress=progress)
+                linear=linear, symmetric=operator in ("intrinsic-delaunay", "point-cloud"), mass=linear_mass)
+            R, info = integrate(prob, data, timing, project=chromaticity_project if renorm else None,
+                                progress=progress)
+            warnings.extend(w for w in info.pop("warnings", []) if w not in warnings)
+            route = Route("explicit", operator, info["integrator"], explicit_suggestions(operator, fl, info))
+            checks.append(check_result(data, R, info, route, name=name,
+                                       kind="unit" if renorm else ("vector" if kind == "vector" else "scalar")))
+            return R, info
 
         R, info = smooth_by_kind(U, kind, flow, color_mode, run)
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
@@ -284,6 +307,7 @@ def smooth_surface(
             "before": field_stats(values),
             "after": field_stats(result),
             "integrator": info,
+            "result_check": checks[0] if len(checks) == 1 else checks,
             "seconds": _time.perf_counter() - t0,
         }
 

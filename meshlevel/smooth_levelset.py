@@ -44,6 +44,7 @@ from .flows import Flow
 from .integrate import Problem, integrate, refuse_long_run
 from .levelset import LevelSet
 from .options import TimeSpec
+from .result_check import Route, check_result
 from .smooth import (
     check_choice,
     chromaticity_project,
@@ -189,7 +190,19 @@ def smooth_levelset(
         kind = ls.kind(name)
         t1 = _time.perf_counter()
 
-        def run(data: np.ndarray, fl: Flow, renorm: bool):
+        checks: list[dict] = []
+
+        def run(data: np.ndarray, fl: Flow, renorm: bool, checks: list = checks, name: str = name,
+                kind: str = kind) -> tuple[np.ndarray, dict]:
+            R, info = advance(data, fl, renorm)
+            warnings.extend(w for w in info.pop("warnings", []) if w not in warnings)
+            tries = ("--integrator semi-implicit",) if info["integrator"] != "semi-implicit" else ()
+            route = Route("implicit", scheme, info["integrator"], (*tries, "a finer grid"))
+            checks.append(check_result(data, R, info, route, name=name, nodes="band voxels",
+                                       kind="unit" if renorm else ("vector" if kind == "vector" else "scalar")))
+            return R, info
+
+        def advance(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
             if scheme == "projection":
                 # one-voxel stencils: the voxels between two sheets carry one value per sheet (SheetBand),
                 # combined back into one value per voxel at the end (volume_smooth does the same)
@@ -241,7 +254,8 @@ def smooth_levelset(
         v = ls.fields[name]
         out.fields[name] = R[:, 0] if v.ndim == 1 else R
         per_field[name] = {"kind": kind, "before": field_stats(v), "after": field_stats(out.fields[name]),
-                           "integrator": info, "seconds": _time.perf_counter() - t1}
+                           "integrator": info, "result_check": checks[0] if len(checks) == 1 else checks,
+                           "seconds": _time.perf_counter() - t1}
     report = {
         "backend": "implicit",
         "scheme": scheme,

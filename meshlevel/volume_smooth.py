@@ -128,6 +128,7 @@ def smooth_volume_along_surface(
 def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpec, outside: str, progress):
     """The volume loop: ``get(t)`` reads volume t, ``put(t, v)`` stores its result."""
     from .integrate import integrate
+    from .result_check import Route, check_result
     from .smooth import check_choice
 
     check_choice("outside", outside, OUTSIDE)
@@ -141,7 +142,7 @@ def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpe
     t_prep = _time.perf_counter() - t0
     n_t = shape[3] if len(shape) == 4 else 1
     idx = ls.band_index
-    info = None
+    info = check = None
     warnings: list[str] = []
     n_copies = 0 if band is None else int(band.copy_pos.size)
     sheets_rep = {"copies": n_copies, "copy_share": n_copies / ls.n_band,
@@ -157,7 +158,11 @@ def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpe
             u_s, info = integrate(problem, u, timing)
         else:  # each bank smooths its own copy of the voxels between them
             U, info = integrate(problem, band.spread(u), timing)
-            u_s = band.combine(U)
+            u_s = band.combine(U)  # a convex combination of the copies: the range check holds for it too
+        warnings.extend(w for w in info.pop("warnings", []) if w not in warnings)
+        tries = ("--integrator semi-implicit",) if info["integrator"] != "semi-implicit" else ()
+        check = check_result(u, u_s, info, Route("implicit", "projection", info["integrator"], tries),
+                             name=f"volume {t}", nodes="band voxels")
         res = vol.copy()
         if outside == "zero":
             res[:] = 0.0
@@ -176,6 +181,7 @@ def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpe
         "volumes": int(n_t),
         "outside": outside,
         "integrator": info,
+        "result_check": check,
         "timing": timing.describe(),
         "conversion": crep,
         "folds": folds,

@@ -340,7 +340,8 @@ def robust_problem(surface: Surface, flow: Flow, operator: str):
     -------
     surface : the input (nothing is removed: the mollification handles degenerate faces)
     warnings : list of str
-    diagnostics : dict (n_vertices, n_faces, operator)
+    diagnostics : dict (n_vertices, n_faces, operator; "_mass": the (#V,) lumped mass M of A = −M⁻¹ L,
+        which heat conserves Σ M u of; the caller pops it before reporting)
     A : (#V, #V) operator (HeatOperator or scipy CSR), u_t = A u
     """
     kind = "point-cloud" if surface.n_faces == 0 else "intrinsic-delaunay"
@@ -367,7 +368,7 @@ def robust_problem(surface: Surface, flow: Flow, operator: str):
     isolated = int(np.count_nonzero(mass <= 0))
     if isolated:
         warnings.append(f"{isolated} vertices have no area under the {kind} Laplacian: left unchanged")
-    diag = {"n_vertices": surface.n_vertices, "n_faces": surface.n_faces, "operator": kind}
+    diag = {"n_vertices": surface.n_vertices, "n_faces": surface.n_faces, "operator": kind, "_mass": mass}
     return surface, warnings, diag, heat_operator(L, mass)
 
 
