@@ -86,14 +86,16 @@ class ResultError(DataError):
     ``with_suggestion(text)`` returns the same error with one more route to try (a caller that knows
     of a route the callee cannot, e.g. the chain's mesh backend)."""
 
-    def __init__(self, problem: str, route: Route) -> None:
-        self.problem, self.route = problem, route
+    def __init__(self, problem: str, route: Route, verdict: str = "failed") -> None:
+        self.problem, self.route, self.verdict = problem, route, verdict
         tries = [s for s in route.suggestions if s]
-        super().__init__(f"{problem}: {route.describe()}" + (f"; try {' or '.join(tries)}" if tries else ""))
+        super().__init__(f"{problem}: the route ({route.describe()}) {verdict}"
+                         + (f"; try {' or '.join(tries)}" if tries else ""))
 
     def with_suggestion(self, text: str) -> ResultError:
         r = self.route
-        return ResultError(self.problem, Route(r.backend, r.operator, r.integrator, (*r.suggestions, text)))
+        return ResultError(self.problem, Route(r.backend, r.operator, r.integrator, (*r.suggestions, text)),
+                           self.verdict)
 
 
 def _steps(info: dict) -> int:
@@ -124,7 +126,7 @@ def check_result(before: np.ndarray, after: np.ndarray, info: dict, route: Route
     bad = ~np.all(np.isfinite(A), axis=1)
     if bad.any():
         raise ResultError(f"the smoothed field '{name}' has NaN or inf values at {int(bad.sum())} of {n} {nodes}",
-                          route)
+                          route, "is unstable on this input")
     out: dict = {"monotone": bool(info.get("monotone", False))}
     if n == 0:
         return out
@@ -155,10 +157,10 @@ def check_result(before: np.ndarray, after: np.ndarray, info: dict, route: Route
         span = f"{over[worst] / R[worst]:.3g} times the range" if R[worst] > 0 else "a constant input"
         head = what or (f"the smoothed field '{name}'{channel} leaves the input's range "
                         f"[{lo[worst]:.4g}, {hi[worst]:.4g}]")
-        why = ("the scheme has a discrete maximum principle: an instability or a bug" if out["monotone"]
-               else "more than this scheme's overshoot can be: unstable on this input")
+        why = ("has a discrete maximum principle: an instability or a bug" if out["monotone"]
+               else "is unstable on this input (beyond any overshoot of its scheme)")
         raise ResultError(f"{head} by {over[worst]:.3g} ({span}; allowed {tol[worst]:.3g}) at {count} of {n} "
-                          f"{nodes}, {why}", route)
+                          f"{nodes}", route, why)
     mass = info.get("mass")
     if mass is not None:
         m0, m1, sc = (np.asarray(mass[k], dtype=np.float64) for k in ("before", "after", "scale"))
