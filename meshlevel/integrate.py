@@ -530,7 +530,7 @@ def integrate(
     tolerance = 0.0  # the integrator's own error, relative to the data's largest magnitude
     U_start = U
     if plan.integrator == "chebyshev":
-        U, extra = _chebyshev_run(U, plan, cheb, project)
+        U, extra = _chebyshev_run(U, plan, cheb, project, problem.monotone(plan, U.shape[1]))
         if extra is None:
             # the series diverged (the data grew: the spectrum left [0, λ̄]); backward-Euler type
             # steps are stable for every spectrum in the right half-plane
@@ -589,16 +589,24 @@ def chebyshev_terms(lam: float, T: float, tol: float = CHEBYSHEV_TOL) -> float:
     return math.sqrt(2.0 * max(a, 1.0) * (math.log(1.0 / tol) + 10.0)) + 60.0
 
 
-def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project) -> tuple[np.ndarray, dict | None]:
+def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project, monotone: bool) -> tuple[np.ndarray, dict | None]:
     """exp(−T B) U in one series, then ``project`` once; (U, None) for a diverged series.
 
-    Diverged: a non-finite result, or one whose largest magnitude exceeds twice the data's (heat
-    cannot double it: the spectrum of B left the interval and some mode grew)."""
+    Diverged: a non-finite result, one whose largest magnitude exceeds twice the data's (heat
+    cannot double it: the spectrum of B left the interval and some mode grew), or, on an operator
+    with a maximum principle (``monotone``), one outside the data's range by more than the series'
+    tolerance and round-off (a mode outside [0, λ̄] is then never damped as heat damps it)."""
     B, lam = cheb
     scale = float(np.abs(U).max()) if U.size else 0.0
     V, terms = chebyshev_exp(B, lam, U, plan.time)
+    tol = getattr(B, "tolerance", CHEBYSHEV_TOL)
     if not np.all(np.isfinite(V)) or (V.size and np.abs(V).max() > 2.0 * scale + 1e-300):
         return U, None
+    if monotone and V.size:
+        lo, hi = U.min(axis=0), U.max(axis=0)
+        slack = 1e-6 * (hi - lo) + (tol + 1e-13) * scale
+        if np.any(V.max(axis=0) > hi + slack) or np.any(V.min(axis=0) < lo - slack):
+            return U, None
     if project is not None:
         V = project(V)
     return V, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": getattr(B, "tolerance", CHEBYSHEV_TOL),
