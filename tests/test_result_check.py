@@ -86,12 +86,14 @@ def test_tolerance_is_round_off_where_the_scheme_has_a_maximum_principle():
     assert rep["range_excess"] == 0.0 and rep["tolerance"] == pytest.approx(ROUNDOFF, rel=1e-3)
     bump = ok.copy()
     bump[7] = u.max() + 1e-5 * R
-    with pytest.raises(ResultError, match=r"leaves the input.s range .* at 1 of 200 vertices: the route \(backend explicit, operator cotan, integrator explicit\) has a discrete maximum principle"):
+    with pytest.raises(ResultError, match=r"leaves the input.s range .* at 1 of 200 vertices: the route \(backend "
+                                          r"explicit, operator cotan, integrator explicit\) has a discrete maximum"):
         check_result(u, bump, {"monotone": True}, ROUTE, name="u")
     bump[7] = u.max() + 0.5 * R
     assert check_result(u, bump, {"monotone": False}, ROUTE, name="u")["range_excess"] == pytest.approx(0.5)
     bump[7] = u.min() - (GUARD + 0.5) * R
-    with pytest.raises(ResultError, match=r"is unstable on this input \(beyond any overshoot of its scheme\); try --integrator semi-implicit"):
+    with pytest.raises(ResultError, match=r"is unstable on this input \(beyond any overshoot of its scheme\); "
+                                          r"try --integrator semi-implicit"):
         check_result(u, bump, {"monotone": False}, ROUTE, name="u")
     bump[7] = np.nan
     with pytest.raises(DataError, match="NaN or inf values at 1 of 200"):
