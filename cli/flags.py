@@ -45,7 +45,8 @@ def flag_of(parameter: str) -> str:
 
 
 def flag_message(err) -> str:
-    """A ParameterError's message naming the flag instead of the library parameter."""
+    """A library error's message naming flags instead of library parameters (ParameterError, and a
+    DataError built with ``parameters=True``; any other error's message as it is)."""
     return err.named(flag_of)
 
 

@@ -58,7 +58,7 @@ class Group(click.Group):
         except ParameterError as err:
             _fail(flag_message(err), err.exit_code)
         except MeshlevelError as err:
-            _fail(str(err), err.exit_code)
+            _fail(flag_message(err), err.exit_code)
         except MemoryError:
             _fail("out of memory", 1)
         except (KeyboardInterrupt, Terminated) as err:

@@ -141,7 +141,11 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if backend == "auto" and grid_given:
         backend, why = "implicit", f"{spelling(ctx, grid_given[0])} given"
         refuse_unused(ctx, EXPLICIT_ONLY, f"the implicit backend that {spelling(ctx, grid_given[0])} selects")
-    explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n)]
+    # --allow-nonmanifold widens auto's choice (choose_route) instead of sending it to the mesh
+    explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n) and n != "allow_nonmanifold"]
+    # auto picks the mesh operator whenever it smooths on the mesh, unless --operator names one (or
+    # --mass or --clamp, which the cotangent operator's discretization reads, ask for it)
+    auto_operator = backend in ("auto", "both") and not any(given(ctx, n) for n in ("operator", "mass", "clamp"))
     if backend == "auto" and explicit_given:
         backend, why = "explicit", f"{spelling(ctx, explicit_given[0])} given"
     t0 = time.perf_counter()
@@ -157,26 +161,29 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     from meshlevel.explicit.massmatrix import corner_geometry
 
     geometry = corner_geometry(surface.vertices, surface.faces) if surface.n_faces else None
-    quality = None
+    quality = operator_why = None
     operator = p["operator"]
-    if backend == "auto":
-        from meshlevel.backend_choice import choose_route, mesh_quality
+    if backend == "auto" or auto_operator:
+        from meshlevel.backend_choice import choose_route, explicit_operator, mesh_quality
 
         tables: dict = {}
         quality = mesh_quality(surface.vertices, surface.faces, geometry, tables)
         geometry = tables or geometry   # the edge table too, for the operators
-        backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"])
-        if backend == "explicit" and route_operator not in (None, "point-cloud") and not given(ctx, "operator"):
-            if route_operator == "intrinsic-delaunay" and not fl.linear:
-                why += f"; the cotangent operator all the same: intrinsic-delaunay serves heat only, not {fl.name}"
-            else:
-                operator = route_operator  # the operator the mesh's quality asks for, unless one was given
+        route_operator = None
+        if backend == "auto":
+            backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"], fl.linear)
+        elif backend in ("explicit", "both"):  # auto sent to the mesh by a mesh-only flag, or both's mesh side
+            route_operator, operator_why = explicit_operator(quality, fl.linear)
+            if backend == "explicit":
+                why += f"; {operator_why}"
+        if auto_operator and route_operator not in (None, "point-cloud"):
+            operator = route_operator  # the operator the mesh's quality asks for
     from meshlevel.backend_choice import check_backend
 
     check_backend(backend, surface.n_faces)
     if backend != "explicit" and timing.until_std is not None:
         raise UsageError("--until-std works on the mesh only (--backend explicit)")
-    if backend != "explicit" and operator != "cotan":
+    if backend == "implicit" and given(ctx, "operator"):
         raise UsageError("--operator applies to the explicit backend only")
     results = {}
     angles = list(p["angles"])
@@ -226,6 +233,8 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         talk.always(format_transfer(rep_i["transfer"]))  # always: what the passage cost
         results["implicit"] = (out_i, rep_i)
     rep: dict = {"backend": backend, "backend_reason": why, "operator": operator if backend != "implicit" else None}
+    if operator_why is not None and backend == "both":
+        rep["operator_reason"] = operator_why  # both's mesh side: the operator auto would take
     if quality is not None:
         rep["mesh_quality"] = quality
     if backend == "both":
@@ -243,7 +252,8 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     else:
         out, sub = results[backend]
         rep.update(sub)
-    talk.say(f"backend: {backend} ({why})")
+    talk.say(f"backend: {backend} ({why})" + (f"; explicit side: {operator} ({operator_why})"
+                                              if backend == "both" and operator_why else ""))
     t1 = time.perf_counter()
     write_result(out, names, output, plan.temp(output))
     rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)

@@ -2,18 +2,28 @@
 
 mesh_quality(vertices, faces, geometry, tables) -> dict
     The defects the choice reads (diagnostics.operator_diagnostics).
-choose_route(report) -> (backend, operator, reason)
+choose_route(report, allow_nonmanifold, linear) -> (backend, operator, reason)
     backend "explicit" or "implicit"; operator "cotan", "intrinsic-delaunay"
     or "point-cloud" for the explicit backend, None for the implicit one.
+explicit_operator(report, linear) -> (operator, reason)
+    The mesh operator auto takes whenever it runs on the mesh (``--backend
+    both``'s explicit side, or auto sent to the mesh by a mesh-only flag).
 choose_backend(report) -> (backend, reason)
     The backend alone (callers that do not pass an operator on).
 
 The rule follows what the cotangent operator is sensitive to (thesis §5.2.3,
-§5.3, and the table benchmarks/bench_operators.py prints):
+§5.3, and the table benchmarks/bench_operators.py prints), among the routes
+that accept the mesh (auto never refuses a mesh some route accepts):
 
 1. No faces: a point cloud, smoothed with the point-cloud Laplacian.
-   Non-manifold edges: the cotangent operator, which refuses them unless
-   allowed; allowed, the intrinsic-Delaunay Laplacian (see choose_route).
+   Non-manifold edges (shared by three or more triangles, where the
+   cotangent operator is undefined): heat takes the intrinsic-Delaunay
+   Laplacian of their tufted cover (Sharp & Crane 2020), which accepts
+   them (never the cotangent operator with its negative weights); the
+   nonlinear flows (which need face gradients) the cotangent operator when
+   the caller allows non-manifold meshes (stable whatever its weights; the
+   result check guards its overshoot), else the level set, which accepts
+   any triangle soup.
 2. T-junctions or crack edges (boundary lying on other boundary): the mesh
    operators see a cut where the surface is whole, so data cannot diffuse
    across it; the level set does not see the crack -> implicit.
@@ -23,7 +33,8 @@ The rule follows what the cotangent operator is sensitive to (thesis §5.2.3,
    from the distance (winding-number signs there) -> implicit.
 4. Non-Delaunay edges (negative cotangent weights: caps, obtuse pairs)
    above NONDELAUNAY_FRACTION of the edges -> the intrinsic-Delaunay
-   Laplacian, whose weights are never negative.
+   Laplacian, whose weights are never negative (heat; the nonlinear flows
+   keep the cotangent operator, the only one with face gradients).
 5. Otherwise the cotangent operator, needles included: long thin triangles
    with no obtuse angle keep the cotangent weights positive and accurate.
 
@@ -41,7 +52,7 @@ import numpy as np
 from .errors import UsageError
 
 __all__ = ["INVERTED_FRACTION", "NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route",
-           "mesh_quality"]
+           "explicit_operator", "mesh_quality"]
 
 #: Share of non-Delaunay edges above which auto takes the intrinsic-Delaunay
 #: operator. Calibrated on benchmarks/bench_operators.py: the caps mesh (13.8 %)
@@ -78,14 +89,37 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None, tables:
     return operator_diagnostics(vertices, faces, geometry, tables)
 
 
-def choose_route(report: dict, allow_nonmanifold: bool = False) -> tuple[str, str | None, str]:
+def explicit_operator(report: dict, linear: bool = True) -> tuple[str, str]:
+    """(operator, reason): the mesh operator auto takes for a :func:`mesh_quality` report when it
+    smooths on the mesh (rules 1, 4 and 5 of the module header; ``linear``: the flow is heat)."""
+    if int(report.get("n_faces", 0)) == 0:
+        return "point-cloud", "no faces: a point cloud, smoothed with the point-cloud Laplacian"
+    nm = int(report.get("nonmanifold_edges") or 0)
+    frac = float(report.get("nondelaunay_fraction") or 0.0)
+    if nm:
+        if linear:
+            return ("intrinsic-delaunay", f"{nm} non-manifold edges: the intrinsic-Delaunay Laplacian of their tufted "
+                                          "cover, which accepts them")
+        return "cotan", f"{nm} non-manifold edges: the cotangent operator (the only one with face gradients)"
+    if frac > NONDELAUNAY_FRACTION:
+        why = (f"{100 * frac:.1f}% non-Delaunay edges (> {100 * NONDELAUNAY_FRACTION:g}%: negative cotangent "
+               "weights)")
+        if linear:
+            return "intrinsic-delaunay", why + ": the intrinsic-Delaunay Laplacian"
+        return "cotan", why + ": the cotangent operator all the same (intrinsic-delaunay serves heat only)"
+    needle = int(report.get("needle_faces") or 0) / max(int(report.get("n_faces", 1)), 1)
+    return "cotan", (f"{100 * frac:.1f}% non-Delaunay edges (<= {100 * NONDELAUNAY_FRACTION:g}%), "
+                     f"{100 * needle:.1f}% needle triangles (harmless without obtuse angles): the cotangent operator")
+
+
+def choose_route(report: dict, allow_nonmanifold: bool = False, linear: bool = True) -> tuple[str, str | None, str]:
     """(backend, operator, reason) for a :func:`mesh_quality` or ``diagnostics.mesh_report`` dict.
 
-    ``allow_nonmanifold``: whether the caller accepts smoothing a mesh with
-    non-manifold edges. Without it such a mesh gets the cotangent operator,
-    which refuses it with a message saying how to proceed (auto never takes a
-    route just because it tolerates a defect the user was not told of);
-    with it, the intrinsic-Delaunay operator, which is built for them.
+    ``allow_nonmanifold``: whether the caller accepts the cotangent operator on a mesh with
+    non-manifold edges (a nonlinear flow then stays on the mesh; heat takes the intrinsic-Delaunay
+    Laplacian either way).
+    ``linear``: whether the flow is heat (the intrinsic-Delaunay Laplacian serves heat only).
+    Every route returned accepts the mesh (module header).
 
     Examples
     --------
@@ -95,38 +129,37 @@ def choose_route(report: dict, allow_nonmanifold: bool = False) -> tuple[str, st
     """
     nf = int(report.get("n_faces", 0))
     if nf == 0:
-        return "explicit", "point-cloud", "no faces: a point cloud, smoothed with the point-cloud Laplacian"
+        return ("explicit", *explicit_operator(report, linear))
     nm = int(report.get("nonmanifold_edges") or 0)
+    frac = float(report.get("nondelaunay_fraction") or 0.0)
     if nm:
-        if not allow_nonmanifold:
-            return "explicit", "cotan", f"{nm} non-manifold edges: refused unless allowed"
-        return ("explicit", "intrinsic-delaunay",
-                f"{nm} non-manifold edges, allowed: the intrinsic-Delaunay Laplacian of their tufted cover")
+        if linear:
+            return ("explicit", *explicit_operator(report, linear))
+        if allow_nonmanifold:
+            return ("explicit", "cotan", f"{nm} non-manifold edges, allowed: the cotangent operator (the only one "
+                                         f"with face gradients; {100 * frac:.1f}% non-Delaunay edges)")
+        return ("implicit", None,
+                f"{nm} non-manifold edges: the cotangent operator refuses them unless allowed and the "
+                "intrinsic-Delaunay one serves heat only; the level set accepts them")
     tj, crack = int(report.get("t_junctions") or 0), int(report.get("crack_edges") or 0)
     if tj or crack:
         return ("implicit", None,
                 (f"{tj} T-junctions and {crack} crack edges: the mesh operators see cuts where the surface is "
                 "whole; the level set does not"))
-    frac = float(report.get("nondelaunay_fraction") or 0.0)
     inv = int(report.get("inverted_faces") or 0)
     if inv > INVERTED_FRACTION * nf:
         return ("implicit", None,
                 (f"{inv} inverted (folded-over) faces ({100 * inv / nf:.2f}% > {100 * INVERTED_FRACTION:g}%): "
                  "the mesh operators smooth across the folds; the level set rebuilds the surface"))
-    extra = f", {inv} inverted faces" if inv else ""
-    if frac > NONDELAUNAY_FRACTION:
-        return ("explicit", "intrinsic-delaunay",
-                (f"{100 * frac:.1f}% non-Delaunay edges (> {100 * NONDELAUNAY_FRACTION:g}%: negative cotangent "
-                f"weights{extra}): the intrinsic-Delaunay Laplacian"))
-    needle = int(report.get("needle_faces") or 0) / nf
-    return ("explicit", "cotan",
-            (f"{100 * frac:.1f}% non-Delaunay edges (<= {100 * NONDELAUNAY_FRACTION:g}%){extra}, "
-            f"{100 * needle:.1f}% needle triangles (harmless without obtuse angles): the cotangent operator"))
+    operator, why = explicit_operator(report, linear)
+    if inv:
+        why += f"; {inv} inverted faces"
+    return "explicit", operator, why
 
 
-def choose_backend(report: dict, allow_nonmanifold: bool = False) -> tuple[str, str]:
+def choose_backend(report: dict, allow_nonmanifold: bool = False, linear: bool = True) -> tuple[str, str]:
     """Which backend ``--backend auto`` uses, and why: :func:`choose_route` without the operator."""
-    backend, _, why = choose_route(report, allow_nonmanifold)
+    backend, _, why = choose_route(report, allow_nonmanifold, linear)
     return backend, why
 
 

@@ -139,8 +139,10 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     if nm:
         msg = f"the mesh has {nm} non-manifold edges (shared by more than two triangles)"
         if not allow_nonmanifold:
-            raise DataError(msg + "; repair it, or allow non-manifold meshes (allow_nonmanifold) to smooth anyway")
-        warnings.append(msg + "; smoothing anyway (allow_nonmanifold)")
+            raise DataError(msg + " for the cotangent operator; repair it, allow non-manifold meshes "
+                                  "({allow_nonmanifold}) to smooth anyway, or use {operator} intrinsic-delaunay "
+                                  "(heat) or {backend} implicit, which accept them", parameters=True)
+        warnings.append(msg + "; smoothing anyway (non-manifold meshes allowed)")
     return surface, warnings, report
 
 

@@ -10,7 +10,9 @@ closest-point (default)
     every step. Second order: 0.034 %, 0.015 %, 0.0086 %, 0.0038 % on the
     unit-sphere heat test at h = 2.6/32 … 2.6/96 (tests/test_implicit.py).
     Needs a band of ≥ 5 voxels (SSP-RK2 steps). Explicit steps when at most
-    2000 are needed, else semi-implicit BDF2 with dt ≈ 0.3 h².
+    2000 are needed and at most EXPLICIT_STEP_RATIO times the semi-implicit
+    steps (not TV with a small ε, whose stable step is 1/ε below heat's),
+    else semi-implicit BDF2 with dt ≈ 0.3 h².
 projection
     The thesis's projected-gradient scheme: smooths every level set of the
     band (what volume data along the cortex needs), but on a surface it
@@ -55,6 +57,7 @@ from .smooth import (
 from .vocabulary import COLOR_MODES, SCHEMES
 
 MAX_EXPLICIT_STEPS = 2000
+EXPLICIT_STEP_RATIO = 4  # auto steps explicitly while that takes at most this many times the semi-implicit steps
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
 
 
@@ -240,10 +243,15 @@ def smooth_levelset(
             if integrator == "auto":
                 # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
                 # extension per step, where each semi-implicit step needs a CG solve for twice the step at
-                # the same accuracy; semi-implicit only for very long runs
+                # the same accuracy; semi-implicit for very long runs, and where the flow's stable step is far
+                # below heat's (TV's 1/ε conductance): every re-extension adds its interpolation error (and
+                # where E amplifies, near the rim of an open surface, its growth), so many more of them than
+                # the semi-implicit steps would take cost accuracy and may not stay stable
                 T_total = timing.total_time or 0.0
                 n_expl = T_total / prob.dt_stable() if dt is None else (steps or 0)
-                integrator = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
+                n_semi = semi_implicit_steps(prob, T_total) if dt is None and steps is None else n_expl
+                integrator = ("explicit" if n_expl <= MAX_EXPLICIT_STEPS and n_expl <= EXPLICIT_STEP_RATIO * n_semi
+                              else "semi-implicit")
             if integrator == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
                 refuse_long_run(prob, integrator, st, data.shape[1], timing)  # named by the time asked for

@@ -133,6 +133,7 @@ def test_bad_input(sphere, tmp_path, case, code):
         p = tmp_path / "fin.ply"
         write_surface(Surface(V2, F2, {"u": V2[:, 0].copy()}), str(p))
         args[1] = p
+        args += ["--backend", "explicit"]  # the cotangent operator refuses it; auto takes one that accepts it
     elif case == "twofields":
         args = ["smooth", sphere, tmp_path / "out.npy", "--time", "0.01"]
     elif case == "unreached":
@@ -158,7 +159,7 @@ def test_nonmanifold_allowed_and_degenerate_repaired(tmp_path):
     F2 = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]], [[0, 1, len(V) + 1]]])  # a fin, and a zero-area sliver
     p = tmp_path / "fin.ply"
     write_surface(Surface(V2, F2, {"u": V2[:, 0].copy()}), str(p))
-    r = run("smooth", p, tmp_path / "o.ply", "--time", "0.01", "--allow-nonmanifold")
+    r = run("smooth", p, tmp_path / "o.ply", "--time", "0.01", "--allow-nonmanifold", "--backend", "explicit")
     assert r.exit_code == 0, r.output
     assert "non-manifold" in r.stderr and "degenerate" in r.stderr
 

@@ -380,12 +380,16 @@ def test_auto_threshold_separates_the_table():
     assert mesh_quality(*B.split_near_edge())["nondelaunay_fraction"] > NONDELAUNAY_FRACTION
 
 
-def test_thin_fin_is_not_a_crack_and_auto_does_not_take_nonmanifold_meshes_silently():
-    """A long fin on one edge: its two boundary sides meet at a 6 degree apex (close, but not on each other)."""
+def test_thin_fin_is_not_a_crack_and_auto_takes_a_route_that_accepts_nonmanifold_meshes():
+    """A long fin on one edge: its two boundary sides meet at a 6 degree apex (close, but not on each other).
+    Auto never refuses it: heat takes the intrinsic-Delaunay operator, the nonlinear flows the level set,
+    or the cotangent operator when non-manifold meshes are allowed."""
     V, F = icosphere(1)
     V2 = np.vstack([V, [[3.0, 3.0, 3.0]]])
     F2 = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]]])
     r = mesh_report(V2, F2)
     assert (r["t_junctions"], r["crack_edges"], r["nonmanifold_edges"]) == (0, 0, 1)
-    assert choose_route(r)[:2] == ("explicit", "cotan")            # which refuses it, saying how to proceed
-    assert choose_route(r, allow_nonmanifold=True)[:2] == ("explicit", "intrinsic-delaunay")
+    for allow in (False, True):
+        assert choose_route(r, allow_nonmanifold=allow)[:2] == ("explicit", "intrinsic-delaunay")
+    assert choose_route(r, linear=False)[:2] == ("implicit", None)
+    assert choose_route(r, allow_nonmanifold=True, linear=False)[:2] == ("explicit", "cotan")
