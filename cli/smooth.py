@@ -159,16 +159,22 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if timing.region is not None:
         timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
     from meshlevel.explicit.massmatrix import corner_geometry
+    from meshlevel.smooth import merge_duplicate_vertices
 
-    geometry = corner_geometry(surface.vertices, surface.faces) if surface.n_faces else None
+    # the route is chosen for the mesh the operators will see: duplicated vertices merged (the library merges
+    # them again, and gives the results back at every input vertex)
+    whole, merged_into, _ = merge_duplicate_vertices(surface)
+    geometry = corner_geometry(whole.vertices, whole.faces) if whole.n_faces else None
     quality = operator_why = None
     operator = p["operator"]
     if backend == "auto" or auto_operator:
         from meshlevel.backend_choice import choose_route, explicit_operator, mesh_quality
 
         tables: dict = {}
-        quality = mesh_quality(surface.vertices, surface.faces, geometry, tables)
+        quality = mesh_quality(whole.vertices, whole.faces, geometry, tables)
         geometry = tables or geometry   # the edge table too, for the operators
+    if merged_into is not None:
+        geometry = None  # the merged mesh's tables: the library builds its own after merging
         route_operator = None
         if backend == "auto":
             backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"], fl.linear)

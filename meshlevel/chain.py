@@ -75,12 +75,17 @@ def smooth_surface_implicit(
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
     from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, prepare_mesh
+    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh
     from .smooth_levelset import smooth_levelset
 
     t0 = _time.perf_counter()
     grid = grid.with_band(5.0)
-    mesh, warnings, _ = prepare_mesh(surface, allow_nonmanifold=True)
+    # duplicated vertices (poles, seams) merged first: the level set, its sheets and the read-back then see
+    # the surface whole, and the topology compared after the passage is the surface's
+    merged, inverse, note = merge_duplicate_vertices(surface)
+    mesh, warnings, _ = prepare_mesh(merged, allow_nonmanifold=True)
+    if note:
+        warnings.insert(0, note)
     names = list(fields) if fields else list(surface.fields)
     ls, crep = mesh_to_levelset(mesh, names, grid)
     t_conv = _time.perf_counter() - t0
@@ -93,7 +98,9 @@ def smooth_surface_implicit(
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()
     # read back on each vertex's own sheet only: a vertex on one bank of a narrow sulcus never reads the other's voxels
-    W = vertex_interpolation_matrix(ls, surface.vertices, mesh.faces)
+    W = vertex_interpolation_matrix(ls, mesh.vertices, mesh.faces)
+    if inverse is not None:
+        W = W[inverse]  # every copy of a merged vertex reads back at the vertex it was merged into
     out = surface.copy()
     roundtrip = {}
     for name in names:

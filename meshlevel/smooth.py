@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -146,6 +147,78 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     return surface, warnings, report
 
 
+#: Boundary vertices closer than this fraction of the bounding box's diagonal are one vertex
+#: (merge_duplicate_vertices): far below any mesh's edge, far above the round-off of exported
+#: coordinates (cos 90° = 6e-17 leaves the copies of a pole that far apart).
+DUPLICATE_TOL = 1e-9
+
+
+def merge_duplicate_vertices(surface: Surface) -> tuple[Surface, np.ndarray | None, str | None]:
+    """The surface with its duplicated vertices merged: (merged, inverse, note).
+
+    Duplicates are vertices on the mesh's boundary (edges of one triangle) within DUPLICATE_TOL of
+    the bounding box's diagonal of each other: the copies of a pole, the two sides of a texture
+    seam, parts exported with their own vertices along a shared rim. Such a mesh is cracked where
+    the surface is whole: data cannot cross the crack on the mesh, and its topology (χ, the
+    boundary) is not the surface's. Interior vertices are never merged (two closed parts touching
+    at a vertex stay two parts). Triangles left with a repeated vertex are dropped.
+
+    Returns
+    -------
+    merged : Surface (the input itself when nothing was merged); fields are the mean of their
+        copies' values
+    inverse : (#V,) int64, the merged vertex of each input vertex (``merged_values[inverse]`` maps
+        a per-vertex result back to the input's vertices), or None when nothing was merged
+    note : a warning saying what was merged, or None
+    """
+    from .diagnostics import edges_unique
+
+    V, F = surface.vertices, surface.faces
+    n = surface.n_vertices
+    if F.shape[0] == 0 or n < 2:
+        return surface, None, None
+    edges, face_edges = edges_unique(F, n)
+    on_boundary = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]
+    cand = np.unique(on_boundary.ravel())
+    if cand.size < 2:
+        return surface, None, None
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    used = np.unique(F.ravel())
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    pairs = cKDTree(V[cand]).query_pairs(DUPLICATE_TOL * diag, output_type="ndarray")
+    if pairs.shape[0] == 0:
+        return surface, None, None
+    k = cand.size
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k, k)),
+                                    directed=False)
+    first = np.full(label.max() + 1, k)
+    np.minimum.at(first, label, np.arange(k))
+    target = np.arange(n)
+    target[cand] = cand[first[label]]
+    keep = target == np.arange(n)
+    new_index = np.cumsum(keep) - 1
+    inverse = new_index[target]
+    F2 = inverse[F]
+    repeated = (F2[:, 0] == F2[:, 1]) | (F2[:, 1] == F2[:, 2]) | (F2[:, 2] == F2[:, 0])
+    F2 = F2[~repeated]
+    m = int(keep.sum())
+    count = np.bincount(inverse, minlength=m).astype(np.float64)
+    fields = {}
+    for name, values in surface.fields.items():
+        U = values.reshape(n, -1)
+        mean = np.stack([np.bincount(inverse, weights=U[:, c], minlength=m) for c in range(U.shape[1])], 1)
+        fields[name] = (mean / count[:, None]).reshape((m,) + values.shape[1:])
+    merged = Surface(V[keep], F2, fields, dict(surface.kinds), surface.source)
+    note = (f"merged {n - m} duplicated vertices into {int(np.count_nonzero(count > 1))} (boundary vertices within "
+            f"{DUPLICATE_TOL:g} of the mesh's size: poles, seams)"
+            + (f", dropping {int(repeated.sum())} triangles left with a repeated vertex" if repeated.any() else "")
+            + "; results are given at every input vertex")
+    return merged, inverse, note
+
+
 def chromaticity_project(U: np.ndarray) -> np.ndarray:
     """Each row of the (#N, C) colours U scaled onto the unit sphere (its chromaticity).
 
@@ -228,7 +301,9 @@ def smooth_surface(
 
     Returns
     -------
-    out : Surface, a copy with the fields smoothed (faces as given)
+    out : Surface, a copy with the fields smoothed (vertices and faces as given: duplicated
+        vertices are merged for the operators, merge_duplicate_vertices, and every copy gets
+        the result of the vertex they were merged into)
     report : dict
 
     Examples
@@ -253,6 +328,13 @@ def smooth_surface(
     region = timing.region
     if region is not None and region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
         raise DataError(f"the region lists vertex indices outside 0..{surface.n_vertices - 1}")
+
+    original = surface
+    surface, inverse, merged_note = merge_duplicate_vertices(surface)
+    if inverse is not None:
+        geometry = None  # the caller's tables are the unmerged mesh's
+        if region is not None:
+            timing = replace(timing, region=np.unique(inverse[region]))
 
     # the intrinsic-Delaunay and point-cloud Laplacians (heat only) are linear operators of their own
     if operator == "intrinsic-delaunay" or surface.n_faces == 0:
@@ -279,12 +361,15 @@ def smooth_surface(
             linear = parametric_laplacian(mesh.vertices, mesh.faces)
         t_ops = _time.perf_counter() - t_ops
 
-    out = surface.copy()
+    if merged_note:
+        warnings.insert(0, merged_note)
+        diag["duplicate_vertices_merged"] = int(original.n_vertices - surface.n_vertices)
+    out = original.copy()
     per_field: dict = {}
     for name in names:
-        values = surface.fields[name]
+        values = original.fields[name]
         kind = surface.kind(name)
-        U = values.reshape(surface.n_vertices, -1).astype(np.float64)
+        U = surface.fields[name].reshape(surface.n_vertices, -1).astype(np.float64)
         t0 = _time.perf_counter()
 
         checks: list[dict] = []
@@ -302,6 +387,8 @@ def smooth_surface(
             return R, info
 
         R, info = smooth_by_kind(U, kind, flow, color_mode, run)
+        if inverse is not None:
+            R = R[inverse]  # every copy of a merged vertex carries its result
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
         out.fields[name] = result
         per_field[name] = {
