@@ -173,8 +173,6 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         tables: dict = {}
         quality = mesh_quality(whole.vertices, whole.faces, geometry, tables)
         geometry = tables or geometry   # the edge table too, for the operators
-    if merged_into is not None:
-        geometry = None  # the merged mesh's tables: the library builds its own after merging
         route_operator = None
         if backend == "auto":
             backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"], fl.linear)
@@ -184,6 +182,8 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
                 why += f"; {operator_why}"
         if auto_operator and route_operator not in (None, "point-cloud"):
             operator = route_operator  # the operator the mesh's quality asks for
+    if merged_into is not None:
+        geometry = None  # the merged mesh's tables: the library builds its own after merging
     from meshlevel.backend_choice import check_backend
 
     check_backend(backend, surface.n_faces)

@@ -170,6 +170,13 @@ def smooth_levelset(
             # than the band (|∇ψ| ≪ 1) it lands far off; take the mesh's exact closest points there
             dist_cp = np.linalg.norm(cp - ls.band_points(), axis=1)
             off = np.abs(dist_cp - np.abs(ls.psi_band)) > 0.5 * ls.h
+            with_mesh = ls.closest_face is not None and vertices is not None and faces is not None
+            if with_mesh:
+                # with the mesh, also where x − ψ∇ψ is the right distance away but in a wrong direction (∇ψ
+                # spoiled by a nearby ridge or a sign error between parts pushed into each other): it would
+                # land off the surface, where the tricubic stencil may leave the band
+                exact = closest_points(ls, vertices, faces)
+                off |= np.linalg.norm(cp - exact, axis=1) > 0.5 * ls.h
             if off.any():
                 if ls.closest_face is None or vertices is None or faces is None:
                     raise DataError(
@@ -177,7 +184,7 @@ def smooth_levelset(
                         "closest points cannot be read off ψ there; smooth the mesh with --backend implicit, "
                         "or use a finer grid or a thinner band"
                     )
-                cp[off] = closest_points(ls, vertices, faces, rows=np.flatnonzero(off))
+                cp[off] = exact[off]
                 cp_fixed = int(off.sum())
     # sheets: with the mesh, no stencil connects voxels whose closest triangles are far apart along it
     sheets = (Sheets(vertices, faces, ls.h) if vertices is not None and faces is not None

@@ -147,3 +147,147 @@ def test_runs_that_cannot_end_are_refused_before_work_with_the_estimate(tmp_path
     assert "hours, more than the 2 hours a run may be estimated at" in lines[0]
     assert ("--integrator semi-implicit" in lines[0]) != ("semi-implicit steps" in lines[0])
     assert sorted(os.listdir(tmp_path)) == before
+
+
+# --------------------------------------------------------------------------- auto among the routes that accept
+
+def airplane(seed: int = 0):
+    """An open, irregular shell (obtuse triangles: 18 % non-Delaunay edges) with a fin on one inner edge:
+    three triangles share that edge (one non-manifold edge)."""
+    from helpers import random_mesh
+
+    from meshlevel.diagnostics import edges_unique
+
+    V, F = random_mesh(seed, 12)
+    e, fe = edges_unique(F, len(V))
+    inner = np.flatnonzero(np.bincount(fe.ravel(), minlength=len(e)) == 2)
+    a, b = e[inner[len(inner) // 2]]
+    V = np.vstack([V, 0.5 * (V[a] + V[b]) + [0.0, 0.0, 0.15]])
+    F = np.vstack([F, [[a, b, len(V) - 1]]])
+    return V, F, np.random.default_rng(seed).standard_normal(len(V))
+
+
+def test_auto_smooths_a_nonmanifold_open_shell_instead_of_refusing(tmp_path):
+    """Auto takes the intrinsic-Delaunay Laplacian (which accepts non-manifold edges) for heat, with or
+    without --allow-nonmanifold, never the cotangent operator and its negative weights; the cotangent
+    operator, asked for, refuses it naming the flag as the command line spells it."""
+    import json
+
+    from meshlevel.backend_choice import choose_route, mesh_quality
+
+    V, F, u = airplane()
+    q = mesh_quality(V, F)
+    assert q["nonmanifold_edges"] == 1 and q["boundary_edges"] > 0 and q["nondelaunay_fraction"] > 0.1
+    p = tmp_path / "plane.ply"
+    write_surface(Surface(V, F, {"u": u}), str(p))
+    for extra in ([], ["--allow-nonmanifold"]):
+        rep = tmp_path / "r.json"
+        r = run_cli("smooth", p, tmp_path / "o.ply", "--field", "u", "--time", "0.001", "--report", rep, *extra)
+        assert r.exit_code == 0, r.output
+        got = json.loads(rep.read_text())
+        assert (got["backend"], got["operator"]) == ("explicit", "intrinsic-delaunay"), extra
+        chk = got["fields"]["u"]["result_check"]
+        assert chk["monotone"] and chk["range_excess"] == 0.0 and chk["mass_change"] < 1e-12
+        os.remove(tmp_path / "o.ply")
+    before = sorted(os.listdir(tmp_path))
+    r = run_cli("smooth", p, tmp_path / "o.ply", "--field", "u", "--time", "0.001", "--backend", "explicit")
+    lines = error_lines(r)
+    assert r.exit_code == 1 and len(lines) == 1, r.output
+    assert "(--allow-nonmanifold)" in lines[0] and "allow_nonmanifold" not in lines[0]
+    assert "--operator intrinsic-delaunay" in lines[0] and "--backend implicit" in lines[0]
+    assert sorted(os.listdir(tmp_path)) == before
+    # the nonlinear flows: the level set, or the cotangent operator when the user allows the mesh
+    assert choose_route(q, linear=False)[:2] == ("implicit", None)
+    assert choose_route(q, allow_nonmanifold=True, linear=False)[:2] == ("explicit", "cotan")
+
+
+# --------------------------------------------------------------------------- duplicated vertices
+
+def globe(n_lon: int = 36, n_lat: int = 18):
+    """A UV sphere as many tools export it: each pole is n_lon duplicated vertices, the seam longitude is
+    there twice (coordinates from cos/sin: the copies differ by round-off), the pole quads degenerate."""
+    lon = np.linspace(0, 2 * np.pi, n_lon + 1)
+    lat = np.linspace(-np.pi / 2, np.pi / 2, n_lat + 1)
+    LA, LO = np.meshgrid(lat, lon, indexing="ij")
+    V = np.stack([np.cos(LA) * np.cos(LO), np.cos(LA) * np.sin(LO), np.sin(LA)], -1).reshape(-1, 3)
+    idx = np.arange(V.shape[0]).reshape(n_lat + 1, n_lon + 1)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]
+    F = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return V, F
+
+
+def test_duplicated_poles_and_seam_are_merged_before_either_backend():
+    """The globe's field peaks at the north pole (8.91e9). Merged, both backends stay within the input's
+    range at every one of the input's vertices (the copies of a pole carry one value), agree with each
+    other, and the topology warning is gone (χ = 2 before and after: the crack was the mesh's)."""
+    from meshlevel.chain import smooth_surface_implicit
+
+    V, F = globe()
+    u = 8.91e9 * (0.5 + 0.5 * V[:, 2]) ** 3
+    s = Surface(V, F, {"u": u})
+    exp, rep_e = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.01))
+    imp, rep_i = smooth_surface_implicit(s, ["u"], Flow("heat"), TimeSpec(time=0.01), GridSpec(resolution=48))
+    north = np.flatnonzero(V[:, 2] > 1 - 1e-12)
+    assert north.size == 37
+    for out, rep in ((exp, rep_e), (imp, rep_i)):
+        x = out.fields["u"]
+        assert x.shape == u.shape and u.min() <= x.min() and x.max() <= u.max()
+        assert np.ptp(x[north]) == 0.0
+        assert any(w.startswith("merged 89 duplicated vertices into 19") for w in rep["warnings"])
+    assert not any("topology changed" in w for w in rep_i["warnings"])
+    topo = rep_i["transfer"]["topology"]
+    assert topo["before"]["euler_characteristic"] == topo["after"]["euler_characteristic"] == 2
+    d = np.abs(imp.fields["u"] - exp.fields["u"]).max() / np.ptp(u)
+    print(f"\nglobe: max {exp.fields['u'].max():.4g} (explicit), {imp.fields['u'].max():.4g} (implicit) "
+          f"of {u.max():.4g}; they differ by {100 * d:.3g}% of the range")
+    assert d < 0.02
+
+
+# --------------------------------------------------------------------------- both = auto's explicit route
+
+def test_both_runs_the_operator_auto_picks(tmp_path):
+    """On a non-Delaunay sphere auto takes the intrinsic-Delaunay operator; --backend both's explicit side
+    (the file it writes) is that same result, and the report names the operator and why."""
+    import json
+
+    from meshlevel.backend_choice import choose_route, mesh_quality
+    from meshlevel.io import read_surface
+
+    rng = np.random.default_rng(0)
+    V, F = icosphere(3)
+    V = V + 0.06 * rng.uniform(-1, 1, V.shape)
+    V /= np.linalg.norm(V, axis=1)[:, None]
+    assert choose_route(mesh_quality(V, F))[:2] == ("explicit", "intrinsic-delaunay")
+    p = tmp_path / "s.ply"
+    write_surface(Surface(V, F, {"u": rng.standard_normal(len(V))}), str(p))
+    outs = {}
+    for backend in ("auto", "both"):
+        o, rep = tmp_path / f"{backend}.ply", tmp_path / f"{backend}.json"
+        args = ["--resolution", "32"] if backend == "both" else []
+        r = run_cli("smooth", p, o, "--field", "u", "--time", "0.01", "--backend", backend, "--report", rep, *args)
+        assert r.exit_code == 0, r.output
+        outs[backend] = (read_surface(str(o)).fields["u"], json.loads(rep.read_text()))
+    assert outs["both"][1]["operator"] == "intrinsic-delaunay"
+    assert "non-Delaunay" in outs["both"][1]["operator_reason"]
+    np.testing.assert_array_equal(outs["both"][0], outs["auto"][0])
+
+
+# --------------------------------------------------------------------------- the band's read-back
+
+def test_closest_points_off_the_surface_are_replaced_and_the_band_message_is_true():
+    """Parts pushed into each other spoil ∇ψ near their crossings: x − ψ∇ψ landed 6 voxels off the surface
+    at the right distance, its tricubic stencil left the band of 5 voxels and the run stopped with "the band
+    must be at least 4.12 voxels … this one is 5". With the mesh, such points take the mesh's exact closest
+    point; without it, the message says what happened."""
+    from meshlevel.chain import smooth_surface_implicit
+    from meshlevel.implicit.stencil import stencil_error
+
+    V, F, u = interpenetrating_parts(seed=1)
+    out, rep = smooth_surface_implicit(Surface(V, F, {"u": u}), ["u"], Flow("heat"), TimeSpec(fwhm=1.0),
+                                       GridSpec(resolution=64))
+    x = out.fields["u"]
+    assert u.min() <= x.min() and x.max() <= u.max()
+    assert rep["smoothing"]["closest_points_from_mesh_on_ridges"] > 0
+    msg = str(stencil_error(3, 1, 0, 100, 5.0))
+    assert "must be at least" not in msg and "lie off the surface" in msg
+    assert "must be at least 4.12 voxels" in str(stencil_error(3, 1, 0, 100, 3.0))

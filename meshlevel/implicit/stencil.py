@@ -83,10 +83,19 @@ def stencil_error(order: int, bad: int, off_grid: int, total: int, band: float) 
             f"{name} interpolation at {off_grid} of {total} points reads voxels outside the grid: the grid must "
             f"extend at least {need:.2f} voxels beyond the surface (pad the grid)"
         )
+    if band < need:
+        return DataError(
+            f"{name} interpolation at {bad} of {total} closest points reads voxels outside the band: the band must "
+            f"be at least {need:.2f} voxels (Ruuth–Merriman, √((d−1)(p+1)²/4 + (1+(p+1)/2)²) for p = {order}); "
+            f"this one is {band:g}"
+        )
+    # wide enough for points on the surface: these points are not on it
     return DataError(
-        f"{name} interpolation at {bad} of {total} closest points reads voxels outside the band: the band must "
-        f"be at least {need:.2f} voxels (Ruuth–Merriman, √((d−1)(p+1)²/4 + (1+(p+1)/2)²) for p = {order}); "
-        f"this one is {band:g}"
+        f"{name} interpolation at {bad} of {total} closest points reads voxels outside the band of {band:g} voxels, "
+        f"which covers every stencil at a point of the surface (≥ {need:.2f} needed): those points lie off the "
+        "surface (closest points read off ψ where its gradient is unreliable: two sheets closer than the band, or "
+        "wrong signs where parts pass through each other); smooth the mesh itself (its exact closest points) or "
+        "use a finer grid"
     )
 
 
