@@ -41,7 +41,7 @@ def smooth_data(
     beta: float = 1.0,
     epsilon: float = 1e-2,
     kappa: float = 1.0,
-    backend: str = "explicit",
+    backend: str = "auto",
 ) -> np.ndarray:
     """Smooth per-vertex data on a triangle mesh with a PDE flow.
 
@@ -66,9 +66,13 @@ def smooth_data(
         Total variation's regularization of |∇u|.
     kappa : float > 0
         Perona–Malik's contrast.
-    backend : one of vocabulary.DATA_BACKENDS ("explicit" or "implicit")
+    backend : one of vocabulary.DATA_BACKENDS ("auto", "explicit" or "implicit")
         The mesh's cotangent operator, or the mesh's level set on a grid
-        with the Closest Point Method (results sampled back at the vertices).
+        with the Closest Point Method (results sampled back at the vertices);
+        "auto" (the default) takes the route ``meshlevel smooth --backend
+        auto`` takes (backend_choice.choose_route: the mesh operator its
+        quality asks for, e.g. the intrinsic-Delaunay one for heat on a
+        non-Delaunay mesh, or the level set).
 
     Returns
     -------
@@ -110,10 +114,18 @@ def smooth_data(
     if values.ndim not in (1, 2) or values.shape[0] != surface.n_vertices:
         raise DataError(f"data must be (#V,) or (#V, C) with #V = {surface.n_vertices}, got shape {values.shape}")
     surface.add_field("data", values)
+    operator = "cotan"
+    if backend == "auto":
+        from .backend_choice import choose_route, mesh_quality
+        from .smooth import merge_duplicate_vertices
+
+        whole = merge_duplicate_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
+        backend, route_operator, _ = choose_route(mesh_quality(whole.vertices, whole.faces), linear=fl.linear)
+        operator = route_operator if route_operator in ("cotan", "intrinsic-delaunay") else "cotan"
     if backend == "explicit":
         from .smooth import smooth_surface
 
-        out, _ = smooth_surface(surface, ["data"], fl, timing)
+        out, _ = smooth_surface(surface, ["data"], fl, timing, operator=operator)
     else:
         from .chain import smooth_surface_implicit
 

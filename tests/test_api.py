@@ -88,7 +88,7 @@ def test_a_single_column_keeps_its_shape():
 
 
 @pytest.mark.parametrize("kw,parameter", [
-    ({"backend": "auto"}, "backend"), ({"flow": "wave"}, "flow"), ({"time": -1.0}, "time"),
+    ({"backend": "both"}, "backend"), ({"flow": "wave"}, "flow"), ({"time": -1.0}, "time"),
     ({"fwhm": 1.0}, "time"), ({"beta": -1.0, "flow": "beltrami"}, "beta"), ({"epsilon": 0.0, "flow": "tv"}, "epsilon"),
 ])
 def test_bad_options_name_the_parameter(kw, parameter):

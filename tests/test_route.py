@@ -291,3 +291,18 @@ def test_closest_points_off_the_surface_are_replaced_and_the_band_message_is_tru
     msg = str(stencil_error(3, 1, 0, 100, 5.0))
     assert "must be at least" not in msg and "lie off the surface" in msg
     assert "must be at least 4.12 voxels" in str(stencil_error(3, 1, 0, 100, 3.0))
+
+
+def test_smooth_data_takes_the_route_the_command_line_takes():
+    """meshlevel.smooth_data's default is auto, as `meshlevel smooth`'s: the intrinsic-Delaunay operator for
+    heat on a non-Delaunay sphere."""
+    import meshlevel
+
+    rng = np.random.default_rng(0)
+    V, F = icosphere(3)
+    V = V + 0.06 * rng.uniform(-1, 1, V.shape)
+    V /= np.linalg.norm(V, axis=1)[:, None]
+    u = rng.standard_normal(len(V))
+    ref, _ = smooth_surface(Surface(V, F, {"u": u}), ["u"], Flow("heat"), TimeSpec(time=0.01),
+                            operator="intrinsic-delaunay")
+    np.testing.assert_array_equal(meshlevel.smooth_data(V, F, u, time=0.01), ref.fields["u"])
