@@ -214,7 +214,7 @@ def merge_duplicate_vertices(surface: Surface) -> tuple[Surface, np.ndarray | No
     merged = Surface(V[keep], F2, fields, dict(surface.kinds), surface.source)
     note = (f"merged {n - m} duplicated vertices into {int(np.count_nonzero(count > 1))} (boundary vertices within "
             f"{DUPLICATE_TOL:g} of the mesh's size: poles, seams)"
-            + (f", dropping {int(repeated.sum())} triangles left with a repeated vertex" if repeated.any() else "")
+            + (f", dropping {int(repeated.sum())} degenerate triangles (a repeated vertex)" if repeated.any() else "")
             + "; results are given at every input vertex")
     return merged, inverse, note
 
