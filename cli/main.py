@@ -32,7 +32,7 @@ from meshlevel import __version__
 from .batch import add_commands, batch
 from .compare import compare
 from .convert import convert
-from .flags import flag_message, spell_flags
+from .flags import flag_message
 from .info import info
 from .noise import noise
 from .render import render
@@ -158,7 +158,7 @@ class Group(click.Group):
         except ParameterError as err:
             _fail(flag_message(err, self.invoked(ctx)), err.exit_code, err.category)
         except MeshlevelError as err:
-            _fail(spell_flags(str(err), self.invoked(ctx)), err.exit_code, err.category)
+            _fail(flag_message(err, self.invoked(ctx)), err.exit_code, err.category)
         except OSError as err:
             _os_failure(err)
         except (OverflowError, ZeroDivisionError, FloatingPointError) as err:

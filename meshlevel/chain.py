@@ -26,7 +26,10 @@ import numpy as np
 
 from .flows import Flow
 from .options import GridSpec, TimeSpec
+from .result_check import ResultError, Route, check_result
 from .surface import Surface
+
+MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails
 
 
 def smooth_surface_implicit(
@@ -72,27 +75,44 @@ def smooth_surface_implicit(
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
     from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, prepare_mesh
+    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh
     from .smooth_levelset import smooth_levelset
 
     t0 = _time.perf_counter()
     grid = grid.with_band(5.0)
-    mesh, warnings, _ = prepare_mesh(surface, allow_nonmanifold=True)
+    # duplicated vertices (poles, seams) merged first: the level set, its sheets and the read-back then see
+    # the surface whole, and the topology compared after the passage is the surface's
+    merged, inverse, note = merge_duplicate_vertices(surface)
+    mesh, warnings, _ = prepare_mesh(merged, allow_nonmanifold=True)
+    if note:
+        warnings.insert(0, note)
     names = list(fields) if fields else list(surface.fields)
     ls, crep = mesh_to_levelset(mesh, names, grid)
     t_conv = _time.perf_counter() - t0
     t = _time.perf_counter()
-    ls_s, srep = smooth_levelset(ls, names, flow, timing, scheme=scheme, color_mode=color_mode,
-                                 vertices=mesh.vertices, faces=mesh.faces, progress=progress)
+    try:
+        ls_s, srep = smooth_levelset(ls, names, flow, timing, scheme=scheme, color_mode=color_mode,
+                                     vertices=mesh.vertices, faces=mesh.faces, progress=progress)
+    except ResultError as err:
+        raise err.with_suggestion(MESH_ROUTE) from None
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()
     # read back on each vertex's own sheet only: a vertex on one bank of a narrow sulcus never reads the other's voxels
-    W = vertex_interpolation_matrix(ls, surface.vertices, mesh.faces)
+    W = vertex_interpolation_matrix(ls, mesh.vertices, mesh.faces)
+    if inverse is not None:
+        W = W[inverse]  # every copy of a merged vertex reads back at the vertex it was merged into
     out = surface.copy()
     roundtrip = {}
     for name in names:
         back = W @ ls_s.fields[name]
         kind = surface.kind(name)
+        # the read-back's tricubic weights are partly negative: no maximum principle (result_check.GUARD)
+        sub = srep["fields"][name]["integrator"]
+        route = Route("implicit", scheme, sub.get("brightness", sub).get("integrator", "auto"),
+                      (MESH_ROUTE, "a finer grid"))
+        srep["fields"][name]["result_check_on_mesh"] = check_result(
+            surface.fields[name], back, {"monotone": False}, route, name=name,
+            kind="vector" if kind == "vector" else "scalar")
         if kind == "rgb":
             back = np.clip(back, 0, 1)
         out.fields[name] = back.reshape(surface.fields[name].shape)

@@ -6,8 +6,9 @@ is a problem with what the files contain: NaNs, a field of the wrong length,
 a mesh the operators cannot handle.  ``EnvironmentalError`` (exit 1) is a
 failure of the machine, not of the request: a full disk, a read-only file
 system, a permission, a lost connection; the same command may succeed when
-run again. The CLI prints ``str(err)`` on one line and exits with
-``err.exit_code``; anything else is a bug and keeps its traceback.
+run again. The CLI prints the message on one line, the library parameters it
+names spelled as the CLI's flags (:meth:`MeshlevelError.named`), and exits
+with ``err.exit_code``; anything else is a bug and keeps its traceback.
 
 Each class has a ``category`` ("usage", "data", "environment"): what a
 batch or a report records of a failure (:func:`error_record`). Usage and
@@ -19,9 +20,15 @@ from __future__ import annotations
 
 import errno as _errno
 import os
+import re
 
 #: The categories of :func:`error_record`, and whether a rerun may succeed.
 CATEGORIES = {"usage": False, "data": False, "environment": True}
+
+
+def _spell(text: str, spell) -> str:
+    """``text`` with every ``{name}`` replaced by ``spell(name)``."""
+    return re.sub(r"\{([a-z_]+)\}", lambda m: spell(m.group(1)), text)
 
 
 class MeshlevelError(Exception):
@@ -29,6 +36,11 @@ class MeshlevelError(Exception):
 
     exit_code = 1
     category = "data"
+
+    def named(self, spell) -> str:
+        """The message with the library parameters it names spelled by ``spell`` (the CLI: as its flags);
+        the message itself for errors that name none."""
+        return str(self)
 
 
 class UsageError(MeshlevelError):
@@ -39,10 +51,22 @@ class UsageError(MeshlevelError):
 
 
 class DataError(MeshlevelError):
-    """The input data cannot be processed as asked (exit code 1)."""
+    """The input data cannot be processed as asked (exit code 1).
+
+    With ``parameters=True`` the message may name library parameters as ``{name}``, as
+    ParameterError's do ("repair it, or allow them ({allow_nonmanifold})"): ``str(err)`` spells
+    them as the library does, :meth:`named` as the caller asks (the CLI: its flags).
+    """
 
     exit_code = 1
     category = "data"
+
+    def __init__(self, message: str = "", *, parameters: bool = False) -> None:
+        self.template = message if parameters else None
+        super().__init__(_spell(message, str) if parameters else message)
+
+    def named(self, spell) -> str:
+        return _spell(self.template, spell) if self.template is not None else str(self)
 
 
 class EnvironmentalError(MeshlevelError):
@@ -92,10 +116,7 @@ class ParameterError(UsageError):
 
     def named(self, spell) -> str:
         """The message with every parameter spelled by ``spell(name)`` (e.g. ``"dt"`` → ``"--dt"``)."""
-        import re
-
-        text = re.sub(r"\{([a-z_]+)\}", lambda m: spell(m.group(1)), self.problem)
-        return f"{spell(self.parameter)} {text}"
+        return f"{spell(self.parameter)} {_spell(self.problem, spell)}"
 
 
 #: Error numbers of a refused write: the file system, not the request.
@@ -150,3 +171,4 @@ def error_record(err: BaseException) -> dict:
     else:
         category, code, message = "data", 1, " ".join(str(err).split()) or type(err).__name__
     return {"class": category, "message": message, "exit_code": code, "retry": CATEGORIES.get(category, False)}
+

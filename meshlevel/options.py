@@ -15,9 +15,9 @@ again). A bad value raises :class:`meshlevel.errors.ParameterError` naming
 the parameter as it is spelled here; the CLI maps that to its flag.
 
 Work that cannot end is refused before it starts: a TimeSpec whose steps
-are fixed (``steps``, or a time with ``dt``) may not exceed MAX_STEPS, and
-:func:`check_work` refuses a resolved plan (the integrator's steps on a
-problem's nodes) beyond it; :meth:`GridSpec.grid_for` refuses a grid whose
+are fixed (``steps``, or a time with ``dt``) may not exceed MAX_STEPS (the
+integrator refuses, in turn, a resolved plan whose estimated cost is beyond
+hours: meshlevel.integrate); :meth:`GridSpec.grid_for` refuses a grid whose
 voxels would not fit in memory (a voxel size far below the mesh's size)
 or that has too few voxels across the mesh for a surface to be found in it.
 
@@ -83,52 +83,6 @@ def _power(log10: float) -> str:
         value = 10**log10
         return f"~{value:.0f}" if value >= 100 else f"~{value:.3g}"
     return f"~{10 ** (log10 - exponent):.2g}e+{exponent}"
-
-
-def check_work(timing: TimeSpec, integrator: str, steps: float, nodes: int, *, dt: float | None = None) -> None:
-    """Refuse (ParameterError) a resolved plan that cannot end: more than MAX_STEPS steps.
-
-    Parameters
-    ----------
-    timing : the TimeSpec the plan was resolved from; the error names what set the count
-        (``steps``, ``dt``, ``fwhm`` or ``time``)
-    integrator : "explicit", "semi-implicit" or "chebyshev" (then ``steps`` counts its
-        matrix–vector products)
-    steps : the plan's number of steps (a float: a count estimated from T / dt may overflow int)
-    nodes : the problem's nodes (mesh vertices or band voxels)
-    dt : the plan's step, for the message
-
-    The message gives the estimate of the work: steps × nodes node updates.
-
-    Examples
-    --------
-    >>> check_work(TimeSpec(time=1.0), "explicit", 1e12, 5000, dt=1e-12)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    meshlevel.errors.ParameterError: time 1 needs 1e+12 explicit steps (dt 1e-12) on 5000 nodes, ~5e+15 node ...
-    """
-    steps = float(steps)
-    if steps <= MAX_STEPS:
-        return
-    if timing.steps is not None:
-        name, value = "steps", timing.steps
-    elif timing.dt is not None:
-        name, value = "dt", timing.dt
-    elif timing.fwhm is not None:
-        name, value = "fwhm", timing.fwhm
-    else:
-        name, value = "time", timing.time
-    what = "Chebyshev matrix–vector products" if integrator == "chebyshev" else f"{integrator} steps"
-    step = f" (dt {dt:.3g})" if dt is not None and integrator != "chebyshev" else ""
-    if integrator == "explicit":
-        advice = "use the semi-implicit {integrator} (stable at any step) or a shorter time"
-    elif integrator == "chebyshev":
-        advice = "use a shorter time (heat this long has reached the field's mean)"
-    else:
-        advice = "use fewer, larger steps"
-    raise ParameterError(name, f"{value:g} needs {_count(steps)} {what}{step} on {nodes} nodes, "
-                               f"~{steps * nodes:.2g} node updates: more than the {MAX_STEPS} steps one run may "
-                               f"take; {advice}")
 
 
 def _finite(x) -> bool:

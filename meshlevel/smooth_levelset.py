@@ -10,7 +10,9 @@ closest-point (default)
     every step. Second order: 0.034 %, 0.015 %, 0.0086 %, 0.0038 % on the
     unit-sphere heat test at h = 2.6/32 … 2.6/96 (tests/test_implicit.py).
     Needs a band of ≥ 5 voxels (SSP-RK2 steps). Explicit steps when at most
-    2000 are needed, else semi-implicit BDF2 with dt ≈ 0.3 h².
+    2000 are needed and at most EXPLICIT_STEP_RATIO times the semi-implicit
+    steps (not TV with a small ε, whose stable step is 1/ε below heat's),
+    else semi-implicit BDF2 with dt ≈ 0.3 h².
 projection
     The thesis's projected-gradient scheme: smooths every level set of the
     band (what volume data along the cortex needs), but on a surface it
@@ -33,7 +35,6 @@ PhD thesis, 2006 (the projected-gradient scheme).
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -42,9 +43,10 @@ import numpy as np
 
 from .errors import DataError, ParameterError
 from .flows import Flow
-from .integrate import Problem, integrate
+from .integrate import Problem, integrate, refuse_long_run
 from .levelset import LevelSet
 from .options import TimeSpec
+from .result_check import Route, check_result
 from .smooth import (
     check_choice,
     chromaticity_project,
@@ -55,6 +57,7 @@ from .smooth import (
 from .vocabulary import COLOR_MODES, SCHEMES
 
 MAX_EXPLICIT_STEPS = 2000
+EXPLICIT_STEP_RATIO = 4  # auto steps explicitly while that takes at most this many times the semi-implicit steps
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
 
 
@@ -167,6 +170,13 @@ def smooth_levelset(
             # than the band (|∇ψ| ≪ 1) it lands far off; take the mesh's exact closest points there
             dist_cp = np.linalg.norm(cp - ls.band_points(), axis=1)
             off = np.abs(dist_cp - np.abs(ls.psi_band)) > 0.5 * ls.h
+            with_mesh = ls.closest_face is not None and vertices is not None and faces is not None
+            if with_mesh:
+                # with the mesh, also where x − ψ∇ψ is the right distance away but in a wrong direction (∇ψ
+                # spoiled by a nearby ridge or a sign error between parts pushed into each other): it would
+                # land off the surface, where the tricubic stencil may leave the band
+                exact = closest_points(ls, vertices, faces)
+                off |= np.linalg.norm(cp - exact, axis=1) > 0.5 * ls.h
             if off.any():
                 if ls.closest_face is None or vertices is None or faces is None:
                     raise DataError(
@@ -174,7 +184,7 @@ def smooth_levelset(
                         "closest points cannot be read off ψ there; smooth the mesh with --backend implicit, "
                         "or use a finer grid or a thinner band"
                     )
-                cp[off] = closest_points(ls, vertices, faces, rows=np.flatnonzero(off))
+                cp[off] = exact[off]
                 cp_fixed = int(off.sum())
     # sheets: with the mesh, no stencil connects voxels whose closest triangles are far apart along it
     sheets = (Sheets(vertices, faces, ls.h) if vertices is not None and faces is not None
@@ -190,7 +200,19 @@ def smooth_levelset(
         kind = ls.kind(name)
         t1 = _time.perf_counter()
 
-        def run(data: np.ndarray, fl: Flow, renorm: bool):
+        checks: list[dict] = []
+
+        def run(data: np.ndarray, fl: Flow, renorm: bool, checks: list = checks, name: str = name,
+                kind: str = kind) -> tuple[np.ndarray, dict]:
+            R, info = advance(data, fl, renorm)
+            warnings.extend(w for w in info.pop("warnings", []) if w not in warnings)
+            tries = ("--integrator semi-implicit",) if info["integrator"] != "semi-implicit" else ()
+            route = Route("implicit", scheme, info["integrator"], (*tries, "a finer grid"))
+            checks.append(check_result(data, R, info, route, name=name, nodes="band voxels",
+                                       kind="unit" if renorm else ("vector" if kind == "vector" else "scalar")))
+            return R, info
+
+        def advance(data: np.ndarray, fl: Flow, renorm: bool) -> tuple[np.ndarray, dict]:
             if scheme == "projection":
                 # one-voxel stencils: the voxels between two sheets carry one value per sheet (SheetBand),
                 # combined back into one value per voxel at the end (volume_smooth does the same)
@@ -228,12 +250,18 @@ def smooth_levelset(
             if integrator == "auto":
                 # explicit SSP-RK2 at its stable step: two products with the 7-point operator and one
                 # extension per step, where each semi-implicit step needs a CG solve for twice the step at
-                # the same accuracy; semi-implicit only for very long runs
+                # the same accuracy; semi-implicit for very long runs, and where the flow's stable step is far
+                # below heat's (TV's 1/ε conductance): every re-extension adds its interpolation error (and
+                # where E amplifies, near the rim of an open surface, its growth), so many more of them than
+                # the semi-implicit steps would take cost accuracy and may not stay stable
                 T_total = timing.total_time or 0.0
-                n_expl = math.ceil(T_total / prob.dt_stable()) if dt is None else (steps or 0)
-                integrator = "explicit" if n_expl <= MAX_EXPLICIT_STEPS else "semi-implicit"
+                n_expl = T_total / prob.dt_stable() if dt is None else (steps or 0)
+                n_semi = semi_implicit_steps(prob, T_total) if dt is None and steps is None else n_expl
+                integrator = ("explicit" if n_expl <= MAX_EXPLICIT_STEPS and n_expl <= EXPLICIT_STEP_RATIO * n_semi
+                              else "semi-implicit")
             if integrator == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
+                refuse_long_run(prob, integrator, st, data.shape[1], timing)  # named by the time asked for
             return integrate(prob, extend(data), replace(timing, integrator=integrator, steps=st), project=proj,
                              progress=progress)
 
@@ -241,7 +269,8 @@ def smooth_levelset(
         v = ls.fields[name]
         out.fields[name] = R[:, 0] if v.ndim == 1 else R
         per_field[name] = {"kind": kind, "before": field_stats(v), "after": field_stats(out.fields[name]),
-                           "integrator": info, "seconds": _time.perf_counter() - t1}
+                           "integrator": info, "result_check": checks[0] if len(checks) == 1 else checks,
+                           "seconds": _time.perf_counter() - t1}
     report = {
         "backend": "implicit",
         "scheme": scheme,

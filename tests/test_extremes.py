@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from meshlevel.errors import ParameterError
 from meshlevel.io import write_surface
-from meshlevel.options import TimeSpec
 from meshlevel.shapes import icosphere, torus
 from meshlevel.surface import Surface
 from meshlevel_cli.main import main
@@ -127,26 +125,6 @@ def test_numeric_extremes_are_refused_before_work(template, code, words, files, 
     for w in words:
         assert w in message, message
     assert list(tmp_path.iterdir()) == []
-
-
-def test_an_explicit_run_too_long_to_end_is_refused_with_its_work():
-    from meshlevel.explicit.discretization import mesh_discretization
-    from meshlevel.flows import Flow
-    from meshlevel.integrate import Problem, resolve_plan
-    from meshlevel.options import MAX_STEPS, check_work
-
-    V, F = icosphere(2)
-    timing = TimeSpec(time=1e300, integrator="explicit")
-    plan = resolve_plan(Problem(mesh_discretization(V, F, "voronoi"), Flow("heat")), timing, chebyshev=True)
-    assert plan.nmax > 1e300
-    with pytest.raises(ParameterError, match=r"^time 1e\+300 needs [0-9.]+e\+30[0-9] explicit steps") as err:
-        check_work(timing, plan.integrator, plan.nmax, len(V), dt=plan.dt)
-    updates = float(re.search(r"~([0-9.e+]+) node updates", str(err.value)).group(1))
-    assert updates == pytest.approx(plan.nmax * len(V), rel=0.05)
-    assert err.value.parameter == "time" and "semi-implicit" in str(err.value)
-    check_work(timing, "explicit", MAX_STEPS, len(V))  # at the limit: allowed
-    with pytest.raises(ParameterError, match="^steps"):
-        check_work(TimeSpec(steps=MAX_STEPS, dt=1e-9), "explicit", MAX_STEPS + 1, len(V))
 
 
 def test_the_stated_minimum_resolution_works(files, tmp_path):
