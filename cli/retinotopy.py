@@ -6,7 +6,7 @@ import os
 
 import click
 
-from meshlevel.vocabulary import ANGLE_UNITS, FLOWS, INTEGRATORS, VFS_SMOOTHING
+from meshlevel.vocabulary import ANGLE_UNITS, ECCENTRICITY_UNITS, FLOWS, INTEGRATORS, VFS_SMOOTHING
 
 from .flags import build_flow, given
 from .loading import command_plan, load_surface, parse_field_file
@@ -46,7 +46,9 @@ def write_vertex_data(surface, name: str, values, output: str, target: str) -> N
 @click.option("--field", required=True, metavar="NAME|FILE",
               help="The field to differentiate (a field or a data file).")
 @click.option("--field-file", "field_files", multiple=True, metavar="[NAME=]FILE", help="Side-car per-vertex data.")
-@click.option("--angle", is_flag=True, help="The field is an angle: differentiated as one (no jump at the wrap).")
+@click.option("--angle", is_flag=True,
+              help="The field is an angle or a phase (polar angle, phase-encoded eccentricity): differentiated from "
+                   "wrapped differences (no jump at the wrap).")
 @click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True,
               help="Units of an angle.")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
@@ -88,9 +90,15 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
 @click.argument("mesh", type=click.Path())
 @click.argument("output", type=click.Path())
 @click.option("--polar-angle", "polar", required=True, metavar="NAME|FILE", help="Polar-angle map (an angle).")
-@click.option("--eccentricity", "ecc", required=True, metavar="NAME|FILE", help="Eccentricity map.")
-@click.option("--units", type=click.Choice(ANGLE_UNITS), default="radians", show_default=True,
-              help="Units of the polar angle.")
+@click.option("--eccentricity", "ecc", required=True, metavar="NAME|FILE",
+              help="Eccentricity map (a visual angle, or a ring stimulus's phase: --eccentricity-units).")
+@click.option("--polar-angle-units", "--units", "units", type=click.Choice(ANGLE_UNITS), default="radians",
+              show_default=True, help="Units of the polar angle (always an angle).")
+@click.option("--eccentricity-units", "ecc_units", type=click.Choice(ECCENTRICITY_UNITS), default="degrees",
+              show_default=True,
+              help="What the eccentricity map holds: a visual angle in degrees or radians (a number, smoothed as one), "
+                   "or a phase (phase: radians, phase-degrees: degrees) of phase-encoded retinotopy, smoothed as a "
+                   "unit vector and differentiated from wrapped differences like the polar angle.")
 @click.option("--flow", type=click.Choice(FLOWS), default="heat", show_default=True,
               help="Smoothing flow (a parameter given alone selects its flow).")
 @click.option("--beta", type=float, default=1.0, show_default=True, help="Beltrami β (selects beltrami).")
@@ -106,8 +114,8 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
               help="Smooth the phase maps (as angles) or the two gradient fields (as tangent vectors).")
 @click.option("-q", "--quiet", is_flag=True, help="No messages on stderr.")
 @click.pass_context
-def vfs(ctx, mesh, output, polar, ecc, units, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, integrator, smoothing,
-        quiet):
+def vfs(ctx, mesh, output, polar, ecc, units, ecc_units, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, integrator,
+        smoothing, quiet):
     """The visual field sign per vertex: sin of the angle from ∇eccentricity to ∇polar-angle about the
     outward normal (its sign is sign det(∇ρ, ∇θ, n)).
 
@@ -119,6 +127,7 @@ def vfs(ctx, mesh, output, polar, ecc, units, flow, beta, epsilon, kappa, time_,
       meshlevel vfs lh.white lh.vfs.mgh --polar-angle lh.polar.mgh --eccentricity lh.ecc.mgh
       meshlevel vfs lh.white lh.vfs.mgh --polar-angle lh.polar.mgh --eccentricity lh.ecc.mgh --fwhm 7
       meshlevel vfs lh.white vfs.npy --polar-angle pa.npy --eccentricity ecc.npy --smooth gradients --time 1
+      meshlevel vfs lh.white vfs.npy --polar-angle wedge.npy --eccentricity ring.npy --eccentricity-units phase --fwhm 7
     """
     from meshlevel.errors import UsageError
     from meshlevel.retinotopy import visual_field_sign_maps
@@ -133,8 +142,10 @@ def vfs(ctx, mesh, output, polar, ecc, units, flow, beta, epsilon, kappa, time_,
         surface, _ = load_surface(mesh, ())
         p = field_or_file(surface, polar, "--polar-angle")
         e = field_or_file(surface, ecc, "--eccentricity")
-        sign, _ = visual_field_sign_maps(surface, p, e, flow=fl, timing=timing, smoothing=smoothing, units=units)
+        sign, _ = visual_field_sign_maps(surface, p, e, flow=fl, timing=timing, smoothing=smoothing, units=units,
+                                         eccentricity_units=ecc_units)
         write_vertex_data(surface, "vfs", sign, output, plan.temp(output))
     how = "raw maps" if fl is None else f"{smoothing} smoothed with {fl.name}"
+    how += "; eccentricity as a phase" if ecc_units.startswith("phase") else "; eccentricity as a number"
     talk.say(f"wrote {output}: visual field sign ({how}); {100 * float((sign > 0).mean()):.1f}% positive, "
              f"{100 * float((sign < 0).mean()):.1f}% negative")

@@ -5,6 +5,7 @@ visual_field_sign(V, F, grad_rho, grad_theta) -> (#V,) in [−1, 1]
 visual_field_sign_maps(surface, polar_angle, eccentricity, ...) -> ((#V,), report)
 synthetic_retinotopy(sphere_vertices, ...) -> dict of (#V,) maps     (the known case)
 add_phase_noise(theta, sigma, dropout, seed) -> (#V,)
+eccentricity_as_phase(rho, cycles) -> (#V,)     a ring stimulus's wrapped phase
 
 The gradient of piecewise-linear data is constant on each face,
 ∇u_f = Σ_i u_i ∇λ_i (meshlevel.explicit.gradient); a vertex takes the
@@ -19,6 +20,15 @@ the sine of the angle from ∇ρ (eccentricity) to ∇θ (polar angle) about the
 outward normal n, (∇ρ × ∇θ)·n / (|∇ρ||∇θ|); its sign is sign det(∇ρ, ∇θ, n):
 mirror-image and non-mirror-image representations of the visual field
 alternate from one visual area to the next. Zero where a gradient vanishes.
+
+Each map declares what it is. The polar angle is always an angle (radians
+or degrees). The eccentricity is either a visual angle — a number, smoothed
+and differentiated as one — or, in phase-encoded retinotopy (a ring
+stimulus), the response's phase: an angle that wraps somewhere inside the
+map, smoothed as a unit vector and differentiated from wrapped differences
+like the polar angle (``eccentricity_units`` "phase" or "phase-degrees").
+A phase read as a number has a 2π jump where it wraps, which smoothing
+turns into a ramp the wrong way and the sign map into a band of wrong signs.
 
 See also: meshlevel.angles, meshlevel.explicit.gradient, meshlevel.render.
 
@@ -44,7 +54,7 @@ from .flows import Flow
 from .options import TimeSpec
 from .smooth import smooth_surface
 from .surface import Surface
-from .vocabulary import ANGLE_UNITS, VFS_SMOOTHING
+from .vocabulary import ANGLE_UNITS, ECCENTRICITY_UNITS, VFS_SMOOTHING
 
 
 def _check_mesh_field(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, name: str) -> np.ndarray:
@@ -155,29 +165,49 @@ def visual_field_sign(vertices: np.ndarray, faces: np.ndarray, grad_eccentricity
     return np.divide(det, norm, out=np.zeros_like(det), where=norm > 0)
 
 
+def eccentricity_phase_units(eccentricity_units: str) -> str | None:
+    """The angle units of a phase-encoded eccentricity ("radians" or "degrees"), None for a visual angle (a number).
+
+    Examples
+    --------
+    >>> [eccentricity_phase_units(u) for u in ("phase", "phase-degrees", "degrees")]
+    ['radians', 'degrees', None]
+    """
+    if eccentricity_units not in ECCENTRICITY_UNITS:
+        raise ParameterError("eccentricity_units",
+                             f"must be one of {', '.join(ECCENTRICITY_UNITS)}, got {eccentricity_units!r}")
+    return {"phase": "radians", "phase-degrees": "degrees"}.get(eccentricity_units)
+
+
 def visual_field_sign_maps(surface: Surface, polar_angle: str, eccentricity: str, *, flow: Flow | None = None,
                            timing: TimeSpec | None = None, smoothing: str = "phases", units: str = "radians",
-                           **options) -> tuple[np.ndarray, dict]:
+                           eccentricity_units: str = "degrees", **options) -> tuple[np.ndarray, dict]:
     """The visual field sign of a surface's polar-angle and eccentricity maps, smoothed or raw.
 
     Parameters
     ----------
     surface : Surface carrying both maps as (#V,) fields
     polar_angle : name of the polar-angle field θ (an angle, in ``units``)
-    eccentricity : name of the eccentricity field ρ (a scalar)
+    eccentricity : name of the eccentricity field ρ (a visual angle, or a phase: ``eccentricity_units``)
     flow, timing : Flow and TimeSpec, both or neither (neither: the raw maps)
     smoothing : {"phases", "gradients"}
-        "phases": θ smoothed as an angle (:func:`meshlevel.angles.smooth_angles`)
-        and ρ as a scalar, then differentiated; "gradients": ∇θ and ∇ρ
-        of the raw maps smoothed as 3-channel tangent vector fields
-        (thesis §7.2.3) and projected back on the tangent planes.
-    units : {"radians", "degrees"}
+        "phases": θ smoothed as an angle (:func:`meshlevel.angles.smooth_angles`),
+        ρ as an angle too when it is a phase and as a scalar otherwise, then
+        differentiated; "gradients": ∇θ and ∇ρ of the raw maps smoothed as
+        3-channel tangent vector fields (thesis §7.2.3) and projected back on
+        the tangent planes.
+    units : {"radians", "degrees"}, of the polar angle
+    eccentricity_units : one of vocabulary.ECCENTRICITY_UNITS
+        "degrees" or "radians": a visual angle, a number (its unit does not
+        change the sign); "phase" or "phase-degrees": the phase of a ring
+        stimulus in radians or degrees, an angle (smoothed as a unit vector,
+        differentiated from wrapped differences)
     options : keyword options of the smoothing (operator, mass, progress, ...)
 
     Returns
     -------
     vfs : (#V,) float in [−1, 1]
-    report : dict (method, and the smoothing report when there is one)
+    report : dict (method, "eccentricity": "phase" or "number", and the smoothing report when there is one)
     """
     if (flow is None) != (timing is None):
         raise UsageError("smoothing needs both a flow and a time (or neither, for the raw maps)")
@@ -186,15 +216,25 @@ def visual_field_sign_maps(surface: Surface, polar_angle: str, eccentricity: str
     for name in (polar_angle, eccentricity):
         if name not in surface.fields:
             raise UsageError(f"no field '{name}' in the input (fields: {', '.join(surface.fields) or 'none'})")
+    if units not in ANGLE_UNITS:
+        raise ParameterError("units", f"must be one of {', '.join(ANGLE_UNITS)}, got {units!r}")
+    ecc_units = eccentricity_phase_units(eccentricity_units)
     V, F = surface.vertices, surface.faces
-    report: dict = {"smoothing": None if flow is None else smoothing}
+    report: dict = {"smoothing": None if flow is None else smoothing,
+                    "eccentricity": "number" if ecc_units is None else "phase"}
+    if ecc_units is not None and ecc_units != units:  # both phases in the polar angle's units
+        surface = surface.copy()
+        e = surface.fields[eccentricity]
+        surface.fields[eccentricity] = np.radians(e) if units == "radians" else np.degrees(e)
     if flow is not None and smoothing == "phases":
-        s, rep = smooth_angles(surface, [polar_angle], flow, timing, units=units, others=[eccentricity], **options)
+        phases = [polar_angle] + ([eccentricity] if ecc_units is not None and eccentricity != polar_angle else [])
+        others = [] if ecc_units is not None else [eccentricity]
+        s, rep = smooth_angles(surface, phases, flow, timing, units=units, others=others, **options)
         report["smooth"] = rep
     else:
         s = surface
     g_theta = vertex_gradient(V, F, s.fields[polar_angle], angle=True, units=units)
-    g_rho = vertex_gradient(V, F, s.fields[eccentricity])
+    g_rho = vertex_gradient(V, F, s.fields[eccentricity], angle=ecc_units is not None, units=units)
     if flow is not None and smoothing == "gradients":
         work = Surface(V, F, {"grad_theta": g_theta, "grad_rho": g_rho}, {"grad_theta": "vector", "grad_rho": "vector"})
         out, rep = smooth_surface(work, ["grad_theta", "grad_rho"], flow, timing, **options)
@@ -317,46 +357,81 @@ def standard_methods(sigma: float = 3.0) -> list[tuple[str, Flow | None, TimeSpe
     ]
 
 
+def eccentricity_as_phase(rho: np.ndarray, cycles: float = 1.0, wrap_at: float = 0.4,
+                          max_eccentricity: float = 10.0) -> np.ndarray:
+    """A ring stimulus's phase for eccentricity ρ: ``cycles`` turns over 0..max_eccentricity, in [−π, π) radians.
+
+    φ = wrap(2π · cycles · ρ / max_eccentricity + δ), with the delay δ chosen
+    so that the phase wraps (passes π → −π) at ρ = wrap_at · max_eccentricity:
+    inside the map, as the haemodynamic delay puts it in real data. The
+    gradient of φ (from wrapped differences) points where ρ increases.
+
+    Examples
+    --------
+    >>> eccentricity_as_phase(np.array([0.0, 3.99, 4.01, 10.0])).round(2)
+    array([ 0.63,  3.14, -3.14,  0.63])
+    """
+    if not (math.isfinite(cycles) and cycles > 0):
+        raise ParameterError("cycles", f"must be > 0, got {cycles}")
+    turn = 2 * math.pi * cycles / max_eccentricity
+    return wrap(turn * (np.asarray(rho, dtype=np.float64) - wrap_at * max_eccentricity) + math.pi)
+
+
 def synthetic_vfs_comparison(vertices: np.ndarray, faces: np.ndarray, sphere_vertices: np.ndarray,
-                             methods: Sequence[tuple[str, Flow | None, TimeSpec | None, str]] | None = None, *,
+                             methods: Sequence[tuple] | None = None, *,
                              sigma: float = 0.7, dropout: float = 0.1, eccentricity_noise: float = 1.0,
-                             margin: float = 0.06, seed: int = 0) -> dict:
+                             margin: float = 0.06, seed: int = 0, eccentricity_cycles: float = 0.0) -> dict:
     """The fraction of vertices with the right visual field sign, away from borders, for each method.
 
     Parameters
     ----------
     vertices, faces : the mesh the maps are computed on (white or pial), #V by 3, #F by 3
     sphere_vertices : #V by 3, its spherical parameterization (defines the maps)
-    methods : (label, flow, timing, smoothing) tuples; default :func:`standard_methods`
+    methods : (label, flow, timing, smoothing) tuples, or (label, flow, timing, smoothing,
+        eccentricity_units) to read the eccentricity otherwise than the case declares it (e.g. a
+        phase as a number); default :func:`standard_methods`
     sigma : std (radians) of the wrapped Gaussian noise on the polar angle
     dropout : fraction of vertices whose two maps are replaced by uniform noise
     eccentricity_noise : std of the Gaussian noise on the eccentricity (its range is 0..10)
     margin : vertices closer than this (radians on the sphere) to an area border or the
         region's edge are not scored
     seed : of the noise
+    eccentricity_cycles : 0: the eccentricity is a visual angle (degrees, a number); > 0: it is
+        phase-encoded, the phase of a ring stimulus turning that many times over 0..10
+        (:func:`eccentricity_as_phase`, wrapping inside the map), its noise the same noise
+        turned into phase (wrapped), its dropouts uniform phases; declared "phase"
 
     Returns
     -------
     dict with ``rows`` (list of {"method", "right_sign"}), ``maps`` (label -> (#V,)
     sign map), ``truth`` ((#V,) ±1 inside the region, 0 outside), ``scored``
-    ((#V,) bool), and the noisy ``polar_angle`` and ``eccentricity``. The truth's
-    orientation constant is the sign of the noise-free maps' VFS (its row
-    ``noise-free`` says how well the mesh resolves them).
+    ((#V,) bool), the noisy ``polar_angle`` and ``eccentricity`` and the case's
+    ``eccentricity_units``. The truth's orientation constant is the sign of the
+    noise-free maps' VFS (its row ``noise-free`` says how well the mesh resolves them).
     """
     syn = synthetic_retinotopy(sphere_vertices, seed=seed)
-    surface = Surface(vertices, faces, {"polar_angle": syn["polar_angle"], "eccentricity": syn["eccentricity"]})
+    phase = eccentricity_cycles > 0
+    declared = "phase" if phase else "degrees"
+
+    def encode(rho: np.ndarray) -> np.ndarray:
+        return eccentricity_as_phase(rho, eccentricity_cycles) if phase else rho
+
     scored = syn["border_distance"] > margin
     if not scored.any():
         raise DataError("no vertex of the synthetic region is farther than the margin from a border")
-    clean, _ = visual_field_sign_maps(surface, "polar_angle", "eccentricity")
-    orient = 1.0 if np.sum(np.sign(clean[scored]) * syn["parity"][scored]) >= 0 else -1.0
+    numbers = Surface(vertices, faces, {"polar_angle": syn["polar_angle"], "eccentricity": syn["eccentricity"]})
+    as_numbers, _ = visual_field_sign_maps(numbers, "polar_angle", "eccentricity")
+    orient = 1.0 if np.sum(np.sign(as_numbers[scored]) * syn["parity"][scored]) >= 0 else -1.0
     truth = orient * syn["parity"]
+    surface = Surface(vertices, faces, {"polar_angle": syn["polar_angle"], "eccentricity": encode(syn["eccentricity"])})
+    clean, _ = visual_field_sign_maps(surface, "polar_angle", "eccentricity", eccentricity_units=declared)
     rng = np.random.default_rng(seed + 1)
     theta = add_phase_noise(syn["polar_angle"], sigma, 0.0, seed=seed + 2)
     rho = syn["eccentricity"] + rng.normal(0.0, eccentricity_noise, len(theta))
     drop = rng.random(len(theta)) < dropout
     theta[drop] = rng.uniform(-math.pi, math.pi, int(drop.sum()))
     rho[drop] = rng.uniform(0.0, 10.0, int(drop.sum()))
+    rho = encode(rho)
     noisy = Surface(vertices, faces, {"polar_angle": theta, "eccentricity": rho})
 
     def right(v: np.ndarray) -> float:
@@ -364,10 +439,12 @@ def synthetic_vfs_comparison(vertices: np.ndarray, faces: np.ndarray, sphere_ver
 
     rows = [{"method": "noise-free maps", "right_sign": right(clean)}]
     maps = {"noise-free maps": clean}
-    for label, flow, timing, smoothing in (standard_methods() if methods is None else methods):
+    for method in (standard_methods() if methods is None else methods):
+        label, flow, timing, smoothing = method[:4]
+        units = method[4] if len(method) > 4 else declared
         v, _ = visual_field_sign_maps(noisy, "polar_angle", "eccentricity", flow=flow, timing=timing,
-                                      smoothing=smoothing)
+                                      smoothing=smoothing, eccentricity_units=units)
         rows.append({"method": label, "right_sign": right(v)})
         maps[label] = v
     return {"rows": rows, "maps": maps, "truth": truth, "scored": scored, "polar_angle": theta,
-            "eccentricity": rho}
+            "eccentricity": rho, "eccentricity_units": declared}

@@ -30,3 +30,6 @@ FLOW_PARAMETERS = {"beta": "beltrami", "epsilon": "tv", "kappa": "perona-malik",
 RENDER_VIEWS = ("lateral", "medial", "dorsal", "ventral", "anterior", "posterior")
 ANGLE_UNITS = ("radians", "degrees")
 VFS_SMOOTHING = ("phases", "gradients")
+#: What an eccentricity map holds: a visual angle (a number, in degrees or radians of visual angle), or the
+#: phase of a ring stimulus (an angle that wraps, in radians or degrees).
+ECCENTRICITY_UNITS = ("degrees", "radians", "phase", "phase-degrees")

@@ -183,3 +183,84 @@ def test_gradient_refuses_non_finite(bad):
     u[3] = bad
     with pytest.raises(DataError, match="NaN or inf"):
         rt.vertex_gradient(V, F, u)
+
+
+def plane_with_wrapped_eccentricity(n=21):
+    """A unit square: polar angle rising along y, eccentricity a phase turning 1.5 times along x (wrapping twice)."""
+    V, F = grid(n, n, spacing=1 / (n - 1))
+    x, y = V[:, 0], V[:, 1]
+    return V, F, {"pa": wrap(2 * y - 1.0), "ecc": wrap(3 * math.pi * x + 2.0)}
+
+
+def test_eccentricity_phase_differentiated_from_wrapped_differences():
+    V, F, maps = plane_with_wrapped_eccentricity()
+    s = Surface(V, F, maps)
+    as_phase, rep = rt.visual_field_sign_maps(s, "pa", "ecc", eccentricity_units="phase")
+    as_number, rep_n = rt.visual_field_sign_maps(s, "pa", "ecc")
+    print(f"\nraw maps, eccentricity wrapping twice: right sign {np.mean(as_phase > 0):.3f} read as a phase, "
+          f"{np.mean(as_number > 0):.3f} read as a number")
+    assert rep["eccentricity"] == "phase" and rep_n["eccentricity"] == "number"
+    assert np.allclose(as_phase, 1.0, atol=1e-9)  # ∇ρ ⟂ ∇θ everywhere: the sine is 1
+    assert np.mean(as_number < 0) > 0.05  # the two wrap lines: wrong signs
+    # smoothed as phases, the linear phases stay linear: still +1 everywhere
+    sm, rep = rt.visual_field_sign_maps(s, "pa", "ecc", flow=Flow("heat"), timing=TimeSpec(time=1e-3),
+                                        eccentricity_units="phase")
+    assert np.all(sm > 0.99) and set(rep["smooth"]["angles"]) == {"pa", "ecc"}
+    sm_n, _ = rt.visual_field_sign_maps(s, "pa", "ecc", flow=Flow("heat"), timing=TimeSpec(time=1e-3))
+    assert np.mean(sm_n < 0) > 0.05
+    # the same maps in degrees, each declared so
+    deg = Surface(V, F, {"pa": np.degrees(maps["pa"]), "ecc": np.degrees(maps["ecc"])})
+    d, _ = rt.visual_field_sign_maps(deg, "pa", "ecc", flow=Flow("heat"), timing=TimeSpec(time=1e-3),
+                                     units="degrees", eccentricity_units="phase-degrees")
+    assert np.allclose(d, sm, atol=1e-9)
+    mixed = Surface(V, F, {"pa": maps["pa"], "ecc": np.degrees(maps["ecc"])})
+    m, _ = rt.visual_field_sign_maps(mixed, "pa", "ecc", eccentricity_units="phase-degrees")
+    assert np.allclose(m, 1.0, atol=1e-9)
+    from meshlevel.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="eccentricity_units"):
+        rt.visual_field_sign_maps(s, "pa", "ecc", eccentricity_units="turns")
+
+
+def test_phase_encoded_eccentricity_on_fsaverage5():
+    """The synthetic three areas with the eccentricity a ring stimulus's phase (wrapping inside the map, its
+    noise wrapped, 10 % dropouts uniform phases), heat at FWHM 12 mm: both maps smoothed as phases against
+    the eccentricity smoothed and differentiated as a number."""
+    W, F = gifti("white_left.gii.gz")
+    S, _ = gifti("sphere_left.gii.gz")
+    t = TimeSpec(fwhm=12.0)
+    methods = [("raw", None, None, "phases"), ("heat, both maps as phases", Flow("heat"), t, "phases"),
+               ("heat, eccentricity as a number", Flow("heat"), t, "phases", "degrees")]
+    res = rt.synthetic_vfs_comparison(W, F, S, methods, eccentricity_cycles=1.0, dropout=0.1)
+    rows = {r["method"]: r["right_sign"] for r in res["rows"]}
+    print(f"\nphase-encoded eccentricity, {int(res['scored'].sum())} scored vertices, heat FWHM 12 mm: right sign "
+          f"{rows['heat, both maps as phases']:.3f} with both maps smoothed as phases, "
+          f"{rows['heat, eccentricity as a number']:.3f} with the eccentricity as a number (raw {rows['raw']:.3f})")
+    assert res["eccentricity_units"] == "phase"
+    assert rows["noise-free maps"] == 1.0
+    assert rows["heat, both maps as phases"] > 0.95
+    assert rows["heat, eccentricity as a number"] < rows["heat, both maps as phases"] - 0.25
+    assert np.ptp(res["eccentricity"]) > 6.0  # the phases do wrap (both ends of [−π, π) are used)
+
+
+def test_cli_vfs_eccentricity_units(tmp_path):
+    V, F, maps = plane_with_wrapped_eccentricity(15)
+    p = tmp_path / "plane.ply"
+    write_surface(Surface(V, F, maps), str(p))
+    r = run("vfs", p, tmp_path / "phase.npy", "--polar-angle", "pa", "--eccentricity", "ecc",
+            "--eccentricity-units", "phase", "--fwhm", "0.05")
+    assert r.exit_code == 0, r.output
+    assert "eccentricity as a phase" in r.output
+    assert np.all(read_field(str(tmp_path / "phase.npy")) > 0.99)
+    r = run("vfs", p, tmp_path / "number.npy", "--polar-angle", "pa", "--eccentricity", "ecc", "--fwhm", "0.05")
+    assert r.exit_code == 0 and "eccentricity as a number" in r.output
+    assert np.mean(read_field(str(tmp_path / "number.npy")) < 0) > 0.05
+    np.save(tmp_path / "pa_deg.npy", np.degrees(maps["pa"]))
+    np.save(tmp_path / "ecc_deg.npy", np.degrees(maps["ecc"]))
+    r = run("vfs", p, tmp_path / "deg.npy", "--polar-angle", tmp_path / "pa_deg.npy", "--eccentricity",
+            tmp_path / "ecc_deg.npy", "--polar-angle-units", "degrees", "--eccentricity-units", "phase-degrees")
+    assert r.exit_code == 0, r.output
+    assert np.allclose(read_field(str(tmp_path / "deg.npy")), 1.0)
+    r = run("vfs", p, tmp_path / "bad.npy", "--polar-angle", "pa", "--eccentricity", "ecc",
+            "--eccentricity-units", "turns")
+    assert r.exit_code == 2 and not os.path.exists(tmp_path / "bad.npy")
