@@ -8,7 +8,11 @@ the band, read back at the vertices), and the 3-D Gaussian of std σ applied to 
 (vertices within 0.6 rad of the crossing's parameter on B) over the peak.
 
 The implicit row uses the backend as it is; rerunning after a change to the band (two sheets closer
-than the band is wide) updates the numbers and the verdict.
+than the band is wide) updates the numbers and the verdict. No noise: one run.
+
+Rule (strands), stated before the run: on the finest grid, holds if the mesh and the level set carry less
+than 1e-06 of the peak to strand B and the 3-D Gaussian more than 0.001; partly holds if one of the two;
+does not hold if neither.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import math
 import os
 
 import numpy as np
-from common import Clock, picture, result, smooth_mesh
+from common import claim, picture, result, smooth_mesh
 from scipy import ndimage
 
 from meshlevel.convert.folds import count_folds
@@ -35,6 +39,11 @@ NAME = "knot"
 RADIUS, BAND = 0.35, 5
 T_A, T_B = 0.1665, 4.0228  # curve parameters of one crossing: strand A (the source) and strand B
 LEAK_SURFACE, LEAK_EUCLID = 1e-6, 1e-3
+SEEDED = False
+COST = 3.0
+RULES = {"strands": ("on the finest grid, holds if the mesh and the level set carry less than 1e-06 of the peak "
+                     "to strand B and the 3-D Gaussian more than 0.001; partly holds if one of the two; does not "
+                     "hold if neither.")}
 
 
 def param_dist(a, b):
@@ -42,7 +51,7 @@ def param_dist(a, b):
     return np.minimum(d, 2 * np.pi - d)
 
 
-def run(quick: bool, outdir: str) -> dict:
+def trial(quick: bool, seed: int | None) -> dict:
     n_around, n_tube = (200, 16) if quick else (300, 24)
     grids = (0.06,) if quick else (0.045, 0.06)
     times = (0.02,) if quick else (0.02, 0.05)
@@ -60,7 +69,6 @@ def run(quick: bool, outdir: str) -> dict:
         shown.setdefault(T, {})["mesh"] = u
     for h in grids:
         g = grid_for_mesh(V, F, voxel_size=h, band=BAND)
-        clock = Clock()
         ls, _ = mesh_to_levelset(Surface(V, F, {"u": u0}), ["u"], GridSpec(like=g, band=BAND))
         folds = count_folds(ls, V, F)["fold_voxels"]
         E = interpolation_matrix(ls, V, order=3)
@@ -73,9 +81,15 @@ def run(quick: bool, outdir: str) -> dict:
             rows.append([f"{T:g}", "3-D Gaussian of the band", f"{h:g}", folds, float(ug[B].max() / ug.max())])
             if h == grids[0]:
                 shown[T]["level set"], shown[T]["3-D Gaussian"] = u, ug
-        rows[-1].append(clock())
-    for r in rows:
-        r += [] if len(r) == 6 else [float("nan")]
+    return {"rows": rows, "grids": list(grids), "times": list(times), "n": [n_around, n_tube],
+            "_fields": (V, F, u0, shown)}
+
+
+def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
+    t = trials[0]
+    rows, grids, times = t["rows"], t["grids"], t["times"]
+    n_around, n_tube = t["n"]
+    V, F, u0, shown = t["_fields"]
     T0 = times[-1]
     panels = [Panel(V, F, u0, title="bump on strand A")] + [
         Panel(V, F, np.log10(np.maximum(np.abs(shown[T0][k]) / np.abs(shown[T0][k]).max(), 1e-12)),
@@ -88,9 +102,10 @@ def run(quick: bool, outdir: str) -> dict:
     eucl_ok = all(r[4] > LEAK_EUCLID for r in fine if r[1] == "3-D Gaussian of the band")
     verdict = "holds" if surf_ok and eucl_ok else ("partly holds" if eucl_ok or surf_ok else "does not hold")
     coarse = [r for r in rows if r[2] == "0.06" and r[1].startswith("level")]
-    why = (f"Rule (on the {'finest' if len(grids) > 1 else 'only'} grid, h = {grids[0]:g}): holds if the mesh and "
-           f"the level set carry < {LEAK_SURFACE:g} of the peak to strand B and the 3-D Gaussian > {LEAK_EUCLID:g}. "
-           f"Surface routes below the bound: {'yes' if surf_ok else 'no'}; Gaussian above: "
+    gauss = [r[4] for r in fine if r[1] == "3-D Gaussian of the band"]
+    why = (f"On the {'finest' if len(grids) > 1 else 'only'} grid, h = {grids[0]:g}: surface routes below "
+           f"{LEAK_SURFACE:g}: {'yes' if surf_ok else 'no'} (largest "
+           f"{max(r[4] for r in fine if r[1] != '3-D Gaussian of the band'):.1e}); Gaussian above {LEAK_EUCLID:g}: "
            f"{'yes' if eucl_ok else 'no'}. "
            + ("On the coarse grid h = 0.06 (the two strands' bands overlap: "
               f"{coarse[0][3]} fold voxels) the level set carries "
@@ -98,6 +113,12 @@ def run(quick: bool, outdir: str) -> dict:
               + (" across: there the band, not the method, leaks." if max(r[4] for r in coarse) > LEAK_SURFACE
                  else f" across: below {LEAK_SURFACE:g} even there.")
               if coarse else ""))
+    leak = max(r[4] for r in fine if r[1] != "3-D Gaussian of the band")
+    headline = (f"On a trefoil knot, heat on the mesh and on the level set carries at most {leak:.0e} of a bump's "
+                f"peak to the strand passing 0.51 away in space, 3-D smoothing {min(gauss):.0%}–{max(gauss):.0%}.")
+    c = claim("strands", quote="A 3-D (Euclidean) smoothing mixes data of surface parts close in space but far along "
+                               "the surface; an intrinsic operator does not (figs. 1.1–1.2).",
+              rule=RULES["strands"], verdict=verdict, why=why, headline=headline)
     return result(
         NAME, title="The knot: surface heat stays on its strand, 3-D smoothing does not",
         thesis="figs. 1.1–1.2 (lines 60–71, 110–115)",
@@ -106,7 +127,5 @@ def run(quick: bool, outdir: str) -> dict:
                f"h = {', '.join(map(str, grids))}, band ±{BAND} voxels. The level-set rows use the implicit "
                "backend as it is: rerun `python experiments/run.py --only knot` after a change to the band "
                "(sheets closer than its width) to update them and the verdict."),
-        claim="A 3-D (Euclidean) smoothing mixes data of surface parts close in space but far along the "
-              "surface; an intrinsic operator does not (figs. 1.1–1.2).",
-        columns=["t", "route", "voxel h", "fold voxels", "strand B / peak", "seconds (convert + smooth)"],
-        rows=rows, verdict=verdict, why=why, pictures=pics)
+        claims=[c], columns=["t", "route", "voxel h", "fold voxels", "strand B / peak"], rows=rows, pictures=pics,
+        seeded=False)

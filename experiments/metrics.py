@@ -6,7 +6,9 @@ ring_mask(faces, n, seeds, rings)   vertices within ``rings`` edges of the seeds
 edge_vertices(faces, clean, jump)   vertices with a neighbour across a true edge
 edge_rmse(u, clean, mask)           RMS error on a vertex mask (the edge-keeping measure)
 flat_std(u, mask)                   standard deviation on a flat region (the stopping rule)
-plateau_fraction(u, clean, ...)     share of ramp edges flattened (staircasing)
+plateau_fraction(u, clean, ...)     share of ramp edges flattened
+plateau_excess(u, clean, ...)       that share beyond what the residual noise alone gives (staircasing)
+speckle_share(u, clean, mask, ...)  share of nodes whose residual is an outlier (noise kept as features)
 tv_excess(u, clean, ...)            total variation on a ramp over the clean one, minus 1
 angle_deg(a, b)                     angle between rows of two arrays, degrees
 chroma_angle_deg(rgb, clean)        angle between colour vectors, degrees
@@ -112,6 +114,48 @@ def plateau_fraction(u: np.ndarray, clean: np.ndarray, faces: np.ndarray, region
     du, dc = _ramp_differences(np.asarray(u, float), np.asarray(clean, float), faces, region)
     keep = dc > 0
     return float(np.mean(du[keep] < flat * dc[keep]))
+
+
+def plateau_excess(u: np.ndarray, clean: np.ndarray, faces: np.ndarray, region: np.ndarray,
+                   flat: float = 0.2) -> float:
+    """Staircasing alone: :func:`plateau_fraction` minus the share that residual noise alone would flatten.
+
+    On a ramp edge the difference is du = dc + n, n the difference of the residuals u − clean at its ends.
+    If n were Gaussian with the robust spread s of du − dc over the ramp's edges (1.4826 × the median
+    absolute deviation, blind to the few large jumps of a staircase), the edge would count as flat with
+    probability P(|dc + n| < flat·dc) = Φ(−(1 − flat)·dc/s) − Φ(−(1 + flat)·dc/s). The excess is the
+    observed share minus the mean of that probability: ≈ 0 for the noisy ramp and for a linear smoothing
+    of it (residual noise of any spread, a ramp kept a ramp), > 0 for flat steps (a staircase's du − dc is
+    −dc on its plateaus, so its MAD is small and its expected share near 0), < 0 never by much.
+    """
+    from scipy.special import ndtr
+
+    u = np.asarray(u, dtype=np.float64)
+    c = np.asarray(clean, dtype=np.float64)
+    e = mesh_edges(faces)
+    e = e[region[e[:, 0]] & region[e[:, 1]]]
+    dc_signed = c[e[:, 0]] - c[e[:, 1]]
+    du, dc = np.abs(u[e[:, 0]] - u[e[:, 1]]), np.abs(dc_signed)
+    keep = dc > 0
+    n = (u[e[:, 0]] - u[e[:, 1]] - dc_signed)[keep]  # the residuals' difference along each edge
+    s = 1.4826 * float(np.median(np.abs(n - np.median(n))))
+    observed = float(np.mean(du[keep] < flat * dc[keep]))
+    if s == 0:
+        return observed
+    a = dc[keep] / s
+    return observed - float(np.mean(ndtr(-(1 - flat) * a) - ndtr(-(1 + flat) * a)))
+
+
+def speckle_share(u: np.ndarray, clean: np.ndarray, mask: np.ndarray, threshold: float) -> float:
+    """Share of the masked nodes where |u − clean| > ``threshold``: noise kept as features ("speckles").
+
+    With threshold = 3 × the flat-region noise std left at the stopping time, a Gaussian residual gives
+    0.27 %; an edge-keeping flow that freezes strong noise peaks as small plateaus (TV) gives more.
+    """
+    d = np.abs(np.asarray(u, dtype=np.float64) - np.asarray(clean, dtype=np.float64))[mask]
+    if d.ndim > 1:
+        d = np.linalg.norm(d, axis=1)
+    return float(np.mean(d > threshold))
 
 
 def tv_excess(u: np.ndarray, clean: np.ndarray, faces: np.ndarray, region: np.ndarray) -> float:

@@ -5,18 +5,26 @@ conversion (distances, signs, band) and 20 explicit Beltrami steps on the band (
 iterations"); the mesh case builds the operator and runs Beltrami to t = 10; the retinotopy row is the
 whole synthetic visual-field-sign comparison (nine smoothings). The thesis ran on 2006 hardware
 (its Ella on "a 386 sun, 260 MB"), so the ratio says little about the method; the sizes differ where
-said.
+said. It runs alone, after the other experiments (their trials share the cores), once: wall times are
+not noise-dependent numbers, but they do depend on the machine's load, which results.json records.
+
+Rule (seconds), stated before the run: holds if every case runs here within the thesis's time (the upper
+end of its range); partly holds if some do; does not hold if none does.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from common import BandRun, Clock, add_noise, result
+from common import BandRun, Clock, add_noise, claim, result
 
 from meshlevel.flows import Flow
 from meshlevel.options import GridSpec, TimeSpec
 
 NAME = "timings"
+SEEDED = False
+ALONE = True
+RULES = {"seconds": ("holds if every case runs here within the thesis's time (the upper end of its range); partly "
+                     "holds if some do; does not hold if none does.")}
 
 
 def band_case(V, F, clean) -> tuple[int, float, float]:
@@ -26,7 +34,7 @@ def band_case(V, F, clean) -> tuple[int, float, float]:
     return b.n_band, b.convert_seconds, clock()
 
 
-def run(quick: bool, outdir: str) -> dict:
+def trial(quick: bool, seed: int | None) -> dict:
     import ella
     import retinotopy
     import text_mesh
@@ -58,19 +66,26 @@ def run(quick: bool, outdir: str) -> dict:
     s = clock()
     rows.append(["retinotopy, fig. 7.7 (line 2357)", "cortex slice 97×222×143, several β", "< 600",
                  f"fsaverage5 white, {len(W):,} vertices, 9 methods", float("nan"), s, s])
+    return {"rows": rows}
+
+
+def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
+    rows = trials[0]["rows"]
     thesis_hi = [2.0, 210.0, 420.0, 600.0]
     faster = [r[6] < t for r, t in zip(rows, thesis_hi)]
     verdict = "holds" if all(faster) else ("partly holds" if any(faster) else "does not hold")
-    why = (f"Rule: holds if every case runs here within the thesis's time (upper end); {sum(faster)} of "
-           f"{len(rows)} do (" + ", ".join(f"{r[0].split(',')[0]}: {r[6]:.1f} s" for r in rows) + "). The "
-           "thesis's level sets were dense volumes; ours store the band, so its Ella's 2.744 M voxels are "
-           "set against our band of the same surface, and its cortex slice against fsaverage5.")
+    why = (f"{sum(faster)} of {len(rows)} cases run within the thesis's time ("
+           + ", ".join(f"{r[0].split(',')[0]}: {r[6]:.1f} s" for r in rows) + "). The thesis's level sets were dense "
+           "volumes; ours store the band, so its Ella's 2.744 M voxels are set against our band of the same "
+           "surface, and its cortex slice against fsaverage5.")
+    c = claim("seconds", quote="The examples run in seconds (torus) to minutes (Ella, the text mesh, the cortex).",
+              rule=RULES["seconds"], verdict=verdict, why=why,
+              headline=f"{sum(faster)} of {len(rows)} of the thesis's timed cases run here within its time.")
     return result(
         NAME, title="Timings: the thesis's beside ours",
         thesis="lines 1268, 1538, 1540, 2357",
         setup=("Thesis-sized cases where the data allow: the torus at ≈ 12,800 vertices, Ella's paraboloid at "
                "140×140, the full 448×172 text picture as a mesh, fsaverage5 for the cortex."
                + (" (Quick run: smaller sizes.)" if quick else "")),
-        claim="The examples run in seconds (torus) to minutes (Ella, the text mesh, the cortex).",
-        columns=["case", "thesis size", "thesis (s)", "ours", "convert (s)", "smooth (s)", "total (s)"],
-        rows=rows, verdict=verdict, why=why)
+        claims=[c], columns=["case", "thesis size", "thesis (s)", "ours", "convert (s)", "smooth (s)", "total (s)"],
+        rows=rows, seeded=False)
