@@ -219,6 +219,8 @@ def pm(x, unit: str = "") -> str:
     d = decimals_for(s)
     if d < 0 or x["n"] < 2:
         return fmt_number(m) + unit
+    if d > 5 or abs(m) >= 1e5:
+        return f"{m:.2e} ± {s:.1e}{unit}"
     return f"{m:.{d}f} ± {s:.{d}f}{unit}"
 
 

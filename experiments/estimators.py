@@ -29,7 +29,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from common import claim, compare, pm, picture, result, stat
+from common import claim, compare, picture, pm, result, stat
 
 from meshlevel.explicit.cotmatrix import cotmatrix
 from meshlevel.explicit.intrinsic_delaunay import intrinsic_delaunay_laplacian

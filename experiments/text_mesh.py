@@ -25,11 +25,11 @@ from common import (
     denoise_stats,
     denoise_table,
     denoise_trial,
+    gradient_quantile,
     image_masks,
     picture,
     result,
     smooth_mesh,
-    gradient_quantile,
     standard_flows,
 )
 from skimage import data, transform

@@ -7,7 +7,7 @@ band by the closest-point scheme and is read back at the mesh's vertices for the
 stopped at equal noise (flat-region std of u − clean = 8, solved for) and at its best PSNR.
 
 Rule (middle-beta), stated before the run: Beltrami β = 0.1 against heat and TV, by the interval rule over
-the seeds: (a) its PSNR is not beaten by heat's or TV's, (b) its edge error is below heat's, (c) its
+the seeds: (a) its PSNR is above heat's and TV's, (b) its edge error is below heat's, (c) its
 staircasing is below TV's; each criterion is met only if it is met both at equal noise and at each flow's
 best time, ties if it ties at either and fails at neither; holds if all three are met, ties if all tie,
 does not hold if none is met, partly holds otherwise.
@@ -25,10 +25,10 @@ from common import (
     denoise_stats,
     denoise_table,
     denoise_trial,
+    gradient_quantile,
     mean_edge,
     picture,
     result,
-    gradient_quantile,
     standard_flows,
 )
 from metrics import edge_rmse, edge_vertices, psnr, ring_mask
