@@ -219,7 +219,7 @@ def pm(x, unit: str = "") -> str:
     d = decimals_for(s)
     if d < 0 or x["n"] < 2:
         return fmt_number(m) + unit
-    if d > 5 or abs(m) >= 1e5:
+    if abs(m) >= 1e5 or (d > 5 and abs(m) < 1e-3):
         return f"{m:.2e} ± {s:.1e}{unit}"
     return f"{m:.{d}f} ± {s:.{d}f}{unit}"
 

@@ -228,14 +228,21 @@ def test_phase_encoded_eccentricity_on_fsaverage5():
     the eccentricity smoothed and differentiated as a number."""
     W, F = gifti("white_left.gii.gz")
     S, _ = gifti("sphere_left.gii.gz")
-    t = TimeSpec(fwhm=12.0)
-    methods = [("raw", None, None, "phases"), ("heat, both maps as phases", Flow("heat"), t, "phases"),
+    t, t3 = TimeSpec(fwhm=12.0), TimeSpec(time=4.5)
+    methods = [("raw", None, None, "phases"), ("raw, eccentricity as a number", None, None, "phases", "degrees"),
+               ("heat σ = 3 mm, both maps as phases", Flow("heat"), t3, "phases"),
+               ("heat σ = 3 mm, eccentricity as a number", Flow("heat"), t3, "phases", "degrees"),
+               ("heat, both maps as phases", Flow("heat"), t, "phases"),
                ("heat, eccentricity as a number", Flow("heat"), t, "phases", "degrees")]
     res = rt.synthetic_vfs_comparison(W, F, S, methods, eccentricity_cycles=1.0, dropout=0.1)
     rows = {r["method"]: r["right_sign"] for r in res["rows"]}
-    print(f"\nphase-encoded eccentricity, {int(res['scored'].sum())} scored vertices, heat FWHM 12 mm: right sign "
-          f"{rows['heat, both maps as phases']:.3f} with both maps smoothed as phases, "
+    print(f"\nphase-encoded eccentricity, {int(res['scored'].sum())} scored vertices:")
+    print("| method | right sign % |\n|---|---|")
+    for r in res["rows"]:
+        print(f"| {r['method'].replace('heat,', 'heat FWHM 12 mm,')} | {100 * r['right_sign']:.1f} |")
+    print(f"heat FWHM 12 mm: right sign {rows['heat, both maps as phases']:.3f} with both maps smoothed as phases, "
           f"{rows['heat, eccentricity as a number']:.3f} with the eccentricity as a number (raw {rows['raw']:.3f})")
+    assert rows["heat σ = 3 mm, eccentricity as a number"] < rows["heat σ = 3 mm, both maps as phases"] - 0.2
     assert res["eccentricity_units"] == "phase"
     assert rows["noise-free maps"] == 1.0
     assert rows["heat, both maps as phases"] > 0.95
