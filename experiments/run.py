@@ -150,17 +150,28 @@ def module(name: str):
 
 
 def run_trial(name: str, quick: bool, seed: int | None) -> dict:
-    """One trial (in a pool worker or here), with its wall and CPU seconds."""
+    """One trial (in a pool worker or here), with its wall and CPU seconds and the warnings it raised (each
+    distinct message once, with its count and origin: a library warning is a finding)."""
+    import warnings
+
     t0, c0 = time.perf_counter(), time.process_time()
-    out = module(name).trial(quick, seed)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = module(name).trial(quick, seed)
     out["_seconds"] = time.perf_counter() - t0
     out["_cpu_seconds"] = time.process_time() - c0
+    seen: dict[str, int] = {}
+    for w in caught:
+        key = f"{os.path.relpath(w.filename, ROOT)}:{w.lineno}: {w.category.__name__}: {w.message}"
+        seen[key] = seen.get(key, 0) + 1
+    out["_warnings"] = [f"{k} (×{n})" for k, n in seen.items()]
     return out
 
 
 def plain(trial: dict) -> dict:
     """A trial's numbers for results.json (its fields for the pictures left out)."""
-    return {k: v for k, v in trial.items() if not k.startswith("_") or k in ("_seed", "_seconds", "_cpu_seconds")}
+    keep = ("_seed", "_seconds", "_cpu_seconds", "_warnings")
+    return {k: v for k, v in trial.items() if not k.startswith("_") or k in keep}
 
 
 def write_result(name: str, quick: bool, trials: list[dict], out: str, prov: dict) -> dict:
@@ -192,11 +203,14 @@ def run_all(names: list[str], quick: bool, seeds: list[int], jobs: int, out: str
             tasks.append((getattr(mod, "COST", 1.0), name, s))
     tasks.sort(key=lambda x: -x[0])
     done: dict[str, list] = {n: [] for n in names}
+    failed: dict[str, str] = {}
 
     def record(name, seed, trial):
         trial["_seed"] = seed
         done[name].append(trial)
         say(f"   {name}{'' if seed is None else f' seed {seed}'}: {trial['_seconds']:.0f} s", flush=True)
+        for w in trial.get("_warnings", []):
+            say(f"      warning: {w}", flush=True)
 
     if jobs > 1 and len(tasks) > 1:
         from meshlevel.batch import worker_threads
@@ -206,22 +220,47 @@ def run_all(names: list[str], quick: bool, seeds: list[int], jobs: int, out: str
             with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
                 futures = {pool.submit(run_trial, name, quick, s): (name, s) for _, name, s in tasks}
                 for fut in concurrent.futures.as_completed(futures):
-                    record(*futures[fut], fut.result())
+                    name, s = futures[fut]
+                    try:
+                        record(name, s, fut.result())
+                    except Exception as e:  # one experiment's failure leaves the others' results
+                        failed[name] = f"seed {s}: {type(e).__name__}: {e}"
+                        say(f"   {name}{'' if s is None else f' seed {s}'} FAILED: {failed[name]}", flush=True)
     else:
         for _, name, s in tasks:
-            record(name, s, run_trial(name, quick, s))
+            try:
+                record(name, s, run_trial(name, quick, s))
+            except Exception as e:
+                failed[name] = f"seed {s}: {type(e).__name__}: {e}"
+                say(f"   {name} FAILED: {failed[name]}", flush=True)
     results = []
     for name in names:
         mod = module(name)
         if getattr(mod, "ALONE", False):
-            record(name, None, run_trial(name, quick, None))
+            try:
+                record(name, None, run_trial(name, quick, None))
+            except Exception as e:
+                failed[name] = f"{type(e).__name__}: {e}"
+                say(f"   {name} FAILED: {failed[name]}", flush=True)
+        if name in failed:
+            continue
         trials = sorted(done[name], key=lambda t: -1 if t["_seed"] is None else t["_seed"])
         res = write_result(name, quick, trials, out, prov)
         say(f"== {name}\n{tables_md(res)}")
         for c in res["claims"]:
             say(f"verdict ({c['key']}): {c['verdict']}: {c['headline']}")
         results.append(res)
+    if failed:
+        raise ExperimentsFailed(failed)
     return results
+
+
+class ExperimentsFailed(RuntimeError):
+    """Some experiments failed (name → the first failure); the others' results were written."""
+
+    def __init__(self, failed: dict[str, str]) -> None:
+        super().__init__("; ".join(f"{k}: {v}" for k, v in failed.items()))
+        self.failed = failed
 
 
 # ---------------------------------------------------------------- the pages
@@ -230,7 +269,7 @@ def run_all(names: list[str], quick: bool, seeds: list[int], jobs: int, out: str
 #: The README's three claims, each tested by claims of the experiments: (experiment, claim key).
 FRONT = (
     ("An intermediate β keeps edges without TV's staircasing",
-     (("torus", "middle-beta"), ("text-mesh", "middle-beta"), ("ella", "middle-beta"), ("curves", "limits"))),
+     (("torus", "middle-beta"), ("text-mesh", "middle-beta"), ("ella", "middle-beta"), ("curves", "middle-beta"))),
     ("The level set is more robust to the mesh", (("connectivity", "meshing"), ("knot", "strands"))),
     ("Smoothing along the cortex improves retinotopic maps",
      (("retinotopy", "surface"), ("retinotopy", "volume"), ("retinotopy", "beta"), ("retinotopy", "gradients"))),
@@ -365,6 +404,9 @@ def readme(results: list[dict]) -> str:
         if r.get("conventions"):
             text += f"**Conventions**: {r['conventions']}\n\n"
         text += provenance_line(r) + "\n\n" + tables_md(r) + "\n\n"
+        warned = sorted({w.rsplit(" (×", 1)[0] for t in r.get("trials", []) for w in t.get("_warnings", [])})
+        if warned:
+            text += "**Warnings raised during the run**: " + "; ".join(f"`{w}`" for w in warned) + ".\n\n"
         for p in r["pictures"]:
             text += f"![{p}](results/{r['name']}/{p})\n\n"
         for c in r["claims"]:
@@ -440,10 +482,15 @@ def main(argv=None) -> int:
               "recorded)", file=sys.stderr)
         return 2
     os.makedirs(out, exist_ok=True)
-    run_all(list(args.only or NAMES), args.quick, seeds, args.jobs, out, prov)
+    status = 0
+    try:
+        run_all(list(args.only or NAMES), args.quick, seeds, args.jobs, out, prov)
+    except ExperimentsFailed as e:
+        print(f"run.py: error: failed: {e}", file=sys.stderr)
+        status = 1
     if not args.no_pages and out == os.path.abspath(RESULTS):
         write_pages(RESULTS)
-    return 0
+    return status
 
 
 if __name__ == "__main__":

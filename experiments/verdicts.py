@@ -61,13 +61,16 @@ def pair_criterion(stats: dict, a: str, others: Sequence[str], key: str, label: 
 
 
 def phrase(c: dict, stats: dict, a_name: str) -> str:
-    """A short sentence part for a headline: "its edge error is below heat's (22.3 ± 0.3 vs 31.3 ± 0.4)"."""
+    """A headline's part, at equal noise: "β = 0.1's edge error (22.3 ± 0.3) is below heat's (31.3 ± 0.4)"."""
     word, hib, unit = WORDS[c["key"]]
+
+    def num(label):
+        v = value(stats, label, "equal", c["key"])
+        return pm(share(v), " %") if c["key"] == "speckle" else pm(v, unit)
     rel = {"met": "above" if hib else "below", "not met": "not above" if hib else "not below",
            "tie": "level with"}[c["outcome"]]
-    others = " and ".join(f"{o}'s" for o in c["others"])
-    nums = "; ".join(compare_text(stats, c["a"], o, c["key"], "equal") for o in c["others"])
-    return f"{a_name}'s {word} is {rel} {others} ({nums} at equal noise)"
+    others = " and ".join(f"{o.split(' ε')[0]}'s ({num(o)})" for o in c["others"])
+    return f"{a_name}'s {word} ({num(c['a'])}) is {rel} {others}"
 
 
 def criteria_claim(key: str, crits: list[dict], stats: dict, a_name: str, where: str, rule: str,
@@ -76,7 +79,7 @@ def criteria_claim(key: str, crits: list[dict], stats: dict, a_name: str, where:
     why = " ".join(f"({c['label']}) {c['outcome']}: {c['detail']}." for c in crits) + extra
     order = {"not met": 0, "tie": 1, "met": 2}
     parts = [phrase(c, stats, a_name) for c in sorted(crits, key=lambda c: order[c["outcome"]])]
-    headline = f"{where[0].upper() + where[1:]}, " + "; ".join(parts) + "."
+    headline = f"{where[0].upper() + where[1:]}, at equal noise " + "; ".join(parts) + "."
     return claim(key, quote=quote, rule=rule, verdict=verdict, why=why, headline=headline)
 
 
