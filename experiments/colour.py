@@ -1,9 +1,12 @@
-"""Colour on level sets (thesis §6.2, figs. 6.3–6.6): channel by channel, coupled, or brightness + chromaticity.
+"""Colour on surfaces (thesis §6.2, figs. 6.3–6.6): channel by channel, coupled, or brightness + chromaticity.
 
 Two RGB images (in [0, 1]): horizontal slabs of six colours on a sphere (fig. 6.5) and scikit-image's
-``astronaut`` on a paraboloid (fig. 6.6's flower on a quadratic surface). Each goes to the level set of its
-mesh (voxel 1 = mean edge); noise σ = 40/255 per channel is added on the band and clipped to [0, 1]; each
-model is smoothed on the band (closest-point scheme) and read back at the vertices. The colour models:
+``astronaut`` on a paraboloid (fig. 6.6's flower on a quadratic surface), meshes scaled to mean edge 1;
+noise σ = 40/255 per channel, clipped to [0, 1]; each model smoothed on the mesh (explicit backend). The
+thesis runs §6.2.2 on level sets; the mesh is used here because on the level set the coupled Beltrami flow
+at this β is unreliable (known defect: with the closest-point scheme its result changes with the step size
+and turns non-finite with small steps; the projection scheme reaches the noise target too slowly to be
+compared). The colour models:
 
 * channel by channel: each of R, G, B smoothed as its own scalar image (the "naive approach" of fig. 6.3);
 * coupled: one vector image (TV: one gradient norm for the three channels; Beltrami: one metric);
@@ -16,7 +19,7 @@ For heat the channel-by-channel and coupled models are the same flow (heat is li
 model is stopped at equal noise: the std of u − clean, pooled over the channels, falls to a target on
 the flattest 15 % of the clean image (solved for): 8/255 on the slabs, 14/255 on the astronaut, whose
 flattest parts are not flat (heat's std there bottoms out near 13/255 before the blur takes over).
-Measures at the vertices: PSNR (0–255), the mean chroma angle between RGB vectors (°) and the brightness
+Measures: PSNR (0–255), the mean chroma angle between RGB vectors (°) and the brightness
 RMSE (0–255).
 
 Rule (coupled), stated before the run: for TV and for Beltrami, on each image, the coupled model's chroma
@@ -36,7 +39,6 @@ import os
 
 import numpy as np
 from common import (
-    BandRun,
     add_noise,
     claim,
     criteria_verdict,
@@ -52,9 +54,10 @@ from metrics import brightness_rmse, chroma_angle_deg, psnr
 from skimage import data, transform
 
 from meshlevel.flows import Flow
-from meshlevel.options import GridSpec, TimeSpec
+from meshlevel.options import TimeSpec
 from meshlevel.render import Panel
 from meshlevel.shapes import grid, icosphere
+from meshlevel.surface import Surface
 
 NAME = "colour"
 SEEDED = True
@@ -77,12 +80,12 @@ T_LABEL = f"TV ε = {EPS_255:g} (0–255)"
 #: (flow label, model, flow, t_max)
 MODELS = (("heat", "coupled", Flow("heat"), 3.0),
           ("heat", "chromaticity", Flow("heat"), 3.0),
-          (T_LABEL, "channels", Flow("tv", epsilon=EPS), 0.3),
-          (T_LABEL, "coupled", Flow("tv", epsilon=EPS), 0.3),
-          (T_LABEL, "chromaticity", Flow("tv", epsilon=EPS), 0.3),
-          (B_LABEL, "channels", Flow("beltrami", beta=BETA), 30.0),
-          (B_LABEL, "coupled", Flow("beltrami", beta=BETA), 30.0),
-          (B_LABEL, "chromaticity", Flow("beltrami", beta=BETA), 30.0))
+          (T_LABEL, "channels", Flow("tv", epsilon=EPS), 1.5),
+          (T_LABEL, "coupled", Flow("tv", epsilon=EPS), 1.5),
+          (T_LABEL, "chromaticity", Flow("tv", epsilon=EPS), 1.5),
+          (B_LABEL, "channels", Flow("beltrami", beta=BETA), 300.0),
+          (B_LABEL, "coupled", Flow("beltrami", beta=BETA), 300.0),
+          (B_LABEL, "chromaticity", Flow("beltrami", beta=BETA), 300.0))
 MODEL_WORDS = {"channels": "channel by channel", "coupled": "coupled",
                "chromaticity": "brightness + chromaticity (S²)"}
 
@@ -123,31 +126,31 @@ def flat_mask(F: np.ndarray, clean: np.ndarray, share: float = 0.15) -> np.ndarr
     return m <= np.quantile(m, share)
 
 
-def stepper(band: BandRun, model: str):
-    """step(X, flow, dt) for a colour model on the band (X #B by 3 in [0, 1])."""
-    from meshlevel.smooth_levelset import smooth_levelset
+def stepper(V: np.ndarray, F: np.ndarray, model: str):
+    """step(X, flow, dt) for a colour model on the mesh (X #V by 3 in [0, 1])."""
+    from meshlevel.smooth import smooth_surface
 
     def run(X, flow, dt, kind, mode):
-        band.ls.fields["u"] = X
-        band.ls.kinds["u"] = kind
+        s = Surface(V, F)
+        s.add_field("u", X, kind=kind)
         explicit = mode == "chromaticity" or not flow.linear  # the projection after every step
-        out, _ = smooth_levelset(band.ls, ["u"], flow, TimeSpec(time=dt, integrator="explicit") if explicit
-                                 else TimeSpec(time=dt), color_mode=mode, vertices=band.V, faces=band.F)
+        out, _ = smooth_surface(s, ["u"], flow, TimeSpec(time=dt, integrator="explicit") if explicit
+                                else TimeSpec(time=dt), color_mode=mode)
         return out.fields["u"]
 
     def step(X, flow, dt):
         if dt <= 0:
             return np.array(X, dtype=np.float64)
         if model == "channels":
-            return np.clip(np.stack([run(X[:, c], flow, dt, "scalar", "coupled") for c in range(3)], axis=1), 0, 1)
+            return np.clip(np.stack([run(X[:, c], flow, dt, None, "coupled") for c in range(3)], axis=1), 0, 1)
         return run(X, flow, dt, "rgb", model)
     return step
 
 
-def colour_measure(band: BandRun, clean: np.ndarray, flat: np.ndarray):
-    """measure(X) for run_flow: PSNR, chroma angle, brightness RMSE, and the pooled std of u − clean on ``flat``."""
+def colour_measure(clean: np.ndarray, flat: np.ndarray):
+    """measure(u) for run_flow: PSNR, chroma angle, brightness RMSE, and the pooled std of u − clean on ``flat``."""
     def measure(X):
-        u = np.clip(band.at_vertices(X), 0, 1)
+        u = np.clip(X, 0, 1)
         d = (u - clean)[flat]
         return {"psnr": psnr(255 * u, 255 * clean), "chroma": chroma_angle_deg(u, clean),
                 "brightness": 255 * brightness_rmse(u, clean),
@@ -159,23 +162,20 @@ def trial(quick: bool, seed: int | None) -> dict:
     out: dict = {}
     fields: dict = {}
     for cname, (V, F, clean) in cases(quick):
-        band = BandRun(V, F, clean, GridSpec(voxel_size=1.0), kind="rgb")
-        noisy = np.clip(add_noise(band.B0, 40.0 / 255.0, seed=seed), 0.0, 1.0)
+        noisy = np.clip(add_noise(clean, 40.0 / 255.0, seed=seed), 0.0, 1.0)
         flat = flat_mask(F, clean)
-
-        measure = colour_measure(band, clean, flat)
-        m0 = measure(noisy)
-        rec = {"noisy": m0, "floor": measure(band.B0), "n_band": band.n_band, "n_flat": int(flat.sum())}
+        measure = colour_measure(clean, flat)
+        rec = {"noisy": measure(noisy), "n_flat": int(flat.sum())}
         if seed == 0:
-            fields[(cname, "noisy")] = np.clip(band.at_vertices(noisy), 0, 1)
+            fields[(cname, "noisy")] = noisy
         for label, model, flow, t_max in MODELS:
-            st = stepper(band, model)
+            st = stepper(V, F, model)
             r = run_flow(lambda X, dt, fl=flow, st=st: st(X, fl, dt), noisy, measure,
-                         geometric_times(t_max, 3 if quick else 4, ratio=100.0), TARGETS[cname])
+                         geometric_times(t_max, 3 if quick else 5, ratio=100.0), TARGETS[cname])
             rec[f"{label}|{model}"] = {"equal": r["equal"], "best": r["best"]}
             if seed == 0:
                 X = r["equal_U"] if r["equal_U"] is not None else r["best_U"]
-                fields[(cname, label, model)] = np.clip(band.at_vertices(X), 0, 1)
+                fields[(cname, label, model)] = np.clip(X, 0, 1)
         out[cname] = rec
     if seed == 0:
         out["_fields"] = fields
@@ -185,7 +185,7 @@ def trial(quick: bool, seed: int | None) -> dict:
 def cell(trials: list[dict], cname: str, key: str, stop: str, name: str):
     vals = []
     for t in trials:
-        m = t[cname][key][stop] if key not in ("noisy", "floor") else t[cname][key]
+        m = t[cname][key][stop] if key != "noisy" else t[cname][key]
         vals.append(m[name] if m is not None else float("nan"))
     return stat(vals)
 
@@ -194,7 +194,7 @@ def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
     nan = float("nan")
     rows = []
     for cname, _ in cases(quick):
-        for key, lab in (("noisy", "noisy"), ("floor", "clean, round trip through the band")):
+        for key, lab in (("noisy", "noisy"),):
             rows.append([cname, lab, "–", 0.0] + [cell(trials, cname, key, "", n) for n in
                                                   ("flat_std", "psnr", "chroma", "brightness")])
         for label, model, _, _ in MODELS:
@@ -241,15 +241,13 @@ def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
                                   ("heat", "chromaticity"))]
         pics.append(picture(os.path.join(outdir, f"colour_{i}.png"), panels, size=(1200, 560), columns=3,
                             view=(30.0, 20.0) if i == 0 else (0.0, 90.0)))
-    nb = [trials[0][c]["n_band"] for c in names]
     return result(
-        NAME, title="Colour images on level sets: channel by channel, coupled, brightness + chromaticity",
+        NAME, title="Colour images on surfaces: channel by channel, coupled, brightness + chromaticity",
         thesis="§6.2, figs. 6.3–6.6 (lines 2136–2278)",
-        setup=(f"Six colour slabs on an icosphere and `astronaut` on a paraboloid (meshes scaled to mean edge 1), "
-               f"converted to level sets (voxel 1, band ±5: {nb[0]:,} and {nb[1]:,} voxels); noise σ = 40/255 per "
-               f"channel, clipped to [0, 1]; each model stopped at equal noise (pooled std of u − clean 8/255 and "
-               f"14/255 on the flattest parts), every step explicit; results read back at the vertices. Times are on "
-               f"the [0, 1] scale (TV's are 1/255 of the 0–255 scale's)."),
+        setup=("Six colour slabs on an icosphere (2,562 vertices) and `astronaut` at 48×48 on a paraboloid, meshes "
+               "scaled to mean edge 1; noise σ = 40/255 per channel, clipped to [0, 1]; explicit backend, every step "
+               "explicit; each model stopped at equal noise (pooled std of u − clean 8/255 and 14/255 on the "
+               "flattest 15 %). Times are on the [0, 1] scale (TV's are 1/255 of the 0–255 scale's)."),
         conventions=(f"Colours are in [0, 1]: the thesis's β = {BETA_255:g} on 0–255 is our β = {BETA:g}, TV ε = "
                      f"{EPS_255:g} on 0–255 is ε = 1/255. The same flow smooths brightness and chromaticity."),
         claims=claims,

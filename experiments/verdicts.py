@@ -50,27 +50,36 @@ def compare_text(stats: dict, a: str, b: str, key: str, stop: str) -> str:
 def pair_criterion(stats: dict, a: str, others: Sequence[str], key: str, label: str) -> dict:
     """Criterion "A's key is better than each of others'" at both stopping rules."""
     word, hib, _ = WORDS[key]
-    pairs, texts = [], []
+    pairs, texts, per = [], [], {}
     for stop, where in STOPS:
         for b in others:
             pairs.append((where, value(stats, a, stop, key), value(stats, b, stop, key), hib))
             texts.append(f"{where} vs {b} {compare_text(stats, a, b, key, stop)}")
+            per[(stop, b)] = OUTCOME[compare(pairs[-1][1], pairs[-1][2], hib)]
     outcome, outs = criterion(pairs)
     detail = "; ".join(f"{t} ({o})" for t, o in zip(texts, outs))
-    return {"label": label, "outcome": outcome, "detail": detail, "key": key, "a": a, "others": list(others)}
+    return {"label": label, "outcome": outcome, "detail": detail, "key": key, "a": a, "others": list(others),
+            "per": per}
 
 
 def phrase(c: dict, stats: dict, a_name: str) -> str:
-    """A headline's part, at equal noise: "β = 0.1's edge error (22.3 ± 0.3) is below heat's (31.3 ± 0.4)"."""
+    """A headline's part: "β = 0.1's edge error (22.3 ± 0.3) is below heat's (31.3 ± 0.4)" at equal noise, with
+    the best times' relation added where it differs."""
     word, hib, unit = WORDS[c["key"]]
 
-    def num(label):
-        v = value(stats, label, "equal", c["key"])
+    def num(label, stop):
+        v = value(stats, label, stop, c["key"])
         return pm(share(v), " %") if c["key"] == "speckle" else pm(v, unit)
-    rel = {"met": "above" if hib else "below", "not met": "not above" if hib else "not below",
-           "tie": "level with"}[c["outcome"]]
-    others = " and ".join(f"{o.split(' ε')[0]}'s ({num(o)})" for o in c["others"])
-    return f"{a_name}'s {word} ({num(c['a'])}) is {rel} {others}"
+    rel = {"met": "above" if hib else "below", "not met": "not above" if hib else "not below", "tie": "level with"}
+    parts = []
+    for o in c["others"]:
+        name = o.split(" ε")[0]
+        eq, best = c["per"][("equal", o)], c["per"][("best", o)]
+        text = f"{rel[eq]} {name}'s ({num(o, 'equal')})"
+        if best != eq:
+            text += f", {rel[best]} it at the best times ({num(c['a'], 'best')} vs {num(o, 'best')})"
+        parts.append(text)
+    return f"{a_name}'s {word} ({num(c['a'], 'equal')}) is " + " and ".join(parts)
 
 
 def criteria_claim(key: str, crits: list[dict], stats: dict, a_name: str, where: str, rule: str,
