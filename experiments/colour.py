@@ -236,10 +236,11 @@ def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
     for i, (cname, (V, F, clean)) in enumerate(cases(quick)):
         panels = [Panel(V, F, clean, kind="rgb", title="clean"), Panel(V, F, fields[(cname, "noisy")], kind="rgb",
                                                                        title="noisy")]
-        panels += [Panel(V, F, fields[(cname, lab, m)], kind="rgb", title=f"{lab.split(' (')[0]}, {MODEL_WORDS[m]}")
+        short = {"channels": "channels", "coupled": "coupled", "chromaticity": "S²"}
+        panels += [Panel(V, F, fields[(cname, lab, m)], kind="rgb", title=f"{lab.split(' ε')[0]}, {short[m]}")
                    for lab, m in ((T_LABEL, "channels"), (T_LABEL, "coupled"), (T_LABEL, "chromaticity"),
                                   ("heat", "chromaticity"))]
-        pics.append(picture(os.path.join(outdir, f"colour_{i}.png"), panels, size=(1200, 560), columns=3,
+        pics.append(picture(os.path.join(outdir, f"colour_{i}.png"), panels, size=(1200, 600), columns=3,
                             view=(30.0, 20.0) if i == 0 else (0.0, 90.0)))
     return result(
         NAME, title="Colour images on surfaces: channel by channel, coupled, brightness + chromaticity",

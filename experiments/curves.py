@@ -233,7 +233,8 @@ def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
         ax.plot(th, fields["noisy"][0][:n], color="0.75", lw=0.6, label="noisy")
         ax.plot(th, clean, color="tab:red", lw=1.0, label="clean")
         ax.plot(th, u[:n], color="tab:blue", lw=1.0, label="smoothed")
-        ax.set_title(lab + ("" if lab == "noisy" else ", equal noise"), fontsize=9)
+        ax.set_title(lab + ("" if lab == "noisy" else ", equal noise" if fields[lab][1] is not None else
+                            ", best time (never at equal noise)"), fontsize=9)
     axes[0, 0].legend(fontsize=7, loc="upper right")
     for ax in axes[1]:
         ax.set_xlabel("θ (rad)")

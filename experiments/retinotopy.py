@@ -212,7 +212,7 @@ def summarize(quick: bool, trials: list[dict], outdir: str) -> dict:
     ob, tb = outcome_text(f"(b) {best} vs TV", P[best], P[TV], unit=" %")
     vb = criteria_verdict([oa, ob])
     words = {"met": "above", "not met": "below", "tie": "level with"}
-    parts = sorted([(oa, f"{words[oa]} heat's"), (ob, f"{words[ob]} TV's ({pm(P[TV], ' %')})")],
+    parts = sorted([(oa, f"{words[oa]} heat's ({pm(P[HEAT], ' %')})"), (ob, f"{words[ob]} TV's ({pm(P[TV], ' %')})")],
                    key=lambda p: {"not met": 0, "tie": 1, "met": 2}[p[0]])
     claims.append(claim(
         "beta", quote="Choosing β in a range from 0.1 to 0.5 produces better results: the holes are filled in and the "
