@@ -23,8 +23,10 @@ import time as _time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import scipy.sparse as sp
 
 from .flows import Flow
+from .levelset import LevelSet
 from .options import GridSpec, TimeSpec
 from .result_check import ResultError, Route, check_result
 from .surface import Surface
@@ -98,13 +100,24 @@ def smooth_surface_implicit(
     t_smooth = _time.perf_counter() - t
     t = _time.perf_counter()
     # read back on each vertex's own sheet only: a vertex on one bank of a narrow sulcus never reads the other's voxels
-    W = vertex_interpolation_matrix(ls, mesh.vertices, mesh.faces)
+    # vertices on no triangle (left in a hole's place, say) are off the surface and may be off the band: they
+    # keep their values, as on the mesh operators (no stiffness row)
+    on = np.zeros(mesh.n_vertices, dtype=bool)
+    on[mesh.faces.ravel()] = True
+    W = vertex_interpolation_matrix(ls, mesh.vertices[on], mesh.faces) if on.all() else \
+        on_surface_rows(ls, mesh, on)
     if inverse is not None:
         W = W[inverse]  # every copy of a merged vertex reads back at the vertex it was merged into
+        on = on[inverse]
+    if not on.all():
+        warnings.append(f"{int(np.count_nonzero(~on))} vertices on no triangle keep their values")
     out = surface.copy()
     roundtrip = {}
     for name in names:
         back = W @ ls_s.fields[name]
+        if not on.all():
+            back = np.where(on.reshape((-1,) + (1,) * (back.ndim - 1)), back,
+                            surface.fields[name].reshape(back.shape))
         kind = surface.kind(name)
         # the read-back's tricubic weights are partly negative: no maximum principle (result_check.GUARD)
         sub = srep["fields"][name]["integrator"]
@@ -118,6 +131,7 @@ def smooth_surface_implicit(
         out.fields[name] = back.reshape(surface.fields[name].shape)
         ref = surface.fields[name].reshape(surface.n_vertices, -1)
         floor = (W @ ls.fields[name]).reshape(ref.shape) - ref  # mesh → band → vertices, no smoothing
+        floor[~on] = 0.0
         rms_ref = float(np.sqrt(np.mean(ref**2)))
         roundtrip[name] = {"rms": float(np.sqrt(np.mean(floor**2))), "max": float(np.abs(floor).max()),
                            "relative_rms": float(np.sqrt(np.mean(floor**2))) / rms_ref if rms_ref > 0 else None}
@@ -137,3 +151,15 @@ def smooth_surface_implicit(
                     "total": _time.perf_counter() - t0},
     }
     return out, report
+
+
+def on_surface_rows(ls: LevelSet, mesh: Surface, on: np.ndarray) -> sp.csr_matrix:
+    """vertex_interpolation_matrix's rows for the vertices where ``on`` holds, zero rows elsewhere
+    (#V by #B CSR); faces renumbered to the vertices kept."""
+    from .implicit.sheets import vertex_interpolation_matrix
+
+    keep = np.flatnonzero(on)
+    renumber = np.full(mesh.n_vertices, -1, dtype=np.int64)
+    renumber[keep] = np.arange(keep.size)
+    W = vertex_interpolation_matrix(ls, mesh.vertices[keep], renumber[mesh.faces]).tocoo()
+    return sp.csr_matrix((W.data, (keep[W.row], W.col)), shape=(mesh.n_vertices, ls.n_band))

@@ -300,8 +300,10 @@ class GridSpec:
 
         return replace(self, band=float(default))
 
-    def grid_for(self, vertices: np.ndarray, faces: np.ndarray) -> Grid:
-        """The grid for a mesh (#V by 3 vertices, #F by 3 faces): ``like``, or one chosen around it.
+    def grid_for(self, vertices: np.ndarray, faces: np.ndarray, sheet_faces: np.ndarray | None = None) -> Grid:
+        """The grid for a mesh (#V by 3 vertices, #F by 3 faces): ``like``, or one chosen around it
+        (``sheet_faces``: the faces the default voxel size's thin-feature rule measures, all when None;
+        convert.grid.default_voxel_size).
 
         Refuses, before the grid is made: a ``resolution`` that leaves fewer than
         MIN_VOXELS_ACROSS voxel edges across the mesh's longest side inside the margins, or a
@@ -328,7 +330,7 @@ class GridSpec:
             raise DataError(f"--voxel-size auto-thin (voxel {h:.4g}, {THIN_VOXELS:g} across the thinnest part): "
                             f"{err}") from None
         grid = grid_for_mesh(v, f, voxel_size=spec.voxel_size, resolution=self.resolution,
-                             margin_voxels=self.margin, band=band)
+                             margin_voxels=self.margin, band=band, sheet_faces=sheet_faces)
         if spec is not self:
             grid = replace(grid, description=grid.description.replace(f"voxel size {h:.4g} given", why))
         return grid

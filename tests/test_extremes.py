@@ -163,7 +163,7 @@ def test_library_parameters_are_spelled_as_flags(files, tmp_path):
     r = run("smooth", tmp_path / "fin.ply", tmp_path / "o.ply", "--field", "u", "--time", "0.01",
             "--backend", "explicit", "--allow-nonmanifold", "-q")
     assert r.exit_code == 0, r.output
-    assert r.stderr.splitlines()[0].endswith("smoothing anyway (--allow-nonmanifold)")
+    assert r.stderr.splitlines()[0].endswith("smoothing anyway (non-manifold meshes allowed)")
     assert "allow_nonmanifold" not in r.stderr
 
 

@@ -135,3 +135,43 @@ def test_parse_memory_size():
     for bad in ("lots", "-1G", "0"):
         with pytest.raises(UsageError):
             parse_memory_size(bad)
+
+
+def test_union_boundary_faces_of_overlapping_spheres():
+    # two unit spheres centred at x = ±0.5: a face of one is on the union's boundary iff it lies outside the
+    # other sphere; faces within an edge of the crossing circle are left out of the comparison
+    from meshlevel.convert.sign import union_boundary_faces
+
+    V, F = icosphere(3)
+    VV = np.r_[V - [0.5, 0, 0], V + [0.5, 0, 0]]
+    FF = np.r_[F, F + len(V)]
+    centroid = VV[FF].mean(axis=1)
+    other = np.where(np.arange(len(FF)) < len(F), 0.5, -0.5)[:, None] * [1.0, 0, 0]
+    r = np.linalg.norm(centroid - other, axis=1)
+    edge = 0.1  # icosphere(3)'s longest edge is below 0.1
+    clear = np.abs(r - 1.0) > edge
+    kept = np.zeros(len(FF), bool)
+    B = union_boundary_faces(VV, FF)
+    key = {tuple(f): i for i, f in enumerate(FF.tolist())}
+    kept[[key[tuple(f)] for f in B.tolist()]] = True
+    assert np.array_equal(kept[clear], (r > 1.0)[clear])
+    assert 0.4 * len(FF) < kept.sum() < 0.9 * len(FF)
+
+
+def test_default_voxel_size_of_a_part_through_itself_ignores_the_crossing():
+    # a spindle torus (tube radius 1 about a centre circle of radius 0.6) crosses itself around its axis:
+    # its sheets come arbitrarily close at the crossing, which is no thin feature of the solid it bounds
+    from meshlevel.convert.sign import union_boundary_faces
+
+    u, w = np.meshgrid(np.linspace(0, 2 * np.pi, 32, endpoint=False), np.linspace(0, 2 * np.pi, 16, endpoint=False),
+                       indexing="ij")
+    V = np.c_[((0.6 + np.cos(w)) * np.cos(u)).ravel(), ((0.6 + np.cos(w)) * np.sin(u)).ravel(), np.sin(w).ravel()]
+    i, j = np.meshgrid(np.arange(32), np.arange(16), indexing="ij")
+    v0, v1 = i * 16 + j, ((i + 1) % 32) * 16 + j
+    v2, v3 = i * 16 + (j + 1) % 16, ((i + 1) % 32) * 16 + (j + 1) % 16
+    F = np.r_[np.c_[v0.ravel(), v1.ravel(), v3.ravel()], np.c_[v0.ravel(), v3.ravel(), v2.ravel()]]
+    L = float(np.ptp(V, axis=0).max())
+    h_all, why_all = default_voxel_size(V, F)
+    h_union, why_union = default_voxel_size(V, F, sheet_faces=union_boundary_faces(V, F))
+    assert "thin features" in why_all and h_all < L / 256  # the crossing taken for a thin feature
+    assert h_union == pytest.approx(L / 64) and "longest side" in why_union

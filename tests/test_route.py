@@ -129,9 +129,7 @@ def test_the_mesh_series_falls_back_too(monkeypatch):
 
 @pytest.mark.parametrize("args,flag", [
     (["--time", "1e300", "--integrator", "explicit"], "--time 1e+300"),
-    (["--steps", "1000000000", "--time", "1"], "--steps 1000000000"),
     (["--time", "1e300"], "--time 1e+300"),                       # the series would need 1e151 terms
-    (["--steps", "1000000000", "--time", "1", "--integrator", "semi-implicit"], "--steps 1000000000"),
     (["--time", "1e300", "--backend", "implicit", "--resolution", "24", "--integrator", "semi-implicit"],
      "--time 1e+300"),
 ])
@@ -147,6 +145,22 @@ def test_runs_that_cannot_end_are_refused_before_work_with_the_estimate(tmp_path
     assert "hours, more than the 2 hours a run may be estimated at" in lines[0]
     assert ("--integrator semi-implicit" in lines[0]) != ("semi-implicit steps" in lines[0])
     assert sorted(os.listdir(tmp_path)) == before
+
+
+@pytest.mark.parametrize("integrator", ["explicit", "semi-implicit"])
+def test_a_step_count_given_beyond_the_cap_is_refused_as_the_request_is_read(tmp_path, integrator):
+    """A step count the user fixes is refused by the TimeSpec itself (before the mesh is read), with
+    the cap; counts the integrator derives are refused by its estimate (above)."""
+    V, F = icosphere(2)
+    p = tmp_path / "s.ply"
+    write_surface(Surface(V, F, {"u": V[:, 0].copy()}), str(p))
+    r = run_cli("smooth", p, tmp_path / "o.ply", "--field", "u", "--steps", "1000000000", "--time", "1",
+                "--integrator", integrator)
+    lines = error_lines(r)
+    assert r.exit_code == 2 and lines == ["meshlevel: error: --steps 1000000000 is more than the 10000000 steps "
+                                          "one run may take (each step passes over every node): use fewer, larger "
+                                          "steps"], lines
+    assert sorted(os.listdir(tmp_path)) == ["s.ply"]
 
 
 # --------------------------------------------------------------------------- auto among the routes that accept

@@ -494,8 +494,14 @@ def thin_voxel_size(vertices: np.ndarray, faces: np.ndarray, voxels: float = THI
 STENCIL_BAND = 3.0
 
 
-def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.0) -> tuple[float, str]:
+def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.0,
+                       sheet_faces: np.ndarray | None = None) -> tuple[float, str]:
     """The default voxel size of :func:`grid_for_mesh` and the reason (module header).
+
+    ``sheet_faces`` (#S by 3, default ``faces``) are the faces whose sheets the thin-feature rule
+    measures: where parts pass through each other, the faces on the boundary of their union
+    (sign.union_boundary_faces). Crossing sheets come arbitrarily close near their crossing, and a
+    face buried inside another part is not on ψ = 0; neither is a thin feature.
 
     Returns
     -------
@@ -516,7 +522,7 @@ def default_voxel_size(vertices: np.ndarray, faces: np.ndarray, band: float = 3.
     cands = {"median edge length": h_edge,
              f"1/{MIN_DEFAULT_RESOLUTION} of the longest side": L / MIN_DEFAULT_RESOLUTION}
     try:
-        out, inn = sheet_separation(v, f)
+        out, inn = sheet_separation(v, f if sheet_faces is None else sheet_faces)
         sep = np.concatenate([out, inn])
         sep = sep[sep > 0]
     except ImportError:  # pragma: no cover - embreex is a dependency
@@ -544,6 +550,7 @@ def grid_for_mesh(
     resolution: int | None = None,
     margin_voxels: int | None = None,
     band: float = 3.0,
+    sheet_faces: np.ndarray | None = None,
 ) -> Grid:
     """An axis-aligned isotropic grid around a mesh: bounding box plus margin.
 
@@ -564,6 +571,8 @@ def grid_for_mesh(
     band : float
         Half-width of the narrow band in voxels (only used for the margin and
         the default voxel size).
+    sheet_faces : (#S, 3) int, optional
+        The faces the default voxel size's thin-feature rule measures (:func:`default_voxel_size`).
 
     Returns
     -------
@@ -619,7 +628,7 @@ def grid_for_mesh(
         # sheets are kept apart for the 3-voxel reach of the 3-D stencils, whatever the band: a wider
         # band only carries interpolation stencils (closest-point method), and halving h for it would
         # cost 8× the voxels
-        h, why = default_voxel_size(v, f, band=min(band, STENCIL_BAND))
+        h, why = default_voxel_size(v, f, band=min(band, STENCIL_BAND), sheet_faces=sheet_faces)
     # Number of steps to cover each extent (a hair of tolerance so that an
     # exact multiple does not gain a voxel from rounding).
     steps = np.ceil(ext / h * (1.0 - 1e-12) - 1e-9).astype(np.int64)

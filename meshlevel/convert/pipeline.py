@@ -101,7 +101,7 @@ def mesh_to_levelset(
     from ..diagnostics import mesh_report
     from ..merge_vertices import merge_duplicate_vertices
     from .distance import band_distances
-    from .sign import choose_sign_method, sign_band, with_intersection_check
+    from .sign import choose_sign_method, sign_band, union_boundary_faces, with_intersection_check
 
     spec = spec.with_band(5.0)
     band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
@@ -124,11 +124,6 @@ def mesh_to_levelset(
     merged = merge_duplicate_vertices(surface.vertices, surface.faces)
     faces = merged.faces
     timings["merge_vertices"] = _time.perf_counter() - t
-    grid = spec.grid_for(surface.vertices, faces)
-    # per voxel, before any allocation: nothing of the box is allocated here (the band is checked by the
-    # distance engines), but a dense ψ expanded later (NIfTI, marching cubes of a dense level set) takes
-    # 8 B, and the sign fill 2 B more
-    check_memory(grid, 10, max_memory)
     tables: dict = {}  # mesh_report's edge table, reused by the pseudonormal signs
     diag = mesh_report(surface.vertices, faces, quality=False, tables=tables)  # the sign choice
     # Embree answers ray queries only: with it, closest points come from the compiled AABB tree
@@ -140,6 +135,16 @@ def mesh_to_levelset(
     diag = with_intersection_check(surface.vertices, faces, diag, "rays" if sign == "auto" and engine == "embree"
                                    else sign)
     timings["self_intersections"] = _time.perf_counter() - t
+    # where parts pass through each other the default grid's thin features are measured on the sheets of
+    # their union: crossing sheets come arbitrarily close at the crossing, buried faces are not on ψ = 0
+    default_size = spec.like is None and spec.voxel_size is None and spec.resolution is None
+    sheet_faces = (union_boundary_faces(surface.vertices, faces)
+                   if default_size and diag.get("self_intersections") else None)
+    grid = spec.grid_for(surface.vertices, faces, sheet_faces=sheet_faces)
+    # per voxel, before any allocation: nothing of the box is allocated here (the band is checked by the
+    # distance engines), but a dense ψ expanded later (NIfTI, marching cubes of a dense level set) takes
+    # 8 B, and the sign fill 2 B more
+    check_memory(grid, 10, max_memory)
     if sign != "auto":
         method, why = sign, "asked for"
     elif engine == "embree" and not diag.get("self_intersections"):

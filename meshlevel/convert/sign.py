@@ -732,6 +732,26 @@ def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dic
     return report
 
 
+def union_boundary_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The faces on the boundary of the solid the winding number bounds (|w| > 1/2 inside): (#S by 3).
+
+    A face is on it when the winding number just off its centroid is inside on one side and outside on
+    the other; a face buried in another part (inside on both sides, the parts of two overlapping spheres
+    within each other) or lying in empty space on both sides is not. Degenerate faces are dropped.
+    """
+    v, f = check_mesh(vertices, faces)
+    x = v[f]
+    n = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    area2 = np.sqrt(np.einsum("ij,ij->i", n, n))
+    ok = area2 > 0
+    c = x[ok].mean(axis=1)
+    step = (1e-4 * np.sqrt(area2[ok]) / area2[ok])[:, None] * n[ok]  # 1e-4 of the face's size along its normal
+    w = np.abs(winding_numbers(v, f, np.concatenate([c + step, c - step])))
+    inside = w > 0.5
+    k = len(c)
+    return f[np.flatnonzero(ok)[inside[:k] != inside[k:]]]
+
+
 def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
     """Closed parts of negative volume whose inside has winding number -1: inside out, not a cavity's wall.
 

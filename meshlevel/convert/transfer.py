@@ -281,8 +281,11 @@ def _transfer(surface: Surface, ls: LevelSet, extracted: Surface | None, fields,
     before = topology(surface.vertices, surface.faces) if before is None else before
     topo = {"before": {"components": before["components"], "euler_characteristic": before["euler_characteristic"]}}
     warnings = []
-    # ψ from the band (a dense ψ already in memory directly): the same trilinear interpolation
-    ijk = ls.world_to_index(surface.vertices)
+    # ψ from the band (a dense ψ already in memory directly): the same trilinear interpolation, at the
+    # vertices of triangles (a vertex on none is not on the surface ψ = 0 stands for)
+    on = np.zeros(surface.n_vertices, dtype=bool)
+    on[surface.faces.ravel()] = True
+    ijk = ls.world_to_index(surface.vertices[on])
     psi_at_input = trilinear(ls.psi, ijk) if ls.has_dense else trilinear_band(ls, ijk)
     geo = {"input_to_levelset": _stats(psi_at_input, h)}
     if extracted is not None:
