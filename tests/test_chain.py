@@ -219,3 +219,22 @@ def test_info_on_a_level_set(tmp_path):
     assert r.exit_code == 0 and "band ±5" in r.output and "u: scalar" in r.output
     d = json.loads(run("info", tmp_path / "s.npz", "--json").output)
     assert abs(d["distance_check"]["grad_norm_median"] - 1) < 0.05
+
+
+def test_vertices_on_no_triangle_keep_their_values_on_the_level_set():
+    # a sphere whose cap was cut away with its vertices left in the file: they are off the surface (and off
+    # the band), so they keep their values, as the mesh operators keep them, and the rest is smoothed
+    V, F = icosphere(3)
+    F = F[V[F].mean(axis=1)[:, 2] <= 0.93]
+    u = V[:, 0] + 0.5 * V[:, 2]
+    used = np.zeros(len(V), bool)
+    used[F.ravel()] = True
+    out, rep = smooth_surface_implicit(Surface(V, F, {"u": u}), ["u"], Flow("heat"), TimeSpec(time=0.005),
+                                       GridSpec(resolution=48))
+    s = out.fields["u"]
+    assert (~used).sum() == 13
+    assert np.array_equal(s[~used], u[~used])
+    assert np.all(np.isfinite(s)) and u.min() <= s.min() and s.max() <= u.max()
+    assert np.abs(s[used] - u[used]).max() > 1e-4  # smoothed where there is surface
+    assert any("13 vertices on no triangle keep their values" in w for w in rep["warnings"])
+    assert rep["transfer"]["geometry"]["input_to_levelset"]["max_voxels"] < 1.0
