@@ -6,8 +6,8 @@ import os
 
 import numpy as np
 
-_DATA_SUFFIXES = (".func.gii", ".shape.gii", ".label.gii", ".gii.gz", ".gii", ".npy", ".txt", ".csv", ".mgh",
-                  ".mgz", ".annot", ".gz")
+_DATA_SUFFIXES = (".func.gii", ".shape.gii", ".time.gii", ".label.gii", ".gii.gz", ".gii", ".npy", ".txt", ".csv",
+                  ".mgh", ".mgz", ".annot", ".gz")
 
 
 def field_name_from_path(path: str) -> str:
@@ -73,13 +73,18 @@ def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: di
 
 def load_surface(path: str, field_files: tuple[str, ...]):
     """The mesh of ``path`` with each side-car field attached; returns (Surface, names added)."""
-    from meshlevel.io import read_field, read_surface
+    from meshlevel.io import read_field_and_header, read_surface
 
     surface = read_surface(path)
     added = []
     for spec in field_files:
         name, fpath = parse_field_file(spec)
-        surface.add_field(name, read_field(fpath, n_vertices=surface.n_vertices))
+        values, header = read_field_and_header(fpath, n_vertices=surface.n_vertices)
+        labels = (header is not None and header.labels) or fpath.lower().endswith((".annot", ".label.gii",
+                                                                                  ".label.gii.gz"))
+        surface.add_field(name, values, kind="label" if labels else None)
+        if header is not None:
+            surface.headers[name] = header  # written back onto a data OUTPUT of the same format
         added.append(name)
     return surface, added
 

@@ -38,12 +38,14 @@ def check_writable(output: str) -> None:
 def write_result(surface, names: list[str], output: str, target: str) -> None:
     """Write the fields ``names`` of ``surface`` as OUTPUT asks, to the path ``target`` (its temporary).
 
-    A data-file OUTPUT holds the one field; a mesh OUTPUT the mesh with all its fields.
+    A data-file OUTPUT holds the one field, with the header of the file it was read from when the
+    format is the same (a GIfTI's intents and metadata, an MGH's TR); a mesh OUTPUT the mesh with all
+    its fields.
     """
     from meshlevel.io import is_data_path, write_field, write_surface
 
     if is_data_path(output):
-        write_field(surface.fields[names[0]], target)
+        write_field(surface.fields[names[0]], target, header=surface.headers.get(names[0]))
     else:
         write_surface(surface, target)
 

@@ -77,7 +77,7 @@ def smooth_surface_implicit(
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
     from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh
+    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh, refuse_labels
     from .smooth_levelset import smooth_levelset
 
     t0 = _time.perf_counter()
@@ -89,6 +89,7 @@ def smooth_surface_implicit(
     if note:
         warnings.insert(0, note)
     names = list(fields) if fields else list(surface.fields)
+    refuse_labels(surface, names)
     ls, crep = mesh_to_levelset(mesh, names, grid)
     t_conv = _time.perf_counter() - t0
     t = _time.perf_counter()

@@ -72,6 +72,15 @@ def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> lis
     return names
 
 
+def refuse_labels(surface: Surface, names: Sequence[str]) -> None:
+    """Refuse (DataError) to smooth a label field (kind "label": the integer keys of a label table,
+    ``.label.gii`` or ``.annot``): a flow would mix keys into fractions that name no label."""
+    for name in names:
+        if name in surface.fields and surface.kind(name) == "label":
+            raise DataError(f"field '{name}' holds labels (the integer keys of a label table): smoothing would "
+                            "mix keys into values that name no label")
+
+
 def field_stats(values: np.ndarray) -> dict:
     """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
     v = values.reshape(values.shape[0], -1)
@@ -325,6 +334,7 @@ def smooth_surface(
     if operator == "parametric" and not flow.linear:
         raise ParameterError("operator", "parametric is an isotropic operator: use it with the heat flow")
     names = select_fields(surface.fields, fields, "the input", "vertices", "name one with --field-file")
+    refuse_labels(surface, names)
     region = timing.region
     if region is not None and region.size and (region.min() < 0 or region.max() >= surface.n_vertices):
         raise DataError(f"the region lists vertex indices outside 0..{surface.n_vertices - 1}")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -24,11 +24,15 @@ class Surface:
         Triangles as counter-clockwise vertex indices (outward normals).
     fields : dict of name -> (#V,) or (#V, C) float64
         Per-vertex data.  Colours are stored as floats in [0, 1].
-    kinds : dict of name -> "scalar" | "vector" | "rgb"
-        How each field is to be treated by the flows; missing entries are
+    kinds : dict of name -> "scalar" | "vector" | "rgb" | "label"
+        How each field is to be treated by the flows ("label": integer keys
+        of a label table, which the flows refuse); missing entries are
         inferred by :meth:`kind`.
     source : str or None
         The file it was read from, for reports.
+    headers : dict of name -> object
+        What a field's own file said beside its values (meshlevel.io.DataHeader: a GIfTI's intents
+        and metadata, an MGH's TR), written back with the field to a data file of that format.
     """
 
     vertices: np.ndarray
@@ -36,6 +40,7 @@ class Surface:
     fields: dict[str, np.ndarray] = field(default_factory=dict)
     kinds: dict[str, str] = field(default_factory=dict)
     source: str | None = None
+    headers: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -87,4 +92,5 @@ class Surface:
             {k: v.copy() for k, v in self.fields.items()},
             dict(self.kinds),
             self.source,
+            dict(self.headers),
         )

@@ -55,6 +55,7 @@ from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
 from ._paths import is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
 from .atomic import OutputPlan, atomic_output, same_file
+from .data_header import DataHeader
 
 __all__ = [
     "atomic_output",
@@ -62,6 +63,8 @@ __all__ = [
     "is_mesh_path",
     "is_writable_mesh_path",
     "read_field",
+    "read_field_and_header",
+    "DataHeader",
     "read_surface",
     "write_field",
     "write_surface",
@@ -333,7 +336,23 @@ def _write_errors(path: str):
 
 
 def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
-    """Read a per-vertex data file.
+    """Read a per-vertex data file: :func:`read_field_and_header`'s values."""
+    return read_field_and_header(path, n_vertices)[0]
+
+
+def _header_reader(fmt: str):
+    """The reader of a format that also gives the file's header (data_header.DataHeader), or None."""
+    if fmt == "gifti":
+        from .gifti import read_gifti_data_header as r
+    elif fmt == "mgh":
+        from .freesurfer import read_mgh_header as r
+    else:
+        r = None
+    return r
+
+
+def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.ndarray, DataHeader | None]:
+    """Read a per-vertex data file, and its header where the format has one worth keeping.
 
     Parameters
     ----------
@@ -348,8 +367,11 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
 
     Returns
     -------
-    (#V,) or (#V, K) float64
+    values : (#V,) or (#V, K) float64
         NaNs are returned as read.
+    header : DataHeader or None
+        GIfTI (intents, file and array metadata) and MGH/MGZ (TR, geometry): what
+        :func:`write_field` copies onto a result of the same format; None for the others.
 
     Raises
     ------
@@ -375,9 +397,15 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
         elif fmt is None:
             _refuse_cifti(path)
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
+    header = None
     try:
         with np.errstate(all="ignore"):  # NaNs are returned as read, casts of damaged values refused later
-            values = as_field(_data_reader(fmt)(path))
+            with_header = _header_reader(fmt)
+            if with_header is not None:
+                values, header = with_header(path)
+                values = as_field(values)
+            else:
+                values = as_field(_data_reader(fmt)(path))
     except MeshlevelError:
         raise
     except Exception as err:  # any failure on a bad file is the file's fault
@@ -389,11 +417,14 @@ def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
             values = values[0]  # a single text row holding one value per vertex
         if values.shape[0] != n_vertices:
             raise DataError(f"field in {path} has {values.shape[0]} values but the mesh has {n_vertices} vertices")
-    return values
+    return values, header
 
 
-def write_field(values: np.ndarray, path: str) -> None:
+def write_field(values: np.ndarray, path: str, header: DataHeader | None = None) -> None:
     """Write per-vertex values atomically; the format follows the name.
+
+    ``header`` (from :func:`read_field_and_header`) is copied onto the output when it is of the
+    header's format with as many columns: a GIfTI's intents and metadata, an MGH's TR and geometry.
 
     Parameters
     ----------
@@ -443,11 +474,12 @@ def write_field(values: np.ndarray, path: str) -> None:
         elif fmt == "gifti":
             from .gifti import write_gifti_data
 
-            write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"))
+            write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"), header=header,
+                             name=path)
         elif fmt == "mgh":
             from .freesurfer import write_mgh
 
-            write_mgh(values, tmp)
+            write_mgh(values, tmp, header=header)
         else:
             from .freesurfer import write_curv
 

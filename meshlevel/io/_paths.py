@@ -50,7 +50,9 @@ DATA_SUFFIXES = {
     ".func.gii": "gifti",
     ".shape.gii": "gifti",
     ".label.gii": "gifti",
+    ".time.gii": "gifti",
     ".func.gii.gz": "gifti",
+    ".time.gii.gz": "gifti",
     ".shape.gii.gz": "gifti",
     ".label.gii.gz": "gifti",
     ".mgh": "mgh",
@@ -86,7 +88,7 @@ WRITABLE_MESH_TEXT = (
     "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension)"
 )
 DATA_EXTENSIONS_TEXT = (
-    ".npy, .txt, .csv, .func.gii/.shape.gii/.label.gii, .mgh/.mgz, "
+    ".npy, .txt, .csv, .func.gii/.shape.gii/.time.gii/.label.gii, .mgh/.mgz, "
     "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...), FreeSurfer .annot (read only)"
 )
 

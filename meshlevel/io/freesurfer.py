@@ -33,6 +33,7 @@ import numpy as np
 
 from ..surface import Surface
 from ._common import as_field, gunzip, quiet_nibabel
+from .data_header import DataHeader
 
 
 def read_freesurfer_surface(path: str) -> Surface:
@@ -205,6 +206,11 @@ _MGH_ITEMSIZE = {0: 1, 1: 4, 3: 4, 4: 2}
 
 def read_mgh(path: str) -> np.ndarray:
     """Read an MGH/MGZ overlay as (#V,) or (#V, K) float64."""
+    return read_mgh_header(path)[0]
+
+
+def read_mgh_header(path: str) -> tuple[np.ndarray, DataHeader]:
+    """An MGH/MGZ overlay as (#V,) or (#V, K) float64, and its header (TR, flip angle, TE, TI, geometry)."""
     import nibabel as nib
 
     # Load from bytes: nibabel's lazy file proxy would keep the file open.
@@ -228,17 +234,25 @@ def read_mgh(path: str) -> np.ndarray:
         spatial = data.reshape(-1, k) if np.count_nonzero(np.array(data.shape[:3]) > 1) <= 1 else None
         if spatial is None:
             raise ValueError(f"MGH data of shape {data.shape} is a volume, not a surface overlay")
-        return as_field(spatial)
-    if np.count_nonzero(np.array(data.shape) > 1) > 1:
+        values = as_field(spatial)
+    elif np.count_nonzero(np.array(data.shape) > 1) > 1:
         raise ValueError(f"MGH data of shape {data.shape} is a volume, not a surface overlay")
-    return data.reshape(-1)
+    else:
+        values = data.reshape(-1)
+    columns = 1 if values.ndim == 1 else values.shape[1]
+    return values, DataHeader("mgh", columns, mgh=img.header.copy())
 
 
-def write_mgh(values: np.ndarray, path: str) -> None:
-    """Write (#V,) or (#V, K) values as a (#V, 1, 1[, K]) float32 MGH/MGZ image."""
+def write_mgh(values: np.ndarray, path: str, header: DataHeader | None = None) -> None:
+    """Write (#V,) or (#V, K) values as a (#V, 1, 1[, K]) float32 MGH/MGZ image; with the header of an
+    MGH of as many frames (DataHeader.fits), its TR, flip angle, TE, TI and geometry."""
     import nibabel as nib
 
     values = as_field(values)
     shape = (values.shape[0], 1, 1) if values.ndim == 1 else (values.shape[0], 1, 1, values.shape[1])
-    img = nib.MGHImage(values.astype(np.float32).reshape(shape), np.eye(4))
+    columns = 1 if values.ndim == 1 else values.shape[1]
+    if header is not None and header.fits("mgh", columns) and header.mgh is not None:
+        img = nib.MGHImage(values.astype(np.float32).reshape(shape), None, header=header.mgh.copy())
+    else:
+        img = nib.MGHImage(values.astype(np.float32).reshape(shape), np.eye(4))
     img.to_filename(path)

@@ -23,9 +23,12 @@ Writes
     * surfaces: a pointset (float32) and a triangle (int32) array only --
       GIfTI geometry files carry no data, so fields are not stored (write
       them to a ``.func.gii``/``.shape.gii``);
-    * data: one float32 array per column, intent NIFTI_INTENT_SHAPE for
-      ``.shape.gii`` and NIFTI_INTENT_NONE otherwise, GZipBase64Binary.
-      ``.gz`` names are gzipped.
+    * data: float32 arrays, GZipBase64Binary, ``.gz`` names gzipped; with the
+      header of the field's own GIfTI (data_header.DataHeader, as many
+      columns) its file metadata and each array's intent, metadata and
+      columns, else one array a column, intent NIFTI_INTENT_SHAPE for
+      ``.shape.gii``, NIFTI_INTENT_TIME_SERIES for ``.time.gii`` and
+      NIFTI_INTENT_NONE otherwise.
 
 nibabel is the one GIfTI codec (decoding and encoding): its import is paid
 on the first GIfTI file a run touches.
@@ -57,6 +60,7 @@ import numpy as np
 from ..errors import DataError, UsageError
 from ..surface import Surface
 from ._common import as_field, check_declared_size, confined_path, gunzip
+from .data_header import DataHeader, GiftiArrayHeader
 
 _POINTSET = 1008
 _TRIANGLE = 1009
@@ -234,8 +238,18 @@ def read_gifti_surface(path: str) -> Surface:
 
 def read_gifti_data(path: str) -> np.ndarray:
     """Read the data arrays of a GIfTI file as (#V,) or (#V, K) float64."""
+    return read_gifti_data_header(path)[0]
+
+
+def _meta_pairs(meta) -> tuple[tuple[str, str], ...]:
+    return tuple((str(k), str(v)) for k, v in (meta or {}).items())
+
+
+def read_gifti_data_header(path: str) -> tuple[np.ndarray, DataHeader]:
+    """The data arrays of a GIfTI file as (#V,) or (#V, K) float64, and its header (file metadata,
+    each data array's intent and metadata: data_header.DataHeader)."""
     img = _load(path)
-    cols = []
+    cols, arrays = [], []
     for da in img.darrays:
         if da.intent in (_POINTSET, _TRIANGLE):
             continue
@@ -245,12 +259,15 @@ def read_gifti_data(path: str) -> np.ndarray:
         elif data.ndim != 2:
             raise ValueError(f"a data array has shape {data.shape}, expected one value per vertex")
         cols.append(data)
+        arrays.append(GiftiArrayHeader(int(da.intent), _meta_pairs(da.meta), int(data.shape[1])))
     if not cols:
         raise UsageError(f"{path} is a mesh (GIfTI geometry without data arrays), not a per-vertex data file")
     n = {c.shape[0] for c in cols}
     if len(n) != 1:
-        raise ValueError(f"data arrays of different lengths {sorted(n)}")
-    return as_field(np.concatenate(cols, axis=1))
+        raise DataError(f"{path}: its data arrays have different lengths ({', '.join(map(str, sorted(n)))} values)")
+    values = as_field(np.concatenate(cols, axis=1))
+    columns = 1 if values.ndim == 1 else values.shape[1]
+    return values, DataHeader("gifti", columns, _meta_pairs(img.meta), tuple(arrays))
 
 
 def _save(img, path: str, gz: bool) -> None:
@@ -278,20 +295,39 @@ def write_gifti_surface(surface: Surface, path: str, gz: bool = False) -> None:
     _save(nib.gifti.GiftiImage(darrays=[coords, tris]), path, gz)
 
 
-def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: bool = False) -> None:
-    """Write (#V,) or (#V, K) values as K float32 GIfTI data arrays (GZipBase64Binary)."""
+#: The intent of a data file written without a header, by its name (``.time.gii``: a time series).
+_NAME_INTENTS = ((".shape.gii", "NIFTI_INTENT_SHAPE"), (".time.gii", "NIFTI_INTENT_TIME_SERIES"))
+
+
+def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: bool = False,
+                     header: DataHeader | None = None, name: str | None = None) -> None:
+    """Write (#V,) or (#V, K) values as float32 GIfTI data arrays (GZipBase64Binary).
+
+    With ``header`` (read from a GIfTI of as many columns: DataHeader.fits), the file's metadata and
+    each array's intent, metadata and columns are the header's; without, one array a column, intent
+    by the name of ``path`` (or ``name``, the name the temporary ``path`` stands for: ``.shape.gii``
+    NIFTI_INTENT_SHAPE, ``.time.gii`` NIFTI_INTENT_TIME_SERIES, else NIFTI_INTENT_NONE; ``shape``
+    forces SHAPE).
+    """
     import nibabel as nib
 
     values = np.asarray(values, dtype=np.float64)
     cols = values[:, None] if values.ndim == 1 else values
-    intent = "NIFTI_INTENT_SHAPE" if shape else "NIFTI_INTENT_NONE"
-    darrays = [
-        nib.gifti.GiftiDataArray(
-            np.ascontiguousarray(cols[:, c], dtype=np.float32),
-            intent=intent,
-            datatype="NIFTI_TYPE_FLOAT32",
-            encoding="GIFTI_ENCODING_B64GZ",
-        )
-        for c in range(cols.shape[1])
-    ]
-    _save(nib.gifti.GiftiImage(darrays=darrays), path, gz)
+    if header is not None and header.fits("gifti", cols.shape[1]):
+        layout = [(a.intent, dict(a.meta), a.columns) for a in header.gifti_arrays]
+        file_meta = dict(header.gifti_meta)
+    else:
+        low = os.path.basename(name or path).lower()
+        intent = "NIFTI_INTENT_SHAPE" if shape else next((i for suf, i in _NAME_INTENTS if suf in low),
+                                                          "NIFTI_INTENT_NONE")
+        layout = [(intent, {}, 1)] * cols.shape[1]
+        file_meta = {}
+    darrays, c = [], 0
+    for intent, meta, k in layout:
+        block = cols[:, c] if k == 1 else cols[:, c:c + k]
+        c += k
+        darrays.append(nib.gifti.GiftiDataArray(
+            np.ascontiguousarray(block, dtype=np.float32), intent=intent, datatype="NIFTI_TYPE_FLOAT32",
+            encoding="GIFTI_ENCODING_B64GZ", meta=nib.gifti.GiftiMetaData(meta) if meta else None))
+    _save(nib.gifti.GiftiImage(darrays=darrays, meta=nib.gifti.GiftiMetaData(file_meta) if file_meta else None),
+          path, gz)
