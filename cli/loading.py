@@ -105,3 +105,33 @@ def read_region(path: str | None, n_vertices: int) -> np.ndarray | None:
     if r.size and (r.min() < 0 or r.max() >= n_vertices):
         raise DataError(f"--region {path} lists vertex indices outside 0..{n_vertices - 1}")
     return r
+
+
+def read_roi(path: str, n_vertices: int) -> np.ndarray:
+    """The (#V,) bool mask of ``--roi``: a FreeSurfer label file (``lh.cortex.label``: its vertices), a
+    map of one value per vertex in any field format (nonzero: inside), or a list of vertex indices."""
+    from meshlevel.errors import DataError
+    from meshlevel.io import check_input_file, read_field
+    from meshlevel.io.freesurfer import read_label
+
+    check_input_file(path)
+    if path.lower().endswith(".label"):
+        index = read_label(path)
+    else:
+        r = np.asarray(read_field(path), dtype=np.float64)
+        if r.ndim == 2 and r.shape[1] != 1 and r.shape[0] == n_vertices:
+            raise DataError(f"--roi {path}: {r.shape[1]} columns; a region is one value per vertex")
+        r = r.reshape(-1)
+        if not np.all(np.isfinite(r)):
+            raise DataError(f"--roi {path}: NaN or inf values; a region is 0/1 (or nonzero) per vertex, or indices")
+        if r.size == n_vertices:
+            return r != 0
+        if not np.all(r == np.round(r)) or (r.size > 2 and np.isin(r, (0, 1)).all()):
+            # a map (fractions, or 0/1 flags), not indices: of another mesh
+            raise DataError(f"--roi {path} has {r.size} values but the mesh has {n_vertices} vertices")
+        index = r.astype(np.int64)
+    if index.size and (index.min() < 0 or index.max() >= n_vertices):
+        raise DataError(f"--roi {path} names vertices outside 0..{n_vertices - 1} (a region of another mesh?)")
+    mask = np.zeros(n_vertices, dtype=bool)
+    mask[index] = True
+    return mask

@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import click
 
+from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES
 from meshlevel.vocabulary import ANGLE_UNITS
 
 from .flags import (
@@ -28,14 +29,14 @@ from .flags import (
     spelling,
     time_options,
 )
-from .loading import command_plan, field_file_paths, load_surface, read_region
+from .loading import command_plan, field_file_paths, load_surface, read_region, read_roi
 from .results import absolute, check_field_output, input_records, say_fields, write_result
 from .talk import Talk
 
 #: Flags read only on the mesh (explicit backend), and only by the mesh paths.
 EXPLICIT_ONLY = ("until_std", "region", "operator", "mass", "allow_nonmanifold", "snapshot_every", "snapshot_dir")
 MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "region", "angles", "units",
-             "snapshot_every", "snapshot_dir")
+             "snapshot_every", "snapshot_dir", "roi", "missing")
 
 
 @click.command(context_settings={"max_content_width": 100})
@@ -50,8 +51,16 @@ MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "r
 @grid_options("5 on surfaces, 3 for volume data")
 @click.option("--surface", "surface_path", type=click.Path(), default=None,
               help="Volume data (NIfTI INPUT): smooth its voxels along this surface's level sets (e.g. lh.white).")
-@click.option("--outside", type=click.Choice(["keep", "zero", "nan"]), default="keep", show_default=True,
-              help="With --surface: what happens to voxels outside the band.")
+@click.option("--roi", type=click.Path(), default=None, metavar="FILE",
+              help="Smooth inside this region only (a cortex mask): a FreeSurfer .label, a 0/1 or nonzero map in "
+                   "any field format, or vertex indices. The flow runs on the triangles whose corners are all "
+                   "inside (nothing flows across the border); vertices outside as --outside says.")
+@click.option("--missing", type=click.Choice(MISSING_CHOICES), default=None,
+              help="Values that mean no data: nan (NaN in any frame) or zero (zero in every frame). Those "
+                   "vertices leave the domain like an --roi's outside and come back as they were.")
+@click.option("--outside", type=click.Choice(OUTSIDE_CHOICES), default="keep", show_default=True,
+              help="With --surface: voxels outside the band; with --roi or --missing: vertices outside the "
+                   "domain (keep their input values, or become zero or NaN).")
 @click.option("--allow-nonmanifold", is_flag=True, help="Smooth meshes with non-manifold edges instead of refusing.")
 @click.option("--angle", "angles", multiple=True, metavar="NAME",
               help="This field is an angle (e.g. a polar-angle map): smoothed as the unit vector (cos, sin), "
@@ -69,7 +78,8 @@ MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "r
 @click.pass_context
 def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, uncoupled, color_mode,
            time_, fwhm, steps, dt, until_std, region, integrator, order, clamp, scheme, operator, mass, backend,
-           voxel_size, resolution, band, engine, sign, max_memory, surface_path, outside, allow_nonmanifold,
+           voxel_size, resolution, band, engine, sign, max_memory, surface_path, roi, missing, outside,
+           allow_nonmanifold,
            angles, units, snapshot_every, snapshot_dir, report_path, quiet):
     """Smooth fields of INPUT and write OUTPUT.
 
@@ -103,13 +113,13 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
-    plan = command_plan([input], field_files, {"--region": region, "--surface": surface_path},
+    plan = command_plan([input], field_files, {"--region": region, "--surface": surface_path, "--roi": roi},
                         {"OUTPUT": output, "--report": report_path})
     fl = build_flow(ctx, flow, beta, epsilon, kappa, pm_kind, uncoupled)
     timing = build_timing(ctx, time_, fwhm, steps, dt, until_std, region, integrator, order, clamp)
     grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory)
-    if surface_path is None:
-        refuse_unused(ctx, ["outside"], "smoothing without --surface")
+    if surface_path is None and roi is None and missing is None:
+        refuse_unused(ctx, ["outside"], "smoothing without --surface, --roi or --missing")
     if not angles:
         refuse_unused(ctx, ["units"], "smoothing without --angle (it gives the angles' units)")
     if (snapshot_every is None) != (snapshot_dir is None):
@@ -120,7 +130,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
         else:
             rep = _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk)
         if report_path:
-            inputs = [input, *field_file_paths(field_files)] + [p for p in (region, surface_path) if p]
+            inputs = [input, *field_file_paths(field_files)] + [p for p in (region, surface_path, roi) if p]
             rep.update(command="smooth", inputs=input_records(inputs), output=absolute(output), versions=versions())
             rep.setdefault("timings", {})["wall"] = time.perf_counter() - t0
             write_report(rep, plan.temp(report_path))
@@ -156,6 +166,9 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if p["color_mode"] != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
                                                                            if n in surface.fields):
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
+    full, domain = surface, None
+    if p["roi"] is not None or p["missing"] is not None:
+        surface, domain = _restrict(ctx, surface, names, talk)
     if timing.region is not None:
         timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
     from meshlevel.explicit.massmatrix import corner_geometry
@@ -260,10 +273,41 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         rep.update(sub)
     talk.say(f"backend: {backend} ({why})" + (f"; explicit side: {operator} ({operator_why})"
                                               if backend == "both" and operator_why else ""))
+    if domain is not None:
+        out = domain.extend(out, full, names, p["outside"])
+        rep["domain"] = {"roi": p["roi"], "missing": p["missing"], "outside_values": p["outside"], **domain.describe()}
     t1 = time.perf_counter()
     write_result(out, names, output, plan.temp(output))
     rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
     return rep
+
+
+def _restrict(ctx, surface, names, talk):
+    """The sub-surface --roi and --missing leave (meshlevel.domain.restrict) and its Domain."""
+    import numpy as np
+
+    from meshlevel.domain import missing_vertices, restrict
+    from meshlevel.errors import DataError, UsageError
+
+    p = ctx.params
+    if p["region"] is not None:
+        raise UsageError("--region (for --until-std) and --roi/--missing cannot be combined: give --until-std's "
+                         "region inside the domain by smoothing the sub-mesh itself")
+    if p["snapshot_every"] is not None:
+        raise UsageError("--snapshot-every writes the whole mesh's evolution: not with --roi or --missing")
+    inside = read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else np.ones(surface.n_vertices, bool)
+    if p["roi"] is not None and not inside.any():
+        raise DataError(f"--roi {p['roi']} selects no vertex")
+    if p["missing"] is not None:
+        gone = missing_vertices(surface, [n for n in names if n in surface.fields], p["missing"])
+        if gone[inside].all():
+            raise DataError(f"--missing {p['missing']}: no vertex {'of the --roi ' if p['roi'] else ''}has data")
+        inside &= ~gone
+    sub, domain = restrict(surface, inside)
+    d = domain.describe()
+    talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} outside"
+             + (f", {d['isolated']} isolated kept" if d["isolated"] else "") + ")")
+    return sub, domain
 
 
 def _snapshots(surface, names, fl, timing, angles, output, plan, options):

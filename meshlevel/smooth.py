@@ -68,7 +68,8 @@ def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> lis
         v = fields[name]
         bad = ~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
         if bad.any():
-            raise DataError(f"field '{name}' has NaN or inf values at {int(bad.sum())} of {v.shape[0]} {nodes}")
+            nan = "; NaN as no data: --missing nan" if nodes == "vertices" and np.isnan(v).any() else ""
+            raise DataError(f"field '{name}' has NaN or inf values at {int(bad.sum())} of {v.shape[0]} {nodes}{nan}")
     return names
 
 

@@ -64,3 +64,35 @@ def test_fsaverage5_heat_fwhm_matches_wb_command(fsaverage5, tmp_path):
     assert res["pearson_r"] >= 0.999, res
     # cross-check without the CLI: plain (unweighted) correlation of the two results
     assert np.corrcoef(a, b)[0, 1] >= 0.999
+
+
+def test_fsaverage5_heat_inside_a_cortex_mask_matches_wb_command_roi(fsaverage5, tmp_path):
+    # a mask standing for the cortex (the medial wall's side cut away), as a 0/1 GIfTI for both tools and
+    # as a FreeSurfer label file for us: inside, r >= 0.999 against -roi; outside, the input bit for bit
+    import nibabel as nib
+
+    surf, sulc = tmp_path / "pial.surf.gii", tmp_path / "sulc.func.gii"
+    _gunzip(os.path.join(fsaverage5, "pial_left.gii.gz"), surf)
+    _gunzip(os.path.join(fsaverage5, "sulc_left.gii.gz"), sulc)
+    V = np.asarray(nib.load(str(surf)).darrays[0].data, dtype=np.float64)
+    inside = V[:, 0] < -12.0
+    roi = tmp_path / "roi.func.gii"
+    nib.save(nib.gifti.GiftiImage(darrays=[nib.gifti.GiftiDataArray(
+        inside.astype(np.float32), intent="NIFTI_INTENT_NONE", datatype="NIFTI_TYPE_FLOAT32")]), str(roi))
+    label = tmp_path / "lh.cortex.label"
+    idx = np.flatnonzero(inside)
+    label.write_text("#!ascii label, from a test\n" + f"{idx.size}\n" + "".join(
+        f"{i} {V[i, 0]:.3f} {V[i, 1]:.3f} {V[i, 2]:.3f} 0.0000000000\n" for i in idx))
+    wb_out, ours, ours_label = tmp_path / "wb.func.gii", tmp_path / "out.func.gii", tmp_path / "label.func.gii"
+    proc = subprocess.run([WB, "-metric-smoothing", str(surf), str(sulc), "6", str(wb_out), "-fwhm", "-roi", str(roi)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    _cli("smooth", surf, ours, "--field-file", sulc, "--fwhm", "6", "--roi", roi, "-q")
+    _cli("smooth", surf, ours_label, "--field-file", sulc, "--fwhm", "6", "--roi", label, "-q")
+    u, a, b, c = _values(sulc), _values(wb_out), _values(ours), _values(ours_label)
+    r = np.corrcoef(a[inside], b[inside])[0, 1]
+    print(f"\nfsaverage5 FWHM 6 inside a mask of {inside.sum()} vertices: r = {r:.6f} against wb_command -roi")
+    assert r >= 0.999
+    assert np.array_equal(b[~inside], u[~inside].astype(np.float32))
+    assert np.array_equal(b, c)
+    assert b[inside].std() < 0.95 * u[inside].std()

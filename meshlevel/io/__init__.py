@@ -62,6 +62,7 @@ __all__ = [
     "is_data_path",
     "is_mesh_path",
     "is_writable_mesh_path",
+    "check_input_file",
     "read_field",
     "read_field_and_header",
     "DataHeader",

@@ -92,6 +92,33 @@ def read_curv(path: str) -> np.ndarray:
     return np.asarray(read_morph_data(path), dtype=np.float64)
 
 
+def read_label(path: str) -> np.ndarray:
+    """The vertex indices of a FreeSurfer label file (``lh.cortex.label``): (#L,) int64.
+
+    The ASCII format: a comment line, the number of rows, then one row a vertex (index, x, y, z, value).
+
+    Raises
+    ------
+    DataError
+        A file that is not a label file (a count that does not match its rows, indices not integers).
+    """
+    from ..errors import DataError
+
+    with open(path, encoding="utf-8", errors="replace") as f:
+        lines = f.read().splitlines()
+    if len(lines) < 2 or not lines[1].strip().isdigit():
+        raise DataError(f"{path} is not a FreeSurfer label file: its second line is not a vertex count")
+    n = int(lines[1].strip())
+    rows = [ln.split() for ln in lines[2:] if ln.strip()]
+    if len(rows) != n:
+        raise DataError(f"{path}: the label announces {n} vertices and holds {len(rows)} rows")
+    try:
+        index = np.array([int(r[0]) for r in rows], dtype=np.int64)
+    except (ValueError, IndexError):
+        raise DataError(f"{path}: a row's first column is not a vertex index") from None
+    return index
+
+
 def read_annot(path: str) -> np.ndarray:
     """Read a FreeSurfer annotation (``lh.aparc.annot``) as per-vertex label indices.
 

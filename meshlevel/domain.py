@@ -1,0 +1,125 @@
+"""The part of a surface a flow runs on: a region of interest (a cortex mask) less the vertices without data.
+
+A cortical surface's medial wall carries no signal (zeros or NaN in fMRIPrep's and FreeSurfer's
+outputs); smoothing across it mixes the wall into the cortex. As Workbench's ``-metric-smoothing
+-roi``, FreeSurfer's ``mri_surf2surf --cortex`` and AFNI's ``SurfSmooth -c_mask`` do, the flow runs on
+the sub-mesh of the domain's vertices: the triangles whose three corners are in the domain, with the
+natural (no-flux) boundary at its border, so nothing flows across it. Vertices outside the domain
+keep their input values, or become zero or NaN (``outside``); vertices of the domain on none of its
+triangles (islands of one vertex) keep theirs.
+
+restrict(surface, inside) -> (Surface, Domain)
+    The sub-surface on the domain's triangles, its vertices renumbered, and how to go back.
+Domain.extend(result, original, names, outside) -> Surface
+    The original surface with the sub-surface's results at the domain's vertices.
+missing_vertices(surface, names, missing) -> (#V,) bool
+    Vertices whose data are declared missing: NaN in any column, or exactly zero in every column.
+
+See also: meshlevel_cli (``--roi``, ``--missing``, ``--outside``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DataError, ParameterError
+from .surface import Surface
+
+#: What vertices outside the domain become.
+OUTSIDE_CHOICES = ("keep", "zero", "nan")
+#: Which values mean "no data" (``--missing``).
+MISSING_CHOICES = ("nan", "zero")
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Where the flow ran: (#V,) bool masks of the original surface and the sub-surface's vertex map.
+
+    Attributes
+    ----------
+    inside : (#V,) bool, the domain's vertices (region of interest less missing data)
+    kept : (#D,) int64, the original index of each sub-surface vertex (domain vertices on a domain triangle)
+    """
+
+    inside: np.ndarray
+    kept: np.ndarray
+
+    @property
+    def isolated(self) -> int:
+        """Domain vertices on none of the domain's triangles: they keep their values."""
+        return int(np.count_nonzero(self.inside)) - int(self.kept.size)
+
+    def extend(self, result: Surface, original: Surface, names: Sequence[str], outside: str = "keep") -> Surface:
+        """``original`` (a copy) with ``result``'s fields ``names`` at the domain's vertices; outside the
+        domain the input values (``keep``), zeros or NaN; the domain's isolated vertices keep theirs."""
+        if outside not in OUTSIDE_CHOICES:
+            raise ParameterError("outside", f"must be one of {', '.join(OUTSIDE_CHOICES)}, got {outside!r}")
+        out = original.copy()
+        for name in names:
+            values = out.fields[name]
+            if outside != "keep":
+                values[~self.inside] = 0.0 if outside == "zero" else np.nan
+            values[self.kept] = result.fields[name]
+        return out
+
+    def describe(self) -> dict:
+        """For reports: the domain's vertices, those outside, the isolated ones, the sub-mesh's size."""
+        return {"vertices": int(np.count_nonzero(self.inside)), "outside": int(np.count_nonzero(~self.inside)),
+                "isolated": self.isolated, "smoothed_vertices": int(self.kept.size)}
+
+
+def restrict(surface: Surface, inside: np.ndarray) -> tuple[Surface, Domain]:
+    """The sub-surface of ``surface`` on the triangles whose three corners are ``inside``.
+
+    Parameters
+    ----------
+    surface : Surface with #V vertices
+    inside : (#V,) bool
+
+    Returns
+    -------
+    sub : Surface, its vertices the domain's vertices on a domain triangle (in their original order), its
+        fields and kinds those of ``surface`` there
+    domain : Domain
+
+    Raises
+    ------
+    DataError
+        A mask of the wrong length, no vertex inside, or no triangle with its three corners inside.
+    """
+    inside = np.asarray(inside)
+    if inside.shape != (surface.n_vertices,):
+        raise DataError(f"the domain mask has {inside.size} values but the mesh has {surface.n_vertices} vertices")
+    inside = inside.astype(bool)
+    if not inside.any():
+        raise DataError("the domain is empty: no vertex is inside")
+    faces = surface.faces[np.all(inside[surface.faces], axis=1)]
+    if faces.size == 0:
+        raise DataError(f"the domain's {int(inside.sum())} vertices hold no triangle (all three corners inside): "
+                        "nothing to smooth on")
+    used = np.zeros(surface.n_vertices, dtype=bool)
+    used[faces.ravel()] = True
+    kept = np.flatnonzero(used)
+    renumber = np.full(surface.n_vertices, -1, dtype=np.int64)
+    renumber[kept] = np.arange(kept.size)
+    sub = Surface(surface.vertices[kept], renumber[faces], {k: v[kept] for k, v in surface.fields.items()},
+                  dict(surface.kinds), surface.source, dict(surface.headers))
+    return sub, Domain(inside, kept)
+
+
+def missing_vertices(surface: Surface, names: Sequence[str], missing: str) -> np.ndarray:
+    """(#V,) bool: vertices without data in the fields ``names``: ``missing="nan"``, a NaN in any column of
+    any of them; ``"zero"``, every column of every one of them exactly zero (Workbench's -fix-zeros)."""
+    if missing not in MISSING_CHOICES:
+        raise ParameterError("missing", f"must be one of {', '.join(MISSING_CHOICES)}, got {missing!r}")
+    out = np.zeros(surface.n_vertices, dtype=bool) if missing == "nan" else np.ones(surface.n_vertices, dtype=bool)
+    for name in names:
+        v = surface.fields[name].reshape(surface.n_vertices, -1)
+        if missing == "nan":
+            out |= np.isnan(v).any(axis=1)
+        else:
+            out &= (v == 0).all(axis=1)
+    return out
