@@ -133,3 +133,19 @@ def test_missing_vertices_rules():
     assert np.flatnonzero(missing_vertices(s, ["a"], "zero")).tolist() == [5]
     with pytest.raises(DataError, match="no vertex is inside"):
         restrict(s, np.zeros(len(V), bool))
+
+
+def test_the_api_gives_the_commands_values(cap, tmp_path):
+    import meshlevel
+
+    V, F, inside, _ = cap
+    w = np.where(inside, np.random.default_rng(2).normal(size=len(V)), np.nan)
+    mesh = tmp_path / "s.ply"
+    write_surface(Surface(V, F, {"w": w}), str(mesh))
+    out = tmp_path / "w.npy"
+    code, err = run("smooth", mesh, out, "--field", "w", "--fwhm", 0.2, "--missing", "nan", "--outside", "zero", "-q")
+    assert code == 0, err
+    api = meshlevel.smooth_data(V, F, w, fwhm=0.2, missing="nan", outside="zero")
+    assert np.array_equal(api, np.load(out))
+    roi_run = meshlevel.smooth_data(V, F, np.nan_to_num(w), fwhm=0.2, roi=inside)  # the wall's zeros kept
+    assert np.array_equal(roi_run, np.where(inside, api, 0.0))
