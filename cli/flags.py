@@ -37,7 +37,7 @@ from meshlevel.vocabulary import (
 )
 
 #: Library parameter names whose flag is not ``--`` + the name with dashes.
-_FLAG_OF = {"fields": "--field", "like": "--like", "name": "--flow", "coupled": "--uncoupled",
+_FLAG_OF = {"fields": "--field", "like": "--like", "name": "--flow", "coupled": "--coupled",
             "grid": "--like", "time_": "--time", "every": "--snapshot-every", "vrange": "--range",
             "theta": "--angle", "smoothing": "--smooth"}
 
@@ -127,7 +127,10 @@ flow_options = compose(
                  help="Perona–Malik contrast K (field units per world unit)."),
     click.option("--pm-kind", type=click.Choice(PM_KINDS), default="exp", show_default=True,
                  help="Perona–Malik conductance exp(−s²/K²) or 1/(1 + s²/K²)."),
-    click.option("--uncoupled", is_flag=True, help="Multi-channel Beltrami channel by channel instead of one metric."),
+    click.option("--coupled/--uncoupled", "coupled", default=None,
+                 help="Nonlinear flows on a field of several channels: one metric (Beltrami) or gradient norm (TV, "
+                      "Perona–Malik) over all channels, or each channel its own. Default: the frames of a time "
+                      "series (a data file of several columns) each their own; a vector's or colour's together."),
     click.option("--color-mode", type=click.Choice(COLOR_MODES), default="coupled", show_default=True,
                  help="RGB fields: coupled channels, or brightness + chromaticity on the sphere."),
 )
@@ -214,7 +217,7 @@ quiet_option = click.option("-q", "--quiet", is_flag=True,
 
 
 def build_flow(ctx: click.Context, flow: str, beta: float, epsilon: float, kappa: float, pm_kind: str,
-               uncoupled: bool):
+               coupled: bool | None):
     """The Flow the flags ask for (module header: parameters select their flow, contradictions refuse)."""
     from meshlevel.errors import UsageError
     from meshlevel.flows import Flow
@@ -231,9 +234,10 @@ def build_flow(ctx: click.Context, flow: str, beta: float, epsilon: float, kappa
                                  f"not of --flow {flow}")
     elif implied:
         flow = implied[0]
-    if uncoupled and flow != "beltrami":
-        raise UsageError(f"--uncoupled applies to the Beltrami flow, not to {flow}")
-    return Flow(flow, beta=beta, epsilon=epsilon, kappa=kappa, pm_kind=pm_kind, coupled=not uncoupled)
+    if coupled is not None and flow == "heat":
+        shown = "--coupled" if coupled else "--uncoupled"
+        raise UsageError(f"{shown} applies to the nonlinear flows: heat's channels never interact")
+    return Flow(flow, beta=beta, epsilon=epsilon, kappa=kappa, pm_kind=pm_kind, coupled=coupled)
 
 
 def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, integrator, order, clamp):

@@ -82,7 +82,9 @@ def load_surface(path: str, field_files: tuple[str, ...]):
         values, header = read_field_and_header(fpath, n_vertices=surface.n_vertices)
         labels = (header is not None and header.labels) or fpath.lower().endswith((".annot", ".label.gii",
                                                                                   ".label.gii.gz"))
-        surface.add_field(name, values, kind="label" if labels else None)
+        # several columns of a data file are frames (a time series): under a nonlinear flow each its own
+        frames = values.ndim == 2 and values.shape[1] > 1
+        surface.add_field(name, values, kind="label" if labels else ("frames" if frames else None))
         if header is not None:
             surface.headers[name] = header  # written back onto a data OUTPUT of the same format
         added.append(name)

@@ -83,7 +83,7 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
             raise UsageError(f"--{flow_flags[0]} smooths: it needs --time, --fwhm or --steps with --dt")
         return None, None
     timing = TimeSpec(time=time_, fwhm=fwhm, steps=steps, dt=dt, integrator=integrator)
-    return build_flow(ctx, flow, beta, epsilon, kappa, "exp", False), timing
+    return build_flow(ctx, flow, beta, epsilon, kappa, "exp", None), timing
 
 
 @click.command("vfs", context_settings={"max_content_width": 100})

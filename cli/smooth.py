@@ -76,7 +76,7 @@ MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "r
 @report_option
 @quiet_option
 @click.pass_context
-def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, uncoupled, color_mode,
+def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, pm_kind, coupled, color_mode,
            time_, fwhm, steps, dt, until_std, region, integrator, order, clamp, scheme, operator, mass, backend,
            voxel_size, resolution, band, engine, sign, max_memory, surface_path, roi, missing, outside,
            allow_nonmanifold,
@@ -115,7 +115,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
     t0 = time.perf_counter()
     plan = command_plan([input], field_files, {"--region": region, "--surface": surface_path, "--roi": roi},
                         {"OUTPUT": output, "--report": report_path})
-    fl = build_flow(ctx, flow, beta, epsilon, kappa, pm_kind, uncoupled)
+    fl = build_flow(ctx, flow, beta, epsilon, kappa, pm_kind, coupled)
     timing = build_timing(ctx, time_, fwhm, steps, dt, until_std, region, integrator, order, clamp)
     grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory)
     if surface_path is None and roi is None and missing is None:
@@ -284,9 +284,7 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
 
 def _restrict(ctx, surface, names, talk):
     """The sub-surface --roi and --missing leave (meshlevel.domain.restrict) and its Domain."""
-    import numpy as np
-
-    from meshlevel.domain import missing_vertices, restrict
+    from meshlevel.domain import DomainSpec, restrict
     from meshlevel.errors import DataError, UsageError
 
     p = ctx.params
@@ -295,14 +293,13 @@ def _restrict(ctx, surface, names, talk):
                          "region inside the domain by smoothing the sub-mesh itself")
     if p["snapshot_every"] is not None:
         raise UsageError("--snapshot-every writes the whole mesh's evolution: not with --roi or --missing")
-    inside = read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else np.ones(surface.n_vertices, bool)
-    if p["roi"] is not None and not inside.any():
+    spec = DomainSpec(read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else None, p["missing"],
+                      p["outside"])
+    if spec.roi is not None and not spec.roi.any():
         raise DataError(f"--roi {p['roi']} selects no vertex")
-    if p["missing"] is not None:
-        gone = missing_vertices(surface, [n for n in names if n in surface.fields], p["missing"])
-        if gone[inside].all():
-            raise DataError(f"--missing {p['missing']}: no vertex {'of the --roi ' if p['roi'] else ''}has data")
-        inside &= ~gone
+    inside = spec.inside(surface, [n for n in names if n in surface.fields])
+    if not inside.any():
+        raise DataError(f"--missing {p['missing']}: no vertex {'of the --roi ' if p['roi'] else ''}has data")
     sub, domain = restrict(surface, inside)
     d = domain.describe()
     talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} outside"

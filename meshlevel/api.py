@@ -42,9 +42,6 @@ def smooth_data(
     epsilon: float = 1e-2,
     kappa: float = 1.0,
     backend: str = "auto",
-    roi: np.ndarray | None = None,
-    missing: str | None = None,
-    outside: str = "keep",
 ) -> np.ndarray:
     """Smooth per-vertex data on a triangle mesh with a PDE flow.
 
@@ -76,15 +73,6 @@ def smooth_data(
         auto`` takes (backend_choice.choose_route: the mesh operator its
         quality asks for, e.g. the intrinsic-Delaunay one for heat on a
         non-Delaunay mesh, or the level set).
-    roi : (#V,) bool, optional
-        Smooth inside this region only (a cortex mask): the flow runs on the
-        triangles whose three corners are inside (meshlevel.domain), as
-        ``--roi`` does.
-    missing : "nan" or "zero", optional
-        Vertices without data (NaN in any channel; zero in every channel)
-        leave the domain, as ``--missing`` does.
-    outside : "keep", "zero" or "nan"
-        What vertices outside the domain become (with ``roi`` or ``missing``).
 
     Returns
     -------
@@ -126,17 +114,6 @@ def smooth_data(
     if values.ndim not in (1, 2) or values.shape[0] != surface.n_vertices:
         raise DataError(f"data must be (#V,) or (#V, C) with #V = {surface.n_vertices}, got shape {values.shape}")
     surface.add_field("data", values)
-    full = domain = None
-    if roi is not None or missing is not None:
-        from .domain import missing_vertices, restrict
-
-        inside = np.ones(surface.n_vertices, bool) if roi is None else np.asarray(roi)
-        if inside.shape != (surface.n_vertices,):
-            raise DataError(f"roi must be (#V,) with #V = {surface.n_vertices}, got shape {inside.shape}")
-        inside = inside.astype(bool)
-        if missing is not None:
-            inside = inside & ~missing_vertices(surface, ["data"], missing)
-        full, (surface, domain) = surface, restrict(surface, inside)
     operator = "cotan"
     if backend == "auto":
         from .backend_choice import choose_route, mesh_quality
@@ -153,6 +130,4 @@ def smooth_data(
         from .chain import smooth_surface_implicit
 
         out, _ = smooth_surface_implicit(surface, ["data"], fl, timing, GridSpec())
-    if domain is not None:
-        out = domain.extend(out, full, ["data"], outside)
     return out.fields["data"].reshape(values.shape)

@@ -110,6 +110,64 @@ def restrict(surface: Surface, inside: np.ndarray) -> tuple[Surface, Domain]:
     return sub, Domain(inside, kept)
 
 
+@dataclass(frozen=True)
+class DomainSpec:
+    """Where a flow runs, as asked: a region of interest, missing data, what becomes of the rest.
+
+    Attributes
+    ----------
+    roi : (#V,) bool or None, the region of interest (None: every vertex)
+    missing : one of MISSING_CHOICES or None, values that mean no data (missing_vertices)
+    outside : one of OUTSIDE_CHOICES, what vertices outside the domain become
+
+    Examples
+    --------
+    >>> from meshlevel.shapes import icosphere
+    >>> V, F = icosphere(3)
+    >>> u = np.where(V[:, 2] > -0.5, 1.0, np.nan)          # no data on a polar cap
+    >>> s = DomainSpec(missing="nan").smooth_data(V, F, u, fwhm=0.3)
+    >>> bool(np.allclose(s[V[:, 2] > -0.4], 1.0) and np.isnan(s[V[:, 2] < -0.6]).all())
+    True
+    """
+
+    roi: np.ndarray | None = None
+    missing: str | None = None
+    outside: str = "keep"
+
+    def __post_init__(self) -> None:
+        if self.missing is not None and self.missing not in MISSING_CHOICES:
+            raise ParameterError("missing", f"must be one of {', '.join(MISSING_CHOICES)}, got {self.missing!r}")
+        if self.outside not in OUTSIDE_CHOICES:
+            raise ParameterError("outside", f"must be one of {', '.join(OUTSIDE_CHOICES)}, got {self.outside!r}")
+
+    def inside(self, surface: Surface, names: Sequence[str]) -> np.ndarray:
+        """(#V,) bool: the region of interest less the vertices without data in the fields ``names``."""
+        if self.roi is None:
+            inside = np.ones(surface.n_vertices, dtype=bool)
+        else:
+            inside = np.asarray(self.roi)
+            if inside.shape != (surface.n_vertices,):
+                raise DataError(f"the region of interest has {inside.size} values but the mesh has "
+                                f"{surface.n_vertices} vertices")
+            inside = inside.astype(bool)
+        if self.missing is not None:
+            inside = inside & ~missing_vertices(surface, names, self.missing)
+        return inside
+
+    def smooth_data(self, vertices: np.ndarray, faces: np.ndarray, data: np.ndarray, **options) -> np.ndarray:
+        """:func:`meshlevel.smooth_data` (``options`` its keywords) on this domain's sub-mesh; outside the
+        domain as ``outside`` says: ``meshlevel smooth --roi/--missing/--outside``'s values."""
+        from .api import smooth_data
+
+        values = np.asarray(data, dtype=np.float64)
+        surface = Surface(np.asarray(vertices), np.asarray(faces))
+        surface.add_field("data", values)
+        sub, domain = restrict(surface, self.inside(surface, ["data"]))
+        out = sub.copy()
+        out.fields["data"] = smooth_data(sub.vertices, sub.faces, sub.fields["data"], **options)
+        return domain.extend(out, surface, ["data"], self.outside).fields["data"].reshape(values.shape)
+
+
 def missing_vertices(surface: Surface, names: Sequence[str], missing: str) -> np.ndarray:
     """(#V,) bool: vertices without data in the fields ``names``: ``missing="nan"``, a NaN in any column of
     any of them; ``"zero"``, every column of every one of them exactly zero (Workbench's -fix-zeros)."""

@@ -108,9 +108,13 @@ class Flow:
     kappa : float
         Perona–Malik contrast K > 0.
     pm_kind : one of vocabulary.PM_KINDS ("exp", "rational")
-    coupled : bool
-        Multi-channel Beltrami with one metric for all channels (default);
-        False runs each channel as its own scalar flow.
+    coupled : bool or None
+        How a nonlinear flow treats the channels of one field. True: one
+        metric (Beltrami) or one gradient norm (TV, Perona–Malik) over all
+        channels; False: each channel its own scalar flow; None (default):
+        by the field's kind (smooth.smooth_by_kind): the frames of a time
+        series (kind "frames") each their own, the channels of a vector or a
+        colour together. Heat is linear: its channels never interact.
     """
 
     name: str = "heat"
@@ -118,7 +122,7 @@ class Flow:
     epsilon: float = 1e-2
     kappa: float = 1.0
     pm_kind: str = "exp"
-    coupled: bool = True
+    coupled: bool | None = None
 
     def __post_init__(self) -> None:
         if self.name not in FLOWS:
@@ -163,7 +167,7 @@ class Flow:
             return (np.exp(-r) if self.pm_kind == "exp" else 1.0 / (1.0 + r)), None
         b2 = self.beta**2
         C = J.shape[2]
-        if C == 1 or not self.coupled:
+        if C == 1 or self.coupled is False:
             if C == 1:
                 g = 1.0 + b2 * s2
                 return 1.0 / np.sqrt(g), g
@@ -188,7 +192,7 @@ class Flow:
 
     def flux(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Φ-weighted gradients (#Q, 3, C) and the prefactor quantity g."""
-        if self.has_prefactor and J.shape[2] > 1 and self.coupled:
+        if self.has_prefactor and J.shape[2] > 1 and self.coupled is not False:
             _, g, flux = _coupled_beltrami(J, self.beta**2)
             return flux, g
         Phi, g = self.coefficients(J)

@@ -277,7 +277,8 @@ class Problem:
         if plan.integrator == "semi-implicit" and plan.order == 2:
             return False
         flow = self.flow
-        if flow is not None and flow.name == "beltrami" and flow.coupled and channels > 1 and not flow.linear:
+        if (flow is not None and flow.name == "beltrami" and flow.coupled is not False and channels > 1
+                and not flow.linear):
             return False
         if self.linear is not None and not self.symmetric:
             return False
@@ -645,7 +646,7 @@ def _semi_implicit_run(problem: Problem, U: np.ndarray, plan: Plan, project, pro
     n, C = U.shape
     dt, nmax = plan.dt, plan.nmax
     flow = problem.flow
-    coupled = flow is not None and flow.name == "beltrami" and flow.coupled and C > 1 and not flow.linear
+    coupled = flow is not None and flow.name == "beltrami" and flow.coupled is not False and C > 1 and not flow.linear
     Uprev = None
     factors: dict = {}
     cg_total = 0

@@ -260,18 +260,25 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     ``run(data (N, C), flow, renorm) -> (result, info)`` advances data with the
     backend's discretization; ``renorm`` asks it to renormalize onto the unit
     sphere after every step (chromaticity). Colours: coupled channels, or
-    brightness |RGB| (scalar) and chromaticity RGB/|RGB|; uncoupled Beltrami
-    runs channel by channel; RGB results are clipped to [0, 1].
+    brightness |RGB| (scalar) and chromaticity RGB/|RGB|. A nonlinear flow
+    runs channel by channel where the channels are independent (``flow.coupled``
+    False, or None on a field of kind "frames": each frame of a time series its
+    own conductance), on all channels at once otherwise (one metric); the
+    info's "channels" says which. RGB results are clipped to [0, 1].
     """
+    coupled = flow.coupled if flow.coupled is not None else kind != "frames"
     if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
         b_new, info_b = run(np.linalg.norm(U, axis=1, keepdims=True), flow, False)
         c_new, info_c = run(chromaticity_project(U), flow, True)
         R, info = np.clip(b_new, 0, None) * c_new, {"brightness": info_b, "chromaticity": info_c}
-    elif U.shape[1] > 1 and flow.name == "beltrami" and not flow.coupled and not flow.linear:
-        cols = [run(U[:, [c]], flow, False) for c in range(U.shape[1])]
-        R, info = np.concatenate([c[0] for c in cols], axis=1), cols[-1][1]
+    elif U.shape[1] > 1 and not coupled and not flow.linear:
+        scalar = replace(flow, coupled=False)
+        cols = [run(U[:, [c]], scalar, False) for c in range(U.shape[1])]
+        R, info = np.concatenate([c[0] for c in cols], axis=1), {**cols[-1][1], "channels": "independent"}
     else:
-        R, info = run(U, flow, False)
+        R, info = run(U, flow if flow.coupled is not None else replace(flow, coupled=True), False)
+        if U.shape[1] > 1 and not flow.linear:
+            info = {**info, "channels": "coupled"}
     if kind == "rgb":
         R = np.clip(R, 0.0, 1.0)
     return R, info

@@ -24,10 +24,11 @@ class Surface:
         Triangles as counter-clockwise vertex indices (outward normals).
     fields : dict of name -> (#V,) or (#V, C) float64
         Per-vertex data.  Colours are stored as floats in [0, 1].
-    kinds : dict of name -> "scalar" | "vector" | "rgb" | "label"
-        How each field is to be treated by the flows ("label": integer keys
-        of a label table, which the flows refuse); missing entries are
-        inferred by :meth:`kind`.
+    kinds : dict of name -> "scalar" | "vector" | "rgb" | "frames" | "label"
+        How each field is to be treated by the flows ("frames": the columns of
+        a time series, independent under a nonlinear flow unless coupled;
+        "label": integer keys of a label table, which the flows refuse);
+        missing entries are inferred by :meth:`kind`.
     source : str or None
         The file it was read from, for reports.
     headers : dict of name -> object

@@ -131,7 +131,7 @@ def test_lazy_exports():
 
 
 @pytest.mark.parametrize("module", ["meshlevel.api", "meshlevel.integrate", "meshlevel.smooth", "meshlevel.report",
-                                    "meshlevel.options", "meshlevel.convert.pipeline"])
+                                    "meshlevel.options", "meshlevel.convert.pipeline", "meshlevel.domain"])
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0, result

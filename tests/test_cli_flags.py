@@ -55,7 +55,7 @@ def test_a_flow_parameter_alone_selects_its_flow(sphere, tmp_path, flag, value, 
 
 @pytest.mark.parametrize("args", [["--flow", "tv", "--beta", "0.1"], ["--flow", "heat", "--epsilon", "0.1"],
                                   ["--flow", "beltrami", "--kappa", "1"], ["--beta", "1", "--epsilon", "0.1"],
-                                  ["--uncoupled"], ["--flow", "tv", "--uncoupled"]])
+                                  ["--uncoupled"], ["--coupled"]])
 def test_contradicting_flow_parameters_are_usage_errors(sphere, tmp_path, args):
     out = tmp_path / "o.ply"
     msg = one_line_error(run("smooth", sphere, out, "--field", "u", "--time", "0.001", *args), 2)

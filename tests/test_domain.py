@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from meshlevel.domain import missing_vertices, restrict
+from meshlevel.domain import DomainSpec, missing_vertices, restrict
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
 from meshlevel.io import write_field, write_surface
@@ -136,8 +136,6 @@ def test_missing_vertices_rules():
 
 
 def test_the_api_gives_the_commands_values(cap, tmp_path):
-    import meshlevel
-
     V, F, inside, _ = cap
     w = np.where(inside, np.random.default_rng(2).normal(size=len(V)), np.nan)
     mesh = tmp_path / "s.ply"
@@ -145,7 +143,7 @@ def test_the_api_gives_the_commands_values(cap, tmp_path):
     out = tmp_path / "w.npy"
     code, err = run("smooth", mesh, out, "--field", "w", "--fwhm", 0.2, "--missing", "nan", "--outside", "zero", "-q")
     assert code == 0, err
-    api = meshlevel.smooth_data(V, F, w, fwhm=0.2, missing="nan", outside="zero")
+    api = DomainSpec(missing="nan", outside="zero").smooth_data(V, F, w, fwhm=0.2)
     assert np.array_equal(api, np.load(out))
-    roi_run = meshlevel.smooth_data(V, F, np.nan_to_num(w), fwhm=0.2, roi=inside)  # the wall's zeros kept
+    roi_run = DomainSpec(roi=inside).smooth_data(V, F, np.nan_to_num(w), fwhm=0.2)  # the wall's zeros kept
     assert np.array_equal(roi_run, np.where(inside, api, 0.0))

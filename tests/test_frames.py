@@ -1,0 +1,86 @@
+"""The frames of a time series: heat smooths all of them with one operator, each frame as if alone; the
+nonlinear flows give each frame its own conductance unless --coupled asks for one over all frames."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from meshlevel.io import write_surface
+from meshlevel.shapes import icosphere
+from meshlevel.surface import Surface
+from meshlevel_cli.main import main
+
+FRAMES = 6
+
+
+def run(*args) -> tuple[int, str]:
+    r = CliRunner().invoke(main, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception
+    return r.exit_code, r.stderr
+
+
+@pytest.fixture(scope="module")
+def series(tmp_path_factory):
+    d = tmp_path_factory.mktemp("frames")
+    V, F = icosphere(3)
+    rng = np.random.default_rng(3)
+    # frames of different contrast: a shared conductance would let the strong frames steer the weak
+    data = rng.normal(size=(len(V), FRAMES)) * np.geomspace(0.05, 5.0, FRAMES) + V[:, [2]]
+    mesh = d / "s.ply"
+    write_surface(Surface(V, F), str(mesh))
+    np.save(d / "bold.npy", data)
+    for k in range(FRAMES):
+        np.save(d / f"frame{k}.npy", data[:, k])
+    return d, mesh, data
+
+
+@pytest.mark.parametrize("flags", [("--fwhm", "0.3"), ("--flow", "tv", "--time", "0.002"),
+                                   ("--beta", "2", "--time", "0.002")], ids=["heat", "tv", "beltrami"])
+def test_each_frame_as_if_smoothed_alone(series, flags):
+    d, mesh, data = series
+    out = d / f"all_{flags[1]}.npy"
+    rep = d / f"all_{flags[1]}.json"
+    code, err = run("smooth", mesh, out, "--field-file", f"bold={d / 'bold.npy'}", *flags, "--report", rep, "-q")
+    assert code == 0, err
+    together = np.load(out)
+    for k in (0, FRAMES - 1):
+        alone_path = d / f"alone{k}_{flags[1]}.npy"
+        code, err = run("smooth", mesh, alone_path, "--field-file", f"f={d / f'frame{k}.npy'}", *flags, "-q")
+        assert code == 0, err
+        alone = np.load(alone_path)
+        if flags[0] == "--fwhm":  # one operator for every frame: the series' round-off only
+            assert np.abs(together[:, k] - alone).max() <= 1e-6 * np.abs(alone).max()
+        else:
+            assert np.array_equal(together[:, k], alone)
+    r = json.loads(rep.read_text())
+    info = r["fields"]["bold"]["integrator"]
+    assert info.get("channels") == (None if flags[0] == "--fwhm" else "independent")
+
+
+def test_coupled_frames_share_one_conductance_and_say_so(series):
+    d, mesh, data = series
+    outs = {}
+    for flag in ("--uncoupled", "--coupled"):
+        out, rep = d / f"tv{flag}.npy", d / f"tv{flag}.json"
+        code, err = run("smooth", mesh, out, "--field-file", f"bold={d / 'bold.npy'}", "--flow", "tv", "--time",
+                        "0.002", flag, "--report", rep, "-q")
+        assert code == 0, err
+        outs[flag] = np.load(out)
+        assert json.loads(rep.read_text())["fields"]["bold"]["integrator"]["channels"] == (
+            "coupled" if flag == "--coupled" else "independent")
+    weak = 0  # the lowest-contrast frame: under one conductance the strong frames decide its smoothing
+    diff = np.abs(outs["--coupled"][:, weak] - outs["--uncoupled"][:, weak]).max() / np.std(data[:, weak])
+    print(f"\nTV, weakest frame: coupled vs independent differ by {diff:.3g} of its std")
+    assert diff > 0.05
+
+
+def test_coupling_flags_on_heat_are_usage_errors(series):
+    d, mesh, _ = series
+    for flag in ("--coupled", "--uncoupled"):
+        code, err = run("smooth", mesh, d / "x.npy", "--field-file", f"bold={d / 'bold.npy'}", "--fwhm", "0.3", flag)
+        assert code == 2 and "nonlinear flows" in err and not (d / "x.npy").exists()
