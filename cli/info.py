@@ -38,6 +38,8 @@ def info(ctx, input, field_files, as_json):
         st = field_stats(v)
         st["kind"] = surface.kind(name)
         st["nonfinite"] = int(np.count_nonzero(~np.isfinite(v)))
+        if name in surface.headers:
+            st["header"] = surface.headers[name].describe()  # intents, file metadata, TR: what the output keeps
         fields[name] = st
     if as_json:
         click.echo(json.dumps(clean({"file": input, "mesh": rep, "fields": fields}), indent=2))
@@ -48,7 +50,9 @@ def info(ctx, input, field_files, as_json):
         click.echo("fields:")
         for name, st in fields.items():
             extra = f", {st['nonfinite']} non-finite" if st["nonfinite"] else ""
-            click.echo(f"  {name}: {st['kind']}, {st['channels']} channel(s), range [{st['min']:.6g}, "
+            count = (f"{st['channels']} frames" if st["kind"] == "frames"
+                     else f"{st['kind']}, {st['channels']} channel(s)")
+            click.echo(f"  {name}: {count}, range [{st['min']:.6g}, "
                        f"{st['max']:.6g}], mean {st['mean']:.6g}, std {st['std']:.6g}{extra}")
     else:
         click.echo("fields: none")

@@ -108,3 +108,18 @@ def test_label_files_are_refused_by_the_flows(files, tmp_path):
             "meshlevel: error: field 'parc' holds labels (the integer keys of a label table): smoothing would mix "
             "keys into values that name no label"]
         assert not out.exists()
+
+
+def test_info_counts_frames_and_frames_of_different_lengths_are_refused(files, tmp_path):
+    mesh, gii, _, data = files
+    r = CliRunner().invoke(main, ["info", str(mesh), "--field-file", f"bold={gii}"])
+    assert r.exit_code == 0 and f"bold: {FRAMES} frames, range" in r.output, r.output
+    arrays = [nib.gifti.GiftiDataArray(data[: len(data) - k, 0].copy(), intent="NIFTI_INTENT_TIME_SERIES",
+                                       datatype="NIFTI_TYPE_FLOAT32") for k in (0, 7)]
+    ragged = tmp_path / "ragged.func.gii"
+    nib.save(nib.gifti.GiftiImage(darrays=arrays), str(ragged))
+    out = tmp_path / "r.func.gii"
+    code, err = run("smooth", mesh, out, "--field-file", ragged, "--fwhm", 0.1)
+    assert code == 1 and err.strip().splitlines() == [
+        f"meshlevel: error: {ragged}: its data arrays have different lengths ({len(data) - 7}, {len(data)} values)"]
+    assert not out.exists()
