@@ -37,6 +37,16 @@
  *     The Chebyshev heat series makes one per term: np.bincount's scatter
  *     would dominate it, and there is no scipy.sparse import.
  *
+ * csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck)
+ *     One term of the Chebyshev heat series (integrate.chebyshev_exp) with
+ *     B v = (A v) / denom (A the CSR matrix, denom #N: the mass for K/m, -1
+ *     for B = -A), in one pass over the rows (threads):
+ *         w = 2 (alpha (B v)_i - v_i) - vprev_i;  vprev_i = w;  out_i += ck w
+ *     for every channel, in the numpy expressions' order of operations (their
+ *     numbers but where a -march=native build contracts to FMA: the last bits,
+ *     tests/test_kernels.py), without their four #N by C temporaries a term.
+ *     vprev is overwritten row by row (row i of it is read only for row i).
+ *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
  * form reads an index per nonzero and the transposed product scatters
@@ -50,6 +60,7 @@
 #include "_buffers.h"
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 
 #include "_conductance.h"
 
@@ -367,6 +378,74 @@ done:
     return ret;
 }
 
+static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
+{
+    Py_buffer bp, bc, bv, bd, bx, bq, bo;
+    Py_ssize_t C;
+    double alpha, ck;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*w*ndd", &bp, &bc, &bv, &bd, &bx, &bq, &bo, &C, &alpha, &ck))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t N = bp.len / 8 - 1, nnz = bc.len / 8;
+    if (C < 1 || N < 0 || check_len(&bv, nnz * 8, "vals") || check_len(&bd, N * 8, "denom") ||
+        check_len(&bx, N * C * 8, "v") || check_len(&bq, N * C * 8, "vprev") || check_len(&bo, N * C * 8, "out")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "csr_chebyshev_step: C must be >= 1");
+        goto done;
+    }
+    {
+        const int64_t *ip = (const int64_t *)bp.buf, *cols = (const int64_t *)bc.buf;
+        const double *vals = (const double *)bv.buf, *den = (const double *)bd.buf, *x = (const double *)bx.buf;
+        double *q = (double *)bq.buf, *out = (double *)bo.buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel reduction(| : bad)
+        {
+            double *acc = (double *)malloc((size_t)C * sizeof(double));
+            if (acc == NULL) bad = 2;
+#pragma omp for schedule(static)
+            for (Py_ssize_t i = 0; i < N; i++) {
+                if (acc == NULL) continue;
+                int64_t a = ip[i], b = ip[i + 1];
+                if (a < 0 || b < a || b > nnz) { bad = 1; continue; }
+                for (Py_ssize_t c = 0; c < C; c++) acc[c] = 0.0;
+                for (int64_t p = a; p < b; p++) {
+                    int64_t j = cols[p];
+                    if (j < 0 || j >= N) { bad = 1; continue; }
+                    const double w = vals[p], *xj = x + j * C;
+                    for (Py_ssize_t c = 0; c < C; c++) acc[c] += w * xj[c];
+                }
+                const double d = den[i];
+                const double *xi = x + i * C;
+                double *qi = q + i * C, *oi = out + i * C;
+                for (Py_ssize_t c = 0; c < C; c++) {
+                    double y = alpha * (acc[c] / d) - xi[c];
+                    double w = 2.0 * y - qi[c];
+                    qi[c] = w;
+                    oi[c] = oi[c] + ck * w;
+                }
+            }
+            free(acc);
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            if (bad & 2) PyErr_NoMemory();
+            else PyErr_SetString(PyExc_IndexError, "csr_chebyshev_step: a row pointer or column is out of range");
+            goto done;
+        }
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    PyBuffer_Release(&bp);
+    PyBuffer_Release(&bc);
+    PyBuffer_Release(&bv);
+    PyBuffer_Release(&bd);
+    PyBuffer_Release(&bx);
+    PyBuffer_Release(&bq);
+    PyBuffer_Release(&bo);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"gradient", gradient, METH_VARARGS, "gradient(cols, grad, u, out, K, C): out = D u (see the file header)."},
     {"divergence", divergence, METH_VARARGS,
@@ -377,6 +456,8 @@ static PyMethodDef methods[] = {
      "gershgorin_rows(cols, grad, weights, s, out, K): Gershgorin row sums (see the file header)."},
     {"csr_matvec", csr_matvec, METH_VARARGS,
      "csr_matvec(indptr, cols, vals, x, out, C): out = A x for a CSR matrix (see the file header)."},
+    {"csr_chebyshev_step", csr_chebyshev_step, METH_VARARGS,
+     "csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck): one fused Chebyshev term."},
     {NULL, NULL, 0, NULL},
 };
 

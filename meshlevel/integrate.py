@@ -88,10 +88,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ._kernels import load
 from .discretization import Discretization
 from .errors import DataError, ParameterError
 from .flows import Flow
 from .options import TimeSpec
+
+_gradient = load("meshlevel._gradient")  # the fused Chebyshev term (meshlevel/_gradient.c); numpy's otherwise
 
 SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
 AUTO_EXPLICIT_MAX_STEPS = 1000
@@ -166,10 +169,10 @@ class Problem:
             return None
         if self.linear is not None:
             A = self.linear
-            return (lambda V: -(A @ V)), self.lambda_bound()
+            return fused_series_operator((lambda V: -(A @ V)), A, None), self.lambda_bound()
         K = self.heat_stiffness()
         m = self.disc.mass[:, None]
-        return (lambda V: (K @ V) / m), self.lambda_bound()
+        return fused_series_operator((lambda V: (K @ V) / m), K, self.disc.mass), self.lambda_bound()
 
     @property
     def n_nodes(self) -> int:
@@ -731,6 +734,33 @@ def _scaled_bessel_i(a: float, tol: float) -> np.ndarray:
     return ive[: max(N, 1) + 1]
 
 
+class FusedSeriesOperator:
+    """B as a callable (``B(V)``) with the fused Chebyshev term chebyshev_exp looks for
+    (``recurrence``): the compiled csr_chebyshev_step over a CSR matrix A with B V = (A V) / denom."""
+
+    def __init__(self, apply: Callable[[np.ndarray], np.ndarray], csr: tuple, denom: np.ndarray) -> None:
+        self.apply, self.csr, self.denom = apply, csr, denom
+
+    def __call__(self, V: np.ndarray) -> np.ndarray:
+        return self.apply(V)
+
+    def recurrence(self, v: np.ndarray, v_prev: np.ndarray, out: np.ndarray, ck: float, alpha: float) -> None:
+        """v_prev ← 2 ((alpha B v) − v) − v_prev and out += ck v_prev, in place, in one pass."""
+        indptr, cols, vals = self.csr
+        C = 1 if v.ndim == 1 else v.shape[1]
+        _gradient.csr_chebyshev_step(indptr, cols, vals, self.denom, v, v_prev, out, C, alpha, ck)
+
+
+def fused_series_operator(apply: Callable[[np.ndarray], np.ndarray], A, mass: np.ndarray | None):
+    """``apply`` (B V = −A V when ``mass`` is None, else (A V) / mass), with the fused Chebyshev term when
+    the compiled kernel is loaded and A is a numpy-only CSR-backed operator (discretization.CooOperator);
+    ``apply`` itself otherwise."""
+    if _gradient is None or not hasattr(A, "csr_arrays"):
+        return apply
+    denom = np.full(A.shape[0], -1.0) if mass is None else np.ascontiguousarray(mass, dtype=np.float64)
+    return FusedSeriesOperator(apply, A.csr_arrays, denom)
+
+
 def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarray, T: float) -> tuple[np.ndarray, int]:
     """exp(−T B) U by the Chebyshev series on [0, λ̄] (see the module header).
 
@@ -752,7 +782,7 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
     # B.recurrence(v, v_prev, out, c_k, 2/λ̄), when given, fuses v_prev ← 2 y(v) − v_prev and
     # out += c_k v_prev into one pass (a compiled kernel for the closest-point operator)
     fused = getattr(B, "recurrence", None)
-    v_prev, v = np.array(U, dtype=np.float64, order="C"), y(U)
+    v_prev, v = np.array(U, dtype=np.float64, order="C"), np.ascontiguousarray(y(U))
     out = c[0] * U + c[1] * v if c.size > 1 else c[0] * U
     for k in range(2, c.size):
         if fused is not None:

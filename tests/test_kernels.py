@@ -260,3 +260,32 @@ def test_conductance_kinds_come_from_the_kernel():
                    "perona-malik/rational": kinds["perona-malik/rational"], "beltrami/exp": kinds["beltrami"]}
     assert Flow("heat").kernel_code() is None and Flow("beltrami", beta=0.0).kernel_code() is None
     assert FM.CONDUCTANCE_KINDS is kinds
+
+
+@pytest.mark.needs_kernels
+@pytest.mark.parametrize("operator", ["cotan", "intrinsic-delaunay"])
+@pytest.mark.parametrize("channels", [1, 5])
+def test_fused_chebyshev_term_equals_the_numpy_series(operator, channels, monkeypatch):
+    # heat by the Chebyshev series on a non-Delaunay sphere, with the compiled term (K/m for the cotangent
+    # operator, −A for the intrinsic-Delaunay one) and with numpy's expressions: the same numbers
+    import meshlevel.integrate as I
+    from meshlevel.options import TimeSpec
+    from meshlevel.smooth import smooth_surface
+    from meshlevel.surface import Surface
+
+    V, F = icosphere(3)
+    V = V * [2.0, 1.0, 0.5] + np.random.default_rng(0).normal(0, 0.02, V.shape)
+    u = np.random.default_rng(1).normal(size=(len(V), channels))
+    s = Surface(V, F, {"u": u[:, 0] if channels == 1 else u})
+    calls = []
+    kernel = I._gradient
+    monkeypatch.setattr(I, "_gradient", types.SimpleNamespace(
+        csr_chebyshev_step=lambda *a: calls.append(1) or kernel.csr_chebyshev_step(*a)))
+    fused, rep = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.05), operator=operator)
+    info = rep["fields"]["u"]["integrator"]
+    assert info["integrator"] == "chebyshev" and len(calls) == info["chebyshev_terms"] - 1
+    monkeypatch.setattr(I, "_gradient", None)
+    plain, _ = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.05), operator=operator)
+    a, b = fused.fields["u"], plain.fields["u"]
+    assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
+    assert np.abs(a - s.fields["u"]).max() > 0.1  # smoothed
