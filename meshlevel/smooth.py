@@ -254,6 +254,26 @@ def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ..
     return tuple(out)
 
 
+#: Channels a linear flow advances at once (smooth_by_kind); more are taken in blocks of this many.
+CHANNEL_BLOCK = 256
+
+
+def merge_block_infos(infos: list[dict]) -> dict:
+    """One integrator report for a field advanced in blocks of channels: the first block's, with the
+    per-channel masses of every block, the seconds summed and the number of blocks."""
+    info = dict(infos[0])
+    if isinstance(info.get("mass"), dict):
+        mass = dict(info["mass"])
+        for key in ("before", "after"):
+            if isinstance(mass.get(key), list):
+                mass[key] = [x for i in infos for x in i["mass"][key]]
+        info["mass"] = mass
+    if "seconds" in info:
+        info["seconds"] = float(sum(i.get("seconds", 0.0) for i in infos))
+    info["channel_blocks"] = len(infos)
+    return info
+
+
 def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
     """Run a backend over one field's channels as its kind asks; shared by both backends.
 
@@ -271,6 +291,11 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
         b_new, info_b = run(np.linalg.norm(U, axis=1, keepdims=True), flow, False)
         c_new, info_c = run(chromaticity_project(U), flow, True)
         R, info = np.clip(b_new, 0, None) * c_new, {"brightness": info_b, "chromaticity": info_c}
+    elif flow.linear and U.shape[1] > CHANNEL_BLOCK:
+        # heat's channels never interact: blocks of them, so that the series' working set is four blocks
+        # (not four copies of a whole time series) and each block's arrays stay in cache
+        parts = [run(U[:, a:a + CHANNEL_BLOCK], flow, False) for a in range(0, U.shape[1], CHANNEL_BLOCK)]
+        R, info = np.concatenate([p[0] for p in parts], axis=1), merge_block_infos([p[1] for p in parts])
     elif U.shape[1] > 1 and not coupled and not flow.linear:
         scalar = replace(flow, coupled=False)
         cols = [run(U[:, [c]], scalar, False) for c in range(U.shape[1])]
