@@ -96,3 +96,44 @@ def test_fsaverage5_heat_inside_a_cortex_mask_matches_wb_command_roi(fsaverage5,
     assert np.array_equal(b[~inside], u[~inside].astype(np.float32))
     assert np.array_equal(b, c)
     assert b[inside].std() < 0.95 * u[inside].std()
+
+
+def test_a_600_frame_float32_run_matches_wb_command_frame_by_frame(fsaverage5, tmp_path):
+    # the shape of a BOLD run on fsaverage5: 600 float32 frames, one DataArray each (TIME_SERIES, TimeStep),
+    # FWHM 6: every frame r >= 0.9995 against wb_command; a frame smoothed alone gives the run's frame to 1e-6;
+    # intents and metadata as the input's
+    import nibabel as nib
+
+    surf = tmp_path / "pial.surf.gii"
+    _gunzip(os.path.join(fsaverage5, "pial_left.gii.gz"), surf)
+    V = np.asarray(nib.load(str(surf)).darrays[0].data, dtype=np.float64)
+    rng = np.random.default_rng(0)
+    frames = 600
+    slow = np.sin(V[:, [1]] / 9.0 + np.linspace(0, 6, frames)[None, :])
+    data = (100.0 + 5.0 * slow + rng.normal(size=(len(V), frames))).astype(np.float32)
+    meta = {"TimeStep": "800", "AnatomicalStructurePrimary": "CortexLeft"}
+    arrays = [nib.gifti.GiftiDataArray(data[:, k], intent="NIFTI_INTENT_TIME_SERIES", datatype="NIFTI_TYPE_FLOAT32")
+              for k in range(frames)]
+    bold = tmp_path / "bold.func.gii"
+    nib.save(nib.gifti.GiftiImage(darrays=arrays, meta=nib.gifti.GiftiMetaData(meta)), str(bold))
+    wb_out, ours = tmp_path / "wb.func.gii", tmp_path / "out.func.gii"
+    proc = subprocess.run([WB, "-metric-smoothing", str(surf), str(bold), "6", str(wb_out), "-fwhm"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    _cli("smooth", surf, ours, "--field-file", bold, "--fwhm", "6", "-q")
+    img = nib.load(str(ours))
+    assert dict(img.meta) == meta and len(img.darrays) == frames
+    assert all(d.intent == 2001 and d.data.dtype == np.float32 for d in img.darrays)
+    b = np.stack([d.data for d in img.darrays], 1).astype(np.float64)
+    a = np.stack([d.data for d in nib.load(str(wb_out)).darrays], 1).astype(np.float64)
+    r = np.array([np.corrcoef(a[:, k], b[:, k])[0, 1] for k in range(frames)])
+    print(f"\n600 frames, FWHM 6: r against wb_command min {r.min():.6f}, median {np.median(r):.6f}")
+    assert r.min() >= 0.9995
+    k = 417
+    one = tmp_path / "one.func.gii"
+    nib.save(nib.gifti.GiftiImage(darrays=[nib.gifti.GiftiDataArray(data[:, k], intent="NIFTI_INTENT_TIME_SERIES",
+                                                                     datatype="NIFTI_TYPE_FLOAT32")]), str(one))
+    alone = tmp_path / "alone.func.gii"
+    _cli("smooth", surf, alone, "--field-file", one, "--fwhm", "6", "-q")
+    c = _values(alone)
+    assert np.abs(c - b[:, k]).max() <= 1e-6 * np.abs(c).max()
