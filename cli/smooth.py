@@ -276,6 +276,9 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if domain is not None:
         out = domain.extend(out, full, names, p["outside"])
         rep["domain"] = {"roi": p["roi"], "missing": p["missing"], "outside_values": p["outside"], **domain.describe()}
+        if backend in ("implicit", "both"):
+            rep["domain"]["level_set"] = ("built from the domain's triangles: ψ = 0 closes the domain's border with "
+                                          "a film (winding number ½), whose band carries the border's values")
     t1 = time.perf_counter()
     write_result(out, names, output, plan.temp(output))
     rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
