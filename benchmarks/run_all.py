@@ -28,7 +28,8 @@ if HERE not in sys.path:
 import _common as C  # noqa: E402
 
 # Add new benchmark modules here.
-MODULES = ["bench_explicit", "bench_convert", "bench_implicit", "bench_operators", "bench_render", "bench_batch"]
+MODULES = ["bench_explicit", "bench_frames", "bench_convert", "bench_implicit", "bench_operators", "bench_render",
+           "bench_batch"]
 
 
 def _fmt(x, spec=".2f", none="—"):

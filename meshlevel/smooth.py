@@ -255,7 +255,7 @@ def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ..
 
 
 #: Channels a linear flow advances at once (smooth_by_kind); more are taken in blocks of this many.
-CHANNEL_BLOCK = 256
+CHANNEL_BLOCK = 64
 
 
 def merge_block_infos(infos: list[dict]) -> dict:
