@@ -1,0 +1,29 @@
+"""The ``meshlevel`` console script's first module: a signal during start-up ends the process quietly.
+
+Importing the command line takes a noticeable time (numpy, the commands); a SIGINT or SIGTERM that
+lands there would print a KeyboardInterrupt traceback. Nothing has been written yet, so the process
+just exits with the signal's status (130, 143); once the commands are imported their own handling
+(main.entry: temporaries removed, one line) takes over.
+"""
+
+import signal
+import sys
+
+
+def quiet_exit(signum: int, frame) -> None:
+    """Leave with the signal's status (128 + its number), no traceback (SystemExit prints none)."""
+    sys.exit(128 + signum)
+
+
+def entry() -> None:
+    """Install the quiet start-up handlers (not over a signal the parent ignores: a job started with
+    ``&`` keeps ignoring SIGINT), import the command line, restore the handlers it had, run it."""
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s, handler in previous.items():
+        if handler is not signal.SIG_IGN:
+            signal.signal(s, quiet_exit)
+    from .main import entry as run
+
+    for s, handler in previous.items():
+        signal.signal(s, handler)
+    run()
