@@ -41,7 +41,7 @@ setup(
         Extension("meshlevel.convert._folds", ["meshlevel/convert/_folds.c"], depends=["meshlevel/_buffers.h"],
                   **FLAGS),
         Extension("meshlevel._graph", ["meshlevel/_graph.c"], depends=["meshlevel/_buffers.h"], **FLAGS),
-        Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"], depends=["meshlevel/_buffers.h"],
-                  **NO_FMA),
+        Extension("meshlevel.convert._pointtri", ["meshlevel/convert/_pointtri.c"],
+                  depends=["meshlevel/_buffers.h", "meshlevel/convert/_intersect.h"], **NO_FMA),
     ]
 )

@@ -1,8 +1,8 @@
 /* Exact point-triangle distances of a narrow band: the scatter of
  * meshlevel.convert.distance ("octree" engine), compiled.
  *
- * scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads)
- *     -> (result, n_band, n_pairs, n_within, n_slabs, n_skipped)
+ * scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads[, face_edges, n_edges, want_u])
+ *     -> (result, n_band, n_pairs, n_within, n_slabs, n_skipped, at_faces, at_edges, at_vertices)
  *     V   #V*3 float64, F #F*3 int64 (validated by the caller),
  *     lin 9 float64 (row-major: lin[3c + a] = world step along axis a, coord c),
  *     org 3 float64, inv 12 float64 (rows of the world -> index affine),
@@ -17,20 +17,36 @@
  *     split into those slabs of planes (dynamic schedule): a thread owns all
  *     the voxels of its slab, so there are no races and no atomics, and a
  *     triangle spanning several slabs is visited once per slab.  A slab's
- *     band voxels (d2 <= r^2) are kept in flat C order, so the slabs
- *     concatenated are the sorted band.  Ties: the smallest face index wins.
+ *     triangles come in the Morton order of their boxes, bit-reversed within
+ *     blocks of SCRAMBLE (see radix_order); a triangle's constants are set up
+ *     where it is visited (no #F table of them).  A slab's band voxels
+ *     (d2 <= r^2) are kept in flat C order, so the slabs concatenated are the
+ *     sorted band.  Ties: the smallest face index wins.
  *     A pair whose lower bound (plane distance, then plane and in-plane
  *     distance to the triangle's disc: see pair's comment) exceeds the
  *     voxel's best is skipped, counted in n_skipped: it could neither win
- *     nor tie, so the result does not depend on it.
- *     ``result`` is a capsule holding the band until gather.
+ *     nor tie, so the result does not depend on it (nor on the order).
+ *     ``result`` is a capsule holding the band until gather: each slab's
+ *     voxels in a block of their own (Chunk). Without face_edges a block holds
+ *     the voxels' indices and closest faces; with face_edges (#F*3 int64, the
+ *     edge opposite each corner, n_edges of them) the slab's voxels are also
+ *     signed, in the same pass, by the angle-weighted pseudonormals
+ *     (pseudonormal_signs' rule), and a block holds what the level set keeps:
+ *     index, psi = sign * distance, the int32 face and the weights (v, w), and
+ *     u with want_u; at_faces .. at_vertices count the features then.
  *
- * gather(result, index, dist, face, bary, closest, threads)
- *     Fills the caller's buffers (n_band int64, float64, int64, n_band*3
- *     float64, n_band*3 float64) with the band voxels, their distance,
- *     closest face, barycentric coordinates and closest point, recomputed at
- *     the voxel centre origin + i a0 + j a1 + k a2 (Grid.index_to_world's
- *     arithmetic).
+ * gather(result, V, F, index, dist, face, bary, closest, threads)
+ *     For a scatter without face_edges: fills the caller's buffers (n_band
+ *     int64, float64, int64, n_band*3 float64, n_band*3 float64) with the band
+ *     voxels, their distance, closest face, barycentric coordinates and
+ *     closest point, recomputed at the voxel centre origin + i a0 + j a1 +
+ *     k a2 (Grid.index_to_world's arithmetic).
+ *
+ * gather_signed(result, index, psi, face, vw, u, threads)
+ *     For a scatter given face_edges: copies the blocks into the caller's
+ *     buffers (n_band int64, float64, int32, n_band*2 float64, and n_band
+ *     float64 or None), giving each block's memory back as soon as it is
+ *     copied: the band is never held twice.
  *
  * near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far
  *     Exact squared distances d2 (#P float64, out) from points P (#P*3) to
@@ -63,6 +79,10 @@
  *     p's distance to the surface when |psi(v)| <= limit (an exact band
  *     value); top the largest. status -1 when a point's voxel is outside the
  *     grid, -2 when some |psi(v)| > limit (the bound is then unknown), else 0.
+ *
+ * undecided_pairs(V, F, threads) -> (pairs, n_candidates)
+ *     The face pairs libigl's exact self-intersection test must be asked
+ *     about (_intersect.h).
  *
  * The arithmetic of closest_tri / closest_seg is, operation for operation,
  * that of distance._closest_core / _segment and of the constants of
@@ -98,28 +118,98 @@ typedef struct {
     int32_t t;
 } Entry;
 
+/* The band voxels of one slab, in flat order: their indices and closest faces, and in the signed
+ * layouts also psi, the weights (v, w) and (layout 2) u. One block per slab, mapped for it alone,
+ * so that its memory goes back to the system as soon as gather has copied it: the band then never
+ * exists twice over (the slabs' blocks shrink as the caller's arrays fill). */
+typedef struct {
+    int64_t n;
+    void *block;
+    size_t bytes;
+    int64_t *idx;
+    int32_t *face;
+    double *psi, *vw, *u;
+} Chunk;
+
+/* Layouts of a scatter's chunks: what gather can give back without recomputing. */
+#define LAYOUT_FACES 0      /* index and face: gather recomputes distances and closest points */
+#define LAYOUT_SIGNED 1     /* index, face, psi (signed by pseudonormals), (v, w) */
+#define LAYOUT_SIGNED_U 2   /* the same and u */
+
 typedef struct {
     Py_ssize_t m;
-    Tri *tri;               /* NULL once the scatter is done: gather recomputes a triangle's constants */
     double deg_rel;         /* from the vertices and faces, the same operations, hence the same bits */
     double lin[9], org[3];
     int64_t shape[3];
     Py_ssize_t nslab, total;
-    int64_t *count, **idx;
-    int32_t **face;
+    int layout;
+    Chunk *chunk;
 } Result;
+
+#if defined(__unix__) || defined(__APPLE__)
+#include <sys/mman.h>
+static void *block_alloc(size_t bytes)
+{
+    void *p = mmap(NULL, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    return p == MAP_FAILED ? NULL : p;
+}
+static void block_free(void *p, size_t bytes)
+{
+    if (p) munmap(p, bytes);
+}
+#else
+static void *block_alloc(size_t bytes) { return malloc(bytes); }
+static void block_free(void *p, size_t bytes)
+{
+    (void)bytes;
+    free(p);
+}
+#endif
+
+static size_t chunk_item_bytes(int layout)
+{
+    return 8 + 4 + (layout >= LAYOUT_SIGNED ? 24 : 0) + (layout == LAYOUT_SIGNED_U ? 8 : 0);
+}
+
+/* Room for n voxels in layout ``layout``; 0, or -1 when out of memory. */
+static int chunk_alloc(Chunk *c, int64_t n, int layout)
+{
+    memset(c, 0, sizeof(Chunk));
+    c->n = n;
+    if (n == 0) return 0;
+    c->bytes = (size_t)n * chunk_item_bytes(layout);
+    char *p = block_alloc(c->bytes);
+    if (!p) return -1;
+    c->block = p;
+    c->idx = (int64_t *)p;
+    p += 8 * (size_t)n;
+    if (layout >= LAYOUT_SIGNED) {
+        c->psi = (double *)p;
+        p += 8 * (size_t)n;
+        c->vw = (double *)p;
+        p += 16 * (size_t)n;
+        if (layout == LAYOUT_SIGNED_U) {
+            c->u = (double *)p;
+            p += 8 * (size_t)n;
+        }
+    }
+    c->face = (int32_t *)p;
+    return 0;
+}
+
+static void chunk_free(Chunk *c)
+{
+    block_free(c->block, c->bytes);
+    c->block = NULL;
+    c->bytes = 0;
+}
 
 static void result_free(Result *res)
 {
     if (!res) return;
-    if (res->idx)
-        for (Py_ssize_t s = 0; s < res->nslab; s++) free(res->idx[s]);
-    if (res->face)
-        for (Py_ssize_t s = 0; s < res->nslab; s++) free(res->face[s]);
-    free(res->idx);
-    free(res->face);
-    free(res->count);
-    free(res->tri);
+    if (res->chunk)
+        for (Py_ssize_t s = 0; s < res->nslab; s++) chunk_free(&res->chunk[s]);
+    free(res->chunk);
     free(res);
 }
 
@@ -261,6 +351,28 @@ static void tri_constants(const double *V, const int64_t *F, Py_ssize_t t, doubl
     T->deg = sqrt(T->D) <= deg_rel * L2;
 }
 
+/* The index-space box of triangle t's corners dilated by the r-ball's half-widths dil, clipped to the
+ * grid, in lo and hi; returns 1 when it is empty (then lo = 0, hi = -1 on the empty axis). */
+static int tri_index_box(const double *V, const int64_t *F, Py_ssize_t t, const double *inv, const int64_t *shape,
+                         const double *dil, int64_t lo[3], int64_t hi[3])
+{
+    const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
+    int empty = 0;
+    for (int i = 0; i < 3; i++) {
+        double x0 = inv[4 * i] * pa[0] + inv[4 * i + 1] * pa[1] + inv[4 * i + 2] * pa[2] + inv[4 * i + 3];
+        double x1 = inv[4 * i] * pb[0] + inv[4 * i + 1] * pb[1] + inv[4 * i + 2] * pb[2] + inv[4 * i + 3];
+        double x2 = inv[4 * i] * pc[0] + inv[4 * i + 1] * pc[1] + inv[4 * i + 2] * pc[2] + inv[4 * i + 3];
+        double l = ceil(dmin(dmin(x0, x1), x2) - dil[i] - CUT_EPS);
+        double h = floor(dmax(dmax(x0, x1), x2) + dil[i] + CUT_EPS);
+        l = dmax(l, 0.0);
+        h = dmin(h, (double)(shape[i] - 1));
+        if (!(h >= l)) { empty = 1; l = 0; h = -1; }
+        lo[i] = (int64_t)l;
+        hi[i] = (int64_t)h;
+    }
+    return empty;
+}
+
 static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, const double *lin,
                            const double *org, const double *inv, const int64_t *shape, double r,
                            double deg_rel, const double *dil, Tri *T, Box *B)
@@ -270,20 +382,7 @@ static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, cons
     tri_constants(V, F, t, deg_rel, T, n);
     double sD = sqrt(T->D);
 
-    /* index-space box of the corners, dilated by the r-ball's half-widths */
-    B->empty = 0;
-    for (int i = 0; i < 3; i++) {
-        double x0 = inv[4 * i] * pa[0] + inv[4 * i + 1] * pa[1] + inv[4 * i + 2] * pa[2] + inv[4 * i + 3];
-        double x1 = inv[4 * i] * pb[0] + inv[4 * i + 1] * pb[1] + inv[4 * i + 2] * pb[2] + inv[4 * i + 3];
-        double x2 = inv[4 * i] * pc[0] + inv[4 * i + 1] * pc[1] + inv[4 * i + 2] * pc[2] + inv[4 * i + 3];
-        double lo = ceil(dmin(dmin(x0, x1), x2) - dil[i] - CUT_EPS);
-        double hi = floor(dmax(dmax(x0, x1), x2) + dil[i] + CUT_EPS);
-        lo = dmax(lo, 0.0);
-        hi = dmin(hi, (double)(shape[i] - 1));
-        if (!(hi >= lo)) { B->empty = 1; lo = 0; hi = -1; }
-        B->lo[i] = (int64_t)lo;
-        B->hi[i] = (int64_t)hi;
-    }
+    B->empty = tri_index_box(V, F, t, inv, shape, dil, B->lo, B->hi);
     /* ball around the centroid containing every point within r of the triangle */
     double rho = 0.0;
     for (int c = 0; c < 3; c++) B->cen[c] = (pa[c] + pb[c] + pc[c]) / 3.0;
@@ -313,44 +412,175 @@ static void setup_triangle(const double *V, const int64_t *F, Py_ssize_t t, cons
     }
 }
 
-typedef struct {
-    int64_t *idx;
-    int32_t *face;
-    int64_t n, cap;
-} Vec;
-
-static int vec_push(Vec *v, int64_t idx, int32_t face)
+/* Angle-weighted pseudonormals (sign.pseudonormals): the unit face normals (#F*3), their sums over each
+ * edge's faces en (#E*3), and over each vertex's corners weighted by the corner angle vn (#V*3). The
+ * normals and angles (three acos per face) face by face on every thread, then the sums in one pass in
+ * face order (np.bincount's). The face normals go to *fn_out, or are freed when it is NULL (the fused
+ * scatter recomputes a face's normal from its constants: the same operations, the same bits). Call
+ * without the GIL; 0, or -1 when out of memory. */
+static int build_normals(const double *V, const int64_t *F, const int64_t *FE, Py_ssize_t nV, Py_ssize_t m,
+                         Py_ssize_t n_edges, int threads, double **fn_out, double **en_out, double **vn_out)
 {
-    if (v->n == v->cap) {
-        int64_t cap = v->cap ? 2 * v->cap : 1024;
-        int64_t *ni = realloc(v->idx, cap * sizeof(int64_t));
-        if (!ni) return -1;
-        v->idx = ni;
-        int32_t *nf = realloc(v->face, cap * sizeof(int32_t));
-        if (!nf) return -1;
-        v->face = nf;
-        v->cap = cap;
+    double *fn = malloc((size_t)(m ? m : 1) * 24), *ang = malloc((size_t)(m ? m : 1) * 24);
+    double *en = calloc((size_t)(n_edges ? n_edges : 1), 24), *vn = calloc((size_t)(nV ? nV : 1), 24);
+    if (!fn || !ang || !en || !vn) {
+        free(fn);
+        free(ang);
+        free(en);
+        free(vn);
+        return -1;
     }
-    v->idx[v->n] = idx;
-    v->face[v->n] = face;
-    v->n++;
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (Py_ssize_t t = 0; t < m; t++) {
+        const double *x[3] = {V + 3 * F[3 * t], V + 3 * F[3 * t + 1], V + 3 * F[3 * t + 2]};
+        double e1[3], e2[3], nrm[3];
+        for (int c = 0; c < 3; c++) {
+            e1[c] = x[1][c] - x[0][c];
+            e2[c] = x[2][c] - x[0][c];
+        }
+        nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        unit3(nrm, fn + 3 * t);
+        for (int k = 0; k < 3; k++) {
+            double a[3], b[3], ua[3], ub[3];
+            for (int c = 0; c < 3; c++) {
+                a[c] = x[(k + 1) % 3][c] - x[k][c];
+                b[c] = x[(k + 2) % 3][c] - x[k][c];
+            }
+            unit3(a, ua);
+            unit3(b, ub);
+            double d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2];
+            ang[3 * t + k] = acos(d < -1.0 ? -1.0 : (d > 1.0 ? 1.0 : d));
+        }
+    }
+    for (Py_ssize_t t = 0; t < m; t++) {
+        const double *u = fn + 3 * t;
+        for (int k = 0; k < 3; k++) {
+            double *pv = vn + 3 * F[3 * t + k], *pe = en + 3 * FE[3 * t + k];
+            for (int c = 0; c < 3; c++) {
+                pv[c] += ang[3 * t + k] * u[c];
+                pe[c] += u[c];
+            }
+        }
+    }
+    free(ang);
+    if (fn_out) *fn_out = fn;
+    else free(fn);
+    *en_out = en;
+    *vn_out = vn;
+    return 0;
+}
+
+/* The sign (-1 inside, +1 outside) of (p - c) . N, N the pseudonormal of the feature of face t that holds
+ * the closest point c, chosen by the exact zeros of its barycentric coordinates w: the face (unit normal
+ * fnt), the edge opposite the vanishing corner (en through FE), or the corner that carries the point
+ * (vn). *kind is 0, 1 or 2 (face, edge, vertex). */
+static inline int pseudonormal_sign(const double w[3], const double *fnt, const double *en, const double *vn,
+                                    const int64_t *F, const int64_t *FE, int64_t t, const double p[3],
+                                    const double c[3], int *kind)
+{
+    const int nonzero = (w[0] != 0.0) + (w[1] != 0.0) + (w[2] != 0.0);
+    const double *nrm;
+    if (nonzero == 3) {
+        nrm = fnt;
+        *kind = 0;
+    } else if (nonzero == 2) {       /* on the edge opposite the vanishing corner */
+        int k = w[0] == 0.0 ? 0 : (w[1] == 0.0 ? 1 : 2);
+        nrm = en + 3 * FE[3 * t + k];
+        *kind = 1;
+    } else {                         /* at the corner that carries the point */
+        int k = w[0] != 0.0 ? 0 : (w[1] != 0.0 ? 1 : (w[2] != 0.0 ? 2 : 0));
+        nrm = vn + 3 * F[3 * t + k];
+        *kind = 2;
+    }
+    const double dot = (p[0] - c[0]) * nrm[0] + (p[1] - c[1]) * nrm[1] + (p[2] - c[2]) * nrm[2];
+    return dot < 0 ? -1 : 1;
+}
+
+#ifndef SCRAMBLE
+#define SCRAMBLE 1024
+#endif
+
+/* 10 bits of x spread to every third bit (a Morton code's axis). */
+static inline uint32_t spread10(uint32_t x)
+{
+    x &= 0x3ff;
+    x = (x | (x << 16)) & 0x30000ff;
+    x = (x | (x << 8)) & 0x300f00f;
+    x = (x | (x << 4)) & 0x30c30c3;
+    x = (x | (x << 2)) & 0x9249249;
+    return x;
+}
+
+#include "_intersect.h"
+
+/* order[0 .. m-1]: 0 .. m-1 sorted by the 30-bit keys (stable: three counting passes of 10 bits). */
+static int radix_order(const uint32_t *key, Py_ssize_t m, int32_t *order)
+{
+    int32_t *tmp = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+    int64_t *cnt = malloc(1025 * sizeof(int64_t));
+    if (!tmp || !cnt) {
+        free(tmp);
+        free(cnt);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < m; i++) order[i] = (int32_t)i;
+    int32_t *src = order, *dst = tmp;
+    for (int pass = 0; pass < 3; pass++) {
+        const int sh = 10 * pass;
+        memset(cnt, 0, 1025 * sizeof(int64_t));
+        for (Py_ssize_t i = 0; i < m; i++) cnt[((key[src[i]] >> sh) & 1023) + 1]++;
+        for (int b = 0; b < 1024; b++) cnt[b + 1] += cnt[b];
+        for (Py_ssize_t i = 0; i < m; i++) dst[cnt[(key[src[i]] >> sh) & 1023]++] = src[i];
+        int32_t *sw = src;
+        src = dst;
+        dst = sw;
+    }
+    /* within each block of SCRAMBLE consecutive triangles, bit-reversed order: the block stays in the
+     * cache, and a voxel's candidates come in no spatial sweep (a sweep towards a voxel brings ever
+     * closer triangles, each a new best that the skip test cannot skip) */
+    int bits = 0;
+    while ((1 << bits) < SCRAMBLE) bits++;
+    for (Py_ssize_t b0 = 0; b0 < m; b0 += SCRAMBLE) {
+        const Py_ssize_t len = m - b0 < SCRAMBLE ? m - b0 : SCRAMBLE;
+        Py_ssize_t o = 0;
+        for (uint32_t i = 0; i < (1u << bits); i++) {
+            uint32_t rev = 0;
+            for (int k = 0; k < bits; k++) rev |= ((i >> k) & 1u) << (bits - 1 - k);
+            if (rev < (uint32_t)len) dst[o++] = src[b0 + rev];
+        }
+        memcpy(src + b0, dst, (size_t)len * sizeof(int32_t));
+    }
+    if (src != order) memcpy(order, src, (size_t)m * sizeof(int32_t));
+    free(tmp);
+    free(cnt);
     return 0;
 }
 
 static PyObject *scatter(PyObject *self, PyObject *args)
 {
-    Py_buffer bv, bf, bl, bo, bi, bs;
+    Py_buffer bv, bf, bl, bo, bi, bs, be;
+    memset(&be, 0, sizeof(be));
+    PyObject *fe_obj = Py_None;
+    Py_ssize_t n_edges = 0;
+    int want_u = 0;
     double r, deg_rel;
     Py_ssize_t planes, nthreads;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*ddnn", &bv, &bf, &bl, &bo, &bi, &bs, &r, &deg_rel, &planes, &nthreads))
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*ddnn|Oni", &bv, &bf, &bl, &bo, &bi, &bs, &r, &deg_rel, &planes,
+                          &nthreads, &fe_obj, &n_edges, &want_u))
         return NULL;
     PyObject *ret = NULL;
     Result *res = NULL;
-    Box *box = NULL;
-    int64_t *slab_start = NULL, *slab_tris = NULL, *fill = NULL;
-    Py_ssize_t m = bf.len / (3 * (Py_ssize_t)sizeof(int64_t));
+    int64_t *slab_start = NULL, *fill = NULL;
+    int32_t *slab_tris = NULL, *lo0 = NULL, *hi0 = NULL, *order = NULL;
+    uint32_t *key = NULL;
+    double *en = NULL, *vn = NULL;
+    const int signed_layout = fe_obj != Py_None;
+    Py_ssize_t m = bf.len / (3 * (Py_ssize_t)sizeof(int64_t)), nV = bv.len / 24;
+    if (signed_layout && PyObject_GetBuffer(fe_obj, &be, PyBUF_SIMPLE) < 0) goto done;
     if (check_len(&bl, 9 * 8, "lin") || check_len(&bo, 3 * 8, "org") || check_len(&bi, 12 * 8, "inv") ||
-        check_len(&bs, 3 * 8, "shape"))
+        check_len(&bs, 3 * 8, "shape") || (signed_layout && check_len(&be, m * 24, "face_edges")))
         goto done;
     if (planes < 1 || nthreads < 1 || !(r > 0)) {
         PyErr_SetString(PyExc_ValueError, "scatter: planes, threads and r must be positive");
@@ -360,66 +590,113 @@ static PyObject *scatter(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "scatter: too many faces for int32 face indices");
         goto done;
     }
+    if (signed_layout) {   /* the pseudonormals index edges and vertices through these */
+        const int64_t *F = bf.buf, *FE = be.buf;
+        for (Py_ssize_t t = 0; t < 3 * m; t++)
+            if (F[t] < 0 || F[t] >= nV || FE[t] < 0 || FE[t] >= n_edges) {
+                PyErr_SetString(PyExc_IndexError, "scatter: a face or edge index is out of range");
+                goto done;
+            }
+    }
     res = calloc(1, sizeof(Result));
     if (!res) { PyErr_NoMemory(); goto done; }
     res->m = m;
     res->deg_rel = deg_rel;
+    res->layout = signed_layout ? (want_u ? LAYOUT_SIGNED_U : LAYOUT_SIGNED) : LAYOUT_FACES;
     memcpy(res->lin, bl.buf, 9 * 8);
     memcpy(res->org, bo.buf, 3 * 8);
     memcpy(res->shape, bs.buf, 3 * 8);
-    res->tri = malloc((m ? m : 1) * sizeof(Tri));
-    box = malloc((m ? m : 1) * sizeof(Box));
-    if (!res->tri || !box) { PyErr_NoMemory(); goto done; }
 
     const double *V = bv.buf, *lin = res->lin, *org = res->org, *inv = bi.buf;
-    const int64_t *F = bf.buf, *shape = res->shape;
-    const int nt = (int)nthreads;
+    const int64_t *F = bf.buf, *FE = signed_layout ? be.buf : NULL, *shape = res->shape;
+    const int nt = (int)nthreads, layout = res->layout;
     double dil[3];
     for (int i = 0; i < 3; i++)
         dil[i] = r * sqrt(inv[4 * i] * inv[4 * i] + inv[4 * i + 1] * inv[4 * i + 1] + inv[4 * i + 2] * inv[4 * i + 2]);
     int64_t n_pairs = 0, n_within = 0, n_skipped = 0;
+    long n_face = 0, n_edge = 0, n_vert = 0;
     int failed = 0;
-    Tri *tri = res->tri;
 
     Py_BEGIN_ALLOW_THREADS
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (Py_ssize_t t = 0; t < m; t++)
-        setup_triangle(V, F, t, lin, org, inv, shape, r, deg_rel, dil, &tri[t], &box[t]);
-
-    /* the union of the boxes; slabs of `planes` planes along axis 0 */
+    if (signed_layout && build_normals(V, F, FE, nV, m, n_edges, nt, NULL, &en, &vn)) failed = 1;
+    /* each triangle's box (recomputed where it is used: no #F table of triangle constants), the union
+     * of the boxes, and an order of the triangles along a Morton curve of their boxes' centres: the
+     * triangles of a slab in that order touch the buffer where the previous ones did (in the cache),
+     * where the mesh's own order jumps across the slab */
     int64_t blo[3] = {INT64_MAX, INT64_MAX, INT64_MAX}, bhi[3] = {-1, -1, -1};
-    for (Py_ssize_t t = 0; t < m; t++) {
-        if (box[t].empty) continue;
-        for (int i = 0; i < 3; i++) {
-            if (box[t].lo[i] < blo[i]) blo[i] = box[t].lo[i];
-            if (box[t].hi[i] > bhi[i]) bhi[i] = box[t].hi[i];
-        }
+    lo0 = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+    hi0 = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+    key = malloc((size_t)(m ? m : 1) * sizeof(uint32_t));
+    order = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+    if (!lo0 || !hi0 || !key || !order) failed = 1;
+    int shift = 0;
+    {
+        int64_t maxdim = shape[0] > shape[1] ? (shape[0] > shape[2] ? shape[0] : shape[2])
+                                             : (shape[1] > shape[2] ? shape[1] : shape[2]);
+        while (((maxdim - 1) >> shift) >= 1024) shift++;
     }
-    Py_ssize_t nslab = bhi[0] >= blo[0] ? (bhi[0] - blo[0]) / planes + 1 : 0;
+    if (!failed) {
+#pragma omp parallel num_threads(nt)
+        {
+            int64_t llo[3] = {INT64_MAX, INT64_MAX, INT64_MAX}, lhi[3] = {-1, -1, -1};
+#pragma omp for schedule(static)
+            for (Py_ssize_t t = 0; t < m; t++) {
+                int64_t lo[3], hi[3];
+                if (tri_index_box(V, F, t, inv, shape, dil, lo, hi)) {
+                    lo0[t] = -1;
+                    hi0[t] = -1;
+                    key[t] = 0;
+                    continue;
+                }
+                lo0[t] = (int32_t)lo[0];
+                hi0[t] = (int32_t)hi[0];
+                uint32_t c[3];
+                for (int i = 0; i < 3; i++) {
+                    if (lo[i] < llo[i]) llo[i] = lo[i];
+                    if (hi[i] > lhi[i]) lhi[i] = hi[i];
+                    c[i] = (uint32_t)(((lo[i] + hi[i]) / 2) >> shift);
+                }
+                key[t] = spread10(c[0]) | spread10(c[1]) << 1 | spread10(c[2]) << 2;
+            }
+#pragma omp critical
+            for (int i = 0; i < 3; i++) {
+                if (llo[i] < blo[i]) blo[i] = llo[i];
+                if (lhi[i] > bhi[i]) bhi[i] = lhi[i];
+            }
+        }
+        if (radix_order(key, m, order)) failed = 1;
+    }
+    free(key);
+    key = NULL;
+    Py_ssize_t nslab = !failed && bhi[0] >= blo[0] ? (bhi[0] - blo[0]) / planes + 1 : 0;
     res->nslab = nslab;
-    res->count = calloc(nslab + 1, sizeof(int64_t));
-    res->idx = calloc(nslab + 1, sizeof(int64_t *));
-    res->face = calloc(nslab + 1, sizeof(int32_t *));
+    res->chunk = calloc(nslab + 1, sizeof(Chunk));
     slab_start = calloc(nslab + 2, sizeof(int64_t));
     fill = calloc(nslab + 1, sizeof(int64_t));
-    if (!res->count || !res->idx || !res->face || !slab_start || !fill) failed = 1;
+    if (!res->chunk || !slab_start || !fill) failed = 1;
     if (!failed && nslab > 0) {
-        /* triangles of each slab (CSR), in index order */
+        /* the triangles of each slab (CSR), in the Morton order */
         for (Py_ssize_t t = 0; t < m; t++) {
-            if (box[t].empty) continue;
-            for (int64_t s = (box[t].lo[0] - blo[0]) / planes; s <= (box[t].hi[0] - blo[0]) / planes; s++)
-                slab_start[s + 1]++;
+            if (lo0[t] < 0) continue;
+            for (int64_t s = (lo0[t] - blo[0]) / planes; s <= (hi0[t] - blo[0]) / planes; s++) slab_start[s + 1]++;
         }
         for (Py_ssize_t s = 0; s < nslab; s++) slab_start[s + 1] += slab_start[s];
-        slab_tris = malloc((slab_start[nslab] ? slab_start[nslab] : 1) * sizeof(int64_t));
+        slab_tris = malloc((slab_start[nslab] ? slab_start[nslab] : 1) * sizeof(int32_t));
         if (!slab_tris) failed = 1;
     }
     if (!failed && nslab > 0) {
-        for (Py_ssize_t t = 0; t < m; t++) {
-            if (box[t].empty) continue;
-            for (int64_t s = (box[t].lo[0] - blo[0]) / planes; s <= (box[t].hi[0] - blo[0]) / planes; s++)
+        for (Py_ssize_t e = 0; e < m; e++) {
+            const int32_t t = order[e];
+            if (lo0[t] < 0) continue;
+            for (int64_t s = (lo0[t] - blo[0]) / planes; s <= (hi0[t] - blo[0]) / planes; s++)
                 slab_tris[slab_start[s] + fill[s]++] = t;
         }
+    }
+    free(lo0);
+    free(hi0);
+    free(order);
+    lo0 = hi0 = order = NULL;
+    if (!failed && nslab > 0) {
         const int64_t ny = shape[1], nz = shape[2];
         const int64_t nyb = bhi[1] - blo[1] + 1, nzb = bhi[2] - blo[2] + 1;
         const int64_t plane = nyb * nzb;
@@ -428,7 +705,8 @@ static PyObject *scatter(PyObject *self, PyObject *args)
         const double r2 = r * r;
         double ss[3];
         for (int a = 0; a < 3; a++) ss[a] = lin[a] * lin[a] + lin[3 + a] * lin[3 + a] + lin[6 + a] * lin[6 + a];
-#pragma omp parallel num_threads(nt) reduction(+ : n_pairs, n_within, n_skipped) reduction(| : failed)
+#pragma omp parallel num_threads(nt) reduction(+ : n_pairs, n_within, n_skipped, n_face, n_edge, n_vert) \
+    reduction(| : failed)
         {
             double *bd = malloc(planes * plane * sizeof(double));
             int32_t *bfc = malloc(planes * plane * sizeof(int32_t));
@@ -447,11 +725,13 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                 int64_t jlo = INT64_MAX, jhi = -1, klo = INT64_MAX, khi = -1;
                 for (int64_t e = slab_start[s]; e < slab_start[s + 1]; e++) {
                     const int64_t t = slab_tris[e];
-                    /* local copies: the compiler cannot keep fields of *T in
-                     * registers across stores to the (double) buffer otherwise */
-                    const Tri Tl = tri[t];
+                    /* the triangle's constants and box, set up here (on the stack: the compiler keeps
+                     * them in registers across the stores to the buffer) */
+                    Tri Tl;
+                    Box Bl;
+                    setup_triangle(V, F, t, lin, org, inv, shape, r, deg_rel, dil, &Tl, &Bl);
                     const Tri *T = &Tl;
-                    const Box *B = &box[t];
+                    const Box *B = &Bl;
                     const int ax = B->axis, pa = ax == 0 ? 1 : 0, qa = ax == 2 ? 1 : 2;
                     int64_t lo[3] = {B->lo[0], B->lo[1], B->lo[2]}, hi[3] = {B->hi[0], B->hi[1], B->hi[2]};
                     if (lo[0] < s0) lo[0] = s0;
@@ -486,13 +766,12 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                          * column of the row, cut to the plane's slab and to the
                          * ball |w + k s|^2 <= rho^2 (w the column's k = 0
                          * point).  Testing each column as it comes stalls on
-                         * mispredicted branches that wait for a square root
-                         * (this pass cut the scatter's time by ~10 %). */
+                         * mispredicted branches that wait for a square root. */
                         const double pb = gp * fp + c0;
                         double w1[3];
                         for (int c = 0; c < 3; c++) w1[c] = w0[c] + fp * wp[c];
-                        for (int64_t e = 0; e < nq; e++) {
-                            const double fq = (double)(lo[qa] + e);
+                        for (int64_t e2 = 0; e2 < nq; e2++) {
+                            const double fq = (double)(lo[qa] + e2);
                             const double base = -(pb + gq * fq) * igk;
                             double k0 = dmax(kfirst, fceil(base - half - CUT_EPS));
                             double k1 = dmin(klast, ffloor(base + half + CUT_EPS));
@@ -502,14 +781,14 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                             const double sq = sqrt(dmax(disc, 0.0));
                             k0 = dmax(k0, fceil((-sw - sq) * iss - CUT_EPS));
                             k1 = dmin(k1, ffloor((-sw + sq) * iss + CUT_EPS));
-                            kA[e] = disc >= 0 ? k0 : 1.0;
-                            kB[e] = disc >= 0 ? k1 : 0.0;
+                            kA[e2] = disc >= 0 ? k0 : 1.0;
+                            kB[e2] = disc >= 0 ? k1 : 0.0;
                         }
-                        for (int64_t e = 0; e < nq; e++) {
-                            if (kA[e] > kB[e]) continue;
-                            const int64_t cq = lo[qa] + e;
+                        for (int64_t e2 = 0; e2 < nq; e2++) {
+                            if (kA[e2] > kB[e2]) continue;
+                            const int64_t cq = lo[qa] + e2;
                             const double fq = (double)cq;
-                            const int64_t ka = (int64_t)kA[e], kb = (int64_t)kB[e];
+                            const int64_t ka = (int64_t)kA[e2], kb = (int64_t)kB[e2];
                             /* voxel minus corner a, as distance._group_pairs forms it */
                             double cb[3];
                             for (int c = 0; c < 3; c++)
@@ -561,24 +840,58 @@ static PyObject *scatter(PyObject *self, PyObject *args)
                         }
                     }
                 }
-                /* the slab's band voxels in flat order; the buffer goes back to +inf */
-                Vec out = {NULL, NULL, 0, 0};
+                /* the slab's band voxels in flat order (counted, then written into a block of their
+                 * size); the buffer goes back to +inf. In the signed layouts each voxel's closest point
+                 * is recomputed at its centre (Grid.points' arithmetic, as gather does) and signed by
+                 * its pseudonormal here, while the slab's triangles are in the cache */
+                Chunk *ch = &res->chunk[s];
                 if (jhi >= jlo && khi >= klo) {
+                    int64_t count = 0;
+                    for (int64_t i = s0; i <= s1; i++)
+                        for (int64_t j = jlo; j <= jhi; j++) {
+                            const double *row = bd + (i - s0) * plane + (j - blo[1]) * nzb + (klo - blo[2]);
+                            for (int64_t k = 0; k <= khi - klo; k++) count += row[k] <= r2;
+                        }
+                    if (chunk_alloc(ch, count, layout)) {
+                        failed = 1;
+                        continue;
+                    }
+                    int64_t e = 0;
                     for (int64_t i = s0; i <= s1; i++)
                         for (int64_t j = jlo; j <= jhi; j++) {
                             int64_t q = (i - s0) * plane + (j - blo[1]) * nzb + (klo - blo[2]);
                             int64_t flat = (i * ny + j) * nz + klo;
                             for (int64_t k = klo; k <= khi; k++, q++, flat++) {
-                                if (bd[q] <= r2) {
-                                    if (vec_push(&out, flat, bfc[q])) failed = 1;
-                                    bd[q] = INFINITY;
+                                if (!(bd[q] <= r2)) continue;
+                                bd[q] = INFINITY;
+                                const int32_t f = bfc[q];
+                                ch->idx[e] = flat;
+                                ch->face[e] = f;
+                                if (layout >= LAYOUT_SIGNED) {
+                                    Tri Tl;
+                                    double nrm[3], p[3], u, v, w, c[3], fnt[3];
+                                    tri_constants(V, F, f, deg_rel, &Tl, nrm);
+                                    voxel_centre(flat, ny, nz, lin, org, p);
+                                    const double d2 = closest_tri(&Tl, p[0] - Tl.a[0], p[1] - Tl.a[1], p[2] - Tl.a[2],
+                                                                  &u, &v, &w);
+                                    for (int cc = 0; cc < 3; cc++) c[cc] = Tl.a[cc] + v * Tl.ab[cc] + w * Tl.ac[cc];
+                                    unit3(nrm, fnt);
+                                    const double bw[3] = {u, v, w};
+                                    int kind;
+                                    const int sg = pseudonormal_sign(bw, fnt, en, vn, F, FE, f, p, c, &kind);
+                                    n_face += kind == 0;
+                                    n_edge += kind == 1;
+                                    n_vert += kind == 2;
+                                    const double d = sqrt(d2);
+                                    ch->psi[e] = sg < 0 ? -d : d;
+                                    ch->vw[2 * e] = v;
+                                    ch->vw[2 * e + 1] = w;
+                                    if (layout == LAYOUT_SIGNED_U) ch->u[e] = u;
                                 }
+                                e++;
                             }
                         }
                 }
-                res->idx[s] = out.idx;
-                res->face[s] = out.face;
-                res->count[s] = out.n;
             }
             free(bd);
             free(bfc);
@@ -589,31 +902,41 @@ static PyObject *scatter(PyObject *self, PyObject *args)
 
     if (failed) { PyErr_NoMemory(); goto done; }
     res->total = 0;
-    for (Py_ssize_t s = 0; s < res->nslab; s++) res->total += res->count[s];
-    /* the per-face constants (#F Tri) are not kept for the gather: beside the gather's outputs they
-     * would be the largest block of the distance step */
-    free(res->tri);
-    res->tri = NULL;
+    for (Py_ssize_t s = 0; s < res->nslab; s++) res->total += res->chunk[s].n;
     {
         PyObject *cap = PyCapsule_New(res, "meshlevel._pointtri.Result", capsule_free);
         if (!cap) goto done;
         Py_ssize_t total = res->total, ns = res->nslab;
         res = NULL;
-        ret = Py_BuildValue("(NnLLnL)", cap, total, (long long)n_pairs, (long long)n_within, ns, (long long)n_skipped);
+        ret = Py_BuildValue("(NnLLnLlll)", cap, total, (long long)n_pairs, (long long)n_within, ns,
+                            (long long)n_skipped, n_face, n_edge, n_vert);
     }
 done:
     result_free(res);
-    free(box);
     free(slab_start);
     free(slab_tris);
     free(fill);
-    PyBuffer_Release(&bv);
-    PyBuffer_Release(&bf);
-    PyBuffer_Release(&bl);
-    PyBuffer_Release(&bo);
-    PyBuffer_Release(&bi);
-    PyBuffer_Release(&bs);
+    free(lo0);
+    free(hi0);
+    free(order);
+    free(key);
+    free(en);
+    free(vn);
+    release_buffers(7, &bv, &bf, &bl, &bo, &bi, &bs, &be);
     return ret;
+}
+
+/* Offsets of the slabs' chunks in the band (nslab + 1), or NULL with MemoryError set. */
+static int64_t *chunk_offsets(const Result *res)
+{
+    int64_t *offset = malloc((res->nslab + 1) * sizeof(int64_t));
+    if (!offset) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    offset[0] = 0;
+    for (Py_ssize_t s = 0; s < res->nslab; s++) offset[s + 1] = offset[s] + res->chunk[s].n;
+    return offset;
 }
 
 static PyObject *gather(PyObject *self, PyObject *args)
@@ -631,6 +954,10 @@ static PyObject *gather(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "gather: this scatter's band was gathered already");
         goto done;
     }
+    if (res->layout != LAYOUT_FACES) {
+        PyErr_SetString(PyExc_ValueError, "gather: this scatter signed its band (gather_signed copies it)");
+        goto done;
+    }
     if (bF.len != res->m * 3 * (Py_ssize_t)sizeof(int64_t)) {
         PyErr_SetString(PyExc_ValueError, "gather: the faces are not those of the scatter");
         goto done;
@@ -639,10 +966,8 @@ static PyObject *gather(PyObject *self, PyObject *args)
     if (check_len(&bi, n * 8, "index") || check_len(&bd, n * 8, "dist") || check_len(&bf, n * 8, "face") ||
         check_len(&bb, n * 24, "bary") || check_len(&bc, n * 24, "closest"))
         goto done;
-    offset = malloc((res->nslab + 1) * sizeof(int64_t));
-    if (!offset) { PyErr_NoMemory(); goto done; }
-    offset[0] = 0;
-    for (Py_ssize_t s = 0; s < res->nslab; s++) offset[s + 1] = offset[s] + res->count[s];
+    offset = chunk_offsets(res);
+    if (!offset) goto done;
     {
         int64_t *oi = bi.buf, *of = bf.buf;
         double *od = bd.buf, *ob = bb.buf, *oc = bc.buf;
@@ -654,11 +979,12 @@ static PyObject *gather(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
 #pragma omp parallel for schedule(dynamic, 1) num_threads(nt)
         for (Py_ssize_t s = 0; s < res->nslab; s++) {
-            for (int64_t e = 0; e < res->count[s]; e++) {
-                const int64_t o = offset[s] + e, flat = res->idx[s][e];
+            Chunk *ch = &res->chunk[s];
+            for (int64_t e = 0; e < ch->n; e++) {
+                const int64_t o = offset[s] + e, flat = ch->idx[e];
                 Tri Tl;
                 double nrm[3];
-                tri_constants(V, F, res->face[s][e], deg_rel, &Tl, nrm);
+                tri_constants(V, F, ch->face[e], deg_rel, &Tl, nrm);
                 const Tri *T = &Tl;
                 double ap[3];
                 voxel_centre(flat, ny, nz, lin, org, ap);
@@ -666,18 +992,15 @@ static PyObject *gather(PyObject *self, PyObject *args)
                 double u, v, w;
                 double d2 = closest_tri(T, ap[0], ap[1], ap[2], &u, &v, &w);
                 oi[o] = flat;
-                of[o] = res->face[s][e];
+                of[o] = ch->face[e];
                 od[o] = sqrt(d2);
                 ob[3 * o] = u;
                 ob[3 * o + 1] = v;
                 ob[3 * o + 2] = w;
                 for (int c = 0; c < 3; c++) oc[3 * o + c] = T->a[c] + v * T->ab[c] + w * T->ac[c];
             }
-            /* this slab's list is copied: its memory goes back before the next slabs' outputs are written */
-            free(res->idx[s]);
-            free(res->face[s]);
-            res->idx[s] = NULL;
-            res->face[s] = NULL;
+            /* this slab's chunk is copied: its memory goes back before the next slabs' outputs are written */
+            chunk_free(ch);
         }
         Py_END_ALLOW_THREADS
         res->total = -1;
@@ -686,13 +1009,63 @@ static PyObject *gather(PyObject *self, PyObject *args)
     ret = Py_None;
 done:
     free(offset);
-    PyBuffer_Release(&bv);
-    PyBuffer_Release(&bF);
-    PyBuffer_Release(&bi);
-    PyBuffer_Release(&bd);
-    PyBuffer_Release(&bf);
-    PyBuffer_Release(&bb);
-    PyBuffer_Release(&bc);
+    release_buffers(7, &bv, &bF, &bi, &bd, &bf, &bb, &bc);
+    return ret;
+}
+
+static PyObject *gather_signed(PyObject *self, PyObject *args)
+{
+    PyObject *cap, *u_obj;
+    Py_buffer bi, bp, bf, bw, bu;
+    memset(&bu, 0, sizeof(bu));
+    Py_ssize_t nthreads;
+    if (!PyArg_ParseTuple(args, "Ow*w*w*w*On", &cap, &bi, &bp, &bf, &bw, &u_obj, &nthreads)) return NULL;
+    PyObject *ret = NULL;
+    Result *res = PyCapsule_GetPointer(cap, "meshlevel._pointtri.Result");
+    int64_t *offset = NULL;
+    if (!res) goto done;
+    if (u_obj != Py_None && PyObject_GetBuffer(u_obj, &bu, PyBUF_WRITABLE) < 0) goto done;
+    if (res->total < 0) {
+        PyErr_SetString(PyExc_ValueError, "gather_signed: this scatter's band was gathered already");
+        goto done;
+    }
+    if (res->layout == LAYOUT_FACES || (u_obj != Py_None && res->layout != LAYOUT_SIGNED_U)) {
+        PyErr_SetString(PyExc_ValueError, "gather_signed: this scatter did not sign its band (or keep u)");
+        goto done;
+    }
+    Py_ssize_t n = res->total;
+    if (check_len(&bi, n * 8, "index") || check_len(&bp, n * 8, "psi") || check_len(&bf, n * 4, "face") ||
+        check_len(&bw, n * 16, "vw") || (u_obj != Py_None && check_len(&bu, n * 8, "u")))
+        goto done;
+    offset = chunk_offsets(res);
+    if (!offset) goto done;
+    {
+        int64_t *oi = bi.buf;
+        double *op = bp.buf, *ow = bw.buf, *ou = u_obj != Py_None ? bu.buf : NULL;
+        int32_t *of = bf.buf;
+        const int nt = (int)(nthreads < 1 ? 1 : nthreads);
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(dynamic, 1) num_threads(nt)
+        for (Py_ssize_t s = 0; s < res->nslab; s++) {
+            Chunk *ch = &res->chunk[s];
+            const int64_t o = offset[s], k = ch->n;
+            if (k) {
+                memcpy(oi + o, ch->idx, (size_t)k * 8);
+                memcpy(op + o, ch->psi, (size_t)k * 8);
+                memcpy(of + o, ch->face, (size_t)k * 4);
+                memcpy(ow + 2 * o, ch->vw, (size_t)k * 16);
+                if (ou) memcpy(ou + o, ch->u, (size_t)k * 8);
+            }
+            chunk_free(ch);   /* copied: its memory goes back as the caller's arrays fill */
+        }
+        Py_END_ALLOW_THREADS
+        res->total = -1;
+    }
+    Py_INCREF(Py_None);
+    ret = Py_None;
+done:
+    free(offset);
+    release_buffers(5, &bi, &bp, &bf, &bw, &bu);
     return ret;
 }
 
@@ -886,79 +1259,21 @@ static PyObject *pseudonormal_signs(PyObject *self, PyObject *args)
                 PyErr_SetString(PyExc_IndexError, "pseudonormal_signs: a closest face is out of range");
                 goto done;
             }
-        fn = malloc((size_t)(m ? m : 1) * 24);
-        en = calloc((size_t)(n_edges ? n_edges : 1), 24);
-        vn = calloc((size_t)(nV ? nV : 1), 24);
-        if (!fn || !en || !vn) { PyErr_NoMemory(); goto done; }
         long n_face = 0, n_edge = 0, n_vert = 0;
         int oom = 0;
         Py_BEGIN_ALLOW_THREADS
-        /* angle-weighted pseudonormals (sign.pseudonormals): unit face normals, their sums over each
-         * edge's faces, and over each vertex's corners weighted by the corner angle. The normals and
-         * angles (three acos per face) face by face on every thread, then the sums in one pass */
-        double *ang = malloc((size_t)(m ? m : 1) * 24);
-        if (!ang) oom = 1;
-        else {
-#pragma omp parallel for schedule(static) num_threads(threads)
-            for (Py_ssize_t t = 0; t < m; t++) {
-                const double *x[3] = {V + 3 * F[3 * t], V + 3 * F[3 * t + 1], V + 3 * F[3 * t + 2]};
-                double e1[3], e2[3], nrm[3];
-                for (int c = 0; c < 3; c++) {
-                    e1[c] = x[1][c] - x[0][c];
-                    e2[c] = x[2][c] - x[0][c];
-                }
-                nrm[0] = e1[1] * e2[2] - e1[2] * e2[1];
-                nrm[1] = e1[2] * e2[0] - e1[0] * e2[2];
-                nrm[2] = e1[0] * e2[1] - e1[1] * e2[0];
-                unit3(nrm, fn + 3 * t);
-                for (int k = 0; k < 3; k++) {
-                    double a[3], b[3], ua[3], ub[3];
-                    for (int c = 0; c < 3; c++) {
-                        a[c] = x[(k + 1) % 3][c] - x[k][c];
-                        b[c] = x[(k + 2) % 3][c] - x[k][c];
-                    }
-                    unit3(a, ua);
-                    unit3(b, ub);
-                    double d = ua[0] * ub[0] + ua[1] * ub[1] + ua[2] * ub[2];
-                    ang[3 * t + k] = acos(d < -1.0 ? -1.0 : (d > 1.0 ? 1.0 : d));
-                }
-            }
-            for (Py_ssize_t t = 0; t < m; t++) {
-                const double *u = fn + 3 * t;
-                for (int k = 0; k < 3; k++) {
-                    double *pv = vn + 3 * F[3 * t + k], *pe = en + 3 * FE[3 * t + k];
-                    for (int c = 0; c < 3; c++) {
-                        pv[c] += ang[3 * t + k] * u[c];
-                        pe[c] += u[c];
-                    }
-                }
-            }
-            free(ang);
-        }
+        oom = build_normals(V, F, FE, nV, m, n_edges, threads, &fn, &en, &vn) != 0;
         const int64_t ny = shape[1], nz = shape[2];
 #pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : n_face, n_edge, n_vert) if (!oom)
         for (Py_ssize_t i = oom ? nb : 0; i < nb; i++) {
-            const double *w = bary + 3 * i;
-            const int64_t t = face[i];
-            int nonzero = (w[0] != 0.0) + (w[1] != 0.0) + (w[2] != 0.0);
-            const double *nrm;
-            if (nonzero == 3) {
-                nrm = fn + 3 * t;
-                n_face++;
-            } else if (nonzero == 2) {       /* on the edge opposite the vanishing corner */
-                int k = w[0] == 0.0 ? 0 : (w[1] == 0.0 ? 1 : 2);
-                nrm = en + 3 * FE[3 * t + k];
-                n_edge++;
-            } else {                         /* at the corner that carries the point */
-                int k = w[0] != 0.0 ? 0 : (w[1] != 0.0 ? 1 : (w[2] != 0.0 ? 2 : 0));
-                nrm = vn + 3 * F[3 * t + k];
-                n_vert++;
-            }
             double p[3];
             voxel_centre(index[i], ny, nz, lin, org, p);
-            const double *c = cl + 3 * i;
-            double dot = (p[0] - c[0]) * nrm[0] + (p[1] - c[1]) * nrm[1] + (p[2] - c[2]) * nrm[2];
-            out[i] = dot < 0 ? -1 : 1;
+            int kind;
+            out[i] = (int8_t)pseudonormal_sign(bary + 3 * i, fn + 3 * face[i], en, vn, F, FE, face[i], p, cl + 3 * i,
+                                               &kind);
+            n_face += kind == 0;
+            n_edge += kind == 1;
+            n_vert += kind == 2;
         }
         Py_END_ALLOW_THREADS
         if (oom) {
@@ -1037,15 +1352,23 @@ done:
 
 static PyMethodDef methods[] = {
     {"scatter", scatter, METH_VARARGS,
-     "scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads) -> (result, n_band, n_pairs, n_within, "
-     "n_slabs): the band's closest faces (see the file header)."},
+     "scatter(V, F, lin, org, inv, shape, r, deg_rel, planes, threads[, face_edges, n_edges, want_u]) -> (result, "
+     "n_band, n_pairs, n_within, n_slabs, n_skipped, at_faces, at_edges, at_vertices): the band's closest faces, "
+     "signed by pseudonormals with face_edges (see the file header)."},
     {"gather", gather, METH_VARARGS,
-     "gather(result, index, dist, face, bary, closest, threads): the band voxels, distances and closest points."},
+     "gather(result, V, F, index, dist, face, bary, closest, threads): the band voxels, distances and closest "
+     "points (a scatter without face_edges)."},
+    {"gather_signed", gather_signed, METH_VARARGS,
+     "gather_signed(result, index, psi, face, vw, u, threads): the band voxels, signed distances, closest faces "
+     "(int32) and weights (v, w), and u or None (a scatter given face_edges)."},
     {"near_distance", near_distance, METH_VARARGS,
      "near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far: exact distances of points near the mesh."},
     {"band_bounds", band_bounds, METH_VARARGS,
      "band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, max ub): distance bounds of "
      "points through their nearest voxel (status -1: a point outside the grid, -2: its voxel outside the band)."},
+    {"undecided_pairs", undecided_pairs, METH_VARARGS,
+     "undecided_pairs(V, F, threads) -> (pairs, n_candidates): the face pairs a certified floating-point filter "
+     "cannot prove free of an intersection (see _intersect.h)."},
     {"pseudonormal_signs", pseudonormal_signs, METH_VARARGS,
      "pseudonormal_signs(V, F, face_edges, n_edges, index, face, bary, closest, lin, org, shape, out, threads) "
      "-> (at_faces, at_edges, at_vertices): signs of band voxels by angle-weighted pseudonormals."},

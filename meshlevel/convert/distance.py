@@ -65,11 +65,19 @@ the sliver's width.
 See also: grid.Grid, sign.sign_band (uses ``bary`` and ``closest``),
 pipeline.mesh_to_levelset.
 
-Known bugs: the band must fit in memory as ~100 bytes per band voxel (~70 in
-the result); the kernel adds 12 bytes per thread per voxel of ``SLAB_PLANES``
-planes of the mesh's dilated box and ~250 bytes per face, the numpy octree 4
-bytes per 512 voxels of the box (the numpy path is taken when the kernel's
-share does not fit under ``max_memory_bytes``).  Meshes of triangles much
+signed_band(V, F, grid, band, face_edges, n_edges) -> SignedBand
+    The compiled octree with each slab's voxels signed by pseudonormals in the
+    same pass (sign.pseudonormal_band's rule), kept as the level set keeps
+    them: index, ψ, int32 closest face and the weights (v, w), 36 bytes per
+    band voxel, no closest points. The same numbers, bit for bit, as
+    band_distances then the pseudonormal signs (tests/test_signed_band.py).
+
+Known bugs: the band must fit in memory as ~84 bytes per band voxel (~70 in
+the result; signed_band 36, in its slabs' blocks and then in the result, the
+blocks given back as the result fills); the kernel adds 12 bytes per thread
+per voxel of ``SLAB_PLANES`` planes of the mesh's dilated box and ~100 bytes
+per face, the numpy octree 4 bytes per 512 voxels of the box (the numpy path
+is taken when the kernel's share does not fit under ``max_memory_bytes``).  Meshes of triangles much
 smaller than the voxels still visit ~50 candidate pairs per band voxel:
 coarsen such meshes or raise the voxel size.
 
@@ -102,7 +110,7 @@ _pointtri = load("meshlevel.convert._pointtri")
 #: without it the "octree" engine runs in numpy (tests set it False to compare).
 KERNELS = _pointtri is not None
 
-__all__ = ["BandDistance", "band_distances", "closest_points_on_triangles", "ENGINES"]
+__all__ = ["BandDistance", "SignedBand", "band_distances", "signed_band", "closest_points_on_triangles", "ENGINES"]
 
 ENGINES = ("octree", "igl", "auto")
 #: Degenerate when twice the area <= this times the squared longest edge.
@@ -121,6 +129,11 @@ GROUP_PAIRS = 1 << 20
 #: Grid planes along axis 0 per slab of the compiled kernel: a thread's unit
 #: of work and the depth of its dense buffer (12 bytes per voxel of a plane).
 SLAB_PLANES = 8
+#: Bytes per band voxel of the compiled paths: band_distances' outputs with the slabs' lists
+#: (index, distance, face, bary, closest and index, face), and signed_band's (index, psi, face, vw, in
+#: the slabs' blocks and then in the results, the blocks given back as the results fill).
+LAYOUT_BYTES = 72 + 12
+SIGNED_BYTES = 2 * 36
 _BRICK_SHIFT = 3
 _NO_FACE = np.iinfo(np.int64).max
 _BRICK = 1 << _BRICK_SHIFT
@@ -682,8 +695,10 @@ def _igl(s: _Setup, v: np.ndarray, f: np.ndarray, stats: dict, threads: int) -> 
 
 
 def _kernel_bytes(grid: Grid, lo: np.ndarray, hi: np.ndarray, n_faces: int, r: float, est_band: float,
-                  threads: int) -> int:
-    """Memory of the compiled kernel: per-thread slab buffers, per-face constants, the band.
+                  threads: int, per_voxel: int = LAYOUT_BYTES) -> int:
+    """Memory of the compiled kernel: per-thread slab buffers (12 bytes per voxel of SLAB_PLANES
+    planes), ~100 bytes per face (boxes, the Morton order, the slabs' lists, the pseudonormals),
+    ``per_voxel`` bytes per band voxel (LAYOUT_BYTES or SIGNED_BYTES).
 
     ``lo``, ``hi`` are the corners of the mesh's world box; the buffers span the
     planes of its index-space box dilated by r (the 8 corners of the world box
@@ -696,7 +711,7 @@ def _kernel_bytes(grid: Grid, lo: np.ndarray, hi: np.ndarray, n_faces: int, r: f
     first = np.clip(np.floor(ijk.min(axis=0) - dil), 0, shape - 1)
     last = np.clip(np.ceil(ijk.max(axis=0) + dil), 0, shape - 1)
     n = last - first + 1
-    return int(12 * SLAB_PLANES * n[1] * n[2] * threads + 250 * n_faces + 100 * est_band)
+    return int(12 * SLAB_PLANES * n[1] * n[2] * threads + 100 * n_faces + per_voxel * est_band)
 
 
 def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, threads: int):
@@ -705,7 +720,7 @@ def _kernel(v: np.ndarray, f: np.ndarray, grid: Grid, r: float, stats: dict, thr
     # the gather recomputes each closest triangle's constants from these (the scatter does not keep
     # #F of them beside the outputs)
     v, f = np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64)
-    res, nb, pairs, within, nslab, skipped = _pointtri.scatter(
+    res, nb, pairs, within, nslab, skipped, _, _, _ = _pointtri.scatter(
         v, f,
         np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
         np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
@@ -738,6 +753,76 @@ def _choose_engine(s: _Setup, n_faces: int, est_band: float) -> tuple[str, str]:
     pick = "octree" if t_oct <= t_igl else "igl"
     return pick, (f"{pick}: ~{pairs:.3g} candidate pairs for ~{cand:.3g} candidate voxels, "
                   f"estimated octree {t_oct * 1e-9:.2g} s vs igl {t_igl * 1e-9:.2g} s")
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What both compiled paths and the numpy octree need to know before they start: the checked mesh
+    (``v`` #V by 3 float64, ``f`` #F by 3 int64), the thread count, the memory limit (bytes), the band's
+    estimated size (voxels), the numpy octree's brick table (bytes), and the corners of the mesh's
+    world box (for the compiled kernel's slab buffers)."""
+
+    v: np.ndarray
+    f: np.ndarray
+    grid: Grid
+    r: float
+    threads: int
+    limit: int
+    est_band: float
+    table: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def kernel_bytes(self, per_voxel: int) -> int:
+        """:func:`_kernel_bytes` of this mesh and grid."""
+        return _kernel_bytes(self.grid, self.lo, self.hi, len(self.f), self.r, self.est_band, self.threads,
+                             per_voxel)
+
+
+
+
+def _mesh_area(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 16) -> float:
+    """Total area of the triangles, corner by corner and component by component, in chunks of faces
+    (np.cross over (#F, 3, 3) temporaries would cost several times the arithmetic, and whole-mesh
+    temporaries 18 doubles per face)."""
+    area = 0.0
+    for s0 in range(0, len(f), chunk):
+        fc = f[s0:s0 + chunk]
+        a = v[fc[:, 0]]
+        e1, e2 = v[fc[:, 1]] - a, v[fc[:, 2]] - a
+        cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+        cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+        cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        area += 0.5 * float(np.sqrt(cx * cx + cy * cy + cz * cz).sum())
+    return area
+
+
+def _plan(vertices, faces, grid, band, engine, max_memory_bytes, threads) -> _Plan:
+    """The arguments of :func:`band_distances` checked (UsageError, DataError) and its memory estimated."""
+    if engine not in ENGINES:
+        raise UsageError(f"unknown distance engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if not (isinstance(band, (int, float, np.floating)) and band > 0 and math.isfinite(band)):
+        raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
+    if not isinstance(grid, Grid):
+        raise UsageError("band_distances needs a Grid (see meshlevel.convert.grid)")
+    v, f = check_mesh(vertices, faces)
+    if threads is None:
+        threads = min(8, os.cpu_count() or 1)
+    threads = max(1, int(threads))
+    limit = default_max_memory() if max_memory_bytes is None else int(max_memory_bytes)
+    # Memory: the brick table over the box, and the band itself (an estimate
+    # from the surface area: 2 r A / h^3 voxels, ~100 bytes each with the
+    # bricks' slack and the outputs).
+    table = 4 * int(np.prod([(s + _BRICK - 1) // _BRICK for s in grid.shape]))
+    area = _mesh_area(v, f)
+    # the box of all vertices (strays only enlarge the estimate, which is clipped to the grid), each
+    # coordinate reduced as a contiguous row
+    vt = np.ascontiguousarray(v.T)
+    lo, hi = vt.min(axis=1), vt.max(axis=1)
+    del vt
+    vox = float(np.prod(grid.spacing))
+    est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
+    return _Plan(v, f, grid, float(band) * grid.h, threads, limit, est_band, table, lo, hi)
 
 
 def band_distances(
@@ -780,39 +865,9 @@ def band_distances(
     UsageError
         Unknown engine, non-positive band.
     """
-    if engine not in ENGINES:
-        raise UsageError(f"unknown distance engine {engine!r}; choose one of {', '.join(ENGINES)}")
-    if not (isinstance(band, (int, float, np.floating)) and band > 0 and math.isfinite(band)):
-        raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
-    if not isinstance(grid, Grid):
-        raise UsageError("band_distances needs a Grid (see meshlevel.convert.grid)")
-    v, f = check_mesh(vertices, faces)
-    if threads is None:
-        threads = min(8, os.cpu_count() or 1)
-    threads = max(1, int(threads))
-    limit = default_max_memory() if max_memory_bytes is None else int(max_memory_bytes)
-    # Memory: the brick table over the box, and the band itself (an estimate
-    # from the surface area: 2 r A / h^3 voxels, ~100 bytes each with the
-    # bricks' slack and the outputs).
-    table = 4 * int(np.prod([(s + _BRICK - 1) // _BRICK for s in grid.shape]))
-    # corner by corner and component by component: np.cross and reductions over (#F, 3, 3) temporaries
-    # would cost several times the arithmetic
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    e1, e2 = b - a, c - a
-    cx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-    cy = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-    cz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    area = 0.5 * float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) if len(f) else 0.0
-    del a, b, c, e1, e2, cx, cy, cz  # 18 doubles per face: not to be held through the band's computation
-    # the box of all vertices (strays only enlarge the estimate, which is clipped to the grid), each
-    # coordinate reduced as a contiguous row
-    vt = np.ascontiguousarray(v.T)
-    lo, hi = vt.min(axis=1), vt.max(axis=1)
-    del vt
-    vox = float(np.prod(grid.spacing))
-    est_band = min(grid.n_voxels, 2.0 * band * grid.h * area / vox + len(f))
-    kernel_need = _kernel_bytes(grid, lo, hi, len(f), float(band) * grid.h, est_band, threads)
-    if KERNELS and engine in ("octree", "auto") and kernel_need <= limit:
+    plan = _plan(vertices, faces, grid, band, engine, max_memory_bytes, threads)
+    v, f, threads, limit = plan.v, plan.f, plan.threads, plan.limit
+    if KERNELS and engine in ("octree", "auto") and plan.kernel_bytes(LAYOUT_BYTES) <= limit:
         t_start = time.perf_counter()
         stats: dict[str, Any] = {}
         if engine == "auto":
@@ -820,6 +875,7 @@ def band_distances(
         stats["engine"] = "octree"
         index, dist, face, bary, closest = _kernel(v, f, grid, float(band) * grid.h, stats, threads)
         return _finish(index, dist, face, bary, closest, grid, band, stats, t_start)
+    kernel_need, est_band, table = plan.kernel_bytes(LAYOUT_BYTES), plan.est_band, plan.table
     dims = "×".join(str(s) for s in grid.shape)
     refuse_if_needed(
         int(table + 100 * est_band + 100 * GROUP_PAIRS * (threads + 2)), limit,
@@ -854,3 +910,126 @@ def _finish(index, dist, face, bary, closest, grid: Grid, band: float, stats: di
         points_per_second=float(len(index) / elapsed) if elapsed > 0 else float("inf"),
     )
     return BandDistance(index, dist, face, bary, closest, grid, float(band), stats["engine"], stats)
+
+
+@dataclass(eq=False)
+class SignedBand:
+    """Signed exact distances of the band voxels and their closest points, in the level set's types.
+
+    Attributes
+    ----------
+    index : (nb,) int64
+        Flat C-order indices of the band voxels, sorted increasingly.
+    psi : (nb,) float64
+        The exact distance (as :class:`BandDistance`'s ``distance``) with the sign of the angle-weighted
+        pseudonormal rule (negative inside; a zero distance inside is −0.0): bit for bit
+        ``sign._pseudonormal_signs(...) * distance`` of the same band.
+    face : (nb,) int32
+        Closest triangle (the smallest index on exact ties).
+    vw : (nb, 2) float64
+        Barycentric weights of the closest point on ``face`` of its second and third corners.
+    u : (nb,) float64 or None
+        The first corner's weight (an exact 0 on the edge opposite it), when asked for.
+    grid, band, engine, stats
+        As :class:`BandDistance`.
+    sign_counts : dict
+        Voxels whose closest point lies inside a face, on an edge, at a vertex (``at_faces``,
+        ``at_edges``, ``at_vertices``).
+    """
+
+    index: np.ndarray
+    psi: np.ndarray
+    face: np.ndarray
+    vw: np.ndarray
+    u: np.ndarray | None
+    grid: Grid
+    band: float
+    engine: str
+    stats: dict[str, Any] = field(default_factory=dict)
+    sign_counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.index.shape[0])
+
+    def bary(self) -> np.ndarray:
+        """(nb, 3) float64 barycentric coordinates (u, v, w); needs ``u`` (``with_u=True``)."""
+        if self.u is None:
+            raise ValueError("this signed band was computed without u (signed_band(..., with_u=True))")
+        out = np.empty((self.n, 3))
+        out[:, 0] = self.u
+        out[:, 1:] = self.vw
+        return out
+
+
+def signed_band(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    grid: Grid,
+    band: float,
+    face_edges: np.ndarray,
+    n_edges: int,
+    *,
+    with_u: bool = False,
+    engine: Literal["octree", "igl", "auto"] = "auto",
+    max_memory_bytes: int | None = None,
+    threads: int | None = None,
+) -> SignedBand | None:
+    """:func:`band_distances` and the pseudonormal signs of its voxels in one compiled pass.
+
+    Each slab of the scatter, once its triangles are done, recomputes its band voxels' closest points
+    (as the gather does) and signs them by the pseudonormal of the feature holding the closest point
+    (as ``sign._pseudonormal_signs`` with exact zeros in the barycentric coordinates); the band is
+    kept only as the level set stores it: 36 bytes per voxel (index, ψ, int32 face, the weights
+    (v, w)), 8 more with ``with_u``, and no closest points (48 bytes per voxel in
+    :class:`BandDistance`).
+
+    Parameters
+    ----------
+    vertices, faces, grid, band, max_memory_bytes, threads
+        As :func:`band_distances` (the engine must allow the compiled octree: "octree" or "auto").
+    face_edges : (#F, 3) int
+        The edge opposite each corner (``diagnostics.edges_unique`` numbering), and ``n_edges`` the
+        number of edges: the edges whose pseudonormals are summed.
+    with_u : bool
+        Keep the first corner's weight as well (what a field carried by barycentric interpolation needs).
+
+    Returns
+    -------
+    SignedBand, or None when the compiled kernel is not loaded, ``engine`` is "igl", or the kernel's
+    memory does not fit under ``max_memory_bytes``: then band_distances and sign.sign_band answer.
+    """
+    plan = _plan(vertices, faces, grid, band, engine, max_memory_bytes, threads)
+    if not KERNELS or engine not in ("octree", "auto") or plan.kernel_bytes(SIGNED_BYTES) > plan.limit:
+        return None
+    v, f, threads = plan.v, plan.f, plan.threads
+    fe = np.ascontiguousarray(face_edges, dtype=np.int64)
+    if fe.shape != f.shape:
+        raise UsageError(f"face_edges must be #F by 3 ({f.shape}), got {fe.shape}")
+    t_start = time.perf_counter()
+    stats: dict[str, Any] = {"engine": "octree"}
+    if engine == "auto":
+        stats["auto"] = "octree: the compiled kernel is available"
+    res, nb, pairs, within, nslab, skipped, at_faces, at_edges, at_vertices = _pointtri.scatter(
+        v, f,
+        np.ascontiguousarray(grid.linear), np.ascontiguousarray(grid.origin),
+        np.ascontiguousarray(grid.inverse[:3]), np.asarray(grid.shape, dtype=np.int64),
+        float(band) * grid.h, float(DEGENERATE_REL), int(SLAB_PLANES), int(threads), fe, int(n_edges), bool(with_u),
+    )
+    t1 = time.perf_counter()
+    index = np.empty(nb, dtype=np.int64)
+    psi = np.empty(nb)
+    face = np.empty(nb, dtype=np.int32)
+    vw = np.empty((nb, 2))
+    u = np.empty(nb) if with_u else None
+    _pointtri.gather_signed(res, index, psi, face, vw, u, int(threads))  # gives each slab's block back once copied
+    del res
+    elapsed = time.perf_counter() - t_start
+    stats.update(
+        implementation=f"C kernel, {threads} threads, signed by pseudonormals in the same pass", pairs=int(pairs),
+        pairs_within_band=int(within), pairs_skipped_by_bound=int(skipped), slabs=int(nslab),
+        time_scatter=t1 - t_start, time_gather=time.perf_counter() - t1, band_voxels=int(nb), seconds=elapsed,
+        points_per_second=float(nb / elapsed) if elapsed > 0 else float("inf"),
+    )
+    return SignedBand(index, psi, face, vw, u, grid, float(band), "octree", stats,
+                      {"at_faces": int(at_faces), "at_edges": int(at_edges), "at_vertices": int(at_vertices)})

@@ -32,6 +32,7 @@ from ..options import GridSpec
 from ..surface import Surface
 from .grid import Grid, check_memory
 from .outside import fill_signs
+from .sign import pseudonormal_band
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -147,39 +148,59 @@ def mesh_to_levelset(
     else:
         method, why = choose_sign_method(diag)
     t = _time.perf_counter()
-    bd = band_distances(surface.vertices, faces, grid, band=band, engine=dist_engine,
-                        max_memory_bytes=max_memory)
-    timings["distance"] = _time.perf_counter() - t
-    t = _time.perf_counter()
-    s, sign_info = sign_band(surface.vertices, faces, bd, method, report=diag, max_memory_bytes=max_memory,
-                             tables=tables)
-    timings["sign"] = _time.perf_counter() - t
-    t = _time.perf_counter()
-    # ψ on the band only: s·d keeps the sign of a zero distance (−0.0 inside), so the outside signs,
-    # recomputed from the band's when a dense ψ is asked for (LevelSet.psi), are the ones the band had
-    psi_band = s * bd.distance
-    closest_face = merged.kept[bd.face] if merged.collapsed else bd.face
-    values = extend_fields(surface, names, closest_face, bd.bary)
-    points = bd.computed_points
-    if points is not None and points.nbytes > KEEP_POINTS_BYTES:
+    # pseudonormal signs come with the distances (one compiled pass, the band only as the level set
+    # keeps it); any other method, or no kernel, signs the band of band_distances afterwards
+    fused = None
+    if method == "pseudonormal":
+        fused = pseudonormal_band(surface.vertices, faces, grid, band, report=diag, tables=tables,
+                                  with_u=bool(names), engine=dist_engine, max_memory_bytes=max_memory)
+    if fused is not None:
+        sb, sign_info = fused
+        timings["distance"] = _time.perf_counter() - t
+        timings["sign"] = 0.0  # in the distance pass
+        t = _time.perf_counter()
+        psi_band, index, stats, engine_used, vw = sb.psi, sb.index, sb.stats, sb.engine, sb.vw
+        closest_face = merged.kept[sb.face] if merged.collapsed else sb.face
+        values = extend_fields(surface, names, closest_face, sb.bary()) if names else {}
         points = None
-    bd.release_points()  # before the level set's own copies of the closest triangles
+        del sb
+    else:
+        bd = band_distances(surface.vertices, faces, grid, band=band, engine=dist_engine,
+                            max_memory_bytes=max_memory)
+        timings["distance"] = _time.perf_counter() - t
+        t = _time.perf_counter()
+        s, sign_info = sign_band(surface.vertices, faces, bd, method, report=diag, max_memory_bytes=max_memory,
+                                 tables=tables)
+        timings["sign"] = _time.perf_counter() - t
+        t = _time.perf_counter()
+        # ψ on the band only: s·d keeps the sign of a zero distance (−0.0 inside), so the outside signs,
+        # recomputed from the band's when a dense ψ is asked for (LevelSet.psi), are the ones the band had
+        psi_band = s * bd.distance
+        closest_face = merged.kept[bd.face] if merged.collapsed else bd.face
+        values = extend_fields(surface, names, closest_face, bd.bary)
+        points = bd.computed_points
+        if points is not None and points.nbytes > KEEP_POINTS_BYTES:
+            points = None
+        bd.release_points()  # before the level set's own copies of the closest triangles
+        index, stats, engine_used, vw = bd.index, bd.stats, bd.engine, bd.bary
+        del bd, s
     timings["assemble"] = _time.perf_counter() - t
     ls = LevelSet(
-        BandPsi(psi_band, grid.shape), grid.affine, float(band), bd.index, fields=values,
-        kinds={n: surface.kind(n) for n in names}, closest_face=closest_face, closest_bary=bd.bary,
+        BandPsi(psi_band, grid.shape), grid.affine, float(band), index, fields=values,
+        kinds={n: surface.kind(n) for n in names}, closest_face=closest_face, closest_bary=vw,
         provenance={"source": surface.source},
     )
+    del vw
     if points is not None:  # the sign step computed them: spare the smoothing a second pass
         ls.remember_band_points(points)
     timings["total"] = _time.perf_counter() - t0
     report = {
         "grid": {"shape": list(grid.shape), "voxel_size": [float(x) for x in grid.spacing],
                  "affine": grid.affine.tolist(), "voxels": int(grid.n_voxels)},
-        "band": {"half_width_voxels": float(band), "voxels": int(bd.index.size),
-                 "fraction": float(bd.index.size / grid.n_voxels)},
-        "distance_engine": bd.engine,
-        "distance_stats": bd.stats,
+        "band": {"half_width_voxels": float(band), "voxels": int(index.size),
+                 "fraction": float(index.size / grid.n_voxels)},
+        "distance_engine": engine_used,
+        "distance_stats": stats,
         "sign": {"method": method, "why": why, **{k: v for k, v in sign_info.items() if k != "signs"}},
         "fields": names,
         "timings": timings,

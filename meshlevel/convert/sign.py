@@ -57,7 +57,9 @@ The pseudonormal signs of a band (with barycentric coordinates and a grid)
 run compiled (convert/_pointtri.c ``pseudonormal_signs``: the pseudonormals
 and the voxel centres computed inside the kernel, the edge table taken from
 ``mesh_report`` when it ran); the numpy path stays as the fallback and the
-tests' reference.  On a closed, consistently oriented mesh all four methods
+tests' reference. :func:`pseudonormal_band` signs the band inside the
+distance pass itself (distance.signed_band: no closest points kept), the
+same signs.  On a closed, consistently oriented mesh all four methods
 give the same sign on every band voxel (tests/test_sign.py, fsaverage5 pial);
 their costs are in benchmarks/README.md.
 
@@ -70,6 +72,9 @@ ray parity wrong where the mesh overlaps itself; ``auto`` checks closed
 manifold meshes for them (:func:`with_intersection_check`) and takes the
 winding number, whose inside is then the union, when there are any; the
 word "exact" in the reason is said only of a mesh checked free of them.
+libigl is asked only about the face pairs a certified floating-point filter
+cannot prove apart (:func:`intersecting_pairs`, convert/_intersect.h): on a
+mesh whose faces are clearly apart, none.
 
 Known bugs: ray casting is float32 (Embree): points within ~1e-6 of the
 mesh's size from the surface may get either sign (their distance is ~0
@@ -102,21 +107,26 @@ from typing import Any
 import numpy as np
 
 from .._kernels import load
+from ..diagnostics import intersecting_faces
 from ..errors import DataError, UsageError
+from .distance import SignedBand, signed_band
 from .grid import check_memory
 from .mesh_check import check_mesh
 from .rays import RayScene
 
-_pointtri = load("meshlevel.convert._pointtri")  # the compiled pseudonormal signs, or None
+#: the compiled pseudonormal signs and self-intersection filter, or None
+_pointtri = load("meshlevel.convert._pointtri")
 
 __all__ = [
     "METHODS",
     "signs",
     "sign_band",
+    "pseudonormal_band",
     "choose_sign_method",
     "inside_by_winding",
     "needs_intersection_check",
     "with_intersection_check",
+    "intersecting_pairs",
     "pseudonormals",
     "winding_numbers",
     "ray_votes",
@@ -665,29 +675,13 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
         info.update(inside=0, outside=0, seconds=0.0)
         return np.zeros(0, dtype=np.int8), info
     if method == "pseudonormal":
-        # the defects mesh_report counted, when it was given
-        keys = ("boundary_edges", "nonmanifold_edges", "inconsistent_edges")
-        if report is not None and all(isinstance(report.get(k), int) for k in keys):
-            defects = {k: report[k] for k in keys}
-        else:
-            defects = _orientation_defects(f, len(v))
+        defects = _defects(f, len(v), report)
         if p is None and bary is not None and _pointtri is not None:  # voxel centres: the kernel makes them
             s, extra = _pseudonormal_kernel(v, f, grid, index, fc, bary, c, face_edges, n_edges)
         else:
             s, extra = _pseudonormal_signs(v, f, query_points(), c, fc, bary, 0.0, face_edges, n_edges)
         info.update(extra)
-        bad = {k: n for k, n in defects.items() if n}
-        msg = None
-        if bad:
-            what = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
-            msg = (f"pseudonormal signs assume a closed, consistently oriented mesh, and this one has {what}: "
-                   "signs near those edges may be wrong (use --sign winding or rays)")
-        elif report.get("inside_out_parts"):
-            msg = (f"pseudonormal signs follow the faces' orientation, and {report['inside_out_parts']} closed part(s) "
-                   "of this mesh are oriented inside out: their inside is signed outside (use --sign winding or rays)")
-        elif report.get("self_intersections"):
-            msg = (f"pseudonormal signs assume a mesh that does not pass through itself, and this one does: "
-                   f"{_intersection_words(report)}; signs where it overlaps itself are wrong (use --sign winding)")
+        msg = _pseudonormal_warning(defects, report)
         if msg is not None:
             if strict:
                 raise DataError(msg)
@@ -716,6 +710,72 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
     return s, info
 
 
+def _defects(f: np.ndarray, n_vertices: int, report: dict[str, Any] | None) -> dict[str, int]:
+    """Boundary, non-manifold and inconsistently oriented edges: mesh_report's counts when it gave them."""
+    keys = ("boundary_edges", "nonmanifold_edges", "inconsistent_edges")
+    if report is not None and all(isinstance(report.get(k), int) for k in keys):
+        return {k: report[k] for k in keys}
+    return _orientation_defects(f, n_vertices)
+
+
+def _pseudonormal_warning(defects: dict[str, int], report: dict[str, Any]) -> str | None:
+    """What the pseudonormal signs of a mesh with these defects (and this report) get wrong, or None."""
+    bad = {k: n for k, n in defects.items() if n}
+    if bad:
+        what = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in bad.items())
+        return (f"pseudonormal signs assume a closed, consistently oriented mesh, and this one has {what}: "
+                "signs near those edges may be wrong (use --sign winding or rays)")
+    if report.get("inside_out_parts"):
+        return (f"pseudonormal signs follow the faces' orientation, and {report['inside_out_parts']} closed part(s) "
+                "of this mesh are oriented inside out: their inside is signed outside (use --sign winding or rays)")
+    if report.get("self_intersections"):
+        return (f"pseudonormal signs assume a mesh that does not pass through itself, and this one does: "
+                f"{_intersection_words(report)}; signs where it overlaps itself are wrong (use --sign winding)")
+    return None
+
+
+def pseudonormal_band(
+    vertices: np.ndarray, faces: np.ndarray, grid, band: float, report: dict[str, Any] | None = None,
+    tables: dict | None = None, *, with_u: bool = False, engine: str = "auto", max_memory_bytes: int | None = None,
+    strict: bool = False,
+) -> tuple[SignedBand, dict[str, Any]] | None:
+    """The band's exact distances signed by pseudonormals in one compiled pass
+    (:func:`meshlevel.convert.distance.signed_band`): what ``sign_band(..., "pseudonormal")`` of
+    ``band_distances`` gives, sign for sign, without the band's closest points in memory.
+
+    Parameters
+    ----------
+    vertices, faces, grid, band : the mesh, the Grid and the half-width in voxels
+    report : ``mesh_report`` of the mesh (its defect counts make the warning; computed if missing)
+    tables : what ``mesh_report(..., tables=)`` filled in (the edge table), if it ran
+    with_u, engine, max_memory_bytes : as signed_band
+    strict : raise DataError instead of warning on a mesh pseudonormals are not exact on
+
+    Returns
+    -------
+    (SignedBand, info) with info as :func:`sign_band`'s for "pseudonormal", or None when the compiled
+    pass cannot run (no kernel, the "igl" engine, memory): then band_distances and sign_band answer.
+    """
+    v, f = check_mesh(vertices, faces)
+    t0 = time.perf_counter()
+    report = with_intersection_check(v, f, report, "pseudonormal")
+    face_edges, n_edges = _edge_table(f, len(v), (tables or {}).get("face_edges"), (tables or {}).get("n_edges"))
+    sb = signed_band(v, f, grid, band, face_edges, n_edges, with_u=with_u, engine=engine,
+                     max_memory_bytes=max_memory_bytes)
+    if sb is None:
+        return None
+    info: dict[str, Any] = {"method": "pseudonormal", **sb.sign_counts}
+    msg = _pseudonormal_warning(_defects(f, len(v), report), report)
+    if msg is not None:
+        if strict:
+            raise DataError(msg)
+        info["warning"] = msg
+    inside = int(np.count_nonzero(np.signbit(sb.psi)))
+    info.update(inside=inside, outside=sb.n - inside, seconds=time.perf_counter() - t0,
+                computed_with_distances=True)
+    return sb, info
+
+
 def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dict[str, Any] | None,
                             method: str = "auto") -> dict[str, Any]:
     """``report`` (``mesh_report(vertices, faces, quality=False)`` when None) with the keys of
@@ -726,10 +786,42 @@ def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dic
     if report is None:
         report = mesh_report(vertices, faces, quality=False)
     if needs_intersection_check(report, method):
-        report = {**report, **self_intersections(vertices, faces)}
+        report = {**report, **self_intersections(vertices, faces, intersecting_pairs(vertices, faces))}
         if report.get("negative_volume_parts"):
             report["inside_out_parts"] = _inside_out_parts(vertices, faces)
     return report
+
+
+def intersecting_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """:func:`meshlevel.diagnostics.intersecting_faces` of the mesh, pair for pair, with libigl asked
+    only about the faces the compiled filter (convert/_intersect.h, in _pointtri) leaves undecided.
+
+    The filter proves, in floating point with certified error bounds and by libigl's own rules
+    (shared corners, duplicates, degenerate faces), that most face pairs whose boxes overlap do not
+    intersect; libigl's exact test then runs on the sub-mesh of the faces of the other pairs (none on
+    a mesh whose faces are clearly apart: neither libigl's import nor its exact arithmetic is paid).
+    Without the kernel, libigl checks the whole mesh.
+
+    Returns
+    -------
+    (k, 2) int64 or None
+        Rows (f, g), f < g, sorted; None when some pairs are undecided and libigl's CGAL module
+        cannot be imported.
+    """
+    v, f = check_mesh(vertices, faces)
+    if _pointtri is None:
+        return intersecting_faces(v, f)
+    raw, _ = _pointtri.undecided_pairs(np.ascontiguousarray(v, dtype=np.float64),
+                                        np.ascontiguousarray(f, dtype=np.int64), int(min(8, os.cpu_count() or 1)))
+    undecided = np.frombuffer(raw, dtype=np.int64).reshape(-1, 2)
+    if len(undecided) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    sub = np.unique(undecided)
+    pairs = intersecting_faces(v, f[sub])
+    if pairs is None:
+        return None
+    pairs = np.sort(sub[pairs], axis=1)
+    return np.unique(pairs, axis=0) if len(pairs) else pairs.reshape(0, 2)
 
 
 def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
