@@ -20,8 +20,9 @@ Stages, in the order the command runs them (indented: inside the stage above):
 * merge vertices (``merge_duplicate_vertices``), mesh report (``diagnostics.mesh_report``, the sign
   choice), self-intersections (``sign.with_intersection_check``: libigl's CGAL test on closed
   manifold meshes)
-* distances (``distance.band_distances``: the compiled scatter, then the gather)
-* signs (``sign.sign_band``)
+* distances and signs (``sign.pseudonormal_band``: the compiled scatter signing each slab's voxels
+  by pseudonormals), or distances (``distance.band_distances``: the compiled scatter, then the
+  gather) and signs (``sign.sign_band``)
 * level set (``LevelSet``)
 * transfer error (``transfer.transfer_error``), with inside it the folds (``folds.count_folds``, on a
   second thread), marching cubes (``levelset_to_mesh``), the topology (``diagnostics.topology``), the
@@ -52,6 +53,7 @@ STAGES = [
     ("merge vertices", "meshlevel.merge_vertices", "merge_duplicate_vertices", 0),
     ("mesh report", "meshlevel.diagnostics", "mesh_report", 0),
     ("self-intersections", "meshlevel.convert.sign", "with_intersection_check", 0),
+    ("distances and signs", "meshlevel.convert.sign", "pseudonormal_band", 0),
     ("distances", "meshlevel.convert.distance", "band_distances", 0),
     ("signs", "meshlevel.convert.sign", "sign_band", 0),
     ("level set", "meshlevel.levelset", "LevelSet", 0),
@@ -97,7 +99,9 @@ def wrap_everywhere(records: list, label: str, module: str, attr: str, depth: in
     import importlib
 
     mod = importlib.import_module(module)
-    orig = getattr(mod, attr)
+    orig = getattr(mod, attr, None)
+    if orig is None:  # a stage this version of the code does not have
+        return
 
     def wrapper(*args, **kwargs):
         rec = {"stage": label, "depth": depth, "t0": time.perf_counter(), "cpu0": cpu(), "rss0": rss(),

@@ -51,15 +51,17 @@
  * near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far
  *     Exact squared distances d2 (#P float64, out) from points P (#P*3) to
  *     the mesh, for points known to lie within ub[i] <= R of it (upper
- *     bounds the caller has, e.g. through a nearby band voxel): triangles are
- *     registered in the cells (edge >= R, over the points' box dilated by R)
- *     that their own box overlaps; each point takes the minimum over the
- *     triangles of the cells its box of half-width ub[i] overlaps (box
- *     distance first). Exact: a triangle within ub[i] of the point has a
- *     point q in both boxes, and is registered in q's cell. Points farther
- *     than their bound from every candidate get +inf and are counted in
- *     n_far (the caller falls back to a tree for them). Registration and
- *     queries split over threads.
+ *     bounds the caller has, e.g. through a nearby band voxel): the points
+ *     are sorted into cells (edge >= R) by columns along z; each triangle
+ *     visits the points of the columns its box dilated by R covers (box
+ *     distance first), its constants computed once; each point keeps the
+ *     minimum over the triangles within its bound. Exact: a triangle within
+ *     ub[i] of the point is visited, and the smallest squared distance is
+ *     one number whatever the order. Triangles split into slabs of
+ *     NEAR_SLAB cell planes along x over threads; a point lies in one slab,
+ *     whose thread alone updates it. Points farther than their bound from
+ *     every triangle get +inf and are counted in n_far (the caller falls
+ *     back to a tree for them).
  *
  * pseudonormal_signs(V, F, face_edges, n_edges, index, face, bary, closest, lin, org, shape, out,
  *                    threads) -> (at_faces, at_edges, at_vertices)
@@ -72,13 +74,20 @@
  *     normal. p is the voxel centre (Grid.points' arithmetic); out #B int8.
  *     The same rule as sign._pseudonormal_signs with tol = 0.
  *
- * band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, top)
- *     For points P (#P*3) and a dense level set psi (shape, world -> index
+ * band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads[, index]) -> (status, top)
+ *     For points P (#P*3) and a level set psi, dense or (with index, the band's
+ *     sorted flat indices) the band's values (shape, world -> index
  *     rows inv 12, index -> world rows affine 12): ub[i] = (|p - v| + |psi(v)|)
  *     (1 + 1e-9) + 1e-12 scale, v the nearest voxel centre, an upper bound of
  *     p's distance to the surface when |psi(v)| <= limit (an exact band
  *     value); top the largest. status -1 when a point's voxel is outside the
  *     grid, -2 when some |psi(v)| > limit (the bound is then unknown), else 0.
+ *
+ * band_trilinear(index, psi, shape, ijk, out, threads) -> n_missing
+ *     Trilinear interpolation of the band values psi at index coordinates
+ *     ijk (#P*3), transfer._trilinear's arithmetic; the corners found in the
+ *     band by rows (no box-sized array); n_missing points with a corner
+ *     outside the band get NaN.
  *
  * undecided_pairs(V, F, threads) -> (pairs, n_candidates)
  *     The face pairs libigl's exact self-intersection test must be asked
@@ -111,12 +120,6 @@ typedef struct {
     int axis, empty;
 } Box;
 
-/* A triangle filed in a cell of near_distance, with its box (float, rounded outwards) beside it:
- * the candidates of a cell are read in sequence. */
-typedef struct {
-    float lo[3], hi[3];
-    int32_t t;
-} Entry;
 
 /* The band voxels of one slab, in flat order: their indices and closest faces, and in the signed
  * layouts also psi, the weights (v, w) and (layout 2) u. One block per slab, mapped for it alone,
@@ -1069,6 +1072,38 @@ done:
     return ret;
 }
 
+/* 64-bit keys and their 32-bit values sorted by key, stably (counting passes of 16 bits, as many as
+ * the largest key needs), into tk, tv (arrays of n; key and val are overwritten); returns which pair
+ * of arrays holds the result (0: key, val; 1: tk, tv). */
+static int radix64(uint64_t *key, uint32_t *val, uint64_t *tk, uint32_t *tv, int64_t n, uint64_t max_key, int64_t *cnt)
+{
+    int passes = 0;
+    while (passes < 4 && (max_key >> (16 * passes))) passes++;
+    int where = 0;
+    for (int pass = 0; pass < passes; pass++) {
+        const int sh = 16 * pass;
+        memset(cnt, 0, 65537 * sizeof(int64_t));
+        for (int64_t i = 0; i < n; i++) cnt[((key[i] >> sh) & 0xffff) + 1]++;
+        for (int b = 0; b < 65536; b++) cnt[b + 1] += cnt[b];
+        for (int64_t i = 0; i < n; i++) {
+            const int64_t o = cnt[(key[i] >> sh) & 0xffff]++;
+            tk[o] = key[i];
+            tv[o] = val[i];
+        }
+        uint64_t *x = key;
+        key = tk;
+        tk = x;
+        uint32_t *y = val;
+        val = tv;
+        tv = y;
+        where ^= 1;
+    }
+    return where;
+}
+
+/* Slabs of near_distance: this many cell planes along x, a thread's unit of work. */
+#define NEAR_SLAB 8
+
 static PyObject *near_distance(PyObject *self, PyObject *args)
 {
     Py_buffer bv, bf, bp, bu, bd;
@@ -1077,8 +1112,18 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "y*y*y*y*ddw*i", &bv, &bf, &bp, &bu, &R, &deg_rel, &bd, &threads)) return NULL;
     PyObject *ret = NULL;
     Py_ssize_t nV = bv.len / 24, m = bf.len / 24, np_ = bp.len / 24;
-    if (!(R > 0) || check_len(&bd, np_ * 8, "d2") || check_len(&bu, np_ * 8, "ub")) {
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "near_distance: R must be > 0");
+    uint64_t *key = NULL, *tk = NULL;
+    uint32_t *val = NULL, *tv = NULL;
+    int64_t *cnt = NULL, *col = NULL, *slab_start = NULL, *fill = NULL;
+    int32_t *slab_tris = NULL, *tlo = NULL, *thi = NULL;
+    double *Ps = NULL, *best = NULL;
+    uint8_t *found = NULL;
+    if (!(R > 0) || !(R < INFINITY) || check_len(&bd, np_ * 8, "d2") || check_len(&bu, np_ * 8, "ub")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "near_distance: R must be > 0 and finite");
+        goto done;
+    }
+    if (np_ >= INT32_MAX || m >= INT32_MAX) {
+        PyErr_SetString(PyExc_ValueError, "near_distance: too many points or faces for 32-bit numbers");
         goto done;
     }
     {
@@ -1092,129 +1137,168 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
             }
         long n_far = 0;
         int oom = 0;
+        const size_t pn = (size_t)(np_ ? np_ : 1);
         Py_BEGIN_ALLOW_THREADS
+        /* cells of edge >= R over the points' box; the points sorted by cell (x, y, z), so that the
+         * points of a column of cells (x, y) lie together; a triangle visits the columns of its box
+         * dilated by R, split into slabs of NEAR_SLAB planes along x: a point belongs to one slab, so
+         * each thread owns the minima of its slab's points (no atomics) */
         double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
         for (Py_ssize_t i = 0; i < np_; i++)
             for (int c = 0; c < 3; c++) {
                 lo[c] = dmin(lo[c], P[3 * i + c]);
                 hi[c] = dmax(hi[c], P[3 * i + c]);
             }
-        for (int c = 0; c < 3; c++) {   /* every triangle point within R of a query lies in here */
-            lo[c] -= R;
-            hi[c] += R;
-        }
-        /* cells of edge >= R, at most ~2 per point (the best ratio measured: benchmarks/README.md) */
         double cell = R;
-        int64_t dims[3];
-        for (;;) {
-            double total = 1.0;
-            for (int c = 0; c < 3; c++) {
-                dims[c] = np_ ? (int64_t)((hi[c] - lo[c]) / cell) + 1 : 1;
-                total *= (double)dims[c];
-            }
-            if (total <= 2.0 * (double)np_ + 64.0) break;
+        int64_t dims[3] = {1, 1, 1};
+        for (;;) {   /* at most ~4 columns per point (the column table's size) */
+            for (int c = 0; c < 3; c++) dims[c] = np_ ? (int64_t)((hi[c] - lo[c]) / cell) + 1 : 1;
+            if ((double)dims[0] * (double)dims[1] <= 4.0 * (double)np_ + 64.0 &&
+                (double)dims[0] * (double)dims[1] * (double)dims[2] < 9e18)
+                break;
             cell *= 1.26;
         }
-        int64_t ncell = dims[0] * dims[1] * dims[2];
-        int64_t *start = calloc((size_t)ncell + 1, sizeof(int64_t));
-        Entry *entries = NULL;
-        if (!start || m >= INT32_MAX) oom = 1;
-        /* two passes (count, fill) over the triangles, split over threads: a cell's entries end up
-         * in no particular order, which the minimum below does not depend on */
-        for (int pass = 0; pass < 2 && !oom; pass++) {
-#pragma omp parallel for schedule(static, 4096) num_threads(threads)
+        const int64_t ncol = dims[0] * dims[1];
+        key = malloc(pn * sizeof(uint64_t));
+        tk = malloc(pn * sizeof(uint64_t));
+        val = malloc(pn * sizeof(uint32_t));
+        tv = malloc(pn * sizeof(uint32_t));
+        cnt = malloc(65537 * sizeof(int64_t));
+        col = malloc((size_t)(ncol + 1) * sizeof(int64_t));
+        Ps = malloc(pn * 4 * sizeof(double));   /* x, y, z in the sorted order (padded to 32 bytes) */
+        best = malloc(pn * sizeof(double));
+        found = calloc(pn, 1);
+        if (!key || !tk || !val || !tv || !cnt || !col || !Ps || !best || !found) oom = 1;
+        uint32_t *order = NULL;
+        uint64_t *skey = NULL;
+        if (!oom) {
+            uint64_t kmax = 0;
+            for (Py_ssize_t i = 0; i < np_; i++) {
+                int64_t q[3];
+                for (int c = 0; c < 3; c++) {
+                    int64_t x = (int64_t)((P[3 * i + c] - lo[c]) / cell);
+                    q[c] = x < 0 ? 0 : (x > dims[c] - 1 ? dims[c] - 1 : x);
+                }
+                key[i] = (uint64_t)((q[0] * dims[1] + q[1]) * dims[2] + q[2]);
+                val[i] = (uint32_t)i;
+                if (key[i] > kmax) kmax = key[i];
+            }
+            const int where = radix64(key, val, tk, tv, np_, kmax, cnt);
+            skey = where ? tk : key;
+            order = where ? tv : val;
+            const double R2 = R * R;
+            for (Py_ssize_t i = 0; i < np_; i++) {
+                const int64_t o = order[i];
+                for (int c = 0; c < 3; c++) Ps[4 * i + c] = P[3 * o + c];
+                const double u = ubp[o];
+                best[i] = dmin(R2, u * u) * (1.0 + 1e-9);   /* the bound each point starts from */
+                Ps[4 * i + 3] = 0.0;
+            }
+            int64_t p = 0;
+            for (int64_t c = 0; c <= ncol; c++) {
+                while (p < np_ && (int64_t)(skey[p] / (uint64_t)dims[2]) < c) p++;
+                col[c] = p;
+            }
+        }
+        /* the triangles of each slab (CSR): x cells of their boxes dilated by R (one cell of margin
+         * for the rounding of the bounds) */
+        const int64_t nslab = (dims[0] + NEAR_SLAB - 1) / NEAR_SLAB;
+        tlo = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+        thi = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
+        slab_start = calloc((size_t)nslab + 2, sizeof(int64_t));
+        fill = calloc((size_t)nslab + 1, sizeof(int64_t));
+        if (!tlo || !thi || !slab_start || !fill) oom = 1;
+        if (!oom) {
+#pragma omp parallel for schedule(static) num_threads(threads)
             for (Py_ssize_t t = 0; t < m; t++) {
                 const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
-                int64_t c0[3], c1[3];
-                double box[6];   /* recomputed in each pass (no #F table): the same operations, the same box */
-                int empty = 0;
-                for (int c = 0; c < 3; c++) {
-                    double bl = dmin(dmin(pa[c], pb[c]), pc[c]), bh = dmax(dmax(pa[c], pb[c]), pc[c]);
-                    box[c] = bl;
-                    box[3 + c] = bh;
-                    double a = (bl - lo[c]) / cell, b = (bh - lo[c]) / cell;
-                    if (b < 0 || a > (double)(dims[c] - 1) + 1.0) empty = 1;
-                    a = dmax(a, 0.0);
-                    b = dmin(b, (double)(dims[c] - 1));
-                    c0[c] = (int64_t)a;
-                    c1[c] = (int64_t)b;
-                    if (c1[c] < c0[c]) empty = 1;
+                const double bl = dmin(dmin(pa[0], pb[0]), pc[0]) - R, bh = dmax(dmax(pa[0], pb[0]), pc[0]) + R;
+                const double a = (bl - lo[0]) / cell, b = (bh - lo[0]) / cell;
+                if (!(b >= -1.0) || !(a <= (double)dims[0])) {   /* no point's cell near it */
+                    tlo[t] = 0;
+                    thi[t] = -1;
+                    continue;
                 }
-                if (empty) continue;
-                for (int64_t x = c0[0]; x <= c1[0]; x++)
-                    for (int64_t y = c0[1]; y <= c1[1]; y++)
-                        for (int64_t z = c0[2]; z <= c1[2]; z++) {
-                            int64_t id = (x * dims[1] + y) * dims[2] + z;
-                            if (pass == 0) __atomic_fetch_add(start + id + 1, 1, __ATOMIC_RELAXED);
-                            else {
-                                Entry *en = entries + __atomic_fetch_add(start + id, 1, __ATOMIC_RELAXED);
-                                for (int c = 0; c < 3; c++) {   /* float box, rounded outwards */
-                                    en->lo[c] = nextafterf((float)box[c], -INFINITY);
-                                    en->hi[c] = nextafterf((float)box[3 + c], INFINITY);
-                                }
-                                en->t = (int32_t)t;
-                            }
-                        }
+                int64_t x0 = (int64_t)dmax(a, 0.0) - 1, x1 = (int64_t)dmin(b, (double)(dims[0] - 1)) + 1;
+                tlo[t] = (int32_t)(x0 < 0 ? 0 : x0);
+                thi[t] = (int32_t)(x1 > dims[0] - 1 ? dims[0] - 1 : x1);
             }
-            if (pass == 0) {
-                for (int64_t i = 0; i < ncell; i++) start[i + 1] += start[i];
-                entries = malloc((size_t)(start[ncell] ? start[ncell] : 1) * sizeof(Entry));
-                if (!entries) oom = 1;
-            }
+            for (Py_ssize_t t = 0; t < m; t++)
+                for (int64_t s = tlo[t] / NEAR_SLAB; s <= thi[t] / NEAR_SLAB && thi[t] >= tlo[t]; s++) slab_start[s + 1]++;
+            for (int64_t s = 0; s < nslab; s++) slab_start[s + 1] += slab_start[s];
+            slab_tris = malloc((size_t)(slab_start[nslab] ? slab_start[nslab] : 1) * sizeof(int32_t));
+            if (!slab_tris) oom = 1;
+            else
+                for (Py_ssize_t t = 0; t < m; t++)
+                    for (int64_t s = tlo[t] / NEAR_SLAB; s <= thi[t] / NEAR_SLAB && thi[t] >= tlo[t]; s++)
+                        slab_tris[slab_start[s] + fill[s]++] = (int32_t)t;
         }
         if (!oom) {
-            /* the fill advanced each start to the next cell's: shift back */
-            for (int64_t i = ncell; i > 0; i--) start[i] = start[i - 1];
-            start[0] = 0;
-            const double R2 = R * R;
-#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) reduction(+ : n_far)
-            for (Py_ssize_t i = 0; i < np_; i++) {
-                const double *p = P + 3 * i;
-                double best = dmin(R2, ubp[i] * ubp[i]) * (1.0 + 1e-9);
-                const double reach = sqrt(best);
-                int64_t c0[3], c1[3];
-                for (int c = 0; c < 3; c++) {
-                    double a = dmax((p[c] - reach - lo[c]) / cell, 0.0), b = (p[c] + reach - lo[c]) / cell;
-                    c0[c] = (int64_t)a;
-                    c1[c] = (int64_t)dmin(b, (double)(dims[c] - 1));
-                }
-                int found = 0;
-                for (int64_t x = c0[0]; x <= c1[0]; x++)
-                    for (int64_t y = c0[1]; y <= c1[1]; y++)
-                        for (int64_t z = c0[2]; z <= c1[2]; z++) {
-                            const int64_t id = (x * dims[1] + y) * dims[2] + z;
-                            for (int64_t e = start[id]; e < start[id + 1]; e++) {
-                                const Entry *en = entries + e;
-                                double q = 0.0;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+            for (int64_t s = 0; s < nslab; s++) {
+                const int64_t sx0 = s * NEAR_SLAB, sx1 = sx0 + NEAR_SLAB - 1 < dims[0] - 1 ? sx0 + NEAR_SLAB - 1 : dims[0] - 1;
+                for (int64_t e = slab_start[s]; e < slab_start[s + 1]; e++) {
+                    const int64_t t = slab_tris[e];
+                    const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
+                    double box[6];
+                    int64_t c0[3], c1[3];
+                    for (int c = 0; c < 3; c++) {
+                        box[c] = dmin(dmin(pa[c], pb[c]), pc[c]);
+                        box[3 + c] = dmax(dmax(pa[c], pb[c]), pc[c]);
+                        /* clamped to [-1, dims] before the casts: a far box gives no int64 overflow */
+                        const double top = (double)dims[c];
+                        const double a = dmin(dmax((box[c] - R - lo[c]) / cell, -1.0), top);
+                        const double b = dmin(dmax((box[3 + c] + R - lo[c]) / cell, -1.0), top);
+                        c0[c] = a < 0 ? -1 : (int64_t)a - 1;
+                        c1[c] = b > (double)(dims[c] - 1) ? dims[c] - 1 : (int64_t)floor(b) + 1;
+                        c0[c] = c0[c] < 0 ? 0 : c0[c];
+                        c1[c] = c1[c] > dims[c] - 1 ? dims[c] - 1 : c1[c];
+                    }
+                    if (c0[0] < sx0) c0[0] = sx0;
+                    if (c1[0] > sx1) c1[0] = sx1;
+                    int have = 0;
+                    Tri Tl;
+                    for (int64_t x = c0[0]; x <= c1[0]; x++)
+                        for (int64_t y = c0[1]; y <= c1[1]; y++) {
+                            const int64_t cc = x * dims[1] + y;
+                            /* the column's points of cells c0[2] .. c1[2] (sorted by cell) */
+                            const uint64_t k0 = (uint64_t)(cc * dims[2] + c0[2]), k1 = (uint64_t)(cc * dims[2] + c1[2]);
+                            int64_t first = col[cc], last = col[cc + 1];
+                            while (first < last) {
+                                const int64_t mid = first + (last - first) / 2;
+                                if (skey[mid] < k0) first = mid + 1;
+                                else last = mid;
+                            }
+                            for (int64_t i = first; i < col[cc + 1] && skey[i] <= k1; i++) {
+                                const double *q = Ps + 4 * i;
+                                /* distance to the triangle's box first, against the point's best with a
+                                 * margin for the rounding of this test (it only skips) */
+                                double dq = 0.0;
                                 for (int c = 0; c < 3; c++) {
-                                    double lo = en->lo[c], hi = en->hi[c];
-                                    double d = p[c] < lo ? lo - p[c] : (p[c] > hi ? p[c] - hi : 0.0);
-                                    q += d * d;
+                                    const double d = q[c] < box[c] ? box[c] - q[c] : (q[c] > box[3 + c] ? q[c] - box[3 + c] : 0.0);
+                                    dq += d * d;
                                 }
-                                if (q > best) continue;
-                                /* the constants of a candidate that passed its box, computed here: no #F
-                                 * table of them beside the band (the same function, the same bits) */
-                                Tri Tl;
-                                double nrm[3];
-                                tri_constants(V, F, en->t, deg_rel, &Tl, nrm);
-                                const Tri *T = &Tl;
-                                double dd = closest_tri(T, p[0] - T->a[0], p[1] - T->a[1], p[2] - T->a[2], NULL, NULL,
-                                                        NULL);
-                                if (dd <= best) {
-                                    best = dd;
-                                    found = 1;
+                                if (dq > best[i] * (1.0 + 1e-9)) continue;
+                                if (!have) {   /* the constants of a triangle with a candidate (the same function, the same bits) */
+                                    double nrm[3];
+                                    tri_constants(V, F, t, deg_rel, &Tl, nrm);
+                                    have = 1;
+                                }
+                                const double dd = closest_tri(&Tl, q[0] - Tl.a[0], q[1] - Tl.a[1], q[2] - Tl.a[2], NULL,
+                                                              NULL, NULL);
+                                if (dd <= best[i]) {
+                                    best[i] = dd;
+                                    found[i] = 1;
                                 }
                             }
                         }
-                if (!found) {
-                    best = INFINITY;
-                    n_far++;
                 }
-                d2[i] = best;
+            }
+            for (Py_ssize_t i = 0; i < np_; i++) {
+                if (!found[i]) n_far++;
+                d2[order[i]] = found[i] ? best[i] : INFINITY;
             }
         }
-        free(start);
-        free(entries);
         Py_END_ALLOW_THREADS
         if (oom) {
             PyErr_NoMemory();
@@ -1223,6 +1307,20 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
         ret = PyLong_FromLong(n_far);
     }
 done:
+    free(key);
+    free(tk);
+    free(val);
+    free(tv);
+    free(cnt);
+    free(col);
+    free(Ps);
+    free(best);
+    free(found);
+    free(tlo);
+    free(thi);
+    free(slab_start);
+    free(fill);
+    free(slab_tris);
     PyBuffer_Release(&bv);
     PyBuffer_Release(&bf);
     PyBuffer_Release(&bp);
@@ -1230,6 +1328,7 @@ done:
     PyBuffer_Release(&bd);
     return ret;
 }
+
 static PyObject *pseudonormal_signs(PyObject *self, PyObject *args)
 {
     Py_buffer bv, bf, be, bi, bfc, bb, bc, bl, bo, bs, bout;
@@ -1290,25 +1389,67 @@ done:
     return ret;
 }
 
-/* Upper bounds of the points' distances through their nearest voxel centre v: |p - v| + |psi(v)|. */
+/* The rows of a sorted band: row[r] is the first position whose flat index lies in grid row
+ * r = i ny + j or after it (nx ny + 1 entries, the last nb); NULL when out of memory. */
+static int64_t *band_rows(const int64_t *index, int64_t nb, const int64_t *shape)
+{
+    const int64_t nrow = shape[0] * shape[1], nz = shape[2];
+    int64_t *row = malloc((size_t)(nrow + 1) * sizeof(int64_t));
+    if (!row) return NULL;
+    int64_t p = 0;
+    for (int64_t r = 0; r <= nrow; r++) {
+        const int64_t first = r * nz;
+        while (p < nb && index[p] < first) p++;
+        row[r] = p;
+    }
+    return row;
+}
+
+/* The band position of voxel (i, j, k), or -1 when it is not a band voxel (binary search in its row). */
+static inline int64_t band_find(const int64_t *index, const int64_t *row, const int64_t *shape, int64_t i,
+                                int64_t j, int64_t k)
+{
+    const int64_t r = i * shape[1] + j, want = r * shape[2] + k;
+    int64_t lo = row[r], hi = row[r + 1];
+    while (lo < hi) {
+        const int64_t mid = lo + (hi - lo) / 2;
+        if (index[mid] < want) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo < row[r + 1] && index[lo] == want ? lo : -1;
+}
+
+/* Upper bounds of the points' distances through their nearest voxel centre v: |p - v| + |psi(v)|;
+ * psi dense (the box), or with ``index`` the band's values at those sorted flat indices (a voxel
+ * outside the band bounds nothing: its bound is +inf, status -2). */
 static PyObject *band_bounds(PyObject *self, PyObject *args)
 {
-    Py_buffer bp, bpsi, bs, bi, ba, bu;
+    Py_buffer bp, bpsi, bs, bi, ba, bu, bx;
+    memset(&bx, 0, sizeof(bx));
+    PyObject *index_obj = Py_None;
     double limit, scale;
     int threads;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*ddw*i", &bp, &bpsi, &bs, &bi, &ba, &limit, &scale, &bu, &threads))
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*ddw*i|O", &bp, &bpsi, &bs, &bi, &ba, &limit, &scale, &bu, &threads,
+                          &index_obj))
         return NULL;
     PyObject *ret = NULL;
+    int64_t *row = NULL;
     Py_ssize_t np_ = bp.len / 24;
+    const int sparse = index_obj != Py_None;
+    if (sparse && PyObject_GetBuffer(index_obj, &bx, PyBUF_SIMPLE) < 0) goto done;
     if (check_len(&bs, 24, "shape") || check_len(&bi, 96, "inv") || check_len(&ba, 96, "affine") ||
         check_len(&bu, np_ * 8, "ub"))
         goto done;
     {
         const double *P = bp.buf, *psi = bpsi.buf, *inv = bi.buf, *aff = ba.buf;
-        const int64_t *shape = bs.buf;
+        const int64_t *shape = bs.buf, *index = sparse ? bx.buf : NULL, nb = sparse ? bx.len / 8 : 0;
         double *ub = bu.buf;
-        if (bpsi.len < shape[0] * shape[1] * shape[2] * 8) {
-            PyErr_SetString(PyExc_ValueError, "band_bounds: psi is smaller than the grid");
+        if (sparse ? bpsi.len < nb * 8 : bpsi.len < shape[0] * shape[1] * shape[2] * 8) {
+            PyErr_SetString(PyExc_ValueError, "band_bounds: psi is smaller than the grid (or the band)");
+            goto done;
+        }
+        if (sparse && !(row = band_rows(index, nb, shape))) {
+            PyErr_NoMemory();
             goto done;
         }
         int status = 0;
@@ -1332,7 +1473,13 @@ static PyObject *band_bounds(PyObject *self, PyObject *args)
                 ub[i] = INFINITY;
                 continue;
             }
-            double d = fabs(psi[(q[0] * shape[1] + q[1]) * shape[2] + q[2]]);
+            double d;
+            if (sparse) {
+                const int64_t at = band_find(index, row, shape, q[0], q[1], q[2]);
+                d = at >= 0 ? fabs(psi[at]) : INFINITY;
+            } else {
+                d = fabs(psi[(q[0] * shape[1] + q[1]) * shape[2] + q[2]]);
+            }
             if (d > limit) status = status < -2 ? status : -2;
             double s = 0.0;
             for (int c = 0; c < 3; c++) {
@@ -1340,13 +1487,80 @@ static PyObject *band_bounds(PyObject *self, PyObject *args)
                 s += w * w;
             }
             ub[i] = (sqrt(s) + d) * (1.0 + 1e-9) + 1e-12 * scale;
-            if (ub[i] > top) top = ub[i];
+            if (ub[i] > top && ub[i] < INFINITY) top = ub[i];
         }
         Py_END_ALLOW_THREADS
         ret = Py_BuildValue("id", status, top);
     }
 done:
-    release_buffers(6, &bp, &bpsi, &bs, &bi, &ba, &bu);
+    free(row);
+    release_buffers(7, &bp, &bpsi, &bs, &bi, &ba, &bu, &bx);
+    return ret;
+}
+
+/* Trilinear interpolation of psi at index coordinates (transfer._trilinear's arithmetic, in its
+ * order: the coordinates clamped to the box, the cell's lower corner at most shape - 2, the eight
+ * corners' weights as products of t and 1 - t, summed corner by corner from 0), the corners' values
+ * from the band (sorted flat indices index, values psi). out #P float64; returns the number of points
+ * with a corner outside the band (their out is NaN). */
+static PyObject *band_trilinear(PyObject *self, PyObject *args)
+{
+    Py_buffer bx, bpsi, bs, bq, bo;
+    int threads;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*i", &bx, &bpsi, &bs, &bq, &bo, &threads)) return NULL;
+    PyObject *ret = NULL;
+    int64_t *row = NULL;
+    const Py_ssize_t nb = bx.len / 8, np_ = bq.len / 24;
+    if (check_len(&bpsi, nb * 8, "psi") || check_len(&bs, 24, "shape") || check_len(&bo, np_ * 8, "out")) goto done;
+    {
+        const int64_t *index = bx.buf, *shape = bs.buf;
+        const double *psi = bpsi.buf, *Q = bq.buf;
+        double *out = bo.buf;
+        if (!(row = band_rows(index, nb, shape))) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        long missing = 0;
+        Py_BEGIN_ALLOW_THREADS
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : missing)
+        for (Py_ssize_t i = 0; i < np_; i++) {
+            int64_t base[3];
+            double t[3];
+            for (int a = 0; a < 3; a++) {
+                const double hi = (double)(shape[a] - 1);
+                double x = Q[3 * i + a];
+                x = x < 0.0 ? 0.0 : x;
+                x = x > hi ? hi : x;
+                int64_t b = (int64_t)floor(x);
+                const int64_t top = shape[a] - 2 > 0 ? shape[a] - 2 : 0;
+                b = b < top ? b : top;
+                base[a] = b;
+                t[a] = x - (double)b;
+            }
+            double sum = 0.0;
+            int ok = 1;
+            for (int corner = 0; corner < 8 && ok; corner++) {
+                const int d[3] = {(corner >> 2) & 1, (corner >> 1) & 1, corner & 1};
+                double w = 1.0;
+                int64_t c[3];
+                for (int a = 0; a < 3; a++) {
+                    const double f = d[a] ? t[a] : 1.0 - t[a];
+                    w = a == 0 ? f : w * f;
+                    c[a] = base[a] + d[a] < shape[a] - 1 ? base[a] + d[a] : shape[a] - 1;
+                }
+                const int64_t at = band_find(index, row, shape, c[0], c[1], c[2]);
+                if (at < 0) ok = 0;
+                else sum += w * psi[at];
+            }
+            out[i] = ok ? sum : NAN;
+            missing += !ok;
+        }
+        Py_END_ALLOW_THREADS
+        ret = PyLong_FromLong(missing);
+    }
+done:
+    free(row);
+    release_buffers(5, &bx, &bpsi, &bs, &bq, &bo);
     return ret;
 }
 
@@ -1364,8 +1578,12 @@ static PyMethodDef methods[] = {
     {"near_distance", near_distance, METH_VARARGS,
      "near_distance(V, F, P, ub, R, deg_rel, d2, threads) -> n_far: exact distances of points near the mesh."},
     {"band_bounds", band_bounds, METH_VARARGS,
-     "band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads) -> (status, max ub): distance bounds of "
-     "points through their nearest voxel (status -1: a point outside the grid, -2: its voxel outside the band)."},
+     "band_bounds(P, psi, shape, inv, affine, limit, scale, ub, threads[, index]) -> (status, max ub): distance "
+     "bounds of points through their nearest voxel, psi dense or (with index) the band's (status -1: a point "
+     "outside the grid, -2: its voxel outside the band)."},
+    {"band_trilinear", band_trilinear, METH_VARARGS,
+     "band_trilinear(index, psi, shape, ijk, out, threads) -> n_missing: trilinear interpolation of a band's values "
+     "at index coordinates (transfer._trilinear's arithmetic)."},
     {"undecided_pairs", undecided_pairs, METH_VARARGS,
      "undecided_pairs(V, F, threads) -> (pairs, n_candidates): the face pairs a certified floating-point filter "
      "cannot prove free of an intersection (see _intersect.h)."},

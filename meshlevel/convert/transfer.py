@@ -75,8 +75,13 @@ def _near_distance(ls: LevelSet, V: np.ndarray, F: np.ndarray, points: np.ndarra
             np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(ls.psi, dtype=np.float64),
             np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(np.linalg.inv(ls.affine)[:3]),
             np.ascontiguousarray(ls.affine[:3], dtype=np.float64), limit, scale, ub, threads)
-    else:  # the band alone: no dense ψ for a bound that reads one voxel per point
-        status, top, ub = band_bounds(ls, points, limit, scale)
+    else:  # the band alone: each point's voxel found in the band's rows (band_bounds' numbers, compiled)
+        ub = np.empty(len(points))
+        status, top = _pointtri.band_bounds(
+            np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(ls.psi_band, dtype=np.float64),
+            np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(np.linalg.inv(ls.affine)[:3]),
+            np.ascontiguousarray(ls.affine[:3], dtype=np.float64), limit, scale, ub, threads,
+            np.ascontiguousarray(ls.band_index, dtype=np.int64))
     if status < 0:
         return None
     R = float(top) + 1e-300
@@ -149,9 +154,18 @@ def trilinear_band(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
     """:func:`trilinear` of ``ls.psi`` from the band values alone (no dense ψ), value for value.
 
     A point whose eight corners are not all band voxels (none, for points on the surface of a band
-    wider than √3 voxels) sends the whole call to the dense ψ.
+    wider than √3 voxels) sends the whole call to the dense ψ. Compiled (convert/_pointtri.c
+    ``band_trilinear``, the same arithmetic) when the kernel is loaded.
     """
     from ..implicit.band_index import lookup
+
+    if _pointtri is not None:
+        out = np.empty(len(ijk))
+        missing = _pointtri.band_trilinear(
+            np.ascontiguousarray(ls.band_index, dtype=np.int64), np.ascontiguousarray(ls.psi_band, dtype=np.float64),
+            np.asarray(ls.shape, dtype=np.int64), np.ascontiguousarray(ijk, dtype=np.float64), out,
+            int(min(8, os.cpu_count() or 1)))
+        return trilinear(ls.psi, ijk) if missing else out
 
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
