@@ -12,9 +12,16 @@ Cases and their targets:
   Both whole processes, target ours <= 1.0x OpenVDB's time.
 * ``ico7 -> level set``: ``icosphere(7, 100.0)`` (327680 triangles), same
   settings, target <= 1.0x.
+* ``sphere512 -> level set``: ``icosphere(8, 100.0)`` (655362 vertices, 1310720
+  triangles) at 512 voxels along the longest side, band 3: target <= 1.0x
+  OpenVDB's time and <= 1.5x its peak memory.
 * ``... marching cubes back``: ``meshlevel convert X.npz back.ply`` against a
   process that reads OpenVDB's ``.vdb``, runs ``convertToPolygons(isovalue=0)``
   and writes a binary PLY. Target ours <= 2x OpenVDB's time.
+
+Every timed run is one whole process, waited for with ``os.wait4``: its wall time, its CPU time
+(user + sys, every thread) and its own peak resident set size (``ru_maxrss``), so that time and
+memory of both sides come from the same interleaved runs (best and median of each).
 
 For each mesh the records also hold (untimed, after the timing loop): band
 voxel counts of both sides, how many voxels only one side has, the largest
@@ -41,9 +48,10 @@ from __future__ import annotations
 
 import json
 import os
-import resource
+import statistics
 import subprocess
 import sys
+import time
 
 import _common as C
 
@@ -150,33 +158,41 @@ def openvdb_version(py: str) -> str | None:
 
 
 # ---------------------------------------------------------------------------- timing with CPU time
-def _run_cpu(argv: list[str], cwd: str) -> tuple[float, float]:
-    """(wall s, children's user+sys CPU s) of one run of ``argv``."""
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    wall = C.run_once(argv, cwd)
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+def _run_cpu(argv: list[str], cwd: str) -> tuple[float, float, int]:
+    """(wall s, user+sys CPU s, peak RSS bytes) of one run of ``argv``: the child's own rusage (os.wait4)."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(argv, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = p.stderr.read() if p.stderr else b""
+    _, status, usage = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        raise C.CommandFailed(f"exit {p.returncode}: {' '.join(argv)}\n{err.decode(errors='replace')[-2000:]}")
+    return wall, usage.ru_utime + usage.ru_stime, int(usage.ru_maxrss) * 1024
 
 
 def time_interleaved_cpu(commands: dict, repeats: int, cwd: str, after=None):
-    """Like _common.time_interleaved (warm-up round, then A B, B A, ...), also recording CPU times.
+    """Like _common.time_interleaved (warm-up round, then A B, B A, ...), also recording CPU times and
+    peak memory of every run.
 
     ``after(name)`` is called after every timed run (e.g. to read the report that run wrote).
-    Returns ({name: Timing}, {name: [cpu s]}).
+    Returns ({name: Timing}, {name: [cpu s]}, {name: [peak RSS bytes]}).
     """
     names = list(commands)
     out = {n: C.Timing(list(commands[n])) for n in names}
     cpu = {n: [] for n in names}
+    mem = {n: [] for n in names}
     for n in names:
         C.run_once(commands[n], cwd)
     for k in range(repeats):
         for n in (names if k % 2 == 0 else names[::-1]):
-            wall, c = _run_cpu(commands[n], cwd)
+            wall, c, m = _run_cpu(commands[n], cwd)
             out[n].runs.append(wall)
             cpu[n].append(c)
+            mem[n].append(m)
             if after is not None:
                 after(n)
-    return out, cpu
+    return out, cpu, mem
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -202,6 +218,17 @@ def prepare_ico7(work: str):
     surf = os.path.join(work, "ico7.surf.gii")
     C.write_surf_gii(V, F, surf)
     return _npy_pair(surf, os.path.join(work, "ico7"))
+
+
+def prepare_sphere8(work: str):
+    """``icosphere(8, 100.0)``: 655362 vertices, 1310720 triangles."""
+    from meshlevel.shapes import icosphere
+
+    V, F = icosphere(8, 100.0)
+    assert len(V) == 655362, len(V)
+    surf = os.path.join(work, "sphere8.surf.gii")
+    C.write_surf_gii(V, F, surf)
+    return _npy_pair(surf, os.path.join(work, "sphere8"))
 
 
 def _npy_pair(surf: str, stem: str):
@@ -297,18 +324,23 @@ def compare_levelsets(ours_npz: str, dump_npz: str, V, F, grid, sample: int = 20
 
 
 # ---------------------------------------------------------------------------- cases
-def _grid_of(V, F):
+def _grid_of(V, F, resolution: int = RESOLUTION):
     from meshlevel.convert.grid import grid_for_mesh
 
-    return grid_for_mesh(V, F, resolution=RESOLUTION, band=BAND)
+    return grid_for_mesh(V, F, resolution=resolution, band=BAND)
 
 
-def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats: int, work: str) -> list[dict]:
-    """Two records: mesh -> level set, and marching cubes back."""
+def _mb(runs: list[int]) -> str:
+    return f"{min(runs) / 2**20:.0f} MB (median {statistics.median(runs) / 2**20:.0f} MB)"
+
+
+def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats: int, work: str,
+              resolution: int = RESOLUTION, back: bool = True) -> list[dict]:
+    """Two records: mesh -> level set, and (``back``) marching cubes back."""
     import numpy as np
 
     surf, vnpy, fnpy, V, F = files
-    grid = _grid_of(V, F)
+    grid = _grid_of(V, F, resolution)
     h = grid.h
     o = grid.origin
     ours_npz = os.path.join(work, f"{name}.npz")
@@ -316,7 +348,7 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
     vdb_file = os.path.join(work, f"{name}.vdb")
     for p in (ours_npz, rep_json, vdb_file):
         C.remove(p)
-    cmds = {"ours": [ml, "convert", surf, ours_npz, "--resolution", str(RESOLUTION), "--band", str(BAND),
+    cmds = {"ours": [ml, "convert", surf, ours_npz, "--resolution", str(resolution), "--band", str(BAND),
                      "--report", rep_json, "--quiet"]}
     if vdb_py:
         build = os.path.join(work, "vdb_build.py")
@@ -331,7 +363,7 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
             with open(rep_json) as f:
                 reports.append(json.load(f))
 
-    t, cpu = time_interleaved_cpu(cmds, repeats, work, after)
+    t, cpu, mem = time_interleaved_cpu(cmds, repeats, work, after)
     ours, base = t["ours"], t.get("baseline")
     # our report: the grid must be the one given to OpenVDB
     rg = np.array(reports[-1]["conversion"]["grid"]["affine"])
@@ -342,21 +374,24 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
     best = int(np.argmin(ours.runs))
     transfer_best = tim[best]["transfer"]
     timings_best = dict(tim[best], command_wall=walls[best])
-    what = (f"{label}: {RESOLUTION} voxels along the longest side ({'x'.join(map(str, grid.shape))}, h = {h:.4g}), "
+    what = (f"{label}: {resolution} voxels along the longest side ({'x'.join(map(str, grid.shape))}, h = {h:.4g}), "
             f"band +-{BAND} voxels; meshlevel convert vs createLevelSetFromPolygons + write .vdb")
     target = "ours <= 1.0x OpenVDB"
     extra = dict(grid_shape=list(grid.shape), voxel_size=h, n_faces=int(len(F)), cpu_ours_s=cpu["ours"],
+                 peak_rss_ours_bytes=mem["ours"],
                  ours_timings_best_run=timings_best, transfer_share=share,
                  ours_best_without_transfer_s=ours.best - transfer_best)
     recs = []
     notes = (f"transfer error (extraction + checks) = {transfer_best:.2f} s of our best run "
-             f"({100 * share[best]:.0f} % of the command's in-process time)")
+             f"({100 * share[best]:.0f} % of the command's in-process time); peak RSS ours {_mb(mem['ours'])}")
     if base is None:
         recs.append(C.result(f"{name} -> level set", what=what, ours=ours, target=target, passed=None,
                              notes="baseline skipped: pyopenvdb not installed; " + notes, **extra))
         return recs
     cmpv = compare_levelsets(ours_npz, _dump(vdb_py, vdb_file, grid, work, name), V, F, grid)
-    extra.update(cpu_openvdb_s=cpu["baseline"], agreement=cmpv,
+    extra.update(cpu_openvdb_s=cpu["baseline"], agreement=cmpv, peak_rss_openvdb_bytes=mem["baseline"],
+                 ratio_peak_rss=min(mem["ours"]) / min(mem["baseline"]),
+                 ratio_peak_rss_median=statistics.median(mem["ours"]) / statistics.median(mem["baseline"]),
                  ratio_without_transfer=base.best / (ours.best - transfer_best))
     notes += (f"; without it {ours.best - transfer_best:.2f} s = {(ours.best - transfer_best) / base.best:.2f}x OpenVDB"
               f"; band voxels ours {cmpv['band_voxels_ours']} / OpenVDB {cmpv['band_voxels_openvdb']} "
@@ -368,10 +403,13 @@ def mesh_case(name: str, label: str, files, ml: str, vdb_py: str | None, repeats
               f" (winding number sides with ours at {cmpv['winding_number_agrees_with_ours_at_sign_differences']}"
               f"/{cmpv['sign_differs_band']}); our |psi| vs igl exact distance max "
               f"{cmpv['our_distance_vs_igl_max_abs']:.2g}"
-              f"; CPU best ours {min(cpu['ours']):.2f} s, OpenVDB {min(cpu['baseline']):.2f} s")
+              f"; CPU best ours {min(cpu['ours']):.2f} s, OpenVDB {min(cpu['baseline']):.2f} s"
+              f"; peak RSS OpenVDB {_mb(mem['baseline'])}, ratio {extra['ratio_peak_rss']:.2f} "
+              f"(medians {extra['ratio_peak_rss_median']:.2f})")
     recs.append(C.result(f"{name} -> level set", what=what, ours=ours, baseline=base, target=target,
                          passed=ours.best <= base.best, pass_median=ours.median <= base.median, notes=notes, **extra))
-    recs.append(marching_cubes_case(name, ours_npz, vdb_file, ml, vdb_py, repeats, work))
+    if back:
+        recs.append(marching_cubes_case(name, ours_npz, vdb_file, ml, vdb_py, repeats, work))
     return recs
 
 
@@ -406,7 +444,7 @@ def marching_cubes_case(name, ours_npz, vdb_file, ml, vdb_py, repeats, work) -> 
     with open(script, "w") as f:
         f.write(VDB_MESH)
     cmds = {"ours": [ml, "convert", ours_npz, ours_ply, "--quiet"], "baseline": [vdb_py, script, vdb_file, vdb_ply]}
-    t, cpu = time_interleaved_cpu(cmds, repeats, work)
+    t, cpu, _ = time_interleaved_cpu(cmds, repeats, work)
     ours, base = t["ours"], t["baseline"]
     no, nfo = _ply_counts(ours_ply)
     nb, nfb = _ply_counts(vdb_ply)
@@ -420,8 +458,13 @@ def marching_cubes_case(name, ours_npz, vdb_file, ml, vdb_py, repeats, work) -> 
                     vertices_openvdb=nb, faces_openvdb=nfb)
 
 
-def run(repeats: int = C.REPEATS) -> list[dict]:
-    """mesh -> level set and back, ours vs OpenVDB, on fsaverage5 pial and icosphere(7)."""
+#: The cases of run(): name -> (resolution, marching cubes back too).
+CASES = {"pial": (RESOLUTION, True), "ico7": (RESOLUTION, True), "sphere512": (512, False)}
+
+
+def run(repeats: int = C.REPEATS, cases=tuple(CASES)) -> list[dict]:
+    """mesh -> level set (and back), ours vs OpenVDB, on fsaverage5 pial and icosphere(7) at 256, the
+    655362-vertex icosphere(8) at 512."""
     ml = C.meshlevel_exe()
     vdb_py = openvdb_python()
     if vdb_py is None:
@@ -430,17 +473,30 @@ def run(repeats: int = C.REPEATS) -> list[dict]:
         print(f"OpenVDB {openvdb_version(vdb_py)} in {vdb_py}")
     work = C.work_dir("convert")
     rows = []
-    pial = prepare_pial(work)
-    if pial is None:
-        rows.append(C.skipped("pial -> level set", "fsaverage5 pial", "ours <= 1.0x OpenVDB",
-                              "nilearn (with its bundled fsaverage5) is not installed"))
-    else:
-        rows += mesh_case("pial", "fsaverage5 left pial (20480 triangles)", pial, ml, vdb_py, repeats, work)
-    rows += mesh_case("ico7", "icosphere(7) r = 100 (327680 triangles)", prepare_ico7(work), ml, vdb_py, repeats, work)
+    if "pial" in cases:
+        pial = prepare_pial(work)
+        if pial is None:
+            rows.append(C.skipped("pial -> level set", "fsaverage5 pial", "ours <= 1.0x OpenVDB",
+                                  "nilearn (with its bundled fsaverage5) is not installed"))
+        else:
+            rows += mesh_case("pial", "fsaverage5 left pial (20480 triangles)", pial, ml, vdb_py, repeats, work,
+                              *CASES["pial"])
+    if "ico7" in cases:
+        rows += mesh_case("ico7", "icosphere(7) r = 100 (327680 triangles)", prepare_ico7(work), ml, vdb_py,
+                          repeats, work, *CASES["ico7"])
+    if "sphere512" in cases:
+        rows += mesh_case("sphere512", "icosphere(8) r = 100 (655362 vertices, 1310720 triangles)",
+                          prepare_sphere8(work), ml, vdb_py, repeats, work, *CASES["sphere512"])
     return rows
 
 
 if __name__ == "__main__":
-    for r in run(int(sys.argv[1]) if len(sys.argv) > 1 else C.REPEATS):
+    # bench_convert.py [REPEATS [CASE,CASE...]]
+    chosen = tuple(sys.argv[2].split(",")) if len(sys.argv) > 2 else tuple(CASES)
+    unknown = set(chosen) - set(CASES)
+    if unknown:
+        raise SystemExit(f"unknown case(s) {sorted(unknown)}: choose from {', '.join(CASES)}")
+    for r in run(int(sys.argv[1]) if len(sys.argv) > 1 else C.REPEATS, chosen):
         print(json.dumps({k: v for k, v in r.items() if k not in ("ours", "baseline")}, default=str)[:3000])
-        print(r["case"], r["ours"] and r["ours"]["best_s"], r["baseline"] and r["baseline"]["best_s"], r["pass"])
+        print(r["case"], "best (median) s: ours", r["ours"] and (r["ours"]["best_s"], r["ours"]["median_s"]),
+              "baseline", r["baseline"] and (r["baseline"]["best_s"], r["baseline"]["median_s"]), "pass", r["pass"])
