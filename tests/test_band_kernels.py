@@ -103,3 +103,51 @@ def test_band_bounds_sparse_is_the_numpy_and_dense_numbers(sphere, threads):
     pt.band_bounds(np.ascontiguousarray(near), ls.psi_band, shape, inv, aff, limit, scale, ub, threads, ls.band_index)
     d = distance_to_input(ls, Surface(*sphere[:2]), near)
     assert (ub >= d).all() and (ub - d).max() <= 1.5 * ls.h
+
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_near_distance_at_the_edge_of_its_reach(threads):
+    """Points at the largest bound R from the mesh, just past a cell boundary: a meshed square at
+    z = 500 (far from the origin) and points at z = 500 + δ over it, each bound its exact distance plus
+    band_bounds' slack, with one point below the square placing the cells' origin so that the others
+    sit 1e-7 cell above a boundary along z while their closest triangles' reach ends 1e-7 cell
+    further: the search's cells must include that boundary's. Every point found (none sent to the
+    tree), its exact distance to 1e-12."""
+    n = 20
+    x, y = np.meshgrid(np.linspace(1000.0, 1001.0, n), np.linspace(-2000.0, -1999.0, n), indexing="ij")
+    V = np.stack([x.ravel(), y.ravel(), np.full(n * n, 500.0)], axis=1)
+    k = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    F = np.concatenate([np.stack([k, k + n, k + 1], 1), np.stack([k + 1, k + n, k + n + 1], 1)]).astype(np.int64)
+    rng = np.random.default_rng(4)
+    delta, slack = 0.0123, 1e-12 * np.abs(V).max()
+    R = delta * (1 + 1e-9) + slack
+    P = np.stack([rng.uniform(1000.05, 1000.95, 2000), rng.uniform(-1999.95, -1999.05, 2000),
+                  np.full(2000, 500.0 + delta)], axis=1)
+    P = np.vstack([P, [[1000.5, -1999.5, 500.0 + delta - R * (1 + 1e-7)]]])
+    exact = np.abs(P[:, 2] - 500.0)
+    ub = exact * (1 + 1e-9) + slack
+    d2 = np.empty(len(P))
+    n_far = transfer_mod._pointtri.near_distance(V, F, P, ub, float(ub.max()), 1e-8, d2, threads)
+    assert n_far == 0
+    assert np.abs(np.sqrt(d2) - exact).max() <= 1e-12
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_near_distance_with_tight_bounds_far_from_the_origin(threads):
+    """The near-point search finds every point's closest triangle when each bound is the exact distance
+    itself (plus the slack band_bounds adds), so that the closest triangle sits at the very edge of the
+    cells the search visits, on a mesh 10⁴ radii from the origin (coordinates large against the cells):
+    libigl's point–mesh distances to 1e-12 (of radii 0.01 at 200 from the origin), no point sent to the tree."""
+    import igl
+
+    V, F = icosphere(3)
+    V = V * 0.01 + np.array([100.0, -200.0, 50.0])
+    rng = np.random.default_rng(8)
+    P = V[rng.integers(0, len(V), 3000)] + rng.normal(scale=0.004, size=(3000, 3))
+    ref, _, _ = igl.point_mesh_squared_distance(P, V, F.astype(np.int64))
+    ub = np.sqrt(ref) * (1 + 1e-9) + 1e-12 * np.abs(V).max()  # band_bounds' slack for the rounding
+    d2 = np.empty(len(P))
+    n_far = transfer_mod._pointtri.near_distance(V, F.astype(np.int64), P, ub, float(ub.max()), 1e-12, d2, threads)
+    assert n_far == 0
+    assert np.abs(np.sqrt(d2) - np.sqrt(ref)).max() <= 1e-12  # the distances, as the transfer error uses them

@@ -1104,6 +1104,21 @@ static int radix64(uint64_t *key, uint32_t *val, uint64_t *tk, uint32_t *tv, int
 /* Slabs of near_distance: this many cell planes along x, a thread's unit of work. */
 #define NEAR_SLAB 8
 
+/* The cells c0 .. c1 along one axis (clamped to 0 .. dims - 1; c1 < c0 when none) holding every point
+ * within ``reach`` of the interval [bl, bh], points being filed in cell (int)((p - lo) / cell) with
+ * p >= lo: the interval dilated by reach, widened by a margin far above the rounding of these few
+ * operations (1e-6 cell, and 1e-13 of the magnitudes involved in cells), clamped before the casts. */
+static inline void near_cells(double bl, double bh, double reach, double lo, double cell, int64_t dims, int64_t *c0,
+                              int64_t *c1)
+{
+    const double e = 1e-6 + 1e-13 * (fabs(bl) + fabs(bh) + fabs(lo) + reach) / cell;
+    const double a = dmin(dmax((bl - reach - lo) / cell - e, -1.0), (double)dims);
+    const double b = dmin(dmax((bh + reach - lo) / cell + e, -1.0), (double)dims);
+    const int64_t x0 = (int64_t)floor(a), x1 = (int64_t)floor(b);
+    *c0 = x0 < 0 ? 0 : x0;
+    *c1 = x1 > dims - 1 ? dims - 1 : x1;
+}
+
 static PyObject *near_distance(PyObject *self, PyObject *args)
 {
     Py_buffer bv, bf, bp, bu, bd;
@@ -1200,8 +1215,9 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                 col[c] = p;
             }
         }
-        /* the triangles of each slab (CSR): x cells of their boxes dilated by R (one cell of margin
-         * for the rounding of the bounds) */
+        /* the triangles of each slab (CSR): x cells of their boxes dilated by the largest reach of a
+         * point (its starting bound: at most R^2 (1 + 1e-9), squared) */
+        const double reach = R * (1.0 + 1e-8);
         const int64_t nslab = (dims[0] + NEAR_SLAB - 1) / NEAR_SLAB;
         tlo = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
         thi = malloc((size_t)(m ? m : 1) * sizeof(int32_t));
@@ -1212,16 +1228,16 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
 #pragma omp parallel for schedule(static) num_threads(threads)
             for (Py_ssize_t t = 0; t < m; t++) {
                 const double *pa = V + 3 * F[3 * t], *pb = V + 3 * F[3 * t + 1], *pc = V + 3 * F[3 * t + 2];
-                const double bl = dmin(dmin(pa[0], pb[0]), pc[0]) - R, bh = dmax(dmax(pa[0], pb[0]), pc[0]) + R;
-                const double a = (bl - lo[0]) / cell, b = (bh - lo[0]) / cell;
-                if (!(b >= -1.0) || !(a <= (double)dims[0])) {   /* no point's cell near it */
+                int64_t x0, x1;
+                near_cells(dmin(dmin(pa[0], pb[0]), pc[0]), dmax(dmax(pa[0], pb[0]), pc[0]), reach, lo[0], cell,
+                           dims[0], &x0, &x1);
+                if (x1 < x0) {   /* no point's cell near it */
                     tlo[t] = 0;
                     thi[t] = -1;
                     continue;
                 }
-                int64_t x0 = (int64_t)dmax(a, 0.0) - 1, x1 = (int64_t)dmin(b, (double)(dims[0] - 1)) + 1;
-                tlo[t] = (int32_t)(x0 < 0 ? 0 : x0);
-                thi[t] = (int32_t)(x1 > dims[0] - 1 ? dims[0] - 1 : x1);
+                tlo[t] = (int32_t)x0;
+                thi[t] = (int32_t)x1;
             }
             for (Py_ssize_t t = 0; t < m; t++)
                 for (int64_t s = tlo[t] / NEAR_SLAB; s <= thi[t] / NEAR_SLAB && thi[t] >= tlo[t]; s++) slab_start[s + 1]++;
@@ -1245,14 +1261,7 @@ static PyObject *near_distance(PyObject *self, PyObject *args)
                     for (int c = 0; c < 3; c++) {
                         box[c] = dmin(dmin(pa[c], pb[c]), pc[c]);
                         box[3 + c] = dmax(dmax(pa[c], pb[c]), pc[c]);
-                        /* clamped to [-1, dims] before the casts: a far box gives no int64 overflow */
-                        const double top = (double)dims[c];
-                        const double a = dmin(dmax((box[c] - R - lo[c]) / cell, -1.0), top);
-                        const double b = dmin(dmax((box[3 + c] + R - lo[c]) / cell, -1.0), top);
-                        c0[c] = a < 0 ? -1 : (int64_t)a - 1;
-                        c1[c] = b > (double)(dims[c] - 1) ? dims[c] - 1 : (int64_t)floor(b) + 1;
-                        c0[c] = c0[c] < 0 ? 0 : c0[c];
-                        c1[c] = c1[c] > dims[c] - 1 ? dims[c] - 1 : c1[c];
+                        near_cells(box[c], box[3 + c], reach, lo[c], cell, dims[c], c0 + c, c1 + c);
                     }
                     if (c0[0] < sx0) c0[0] = sx0;
                     if (c1[0] > sx1) c1[0] = sx1;
