@@ -119,9 +119,9 @@ def cases_fsaverage5(ml: str, wb: str | None) -> list[dict]:
 def case_workers(ml: str) -> dict:
     import numpy as np
 
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     work = C.work_dir("batch_medium")
     V, F = icosphere(5, 1.0)

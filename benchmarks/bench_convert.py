@@ -195,7 +195,7 @@ def prepare_pial(work: str):
 
 
 def prepare_ico7(work: str):
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(7, 100.0)
     assert len(F) == 327680, len(F)
@@ -298,7 +298,7 @@ def compare_levelsets(ours_npz: str, dump_npz: str, V, F, grid, sample: int = 20
 
 # ---------------------------------------------------------------------------- cases
 def _grid_of(V, F):
-    from meshlevel.convert.grid import grid_for_mesh
+    from meshlevel.geometry.grid import grid_for_mesh
 
     return grid_for_mesh(V, F, resolution=RESOLUTION, band=BAND)
 

@@ -68,7 +68,7 @@ def ico7_field(V):
 
 def prepare_ico7(work: str) -> tuple[str, str]:
     """Write ico7.surf.gii (radius 100 mm, 163842 vertices) and f.func.gii (deterministic) into ``work``."""
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(7, 100.0)
     assert len(V) == 163842, len(V)

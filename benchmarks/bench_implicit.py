@@ -74,11 +74,11 @@ def _sphere_levelset(subdiv: int, resolution: int, band: float, seed: int = 0):
 
     import numpy as np
 
-    from meshlevel.convert.grid import grid_for_mesh
     from meshlevel.convert.pipeline import mesh_to_levelset
+    from meshlevel.geometry.grid import grid_for_mesh
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.options import GridSpec
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(subdiv, 1.0)
     x, y, z = V.T

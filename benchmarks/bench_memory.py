@@ -60,7 +60,7 @@ def prepare_sphere(work: str):
     import nibabel as nib
     import numpy as np
 
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(SUBDIVISIONS, RADIUS)
     surf = os.path.join(work, "sphere.surf.gii")
@@ -74,7 +74,7 @@ def prepare_sphere(work: str):
 
 
 def case(n: int, files, ml: str, vdb_py: str | None, work: str) -> dict:
-    from meshlevel.convert.grid import grid_for_mesh
+    from meshlevel.geometry.grid import grid_for_mesh
     from meshlevel.io.levelset import read_levelset
 
     surf, vnpy, fnpy, V, F = files

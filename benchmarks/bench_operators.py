@@ -17,7 +17,7 @@ vertices, the defaults of ``meshlevel smooth --backend implicit``), and
 auto (the route backend_choice.choose_route picks, with its error). A row
 passes when auto is within 1.25× of the best route.
 
-See also: meshlevel.backend_choice, meshlevel.diagnostics.operator_diagnostics.
+See also: meshlevel.backend_choice, meshlevel.geometry.quality.operator_diagnostics.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def split_near_edge(k: int = 4, eta: float = 0.04, hanging: bool = False) -> tup
     at the edge's midpoint (on the sphere), and the centre child is left whole:
     a T-junction with a hanging vertex on every shared edge, a crack.
     """
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(k)
     m = len(F) // 4
@@ -126,8 +126,8 @@ def pulled(k: int = 5, frac: float = 0.03, lo: float = 0.6, hi: float = 1.15, se
     """icosphere(k) with a fraction ``frac`` of its vertices (no two adjacent) pulled toward a random
     neighbour by a factor in [lo, hi] of the edge, then put back on the sphere: slivers, and
     folded-over (inverted) faces where the factor passes 1."""
-    from meshlevel.diagnostics import edges_unique
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.edges import edges_unique
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(k)
     rng = np.random.default_rng(seed)
@@ -153,7 +153,7 @@ def pulled(k: int = 5, frac: float = 0.03, lo: float = 0.6, hi: float = 1.15, se
 def noisy(k: int = 5, sigma: float = 0.3, seed: int = 1):
     """icosphere(k) with every vertex moved tangentially by Gaussian noise of ``sigma`` mean edge lengths
     (a noisy scan with its vertices still on the surface): obtuse and non-Delaunay edges all over."""
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(k)
     rng = np.random.default_rng(seed)
@@ -179,7 +179,7 @@ def decimated(k: int = 6, faces: int = 20000):
     """icosphere(k) decimated by libigl's edge collapse to ``faces`` faces, vertices put back on the sphere."""
     import igl
 
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(k)
     U, G, _, _ = igl.decimate(V, F, faces)
@@ -188,7 +188,7 @@ def decimated(k: int = 6, faces: int = 20000):
 
 def meshes() -> dict:
     """name -> (description, builder) of the table's rows."""
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     return {
         "icosphere(5)": ("healthy", lambda: icosphere(5)),
@@ -209,8 +209,8 @@ def meshes() -> dict:
 def run_route(route: str, V: np.ndarray, F: np.ndarray) -> float:
     """Relative L2 error of heat to T by one route (raises what the route raises)."""
     from meshlevel.flows import Flow
+    from meshlevel.geometry.surface import Surface
     from meshlevel.smooth import smooth_surface
-    from meshlevel.surface import Surface
 
     s = Surface(V, F, {"f": sphere_field(V)})
     if route == "implicit":

@@ -22,9 +22,9 @@ def prepare(work: str) -> str:
     """Write ico7.ply (unit sphere, field u = x + sin 5z) into ``work``."""
     import numpy as np
 
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(7)
     path = os.path.join(work, "ico7.ply")

@@ -19,8 +19,8 @@ TO_MESH = ("level", "interp", "onto")
 
 def like_grid(path: str):
     """The exact grid (shape, affine) of a NIfTI reference volume, for ``--like``."""
-    from meshlevel.convert.grid import grid_like
     from meshlevel.errors import DataError, UsageError
+    from meshlevel.geometry.grid import grid_like
 
     if not os.path.exists(path):
         raise UsageError(f"no such file: {path}")
@@ -104,8 +104,8 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
 
 def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
     from meshlevel.convert.pipeline import levelset_to_mesh
-    from meshlevel.diagnostics import topology
     from meshlevel.errors import UsageError
+    from meshlevel.geometry.topology import topology
     from meshlevel.io import carries_fields, is_data_path, read_surface, write_surface
     from meshlevel.io.levelset import read_levelset
 
@@ -177,7 +177,7 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
 
 def _memory_line(crep: dict, max_memory) -> str:
     """What ``--voxel-size auto-thin`` chose and what it costs (the grid's reason, dense bytes, band bytes)."""
-    from meshlevel.convert.grid import default_max_memory, format_bytes
+    from meshlevel.geometry.grid import default_max_memory, format_bytes
 
     g = crep["grid"]
     limit = default_max_memory() if max_memory is None else int(max_memory)

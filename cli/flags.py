@@ -258,8 +258,8 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
 
 def build_grid(voxel_size, resolution, band, engine, sign, max_memory, like=None, margin=None):
     """The GridSpec of the grid flags (``max_memory`` as typed: '16G')."""
-    from meshlevel.convert.grid import parse_memory_size
     from meshlevel.errors import ParameterError, UsageError
+    from meshlevel.geometry.grid import parse_memory_size
     from meshlevel.options import GridSpec
 
     try:

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import click
+
+from meshlevel.geometry.self_intersection import describe_self_intersections
 
 from .flags import refuse_unused
 from .loading import load_surface
@@ -22,7 +25,7 @@ def info(ctx, input, field_files, as_json):
     Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
     import numpy as np
 
-    from meshlevel.diagnostics import format_report, mesh_report
+    from meshlevel.geometry.quality import mesh_report
     from meshlevel.io import is_volume_path
     from meshlevel.report import clean
     from meshlevel.smooth import field_stats
@@ -89,3 +92,70 @@ def _info_levelset(path: str, as_json: bool) -> None:
     for n, st in rep["fields"].items():
         click.echo(f"  {n}: {st['kind']}, {st['channels']} channel(s), range [{st['min']:.6g}, {st['max']:.6g}], "
                    f"std {st['std']:.6g}")
+
+
+def _plural(k: int, word: str, plural: str | None = None) -> str:
+    return f"{k} {word}" if k == 1 else f"{k} {plural or word + 's'}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """A compact multi-line summary of meshlevel.geometry.quality.mesh_report's dict (``meshlevel info``)."""
+    r = report
+    if r["n_faces"] == 0 and r["n_vertices"] > 0:
+        return (f"point cloud: {r['n_vertices']} points, no faces (smoothed with the point-cloud Laplacian; "
+                "the level-set backend needs triangles)")
+    lines = [
+        f"mesh: {r['n_vertices']} vertices, {r['n_faces']} faces, {r['n_edges']} edges"
+        + (f" ({_plural(r['isolated_vertices'], 'isolated vertex', 'isolated vertices')})"
+           if r["isolated_vertices"] else "")
+    ]
+    topo = [_plural(r["components"], "component"), f"Euler characteristic {r['euler_characteristic']}"]
+    if r["genus"] is not None:
+        topo.append(f"genus {r['genus']}")
+    topo.append("closed" if r["closed"] else
+                f"{_plural(r['boundary_loops'], 'boundary loop')} ({r['boundary_edges']} edges)")
+    topo.append("manifold" if r["manifold"] else "NON-MANIFOLD")
+    if r["orientable"] is not None:
+        topo.append("orientable" if r["orientable"] else "NON-ORIENTABLE")
+    lines.append("topology: " + ", ".join(topo))
+
+    problems = []
+    for key, word, plural in [
+        ("nonmanifold_edges", "non-manifold edge", None),
+        ("nonmanifold_vertices", "non-manifold vertex", "non-manifold vertices"),
+        ("inconsistent_edges", "inconsistently oriented edge", None),
+        ("duplicate_faces", "duplicate face", None),
+        ("degenerate_faces", "degenerate face", None),
+        ("needle_faces", "needle face", None),
+        ("inverted_faces", "inverted (folded-over) face", None),
+        ("t_junctions", "T-junction (hanging vertex)", "T-junctions (hanging vertices)"),
+        ("crack_edges", "crack edge (boundary lying on boundary)", "crack edges (boundary lying on boundary)"),
+        ("crack_loops", "boundary loop that is a crack", "boundary loops that are cracks"),
+    ]:
+        if r.get(key):
+            problems.append(_plural(r[key], word, plural))
+    lines.append("defects: " + (", ".join(problems) if problems else "none"))
+    if "self_intersections" in r:  # when self_intersections() was asked for
+        lines.append("self-intersections: " + describe_self_intersections(r))
+
+    el = r["edge_length"]
+    if el is not None:
+        lines.append(
+            f"edge length: min {el['min']:.4g}, median {el['median']:.4g}, mean {el['mean']:.4g}, "
+            f"max {el['max']:.4g} (std {el['std']:.3g})"
+        )
+    if r["area"] is not None:
+        obtuse = r["obtuse_fraction"]
+        lines.append(
+            f"faces: total area {r['area']['total']:.6g}, min area {r['area']['min']:.3g}"
+            + ("" if obtuse is None else f", {100 * obtuse:.1f}% obtuse")
+            + ("" if r.get("max_angle_deg") is None else f", largest angle {r['max_angle_deg']:.1f} deg")
+        )
+    if r.get("nondelaunay_fraction") is not None:
+        lines.append(f"cotangent weights: {r['nondelaunay_edges']} negative "
+                     f"({100 * r['nondelaunay_fraction']:.2f}% of edges non-Delaunay)")
+    if r["bbox"] is not None:
+        lo = ", ".join(f"{x:.4g}" for x in r["bbox"]["min"])
+        hi = ", ".join(f"{x:.4g}" for x in r["bbox"]["max"])
+        lines.append(f"bounding box: [{lo}] to [{hi}]")
+    return "\n".join(lines)

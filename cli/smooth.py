@@ -158,12 +158,12 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
     if timing.region is not None:
         timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
-    from meshlevel.explicit.massmatrix import corner_geometry
-    from meshlevel.smooth import merge_duplicate_vertices
+    from meshlevel.geometry.corners import corner_geometry
+    from meshlevel.geometry.merge_vertices import merge_surface_vertices
 
     # the route is chosen for the mesh the operators will see: duplicated vertices merged (the library merges
     # them again, and gives the results back at every input vertex)
-    whole, merged_into, _ = merge_duplicate_vertices(surface)
+    whole, merged_into, _ = merge_surface_vertices(surface)
     geometry = corner_geometry(whole.vertices, whole.faces) if whole.n_faces else None
     quality = operator_why = None
     operator = p["operator"]

@@ -54,10 +54,10 @@ from metrics import brightness_rmse, chroma_angle_deg, psnr
 from skimage import data, transform
 
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import grid, icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import TimeSpec
 from meshlevel.render import Panel
-from meshlevel.shapes import grid, icosphere
-from meshlevel.surface import Surface
 
 NAME = "colour"
 SEEDED = True

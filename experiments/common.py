@@ -38,9 +38,9 @@ import numpy as np
 from scipy import ndimage
 
 from meshlevel.flows import Flow
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.render import Panel, render_png
-from meshlevel.surface import Surface
 
 MAX_PNG_BYTES = 300_000
 NOISE_SIGMA = 40.0

@@ -34,9 +34,9 @@ import numpy as np
 from common import BandRun, claim, criteria_verdict, outcome_text, picture, pm, result, smooth_mesh, stat
 
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import grid
 from meshlevel.options import GridSpec
 from meshlevel.render import Panel
-from meshlevel.shapes import grid
 
 NAME = "connectivity"
 SEEDED = True  # the jitter

@@ -38,8 +38,8 @@ from common import (
 from skimage import data, transform
 from verdicts import criteria_claim, pair_criterion
 
+from meshlevel.geometry.shapes import grid
 from meshlevel.render import Panel
-from meshlevel.shapes import grid
 
 NAME = "ella"
 SEEDED = True

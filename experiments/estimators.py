@@ -35,8 +35,8 @@ from meshlevel.explicit.cotmatrix import cotmatrix
 from meshlevel.explicit.intrinsic_delaunay import intrinsic_delaunay_laplacian
 from meshlevel.explicit.massmatrix import massmatrix
 from meshlevel.explicit.parametric import parametric_laplacian
+from meshlevel.geometry.shapes import icosphere
 from meshlevel.render import Panel
-from meshlevel.shapes import icosphere
 
 NAME = "estimators"
 SEEDED = True  # the jitter

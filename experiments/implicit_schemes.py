@@ -25,9 +25,9 @@ import numpy as np
 from common import BandRun, claim, picture, result
 
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
 from meshlevel.options import GridSpec
 from meshlevel.render import Panel
-from meshlevel.shapes import icosphere
 
 NAME = "implicit-schemes"
 SCHEMES = ("closest-point", "projection")

@@ -25,15 +25,15 @@ from common import claim, picture, result, smooth_mesh
 from scipy import ndimage
 
 from meshlevel.convert.folds import count_folds
-from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.flows import Flow
+from meshlevel.geometry.grid import grid_for_mesh
+from meshlevel.geometry.shapes import trefoil_tube
+from meshlevel.geometry.surface import Surface
 from meshlevel.implicit.closest_point import interpolation_matrix
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.render import Panel
-from meshlevel.shapes import trefoil_tube
 from meshlevel.smooth_levelset import smooth_levelset
-from meshlevel.surface import Surface
 
 NAME = "knot"
 RADIUS, BAND = 0.35, 5

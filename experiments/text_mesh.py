@@ -36,8 +36,8 @@ from skimage import data, transform
 from torus import RULES as TORUS_RULES
 from verdicts import middle_beta_claim
 
+from meshlevel.geometry.shapes import grid
 from meshlevel.render import Panel
-from meshlevel.shapes import grid
 
 NAME = "text-mesh"
 SEEDED = True

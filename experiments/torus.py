@@ -34,9 +34,9 @@ from common import (
 from metrics import edge_rmse, edge_vertices, psnr, ring_mask
 from verdicts import middle_beta_claim
 
+from meshlevel.geometry.shapes import torus
 from meshlevel.options import GridSpec
 from meshlevel.render import Panel
-from meshlevel.shapes import torus
 
 NAME = "torus"
 SEEDED = True

@@ -30,8 +30,8 @@ from metrics import angle_deg, edge_vertices, ring_mask
 
 from meshlevel.explicit.massmatrix import massmatrix
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
 from meshlevel.render import Panel
-from meshlevel.shapes import icosphere
 
 NAME = "vectors"
 SEEDED = True

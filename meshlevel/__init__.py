@@ -39,11 +39,11 @@ def __getattr__(name: str):
 
         return getattr(options, name)
     if name == "Surface":
-        from .surface import Surface
+        from .geometry.surface import Surface
 
         return Surface
     if name == "LevelSet":
-        from .levelset import LevelSet
+        from .geometry.levelset import LevelSet
 
         return LevelSet
     raise AttributeError(f"module 'meshlevel' has no attribute {name!r}")

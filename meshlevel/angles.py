@@ -27,8 +27,8 @@ import numpy as np
 
 from .errors import ParameterError, UsageError
 from .flows import Flow
+from .geometry.surface import Surface
 from .options import TimeSpec
-from .surface import Surface
 from .vocabulary import ANGLE_UNITS
 
 
@@ -110,7 +110,7 @@ def smooth_angles(surface: Surface, angles: Sequence[str], flow: Flow, timing: T
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> s = Surface(V, F, {"phase": np.where(V[:, 0] > 0, 3.1, -3.1)})
     >>> out, _ = smooth_angles(s, ["phase"], Flow("heat"), TimeSpec(time=0.05))

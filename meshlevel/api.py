@@ -88,7 +88,7 @@ def smooth_data(
     heat damps it by exp(−2t).
 
     >>> import meshlevel
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(4)
     >>> u = meshlevel.smooth_data(V, F, V[:, 2], time=0.1)
     >>> bool(np.abs(u - np.exp(-0.2) * V[:, 2]).max() < 1e-3)
@@ -100,8 +100,8 @@ def smooth_data(
        surfaces*, PhD thesis, 2006.
     """
     from .flows import Flow
+    from .geometry.surface import Surface
     from .options import GridSpec, TimeSpec
-    from .surface import Surface
 
     if backend not in DATA_BACKENDS:
         raise ParameterError("backend", f"must be one of {', '.join(DATA_BACKENDS)}, got {backend!r}")
@@ -117,9 +117,9 @@ def smooth_data(
     operator = "cotan"
     if backend == "auto":
         from .backend_choice import choose_route, mesh_quality
-        from .smooth import merge_duplicate_vertices
+        from .geometry.merge_vertices import merge_surface_vertices
 
-        whole = merge_duplicate_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
+        whole = merge_surface_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
         backend, route_operator, _ = choose_route(mesh_quality(whole.vertices, whole.faces), linear=fl.linear)
         operator = route_operator if route_operator in ("cotan", "intrinsic-delaunay") else "cotan"
     if backend == "explicit":

@@ -1,7 +1,7 @@
 """What ``--backend auto`` runs: the surface operator that is accurate on this mesh.
 
 mesh_quality(vertices, faces, geometry, tables) -> dict
-    The defects the choice reads (diagnostics.operator_diagnostics).
+    The defects the choice reads (geometry.quality.operator_diagnostics).
 choose_route(report, allow_nonmanifold, linear) -> (backend, operator, reason)
     backend "explicit" or "implicit"; operator "cotan", "intrinsic-delaunay"
     or "point-cloud" for the explicit backend, None for the implicit one.
@@ -41,7 +41,7 @@ that accept the mesh (auto never refuses a mesh some route accepts):
 The earlier rule wins: a cracked mesh stays cracked intrinsically, and
 flipping edges does not unfold a face.
 
-See also: meshlevel.diagnostics, meshlevel.explicit.intrinsic_delaunay,
+See also: meshlevel.geometry.quality, meshlevel.explicit.intrinsic_delaunay,
 meshlevel.chain.smooth_surface_implicit.
 """
 
@@ -68,23 +68,23 @@ INVERTED_FRACTION = 0.005
 
 
 def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None, tables: dict | None = None) -> dict:
-    """The numbers :func:`choose_route` reads (see diagnostics.operator_diagnostics).
+    """The numbers :func:`choose_route` reads (see geometry.quality.operator_diagnostics).
 
     Parameters
     ----------
     vertices : (#V, 3) float
     faces : (#F, 3) int, #F may be 0 (a point cloud)
-    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it
+    geometry : geometry.corners.corner_geometry(vertices, faces), if the caller has it
     tables : dict, optional
         Receives "corners" (that geometry) and "edges" (edges (#E, 2), face_edges (#F, 3), as from
-        diagnostics.edges_unique) when the mesh has faces: pass it on as smooth_surface's
+        geometry.edges.edges_unique) when the mesh has faces: pass it on as smooth_surface's
         ``geometry`` so that the operators do not build them again.
 
     Returns
     -------
     dict, JSON-serializable
     """
-    from .diagnostics import operator_diagnostics
+    from .geometry.quality import operator_diagnostics
 
     return operator_diagnostics(vertices, faces, geometry, tables)
 
@@ -113,7 +113,7 @@ def explicit_operator(report: dict, linear: bool = True) -> tuple[str, str]:
 
 
 def choose_route(report: dict, allow_nonmanifold: bool = False, linear: bool = True) -> tuple[str, str | None, str]:
-    """(backend, operator, reason) for a :func:`mesh_quality` or ``diagnostics.mesh_report`` dict.
+    """(backend, operator, reason) for a :func:`mesh_quality` or ``geometry.quality.mesh_report`` dict.
 
     ``allow_nonmanifold``: whether the caller accepts the cotangent operator on a mesh with
     non-manifold edges (a nonlinear flow then stays on the mesh; heat takes the intrinsic-Delaunay
@@ -123,7 +123,7 @@ def choose_route(report: dict, allow_nonmanifold: bool = False, linear: bool = T
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> choose_route(mesh_quality(*icosphere(3)))[:2]
     ('explicit', 'cotan')
     """

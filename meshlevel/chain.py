@@ -25,9 +25,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .flows import Flow
+from .geometry.surface import Surface
 from .options import GridSpec, TimeSpec
 from .result_check import ResultError, Route, check_result
-from .surface import Surface
 
 MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails
 
@@ -65,7 +65,7 @@ def smooth_surface_implicit(
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(4)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
     >>> out, rep = smooth_surface_implicit(s, ["z"], Flow("heat"), TimeSpec(time=0.1), GridSpec(resolution=48))
@@ -74,15 +74,16 @@ def smooth_surface_implicit(
     """
     from .convert.pipeline import mesh_to_levelset
     from .convert.transfer import transfer_error
+    from .geometry.merge_vertices import merge_surface_vertices
     from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh
+    from .smooth import field_stats, prepare_mesh
     from .smooth_levelset import smooth_levelset
 
     t0 = _time.perf_counter()
     grid = grid.with_band(5.0)
     # duplicated vertices (poles, seams) merged first: the level set, its sheets and the read-back then see
     # the surface whole, and the topology compared after the passage is the surface's
-    merged, inverse, note = merge_duplicate_vertices(surface)
+    merged, inverse, note = merge_surface_vertices(surface)
     mesh, warnings, _ = prepare_mesh(merged, allow_nonmanifold=True)
     if note:
         warnings.insert(0, note)

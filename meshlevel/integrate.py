@@ -497,7 +497,7 @@ def integrate(
     Examples
     --------
     >>> from meshlevel.explicit.discretization import mesh_discretization
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> U, info = integrate(Problem(mesh_discretization(V, F), Flow("heat")), V[:, 2], TimeSpec(time=0.1))
     >>> info["integrator"], bool(abs(U - math.exp(-0.2) * V[:, 2]).max() < 0.01)

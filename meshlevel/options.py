@@ -22,7 +22,7 @@ voxels would not fit in memory (a voxel size far below the mesh's size)
 or that has too few voxels across the mesh for a surface to be found in it.
 
 See also: meshlevel.vocabulary (the choices), meshlevel.integrate,
-meshlevel.convert.grid.
+meshlevel.geometry.grid.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from .errors import DataError, ParameterError
 from .vocabulary import ENGINES, INTEGRATORS, SIGN_METHODS
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .convert.grid import Grid
+    from .geometry.grid import Grid
 
 
 #: Most time steps (or Chebyshev matrix–vector products) one run may take: every step passes over
@@ -237,11 +237,11 @@ class GridSpec:
     Parameters
     ----------
     voxel_size : float > 0 or "auto-thin", optional
-        Voxel edge in world units (default: from the mesh, convert.grid.default_voxel_size);
-        "auto-thin": three voxels across the mesh's thinnest part (convert.grid.thin_voxel_size).
+        Voxel edge in world units (default: from the mesh, geometry.grid.default_voxel_size);
+        "auto-thin": three voxels across the mesh's thinnest part (geometry.grid.thin_voxel_size).
     resolution : int ≥ 2, optional
         Voxels along the longest side instead; excludes ``voxel_size``.
-    like : convert.grid.Grid, optional
+    like : geometry.grid.Grid, optional
         Exactly this grid (shape and affine, e.g. a NIfTI reference); excludes
         ``voxel_size``, ``resolution`` and ``margin``.
     margin : int ≥ 0, optional
@@ -252,7 +252,7 @@ class GridSpec:
     engine : one of vocabulary.ENGINES
     sign : one of vocabulary.SIGN_METHODS
     max_memory : int > 0, optional
-        Bytes a dense volume may take (default: convert.grid.default_max_memory).
+        Bytes a dense volume may take (default: geometry.grid.default_max_memory).
 
     Examples
     --------
@@ -311,8 +311,8 @@ class GridSpec:
         """
         if self.like is not None:
             return self.like
-        from .convert.grid import AUTO_THIN, THIN_VOXELS, grid_for_mesh, thin_voxel_size
-        from .convert.mesh_check import check_mesh
+        from .geometry.check import check_mesh
+        from .geometry.grid import AUTO_THIN, THIN_VOXELS, grid_for_mesh, thin_voxel_size
 
         band = 3.0 if self.band is None else self.band
         v, f = check_mesh(vertices, faces)
@@ -335,7 +335,7 @@ class GridSpec:
 
     def check_size(self, vertices: np.ndarray, faces: np.ndarray, band: float) -> None:
         """Refuse the grid :meth:`grid_for` would make around a checked mesh (see there)."""
-        from .convert.grid import default_max_memory, format_bytes
+        from .geometry.grid import default_max_memory, format_bytes
 
         used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
         if not used.any():
@@ -360,7 +360,7 @@ class GridSpec:
                                                    f"({MIN_VOXELS_ACROSS} voxels across it, so that voxel centres "
                                                    "lie on both sides of it)")
         else:
-            h = math.inf  # chosen from the mesh (bounded in convert.grid): only the margins count here
+            h = math.inf  # chosen from the mesh (bounded in geometry.grid): only the margins count here
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             sides = np.where(ext > 0, ext / h, 0.0) + 1.0 + 2.0 * margin
         if not np.all(np.isfinite(sides)):

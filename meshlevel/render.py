@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import DataError, ParameterError, UsageError
-from .surface import Surface
+from .geometry.surface import Surface
 from .vocabulary import RENDER_VIEWS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -134,7 +134,7 @@ class Panel:
 
 def panel_from_surface(surface: Surface, field: str, *, kind: str | None = None, title: str | None = None,
                        units: str = "radians") -> Panel:
-    """A panel of one field of a :class:`meshlevel.surface.Surface` (kind from the surface unless given)."""
+    """A panel of one field of a :class:`meshlevel.geometry.surface.Surface` (kind from the surface unless given)."""
     if field not in surface.fields:
         raise UsageError(f"no field '{field}' in {surface.source or 'the surface'} "
                          f"(fields: {', '.join(surface.fields) or 'none'})")
@@ -246,7 +246,7 @@ def _visible_faces(panel: Panel, d: np.ndarray, right: np.ndarray, up: np.ndarra
     needs only the screen coordinates; |n| is computed for the kept faces.
     """
     V, F = panel.vertices, panel.faces
-    from .diagnostics import edges_unique
+    from .geometry.edges import edges_unique
 
     S = V @ np.stack([right, up, d], axis=1)  # screen x, screen y, depth per vertex
     Q = S[F]  # #F by 3 corners by (x, y, depth)
@@ -401,7 +401,7 @@ def render_image(panels: Sequence[Panel], **options) -> tuple[np.ndarray, dict]:
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> img, info = render_image([Panel(V, F, V[:, 0])], size=(160, 120))
     >>> img.shape, info["range"]
@@ -438,8 +438,8 @@ def check_fps(fps: float) -> None:
 def check_gif(n_frames: int, size: tuple[int, int], fps: float, max_memory: int | None = None) -> None:
     """Refuse, before any frame is drawn, an animation a GIF cannot hold or memory cannot: ``fps``
     outside GIF_FPS (ParameterError), or ``n_frames`` frames of ``size`` (W, H) pixels needing more
-    than ``max_memory`` bytes (default: convert.grid.default_max_memory) while encoded (DataError)."""
-    from .convert.grid import default_max_memory, format_bytes
+    than ``max_memory`` bytes (default: geometry.grid.default_max_memory) while encoded (DataError)."""
+    from .geometry.grid import default_max_memory, format_bytes
 
     check_fps(fps)
     w, h = _parse_size(size)

@@ -53,9 +53,10 @@ from .angles import smooth_angles, wrap
 from .errors import DataError, ParameterError, UsageError
 from .explicit.gradient import local_gradients
 from .flows import Flow
+from .geometry.normals import vertex_normals
+from .geometry.surface import Surface
 from .options import TimeSpec
 from .smooth import smooth_surface
-from .surface import Surface
 from .vocabulary import ANGLE_UNITS, ECCENTRICITY_UNITS, VFS_SMOOTHING
 
 
@@ -93,17 +94,6 @@ def _vertex_face_weights(faces: np.ndarray, areas: np.ndarray, n: int) -> sp.csr
     return sp.diags(inv) @ W
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit area-weighted vertex normals, #V by 3 (zero at vertices of no face)."""
-    V = np.asarray(vertices, dtype=np.float64)
-    F = np.asarray(faces, dtype=np.int64)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # length 2A: area weights
-    corners = F.ravel()
-    N = np.stack([np.bincount(corners, weights=np.repeat(fn[:, j], 3), minlength=len(V)) for j in range(3)], axis=1)
-    norm = np.linalg.norm(N, axis=1, keepdims=True)
-    return np.divide(N, norm, out=np.zeros_like(N), where=norm > 0)
-
-
 def vertex_gradient(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray, *, angle: bool = False,
                     units: str = "radians") -> np.ndarray:
     """Intrinsic gradient of a per-vertex field at the vertices.
@@ -124,7 +114,7 @@ def vertex_gradient(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray,
 
     Examples
     --------
-    >>> from meshlevel.shapes import grid
+    >>> from meshlevel.geometry.shapes import grid
     >>> V, F = grid(5, 5, spacing=0.25)
     >>> g = vertex_gradient(V, F, 2 * V[:, 0] - V[:, 1])
     >>> np.allclose(g, [2, -1, 0])
@@ -168,7 +158,7 @@ def visual_field_sign(vertices: np.ndarray, faces: np.ndarray, grad_eccentricity
 
     Examples
     --------
-    >>> from meshlevel.shapes import grid
+    >>> from meshlevel.geometry.shapes import grid
     >>> V, F = grid(4, 4, spacing=1.0)
     >>> ex, ey = np.tile([1.0, 0, 0], (16, 1)), np.tile([0, 1.0, 0], (16, 1))
     >>> float(visual_field_sign(V, F, ex, ey)[0]), float(visual_field_sign(V, F, ey, ex)[0])

@@ -40,10 +40,11 @@ import numpy as np
 
 from .errors import DataError, ParameterError, UsageError
 from .flows import Flow
+from .geometry.merge_vertices import merge_surface_vertices
+from .geometry.surface import Surface
 from .integrate import Problem, integrate
 from .options import TimeSpec
 from .result_check import Route, check_result
-from .surface import Surface
 from .vocabulary import COLOR_MODES, MASSES, OPERATORS
 
 
@@ -91,11 +92,12 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     Returns the (possibly repaired) surface, warnings, and the diagnostics.
     Refuses (DataError) an empty mesh, non-finite coordinates, and — unless
     allowed — non-manifold edges, where "the surface" is not a surface.
-    ``geometry`` is explicit.massmatrix.corner_geometry of the surface and
-    ``edges`` its diagnostics.edges_unique (edges (#E, 2), face_edges (#F, 3)),
+    ``geometry`` is geometry.corners.corner_geometry of the surface and
+    ``edges`` its geometry.edges.edges_unique (edges (#E, 2), face_edges (#F, 3)),
     if the caller has them (backend_choice.mesh_quality fills both).
     """
-    from .diagnostics import degenerate_face_mask, edges_unique
+    from .geometry.areas import degenerate_face_mask
+    from .geometry.edges import edges_unique
 
     warnings: list[str] = []
     if surface.n_vertices == 0 or surface.n_faces == 0:
@@ -109,8 +111,8 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     if geometry is None:
         mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
         bad = degenerate_face_mask(V, surface.faces, mean_edge_length=mean_edge)
-    else:  # explicit.massmatrix.corner_geometry, computed once by the caller for the operators too
-        from .diagnostics import DEGENERATE_REL_AREA
+    else:  # geometry.corners.corner_geometry, computed once by the caller for the operators too
+        from .geometry.quality import DEGENERATE_REL_AREA
 
         area, _, l2, _ = geometry
         f = surface.faces
@@ -124,7 +126,7 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
         edges, face_edges = edges_unique(surface.faces, surface.n_vertices)
         if geometry is not None:
             geometry = tuple(g[~bad] for g in geometry)
-    # only what the operators need to know: diagnostics.mesh_report computes far more than they read
+    # only what the operators need to know: geometry.quality.mesh_report computes far more than they read
     per_edge = np.bincount(face_edges.ravel(), minlength=len(edges))
     nm = int(np.count_nonzero(per_edge > 2))
     used = int(np.count_nonzero(np.bincount(surface.faces.ravel(), minlength=surface.n_vertices)))
@@ -145,78 +147,6 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
                                   "(heat) or {backend} implicit, which accept them", parameters=True)
         warnings.append(msg + "; smoothing anyway (non-manifold meshes allowed)")
     return surface, warnings, report
-
-
-#: Boundary vertices closer than this fraction of the bounding box's diagonal are one vertex
-#: (merge_duplicate_vertices): far below any mesh's edge, far above the round-off of exported
-#: coordinates (cos 90° = 6e-17 leaves the copies of a pole that far apart).
-DUPLICATE_TOL = 1e-9
-
-
-def merge_duplicate_vertices(surface: Surface) -> tuple[Surface, np.ndarray | None, str | None]:
-    """The surface with its duplicated vertices merged: (merged, inverse, note).
-
-    Duplicates are vertices on the mesh's boundary (edges of one triangle) within DUPLICATE_TOL of
-    the bounding box's diagonal of each other: the copies of a pole, the two sides of a texture
-    seam, parts exported with their own vertices along a shared rim. Such a mesh is cracked where
-    the surface is whole: data cannot cross the crack on the mesh, and its topology (χ, the
-    boundary) is not the surface's. Interior vertices are never merged (two closed parts touching
-    at a vertex stay two parts). Triangles left with a repeated vertex are dropped.
-
-    Returns
-    -------
-    merged : Surface (the input itself when nothing was merged); fields are the mean of their
-        copies' values
-    inverse : (#V,) int64, the merged vertex of each input vertex (``merged_values[inverse]`` maps
-        a per-vertex result back to the input's vertices), or None when nothing was merged
-    note : a warning saying what was merged, or None
-    """
-    from .diagnostics import edges_unique
-
-    V, F = surface.vertices, surface.faces
-    n = surface.n_vertices
-    if F.shape[0] == 0 or n < 2:
-        return surface, None, None
-    edges, face_edges = edges_unique(F, n)
-    on_boundary = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]
-    cand = np.unique(on_boundary.ravel())
-    if cand.size < 2:
-        return surface, None, None
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    used = np.unique(F.ravel())
-    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
-    pairs = cKDTree(V[cand]).query_pairs(DUPLICATE_TOL * diag, output_type="ndarray")
-    if pairs.shape[0] == 0:
-        return surface, None, None
-    k = cand.size
-    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(k, k)),
-                                    directed=False)
-    first = np.full(label.max() + 1, k)
-    np.minimum.at(first, label, np.arange(k))
-    target = np.arange(n)
-    target[cand] = cand[first[label]]
-    keep = target == np.arange(n)
-    new_index = np.cumsum(keep) - 1
-    inverse = new_index[target]
-    F2 = inverse[F]
-    repeated = (F2[:, 0] == F2[:, 1]) | (F2[:, 1] == F2[:, 2]) | (F2[:, 2] == F2[:, 0])
-    F2 = F2[~repeated]
-    m = int(keep.sum())
-    count = np.bincount(inverse, minlength=m).astype(np.float64)
-    fields = {}
-    for name, values in surface.fields.items():
-        U = values.reshape(n, -1)
-        mean = np.stack([np.bincount(inverse, weights=U[:, c], minlength=m) for c in range(U.shape[1])], 1)
-        fields[name] = (mean / count[:, None]).reshape((m,) + values.shape[1:])
-    merged = Surface(V[keep], F2, fields, dict(surface.kinds), surface.source)
-    note = (f"merged {n - m} duplicated vertices into {int(np.count_nonzero(count > 1))} (boundary vertices within "
-            f"{DUPLICATE_TOL:g} of the mesh's size: poles, seams)"
-            + (f", dropping {int(repeated.sum())} degenerate triangles (a repeated vertex)" if repeated.any() else "")
-            + "; results are given at every input vertex")
-    return merged, inverse, note
 
 
 def chromaticity_project(U: np.ndarray) -> np.ndarray:
@@ -294,7 +224,7 @@ def smooth_surface(
     mass : one of vocabulary.MASSES
     color_mode : one of vocabulary.COLOR_MODES
     allow_nonmanifold : smooth a mesh with non-manifold edges (with a warning)
-    geometry : explicit.massmatrix.corner_geometry(vertices, faces), if the caller has it; or the
+    geometry : geometry.corners.corner_geometry(vertices, faces), if the caller has it; or the
         ``tables`` dict backend_choice.mesh_quality filled (that tuple as "corners", and "edges":
         the edge table, built once for the diagnostics and the operators)
     progress : called with the fraction done
@@ -302,13 +232,13 @@ def smooth_surface(
     Returns
     -------
     out : Surface, a copy with the fields smoothed (vertices and faces as given: duplicated
-        vertices are merged for the operators, merge_duplicate_vertices, and every copy gets
+        vertices are merged for the operators, merge_surface_vertices, and every copy gets
         the result of the vertex they were merged into)
     report : dict
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
     >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
@@ -316,7 +246,7 @@ def smooth_surface(
     True
     """
     from .explicit.discretization import mesh_discretization
-    from .explicit.massmatrix import corner_geometry
+    from .geometry.corners import corner_geometry
 
     t_start = _time.perf_counter()
     check_choice("operator", operator, OPERATORS)
@@ -330,7 +260,7 @@ def smooth_surface(
         raise DataError(f"the region lists vertex indices outside 0..{surface.n_vertices - 1}")
 
     original = surface
-    surface, inverse, merged_note = merge_duplicate_vertices(surface)
+    surface, inverse, merged_note = merge_surface_vertices(surface)
     if inverse is not None:
         geometry = None  # the caller's tables are the unmerged mesh's
         if region is not None:

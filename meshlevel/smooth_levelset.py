@@ -43,8 +43,8 @@ import numpy as np
 
 from .errors import DataError, ParameterError
 from .flows import Flow
+from .geometry.levelset import LevelSet
 from .integrate import Problem, integrate, refuse_long_run
-from .levelset import LevelSet
 from .options import TimeSpec
 from .result_check import Route, check_result
 from .smooth import (
@@ -136,8 +136,8 @@ def smooth_levelset(
     --------
     >>> from meshlevel.convert.pipeline import mesh_to_levelset
     >>> from meshlevel.options import GridSpec
-    >>> from meshlevel.shapes import icosphere
-    >>> from meshlevel.surface import Surface
+    >>> from meshlevel.geometry.shapes import icosphere
+    >>> from meshlevel.geometry.surface import Surface
     >>> V, F = icosphere(4)
     >>> ls, _ = mesh_to_levelset(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], GridSpec(resolution=40))
     >>> out, rep = smooth_levelset(ls, ["z"], Flow("heat"), TimeSpec(time=0.1))

@@ -34,9 +34,9 @@ import numpy as np
 from .angles import from_unit_vectors, to_unit_vectors
 from .errors import ParameterError, UsageError
 from .flows import Flow
+from .geometry.surface import Surface
 from .options import TimeSpec
 from .smooth import smooth_surface
-from .surface import Surface
 
 #: Most frames one run may write (a typo in ``every`` should not fill a disk).
 MAX_FRAMES = 10_000
@@ -136,7 +136,7 @@ def smooth_snapshots(surface: Surface, fields: Sequence[str], flow: Flow, timing
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(2)
     >>> times = []
     >>> _ = smooth_snapshots(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], Flow("heat"),

@@ -45,8 +45,8 @@ import numpy as np
 
 from .errors import DataError, ParameterError
 from .flows import Flow
+from .geometry.surface import Surface
 from .options import GridSpec, TimeSpec
-from .surface import Surface
 from .vocabulary import OUTSIDE
 
 
@@ -60,8 +60,8 @@ def _data_grid_spec(grid: GridSpec) -> GridSpec:
 
 def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
     from .convert.folds import count_folds
-    from .convert.grid import grid_like
     from .convert.pipeline import mesh_to_levelset
+    from .geometry.grid import grid_like
     from .implicit.band import band_normals
     from .implicit.projection import projection_discretization
     from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets

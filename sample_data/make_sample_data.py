@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from meshlevel.geometry.shapes import grid, icosphere, torus
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_surface
-from meshlevel.shapes import grid, icosphere, torus
-from meshlevel.surface import Surface
 
 NOISE_SIGMA = 0.1
 
 # Torus sampling; vertex i * TORUS_MINOR + j sits at angles (u_i, v_j)
-# (see meshlevel.shapes.torus), which the patterns below rely on.
+# (see meshlevel.geometry.shapes.torus), which the patterns below rely on.
 TORUS_R, TORUS_r, TORUS_MAJOR, TORUS_MINOR = 1.0, 0.35, 120, 40
 
 # An odd number of vertices per side puts a vertex at the centre, so the

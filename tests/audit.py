@@ -7,6 +7,8 @@ for any checkout (``python tests/audit.py [ROOT]``, ROOT the repository folder, 
   functions of ``cli/`` excepted: click passes one parameter per option);
 * private names used across modules (the rule is in :func:`private_name_uses`);
 * import cycles between the packages' modules (imports deferred into functions included);
+* imports of the packages' own modules made inside a function (every project import stands at the top
+  of its module, where a reader sees which way the module depends);
 * timing figures in code (comments, docstrings and strings of ``.py``, ``.c`` and ``.h`` files).
 
 Everything is read from the source with ``ast`` and regular expressions, nothing is imported, so
@@ -320,6 +322,31 @@ def cycles(g: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+# ---------------------------------------------------------------------------------- local imports
+def local_project_imports(root: pathlib.Path = ROOT) -> list[str]:
+    """Every import of an audited package's module made inside a function, as ``"file:line: import"``.
+
+    Imports of other packages (a heavy optional dependency loaded when a path needs it) are not counted.
+    """
+    out = []
+    for name, path in modules(root).items():
+        tree = _parse(path)
+        rel = path.relative_to(root)
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, ast.Import):
+                    targets = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    targets = [_resolve(name, path, node)]
+                else:
+                    continue
+                if any(t.split(".")[0] in PACKAGES.values() for t in targets):
+                    out.append(f"{rel}:{node.lineno}: {ast.unparse(node)}")
+    return sorted(set(out), key=lambda s: (s.split(":")[0], int(s.split(":")[1])))
+
+
 # ---------------------------------------------------------------------------------- timing figures
 def timing_figures(root: pathlib.Path = ROOT) -> list[str]:
     """Lines of ``.py``, ``.c`` and ``.h`` files of the audited packages with a duration (``TIMING``)."""
@@ -339,6 +366,7 @@ def main(argv: list[str]) -> int:
     private = private_name_uses(root)
     cyc = cycles(import_graph(root))
     timing = timing_figures(root)
+    local = local_project_imports(root)
     print(f"audit of {root}")
     print(f"functions over ten parameters: {len(over)}")
     for (f, fn), n in sorted(over.items()):
@@ -351,6 +379,9 @@ def main(argv: list[str]) -> int:
         print(f"  {' -> '.join(c)}")
     print(f"timing figures in code: {len(timing)}")
     for line in timing:
+        print(f"  {line}")
+    print(f"project imports inside functions: {len(local)}")
+    for line in local:
         print(f"  {line}")
     return 0
 

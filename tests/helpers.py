@@ -19,7 +19,7 @@ import numpy as np
 
 def random_mesh(seed: int = 0, n: int = 12):
     """A perturbed, irregular flat-ish mesh with obtuse triangles and a boundary."""
-    from meshlevel.shapes import grid
+    from meshlevel.geometry.shapes import grid
 
     rng = np.random.default_rng(seed)
     V, F = grid(n, n, spacing=1.0 / (n - 1), triangulation="symmetric")
@@ -29,7 +29,7 @@ def random_mesh(seed: int = 0, n: int = 12):
 
 def random_sphere(seed: int = 0, k: int = 2):
     """icosphere(k) with radii scaled by uniform factors in [0.8, 1.2] (seeded)."""
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.shapes import icosphere
 
     rng = np.random.default_rng(seed)
     V, F = icosphere(k)

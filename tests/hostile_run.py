@@ -248,9 +248,9 @@ def run_case(category: str, case: str, folder: str, args: Sequence[str], *, prom
 
 def write_mesh(path: str, k: int = 1, seed: int = 0, fields: Sequence[str] = ("u",)) -> None:
     """icosphere(k) with the fields asked for: u (z with noise), pa (a polar angle), ecc (> 0)."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(k)
     every = {"u": V[:, 2] + 0.1 * np.random.default_rng(seed).standard_normal(len(V)),
@@ -262,8 +262,8 @@ def write_grid_mesh(path: str) -> None:
     """The 12-vertex grid of the hostile reader tests (its GIfTI and CIFTI files hold 12 values)."""
     from test_hostile_inputs import FACES, VERTICES
 
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.surface import Surface
 
     write_surface(Surface(VERTICES, FACES), path)
 
@@ -271,9 +271,9 @@ def write_grid_mesh(path: str) -> None:
 def build_inputs(folder: str) -> None:
     """The files the single-file cases read: s.ply (an icosphere of 42 vertices with u, pa, ecc),
     s.npz (its level set), pc.ply (its vertices alone: a point cloud), line.ply (faces of zero area)."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     os.makedirs(folder)
     write_mesh(os.path.join(folder, "s.ply"), 1, fields=("u", "pa", "ecc"))

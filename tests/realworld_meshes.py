@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from meshlevel.shapes import icosphere
+from meshlevel.geometry.shapes import icosphere
 
 
 def concat(*parts: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

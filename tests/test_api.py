@@ -16,10 +16,10 @@ import meshlevel
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError, ParameterError
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec, TimeSpec, fwhm_to_time
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 
 T = 0.1
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -110,9 +110,9 @@ def test_bad_data_is_a_data_error():
 
 def test_heat_on_a_mesh_imports_no_scipy():
     """The cotangent heat path multiplies with the numpy-only operator: scipy.sparse stays unloaded."""
-    code = ("import sys, meshlevel; from meshlevel.shapes import icosphere; V, F = icosphere(3); "
+    code = ("import sys, meshlevel; from meshlevel.geometry.shapes import icosphere; V, F = icosphere(3); "
             "[meshlevel.smooth_data(V, F, V[:, 2], time=0.1) for _ in range(2)]; "
-            "from meshlevel.smooth import smooth_surface; from meshlevel.surface import Surface; "
+            "from meshlevel.smooth import smooth_surface; from meshlevel.geometry.surface import Surface; "
             "from meshlevel.flows import Flow; from meshlevel.options import TimeSpec; "
             "[smooth_surface(Surface(V, F, {'z': V[:, 2].copy()}), ['z'], Flow('heat'), "
             "TimeSpec(time=0.1, integrator=i)) "

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from meshlevel.convert.pipeline import mesh_to_levelset
+from meshlevel.geometry.levelset import LevelSet
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io.levelset import read_levelset, write_levelset
-from meshlevel.levelset import LevelSet
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +122,7 @@ def test_old_files_still_read(tmp_path, sphere_ls):
 
 
 def test_block_table_equals_the_dense_map(sphere_ls, monkeypatch):
-    from meshlevel.implicit import band_index as BI
+    from meshlevel.geometry import band_index as BI
 
     _, ls = sphere_ls
     rng = np.random.default_rng(0)

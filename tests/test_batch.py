@@ -30,8 +30,8 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def make_inputs(folder: str) -> None:
     import trimesh
 
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.surface import Surface
 
     os.makedirs(folder, exist_ok=True)
     rng = np.random.default_rng(0)
@@ -462,9 +462,9 @@ def test_reuse_memo_returns_copies_and_is_off_by_default():
 def test_items_on_one_mesh_reuse_its_operator_with_the_same_bytes(tmp_path):
     """Several data files on one surface (intrinsic Delaunay operator, rebuilt once per worker):
     each output equals the single-file command's."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_field, write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(3, 1.0)
     write_surface(Surface(V, F, {}), str(tmp_path / "sphere.ply"))

@@ -18,9 +18,9 @@ ML = os.path.join(os.path.dirname(sys.executable), "meshlevel")
 
 def make_mesh(path, k: int = 2, seed: int = 0) -> None:
     """An icosphere (k subdivisions) with a noisy field ``u``."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(k)
     u = V[:, 2] + 0.1 * np.random.default_rng(seed).standard_normal(len(V))
@@ -86,8 +86,8 @@ def test_an_output_that_is_another_items_side_file_is_refused(tmp_path, option):
     """Item a writes d/a.x.npy, which item a.x reads as its --field-file (or --region)."""
     d = tmp_path / "d"
     d.mkdir()
+    from meshlevel.geometry.shapes import icosphere
     from meshlevel.io import write_field
-    from meshlevel.shapes import icosphere
 
     n = len(icosphere(2)[0])
     for stem in ("a", "a.x"):

@@ -28,9 +28,9 @@ SLOW = ["--field", "u", "--fwhm", "1.0"]  # about a hundred steps on a 10 242-ve
 @pytest.fixture(scope="module")
 def meshes(tmp_path_factory):
     """Four icospheres of 10 242 vertices with a noisy field ``u``."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     folder = tmp_path_factory.mktemp("meshes")
     V, F = icosphere(5)

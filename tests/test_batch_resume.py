@@ -24,9 +24,9 @@ OPTIONS = ["--field", "u", "--fwhm", "0.3"]
 
 def make_mesh(path, k: int = 2, seed: int = 0, field: str = "u") -> None:
     """An icosphere (k subdivisions) with a noisy field."""
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(k)
     u = V[:, 2] + 0.1 * np.random.default_rng(seed).standard_normal(len(V))

@@ -13,9 +13,9 @@ ML = os.path.join(os.path.dirname(sys.executable), "meshlevel")
 
 
 def make_mesh(path, seed: int = 0) -> None:
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.shapes import icosphere
-    from meshlevel.surface import Surface
 
     V, F = icosphere(2)
     write_surface(Surface(V, F, {"u": V[:, 2] + 0.1 * np.random.default_rng(seed).standard_normal(len(V))}), str(path))

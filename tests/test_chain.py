@@ -9,11 +9,11 @@ from helpers import sphere_exact, sphere_field
 
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_surface
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 T = 0.05

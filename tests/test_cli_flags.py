@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_surface, write_field, write_surface
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 

@@ -11,11 +11,11 @@ from helpers import sphere_field
 
 from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 
@@ -186,7 +186,7 @@ def test_engine_embree_is_igl_distances_with_ray_signs(tmp_path):
     so), and the same ψ as the default engine, bit for bit in the band's magnitudes."""
     pytest.importorskip("embreex")
     pytest.importorskip("igl")
-    from meshlevel.convert.grid import grid_for_mesh
+    from meshlevel.geometry.grid import grid_for_mesh
 
     V, F = icosphere(3)
     s = Surface(V, F, {"u": sphere_field(V)})
@@ -214,7 +214,7 @@ def test_fold_count_kernel_equals_numpy(monkeypatch, crop):
     close sheets (two concentric spheres 1.5 voxels apart, the inner one inverted); with the grid
     cropped the band reaches the box's faces, where the next flat index is not a neighbour."""
     import meshlevel.convert.folds as FO
-    from meshlevel.convert.grid import Grid, grid_for_mesh
+    from meshlevel.geometry.grid import Grid, grid_for_mesh
 
     V, F = icosphere(3)
     h = 2.4 / 40
@@ -258,8 +258,8 @@ def test_globe_with_duplicated_poles_and_seam_converts_as_the_closed_sphere(tmp_
     """Merged before conversion: exact (pseudonormal) signs that agree with the winding number, and the topology
     before is the sphere's (χ = 2), as after, with no warning."""
     igl = pytest.importorskip("igl")
-    from meshlevel.convert.grid import Grid
-    from meshlevel.diagnostics import mesh_report
+    from meshlevel.geometry.grid import Grid
+    from meshlevel.geometry.quality import mesh_report
 
     V, F = globe()
     stored = mesh_report(V, F)
@@ -328,7 +328,7 @@ def test_thinnest_part_sets_auto_thin_where_the_default_misses_it():
     coarser than the fin; auto-thin's per-part thickness finds it; splitting topology names the voxel size."""
     import trimesh
 
-    from meshlevel.convert.grid import default_voxel_size, grid_for_mesh, part_thickness, thin_voxel_size
+    from meshlevel.geometry.grid import default_voxel_size, grid_for_mesh, part_thickness, thin_voxel_size
 
     body = trimesh.creation.box(extents=[10.0, 3.0, 3.0]).subdivide().subdivide().subdivide()
     fin = trimesh.creation.box(extents=[2.0, 0.12, 1.5])

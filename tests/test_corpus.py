@@ -37,8 +37,8 @@ import plyfile
 import trimesh
 
 from meshlevel.errors import MeshlevelError
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_field, read_surface, write_field, write_surface
-from meshlevel.surface import Surface
 
 RNG = np.random.default_rng(20)
 # A small open surface: a 5 x 4 grid of points, bumped, as float32 values (what binary files hold).

@@ -5,16 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from meshlevel.diagnostics import (
-    connected_components,
-    degenerate_face_mask,
-    edges_unique,
-    face_areas,
-    format_report,
-    mesh_report,
-)
 from meshlevel.errors import DataError
-from meshlevel.shapes import grid, icosphere, torus
+from meshlevel.geometry.areas import degenerate_face_mask, face_areas
+from meshlevel.geometry.edges import edges_unique
+from meshlevel.geometry.quality import mesh_report
+from meshlevel.geometry.shapes import grid, icosphere, torus
+from meshlevel.geometry.topology import connected_components
+from meshlevel_cli.info import format_report
 
 
 def annulus(n_r: int = 4, n_t: int = 24, r0: float = 1.0, r1: float = 2.0):
@@ -255,8 +252,9 @@ def test_report_is_json_and_formats():
 
 
 def test_topology_matches_mesh_report():
-    from meshlevel.diagnostics import mesh_report, topology
-    from meshlevel.shapes import icosphere, torus
+    from meshlevel.geometry.quality import mesh_report
+    from meshlevel.geometry.shapes import icosphere, torus
+    from meshlevel.geometry.topology import topology
 
     V1, F1 = icosphere(2)
     V2, F2 = torus(1.0, 0.3, 24, 12)
@@ -272,7 +270,7 @@ def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces, buc
     """The large-mesh path (edge keys sorted by buckets of vertices, components a slice of faces at a time) against
     the known answers: a sphere, a torus (χ = 0), an open annulus, a stray vertex, the torus's faces
     shuffled (slices then join pieces in any order)."""
-    import meshlevel.diagnostics as D
+    import meshlevel.geometry.topology as D
 
     if D._graph is None:
         pytest.skip("the lean path needs the compiled components kernel (meshlevel._graph)")
@@ -294,13 +292,13 @@ def test_topology_lean_path_gives_the_exact_counts(monkeypatch, slice_faces, buc
 def test_mesh_report_without_quality_keeps_topology_and_defects():
     """quality=False (the sign choice of convert) gives the same topology and defect counts, and None
     for the per-face geometry."""
-    from meshlevel.diagnostics import mesh_report
-    from meshlevel.shapes import icosphere
+    from meshlevel.geometry.quality import mesh_report
+    from meshlevel.geometry.shapes import icosphere
 
     V, F = icosphere(3)
     F = np.concatenate([F, F[:3], F[10:12, ::-1]])  # duplicates and flipped copies: defects to count
     full, lean = mesh_report(V, F), mesh_report(V, F, quality=False)
-    from meshlevel.diagnostics import GEOMETRY_KEYS as geometry
+    from meshlevel.geometry.quality import GEOMETRY_KEYS as geometry
 
     assert set(full) == set(lean)
     for k in full:
@@ -315,11 +313,11 @@ def test_mesh_quality_tables_feed_smooth_surface_unchanged():
     """The edge table and corner geometry mesh_quality hands on are edges_unique's and
     corner_geometry's, and smooth_surface given them returns exactly what it computes alone."""
     from meshlevel.backend_choice import mesh_quality
-    from meshlevel.explicit.massmatrix import corner_geometry
     from meshlevel.flows import Flow
+    from meshlevel.geometry.corners import corner_geometry
+    from meshlevel.geometry.surface import Surface
     from meshlevel.options import TimeSpec
     from meshlevel.smooth import smooth_surface
-    from meshlevel.surface import Surface
 
     V, F = icosphere(3)
     V = V * (1.0 + 0.1 * V[:, [0]])          # not a sphere: unequal cotangent weights
@@ -339,8 +337,13 @@ def _angle_reference(V, F):
     """needle_faces, max_angle_deg and nondelaunay_edges from every corner angle (atan2(2A, dot)), the
     definitions of mesh_report written out in full: what operator_diagnostics' cotangent prefilters
     must reproduce exactly."""
-    from meshlevel.diagnostics import DEGENERATE_REL_AREA, DELAUNAY_TOL_RAD, NEEDLE_EDGE_RATIO, NEEDLE_MIN_ANGLE_DEG
-    from meshlevel.explicit.massmatrix import corner_geometry
+    from meshlevel.geometry.corners import corner_geometry
+    from meshlevel.geometry.quality import (
+        DEGENERATE_REL_AREA,
+        DELAUNAY_TOL_RAD,
+        NEEDLE_EDGE_RATIO,
+        NEEDLE_MIN_ANGLE_DEG,
+    )
 
     area, _, l2, dots = corner_geometry(V, F)
     lens = np.sqrt(l2)
@@ -365,7 +368,7 @@ def test_operator_diagnostics_prefilters_equal_the_angles():
     import os
     import sys
 
-    from meshlevel.diagnostics import operator_diagnostics
+    from meshlevel.geometry.quality import operator_diagnostics
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
     import bench_operators as B

@@ -5,10 +5,10 @@ import pytest
 
 import meshlevel.convert.distance as distance_mod
 from meshlevel.convert.distance import band_distances, closest_points_on_triangles
-from meshlevel.convert.grid import Grid, grid_for_mesh, grid_like
 from meshlevel.errors import DataError, UsageError
+from meshlevel.geometry.grid import Grid, grid_for_mesh, grid_like
+from meshlevel.geometry.shapes import icosphere, torus
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere, torus
 
 igl = pytest.importorskip("igl")
 
@@ -391,10 +391,10 @@ def test_near_distance_equals_brute_force(shape):
     """The transfer error's compiled near-point search: exact distances (brute force over every
     triangle) for marching-cubes vertices and for random points in the band, with the radius the band
     gives; a point whose nearest voxel is outside the band sends the caller to the tree (None)."""
-    from meshlevel.convert.grid import grid_for_mesh
     from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
     from meshlevel.convert.transfer import _near_distance
-    from meshlevel.surface import Surface
+    from meshlevel.geometry.grid import grid_for_mesh
+    from meshlevel.geometry.surface import Surface
 
     V, F = icosphere(2) if shape == "sphere" else torus(1.0, 0.35, 24, 12)
     s = Surface(V, F)

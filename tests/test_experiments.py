@@ -22,7 +22,7 @@ import common  # noqa: E402
 import metrics  # noqa: E402
 import run as experiments_run  # noqa: E402
 
-from meshlevel.shapes import grid  # noqa: E402
+from meshlevel.geometry.shapes import grid  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from meshlevel.convert.extract import extract_surface
+from meshlevel.geometry.levelset import LevelSet
 from meshlevel.io.levelset import read_levelset, write_levelset
-from meshlevel.levelset import LevelSet
 
 
 def sphere_levelset(n=40, affine=None, band=3.0):

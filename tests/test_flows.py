@@ -6,9 +6,9 @@ from helpers import random_sphere
 
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import grid, icosphere
 from meshlevel.integrate import Problem, integrate
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import grid, icosphere
 
 FLOWS = [Flow("heat"), Flow("tv", epsilon=0.1), Flow("perona-malik", kappa=0.5),
          Flow("perona-malik", kappa=0.5, pm_kind="rational"), Flow("beltrami", beta=3.0)]
@@ -134,8 +134,8 @@ def test_flat_grid_equals_planar_finite_differences(kw):
 
 
 def test_step_edge_survives_beltrami_better_than_heat():
+    from meshlevel.geometry.surface import Surface
     from meshlevel.smooth import smooth_surface
-    from meshlevel.surface import Surface
 
     n = 48
     V, F = grid(n, n, spacing=1.0 / (n - 1), triangulation="symmetric")
@@ -171,8 +171,8 @@ def test_small_det_inv_matches_lapack(C):
 
 
 def test_colour_modes():
+    from meshlevel.geometry.surface import Surface
     from meshlevel.smooth import smooth_surface
-    from meshlevel.surface import Surface
 
     V, F = icosphere(3)
     rng = np.random.default_rng(5)

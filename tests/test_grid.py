@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from meshlevel.convert.grid import (
+from meshlevel.errors import DataError, UsageError
+from meshlevel.geometry.grid import (
     Grid,
     check_memory,
     default_voxel_size,
@@ -12,8 +13,7 @@ from meshlevel.convert.grid import (
     grid_like,
     parse_memory_size,
 )
-from meshlevel.errors import DataError, UsageError
-from meshlevel.shapes import icosphere, torus
+from meshlevel.geometry.shapes import icosphere, torus
 
 
 def oblique_affine():

@@ -6,11 +6,11 @@ from helpers import sphere_exact, sphere_field
 
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.integrate import Problem, integrate
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 
 T = 0.05
 

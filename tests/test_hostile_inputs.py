@@ -21,8 +21,8 @@ import pytest
 from click.testing import CliRunner
 
 from meshlevel.errors import DataError
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_field, read_surface, write_field, write_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 # a 4 x 3 grid of points, 12 triangles
@@ -384,8 +384,8 @@ def test_cifti_is_refused_as_not_supported(tmp_path, mesh, name):
 
 
 def good_npz(path) -> dict:
+    from meshlevel.geometry.levelset import LevelSet
     from meshlevel.io.levelset import write_levelset
-    from meshlevel.levelset import LevelSet
 
     psi = sphere_distance()
     band = np.flatnonzero(np.abs(psi.ravel()) <= 2.0)

@@ -15,6 +15,8 @@ from helpers import sphere_exact, sphere_field
 
 from meshlevel.errors import DataError, UsageError
 from meshlevel.flows import Flow
+from meshlevel.geometry.levelset import LevelSet
+from meshlevel.geometry.shapes import icosphere
 from meshlevel.implicit.band import band_normals
 from meshlevel.implicit.closest_point import (
     closest_points,
@@ -27,9 +29,7 @@ from meshlevel.implicit.closest_point import (
 )
 from meshlevel.implicit.projection import projection_discretization
 from meshlevel.integrate import Problem, integrate
-from meshlevel.levelset import LevelSet
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import icosphere
 
 T = 0.05
 FLOWS = [Flow("heat"), Flow("tv", epsilon=0.1), Flow("perona-malik", kappa=0.5), Flow("beltrami", beta=2.0)]

@@ -50,7 +50,7 @@ def imported() -> dict[str, tuple[int, str]]:
 
 def test_the_module_list_is_complete():
     # the packages' own listing: an empty or truncated walk would make the next tests vacuous
-    assert "meshlevel.convert.distance" in MODULES and "meshlevel.implicit.band_index" in MODULES
+    assert "meshlevel.convert.distance" in MODULES and "meshlevel.geometry.band_index" in MODULES
     assert "meshlevel_cli.main" in MODULES
     assert len(MODULES) >= 40, MODULES
 

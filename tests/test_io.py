@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from meshlevel.errors import DataError, UsageError
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import (
     atomic_output,
     is_data_path,
@@ -21,7 +22,6 @@ from meshlevel.io import (
     write_field,
     write_surface,
 )
-from meshlevel.surface import Surface
 
 
 def _grid(nx: int = 6, ny: int = 7) -> tuple[np.ndarray, np.ndarray]:

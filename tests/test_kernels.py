@@ -9,9 +9,9 @@ from test_implicit import sphere_levelset
 import meshlevel.discretization as DM
 from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
 from meshlevel.implicit.projection import projection_discretization
 from meshlevel.integrate import Problem
-from meshlevel.shapes import icosphere
 
 
 def _spy(m, name: str) -> list:
@@ -108,7 +108,7 @@ def test_gershgorin_kernel_equals_numpy_bound(monkeypatch):
 
 @pytest.mark.needs_kernels
 def test_union_find_components_equal_scipy(monkeypatch):
-    import meshlevel.diagnostics as diag
+    import meshlevel.geometry.topology as diag
 
     rng = np.random.default_rng(5)
     V, F = icosphere(2)
@@ -123,10 +123,10 @@ def test_union_find_components_equal_scipy(monkeypatch):
     assert got[0] == ref[0] == 3
     assert np.array_equal(got[1], ref[1])
     rows, cols = rng.integers(0, 500, 300), rng.integers(0, 500, 300)
-    c1, l1 = diag._n_components(500, rows, cols)
+    c1, l1 = diag.graph_components(500, rows, cols)
     with monkeypatch.context() as m:
         m.setattr(diag, "_graph", None)
-        c2, l2 = diag._n_components(500, rows, cols)
+        c2, l2 = diag.graph_components(500, rows, cols)
     assert c1 == c2
     # the same partition (labels may be numbered differently)
     assert len(set(zip(l1.tolist(), l2.tolist()))) == c1
@@ -137,7 +137,7 @@ def test_region_sign_fill_equals_ndimage(monkeypatch):
     """Compiled fill of the regions the band separates against the scipy.ndimage.label path: a shell
     band (inside, outside, and a pocket of outside voxels enclosed in the band) and random bands."""
     import meshlevel.convert.pipeline as PL
-    from meshlevel.convert.grid import Grid
+    from meshlevel.geometry.grid import Grid
 
     rng = np.random.default_rng(2)
     n = 24
@@ -196,8 +196,8 @@ def test_compiled_topology_equals_numpy(monkeypatch):
     """Components and Euler characteristic by the compiled counting (meshlevel/_graph.c mesh_topology)
     against the sort-based numpy count: a sphere, a torus, a disk with a hole's worth of faces removed,
     two components with stray vertices, a non-manifold fan and an empty mesh."""
-    import meshlevel.diagnostics as D
-    from meshlevel.shapes import torus
+    import meshlevel.geometry.topology as D
+    from meshlevel.geometry.shapes import torus
 
     v1, f1 = icosphere(3)
     v2, f2 = torus(1.0, 0.3, 24, 12)
@@ -221,8 +221,10 @@ def test_compiled_edge_groups_equal_numpy(monkeypatch):
     """Unique edges and half-edge grouping by the compiled counting sort against the argsort of edge
     keys: the same edges in the same order, the same edge per half-edge, groups holding the same
     half-edges; and mesh_report unchanged, on closed, open, non-manifold and duplicated meshes."""
-    import meshlevel.diagnostics as D
-    from meshlevel.shapes import torus
+    import meshlevel.geometry.edges as E
+    import meshlevel.geometry.quality as D
+    import meshlevel.geometry.topology as T
+    from meshlevel.geometry.shapes import torus
 
     v1, f1 = icosphere(3)
     v2, f2 = torus(1.0, 0.3, 24, 12)
@@ -232,10 +234,11 @@ def test_compiled_edge_groups_equal_numpy(monkeypatch):
              (9, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 3], [0, 1, 4]]))]
     for n, f in cases:
         verts = rng.random((n, 3))
-        e, he, order = D._edge_groups(f, n)
+        e, he, order = E.edge_groups(f, n)
         with monkeypatch.context() as m:
-            m.setattr(D, "_graph", None)
-            e_ref, he_ref, order_ref = D._edge_groups(f, n)
+            m.setattr(E, "_graph", None)
+            m.setattr(T, "_graph", None)
+            e_ref, he_ref, order_ref = E.edge_groups(f, n)
             rep_ref = D.mesh_report(verts, f)
         assert np.array_equal(e, e_ref) and np.array_equal(he, he_ref)
         assert np.array_equal(np.sort(order), np.arange(3 * len(f)))     # a permutation of the half-edges

@@ -27,18 +27,18 @@ import numpy as np
 import pytest
 
 from meshlevel.convert.folds import count_folds
-from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.convert.transfer import transfer_error
 from meshlevel.errors import UsageError
 from meshlevel.flows import Flow
+from meshlevel.geometry.grid import grid_for_mesh
+from meshlevel.geometry.shapes import trefoil_tube
+from meshlevel.geometry.surface import Surface
 from meshlevel.implicit.closest_point import closest_points, cpm_problem, interpolation_matrix
 from meshlevel.implicit.sheets import vertex_interpolation_matrix
 from meshlevel.integrate import integrate
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import trefoil_tube
 from meshlevel.smooth_levelset import smooth_levelset
-from meshlevel.surface import Surface
 
 N_AROUND, N_TUBE, RADIUS = 300, 24, 0.35
 CLOSEST = 1.21431            # closest approach of far-apart points of the core curve (scale 1)
@@ -102,7 +102,7 @@ def build(knot, h):
 
 
 def test_trefoil_tube_is_a_closed_outward_torus():
-    from meshlevel.diagnostics import mesh_report
+    from meshlevel.geometry.quality import mesh_report
 
     V, F = trefoil_tube(N_AROUND, N_TUBE, RADIUS)
     assert V.shape == (N_AROUND * N_TUBE, 3) and F.shape == (2 * N_AROUND * N_TUBE, 3)

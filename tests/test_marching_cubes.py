@@ -6,7 +6,7 @@ import pytest
 
 import meshlevel.convert.marching_cubes as MC
 from meshlevel.convert.marching_cubes import marching_cubes
-from meshlevel.diagnostics import topology
+from meshlevel.geometry.topology import topology
 
 needs_kernel = pytest.mark.needs_kernels  # the compiled marching cubes itself (_marching.c)
 

@@ -9,7 +9,7 @@ from meshlevel.explicit.discretization import mesh_discretization
 from meshlevel.explicit.gradient import grad
 from meshlevel.explicit.massmatrix import massmatrix
 from meshlevel.explicit.parametric import parametric_laplacian
-from meshlevel.shapes import grid, icosphere
+from meshlevel.geometry.shapes import grid, icosphere
 
 
 def _cot_by_hand(V, F):

@@ -21,13 +21,14 @@ from meshlevel.backend_choice import (
     choose_route,
     mesh_quality,
 )
-from meshlevel.diagnostics import format_report, mesh_report
 from meshlevel.errors import DataError, UsageError
 from meshlevel.flows import Flow
+from meshlevel.geometry.quality import mesh_report
+from meshlevel.geometry.shapes import icosphere, torus
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import icosphere, torus
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
+from meshlevel_cli.info import format_report
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 import bench_operators as B
@@ -109,7 +110,7 @@ def test_bad_spheres_diagnosed_exactly():
 
 
 def test_operator_diagnostics_agree_with_mesh_report():
-    from meshlevel.diagnostics import operator_diagnostics
+    from meshlevel.geometry.quality import operator_diagnostics
 
     for V, F in (B.split_near_edge(), B.split_near_edge(hanging=True), B.pulled(), B.latlong()):
         q, r = operator_diagnostics(V, F), mesh_report(V, F)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from meshlevel.errors import DataError, UsageError
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_field, read_surface, write_field, write_surface
-from meshlevel.surface import Surface
 
 ENCODINGS = ["ascii", "binary_little_endian", "binary_big_endian"]
 

@@ -29,9 +29,9 @@ import pytest
 import realworld_meshes as corpus
 from click.testing import CliRunner
 
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 #: Grid of the conversions checked voxel by voxel (the default grid of a small mesh is finer).

@@ -9,9 +9,9 @@ import pytest
 from click.testing import CliRunner
 
 from meshlevel import render as rd
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_field, write_surface
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 DATA = os.path.join(os.path.dirname(__file__), "data")

@@ -38,8 +38,8 @@ def reports(tmp_path_factory):
     import nibabel as nib
     import trimesh
 
+    from meshlevel.geometry.surface import Surface
     from meshlevel.io import write_surface
-    from meshlevel.surface import Surface
 
     d = tmp_path_factory.mktemp("reports")
     m = trimesh.creation.icosphere(subdivisions=3)

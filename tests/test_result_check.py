@@ -12,12 +12,12 @@ import meshlevel.integrate as integrate_module
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import grid, icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_surface
 from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.result_check import GUARD, ROUNDOFF, ResultError, Route, check_result
-from meshlevel.shapes import grid, icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 ROUTE = Route("explicit", "cotan", "explicit", ("--integrator semi-implicit",))

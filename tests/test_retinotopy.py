@@ -12,11 +12,12 @@ from click.testing import CliRunner
 from meshlevel import retinotopy as rt
 from meshlevel.angles import from_unit_vectors, smooth_angles, to_unit_vectors, wrap
 from meshlevel.flows import Flow
+from meshlevel.geometry.normals import vertex_normals
+from meshlevel.geometry.shapes import grid, icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_field, write_surface
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import grid, icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 FSAVERAGE5 = os.path.join(os.path.dirname(nilearn.__file__), "datasets", "data", "fsaverage5")
@@ -77,7 +78,7 @@ def test_gradient_of_z_on_the_sphere():
     err = np.linalg.norm(g - exact, axis=1).max()
     print(f"\ngradient of z on icosphere(5): max error {err:.2e}")
     assert err < 5e-3
-    assert np.abs(np.einsum("ij,ij->i", g, rt.vertex_normals(V, F))).max() < 1e-12  # tangent
+    assert np.abs(np.einsum("ij,ij->i", g, vertex_normals(V, F))).max() < 1e-12  # tangent
 
 
 def test_angle_gradient_has_no_jump_at_the_wrap():

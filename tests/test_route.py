@@ -14,12 +14,12 @@ import meshlevel.implicit.closest_point as cpm
 import meshlevel.integrate as integrate_module
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_surface
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
 from meshlevel.smooth_levelset import smooth_levelset
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 
@@ -156,7 +156,7 @@ def airplane(seed: int = 0):
     three triangles share that edge (one non-manifold edge)."""
     from helpers import random_mesh
 
-    from meshlevel.diagnostics import edges_unique
+    from meshlevel.geometry.edges import edges_unique
 
     V, F = random_mesh(seed, 12)
     e, fe = edges_unique(F, len(V))

@@ -5,13 +5,14 @@ import sys
 import numpy as np
 import pytest
 
-from meshlevel.convert.grid import Grid
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.convert.sign import choose_sign_method, with_intersection_check
-from meshlevel.diagnostics import intersecting_faces, mesh_report, self_intersections
+from meshlevel.geometry.grid import Grid
+from meshlevel.geometry.quality import mesh_report
+from meshlevel.geometry.self_intersection import intersecting_faces, self_intersections
+from meshlevel.geometry.shapes import icosphere, torus
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere, torus
-from meshlevel.surface import Surface
 
 igl = pytest.importorskip("igl")
 pytest.importorskip("igl.copyleft.cgal")

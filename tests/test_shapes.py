@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from meshlevel.errors import UsageError
-from meshlevel.shapes import grid, icosphere, torus
+from meshlevel.geometry.shapes import grid, icosphere, torus
 
 
 def signed_volume(v: np.ndarray, f: np.ndarray) -> float:

@@ -23,13 +23,13 @@ from meshlevel.chain import smooth_surface_implicit
 from meshlevel.convert.folds import count_folds
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.implicit import sheets as S
 from meshlevel.implicit.closest_point import closest_points, cpm_problem, interpolation_matrix
 from meshlevel.implicit.stencil import Laplacian7, TricubicExtension
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 
 BANK_A, BANK_B = 3430, 4963  # fsaverage5 left pial: facing vertices across a sulcus, 3.25 mm apart
 
@@ -311,7 +311,7 @@ def test_volume_two_sheets_one_voxel_apart_keep_their_contrast(tmp_path):
     g3 = ndimage.gaussian_filter(data, np.sqrt(2 * t) / h).reshape(-1)
     c_3d = g3[lo].mean() - g3[hi].mean()
     # the same scheme with one value per voxel and no cut (the band without sheets)
-    from meshlevel.convert.grid import grid_like
+    from meshlevel.geometry.grid import grid_like
     from meshlevel.implicit.projection import projection_discretization
     from meshlevel.integrate import Problem, integrate
 
@@ -339,7 +339,7 @@ def test_volume_leak_share_on_fsaverage5_white_at_2mm(fsaverage5):
     from scipy.sparse.csgraph import dijkstra
     from scipy.spatial import cKDTree
 
-    from meshlevel.convert.grid import grid_like
+    from meshlevel.geometry.grid import grid_like
     from meshlevel.implicit.band import band_normals
     from meshlevel.implicit.projection import projection_discretization
     from meshlevel.integrate import Problem, integrate
@@ -408,7 +408,7 @@ def test_projection_scheme_on_a_levelset_keeps_the_slabs_apart():
     """smooth_levelset(scheme="projection") given the mesh: 1 on box A's voxels, 0 on box B's, 1.5 voxels
     apart; box B's voxels off the interface stay exactly 0 (its copies start from B's own values), where
     the uncut scheme (no mesh) carries data across."""
-    from meshlevel.levelset import LevelSet
+    from meshlevel.geometry.levelset import LevelSet
     from meshlevel.smooth_levelset import smooth_levelset
 
     surf = _slab_mesh(0.15)

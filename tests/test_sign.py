@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from meshlevel.convert.distance import band_distances
-from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.sign import (
     choose_sign_method,
     sign_band,
     signs,
     winding_numbers,
 )
-from meshlevel.diagnostics import mesh_report
 from meshlevel.errors import DataError, UsageError
-from meshlevel.shapes import icosphere, torus
+from meshlevel.geometry.grid import grid_for_mesh
+from meshlevel.geometry.quality import mesh_report
+from meshlevel.geometry.shapes import icosphere, torus
 
 pytest.importorskip("igl")
 pytest.importorskip("embreex")
@@ -182,7 +182,7 @@ def test_choose_sign_method_from_reports():
 
 
 def test_exact_is_said_only_of_meshes_checked_free_of_self_intersections():
-    from meshlevel.diagnostics import self_intersections
+    from meshlevel.geometry.self_intersection import self_intersections
 
     v, f = icosphere(2)
     rep = mesh_report(v, f)

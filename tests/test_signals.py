@@ -16,10 +16,10 @@ import time
 import pytest
 from helpers import default_sigint
 
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 
 MESHLEVEL = os.path.join(os.path.dirname(sys.executable), "meshlevel")
 

@@ -13,11 +13,11 @@ import pytest
 from click.testing import CliRunner
 
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_field, read_surface, write_surface
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 

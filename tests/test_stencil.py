@@ -7,17 +7,17 @@ extension matrix and −K/M of the flat discretization.
 import numpy as np
 import pytest
 
-from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
+from meshlevel.geometry.grid import grid_for_mesh
+from meshlevel.geometry.levelset import LevelSet
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.implicit import stencil
 from meshlevel.implicit.closest_point import closest_points, cpm_problem, extension_matrix
 from meshlevel.implicit.stencil import Laplacian7, TricubicExtension
-from meshlevel.levelset import LevelSet
 from meshlevel.options import GridSpec, TimeSpec
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 
 
 @pytest.fixture(scope="module")

@@ -27,9 +27,9 @@ import numpy as np
 from meshlevel import retinotopy as rt
 from meshlevel.angles import smooth_angles, smooth_with_timing
 from meshlevel.flows import Flow
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_field
 from meshlevel.options import TimeSpec
-from meshlevel.surface import Surface
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ML = os.path.join(os.path.dirname(sys.executable), "meshlevel")

@@ -94,8 +94,8 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import UsageError
-from .grid import Grid, default_max_memory, format_bytes, refuse_if_needed
-from .mesh_check import check_mesh
+from ..geometry.check import check_mesh
+from ..geometry.grid import Grid, default_max_memory, format_bytes, refuse_if_needed
 
 _pointtri = load("meshlevel.convert._pointtri")
 #: Whether the compiled kernel (meshlevel/convert/_pointtri.c) is loaded;
@@ -785,7 +785,7 @@ def band_distances(
     if not (isinstance(band, (int, float, np.floating)) and band > 0 and math.isfinite(band)):
         raise UsageError(f"the band half-width must be a positive number of voxels, got {band}")
     if not isinstance(grid, Grid):
-        raise UsageError("band_distances needs a Grid (see meshlevel.convert.grid)")
+        raise UsageError("band_distances needs a Grid (see meshlevel.geometry.grid)")
     v, f = check_mesh(vertices, faces)
     if threads is None:
         threads = min(8, os.cpu_count() or 1)

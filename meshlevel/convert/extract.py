@@ -5,7 +5,7 @@ extract_surface(ls, level=0.0, interp="linear", fields=None) -> Surface
     outward normals (towards increasing ψ), degenerate triangles removed,
     each requested band field sampled at the new vertices.
 
-See also: marching_cubes (the kernel), sample.sample_band, meshlevel.levelset.LevelSet.
+See also: marching_cubes (the kernel), sample.sample_band, meshlevel.geometry.levelset.LevelSet.
 
 Known bugs: where the surface passes within 1e-6 voxel of a grid point,
 marching cubes welds the vertices there (marching_cubes); small triangles
@@ -17,11 +17,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DataError
-from ..levelset import LevelSet
-from ..surface import Surface
+from ..geometry.levelset import LevelSet
+from ..geometry.outside import band_planes
+from ..geometry.surface import Surface
 from .marching_cubes import KERNELS as MC_KERNELS
 from .marching_cubes import marching_cubes, marching_cubes_slabs
-from .outside import band_planes
 from .sample import sample_band
 
 
@@ -33,7 +33,7 @@ def extract_surface(ls: LevelSet, level: float = 0.0, interp: str = "linear", fi
         psi = ls.psi
         verts, faces = marching_cubes(psi, level)
         lo, hi = (psi.min(), psi.max()) if len(faces) == 0 else (0.0, 0.0)
-    else:  # slab by slab from the band: no dense ψ (outside.band_planes; the same mesh, convert.outside)
+    else:  # slab by slab from the band: no dense ψ (outside.band_planes; the same mesh, geometry.outside)
         value = (ls.band + 1.0) * ls.h
         verts, faces = marching_cubes_slabs(
             ls.shape, lambda i0, i1: band_planes(ls.shape, ls.band_index, ls.psi_band, value, i0, i1), level)

@@ -18,7 +18,7 @@ schemes given the mesh cut their stencils between sheets
 (meshlevel.implicit.sheets), so that voxel size matters only for a level
 set smoothed without its mesh.
 
-See also: meshlevel.levelset.LevelSet (closest_face, closest_bary).
+See also: meshlevel.geometry.levelset.LevelSet (closest_face, closest_bary).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._kernels import load
-from ..implicit.band_index import axis_neighbors
-from ..levelset import LevelSet
+from ..geometry.band_index import axis_neighbors
+from ..geometry.levelset import LevelSet
 
 _folds = load("meshlevel.convert._folds")  # compiled pair scan (convert/_folds.c); the numpy scan below otherwise
 

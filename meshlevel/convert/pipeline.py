@@ -27,11 +27,11 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError, UsageError
-from ..levelset import BandPsi, LevelSet
+from ..geometry.grid import Grid, check_memory
+from ..geometry.levelset import BandPsi, LevelSet
+from ..geometry.outside import fill_signs
+from ..geometry.surface import Surface
 from ..options import GridSpec
-from ..surface import Surface
-from .grid import Grid, check_memory
-from .outside import fill_signs
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -92,14 +92,14 @@ def mesh_to_levelset(
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> ls, rep = mesh_to_levelset(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], GridSpec(resolution=32))
     >>> rep["band"]["half_width_voxels"], ls.fields["z"].shape == (ls.n_band,)
     (5.0, True)
     """
-    from ..diagnostics import mesh_report
-    from ..merge_vertices import merge_duplicate_vertices
+    from ..geometry.merge_vertices import merge_duplicate_vertices
+    from ..geometry.quality import mesh_report
     from .distance import band_distances
     from .sign import choose_sign_method, sign_band, with_intersection_check
 
@@ -192,7 +192,7 @@ def mesh_to_levelset(
     return ls, report
 
 
-#: The keys of diagnostics.self_intersections that the report's mesh_topology carries (when checked).
+#: The keys of geometry.self_intersection.self_intersections that the report's mesh_topology carries (when checked).
 INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersecting_part_pairs",
                      "self_intersecting_parts")
 

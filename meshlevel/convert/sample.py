@@ -15,14 +15,14 @@ so this continues them in the direction they already do not change.
 Points whose stencil still touches an empty voxel get NaN: the caller
 reports them rather than inventing values.
 
-See also: meshlevel.levelset.LevelSet, extract.
+See also: meshlevel.geometry.levelset.LevelSet, extract.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..levelset import LevelSet
+from ..geometry.levelset import LevelSet
 
 _OFFSETS6 = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
 
@@ -72,7 +72,7 @@ def extended_values(ls: LevelSet, values: np.ndarray, flat: np.ndarray, layers: 
     so the values are the same number for number; NaN where ``layers`` passes do not reach. Each query
     outside the band asks for its neighbours one layer down: work and memory follow the queries.
     """
-    from ..implicit.band_index import lookup
+    from ..geometry.band_index import lookup
 
     V = values.reshape(values.shape[0], -1)
     shape = np.array(ls.shape, dtype=np.int64)
@@ -113,7 +113,7 @@ def extended_values(ls: LevelSet, values: np.ndarray, flat: np.ndarray, layers: 
 
 def _layers(ls: LevelSet, flat: np.ndarray, layers: int) -> np.ndarray:
     """(#Q,) extension pass that fills each voxel (0 in the band), layers + 1 beyond ``layers``."""
-    from ..implicit.band_index import lookup
+    from ..geometry.band_index import lookup
 
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
@@ -152,7 +152,7 @@ def sample_band(ls: LevelSet, values: np.ndarray, points: np.ndarray, interp: st
     else:
         offs = np.array([-1, 0, 1, 2])
         w = [_keys_weights(frac[:, a]) for a in range(3)]
-    from ..implicit.band_index import lookup
+    from ..geometry.band_index import lookup
 
     V = values.reshape(values.shape[0], -1)
     stencil = [np.array([oa, ob, oc]) for oa in offs for ob in offs for oc in offs]

@@ -8,7 +8,7 @@ signs(V, F, P, C, face, method, bary=None, ...) -> (s, info)
 sign_band(V, F, bd, method="auto", report=None) -> (s, info)
     The same for a :class:`~meshlevel.convert.distance.BandDistance`.
 choose_sign_method(report) -> (method, reason)
-    What ``--sign auto`` uses, from ``meshlevel.diagnostics.mesh_report``.
+    What ``--sign auto`` uses, from ``meshlevel.geometry.quality.mesh_report``.
 
 Methods
 -------
@@ -62,10 +62,10 @@ give the same sign on every band voxel (tests/test_sign.py, fsaverage5 pial);
 their costs are in benchmarks/README.md.
 
 See also: distance.band_distances (closest points, barycentric coordinates),
-rays.RayScene, meshlevel.diagnostics.mesh_report, pipeline.mesh_to_levelset.
+rays.RayScene, meshlevel.geometry.quality.mesh_report, pipeline.mesh_to_levelset.
 
 Self-intersections (between parts or within one: libigl's exact CGAL test,
-:func:`meshlevel.diagnostics.self_intersections`) make pseudonormals and
+:func:`meshlevel.geometry.self_intersection.self_intersections`) make pseudonormals and
 ray parity wrong where the mesh overlaps itself; ``auto`` checks closed
 manifold meshes for them (:func:`with_intersection_check`) and takes the
 winding number, whose inside is then the union, when there are any; the
@@ -103,9 +103,9 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError, UsageError
-from .grid import check_memory
-from .mesh_check import check_mesh
-from .rays import RayScene
+from ..geometry.check import check_mesh
+from ..geometry.grid import check_memory
+from ..geometry.rays import RayScene
 
 _pointtri = load("meshlevel.convert._pointtri")  # the compiled pseudonormal signs, or None
 
@@ -173,7 +173,7 @@ def _edge_table(f: np.ndarray, n_vertices: int, face_edges: np.ndarray | None,
                 n_edges: int | None) -> tuple[np.ndarray, int]:
     """(face_edges, n_edges): the table given (mesh_report's), or edges_unique's."""
     if face_edges is None or n_edges is None:
-        from ..diagnostics import edges_unique
+        from ..geometry.edges import edges_unique
 
         edges, face_edges = edges_unique(f, n_vertices)
         n_edges = len(edges)
@@ -189,7 +189,7 @@ def pseudonormals(vertices: np.ndarray, faces: np.ndarray, face_edges: np.ndarra
     vertices : (#V, 3) float
     faces : (#F, 3) int
     face_edges, n_edges : optional
-        The edge table of :func:`meshlevel.diagnostics.edges_unique` (rebuilt if missing).
+        The edge table of :func:`meshlevel.geometry.edges.edges_unique` (rebuilt if missing).
 
     Returns
     -------
@@ -470,7 +470,7 @@ def _floodfill(v, f, query: _SignQuery, max_memory_bytes: int | None) -> tuple[n
 
 # ---------------------------------------------------------------- dispatch
 def needs_intersection_check(report: dict[str, Any], method: str = "auto") -> bool:
-    """Whether :func:`meshlevel.diagnostics.self_intersections` can change the signs of ``method``
+    """Whether :func:`meshlevel.geometry.self_intersection.self_intersections` can change the signs of ``method``
     on a mesh with this ``mesh_report``: a closed manifold mesh (the one kind pseudonormals and ray
     parity are exact on, if nothing passes through anything) not yet checked."""
     return (method in ("auto", "pseudonormal", "rays") and "self_intersections" not in report
@@ -479,14 +479,14 @@ def needs_intersection_check(report: dict[str, Any], method: str = "auto") -> bo
 
 def union_phrase(report: dict[str, Any]) -> str:
     """What an intersecting mesh's signs mean, for the report (see :func:`choose_sign_method`)."""
-    from ..diagnostics import describe_self_intersections
+    from ..geometry.self_intersection import describe_self_intersections
 
     return describe_self_intersections(report) + ": signs by winding number, the inside is the union"
 
 
 def choose_sign_method(report: dict[str, Any]) -> tuple[str, str]:
-    """The ``--sign auto`` choice from a :func:`meshlevel.diagnostics.mesh_report` dict, with the keys of
-    :func:`meshlevel.diagnostics.self_intersections` when that check ran.
+    """The ``--sign auto`` choice from a :func:`meshlevel.geometry.quality.mesh_report` dict, with the keys of
+    :func:`meshlevel.geometry.self_intersection.self_intersections` when that check ran.
 
     * closed, manifold, consistently oriented, no duplicate faces, no
       folded-over faces and checked free of self-intersections ->
@@ -719,9 +719,10 @@ def _signs(vertices, faces, query: _SignQuery, method: str, report, strict: bool
 def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dict[str, Any] | None,
                             method: str = "auto") -> dict[str, Any]:
     """``report`` (``mesh_report(vertices, faces, quality=False)`` when None) with the keys of
-    :func:`meshlevel.diagnostics.self_intersections` added when :func:`needs_intersection_check` says
+    :func:`meshlevel.geometry.self_intersection.self_intersections` added when :func:`needs_intersection_check` says
     they matter to ``method``.  A new dict when it adds them; ``report`` is not changed."""
-    from ..diagnostics import mesh_report, self_intersections
+    from ..geometry.quality import mesh_report
+    from ..geometry.self_intersection import self_intersections
 
     if report is None:
         report = mesh_report(vertices, faces, quality=False)
@@ -739,7 +740,7 @@ def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
     the part), by the exact winding number of the whole mesh: -1 there is an inverted part; 0 is a
     cavity in another part (outside, and every method agrees).
     """
-    from ..diagnostics import part_orientation
+    from ..geometry.topology import part_orientation
 
     v, f = check_mesh(vertices, faces)
     face_part, closed, volume = part_orientation(v, f)
@@ -756,7 +757,7 @@ def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
 
 
 def _intersection_words(report: dict[str, Any]) -> str:
-    from ..diagnostics import describe_self_intersections
+    from ..geometry.self_intersection import describe_self_intersections
 
     return describe_self_intersections(report)
 

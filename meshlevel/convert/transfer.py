@@ -31,8 +31,8 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError
-from ..levelset import LevelSet
-from ..surface import Surface
+from ..geometry.levelset import LevelSet
+from ..geometry.surface import Surface
 from .distance import DEGENERATE_REL, closest_points_on_triangles
 from .folds import count_folds
 from .sample import sample_band
@@ -118,7 +118,7 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=V.shape[0]))])
     shape = np.array(ls.shape)
     base = np.floor(ls.world_to_index(points)).astype(np.int64)
-    from ..implicit.band_index import lookup
+    from ..geometry.band_index import lookup
 
     best = np.full(points.shape[0], np.inf)
     for off in np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T:
@@ -151,7 +151,7 @@ def trilinear_band(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
     A point whose eight corners are not all band voxels (none, for points on the surface of a band
     wider than √3 voxels) sends the whole call to the dense ψ.
     """
-    from ..implicit.band_index import lookup
+    from ..geometry.band_index import lookup
 
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
@@ -199,7 +199,7 @@ def band_bounds(ls: LevelSet, points: np.ndarray, limit: float, scale: float) ->
         (|p − v| + |ψ(v)|)(1 + 1e-9) + 1e-12 scale, v the nearest voxel
         centre; inf for points outside the grid.
     """
-    from ..implicit.band_index import CHUNK, lookup
+    from ..geometry.band_index import CHUNK, lookup
 
     P = np.asarray(points, dtype=np.float64)
     if P.shape[0] > CHUNK:  # in pieces: the temporaries stay a few MB
@@ -229,7 +229,7 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
     ``extract``: extract the zero level set here when ``extracted`` is None (while the fold count runs)."""
     import threading
 
-    from ..diagnostics import topology
+    from ..geometry.topology import topology
 
     # the fold count is one compiled pass that needs nothing below: it runs on a second thread
     # (the kernels release the GIL) while the surface is extracted and measured
@@ -330,8 +330,8 @@ def _crosses_zero(ls: LevelSet) -> bool:
 def _thin_advice(surface: Surface, h: float, always: bool = False) -> str | None:
     """"the thinnest part is T thick (K voxels): a --voxel-size ≤ H (or auto-thin) would keep it", or
     None when it is THIN_VOXELS voxels thick or more (unless ``always``) or nothing has an inside."""
-    from ..merge_vertices import merge_duplicate_vertices
-    from .grid import THIN_VOXELS, part_thickness
+    from ..geometry.grid import THIN_VOXELS, part_thickness
+    from ..geometry.merge_vertices import merge_duplicate_vertices
 
     faces = merge_duplicate_vertices(surface.vertices, surface.faces).faces
     th = part_thickness(surface.vertices, faces)

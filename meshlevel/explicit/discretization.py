@@ -15,8 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..discretization import CooOperator, Discretization
+from ..geometry.corners import corner_geometry
 from .gradient import local_gradients
-from .massmatrix import corner_geometry, mass_from_geometry
+from .massmatrix import mass_from_geometry
 
 
 def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi", edges=None,
@@ -28,12 +29,12 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
     vertices : (#V, 3) float
     faces : (#F, 3) int, no zero-area faces
     mass : {"voronoi", "barycentric"}
-    edges : optional (edges (#E, 2), face_edges (#F, 3)) from diagnostics.edges_unique,
+    edges : optional (edges (#E, 2), face_edges (#F, 3)) from geometry.edges.edges_unique,
         if the caller has them: the heat stiffness is assembled per edge from
         the cotangents (no sort of 9#F keys, no gradients).
-    geometry : optional massmatrix.corner_geometry(vertices, faces), if the caller has it.
+    geometry : optional geometry.corners.corner_geometry(vertices, faces), if the caller has it.
     """
-    from ..diagnostics import edges_unique
+    from ..geometry.edges import edges_unique
     n, m = vertices.shape[0], faces.shape[0]
     areas, cot, l2, dots = corner_geometry(vertices, faces) if geometry is None else geometry
     M = mass_from_geometry(faces, n, areas, cot, l2, dots, mass)

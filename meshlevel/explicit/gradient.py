@@ -20,16 +20,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def face_normals_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit normals (#F by 3) and areas (#F,) of the faces."""
-    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
-    n = np.cross(v1 - v0, v2 - v0)
-    dbl = np.linalg.norm(n, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        unit = n / dbl[:, None]
-    return unit, 0.5 * dbl
-
-
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (#F, 3) arrays, one vector operation per component (np.cross's general
     broadcasting costs more on such rows)."""

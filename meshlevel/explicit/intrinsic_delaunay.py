@@ -69,8 +69,8 @@ import numpy as np
 from ..discretization import CooOperator
 from ..errors import DataError, UsageError
 from ..flows import Flow
+from ..geometry.surface import Surface
 from ..reuse import by_content
-from ..surface import Surface
 
 __all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "TIE_WEIGHT", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
            "intrinsic_delaunay_weights", "robust_problem"]
@@ -107,7 +107,7 @@ def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> L, m = intrinsic_delaunay_laplacian(V, F)
     >>> bool(abs(m.sum() / (4 * np.pi) - 1) < 0.01), bool(abs(L @ np.ones(len(V))).max() < 1e-9)
@@ -127,7 +127,7 @@ def _closed_manifold_edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.nd
 
     Half-edge ``3 f + k`` is the side of face f opposite its corner k.
     """
-    from ..diagnostics import edges_unique
+    from ..geometry.edges import edges_unique
 
     if len(faces) == 0:
         return None
@@ -192,7 +192,7 @@ def intrinsic_delaunay_weights(vertices: np.ndarray, faces: np.ndarray, mollify_
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> rows, cols, w, m = intrinsic_delaunay_weights(*icosphere(2))
     >>> bool(w.min() > 0), bool(abs(m.sum() / (4 * np.pi) - 1) < 0.02)
     (True, True)

@@ -40,15 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # area-weighted
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], n)
-    norm = np.linalg.norm(N, axis=1)
-    norm[norm == 0] = 1.0
-    return N / norm[:, None]
+from ..geometry.normals import vertex_normals
 
 
 def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
@@ -92,7 +84,7 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
     nbr[rows, pos] = R.indices
     mask[rows, pos] = 1.0
 
-    N = _vertex_normals(V, faces)
+    N = vertex_normals(V, faces)
     helper = np.where((np.abs(N[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]], [[0, 1.0, 0]])
     t1 = np.cross(N, helper)
     t1 /= np.linalg.norm(t1, axis=1)[:, None]
@@ -136,7 +128,7 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
 
 def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
     """(#V,) bool: vertices on an edge that only one face uses."""
-    from ..diagnostics import edges_unique
+    from ..geometry.edges import edges_unique
 
     edges, face_edges = edges_unique(faces, n)
     b = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]

@@ -15,7 +15,7 @@ distance, so a central difference reaching outside would be off by up to
 0.35 in N there (and the closest points x − ψN/|N|² by a third of a voxel).
 
 See also: band_index (positions, neighbours), projection, closest_point,
-meshlevel.levelset.LevelSet.
+meshlevel.geometry.levelset.LevelSet.
 
 Known bugs: at a kink of ψ inside the band (medial axis, e.g. the centre of
 a sphere when the band is wider than its radius) N may vanish; |N| is then
@@ -32,9 +32,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..discretization import Discretization
-from ..levelset import LevelSet
+from ..geometry.band_index import axis_neighbors, forward_neighbors, lookup, position_map, shifted
+from ..geometry.levelset import LevelSet
 from . import stencil
-from .band_index import axis_neighbors, forward_neighbors, lookup, position_map, shifted
 
 __all__ = ["MIN_NORM", "band_normals", "neighbor_pattern", "voxel_volume", "forward_discretization",
            # re-exported from band_index, where they live
@@ -82,7 +82,7 @@ def _band_normals(ls: LevelSet) -> np.ndarray:
     one voxel thin along the axis) the difference of ψ outside the band:
     the dense ψ when the level set has one in memory, else ±(W+1)h with the
     voxel's own sign (the sign the outside has next to a band voxel, whose
-    |ψ| > (W−1)h there: convert.outside). No other formula reads ψ outside
+    |ψ| > (W−1)h there: geometry.outside). No other formula reads ψ outside
     the band, where the files store ±(W+1)h instead of a distance. Reads
     ``ls.psi_band`` only (no dense ψ).
     """

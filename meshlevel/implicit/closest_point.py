@@ -134,11 +134,11 @@ from .._kernels import load
 from ..discretization import Discretization
 from ..errors import DataError, UsageError
 from ..flows import Flow
+from ..geometry.band_index import axis_neighbors, find_positions, position_map
+from ..geometry.levelset import LevelSet
 from ..integrate import SAFETY, Problem
-from ..levelset import LevelSet
 from . import stencil
 from .band import band_normals, forward_discretization
-from .band_index import axis_neighbors, find_positions, position_map
 from .sheets import SheetExtension, Sheets, cut_discretization, interface_mask, sheet_cuts
 from .stencil import Laplacian7, TricubicExtension, axis_weights, ruuth_merriman_band, stencil_error
 

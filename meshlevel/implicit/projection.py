@@ -60,7 +60,7 @@ import numpy as np
 
 from ..discretization import Discretization
 from ..errors import DataError
-from ..levelset import LevelSet
+from ..geometry.levelset import LevelSet
 from .band import forward_discretization
 
 

@@ -95,10 +95,10 @@ import scipy.sparse as sp
 from .._kernels import load
 from ..discretization import Discretization
 from ..errors import DataError
-from ..levelset import LevelSet
+from ..geometry.band_index import axis_neighbors
+from ..geometry.levelset import LevelSet
 from . import stencil
 from .band import neighbor_pattern
-from .band_index import axis_neighbors
 from .stencil import TricubicExtension
 
 __all__ = ["SHEET_RADIUS", "NEIGHBOUR_RADIUS", "Sheets", "sheet_cuts",
@@ -131,7 +131,7 @@ class Sheets:
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> s = Sheets(V, F, h=0.05)
     >>> bool(s.same(np.array([0]), np.array([0]))[0])

@@ -39,8 +39,8 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError
-from ..levelset import LevelSet
-from .band_index import axis_neighbors, find_positions, position_map
+from ..geometry.band_index import axis_neighbors, find_positions, position_map
+from ..geometry.levelset import LevelSet
 
 _stencil = load("meshlevel.implicit._stencil")
 #: Whether the C kernels are loaded (tests set it False to run the numpy/scipy paths).

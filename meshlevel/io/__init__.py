@@ -50,7 +50,7 @@ import os
 import numpy as np
 
 from ..errors import DataError, MeshlevelError, UsageError, from_os_error
-from ..surface import Surface
+from ..geometry.surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
 from ._paths import is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format

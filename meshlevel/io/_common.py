@@ -14,6 +14,7 @@ import os
 import numpy as np
 
 from ..errors import DataError, UsageError
+from ..geometry.check import check_vertices
 
 
 def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -64,8 +65,7 @@ def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
 
 def check_geometry(vertices: np.ndarray, faces: np.ndarray, path: str) -> None:
     """Raise DataError for non-finite coordinates or face indices out of range."""
-    if vertices.ndim != 2 or vertices.shape[1] != 3:
-        raise DataError(f"{path}: vertices must be #V by 3, got shape {vertices.shape}")
+    check_vertices(vertices, path)
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
         raise DataError(
@@ -133,8 +133,8 @@ def confined_path(owner: str, name: str, what: str) -> str:
 
 def memory_limit() -> int:
     """The bytes one array read from a file may take: the default memory limit
-    (meshlevel.convert.grid.default_max_memory, half the physical memory)."""
-    from ..convert.grid import default_max_memory
+    (meshlevel.geometry.grid.default_max_memory, half the physical memory)."""
+    from ..geometry.grid import default_max_memory
 
     return default_max_memory()
 
@@ -145,7 +145,7 @@ def gunzip(raw: bytes, path: str) -> bytes:
     import gzip
     import io
 
-    from ..convert.grid import format_bytes
+    from ..geometry.grid import format_bytes
 
     limit = memory_limit()
     parts, total = [], 0
@@ -164,7 +164,7 @@ def gunzip(raw: bytes, path: str) -> bytes:
 
 def check_declared_size(path: str, count: int, itemsize: int, what: str) -> None:
     """DataError when a header announces more values than memory can hold, before anything is allocated."""
-    from ..convert.grid import format_bytes
+    from ..geometry.grid import format_bytes
 
     need = int(count) * int(itemsize)
     limit = memory_limit()

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import as_field, gunzip, quiet_nibabel
 
 

@@ -55,7 +55,7 @@ import warnings
 import numpy as np
 
 from ..errors import DataError, UsageError
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import as_field, check_declared_size, confined_path, gunzip
 
 _POINTSET = 1008

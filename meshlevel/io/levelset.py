@@ -12,7 +12,7 @@ read_levelset(path) -> LevelSet, write_levelset(ls, path)
     LevelSet); ``outside_bits`` (⌈nx ny nz / 8⌉,) uint8, np.packbits of
     ψ > 0 over the box, only for level sets given a dense ψ (those built
     from a mesh recompute the outside signs from the band's:
-    convert.outside); ``field:NAME`` (#B,) or (#B, C): each field on the
+    geometry.outside); ``field:NAME`` (#B,) or (#B, C): each field on the
     band, aligned with ``band_index``; ``meta``: JSON with kinds,
     provenance and the format version.  That is 32 bytes per band voxel
     (8 + 4 + 4 + 16) plus 8 per field channel, plus at most one bit per box
@@ -54,7 +54,7 @@ import zipfile
 import numpy as np
 
 from ..errors import DataError, MeshlevelError, UsageError
-from ..levelset import BandPsi, LevelSet
+from ..geometry.levelset import BandPsi, LevelSet
 from ._common import check_declared_size, check_input_file, one_line
 from .atomic import atomic_output
 
@@ -257,7 +257,7 @@ _KINDS = ("scalar", "vector", "rgb")
 def _check_box(path: str, shape) -> tuple[int, int, int]:
     """The box (nx, ny, nz) of a level-set file: three positive integers whose voxels, at one bit
     each (the packed outside signs, the least any whole-box step holds), fit the memory limit."""
-    from ..convert.grid import format_bytes
+    from ..geometry.grid import format_bytes
     from ._common import memory_limit
 
     a = np.asarray(shape)

@@ -8,7 +8,7 @@ Checks (each a one-line error naming the file)
       supported yet — CIFTI holds data on surface vertices and voxels
       through a brain-model table, not a voxel grid with an affine;
     * the voxel-to-world affine: finite and invertible
-      (meshlevel.levelset.check_affine; DataError);
+      (meshlevel.geometry.levelset.check_affine; DataError);
     * the declared volume: at most 4 dimensions (3-D, or a 4-D series) with
       no zero extent, and one 3-D volume's float64 size within the memory
       limit (DataError).
@@ -28,7 +28,7 @@ import os
 import numpy as np
 
 from ..errors import DataError, UsageError
-from ..levelset import check_affine
+from ..geometry.levelset import check_affine
 from ._common import check_declared_size, check_input_file, quiet_nibabel
 
 #: CIFTI-2 file name endings (Connectome Workbench's list of CIFTI types).

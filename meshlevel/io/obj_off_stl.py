@@ -41,7 +41,7 @@ import re
 
 import numpy as np
 
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import fan_triangulate
 from ._text import Tokens
 

@@ -66,7 +66,7 @@ import re
 
 import numpy as np
 
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import as_field, fan_triangulate
 from ._text import parse_numbers
 

@@ -58,7 +58,7 @@ import os
 import numpy as np
 
 from ..errors import DataError, UsageError
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import as_field, confined_path
 
 #: Extension -> (format name, the optional package trimesh needs for it, or None).

@@ -50,7 +50,7 @@ import urllib.parse
 
 import numpy as np
 
-from ..surface import Surface
+from ..geometry.surface import Surface
 from ._common import as_field, fan_triangulate, split_counted, strips_to_triangles
 from ._text import Tokens
 

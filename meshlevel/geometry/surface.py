@@ -1,4 +1,4 @@
-"""The explicit representation: a triangle mesh carrying named per-vertex fields."""
+"""The mesh representation: a triangle mesh carrying named per-vertex fields."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import DataError
+from ..errors import DataError
+from .check import check_vertices
 
 FieldKind = Literal["scalar", "vector", "rgb"]
 
@@ -38,10 +39,8 @@ class Surface:
     source: str | None = None
 
     def __post_init__(self) -> None:
-        self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        self.vertices = np.ascontiguousarray(check_vertices(self.vertices))
         self.faces = np.ascontiguousarray(self.faces, dtype=np.int64)
-        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
-            raise DataError(f"vertices must be #V by 3, got shape {self.vertices.shape}")
         if self.faces.size == 0:
             self.faces = self.faces.reshape(0, 3)
         if self.faces.ndim != 2 or self.faces.shape[1] != 3:

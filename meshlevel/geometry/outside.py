@@ -28,7 +28,7 @@ contradictory signs; ``row_signs`` is only used where the value of a
 non-band voxel cannot create a zero crossing of its own (marching cubes by
 slabs, convert.extract).
 
-See also: meshlevel.levelset.LevelSet, pipeline.mesh_to_levelset.
+See also: meshlevel.geometry.levelset.LevelSet, pipeline.mesh_to_levelset.
 """
 
 from __future__ import annotations

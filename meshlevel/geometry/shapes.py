@@ -3,7 +3,7 @@
 Every function returns a pair ``(vertices, faces)``: ``vertices`` is a #V by 3
 float64 array, ``faces`` a #F by 3 int64 array of counter-clockwise triangles
 (outward normals for closed surfaces, +z normals for the flat grid), the same
-convention as :class:`meshlevel.surface.Surface`.  Wrap them with
+convention as :class:`meshlevel.geometry.surface.Surface`.  Wrap them with
 ``Surface(*icosphere(4))``.
 
 Only numpy is used: these shapes are built in tests and benchmarks many times,
@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import UsageError
+from ..errors import UsageError
 
 __all__ = ["icosphere", "torus", "grid", "trefoil_tube"]
 

@@ -12,6 +12,11 @@ merge_duplicate_vertices(vertices, faces, tolerance=0.0, where="boundary") -> Me
     keeps its rows and a face's corners keep their positions.  Faces that
     collapse (two corners merged: a segment, no area) are dropped.
 
+merge_surface_vertices(surface) -> (merged, inverse, note)
+    The same for a Surface before an operator is built on it: boundary vertices within
+    DUPLICATE_TOL of the mesh's size merged, the vertex array compacted, fields averaged over the
+    copies, and the map back to the input's vertices.
+
 Meshes come like this from exporters that split vertices at texture or
 normal seams (a globe's date line and its two poles, each pole a fan of
 copies), or that write each part's or each face's corners separately.
@@ -19,7 +24,7 @@ Such a mesh is open along its seams and has one component per loose piece
 as stored, although its surface is closed: the topology, the sign choice
 and the operators see the true surface only after merging.
 
-See also: meshlevel.diagnostics.mesh_report (the topology of the merged
+See also: meshlevel.geometry.quality.mesh_report (the topology of the merged
 mesh), meshlevel.convert.pipeline.mesh_to_levelset (merges before the
 distances and signs).
 """
@@ -30,9 +35,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
+from .areas import repeated_vertex
+from .edges import edges_unique
+from .surface import Surface
 
-__all__ = ["MergedVertices", "merge_duplicate_vertices"]
+__all__ = ["DUPLICATE_TOL", "MergedVertices", "merge_duplicate_vertices", "merge_surface_vertices"]
+
+#: Boundary vertices closer than this fraction of the bounding box's diagonal are one vertex
+#: (merge_surface_vertices): far below any mesh's edge, far above the round-off of exported
+#: coordinates (cos 90° = 6e-17 leaves the copies of a pole that far apart).
+DUPLICATE_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -77,6 +90,7 @@ def _exact_groups(v: np.ndarray) -> np.ndarray:
 
 
 def _tolerance_groups(v: np.ndarray, tolerance: float) -> np.ndarray:
+    # lazily: scipy's k-d tree and csgraph cost start-up that meshes without a boundary never need
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -129,8 +143,6 @@ def merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance:
     used = np.zeros(len(v), dtype=bool)
     used[f.ravel()] = True
     if where == "boundary":
-        from .diagnostics import edges_unique
-
         edges, face_edges = edges_unique(f, len(v))
         once = np.bincount(face_edges.ravel(), minlength=len(edges)) == 1
         candidates = np.zeros(len(v), dtype=bool)
@@ -149,7 +161,58 @@ def merge_duplicate_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance:
     g = rep[f]
     ok = (g[:, 0] != g[:, 1]) & (g[:, 1] != g[:, 2]) & (g[:, 2] != g[:, 0])
     # faces that already repeated an index are degenerate as given, not collapsed by the merge
-    was = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+    was = repeated_vertex(f)
     keep = ok | was
     kept = np.flatnonzero(keep)
     return MergedVertices(rep, g[kept], kept, merged, int(np.count_nonzero(~keep)))
+
+
+def merge_surface_vertices(surface: Surface) -> tuple[Surface, np.ndarray | None, str | None]:
+    """The surface with its duplicated vertices merged: (merged, inverse, note).
+
+    Duplicates are vertices on the mesh's boundary (edges of one triangle) within DUPLICATE_TOL of
+    the bounding box's diagonal of each other: the copies of a pole, the two sides of a texture
+    seam, parts exported with their own vertices along a shared rim. Such a mesh is cracked where
+    the surface is whole: data cannot cross the crack on the mesh, and its topology (χ, the
+    boundary) is not the surface's. Interior vertices are never merged (two closed parts touching
+    at a vertex stay two parts). Triangles left with a repeated vertex are dropped.
+
+    Returns
+    -------
+    merged : Surface (the input itself when nothing was merged); fields are the mean of their
+        copies' values
+    inverse : (#V,) int64, the merged vertex of each input vertex (``merged_values[inverse]`` maps
+        a per-vertex result back to the input's vertices), or None when nothing was merged
+    note : a warning saying what was merged, or None
+    """
+    V, F = surface.vertices, surface.faces
+    n = surface.n_vertices
+    if F.shape[0] == 0 or n < 2:
+        return surface, None, None
+    used = np.unique(F.ravel())
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    if not np.isfinite(diag):
+        return surface, None, None  # non-finite coordinates: the operators' mesh check refuses them
+    m = merge_duplicate_vertices(V, F, DUPLICATE_TOL * diag)
+    if not m.changed:
+        return surface, None, None
+    keep = m.representative == np.arange(n)
+    new_index = np.cumsum(keep) - 1
+    inverse = new_index[m.representative]
+    F2 = new_index[m.faces]
+    repeated = repeated_vertex(F2)
+    F2 = F2[~repeated]
+    dropped = len(F) - len(F2)
+    k = int(keep.sum())
+    count = np.bincount(inverse, minlength=k).astype(np.float64)
+    fields = {}
+    for name, values in surface.fields.items():
+        U = values.reshape(n, -1)
+        mean = np.stack([np.bincount(inverse, weights=U[:, c], minlength=k) for c in range(U.shape[1])], 1)
+        fields[name] = (mean / count[:, None]).reshape((k,) + values.shape[1:])
+    merged = Surface(V[keep], F2, fields, dict(surface.kinds), surface.source)
+    note = (f"merged {n - k} duplicated vertices into {int(np.count_nonzero(count > 1))} (boundary vertices within "
+            f"{DUPLICATE_TOL:g} of the mesh's size: poles, seams)"
+            + (f", dropping {dropped} degenerate triangles (a repeated vertex)" if dropped else "")
+            + "; results are given at every input vertex")
+    return merged, inverse, note

@@ -32,14 +32,14 @@ keyed by the ``band_index`` array they were built for (a new band
 invalidates them).
 
 See also: band (normals, the forward-difference gradient), stencil,
-closest_point, meshlevel.levelset.LevelSet.
+closest_point, meshlevel.geometry.levelset.LevelSet.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..levelset import LevelSet
+from .levelset import LevelSet
 
 __all__ = [
     "DENSE_MAP_MAX_BYTES",

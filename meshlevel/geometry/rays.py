@@ -39,7 +39,7 @@ class RayScene:
     Examples
     --------
     >>> import numpy as np
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> t, face = RayScene(*icosphere(2)).first_hit(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
     >>> bool(0.95 < t[0] <= 1.0 and face[0] >= 0)
     True

@@ -7,7 +7,7 @@ closest point on the source mesh (so fields can be re-extended later with
 the mesh). Memory grows with the band, not the box.
 
 Outside the band ψ is ±(W+1)h by contract, its sign recomputed from the
-band's signs (convert.outside.fill_signs: each region of non-band voxels
+band's signs (geometry.outside.fill_signs: each region of non-band voxels
 takes the sign of the band voxels around it) or, for a level set built from
 a dense ψ or read from a file that stores them, from packed sign bits (one
 bit per box voxel). ``ls.psi`` expands the dense (nx, ny, nz) volume on
@@ -24,7 +24,7 @@ closest-point routines compute it exactly so, except on the edge opposite
 the first corner, where they return 0 and the formula returns 0 or one
 rounding error (≤ 1.2e-16) instead.
 
-See also: meshlevel.io.levelset (files), meshlevel.implicit.band_index
+See also: meshlevel.io.levelset (files), meshlevel.geometry.band_index
 (box → band positions), meshlevel.convert.pipeline (builds one from a mesh).
 """
 
@@ -34,7 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DataError
+from ..errors import DataError
+from .grid import refuse_if_needed
+from .outside import band_signs, fill_signs
 
 __all__ = ["LevelSet", "BandPsi", "check_affine"]
 
@@ -214,8 +216,6 @@ class LevelSet:
         self._dense = None
 
     def _expand(self) -> np.ndarray:
-        from .convert.grid import refuse_if_needed
-        from .convert.outside import band_signs, fill_signs
 
         n = self.n_voxels
         value = (self.band + 1.0) * self.h

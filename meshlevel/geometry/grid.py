@@ -55,8 +55,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DataError, UsageError
-from .mesh_check import check_mesh
+from .check import check_mesh
 from .rays import RayScene
+from .topology import connected_components
 
 __all__ = [
     "Grid",
@@ -417,10 +418,8 @@ def part_thickness(vertices: np.ndarray, faces: np.ndarray, percentile: float = 
     Returns
     -------
     PartThickness
-        Parts numbered as :func:`meshlevel.diagnostics.connected_components` numbers them.
+        Parts numbered as :func:`meshlevel.geometry.topology.connected_components` numbers them.
     """
-    from ..diagnostics import connected_components
-
     v, f = check_mesh(vertices, faces)
     if not 0.0 <= percentile <= 100.0:
         raise UsageError(f"the thickness percentile must be in [0, 100], got {percentile}")
