@@ -21,8 +21,7 @@ env: $(STAMP)
 $(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch])
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,render,distributed]'
-	$(PY) -m pip install -q 'ruff>=0.6'
+	$(PY) -m pip install -q -e '.[test,render,distributed,lint]'
 	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, every run would compile the sources again
 	$(PY) -m compileall -q meshlevel cli > /dev/null
 	touch $(STAMP)
@@ -79,8 +78,11 @@ test-kernels: $(STAMP)
 test-fallback: $(STAMP)
 	$(TEST_FALLBACK)
 
+# ruff, then the architecture contract of pyproject.toml ([tool.importlinter]: the layers, the backends'
+# independence, the library never importing the CLI or click)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check --output-format concise .
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

@@ -27,7 +27,7 @@ import warnings
 
 import click
 
-from meshlevel import __version__
+from meshlevel.version import __version__
 
 from .batch import add_commands, batch
 from .compare import compare

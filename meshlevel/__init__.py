@@ -8,7 +8,7 @@ LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
 DataError, EnvironmentalError, ParameterError.
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "DataError",
@@ -47,3 +47,8 @@ def __getattr__(name: str):
 
         return LevelSet
     raise AttributeError(f"module 'meshlevel' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The public names (loaded on first use by __getattr__), so that dir() and a REPL complete them."""
+    return sorted(set(globals()) | set(__all__))

@@ -85,6 +85,7 @@ from dataclasses import asdict, dataclass
 
 from .errors import EnvironmentalError, MeshlevelError, UsageError
 from .report import REPORT_SCHEMA
+from .version import __version__
 
 #: Statuses of an item in the batch report.
 STATUSES = ("ok", "failed", "skipped", "cancelled", "interrupted")
@@ -148,8 +149,6 @@ def options_hash(command_name: str, args: Sequence[str]) -> str:
     ``args`` are the options only (not the paths an item reads and writes), so that one option set
     gives one hash across items; a new meshlevel version gives a new hash (its outputs may differ).
     """
-    from . import __version__
-
     text = json.dumps({"command": command_name, "args": list(args), "meshlevel": __version__})
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -1029,8 +1028,6 @@ def batch_report(items, book, wall, jobs, scheduler, stopped) -> dict:
     else:
         still_failed = sum(e.get("previous_status") == "failed" for e in listed)
         code = 1 if counts["failed"] or counts["cancelled"] or still_failed or book.record_errors else 0
-    from . import __version__
-
     return {"schema": REPORT_SCHEMA, "command": "batch", "meshlevel": __version__, "exit_code": code,
             "stopped": None if stopped is None else type(stopped).__name__, "jobs": jobs, "scheduler": scheduler,
             "wall_seconds": wall, "counts": counts, "items": listed}

@@ -22,6 +22,8 @@ import sys
 
 import numpy as np
 
+from .version import __version__
+
 #: The version of the reports' layout (docs/report.schema.json).
 REPORT_SCHEMA = "meshlevel-report/1"
 
@@ -47,8 +49,6 @@ def installed_versions() -> tuple:
     """(name, version) of Python, meshlevel, numpy and the installed numerical libraries, read once
     per process (package metadata: nothing is imported to ask; a batch worker asks for every item)."""
     from importlib import metadata
-
-    from . import __version__
 
     out = [("meshlevel", __version__), ("python", platform.python_version()), ("numpy", np.__version__)]
     for dist in ("scipy", "nibabel", "scikit-image", "trimesh", "embreex", "libigl", "click"):

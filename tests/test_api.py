@@ -124,10 +124,17 @@ def test_heat_on_a_mesh_imports_no_scipy():
 def test_lazy_exports():
     code = "import sys, meshlevel; print(sorted(m for m in sys.modules if m.startswith('meshlevel.')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]", out  # nothing but the package itself until a name is used
+    assert out.strip() == "['meshlevel.version']", out  # the package and its version until a name is used
     assert meshlevel.smooth_data is importlib.import_module("meshlevel.api").smooth_data
     assert meshlevel.TimeSpec is TimeSpec and meshlevel.GridSpec is GridSpec
     assert meshlevel.ParameterError is ParameterError
+
+
+def test_dir_lists_the_lazy_names():
+    """dir(meshlevel) names what the package hands out on first use (a REPL completes them)."""
+    names = dir(meshlevel)
+    assert set(meshlevel.__all__) <= set(names)
+    assert {"smooth_data", "Surface", "LevelSet", "TimeSpec", "GridSpec", "DataError"} <= set(names)
 
 
 @pytest.mark.parametrize("module", ["meshlevel.api", "meshlevel.integrate", "meshlevel.smooth", "meshlevel.report",
