@@ -26,7 +26,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend_choice import choose_route, mesh_quality
+from .chain import smooth_surface_implicit
 from .errors import DataError, ParameterError
+from .flows import Flow
+from .geometry.merge_vertices import merge_surface_vertices
+from .geometry.surface import Surface
+from .options import GridSpec, TimeSpec
+from .smooth import smooth_surface
 from .vocabulary import DATA_BACKENDS, FLOWS
 
 
@@ -99,10 +106,6 @@ def smooth_data(
     .. [1] M. López-Pérez, *Regularisation of images defined on non-flat
        surfaces*, PhD thesis, 2006.
     """
-    from .flows import Flow
-    from .geometry.surface import Surface
-    from .options import GridSpec, TimeSpec
-
     if backend not in DATA_BACKENDS:
         raise ParameterError("backend", f"must be one of {', '.join(DATA_BACKENDS)}, got {backend!r}")
     if flow not in FLOWS:
@@ -116,18 +119,11 @@ def smooth_data(
     surface.add_field("data", values)
     operator = "cotan"
     if backend == "auto":
-        from .backend_choice import choose_route, mesh_quality
-        from .geometry.merge_vertices import merge_surface_vertices
-
         whole = merge_surface_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
         backend, route_operator, _ = choose_route(mesh_quality(whole.vertices, whole.faces), linear=fl.linear)
         operator = route_operator if route_operator in ("cotan", "intrinsic-delaunay") else "cotan"
     if backend == "explicit":
-        from .smooth import smooth_surface
-
         out, _ = smooth_surface(surface, ["data"], fl, timing, operator=operator)
     else:
-        from .chain import smooth_surface_implicit
-
         out, _ = smooth_surface_implicit(surface, ["data"], fl, timing, GridSpec())
     return out.fields["data"].reshape(values.shape)

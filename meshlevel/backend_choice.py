@@ -50,6 +50,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import UsageError
+from .geometry.quality import operator_diagnostics
 
 __all__ = ["INVERTED_FRACTION", "NONDELAUNAY_FRACTION", "check_backend", "choose_backend", "choose_route",
            "explicit_operator", "mesh_quality"]
@@ -84,8 +85,6 @@ def mesh_quality(vertices: np.ndarray, faces: np.ndarray, geometry=None, tables:
     -------
     dict, JSON-serializable
     """
-    from .geometry.quality import operator_diagnostics
-
     return operator_diagnostics(vertices, faces, geometry, tables)
 
 

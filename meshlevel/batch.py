@@ -83,6 +83,8 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
+from . import lifeline
+from . import report as reports  # reports.write_report looked up at each call (it can be replaced)
 from .errors import EnvironmentalError, MeshlevelError, UsageError
 from .report import REPORT_SCHEMA
 from .version import __version__
@@ -457,8 +459,6 @@ def worker_init(stop=None) -> None:
     has its own SIGTERM handler while it runs; between items SIGTERM sets :data:`STOP`); ``stop``
     is the batch's stop event (:data:`SHARED_STOP`). A worker dies with the forkserver that forked
     it (:mod:`meshlevel.lifeline`), which dies with the batch."""
-    from . import lifeline
-
     global SHARED_STOP
     SHARED_STOP = stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -530,14 +530,12 @@ class Book:
         """Write the item's record (atomically): inputs' identity from :meth:`start` (and of what the
         command's report adds), outputs' identity now, after the commit. A record that cannot be
         written is reported (the item runs again next time)."""
-        from .report import write_report
-
         path = record_path(self.state_dir, item)
         try:
             if entry["status"] in ("ok", "failed"):
                 inputs = dict(identities(result.get("inputs") or []), **self.started.get(item.id, {}))
                 ident = {"inputs": inputs, "outputs": identities(item.outputs) if entry["status"] == "ok" else {}}
-                write_report(dict(entry, schema=REPORT_SCHEMA, command="batch-item", recorded_ns=time.time_ns(),
+                reports.write_report(dict(entry, schema=REPORT_SCHEMA, command="batch-item", recorded_ns=time.time_ns(),
                                   identity=ident), path)
             else:  # an interrupted or cancelled item runs again
                 with contextlib.suppress(FileNotFoundError):
@@ -731,10 +729,8 @@ def reason_of(err: BaseException) -> str:
 def write_batch_report(report: dict, path: str, stopped: BaseException | None) -> None:
     """Write the batch report; one that cannot be written is an EnvironmentalError, unless the batch
     is already stopping on another exception (which then goes on)."""
-    from .report import write_report
-
     try:
-        write_report(report, path)
+        reports.write_report(report, path)
     except (OSError, MeshlevelError) as err:
         if stopped is None:
             why = reason_of(err)
@@ -781,8 +777,6 @@ def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
-
-    from . import lifeline
 
     mp = multiprocessing.get_context("forkserver")
     mp.set_forkserver_preload(["meshlevel.lifeline", command.__module__])

@@ -24,10 +24,16 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .convert.pipeline import mesh_to_levelset
+from .convert.transfer import transfer_error
 from .flows import Flow
+from .geometry.merge_vertices import merge_surface_vertices
 from .geometry.surface import Surface
+from .implicit.sheets import vertex_interpolation_matrix
 from .options import GridSpec, TimeSpec
 from .result_check import ResultError, Route, check_result
+from .smooth import field_stats, prepare_mesh
+from .smooth_levelset import smooth_levelset
 
 MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails
 
@@ -72,13 +78,6 @@ def smooth_surface_implicit(
     >>> bool(abs(out.fields["z"] - np.exp(-0.2) * V[:, 2]).max() < 0.01)
     True
     """
-    from .convert.pipeline import mesh_to_levelset
-    from .convert.transfer import transfer_error
-    from .geometry.merge_vertices import merge_surface_vertices
-    from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, prepare_mesh
-    from .smooth_levelset import smooth_levelset
-
     t0 = _time.perf_counter()
     grid = grid.with_band(5.0)
     # duplicated vertices (poles, seams) merged first: the level set, its sheets and the read-back then see

@@ -34,6 +34,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import DataError, ParameterError
+from .geometry.check import check_mesh
+from .geometry.grid import AUTO_THIN, THIN_VOXELS, default_max_memory, format_bytes, grid_for_mesh, thin_voxel_size
 from .vocabulary import ENGINES, INTEGRATORS, SIGN_METHODS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -311,9 +313,6 @@ class GridSpec:
         """
         if self.like is not None:
             return self.like
-        from .geometry.check import check_mesh
-        from .geometry.grid import AUTO_THIN, THIN_VOXELS, grid_for_mesh, thin_voxel_size
-
         band = 3.0 if self.band is None else self.band
         v, f = check_mesh(vertices, faces)
         spec = self
@@ -335,8 +334,6 @@ class GridSpec:
 
     def check_size(self, vertices: np.ndarray, faces: np.ndarray, band: float) -> None:
         """Refuse the grid :meth:`grid_for` would make around a checked mesh (see there)."""
-        from .geometry.grid import default_max_memory, format_bytes
-
         used = np.bincount(faces.ravel(), minlength=len(vertices)) > 0
         if not used.any():
             return  # no triangles: grid_for_mesh says so

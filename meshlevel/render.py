@@ -45,7 +45,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import DataError, ParameterError, UsageError
+from .geometry.edges import edges_unique
+from .geometry.grid import default_max_memory, format_bytes
 from .geometry.surface import Surface
+from .io import atomic_output
 from .vocabulary import RENDER_VIEWS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -246,8 +249,6 @@ def _visible_faces(panel: Panel, d: np.ndarray, right: np.ndarray, up: np.ndarra
     needs only the screen coordinates; |n| is computed for the kept faces.
     """
     V, F = panel.vertices, panel.faces
-    from .geometry.edges import edges_unique
-
     S = V @ np.stack([right, up, d], axis=1)  # screen x, screen y, depth per vertex
     Q = S[F]  # #F by 3 corners by (x, y, depth)
     ax, ay = Q[:, 1, 0] - Q[:, 0, 0], Q[:, 1, 1] - Q[:, 0, 1]
@@ -419,8 +420,6 @@ def render_image(panels: Sequence[Panel], **options) -> tuple[np.ndarray, dict]:
 
 def render_png(path: str, panels: Sequence[Panel], **options) -> dict:
     """Draw panels (see :func:`render_image`) into a PNG file, written atomically; returns the info."""
-    from .io import atomic_output
-
     fig, info = render_figure(panels, **options)
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format="png", dpi=100, metadata={"Software": None})
@@ -439,8 +438,6 @@ def check_gif(n_frames: int, size: tuple[int, int], fps: float, max_memory: int 
     """Refuse, before any frame is drawn, an animation a GIF cannot hold or memory cannot: ``fps``
     outside GIF_FPS (ParameterError), or ``n_frames`` frames of ``size`` (W, H) pixels needing more
     than ``max_memory`` bytes (default: geometry.grid.default_max_memory) while encoded (DataError)."""
-    from .geometry.grid import default_max_memory, format_bytes
-
     check_fps(fps)
     w, h = _parse_size(size)
     need = float(n_frames) * w * h * GIF_BYTES_PER_PIXEL
@@ -464,8 +461,6 @@ def write_gif(path: str, frames: Sequence[np.ndarray], *, fps: float = 4.0, loop
         raise DataError(f"the frames differ in size: {sorted(shapes)}")
     _matplotlib()  # Pillow comes with it
     from PIL import Image
-
-    from .io import atomic_output
 
     images = [Image.fromarray(np.ascontiguousarray(f[..., :3])).convert("P", palette=Image.ADAPTIVE)
               for f in frames]

@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 
+from .io import atomic_output
 from .version import __version__
 
 #: The version of the reports' layout (docs/report.schema.json).
@@ -88,8 +89,6 @@ def clean(x):
 
 def write_report(report: dict, path: str) -> None:
     """Write ``report`` as JSON (non-finite numbers as strings), atomically, with the schema version first."""
-    from .io import atomic_output
-
     report = {"schema": REPORT_SCHEMA, **{k: v for k, v in report.items() if k != "schema"}}
     with atomic_output(path) as tmp, open(tmp, "w") as f:
         json.dump(clean(report), f, indent=2, sort_keys=False)

@@ -39,8 +39,15 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import DataError, ParameterError, UsageError
+from .explicit.discretization import mesh_discretization
+from .explicit.intrinsic_delaunay import robust_problem
+from .explicit.parametric import parametric_laplacian
 from .flows import Flow
+from .geometry.areas import degenerate_face_mask
+from .geometry.corners import corner_geometry
+from .geometry.edges import edges_unique
 from .geometry.merge_vertices import merge_surface_vertices
+from .geometry.quality import DEGENERATE_REL_AREA
 from .geometry.surface import Surface
 from .integrate import Problem, integrate
 from .options import TimeSpec
@@ -96,9 +103,6 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     ``edges`` its geometry.edges.edges_unique (edges (#E, 2), face_edges (#F, 3)),
     if the caller has them (backend_choice.mesh_quality fills both).
     """
-    from .geometry.areas import degenerate_face_mask
-    from .geometry.edges import edges_unique
-
     warnings: list[str] = []
     if surface.n_vertices == 0 or surface.n_faces == 0:
         raise DataError("the mesh has no triangles")
@@ -112,8 +116,6 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
         mean_edge = float(np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1).mean())
         bad = degenerate_face_mask(V, surface.faces, mean_edge_length=mean_edge)
     else:  # geometry.corners.corner_geometry, computed once by the caller for the operators too
-        from .geometry.quality import DEGENERATE_REL_AREA
-
         area, _, l2, _ = geometry
         f = surface.faces
         repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
@@ -245,9 +247,6 @@ def smooth_surface(
     >>> bool(abs(out.fields["z"] - math.exp(-0.2) * V[:, 2]).max() < 0.01)
     True
     """
-    from .explicit.discretization import mesh_discretization
-    from .geometry.corners import corner_geometry
-
     t_start = _time.perf_counter()
     check_choice("operator", operator, OPERATORS)
     check_choice("mass", mass, MASSES)
@@ -268,8 +267,6 @@ def smooth_surface(
 
     # the intrinsic-Delaunay and point-cloud Laplacians (heat only) are linear operators of their own
     if operator == "intrinsic-delaunay" or surface.n_faces == 0:
-        from .explicit.intrinsic_delaunay import robust_problem
-
         t_ops = _time.perf_counter()
         mesh, warnings, diag, linear = robust_problem(surface, flow, operator)
         disc, operator, linear_mass = None, diag["operator"], diag.pop("_mass")
@@ -286,8 +283,6 @@ def smooth_surface(
                                    geometry=diag.pop("_geometry"))
         linear = linear_mass = None
         if operator == "parametric":
-            from .explicit.parametric import parametric_laplacian
-
             linear = parametric_laplacian(mesh.vertices, mesh.faces)
         t_ops = _time.perf_counter() - t_ops
 

@@ -44,6 +44,11 @@ import numpy as np
 from .errors import DataError, ParameterError
 from .flows import Flow
 from .geometry.levelset import LevelSet
+from .implicit.band import band_normals
+from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
+from .implicit.projection import projection_discretization
+from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
+from .implicit.stencil import orthogonal_axes
 from .integrate import Problem, integrate, refuse_long_run
 from .options import TimeSpec
 from .result_check import Route, check_result
@@ -70,8 +75,6 @@ def check_distance(ls: LevelSet) -> dict:
     reinitialize: a faithful reinitialization needs the surface, and with
     the surface one should rebuild ψ exactly (meshlevel convert).
     """
-    from .implicit.band import band_normals
-
     N = band_normals(ls)
     g = np.linalg.norm(N, axis=1)
     inner = np.abs(ls.psi_band) <= (ls.band - 1) * ls.h
@@ -144,12 +147,6 @@ def smooth_levelset(
     >>> rep["scheme"], rep["fields"]["z"]["integrator"]["integrator"]
     ('closest-point', 'chebyshev')
     """
-    from .implicit.band import band_normals
-    from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_steps
-    from .implicit.projection import projection_discretization
-    from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
-    from .implicit.stencil import orthogonal_axes
-
     t0 = _time.perf_counter()
     check_choice("scheme", scheme, SCHEMES)
     check_choice("color_mode", color_mode, COLOR_MODES)

@@ -35,8 +35,10 @@ from .angles import from_unit_vectors, to_unit_vectors
 from .errors import ParameterError, UsageError
 from .flows import Flow
 from .geometry.surface import Surface
+from .io import is_data_path, write_field, write_surface
+from .io.atomic import check_output_path
 from .options import TimeSpec
-from .smooth import smooth_surface
+from .smooth import field_stats, smooth_surface
 
 #: Most frames one run may write (a typo in ``every`` should not fill a disk).
 MAX_FRAMES = 10_000
@@ -83,8 +85,6 @@ def declare_frames(plan, label: str, paths: Sequence[str]) -> None:
     (the plan's pairwise check would cost their square). Frames are distinct names in one folder:
     two frames sharing an inode are two directory entries, each replaced by its own file.
     """
-    from .io.atomic import check_output_path
-
     def identities(path: str) -> list[tuple]:
         ids: list[tuple] = [("path", os.path.realpath(path))]
         try:
@@ -201,8 +201,6 @@ def merged_report(reports: Sequence[dict], before: Surface, after: Surface, timi
     field's integrator entry is the last chunk's with the steps, time, seconds and CG
     iterations of all chunks; warnings are each chunk's, each said once.
     """
-    from .smooth import field_stats
-
     last = reports[-1]
     report = dict(last)
     report.update(timing=timing.describe(), time_requested=timing.requested_time, fwhm_requested=timing.fwhm,
@@ -237,8 +235,6 @@ def frame_writer(directory: str, extension: str = ".ply", digits: int = 4,
     Mesh extensions write the surface with its fields; data extensions
     (.npy, .mgh, ...) write the one ``field``.
     """
-    from .io import is_data_path, write_field, write_surface
-
     if not os.path.isdir(directory):
         raise UsageError(f"snapshot folder '{directory}' does not exist")
     probe = "frame" + extension

@@ -43,10 +43,21 @@ from dataclasses import replace
 
 import numpy as np
 
+from .convert.folds import count_folds
+from .convert.pipeline import mesh_to_levelset
 from .errors import DataError, ParameterError
 from .flows import Flow
+from .geometry.grid import grid_like
 from .geometry.surface import Surface
+from .implicit.band import band_normals
+from .implicit.projection import projection_discretization
+from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
+from .integrate import Problem, integrate
+from .io import atomic_output
+from .io.nifti import load_nifti
 from .options import GridSpec, TimeSpec
+from .result_check import Route, check_result
+from .smooth import check_choice
 from .vocabulary import OUTSIDE
 
 
@@ -59,14 +70,6 @@ def _data_grid_spec(grid: GridSpec) -> GridSpec:
 
 
 def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):
-    from .convert.folds import count_folds
-    from .convert.pipeline import mesh_to_levelset
-    from .geometry.grid import grid_like
-    from .implicit.band import band_normals
-    from .implicit.projection import projection_discretization
-    from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
-    from .integrate import Problem
-
     grid = grid_like(np.asarray(affine, dtype=np.float64), tuple(int(s) for s in shape[:3]))
     ijk = grid.world_to_index(surface.vertices)
     inside = np.all((ijk >= -0.5) & (ijk <= np.array(grid.shape) - 0.5), axis=1)
@@ -127,10 +130,6 @@ def smooth_volume_along_surface(
 
 def _run(shape, affine, surface, flow, get, put, timing: TimeSpec, grid: GridSpec, outside: str, progress):
     """The volume loop: ``get(t)`` reads volume t, ``put(t, v)`` stores its result."""
-    from .integrate import integrate
-    from .result_check import Route, check_result
-    from .smooth import check_choice
-
     check_choice("outside", outside, OUTSIDE)
     if timing.until_std is not None:
         raise ParameterError("until_std", "is read on meshes only (smooth_surface)")
@@ -210,9 +209,6 @@ def smooth_nifti_along_surface(
     smooth_volume_along_surface's. Returns its report.
     """
     import nibabel as nib
-
-    from .io import atomic_output
-    from .io.nifti import load_nifti
 
     img = load_nifti(in_path)  # not CIFTI, a finite invertible affine, a 3-D or 4-D shape
     shape = img.shape

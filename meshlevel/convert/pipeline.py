@@ -29,9 +29,15 @@ from .._kernels import load
 from ..errors import DataError, UsageError
 from ..geometry.grid import Grid, check_memory
 from ..geometry.levelset import BandPsi, LevelSet
+from ..geometry.merge_vertices import merge_duplicate_vertices
 from ..geometry.outside import fill_signs
+from ..geometry.quality import mesh_report
 from ..geometry.surface import Surface
 from ..options import GridSpec
+from .distance import band_distances
+from .extract import extract_surface
+from .sample import sample_band
+from .sign import choose_sign_method, sign_band, with_intersection_check
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -98,11 +104,6 @@ def mesh_to_levelset(
     >>> rep["band"]["half_width_voxels"], ls.fields["z"].shape == (ls.n_band,)
     (5.0, True)
     """
-    from ..geometry.merge_vertices import merge_duplicate_vertices
-    from ..geometry.quality import mesh_report
-    from .distance import band_distances
-    from .sign import choose_sign_method, sign_band, with_intersection_check
-
     spec = spec.with_band(5.0)
     band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
     t0 = _time.perf_counter()
@@ -200,9 +201,6 @@ INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersectin
 def levelset_to_mesh(ls: LevelSet, level: float = 0.0, interp: str = "linear", onto: Surface | None = None,
                      fields=None) -> Surface:
     """Marching-cubes mesh of ψ = level with the fields, or the fields sampled at ``onto``'s vertices."""
-    from .extract import extract_surface
-    from .sample import sample_band
-
     if onto is None:
         return extract_surface(ls, level=level, interp=interp, fields=fields)
     out = onto.copy()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.band_index import lookup
 from ..geometry.levelset import LevelSet
 
 _OFFSETS6 = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
@@ -72,8 +73,6 @@ def extended_values(ls: LevelSet, values: np.ndarray, flat: np.ndarray, layers: 
     so the values are the same number for number; NaN where ``layers`` passes do not reach. Each query
     outside the band asks for its neighbours one layer down: work and memory follow the queries.
     """
-    from ..geometry.band_index import lookup
-
     V = values.reshape(values.shape[0], -1)
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
@@ -113,8 +112,6 @@ def extended_values(ls: LevelSet, values: np.ndarray, flat: np.ndarray, layers: 
 
 def _layers(ls: LevelSet, flat: np.ndarray, layers: int) -> np.ndarray:
     """(#Q,) extension pass that fills each voxel (0 in the band), layers + 1 beyond ``layers``."""
-    from ..geometry.band_index import lookup
-
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
     ijk = np.stack([flat // strides[0], flat // strides[1] % shape[1], flat % shape[2]], axis=1)
@@ -152,8 +149,6 @@ def sample_band(ls: LevelSet, values: np.ndarray, points: np.ndarray, interp: st
     else:
         offs = np.array([-1, 0, 1, 2])
         w = [_keys_weights(frac[:, a]) for a in range(3)]
-    from ..geometry.band_index import lookup
-
     V = values.reshape(values.shape[0], -1)
     stencil = [np.array([oa, ob, oc]) for oa in offs for ob in offs for oc in offs]
 

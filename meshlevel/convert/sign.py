@@ -104,8 +104,12 @@ import numpy as np
 from .._kernels import load
 from ..errors import DataError, UsageError
 from ..geometry.check import check_mesh
+from ..geometry.edges import edges_unique
 from ..geometry.grid import check_memory
+from ..geometry.quality import mesh_report
 from ..geometry.rays import RayScene
+from ..geometry.self_intersection import describe_self_intersections, self_intersections
+from ..geometry.topology import part_orientation
 
 _pointtri = load("meshlevel.convert._pointtri")  # the compiled pseudonormal signs, or None
 
@@ -173,8 +177,6 @@ def _edge_table(f: np.ndarray, n_vertices: int, face_edges: np.ndarray | None,
                 n_edges: int | None) -> tuple[np.ndarray, int]:
     """(face_edges, n_edges): the table given (mesh_report's), or edges_unique's."""
     if face_edges is None or n_edges is None:
-        from ..geometry.edges import edges_unique
-
         edges, face_edges = edges_unique(f, n_vertices)
         n_edges = len(edges)
     return face_edges, int(n_edges)
@@ -479,8 +481,6 @@ def needs_intersection_check(report: dict[str, Any], method: str = "auto") -> bo
 
 def union_phrase(report: dict[str, Any]) -> str:
     """What an intersecting mesh's signs mean, for the report (see :func:`choose_sign_method`)."""
-    from ..geometry.self_intersection import describe_self_intersections
-
     return describe_self_intersections(report) + ": signs by winding number, the inside is the union"
 
 
@@ -721,9 +721,6 @@ def with_intersection_check(vertices: np.ndarray, faces: np.ndarray, report: dic
     """``report`` (``mesh_report(vertices, faces, quality=False)`` when None) with the keys of
     :func:`meshlevel.geometry.self_intersection.self_intersections` added when :func:`needs_intersection_check` says
     they matter to ``method``.  A new dict when it adds them; ``report`` is not changed."""
-    from ..geometry.quality import mesh_report
-    from ..geometry.self_intersection import self_intersections
-
     if report is None:
         report = mesh_report(vertices, faces, quality=False)
     if needs_intersection_check(report, method):
@@ -740,8 +737,6 @@ def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
     the part), by the exact winding number of the whole mesh: -1 there is an inverted part; 0 is a
     cavity in another part (outside, and every method agrees).
     """
-    from ..geometry.topology import part_orientation
-
     v, f = check_mesh(vertices, faces)
     face_part, closed, volume = part_orientation(v, f)
     parts = np.flatnonzero(closed & (volume < 0))
@@ -757,8 +752,6 @@ def _inside_out_parts(vertices: np.ndarray, faces: np.ndarray) -> int:
 
 
 def _intersection_words(report: dict[str, Any]) -> str:
-    from ..geometry.self_intersection import describe_self_intersections
-
     return describe_self_intersections(report)
 
 

@@ -31,10 +31,15 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError
+from ..geometry.band_index import CHUNK, lookup
+from ..geometry.grid import THIN_VOXELS, part_thickness
 from ..geometry.levelset import LevelSet
+from ..geometry.merge_vertices import merge_duplicate_vertices
 from ..geometry.surface import Surface
+from ..geometry.topology import topology
 from .distance import DEGENERATE_REL, closest_points_on_triangles
 from .folds import count_folds
+from .pipeline import levelset_to_mesh
 from .sample import sample_band
 
 _pointtri = load("meshlevel.convert._pointtri")  # the compiled near-point search, or None
@@ -118,8 +123,6 @@ def distance_to_input(ls: LevelSet, surface: Surface, points: np.ndarray) -> np.
     vf_ptr = np.concatenate([[0], np.cumsum(np.bincount(F.ravel(), minlength=V.shape[0]))])
     shape = np.array(ls.shape)
     base = np.floor(ls.world_to_index(points)).astype(np.int64)
-    from ..geometry.band_index import lookup
-
     best = np.full(points.shape[0], np.inf)
     for off in np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T:
         idx = np.clip(base + off, 0, shape - 1)
@@ -151,8 +154,6 @@ def trilinear_band(ls: LevelSet, ijk: np.ndarray) -> np.ndarray:
     A point whose eight corners are not all band voxels (none, for points on the surface of a band
     wider than √3 voxels) sends the whole call to the dense ψ.
     """
-    from ..geometry.band_index import lookup
-
     shape = np.array(ls.shape, dtype=np.int64)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
     missing = []
@@ -199,8 +200,6 @@ def band_bounds(ls: LevelSet, points: np.ndarray, limit: float, scale: float) ->
         (|p − v| + |ψ(v)|)(1 + 1e-9) + 1e-12 scale, v the nearest voxel
         centre; inf for points outside the grid.
     """
-    from ..geometry.band_index import CHUNK, lookup
-
     P = np.asarray(points, dtype=np.float64)
     if P.shape[0] > CHUNK:  # in pieces: the temporaries stay a few MB
         parts = [band_bounds(ls, P[i:i + CHUNK], limit, scale) for i in range(0, P.shape[0], CHUNK)]
@@ -229,8 +228,6 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
     ``extract``: extract the zero level set here when ``extracted`` is None (while the fold count runs)."""
     import threading
 
-    from ..geometry.topology import topology
-
     # the fold count is one compiled pass that needs nothing below: it runs on a second thread
     # (the kernels release the GIL) while the surface is extracted and measured
     folds: dict = {}
@@ -250,8 +247,6 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
             counter = None
     try:
         if extracted is None and extract:
-            from .pipeline import levelset_to_mesh
-
             if not _crosses_zero(ls):
                 raise DataError("the surface vanished on this grid (ψ never crosses 0: every voxel is outside)"
                                 + (f": {_thin_advice(surface, ls.h, always=True)}" if surface.n_faces else ""))
@@ -330,9 +325,6 @@ def _crosses_zero(ls: LevelSet) -> bool:
 def _thin_advice(surface: Surface, h: float, always: bool = False) -> str | None:
     """"the thinnest part is T thick (K voxels): a --voxel-size ≤ H (or auto-thin) would keep it", or
     None when it is THIN_VOXELS voxels thick or more (unless ``always``) or nothing has an inside."""
-    from ..geometry.grid import THIN_VOXELS, part_thickness
-    from ..geometry.merge_vertices import merge_duplicate_vertices
-
     faces = merge_duplicate_vertices(surface.vertices, surface.faces).faces
     th = part_thickness(surface.vertices, faces)
     thin = th.thinnest()

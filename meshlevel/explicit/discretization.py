@@ -16,6 +16,7 @@ import numpy as np
 
 from ..discretization import CooOperator, Discretization
 from ..geometry.corners import corner_geometry
+from ..geometry.edges import edges_unique
 from .gradient import local_gradients
 from .massmatrix import mass_from_geometry
 
@@ -34,7 +35,6 @@ def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "vo
         the cotangents (no sort of 9#F keys, no gradients).
     geometry : optional geometry.corners.corner_geometry(vertices, faces), if the caller has it.
     """
-    from ..geometry.edges import edges_unique
     n, m = vertices.shape[0], faces.shape[0]
     areas, cot, l2, dots = corner_geometry(vertices, faces) if geometry is None else geometry
     M = mass_from_geometry(faces, n, areas, cot, l2, dots, mass)

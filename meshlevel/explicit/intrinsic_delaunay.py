@@ -69,8 +69,10 @@ import numpy as np
 from ..discretization import CooOperator
 from ..errors import DataError, UsageError
 from ..flows import Flow
+from ..geometry.edges import edges_unique
 from ..geometry.surface import Surface
 from ..reuse import by_content
+from .point_cloud import point_cloud_laplacian
 
 __all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "TIE_WEIGHT", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
            "intrinsic_delaunay_weights", "robust_problem"]
@@ -127,8 +129,6 @@ def _closed_manifold_edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.nd
 
     Half-edge ``3 f + k`` is the side of face f opposite its corner k.
     """
-    from ..geometry.edges import edges_unique
-
     if len(faces) == 0:
         return None
     if np.any((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])):
@@ -353,8 +353,6 @@ def robust_problem(surface: Surface, flow: Flow, operator: str):
         what = "a point cloud" if kind == "point-cloud" else "--operator intrinsic-delaunay"
         raise UsageError(f"{what} has a Laplacian but no face gradients: use it with --flow heat")
     if kind == "point-cloud":
-        from .point_cloud import point_cloud_laplacian
-
         if operator not in ("cotan", "intrinsic-delaunay", "point-cloud"):
             raise UsageError(f"--operator {operator} needs triangles: the input is a point cloud")
         L, mass = point_cloud_laplacian(surface.vertices)

@@ -40,7 +40,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.edges import edges_unique
 from ..geometry.normals import vertex_normals
+from .cotmatrix import cotmatrix
+from .massmatrix import massmatrix
 
 
 def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
@@ -115,9 +118,6 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
     L = sp.csr_matrix((vv, (rr, cc)), shape=(n, n))
     boundary = _boundary_vertices(faces, n)
     if boundary.any():
-        from .cotmatrix import cotmatrix
-        from .massmatrix import massmatrix
-
         M = massmatrix(V, faces, "voronoi")
         cot = -(sp.diags(1.0 / np.where(M > 0, M, 1.0)) @ cotmatrix(V, faces))
         keep = sp.diags((~boundary).astype(np.float64))
@@ -128,8 +128,6 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
 
 def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
     """(#V,) bool: vertices on an edge that only one face uses."""
-    from ..geometry.edges import edges_unique
-
     edges, face_edges = edges_unique(faces, n)
     b = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]
     out = np.zeros(n, dtype=bool)

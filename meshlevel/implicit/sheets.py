@@ -90,7 +90,6 @@ import math
 import os
 
 import numpy as np
-import scipy.sparse as sp
 
 from .._kernels import load
 from ..discretization import Discretization
@@ -166,6 +165,8 @@ class Sheets:
 
     def adjacency(self):
         """#F by #F CSR of the faces sharing a vertex (self included), built on first use."""
+        import scipy.sparse as sp  # loaded when a band is built: meshlevel --help stays light
+
         if self._adjacency is None:
             nF, nV = self.faces.shape[0], self.vertices.shape[0]
             M = sp.csr_matrix((np.ones(3 * nF, dtype=np.int8), (np.repeat(np.arange(nF), 3), self.faces.ravel())),
@@ -202,6 +203,8 @@ class Sheets:
         ``rings``, so only the sources of pairs on two sheets grow to the full radius (the cost of
         growing every source to ``rings`` rings is quadratic in rings).
         """
+        import scipy.sparse as sp  # loaded when a band is built: meshlevel --help stays light
+
         f = np.asarray(f, dtype=np.int64)
         g = np.asarray(g, dtype=np.int64)
         out = np.zeros(f.size, dtype=bool)
@@ -368,6 +371,8 @@ def sheet_rows(ls: LevelSet, starts: np.ndarray, frac: np.ndarray, weights: np.n
     patch : CSR (#R by #B), their new weights
     n_fallback : int, rows that left tricubic interpolation (every row returned: module header)
     """
+    import scipy.sparse as sp  # loaded when a band is built: meshlevel --help stays light
+
     face = np.asarray(ls.closest_face, dtype=np.int64)
     touch = rows_touching(starts, interface)
     P = starts.shape[0]
@@ -458,6 +463,8 @@ class SheetExtension(TricubicExtension):
         return mask
 
     def tocsr(self):
+        import scipy.sparse as sp  # loaded when a band is built: meshlevel --help stays light
+
         M = self.__dict__.get("_sheet_csr")
         if M is None:
             keep = np.ones(self.shape[0])
@@ -533,6 +540,8 @@ def sheet_interpolation_matrix(ls: LevelSet, points: np.ndarray, point_faces: np
     --------
     >>> W = sheet_interpolation_matrix(ls, V, vertex_faces, Sheets(V, F, ls.h))   # doctest: +SKIP
     """
+    import scipy.sparse as sp  # loaded when a band is built: meshlevel --help stays light
+
     starts, frac, weights = stencil.tricubic_runs(ls, points, with_weights=True)
     base = stencil.runs_to_csr(starts, frac, ls.n_band)
     if interface is None:

@@ -55,6 +55,24 @@ from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
 from ._paths import is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
 from .atomic import OutputPlan, atomic_output, same_file
+from .freesurfer import (
+    read_annot,
+    read_curv,
+    read_freesurfer_surface,
+    read_mgh,
+    write_curv,
+    write_freesurfer_surface,
+    write_mgh,
+)
+from .gifti import external_files, read_gifti_data, read_gifti_surface, write_gifti_data, write_gifti_surface
+from .levelset import field_volume_files
+from .nifti import cifti_error, is_cifti_name
+from .obj_off_stl import read_obj, read_off, read_stl, write_obj, write_off, write_stl
+from .ply import read_ply, write_ply
+from .scene import external_files as scene_files
+from .scene import read_scene
+from .sidecar import read_npy, read_text, write_npy, write_text
+from .vtk import read_vtk, write_vtk
 
 __all__ = [
     "atomic_output",
@@ -99,46 +117,25 @@ _FORMAT_NAMES = {
 }
 
 
+#: Readers by format name (the formats' own modules load their heavy libraries when a file is read).
+_MESH_READERS = {"ply": read_ply, "vtk": read_vtk, "obj": read_obj, "off": read_off, "stl": read_stl,
+                 "gifti": read_gifti_surface, "scene": read_scene, "freesurfer": read_freesurfer_surface}
+_DATA_READERS = {"npy": read_npy, "txt": read_text, "csv": read_text, "gifti": read_gifti_data, "mgh": read_mgh,
+                 "annot": read_annot, "curv": read_curv}
+
+
 def _mesh_reader(fmt: str):
-    if fmt == "ply":
-        from .ply import read_ply as r
-    elif fmt == "vtk":
-        from .vtk import read_vtk as r
-    elif fmt == "obj":
-        from .obj_off_stl import read_obj as r
-    elif fmt == "off":
-        from .obj_off_stl import read_off as r
-    elif fmt == "stl":
-        from .obj_off_stl import read_stl as r
-    elif fmt == "gifti":
-        from .gifti import read_gifti_surface as r
-    elif fmt == "scene":
-        from .scene import read_scene as r
-    else:
-        from .freesurfer import read_freesurfer_surface as r
-    return r
+    """The reader of a mesh format named by ``_mesh_format`` (FreeSurfer for any other name)."""
+    return _MESH_READERS.get(fmt, read_freesurfer_surface)
 
 
 def _data_reader(fmt: str):
-    if fmt == "npy":
-        from .sidecar import read_npy as r
-    elif fmt in ("txt", "csv"):
-        from .sidecar import read_text as r
-    elif fmt == "gifti":
-        from .gifti import read_gifti_data as r
-    elif fmt == "mgh":
-        from .freesurfer import read_mgh as r
-    elif fmt == "annot":
-        from .freesurfer import read_annot as r
-    else:
-        from .freesurfer import read_curv as r
-    return r
+    """The reader of a per-vertex data format named by ``_data_format`` (FreeSurfer curv for any other)."""
+    return _DATA_READERS.get(fmt, read_curv)
 
 
 def _refuse_cifti(path: str) -> None:
     """UsageError for a CIFTI file (``.dscalar.nii``, ...) given where a mesh or per-vertex data goes."""
-    from .nifti import cifti_error, is_cifti_name
-
     if is_cifti_name(path):
         raise cifti_error(path)
 
@@ -181,16 +178,10 @@ def referenced_files(path: str, *, volume_data: bool = False) -> list[str]:
     if low.endswith((".nii", ".nii.gz")):
         if volume_data:
             return []
-        from .levelset import field_volume_files
-
         return field_volume_files(path)
     if low.endswith(".gii"):
-        from .gifti import external_files
-
         return external_files(path)
     if low.endswith((".gltf", ".glb", ".dae")):
-        from .scene import external_files as scene_files
-
         return scene_files(path)
     return []
 
@@ -291,32 +282,18 @@ def write_surface(surface: Surface, path: str) -> None:
     gz = path.lower().endswith(".gz")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "ply":
-            from .ply import write_ply
-
             write_ply(surface, tmp)
         elif fmt == "vtk":
-            from .vtk import write_vtk
-
             write_vtk(surface, tmp)
         elif fmt == "obj":
-            from .obj_off_stl import write_obj
-
             write_obj(surface, tmp)
         elif fmt == "off":
-            from .obj_off_stl import write_off
-
             write_off(surface, tmp)
         elif fmt == "stl":
-            from .obj_off_stl import write_stl
-
             write_stl(surface, tmp)
         elif fmt == "gifti":
-            from .gifti import write_gifti_surface
-
             write_gifti_surface(surface, tmp, gz=gz)
         else:
-            from .freesurfer import write_freesurfer_surface
-
             write_freesurfer_surface(surface, tmp)
 
 
@@ -433,22 +410,12 @@ def write_field(values: np.ndarray, path: str) -> None:
         raise UsageError(f"writing .annot is not supported ({path}); use .mgh, .func.gii or .npy")
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "npy":
-            from .sidecar import write_npy
-
             write_npy(values, tmp)
         elif fmt in ("txt", "csv"):
-            from .sidecar import write_text
-
             write_text(values, tmp, "," if fmt == "csv" else " ")
         elif fmt == "gifti":
-            from .gifti import write_gifti_data
-
             write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"))
         elif fmt == "mgh":
-            from .freesurfer import write_mgh
-
             write_mgh(values, tmp)
         else:
-            from .freesurfer import write_curv
-
             write_curv(values, tmp)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import DataError, UsageError
 from ..geometry.check import check_vertices
+from ..geometry.grid import default_max_memory, format_bytes
 
 
 def fan_triangulate(counts: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -134,8 +135,6 @@ def confined_path(owner: str, name: str, what: str) -> str:
 def memory_limit() -> int:
     """The bytes one array read from a file may take: the default memory limit
     (meshlevel.geometry.grid.default_max_memory, half the physical memory)."""
-    from ..geometry.grid import default_max_memory
-
     return default_max_memory()
 
 
@@ -144,8 +143,6 @@ def gunzip(raw: bytes, path: str) -> bytes:
     limit instead of inflating without bound: a few kilobytes can announce gigabytes."""
     import gzip
     import io
-
-    from ..geometry.grid import format_bytes
 
     limit = memory_limit()
     parts, total = [], 0
@@ -164,8 +161,6 @@ def gunzip(raw: bytes, path: str) -> bytes:
 
 def check_declared_size(path: str, count: int, itemsize: int, what: str) -> None:
     """DataError when a header announces more values than memory can hold, before anything is allocated."""
-    from ..geometry.grid import format_bytes
-
     need = int(count) * int(itemsize)
     limit = memory_limit()
     if need > limit:

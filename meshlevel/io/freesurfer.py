@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.surface import Surface
-from ._common import as_field, gunzip, quiet_nibabel
+from ._common import as_field, check_declared_size, gunzip, quiet_nibabel
 
 
 def read_freesurfer_surface(path: str) -> Surface:
@@ -134,8 +134,6 @@ def _check_annot_layout(path: str) -> None:
     file's bytes first, a step per colour-table entry.
     """
     import os
-
-    from ._common import check_declared_size
 
     size = os.path.getsize(path)
     with open(path, "rb") as f:

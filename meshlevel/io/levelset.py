@@ -54,9 +54,11 @@ import zipfile
 import numpy as np
 
 from ..errors import DataError, MeshlevelError, UsageError
+from ..geometry.grid import format_bytes
 from ..geometry.levelset import BandPsi, LevelSet
-from ._common import check_declared_size, check_input_file, one_line
+from ._common import check_declared_size, check_input_file, memory_limit, one_line
 from .atomic import atomic_output
+from .nifti import load_nifti
 
 FORMAT_VERSION = 2
 
@@ -257,9 +259,6 @@ _KINDS = ("scalar", "vector", "rgb")
 def _check_box(path: str, shape) -> tuple[int, int, int]:
     """The box (nx, ny, nz) of a level-set file: three positive integers whose voxels, at one bit
     each (the packed outside signs, the least any whole-box step holds), fit the memory limit."""
-    from ..geometry.grid import format_bytes
-    from ._common import memory_limit
-
     a = np.asarray(shape)
     if a.shape != (3,) or a.dtype.kind not in "iu":
         raise DataError(f"{path}: the box shape must be three integers, got {a.tolist()!r} ({a.dtype})")
@@ -344,8 +343,6 @@ def _read_npz(path: str) -> LevelSet:
 
 def _read_nifti(path: str) -> LevelSet:
     """The level set of a NIfTI distance volume and its field volumes (read_levelset)."""
-    from .nifti import load_nifti
-
     img = load_nifti(path)
     try:
         with np.errstate(all="ignore"):  # damaged values are counted below, not warned about

@@ -66,6 +66,7 @@ import re
 
 import numpy as np
 
+from ..errors import DataError
 from ..geometry.surface import Surface
 from ._common import as_field, fan_triangulate
 from ._text import parse_numbers
@@ -625,8 +626,6 @@ def write_ply(surface: Surface, path: str) -> None:
         Destination file (the caller passes the temporary path of
         :func:`atomic_output`).
     """
-    from ..errors import DataError
-
     n = surface.n_vertices
     columns: list[tuple[str, str, np.ndarray]] = [
         ("x", "f8", surface.vertices[:, 0]),
