@@ -340,7 +340,11 @@ class ClosestPointProblem(Problem):
 
     laplacian = None
     extension = None
-    _band = None  # the level set, for a flat discretization built on first use
+
+    def __init__(self, flow: Flow, levelset: LevelSet) -> None:
+        """A problem of ``flow`` on ``levelset``'s band; its flat discretization is built on first use."""
+        self._band = levelset
+        super().__init__(None, flow)
     sheet_cuts = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int8))  # sheets.sheet_cuts: no flux there
 
     @property
@@ -609,8 +613,7 @@ def cpm_problem(
                 f"for order {order} and a {reach}-voxel reach, Ruuth–Merriman's bound plus one voxel per extra "
                 f"stage; this one is {ls.band:g}), or, for Euler steps, pass reach=1"
             )
-    problem = ClosestPointProblem(None, flow)
-    problem._band = ls
+    problem = ClosestPointProblem(flow, ls)
     problem.extension = E
     problem.sheet_cuts = cuts
     problem.laplacian = Laplacian7.of(ls)
