@@ -77,10 +77,10 @@ def _environment(repeats: int) -> dict:
         "wb_command": None,
     }
     try:
-        import meshlevel
+        from meshlevel.version import __version__
 
-        env["meshlevel"] = getattr(meshlevel, "__version__", "?")
-    except ImportError:
+        env["meshlevel"] = __version__
+    except ImportError:  # no meshlevel to import (or one older than meshlevel/version.py)
         pass
     try:
         env["git_commit"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True,
