@@ -8,6 +8,8 @@ import time
 
 import click
 
+from meshlevel.vocabulary import DEFAULT_BAND
+
 from .flags import build_grid, field_options, grid_options, quiet_option, refuse_unused, report_option
 from .loading import command_plan, field_file_paths, load_surface
 from .results import absolute, check_writable, input_records
@@ -91,7 +93,7 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
                 raise UsageError(f"{output}: a level set is written as .npz, .nii or .nii.gz")
             refuse_unused(ctx, TO_MESH, "a mesh INPUT (it converts to a level set)")
             grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory,
-                              like=like_grid(like) if like else None, margin=margin).with_band(5.0)
+                              like=like_grid(like) if like else None, margin=margin).with_band(DEFAULT_BAND)
             rep.update(_to_levelset(input, output, plan, fields, field_files, grid, talk))
             rep["like"] = like
             rep["inputs"] = input_records([input, *field_file_paths(field_files), *([like] if like else [])]) \

@@ -6,7 +6,17 @@ import os
 
 import click
 
-from meshlevel.vocabulary import ANGLE_UNITS, ECCENTRICITY_UNITS, FLOWS, INTEGRATORS, VFS_SMOOTHING
+from meshlevel.vocabulary import (
+    ANGLE_UNITS,
+    DEFAULT_BETA,
+    DEFAULT_EPSILON,
+    DEFAULT_KAPPA,
+    DEFAULT_PM_KIND,
+    ECCENTRICITY_UNITS,
+    FLOWS,
+    INTEGRATORS,
+    VFS_SMOOTHING,
+)
 
 from .flags import build_flow, given
 from .loading import command_plan, load_surface, parse_field_file
@@ -83,7 +93,7 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
             raise UsageError(f"--{flow_flags[0]} smooths: it needs --time, --fwhm or --steps with --dt")
         return None, None
     timing = TimeSpec(time=time_, fwhm=fwhm, steps=steps, dt=dt, integrator=integrator)
-    return build_flow(ctx, flow, beta, epsilon, kappa, "exp", False), timing
+    return build_flow(ctx, flow, beta, epsilon, kappa, DEFAULT_PM_KIND, False), timing
 
 
 @click.command("vfs", context_settings={"max_content_width": 100})
@@ -101,9 +111,10 @@ def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, int
                    "unit vector and differentiated from wrapped differences like the polar angle.")
 @click.option("--flow", type=click.Choice(FLOWS), default="heat", show_default=True,
               help="Smoothing flow (a parameter given alone selects its flow).")
-@click.option("--beta", type=float, default=1.0, show_default=True, help="Beltrami β (selects beltrami).")
-@click.option("--epsilon", type=float, default=1e-2, show_default=True, help="TV ε (selects tv).")
-@click.option("--kappa", type=float, default=1.0, show_default=True, help="Perona–Malik K (selects perona-malik).")
+@click.option("--beta", type=float, default=DEFAULT_BETA, show_default=True, help="Beltrami β (selects beltrami).")
+@click.option("--epsilon", type=float, default=DEFAULT_EPSILON, show_default=True, help="TV ε (selects tv).")
+@click.option("--kappa", type=float, default=DEFAULT_KAPPA, show_default=True,
+              help="Perona–Malik K (selects perona-malik).")
 @click.option("--time", "time_", type=float, default=None, help="Smoothing time (world units²).")
 @click.option("--fwhm", type=float, default=None, help="Smoothing time as a heat FWHM (world units).")
 @click.option("--steps", type=int, default=None, help="Number of steps (with --dt or --time).")

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 import click
 
-from meshlevel.vocabulary import ANGLE_UNITS
+from meshlevel.vocabulary import ANGLE_UNITS, DEFAULT_BAND, DEFAULT_VOLUME_BAND
 
 from .flags import (
     GRID_FLAGS,
@@ -226,13 +226,13 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
             from meshlevel.angles import smooth_angles
 
             def on_level_set(s, fields, flow, timing, **kw):
-                return smooth_surface_implicit(s, fields, flow, timing, grid.with_band(5.0), **kw)
+                return smooth_surface_implicit(s, fields, flow, timing, grid.with_band(DEFAULT_BAND), **kw)
 
             out_i, rep_i = smooth_angles(surface, angles, fl, timing, units=p["units"],
                                          others=[n for n in names if n not in angles], smoother=on_level_set,
                                          **implicit_options)
         else:
-            out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(5.0),
+            out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(DEFAULT_BAND),
                                                    **implicit_options)
         talk.warn_all(rep_i["warnings"])
         say_fields(talk, rep_i, fl.name)
@@ -319,8 +319,9 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
             raise UsageError("volume data are smoothed along every level set (--scheme projection); "
                              "closest-point would flatten the data across the ribbon")
         surface = read_surface(surface_path)
-        rep = smooth_nifti_along_surface(input, plan.temp(output), surface, fl, timing, grid.with_band(3.0),
-                                         outside=outside, progress=talk.progress("volumes"))
+        rep = smooth_nifti_along_surface(input, plan.temp(output), surface, fl, timing,
+                                         grid.with_band(DEFAULT_VOLUME_BAND), outside=outside,
+                                         progress=talk.progress("volumes"))
         talk.warn_all(rep["warnings"])
         info = rep["integrator"]
         talk.say(f"{rep['volumes']} volume(s), {rep['band_voxels']} band voxels along {surface_path}: {fl.name}, "

@@ -34,7 +34,7 @@ from .geometry.merge_vertices import merge_surface_vertices
 from .geometry.surface import Surface
 from .options import GridSpec, TimeSpec
 from .smooth import smooth_surface
-from .vocabulary import DATA_BACKENDS, FLOWS
+from .vocabulary import DATA_BACKENDS, DEFAULT_BETA, DEFAULT_EPSILON, DEFAULT_KAPPA, FLOWS
 
 
 def smooth_data(
@@ -45,9 +45,9 @@ def smooth_data(
     fwhm: float | None = None,
     time: float | None = None,
     flow: str = "heat",
-    beta: float = 1.0,
-    epsilon: float = 1e-2,
-    kappa: float = 1.0,
+    beta: float = DEFAULT_BETA,
+    epsilon: float = DEFAULT_EPSILON,
+    kappa: float = DEFAULT_KAPPA,
     backend: str = "auto",
 ) -> np.ndarray:
     """Smooth per-vertex data on a triangle mesh with a PDE flow.

@@ -42,7 +42,7 @@ import numpy as np
 
 from .discretization import CONDUCTANCE_KINDS
 from .errors import ParameterError
-from .vocabulary import FLOWS, PM_KINDS
+from .vocabulary import DEFAULT_BETA, DEFAULT_EPSILON, DEFAULT_KAPPA, DEFAULT_PM_KIND, FLOWS, PM_KINDS
 
 #: The range of β, ε and K (β may also be 0): their squares and the squares' inverses stay finite.
 PARAMETER_RANGE = (1e-150, 1e150)
@@ -114,10 +114,10 @@ class Flow:
     """
 
     name: str = "heat"
-    beta: float = 1.0
-    epsilon: float = 1e-2
-    kappa: float = 1.0
-    pm_kind: str = "exp"
+    beta: float = DEFAULT_BETA
+    epsilon: float = DEFAULT_EPSILON
+    kappa: float = DEFAULT_KAPPA
+    pm_kind: str = DEFAULT_PM_KIND
     coupled: bool = True
 
     def __post_init__(self) -> None:

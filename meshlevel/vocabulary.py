@@ -25,6 +25,17 @@ SIGN_METHODS = ("auto", "pseudonormal", "winding", "rays", "floodfill")
 OUTSIDE = ("keep", "zero", "nan")
 INTERPOLATIONS = ("linear", "cubic")
 
+#: The flow parameters' defaults, declared once: Flow, meshlevel.smooth_data and the CLI's flags read them.
+DEFAULT_BETA = 1.0       # Beltrami's β (the weight of the data against the surface's own coordinates)
+DEFAULT_EPSILON = 1e-2   # TV's ε regularizing |∇u|
+DEFAULT_KAPPA = 1.0      # Perona–Malik's K
+DEFAULT_PM_KIND = "exp"
+
+#: Default narrow-band half-widths (voxels), declared once: the level set a mesh is converted to (and its
+#: data smoothed on), and the band along a surface in which volume data are smoothed.
+DEFAULT_BAND = 5.0
+DEFAULT_VOLUME_BAND = 3.0
+
 #: The flow parameter each flow reads, so that giving one selects its flow (``--beta`` → beltrami).
 FLOW_PARAMETERS = {"beta": "beltrami", "epsilon": "tv", "kappa": "perona-malik", "pm_kind": "perona-malik"}
 RENDER_VIEWS = ("lateral", "medial", "dorsal", "ventral", "anterior", "posterior")

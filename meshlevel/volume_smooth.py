@@ -58,7 +58,7 @@ from .io.nifti import load_nifti
 from .options import GridSpec, TimeSpec
 from .result_check import Route, check_result
 from .smooth import check_choice
-from .vocabulary import OUTSIDE
+from .vocabulary import DEFAULT_VOLUME_BAND, OUTSIDE
 
 
 def _data_grid_spec(grid: GridSpec) -> GridSpec:
@@ -66,7 +66,7 @@ def _data_grid_spec(grid: GridSpec) -> GridSpec:
     for name in ("voxel_size", "resolution", "like"):
         if getattr(grid, name) is not None:
             raise ParameterError(name, "cannot be set for volume data: they are smoothed on their own grid")
-    return grid.with_band(3.0)
+    return grid.with_band(DEFAULT_VOLUME_BAND)
 
 
 def _prepare(shape, affine, surface: Surface, flow: Flow, spec: GridSpec):

@@ -34,6 +34,7 @@ from ..geometry.outside import fill_signs
 from ..geometry.quality import mesh_report
 from ..geometry.surface import Surface
 from ..options import GridSpec
+from ..vocabulary import DEFAULT_BAND
 from .distance import band_distances
 from .extract import extract_surface
 from .sample import sample_band
@@ -104,7 +105,7 @@ def mesh_to_levelset(
     >>> rep["band"]["half_width_voxels"], ls.fields["z"].shape == (ls.n_band,)
     (5.0, True)
     """
-    spec = spec.with_band(5.0)
+    spec = spec.with_band(DEFAULT_BAND)
     band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
     t0 = _time.perf_counter()
     if surface.n_faces == 0:
