@@ -8,6 +8,8 @@ import time
 
 import click
 
+from meshlevel.vocabulary import DEFAULT_BAND
+
 from .flags import build_grid, field_options, grid_options, quiet_option, refuse_unused, report_option
 from .loading import command_plan, field_file_paths, load_surface
 from .results import absolute, check_writable, input_records
@@ -19,8 +21,8 @@ TO_MESH = ("level", "interp", "onto")
 
 def like_grid(path: str):
     """The exact grid (shape, affine) of a NIfTI reference volume, for ``--like``."""
-    from meshlevel.convert.grid import grid_like
     from meshlevel.errors import DataError, UsageError
+    from meshlevel.geometry.grid import grid_like
 
     if not os.path.exists(path):
         raise UsageError(f"no such file: {path}")
@@ -91,7 +93,7 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
                 raise UsageError(f"{output}: a level set is written as .npz, .nii or .nii.gz")
             refuse_unused(ctx, TO_MESH, "a mesh INPUT (it converts to a level set)")
             grid = build_grid(voxel_size, resolution, band, engine, sign, max_memory,
-                              like=like_grid(like) if like else None, margin=margin).with_band(5.0)
+                              like=like_grid(like) if like else None, margin=margin).with_band(DEFAULT_BAND)
             rep.update(_to_levelset(input, output, plan, fields, field_files, grid, talk))
             rep["like"] = like
             rep["inputs"] = input_records([input, *field_file_paths(field_files), *([like] if like else [])]) \
@@ -104,8 +106,8 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
 
 def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
     from meshlevel.convert.pipeline import levelset_to_mesh
-    from meshlevel.diagnostics import topology
     from meshlevel.errors import UsageError
+    from meshlevel.geometry.topology import topology
     from meshlevel.io import carries_fields, is_data_path, read_surface, write_surface
     from meshlevel.io.levelset import read_levelset
 
@@ -177,7 +179,7 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
 
 def _memory_line(crep: dict, max_memory) -> str:
     """What ``--voxel-size auto-thin`` chose and what it costs (the grid's reason, dense bytes, band bytes)."""
-    from meshlevel.convert.grid import default_max_memory, format_bytes
+    from meshlevel.geometry.grid import default_max_memory, format_bytes
 
     g = crep["grid"]
     limit = default_max_memory() if max_memory is None else int(max_memory)

@@ -25,6 +25,10 @@ from click.core import ParameterSource
 from meshlevel.vocabulary import (
     BACKENDS,
     COLOR_MODES,
+    DEFAULT_BETA,
+    DEFAULT_EPSILON,
+    DEFAULT_KAPPA,
+    DEFAULT_PM_KIND,
     ENGINES,
     FLOW_PARAMETERS,
     FLOWS,
@@ -120,12 +124,13 @@ flow_options = compose(
     click.option("--flow", type=click.Choice(FLOWS), default="heat", show_default=True,
                  help="The PDE (a flow parameter given alone selects its flow: --beta beltrami, --epsilon tv, "
                       "--kappa perona-malik)."),
-    click.option("--beta", type=float, default=1.0, show_default=True,
+    click.option("--beta", type=float, default=DEFAULT_BETA, show_default=True,
                  help="Beltrami aspect ratio β (0: heat; large: L1/TV-like)."),
-    click.option("--epsilon", type=float, default=1e-2, show_default=True, help="TV regularization ε of |∇u|."),
-    click.option("--kappa", type=float, default=1.0, show_default=True,
+    click.option("--epsilon", type=float, default=DEFAULT_EPSILON, show_default=True,
+                 help="TV regularization ε of |∇u|."),
+    click.option("--kappa", type=float, default=DEFAULT_KAPPA, show_default=True,
                  help="Perona–Malik contrast K (field units per world unit)."),
-    click.option("--pm-kind", type=click.Choice(PM_KINDS), default="exp", show_default=True,
+    click.option("--pm-kind", type=click.Choice(PM_KINDS), default=DEFAULT_PM_KIND, show_default=True,
                  help="Perona–Malik conductance exp(−s²/K²) or 1/(1 + s²/K²)."),
     click.option("--coupled/--uncoupled", "coupled", default=None,
                  help="Nonlinear flows on a field of several channels: one metric (Beltrami) or gradient norm (TV, "
@@ -262,8 +267,8 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
 
 def build_grid(voxel_size, resolution, band, engine, sign, max_memory, like=None, margin=None):
     """The GridSpec of the grid flags (``max_memory`` as typed: '16G')."""
-    from meshlevel.convert.grid import parse_memory_size
     from meshlevel.errors import ParameterError, UsageError
+    from meshlevel.geometry.grid import parse_memory_size
     from meshlevel.options import GridSpec
 
     try:

@@ -8,7 +8,7 @@ LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
 DataError, EnvironmentalError, ParameterError.
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "DataError",
@@ -39,11 +39,16 @@ def __getattr__(name: str):
 
         return getattr(options, name)
     if name == "Surface":
-        from .surface import Surface
+        from .geometry.surface import Surface
 
         return Surface
     if name == "LevelSet":
-        from .levelset import LevelSet
+        from .geometry.levelset import LevelSet
 
         return LevelSet
     raise AttributeError(f"module 'meshlevel' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The public names (loaded on first use by __getattr__), so that dir() and a REPL complete them."""
+    return sorted(set(globals()) | set(__all__))

@@ -26,8 +26,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend_choice import choose_route, mesh_quality
+from .chain import smooth_surface_implicit
 from .errors import DataError, ParameterError
-from .vocabulary import DATA_BACKENDS, FLOWS
+from .flows import Flow
+from .geometry.merge_vertices import merge_surface_vertices
+from .geometry.surface import Surface
+from .options import GridSpec, TimeSpec
+from .smooth import smooth_surface
+from .vocabulary import DATA_BACKENDS, DEFAULT_BETA, DEFAULT_EPSILON, DEFAULT_KAPPA, FLOWS
 
 
 def smooth_data(
@@ -38,9 +45,9 @@ def smooth_data(
     fwhm: float | None = None,
     time: float | None = None,
     flow: str = "heat",
-    beta: float = 1.0,
-    epsilon: float = 1e-2,
-    kappa: float = 1.0,
+    beta: float = DEFAULT_BETA,
+    epsilon: float = DEFAULT_EPSILON,
+    kappa: float = DEFAULT_KAPPA,
     backend: str = "auto",
 ) -> np.ndarray:
     """Smooth per-vertex data on a triangle mesh with a PDE flow.
@@ -88,7 +95,7 @@ def smooth_data(
     heat damps it by exp(−2t).
 
     >>> import meshlevel
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(4)
     >>> u = meshlevel.smooth_data(V, F, V[:, 2], time=0.1)
     >>> bool(np.abs(u - np.exp(-0.2) * V[:, 2]).max() < 1e-3)
@@ -99,10 +106,6 @@ def smooth_data(
     .. [1] M. López-Pérez, *Regularisation of images defined on non-flat
        surfaces*, PhD thesis, 2006.
     """
-    from .flows import Flow
-    from .options import GridSpec, TimeSpec
-    from .surface import Surface
-
     if backend not in DATA_BACKENDS:
         raise ParameterError("backend", f"must be one of {', '.join(DATA_BACKENDS)}, got {backend!r}")
     if flow not in FLOWS:
@@ -116,18 +119,11 @@ def smooth_data(
     surface.add_field("data", values)
     operator = "cotan"
     if backend == "auto":
-        from .backend_choice import choose_route, mesh_quality
-        from .smooth import merge_duplicate_vertices
-
-        whole = merge_duplicate_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
+        whole = merge_surface_vertices(surface)[0]  # the mesh the operators will see, as the CLI does
         backend, route_operator, _ = choose_route(mesh_quality(whole.vertices, whole.faces), linear=fl.linear)
         operator = route_operator if route_operator in ("cotan", "intrinsic-delaunay") else "cotan"
     if backend == "explicit":
-        from .smooth import smooth_surface
-
         out, _ = smooth_surface(surface, ["data"], fl, timing, operator=operator)
     else:
-        from .chain import smooth_surface_implicit
-
         out, _ = smooth_surface_implicit(surface, ["data"], fl, timing, GridSpec())
     return out.fields["data"].reshape(values.shape)

@@ -23,13 +23,18 @@ import time as _time
 from collections.abc import Callable, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
+from .convert.pipeline import mesh_to_levelset
+from .convert.transfer import transfer_error
 from .flows import Flow
-from .levelset import LevelSet
+from .geometry.levelset import LevelSet
+from .geometry.merge_vertices import merge_surface_vertices
+from .geometry.surface import Surface
+from .implicit.sheets import vertex_interpolation_matrix
 from .options import GridSpec, TimeSpec
 from .result_check import ResultError, Route, check_result
-from .surface import Surface
+from .smooth import field_stats, prepare_mesh, refuse_labels
+from .smooth_levelset import smooth_levelset
 
 MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails
 
@@ -67,24 +72,18 @@ def smooth_surface_implicit(
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(4)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
     >>> out, rep = smooth_surface_implicit(s, ["z"], Flow("heat"), TimeSpec(time=0.1), GridSpec(resolution=48))
     >>> bool(abs(out.fields["z"] - np.exp(-0.2) * V[:, 2]).max() < 0.01)
     True
     """
-    from .convert.pipeline import mesh_to_levelset
-    from .convert.transfer import transfer_error
-    from .implicit.sheets import vertex_interpolation_matrix
-    from .smooth import field_stats, merge_duplicate_vertices, prepare_mesh, refuse_labels
-    from .smooth_levelset import smooth_levelset
-
     t0 = _time.perf_counter()
     grid = grid.with_band(5.0)
     # duplicated vertices (poles, seams) merged first: the level set, its sheets and the read-back then see
     # the surface whole, and the topology compared after the passage is the surface's
-    merged, inverse, note = merge_duplicate_vertices(surface)
+    merged, inverse, note = merge_surface_vertices(surface)
     mesh, warnings, _ = prepare_mesh(merged, allow_nonmanifold=True)
     if note:
         warnings.insert(0, note)
@@ -154,10 +153,10 @@ def smooth_surface_implicit(
     return out, report
 
 
-def on_surface_rows(ls: LevelSet, mesh: Surface, on: np.ndarray) -> sp.csr_matrix:
+def on_surface_rows(ls: LevelSet, mesh: Surface, on: np.ndarray):
     """vertex_interpolation_matrix's rows for the vertices where ``on`` holds, zero rows elsewhere
-    (#V by #B CSR); faces renumbered to the vertices kept."""
-    from .implicit.sheets import vertex_interpolation_matrix
+    (#V by #B scipy CSR); faces renumbered to the vertices kept."""
+    import scipy.sparse as sp  # lazy: only a mesh with vertices on no triangle needs it here
 
     keep = np.flatnonzero(on)
     renumber = np.full(mesh.n_vertices, -1, dtype=np.int64)

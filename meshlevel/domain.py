@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DataError, ParameterError
-from .surface import Surface
+from .geometry.surface import Surface
 
 #: What vertices outside the domain become.
 OUTSIDE_CHOICES = ("keep", "zero", "nan")
@@ -122,7 +122,7 @@ class DomainSpec:
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> u = np.where(V[:, 2] > -0.5, 1.0, np.nan)          # no data on a polar cap
     >>> s = DomainSpec(missing="nan").smooth_data(V, F, u, fwhm=0.3)

@@ -16,10 +16,10 @@ import meshlevel
 from meshlevel.chain import smooth_surface_implicit
 from meshlevel.errors import DataError, ParameterError
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec, TimeSpec, fwhm_to_time
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 
 T = 0.1
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -110,9 +110,9 @@ def test_bad_data_is_a_data_error():
 
 def test_heat_on_a_mesh_imports_no_scipy():
     """The cotangent heat path multiplies with the numpy-only operator: scipy.sparse stays unloaded."""
-    code = ("import sys, meshlevel; from meshlevel.shapes import icosphere; V, F = icosphere(3); "
+    code = ("import sys, meshlevel; from meshlevel.geometry.shapes import icosphere; V, F = icosphere(3); "
             "[meshlevel.smooth_data(V, F, V[:, 2], time=0.1) for _ in range(2)]; "
-            "from meshlevel.smooth import smooth_surface; from meshlevel.surface import Surface; "
+            "from meshlevel.smooth import smooth_surface; from meshlevel.geometry.surface import Surface; "
             "from meshlevel.flows import Flow; from meshlevel.options import TimeSpec; "
             "[smooth_surface(Surface(V, F, {'z': V[:, 2].copy()}), ['z'], Flow('heat'), "
             "TimeSpec(time=0.1, integrator=i)) "
@@ -124,10 +124,17 @@ def test_heat_on_a_mesh_imports_no_scipy():
 def test_lazy_exports():
     code = "import sys, meshlevel; print(sorted(m for m in sys.modules if m.startswith('meshlevel.')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]", out  # nothing but the package itself until a name is used
+    assert out.strip() == "['meshlevel.version']", out  # the package and its version until a name is used
     assert meshlevel.smooth_data is importlib.import_module("meshlevel.api").smooth_data
     assert meshlevel.TimeSpec is TimeSpec and meshlevel.GridSpec is GridSpec
     assert meshlevel.ParameterError is ParameterError
+
+
+def test_dir_lists_the_lazy_names():
+    """dir(meshlevel) names what the package hands out on first use (a REPL completes them)."""
+    names = dir(meshlevel)
+    assert set(meshlevel.__all__) <= set(names)
+    assert {"smooth_data", "Surface", "LevelSet", "TimeSpec", "GridSpec", "DataError"} <= set(names)
 
 
 @pytest.mark.parametrize("module", ["meshlevel.api", "meshlevel.integrate", "meshlevel.smooth", "meshlevel.report",

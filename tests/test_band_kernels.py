@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import meshlevel.convert.transfer as transfer_mod
-from meshlevel.convert.grid import grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset
+from meshlevel.geometry.grid import grid_for_mesh
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere
-from meshlevel.surface import Surface
 
 pytestmark = pytest.mark.needs_kernels  # compiled against numpy: nothing to compare without the kernels
 

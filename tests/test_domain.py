@@ -15,11 +15,11 @@ from click.testing import CliRunner
 from meshlevel.domain import DomainSpec, missing_vertices, restrict
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
+from meshlevel.geometry.shapes import icosphere
+from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_field, write_surface
 from meshlevel.options import TimeSpec
-from meshlevel.shapes import icosphere
 from meshlevel.smooth import smooth_surface
-from meshlevel.surface import Surface
 from meshlevel_cli.main import main
 
 

@@ -9,13 +9,14 @@ import pytest
 import meshlevel.convert.distance as distance_mod
 import meshlevel.convert.pipeline as pipeline_mod
 from meshlevel.convert.distance import band_distances, signed_band
-from meshlevel.convert.grid import Grid, grid_for_mesh
 from meshlevel.convert.pipeline import mesh_to_levelset
 from meshlevel.convert.sign import _pseudonormal_signs, intersecting_pairs, pseudonormal_band
-from meshlevel.diagnostics import edges_unique, intersecting_faces
+from meshlevel.geometry.edges import edges_unique
+from meshlevel.geometry.grid import Grid, grid_for_mesh
+from meshlevel.geometry.self_intersection import intersecting_faces
+from meshlevel.geometry.shapes import icosphere, torus
+from meshlevel.geometry.surface import Surface
 from meshlevel.options import GridSpec
-from meshlevel.shapes import icosphere, torus
-from meshlevel.surface import Surface
 
 needs_kernel = pytest.mark.needs_kernels  # the compiled fused pass and filter against the two-step path and libigl
 

@@ -27,12 +27,24 @@ import numpy as np
 
 from .._kernels import load
 from ..errors import DataError, UsageError
-from ..levelset import BandPsi, LevelSet
+from ..geometry.grid import Grid, check_memory
+from ..geometry.levelset import BandPsi, LevelSet
+from ..geometry.merge_vertices import merge_duplicate_vertices
+from ..geometry.outside import fill_signs
+from ..geometry.quality import mesh_report
+from ..geometry.surface import Surface
 from ..options import GridSpec
-from ..surface import Surface
-from .grid import Grid, check_memory
-from .outside import fill_signs
-from .sign import pseudonormal_band
+from ..vocabulary import DEFAULT_BAND
+from .distance import band_distances
+from .extract import extract_surface
+from .sample import sample_band
+from .sign import (
+    choose_sign_method,
+    pseudonormal_band,
+    sign_band,
+    union_boundary_faces,
+    with_intersection_check,
+)
 
 _graph = load("meshlevel._graph")  # compiled region fill (meshlevel/_graph.c); scipy.ndimage.label otherwise
 
@@ -93,18 +105,13 @@ def mesh_to_levelset(
 
     Examples
     --------
-    >>> from meshlevel.shapes import icosphere
+    >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> ls, rep = mesh_to_levelset(Surface(V, F, {"z": V[:, 2].copy()}), ["z"], GridSpec(resolution=32))
     >>> rep["band"]["half_width_voxels"], ls.fields["z"].shape == (ls.n_band,)
     (5.0, True)
     """
-    from ..diagnostics import mesh_report
-    from ..merge_vertices import merge_duplicate_vertices
-    from .distance import band_distances
-    from .sign import choose_sign_method, sign_band, union_boundary_faces, with_intersection_check
-
-    spec = spec.with_band(5.0)
+    spec = spec.with_band(DEFAULT_BAND)
     band, engine, sign, max_memory = spec.band, spec.engine, spec.sign, spec.max_memory
     t0 = _time.perf_counter()
     if surface.n_faces == 0:
@@ -218,7 +225,7 @@ def mesh_to_levelset(
     return ls, report
 
 
-#: The keys of diagnostics.self_intersections that the report's mesh_topology carries (when checked).
+#: The keys of geometry.self_intersection.self_intersections that the report's mesh_topology carries (when checked).
 INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersecting_part_pairs",
                      "self_intersecting_parts")
 
@@ -226,9 +233,6 @@ INTERSECTION_KEYS = ("parts", "closed_parts", "self_intersections", "intersectin
 def levelset_to_mesh(ls: LevelSet, level: float = 0.0, interp: str = "linear", onto: Surface | None = None,
                      fields=None) -> Surface:
     """Marching-cubes mesh of ψ = level with the fields, or the fields sampled at ``onto``'s vertices."""
-    from .extract import extract_surface
-    from .sample import sample_band
-
     if onto is None:
         return extract_surface(ls, level=level, interp=interp, fields=fields)
     out = onto.copy()

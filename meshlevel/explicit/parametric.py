@@ -40,15 +40,10 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # area-weighted
-    N = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(N, F[:, k], n)
-    norm = np.linalg.norm(N, axis=1)
-    norm[norm == 0] = 1.0
-    return N / norm[:, None]
+from ..geometry.edges import edges_unique
+from ..geometry.normals import vertex_normals
+from .cotmatrix import cotmatrix
+from .massmatrix import massmatrix
 
 
 def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
@@ -92,7 +87,7 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
     nbr[rows, pos] = R.indices
     mask[rows, pos] = 1.0
 
-    N = _vertex_normals(V, faces)
+    N = vertex_normals(V, faces)
     helper = np.where((np.abs(N[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]], [[0, 1.0, 0]])
     t1 = np.cross(N, helper)
     t1 /= np.linalg.norm(t1, axis=1)[:, None]
@@ -123,9 +118,6 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
     L = sp.csr_matrix((vv, (rr, cc)), shape=(n, n))
     boundary = _boundary_vertices(faces, n)
     if boundary.any():
-        from .cotmatrix import cotmatrix
-        from .massmatrix import massmatrix
-
         M = massmatrix(V, faces, "voronoi")
         cot = -(sp.diags(1.0 / np.where(M > 0, M, 1.0)) @ cotmatrix(V, faces))
         keep = sp.diags((~boundary).astype(np.float64))
@@ -136,8 +128,6 @@ def parametric_laplacian(vertices: np.ndarray, faces: np.ndarray):
 
 def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
     """(#V,) bool: vertices on an edge that only one face uses."""
-    from ..diagnostics import edges_unique
-
     edges, face_edges = edges_unique(faces, n)
     b = edges[np.bincount(face_edges.ravel(), minlength=len(edges)) == 1]
     out = np.zeros(n, dtype=bool)

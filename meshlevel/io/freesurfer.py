@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..surface import Surface
-from ._common import as_field, gunzip, quiet_nibabel
+from ..errors import DataError
+from ..geometry.surface import Surface
+from ._common import as_field, check_declared_size, gunzip, quiet_nibabel
 from .data_header import DataHeader
 
 
@@ -102,8 +103,6 @@ def read_label(path: str) -> np.ndarray:
     DataError
         A file that is not a label file (a count that does not match its rows, indices not integers).
     """
-    from ..errors import DataError
-
     with open(path, encoding="utf-8", errors="replace") as f:
         lines = f.read().splitlines()
     if len(lines) < 2 or not lines[1].strip().isdigit():
@@ -162,8 +161,6 @@ def _check_annot_layout(path: str) -> None:
     file's bytes first, a step per colour-table entry.
     """
     import os
-
-    from ._common import check_declared_size
 
     size = os.path.getsize(path)
     with open(path, "rb") as f:
