@@ -51,6 +51,31 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
+#: The interrupt a weakref callback or __del__ swallowed, raised again by _raise_pending.
+_PENDING: list[type[BaseException]] = []
+
+
+def _raise_pending(signum, frame) -> None:
+    if _PENDING:
+        raise _PENDING.pop()()
+
+
+def _redeliver_signals(unraisable) -> None:
+    """sys.unraisablehook during a command: a KeyboardInterrupt or Terminated raised where Python cannot
+    raise it (a weakref callback or __del__ that the signal interrupted) is not lost with an "Exception
+    ignored" traceback: it is raised again 5 ms later from SIGALRM, in the code the callback interrupted
+    (raised in the hook itself, it would be unraisable again)."""
+    if isinstance(unraisable.exc_value, (KeyboardInterrupt, Terminated)):
+        try:
+            signal.signal(signal.SIGALRM, _raise_pending)
+            _PENDING[:] = [type(unraisable.exc_value)]
+            signal.setitimer(signal.ITIMER_REAL, 0.005)
+            return
+        except ValueError:  # not the main thread: nothing can raise it in the command's thread
+            pass
+    sys.__unraisablehook__(unraisable)
+
+
 class CommandFailed(SystemExit):
     """The exit of a failed command; ``error`` is its record (meshlevel.errors.error_record's keys)."""
 
@@ -143,6 +168,7 @@ class Group(click.Group):
             old = signal.signal(signal.SIGTERM, _on_sigterm)
         except ValueError:  # not the main thread (an embedding application): its own handler stays
             pass
+        old_hook, sys.unraisablehook = sys.unraisablehook, _redeliver_signals
         try:
             with held_warnings() as held:
                 result = super().invoke(ctx)
@@ -173,6 +199,11 @@ class Group(click.Group):
             click.echo(f"meshlevel: {'interrupted' if interrupted else 'terminated'}", err=True)
             sys.exit(130 if interrupted else 143)
         finally:
+            sys.unraisablehook = old_hook
+            if _PENDING:  # a swallowed interrupt not raised again before the command ended
+                _PENDING.clear()
+                with contextlib.suppress(ValueError):
+                    signal.setitimer(signal.ITIMER_REAL, 0)
             if old is not None:
                 signal.signal(signal.SIGTERM, old)
 

@@ -106,6 +106,35 @@ def test_writer_thread_does_not_commit_after_an_interrupt(tmp_path):
     assert not out.exists() and not _leftovers(tmp_path)
 
 
+def test_a_signal_that_lands_in_a_weakref_callback_is_not_lost(tmp_path):
+    """SIGTERM (or SIGINT) handled while Python runs a weakref callback raises where nothing can catch it:
+    it is sent again and ends the command as any other, with no "Exception ignored" traceback."""
+    V, F = icosphere(3)
+    mesh = tmp_path / "m.ply"
+    write_surface(Surface(V, F, {"u": V[:, 2].copy()}), str(mesh))
+    for sig, status in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
+        out = tmp_path / f"m{status}.npz"
+        code = ("import signal, weakref\n"
+                "import meshlevel.convert.transfer as t\n"
+                "orig = t.transfer_error\n"
+                "class Thing:\n"
+                "    pass\n"
+                "def slow(*a, **k):\n"
+                "    thing = Thing()\n"
+                f"    ref = weakref.ref(thing, lambda r: signal.raise_signal(signal.{sig.name}))\n"
+                "    del thing\n"
+                "    return orig(*a, **k)\n"
+                "t.transfer_error = slow\n"
+                "import sys\n"
+                "from meshlevel_cli.main import main\n"
+                f"sys.argv = ['meshlevel', 'convert', {str(mesh)!r}, {str(out)!r}, '--resolution', '32', '-q']\n"
+                "main()\n")
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=default_sigint)
+        assert r.returncode == status, r.stderr
+        assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr, r.stderr
+        assert not out.exists() and not _leftovers(tmp_path)
+
+
 def test_the_signal_mask_is_restored_after_a_commit(tmp_path, monkeypatch):
     """In-process callers (a batch worker, a test runner) keep their signals after a command, and a
     library caller's plan delivers a signal that arrived during the renames once they are all done."""
