@@ -63,7 +63,7 @@ def _raise_pending(signum, frame) -> None:
 def _redeliver_signals(unraisable) -> None:
     """sys.unraisablehook during a command: a KeyboardInterrupt or Terminated raised where Python cannot
     raise it (a weakref callback or __del__ that the signal interrupted) is not lost with an "Exception
-    ignored" traceback: it is raised again 5 ms later from SIGALRM, in the code the callback interrupted
+    ignored" traceback: it is raised again by a SIGALRM a moment later, in the code the callback interrupted
     (raised in the hook itself, it would be unraisable again)."""
     if isinstance(unraisable.exc_value, (KeyboardInterrupt, Terminated)):
         try:
