@@ -51,13 +51,15 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
-#: The interrupt a weakref callback or __del__ swallowed, raised again by _raise_pending.
-_PENDING: list[type[BaseException]] = []
+#: The signal whose interrupt a weakref callback or __del__ swallowed, sent again by _raise_pending.
+_PENDING: list[int] = []
 
 
 def _raise_pending(signum, frame) -> None:
+    """Send the swallowed signal again: its handler raises here, in ordinary code, or, where the signal is
+    blocked (an output plan's renames), once it is unblocked."""
     if _PENDING:
-        raise _PENDING.pop()()
+        signal.raise_signal(_PENDING.pop())
 
 
 def _redeliver_signals(unraisable) -> None:
@@ -68,8 +70,8 @@ def _redeliver_signals(unraisable) -> None:
     if isinstance(unraisable.exc_value, (KeyboardInterrupt, Terminated)):
         try:
             signal.signal(signal.SIGALRM, _raise_pending)
-            _PENDING[:] = [type(unraisable.exc_value)]
-            signal.setitimer(signal.ITIMER_REAL, 0.005)
+            _PENDING[:] = [signal.SIGINT if isinstance(unraisable.exc_value, KeyboardInterrupt) else signal.SIGTERM]
+            signal.setitimer(signal.ITIMER_REAL, 1e-4)
             return
         except ValueError:  # not the main thread: nothing can raise it in the command's thread
             pass
