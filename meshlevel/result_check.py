@@ -32,9 +32,8 @@ magnitude S:
   integrate.Problem.monotone): cotangent weights that are negative
   (non-Delaunay meshes), the tricubic Lagrange interpolation of the
   closest-point scheme and of its read-back, BDF2. Those overshoot honestly
-  near sharp data (the cotangent TV flow on a step by 28 % of the range, the
-  chained closest-point heat of a step by 4.7 %: tests/test_result_check.py
-  prints them), so a round-off tolerance would refuse correct results; an
+  near sharp data (by a fraction of the range: tests/test_result_check.py
+  prints how much), so a round-off tolerance would refuse correct results; an
   instability still crosses one range within a few of its steps.
 
 Mass: for heat with integrate's ``info["mass"]`` (an operator whose stiffness

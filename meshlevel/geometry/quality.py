@@ -300,8 +300,8 @@ def mesh_report(vertices: np.ndarray, faces: np.ndarray, quality: bool = True,
     faces : (#F, 3) int
     quality : bool
         False skips the per-face geometry (degenerate, needle and obtuse
-        faces, edge lengths, areas: those keys are None), which is 40 % of the
-        time on large meshes and not needed to choose a sign method.
+        faces, edge lengths, areas: those keys are None): the sign method's
+        choice does not read them.
     tables : dict, optional
         If given, receives ``face_edges`` ((#F, 3) int64, as from
         :func:`edges_unique`) and ``n_edges``: the edge table built here,
