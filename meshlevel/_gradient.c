@@ -322,6 +322,24 @@ done:
     return ret;
 }
 
+/* Row i of A x for a CSR matrix (C channels) into acc[0..C): 0, or 1 for a row pointer or a column out of
+ * range (that entry is skipped). The one row product of csr_matvec and csr_chebyshev_step. */
+static inline int csr_row(const int64_t *ip, const int64_t *cols, const double *vals, Py_ssize_t nnz,
+                          const double *x, Py_ssize_t NX, Py_ssize_t C, Py_ssize_t i, double *acc)
+{
+    int64_t a = ip[i], b = ip[i + 1];
+    for (Py_ssize_t c = 0; c < C; c++) acc[c] = 0.0;
+    if (a < 0 || b < a || b > nnz) return 1;
+    int bad = 0;
+    for (int64_t p = a; p < b; p++) {
+        int64_t j = cols[p];
+        if (j < 0 || j >= NX) { bad = 1; continue; }
+        const double w = vals[p], *xj = x + j * C;
+        for (Py_ssize_t c = 0; c < C; c++) acc[c] += w * xj[c];
+    }
+    return bad;
+}
+
 static PyObject *csr_matvec(PyObject *self, PyObject *args)
 {
     Py_buffer bp, bc, bv, bx, bo;
@@ -340,27 +358,7 @@ static PyObject *csr_matvec(PyObject *self, PyObject *args)
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
 #pragma omp parallel for schedule(static) reduction(| : bad)
-        for (Py_ssize_t i = 0; i < N; i++) {
-            int64_t a = ip[i], b = ip[i + 1];
-            if (a < 0 || b < a || b > nnz) { bad = 1; continue; }
-            if (C == 1) {
-                double acc = 0.0;
-                for (int64_t p = a; p < b; p++) {
-                    int64_t j = cols[p];
-                    if (j < 0 || j >= NX) { bad = 1; continue; }
-                    acc += v[p] * x[j];
-                }
-                out[i] = acc;
-            } else {
-                double *o = out + i * C;
-                for (Py_ssize_t c = 0; c < C; c++) o[c] = 0.0;
-                for (int64_t p = a; p < b; p++) {
-                    int64_t j = cols[p];
-                    if (j < 0 || j >= NX) { bad = 1; continue; }
-                    for (Py_ssize_t c = 0; c < C; c++) o[c] += v[p] * x[j * C + c];
-                }
-            }
-        }
+        for (Py_ssize_t i = 0; i < N; i++) bad |= csr_row(ip, cols, v, nnz, x, NX, C, i, out + i * C);
         Py_END_ALLOW_THREADS
         if (bad) {
             PyErr_SetString(PyExc_IndexError, "csr_matvec: a row pointer or column is out of range");
@@ -405,15 +403,7 @@ static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
 #pragma omp for schedule(static)
             for (Py_ssize_t i = 0; i < N; i++) {
                 if (acc == NULL) continue;
-                int64_t a = ip[i], b = ip[i + 1];
-                if (a < 0 || b < a || b > nnz) { bad = 1; continue; }
-                for (Py_ssize_t c = 0; c < C; c++) acc[c] = 0.0;
-                for (int64_t p = a; p < b; p++) {
-                    int64_t j = cols[p];
-                    if (j < 0 || j >= N) { bad = 1; continue; }
-                    const double w = vals[p], *xj = x + j * C;
-                    for (Py_ssize_t c = 0; c < C; c++) acc[c] += w * xj[c];
-                }
+                bad |= csr_row(ip, cols, vals, nnz, x, N, C, i, acc);
                 const double d = den[i];
                 const double *xi = x + i * C;
                 double *qi = q + i * C, *oi = out + i * C;
