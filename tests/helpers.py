@@ -10,6 +10,9 @@ sphere_exact(V, t) -> (#V,)
     Its heat flow on the unit sphere at time t: degree l decays as exp(−l(l+1) t).
 default_sigint()
     ``preexec_fn`` for a child that must receive SIGINT as a terminal sends it.
+run(*args) -> (exit code, stderr)
+    ``meshlevel ARGS`` in process (arguments as strings); an exception the command line does not turn into
+    an exit is raised, not hidden.
 """
 
 import signal
@@ -56,3 +59,15 @@ def default_sigint() -> None:
     CLI run's successful commit blocks them for good): undo both."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+def run(*args) -> tuple[int, str]:
+    """``meshlevel ARGS`` through click's runner: (exit code, stderr); other exceptions propagate."""
+    from click.testing import CliRunner
+
+    from meshlevel_cli.main import main
+
+    r = CliRunner().invoke(main, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception
+    return r.exit_code, r.stderr

@@ -7,6 +7,7 @@ import nibabel as nib
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from helpers import run
 
 from meshlevel.geometry.shapes import icosphere
 from meshlevel.geometry.surface import Surface
@@ -14,13 +15,6 @@ from meshlevel.io import read_field_and_header, write_field, write_surface
 from meshlevel_cli.main import main
 
 FRAMES = 4
-
-
-def run(*args) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.stderr
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from helpers import run
 
 from meshlevel.domain import DomainSpec, missing_vertices, restrict
 from meshlevel.errors import DataError
@@ -20,14 +20,6 @@ from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_field, write_surface
 from meshlevel.options import TimeSpec
 from meshlevel.smooth import smooth_surface
-from meshlevel_cli.main import main
-
-
-def run(*args) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.stderr
 
 
 @pytest.fixture(scope="module")

@@ -7,21 +7,13 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from helpers import run
 
 from meshlevel.geometry.shapes import icosphere
 from meshlevel.geometry.surface import Surface
 from meshlevel.io import write_surface
-from meshlevel_cli.main import main
 
 FRAMES = 6
-
-
-def run(*args) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.stderr
 
 
 @pytest.fixture(scope="module")

@@ -30,24 +30,16 @@ import igl
 import numpy as np
 import pytest
 import realworld_meshes as corpus
-from click.testing import CliRunner
+from helpers import run
 
 from meshlevel.geometry.surface import Surface
 from meshlevel.io import read_surface, write_surface
 from meshlevel.io.levelset import read_levelset
-from meshlevel_cli.main import main
 
 #: Grid of the conversions checked voxel by voxel (the default grid of a small mesh is finer).
 RESOLUTION = 64
 #: Heat's width for the smoothing runs, as a fraction of the mesh's bounding-box diagonal.
 FWHM_FRACTION = 0.05
-
-
-def run(*args) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.stderr
 
 
 def boundary_edges(F: np.ndarray) -> int:
