@@ -770,10 +770,10 @@ def cancelled(item: Item, why: str) -> dict:
 def run_local(todo, command, options, jobs, book, fail_fast) -> None:
     """The items on ``jobs`` forkserver worker processes (see the module header).
 
-    A worker that dies (SIGKILL, the out-of-memory killer) breaks the pool: its items in flight are
-    run again on a new pool, and an item in flight at two such deaths is recorded as failed (with
-    exit code null, an environment failure: a rerun tries it again) so that one poisonous input
-    cannot stop the batch.
+    A worker that dies (SIGKILL, the out-of-memory killer) breaks the pool: the items in flight are
+    run again on a new pool, each alone (nothing else in flight), so that a second death is that
+    item's own; it is then recorded as failed (with exit code null, an environment failure: a rerun
+    tries it again), so that one poisonous input cannot stop the batch nor fail its neighbours.
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -864,43 +864,77 @@ def run_pool(new_pool, todo, command, options, jobs, book, fail_fast, stop) -> N
     deaths: dict[str, int] = {}
     queue = list(reversed(todo))
     prog = book.prog
+    halted: list[bool] = []  # non-empty once --fail-fast stopped the batch
+
+    def settle(fut, it) -> None:
+        """Book the answer of a future that is done, or put its item back in the queue (a worker
+        death it took part in, or a cancellation by the broken pool's shutdown before it ran)."""
+        if halted and (fut.cancelled() or isinstance(fut.exception(), BrokenProcessPool)):
+            prog.update(running=-1)  # booked as cancelled by the --fail-fast stop
+            return
+        if fut.cancelled():
+            queue.append(it)
+            prog.update(running=-1)
+            return
+        try:
+            result = fut.result()
+        except BrokenProcessPool:
+            deaths[it.id] = deaths.get(it.id, 0) + 1
+            if deaths[it.id] < 2:
+                queue.append(it)
+                prog.update(running=-1)
+                return
+            result = {"status": "failed", "exit_code": None, "seconds": None, "failure": "environment",
+                      "message": "its worker process died twice while running it (killed, or out of memory)"}
+        if book.finish(it, result) and fail_fast:
+            halted.append(True)
+            for f in pending:
+                f.cancel()
+            for other in [*pending.values(), *queue]:
+                book.entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
+            queue.clear()
+
     try:
         # at most two items per worker in flight: a cancel (fail-fast, a signal) leaves the rest unstarted
         while queue or pending:
-            while queue and len(pending) < 2 * jobs:
-                it = queue.pop()
-                book.start(it)
-                pending[pool.submit(guarded, command, it, options)] = it
-                prog.update(running=1)
-            # a timeout, so that the main thread runs Python code often: a signal the kernel delivered
-            # to one of the pool's threads is handled there and then
-            done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
             broken = False
-            for fut in done:
-                it = pending.pop(fut)
-                if fut.cancelled():  # by --fail-fast: already booked
-                    prog.update(running=-1)
-                    continue
+            while queue and len(pending) < 2 * jobs and not broken:
+                # an item that was in flight at a worker's death runs alone: a second death is its own
+                if pending and (queue[-1].id in deaths or any(p.id in deaths for p in pending.values())):
+                    break
+                it = queue.pop()
                 try:
-                    result = fut.result()
-                except BrokenProcessPool:
+                    fut = pool.submit(guarded, command, it, options)
+                except BrokenProcessPool:  # the pool broke since the last wait: the item never ran
+                    queue.append(it)
                     broken = True
-                    deaths[it.id] = deaths.get(it.id, 0) + 1
-                    if deaths[it.id] < 2:
-                        queue.append(it)
+                    break
+                book.start(it)
+                pending[fut] = it
+                prog.update(running=1)
+            if not broken:
+                # a timeout, so that the main thread runs Python code often: a signal the kernel
+                # delivered to one of the pool's threads is handled there and then
+                done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    it = pending.pop(fut)
+                    if fut.cancelled():  # by --fail-fast: already booked
                         prog.update(running=-1)
                         continue
-                    result = {"status": "failed", "exit_code": None, "seconds": None, "failure": "environment",
-                              "message": "its worker process died twice while running it (killed, or out of memory)"}
-                if book.finish(it, result) and fail_fast:
-                    for f in pending:
-                        f.cancel()
-                    for other in [*pending.values(), *queue]:
-                        book.entries.setdefault(other.id, cancelled(other, "not run: --fail-fast after a failure"))
-                    queue.clear()
+                    if isinstance(fut.exception(), BrokenProcessPool):
+                        broken = True
+                        pending[fut] = it  # settled with the others below
+                        continue
+                    settle(fut, it)
             if broken:
+                # every future of the broken pool is done once it is shut down: each is settled
+                # before a new pool takes the queue, so that no answer of the old one is left behind
                 pool.shutdown(wait=True, cancel_futures=True)
-                pool = new_pool()
+                for fut, it in list(pending.items()):
+                    del pending[fut]
+                    settle(fut, it)
+                if queue:
+                    pool = new_pool()
         pool.shutdown(wait=True)
     except BaseException:
         stop_pool(pool, stop, others)

@@ -196,3 +196,25 @@ def test_a_scheduler_that_cannot_be_used_is_one_line_and_writes_nothing(meshes, 
     assert p.returncode == code, p.stderr
     assert p.stderr.count("\n") == 1 and p.stderr.startswith("meshlevel: error: ") and address in p.stderr, p.stderr
     assert not out.exists()
+
+
+def test_worker_deaths_among_fast_items_rerun_them_and_lose_no_answer(tmp_path):
+    """Items that take no time, so that the pool breaks while answers and submissions are in
+    flight: the items whose worker died once run again and succeed, the one that kills every worker
+    it runs on is failed after its second death (exit code null), and every other item is ok once."""
+    from batch_commands import dies
+
+    import meshlevel.batch as b
+
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    n = 60
+    items = [b.Item(id=f"i{k:02d}", args=(), inputs=(), outputs=(str(tmp_path / f"o{k}"),), options_hash="0" * 16)
+             for k in range(n)]
+    options = {"marks": str(marks), "once": ["i05", "i17", "i40"], "always": ["i30"]}
+    rep = b.run(items, dies, options, jobs=2, state_dir=str(tmp_path / "state"))
+    by_id = {e["id"]: e for e in rep["items"]}
+    assert len(by_id) == n and len(rep["items"]) == n
+    assert by_id["i30"]["status"] == "failed" and by_id["i30"]["exit_code"] is None
+    assert "died twice" in by_id["i30"]["message"]
+    assert rep["counts"]["ok"] == n - 1 and rep["counts"]["failed"] == 1
