@@ -19,15 +19,13 @@ import time
 
 import click
 
+from meshlevel.io import drop_suffix
+
 from .flags import quiet_option
 
 #: The name templates of --output and of the command's option values.
 TEMPLATES = ("stem", "name", "parent", "dir", "subject")
 TEMPLATE = re.compile(r"\{(" + "|".join(TEMPLATES) + r")\}")
-
-#: Suffixes {stem} drops (the longest that matches); a name without one (FreeSurfer lh.white) is its own stem.
-SUFFIXES = (".surf.gii", ".func.gii", ".shape.gii", ".label.gii", ".nii.gz", ".gii", ".ply", ".vtk", ".obj", ".off",
-            ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz", ".npy", ".txt", ".csv")
 
 #: The default --output of each command.
 DEFAULT_OUTPUT = {"smooth": "{stem}.smoothed.ply", "convert": "{stem}.npz"}
@@ -205,12 +203,8 @@ def log_lost(item, code: int | None, error: BaseException | None, lost: OSError)
 
 
 def stem_of(name: str) -> str:
-    """The file name without its format suffix (the longest of SUFFIXES that matches)."""
-    low = name.lower()
-    for suf in sorted(SUFFIXES, key=len, reverse=True):
-        if low.endswith(suf) and len(name) > len(suf):
-            return name[: -len(suf)]
-    return name
+    """The file name without its format suffix (meshlevel.io.drop_suffix: the longest registered one)."""
+    return drop_suffix(name)
 
 
 def name_fields(path: str, subject: str | None) -> dict:

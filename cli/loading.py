@@ -6,18 +6,12 @@ import os
 
 import numpy as np
 
-_DATA_SUFFIXES = (".func.gii", ".shape.gii", ".time.gii", ".label.gii", ".gii.gz", ".gii", ".npy", ".txt", ".csv",
-                  ".mgh", ".mgz", ".annot", ".gz")
+from meshlevel.io import drop_suffix
 
 
 def field_name_from_path(path: str) -> str:
     """A field's default name: the file's name without its data suffix (``lh.thickness.mgh`` → ``lh.thickness``)."""
-    base = os.path.basename(path)
-    for suf in _DATA_SUFFIXES:
-        if base.lower().endswith(suf):
-            base = base[: -len(suf)]
-            break
-    return base or "field"
+    return drop_suffix(os.path.basename(path)) or "field"
 
 
 def parse_field_file(spec: str) -> tuple[str, str]:

@@ -3,13 +3,20 @@ fields, or volume data along a surface."""
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import replace
 
 import click
 
-from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES
-from meshlevel.vocabulary import ANGLE_UNITS, DEFAULT_BAND, DEFAULT_VOLUME_BAND
+from meshlevel.api import MeshSmoothing, smooth_fields
+from meshlevel.convert.transfer import format_transfer
+from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES, DomainSpec
+from meshlevel.errors import UsageError
+from meshlevel.io import is_data_path
+from meshlevel.route import RouteRequest
+from meshlevel.snapshots import declare_frames, frame_paths
+from meshlevel.vocabulary import ANGLE_UNITS, DEFAULT_VOLUME_BAND
 
 from .flags import (
     GRID_FLAGS,
@@ -107,7 +114,6 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
       meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
       meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
     """
-    from meshlevel.errors import UsageError
     from meshlevel.io import is_volume_path
     from meshlevel.report import versions, write_report
 
@@ -138,26 +144,24 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
 
 
 def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk) -> dict:
-    """A mesh's fields on the chosen backend(s); the result's temporary is written, not committed."""
-    from meshlevel.errors import UsageError
-
+    """A mesh's fields along their route (meshlevel.api.smooth_fields); the result's temporary is
+    written, not committed."""
     p = ctx.params
-    backend, why = p["backend"], "asked for"
+    backend = p["backend"]
     grid_given = [n for n in (*GRID_FLAGS, "scheme") if given(ctx, n)]
     if backend == "explicit":
         refuse_unused(ctx, [*GRID_FLAGS, "scheme"], "--backend explicit (they set up the level set)")
     elif backend == "implicit":
         refuse_unused(ctx, EXPLICIT_ONLY, "--backend implicit (the level set is smoothed, not the mesh)")
-    if backend == "auto" and grid_given:
-        backend, why = "implicit", f"{spelling(ctx, grid_given[0])} given"
-        refuse_unused(ctx, EXPLICIT_ONLY, f"the implicit backend that {spelling(ctx, grid_given[0])} selects")
-    # --allow-nonmanifold widens auto's choice (choose_route) instead of sending it to the mesh
+    implicit_by = spelling(ctx, grid_given[0]) if grid_given else None
+    if backend == "auto" and implicit_by:
+        refuse_unused(ctx, EXPLICIT_ONLY, f"the implicit backend that {implicit_by} selects")
+    # --allow-nonmanifold widens auto's choice instead of sending it to the mesh
     explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n) and n != "allow_nonmanifold"]
-    # auto picks the mesh operator whenever it smooths on the mesh, unless --operator names one (or
-    # --mass or --clamp, which the cotangent operator's discretization reads, ask for it)
-    auto_operator = backend in ("auto", "both") and not any(given(ctx, n) for n in ("operator", "mass", "clamp"))
-    if backend == "auto" and explicit_given:
-        backend, why = "explicit", f"{spelling(ctx, explicit_given[0])} given"
+    # --mass and --clamp, which the cotangent operator's discretization reads, ask for that operator
+    pinned = any(given(ctx, n) for n in ("operator", "mass", "clamp"))
+    route = RouteRequest(backend, p["operator"] if pinned else None, p["allow_nonmanifold"], implicit_by,
+                         spelling(ctx, explicit_given[0]) if explicit_given else None)
     t0 = time.perf_counter()
     surface, added = load_surface(input, field_files)
     t_read = time.perf_counter() - t0
@@ -166,159 +170,44 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     if p["color_mode"] != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
                                                                            if n in surface.fields):
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
-    full, domain = surface, None
+    domain = None
     if p["roi"] is not None or p["missing"] is not None:
-        surface, domain = _restrict(ctx, surface, names, talk)
+        domain = DomainSpec(read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else None, p["missing"],
+                            p["outside"])
     if timing.region is not None:
         timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
-    from meshlevel.geometry.corners import corner_geometry
-    from meshlevel.geometry.merge_vertices import merge_surface_vertices
-
-    # the route is chosen for the mesh the operators will see: duplicated vertices merged (the library merges
-    # them again, and gives the results back at every input vertex)
-    whole, merged_into, _ = merge_surface_vertices(surface)
-    geometry = corner_geometry(whole.vertices, whole.faces) if whole.n_faces else None
-    quality = operator_why = None
-    operator = p["operator"]
-    if backend == "auto" or auto_operator:
-        from meshlevel.backend_choice import choose_route, explicit_operator, mesh_quality
-
-        tables: dict = {}
-        quality = mesh_quality(whole.vertices, whole.faces, geometry, tables)
-        geometry = tables or geometry   # the edge table too, for the operators
-        route_operator = None
-        if backend == "auto":
-            backend, route_operator, why = choose_route(quality, p["allow_nonmanifold"], fl.linear)
-        elif backend in ("explicit", "both"):  # auto sent to the mesh by a mesh-only flag, or both's mesh side
-            route_operator, operator_why = explicit_operator(quality, fl.linear)
-            if backend == "explicit":
-                why += f"; {operator_why}"
-        if auto_operator and route_operator not in (None, "point-cloud"):
-            operator = route_operator  # the operator the mesh's quality asks for
-    if merged_into is not None:
-        geometry = None  # the merged mesh's tables: the library builds its own after merging
-    from meshlevel.backend_choice import check_backend
-
-    check_backend(backend, surface.n_faces)
-    if backend != "explicit" and timing.until_std is not None:
-        raise UsageError("--until-std works on the mesh only (--backend explicit)")
-    if backend == "implicit" and given(ctx, "operator"):
-        raise UsageError("--operator applies to the explicit backend only")
-    results = {}
-    angles = list(p["angles"])
-    missing = [a for a in angles if a not in names]
-    if missing:
-        raise UsageError(f"--angle {missing[0]}: not among the smoothed fields ({', '.join(names)})")
-    if p["snapshot_every"] is not None and backend != "explicit":
-        raise UsageError("--snapshot-every writes the mesh's evolution: it needs --backend explicit")
-    if backend in ("explicit", "both"):
-        options = dict(operator=operator, mass=p["mass"], color_mode=p["color_mode"],
-                       allow_nonmanifold=p["allow_nonmanifold"], geometry=geometry,
-                       progress=talk.progress("smoothing"))
-        if p["snapshot_every"] is not None:
-            out_e, rep_e = _snapshots(surface, names, fl, timing, angles, output, plan, options)
-        elif angles:
-            from meshlevel.angles import smooth_angles
-
-            out_e, rep_e = smooth_angles(surface, angles, fl, timing, units=p["units"],
-                                         others=[n for n in names if n not in angles], **options)
-        else:
-            from meshlevel.smooth import smooth_surface
-
-            out_e, rep_e = smooth_surface(surface, names, fl, timing, **options)
-        talk.warn_all(rep_e["warnings"])
-        say_fields(talk, rep_e, fl.name)
-        results["explicit"] = (out_e, rep_e)
-    if backend in ("implicit", "both"):
-        from meshlevel.chain import smooth_surface_implicit
-        from meshlevel.convert.transfer import format_transfer
-
-        implicit_options = dict(scheme=p["scheme"] or "closest-point", color_mode=p["color_mode"],
-                                progress=talk.progress("smoothing on the level set"))
-        if angles:
-            from meshlevel.angles import smooth_angles
-
-            def on_level_set(s, fields, flow, timing, **kw):
-                return smooth_surface_implicit(s, fields, flow, timing, grid.with_band(DEFAULT_BAND), **kw)
-
-            out_i, rep_i = smooth_angles(surface, angles, fl, timing, units=p["units"],
-                                         others=[n for n in names if n not in angles], smoother=on_level_set,
-                                         **implicit_options)
-        else:
-            out_i, rep_i = smooth_surface_implicit(surface, names, fl, timing, grid.with_band(DEFAULT_BAND),
-                                                   **implicit_options)
-        talk.warn_all(rep_i["warnings"])
-        say_fields(talk, rep_i, fl.name)
-        talk.always(format_transfer(rep_i["transfer"]))  # always: what the passage cost
-        results["implicit"] = (out_i, rep_i)
-    rep: dict = {"backend": backend, "backend_reason": why, "operator": operator if backend != "implicit" else None}
-    if operator_why is not None and backend == "both":
-        rep["operator_reason"] = operator_why  # both's mesh side: the operator auto would take
-    if quality is not None:
-        rep["mesh_quality"] = quality
-    if backend == "both":
-        from meshlevel.compare import compare_fields
-
-        rep["explicit"], rep["implicit"] = results["explicit"][1], results["implicit"][1]
-        rep["difference"] = {n: compare_fields(results["explicit"][0].fields[n], results["implicit"][0].fields[n])
-                             for n in names}
-        for n, d in rep["difference"].items():
-            floor = rep["implicit"]["transfer"]["data"].get(n, {}).get("relative_rms")
-            tail = f", max {d['max_abs']:.3g}, r {d['pearson_r']:.6f} (round-trip floor {100 * floor:.3g}%)" \
-                if floor is not None else ""
-            talk.always(f"{n}: implicit vs explicit relative RMS {100 * d['relative_rmse']:.3g}%{tail}")
-        out = results["explicit"][0]  # the file holds the explicit result; the report has both
-    else:
-        out, sub = results[backend]
-        rep.update(sub)
-    talk.say(f"backend: {backend} ({why})" + (f"; explicit side: {operator} ({operator_why})"
-                                              if backend == "both" and operator_why else ""))
-    if domain is not None:
-        out = domain.extend(out, full, names, p["outside"])
-        rep["domain"] = {"roi": p["roi"], "missing": p["missing"], "outside_values": p["outside"], **domain.describe()}
-        if backend in ("implicit", "both"):
-            rep["domain"]["level_set"] = ("built from the domain's triangles: ψ = 0 closes the domain's border with "
-                                          "a film (winding number ½), whose band carries the border's values")
+    smoothing = MeshSmoothing(route, grid, p["scheme"] or "closest-point", p["mass"], p["color_mode"],
+                              tuple(p["angles"]), p["units"], domain, p["snapshot_every"])
+    on_frame = _snapshots(names, timing, output, plan) if p["snapshot_every"] is not None else None
+    out, rep = smooth_fields(surface, names, fl, timing, smoothing, on_frame=on_frame, progress_of=talk.progress)
+    sides = [rep["explicit"], rep["implicit"]] if rep["backend"] == "both" else [rep]
+    for side in sides:
+        talk.warn_all(side["warnings"])
+        say_fields(talk, side, fl.name)
+        if "transfer" in side:
+            talk.always(format_transfer(side["transfer"]))  # always: what the passage cost
+    for n, d in rep.get("difference", {}).items():
+        floor = rep["implicit"]["transfer"]["data"].get(n, {}).get("relative_rms")
+        tail = f", max {d['max_abs']:.3g}, r {d['pearson_r']:.6f} (round-trip floor {100 * floor:.3g}%)" \
+            if floor is not None else ""
+        talk.always(f"{n}: implicit vs explicit relative RMS {100 * d['relative_rmse']:.3g}%{tail}")
+    side_note = rep.get("operator_reason")
+    talk.say(f"backend: {rep['backend']} ({rep['backend_reason']})"
+             + (f"; explicit side: {rep['operator']} ({side_note})" if side_note else ""))
+    if "domain" in rep:
+        d = rep["domain"]
+        rep["domain"]["roi"] = p["roi"]
+        talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} "
+                 "outside" + (f", {d['isolated']} isolated kept" if d["isolated"] else "") + ")")
     t1 = time.perf_counter()
     write_result(out, names, output, plan.temp(output))
     rep.setdefault("timings", {}).update(read=t_read, write=time.perf_counter() - t1)
     return rep
 
 
-def _restrict(ctx, surface, names, talk):
-    """The sub-surface --roi and --missing leave (meshlevel.domain.restrict) and its Domain."""
-    from meshlevel.domain import DomainSpec, restrict
-    from meshlevel.errors import DataError, UsageError
-
-    p = ctx.params
-    if p["region"] is not None:
-        raise UsageError("--region (for --until-std) and --roi/--missing cannot be combined: give --until-std's "
-                         "region inside the domain by smoothing the sub-mesh itself")
-    if p["snapshot_every"] is not None:
-        raise UsageError("--snapshot-every writes the whole mesh's evolution: not with --roi or --missing")
-    spec = DomainSpec(read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else None, p["missing"],
-                      p["outside"])
-    if spec.roi is not None and not spec.roi.any():
-        raise DataError(f"--roi {p['roi']} selects no vertex")
-    inside = spec.inside(surface, [n for n in names if n in surface.fields])
-    if not inside.any():
-        raise DataError(f"--missing {p['missing']}: no vertex {'of the --roi ' if p['roi'] else ''}has data")
-    sub, domain = restrict(surface, inside)
-    d = domain.describe()
-    talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} outside"
-             + (f", {d['isolated']} isolated kept" if d["isolated"] else "") + ")")
-    return sub, domain
-
-
-def _snapshots(surface, names, fl, timing, angles, output, plan, options):
-    """Smooth on the mesh writing frame_0000.EXT … into --snapshot-dir (EXT: OUTPUT's), each frame
-    declared in the plan (checked against the inputs) and committed with OUTPUT."""
-    import os
-
-    from meshlevel.errors import UsageError
-    from meshlevel.io import is_data_path
-    from meshlevel.snapshots import declare_frames, frame_paths, smooth_snapshots
-
+def _snapshots(names, timing, output, plan):
+    """The frames frame_0000.EXT … of --snapshot-dir (EXT: OUTPUT's), each declared in the plan
+    (checked against the inputs) and committed with OUTPUT; returns the callback writing them."""
     p = click.get_current_context().params
     folder, every = p["snapshot_dir"], p["snapshot_every"]
     if not os.path.isdir(folder):
@@ -333,7 +222,7 @@ def _snapshots(surface, names, fl, timing, angles, output, plan, options):
     def on_frame(index: int, t: float, s) -> None:
         write_result(s, names, frames[index] if not is_data_path(output) else output, plan.temp(frames[index]))
 
-    return smooth_snapshots(surface, names, fl, timing, every, on_frame, angles=angles, units=p["units"], **options)
+    return on_frame
 
 
 def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
@@ -342,7 +231,6 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
     --surface, --field, --scheme and --outside are read from ``ctx.params``."""
     surface_path, fields = ctx.params["surface_path"], ctx.params["fields"]
     scheme, outside = ctx.params["scheme"], ctx.params["outside"]
-    from meshlevel.errors import UsageError
     from meshlevel.io import is_volume_path
 
     if not is_volume_path(output):

@@ -3,8 +3,9 @@
 Imported lazily: ``import meshlevel`` loads nothing else until a name is
 used, so that ``meshlevel --help`` and short runs import only what they use.
 
-Names: smooth_data (meshlevel.api: arrays in, array out), Surface,
-LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
+Names: smooth_data (meshlevel.api: arrays in, array out), smooth_fields
+(a Surface's fields, every choice of ``meshlevel smooth``), Flow, Surface,
+LevelSet, TimeSpec, GridSpec, DomainSpec, and the errors MeshlevelError, UsageError,
 DataError, EnvironmentalError, ParameterError.
 """
 
@@ -12,7 +13,9 @@ from .version import __version__
 
 __all__ = [
     "DataError",
+    "DomainSpec",
     "EnvironmentalError",
+    "Flow",
     "GridSpec",
     "LevelSet",
     "MeshlevelError",
@@ -22,6 +25,7 @@ __all__ = [
     "UsageError",
     "__version__",
     "smooth_data",
+    "smooth_fields",
 ]
 
 
@@ -30,10 +34,18 @@ def __getattr__(name: str):
         from . import errors
 
         return getattr(errors, name)
-    if name == "smooth_data":
-        from .api import smooth_data
+    if name in ("smooth_data", "smooth_fields"):
+        from . import api
 
-        return smooth_data
+        return getattr(api, name)
+    if name == "Flow":
+        from .flows import Flow
+
+        return Flow
+    if name == "DomainSpec":
+        from .domain import DomainSpec
+
+        return DomainSpec
     if name in ("TimeSpec", "GridSpec"):
         from . import options
 

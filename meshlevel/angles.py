@@ -32,7 +32,7 @@ from .options import TimeSpec
 from .vocabulary import ANGLE_UNITS
 
 
-def _check_units(units: str) -> None:
+def check_units(units: str) -> None:
     if units not in ANGLE_UNITS:
         raise ParameterError("units", f"must be one of {', '.join(ANGLE_UNITS)}, got {units!r}")
 
@@ -46,7 +46,7 @@ def to_unit_vectors(theta: np.ndarray, units: str = "radians") -> np.ndarray:
     array([[1., 0.],
            [0., 1.]])
     """
-    _check_units(units)
+    check_units(units)
     a = np.asarray(theta, dtype=np.float64)
     if a.ndim != 1:
         raise ParameterError("theta", f"must be one angle per vertex (#V,), got shape {a.shape}")
@@ -63,7 +63,7 @@ def from_unit_vectors(xy: np.ndarray, units: str = "radians", positive: bool = F
     >>> from_unit_vectors(np.array([[-1.0, 1e-9], [-1.0, -1e-9]]), "degrees").round(3)
     array([ 180., -180.])
     """
-    _check_units(units)
+    check_units(units)
     xy = np.asarray(xy, dtype=np.float64)
     a = np.arctan2(xy[:, 1], xy[:, 0])
     if positive:
@@ -74,7 +74,7 @@ def from_unit_vectors(xy: np.ndarray, units: str = "radians", positive: bool = F
 
 def wrap(delta: np.ndarray, units: str = "radians") -> np.ndarray:
     """Angle differences brought into [−π, π) (or [−180, 180)): the shortest way round."""
-    _check_units(units)
+    check_units(units)
     half = 180.0 if units == "degrees" else math.pi
     return np.mod(np.asarray(delta, dtype=np.float64) + half, 2 * half) - half
 
@@ -122,7 +122,7 @@ def smooth_angles(surface: Surface, angles: Sequence[str], flow: Flow, timing: T
     .. [1] N. I. Fisher, *Statistical Analysis of Circular Data*, Cambridge
        University Press, 1993, §2.2 (the mean direction and resultant length).
     """
-    _check_units(units)
+    check_units(units)
     angles = list(angles)
     if not angles:
         raise UsageError("no angle field named")

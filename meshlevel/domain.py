@@ -125,9 +125,11 @@ class DomainSpec:
     >>> from meshlevel.geometry.shapes import icosphere
     >>> V, F = icosphere(3)
     >>> u = np.where(V[:, 2] > -0.5, 1.0, np.nan)          # no data on a polar cap
-    >>> s = DomainSpec(missing="nan").smooth_data(V, F, u, fwhm=0.3)
-    >>> bool(np.allclose(s[V[:, 2] > -0.4], 1.0) and np.isnan(s[V[:, 2] < -0.6]).all())
+    >>> s = Surface(V, F, {"u": u})
+    >>> int(DomainSpec(missing="nan").inside(s, ["u"]).sum()) == int((V[:, 2] > -0.5).sum())
     True
+
+    meshlevel.smooth_data(..., domain=DomainSpec(...)) smooths on it.
     """
 
     roi: np.ndarray | None = None
@@ -153,19 +155,6 @@ class DomainSpec:
         if self.missing is not None:
             inside = inside & ~missing_vertices(surface, names, self.missing)
         return inside
-
-    def smooth_data(self, vertices: np.ndarray, faces: np.ndarray, data: np.ndarray, **options) -> np.ndarray:
-        """:func:`meshlevel.smooth_data` (``options`` its keywords) on this domain's sub-mesh; outside the
-        domain as ``outside`` says: ``meshlevel smooth --roi/--missing/--outside``'s values."""
-        from .api import smooth_data
-
-        values = np.asarray(data, dtype=np.float64)
-        surface = Surface(np.asarray(vertices), np.asarray(faces))
-        surface.add_field("data", values)
-        sub, domain = restrict(surface, self.inside(surface, ["data"]))
-        out = sub.copy()
-        out.fields["data"] = smooth_data(sub.vertices, sub.faces, sub.fields["data"], **options)
-        return domain.extend(out, surface, ["data"], self.outside).fields["data"].reshape(values.shape)
 
 
 def missing_vertices(surface: Surface, names: Sequence[str], missing: str) -> np.ndarray:

@@ -15,7 +15,12 @@ FLOWS = ("heat", "tv", "perona-malik", "beltrami")
 PM_KINDS = ("exp", "rational")
 INTEGRATORS = ("auto", "explicit", "semi-implicit", "chebyshev")
 SCHEMES = ("closest-point", "projection")
-OPERATORS = ("cotan", "parametric", "intrinsic-delaunay")
+OPERATORS = ("cotan", "parametric", "intrinsic-delaunay")  # the mesh operators a user may ask for
+DEFAULT_OPERATOR = "cotan"
+#: The mesh operators with a Laplacian but no face gradients: they serve the heat flow only.
+HEAT_ONLY_OPERATORS = ("parametric", "intrinsic-delaunay", "point-cloud")
+#: What a route may name: the operators offered, and the point-cloud Laplacian a mesh without faces gets.
+ROUTE_OPERATORS = (*OPERATORS, "point-cloud")
 MASSES = ("voronoi", "barycentric")
 COLOR_MODES = ("coupled", "chromaticity")
 BACKENDS = ("auto", "explicit", "implicit", "both")

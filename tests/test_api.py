@@ -63,7 +63,7 @@ def test_equals_smooth_surface_bit_for_bit(flow, kw):
     u = sphere_field(V) + 0.1 * rng.standard_normal(len(V))
     U = np.stack([u, V[:, 0]], axis=1)
     for data in (u, U):
-        got = meshlevel.smooth_data(V, F, data, time=0.01, flow=flow, **kw)
+        got = meshlevel.smooth_data(V, F, data, time=0.01, flow=Flow(flow, **kw))
         ref, _ = smooth_surface(Surface(V, F, {"f": data.copy()}), ["f"], Flow(flow, **kw), TimeSpec(time=0.01))
         assert got.shape == data.shape and np.array_equal(got, ref.fields["f"])
 
@@ -88,8 +88,7 @@ def test_a_single_column_keeps_its_shape():
 
 
 @pytest.mark.parametrize("kw,parameter", [
-    ({"backend": "both"}, "backend"), ({"flow": "wave"}, "flow"), ({"time": -1.0}, "time"),
-    ({"fwhm": 1.0}, "time"), ({"beta": -1.0, "flow": "beltrami"}, "beta"), ({"epsilon": 0.0, "flow": "tv"}, "epsilon"),
+    ({"backend": "both"}, "backend"), ({"flow": "wave"}, "flow"), ({"time": -1.0}, "time"), ({"fwhm": 1.0}, "time"),
 ])
 def test_bad_options_name_the_parameter(kw, parameter):
     V, F = icosphere(1)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from helpers import run
 
+import meshlevel
 from meshlevel.domain import DomainSpec, missing_vertices, restrict
 from meshlevel.errors import DataError
 from meshlevel.flows import Flow
@@ -135,7 +136,8 @@ def test_the_api_gives_the_commands_values(cap, tmp_path):
     out = tmp_path / "w.npy"
     code, err = run("smooth", mesh, out, "--field", "w", "--fwhm", 0.2, "--missing", "nan", "--outside", "zero", "-q")
     assert code == 0, err
-    api = DomainSpec(missing="nan", outside="zero").smooth_data(V, F, w, fwhm=0.2)
+    api = meshlevel.smooth_data(V, F, w, fwhm=0.2, domain=DomainSpec(missing="nan", outside="zero"))
     assert np.array_equal(api, np.load(out))
-    roi_run = DomainSpec(roi=inside).smooth_data(V, F, np.nan_to_num(w), fwhm=0.2)  # the wall's zeros kept
+    # the wall's zeros kept
+    roi_run = meshlevel.smooth_data(V, F, np.nan_to_num(w), fwhm=0.2, domain=DomainSpec(roi=inside))
     assert np.array_equal(roi_run, np.where(inside, api, 0.0))

@@ -5,6 +5,7 @@ widened where the read-back needs it."""
 
 import math
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.smooth import smooth_surface
 from meshlevel.smooth_levelset import smooth_levelset
 from meshlevel_cli.main import main
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+from bench_operators import split_near_edge
 
 
 def run_cli(*args):
@@ -320,3 +324,40 @@ def test_smooth_data_takes_the_route_the_command_line_takes():
     ref, _ = smooth_surface(Surface(V, F, {"u": u}), ["u"], Flow("heat"), TimeSpec(time=0.01),
                             operator="intrinsic-delaunay")
     np.testing.assert_array_equal(meshlevel.smooth_data(V, F, u, time=0.01), ref.fields["u"])
+
+
+@pytest.mark.parametrize("mesh,backend,operator", [
+    ("t-junctions", "implicit", None), ("non-delaunay", "explicit", "intrinsic-delaunay"),
+    ("point-cloud", "explicit", "point-cloud"),
+])
+def test_smooth_data_with_its_defaults_gives_the_command_lines_bytes_and_route(tmp_path, mesh, backend, operator):
+    """One route for the library and the command: meshlevel.smooth_data(V, F, u) with default arguments
+    and `meshlevel smooth MESH OUT.npy --field-file u=u.npy` give the same bytes, and their reports name
+    the same backend, operator and reason."""
+    import json
+
+    from realworld_meshes import field, non_delaunay
+
+    import meshlevel
+    from meshlevel.io import read_surface
+
+    if mesh == "point-cloud":
+        V, F = icosphere(3)[0], np.zeros((0, 3), dtype=np.int64)
+    elif mesh == "t-junctions":  # a crack the mesh operators cannot see across: hanging vertices
+        V, F = split_near_edge(3, hanging=True)
+    else:
+        V, F = non_delaunay()
+    path = tmp_path / "mesh.ply"
+    write_surface(Surface(V, F), str(path))
+    s = read_surface(str(path))  # the coordinates as the file holds them
+    u = field(s.vertices)
+    np.save(tmp_path / "u.npy", u)
+    r = run_cli("smooth", path, tmp_path / "out.npy", "--field-file", f"u={tmp_path / 'u.npy'}", "--fwhm", "0.3",
+                "--report", tmp_path / "r.json", "-q")
+    assert r.exit_code == 0, r.output
+    got, rep = meshlevel.smooth_data(s.vertices, s.faces, u, fwhm=0.3, return_report=True)
+    assert np.load(tmp_path / "out.npy").tobytes() == got.tobytes()
+    cli = json.loads((tmp_path / "r.json").read_text())
+    route = [(d["backend"], d["operator"], d["backend_reason"]) for d in (cli, rep)]
+    print(f"{mesh}: {route[0]}")
+    assert route[0] == route[1] and route[0][:2] == (backend, operator)

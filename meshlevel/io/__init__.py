@@ -53,38 +53,16 @@ from ..errors import DataError, MeshlevelError, UsageError, from_os_error
 from ..geometry.surface import Surface
 from . import _paths
 from ._common import as_field, check_geometry, check_input_file, one_line
-from ._paths import is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
+from ._paths import drop_suffix, is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
 from .atomic import OutputPlan, atomic_output, same_file
 from .data_header import DataHeader
-from .freesurfer import (
-    read_annot,
-    read_curv,
-    read_freesurfer_surface,
-    read_mgh,
-    read_mgh_header,
-    write_curv,
-    write_freesurfer_surface,
-    write_mgh,
-)
-from .gifti import (
-    external_files,
-    read_gifti_data,
-    read_gifti_data_header,
-    read_gifti_surface,
-    write_gifti_data,
-    write_gifti_surface,
-)
-from .levelset import field_volume_files
+from .formats import DATA, MESH, VOLUME, Format, format_named, formats_of
 from .nifti import cifti_error, is_cifti_name
-from .obj_off_stl import read_obj, read_off, read_stl, write_obj, write_off, write_stl
-from .ply import read_ply, write_ply
-from .scene import external_files as scene_files
-from .scene import read_scene
-from .sidecar import read_npy, read_text, write_npy, write_text
-from .vtk import read_vtk, write_vtk
 
 __all__ = [
     "atomic_output",
+    "drop_suffix",
+    "format_of",
     "is_data_path",
     "is_mesh_path",
     "is_writable_mesh_path",
@@ -103,47 +81,19 @@ __all__ = [
     "referenced_files",
 ]
 
-#: Mesh formats whose files hold per-vertex fields besides the geometry.
-FIELD_MESH_FORMATS = ("ply", "vtk")
-
-
 def carries_fields(path: str) -> bool:
     """Whether a mesh file of this name stores per-vertex fields (PLY, VTK) or geometry only."""
-    return _paths.mesh_format(path) in FIELD_MESH_FORMATS
-
-_FORMAT_NAMES = {
-    "ply": "PLY",
-    "obj": "OBJ",
-    "off": "OFF",
-    "stl": "STL",
-    "vtk": "VTK legacy",
-    "gifti": "GIfTI",
-    "freesurfer": "a FreeSurfer surface",
-    "npy": "NumPy .npy",
-    "txt": "text",
-    "csv": "CSV",
-    "mgh": "MGH",
-    "curv": "a FreeSurfer curv file",
-    "annot": "a FreeSurfer annotation",
-    "scene": "a mesh (through trimesh)",
-}
+    fmt = _paths.mesh_format(path)
+    return fmt is not None and format_named(fmt).carries_fields
 
 
-#: Readers by format name (the formats' own modules load their heavy libraries when a file is read).
-_MESH_READERS = {"ply": read_ply, "vtk": read_vtk, "obj": read_obj, "off": read_off, "stl": read_stl,
-                 "gifti": read_gifti_surface, "scene": read_scene, "freesurfer": read_freesurfer_surface}
-_DATA_READERS = {"npy": read_npy, "txt": read_text, "csv": read_text, "gifti": read_gifti_data, "mgh": read_mgh,
-                 "annot": read_annot, "curv": read_curv}
-
-
-def _mesh_reader(fmt: str):
-    """The reader of a mesh format named by ``_mesh_format`` (FreeSurfer for any other name)."""
-    return _MESH_READERS.get(fmt, read_freesurfer_surface)
-
-
-def _data_reader(fmt: str):
-    """The reader of a per-vertex data format named by ``_data_format`` (FreeSurfer curv for any other)."""
-    return _DATA_READERS.get(fmt, read_curv)
+def format_of(path: str) -> Format | None:
+    """The registered format a path names by its suffix (any kind; the FreeSurfer formats, known
+    by name words, are :func:`mesh_format`'s and :func:`_paths.data_format`'s), or None."""
+    low = os.path.basename(os.fspath(path)).lower()
+    hits = [(len(suf), f) for f in formats_of(DATA) + formats_of(VOLUME) + formats_of(MESH) for suf in f.suffixes
+            if low.endswith(suf) and len(low) > len(suf)]
+    return max(hits, key=lambda h: h[0])[1] if hits else None
 
 
 def _refuse_cifti(path: str) -> None:
@@ -186,16 +136,10 @@ def referenced_files(path: str, *, volume_data: bool = False) -> list[str]:
     path = os.fspath(path)
     if not os.path.isfile(path):
         return []
-    low = os.path.basename(path).lower()
-    if low.endswith((".nii", ".nii.gz")):
-        if volume_data:
-            return []
-        return field_volume_files(path)
-    if low.endswith(".gii"):
-        return external_files(path)
-    if low.endswith((".gltf", ".glb", ".dae")):
-        return scene_files(path)
-    return []
+    fmt = format_of(path)
+    if fmt is None or fmt.references is None or (volume_data and fmt.kind == VOLUME):
+        return []
+    return fmt.references(path)
 
 
 def _unknown(path: str, what: str, supported: str) -> UsageError:
@@ -244,11 +188,11 @@ def read_surface(path: str) -> Surface:
             raise DataError(f"cannot read {path} as a FreeSurfer surface: no FreeSurfer magic number")
     try:
         with np.errstate(all="ignore"):  # damaged values are refused below, not warned about
-            surface = _mesh_reader(fmt)(path)
+            surface = format_named(fmt).read(path)
     except MeshlevelError:
         raise
     except Exception as err:  # any failure on a bad file is the file's fault
-        raise DataError(f"cannot read {path} as {_FORMAT_NAMES[fmt]}: {one_line(err)}") from err
+        raise DataError(f"cannot read {path} as {format_named(fmt).title}: {one_line(err)}") from err
     check_geometry(surface.vertices, surface.faces, path)
     for name, values in surface.fields.items():
         if values.shape[0] != surface.n_vertices:
@@ -286,27 +230,14 @@ def write_surface(surface: Surface, path: str) -> None:
         if _paths.data_format(path):
             raise UsageError(f"{path} names a per-vertex data file; a mesh needs one of: {_paths.MESH_EXTENSIONS_TEXT}")
         raise _unknown(path, "mesh", _paths.MESH_EXTENSIONS_TEXT)
-    if fmt == "scene":
+    form = format_named(fmt)
+    if form.write is None:
         raise UsageError(
-            f"writing {os.path.splitext(path)[1]} is not supported ({path}: read only, through trimesh); "
+            f"writing {os.path.splitext(path)[1]} is not supported ({path}: read only, through {form.via}); "
             f"write one of: {_paths.WRITABLE_MESH_TEXT}"
         )
-    gz = path.lower().endswith(".gz")
     with atomic_output(path) as tmp, _write_errors(path):
-        if fmt == "ply":
-            write_ply(surface, tmp)
-        elif fmt == "vtk":
-            write_vtk(surface, tmp)
-        elif fmt == "obj":
-            write_obj(surface, tmp)
-        elif fmt == "off":
-            write_off(surface, tmp)
-        elif fmt == "stl":
-            write_stl(surface, tmp)
-        elif fmt == "gifti":
-            write_gifti_surface(surface, tmp, gz=gz)
-        else:
-            write_freesurfer_surface(surface, tmp)
+        form.write(surface, tmp, path)
 
 
 @contextlib.contextmanager
@@ -324,10 +255,6 @@ def _write_errors(path: str):
 def read_field(path: str, n_vertices: int | None = None) -> np.ndarray:
     """Read a per-vertex data file: :func:`read_field_and_header`'s values."""
     return read_field_and_header(path, n_vertices)[0]
-
-
-#: The readers of the formats whose header a result keeps (data_header.DataHeader): (values, header).
-_HEADER_READERS = {"gifti": read_gifti_data_header, "mgh": read_mgh_header}
 
 
 def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.ndarray, DataHeader | None]:
@@ -364,7 +291,7 @@ def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.
     fmt = _paths.data_format(path)
     mesh = _paths.mesh_format(path)
     if fmt is None and mesh == "gifti" and ".surf.gii" not in path.lower():
-        fmt = "gifti"  # a plain .gii / .gii.gz (nilearn's sulc_left.gii.gz): use its data arrays
+        fmt = "gifti-data"  # a plain .gii / .gii.gz (nilearn's sulc_left.gii.gz): use its data arrays
     if fmt is None or fmt == "curv":
         sniff = _paths.sniff_freesurfer(path)
         if sniff == "surface" and fmt == "curv" and _paths.freesurfer_magic(path) == _paths.NEW_CURV_MAGIC:
@@ -377,18 +304,18 @@ def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.
             _refuse_cifti(path)
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
     header = None
+    form = format_named(fmt)
     try:
         with np.errstate(all="ignore"):  # NaNs are returned as read, casts of damaged values refused later
-            with_header = _HEADER_READERS.get(fmt)
-            if with_header is not None:
-                values, header = with_header(path)
+            if form.read_header is not None:
+                values, header = form.read_header(path)
                 values = as_field(values)
             else:
-                values = as_field(_data_reader(fmt)(path))
+                values = as_field(form.read(path))
     except MeshlevelError:
         raise
     except Exception as err:  # any failure on a bad file is the file's fault
-        raise DataError(f"cannot read {path} as {_FORMAT_NAMES[fmt]}: {one_line(err)}") from err
+        raise DataError(f"cannot read {path} as {form.title}: {one_line(err)}") from err
     if values.ndim not in (1, 2):
         raise DataError(f"{path}: data of shape {values.shape} is not one row per vertex")
     if n_vertices is not None:
@@ -436,20 +363,10 @@ def write_field(values: np.ndarray, path: str, header: DataHeader | None = None)
             raise UsageError(f"{path} names a mesh; per-vertex data needs one of: {_paths.DATA_EXTENSIONS_TEXT}")
         else:
             raise _unknown(path, "data", _paths.DATA_EXTENSIONS_TEXT)
-    low = path.lower()
-    if fmt == "gifti" and low.endswith((".label.gii", ".label.gii.gz")):
-        raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
-    if fmt == "annot":
-        raise UsageError(f"writing .annot is not supported ({path}); use .mgh, .func.gii or .npy")
+    form = format_named(fmt)
+    if form.write is None:
+        said = max((suf for suf in form.suffixes if path.lower().endswith(suf)), key=len, default=form.shown)
+        raise UsageError(f"writing {said} is not supported ({path}); write one of: "
+                         f"{', '.join(f.shown for f in formats_of(DATA) if f.write is not None)}")
     with atomic_output(path) as tmp, _write_errors(path):
-        if fmt == "npy":
-            write_npy(values, tmp)
-        elif fmt in ("txt", "csv"):
-            write_text(values, tmp, "," if fmt == "csv" else " ")
-        elif fmt == "gifti":
-            write_gifti_data(values, tmp, shape=".shape.gii" in low, gz=low.endswith(".gz"), header=header,
-                             name=path)
-        elif fmt == "mgh":
-            write_mgh(values, tmp, header=header)
-        else:
-            write_curv(values, tmp)
+        form.write(values, tmp, path, header)

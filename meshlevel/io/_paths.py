@@ -24,41 +24,11 @@ from __future__ import annotations
 
 import os
 
-MESH_SUFFIXES = {
-    ".ply": "ply",
-    ".obj": "obj",
-    ".off": "off",
-    ".stl": "stl",
-    ".vtk": "vtk",
-    ".surf.gii": "gifti",
-    ".surf.gii.gz": "gifti",
-    ".gii": "gifti",
-    ".gii.gz": "gifti",
-    # read only, through trimesh (meshlevel.io.scene)
-    ".glb": "scene",
-    ".gltf": "scene",
-    ".3mf": "scene",
-    ".3dxml": "scene",
-    ".xaml": "scene",
-    ".dae": "scene",
-    ".zae": "scene",
-}
-DATA_SUFFIXES = {
-    ".npy": "npy",
-    ".txt": "txt",
-    ".csv": "csv",
-    ".func.gii": "gifti",
-    ".shape.gii": "gifti",
-    ".label.gii": "gifti",
-    ".time.gii": "gifti",
-    ".func.gii.gz": "gifti",
-    ".time.gii.gz": "gifti",
-    ".shape.gii.gz": "gifti",
-    ".label.gii.gz": "gifti",
-    ".mgh": "mgh",
-    ".mgz": "mgh",
-    ".annot": "annot",
-}
+from .formats import DATA, FORMATS, MESH, VOLUME, format_named, formats_of
+
+#: suffix -> format key, derived from the registry (io.formats.FORMATS).
+MESH_SUFFIXES = {suf: f.name for f in formats_of(MESH) for suf in f.suffixes}
+DATA_SUFFIXES = {suf: f.name for f in formats_of(DATA) for suf in f.suffixes}
 # Name parts that mark a FreeSurfer per-vertex data (curv/"morph") file.
 CURV_WORDS = ("curv", "thickness", "sulc", "area", "volume", "jacobian", "avg_curv", "h", "k")
 # Name parts that mark a FreeSurfer surface (prefix match: pial_semi_inflated, orig.nofix).
@@ -78,19 +48,16 @@ SURF_WORDS = (
 # Things we refuse by name because they look like ours but are not.
 _OTHER = (".nii", ".nii.gz", ".npz", ".label", ".patch", ".gz")
 
-MESH_EXTENSIONS_TEXT = (
-    ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
-    "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension), "
-    "and read only: .glb/.gltf/.3mf/.dae/.zae/.3dxml/.xaml"
-)
-WRITABLE_MESH_TEXT = (
-    ".ply, .obj, .off, .stl, .vtk, .surf.gii/.gii/.gii.gz, "
-    "FreeSurfer surfaces (lh.pial, rh.white, *.inflated, ... or no extension)"
-)
-DATA_EXTENSIONS_TEXT = (
-    ".npy, .txt, .csv, .func.gii/.shape.gii/.time.gii/.label.gii, .mgh/.mgz, "
-    "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...), FreeSurfer .annot (read only)"
-)
+
+def _shown(kind: str, writable: bool | None = None) -> str:
+    """The registry's formats of ``kind`` as a help text lists them (``writable``: only those written
+    (True), only the read-only ones (False), or all (None))."""
+    return ", ".join(f.shown for f in formats_of(kind) if writable is None or (f.write is not None) == writable)
+
+
+MESH_EXTENSIONS_TEXT = f"{_shown(MESH, True)}, and read only: {_shown(MESH, False)}"
+WRITABLE_MESH_TEXT = _shown(MESH, True)
+DATA_EXTENSIONS_TEXT = f"{_shown(DATA, True)}, and read only: {_shown(DATA, False)}"
 
 TRIANGLE_MAGIC = 0xFFFFFE
 QUAD_MAGIC = 0xFFFFFF
@@ -151,7 +118,7 @@ def _is_gifti_data_name(name: str) -> bool:
 
 
 def mesh_format(path: str) -> str | None:
-    """Format key of a mesh path by name: ply obj off stl vtk gifti freesurfer scene, or None."""
+    """Format key of a mesh path by name (io.formats: ply, gifti, freesurfer, ...), or None."""
     name = _name(path)
     if _suffix_match(name, DATA_SUFFIXES) or _is_gifti_data_name(name):
         return None
@@ -164,13 +131,13 @@ def mesh_format(path: str) -> str | None:
 
 
 def data_format(path: str) -> str | None:
-    """Format key of a data path by name: npy txt csv gifti mgh curv, or None."""
+    """Format key of a data path by name (io.formats: npy, gifti-data, mgh, curv, ...), or None."""
     name = _name(path)
     fmt = _suffix_match(name, DATA_SUFFIXES)
     if fmt:
         return fmt
     if _is_gifti_data_name(name):
-        return "gifti"
+        return "gifti-data"
     if _suffix_match(name, MESH_SUFFIXES):
         return None
     if is_curv_name(name):
@@ -213,7 +180,8 @@ def is_writable_mesh_path(path: str) -> bool:
     >>> is_writable_mesh_path("out.ply"), is_writable_mesh_path("out.glb")
     (True, False)
     """
-    return mesh_format(path) not in (None, "scene")
+    fmt = mesh_format(path)
+    return fmt is not None and format_named(fmt).write is not None
 
 
 def sniff_freesurfer(path: str) -> str | None:
@@ -239,7 +207,19 @@ def sniff_freesurfer(path: str) -> str | None:
     return None
 
 
-VOLUME_SUFFIXES = (".npz", ".nii", ".nii.gz")
+VOLUME_SUFFIXES = tuple(suf for f in formats_of(VOLUME) for suf in f.suffixes)
+#: Every registered suffix, the longest first.
+ALL_SUFFIXES = tuple(sorted({suf for fmt in FORMATS for suf in fmt.suffixes}, key=len, reverse=True))
+
+
+def drop_suffix(name: str) -> str:
+    """The file name without the longest registered format suffix it ends with (``lh.thickness.mgh`` ->
+    ``lh.thickness``, ``s.surf.gii`` -> ``s``); a name without one (FreeSurfer ``lh.white``) as it is."""
+    low = name.lower()
+    for suf in ALL_SUFFIXES:
+        if low.endswith(suf) and len(name) > len(suf):
+            return name[: -len(suf)]
+    return name
 
 
 def is_volume_path(path: str) -> bool:
