@@ -19,9 +19,16 @@ import time
 
 import click
 
-from meshlevel.io import drop_suffix
+from meshlevel.batch import FINAL, STOP, Item, check_inside, failure_class, options_hash, run, stopping
+from meshlevel.errors import UsageError, error_record
+from meshlevel.io import drop_suffix, referenced_files
+from meshlevel.io.atomic import remove_abandoned
+from meshlevel.reuse import enable
 
+from .convert import convert
 from .flags import quiet_option
+from .loading import parse_field_file
+from .smooth import smooth
 
 #: The name templates of --output and of the command's option values.
 TEMPLATES = ("stem", "name", "parent", "dir", "subject")
@@ -109,7 +116,6 @@ def remove_leftovers(items) -> list[str]:
     """Remove the temporaries of meshlevel beside the items' outputs, logs and records whose process is
     gone (:func:`meshlevel.io.atomic.abandoned`: a worker killed mid-item); the paths removed.
     A temporary of a running process, and anything not named like a temporary of meshlevel, stays."""
-    from meshlevel.io.atomic import remove_abandoned
 
     return [p for folder in item_folders(items) for p in remove_abandoned(folder)]
 
@@ -135,14 +141,11 @@ def run_item(item, options: dict) -> dict:
     its class (:func:`meshlevel.batch.failure_class`)."""
     import socket
 
-    from meshlevel.batch import STOP, failure_class, stopping
-
     worker = f"{socket.gethostname()}:{os.getpid()}"
     stopped = {"status": "cancelled", "exit_code": None, "message": "not run: the worker was stopped",
                "seconds": None, "worker": worker}
     if stopping():  # an item of this worker was interrupted, or its batch stops: the items queued are not started
         return stopped
-    from meshlevel.reuse import enable
 
     enable()  # the items of a worker share the operators of a mesh they have in common
     remove_leftovers([item])
@@ -193,7 +196,6 @@ def log_lost(item, code: int | None, error: BaseException | None, lost: OSError)
     message says so after the command's own (which the log would have held). A command that
     succeeded, or whose end is unknown (the log refused a line while it ran, which ended it), is a
     failure of the environment: a rerun runs it again and writes the log."""
-    from meshlevel.errors import error_record
 
     what = f"its log {item.log} could not be written: {lost.strerror or lost}"
     if code == 0 or code is None:
@@ -216,7 +218,6 @@ def name_fields(path: str, subject: str | None) -> dict:
 
 def fill(text: str, values: dict, what: str) -> str:
     """``text`` with its templates replaced; a {subject} without a subject is a usage error."""
-    from meshlevel.errors import UsageError
 
     def one(m):
         v = values[m.group(1)]
@@ -231,7 +232,6 @@ def fill(text: str, values: dict, what: str) -> str:
 def expand(pattern: str) -> list[tuple[str, str | None]]:
     """(path, subject) of the files an INPUT names: a path, a glob, or a glob with one {subject}
     placeholder (matching one path component) whose matched text is the item's subject."""
-    from meshlevel.errors import UsageError
 
     if "{subject}" in pattern:
         if pattern.count("{subject}") > 1:
@@ -252,8 +252,6 @@ def read_list(path: str) -> list[dict]:
     ``output`` (a template), ``subject``, and options of the command (``field-file`` or
     ``--field-file``: the value is given to that option; empty cells are left out)."""
     import csv
-
-    from meshlevel.errors import UsageError
 
     try:
         with open(path, newline="") as f:
@@ -306,7 +304,6 @@ def canonical(tokens: list[str], params: list[click.Option], command: str) -> li
     its values) grouped by option and in the command's order of options, so that one option set is
     one argument list (and one hash) however it was given; an option the command does not have is a
     usage error."""
-    from meshlevel.errors import UsageError
 
     rank = {opt: (i, p) for i, p in enumerate(params) for opt in (*p.opts, *p.secondary_opts)}
     units, k = [], 0
@@ -334,9 +331,6 @@ def item_reads(input: str, units: list[list[str]]) -> list[str]:
     """Every file one item reads: INPUT, the files of READ_OPTIONS, the field volumes beside a NIfTI
     INPUT (a NIfTI level set's STEM.FIELD.nii.gz) and the files those refer to
     (:func:`meshlevel.batch.referenced`)."""
-    from meshlevel.io import referenced_files
-
-    from .loading import parse_field_file
 
     paths = [input]
     for opt, *values in units:
@@ -394,9 +388,6 @@ def batch_command(command: click.Command) -> click.Command:
     passed = [p for p in command.params if isinstance(p, click.Option) and p.name not in OWN]
 
     def callback(**kw):
-        from meshlevel.batch import FINAL, Item, check_inside, options_hash, run
-        from meshlevel.errors import UsageError
-
         ctx = click.get_current_context()
         out_dir = kw["output_dir"]
         if not kw["inputs"] and not kw["from_list"]:
@@ -543,3 +534,6 @@ def add_commands(commands: list[click.Command]) -> None:
     """Register ``batch NAME`` for each single-file command."""
     for c in commands:
         batch.add_command(batch_command(c))
+
+
+add_commands([smooth, convert])

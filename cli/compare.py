@@ -6,6 +6,12 @@ import json
 
 import click
 
+from meshlevel.compare import compare_fields
+from meshlevel.errors import DataError, UsageError
+from meshlevel.explicit.massmatrix import massmatrix
+from meshlevel.io import is_data_path, read_field, read_surface
+from meshlevel.report import clean
+
 
 @click.command(context_settings={"max_content_width": 100})
 @click.argument("a", type=click.Path())
@@ -19,10 +25,6 @@ def compare(a, b, field, field_b, mesh, as_json):
     """Compare a field of A with B (meshes or data files on the same vertices):
     RMSE, max error, relative RMSE, PSNR (peak = range of A), Pearson r. A is the reference.
     Area-weighted when a mesh is at hand (A, B or --mesh)."""
-    from meshlevel.compare import compare_fields
-    from meshlevel.errors import DataError, UsageError
-    from meshlevel.io import is_data_path, read_field, read_surface
-    from meshlevel.report import clean
 
     def values(path, name):
         if is_data_path(path):
@@ -53,7 +55,6 @@ def compare(a, b, field, field_b, mesh, as_json):
     if geo is not None:
         if geo.n_vertices != va.shape[0]:
             raise DataError(f"the mesh has {geo.n_vertices} vertices and the fields {va.shape[0]} values")
-        from meshlevel.explicit.massmatrix import massmatrix
 
         weights = massmatrix(geo.vertices, geo.faces, "voronoi")
     res = compare_fields(va, vb, weights)

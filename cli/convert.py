@@ -8,11 +8,20 @@ import time
 
 import click
 
+from meshlevel.convert.pipeline import levelset_to_mesh, mesh_to_levelset
+from meshlevel.convert.transfer import format_transfer, transfer_error
+from meshlevel.errors import DataError, UsageError
+from meshlevel.geometry.grid import default_max_memory, format_bytes, grid_like
+from meshlevel.geometry.topology import topology
+from meshlevel.io import carries_fields, is_data_path, is_volume_path, read_surface, write_surface
+from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
+from meshlevel.report import versions, write_report
 from meshlevel.vocabulary import DEFAULT_BAND
 
-from .flags import build_grid, field_options, grid_options, quiet_option, refuse_unused, report_option
+from .flags import build_grid, field_options, grid_options, quiet_option, report_option
 from .loading import command_plan, field_file_paths, load_surface
 from .results import absolute, check_writable, input_records
+from .spelling import refuse_unused
 from .talk import Talk
 
 TO_LEVELSET = ("field_files", "voxel_size", "resolution", "like", "margin", "band", "engine", "sign", "max_memory")
@@ -21,8 +30,6 @@ TO_MESH = ("level", "interp", "onto")
 
 def like_grid(path: str):
     """The exact grid (shape, affine) of a NIfTI reference volume, for ``--like``."""
-    from meshlevel.errors import DataError, UsageError
-    from meshlevel.geometry.grid import grid_like
 
     if not os.path.exists(path):
         raise UsageError(f"no such file: {path}")
@@ -68,10 +75,6 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
     """
     import math
 
-    from meshlevel.errors import UsageError
-    from meshlevel.io import is_volume_path
-    from meshlevel.report import versions, write_report
-
     talk = Talk(quiet)
     t0 = time.perf_counter()
     if not math.isfinite(level):
@@ -105,12 +108,6 @@ def convert(ctx, input, output, fields, field_files, voxel_size, resolution, ban
 
 
 def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
-    from meshlevel.convert.pipeline import levelset_to_mesh
-    from meshlevel.errors import UsageError
-    from meshlevel.geometry.topology import topology
-    from meshlevel.io import carries_fields, is_data_path, read_surface, write_surface
-    from meshlevel.io.levelset import read_levelset
-
     if is_data_path(output):
         raise UsageError(f"{output} names a data file: a level set converts to a mesh (.ply .vtk .obj .off .stl "
                          f".surf.gii, FreeSurfer)")
@@ -133,10 +130,6 @@ def _to_mesh(input, output, plan, fields, level, interp, onto, talk) -> dict:
 
 
 def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
-    from meshlevel.convert.pipeline import mesh_to_levelset
-    from meshlevel.convert.transfer import format_transfer, transfer_error
-    from meshlevel.io.levelset import levelset_files, write_levelset
-
     surface, added = load_surface(input, field_files)
     names = list(fields) if fields else (added or list(surface.fields))
     plan.add_siblings(output, levelset_files(output, names))
@@ -179,7 +172,6 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
 
 def _memory_line(crep: dict, max_memory) -> str:
     """What ``--voxel-size auto-thin`` chose and what it costs (the grid's reason, dense bytes, band bytes)."""
-    from meshlevel.geometry.grid import default_max_memory, format_bytes
 
     g = crep["grid"]
     limit = default_max_memory() if max_memory is None else int(max_memory)

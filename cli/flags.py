@@ -16,12 +16,14 @@ flag that set it (:func:`flag_message`), and a library parameter named in the te
 
 from __future__ import annotations
 
-import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 
 import click
-from click.core import ParameterSource
 
+from meshlevel.errors import ParameterError, UsageError
+from meshlevel.flows import Flow
+from meshlevel.geometry.grid import parse_memory_size
+from meshlevel.options import GridSpec, TimeSpec
 from meshlevel.vocabulary import (
     BACKENDS,
     COLOR_MODES,
@@ -40,65 +42,7 @@ from meshlevel.vocabulary import (
     SIGN_METHODS,
 )
 
-#: Library parameter names whose flag is not ``--`` + the name with dashes.
-_FLAG_OF = {"fields": "--field", "like": "--like", "name": "--flow", "coupled": "--coupled",
-            "grid": "--like", "time_": "--time", "every": "--snapshot-every", "vrange": "--range",
-            "theta": "--angle", "smoothing": "--smooth"}
-
-
-def flag_of(parameter: str) -> str:
-    """The flag that sets a library parameter (``voxel_size`` → ``--voxel-size``)."""
-    return _FLAG_OF.get(parameter, "--" + parameter.replace("_", "-"))
-
-
-def command_flags(command: click.Command | None) -> dict[str, str]:
-    """Parameter name → flag of a command's options (its longest spelling: ``smoothing`` → ``--smooth``)."""
-    if command is None:
-        return {}
-    return {p.name: max(p.opts, key=len) for p in command.params
-            if isinstance(p, click.Option) and p.name and p.opts}
-
-
-def flag_message(err, command: click.Command | None = None) -> str:
-    """A ParameterError's message naming the flag instead of the library parameter (the flag of
-    ``command`` when it has an option of that name, else :func:`flag_of`'s)."""
-    flags = command_flags(command)
-    return spell_flags(err.named(lambda n: flags.get(n) or flag_of(n)), command)
-
-
-def spell_flags(text: str, command: click.Command | None) -> str:
-    """``text`` with every library parameter name of two or more words that is an option of
-    ``command`` (``allow_nonmanifold``, ``until_std``) spelled as its flag (``--allow-nonmanifold``).
-    One-word names (``time``, ``band``) are ordinary words and stay; so does a name inside a path
-    or another word (``my_voxel_size.ply``)."""
-    flags = {n: f for n, f in command_flags(command).items() if "_" in n.strip("_")}
-    if not flags:
-        return text
-    pattern = r"(?<![\w/.\-])(" + "|".join(map(re.escape, sorted(flags, key=len, reverse=True))) + r")(?![\w/\-])"
-    return re.sub(pattern, lambda m: flags[m.group(1)], text)
-
-
-def given(ctx: click.Context, name: str) -> bool:
-    """Whether the user set the parameter ``name`` (on the command line or by environment)."""
-    src = ctx.get_parameter_source(name)
-    return src in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
-
-
-def spelling(ctx: click.Context, name: str) -> str:
-    """How the command spells the parameter ``name`` (its longest option string)."""
-    for p in ctx.command.params:
-        if p.name == name:
-            return max(p.opts, key=len) if p.opts else name.upper()
-    return flag_of(name)
-
-
-def refuse_unused(ctx: click.Context, names: Iterable[str], where: str) -> None:
-    """UsageError for the first of ``names`` the user gave: it would be ignored ``where``."""
-    from meshlevel.errors import UsageError
-
-    for name in names:
-        if given(ctx, name):
-            raise UsageError(f"{spelling(ctx, name)} does not apply to {where}")
+from .spelling import given, spelling
 
 
 def compose(*decorators: Callable) -> Callable:
@@ -224,8 +168,6 @@ quiet_option = click.option("-q", "--quiet", is_flag=True,
 def build_flow(ctx: click.Context, flow: str, beta: float, epsilon: float, kappa: float, pm_kind: str,
                coupled: bool | None):
     """The Flow the flags ask for (module header: parameters select their flow, contradictions refuse)."""
-    from meshlevel.errors import UsageError
-    from meshlevel.flows import Flow
 
     params = [p for p in FLOW_PARAMETERS if given(ctx, p)]
     implied = sorted({FLOW_PARAMETERS[p] for p in params})
@@ -253,9 +195,6 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
     """
     import numpy as np
 
-    from meshlevel.errors import UsageError
-    from meshlevel.options import TimeSpec
-
     if given(ctx, "order") and integrator == "chebyshev":
         raise UsageError("--order does not apply to --integrator chebyshev (it is exact in time)")
     if clamp and integrator in ("semi-implicit", "chebyshev"):
@@ -267,9 +206,6 @@ def build_timing(ctx: click.Context, time_, fwhm, steps, dt, until_std, region, 
 
 def build_grid(voxel_size, resolution, band, engine, sign, max_memory, like=None, margin=None):
     """The GridSpec of the grid flags (``max_memory`` as typed: '16G')."""
-    from meshlevel.errors import ParameterError, UsageError
-    from meshlevel.geometry.grid import parse_memory_size
-    from meshlevel.options import GridSpec
 
     try:
         limit = parse_memory_size(max_memory) if max_memory is not None else None

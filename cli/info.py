@@ -7,10 +7,16 @@ from typing import Any
 
 import click
 
+from meshlevel.geometry.quality import mesh_report
 from meshlevel.geometry.self_intersection import describe_self_intersections
+from meshlevel.io import is_volume_path
+from meshlevel.io.levelset import read_levelset
+from meshlevel.report import clean
+from meshlevel.smooth import field_stats
+from meshlevel.smooth_levelset import check_distance
 
-from .flags import refuse_unused
 from .loading import load_surface
+from .spelling import refuse_unused
 
 
 @click.command(context_settings={"max_content_width": 100})
@@ -24,11 +30,6 @@ def info(ctx, input, field_files, as_json):
     non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges.
     Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
     import numpy as np
-
-    from meshlevel.geometry.quality import mesh_report
-    from meshlevel.io import is_volume_path
-    from meshlevel.report import clean
-    from meshlevel.smooth import field_stats
 
     if is_volume_path(input):
         refuse_unused(ctx, ["field_files"], "a level set (its fields are in the file)")
@@ -64,11 +65,6 @@ def info(ctx, input, field_files, as_json):
 def _info_levelset(path: str, as_json: bool) -> None:
     """`meshlevel info` of a level set: grid, band, ψ, fields."""
     import numpy as np
-
-    from meshlevel.io.levelset import read_levelset
-    from meshlevel.report import clean
-    from meshlevel.smooth import field_stats
-    from meshlevel.smooth_levelset import check_distance
 
     ls = read_levelset(path)
     psi_b = ls.psi_band

@@ -6,7 +6,17 @@ import os
 
 import numpy as np
 
-from meshlevel.io import drop_suffix
+from meshlevel.errors import DataError
+from meshlevel.io import (
+    OutputPlan,
+    check_input_file,
+    drop_suffix,
+    read_field,
+    read_field_and_header,
+    read_surface,
+    referenced_files,
+)
+from meshlevel.io.freesurfer import read_label
 
 
 def field_name_from_path(path: str) -> str:
@@ -35,8 +45,6 @@ def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: di
     field volumes), against what it writes (``writes``: label → path or None). A late signal is
     discarded: the command has succeeded."""
     import click
-
-    from meshlevel.io import OutputPlan, referenced_files
 
     plan = OutputPlan(late_signals="discard")
     ctx = click.get_current_context(silent=True)
@@ -67,7 +75,6 @@ def command_plan(inputs: list[str], field_files: tuple[str, ...] = (), reads: di
 
 def load_surface(path: str, field_files: tuple[str, ...]):
     """The mesh of ``path`` with each side-car field attached; returns (Surface, names added)."""
-    from meshlevel.io import read_field_and_header, read_surface
 
     surface = read_surface(path)
     added = []
@@ -89,8 +96,6 @@ def read_region(path: str | None, n_vertices: int) -> np.ndarray | None:
     """Vertex indices from a file of indices or a 0/1 mask of ``n_vertices`` values (None → None)."""
     if path is None:
         return None
-    from meshlevel.errors import DataError
-    from meshlevel.io import read_field
 
     r = np.asarray(read_field(path)).ravel()
     if r.size == n_vertices and np.isin(r, (0, 1)).all() and n_vertices > 2:
@@ -106,9 +111,6 @@ def read_region(path: str | None, n_vertices: int) -> np.ndarray | None:
 def read_roi(path: str, n_vertices: int) -> np.ndarray:
     """The (#V,) bool mask of ``--roi``: a FreeSurfer label file (``lh.cortex.label``: its vertices), a
     map of one value per vertex in any field format (nonzero: inside), or a list of vertex indices."""
-    from meshlevel.errors import DataError
-    from meshlevel.io import check_input_file, read_field
-    from meshlevel.io.freesurfer import read_label
 
     check_input_file(path)
     if path.lower().endswith(".label"):

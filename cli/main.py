@@ -21,23 +21,18 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import importlib
 import signal
 import sys
 import warnings
 
 import click
 
+from meshlevel.errors import CATEGORIES, WRITE_ERRNOS, EnvironmentalError, MeshlevelError, ParameterError, from_os_error
 from meshlevel.version import __version__
 
-from .batch import add_commands, batch
-from .compare import compare
-from .convert import convert
-from .flags import flag_message
-from .info import info
-from .noise import noise
-from .render import render
-from .retinotopy import gradient, vfs
-from .smooth import smooth
+from .commands import COMMANDS
+from .spelling import flag_message
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -87,8 +82,6 @@ class CommandFailed(SystemExit):
 
 
 def _fail(message: str, code: int, category: str = "data") -> None:
-    from meshlevel.errors import CATEGORIES
-
     click.echo(f"meshlevel: error: {message}", err=True)
     raise CommandFailed({"class": category, "message": message, "exit_code": code,
                          "retry": CATEGORIES.get(category, False)})
@@ -131,8 +124,6 @@ def _os_failure(err: OSError) -> None:
     import errno
     import os
 
-    from meshlevel.errors import WRITE_ERRNOS, EnvironmentalError, from_os_error
-
     if err.filename is not None or err.errno not in WRITE_ERRNOS:
         env = from_os_error(err)
         _fail(str(env), env.exit_code, env.category)
@@ -155,7 +146,24 @@ def _numeric_message(err: ArithmeticError) -> str:
 
 
 class Group(click.Group):
-    """The command group: every failure as one line and an exit code (module header)."""
+    """The command group: every failure as one line and an exit code (module header); its commands
+    are loaded when they run (cli/commands.py)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, attribute, _ = COMMANDS[name]
+        return getattr(importlib.import_module(module), attribute)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands' one-line summaries, without loading them."""
+        limit = formatter.width - 6 - max(len(n) for n in COMMANDS)
+        rows = [(n, click.utils.make_default_short_help(COMMANDS[n][2], limit)) for n in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoked(self, ctx: click.Context) -> click.Command | None:
         """The subcommand being run (its options spell the library's parameters in messages)."""
@@ -163,8 +171,6 @@ class Group(click.Group):
         return self.get_command(ctx, name) if name else None
 
     def invoke(self, ctx):
-        from meshlevel.errors import MeshlevelError, ParameterError
-
         old = None
         try:
             old = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -223,11 +229,6 @@ def main() -> None:
     Run `meshlevel COMMAND --help` for each command.
     """
 
-
-for _command in (smooth, convert, info, noise, compare, render, gradient, vfs):
-    main.add_command(_command)
-add_commands([smooth, convert])
-main.add_command(batch)
 
 
 def entry() -> None:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import click
 
+from meshlevel.errors import UsageError
+from meshlevel.noise import add_noise
+
 from .loading import command_plan, load_surface
 from .results import check_field_output, write_result
 from .talk import Talk
@@ -22,9 +25,6 @@ def noise(input, output, field, field_files, sigma, seed, quiet):
 
     Colour (rgb) fields are clipped to [0, 1] after the noise."""
     import numpy as np
-
-    from meshlevel.errors import UsageError
-    from meshlevel.noise import add_noise
 
     talk = Talk(quiet)
     if seed < 0:  # numpy's generators take seeds ≥ 0

@@ -6,10 +6,15 @@ import os
 
 import click
 
+from meshlevel import render as rd
+from meshlevel.convert.extract import extract_surface
+from meshlevel.errors import ParameterError, UsageError
+from meshlevel.io import is_volume_path, read_field, read_surface
+from meshlevel.io.levelset import read_levelset
 from meshlevel.vocabulary import ANGLE_UNITS, RENDER_VIEWS
 
-from .flags import flag_of
 from .loading import command_plan, parse_field_file
+from .spelling import flag_of
 from .talk import Talk
 
 #: The library's parameter names and the flags that set them.
@@ -19,7 +24,6 @@ FLAGS = {"size": "--size", "vrange": "--range", "cmap": "--cmap", "view": "--vie
 
 def parse_pair(text: str | None, sep: str, what: str, kind=float):
     """'A<sep>B' as two numbers, or None; a UsageError naming the option otherwise."""
-    from meshlevel.errors import UsageError
 
     if text is None:
         return None
@@ -34,11 +38,8 @@ def parse_pair(text: str | None, sep: str, what: str, kind=float):
 
 def read_input(path: str, field_files: tuple[str, ...]):
     """A mesh with its fields and the named side-car fields, or a level set's marching-cubes surface."""
-    from meshlevel.io import is_volume_path, read_field, read_surface
 
     if is_volume_path(path):
-        from meshlevel.convert.extract import extract_surface
-        from meshlevel.io.levelset import read_levelset
 
         ls = read_levelset(path)
         surface = extract_surface(ls, fields=list(ls.fields))
@@ -83,8 +84,6 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     OUT.gif: every panel is a frame of an animation (one range), e.g. the
              numbered frames `smooth --snapshot-every` writes.
     """
-    from meshlevel import render as rd
-    from meshlevel.errors import ParameterError, UsageError
 
     talk = Talk(quiet)
     if len(paths) < 2:
@@ -136,7 +135,6 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
     except ParameterError as err:
         raise UsageError(err.named(lambda n: FLAGS.get(n, flag_of(n)))) from None
 
-
     rng_drawn = rd.value_range(panels, rng)
     talk.say(f"wrote {out}: {len(panels)} {'frames' if gif else 'panel(s)'}, "
              + ("bare geometry (no field)" if all(p.kind == "geometry" for p in panels) else f"range {rng_drawn}"))
@@ -144,7 +142,6 @@ def render(paths, fields, field_files, view, cmap, vrange, size, grid, columns, 
 
 def _draw(panels, target: str, gif: bool, fps: float, options: dict) -> None:
     """Write the panels to ``target``: one PNG, or a GIF of one frame per panel (one range)."""
-    from meshlevel import render as rd
 
     if gif:
         options["vrange"] = rd.value_range(panels, options["vrange"])

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import os
 
+from meshlevel.errors import UsageError
+from meshlevel.io import carries_fields, is_data_path, is_writable_mesh_path, mesh_format, write_field, write_surface
+from meshlevel.report import input_record
+
 
 def check_field_output(output: str, names: list[str], what: str = "smoothed") -> None:
     """Refuse (UsageError) an OUTPUT that would drop fields: a geometry-only mesh format, or a
     data file for several fields. Called before any work, so the refusal costs nothing."""
-    from meshlevel.errors import UsageError
-    from meshlevel.io import carries_fields, is_data_path, mesh_format
 
     check_writable(output)
     if is_data_path(output):
@@ -27,8 +29,6 @@ def check_field_output(output: str, names: list[str], what: str = "smoothed") ->
 
 def check_writable(output: str) -> None:
     """Refuse (UsageError) an OUTPUT mesh format that is read only (GLB, 3MF, DAE …), before any work."""
-    from meshlevel.errors import UsageError
-    from meshlevel.io import is_writable_mesh_path, mesh_format
 
     if mesh_format(output) is not None and not is_writable_mesh_path(output):
         raise UsageError(f"{output}: this mesh format is read only here; write .ply or .vtk (with fields), "
@@ -42,7 +42,6 @@ def write_result(surface, names: list[str], output: str, target: str) -> None:
     format is the same (a GIfTI's intents and metadata, an MGH's TR); a mesh OUTPUT the mesh with all
     its fields.
     """
-    from meshlevel.io import is_data_path, write_field, write_surface
 
     if is_data_path(output):
         write_field(surface.fields[names[0]], target, header=surface.headers.get(names[0]))
@@ -62,7 +61,6 @@ def say_fields(talk, report: dict, flow_name: str) -> None:
 
 def input_records(paths: list[str]) -> list[dict]:
     """Path, size and SHA-256 of each input, for --report."""
-    from meshlevel.report import input_record
 
     return [input_record(p) for p in paths]
 

@@ -6,6 +6,10 @@ import os
 
 import click
 
+from meshlevel.errors import UsageError
+from meshlevel.io import is_data_path, read_field, write_field, write_surface
+from meshlevel.options import TimeSpec
+from meshlevel.retinotopy import vertex_gradient, visual_field_sign_maps
 from meshlevel.vocabulary import (
     ANGLE_UNITS,
     DEFAULT_BETA,
@@ -18,15 +22,14 @@ from meshlevel.vocabulary import (
     VFS_SMOOTHING,
 )
 
-from .flags import build_flow, given
+from .flags import build_flow
 from .loading import command_plan, load_surface, parse_field_file
+from .spelling import given
 from .talk import Talk
 
 
 def field_or_file(surface, spec: str, option: str) -> str:
     """The name of a field of the mesh, or of a data file's values attached under the file's stem."""
-    from meshlevel.errors import UsageError
-    from meshlevel.io import read_field
 
     if spec in surface.fields:
         return spec
@@ -40,7 +43,6 @@ def field_or_file(surface, spec: str, option: str) -> str:
 
 def write_vertex_data(surface, name: str, values, output: str, target: str) -> None:
     """One per-vertex result: alone in a data file, or as a field of a copy of the mesh."""
-    from meshlevel.io import is_data_path, write_field, write_surface
 
     if is_data_path(output):
         write_field(values, target)
@@ -68,7 +70,6 @@ def gradient(input, output, field, field_files, angle, units, quiet):
     OUTPUT is a data file (.npy .txt .csv .func.gii ...) of three columns, or a mesh file carrying
     the field NAME_gradient.
     """
-    from meshlevel.retinotopy import vertex_gradient
 
     talk = Talk(quiet)
     plan = command_plan([input], field_files, {"--field": field if os.path.exists(field) else None},
@@ -84,8 +85,6 @@ def gradient(input, output, field, field_files, angle, units, quiet):
 
 def timing_and_flow(ctx, flow, beta, epsilon, kappa, time_, fwhm, steps, dt, integrator):
     """(Flow, TimeSpec) from the smoothing options, or (None, None) when no time was given."""
-    from meshlevel.errors import UsageError
-    from meshlevel.options import TimeSpec
 
     if time_ is None and fwhm is None and steps is None and dt is None:
         flow_flags = [n for n in ("flow", "beta", "epsilon", "kappa", "integrator") if given(ctx, n)]
@@ -140,8 +139,6 @@ def vfs(ctx, mesh, output, polar, ecc, units, ecc_units, flow, beta, epsilon, ka
       meshlevel vfs lh.white vfs.npy --polar-angle pa.npy --eccentricity ecc.npy --smooth gradients --time 1
       meshlevel vfs lh.white vfs.npy --polar-angle wedge.npy --eccentricity ring.npy --eccentricity-units phase --fwhm 7
     """
-    from meshlevel.errors import UsageError
-    from meshlevel.retinotopy import visual_field_sign_maps
 
     talk = Talk(quiet)
     plan = command_plan([mesh], (), {"--polar-angle": polar if os.path.exists(polar) else None,

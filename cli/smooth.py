@@ -13,10 +13,14 @@ from meshlevel.api import MeshSmoothing, smooth_fields
 from meshlevel.convert.transfer import format_transfer
 from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES, DomainSpec
 from meshlevel.errors import UsageError
-from meshlevel.io import is_data_path
+from meshlevel.io import is_data_path, is_volume_path, read_surface
+from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
+from meshlevel.report import versions, write_report
 from meshlevel.route import RouteRequest
+from meshlevel.smooth_levelset import smooth_levelset
 from meshlevel.snapshots import declare_frames, frame_paths
 from meshlevel.vocabulary import ANGLE_UNITS, DEFAULT_VOLUME_BAND
+from meshlevel.volume_smooth import smooth_nifti_along_surface
 
 from .flags import (
     GRID_FLAGS,
@@ -26,18 +30,16 @@ from .flags import (
     build_timing,
     field_options,
     flow_options,
-    given,
     grid_options,
     mesh_operator_options,
     quiet_option,
-    refuse_unused,
     report_option,
     scheme_option,
-    spelling,
     time_options,
 )
 from .loading import command_plan, field_file_paths, load_surface, read_region, read_roi
 from .results import absolute, check_field_output, input_records, say_fields, write_result
+from .spelling import given, refuse_unused, spelling
 from .talk import Talk
 
 #: Flags read only on the mesh (explicit backend), and only by the mesh paths.
@@ -114,8 +116,6 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
       meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
       meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
     """
-    from meshlevel.io import is_volume_path
-    from meshlevel.report import versions, write_report
 
     talk = Talk(quiet)
     t0 = time.perf_counter()
@@ -231,7 +231,6 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
     --surface, --field, --scheme and --outside are read from ``ctx.params``."""
     surface_path, fields = ctx.params["surface_path"], ctx.params["fields"]
     scheme, outside = ctx.params["scheme"], ctx.params["outside"]
-    from meshlevel.io import is_volume_path
 
     if not is_volume_path(output):
         raise UsageError(f"{output}: a volume input is written as a volume (.npz, .nii, .nii.gz)")
@@ -240,8 +239,6 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
     if timing.until_std is not None:
         raise UsageError("--until-std works on meshes only")
     if surface_path:
-        from meshlevel.io import read_surface
-        from meshlevel.volume_smooth import smooth_nifti_along_surface
 
         refuse_unused(ctx, ["fields", "color_mode"], "volume data along --surface (every voxel is smoothed)")
         refuse_unused(ctx, ["voxel_size", "resolution"], "volume data along --surface (the data's own grid is used)")
@@ -260,8 +257,6 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
                  f"{info['integrator']}, {info['steps']} steps to t={info['time']:.4g}; "
                  f"{rep['folds'].get('fold_voxels', 0)} fold voxels")
         return rep
-    from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
-    from meshlevel.smooth_levelset import smooth_levelset
 
     refuse_unused(ctx, GRID_FLAGS, "a level-set INPUT (its grid and band are in the file)")
     ls = read_levelset(input)

@@ -6,6 +6,7 @@ just exits with the signal's status (130, 143); once the commands are imported t
 (main.entry: temporaries removed, one line) takes over.
 """
 
+import importlib
 import signal
 import sys
 
@@ -22,8 +23,8 @@ def entry() -> None:
     for s, handler in previous.items():
         if handler is not signal.SIG_IGN:
             signal.signal(s, quiet_exit)
-    from .main import entry as run
-
+    # the command line is imported here, under the quiet handlers: that is this module's purpose
+    run = importlib.import_module("meshlevel_cli.main").entry
     for s, handler in previous.items():
         signal.signal(s, handler)
     run()

@@ -8,6 +8,8 @@ from collections.abc import Callable, Iterator
 
 import click
 
+from .spelling import spell_flags
+
 
 class Talk:
     """stderr messages and a progress line.
@@ -49,7 +51,6 @@ class Talk:
 
     def warn(self, msg: str) -> None:
         """A warning; a library parameter it names is spelled as the running command's flag."""
-        from .flags import spell_flags
 
         ctx = click.get_current_context(silent=True)
         self.always(f"meshlevel: warning: {spell_flags(msg, ctx.command if ctx else None)}")

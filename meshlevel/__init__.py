@@ -9,6 +9,8 @@ LevelSet, TimeSpec, GridSpec, DomainSpec, and the errors MeshlevelError, UsageEr
 DataError, EnvironmentalError, ParameterError.
 """
 
+import importlib
+
 from .version import __version__
 
 __all__ = [
@@ -29,35 +31,20 @@ __all__ = [
 ]
 
 
+#: Where each public name is defined: loaded on first use (PEP 562), so that ``import meshlevel.errors``
+#: (the command line's first import) and ``meshlevel --help`` do not import the whole library.
+WHERE = {
+    "DataError": "meshlevel.errors", "EnvironmentalError": "meshlevel.errors", "MeshlevelError": "meshlevel.errors",
+    "ParameterError": "meshlevel.errors", "UsageError": "meshlevel.errors",
+    "smooth_data": "meshlevel.api", "smooth_fields": "meshlevel.api", "Flow": "meshlevel.flows",
+    "DomainSpec": "meshlevel.domain", "TimeSpec": "meshlevel.options", "GridSpec": "meshlevel.options",
+    "Surface": "meshlevel.geometry.surface", "LevelSet": "meshlevel.geometry.levelset",
+}
+
+
 def __getattr__(name: str):
-    if name in ("DataError", "EnvironmentalError", "MeshlevelError", "ParameterError", "UsageError"):
-        from . import errors
-
-        return getattr(errors, name)
-    if name in ("smooth_data", "smooth_fields"):
-        from . import api
-
-        return getattr(api, name)
-    if name == "Flow":
-        from .flows import Flow
-
-        return Flow
-    if name == "DomainSpec":
-        from .domain import DomainSpec
-
-        return DomainSpec
-    if name in ("TimeSpec", "GridSpec"):
-        from . import options
-
-        return getattr(options, name)
-    if name == "Surface":
-        from .geometry.surface import Surface
-
-        return Surface
-    if name == "LevelSet":
-        from .geometry.levelset import LevelSet
-
-        return LevelSet
+    if name in WHERE:
+        return getattr(importlib.import_module(WHERE[name]), name)
     raise AttributeError(f"module 'meshlevel' has no attribute {name!r}")
 
 

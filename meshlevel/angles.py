@@ -29,6 +29,7 @@ from .errors import ParameterError, UsageError
 from .flows import Flow
 from .geometry.surface import Surface
 from .options import TimeSpec
+from .smooth import smooth_surface
 from .vocabulary import ANGLE_UNITS
 
 
@@ -136,7 +137,7 @@ def smooth_angles(surface: Surface, angles: Sequence[str], flow: Flow, timing: T
         work.fields[name] = to_unit_vectors(theta, units)
         work.kinds[name] = "vector"
     if smoother is None:
-        from .smooth import smooth_surface as smoother
+        smoother = smooth_surface
     out, report = smoother(work, angles + [n for n in others if n not in angles], flow, timing, **options)
     stats = {}
     for name in angles:

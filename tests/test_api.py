@@ -129,6 +129,20 @@ def test_lazy_exports():
     assert meshlevel.ParameterError is ParameterError
 
 
+def test_every_public_name_is_where_the_package_says():
+    assert set(meshlevel.WHERE) | {"__version__"} == set(meshlevel.__all__)
+    for name, module in meshlevel.WHERE.items():
+        assert getattr(meshlevel, name) is getattr(importlib.import_module(module), name), name
+
+
+def test_no_project_import_inside_a_function():
+    """Over meshlevel/ and cli/: every import of a project module stands at its module's top
+    (audit.local_project_imports), so that what depends on what is read at the top of each file."""
+    local = audit.local_project_imports(ROOT)
+    print("must-show project imports inside functions:", len(local))
+    assert local == [], "\n".join(local)
+
+
 def test_dir_lists_the_lazy_names():
     """dir(meshlevel) names what the package hands out on first use (a REPL completes them)."""
     names = dir(meshlevel)

@@ -322,12 +322,12 @@ def test_a_closed_pipe_ends_quietly(inputs):
                                  ConnectionRefusedError(errno.ECONNREFUSED, "Connection refused")],
                          ids=lambda e: type(e).__name__)
 def test_arithmetic_and_os_errors_of_the_library_are_one_line(exc, inputs, tmp_path, monkeypatch):
-    import meshlevel.smooth
+    import meshlevel.api
 
     def fail(*a, **k):
         raise exc
 
-    monkeypatch.setattr(meshlevel.smooth, "smooth_surface", fail)
+    monkeypatch.setattr(meshlevel.api, "smooth_surface", fail)
     r = run("smooth", inputs / "s.ply", tmp_path / "o.ply", "--field", "u", "--time", "0.1", "--backend", "explicit")
     lines = r.stderr.strip().splitlines()
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
