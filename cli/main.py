@@ -161,7 +161,7 @@ class Group(click.Group):
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         """The commands' one-line summaries, without loading them."""
         limit = formatter.width - 6 - max(len(n) for n in COMMANDS)
-        rows = [(n, click.utils.make_default_short_help(COMMANDS[n][2], limit)) for n in self.list_commands(ctx)]
+        rows = [(n, click.Command(n, help=COMMANDS[n][2]).get_short_help_str(limit)) for n in self.list_commands(ctx)]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from dataclasses import fields as dataclass_fields
 
 import click
 
@@ -46,6 +47,35 @@ from .talk import Talk
 EXPLICIT_ONLY = ("until_std", "region", "operator", "mass", "allow_nonmanifold", "snapshot_every", "snapshot_dir")
 MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "region", "angles", "units",
              "snapshot_every", "snapshot_dir", "roi", "missing")
+
+
+@dataclass(frozen=True)
+class Flags:
+    """The smooth command's flags the mesh and volume paths read, taken from click once."""
+
+    input: str
+    output: str
+    fields: tuple[str, ...]
+    field_files: tuple[str, ...]
+    backend: str
+    operator: str
+    mass: str
+    color_mode: str
+    scheme: str | None
+    allow_nonmanifold: bool
+    surface_path: str | None
+    roi: str | None
+    missing: str | None
+    outside: str
+    region: str | None
+    angles: tuple[str, ...]
+    units: str
+    snapshot_every: int | None
+    snapshot_dir: str | None
+
+    @classmethod
+    def of(cls, ctx: click.Context) -> Flags:
+        return cls(**{f.name: ctx.params[f.name] for f in dataclass_fields(cls)})
 
 
 @click.command(context_settings={"max_content_width": 100})
@@ -130,11 +160,12 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
         refuse_unused(ctx, ["units"], "smoothing without --angle (it gives the angles' units)")
     if (snapshot_every is None) != (snapshot_dir is None):
         raise UsageError("--snapshot-every and --snapshot-dir go together")
+    flags = Flags.of(ctx)
     with plan.commit_on_success():
         if surface_path or is_volume_path(input):
-            rep = _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk)
+            rep = _smooth_volume(ctx, flags, plan, fl, timing, grid, talk)
         else:
-            rep = _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk)
+            rep = _smooth_mesh(ctx, flags, plan, fl, timing, grid, talk)
         if report_path:
             inputs = [input, *field_file_paths(field_files)] + [p for p in (region, surface_path, roi) if p]
             rep.update(command="smooth", inputs=input_records(inputs), output=absolute(output), versions=versions())
@@ -143,11 +174,12 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
     talk.say(f"wrote {output} ({time.perf_counter() - t0:.2f} s)")
 
 
-def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid, talk) -> dict:
+def _smooth_mesh(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
     """A mesh's fields along their route (meshlevel.api.smooth_fields); the result's temporary is
-    written, not committed."""
-    p = ctx.params
-    backend = p["backend"]
+    written, not committed. ``ctx``: which flags were given (refuse_unused), never their values."""
+    p = flags
+    input, output, fields, field_files = p.input, p.output, p.fields, p.field_files
+    backend = p.backend
     grid_given = [n for n in (*GRID_FLAGS, "scheme") if given(ctx, n)]
     if backend == "explicit":
         refuse_unused(ctx, [*GRID_FLAGS, "scheme"], "--backend explicit (they set up the level set)")
@@ -160,25 +192,25 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n) and n != "allow_nonmanifold"]
     # --mass and --clamp, which the cotangent operator's discretization reads, ask for that operator
     pinned = any(given(ctx, n) for n in ("operator", "mass", "clamp"))
-    route = RouteRequest(backend, p["operator"] if pinned else None, p["allow_nonmanifold"], implicit_by,
+    route = RouteRequest(backend, p.operator if pinned else None, p.allow_nonmanifold, implicit_by,
                          spelling(ctx, explicit_given[0]) if explicit_given else None)
     t0 = time.perf_counter()
     surface, added = load_surface(input, field_files)
     t_read = time.perf_counter() - t0
     names = list(fields) if fields else (added or list(surface.fields))
     check_field_output(output, names)
-    if p["color_mode"] != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
+    if p.color_mode != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
                                                                            if n in surface.fields):
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
     domain = None
-    if p["roi"] is not None or p["missing"] is not None:
-        domain = DomainSpec(read_roi(p["roi"], surface.n_vertices) if p["roi"] is not None else None, p["missing"],
-                            p["outside"])
+    if p.roi is not None or p.missing is not None:
+        domain = DomainSpec(read_roi(p.roi, surface.n_vertices) if p.roi is not None else None, p.missing,
+                            p.outside)
     if timing.region is not None:
-        timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
-    smoothing = MeshSmoothing(route, grid, p["scheme"] or "closest-point", p["mass"], p["color_mode"],
-                              tuple(p["angles"]), p["units"], domain, p["snapshot_every"])
-    on_frame = _snapshots(names, timing, output, plan) if p["snapshot_every"] is not None else None
+        timing = replace(timing, region=read_region(p.region, surface.n_vertices))
+    smoothing = MeshSmoothing(route, grid, p.scheme or "closest-point", p.mass, p.color_mode,
+                              tuple(p.angles), p.units, domain, p.snapshot_every)
+    on_frame = _snapshots(p, names, timing, plan) if p.snapshot_every is not None else None
     out, rep = smooth_fields(surface, names, fl, timing, smoothing, on_frame=on_frame, progress_of=talk.progress)
     sides = [rep["explicit"], rep["implicit"]] if rep["backend"] == "both" else [rep]
     for side in sides:
@@ -196,7 +228,7 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
              + (f"; explicit side: {rep['operator']} ({side_note})" if side_note else ""))
     if "domain" in rep:
         d = rep["domain"]
-        rep["domain"]["roi"] = p["roi"]
+        rep["domain"]["roi"] = p.roi
         talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} "
                  "outside" + (f", {d['isolated']} isolated kept" if d["isolated"] else "") + ")")
     t1 = time.perf_counter()
@@ -205,11 +237,10 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     return rep
 
 
-def _snapshots(names, timing, output, plan):
+def _snapshots(flags: Flags, names, timing, plan):
     """The frames frame_0000.EXT … of --snapshot-dir (EXT: OUTPUT's), each declared in the plan
     (checked against the inputs) and committed with OUTPUT; returns the callback writing them."""
-    p = click.get_current_context().params
-    folder, every = p["snapshot_dir"], p["snapshot_every"]
+    folder, every, output = flags.snapshot_dir, flags.snapshot_every, flags.output
     if not os.path.isdir(folder):
         raise UsageError(f"--snapshot-dir '{folder}' is not an existing folder")
     if every < 1:
@@ -225,12 +256,11 @@ def _snapshots(names, timing, output, plan):
     return on_frame
 
 
-def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
+def _smooth_volume(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
     """Volume data along a surface, or a level set's band fields; the temporary is written, not committed.
-
-    --surface, --field, --scheme and --outside are read from ``ctx.params``."""
-    surface_path, fields = ctx.params["surface_path"], ctx.params["fields"]
-    scheme, outside = ctx.params["scheme"], ctx.params["outside"]
+    ``ctx``: which flags were given (refuse_unused), never their values."""
+    input, output, surface_path, fields = flags.input, flags.output, flags.surface_path, flags.fields
+    scheme, outside = flags.scheme, flags.outside
 
     if not is_volume_path(output):
         raise UsageError(f"{output}: a volume input is written as a volume (.npz, .nii, .nii.gz)")
@@ -262,7 +292,7 @@ def _smooth_volume(ctx, input, output, plan, fl, timing, grid, talk) -> dict:
     ls = read_levelset(input)
     plan.add_siblings(output, levelset_files(output, list(ls.fields)))
     out, rep = smooth_levelset(ls, list(fields), fl, timing, scheme=scheme or "closest-point",
-                               color_mode=ctx.params["color_mode"], progress=talk.progress("smoothing"))
+                               color_mode=flags.color_mode, progress=talk.progress("smoothing"))
     talk.warn_all(rep["warnings"])
     say_fields(talk, rep, fl.name)
     write_levelset(out, plan.temp(output))
