@@ -23,7 +23,7 @@ from meshlevel.batch import FINAL, STOP, Item, check_inside, failure_class, opti
 from meshlevel.errors import UsageError, error_record
 from meshlevel.io import drop_suffix, referenced_files
 from meshlevel.io.atomic import remove_abandoned
-from meshlevel.reuse import enable
+from meshlevel.reuse import sharing
 
 from .convert import convert
 from .flags import quiet_option
@@ -147,7 +147,6 @@ def run_item(item, options: dict) -> dict:
     if stopping():  # an item of this worker was interrupted, or its batch stops: the items queued are not started
         return stopped
 
-    enable()  # the items of a worker share the operators of a mesh they have in common
     remove_leftovers([item])
     t0 = time.perf_counter()
     target = router()
@@ -164,7 +163,8 @@ def run_item(item, options: dict) -> dict:
         with log:
             target.file = log
             try:
-                code, error = invoke(item.args)
+                with sharing():  # the items of a worker share the operators of a mesh they have in common
+                    code, error = invoke(item.args)
             finally:
                 target.file = None
     except OSError as err:  # the log's lines refused as it is written or closed (a full disk)

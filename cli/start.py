@@ -7,6 +7,7 @@ just exits with the signal's status (130, 143); once the commands are imported t
 """
 
 import importlib
+import os
 import signal
 import sys
 
@@ -16,9 +17,20 @@ def quiet_exit(signum: int, frame) -> None:
     sys.exit(128 + signum)
 
 
+#: The environment of a command-line process, set before numpy is imported (a user's own setting wins):
+#: one BLAS thread, since meshlevel's hot loops are sparse products and small batched algebra, not
+#: BLAS, and a thread pool's start-up is paid by every short run; no transparent huge pages for
+#: numpy's large arrays, since when memory is fragmented the kernel compacts it to find them and
+#: fresh arrays stall (benchmarks/README.md).
+ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "NUMPY_MADVISE_HUGEPAGE": "0"}
+
+
 def entry() -> None:
-    """Install the quiet start-up handlers (not over a signal the parent ignores: a job started with
-    ``&`` keeps ignoring SIGINT), import the command line, restore the handlers it had, run it."""
+    """Set :data:`ENVIRONMENT`, install the quiet start-up handlers (not over a signal the parent
+    ignores: a job started with ``&`` keeps ignoring SIGINT), import the command line, restore the
+    handlers it had, run it."""
+    for name, value in ENVIRONMENT.items():
+        os.environ.setdefault(name, value)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     for s, handler in previous.items():
         if handler is not signal.SIG_IGN:

@@ -1,10 +1,11 @@
 """Results reused across the items of a batch worker: a function of arrays, memoized by content.
 
-by_content(maxsize) -> decorator; enable() turns the memo on in this process (batch workers do)
+by_content(maxsize) -> decorator
+sharing() -> context manager: within it, the memo serves (a batch worker runs each item in one)
 
 A batch often smooths many data files on one surface (every subject's data on fsaverage5): a
-worker that sees the same mesh again reuses its operator instead of rebuilding it. Off by
-default, so that a single-file run pays nothing (no hashing); on, a call's key is the SHA-1 of
+worker that sees the same mesh again reuses its operator instead of rebuilding it. Outside a
+:func:`sharing` block (a single-file run) nothing is hashed nor kept; inside, a call's key is the SHA-1 of
 every argument's bytes, shape and dtype (arrays) or its repr (other values), and a hit returns
 copies, so a caller that modifies its result cannot change the memo.
 
@@ -14,6 +15,8 @@ Known bugs
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import copy
 import functools
 import hashlib
@@ -21,12 +24,18 @@ from collections import OrderedDict
 
 import numpy as np
 
-ENABLED = {"on": False}
+#: Whether the memo serves the calls of this thread (a context variable: set only by :func:`sharing`).
+SHARING: contextvars.ContextVar[bool] = contextvars.ContextVar("meshlevel_reuse_sharing", default=False)
 
 
-def enable(on: bool = True) -> None:
-    """Turn memoization on (or off) for every ``by_content`` function in this process."""
-    ENABLED["on"] = on
+@contextlib.contextmanager
+def sharing():
+    """Within the block, every ``by_content`` function serves repeated arguments from its memo."""
+    token = SHARING.set(True)
+    try:
+        yield
+    finally:
+        SHARING.reset(token)
 
 
 def content_key(args: tuple, kwargs: dict) -> str:
@@ -43,14 +52,15 @@ def content_key(args: tuple, kwargs: dict) -> str:
 
 
 def by_content(maxsize: int = 4):
-    """Memoize a function of arrays by content while :func:`enable` is on (see the module header).
+    """Memoize a function of arrays by content within :func:`sharing` (see the module header).
 
     Examples
     --------
     >>> @by_content(2)
     ... def total(a):
     ...     return a.sum()
-    >>> enable(); int(total(np.arange(4))); enable(False)
+    >>> with sharing():
+    ...     int(total(np.arange(4)))
     6
     """
 
@@ -59,7 +69,7 @@ def by_content(maxsize: int = 4):
 
         @functools.wraps(fn)
         def inner(*args, **kwargs):
-            if not ENABLED["on"]:
+            if not SHARING.get():
                 return fn(*args, **kwargs)
             key = content_key(args, kwargs)
             if key in memo:

@@ -435,7 +435,7 @@ def test_fail_fast_stops_at_the_first_failure(data, tmp_path, jobs):
 
 
 def test_reuse_memo_returns_copies_and_is_off_by_default():
-    from meshlevel.reuse import by_content, enable
+    from meshlevel.reuse import by_content, sharing
 
     calls = []
 
@@ -447,16 +447,15 @@ def test_reuse_memo_returns_copies_and_is_off_by_default():
     a = np.arange(5.0)
     double(a), double(a)
     assert len(calls) == 2  # off: every call computes
-    enable()
-    try:
+    with sharing():
         r1 = double(a)
         r1["x"][0] = 99  # a caller modifying its result cannot change the memo
         r2 = double(a.copy())
         assert len(calls) == 3 and r2["x"].tolist() == [0, 2, 4, 6, 8]
         double(a, k=2), double(a.astype(np.float32)), double(a)  # other arguments, dtype: other keys
         assert len(calls) == 6  # maxsize 2: the first key was dropped
-    finally:
-        enable(False)
+    double(a)
+    assert len(calls) == 7  # off again after the block
 
 
 def test_items_on_one_mesh_reuse_its_operator_with_the_same_bytes(tmp_path):
