@@ -17,15 +17,15 @@ flat_discretization(ls) -> Discretization
     weights = mass = voxel volume, no flux out of the band.
 cpm_problem(ls, flow, cp=None, order=3, ...) -> (Problem, project)
     The flat operator as a Problem and the re-extension ``project(U) = E @ U``:
-    ``integrate(problem, E @ U0, time=T, scheme="explicit", project=project)``
+    ``integrate(problem, E @ U0, TimeSpec(time=T, integrator="explicit"), project=project)``
     is the explicit Closest Point Method (step in 3-D, then re-extend);
-    ``scheme="semi-implicit"`` steps implicitly with the flat operator, then
+    ``integrator="semi-implicit"`` steps implicitly with the flat operator, then
     re-extends (with ``steps=semi_implicit_steps(problem, T)``). For heat on
-    a grid with orthogonal axes ``scheme="chebyshev"`` (and ``auto``) computes
+    a grid with orthogonal axes ``integrator="chebyshev"`` (and ``auto``) computes
     E exp(T (L E − γ (I − E))) u₀ in one series (ClosestPointProblem.chebyshev_form);
     pass ``reach=1`` and ``cut_folds=True`` for it (see below).
 semi_implicit_steps(problem, time) -> int
-    The measured best step count for the semi-implicit variant (dt ≈ 0.3 h²).
+    The step count for the semi-implicit variant (dt ≈ 0.3 h²).
 
 Why it works: for u constant along normals the flat 3-D Laplacian equals
 the Laplace–Beltrami operator on the surface, so a short flat step followed
@@ -36,9 +36,7 @@ Heat in one series: the stabilized operator L E − γ (I − E) of Macdonald,
 Brandman & Ruuth (2011) is the surface Laplacian on extended data and damps
 the rest, and its spectrum lies along [−1.03 λ̄_L, 0] (see chebyshev_form):
 the integrator's Chebyshev expansion of the exponential then needs ≈ √(Tλ̄)
-products where explicit steps need ≈ Tλ̄ (fsaverage5 pial at 0.56 mm, FWHM
-9.4 mm: 77 products against 169 SSP-RK2 steps, each with two Laplacians and
-an extension).
+products where explicit steps need ≈ Tλ̄.
 
 Sheets: where two sheets of the surface come closer than the band is wide
 (the banks of a sulcus, the strands of a knot) the 3-D stencils join voxels
@@ -46,67 +44,50 @@ that are far apart along the surface, and heat crosses the gap. Given the
 mesh's sheet decision (``sheets=``, implicit.sheets) the Laplacian, the flat
 discretization and E are cut between sheets, for every integrator: no edge
 and no interpolation weight joins voxels whose closest triangles are far
-apart along the mesh (fsaverage5 pial, heat from one bank of a sulcus to
-the other 3.25 mm away: 1e-81 of the peak; tests/test_sheets.py). Without the mesh,
-the one-series heat scheme still cuts the Laplacian's edges across ridges of
-ψ (Laplacian7.cut_between_sheets: opposed ∇ψ and closest points 2.5 voxels
+apart along the mesh (tests/test_sheets.py). Without the mesh, the
+one-series heat scheme still cuts the Laplacian's edges across ridges of ψ
+(Laplacian7.cut_between_sheets: opposed ∇ψ and closest points 2.5 voxels
 apart), which leaves E uncut; stepped schemes then run uncut.
 
-Speed: E and the Laplacian are matrix-free C kernels (stencil.py,
-_stencil.c) on 16 runs of 4 band positions per row, no sparse matrix.
+E and the Laplacian are matrix-free C kernels (stencil.py, _stencil.c) on
+16 runs of 4 band positions per row, no sparse matrix.
 
-Why tricubic *Lagrange* and not Catmull–Rom: the extension's interpolation
+Interpolation: tricubic *Lagrange*, because the extension's interpolation
 error ε enters the operator divided by h² (it is applied before every
 Laplacian), so the scheme is O(h²) only if ε = O(h⁴): cubic Lagrange is
-fourth-order accurate, Catmull–Rom (Keys a = −½) only third order, which makes
-the method first order in the end (measured on the sphere below: 1.35, 1.34,
-1.48 times Lagrange's error at 32³, 48³, 64³, the gap widening). Trilinear
-(ε = O(h²)) is not even consistent: offered for measurement only, it is
-7.2 % off at every grid.
+fourth-order accurate, Catmull–Rom only third order (the method would be
+first order), trilinear not even consistent (offered for measurement only).
 
 Band width: interpolation of degree p at a point of the surface reads voxels
-up to (p+1)/2·√d voxels from it along the normal (2√3 ≈ 3.46 for p = 3; 3.43
-measured on the sphere), and each step's stencil one (Euler) or two
-(SSP-RK2) voxels beyond those before the next re-extension. Ruuth–Merriman's
-bound for degree p and a one-voxel stencil is √((d−1)(p+1)²/4 + (1+(p+1)/2)²)
-voxels: 4.12 for p = 3, 2.45 for p = 1 (d = 3). Measured on the unit sphere
-at 48³ (results identical to a band of 8 to the last bit): Euler from a
-band of 4.25, SSP-RK2 (the integrator's default) from 5.0; semi-implicit
-steps reach the whole band, and the band edge's influence falls smoothly
-(1e-6 at 5 voxels with dt = T/16). extension_matrix raises a DataError
-naming the bound when a stencil leaves the band; cpm_problem checks the
-step's reach too.
+up to (p+1)/2·√d voxels from it along the normal, and each step's stencil
+one (Euler) or two (SSP-RK2) voxels beyond those before the next
+re-extension. Ruuth–Merriman's bound for degree p and a one-voxel stencil is
+√((d−1)(p+1)²/4 + (1+(p+1)/2)²) voxels: 4.12 for p = 3, 2.45 for p = 1
+(d = 3); SSP-RK2 (the integrator's default) needs a band of 5.
+extension_matrix raises a DataError naming the bound when a stencil leaves
+the band; cpm_problem checks the step's reach too.
 
-Accuracy (unit sphere, heat to t = 0.05, band 5, relative L2 at the surface,
-h = 2.6/n for n = 32, 48, 64, 96): explicit SSP-RK2 0.034 %, 0.015 %,
-0.0086 %, 0.0038 % (second order); Euler 0.063 %, 0.028 %, 0.016 %, 0.0068 %.
-Every re-extension adds an O(h⁴) interpolation error, so the error grows
-like (number of steps)·h⁴ as dt shrinks at fixed h (Ruuth–Merriman's
-O(h^{p+1}/dt)): use the largest stable step, never a smaller one. The
-semi-implicit variant (implicit flat step, then re-extension) works and is
-second order when dt ∝ h²; with dt/h² ≈ 0.3 it beats the explicit scheme
-with half its steps (64³: 101 BDF2 steps 0.0063 %, explicit 202 steps
-0.0086 %; 96³: 256 steps 0.0024 % against 455 steps 0.0038 %); with much larger
-steps the flat step leaves the normal-constant data too far (96³, 64 steps:
-0.028 %); semi_implicit_steps(problem, T) picks dt ≈ 0.3 h². Use BDF2
-(order 2): backward Euler's O(dt) is 3–10 times worse at the same steps.
+Accuracy: the explicit scheme is second order in h. Every re-extension adds
+an O(h⁴) interpolation error, so the error grows like (number of steps)·h⁴
+as dt shrinks at fixed h (Ruuth–Merriman's O(h^{p+1}/dt)): use the largest
+stable step, never a smaller one. The semi-implicit variant (implicit flat
+step, then re-extension, BDF2) is second order when dt ∝ h²;
+semi_implicit_steps picks dt ≈ 0.3 h². The measured errors of each variant
+and grid are in benchmarks/README.md ("The Closest Point Method, measured").
 
 See also: projection.projection_discretization, band, meshlevel.integrate,
 meshlevel.convert.sample (Catmull–Rom sampling for output, where O(h³) is
 plenty).
 
-Known bugs: ``scheme="chebyshev"`` would skip the re-extension, so the
+Known bugs: ``integrator="chebyshev"`` would skip the re-extension, so the
 returned problem reports itself as not symmetric-linear and the integrator
 refuses it (``auto`` then picks explicit or semi-implicit). The closest
 point from ψ is one Newton step with a finite-difference ∇ψ: its error is
-O(ψ·h²) (sphere, |ψ| ≤ 3.5h: 1.0e-3, 2.7e-4, 1.0e-4 at 32³, 48³, 64³; a few
-times more at the band edge, where the differences are one-sided), which
-costs the heat test 8 % of accuracy against exact closest points.
+O(ψ·h²), larger at the band edge, where the differences are one-sided.
 ``project`` is taken by the re-extension: chromaticity renormalization must
 be composed with it (``lambda U: renormalize(E @ U)``).
 E is not a projection (E² ≠ E): each application also damps grid-scale
-content (extended white noise on the 32³ sphere: −5.6 % after one, −44 %
-after 64), so on data rough at the voxel scale the result depends on the
+content, so on data rough at the voxel scale the result depends on the
 number of steps as well as on T — the method's numerical diffusion; on
 smooth data it is the O(h⁴) per step above.
 
@@ -146,7 +127,7 @@ _stencil = load("meshlevel.implicit._stencil")  # the fused Chebyshev step; sten
 
 ORDERS = (1, 3)
 SEMI_IMPLICIT_STEP = 2.0  # semi-implicit dt over the explicit one: the measured optimum (semi_implicit_steps)
-CHEBYSHEV_GAMMA = 0.25  # stabilization γ / λ̄_L (0.5 is Macdonald et al.'s 2d/h²; 0.25 measured 13 % more accurate)
+CHEBYSHEV_GAMMA = 0.25  # stabilization γ / λ̄_L (Macdonald et al.'s 2d/h² is 0.5; benchmarks/README.md)
 FOLD_CUT = 2.5  # closest points this many voxels apart, normals opposed: neighbours on two sheets
 CHEBYSHEV_MARGIN = 1.15
 CHEBYSHEV_TOL_CPM = 1e-6  # spectral interval of the stabilized operator over λ̄_L (1.03 measured)
