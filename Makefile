@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard meshlevel/*.[ch] meshlevel/*/*.[ch]
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test,render,distributed,lint]'
 	@# byte-compiled once here: with PYTHONDONTWRITEBYTECODE set, every run would compile the sources again
-	$(PY) -m compileall -q meshlevel cli > /dev/null
+	$(PY) -m compileall -q meshlevel meshlevel_cli > /dev/null
 	touch $(STAMP)
 
 sample-data: $(STAMP)

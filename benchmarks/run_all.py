@@ -86,7 +86,7 @@ def _environment(repeats: int) -> dict:
     try:
         env["git_commit"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True,
                                            text=True).stdout.strip() or None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "meshlevel", "cli", "pyproject.toml"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "meshlevel", "meshlevel_cli", "pyproject.toml"],
                                cwd=os.path.dirname(HERE), capture_output=True, text=True).stdout.split("\n")
         env["library_uncommitted_files"] = [ln[3:] for ln in dirty if ln.strip()]
     except OSError:
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
     # timed process would otherwise compile ~30 modules from source
     root = os.path.dirname(HERE)
     subprocess.run([sys.executable, "-m", "compileall", "-q", os.path.join(root, "meshlevel"),
-                    os.path.join(root, "cli")], check=False, capture_output=True)
+                    os.path.join(root, "meshlevel_cli")], check=False, capture_output=True)
     if C.wb_command_exe() is None:
         print(C.WB_INSTALL_HINT)
     env = _environment(args.repeats)

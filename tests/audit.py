@@ -1,10 +1,10 @@
-"""Source audits of the house rules over ``meshlevel/`` and ``cli/`` (the ``meshlevel_cli`` package).
+"""Source audits of the house rules over ``meshlevel/`` and ``meshlevel_cli/``.
 
 The tests in test_api.py and test_imports.py assert on these counts; run as a script to print them
 for any checkout (``python tests/audit.py [ROOT]``, ROOT the repository folder, default this one):
 
 * functions with more than ten parameters (``self``/``cls`` not counted; the click command
-  functions of ``cli/`` excepted: click passes one parameter per option);
+  functions of ``meshlevel_cli/`` excepted: click passes one parameter per option);
 * private names used across modules (the rule is in :func:`private_name_uses`);
 * import cycles between the packages' modules (imports deferred into functions included);
 * imports of the packages' own modules made inside a function (every project import stands at the top
@@ -25,7 +25,7 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 #: The packages audited: folder in the repository -> package name.
-PACKAGES = {"meshlevel": "meshlevel", "cli": "meshlevel_cli"}
+PACKAGES = {"meshlevel": "meshlevel", "meshlevel_cli": "meshlevel_cli"}
 
 #: A number followed by ``s`` or ``ms`` as a word: a duration. Sizes ("#V by 3"), units of an API
 #: (a report key named seconds, world units²) and identifiers whose digit follows a letter (``c1s``)

@@ -136,7 +136,7 @@ def test_every_public_name_is_where_the_package_says():
 
 
 def test_no_project_import_inside_a_function():
-    """Over meshlevel/ and cli/: every import of a project module stands at its module's top
+    """Over meshlevel/ and meshlevel_cli/: every import of a project module stands at its module's top
     (audit.local_project_imports), so that what depends on what is read at the top of each file."""
     local = audit.local_project_imports(ROOT)
     print("must-show project imports inside functions:", len(local))
@@ -158,7 +158,7 @@ def test_docstring_examples_run(module):
 
 
 def test_no_function_takes_more_than_ten_parameters():
-    """Over meshlevel/ and cli/ (audit.over_ten_parameters; click command functions excepted)."""
+    """Over meshlevel/ and meshlevel_cli/ (audit.over_ten_parameters; click command functions excepted)."""
     over = audit.over_ten_parameters(ROOT)
     print("must-show functions over ten parameters:", over)
     assert over == {}, over
@@ -168,7 +168,7 @@ def test_no_function_takes_more_than_ten_parameters():
 
 
 def test_no_timing_figures_in_code():
-    """No durations in the comments, docstrings or strings of meshlevel/ and cli/ (.py, .c, .h):
+    """No durations in the comments, docstrings or strings of meshlevel/ and meshlevel_cli/ (.py, .c, .h):
     measurements belong in benchmarks/README.md."""
     found = audit.timing_figures(ROOT)
     print("must-show timing figures in code:", len(found))
@@ -178,17 +178,17 @@ def test_no_timing_figures_in_code():
 def test_the_audits_find_what_they_look_for(tmp_path):
     """The audits of the two tests above on a made-up tree: each finds its planted case, and only it."""
     (tmp_path / "meshlevel").mkdir()
-    (tmp_path / "cli").mkdir()
+    (tmp_path / "meshlevel_cli").mkdir()
     eleven = ", ".join(f"a{i}" for i in range(11))
     (tmp_path / "meshlevel" / "m.py").write_text(
         f"def wide({eleven}):\n    pass\n\n\nclass C:\n    def method(self, {', '.join(f'a{i}' for i in range(10))}):\n"
         "        pass\n\n\n# c1s and 3 * s are names; the next line is a measurement\n# this took 0.25 s\n"
     )
     (tmp_path / "meshlevel" / "k.c").write_text("/* 12 ms per call */\n")
-    (tmp_path / "cli" / "c.py").write_text(
+    (tmp_path / "meshlevel_cli" / "c.py").write_text(
         "import click\n\n\n@click.command()\n"
         f"def cmd({eleven}):\n    pass\n\n\ndef helper({eleven}):\n    pass\n"
     )
-    assert audit.over_ten_parameters(tmp_path) == {("meshlevel/m.py", "wide"): 11, ("cli/c.py", "helper"): 11}
+    assert audit.over_ten_parameters(tmp_path) == {("meshlevel/m.py", "wide"): 11, ("meshlevel_cli/c.py", "helper"): 11}
     found = audit.timing_figures(tmp_path)
     assert [f.split(":")[:2] for f in found] == [["meshlevel/k.c", "1"], ["meshlevel/m.py", "11"]], found

@@ -85,7 +85,7 @@ def test_no_import_cycles_in_the_source_audit():
 
 # ---------------------------------------------------------------- private names (rule: audit.private_name_uses)
 def test_no_private_name_used_across_modules():
-    """No ``from m import _x``, ``m._x`` or another module's ``obj._x`` in meshlevel/ and cli/.
+    """No ``from m import _x``, ``m._x`` or another module's ``obj._x`` in meshlevel/ and meshlevel_cli/.
 
     A leading underscore makes a name private to the module that defines it, and a private module
     (``_kernels``, ``io/_common``, the compiled ``convert/_pointtri`` ...) private to its package,
@@ -99,8 +99,8 @@ def test_no_private_name_used_across_modules():
 def test_the_private_name_audit_finds_each_kind(tmp_path):
     pkg = tmp_path / "meshlevel"
     (pkg / "sub").mkdir(parents=True)
-    (tmp_path / "cli").mkdir()
-    for d in (pkg, pkg / "sub", tmp_path / "cli"):
+    (tmp_path / "meshlevel_cli").mkdir()
+    for d in (pkg, pkg / "sub", tmp_path / "meshlevel_cli"):
         (d / "__init__.py").write_text("")
     (pkg / "_priv.py").write_text("def load(name):\n    return name\n")
     (pkg / "_kern.c").write_text("")
@@ -114,7 +114,7 @@ def test_the_private_name_audit_finds_each_kind(tmp_path):
         "class Child(Base):\n    def f(self):\n        self._cache = 2\n        return a._HIDDEN\n\n\n"
         "def g(obj):\n    return obj._helper(), _k\n"
     )
-    (tmp_path / "cli" / "c.py").write_text("from meshlevel._priv import load\nfrom meshlevel import _kern\n")
+    (tmp_path / "meshlevel_cli" / "c.py").write_text("from meshlevel._priv import load\nfrom meshlevel import _kern\n")
     found = [f.split(": ", 1)[1] for f in audit.private_name_uses(tmp_path)]
     assert sorted(found) == sorted([
         "from meshlevel.a import _HIDDEN",

@@ -147,7 +147,7 @@ def _numeric_message(err: ArithmeticError) -> str:
 
 class Group(click.Group):
     """The command group: every failure as one line and an exit code (module header); its commands
-    are loaded when they run (cli/commands.py)."""
+    are loaded when they run (meshlevel_cli/commands.py)."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(COMMANDS)

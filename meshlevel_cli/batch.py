@@ -84,7 +84,7 @@ def invoke(args: list[str]) -> tuple[int, BaseException | None]:
     error it reported (what the command group's one-line message was about), if known."""
     import importlib
 
-    # by name: the command group (cli/main.py, whose Group maps errors to exit codes) registers this module
+    # by name: the command group (meshlevel_cli/main.py, whose Group maps errors to exit codes) registers this module
     main = importlib.import_module("meshlevel_cli.main").main
 
     try:
