@@ -4,7 +4,7 @@ mesh_quality(vertices, faces, geometry, tables) -> dict
     The defects the choice reads (geometry.quality.operator_diagnostics).
 choose_route(report, allow_nonmanifold, linear) -> (backend, operator, reason)
     backend "explicit" or "implicit"; operator "cotan", "intrinsic-delaunay"
-    or "point-cloud" for the explicit backend, None for the implicit one.
+    or "point-cloud" for the mesh (explicit) backend, None for the implicit one.
 explicit_operator(report, linear) -> (operator, reason)
     The mesh operator auto takes whenever it runs on the mesh (``--backend
     both``'s explicit side, or auto sent to the mesh by a mesh-only flag).

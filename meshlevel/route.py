@@ -66,7 +66,7 @@ class RouteRequest:
         if self.operator is not None and self.operator not in OPERATORS:
             raise ParameterError("operator", f"must be one of {', '.join(OPERATORS)}, got {self.operator!r}")
         if self.backend == "implicit" and self.operator is not None:
-            raise UsageError("--operator applies to the explicit backend only")
+            raise UsageError("--operator applies to the mesh (explicit) backend only")
 
 
 @dataclass(frozen=True)

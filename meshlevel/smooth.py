@@ -6,7 +6,7 @@ Reads nothing and writes nothing: it takes a Surface and returns a new one
 whose named fields are smoothed, plus a report dict (parameters, the
 integrator's actual dt and steps, timings, field statistics, warnings).
 
-Shared with the implicit backend (meshlevel.smooth_levelset):
+Shared with the level-set (implicit) backend (meshlevel.smooth_levelset):
 select_fields, field_stats, chromaticity_project, smooth_by_kind.
 
 Field kinds: scalars are one channel; vectors are C channels (heat, TV and
@@ -52,7 +52,7 @@ from .geometry.surface import Surface
 from .integrate import Problem, integrate
 from .options import TimeSpec
 from .result_check import Route, check_result
-from .vocabulary import COLOR_MODES, MASSES, OPERATORS
+from .vocabulary import COLOR_MODES, HEAT_ONLY_OPERATORS, MASSES, OPERATORS
 
 
 def check_choice(parameter: str, value: str, choices: Sequence[str]) -> None:
@@ -174,7 +174,7 @@ def chromaticity_project(U: np.ndarray) -> np.ndarray:
 
 
 def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ...]:
-    """What to try when a result of the explicit backend fails the check (result_check.Route)."""
+    """What to try when a result of the mesh (explicit) backend fails the check (result_check.Route)."""
     out = []
     if info.get("integrator") == "explicit":
         out.append("--integrator semi-implicit")
@@ -264,7 +264,7 @@ def smooth_surface(
     timing : TimeSpec
         How long and how (see :func:`meshlevel.integrate.integrate`); its
         ``region`` lists vertex indices.
-    operator : one of vocabulary.OPERATORS ("parametric": heat only)
+    operator : one of vocabulary.OPERATORS (vocabulary.HEAT_ONLY_OPERATORS serve heat only)
     mass : one of vocabulary.MASSES
     color_mode : one of vocabulary.COLOR_MODES
     allow_nonmanifold : smooth a mesh with non-manifold edges (with a warning)
@@ -293,8 +293,9 @@ def smooth_surface(
     check_choice("operator", operator, OPERATORS)
     check_choice("mass", mass, MASSES)
     check_choice("color_mode", color_mode, COLOR_MODES)
-    if operator == "parametric" and not flow.linear:
-        raise ParameterError("operator", "parametric is an isotropic operator: use it with the heat flow")
+    if operator in HEAT_ONLY_OPERATORS and not flow.linear:
+        raise ParameterError("operator", f"{operator} has a Laplacian but no face gradients: use it with --flow "
+                                         "heat")
     names = select_fields(surface.fields, fields, "the input", "vertices", "name one with --field-file")
     refuse_labels(surface, names)
     region = timing.region

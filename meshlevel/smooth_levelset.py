@@ -1,4 +1,4 @@
-"""Smoothing of band fields on a level set: the implicit backend's dispatch.
+"""Smoothing of band fields on a level set: the level-set (implicit) backend's dispatch.
 
 smooth_levelset(ls, fields, flow, timing, *, scheme="closest-point", ...) -> (LevelSet, report)
 

@@ -5,10 +5,22 @@ here (the CLI builds its ``click.Choice`` lists from the same tuples), so a
 new flow or engine is added in one place.
 
 Words
-    integrator : how time is advanced (explicit, semi-implicit, chebyshev).
+    backend : where the flow runs. BACKENDS keeps the values users type
+        (``--backend explicit|implicit``); prose always says "the mesh
+        (explicit) backend" and "the level-set (implicit) backend", with the
+        noun, because the same two adjectives also name integrators.
+    integrator : how time is advanced (explicit, semi-implicit, chebyshev);
+        prose says "the explicit integrator", never the bare adjective.
     scheme : how a level set's surface operator is discretized in space
         (closest-point, projection). Never the integrator.
     operator : which Laplace–Beltrami discretization a mesh uses.
+
+    ============  ============================  ===============================
+    value         as a backend                  as an integrator
+    ============  ============================  ===============================
+    explicit      the mesh (explicit) backend   the explicit integrator (steps)
+    implicit      the level-set (implicit) one  (semi-implicit: implicit steps)
+    ============  ============================  ===============================
 """
 
 FLOWS = ("heat", "tv", "perona-malik", "beltrami")

@@ -30,10 +30,12 @@ from meshlevel.vocabulary import (
     DEFAULT_BETA,
     DEFAULT_EPSILON,
     DEFAULT_KAPPA,
+    DEFAULT_OPERATOR,
     DEFAULT_PM_KIND,
     ENGINES,
     FLOW_PARAMETERS,
     FLOWS,
+    HEAT_ONLY_OPERATORS,
     INTEGRATORS,
     MASSES,
     OPERATORS,
@@ -144,8 +146,10 @@ def grid_options(default_band: str) -> Callable:
 GRID_FLAGS = ("voxel_size", "resolution", "band", "engine", "sign", "max_memory")
 
 mesh_operator_options = compose(
-    click.option("--operator", type=click.Choice(OPERATORS), default="cotan", show_default=True,
-                 help="Mesh operator: cotangent FEM, or the thesis's local quadratic fit (heat only)."),
+    click.option("--operator", type=click.Choice(OPERATORS), default=DEFAULT_OPERATOR, show_default=True,
+                 help="Mesh operator: cotangent FEM, the thesis's local quadratic fit (parametric), or the "
+                      f"intrinsic-Delaunay Laplacian; {' and '.join(o for o in OPERATORS if o in HEAT_ONLY_OPERATORS)} "
+                      "serve heat only. Default under --backend auto: the one the mesh's quality asks for."),
     click.option("--mass", type=click.Choice(MASSES), default="voronoi", show_default=True,
                  help="Lumped mass (cotangent operator)."),
 )

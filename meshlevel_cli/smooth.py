@@ -137,7 +137,7 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
     .stl .surf.gii, FreeSurfer) is refused: the fields would be lost.
 
     Every flag given is used or refused: --beta alone selects the Beltrami flow, --voxel-size alone
-    the implicit backend, and a flag the chosen path does not read is a usage error.
+    the level-set (implicit) backend, and a flag the chosen path does not read is a usage error.
 
     \b
     Examples:
@@ -187,7 +187,7 @@ def _smooth_mesh(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
         refuse_unused(ctx, EXPLICIT_ONLY, "--backend implicit (the level set is smoothed, not the mesh)")
     implicit_by = spelling(ctx, grid_given[0]) if grid_given else None
     if backend == "auto" and implicit_by:
-        refuse_unused(ctx, EXPLICIT_ONLY, f"the implicit backend that {implicit_by} selects")
+        refuse_unused(ctx, EXPLICIT_ONLY, f"the level-set (implicit) backend that {implicit_by} selects")
     # --allow-nonmanifold widens auto's choice instead of sending it to the mesh
     explicit_given = [n for n in EXPLICIT_ONLY if given(ctx, n) and n != "allow_nonmanifold"]
     # --mass and --clamp, which the cotangent operator's discretization reads, ask for that operator

@@ -1,4 +1,4 @@
-"""Operators of the explicit backend: data per vertex of a triangle mesh.
+"""Operators of the mesh (explicit) backend: data per vertex of a triangle mesh.
 
 ``grad`` (face gradient D), ``massmatrix`` (lumped M), ``cotmatrix`` (the
 closed cotangent formula, kept as the reference Dᵀ diag(A) D must equal),

@@ -23,7 +23,7 @@ from .massmatrix import mass_from_geometry
 
 def mesh_discretization(vertices: np.ndarray, faces: np.ndarray, mass: str = "voronoi", edges=None,
                         geometry=None) -> Discretization:
-    """Build the explicit backend's pieces (see module header).
+    """Build the mesh (explicit) backend's pieces (see module header).
 
     Parameters
     ----------

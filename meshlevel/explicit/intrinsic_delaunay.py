@@ -72,6 +72,7 @@ from ..flows import Flow
 from ..geometry.edges import edges_unique
 from ..geometry.surface import Surface
 from ..reuse import by_content
+from ..vocabulary import ROUTE_OPERATORS
 from .point_cloud import point_cloud_laplacian
 
 __all__ = ["FLIP_EPS", "MOLLIFY_FACTOR", "TIE_WEIGHT", "HeatOperator", "heat_operator", "intrinsic_delaunay_laplacian",
@@ -353,7 +354,7 @@ def robust_problem(surface: Surface, flow: Flow, operator: str):
         what = "a point cloud" if kind == "point-cloud" else "--operator intrinsic-delaunay"
         raise UsageError(f"{what} has a Laplacian but no face gradients: use it with --flow heat")
     if kind == "point-cloud":
-        if operator not in ("cotan", "intrinsic-delaunay", "point-cloud"):
+        if operator not in ROUTE_OPERATORS or operator == "parametric":
             raise UsageError(f"--operator {operator} needs triangles: the input is a point cloud")
         L, mass = point_cloud_laplacian(surface.vertices)
     else:

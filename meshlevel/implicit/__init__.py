@@ -1,4 +1,4 @@
-"""Operators of the implicit backend: data on the narrow band of a level set.
+"""Operators of the level-set (implicit) backend: data on the narrow band of a level set.
 
 ``projection`` (the thesis's projected-gradient scheme, P D₊ with |N|
 weights), ``closest_point`` (closest points, the closest-point extension

@@ -57,7 +57,7 @@ with eigenvalues of negative real part, and every integrator of the
 Closest Point Method blowing up; tests/test_route.py). A trilinear row has
 non-negative weights summing to one: it never amplifies, at the price of
 second- instead of fourth-order interpolation on those rows only (the
-chained pial sulc agrees with the explicit backend as closely either way).
+chained pial sulc agrees with the mesh (explicit) backend as closely either way).
 
 Cost: each distinct pair of closest triangles met by a 6-neighbour edge, or
 by an interpolation row next to a cut edge, is looked up once in the K-ring
