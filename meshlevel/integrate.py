@@ -39,8 +39,11 @@ chebyshev  (linear, symmetric flows: heat on the cotangent operator)
     where Euler-type steps need ≈ a, and every mode, noise included, is
     damped exactly as the heat equation says.
 auto
-    chebyshev for heat given a time; otherwise explicit when it needs at
-    most AUTO_EXPLICIT_MAX_STEPS steps, else semi-implicit.
+    chebyshev for heat given a time; otherwise :func:`auto_stepper`: explicit
+    when it needs at most AUTO_EXPLICIT_MAX_STEPS steps (and, where the
+    semi-implicit step count is known, at most EXPLICIT_STEP_RATIO times as
+    many), else semi-implicit. The one rule: the level-set backend applies
+    it too.
 
 A Chebyshev series that diverges (the operator's spectrum leaves [0, λ̄]:
 the data grow) is not an answer: integrate falls back by itself to the
@@ -97,7 +100,11 @@ from .options import TimeSpec
 _gradient = load("meshlevel._gradient")  # the fused Chebyshev term (meshlevel/_gradient.c); numpy's otherwise
 
 SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
-AUTO_EXPLICIT_MAX_STEPS = 1000
+#: auto_stepper's rule: explicit steps while they are at most this many, and at most this many
+#: times the semi-implicit steps where those are known (each re-extension of the Closest Point
+#: Method adds its interpolation error: many more of them than semi-implicit steps cost accuracy)
+AUTO_EXPLICIT_MAX_STEPS = 2000
+EXPLICIT_STEP_RATIO = 4
 DEFAULT_IMPLICIT_STEPS = 64
 CHEBYSHEV_TOL = 1e-12
 SPLU_MAX_NODES = 40_000  # sparse LU above this: fill-in grows faster than CG's cost
@@ -407,6 +414,19 @@ class Plan:
     dt_stable: float
 
 
+def auto_stepper(explicit_steps: float, semi_implicit_steps: float | None = None) -> str:
+    """"explicit" or "semi-implicit": the stepper ``auto`` takes for a run of ``explicit_steps``
+    stable explicit steps (or ``semi_implicit_steps`` semi-implicit ones, when the caller knows
+    them), by the module header's rule.
+
+    >>> auto_stepper(500), auto_stepper(5000), auto_stepper(500, 100)
+    ('explicit', 'semi-implicit', 'semi-implicit')
+    """
+    ok = explicit_steps <= AUTO_EXPLICIT_MAX_STEPS and (
+        semi_implicit_steps is None or explicit_steps <= EXPLICIT_STEP_RATIO * semi_implicit_steps)
+    return "explicit" if ok else "semi-implicit"
+
+
 def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_steps: int = 1_000_000,
                  channels: int = 1) -> Plan:
     """The integrator, step size and number of steps for ``timing`` on ``problem``.
@@ -441,7 +461,7 @@ def resolve_plan(problem: Problem, timing: TimeSpec, *, chebyshev: bool, max_ste
         elif until_std is not None:
             integrator = "explicit"
         else:
-            integrator = "explicit" if T <= AUTO_EXPLICIT_MAX_STEPS * dt_stable else "semi-implicit"
+            integrator = auto_stepper(T / dt_stable)
     if integrator == "explicit" and dt is not None and dt > dt_stable * (1 + 1e-12) and problem.linear is None:
         raise ParameterError("dt", f"{dt:g} is unstable for the explicit integrator (stable up to {dt_stable:.4g}); "
                                    "use a smaller {dt} or the semi-implicit {integrator}")

@@ -7,12 +7,11 @@ Schemes (vocabulary.SCHEMES; meshlevel.implicit):
 closest-point (default)
     The Closest Point Method: the flat 3-D operator on the band, followed by
     closest-point re-extension with tricubic Lagrange interpolation after
-    every step. Second order: 0.034 %, 0.015 %, 0.0086 %, 0.0038 % on the
-    unit-sphere heat test at h = 2.6/32 … 2.6/96 (tests/test_implicit.py).
-    Needs a band of ≥ 5 voxels (SSP-RK2 steps). Explicit steps when at most
-    2000 are needed and at most EXPLICIT_STEP_RATIO times the semi-implicit
-    steps (not TV with a small ε, whose stable step is 1/ε below heat's),
-    else semi-implicit BDF2 with dt ≈ 0.3 h².
+    every step. Second order (tests/test_implicit.py; benchmarks/README.md).
+    Needs a band of ≥ 5 voxels (SSP-RK2 steps). ``auto`` takes the
+    integrator's one rule (integrate.auto_stepper, given the semi-implicit
+    steps: not TV with a small ε, whose stable step is 1/ε below heat's),
+    semi-implicit BDF2 with dt ≈ 0.3 h² where it does not step explicitly.
 projection
     The thesis's projected-gradient scheme: smooths every level set of the
     band (what volume data along the cortex needs), but on a surface it
@@ -49,7 +48,7 @@ from .implicit.closest_point import closest_points, cpm_problem, semi_implicit_s
 from .implicit.projection import projection_discretization
 from .implicit.sheets import NEIGHBOUR_RADIUS, SheetBand, Sheets
 from .implicit.stencil import orthogonal_axes
-from .integrate import Problem, integrate, refuse_long_run
+from .integrate import Problem, auto_stepper, integrate, refuse_long_run
 from .options import TimeSpec
 from .result_check import Route, check_result
 from .smooth import (
@@ -61,8 +60,6 @@ from .smooth import (
 )
 from .vocabulary import COLOR_MODES, SCHEMES
 
-MAX_EXPLICIT_STEPS = 2000
-EXPLICIT_STEP_RATIO = 4  # auto steps explicitly while that takes at most this many times the semi-implicit steps
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function
 
 
@@ -254,8 +251,7 @@ def smooth_levelset(
                 T_total = timing.total_time or 0.0
                 n_expl = T_total / prob.dt_stable() if dt is None else (steps or 0)
                 n_semi = semi_implicit_steps(prob, T_total) if dt is None and steps is None else n_expl
-                integrator = ("explicit" if n_expl <= MAX_EXPLICIT_STEPS and n_expl <= EXPLICIT_STEP_RATIO * n_semi
-                              else "semi-implicit")
+                integrator = auto_stepper(n_expl, n_semi)
             if integrator == "semi-implicit" and st is None and dt is None:
                 st = semi_implicit_steps(prob, time)
                 refuse_long_run(prob, integrator, st, data.shape[1], timing)  # named by the time asked for

@@ -365,6 +365,7 @@ def test_warnings_are_held_then_said_once_or_dropped(inputs, tmp_path, monkeypat
     import warnings
 
     import meshlevel.noise
+    import meshlevel_cli.noise
     from meshlevel.errors import DataError
 
     real = meshlevel.noise.add_noise
@@ -376,7 +377,7 @@ def test_warnings_are_held_then_said_once_or_dropped(inputs, tmp_path, monkeypat
             raise DataError("the noise is too loud")
         return real(values, sigma, seed)
 
-    monkeypatch.setattr(meshlevel.noise, "add_noise", noisy)
+    monkeypatch.setattr(meshlevel_cli.noise, "add_noise", noisy)
     r = run("noise", inputs / "s.ply", tmp_path / "o.ply", "--field", "u", "--sigma", "0.1", "-q")
     assert r.exit_code == 0, r.output
     assert r.stderr.splitlines() == ["meshlevel: warning: overflow encountered in multiply"]

@@ -65,7 +65,7 @@ BASE = {
     "vfs": ["{d}/s.ply", "{o}/o.npy", "--polar-angle", "pa", "--eccentricity", "ecc", "--time", "0.01"],
 }
 #: Mesh → level set reads the grid options, level set → mesh --level.
-FLOAT_OPTIONS = [(name, max(p.opts, key=len)) for name in BASE for p in main.commands[name.split()[0]].params
+FLOAT_OPTIONS = [(name, max(p.opts, key=len)) for name in BASE for p in main.get_command(None, name.split()[0]).params
                  if isinstance(p, click.Option) and (isinstance(p.type, click.types.FloatParamType)
                                                      or p.name == "max_memory")
                  and (p.name == "level") == (name == "convert back")]
