@@ -38,11 +38,12 @@ from .chain import smooth_surface_implicit
 from .compare import compare_fields
 from .domain import Domain, DomainSpec, restrict
 from .errors import DataError, ParameterError, UsageError
+from .fields import check_choice
 from .flows import Flow
 from .geometry.surface import Surface
 from .options import GridSpec, TimeSpec
 from .route import Route, RouteRequest, plan_route
-from .smooth import check_choice, smooth_surface
+from .smooth import smooth_surface
 from .snapshots import smooth_snapshots
 from .vocabulary import (
     COLOR_MODES,

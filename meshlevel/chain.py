@@ -26,6 +26,7 @@ import numpy as np
 
 from .convert.pipeline import mesh_to_levelset
 from .convert.transfer import transfer_error
+from .fields import field_stats, refuse_labels
 from .flows import Flow
 from .geometry.levelset import LevelSet
 from .geometry.merge_vertices import merge_surface_vertices
@@ -33,7 +34,7 @@ from .geometry.surface import Surface
 from .implicit.sheets import vertex_interpolation_matrix
 from .options import GridSpec, TimeSpec
 from .result_check import ResultError, Route, check_result
-from .smooth import field_stats, prepare_mesh, refuse_labels
+from .smooth import prepare_mesh
 from .smooth_levelset import smooth_levelset
 
 MESH_ROUTE = "--backend explicit (the mesh's own operator)"  # what to try when the level set's result fails

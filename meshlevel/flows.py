@@ -112,7 +112,7 @@ class Flow:
         How a nonlinear flow treats the channels of one field. True: one
         metric (Beltrami) or one gradient norm (TV, Perona–Malik) over all
         channels; False: each channel its own scalar flow; None (default):
-        by the field's kind (smooth.smooth_by_kind): the frames of a time
+        by the field's kind (fields.smooth_by_kind): the frames of a time
         series (kind "frames") each their own, the channels of a vector or a
         colour together. Heat is linear: its channels never interact.
     """

@@ -6,8 +6,8 @@ Reads nothing and writes nothing: it takes a Surface and returns a new one
 whose named fields are smoothed, plus a report dict (parameters, the
 integrator's actual dt and steps, timings, field statistics, warnings).
 
-Shared with the level-set (implicit) backend (meshlevel.smooth_levelset):
-select_fields, field_stats, chromaticity_project, smooth_by_kind.
+What both backends share about fields (selection, statistics, colours, the
+kinds' dispatch) is meshlevel.fields.
 
 Field kinds: scalars are one channel; vectors are C channels (heat, TV and
 Perona–Malik act channel by channel with a joint gradient norm, Beltrami
@@ -31,17 +31,17 @@ Voronoi mass).
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
 
-from .errors import DataError, ParameterError, UsageError
+from .errors import DataError, ParameterError
 from .explicit.discretization import mesh_discretization
 from .explicit.intrinsic_delaunay import robust_problem
 from .explicit.parametric import parametric_laplacian
+from .fields import check_choice, chromaticity_project, field_stats, refuse_labels, select_fields, smooth_by_kind
 from .flows import Flow
 from .geometry.areas import degenerate_face_mask
 from .geometry.corners import corner_geometry
@@ -53,53 +53,6 @@ from .integrate import Problem, integrate
 from .options import TimeSpec
 from .result_check import Route, check_result
 from .vocabulary import COLOR_MODES, HEAT_ONLY_OPERATORS, MASSES, OPERATORS
-
-
-def check_choice(parameter: str, value: str, choices: Sequence[str]) -> None:
-    """Refuse (ParameterError naming ``parameter``) a ``value`` not among ``choices`` (vocabulary)."""
-    if value not in choices:
-        raise ParameterError(parameter, f"must be one of {', '.join(choices)}, got {value!r}")
-
-
-def select_fields(fields: dict, names, where: str, nodes: str, hint: str) -> list[str]:
-    """The fields to smooth (all if none named), checked present and finite.
-
-    ``where`` names the container in messages ("the input", "the level set"),
-    ``nodes`` its nodes ("vertices", "band voxels"), ``hint`` how to add a field.
-    """
-    names = list(names) if names else list(fields)
-    if not names:
-        raise UsageError(f"{where} carries no fields: {hint}")
-    for name in names:
-        if name not in fields:
-            raise UsageError(f"no field '{name}' in {where} (fields: {', '.join(fields) or 'none'})")
-        v = fields[name]
-        bad = ~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)
-        if bad.any():
-            nan = "; NaN as no data: --missing nan" if nodes == "vertices" and np.isnan(v).any() else ""
-            raise DataError(f"field '{name}' has NaN or inf values at {int(bad.sum())} of {v.shape[0]} {nodes}{nan}")
-    return names
-
-
-def refuse_labels(surface: Surface, names: Sequence[str]) -> None:
-    """Refuse (DataError) to smooth a label field (kind "label": the integer keys of a label table,
-    ``.label.gii`` or ``.annot``): a flow would mix keys into fractions that name no label."""
-    for name in names:
-        if name in surface.fields and surface.kind(name) == "label":
-            raise DataError(f"field '{name}' holds labels (the integer keys of a label table): smoothing would "
-                            "mix keys into values that name no label")
-
-
-def field_stats(values: np.ndarray) -> dict:
-    """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
-    v = values.reshape(values.shape[0], -1)
-    return {
-        "min": float(v.min()) if v.size else None,
-        "max": float(v.max()) if v.size else None,
-        "mean": float(v.mean()) if v.size else None,
-        "std": float(v.std()) if v.size else None,
-        "channels": int(v.shape[1]),
-    }
 
 
 def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=None,
@@ -161,18 +114,6 @@ def prepare_mesh(surface: Surface, allow_nonmanifold: bool = False, geometry=Non
     return surface, warnings, report
 
 
-def chromaticity_project(U: np.ndarray) -> np.ndarray:
-    """Each row of the (#N, C) colours U scaled onto the unit sphere (its chromaticity).
-
-    Rows of norm ≤ 1e-12 (black) have no direction: they become grey,
-    (1, …, 1)/√C. Used after every step of the chromaticity flow
-    (thesis §6.2.2), on both backends.
-    """
-    r = np.linalg.norm(U, axis=1, keepdims=True)
-    grey = np.full((1, U.shape[1]), 1.0 / math.sqrt(U.shape[1]))
-    return np.where(r > 1e-12, U / np.where(r > 1e-12, r, 1.0), grey)
-
-
 def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ...]:
     """What to try when a result of the mesh (explicit) backend fails the check (result_check.Route)."""
     out = []
@@ -184,61 +125,6 @@ def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ..
         out.append("--clamp (the discrete maximum principle, enforced)")
     out.append("--backend implicit")
     return tuple(out)
-
-
-#: Channels a linear flow advances at once (smooth_by_kind); more are taken in blocks of this many.
-CHANNEL_BLOCK = 64
-
-
-def merge_block_infos(infos: list[dict]) -> dict:
-    """One integrator report for a field advanced in blocks of channels: the first block's, with the
-    per-channel masses of every block, the seconds summed and the number of blocks."""
-    info = dict(infos[0])
-    if isinstance(info.get("mass"), dict):
-        mass = dict(info["mass"])
-        for key in ("before", "after"):
-            if isinstance(mass.get(key), list):
-                mass[key] = [x for i in infos for x in i["mass"][key]]
-        info["mass"] = mass
-    if "seconds" in info:
-        info["seconds"] = float(sum(i.get("seconds", 0.0) for i in infos))
-    info["channel_blocks"] = len(infos)
-    return info
-
-
-def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
-    """Run a backend over one field's channels as its kind asks; shared by both backends.
-
-    ``run(data (N, C), flow, renorm) -> (result, info)`` advances data with the
-    backend's discretization; ``renorm`` asks it to renormalize onto the unit
-    sphere after every step (chromaticity). Colours: coupled channels, or
-    brightness |RGB| (scalar) and chromaticity RGB/|RGB|. A nonlinear flow
-    runs channel by channel where the channels are independent (``flow.coupled``
-    False, or None on a field of kind "frames": each frame of a time series its
-    own conductance), on all channels at once otherwise (one metric); the
-    info's "channels" says which. RGB results are clipped to [0, 1].
-    """
-    coupled = flow.coupled if flow.coupled is not None else kind != "frames"
-    if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
-        b_new, info_b = run(np.linalg.norm(U, axis=1, keepdims=True), flow, False)
-        c_new, info_c = run(chromaticity_project(U), flow, True)
-        R, info = np.clip(b_new, 0, None) * c_new, {"brightness": info_b, "chromaticity": info_c}
-    elif flow.linear and U.shape[1] > CHANNEL_BLOCK:
-        # heat's channels never interact: blocks of them, so that the series' working set is four blocks
-        # (not four copies of a whole time series) and each block's arrays stay in cache
-        parts = [run(U[:, a:a + CHANNEL_BLOCK], flow, False) for a in range(0, U.shape[1], CHANNEL_BLOCK)]
-        R, info = np.concatenate([p[0] for p in parts], axis=1), merge_block_infos([p[1] for p in parts])
-    elif U.shape[1] > 1 and not coupled and not flow.linear:
-        scalar = replace(flow, coupled=False)
-        cols = [run(U[:, [c]], scalar, False) for c in range(U.shape[1])]
-        R, info = np.concatenate([c[0] for c in cols], axis=1), {**cols[-1][1], "channels": "independent"}
-    else:
-        R, info = run(U, flow if flow.coupled is not None else replace(flow, coupled=True), False)
-        if U.shape[1] > 1 and not flow.linear:
-            info = {**info, "channels": "coupled"}
-    if kind == "rgb":
-        R = np.clip(R, 0.0, 1.0)
-    return R, info
 
 
 def smooth_surface(
@@ -286,7 +172,7 @@ def smooth_surface(
     >>> V, F = icosphere(3)
     >>> s = Surface(V, F, {"z": V[:, 2].copy()})
     >>> out, rep = smooth_surface(s, ["z"], Flow("heat"), TimeSpec(time=0.1))
-    >>> bool(abs(out.fields["z"] - math.exp(-0.2) * V[:, 2]).max() < 0.01)
+    >>> bool(abs(out.fields["z"] - np.exp(-0.2) * V[:, 2]).max() < 0.01)
     True
     """
     t_start = _time.perf_counter()

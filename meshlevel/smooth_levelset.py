@@ -41,6 +41,7 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import DataError, ParameterError
+from .fields import check_choice, chromaticity_project, field_stats, select_fields, smooth_by_kind
 from .flows import Flow
 from .geometry.levelset import LevelSet
 from .implicit.band import band_normals
@@ -51,13 +52,6 @@ from .implicit.stencil import orthogonal_axes
 from .integrate import Problem, auto_stepper, integrate, refuse_long_run
 from .options import TimeSpec
 from .result_check import Route, check_result
-from .smooth import (
-    check_choice,
-    chromaticity_project,
-    field_stats,
-    select_fields,
-    smooth_by_kind,
-)
 from .vocabulary import COLOR_MODES, SCHEMES
 
 NORM_TOLERANCE = 0.2  # a band voxel with ||∇ψ| − 1| above this is not on a distance function

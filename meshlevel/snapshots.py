@@ -33,12 +33,13 @@ import numpy as np
 
 from .angles import from_unit_vectors, to_unit_vectors
 from .errors import ParameterError, UsageError
+from .fields import field_stats
 from .flows import Flow
 from .geometry.surface import Surface
 from .io import is_data_path, write_field, write_surface
 from .io.atomic import check_output_path
 from .options import TimeSpec
-from .smooth import field_stats, smooth_surface
+from .smooth import smooth_surface
 
 #: Most frames one run may write (a typo in ``every`` should not fill a disk).
 MAX_FRAMES = 10_000

@@ -46,6 +46,7 @@ import numpy as np
 from .convert.folds import count_folds
 from .convert.pipeline import mesh_to_levelset
 from .errors import DataError, ParameterError
+from .fields import check_choice
 from .flows import Flow
 from .geometry.grid import grid_like
 from .geometry.surface import Surface
@@ -57,7 +58,6 @@ from .io import atomic_output
 from .io.nifti import load_nifti
 from .options import GridSpec, TimeSpec
 from .result_check import Route, check_result
-from .smooth import check_choice
 from .vocabulary import DEFAULT_VOLUME_BAND, OUTSIDE
 
 

@@ -7,12 +7,12 @@ from typing import Any
 
 import click
 
+from meshlevel.fields import field_stats
 from meshlevel.geometry.quality import mesh_report
 from meshlevel.geometry.self_intersection import describe_self_intersections
 from meshlevel.io import is_volume_path
 from meshlevel.io.levelset import read_levelset
 from meshlevel.report import clean
-from meshlevel.smooth import field_stats
 from meshlevel.smooth_levelset import check_distance
 
 from .loading import load_surface

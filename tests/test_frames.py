@@ -80,16 +80,17 @@ def test_coupling_flags_on_heat_are_usage_errors(series):
 
 def test_heat_in_blocks_of_channels_gives_the_whole_series_numbers(monkeypatch):
     # the channels of a linear flow are advanced in blocks (bounded working set): the same numbers
-    import meshlevel.smooth as S
+    import meshlevel.fields as S
     from meshlevel.flows import Flow
     from meshlevel.options import TimeSpec
+    from meshlevel.smooth import smooth_surface
 
     V, F = icosphere(3)
     u = np.random.default_rng(4).normal(size=(len(V), 10))
     s = Surface(V, F, {"u": u})
-    whole, _ = S.smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.01))
+    whole, _ = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.01))
     monkeypatch.setattr(S, "CHANNEL_BLOCK", 3)
-    blocks, rep = S.smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.01))
+    blocks, rep = smooth_surface(s, ["u"], Flow("heat"), TimeSpec(time=0.01))
     info = rep["fields"]["u"]["integrator"]
     assert info["channel_blocks"] == 4 and len(info["mass"]["before"]) == 10
     assert np.array_equal(blocks.fields["u"], whole.fields["u"])
