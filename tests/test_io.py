@@ -756,14 +756,88 @@ def test_gifti_written_data_is_read_by_nibabel(tmp_path):
         np.testing.assert_array_equal(read_field(p), vals.astype(np.float32).astype(np.float64))
 
 
-def test_gifti_has_one_codec():
-    """GIfTI is decoded and encoded by nibabel only (no base64/zlib codec of ours)."""
+def _nibabel_document(cols, layout, file_meta) -> bytes:
+    """The GIfTI document nibabel itself writes for float32 GZipBase64Binary arrays of ``cols`` as ``layout``
+    ((intent, meta, columns) per array) says."""
+    import nibabel as nib
+
+    darrays, c = [], 0
+    for intent, meta, k in layout:
+        block = cols[:, c] if k == 1 else cols[:, c:c + k]
+        c += k
+        darrays.append(nib.gifti.GiftiDataArray(
+            np.ascontiguousarray(block, dtype=np.float32), intent=intent, datatype="NIFTI_TYPE_FLOAT32",
+            encoding="GIFTI_ENCODING_B64GZ", meta=nib.gifti.GiftiMetaData(meta) if meta else None))
+    meta = nib.gifti.GiftiMetaData(file_meta) if file_meta else None
+    return nib.gifti.GiftiImage(darrays=darrays, meta=meta).to_xml()
+
+
+def _elements(doc: bytes) -> list:
+    """Every element of a GIfTI document in order: (tag, attributes, text), the text of ``Data`` left out
+    (deflate output differs between levels; the values are compared decoded)."""
+    from xml.etree import ElementTree as ET
+
+    return [(e.tag, dict(e.attrib), None if e.tag == "Data" else e.text)
+            for e in ET.fromstring(doc).iter()]
+
+
+@pytest.mark.parametrize("case", ["float64 columns", "float32 frames with metadata", "a 2-D array", "gzipped"])
+def test_gifti_data_writer_matches_nibabels_document(tmp_path, case):
+    """write_field's GIfTI is nibabel's document element for element (tags, attributes, metadata, the
+    coordinate system) and nibabel reads it back to the same float32 values, NaN and inf included, intents
+    and metadata as from the document nibabel itself writes."""
+    import gzip
+
+    import nibabel as nib
+
+    from meshlevel.io.data_header import DataHeader, GiftiArrayHeader
+
+    rng = np.random.default_rng(7)
+    vals = rng.standard_normal((257, 5)) * 1e3
+    vals[:40] = 0.0  # a run of one value (a masked wall)
+    vals[50, 1], vals[51, 2], vals[52, 3] = np.nan, np.inf, -np.inf
+    header, layout, file_meta = None, [("NIFTI_INTENT_NONE", {}, 1)] * 5, {}
+    if case == "float32 frames with metadata":
+        vals = vals.astype(np.float32)
+        file_meta = {"TimeStep": "800", "AnatomicalStructurePrimary": "CortexLeft", "Note": 'a <b> & "c"'}
+        metas = [{"Name": f"frame {k}", "Weird": "<&>'\""} if k % 2 else {} for k in range(5)]
+        layout = [("NIFTI_INTENT_TIME_SERIES", m, 1) for m in metas]
+    elif case == "a 2-D array":
+        layout = [("NIFTI_INTENT_SHAPE", {"Name": "two"}, 2), ("NIFTI_INTENT_VECTOR", {}, 3)]
+    if layout[0][1] or file_meta or case == "a 2-D array":
+        codes = nib.nifti1.intent_codes
+        header = DataHeader("gifti", 5, tuple(file_meta.items()),
+                            tuple(GiftiArrayHeader(int(codes.code[i]), tuple(m.items()), k) for i, m, k in layout))
+    name = "x.func.gii.gz" if case == "gzipped" else "x.func.gii"
+    path = str(tmp_path / name)
+    write_field(vals, path, header=header)
+    with open(path, "rb") as f:
+        ours = f.read()
+    if case == "gzipped":
+        ours = gzip.decompress(ours)
+    reference = _nibabel_document(vals, layout, file_meta)
+    assert _elements(ours) == _elements(reference)
+    assert ours.startswith(reference[:reference.index(b"<GIFTI")])  # the XML declaration and doctype
+    got, ref = nib.load(path), nib.GiftiImage.from_bytes(reference)
+    assert dict(got.meta) == dict(ref.meta) == file_meta
+    assert len(got.darrays) == len(ref.darrays) == len(layout)
+    for a, b in zip(got.darrays, ref.darrays):
+        assert (a.intent, a.datatype, a.encoding, a.dims, dict(a.meta)) == (b.intent, b.datatype, b.encoding, b.dims,
+                                                                           dict(b.meta))
+        assert a.data.dtype == np.float32
+        np.testing.assert_array_equal(a.data, b.data)  # NaN compares equal to NaN here
+    np.testing.assert_array_equal(read_field(path), vals.astype(np.float32).astype(np.float64))
+
+
+def test_gifti_is_decoded_by_nibabel_only():
+    """GIfTI is decoded by nibabel only: our data writer encodes, nothing of ours decodes (no base64 or zlib
+    decoding, no XML parser but nibabel's and the header scan's expat)."""
     import inspect
 
     import meshlevel.io.gifti as g
 
     src = inspect.getsource(g)
-    assert "base64" not in src and "zlib" not in src and "ElementTree" not in src
+    assert "b64decode" not in src and "zlib.decompress" not in src and "ElementTree" not in src
 
 
 def test_levelset_npz_members_equal_np_load(tmp_path):

@@ -125,6 +125,10 @@ def test_a_600_frame_float32_run_matches_wb_command_frame_by_frame(fsaverage5, t
     assert dict(img.meta) == meta and len(img.darrays) == frames
     assert all(d.intent == 2001 and d.data.dtype == np.float32 for d in img.darrays)
     b = np.stack([d.data for d in img.darrays], 1).astype(np.float64)
+    copy = tmp_path / "copy.func.gii"  # wb_command reads our GIfTI to the values nibabel reads
+    proc = subprocess.run([WB, "-metric-math", "x", str(copy), "-var", "x", str(ours)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_array_equal(np.stack([d.data for d in nib.load(str(copy)).darrays], 1), b.astype(np.float32))
     a = np.stack([d.data for d in nib.load(str(wb_out)).darrays], 1).astype(np.float64)
     r = np.array([np.corrcoef(a[:, k], b[:, k])[0, 1] for k in range(frames)])
     print(f"\n600 frames, FWHM 6: r against wb_command min {r.min():.6f}, median {np.median(r):.6f}")

@@ -422,7 +422,7 @@ def write_field(values: np.ndarray, path: str, header: DataHeader | None = None)
         Values that the format cannot hold (e.g. several columns in a curv file).
     """
     path = os.fspath(path)
-    values = np.asarray(values, dtype=np.float64)
+    values = np.asarray(values)
     if values.ndim not in (1, 2):
         raise DataError(f"per-vertex values must be (#V,) or (#V, K), got shape {values.shape}")
     fmt = _paths.data_format(path)
@@ -441,6 +441,8 @@ def write_field(values: np.ndarray, path: str, header: DataHeader | None = None)
         raise UsageError(f"writing .label.gii is not supported ({path}); use .func.gii or .shape.gii")
     if fmt == "annot":
         raise UsageError(f"writing .annot is not supported ({path}); use .mgh, .func.gii or .npy")
+    if fmt != "gifti":  # GIfTI converts each array to float32 as it writes it: no float64 copy of float32 data
+        values = np.asarray(values, dtype=np.float64)
     with atomic_output(path) as tmp, _write_errors(path):
         if fmt == "npy":
             write_npy(values, tmp)

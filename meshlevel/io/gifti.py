@@ -30,8 +30,11 @@ Writes
       ``.shape.gii``, NIFTI_INTENT_TIME_SERIES for ``.time.gii`` and
       NIFTI_INTENT_NONE otherwise.
 
-nibabel is the one GIfTI codec (decoding and encoding): its import is paid
-on the first GIfTI file a run touches.
+nibabel is the GIfTI decoder, and the encoder of surfaces; data files are
+written array by array in nibabel's document layout with its own metadata
+elements (write_gifti_data), deflated at a fast level by threads, without the
+whole document as one string. nibabel's import is paid on the first GIfTI
+file a run touches.
 
 Known bugs / limitations
     * Coordinates and values are stored as float32 (what GIfTI readers such as
@@ -54,6 +57,7 @@ import gzip
 import os
 import stat
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
@@ -308,10 +312,14 @@ def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: boo
     by the name of ``path`` (or ``name``, the name the temporary ``path`` stands for: ``.shape.gii``
     NIFTI_INTENT_SHAPE, ``.time.gii`` NIFTI_INTENT_TIME_SERIES, else NIFTI_INTENT_NONE; ``shape``
     forces SHAPE).
-    """
-    import nibabel as nib
 
-    values = np.asarray(values, dtype=np.float64)
+    The document is nibabel's (its own elements for the metadata, label table and coordinate
+    system; the DataArray attributes in its order), written array by array (:func:`stream_gifti_data`):
+    nibabel reads it back to the same arrays, intents and metadata as a file nibabel itself wrote.
+    """
+    values = np.asarray(values)
+    if values.dtype != np.float32:
+        values = np.asarray(values, dtype=np.float64)
     cols = values[:, None] if values.ndim == 1 else values
     if header is not None and header.fits("gifti", cols.shape[1]):
         layout = [(a.intent, dict(a.meta), a.columns) for a in header.gifti_arrays]
@@ -322,12 +330,69 @@ def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: boo
                                                           "NIFTI_INTENT_NONE")
         layout = [(intent, {}, 1)] * cols.shape[1]
         file_meta = {}
-    darrays, c = [], 0
-    for intent, meta, k in layout:
-        block = cols[:, c] if k == 1 else cols[:, c:c + k]
-        c += k
-        darrays.append(nib.gifti.GiftiDataArray(
-            np.ascontiguousarray(block, dtype=np.float32), intent=intent, datatype="NIFTI_TYPE_FLOAT32",
-            encoding="GIFTI_ENCODING_B64GZ", meta=nib.gifti.GiftiMetaData(meta) if meta else None))
-    _save(nib.gifti.GiftiImage(darrays=darrays, meta=nib.gifti.GiftiMetaData(file_meta) if file_meta else None),
-          path, gz)
+    opener = gzip.open if gz else open
+    with opener(path, "wb") as f:
+        stream_gifti_data(cols, layout, file_meta, f.write)
+
+
+#: deflate as GZipBase64Binary arrays are written: level 1 with zlib's run-length strategy (Z_RLE: matches
+#: at distance one only). On measured values the low mantissa bytes are noise that no match finder
+#: shortens, so nearly all of deflate's gain is its Huffman coding, which Z_RLE keeps; runs of one
+#: value (a masked wall's zeros) still collapse. Any inflater reads the stream.
+DEFLATE_LEVEL, DEFLATE_STRATEGY = 1, 3  # zlib.Z_RLE == 3
+#: DataArrays compressed at a time by the writer's threads (zlib releases the GIL): what it holds at once.
+_WRITE_WINDOW = 32
+
+
+def _deflate(raw: bytes) -> bytes:
+    import zlib
+
+    c = zlib.compressobj(DEFLATE_LEVEL, zlib.DEFLATED, zlib.MAX_WBITS, 8, DEFLATE_STRATEGY)
+    return c.compress(raw) + c.flush()
+
+
+def stream_gifti_data(cols: np.ndarray, layout: list, file_meta: dict, write: Callable[[bytes], object]) -> None:
+    """The GIfTI document of the (#V, K) ``cols`` as float32 GZipBase64Binary arrays, passed to ``write``
+    piece by piece: the header, then one DataArray at a time (its columns converted to float32 and
+    compressed as it is written, :data:`DEFLATE_LEVEL`), so that no copy of the whole document is held.
+
+    ``layout`` lists (intent name or code, metadata dict, columns) per DataArray, columns summing to K;
+    ``file_meta`` is the file's metadata.
+    """
+    import base64
+    from concurrent.futures import ThreadPoolExecutor
+
+    import nibabel as nib
+    from nibabel.nifti1 import intent_codes
+
+    n = cols.shape[0]
+    write(b'<?xml version="1.0" encoding="UTF-8"?>\n'
+          b'<!DOCTYPE GIFTI SYSTEM "http://www.nitrc.org/frs/download.php/115/gifti.dtd">\n')
+    write(f'<GIFTI Version="1.0" NumberOfDataArrays="{len(layout)}">'.encode())
+    write(nib.gifti.GiftiMetaData(file_meta).to_xml())
+    write(nib.gifti.GiftiLabelTable().to_xml())
+    coordsys = nib.gifti.GiftiCoordSystem().to_xml()
+    starts = np.concatenate([[0], np.cumsum([k for _, _, k in layout])]).astype(int)
+
+    def payload(i: int) -> bytes:
+        a, k = starts[i], layout[i][2]
+        block = cols[:, a] if k == 1 else cols[:, a:a + k]
+        return base64.b64encode(_deflate(np.ascontiguousarray(block, dtype="<f4").tobytes()))
+
+    def open_tag(i: int) -> bytes:
+        intent, meta, k = layout[i]
+        dims = f' Dim0="{n}"' if k == 1 else f' Dim0="{n}" Dim1="{k}"'
+        return (f'<DataArray Intent="{intent_codes.niistring[intent]}" DataType="NIFTI_TYPE_FLOAT32" '
+                f'ArrayIndexingOrder="RowMajorOrder" Dimensionality="{1 if k == 1 else 2}" '
+                f'Encoding="GZipBase64Binary" Endian="LittleEndian" ExternalFileName="" ExternalFileOffset="0"'
+                f'{dims}>').encode() + nib.gifti.GiftiMetaData(meta).to_xml() + coordsys + b"<Data>"
+
+    workers = max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1, 4))
+    with ThreadPoolExecutor(workers) as pool:
+        for w in range(0, len(layout), _WRITE_WINDOW):
+            part = range(w, min(w + _WRITE_WINDOW, len(layout)))
+            for i, data in zip(part, pool.map(payload, part)):
+                write(open_tag(i))
+                write(data)
+                write(b"</Data></DataArray>")
+    write(b"</GIFTI>")
