@@ -24,6 +24,13 @@ Two environment variables, read at every call:
 The switches are read when the importing module is imported (module-level
 ``load`` calls), so they must be set before ``import meshlevel``.
 
+The kernels' OpenMP threads wait passively (``OMP_WAIT_POLICY=PASSIVE`` is
+set, unless the environment already says otherwise, before the first
+extension loads the OpenMP runtime): a thread that has finished its rows
+sleeps at the end of the loop instead of spinning. On cores shared with other
+processes a spinning waiter takes the time slice the last working thread
+needs, and a kernel called once per series term pays that at every call.
+
 See also: setup.py (the extensions and their compiler flags), tests/conftest.py
 (the ``needs_kernels`` marker).
 """
@@ -90,6 +97,7 @@ def load(name: str) -> ModuleType | None:
         raise ValueError(f"{name!r} is not a compiled extension of meshlevel ({', '.join(EXTENSIONS)})")
     if kernels_disabled():
         return None
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # read once, when the OpenMP runtime loads
     try:
         return importlib.import_module(name)
     except ImportError as err:

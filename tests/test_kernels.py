@@ -292,3 +292,22 @@ def test_fused_chebyshev_term_equals_the_numpy_series(operator, channels, monkey
     a, b = fused.fields["u"], plain.fields["u"]
     assert np.abs(a - b).max() <= 1e-13 * np.abs(b).max()
     assert np.abs(a - s.fields["u"]).max() > 0.1  # smoothed
+
+
+@pytest.mark.needs_kernels
+@pytest.mark.parametrize("given", [None, "ACTIVE"])
+def test_openmp_threads_wait_passively_unless_told_otherwise(given):
+    """Loading a kernel makes the OpenMP runtime's waiting threads sleep (OMP_WAIT_POLICY=PASSIVE) before the
+    runtime is loaded, and leaves a policy the environment already gives alone."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    code = ("import os, numpy\nbefore = any('libgomp' in l for l in open('/proc/self/maps'))\n"
+            "import meshlevel.integrate as I\nassert I._gradient is not None\n"
+            "print(before, any('libgomp' in l for l in open('/proc/self/maps')), os.environ['OMP_WAIT_POLICY'])")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "True", given or "PASSIVE"]
