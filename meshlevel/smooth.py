@@ -90,14 +90,24 @@ def refuse_labels(surface: Surface, names: Sequence[str]) -> None:
                             "mix keys into values that name no label")
 
 
+#: Values field_stats squares at a time.
+STATS_SLAB = 1 << 20
+
+
 def field_stats(values: np.ndarray) -> dict:
     """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
     v = values.reshape(values.shape[0], -1)
+    mean = float(v.mean()) if v.size else None
+    std = None
+    if v.size:  # the squared deviations a slab of rows at a time: no temporary as large as the data
+        rows = max(1, STATS_SLAB // max(1, v.shape[1]))
+        ss = sum(float(np.square(v[a:a + rows] - mean).sum()) for a in range(0, v.shape[0], rows))
+        std = math.sqrt(ss / v.size)
     return {
         "min": float(v.min()) if v.size else None,
         "max": float(v.max()) if v.size else None,
-        "mean": float(v.mean()) if v.size else None,
-        "std": float(v.std()) if v.size else None,
+        "mean": mean,
+        "std": std,
         "channels": int(v.shape[1]),
     }
 
@@ -226,8 +236,12 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     elif flow.linear and U.shape[1] > CHANNEL_BLOCK:
         # heat's channels never interact: blocks of them, so that the series' working set is four blocks
         # (not four copies of a whole time series) and each block's arrays stay in cache
-        parts = [run(U[:, a:a + CHANNEL_BLOCK], flow, False) for a in range(0, U.shape[1], CHANNEL_BLOCK)]
-        R, info = np.concatenate([p[0] for p in parts], axis=1), merge_block_infos([p[1] for p in parts])
+        # (the result is filled block by block: no list of block results beside the whole)
+        R, infos = np.empty(U.shape), []
+        for a in range(0, U.shape[1], CHANNEL_BLOCK):
+            R[:, a:a + CHANNEL_BLOCK], block_info = run(U[:, a:a + CHANNEL_BLOCK], flow, False)
+            infos.append(block_info)
+        info = merge_block_infos(infos)
     elif U.shape[1] > 1 and not coupled and not flow.linear:
         scalar = replace(flow, coupled=False)
         cols = [run(U[:, [c]], scalar, False) for c in range(U.shape[1])]
@@ -332,12 +346,15 @@ def smooth_surface(
     if merged_note:
         warnings.insert(0, merged_note)
         diag["duplicate_vertices_merged"] = int(original.n_vertices - surface.n_vertices)
-    out = original.copy()
+    # the fields to smooth are replaced by their results below: not copied first
+    out = Surface(original.vertices.copy(), original.faces.copy(),
+                  {k: (v if k in names else v.copy()) for k, v in original.fields.items()}, dict(original.kinds),
+                  original.source, dict(original.headers))
     per_field: dict = {}
     for name in names:
         values = original.fields[name]
         kind = surface.kind(name)
-        U = surface.fields[name].reshape(surface.n_vertices, -1).astype(np.float64)
+        U = np.asarray(surface.fields[name], dtype=np.float64).reshape(surface.n_vertices, -1)  # read, never written
         t0 = _time.perf_counter()
 
         checks: list[dict] = []

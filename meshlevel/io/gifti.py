@@ -257,7 +257,7 @@ def read_gifti_data_header(path: str) -> tuple[np.ndarray, DataHeader]:
     for da in img.darrays:
         if da.intent in (_POINTSET, _TRIANGLE):
             continue
-        data = np.asarray(da.data, dtype=np.float64)
+        data = np.asarray(da.data)
         if data.ndim == 1:
             data = data[:, None]
         elif data.ndim != 2:
@@ -269,9 +269,17 @@ def read_gifti_data_header(path: str) -> tuple[np.ndarray, DataHeader]:
     n = {c.shape[0] for c in cols}
     if len(n) != 1:
         raise DataError(f"{path}: its data arrays have different lengths ({', '.join(map(str, sorted(n)))} values)")
-    values = as_field(np.concatenate(cols, axis=1))
+    # one float64 array filled array by array: no float64 copy of each array beside the whole
+    values = np.empty((n.pop(), sum(c.shape[1] for c in cols)))
+    c = 0
+    for data in cols:
+        values[:, c:c + data.shape[1]] = data
+        c += data.shape[1]
+    file_meta = _meta_pairs(img.meta)
+    del cols, img
+    values = as_field(values)
     columns = 1 if values.ndim == 1 else values.shape[1]
-    return values, DataHeader("gifti", columns, _meta_pairs(img.meta), tuple(arrays))
+    return values, DataHeader("gifti", columns, file_meta, tuple(arrays))
 
 
 def _save(img, path: str, gz: bool) -> None:
