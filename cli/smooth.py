@@ -163,6 +163,9 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     t_read = time.perf_counter() - t0
     names = list(fields) if fields else (added or list(surface.fields))
     check_field_output(output, names)
+    from meshlevel.io import stored_precision
+
+    timing = replace(timing, precision=stored_precision(output))  # the heat series to what the output keeps
     if p["color_mode"] != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
                                                                            if n in surface.fields):
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")

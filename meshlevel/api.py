@@ -61,6 +61,9 @@ def smooth_data(
     data : (#V,) or (#V, C) float
         The values at the vertices; C channels are smoothed jointly (one
         gradient norm, one Beltrami metric), as ``meshlevel smooth`` does.
+        float32 data are smoothed to float32's precision (heat's series stops
+        at its rounding unit, TimeSpec.precision), as the CLI smooths for a
+        float32 output file.
     fwhm : float ≥ 0, optional
         Heat-equivalent smoothing as a Gaussian's full width at half
         maximum in world units (t = FWHM² / (16 ln 2)); excludes ``time``.
@@ -110,7 +113,8 @@ def smooth_data(
         raise ParameterError("backend", f"must be one of {', '.join(DATA_BACKENDS)}, got {backend!r}")
     if flow not in FLOWS:
         raise ParameterError("flow", f"must be one of {', '.join(FLOWS)}, got {flow!r}")
-    timing = TimeSpec(time=time, fwhm=fwhm)
+    precision = "float32" if np.asarray(data).dtype == np.float32 else "float64"
+    timing = TimeSpec(time=time, fwhm=fwhm, precision=precision)
     fl = Flow(flow, beta=beta, epsilon=epsilon, kappa=kappa)
     surface = Surface(np.asarray(vertices), np.asarray(faces))
     values = np.asarray(data, dtype=np.float64)

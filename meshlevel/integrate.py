@@ -35,7 +35,13 @@ chebyshev  (linear, symmetric flows: heat on the cotangent operator)
     u(T) = exp(−T M⁻¹K) u₀ exactly in time: the Chebyshev expansion of the
     exponential on [0, λ̄] (coefficients 2(−1)^k e^{−a} I_k(a), a = Tλ̄/2,
     modified Bessel functions by Miller's backward recurrence), truncated
-    when the rest is below 1e-12. It needs ≈ √(2a·28) matrix–vector products
+    when the rest (the sum of the dropped coefficients' magnitudes) is below
+    1e-12 (CHEBYSHEV_TOL), or below float32's rounding unit 2^-24
+    (FLOAT32_TOL) for a result kept in float32 (TimeSpec.precision). Every
+    T_k of the mapped operator has norm ≤ 1 in the mass-weighted norm, so the
+    dropped terms move the result by at most the tolerance times ‖u₀‖ there;
+    in float32 that is no more than the rounding of the stored values
+    (2^-24 |u|) adds. It needs ≈ √(2a·28) matrix–vector products
     where Euler-type steps need ≈ a, and every mode, noise included, is
     damped exactly as the heat equation says.
 auto
@@ -100,6 +106,8 @@ SAFETY = 0.9  # fraction of the Euler stability limit 2/λ
 AUTO_EXPLICIT_MAX_STEPS = 1000
 DEFAULT_IMPLICIT_STEPS = 64
 CHEBYSHEV_TOL = 1e-12
+#: The series tolerance for a result kept in float32 (TimeSpec.precision "float32"): float32's unit roundoff.
+FLOAT32_TOL = 2.0 ** -24
 SPLU_MAX_NODES = 40_000  # sparse LU above this: fill-in grows faster than CG's cost
 CG_RTOL = 1e-10  # relative residual of every CG solve
 #: A run estimated to take longer than this is refused before it starts (resolve_plan).
@@ -513,8 +521,8 @@ def integrate(
     cheb = problem.chebyshev_form()
     plan = resolve_plan(problem, timing, chebyshev=cheb is not None, max_steps=max_steps, channels=U.shape[1])
     if plan.integrator == "chebyshev":
-        refuse_long_run(problem, "chebyshev", chebyshev_terms(cheb[1], plan.time, getattr(cheb[0], "tolerance",
-                                                                                          CHEBYSHEV_TOL)),
+        refuse_long_run(problem, "chebyshev", chebyshev_terms(cheb[1], plan.time,
+                                                              series_tolerance(cheb[0], timing.precision)),
                         U.shape[1], timing, what="series terms")
     info: dict = {
         "integrator": plan.integrator,
@@ -534,7 +542,8 @@ def integrate(
     tolerance = 0.0  # the integrator's own error, relative to the data's largest magnitude
     U_start = U
     if plan.integrator == "chebyshev":
-        U, extra = _chebyshev_run(U, plan, cheb, project, problem.monotone(plan, U.shape[1]))
+        U, extra = _chebyshev_run(U, plan, cheb, project, problem.monotone(plan, U.shape[1]),
+                                  series_tolerance(cheb[0], timing.precision))
         if extra is None:
             # the series diverged (the data grew: the spectrum left [0, λ̄]); backward-Euler type
             # steps are stable for every spectrum in the right half-plane
@@ -593,8 +602,17 @@ def chebyshev_terms(lam: float, T: float, tol: float = CHEBYSHEV_TOL) -> float:
     return math.sqrt(2.0 * max(a, 1.0) * (math.log(1.0 / tol) + 10.0)) + 60.0
 
 
-def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project, monotone: bool) -> tuple[np.ndarray, dict | None]:
-    """exp(−T B) U in one series, then ``project`` once; (U, None) for a diverged series.
+def series_tolerance(B, precision: str = "float64") -> float:
+    """Where the Chebyshev series of ``B`` stops (relative to the data's largest magnitude): the operator's
+    own ``tolerance`` when it states one, else CHEBYSHEV_TOL; at least FLOAT32_TOL for a result kept in
+    float32 (``precision``, TimeSpec.precision)."""
+    tol = float(getattr(B, "tolerance", CHEBYSHEV_TOL))
+    return max(tol, FLOAT32_TOL) if precision == "float32" else tol
+
+
+def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project, monotone: bool,
+                   tol: float) -> tuple[np.ndarray, dict | None]:
+    """exp(−T B) U in one series summed to ``tol``, then ``project`` once; (U, None) for a diverged series.
 
     Diverged: a non-finite result, one whose largest magnitude exceeds twice the data's (heat
     cannot double it: the spectrum of B left the interval and some mode grew), or, on an operator
@@ -602,8 +620,7 @@ def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project, monotone: bool) -> 
     tolerance and round-off (a mode outside [0, λ̄] is then never damped as heat damps it)."""
     B, lam = cheb
     scale = float(np.abs(U).max()) if U.size else 0.0
-    V, terms = chebyshev_exp(B, lam, U, plan.time)
-    tol = getattr(B, "tolerance", CHEBYSHEV_TOL)
+    V, terms = chebyshev_exp(B, lam, U, plan.time, tol)
     if not np.all(np.isfinite(V)) or (V.size and np.abs(V).max() > 2.0 * scale + 1e-300):
         return U, None
     if monotone and V.size:
@@ -613,8 +630,7 @@ def _chebyshev_run(U: np.ndarray, plan: Plan, cheb, project, monotone: bool) -> 
             return U, None
     if project is not None:
         V = project(V)
-    return V, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": getattr(B, "tolerance", CHEBYSHEV_TOL),
-               "lambda_max_bound": lam}
+    return V, {"dt": plan.time, "chebyshev_terms": terms, "tolerance": tol, "lambda_max_bound": lam}
 
 
 def _explicit_run(problem: Problem, U: np.ndarray, plan: Plan, project, progress) -> tuple[np.ndarray, int]:
@@ -761,8 +777,10 @@ def fused_series_operator(apply: Callable[[np.ndarray], np.ndarray], A, mass: np
     return FusedSeriesOperator(apply, A.csr_arrays, denom)
 
 
-def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarray, T: float) -> tuple[np.ndarray, int]:
-    """exp(−T B) U by the Chebyshev series on [0, λ̄] (see the module header).
+def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarray, T: float,
+                  tol: float | None = None) -> tuple[np.ndarray, int]:
+    """exp(−T B) U by the Chebyshev series on [0, λ̄] (see the module header), truncated where the rest is
+    below ``tol`` (default: :func:`series_tolerance` of B) times the data's largest magnitude.
 
     B : callable V ↦ B V, the spectrum of B in [0, λ̄] (a nonsymmetric B whose
     eigenvalues have small imaginary parts works too: the series of the entire
@@ -773,7 +791,7 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
     if T == 0:
         return U.copy(), 0
     a = 0.5 * T * lam
-    c = _scaled_bessel_i(a, getattr(B, "tolerance", CHEBYSHEV_TOL))
+    c = _scaled_bessel_i(a, series_tolerance(B) if tol is None else tol)
     c[1:] *= 2.0 * (-1.0) ** np.arange(1, c.size)
 
     def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]

@@ -36,7 +36,7 @@ import numpy as np
 from .errors import DataError, ParameterError
 from .geometry.check import check_mesh
 from .geometry.grid import AUTO_THIN, THIN_VOXELS, default_max_memory, format_bytes, grid_for_mesh, thin_voxel_size
-from .vocabulary import ENGINES, INTEGRATORS, SIGN_METHODS
+from .vocabulary import ENGINES, INTEGRATORS, PRECISIONS, SIGN_METHODS
 
 if TYPE_CHECKING:  # pragma: no cover
     from .geometry.grid import Grid
@@ -122,6 +122,10 @@ class TimeSpec:
         Stop when the standard deviation over ``region`` is ≤ this (a time is then a cap).
     region : (#R,) int array, optional
         Node indices for ``until_std``; required with it, refused without it.
+    precision : one of vocabulary.PRECISIONS
+        The precision the result is kept in: "float32" (a GIfTI, MGH or curv output, or float32
+        data given to meshlevel.smooth_data) lets the chebyshev integrator stop its series at
+        float32's rounding unit (integrate.FLOAT32_TOL) instead of integrate.CHEBYSHEV_TOL.
 
     One of these must say when to stop: a time (or FWHM), steps with dt,
     ``steps=0``, or ``until_std``.
@@ -145,6 +149,7 @@ class TimeSpec:
     clamp: bool = False
     until_std: float | None = None
     region: np.ndarray | None = None
+    precision: str = "float64"
 
     def __post_init__(self) -> None:
         for name in ("time", "until_std"):
@@ -162,6 +167,7 @@ class TimeSpec:
                 raise ParameterError("steps", f"must be an integer ≥ 0, got {self.steps}")
             object.__setattr__(self, "steps", int(self.steps))
         _choice("integrator", self.integrator, INTEGRATORS)
+        _choice("precision", self.precision, PRECISIONS)
         if self.order not in (1, 2):
             raise ParameterError("order", f"must be 1 or 2, got {self.order}")
         if self.region is not None:
@@ -226,7 +232,7 @@ class TimeSpec:
     def describe(self) -> dict:
         """The requested values, for reports (not the resolved plan: the integrator reports that)."""
         d = {k: getattr(self, k) for k in ("time", "fwhm", "steps", "dt", "integrator", "order", "clamp",
-                                           "until_std")}
+                                           "until_std", "precision")}
         d["time_total"] = self.total_time
         d["region_size"] = None if self.region is None else int(self.region.size)
         return d

@@ -24,6 +24,8 @@ ENGINES = ("auto", "octree", "igl", "embree")
 SIGN_METHODS = ("auto", "pseudonormal", "winding", "rays", "floodfill")
 OUTSIDE = ("keep", "zero", "nan")
 INTERPOLATIONS = ("linear", "cubic")
+#: The precision a result is kept in (TimeSpec.precision): the heat series is summed to its rounding unit.
+PRECISIONS = ("float64", "float32")
 
 #: The flow parameters' defaults, declared once: Flow, meshlevel.smooth_data and the CLI's flags read them.
 DEFAULT_BETA = 1.0       # Beltrami's β (the weight of the data against the surface's own coordinates)

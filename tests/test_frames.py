@@ -93,3 +93,26 @@ def test_heat_in_blocks_of_channels_gives_the_whole_series_numbers(monkeypatch):
     info = rep["fields"]["u"]["integrator"]
     assert info["channel_blocks"] == 4 and len(info["mass"]["before"]) == 10
     assert np.array_equal(blocks.fields["u"], whole.fields["u"])
+
+
+def test_heat_series_follows_the_precision_the_output_keeps(series):
+    # a GIfTI (float32) output: the series stops at float32's rounding unit, in fewer terms, and the stored
+    # values are the float64 series' to within that rounding; a .npy (float64) output keeps 1e-12
+    import nibabel as nib
+
+    from meshlevel.integrate import CHEBYSHEV_TOL, FLOAT32_TOL
+
+    d, mesh, data = series
+    infos, values = {}, {}
+    for name in ("p.func.gii", "p.npy"):
+        rep = d / (name + ".json")
+        code, err = run("smooth", mesh, d / name, "--field-file", f"bold={d / 'bold.npy'}", "--fwhm", "0.3",
+                        "--report", rep, "-q")
+        assert code == 0, err
+        infos[name] = json.loads(rep.read_text())["fields"]["bold"]["integrator"]
+    values["p.npy"] = np.load(d / "p.npy")
+    values["p.func.gii"] = np.stack([a.data for a in nib.load(str(d / "p.func.gii")).darrays], 1).astype(np.float64)
+    assert infos["p.func.gii"]["tolerance"] == FLOAT32_TOL and infos["p.npy"]["tolerance"] == CHEBYSHEV_TOL
+    assert infos["p.func.gii"]["chebyshev_terms"] < infos["p.npy"]["chebyshev_terms"]
+    scale = np.abs(values["p.npy"]).max()
+    assert np.abs(values["p.func.gii"] - values["p.npy"]).max() <= 3 * FLOAT32_TOL * scale

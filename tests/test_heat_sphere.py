@@ -99,3 +99,53 @@ def test_chebyshev_is_exact_in_time(meshes):
         u, info = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=t))
         assert info["integrator"] == "chebyshev"
         assert np.abs(u - ref).max() < 1e-9 * np.abs(u0).max(), t
+
+
+def test_a_float32_result_sums_the_series_to_float32_rounding(meshes):
+    # precision "float32": the series stops at 2^-24 (fewer terms); against the exact solution of the same
+    # discretization (the dense generalized eigenproblem K φ = λ M φ) the result moves by at most 2^-24 of the
+    # data in the mass-weighted norm, which is what the float32 rounding of the stored result adds anyway; the
+    # error against the spherical harmonics' exact decay is the float64 run's to 1e-7 of the data
+    import scipy.linalg as la
+
+    from meshlevel.integrate import CHEBYSHEV_TOL, FLOAT32_TOL
+
+    V, F = meshes[3]
+    d = mesh_discretization(V, F)
+    rng = np.random.default_rng(5)
+    u0 = (sphere_field(V) + 0.3 * rng.standard_normal(len(V))).astype(np.float32).astype(np.float64)
+    K = d.stiffness().toarray()
+    lam, phi = la.eigh(K, np.diag(d.mass))
+    norm = np.sqrt(np.sum(d.mass * u0 ** 2))
+    for t in (1e-4, 0.05, 2.0):
+        ref = phi @ (np.exp(-lam * t) * (phi.T @ (d.mass * u0)))
+        u32, i32 = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=t, precision="float32"))
+        u64, i64 = integrate(Problem(d, Flow("heat")), u0, TimeSpec(time=t))
+        assert (i32["tolerance"], i64["tolerance"]) == (FLOAT32_TOL, CHEBYSHEV_TOL)
+        assert i32["chebyshev_terms"] < i64["chebyshev_terms"], t
+        err32 = np.sqrt(np.sum(d.mass * (u32 - ref) ** 2)) / norm
+        err64 = np.sqrt(np.sum(d.mass * (u64 - ref) ** 2)) / norm
+        print(f"\nt = {t:g}: {i32['chebyshev_terms']} terms, error {err32:.2e} (float64: "
+              f"{i64['chebyshev_terms']} terms, {err64:.2e})")
+        assert err32 <= FLOAT32_TOL + 1e-12 and err64 <= 1e-10, (t, err32, err64)
+    t = T
+    s32 = integrate(Problem(d, Flow("heat")), sphere_field(V), TimeSpec(time=t, precision="float32"))[0]
+    s64 = integrate(Problem(d, Flow("heat")), sphere_field(V), TimeSpec(time=t))[0]
+    exact = sphere_exact(V, t)
+    scale = np.sqrt(np.sum(d.mass * exact ** 2))
+    e32, e64 = (np.sqrt(np.sum(d.mass * (s - exact) ** 2)) / scale for s in (s32, s64))
+    assert abs(e32 - e64) <= 1e-7 and e64 < 1e-2, (e32, e64)
+
+
+def test_float32_data_given_to_smooth_data_are_smoothed_to_float32_precision(meshes):
+    # the API's float32 data take the float32 series (as the CLI does for a GIfTI output): within 2^-24 of
+    # the float64 series' result, relative to the data, and not identical to it
+    import meshlevel
+    from meshlevel.integrate import FLOAT32_TOL
+
+    V, F = meshes[3]
+    u = (sphere_field(V) + 0.3 * np.random.default_rng(6).standard_normal(len(V))).astype(np.float32)
+    a = meshlevel.smooth_data(V, F, u, time=0.05, backend="explicit")
+    b = meshlevel.smooth_data(V, F, u.astype(np.float64), time=0.05, backend="explicit")
+    assert a.dtype == np.float64 and not np.array_equal(a, b)
+    assert np.abs(a - b).max() <= 4 * FLOAT32_TOL * np.abs(b).max()

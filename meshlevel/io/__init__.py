@@ -93,6 +93,7 @@ __all__ = [
     "read_field_and_header",
     "DataHeader",
     "read_surface",
+    "stored_precision",
     "write_field",
     "write_surface",
     "is_volume_path",
@@ -397,6 +398,12 @@ def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.
         if values.shape[0] != n_vertices:
             raise DataError(f"field in {path} has {values.shape[0]} values but the mesh has {n_vertices} vertices")
     return values, header
+
+
+def stored_precision(path: str) -> str:
+    """The precision :func:`write_field` stores values in at ``path`` (vocabulary.PRECISIONS): "float32" for
+    GIfTI, MGH/MGZ and FreeSurfer curv data files, "float64" for every other name (``.npy``, text, meshes)."""
+    return "float32" if _paths.data_format(os.fspath(path)) in ("gifti", "mgh", "curv") else "float64"
 
 
 def write_field(values: np.ndarray, path: str, header: DataHeader | None = None) -> None:
