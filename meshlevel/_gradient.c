@@ -46,6 +46,8 @@
  *     numbers but where a -march=native build contracts to FMA: the last bits,
  *     tests/test_kernels.py), without their four #N by C temporaries a term.
  *     vprev is overwritten row by row (row i of it is read only for row i).
+ *     Threads take chunks of rows; each chunk runs an AVX2 build of the row
+ *     loop where the CPU has AVX2 (chebyshev_rows: the same numbers).
  *
  * The same numbers as the CSR products of Discretization.D and its
  * transpose (tests/test_stencil.py), without the 3#Q by #N matrix: the CSR
@@ -376,6 +378,34 @@ done:
     return ret;
 }
 
+/* Rows [i0, i1) of one fused Chebyshev term (csr_chebyshev_step); 0, or 1 for an index out of range. Compiled
+ * twice, for AVX2 and for the baseline instruction set, and picked when the module loads (GCC's ifunc): the
+ * same operations in the same order in both (AVX2 without FMA contracts nothing), only wider registers. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+static int chebyshev_rows(const int64_t *ip, const int64_t *cols, const double *vals, Py_ssize_t nnz,
+                          const double *den, const double *x, double *q, double *out, Py_ssize_t N, Py_ssize_t C,
+                          double alpha, double ck, Py_ssize_t i0, Py_ssize_t i1, double *acc)
+{
+    int bad = 0;
+    for (Py_ssize_t i = i0; i < i1; i++) {
+        bad |= csr_row(ip, cols, vals, nnz, x, N, C, i, acc);
+        const double d = den[i];
+        const double *xi = x + i * C;
+        double *qi = q + i * C, *oi = out + i * C;
+        for (Py_ssize_t c = 0; c < C; c++) {
+            double y = alpha * (acc[c] / d) - xi[c];
+            double w = 2.0 * y - qi[c];
+            qi[c] = w;
+            oi[c] = oi[c] + ck * w;
+        }
+    }
+    return bad;
+}
+
+#define CHEBYSHEV_ROW_CHUNK 128 /* rows a thread takes at a time */
+
 static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
 {
     Py_buffer bp, bc, bv, bd, bx, bq, bo;
@@ -400,19 +430,13 @@ static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
         {
             double *acc = (double *)malloc((size_t)C * sizeof(double));
             if (acc == NULL) bad = 2;
+            const Py_ssize_t chunks = (N + CHEBYSHEV_ROW_CHUNK - 1) / CHEBYSHEV_ROW_CHUNK;
 #pragma omp for schedule(static)
-            for (Py_ssize_t i = 0; i < N; i++) {
+            for (Py_ssize_t b = 0; b < chunks; b++) {
                 if (acc == NULL) continue;
-                bad |= csr_row(ip, cols, vals, nnz, x, N, C, i, acc);
-                const double d = den[i];
-                const double *xi = x + i * C;
-                double *qi = q + i * C, *oi = out + i * C;
-                for (Py_ssize_t c = 0; c < C; c++) {
-                    double y = alpha * (acc[c] / d) - xi[c];
-                    double w = 2.0 * y - qi[c];
-                    qi[c] = w;
-                    oi[c] = oi[c] + ck * w;
-                }
+                const Py_ssize_t i0 = b * CHEBYSHEV_ROW_CHUNK;
+                const Py_ssize_t i1 = i0 + CHEBYSHEV_ROW_CHUNK < N ? i0 + CHEBYSHEV_ROW_CHUNK : N;
+                bad |= chebyshev_rows(ip, cols, vals, nnz, den, x, q, out, N, C, alpha, ck, i0, i1, acc);
             }
             free(acc);
         }
