@@ -176,10 +176,11 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
         timing = replace(timing, region=read_region(p["region"], surface.n_vertices))
     from meshlevel.geometry.corners import corner_geometry
     from meshlevel.geometry.merge_vertices import merge_surface_vertices
+    from meshlevel.geometry.surface import Surface
 
     # the route is chosen for the mesh the operators will see: duplicated vertices merged (the library merges
     # them again, and gives the results back at every input vertex)
-    whole, merged_into, _ = merge_surface_vertices(surface)
+    whole, merged_into, _ = merge_surface_vertices(Surface(surface.vertices, surface.faces))  # geometry only
     geometry = corner_geometry(whole.vertices, whole.faces) if whole.n_faces else None
     quality = operator_why = None
     operator = p["operator"]
@@ -277,7 +278,8 @@ def _smooth_mesh(ctx, input, output, plan, fields, field_files, fl, timing, grid
     talk.say(f"backend: {backend} ({why})" + (f"; explicit side: {operator} ({operator_why})"
                                               if backend == "both" and operator_why else ""))
     if domain is not None:
-        out = domain.extend(out, full, names, p["outside"])
+        del surface, whole, results  # the sub-surface's input: not needed beside the extended result
+        out = domain.extend(out, full, names, p["outside"], reuse_original=True)  # the input read here is ours
         rep["domain"] = {"roi": p["roi"], "missing": p["missing"], "outside_values": p["outside"], **domain.describe()}
         if backend in ("implicit", "both"):
             rep["domain"]["level_set"] = ("built from the domain's triangles: ψ = 0 closes the domain's border with "

@@ -52,12 +52,20 @@ class Domain:
         """Domain vertices on none of the domain's triangles: they keep their values."""
         return int(np.count_nonzero(self.inside)) - int(self.kept.size)
 
-    def extend(self, result: Surface, original: Surface, names: Sequence[str], outside: str = "keep") -> Surface:
+    def extend(self, result: Surface, original: Surface, names: Sequence[str], outside: str = "keep", *,
+               reuse_original: bool = False) -> Surface:
         """``original`` (a copy) with ``result``'s fields ``names`` at the domain's vertices; outside the
-        domain the input values (``keep``), zeros or NaN; the domain's isolated vertices keep theirs."""
+        domain the input values (``keep``), zeros or NaN; the domain's isolated vertices keep theirs.
+
+        ``reuse_original``: the fields ``names`` are written into ``original``'s own arrays where those are
+        writable float64 (a caller that has no further use for them saves a copy of each); every other array
+        is copied."""
         if outside not in OUTSIDE_CHOICES:
             raise ParameterError("outside", f"must be one of {', '.join(OUTSIDE_CHOICES)}, got {outside!r}")
-        out = original.copy()
+        out = Surface(original.vertices.copy(), original.faces.copy(),
+                      {k: (v if reuse_original and k in names and v.dtype == np.float64 and v.flags.writeable
+                           else v.copy()) for k, v in original.fields.items()},
+                      dict(original.kinds), original.source, dict(original.headers))
         for name in names:
             values = out.fields[name]
             if outside != "keep":

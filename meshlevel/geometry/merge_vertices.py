@@ -38,6 +38,7 @@ import numpy as np
 from ..errors import ParameterError
 from .areas import repeated_vertex
 from .edges import edges_unique
+from .pairs import PAIRWISE_MAX, close_pairs
 from .surface import Surface
 
 __all__ = ["DUPLICATE_TOL", "MergedVertices", "merge_duplicate_vertices", "merge_surface_vertices"]
@@ -90,16 +91,23 @@ def _exact_groups(v: np.ndarray) -> np.ndarray:
 
 
 def _tolerance_groups(v: np.ndarray, tolerance: float) -> np.ndarray:
-    # lazily: scipy's k-d tree and csgraph cost start-up that meshes without a boundary never need
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
     n = len(v)
-    pairs = cKDTree(v).query_pairs(r=tolerance, output_type="ndarray")
+    pairs = close_pairs(v, tolerance)
     rep = np.arange(n, dtype=np.int64)
     if len(pairs) == 0:
         return rep
+    if n <= PAIRWISE_MAX:  # few points (a border): the smallest index spreads along the links, a few rounds
+        while True:
+            m = np.minimum(rep[pairs[:, 0]], rep[pairs[:, 1]])
+            before = rep.copy()
+            np.minimum.at(rep, pairs[:, 0], m)
+            np.minimum.at(rep, pairs[:, 1], m)
+            if np.array_equal(rep, before):
+                return rep
+    # lazily: scipy's csgraph costs start-up that meshes without a boundary never need
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
     g = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(g, directed=False)
     smallest = np.full(label.max() + 1, n, dtype=np.int64)
@@ -205,11 +213,17 @@ def merge_surface_vertices(surface: Surface) -> tuple[Surface, np.ndarray | None
     dropped = len(F) - len(F2)
     k = int(keep.sum())
     count = np.bincount(inverse, minlength=k).astype(np.float64)
+    # each field's mean over the copies: the representative's row (the smallest index of its group) plus the
+    # other copies in index order, divided where a group has several, every column at once
+    copies = np.flatnonzero(~keep)
+    groups = np.unique(inverse[copies])
     fields = {}
     for name, values in surface.fields.items():
         U = values.reshape(n, -1)
-        mean = np.stack([np.bincount(inverse, weights=U[:, c], minlength=k) for c in range(U.shape[1])], 1)
-        fields[name] = (mean / count[:, None]).reshape((k,) + values.shape[1:])
+        mean = np.array(U[keep], dtype=np.float64)
+        np.add.at(mean, inverse[copies], U[copies])
+        mean[groups] /= count[groups, None]
+        fields[name] = mean.reshape((k,) + values.shape[1:])
     merged = Surface(V[keep], F2, fields, dict(surface.kinds), surface.source)
     note = (f"merged {n - k} duplicated vertices into {int(np.count_nonzero(count > 1))} (boundary vertices within "
             f"{DUPLICATE_TOL:g} of the mesh's size: poles, seams)"

@@ -24,6 +24,7 @@ from .areas import DEGENERATE_REL_AREA, repeated_vertex
 from .check import check_faces, check_vertices
 from .corners import corner_geometry
 from .edges import edge_groups
+from .pairs import close_pairs
 from .topology import graph_components, surface_topology
 
 __all__ = [
@@ -227,21 +228,18 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
     crack_loops
         Connected pieces of the boundary all of whose edges are crack edges:
         holes that are not holes.
-    Within CRACK_REL_DIST of the other edge's length.  Candidate pairs come
-    from a k-d tree of edge midpoints within twice the longest boundary edge:
+    Within CRACK_REL_DIST of the other edge's length.  Candidate pairs are
+    the edge midpoints within twice the longest boundary edge (pairs.close_pairs):
     a few per edge on ordinary boundaries.
     """
     zero = {"t_junctions": 0, "crack_edges": 0, "crack_loops": 0}
     nb = len(b_edges)
     if nb < 2:
         return zero
-    # lazily: only meshes with a boundary pay for the import
-    from scipy.spatial import cKDTree
-
     P, Q = v[b_edges[:, 0]], v[b_edges[:, 1]]
     mid = 0.5 * (P + Q)
     length = _norm(Q - P)
-    pairs = cKDTree(mid).query_pairs(r=float(length.max()) * (1.0 + CRACK_REL_DIST), output_type="ndarray")
+    pairs = close_pairs(mid, float(length.max()) * (1.0 + CRACK_REL_DIST))
     if len(pairs) == 0:
         return zero
     i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
