@@ -804,18 +804,15 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
 
         out = np.empty(U.shape)
         edges = np.linspace(0, U.shape[1], workers + 1).round().astype(int)
-        # every group's arrays allocated here, in the calling thread: memory the threads allocated would stay
-        # in their own malloc arenas after the series, not reused by the next block
-        groups = [_series_buffers(U[:, edges[g]:edges[g + 1]]) for g in range(workers)]
 
         def group(g: int) -> None:
-            out[:, edges[g]:edges[g + 1]] = _fused_series(fused, c, lam, groups[g], 1)
+            out[:, edges[g]:edges[g + 1]] = _fused_series(fused, c, lam, U[:, edges[g]:edges[g + 1]], 1)
 
         with ThreadPoolExecutor(workers) as pool:
             list(pool.map(group, range(workers)))
         return out, int(c.size - 1)
     if fused is not None:
-        return _fused_series(fused, c, lam, _series_buffers(U), 0), int(c.size - 1)
+        return _fused_series(fused, c, lam, U, 0), int(c.size - 1)
 
     def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]
         return (2.0 / lam) * B(V) - V
@@ -852,25 +849,19 @@ def series_workers(channels: int) -> int:
     return max(1, min(cores, channels // SERIES_MIN_GROUP))
 
 
-def _series_buffers(U: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The three arrays of a fused series of U (_fused_series): a C-ordered float64 copy of U and two more."""
-    v = np.array(U, dtype=np.float64, order="C")
-    return v, np.zeros_like(v), np.empty_like(v)
-
-
-def _fused_series(fused, c: np.ndarray, lam: float, buffers: tuple[np.ndarray, ...], threads: int) -> np.ndarray:
-    """Σ c_k T_k(y) U by B.recurrence (``fused``; ``threads`` as it takes them) in the arrays of
-    _series_buffers(U) (overwritten; the result is one of them): the first term's y(U) by the same kernel
-    (from v_prev = 0 it gives w = 2 y(U), and out = c₀U + (c₁/2) w, which is c₀U + c₁ y(U) bit for bit: the
-    halving and doubling are exact), then one fused pass a term."""
+def _fused_series(fused, c: np.ndarray, lam: float, U: np.ndarray, threads: int) -> np.ndarray:
+    """Σ c_k T_k(y) U by B.recurrence (``fused``; ``threads`` as it takes them): the first term's y(U) by the
+    same kernel (from v_prev = 0 it gives 2 y(U), halved exactly), then one fused pass a term."""
     alpha = 2.0 / lam
-    v, w, out = buffers
-    np.multiply(v, c[0], out=out)
+    v = np.array(U, dtype=np.float64, order="C")
     if c.size == 1:
-        return out
-    fused(v, w, out, 0.5 * float(c[1]), alpha, threads)
+        return c[0] * v
+    w = np.zeros_like(v)
+    out = np.zeros_like(v)
+    fused(v, w, out, 0.0, alpha, threads)  # w = 2 y(U); out += 0 · w
     w *= 0.5
     v_prev, v = v, w
+    out = c[0] * v_prev + c[1] * v
     for k in range(2, c.size):
         fused(v, v_prev, out, float(c[k]), alpha, threads)
         v_prev, v = v, v_prev
