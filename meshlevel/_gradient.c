@@ -37,7 +37,7 @@
  *     The Chebyshev heat series makes one per term: np.bincount's scatter
  *     would dominate it, and there is no scipy.sparse import.
  *
- * csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck[, threads])
+ * csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck)
  *     One term of the Chebyshev heat series (integrate.chebyshev_exp) with
  *     B v = (A v) / denom (A the CSR matrix, denom #N: the mass for K/m, -1
  *     for B = -A), in one pass over the rows (threads):
@@ -46,8 +46,7 @@
  *     numbers but where a -march=native build contracts to FMA: the last bits,
  *     tests/test_kernels.py), without their four #N by C temporaries a term.
  *     vprev is overwritten row by row (row i of it is read only for row i).
- *     Threads take chunks of rows (threads=1: the calling thread alone, for
- *     callers that run one series per thread); each chunk runs an AVX2 build of the row
+ *     Threads take chunks of rows; each chunk runs an AVX2 build of the row
  *     loop where the CPU has AVX2 (chebyshev_rows: the same numbers).
  *
  * The same numbers as the CSR products of Discretization.D and its
@@ -412,8 +411,7 @@ static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
     Py_buffer bp, bc, bv, bd, bx, bq, bo;
     Py_ssize_t C;
     double alpha, ck;
-    int threads = 0;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*w*ndd|i", &bp, &bc, &bv, &bd, &bx, &bq, &bo, &C, &alpha, &ck, &threads))
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*w*ndd", &bp, &bc, &bv, &bd, &bx, &bq, &bo, &C, &alpha, &ck))
         return NULL;
     PyObject *ret = NULL;
     Py_ssize_t N = bp.len / 8 - 1, nnz = bc.len / 8;
@@ -428,7 +426,7 @@ static PyObject *csr_chebyshev_step(PyObject *self, PyObject *args)
         double *q = (double *)bq.buf, *out = (double *)bo.buf;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
-#pragma omp parallel reduction(| : bad) if (threads != 1)
+#pragma omp parallel reduction(| : bad)
         {
             double *acc = (double *)malloc((size_t)C * sizeof(double));
             if (acc == NULL) bad = 2;
@@ -473,8 +471,7 @@ static PyMethodDef methods[] = {
     {"csr_matvec", csr_matvec, METH_VARARGS,
      "csr_matvec(indptr, cols, vals, x, out, C): out = A x for a CSR matrix (see the file header)."},
     {"csr_chebyshev_step", csr_chebyshev_step, METH_VARARGS,
-     "csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck[, threads]): one fused Chebyshev "
-     "term."},
+     "csr_chebyshev_step(indptr, cols, vals, denom, v, vprev, out, C, alpha, ck): one fused Chebyshev term."},
     {NULL, NULL, 0, NULL},
 };
 

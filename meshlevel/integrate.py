@@ -760,13 +760,11 @@ class FusedSeriesOperator:
     def __call__(self, V: np.ndarray) -> np.ndarray:
         return self.apply(V)
 
-    def recurrence(self, v: np.ndarray, v_prev: np.ndarray, out: np.ndarray, ck: float, alpha: float,
-                   threads: int = 0) -> None:
-        """v_prev ← 2 ((alpha B v) − v) − v_prev and out += ck v_prev, in place, in one pass (over the rows
-        in OpenMP's threads; ``threads=1``: in the calling thread only)."""
+    def recurrence(self, v: np.ndarray, v_prev: np.ndarray, out: np.ndarray, ck: float, alpha: float) -> None:
+        """v_prev ← 2 ((alpha B v) − v) − v_prev and out += ck v_prev, in place, in one pass."""
         indptr, cols, vals = self.csr
         C = 1 if v.ndim == 1 else v.shape[1]
-        _gradient.csr_chebyshev_step(indptr, cols, vals, self.denom, v, v_prev, out, C, alpha, ck, threads)
+        _gradient.csr_chebyshev_step(indptr, cols, vals, self.denom, v, v_prev, out, C, alpha, ck)
 
 
 def fused_series_operator(apply: Callable[[np.ndarray], np.ndarray], A, mass: np.ndarray | None):
@@ -795,24 +793,6 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
     a = 0.5 * T * lam
     c = _scaled_bessel_i(a, series_tolerance(B) if tol is None else tol)
     c[1:] *= 2.0 * (-1.0) ** np.arange(1, c.size)
-    fused = B.recurrence if isinstance(B, FusedSeriesOperator) else None
-    workers = series_workers(U.shape[1] if U.ndim == 2 else 1) if fused is not None else 1
-    if workers > 1:
-        # the columns in as many groups as threads, each group's whole series in its own thread (the kernel
-        # releases the GIL): no thread waits for another between terms
-        from concurrent.futures import ThreadPoolExecutor
-
-        out = np.empty(U.shape)
-        edges = np.linspace(0, U.shape[1], workers + 1).round().astype(int)
-
-        def group(g: int) -> None:
-            out[:, edges[g]:edges[g + 1]] = _fused_series(fused, c, lam, U[:, edges[g]:edges[g + 1]], 1)
-
-        with ThreadPoolExecutor(workers) as pool:
-            list(pool.map(group, range(workers)))
-        return out, int(c.size - 1)
-    if fused is not None:
-        return _fused_series(fused, c, lam, U, 0), int(c.size - 1)
 
     def y(V: np.ndarray) -> np.ndarray:  # the spectrum [0, λ̄] mapped onto [−1, 1]
         return (2.0 / lam) * B(V) - V
@@ -830,39 +810,3 @@ def chebyshev_exp(B: Callable[[np.ndarray], np.ndarray], lam: float, U: np.ndarr
             v_prev, v = v, 2.0 * y(v) - v_prev
             out += c[k] * v
     return out, int(c.size - 1)
-
-
-#: Columns below which the series is not split over threads (series_workers).
-SERIES_MIN_GROUP = 16
-
-
-def series_workers(channels: int) -> int:
-    """Threads to split a fused series' ``channels`` over (chebyshev_exp): one per core this process may run on
-    (at most OMP_NUM_THREADS when that is set), while every group keeps at least SERIES_MIN_GROUP columns;
-    1 keeps the series in one group, its rows split over OpenMP's threads."""
-    import os
-
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    limit = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
-    if limit.isdigit() and int(limit) > 0:
-        cores = min(cores, int(limit))
-    return max(1, min(cores, channels // SERIES_MIN_GROUP))
-
-
-def _fused_series(fused, c: np.ndarray, lam: float, U: np.ndarray, threads: int) -> np.ndarray:
-    """Σ c_k T_k(y) U by B.recurrence (``fused``; ``threads`` as it takes them): the first term's y(U) by the
-    same kernel (from v_prev = 0 it gives 2 y(U), halved exactly), then one fused pass a term."""
-    alpha = 2.0 / lam
-    v = np.array(U, dtype=np.float64, order="C")
-    if c.size == 1:
-        return c[0] * v
-    w = np.zeros_like(v)
-    out = np.zeros_like(v)
-    fused(v, w, out, 0.0, alpha, threads)  # w = 2 y(U); out += 0 · w
-    w *= 0.5
-    v_prev, v = v, w
-    out = c[0] * v_prev + c[1] * v
-    for k in range(2, c.size):
-        fused(v, v_prev, out, float(c[k]), alpha, threads)
-        v_prev, v = v, v_prev
-    return out
