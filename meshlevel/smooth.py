@@ -91,7 +91,7 @@ def refuse_labels(surface: Surface, names: Sequence[str]) -> None:
 
 
 #: Values field_stats squares at a time.
-STATS_SLAB = 1 << 20
+STATS_SLAB = 1 << 16
 
 
 def field_stats(values: np.ndarray) -> dict:
@@ -197,7 +197,7 @@ def explicit_suggestions(operator: str, flow: Flow, info: dict) -> tuple[str, ..
 
 
 #: Channels a linear flow advances at once (smooth_by_kind); more are taken in blocks of this many.
-CHANNEL_BLOCK = 64
+CHANNEL_BLOCK = 32
 
 
 def merge_block_infos(infos: list[dict]) -> dict:
@@ -373,6 +373,7 @@ def smooth_surface(
 
         R, info = smooth_by_kind(U, kind, flow, color_mode, run)
         if inverse is not None:
+            del U, surface.fields[name]  # the merged copy of the input (ours): freed before the result is spread
             R = R[inverse]  # every copy of a merged vertex carries its result
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
         out.fields[name] = result
