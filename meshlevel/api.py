@@ -130,4 +130,4 @@ def smooth_data(
         out, _ = smooth_surface(surface, ["data"], fl, timing, operator=operator)
     else:
         out, _ = smooth_surface_implicit(surface, ["data"], fl, timing, GridSpec())
-    return out.fields["data"].reshape(values.shape)
+    return np.asarray(out.fields["data"], dtype=np.float64).reshape(values.shape)

@@ -97,11 +97,12 @@ STATS_SLAB = 1 << 16
 def field_stats(values: np.ndarray) -> dict:
     """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
     v = values.reshape(values.shape[0], -1)
-    mean = float(v.mean()) if v.size else None
+    mean = float(v.mean(dtype=np.float64)) if v.size else None
     std = None
-    if v.size:  # the squared deviations a slab of rows at a time: no temporary as large as the data
+    if v.size:  # the squared deviations a slab of rows at a time (in float64): no temporary as large as the data
         rows = max(1, STATS_SLAB // max(1, v.shape[1]))
-        ss = sum(float(np.square(v[a:a + rows] - mean).sum()) for a in range(0, v.shape[0], rows))
+        ss = sum(float(np.square(np.asarray(v[a:a + rows], dtype=np.float64) - mean).sum())
+                 for a in range(0, v.shape[0], rows))
         std = math.sqrt(ss / v.size)
     return {
         "min": float(v.min()) if v.size else None,
@@ -216,7 +217,8 @@ def merge_block_infos(infos: list[dict]) -> dict:
     return info
 
 
-def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
+def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run,
+                   block_dtype: type = np.float64) -> tuple[np.ndarray, dict]:
     """Run a backend over one field's channels as its kind asks; shared by both backends.
 
     ``run(data (N, C), flow, renorm) -> (result, info)`` advances data with the
@@ -227,6 +229,9 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     False, or None on a field of kind "frames": each frame of a time series its
     own conductance), on all channels at once otherwise (one metric); the
     info's "channels" says which. RGB results are clipped to [0, 1].
+    ``block_dtype``: the dtype of a linear flow's result when its channels are
+    taken in blocks (np.float32 for a run kept in float32, TimeSpec.precision:
+    each block is rounded once, after its own result check).
     """
     coupled = flow.coupled if flow.coupled is not None else kind != "frames"
     if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
@@ -237,7 +242,7 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
         # heat's channels never interact: blocks of them, so that the series' working set is four blocks
         # (not four copies of a whole time series) and each block's arrays stay in cache
         # (the result is filled block by block: no list of block results beside the whole)
-        R, infos = np.empty(U.shape), []
+        R, infos = np.empty(U.shape, dtype=block_dtype), []
         for a in range(0, U.shape[1], CHANNEL_BLOCK):
             R[:, a:a + CHANNEL_BLOCK], block_info = run(U[:, a:a + CHANNEL_BLOCK], flow, False)
             infos.append(block_info)
@@ -291,7 +296,8 @@ def smooth_surface(
     -------
     out : Surface, a copy with the fields smoothed (vertices and faces as given: duplicated
         vertices are merged for the operators, merge_surface_vertices, and every copy gets
-        the result of the vertex they were merged into)
+        the result of the vertex they were merged into); float64, but float32 for heat on more
+        than CHANNEL_BLOCK channels when ``timing.precision`` is "float32" (what the output keeps)
     report : dict
 
     Examples
@@ -371,7 +377,8 @@ def smooth_surface(
                                        kind="unit" if renorm else ("vector" if kind == "vector" else "scalar")))
             return R, info
 
-        R, info = smooth_by_kind(U, kind, flow, color_mode, run)
+        R, info = smooth_by_kind(U, kind, flow, color_mode, run,
+                                 np.float32 if timing.precision == "float32" else np.float64)
         if inverse is not None:
             del U, surface.fields[name]  # the merged copy of the input (ours): freed before the result is spread
             R = R[inverse]  # every copy of a merged vertex carries its result

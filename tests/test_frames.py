@@ -116,3 +116,24 @@ def test_heat_series_follows_the_precision_the_output_keeps(series):
     assert infos["p.func.gii"]["chebyshev_terms"] < infos["p.npy"]["chebyshev_terms"]
     scale = np.abs(values["p.npy"]).max()
     assert np.abs(values["p.func.gii"] - values["p.npy"]).max() <= 3 * FLOAT32_TOL * scale
+
+
+def test_blocks_kept_in_float32_are_the_float64_result_rounded(monkeypatch):
+    # heat on more channels than a block, for a float32 output (TimeSpec precision): the result is held in
+    # float32, each value the float64 result of the same series rounded once; with one block it stays float64
+    import meshlevel.smooth as S
+    from meshlevel.flows import Flow
+    from meshlevel.options import TimeSpec
+
+    V, F = icosphere(3)
+    u = np.random.default_rng(5).normal(size=(len(V), 10))
+    s = Surface(V, F, {"u": u})
+    timing = TimeSpec(time=0.01, precision="float32")
+    whole, _ = S.smooth_surface(s, ["u"], Flow("heat"), timing)
+    monkeypatch.setattr(S, "CHANNEL_BLOCK", 3)
+    blocks, rep = S.smooth_surface(s, ["u"], Flow("heat"), timing)
+    assert whole.fields["u"].dtype == np.float64 and blocks.fields["u"].dtype == np.float32
+    assert np.array_equal(blocks.fields["u"], whole.fields["u"].astype(np.float32))
+    after = rep["fields"]["u"]["after"]
+    assert after["std"] == pytest.approx(float(whole.fields["u"].std()), rel=1e-6)
+    assert after["mean"] == pytest.approx(float(whole.fields["u"].mean()), rel=1e-6, abs=1e-9)

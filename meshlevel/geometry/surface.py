@@ -24,7 +24,8 @@ class Surface:
     faces : (#F, 3) int64
         Triangles as counter-clockwise vertex indices (outward normals).
     fields : dict of name -> (#V,) or (#V, C) float64
-        Per-vertex data.  Colours are stored as floats in [0, 1].
+        Per-vertex data.  Colours are stored as floats in [0, 1].  A time series smoothed for a
+        float32 output is float32 (meshlevel.smooth.smooth_surface).
     kinds : dict of name -> "scalar" | "vector" | "rgb" | "frames" | "label"
         How each field is to be treated by the flows ("frames": the columns of
         a time series, independent under a nonlinear flow unless coupled;
