@@ -57,6 +57,7 @@ import gzip
 import os
 import stat
 import warnings
+import zlib
 from collections.abc import Callable
 
 import numpy as np
@@ -347,14 +348,12 @@ def write_gifti_data(values: np.ndarray, path: str, shape: bool = False, gz: boo
 #: at distance one only). On measured values the low mantissa bytes are noise that no match finder
 #: shortens, so nearly all of deflate's gain is its Huffman coding, which Z_RLE keeps; runs of one
 #: value (a masked wall's zeros) still collapse. Any inflater reads the stream.
-DEFLATE_LEVEL, DEFLATE_STRATEGY = 1, 3  # zlib.Z_RLE == 3
+DEFLATE_LEVEL, DEFLATE_STRATEGY = 1, zlib.Z_RLE
 #: DataArrays compressed at a time by the writer's threads (zlib releases the GIL): what it holds at once.
 _WRITE_WINDOW = 32
 
 
 def _deflate(raw: bytes) -> bytes:
-    import zlib
-
     c = zlib.compressobj(DEFLATE_LEVEL, zlib.DEFLATED, zlib.MAX_WBITS, 8, DEFLATE_STRATEGY)
     return c.compress(raw) + c.flush()
 
