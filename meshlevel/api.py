@@ -106,6 +106,7 @@ def smooth_fields(
     *,
     on_frame: Callable[[int, float, Surface], None] | None = None,
     progress_of: Callable[[str], Callable[[float], None] | None] | None = None,
+    give_input: bool = False,
 ) -> tuple[Surface, dict]:
     """Smooth a mesh's per-vertex fields along the route its request takes.
 
@@ -120,6 +121,8 @@ def smooth_fields(
         frames of the evolution (meshlevel.snapshots)
     progress_of : called with a stage's name ("smoothing", "smoothing on the level set"), returns
         that stage's progress callback (fraction done) or None
+    give_input : the caller has no further use for ``surface``'s field arrays: with a domain the
+        results may be written into them (a copy of each saved); never for a caller's own data
 
     Returns
     -------
@@ -187,7 +190,8 @@ def smooth_fields(
             results["implicit"] = smooth_surface_implicit(surface, names, flow, timing, grid, **options)
     out, rep = route_result(route, results, names)
     if domain is not None:
-        out = domain.extend(out, full, names, spec.outside)
+        del surface, results  # the sub-surface and its runs: not needed beside the extended result
+        out = domain.extend(out, full, names, spec.outside, reuse_original=give_input)
         rep["domain"] = {"missing": spec.missing, "outside_values": spec.outside, **domain.describe()}
         if route.backend in ("implicit", "both"):
             rep["domain"]["level_set"] = DOMAIN_LEVEL_SET
@@ -247,7 +251,9 @@ def smooth_data(
     data : (#V,) or (#V, C) float
         The values at the vertices; C channels are smoothed jointly (one
         gradient norm, one Beltrami metric) unless the Flow's ``coupled``
-        says otherwise.
+        says otherwise. float32 data are smoothed to float32's precision
+        (heat's series stops at its rounding unit, TimeSpec.precision), as
+        the CLI smooths for a float32 output file.
     fwhm : float ≥ 0, optional
         Heat-equivalent smoothing as a Gaussian's full width at half
         maximum in world units (t = FWHM² / (16 ln 2)); excludes ``time``.
@@ -312,7 +318,8 @@ def smooth_data(
         raise ParameterError("backend", f"must be one of {', '.join(DATA_BACKENDS)}, got {backend!r}")
     if not isinstance(flow, Flow) and flow not in FLOWS:
         raise ParameterError("flow", f"must be a Flow or one of {', '.join(FLOWS)}, got {flow!r}")
-    timing = TimeSpec(time=time, fwhm=fwhm)
+    precision = "float32" if np.asarray(data).dtype == np.float32 else "float64"
+    timing = TimeSpec(time=time, fwhm=fwhm, precision=precision)
     fl = flow if isinstance(flow, Flow) else Flow(flow)
     surface = Surface(np.asarray(vertices), np.asarray(faces))
     values = np.asarray(data, dtype=np.float64)
@@ -320,5 +327,5 @@ def smooth_data(
         raise DataError(f"data must be (#V,) or (#V, C) with #V = {surface.n_vertices}, got shape {values.shape}")
     surface.add_field("data", values)
     out, rep = smooth_fields(surface, ["data"], fl, timing, MeshSmoothing(RouteRequest(backend), domain=domain))
-    result = out.fields["data"].reshape(values.shape)
+    result = np.asarray(out.fields["data"], dtype=np.float64).reshape(values.shape)
     return (result, rep) if return_report else result

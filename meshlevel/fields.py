@@ -71,14 +71,25 @@ def refuse_labels(surface: Surface, names: Sequence[str]) -> None:
                             "mix keys into values that name no label")
 
 
+#: Values field_stats squares at a time.
+STATS_SLAB = 1 << 16
+
+
 def field_stats(values: np.ndarray) -> dict:
     """min, max, mean, std and the channel count of (#N,) or (#N, C) values, for reports."""
     v = values.reshape(values.shape[0], -1)
+    mean = float(v.mean(dtype=np.float64)) if v.size else None
+    std = None
+    if v.size:  # the squared deviations a slab of rows at a time (in float64): no temporary as large as the data
+        rows = max(1, STATS_SLAB // max(1, v.shape[1]))
+        ss = sum(float(np.square(np.asarray(v[a:a + rows], dtype=np.float64) - mean).sum())
+                 for a in range(0, v.shape[0], rows))
+        std = math.sqrt(ss / v.size)
     return {
         "min": float(v.min()) if v.size else None,
         "max": float(v.max()) if v.size else None,
-        "mean": float(v.mean()) if v.size else None,
-        "std": float(v.std()) if v.size else None,
+        "mean": mean,
+        "std": std,
         "channels": int(v.shape[1]),
     }
 
@@ -96,7 +107,7 @@ def chromaticity_project(U: np.ndarray) -> np.ndarray:
 
 
 #: Channels a linear flow advances at once (smooth_by_kind); more are taken in blocks of this many.
-CHANNEL_BLOCK = 64
+CHANNEL_BLOCK = 32
 
 
 def merge_block_infos(infos: list[dict]) -> dict:
@@ -115,7 +126,8 @@ def merge_block_infos(infos: list[dict]) -> dict:
     return info
 
 
-def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -> tuple[np.ndarray, dict]:
+def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run,
+                   block_dtype: type = np.float64) -> tuple[np.ndarray, dict]:
     """Run a backend over one field's channels as its kind asks; shared by both backends.
 
     ``run(data (N, C), flow, renorm) -> (result, info)`` advances data with the
@@ -126,6 +138,9 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     False, or None on a field of kind "frames": each frame of a time series its
     own conductance), on all channels at once otherwise (one metric); the
     info's "channels" says which. RGB results are clipped to [0, 1].
+    ``block_dtype``: the dtype of a linear flow's result when its channels are
+    taken in blocks (np.float32 for a run kept in float32, TimeSpec.precision:
+    each block is rounded once, after its own result check).
     """
     coupled = flow.coupled if flow.coupled is not None else kind != "frames"
     if kind == "rgb" and color_mode == "chromaticity" and U.shape[1] > 1:
@@ -135,8 +150,12 @@ def smooth_by_kind(U: np.ndarray, kind: str, flow: Flow, color_mode: str, run) -
     elif flow.linear and U.shape[1] > CHANNEL_BLOCK:
         # heat's channels never interact: blocks of them, so that the series' working set is four blocks
         # (not four copies of a whole time series) and each block's arrays stay in cache
-        parts = [run(U[:, a:a + CHANNEL_BLOCK], flow, False) for a in range(0, U.shape[1], CHANNEL_BLOCK)]
-        R, info = np.concatenate([p[0] for p in parts], axis=1), merge_block_infos([p[1] for p in parts])
+        # (the result is filled block by block: no list of block results beside the whole)
+        R, infos = np.empty(U.shape, dtype=block_dtype), []
+        for a in range(0, U.shape[1], CHANNEL_BLOCK):
+            R[:, a:a + CHANNEL_BLOCK], block_info = run(U[:, a:a + CHANNEL_BLOCK], flow, False)
+            infos.append(block_info)
+        info = merge_block_infos(infos)
     elif U.shape[1] > 1 and not coupled and not flow.linear:
         scalar = replace(flow, coupled=False)
         cols = [run(U[:, [c]], scalar, False) for c in range(U.shape[1])]

@@ -133,7 +133,7 @@ def plan_route(surface: Surface, flow: Flow, request: RouteRequest = RouteReques
     operator_why = quality = None
     # the choice reads the mesh the operators will see: duplicated vertices merged (the smoothing
     # merges them again and gives the results back at every input vertex)
-    whole, merged_into, _ = merge_surface_vertices(surface)
+    whole, merged_into, _ = merge_surface_vertices(Surface(surface.vertices, surface.faces))  # geometry only
     tables: dict | None = None
     if backend == "auto" or auto_operator:
         tables = {}

@@ -163,7 +163,8 @@ def smooth_surface(
     -------
     out : Surface, a copy with the fields smoothed (vertices and faces as given: duplicated
         vertices are merged for the operators, merge_surface_vertices, and every copy gets
-        the result of the vertex they were merged into)
+        the result of the vertex they were merged into); float64, but float32 for heat on more
+        than CHANNEL_BLOCK channels when ``timing.precision`` is "float32" (what the output keeps)
     report : dict
 
     Examples
@@ -219,12 +220,15 @@ def smooth_surface(
     if merged_note:
         warnings.insert(0, merged_note)
         diag["duplicate_vertices_merged"] = int(original.n_vertices - surface.n_vertices)
-    out = original.copy()
+    # the fields to smooth are replaced by their results below: not copied first
+    out = Surface(original.vertices.copy(), original.faces.copy(),
+                  {k: (v if k in names else v.copy()) for k, v in original.fields.items()}, dict(original.kinds),
+                  original.source, dict(original.headers))
     per_field: dict = {}
     for name in names:
         values = original.fields[name]
         kind = surface.kind(name)
-        U = surface.fields[name].reshape(surface.n_vertices, -1).astype(np.float64)
+        U = np.asarray(surface.fields[name], dtype=np.float64).reshape(surface.n_vertices, -1)  # read, never written
         t0 = _time.perf_counter()
 
         checks: list[dict] = []
@@ -241,8 +245,10 @@ def smooth_surface(
                                        kind="unit" if renorm else ("vector" if kind == "vector" else "scalar")))
             return R, info
 
-        R, info = smooth_by_kind(U, kind, flow, color_mode, run)
+        R, info = smooth_by_kind(U, kind, flow, color_mode, run,
+                                 np.float32 if timing.precision == "float32" else np.float64)
         if inverse is not None:
+            del U, surface.fields[name]  # the merged copy of the input (ours): freed before the result is spread
             R = R[inverse]  # every copy of a merged vertex carries its result
         result = R[:, 0] if values.ndim == 1 else R.reshape(values.shape)
         out.fields[name] = result

@@ -14,7 +14,7 @@ from meshlevel.api import MeshSmoothing, smooth_fields
 from meshlevel.convert.transfer import format_transfer
 from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES, DomainSpec
 from meshlevel.errors import UsageError
-from meshlevel.io import is_data_path, is_volume_path, read_surface
+from meshlevel.io import is_data_path, is_volume_path, read_surface, stored_precision
 from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
 from meshlevel.report import versions, write_report
 from meshlevel.route import RouteRequest
@@ -199,6 +199,7 @@ def _smooth_mesh(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
     t_read = time.perf_counter() - t0
     names = list(fields) if fields else (added or list(surface.fields))
     check_field_output(output, names)
+    timing = replace(timing, precision=stored_precision(output))  # the heat series to what the output keeps
     if p.color_mode != "coupled" and given(ctx, "color_mode") and not any(surface.kind(n) == "rgb" for n in names
                                                                            if n in surface.fields):
         raise UsageError("--color-mode applies to colour (rgb) fields, and none is smoothed")
@@ -211,7 +212,10 @@ def _smooth_mesh(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
     smoothing = MeshSmoothing(route, grid, p.scheme or "closest-point", p.mass, p.color_mode,
                               tuple(p.angles), p.units, domain, p.snapshot_every)
     on_frame = _snapshots(p, names, timing, plan) if p.snapshot_every is not None else None
-    out, rep = smooth_fields(surface, names, fl, timing, smoothing, on_frame=on_frame, progress_of=talk.progress)
+    n_vertices = surface.n_vertices
+    out, rep = smooth_fields(surface, names, fl, timing, smoothing, on_frame=on_frame, progress_of=talk.progress,
+                             give_input=True)  # the input read here is ours
+    del surface
     sides = [rep["explicit"], rep["implicit"]] if rep["backend"] == "both" else [rep]
     for side in sides:
         talk.warn_all(side["warnings"])
@@ -229,7 +233,7 @@ def _smooth_mesh(ctx, flags: Flags, plan, fl, timing, grid, talk) -> dict:
     if "domain" in rep:
         d = rep["domain"]
         rep["domain"]["roi"] = p.roi
-        talk.say(f"domain: {d['smoothed_vertices']} of {surface.n_vertices} vertices smoothed ({d['outside']} "
+        talk.say(f"domain: {d['smoothed_vertices']} of {n_vertices} vertices smoothed ({d['outside']} "
                  "outside" + (f", {d['isolated']} isolated kept" if d["isolated"] else "") + ")")
     t1 = time.perf_counter()
     write_result(out, names, output, plan.temp(output))

@@ -94,3 +94,48 @@ def test_heat_in_blocks_of_channels_gives_the_whole_series_numbers(monkeypatch):
     info = rep["fields"]["u"]["integrator"]
     assert info["channel_blocks"] == 4 and len(info["mass"]["before"]) == 10
     assert np.array_equal(blocks.fields["u"], whole.fields["u"])
+
+
+def test_heat_series_follows_the_precision_the_output_keeps(series):
+    # a GIfTI (float32) output: the series stops at float32's rounding unit, in fewer terms, and the stored
+    # values are the float64 series' to within that rounding; a .npy (float64) output keeps 1e-12
+    import nibabel as nib
+
+    from meshlevel.integrate import CHEBYSHEV_TOL, FLOAT32_TOL
+
+    d, mesh, data = series
+    infos, values = {}, {}
+    for name in ("p.func.gii", "p.npy"):
+        rep = d / (name + ".json")
+        code, err = run("smooth", mesh, d / name, "--field-file", f"bold={d / 'bold.npy'}", "--fwhm", "0.3",
+                        "--report", rep, "-q")
+        assert code == 0, err
+        infos[name] = json.loads(rep.read_text())["fields"]["bold"]["integrator"]
+    values["p.npy"] = np.load(d / "p.npy")
+    values["p.func.gii"] = np.stack([a.data for a in nib.load(str(d / "p.func.gii")).darrays], 1).astype(np.float64)
+    assert infos["p.func.gii"]["tolerance"] == FLOAT32_TOL and infos["p.npy"]["tolerance"] == CHEBYSHEV_TOL
+    assert infos["p.func.gii"]["chebyshev_terms"] < infos["p.npy"]["chebyshev_terms"]
+    scale = np.abs(values["p.npy"]).max()
+    assert np.abs(values["p.func.gii"] - values["p.npy"]).max() <= 3 * FLOAT32_TOL * scale
+
+
+def test_blocks_kept_in_float32_are_the_float64_result_rounded(monkeypatch):
+    # heat on more channels than a block, for a float32 output (TimeSpec precision): the result is held in
+    # float32, each value the float64 result of the same series rounded once; with one block it stays float64
+    import meshlevel.fields as S
+    from meshlevel.flows import Flow
+    from meshlevel.options import TimeSpec
+    from meshlevel.smooth import smooth_surface
+
+    V, F = icosphere(3)
+    u = np.random.default_rng(5).normal(size=(len(V), 10))
+    s = Surface(V, F, {"u": u})
+    timing = TimeSpec(time=0.01, precision="float32")
+    whole, _ = smooth_surface(s, ["u"], Flow("heat"), timing)
+    monkeypatch.setattr(S, "CHANNEL_BLOCK", 3)
+    blocks, rep = smooth_surface(s, ["u"], Flow("heat"), timing)
+    assert whole.fields["u"].dtype == np.float64 and blocks.fields["u"].dtype == np.float32
+    assert np.array_equal(blocks.fields["u"], whole.fields["u"].astype(np.float32))
+    after = rep["fields"]["u"]["after"]
+    assert after["std"] == pytest.approx(float(whole.fields["u"].std()), rel=1e-6)
+    assert after["mean"] == pytest.approx(float(whole.fields["u"].mean()), rel=1e-6, abs=1e-9)

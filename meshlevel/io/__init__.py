@@ -71,6 +71,7 @@ __all__ = [
     "read_field_and_header",
     "DataHeader",
     "read_surface",
+    "stored_precision",
     "write_field",
     "write_surface",
     "is_volume_path",
@@ -326,6 +327,13 @@ def read_field_and_header(path: str, n_vertices: int | None = None) -> tuple[np.
     return values, header
 
 
+def stored_precision(path: str) -> str:
+    """The precision :func:`write_field` stores values in at ``path`` (vocabulary.PRECISIONS): "float32" for
+    GIfTI, MGH/MGZ and FreeSurfer curv data files, "float64" for every other name (``.npy``, text, meshes)."""
+    fmt = _paths.data_format(os.fspath(path))
+    return format_named(fmt).precision if fmt is not None else "float64"
+
+
 def write_field(values: np.ndarray, path: str, header: DataHeader | None = None) -> None:
     """Write per-vertex values atomically; the format follows the name.
 
@@ -349,7 +357,7 @@ def write_field(values: np.ndarray, path: str, header: DataHeader | None = None)
         Values that the format cannot hold (e.g. several columns in a curv file).
     """
     path = os.fspath(path)
-    values = np.asarray(values, dtype=np.float64)
+    values = np.asarray(values)
     if values.ndim not in (1, 2):
         raise DataError(f"per-vertex values must be (#V,) or (#V, K), got shape {values.shape}")
     fmt = _paths.data_format(path)
@@ -368,5 +376,7 @@ def write_field(values: np.ndarray, path: str, header: DataHeader | None = None)
         said = max((suf for suf in form.suffixes if path.lower().endswith(suf)), key=len, default=form.shown)
         raise UsageError(f"writing {said} is not supported ({path}); write one of: "
                          f"{', '.join(f.shown for f in formats_of(DATA) if f.write is not None)}")
+    if fmt != "gifti-data":  # GIfTI converts each array to float32 as it writes it: no float64 copy of float32 data
+        values = np.asarray(values, dtype=np.float64)
     with atomic_output(path) as tmp, _write_errors(path):
         form.write(values, tmp, path, header)

@@ -74,6 +74,8 @@ class Format:
     carries_fields : a mesh format storing per-vertex fields besides the geometry
     references : path -> the other files reading it opens (``referenced_files``)
     via : the library that reads it, said when a write is refused ("" for our own readers)
+    precision : what a data format stores values in (vocabulary.PRECISIONS): the heat series of a
+        result written to it stops at that precision's rounding unit
     """
 
     name: str
@@ -87,6 +89,7 @@ class Format:
     carries_fields: bool = False
     references: Callable[[str], list[str]] | None = None
     via: str = ""
+    precision: str = "float64"
 
 
 def gifti_surface_writer(surface, tmp: str, path: str) -> None:
@@ -119,13 +122,13 @@ FORMATS: tuple[Format, ...] = (
     Format("csv", "CSV", DATA, (".csv",), ".csv", read_text, lambda v, tmp, path, h: write_text(v, tmp, ",")),
     Format("gifti-data", "GIfTI", DATA, (".func.gii", ".shape.gii", ".time.gii", ".func.gii.gz", ".shape.gii.gz",
            ".time.gii.gz"), ".func.gii/.shape.gii/.time.gii", read_gifti_data, gifti_data_writer,
-           read_header=read_gifti_data_header, references=external_files),
+           read_header=read_gifti_data_header, references=external_files, precision="float32"),
     Format("gifti-label", "GIfTI", DATA, (".label.gii", ".label.gii.gz"), ".label.gii", read_gifti_data,
            references=external_files),
     Format("mgh", "MGH", DATA, (".mgh", ".mgz"), ".mgh/.mgz", read_mgh,
-           lambda v, tmp, path, h: write_mgh(v, tmp, header=h), read_header=read_mgh_header),
+           lambda v, tmp, path, h: write_mgh(v, tmp, header=h), read_header=read_mgh_header, precision="float32"),
     Format("curv", "a FreeSurfer curv file", DATA, (), "FreeSurfer curv files (lh.curv, lh.thickness, *.sulc, ...)",
-           read_curv, lambda v, tmp, path, h: write_curv(v, tmp)),
+           read_curv, lambda v, tmp, path, h: write_curv(v, tmp), precision="float32"),
     Format("annot", "a FreeSurfer annotation", DATA, (".annot",), "FreeSurfer .annot", read_annot),
     Format("npz", "a level set (.npz)", VOLUME, (".npz",), ".npz"),
     Format("nifti", "NIfTI", VOLUME, (".nii", ".nii.gz"), ".nii/.nii.gz", references=field_volume_files),
