@@ -57,7 +57,7 @@ def test_sigint_and_sigterm_leave_nothing_behind(big_mesh, tmp_path):
     assert out.exists() and rep.exists() and not _leftovers(clean)
     rows = []
     for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
-        for frac in (0.1, 0.3, 0.55, 0.8, 0.95, 1.05):
+        for frac in (0.05, 0.15, 0.3, 0.5, 0.8, 1.05):  # four early: a run may be faster than the reference
             folder = tmp_path / f"{sig.name}-{frac}"
             folder.mkdir()
             cmd, out, rep = _convert(big_mesh, folder)
