@@ -22,6 +22,7 @@ Formats (module: library)
     .glb .gltf .3mf .dae    scene (read only)           trimesh
     .npz level sets         levelset                    numpy, zipfile
     NIfTI .nii(.gz)         nifti, levelset             nibabel
+    CIFTI-2 dense .d*.nii   cifti (grayordinates)       nibabel.cifti2
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,
@@ -188,7 +189,7 @@ def referenced_files(path: str, *, volume_data: bool = False) -> list[str]:
         return []
     low = os.path.basename(path).lower()
     if low.endswith((".nii", ".nii.gz")):
-        if volume_data:
+        if volume_data or is_cifti_name(low):  # volume data and CIFTI are one file
             return []
         return field_volume_files(path)
     if low.endswith(".gii"):

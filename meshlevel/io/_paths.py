@@ -241,7 +241,22 @@ def sniff_freesurfer(path: str) -> str | None:
 
 VOLUME_SUFFIXES = (".npz", ".nii", ".nii.gz")
 
+#: CIFTI-2 file name endings (Connectome Workbench's list of CIFTI types): NIfTI-2 files that are no volume.
+CIFTI_SUFFIXES = (
+    ".dtseries.nii", ".dscalar.nii", ".dlabel.nii", ".dconn.nii", ".dpconn.nii", ".pconnseries.nii",
+    ".pconnscalar.nii", ".ptseries.nii", ".pscalar.nii", ".plabel.nii", ".pdconn.nii", ".pconn.nii",
+    ".dfan.nii", ".fiberTemp.nii",
+)
+
+
+def is_cifti_name(path: str) -> bool:
+    """Whether a file name ends like a CIFTI-2 file (``x.dscalar.nii``, ``x.dtseries.nii``, ...)."""
+    low = _name(path)
+    if low.endswith(".gz"):
+        low = low[:-3]
+    return low.endswith(tuple(s.lower() for s in CIFTI_SUFFIXES))
+
 
 def is_volume_path(path: str) -> bool:
-    """Whether a path names a level-set / volume file: ``.npz``, ``.nii``, ``.nii.gz``."""
-    return _name(path).lower().endswith(VOLUME_SUFFIXES)
+    """Whether a path names a level-set / volume file: ``.npz``, ``.nii``, ``.nii.gz`` (not a CIFTI name)."""
+    return _name(path).lower().endswith(VOLUME_SUFFIXES) and not is_cifti_name(path)

@@ -4,9 +4,9 @@ load_nifti(path) -> nibabel image; is_cifti_name(path); cifti_error(path)
 
 Checks (each a one-line error naming the file)
     * CIFTI-2 (``.dtseries.nii``, ``.dscalar.nii``, ... or any NIfTI-2 file
-      nibabel recognises as CIFTI by its extension): UsageError, not
-      supported yet — CIFTI holds data on surface vertices and voxels
-      through a brain-model table, not a voxel grid with an affine;
+      nibabel recognises as CIFTI by its extension): UsageError — CIFTI
+      holds data on surface vertices and voxels through a brain-model
+      table, not a voxel grid with an affine (meshlevel.io.cifti reads it);
     * the voxel-to-world affine: finite and invertible
       (meshlevel.geometry.levelset.check_affine; DataError);
     * the declared volume: at most 4 dimensions (3-D, or a 4-D series) with
@@ -15,42 +15,22 @@ Checks (each a one-line error naming the file)
 A NIfTI file is one file (``.nii``/``.nii.gz``): nibabel reads a
 ``.hdr``/``.img`` pair only when given the ``.hdr`` name, which meshlevel
 does not accept, so a NIfTI input reads no other file.
-
-Known bugs / limitations
-    * CIFTI is refused, not read (convert it with Connectome Workbench, e.g.
-      ``wb_command -cifti-separate``, to GIfTI per-vertex data).
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 
 from ..errors import DataError, UsageError
 from ..geometry.levelset import check_affine
 from ._common import check_declared_size, check_input_file, quiet_nibabel
-
-#: CIFTI-2 file name endings (Connectome Workbench's list of CIFTI types).
-CIFTI_SUFFIXES = (
-    ".dtseries.nii", ".dscalar.nii", ".dlabel.nii", ".dconn.nii", ".dpconn.nii", ".pconnseries.nii",
-    ".pconnscalar.nii", ".ptseries.nii", ".pscalar.nii", ".plabel.nii", ".pdconn.nii", ".pconn.nii",
-    ".dfan.nii", ".fiberTemp.nii",
-)
-
-
-def is_cifti_name(path: str) -> bool:
-    """Whether a file name ends like a CIFTI-2 file (``x.dscalar.nii``, ``x.dtseries.nii``, ...)."""
-    low = os.path.basename(os.fspath(path)).lower()
-    if low.endswith(".gz"):
-        low = low[:-3]
-    return low.endswith(tuple(s.lower() for s in CIFTI_SUFFIXES))
+from ._paths import is_cifti_name
 
 
 def cifti_error(path: str) -> UsageError:
     """The one-line refusal of a CIFTI file."""
-    return UsageError(f"{path} is a CIFTI file: CIFTI is not supported yet (separate it into GIfTI "
-                      "per-vertex data and NIfTI volumes, e.g. with wb_command -cifti-separate)")
+    return UsageError(f"{path} is a CIFTI file, not a mesh, per-vertex data or a volume: smooth a dense "
+                      "CIFTI file (.dtseries.nii, .dscalar.nii) as INPUT with --left-surface/--right-surface")
 
 
 def load_nifti(path: str):
