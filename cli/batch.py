@@ -26,8 +26,9 @@ TEMPLATES = ("stem", "name", "parent", "dir", "subject")
 TEMPLATE = re.compile(r"\{(" + "|".join(TEMPLATES) + r")\}")
 
 #: Suffixes {stem} drops (the longest that matches); a name without one (FreeSurfer lh.white) is its own stem.
-SUFFIXES = (".surf.gii", ".func.gii", ".shape.gii", ".label.gii", ".nii.gz", ".gii", ".ply", ".vtk", ".obj", ".off",
-            ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz", ".npy", ".txt", ".csv")
+SUFFIXES = (".surf.gii", ".func.gii", ".shape.gii", ".label.gii", ".dtseries.nii", ".dscalar.nii", ".nii.gz", ".gii",
+            ".ply", ".vtk", ".obj", ".off", ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz", ".npy",
+            ".txt", ".csv")
 
 #: The default --output of each command.
 DEFAULT_OUTPUT = {"smooth": "{stem}.smoothed.ply", "convert": "{stem}.npz"}
@@ -327,7 +328,8 @@ def canonical(tokens: list[str], params: list[click.Option], command: str) -> li
 
 
 #: Options of the commands whose value is a file the command reads (--field-file: NAME=FILE or FILE).
-READ_OPTIONS = ("--field-file", "--region", "--surface", "--like", "--onto")
+READ_OPTIONS = ("--field-file", "--region", "--surface", "--like", "--onto", "--left-surface", "--right-surface",
+                "--cerebellum-surface")
 
 #: Options whose value is a folder the command writes files into: (option, how those files begin).
 FOLDER_OPTIONS = (("--snapshot-dir", "frame_"),)

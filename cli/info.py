@@ -22,14 +22,22 @@ from .loading import load_surface
 def info(ctx, input, field_files, as_json):
     """Describe a mesh: counts, components, Euler characteristic and genus, boundary loops,
     non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges.
-    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
+    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields. Or a dense CIFTI-2 file
+    (.dtseries.nii, .dscalar.nii, .dlabel.nii): structures, vertex and voxel counts, maps, units."""
     import numpy as np
 
     from meshlevel.geometry.quality import mesh_report
     from meshlevel.io import is_volume_path
+    from meshlevel.io.cifti import is_cifti_name
     from meshlevel.report import clean
     from meshlevel.smooth import field_stats
 
+    if is_cifti_name(input):
+        from .cifti import info_cifti
+
+        refuse_unused(ctx, ["field_files"], "a CIFTI file (its maps are in the file)")
+        info_cifti(input, as_json)
+        return
     if is_volume_path(input):
         refuse_unused(ctx, ["field_files"], "a level set (its fields are in the file)")
         _info_levelset(input, as_json)

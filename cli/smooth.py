@@ -11,6 +11,7 @@ import click
 from meshlevel.domain import MISSING_CHOICES, OUTSIDE_CHOICES
 from meshlevel.vocabulary import ANGLE_UNITS, DEFAULT_BAND, DEFAULT_VOLUME_BAND
 
+from .cifti import cifti_options, smooth_cifti_input
 from .flags import (
     GRID_FLAGS,
     backend_option,
@@ -73,6 +74,7 @@ MESH_ONLY = ("backend", "operator", "mass", "allow_nonmanifold", "until_std", "r
 @click.option("--snapshot-dir", type=click.Path(), default=None, metavar="DIR",
               help="Existing folder of the frames frame_0000.EXT … (EXT: OUTPUT's); `meshlevel render` turns them "
                    "into a GIF.")
+@cifti_options
 @report_option
 @quiet_option
 @click.pass_context
@@ -90,7 +92,9 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
         the mesh's own vertices, transfer error reported), or both;
       a level set (.npz, .nii, .nii.gz written by `meshlevel convert`): its band fields;
       volume data (NIfTI, 3-D or 4-D) with --surface: smoothed along the surface's level sets on
-        the data's own grid, voxels outside the band untouched (--outside).
+        the data's own grid, voxels outside the band untouched (--outside);
+      a dense CIFTI-2 file (.dtseries.nii, .dscalar.nii) with --left-surface/--right-surface:
+        each surface structure on its surface (its vertices only), the subcortical structures in 3-D.
 
     OUTPUT is a mesh file that carries fields (.ply, .vtk) holding the smoothed fields under their
     names or, by its extension, a data file (.npy .txt .csv .func.gii .shape.gii .mgh, curv) holding
@@ -106,7 +110,10 @@ def smooth(ctx, input, output, fields, field_files, flow, beta, epsilon, kappa, 
       meshlevel smooth scan.ply out.ply --field rgb --beta 10 --time 0.5
       meshlevel smooth cortex.ply out.ply --field u --backend implicit --flow tv --time 4
       meshlevel smooth bold.nii.gz bold_s.nii.gz --surface lh.white --fwhm 6
+      meshlevel smooth bold.dtseries.nii s.dtseries.nii --left-surface L.surf.gii --right-surface R.surf.gii --fwhm 4
     """
+    if smooth_cifti_input(ctx):  # a CIFTI INPUT: smoothed and written (cli/cifti.py); the CIFTI flags refused otherwise
+        return
     from meshlevel.errors import UsageError
     from meshlevel.io import is_volume_path
     from meshlevel.report import versions, write_report
