@@ -27,8 +27,8 @@ TEMPLATE = re.compile(r"\{(" + "|".join(TEMPLATES) + r")\}")
 
 #: Suffixes {stem} drops (the longest that matches); a name without one (FreeSurfer lh.white) is its own stem.
 SUFFIXES = (".surf.gii", ".func.gii", ".shape.gii", ".label.gii", ".dtseries.nii", ".dscalar.nii", ".nii.gz", ".gii",
-            ".ply", ".vtk", ".obj", ".off", ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz", ".npy",
-            ".txt", ".csv")
+            ".ply", ".vtk", ".obj", ".off", ".stl", ".npz", ".nii", ".glb", ".gltf", ".3mf", ".dae", ".mgh", ".mgz",
+            ".npy", ".txt", ".csv")
 
 #: The default --output of each command.
 DEFAULT_OUTPUT = {"smooth": "{stem}.smoothed.ply", "convert": "{stem}.npz"}
