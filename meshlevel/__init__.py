@@ -3,7 +3,8 @@
 Imported lazily: ``import meshlevel`` loads nothing else until a name is
 used, so that ``meshlevel --help`` and short runs import only what they use.
 
-Names: smooth_data (meshlevel.api: arrays in, array out), Surface,
+Names: smooth_data (meshlevel.api: arrays in, array out), smooth_cifti and
+CiftiSmoothing (meshlevel.cifti_smooth: a dense CIFTI-2 file's structures), Surface,
 LevelSet, TimeSpec, GridSpec, and the errors MeshlevelError, UsageError,
 DataError, EnvironmentalError, ParameterError.
 """
@@ -22,6 +23,8 @@ __all__ = [
     "UsageError",
     "__version__",
     "smooth_data",
+    "smooth_cifti",
+    "CiftiSmoothing",
 ]
 
 
@@ -34,6 +37,10 @@ def __getattr__(name: str):
         from .api import smooth_data
 
         return smooth_data
+    if name in ("smooth_cifti", "CiftiSmoothing"):
+        from . import cifti_smooth
+
+        return getattr(cifti_smooth, name)
     if name in ("TimeSpec", "GridSpec"):
         from . import options
 
