@@ -272,8 +272,8 @@ def bad_file(layout, case):
                                        ("no right surface", 2), ("flag without CIFTI", 2), ("not CIFTI out", 2)])
 def test_bad_input_is_one_line_and_no_output(layout, tmp_path, case, code):
     from meshlevel.geometry.shapes import icosphere
-    from meshlevel.io import write_surface
     from meshlevel.geometry.surface import Surface
+    from meshlevel.io import write_surface
 
     path, words = bad_file(layout, case)
     out = tmp_path / ("out" + path[path.index("."):])
