@@ -364,17 +364,22 @@ def cifti(path) -> None:
 
 
 @pytest.mark.parametrize("name", ["x.dscalar.nii", "x.dtseries.nii", "plain.nii"])
-def test_cifti_is_refused_as_not_supported(tmp_path, mesh, name):
-    """CIFTI as INPUT (with --surface, as a level set, to info) and as --field-file: one line, exit 2."""
+def test_cifti_where_a_mesh_data_or_volume_goes_is_refused(tmp_path, mesh, name):
+    """CIFTI as volume data (--surface), as a level set (info, convert) and as --field-file: one line,
+    exit 2. A CIFTI name is smoothed as CIFTI (tests/test_cifti.py), so --surface is refused as a flag
+    it does not read; a CIFTI file named plain .nii is refused as what it is."""
     path = tmp_path / name
     cifti(path)
-    cases = [["smooth", path, tmp_path / "out.nii", "--surface", mesh, "--fwhm", "1"], ["info", path],
-             ["convert", path, tmp_path / "out.ply"]]
-    if name != "plain.nii":  # a plain .nii is no per-vertex data name: 'unknown data file type'
+    cases = [["convert", path, tmp_path / ("out.ply" if name == "plain.nii" else "out.npz")]]
+    if name == "plain.nii":  # a plain .nii is no per-vertex data name: 'unknown data file type'
+        cases += [["smooth", path, tmp_path / "out.nii", "--surface", mesh, "--fwhm", "1"], ["info", path]]
+    else:
         cases.append(["smooth", mesh, tmp_path / "out.npy", "--field-file", f"v={path}", "--fwhm", "1"])
+        err = refused(run("smooth", path, tmp_path / "out.nii", "--surface", mesh, "--fwhm", "1"), 2)
+        assert "--surface does not apply to a CIFTI INPUT" in err, err
     for args in cases:
         err = refused(run(*args), 2)
-        assert "CIFTI is not supported yet" in err and name in err, (args, err)
+        assert "is a CIFTI file" in err and name in err, (args, err)
     assert leftovers(tmp_path) == []
 
 
