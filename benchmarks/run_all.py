@@ -29,7 +29,7 @@ import _common as C  # noqa: E402
 
 # Add new benchmark modules here.
 MODULES = ["bench_explicit", "bench_frames", "bench_convert", "bench_implicit", "bench_operators", "bench_render",
-           "bench_batch"]
+           "bench_batch", "bench_cifti"]
 
 
 def _fmt(x, spec=".2f", none="—"):
