@@ -123,7 +123,8 @@ def _smooth(ctx: click.Context) -> None:
         cifti = read_cifti(source)
         meshes = {key: read_surface(path) for key, path in surfaces.items()}
         t_read = time.perf_counter() - t_read
-        values, rep = smooth_cifti(cifti, meshes, options, progress=talk.progress("smoothing"))
+        # in place: a long run is held once (its structures are read before they are written)
+        values, rep = smooth_cifti(cifti, meshes, options, out=cifti.values, progress=talk.progress("smoothing"))
         talk.warn_all(rep["warnings"])
         for s in rep["structures"]:
             count = f"{s['vertices']} vertices" if s["model"] == "surface" else f"{s['voxels']} voxels"

@@ -51,6 +51,9 @@ from .options import GridSpec, TimeSpec, fwhm_to_time
 #: The surfaces smooth_cifti takes (its ``surfaces`` keys), by the CIFTI structure each one carries.
 SURFACE_STRUCTURES = {"left": "CIFTI_STRUCTURE_CORTEX_LEFT", "right": "CIFTI_STRUCTURE_CORTEX_RIGHT",
                       "cerebellum": "CIFTI_STRUCTURE_CEREBELLUM"}
+#: Maps (frames) smoothed at once when they are independent: the working set is a few float64 copies of
+#: this many maps of one structure, not of the whole run.
+FRAME_BLOCK = 128
 #: The backends of the surface structures.
 CIFTI_BACKENDS = ("explicit", "implicit")
 
@@ -103,6 +106,7 @@ class CiftiSmoothing:
 
 
 def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: CiftiSmoothing, *,
+                 out: np.ndarray | None = None,
                  progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, dict]:
     """Smooth every structure of a dense CIFTI file (see the module docstring).
 
@@ -112,6 +116,9 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
     surfaces : the meshes of the surface structures, by SURFACE_STRUCTURES key ("left", "right",
         "cerebellum"); each with as many vertices as its structure's surface
     options : CiftiSmoothing
+    out : (maps, grayordinates) float array to write the result into, or None (a new one). It may be
+        ``cifti.values`` itself: each structure's columns are read, a block of frames at a time, before
+        they are written, so the file is smoothed in place (the command does: one copy of a long run)
     progress : called with the fraction of grayordinates done
 
     Returns
@@ -160,7 +167,13 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
     volume = [s for s in cifti.structures if not s.surface]
     volume_timing = options.volume_timing() if volume else None
 
-    out = cifti.values.copy() if cifti.values.dtype.kind == "f" else cifti.values.astype(np.float32)
+    if out is None:
+        out = cifti.values.copy() if cifti.values.dtype.kind == "f" else cifti.values.astype(np.float32)
+    elif out.shape != cifti.values.shape or out.dtype.kind != "f":
+        raise ParameterError("out", f"must be a float array of shape {cifti.values.shape}, got {out.dtype} "
+                                    f"{out.shape}")
+    elif out is not cifti.values:
+        out[...] = cifti.values
     total = max(1, sum(s.size for s in cifti.structures))
     done = 0
     routes: list[dict] = []
@@ -195,47 +208,59 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
     return out, report
 
 
+def frame_blocks(n_maps: int, independent: bool) -> list[slice]:
+    """The blocks of FRAME_BLOCK maps a structure is smoothed in (all maps at once when they are coupled)."""
+    step = FRAME_BLOCK if independent else max(n_maps, 1)
+    return [slice(a, min(a + step, n_maps)) for a in range(0, n_maps, step)]
+
+
 def smooth_surface_structure(cifti: CiftiFile, s: CiftiStructure, surface: Surface, options: CiftiSmoothing,
                              out: np.ndarray) -> dict:
-    """Smooth one surface structure on ``surface`` restricted to its vertices; writes its columns of
-    ``out`` (maps, grayordinates) in place and returns its route for the report."""
+    """Smooth one surface structure on ``surface`` restricted to its vertices, FRAME_BLOCK maps at a time
+    when the maps are independent (heat, or a nonlinear flow not coupled); writes its columns of ``out``
+    (maps, grayordinates) in place and returns its route for the report."""
     from .domain import restrict
 
     inside = np.zeros(surface.n_vertices, dtype=bool)
     inside[s.vertices] = True
-    bare = Surface(surface.vertices, surface.faces, source=surface.source)
-    sub, domain = restrict(bare, inside)
+    sub, domain = restrict(Surface(surface.vertices, surface.faces, source=surface.source), inside)
     column_of = np.empty(surface.n_vertices, dtype=np.int64)
     column_of[s.vertices] = np.arange(s.size)
-    cols = column_of[domain.kept]                      # the structure's column of each sub-surface vertex
-    block = cifti.values[:, s.columns]
-    sub.add_field("data", block[:, cols].T, kind="frames" if cifti.n_maps > 1 else None)
+    cols = s.columns.start + column_of[domain.kept]     # the grayordinate of each sub-surface vertex
+    independent = options.flow.linear or options.flow.coupled is not True
+    reports = []
+    for rows in frame_blocks(cifti.n_maps, independent):
+        block = cifti.values[rows, cols]                 # (b, #D): read before ``out`` (maybe the same) is written
+        sub.fields.clear()
+        sub.add_field("data", block.T, kind="frames" if block.shape[0] > 1 else None)
+        if options.backend == "explicit":
+            from .smooth import smooth_surface
+
+            res, rep = smooth_surface(sub, ["data"], options.flow, options.timing, operator=options.operator,
+                                      mass=options.mass)
+        else:
+            from .chain import smooth_surface_implicit
+            from .vocabulary import DEFAULT_BAND
+
+            grid = (options.grid or GridSpec()).with_band(DEFAULT_BAND)
+            res, rep = smooth_surface_implicit(sub, ["data"], options.flow, options.timing, grid,
+                                               scheme=options.scheme)
+        out[rows, cols] = res.fields["data"].reshape(sub.n_vertices, -1).T
+        reports.append(rep)
+    rep = reports[0]
     if options.backend == "explicit":
-        from .smooth import smooth_surface
-
-        res, rep = smooth_surface(sub, ["data"], options.flow, options.timing, operator=options.operator,
-                                  mass=options.mass)
         how = {"operator": rep["operator"], "mass": rep["mass"]}
+        route = f"surface, explicit backend, operator {rep['operator']}"
     else:
-        from .chain import smooth_surface_implicit
-        from .vocabulary import DEFAULT_BAND
-
-        grid = (options.grid or GridSpec()).with_band(DEFAULT_BAND)
-        res, rep = smooth_surface_implicit(sub, ["data"], options.flow, options.timing, grid,
-                                           scheme=options.scheme)
         how = {"scheme": options.scheme, "transfer": rep.get("transfer")}
-    result = res.fields["data"].reshape(sub.n_vertices, -1)
-    smoothed = block.copy()
-    smoothed[:, cols] = result.T.astype(block.dtype, copy=False)
-    out[:, s.columns] = smoothed
-    field_rep = rep["fields"]["data"] if "fields" in rep else rep.get("smoothing", {}).get("fields", {}).get("data")
+        route = f"surface, implicit backend, scheme {options.scheme}"
     d = domain.describe()
-    return {"structure": s.short_name, "model": "surface", "backend": options.backend, **how,
-            "route": f"surface, {options.backend} backend, "
-                     + (f"operator {how['operator']}" if options.backend == "explicit" else f"scheme {options.scheme}"),
+    warnings = list(dict.fromkeys(w for r in reports for w in r.get("warnings", [])))
+    return {"structure": s.short_name, "model": "surface", "backend": options.backend, **how, "route": route,
             "vertices": s.size, "surface_vertices": s.n_surface_vertices,
-            "smoothed_vertices": d["smoothed_vertices"], "isolated": d["isolated"],
-            "triangles": int(sub.n_faces), "field": field_rep, "warnings": list(rep.get("warnings", []))}
+            "smoothed_vertices": d["smoothed_vertices"], "isolated": d["isolated"], "triangles": int(sub.n_faces),
+            "frame_blocks": len(reports), "field": rep.get("fields", {}).get("data"),
+            "seconds": float(sum(r.get("timings", {}).get("total", 0.0) for r in reports)), "warnings": warnings}
 
 
 def voxel_graph_laplacian(voxels: np.ndarray, labels: np.ndarray, shape: tuple[int, int, int],
@@ -286,7 +311,7 @@ def smooth_volume_structures(cifti: CiftiFile, group: list[CiftiStructure], timi
     their columns of ``out`` in place and returns the route for the report."""
     from .integrate import Problem, integrate
     from .result_check import Route, check_result
-    from .smooth import smooth_by_kind
+    from .smooth import merge_block_infos, smooth_by_kind
 
     names = [s.short_name for s in group]
     voxels = np.concatenate([s.voxels for s in group])
@@ -302,7 +327,6 @@ def smooth_volume_structures(cifti: CiftiFile, group: list[CiftiStructure], timi
         route["route"] = f"volume, left as read ({why})"
         return route
     columns = np.concatenate([np.arange(s.columns.start, s.columns.stop) for s in group])
-    U = np.asarray(cifti.values[:, columns], dtype=np.float64).T        # (#N, maps)
     volume = float(np.prod(spacing))
     problem = Problem(linear=-K, symmetric=True, mass=np.full(voxels.shape[0], volume))
     checks: list[dict] = []
@@ -313,8 +337,13 @@ def smooth_volume_structures(cifti: CiftiFile, group: list[CiftiStructure], timi
                                    name="+".join(names), nodes="voxels"))
         return R, info
 
-    R, info = smooth_by_kind(U, "frames", Flow("heat"), "coupled", run)
-    out[:, columns] = R.T.astype(out.dtype, copy=False)
+    infos = []
+    for rows in frame_blocks(cifti.n_maps, True):
+        U = np.asarray(cifti.values[rows, columns], dtype=np.float64).T   # (#N, b), read before it is written
+        R, info = smooth_by_kind(U, "frames", Flow("heat"), "coupled", run)
+        out[rows, columns] = R.T
+        infos.append(info)
+    info = merge_block_infos(infos) if len(infos) > 1 else infos[0]
     route.update(route=f"volume, heat on the voxel graph ({'merged' if len(group) > 1 else 'within the structure'})",
                  time=timing.total_time,
                  sigma_mm=math.sqrt(2.0 * timing.total_time) if timing.total_time else None,
