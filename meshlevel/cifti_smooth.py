@@ -130,8 +130,8 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
     Raises
     ------
     DataError
-        A label file (.dlabel.nii), a surface whose vertex count is not its structure's, a result that
-        fails its check.
+        A label file (.dlabel.nii), NaN or inf values, a surface whose vertex count is not its
+        structure's, a result that fails its check.
     UsageError
         A surface structure without its surface, or a surface for a structure the file does not have.
     ParameterError
@@ -166,6 +166,11 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
                             f"{s.n_surface_vertices} vertices")
     volume = [s for s in cifti.structures if not s.surface]
     volume_timing = options.volume_timing() if volume else None
+    bad = np.zeros(cifti.values.shape[1], dtype=bool)
+    for rows in frame_blocks(cifti.n_maps, True):  # a block of maps at a time: no whole-run temporary
+        bad |= ~np.all(np.isfinite(cifti.values[rows]), axis=0)
+    if bad.any():
+        raise DataError(f"{cifti.path} has NaN or inf values at {int(bad.sum())} of {bad.size} grayordinates")
 
     if out is None:
         out = cifti.values.copy() if cifti.values.dtype.kind == "f" else cifti.values.astype(np.float32)

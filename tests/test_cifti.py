@@ -352,3 +352,69 @@ def test_batch_smooth_takes_cifti_items(layout, smoothed, tmp_path):
     assert run(*args)[0] == 0
     with open(tmp_path / "out" / "batch-report.json") as f:
         assert json.load(f)["counts"]["ok"] == 0
+
+
+@pytest.fixture
+def small(tmp_path):
+    """A 2,562-vertex sphere (radius 40 mm) as the left cortex less a 10 % cap and as the cerebellum, one
+    map of a wave plus noise: a file both backends smooth in a second."""
+    from nibabel import cifti2
+
+    from meshlevel.geometry.shapes import icosphere
+    from meshlevel.geometry.surface import Surface
+    from meshlevel.io import write_surface
+
+    V, F = icosphere(4)
+    V = V * 40.0
+    write_surface(Surface(V, F), str(tmp_path / "S.surf.gii"))
+    inL = V[:, 0] < np.quantile(V[:, 0], 0.9)
+    models = (cifti2.BrainModelAxis.from_mask(inL, name="CortexLeft")
+              + cifti2.BrainModelAxis.from_mask(np.ones(len(V), bool), name="Cerebellum"))
+    rng = np.random.default_rng(1)
+    values = np.concatenate([np.sin(V[inL, 1] / 9.0), np.cos(V[:, 2] / 9.0)]) + 0.3 * rng.standard_normal(len(models))
+    save(tmp_path / "x.dscalar.nii", values[None, :], cifti2.ScalarAxis(["m"]), models, "ConnDenseScalar")
+    return tmp_path, values
+
+
+def test_the_cerebellum_surface_and_the_implicit_backend(small):
+    """CEREBELLUM as a surface structure takes --cerebellum-surface (refused without it); the level-set
+    backend smooths every surface structure too, close to the mesh's result (r ≥ 0.98 each)."""
+    import nibabel as nib
+
+    d, u = small
+    args = ["smooth", d / "x.dscalar.nii", d / "e.dscalar.nii", "--left-surface", d / "S.surf.gii", "--fwhm", "4"]
+    code, err = run(*args)
+    assert code == 2 and "CEREBELLUM (2562 of 2562 vertices): give its cerebellum surface" in err, err
+    assert not (d / "e.dscalar.nii").exists()
+    assert run(*args, "--cerebellum-surface", d / "S.surf.gii", "-q")[0] == 0
+    rep = d / "i.json"
+    args_i = [*args[:2], d / "i.dscalar.nii", *args[3:], "--cerebellum-surface", d / "S.surf.gii", "--backend",
+              "implicit", "--voxel-size", "1", "--report", rep, "-q"]
+    assert run(*args_i)[0] == 0
+    with open(rep) as f:
+        routes = [(s["structure"], s["route"]) for s in json.load(f)["structures"]]
+    assert routes == [("CORTEX_LEFT", "surface, implicit backend, scheme closest-point"),
+                      ("CEREBELLUM", "surface, implicit backend, scheme closest-point")]
+    e = np.asarray(nib.load(d / "e.dscalar.nii").dataobj, np.float64)[0]
+    i = np.asarray(nib.load(d / "i.dscalar.nii").dataobj, np.float64)[0]
+    axis = nib.load(d / "x.dscalar.nii").header.get_axis(1)
+    for name, sl, _ in axis.iter_structures():
+        cols = np.arange(len(axis))[sl]
+        r = np.corrcoef(e[cols], i[cols])[0, 1]
+        print(f"\n{name}: implicit against explicit r = {r:.5f}")
+        assert r >= 0.98 and e[cols].std() < 0.95 * u[cols].std()
+
+
+def test_nan_in_a_cifti_file_is_one_line(small):
+    import nibabel as nib
+    from nibabel import cifti2
+
+    d, u = small
+    bad = u.copy()
+    bad[[3, 2400]] = np.nan
+    models = nib.load(d / "x.dscalar.nii").header.get_axis(1)
+    save(d / "nan.dscalar.nii", bad[None, :], cifti2.ScalarAxis(["m"]), models, "ConnDenseScalar")
+    code, err = run("smooth", d / "nan.dscalar.nii", d / "o.dscalar.nii", "--left-surface", d / "S.surf.gii",
+                    "--cerebellum-surface", d / "S.surf.gii", "--fwhm", "4")
+    assert code == 1 and err.count("\n") == 1 and "NaN or inf values at 2 of 4867 grayordinates" in err, err
+    assert not (d / "o.dscalar.nii").exists()
