@@ -135,7 +135,8 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
     UsageError
         A surface structure without its surface, or a surface for a structure the file does not have.
     ParameterError
-        A nonlinear flow with volume structures and no ``volume_fwhm``.
+        A nonlinear flow with volume structures and no ``volume_fwhm``; ``volume_fwhm`` or
+        ``merged_volume`` for a file without volume structures.
     """
     t0 = _time.perf_counter()
     if cifti.kind == "label":
@@ -166,6 +167,9 @@ def smooth_cifti(cifti: CiftiFile, surfaces: Mapping[str, Surface], options: Cif
                             f"{s.n_surface_vertices} vertices")
     volume = [s for s in cifti.structures if not s.surface]
     volume_timing = options.volume_timing() if volume else None
+    if not volume and (options.volume_fwhm is not None or options.merged_volume):
+        raise ParameterError("volume_fwhm" if options.volume_fwhm is not None else "merged_volume",
+                             f"applies to volume structures, and {cifti.path} has none")
     bad = np.zeros(cifti.values.shape[1], dtype=bool)
     for rows in frame_blocks(cifti.n_maps, True):  # a block of maps at a time: no whole-run temporary
         bad |= ~np.all(np.isfinite(cifti.values[rows]), axis=0)

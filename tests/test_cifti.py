@@ -386,6 +386,8 @@ def test_the_cerebellum_surface_and_the_implicit_backend(small):
     code, err = run(*args)
     assert code == 2 and "CEREBELLUM (2562 of 2562 vertices): give its cerebellum surface" in err, err
     assert not (d / "e.dscalar.nii").exists()
+    code, err = run(*args, "--cerebellum-surface", d / "S.surf.gii", "--merged-volume")
+    assert code == 2 and "--merged-volume applies to volume structures" in err and err.count("\n") == 1, err
     assert run(*args, "--cerebellum-surface", d / "S.surf.gii", "-q")[0] == 0
     rep = d / "i.json"
     args_i = [*args[:2], d / "i.dscalar.nii", *args[3:], "--cerebellum-surface", d / "S.surf.gii", "--backend",
