@@ -9,14 +9,17 @@ noise), FWHM 4 mm on the surfaces and in the volume:
     wb_command -cifti-smoothing in.dtseries.nii 4 4 COLUMN wb.dtseries.nii -fwhm -left-surface L -right-surface R
 
 Target: ≤ 1.0× wb_command's wall time and ≤ 1.5× its peak memory. Each pair of whole processes is timed
-interleaved (best and median of the repeats), each run's own peak RSS from ``os.wait4``; r is the smallest
-per-frame Pearson correlation with wb_command's result over all grayordinates.
+interleaved (best and median of the repeats); each run's peak RSS is ``/usr/bin/time``'s ``%M``: a child
+spawned by this (large) Python process would report at least this process's RSS at the spawn as its
+``ru_maxrss`` (Linux keeps the high-water mark of the address space the child replaces at exec). r is the
+smallest per-frame Pearson correlation with wb_command's result over all grayordinates.
 """
 
 from __future__ import annotations
 
 import os
 import statistics
+import tempfile
 
 import _common as C
 from bench_memory import run_measured
@@ -80,6 +83,17 @@ def prepare(work: str, frames: int) -> tuple[str, str, str]:
     return path, L, R
 
 
+TIME = "/usr/bin/time"
+
+
+def measured(argv: list[str], cwd: str) -> dict:
+    """bench_memory.run_measured's wall time of ``argv``, with the peak RSS (bytes) /usr/bin/time saw."""
+    with tempfile.NamedTemporaryFile("r", suffix=".rss", dir=cwd) as f:
+        rep = run_measured([TIME, "-f", "%M", "-o", f.name, *argv], cwd=cwd)
+        rep["peak_rss_bytes"] = int(f.read().split()[-1]) * 1024
+    return rep
+
+
 def _min_frame_r(a: str, b: str) -> float:
     import nibabel as nib
     import numpy as np
@@ -95,8 +109,8 @@ def _case(work: str, frames: int, wb: str | None, ml: str, repeats: int) -> dict
     name = f"91k-like CIFTI {frames} frames FWHM 4"
     what = f"two 40962-vertex spheres less walls + 31104 voxels, {frames} float32 frames, FWHM 4 surface and volume"
     target = "time <= 1.0x wb, peak memory <= 1.5x wb"
-    if wb is None:
-        return C.skipped(name, what, target, "wb_command not installed")
+    if wb is None or not os.path.exists(TIME):
+        return C.skipped(name, what, target, "wb_command not installed" if wb is None else f"no {TIME}")
     src, L, R = prepare(work, frames)
     out, ref = os.path.join(work, "ours.dtseries.nii"), os.path.join(work, "wb.dtseries.nii")
     ours = [ml, "smooth", src, out, "--left-surface", L, "--right-surface", R, "--fwhm", str(FWHM), "-q"]
@@ -104,10 +118,10 @@ def _case(work: str, frames: int, wb: str | None, ml: str, repeats: int) -> dict
             "-right-surface", R]
     runs: dict[str, list[dict]] = {"ours": [], "baseline": []}
     for argv in (ours, base):  # warm-up: the file cache, and both commands succeed
-        run_measured(argv, cwd=work)
+        measured(argv, cwd=work)
     for k in range(repeats):
         for key, argv in ((("ours", ours), ("baseline", base)) if k % 2 == 0 else (("baseline", base), ("ours", ours))):
-            runs[key].append(run_measured(argv, cwd=work))
+            runs[key].append(measured(argv, cwd=work))
     t_ours = C.Timing(ours, [r["wall_s"] for r in runs["ours"]])
     t_base = C.Timing(base, [r["wall_s"] for r in runs["baseline"]])
     mem_ours = statistics.median(r["peak_rss_bytes"] for r in runs["ours"])
