@@ -235,6 +235,8 @@ def _check_volume(path: str, affine: np.ndarray, shape: tuple[int, int, int], st
     if np.abs(off).max() > OBLIQUE_TOL * scale:
         raise DataError(f"{path}: the volume part's affine is oblique (its voxel axes are rotated against the "
                         "world's): smoothing on the voxel grid needs axis-aligned voxels; resample it first")
+    if any(n <= 0 for n in shape) or int(np.prod(shape, dtype=object)) >= 2**62:
+        raise DataError(f"{path}: the volume grid {shape} is empty or beyond any memory")
     voxels = [s.voxels for s in structures if not s.surface]
     ijk = np.concatenate(voxels) if voxels else np.zeros((0, 3), np.int64)
     if ijk.size and (ijk.min() < 0 or np.any(ijk.max(axis=0) >= np.asarray(shape))):
