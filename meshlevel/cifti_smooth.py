@@ -51,9 +51,10 @@ from .options import GridSpec, TimeSpec, fwhm_to_time
 #: The surfaces smooth_cifti takes (its ``surfaces`` keys), by the CIFTI structure each one carries.
 SURFACE_STRUCTURES = {"left": "CIFTI_STRUCTURE_CORTEX_LEFT", "right": "CIFTI_STRUCTURE_CORTEX_RIGHT",
                       "cerebellum": "CIFTI_STRUCTURE_CEREBELLUM"}
-#: Maps (frames) smoothed at once when they are independent (smooth.CHANNEL_BLOCK): the working set is a few
-#: float64 copies of this many maps of one structure, not of the whole run.
-FRAME_BLOCK = 64
+#: Maps (frames) smoothed at once when they are independent: the working set is a few float64 copies of
+#: this many maps of one structure, not of the whole run (half smooth.CHANNEL_BLOCK: the mesh smoother
+#: holds several copies of its field; benchmarks/README.md has what each size costs).
+FRAME_BLOCK = 32
 #: The backends of the surface structures.
 CIFTI_BACKENDS = ("explicit", "implicit")
 
