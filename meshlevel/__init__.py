@@ -4,8 +4,9 @@ Imported lazily: ``import meshlevel`` loads nothing else until a name is
 used, so that ``meshlevel --help`` and short runs import only what they use.
 
 Names: smooth_data (meshlevel.api: arrays in, array out), smooth_fields
-(a Surface's fields, every choice of ``meshlevel smooth``), Flow, Surface,
-LevelSet, TimeSpec, GridSpec, DomainSpec, and the errors MeshlevelError, UsageError,
+(a Surface's fields, every choice of ``meshlevel smooth``), smooth_cifti and
+CiftiSmoothing (meshlevel.cifti_smooth: a dense CIFTI-2 file's structures), Flow,
+Surface, LevelSet, TimeSpec, GridSpec, DomainSpec, and the errors MeshlevelError, UsageError,
 DataError, EnvironmentalError, ParameterError.
 """
 
@@ -28,6 +29,8 @@ __all__ = [
     "__version__",
     "smooth_data",
     "smooth_fields",
+    "smooth_cifti",
+    "CiftiSmoothing",
 ]
 
 
@@ -39,6 +42,7 @@ WHERE = {
     "smooth_data": "meshlevel.api", "smooth_fields": "meshlevel.api", "Flow": "meshlevel.flows",
     "DomainSpec": "meshlevel.domain", "TimeSpec": "meshlevel.options", "GridSpec": "meshlevel.options",
     "Surface": "meshlevel.geometry.surface", "LevelSet": "meshlevel.geometry.levelset",
+    "smooth_cifti": "meshlevel.cifti_smooth", "CiftiSmoothing": "meshlevel.cifti_smooth",
 }
 
 

@@ -318,7 +318,8 @@ def canonical(tokens: list[str], params: list[click.Option], command: str) -> li
 
 
 #: Options of the commands whose value is a file the command reads (--field-file: NAME=FILE or FILE).
-READ_OPTIONS = ("--field-file", "--region", "--surface", "--like", "--onto")
+READ_OPTIONS = ("--field-file", "--region", "--surface", "--like", "--onto", "--left-surface", "--right-surface",
+                "--cerebellum-surface")
 
 #: Options whose value is a folder the command writes files into: (option, how those files begin).
 FOLDER_OPTIONS = (("--snapshot-dir", "frame_"),)

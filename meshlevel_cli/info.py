@@ -11,10 +11,12 @@ from meshlevel.fields import field_stats
 from meshlevel.geometry.quality import mesh_report
 from meshlevel.geometry.self_intersection import describe_self_intersections
 from meshlevel.io import is_volume_path
+from meshlevel.io.cifti import is_cifti_name
 from meshlevel.io.levelset import read_levelset
 from meshlevel.report import clean
 from meshlevel.smooth_levelset import check_distance
 
+from .cifti import info_cifti
 from .loading import load_surface
 from .spelling import refuse_unused
 
@@ -28,9 +30,14 @@ from .spelling import refuse_unused
 def info(ctx, input, field_files, as_json):
     """Describe a mesh: counts, components, Euler characteristic and genus, boundary loops,
     non-manifold edges, degenerate and needle triangles, edge lengths, fields and their ranges.
-    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields."""
+    Or a level set (.npz, .nii, .nii.gz): grid, band, ψ, |∇ψ|, fields. Or a dense CIFTI-2 file
+    (.dtseries.nii, .dscalar.nii, .dlabel.nii): structures, vertex and voxel counts, maps, units."""
     import numpy as np
 
+    if is_cifti_name(input):
+        refuse_unused(ctx, ["field_files"], "a CIFTI file (its maps are in the file)")
+        info_cifti(input, as_json)
+        return
     if is_volume_path(input):
         refuse_unused(ctx, ["field_files"], "a level set (its fields are in the file)")
         _info_levelset(input, as_json)

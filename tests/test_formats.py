@@ -17,7 +17,7 @@ def test_the_suffix_tables_and_help_texts_are_the_registrys():
     assert _paths.DATA_SUFFIXES == {s: f.name for f in formats_of(DATA) for s in f.suffixes}
     for f in FORMATS:
         text = _paths.MESH_EXTENSIONS_TEXT if f.kind == MESH else _paths.DATA_EXTENSIONS_TEXT
-        if f.kind != "volume":
+        if f.kind in (MESH, DATA):
             assert f.shown in text, f.name
         for suf in f.suffixes:
             assert _paths.mesh_format("x" + suf) == (f.name if f.kind == MESH else None) or f.name == "gifti", suf

@@ -22,6 +22,7 @@ Formats (module: library)
     .glb .gltf .3mf .dae    scene (read only)           trimesh
     .npz level sets         levelset                    numpy, zipfile
     NIfTI .nii(.gz)         nifti, levelset             nibabel
+    CIFTI-2 dense .d*.nii   cifti (grayordinates)       nibabel.cifti2
     ======================  ==========================  ========================
 
 Importing this package costs numpy only; nibabel is imported by the GIfTI,
@@ -56,7 +57,7 @@ from ._common import as_field, check_geometry, check_input_file, one_line
 from ._paths import drop_suffix, is_data_path, is_mesh_path, is_volume_path, is_writable_mesh_path, mesh_format
 from .atomic import OutputPlan, atomic_output, same_file
 from .data_header import DataHeader
-from .formats import DATA, MESH, VOLUME, Format, format_named, formats_of
+from .formats import DATA, FORMATS, VOLUME, Format, format_named, formats_of
 from .nifti import cifti_error, is_cifti_name
 
 __all__ = [
@@ -92,7 +93,7 @@ def format_of(path: str) -> Format | None:
     """The registered format a path names by its suffix (any kind; the FreeSurfer formats, known
     by name words, are :func:`mesh_format`'s and :func:`_paths.data_format`'s), or None."""
     low = os.path.basename(os.fspath(path)).lower()
-    hits = [(len(suf), f) for f in formats_of(DATA) + formats_of(VOLUME) + formats_of(MESH) for suf in f.suffixes
+    hits = [(len(suf), f) for f in FORMATS for suf in f.suffixes
             if low.endswith(suf) and len(low) > len(suf)]
     return max(hits, key=lambda h: h[0])[1] if hits else None
 

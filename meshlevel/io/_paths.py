@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 
+from .cifti_names import is_cifti_name
 from .formats import DATA, FORMATS, MESH, VOLUME, format_named, formats_of
 
 #: suffix -> format key, derived from the registry (io.formats.FORMATS).
@@ -221,7 +222,6 @@ def drop_suffix(name: str) -> str:
             return name[: -len(suf)]
     return name
 
-
 def is_volume_path(path: str) -> bool:
-    """Whether a path names a level-set / volume file: ``.npz``, ``.nii``, ``.nii.gz``."""
-    return _name(path).lower().endswith(VOLUME_SUFFIXES)
+    """Whether a path names a level-set / volume file: ``.npz``, ``.nii``, ``.nii.gz`` (not a CIFTI name)."""
+    return _name(path).lower().endswith(VOLUME_SUFFIXES) and not is_cifti_name(path)

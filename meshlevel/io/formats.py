@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .cifti_names import CIFTI_SUFFIXES
 from .freesurfer import (
     read_annot,
     read_curv,
@@ -49,9 +50,9 @@ from .sidecar import read_npy, read_text, write_npy, write_text
 from .vtk import read_vtk, write_vtk
 from .vtu import read_vtu
 
-__all__ = ["DATA", "FORMATS", "MESH", "VOLUME", "Format", "format_named", "formats_of"]
+__all__ = ["CIFTI", "DATA", "FORMATS", "MESH", "VOLUME", "Format", "format_named", "formats_of"]
 
-MESH, DATA, VOLUME = "mesh", "data", "volume"
+MESH, DATA, VOLUME, CIFTI = "mesh", "data", "volume", "cifti"
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class Format:
     ----------
     name : the key (``mesh_format``/``data_format`` return it)
     title : what a message calls a file of it ("cannot read x as {title}")
-    kind : MESH, DATA or VOLUME
+    kind : MESH, DATA, VOLUME or CIFTI (grayordinates: read by meshlevel.io.cifti)
     suffixes : lower-case file-name endings (the longest match wins); () for the FreeSurfer
         formats, which are known by their names' words and magic numbers (io._paths)
     shown : the suffixes as help texts write them
@@ -132,6 +133,7 @@ FORMATS: tuple[Format, ...] = (
     Format("annot", "a FreeSurfer annotation", DATA, (".annot",), "FreeSurfer .annot", read_annot),
     Format("npz", "a level set (.npz)", VOLUME, (".npz",), ".npz"),
     Format("nifti", "NIfTI", VOLUME, (".nii", ".nii.gz"), ".nii/.nii.gz", references=field_volume_files),
+    Format("cifti", "CIFTI-2", CIFTI, CIFTI_SUFFIXES, ".dtseries.nii/.dscalar.nii"),
 )
 
 BY_NAME = {f.name: f for f in FORMATS}
@@ -143,5 +145,5 @@ def format_named(name: str) -> Format:
 
 
 def formats_of(kind: str) -> tuple[Format, ...]:
-    """The formats of one kind (MESH, DATA or VOLUME), in FORMATS' order."""
+    """The formats of one kind (MESH, DATA, VOLUME or CIFTI), in FORMATS' order."""
     return tuple(f for f in FORMATS if f.kind == kind)
