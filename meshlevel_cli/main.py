@@ -222,9 +222,9 @@ def main() -> None:
     """Regularize data painted on surfaces with PDE flows (heat, TV, Perona–Malik, Beltrami).
 
     Meshes: PLY, OBJ, OFF, STL, VTK legacy, GIfTI, FreeSurfer (and GLB/glTF, 3MF, DAE read through
-    trimesh, VTU through meshio). Per-vertex data: fields of the mesh file, or side-car .npy/.txt/
-    .csv/.func.gii/.shape.gii/.time.gii/curv/.mgh files; CIFTI-2 dense files (smooth, info). Each
-    command's --help and errors list the suffixes it takes (meshlevel/io/formats.py).
+    trimesh, VTU through meshio). Per-vertex data: fields of the mesh file, or side-car files
+    (.npy .txt .csv .func.gii .shape.gii .time.gii .mgh curv); CIFTI-2 dense files (smooth, info).
+    Each command's --help and errors list the suffixes it takes (meshlevel/io/formats.py).
 
     Exit codes: 0 success, 1 bad data, 2 bad usage, 130 interrupted, 143 terminated.
     Run `meshlevel COMMAND --help` for each command.
