@@ -19,10 +19,6 @@ Discretization(cols, grad, weights, mass, avg=None, neighbors=None, *, iterative
 CooOperator(rows, cols, vals, n)
     A square sparse matrix with numpy-only products (heat on a mesh needs
     no scipy).
-CONDUCTANCE_KINDS
-    The numbers meshlevel/_conductance.h gives the conductances of the
-    compiled right-hand sides, read from the compiled module so that they
-    are defined in one place; empty when the kernels are not built.
 
 See also: meshlevel.explicit.discretization (mesh faces),
 meshlevel.flows (Φ and ψ), meshlevel.integrate.
@@ -38,16 +34,6 @@ import numpy as np
 from ._kernels import load
 
 _gradient = load("meshlevel._gradient")  # compiled D and Dᵀ W (meshlevel/_gradient.c); the CSR products otherwise
-
-#: Conductance kind of each scalar nonlinear flow for the compiled flow_rhs kernels, keyed by
-#: Flow.name (and pm_kind for Perona–Malik), as the kernels' module exports them.
-CONDUCTANCE_KINDS: dict[str, int] = {} if _gradient is None else {
-    "tv": _gradient.CONDUCTANCE_TV,
-    "perona-malik/exp": _gradient.CONDUCTANCE_PM_EXP,
-    "perona-malik/rational": _gradient.CONDUCTANCE_PM_RATIONAL,
-    "beltrami": _gradient.CONDUCTANCE_BELTRAMI,
-}
-
 
 class Discretization:
     """Gradient stencils, quadrature weights and lumped mass.
@@ -200,7 +186,7 @@ class Discretization:
         out = np.empty((self.n_nodes, 1))
         _gradient.flow_rhs(self.cols, self.grad, self.weights, self.mass, V, scratch, g, out,
                            self.cols.shape[1], kind, float(param), int(at_nodes))
-        if kind == CONDUCTANCE_KINDS["beltrami"] and not at_nodes:
+        if kind == _gradient.CONDUCTANCE_BELTRAMI and not at_nodes:
             out /= np.sqrt(self.to_nodes(g))[:, None]
         return out
 

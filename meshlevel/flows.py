@@ -40,9 +40,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .discretization import CONDUCTANCE_KINDS
+from ._kernels import load
 from .errors import ParameterError
 from .vocabulary import DEFAULT_BETA, DEFAULT_EPSILON, DEFAULT_KAPPA, DEFAULT_PM_KIND, FLOWS, PM_KINDS
+
+_gradient = load("meshlevel._gradient")  # the compiled right-hand sides, whose conductance kinds are numbered there
+
+#: Conductance kind of each scalar nonlinear flow for the compiled flow_rhs kernels, keyed by Flow.name (and
+#: pm_kind for Perona–Malik): the numbers meshlevel/_conductance.h gives them, read from the compiled module so
+#: that they are defined in one place; empty when the kernels are not built.
+CONDUCTANCE_KINDS: dict[str, int] = {} if _gradient is None else {
+    "tv": _gradient.CONDUCTANCE_TV,
+    "perona-malik/exp": _gradient.CONDUCTANCE_PM_EXP,
+    "perona-malik/rational": _gradient.CONDUCTANCE_PM_RATIONAL,
+    "beltrami": _gradient.CONDUCTANCE_BELTRAMI,
+}
 
 #: The range of β, ε and K (β may also be 0): their squares and the squares' inverses stay finite.
 PARAMETER_RANGE = (1e-150, 1e150)
@@ -178,7 +190,7 @@ class Flow:
     def kernel_code(self) -> tuple[int, float] | None:
         """(kind, param) of this scalar flow for the compiled ``flow_rhs`` (meshlevel/_gradient.c),
         None for linear flows or without the kernels; the kernel evaluates the same Φ and g as
-        ``coefficients``, its kinds numbered in meshlevel/_conductance.h (discretization.CONDUCTANCE_KINDS)."""
+        ``coefficients``, its kinds numbered in meshlevel/_conductance.h (CONDUCTANCE_KINDS)."""
         if self.linear:
             return None
         if self.name == "tv":

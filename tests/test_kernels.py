@@ -252,7 +252,7 @@ def test_conductance_kinds_come_from_the_kernel():
     Flow.kernel_code hands the kernels exactly those numbers."""
     import meshlevel.flows as FM
 
-    kinds = DM.CONDUCTANCE_KINDS
+    kinds = FM.CONDUCTANCE_KINDS
     assert kinds == {"tv": DM._gradient.CONDUCTANCE_TV, "perona-malik/exp": DM._gradient.CONDUCTANCE_PM_EXP,
                      "perona-malik/rational": DM._gradient.CONDUCTANCE_PM_RATIONAL,
                      "beltrami": DM._gradient.CONDUCTANCE_BELTRAMI}
@@ -262,7 +262,7 @@ def test_conductance_kinds_come_from_the_kernel():
     assert got == {"tv/exp": kinds["tv"], "perona-malik/exp": kinds["perona-malik/exp"],
                    "perona-malik/rational": kinds["perona-malik/rational"], "beltrami/exp": kinds["beltrami"]}
     assert Flow("heat").kernel_code() is None and Flow("beltrami", beta=0.0).kernel_code() is None
-    assert FM.CONDUCTANCE_KINDS is kinds
+    assert FM._gradient is DM._gradient  # one compiled module, loaded once
 
 
 @pytest.mark.needs_kernels
