@@ -11,15 +11,15 @@ import numpy as np
 
 from .check import check_faces
 
-__all__ = ["DEGENERATE_REL_AREA", "degenerate_face_mask", "face_areas", "repeated_vertex"]
+__all__ = ["DEGENERATE_REL_AREA", "degenerate_face_mask", "face_areas", "repeated_vertex", "row_norms"]
 
 #: A face is degenerate when its area is at most this times the squared mean
 #: edge length: relative, so that the test means the same in mm and in metres.
 DEGENERATE_REL_AREA = 1e-12
 
 
-def _norm(x: np.ndarray) -> np.ndarray:
-    # Rows of an (n, 3) array; faster than np.linalg.norm(axis=1).
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """(n,) Euclidean norms of the rows of an (n, 3) array (one einsum pass, no (n, 3) temporary)."""
     return np.sqrt(np.einsum("ij,ij->i", x, x))
 
 
@@ -44,7 +44,7 @@ def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = check_faces(faces, len(v))
-    return 0.5 * _norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]))
+    return 0.5 * row_norms(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]))
 
 
 def degenerate_face_mask(
@@ -75,6 +75,6 @@ def degenerate_face_mask(
         return np.zeros(0, dtype=bool)
     if mean_edge_length is None:
         mean_edge_length = float(
-            np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))])
+            np.mean([row_norms(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))])
         )
     return repeated_vertex(f) | (face_areas(v, f) <= rel_area * mean_edge_length**2)

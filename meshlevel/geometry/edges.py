@@ -39,7 +39,7 @@ def edge_groups(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.n
         return edges[:n_edges].copy(), he_edge, order
     start = faces[:, [1, 2, 0]].ravel()
     end = faces[:, [2, 0, 1]].ravel()
-    # One int64 key per pair makes the sort 1-D (much faster than rows);
+    # One int64 key per pair makes the sort 1-D (not a lexicographic sort of rows);
     # lo * n + hi is increasing in (lo, hi), so edges come out lexsorted.
     keys = np.minimum(start, end) * n + np.maximum(start, end)
     order = np.argsort(keys)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import DataError
-from .areas import DEGENERATE_REL_AREA, repeated_vertex
+from .areas import DEGENERATE_REL_AREA, repeated_vertex, row_norms
 from .check import check_faces, check_vertices
 from .corners import corner_geometry
 from .edges import edge_groups
@@ -62,11 +62,6 @@ CRACK_REL_DIST = 0.05
 GEOMETRY_KEYS = ("degenerate_faces", "needle_faces", "obtuse_fraction", "obtuse_faces", "max_angle_deg",
                  "nondelaunay_edges", "nondelaunay_fraction", "t_junctions", "crack_edges",
                  "crack_loops", "edge_length", "area")
-
-
-def _norm(x: np.ndarray) -> np.ndarray:
-    # Rows of an (n, 3) array; faster than np.linalg.norm(axis=1).
-    return np.sqrt(np.einsum("ij,ij->i", x, x))
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -188,7 +183,7 @@ def _inverted_faces(v: np.ndarray, f: np.ndarray, ok: np.ndarray | None, g1: np.
         return 0
     dbl = np.sqrt((nx * nx + nz * nz) + ny * ny)
     if ok is None:  # without the per-face geometry: the same degenerate test as mesh_report's
-        mean_len = float(np.mean([_norm(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
+        mean_len = float(np.mean([row_norms(v[f[:, i]] - v[f[:, j]]).mean() for i, j in ((1, 2), (2, 0), (0, 1))]))
         ok = ~repeated_vertex(f) & (0.5 * dbl > DEGENERATE_REL_AREA * mean_len**2)
     areas = 0.5 * dbl if areas is None else areas
     join = ~same_dir & ok[g1] & ok[g2]
@@ -214,7 +209,7 @@ def _segment_distance(x: np.ndarray, p: np.ndarray, q: np.ndarray) -> tuple[np.n
     """Distance of points x (n, 3) to segments p q (n, 3), and the parameter t in [0, 1] of the nearest point."""
     d = q - p
     t = np.clip(_dot(x - p, d) / np.maximum(_dot(d, d), 1e-300), 0.0, 1.0)
-    return _norm(x - (p + t[:, None] * d)), t
+    return row_norms(x - (p + t[:, None] * d)), t
 
 
 def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dict[str, int]:
@@ -238,7 +233,7 @@ def _cracks(v: np.ndarray, b_edges: np.ndarray, b_edge_label: np.ndarray) -> dic
         return zero
     P, Q = v[b_edges[:, 0]], v[b_edges[:, 1]]
     mid = 0.5 * (P + Q)
-    length = _norm(Q - P)
+    length = row_norms(Q - P)
     pairs = close_pairs(mid, float(length.max()) * (1.0 + CRACK_REL_DIST))
     if len(pairs) == 0:
         return zero
@@ -435,7 +430,7 @@ def _face_quality(v: np.ndarray, f: np.ndarray, topo) -> dict[str, Any]:
     m = len(f)
     edges, he_edge, per_edge, b_edges, b_label = topo.edges, topo.he_edge, topo.per_edge, topo.b_edges, topo.b_label
     n_e = len(edges)
-    lengths = _norm(v[edges[:, 0]] - v[edges[:, 1]])
+    lengths = row_norms(v[edges[:, 0]] - v[edges[:, 1]])
     mean_len = float(lengths.mean()) if n_e else 0.0
 
     # Edge vectors e_k opposite corner k; the angle at corner k is between
@@ -443,8 +438,8 @@ def _face_quality(v: np.ndarray, f: np.ndarray, topo) -> dict[str, Any]:
     # atan2(2A, dot) gives all three angles stably.
     p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
-    areas = 0.5 * _norm(np.cross(e1, e2))
-    lens = np.stack([_norm(e0), _norm(e1), _norm(e2)], axis=1)
+    areas = 0.5 * row_norms(np.cross(e1, e2))
+    lens = np.stack([row_norms(e0), row_norms(e1), row_norms(e2)], axis=1)
     dots = -np.stack([_dot(e1, e2), _dot(e2, e0), _dot(e0, e1)], axis=1)
     degenerate = repeated_vertex(f) | (areas <= DEGENERATE_REL_AREA * mean_len**2)
     ok = ~degenerate
