@@ -16,6 +16,7 @@ from meshlevel.geometry.topology import topology
 from meshlevel.io import carries_fields, is_data_path, is_volume_path, read_surface, write_surface
 from meshlevel.io.levelset import levelset_files, read_levelset, write_levelset
 from meshlevel.report import versions, write_report
+from meshlevel.threads import held_signals
 from meshlevel.vocabulary import DEFAULT_BAND
 
 from .flags import build_grid, field_options, grid_options, quiet_option, report_option
@@ -149,7 +150,8 @@ def _to_levelset(input, output, plan, fields, field_files, grid, talk) -> dict:
 
     writer = threading.Thread(target=write, name="write-levelset", daemon=True)
     plan.wait_for(writer)
-    writer.start()
+    with held_signals():  # a signal during start() would leave the thread unable to run
+        writer.start()
     t1 = time.perf_counter()
     tr = transfer_error(surface, ls, None, names, before=crep["mesh_topology"], extract=True)
     t_transfer = time.perf_counter() - t1

@@ -173,3 +173,21 @@ def test_the_signal_mask_is_restored_after_a_commit(tmp_path, monkeypatch):
         signal.signal(signal.SIGINT, old)
     assert all(open(o).read() == "x" for o in outs)  # both renamed before the signal was delivered
     assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before
+
+
+def test_a_signal_during_a_held_block_is_delivered_after_it():
+    """meshlevel.threads.held_signals: a SIGINT raised inside the block (as one landing while a thread
+    starts) is not raised there, but as soon as the block ends."""
+    import threading
+
+    from meshlevel.threads import held_signals
+
+    seen = []
+    with pytest.raises(KeyboardInterrupt):
+        with held_signals():
+            signal.raise_signal(signal.SIGINT)
+            t = threading.Thread(target=lambda: seen.append(1))
+            t.start()
+            seen.append("after start")
+    t.join(5)
+    assert "after start" in seen and 1 in seen

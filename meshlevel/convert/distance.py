@@ -104,6 +104,7 @@ from .._kernels import load
 from ..errors import UsageError
 from ..geometry.check import check_mesh
 from ..geometry.grid import Grid, default_max_memory, format_bytes, refuse_if_needed
+from ..threads import held_signals
 
 _pointtri = load("meshlevel.convert._pointtri")
 #: Whether the compiled kernel (meshlevel/convert/_pointtri.c) is loaded;
@@ -567,10 +568,11 @@ def _run_groups(s: _Setup, with_d2: bool, threads: int):
     with ThreadPoolExecutor(max_workers=threads) as pool:
         pending = []
         it = iter(groups)
-        for axis, tris in it:
-            pending.append(pool.submit(_group_work, s, axis, tris, with_d2))
-            if len(pending) >= threads + 1:
-                break
+        with held_signals():  # the pool's workers start as it is given work: all of them here
+            for axis, tris in it:
+                pending.append(pool.submit(_group_work, s, axis, tris, with_d2))
+                if len(pending) >= threads + 1:
+                    break
         for axis, tris in it:
             yield pending.pop(0).result()
             pending.append(pool.submit(_group_work, s, axis, tris, with_d2))

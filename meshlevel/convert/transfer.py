@@ -37,6 +37,7 @@ from ..geometry.levelset import LevelSet
 from ..geometry.merge_vertices import merge_duplicate_vertices
 from ..geometry.surface import Surface
 from ..geometry.topology import topology
+from ..threads import held_signals
 from .distance import DEGENERATE_REL, closest_points_on_triangles
 from .folds import count_folds
 from .pipeline import levelset_to_mesh
@@ -255,7 +256,8 @@ def transfer_error(surface: Surface, ls: LevelSet, extracted: Surface | None = N
 
         counter = threading.Thread(target=count, name="count-folds")
         if ls.n_band <= CONCURRENT_FOLDS_MAX_BAND:
-            counter.start()
+            with held_signals():  # a signal during start() would leave the thread unable to run
+                counter.start()
         else:  # a large band: first, alone, so that its memory and the extraction's do not add up
             count()
             counter = None

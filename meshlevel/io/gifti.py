@@ -64,6 +64,7 @@ import numpy as np
 
 from ..errors import DataError, UsageError
 from ..geometry.surface import Surface
+from ..threads import held_signals
 from ._common import as_field, check_declared_size, confined_path, gunzip
 from .data_header import DataHeader, GiftiArrayHeader
 
@@ -398,7 +399,9 @@ def stream_gifti_data(cols: np.ndarray, layout: list, file_meta: dict, write: Ca
     with ThreadPoolExecutor(workers) as pool:
         for w in range(0, len(layout), _WRITE_WINDOW):
             part = range(w, min(w + _WRITE_WINDOW, len(layout)))
-            for i, data in zip(part, pool.map(payload, part)):
+            with held_signals():  # the pool's workers start as it is given work
+                results = pool.map(payload, part)
+            for i, data in zip(part, results):
                 write(open_tag(i))
                 write(data)
                 write(b"</Data></DataArray>")
