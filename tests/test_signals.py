@@ -176,18 +176,30 @@ def test_the_signal_mask_is_restored_after_a_commit(tmp_path, monkeypatch):
 
 
 def test_a_signal_during_a_held_block_is_delivered_after_it():
-    """meshlevel.threads.held_signals: a SIGINT raised inside the block (as one landing while a thread
-    starts) is not raised there, but as soon as the block ends."""
+    """meshlevel.threads.held_signals: a held signal raised inside the block (as one landing while a
+    thread starts) is not handled there, but as soon as the block ends (SIGALRM with a handler of the
+    test's own: a test runner's worker may ignore SIGINT)."""
     import threading
 
-    from meshlevel.threads import held_signals
+    from meshlevel.threads import HELD, held_signals
 
+    class Landed(Exception):
+        pass
+
+    def land(signum, frame):
+        raise Landed()
+
+    assert {signal.SIGINT, signal.SIGTERM, signal.SIGALRM} <= HELD
+    old = signal.signal(signal.SIGALRM, land)
     seen = []
-    with pytest.raises(KeyboardInterrupt):
-        with held_signals():
-            signal.raise_signal(signal.SIGINT)
-            t = threading.Thread(target=lambda: seen.append(1))
-            t.start()
-            seen.append("after start")
+    try:
+        with pytest.raises(Landed):
+            with held_signals():
+                signal.raise_signal(signal.SIGALRM)
+                t = threading.Thread(target=lambda: seen.append(1))
+                t.start()
+                seen.append("after start")
+    finally:
+        signal.signal(signal.SIGALRM, old)
     t.join(5)
     assert "after start" in seen and 1 in seen
